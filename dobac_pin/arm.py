@@ -1,0 +1,119 @@
+"""The arm as the controller knows it: a nominal Pinocchio model and its mass matrix.
+
+The controller's ``g(x) = M(q)^-1`` (DOBAC.md Sec. 1) comes from this model only; the
+true plant (dobac_pin.plant) builds its own copy and adds what the controller does not
+know.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import FloatingBaseError, FrameNotFound, ModelError
+
+BUILTIN_URDFS = ("two_link_planar", "single_link")
+
+
+def builtin_urdf(name: str) -> Path:
+    """Path of a URDF shipped with the package (``two_link_planar`` or ``single_link``)."""
+    path = Path(str(resources.files("dobac_pin.urdf") / f"{name}.urdf"))
+    if not path.is_file():
+        raise ModelError(f"no shipped URDF named {name!r} (shipped: {', '.join(BUILTIN_URDFS)})")
+    return path
+
+
+def symmetrize(upper: np.ndarray) -> np.ndarray:
+    """Full symmetric matrix from the upper triangle that crba/computeMinverse fill."""
+    return np.triu(upper) + np.triu(upper, 1).T
+
+
+@dataclass
+class Arm:
+    """A fixed-base arm: a Pinocchio model, its name, home configuration and tool frame."""
+
+    model: pin.Model
+    name: str = "arm"
+    q_home: np.ndarray | None = None
+    tool_frame: str | None = None
+    urdf: str | None = None  # path of the URDF it came from, when known
+    package_dirs: tuple[str, ...] = ()
+    data: pin.Data = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        model = self.model
+        if model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer":
+            raise FloatingBaseError(self.name)
+        if model.nv == 0:
+            raise ModelError(f"{self.name} has no moving joint")
+        self.data = model.createData()
+        if self.q_home is None:
+            self.q_home = pin.neutral(model)
+        self.q_home = np.asarray(self.q_home, dtype=float).copy()
+        if self.q_home.shape != (model.nq,):
+            raise ModelError(f"q_home has shape {self.q_home.shape}, expected ({model.nq},)")
+        if self.tool_frame is None:
+            self.tool_frame = model.frames[len(model.frames) - 1].name
+        self.frame_id(self.tool_frame)
+
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the nv velocity coordinates' joints (one entry per velocity)."""
+        names = []
+        for jid in range(1, self.model.njoints):
+            names += [self.model.names[jid]] * self.model.joints[jid].nv
+        return names
+
+    def frame_id(self, name: str) -> int:
+        if not self.model.existFrame(name):
+            raise FrameNotFound(name, [f.name for f in self.model.frames])
+        return self.model.getFrameId(name)
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q) from ``pin.crba``, symmetrised."""
+        return symmetrize(pin.crba(self.model, self.data, q))
+
+    def minverse(self, q: np.ndarray) -> np.ndarray:
+        """g(x) = M(q)^-1 from ``pin.computeMinverse``, symmetrised."""
+        return symmetrize(pin.computeMinverse(self.model, self.data, q))
+
+    def configuration(self, s: np.ndarray) -> np.ndarray:
+        """Configuration reached from the home configuration by the tangent vector s."""
+        return pin.integrate(self.model, self.q_home, s)
+
+    def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+        """q1 - q0 in tangent coordinates: ``pin.difference(model, q0, q1)``."""
+        return pin.difference(self.model, q0, q1)
+
+    def coordinates(self, q: np.ndarray) -> np.ndarray:
+        """Joint angles (tangent coordinates about home): ``pin.difference(q_home, q)``."""
+        return pin.difference(self.model, self.q_home, q)
+
+
+def load_urdf(path: str | Path, name: str | None = None, **kwargs) -> Arm:
+    """Load a fixed-base arm from a URDF file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"no URDF file at {path}")
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except (RuntimeError, ValueError) as exc:
+        raise ModelError(f"{path} is not a readable URDF: {str(exc).splitlines()[0]}") from exc
+    return Arm(model, name=name or model.name or path.stem, urdf=str(path), **kwargs)
+
+
+def load_builtin(name: str, **kwargs) -> Arm:
+    """Load one of the shipped arms: ``two_link_planar`` or ``single_link``."""
+    return load_urdf(builtin_urdf(name), name=name, **kwargs)

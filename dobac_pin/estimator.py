@@ -1,0 +1,30 @@
+"""Serial-parallel estimation model, Eq. (20) of Liang et al. (2023).
+
+    x2_hat' = g u + f_hat + xi_hat - beta x2_tilde,    x2_tilde = x2_hat - v
+
+x2_tilde is the modelling error that drives the composite actor update (Eq. 22): with
+v' = g u + f + d it obeys x2_tilde' = -beta x2_tilde + (f_hat + xi_hat - f - d), so in
+steady state x2_tilde ~ (f_hat + xi_hat - f - d) / beta.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class SerialParallelEstimator:
+    def __init__(self, beta: float, nv: int) -> None:
+        self.beta = float(beta)
+        self.x2_hat = np.zeros(nv)
+
+    def reset(self, v0: np.ndarray) -> None:
+        self.x2_hat = np.asarray(v0, dtype=float).copy()
+
+    def error(self, v: np.ndarray) -> np.ndarray:
+        """x2_tilde = x2_hat - v."""
+        return self.x2_hat - v
+
+    def update(self, v: np.ndarray, gu: np.ndarray, lumped_hat: np.ndarray, dt: float) -> None:
+        """Advance x2_hat over one control period (explicit Euler), Eq. (20)."""
+        x2_tilde = self.x2_hat - v
+        self.x2_hat += dt * (gu + lumped_hat - self.beta * x2_tilde)

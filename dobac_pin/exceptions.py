@@ -1,0 +1,82 @@
+"""Exceptions of dobac_pin: one base class and specific errors that carry the facts."""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+
+
+class DobacError(Exception):
+    """Base class of every error raised on purpose by dobac_pin."""
+
+
+class ConfigError(DobacError, ValueError):
+    """A configuration value is out of its valid range (a gain, a period, a window...)."""
+
+    def __init__(self, field: str, value: object, requirement: str) -> None:
+        self.field = field
+        self.value = value
+        self.requirement = requirement
+        super().__init__(f"{field} = {value!r} is invalid: {requirement}")
+
+
+class ModelError(DobacError):
+    """A robot model cannot be used (missing file, malformed URDF, singular inertia...)."""
+
+
+class FloatingBaseError(ModelError):
+    """The model has a free-flyer (floating) root joint; the controller needs a fixed base."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        super().__init__(
+            f"{name} has a floating base; load it with a fixed base "
+            "(build without a root joint) or lock the base joint, then retry"
+        )
+
+
+class NameNotFound(DobacError, KeyError):
+    """A name (frame, joint, robot, controller) is not among the valid ones."""
+
+    kind = "name"
+
+    def __init__(self, name: str, valid: Iterable[str]) -> None:
+        self.name = name
+        self.valid = sorted(valid)
+        close = difflib.get_close_matches(name, self.valid, n=3, cutoff=0.4)
+        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        shown = ", ".join(self.valid[:12]) + (", ..." if len(self.valid) > 12 else "")
+        super().__init__(f"unknown {self.kind} {name!r}{hint} (valid: {shown})")
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+class FrameNotFound(NameNotFound):
+    kind = "frame"
+
+
+class JointNotFound(NameNotFound):
+    kind = "joint"
+
+
+class RobotNotFound(NameNotFound):
+    kind = "robot"
+
+
+class ControllerNotFound(NameNotFound):
+    kind = "controller"
+
+
+class DivergenceError(DobacError):
+    """The closed loop left the admissible state region (non-finite or beyond a bound)."""
+
+    def __init__(self, time: float, joint: str, quantity: str, value: float, result=None) -> None:
+        self.time = time
+        self.joint = joint
+        self.quantity = quantity
+        self.value = value
+        self.result = result  # the trajectory up to the divergence
+        super().__init__(
+            f"simulation diverged at t = {time:.4f} s: {quantity} of joint {joint!r} is {value:.4g}"
+        )

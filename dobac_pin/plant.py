@@ -1,0 +1,216 @@
+"""The true plant: the arm's URDF plus everything the controller does not know.
+
+    M(q) v' + C(q, v) v + G(q) + F(v) + tau_d(t) = tau
+
+integrated with Pinocchio's ABA on the true model (the URDF with payloads attached),
+with friction F and disturbance tau_d entering as joint torques. The torque is held
+constant over each control period (zero-order hold); the state advances with a fixed-step
+integrator (RK4 by default; the configuration through ``pin.integrate``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import pinocchio as pin
+
+from .arm import Arm
+from .config import Vector, _as_vector, _check_positive, broadcast
+from .exceptions import ConfigError
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Joint friction F(v) = viscous * v + coulomb * tanh(v / smoothing)."""
+
+    viscous: Vector = (0.0,)  # [N m s / rad]
+    coulomb: Vector = (0.0,)  # [N m]
+    smoothing: float = 0.01  # [rad/s]: velocity over which Coulomb friction builds up
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "viscous", _as_vector("viscous", self.viscous, True, True))
+        object.__setattr__(self, "coulomb", _as_vector("coulomb", self.coulomb, True, True))
+        _check_positive("smoothing", self.smoothing)
+
+
+@dataclass(frozen=True)
+class SinusoidalDisturbance:
+    """tau_d(t) = amplitude * sin(omega t + phase) + offset, per joint [N m]."""
+
+    amplitude: Vector = (0.0,)  # [N m]
+    omega: Vector = (1.0,)  # [rad/s]
+    phase: Vector = (0.0,)  # [rad]
+    offset: Vector = (0.0,)  # [N m]
+
+    def __post_init__(self) -> None:
+        for name in ("amplitude", "omega", "phase", "offset"):
+            object.__setattr__(self, name, _as_vector(name, getattr(self, name), positive=False))
+
+    def scaled(self, factor: float) -> SinusoidalDisturbance:
+        return SinusoidalDisturbance(
+            tuple(factor * a for a in self.amplitude), self.omega, self.phase,
+            tuple(factor * o for o in self.offset),
+        )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Payload:
+    """A rigid payload fixed at a frame of the URDF.
+
+    ``mass`` [kg] at ``offset`` [m] from the frame origin (in the frame's axes), with
+    rotational inertia ``inertia`` = (ixx, iyy, izz, ixy, ixz, iyz) about its centre of
+    mass [kg m^2] (a point mass by default).
+    """
+
+    mass: float
+    frame: str
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    inertia: tuple[float, float, float, float, float, float] = (0.0,) * 6
+
+    def __post_init__(self) -> None:
+        _check_positive("payload mass", self.mass, allow_zero=True)
+        if len(self.offset) != 3 or not all(math.isfinite(x) for x in self.offset):
+            raise ConfigError("payload offset", self.offset, "must be 3 finite numbers [m]")
+        if len(self.inertia) != 6 or not all(math.isfinite(x) for x in self.inertia):
+            raise ConfigError("payload inertia", self.inertia, "must be 6 finite numbers")
+
+    def spatial_inertia(self) -> pin.Inertia:
+        ixx, iyy, izz, ixy, ixz, iyz = self.inertia
+        rot = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        return pin.Inertia(self.mass, np.asarray(self.offset, dtype=float), rot)
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """What the true plant adds to the URDF, and how it is integrated."""
+
+    friction: Friction = field(default_factory=Friction)
+    disturbance: SinusoidalDisturbance | None = None
+    payloads: tuple[Payload, ...] = ()
+    integrator: Literal["rk4", "euler"] = "rk4"
+    substeps: int = 1  # integrator steps per control period
+    torque_limits: bool = False  # saturate tau at the URDF's effort limits
+
+    def __post_init__(self) -> None:
+        if self.integrator not in ("rk4", "euler"):
+            raise ConfigError("integrator", self.integrator, "must be 'rk4' or 'euler'")
+        if not isinstance(self.substeps, int) or isinstance(self.substeps, bool) or self.substeps < 1:
+            raise ConfigError("substeps", self.substeps, "must be a positive integer")
+        object.__setattr__(self, "payloads", tuple(self.payloads))
+
+
+def attach_payload(model: pin.Model, payload: Payload, frame_id: int) -> None:
+    """Add the payload's inertia to the body of the joint that carries the frame."""
+    frame = model.frames[frame_id]
+    model.appendBodyToJoint(frame.parentJoint, payload.spatial_inertia(), frame.placement)
+
+
+class Plant:
+    """The true arm: its own Pinocchio model (payloads attached) and data."""
+
+    def __init__(
+        self,
+        arm: Arm,
+        config: PlantConfig | None = None,
+        disturbance: Callable[[float], np.ndarray] | None = None,
+    ) -> None:
+        self.arm = arm
+        self.config = config or PlantConfig()
+        self.model = arm.model.copy()
+        for payload in self.config.payloads:
+            attach_payload(self.model, payload, arm.frame_id(payload.frame))
+        self.data = self.model.createData()
+        nv = self.model.nv
+        fr = self.config.friction
+        self.viscous = np.array(broadcast(fr.viscous, nv, "viscous"))
+        self.coulomb = np.array(broadcast(fr.coulomb, nv, "coulomb"))
+        self.smoothing = fr.smoothing
+        self._disturbance_fn = disturbance
+        dist = self.config.disturbance
+        if dist is not None:
+            self._d_amp, self._d_omega, self._d_phase, self._d_offset = (
+                np.array(broadcast(getattr(dist, k), nv, k))
+                for k in ("amplitude", "omega", "phase", "offset")
+            )
+        self.effort_limit = np.asarray(self.model.effortLimit, dtype=float).copy()
+        self.saturate = self.config.torque_limits
+        self._zero = np.zeros(nv)
+
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    # --- Torques the controller does not know ------------------------------------------
+    def friction(self, v: np.ndarray) -> np.ndarray:
+        """F(v) [N m]."""
+        return self.viscous * v + self.coulomb * np.tanh(v / self.smoothing)
+
+    def disturbance(self, t: float) -> np.ndarray:
+        """tau_d(t) [N m]."""
+        d = self._zero
+        if self.config.disturbance is not None:
+            d = self._d_amp * np.sin(self._d_omega * t + self._d_phase) + self._d_offset
+        if self._disturbance_fn is not None:
+            d = d + np.asarray(self._disturbance_fn(t), dtype=float)
+        return d
+
+    def applied_torque(self, tau: np.ndarray) -> np.ndarray:
+        """The torque the actuators deliver (saturated at the effort limits if asked)."""
+        if self.saturate:
+            return np.clip(tau, -self.effort_limit, self.effort_limit)
+        return tau
+
+    # --- Dynamics ------------------------------------------------------------------------
+    def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """v' from ABA on the true model, friction and disturbance as joint torques."""
+        return pin.aba(self.model, self.data, q, v, tau - self.friction(v) - self.disturbance(t))
+
+    def inverse_dynamics(self, t: float, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """The torque that produces v' = a: RNEA on the true model plus F and tau_d."""
+        return pin.rnea(self.model, self.data, q, v, a) + self.friction(v) + self.disturbance(t)
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        M = pin.crba(self.model, self.data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
+    def step(
+        self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance (q, v) over dt under the held torque tau.
+
+        Returns (q_next, v_next, a0) where a0 is the acceleration at (t, q, v): the
+        ground truth the simulation logs.
+        """
+        h = dt / self.config.substeps
+        a0 = None
+        for i in range(self.config.substeps):
+            ti = t + i * h
+            if self.config.integrator == "rk4":
+                q, v, a = self._rk4(ti, q, v, tau, h)
+            else:
+                a = self.acceleration(ti, q, v, tau)
+                q, v = pin.integrate(self.model, q, v * h), v + a * h
+            if a0 is None:
+                a0 = a
+        return q, v, a0
+
+    def _rk4(self, t, q, v, tau, h):
+        model = self.model
+        a1 = self.acceleration(t, q, v, tau)
+        v2 = v + 0.5 * h * a1
+        a2 = self.acceleration(t + 0.5 * h, pin.integrate(model, q, 0.5 * h * v), v2, tau)
+        v3 = v + 0.5 * h * a2
+        a3 = self.acceleration(t + 0.5 * h, pin.integrate(model, q, 0.5 * h * v2), v3, tau)
+        v4 = v + h * a3
+        a4 = self.acceleration(t + h, pin.integrate(model, q, h * v3), v4, tau)
+        q_next = pin.integrate(model, q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
+        v_next = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        return q_next, v_next, a1

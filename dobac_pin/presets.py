@@ -1,0 +1,89 @@
+"""The paper's two studies as named presets: arm, controller gains, plant, reference, timing.
+
+``paper_simulation()`` is Sec. 4.1 (2-DOF horizontal arm); ``paper_payload(mp)`` is
+Sec. 4.2 (single-link rig with a payload of mp kg at the tip). Every number the paper
+prints is here or in :class:`dobac_pin.config.DobacConfig`'s presets; what it does not
+print is marked as our choice.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+from .arm import Arm, load_builtin
+from .config import DobacConfig
+from .plant import Friction, Payload, PlantConfig, SinusoidalDisturbance
+from .reference import RampedSine
+
+
+@dataclass(frozen=True)
+class Study:
+    """Everything one run of a study needs, apart from the controller's name."""
+
+    name: str
+    robot: str  # a shipped URDF name
+    controller: DobacConfig
+    plant: PlantConfig
+    reference: RampedSine
+    duration: float = 40.0  # [s] (not printed in the paper: DOBAC.md Sec. 3, item 6)
+    window: float = 20.0  # [s] the paper's "last 20 s"
+    paper: dict = field(default_factory=dict)  # the paper's reported numbers
+
+    def arm(self) -> Arm:
+        return load_builtin(self.robot)
+
+    def replace(self, **changes) -> Study:
+        return replace(self, **changes)
+
+
+def paper_simulation() -> Study:
+    """Sec. 4.1: the 2-DOF arm, F(v) = diag(5.3, 1.1) v, tau_d = [3 sin t, 0.2 sin t]."""
+    return Study(
+        name="paper_simulation",
+        robot="two_link_planar",
+        controller=DobacConfig.paper_simulation(),
+        plant=PlantConfig(
+            friction=Friction(viscous=(5.3, 1.1)),  # fd1, fd2 [N m s]
+            disturbance=SinusoidalDisturbance(amplitude=(3.0, 0.2), omega=(1.0,)),  # [N m]
+        ),
+        reference=RampedSine(amplitude=(0.6, 0.8), omega=(3.14,)),  # [rad]
+        paper={
+            "Mz": {"controller1": [0.0009, 0.0058], "controller2": [0.0021, 0.0103]},
+            "unit": "rad",
+        },
+    )
+
+
+# The single-link rig's unknown effects (Sec. 4.2), which the paper does not quantify.
+# Our choices, for a DC servo joint of this size (Kollmorgen DH063A class, about 1-3 N m
+# continuous), each a few percent to tens of percent of the ~3.5 N m the motion needs:
+#  - viscous friction 0.2 N m s/rad: at the reference's peak rate (~0.55 rad/s) about
+#    0.1 N m, the order of a geared servo's damping;
+#  - Coulomb friction 0.3 N m, smoothed over 0.01 rad/s: a bearing-and-brush breakaway
+#    of ~10 % of the gravity torque;
+#  - disturbance 0.2 sin(2 t) + 0.05 N m: a small periodic load (cable drag, cogging).
+SINGLE_LINK_FRICTION = Friction(viscous=(0.2,), coulomb=(0.3,), smoothing=0.01)
+SINGLE_LINK_DISTURBANCE = SinusoidalDisturbance(amplitude=(0.2,), omega=(2.0,), offset=(0.05,))
+
+
+def paper_payload(payload_kg: float = 0.0) -> Study:
+    """Sec. 4.2: the single-link rig with a point payload of ``payload_kg`` at the tip.
+
+    The reference is 10 [1 - cos(3.14 t)] [1 - exp(-t)] read in degrees (the paper prints
+    no unit; 10 rad would be 3 turns, far outside a link's range, and the rig's encoder
+    counts in degrees): a 0-20 degree swing, bias = A = 10 deg, phase = -pi/2.
+    """
+    amp = math.radians(10.0)
+    payloads = (Payload(payload_kg, "tip"),) if payload_kg > 0 else ()
+    return Study(
+        name="paper_payload",
+        robot="single_link",
+        controller=DobacConfig.paper_payload(),
+        plant=PlantConfig(
+            friction=SINGLE_LINK_FRICTION, disturbance=SINGLE_LINK_DISTURBANCE, payloads=payloads
+        ),
+        reference=RampedSine(amplitude=(amp,), omega=(3.14,), phase=(-math.pi / 2,), bias=(amp,)),
+        paper={"Mz_growth": {"controller1": {"0.5": 0.016, "1.0": 0.055},
+                             "controller2": {"0.5": 2.0, "1.0": 2.3}}},
+    )  # fmt: skip
