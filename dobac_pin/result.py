@@ -12,7 +12,7 @@ from .exceptions import DobacError
 from .io import write_atomic
 
 ARRAYS = (
-    "t", "q", "v", "tau", "q_ref", "v_ref", "a_ref", "e",
+    "t", "q", "v", "tau", "q_ref", "s_ref", "v_ref", "a_ref", "e",
     "lumped_true", "lumped_hat", "f_hat", "xi_hat", "value", "wa_norm", "wc_norm", "saturated",
 )  # fmt: skip
 
@@ -31,7 +31,8 @@ class SimulationResult:
     q: np.ndarray  # (n, nq)
     v: np.ndarray  # (n, nv) [rad/s]
     tau: np.ndarray  # (n, nv) [N m]
-    q_ref: np.ndarray  # (n, nq)
+    q_ref: np.ndarray  # (n, nq) reference configuration
+    s_ref: np.ndarray  # (n, nv) the same as a tangent vector about the home configuration
     v_ref: np.ndarray  # (n, nv)
     a_ref: np.ndarray  # (n, nv)
     e: np.ndarray  # (n, nv) [rad]

@@ -50,7 +50,8 @@ def simulate(
 
     log = {
         "t": np.arange(n) * dt, "q": np.empty((n, nq)), "v": np.empty((n, nv)),
-        "tau": np.empty((n, nv)), "q_ref": np.empty((n, nq)), "v_ref": np.empty((n, nv)),
+        "tau": np.empty((n, nv)), "q_ref": np.empty((n, nq)),
+        "s_ref": np.empty((n, nv)), "v_ref": np.empty((n, nv)),
         "a_ref": np.empty((n, nv)), "e": np.empty((n, nv)), "lumped_true": np.empty((n, nv)),
         "lumped_hat": np.empty((n, nv)), "f_hat": np.empty((n, nv)), "xi_hat": np.empty((n, nv)),
         "value": np.empty(n), "wa_norm": np.empty(n), "wc_norm": np.empty(n),
@@ -77,7 +78,8 @@ def simulate(
         log["q"][k], log["v"][k], log["tau"][k] = q, v, applied
         log["saturated"][k] = applied is not tau and bool(np.any(applied != tau))
         q_ref = arm.configuration(ref.s)
-        log["q_ref"][k], log["v_ref"][k], log["a_ref"][k] = q_ref, ref.s_dot, ref.s_ddot
+        log["q_ref"][k], log["s_ref"][k] = q_ref, ref.s
+        log["v_ref"][k], log["a_ref"][k] = ref.s_dot, ref.s_ddot
         log["e"][k] = arm.difference(q_ref, q)
         log["lumped_true"][k] = a - arm.minverse(q) @ applied
         log["f_hat"][k], log["xi_hat"][k] = controller.f_hat, controller.xi_hat

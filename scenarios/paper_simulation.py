@@ -1,0 +1,79 @@
+"""Reproduce the simulation study of Liang et al. (2023), Sec. 4.1 (Figs. 2-6).
+
+The 2-DOF horizontal arm (urdf/two_link_planar.urdf) with viscous friction
+diag(5.3, 1.1) v and disturbance [3 sin t, 0.2 sin t] N m, tracking
+yr = [0.6, 0.8] sin(3.14 t) (1 - exp(-t)) rad, under Controller 1 (DOBAC),
+Controller 2 (actor-critic without the observer), and the `pd` and `oracle`
+baselines, all with the paper's gains (dobac_pin.paper_simulation()). Prints Mz, mu and
+sigma over the last 20 s beside the paper's Mz and writes into --out:
+metrics.json, one .npz per run, and PNG figures.
+
+    python scenarios/paper_simulation.py --out out/paper_simulation
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import dobac_pin as dp
+from dobac_pin import plots
+from dobac_pin.io import write_json
+from dobac_pin.report import metrics_table, show
+from dobac_pin.runner import run_and_save
+
+CONTROLLERS = ("controller1", "controller2", "pd", "oracle")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("out/paper_simulation"))
+    parser.add_argument("--duration", type=float, default=40.0, help="[s] (default 40)")
+    parser.add_argument("--no-show", action="store_true", help="do not open the figures")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    args = parser.parse_args(argv)
+
+    study = dp.paper_simulation()
+    if not args.duration > 0:
+        parser.error(f"--duration must be > 0, got {args.duration}")
+    window = min(study.window, args.duration / 2)  # the paper's last 20 s of a 40 s run
+    study = study.replace(duration=args.duration, window=window)
+    arm = study.arm()
+
+    results, runs = {}, {}
+    for name in CONTROLLERS:
+        results[name], runs[name] = run_and_save(
+            study, name, args.out, name, arm=arm, progress=not args.quiet
+        )
+    metrics = {
+        "scenario": "paper_simulation", "window_s": window, "duration_s": args.duration,
+        "dt_s": study.controller.dt, "runs": runs, "paper": study.paper,
+    }  # fmt: skip
+    write_json(args.out / "metrics.json", metrics)
+
+    c12 = {k: results[k] for k in ("controller1", "controller2")}
+    figures = [
+        plots.plot_tracking(results["controller1"], args.out / "tracking.png",
+                            "Tracking under Controller 1 (cf. paper Fig. 2)"),
+        plots.plot_errors(c12, args.out / "errors.png",
+                          "Tracking errors (cf. paper Fig. 3)", window=window),
+        plots.plot_estimates(c12, args.out / "estimate.png",
+                             "Compound estimate against the true f + d (cf. paper Figs. 4-5)"),
+        plots.plot_inputs(c12, args.out / "inputs.png", "Control inputs (cf. paper Fig. 6)"),
+        plots.plot_learning(c12, args.out / "learning.png"),
+    ]  # fmt: skip
+
+    print(f"\nPaper simulation, Sec. 4.1: indices of |z1| over the last {window:g} s")
+    print(metrics_table(runs, paper=study.paper["Mz"]))
+    print("\ncompound estimate, relative RMS error over the window:")
+    for name in ("controller1", "controller2"):
+        print(f"  {name}: {dp.report.fmt_vector(runs[name]['estimate_rel_rms'], '.3f')}")
+    print(f"\nwrote {args.out}/metrics.json, {len(runs)} .npz files, {len(figures)} figures")
+    if not args.no_show:
+        show(figures)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
