@@ -41,6 +41,7 @@ class Arm:
     q_home: np.ndarray | None = None
     tool_frame: str | None = None
     urdf: str | None = None  # path of the URDF it came from, when known
+    visual_model: object = None  # pin.GeometryModel of the visuals, when loaded
     package_dirs: tuple[str, ...] = ()
     data: pin.Data = field(init=False, repr=False)
 

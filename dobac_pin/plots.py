@@ -107,20 +107,29 @@ def plot_errors(
 def plot_estimates(
     results: Mapping[str, SimulationResult], path: str | Path,
     title: str = "Compound estimate of f + d", window: float | None = None,
+    truth_per_run: bool = False,
 ) -> Path:
-    """Each controller's lumped_hat against the true f + d, per joint (Figs. 4, 5, 9, 11, 13)."""
+    """Each run's lumped_hat against the true f + d, per joint (Figs. 4, 5, 9, 11, 13).
+
+    The truth is drawn once (black) when every run shares it; with ``truth_per_run``
+    (runs on different plants, e.g. payloads) each run's truth is drawn in its colour.
+    ``window`` keeps only the last ``window`` seconds.
+    """
     first = next(iter(results.values()))
     with plt.rc_context(STYLE):
         fig, axes = _joint_axes(first.nv, title)
         for j, ax in enumerate(axes):
-            m = first.t >= first.duration - window if window else slice(None)
-            ax.plot(first.t[m], first.lumped_true[m, j], color="k", lw=1.4, label="true f + d")
             for i, (label, r) in enumerate(results.items()):
-                mm = r.t >= r.duration - window if window else slice(None)
-                ax.plot(r.t[mm], r.lumped_hat[mm, j], color=_color(label, i), lw=0.8, ls="--",
+                m = r.t >= r.duration - window if window else slice(None)
+                color = _color(label, i)
+                if truth_per_run or i == 0:
+                    ax.plot(r.t[m], r.lumped_true[m, j], lw=1.4,
+                            color=color if truth_per_run else "k",
+                            label=f"true f + d, {label}" if truth_per_run else "true f + d")
+                ax.plot(r.t[m], r.lumped_hat[m, j], color=color, lw=0.9, ls="--",
                         label=f"estimate, {_label(label)}")  # fmt: skip
             ax.set_ylabel(f"{_joint_name(first, j)} [rad/s²]")
-        axes[0].legend(loc="upper right")
+        axes[0].legend(loc="upper right", ncol=2 if truth_per_run else 1)
         axes[-1].set_xlabel("time [s]")
         return _save(fig, path)
 

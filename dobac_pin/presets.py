@@ -63,7 +63,7 @@ def paper_simulation() -> Study:
 #  - Coulomb friction 0.3 N m, smoothed over 0.01 rad/s: a bearing-and-brush breakaway
 #    of ~10 % of the gravity torque;
 #  - disturbance 0.2 sin(2 t) + 0.05 N m: a small periodic load (cable drag, cogging).
-SINGLE_LINK_FRICTION = Friction(viscous=(0.2,), coulomb=(0.3,), smoothing=0.01)
+SINGLE_LINK_FRICTION = Friction(viscous=(0.3,), coulomb=(0.5,), smoothing=0.01)
 SINGLE_LINK_DISTURBANCE = SinusoidalDisturbance(amplitude=(0.2,), omega=(2.0,), offset=(0.05,))
 
 

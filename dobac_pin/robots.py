@@ -1,0 +1,167 @@
+"""Loading any arm: a URDF file, a URDF string, a shipped model or an example-robot-data name.
+
+Joints can be locked by name (``pin.buildReducedModel``) to get a reduced model, e.g.
+Panda's fingers. A floating-base model is refused with a message saying how to proceed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .arm import BUILTIN_URDFS, Arm, builtin_urdf
+from .exceptions import FloatingBaseError, JointNotFound, ModelError, RobotNotFound
+
+
+def example_robot_names() -> list[str]:
+    """Every model example-robot-data knows, floating or not."""
+    from example_robot_data.robots_loader import ROBOTS
+
+    return sorted(ROBOTS)
+
+
+def fixed_base_candidates() -> list[str]:
+    """example-robot-data models whose loader does not add a free-flyer root joint."""
+    from example_robot_data.robots_loader import ROBOTS
+
+    return sorted(name for name, loader in ROBOTS.items() if not loader.free_flyer)
+
+
+@contextlib.contextmanager
+def _quiet():
+    """Silence the URDF parser's and loaders' chatter on stdout/stderr."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            yield
+
+
+def _lock_joints(model, visual, q_home, lock):
+    ids = []
+    for name in lock:
+        if not model.existJointName(name):
+            raise JointNotFound(name, [n for n in model.names[1:]])
+        ids.append(model.getJointId(name))
+    if not ids:
+        return model, visual, q_home
+    if visual is not None:
+        reduced, geoms = pin.buildReducedModel(model, [visual], ids, q_home)
+        visual = geoms[0]
+    else:
+        reduced = pin.buildReducedModel(model, ids, q_home)
+    # The home configuration of the kept joints.
+    q_red = pin.neutral(reduced)
+    for jid in range(1, reduced.njoints):
+        src = model.joints[model.getJointId(reduced.names[jid])]
+        dst = reduced.joints[jid]
+        q_red[dst.idx_q : dst.idx_q + dst.nq] = q_home[src.idx_q : src.idx_q + src.nq]
+    return reduced, visual, q_red
+
+
+def _check_floating(model, name: str) -> None:
+    if model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer":
+        raise FloatingBaseError(name)
+
+
+def _from_erd(name: str):
+    import example_robot_data
+
+    with _quiet():
+        robot = example_robot_data.load(name)
+    q0 = getattr(robot, "q0", None)
+    return robot.model, robot.visual_model, q0, getattr(robot, "urdf", None)
+
+
+def load_arm(
+    source: str | os.PathLike,
+    *,
+    lock: tuple[str, ...] | list[str] = (),
+    package_dirs: tuple[str, ...] | list[str] = (),
+    name: str | None = None,
+    tool_frame: str | None = None,
+    q_home: np.ndarray | None = None,
+) -> Arm:
+    """Load a fixed-base arm.
+
+    ``source``: a URDF file path (``package://`` URIs and relative mesh paths resolved
+    against the file's folder and ``package_dirs``), a URDF XML string, a shipped model
+    (``two_link_planar``, ``single_link``) or an example-robot-data name (``ur5``,
+    ``panda``, ...). ``lock``: joint names fixed at the home configuration.
+    """
+    text = os.fspath(source)
+    urdf = None
+    visual = None
+    q0 = None
+    if text.lstrip().startswith("<"):
+        label = name or "urdf_string"
+        try:
+            with _quiet():
+                model = pin.buildModelFromXML(text)
+        except (RuntimeError, ValueError) as exc:
+            raise ModelError(f"the URDF string is malformed: {str(exc).splitlines()[0]}") from exc
+    elif text in BUILTIN_URDFS or Path(text).suffix.lower() in (".urdf", ".xml") or os.sep in text:
+        path = builtin_urdf(text) if text in BUILTIN_URDFS else Path(text)
+        label = name or (text if text in BUILTIN_URDFS else path.stem)
+        if not path.is_file():
+            raise ModelError(f"no URDF file at {path}: check the path")
+        dirs = [str(path.parent), *map(str, package_dirs)]
+        try:
+            with _quiet():
+                model = pin.buildModelFromUrdf(str(path))
+        except (RuntimeError, ValueError) as exc:
+            raise ModelError(f"{path} is not a valid URDF: {str(exc).splitlines()[0]}") from exc
+        try:
+            with _quiet():
+                visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, dirs)
+        except (RuntimeError, ValueError):
+            visual = None  # meshes not found: dynamics still work, playback has no meshes
+        urdf = str(path)
+    else:
+        known = example_robot_names()
+        if text not in known:
+            raise RobotNotFound(text, [*BUILTIN_URDFS, *known])
+        label = name or text
+        try:
+            model, visual, q0, urdf = _from_erd(text)
+        except Exception as exc:  # the loaders raise whatever their parser raises
+            raise ModelError(f"example-robot-data could not load {text!r}: {exc}") from exc
+    _check_floating(model, label)
+    if q_home is None:
+        q_home = q0 if q0 is not None else pin.neutral(model)
+    q_home = np.asarray(q_home, dtype=float)
+    model, visual, q_home = _lock_joints(model, visual, q_home, tuple(lock))
+    arm = Arm(model, name=label, q_home=q_home, tool_frame=tool_frame, urdf=urdf, visual_model=visual,
+              package_dirs=tuple(map(str, package_dirs)))  # fmt: skip
+    check_mass_matrix(arm)
+    return arm
+
+
+def check_mass_matrix(arm: Arm, q: np.ndarray | None = None) -> None:
+    """Refuse a model whose mass matrix is singular (a massless moving link, say)."""
+    M = arm.mass_matrix(arm.q_home if q is None else q)
+    eig = np.linalg.eigvalsh(M)
+    if not np.all(np.isfinite(eig)) or eig.min() <= 1e-9 * max(1.0, eig.max()):
+        j = int(np.argmin(np.diag(M)))
+        raise ModelError(
+            f"{arm.name} has a singular mass matrix (smallest eigenvalue {eig.min():.3g}; "
+            f"joint {arm.joint_names[j]!r} carries almost no inertia): give its links mass "
+            "and inertia, or lock the joint"
+        )
+
+
+def list_fixed_base_arms() -> list[dict]:
+    """example-robot-data models that load as usable fixed-base arms, with their sizes."""
+    arms = []
+    for robot in fixed_base_candidates():
+        try:
+            arm = load_arm(robot)
+        except Exception:  # noqa: BLE001 - a model that does not load is not listed
+            continue
+        arms.append({"name": robot, "nq": arm.nq, "nv": arm.nv, "joints": arm.model.njoints - 1})
+    return arms
