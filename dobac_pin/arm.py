@@ -17,6 +17,8 @@ import pinocchio as pin
 from .exceptions import FloatingBaseError, FrameNotFound, ModelError
 
 BUILTIN_URDFS = ("two_link_planar", "single_link")
+# Joints that make a base float (6-DOF free flyer, 3-DOF planar): not an actuated arm joint.
+FLOATING_JOINTS = ("JointModelFreeFlyer", "JointModelPlanar")
 
 
 def builtin_urdf(name: str) -> Path:
@@ -47,7 +49,7 @@ class Arm:
 
     def __post_init__(self) -> None:
         model = self.model
-        if model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer":
+        if any(model.joints[j].shortname() in FLOATING_JOINTS for j in range(1, model.njoints)):
             raise FloatingBaseError(self.name)
         if model.nv == 0:
             raise ModelError(f"{self.name} has no moving joint")
@@ -93,6 +95,30 @@ class Arm:
     def configuration(self, s: np.ndarray) -> np.ndarray:
         """Configuration reached from the home configuration by the tangent vector s."""
         return pin.integrate(self.model, self.q_home, s)
+
+    def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per velocity coordinate, the (lower, upper) joint position limits in absolute
+        joint coordinates (those of :meth:`angles`); +-inf for continuous joints."""
+        lo, hi = np.full(self.nv, -np.inf), np.full(self.nv, np.inf)
+        for jid in range(1, self.model.njoints):
+            j = self.model.joints[jid]
+            if j.nq == j.nv:
+                lo[j.idx_v : j.idx_v + j.nv] = self.model.lowerPositionLimit[j.idx_q : j.idx_q + j.nq]
+                hi[j.idx_v : j.idx_v + j.nv] = self.model.upperPositionLimit[j.idx_q : j.idx_q + j.nq]
+        return lo, hi
+
+    def angles(self, q: np.ndarray) -> np.ndarray:
+        """Absolute joint coordinates (angle of a continuous joint in (-pi, pi])."""
+        return pin.difference(self.model, pin.neutral(self.model), q)
+
+    def prismatic_mask(self) -> np.ndarray:
+        """True for the velocity coordinates of prismatic joints (metres, not radians)."""
+        mask = np.zeros(self.nv, dtype=bool)
+        for jid in range(1, self.model.njoints):
+            j = self.model.joints[jid]
+            if "Prismatic" in j.shortname() or j.shortname() in ("JointModelPX", "JointModelPY", "JointModelPZ"):
+                mask[j.idx_v : j.idx_v + j.nv] = True
+        return mask
 
     def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
         """q1 - q0 in tangent coordinates: ``pin.difference(model, q0, q1)``."""

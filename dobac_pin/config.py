@@ -9,8 +9,11 @@ what it means and why its default is what it is.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field, fields, replace
 from typing import Literal
+
+import numpy as np
 
 from .exceptions import ConfigError
 from .rbf import LAYOUTS
@@ -18,12 +21,27 @@ from .rbf import LAYOUTS
 Vector = tuple[float, ...]
 
 
+def _is_real(x) -> bool:
+    """A real number (Python or NumPy), not a bool."""
+    return isinstance(x, numbers.Real) and not _is_bool(x)
+
+
+def _is_bool(x) -> bool:
+    return isinstance(x, bool | np.bool_)
+
+
 def _as_vector(name: str, value, positive: bool, allow_zero: bool = False) -> Vector:
-    values = (value,) if isinstance(value, int | float) else tuple(value)
+    if _is_real(value) or (isinstance(value, np.ndarray) and value.ndim == 0):
+        values: tuple = (value,)
+    else:
+        try:
+            values = tuple(value)
+        except TypeError:
+            raise ConfigError(name, value, "must be a number or a sequence of numbers") from None
     if not values:
         raise ConfigError(name, value, "must hold at least one number")
     for x in values:
-        if not isinstance(x, int | float) or isinstance(x, bool) or not math.isfinite(x):
+        if not _is_real(x) or not math.isfinite(x):
             raise ConfigError(name, value, "every entry must be a finite number")
         if positive and (x < 0 or (x == 0 and not allow_zero)):
             raise ConfigError(name, value, "every entry must be > 0" + (" or 0" if allow_zero else ""))
@@ -31,7 +49,7 @@ def _as_vector(name: str, value, positive: bool, allow_zero: bool = False) -> Ve
 
 
 def _check_positive(name: str, value: float, allow_zero: bool = False) -> None:
-    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    ok = _is_real(value) and math.isfinite(value)
     if not ok or value < 0 or (value == 0 and not allow_zero):
         raise ConfigError(name, value, "must be a finite number " + (">= 0" if allow_zero else "> 0"))
 
@@ -55,8 +73,9 @@ class RbfConfig:
     seed: int = 0  # for the random layout
 
     def __post_init__(self) -> None:
-        if not isinstance(self.n_nodes, int) or isinstance(self.n_nodes, bool) or self.n_nodes < 1:
+        if not isinstance(self.n_nodes, numbers.Integral) or _is_bool(self.n_nodes) or self.n_nodes < 1:
             raise ConfigError("n_nodes", self.n_nodes, "must be a positive integer")
+        object.__setattr__(self, "n_nodes", int(self.n_nodes))
         _check_positive("width", self.width)
         if self.layout not in LAYOUTS:
             raise ConfigError("layout", self.layout, f"must be one of {', '.join(LAYOUTS)}")

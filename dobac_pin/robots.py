@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from .arm import BUILTIN_URDFS, Arm, builtin_urdf
-from .exceptions import FloatingBaseError, JointNotFound, ModelError, RobotNotFound
+from .exceptions import JointNotFound, ModelError, RobotNotFound
 
 
 def example_robot_names() -> list[str]:
@@ -62,11 +62,6 @@ def _lock_joints(model, visual, q_home, lock):
         dst = reduced.joints[jid]
         q_red[dst.idx_q : dst.idx_q + dst.nq] = q_home[src.idx_q : src.idx_q + src.nq]
     return reduced, visual, q_red
-
-
-def _check_floating(model, name: str) -> None:
-    if model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer":
-        raise FloatingBaseError(name)
 
 
 def _from_erd(name: str):
@@ -131,7 +126,6 @@ def load_arm(
             model, visual, q0, urdf = _from_erd(text)
         except Exception as exc:  # the loaders raise whatever their parser raises
             raise ModelError(f"example-robot-data could not load {text!r}: {exc}") from exc
-    _check_floating(model, label)
     if q_home is None:
         q_home = q0 if q0 is not None else pin.neutral(model)
     q_home = np.asarray(q_home, dtype=float)

@@ -60,10 +60,12 @@ def test_single_link_gravity(single_link, rng):
 
 def test_minverse_is_inverse_of_crba(any_arm, rng):
     for _ in range(10):
-        q = pin.randomConfiguration(any_arm.model, -np.pi * np.ones(any_arm.nq), np.pi * np.ones(any_arm.nq))
+        q = rng.uniform(-np.pi, np.pi, any_arm.nq)
         Minv = any_arm.minverse(q)
-        np.testing.assert_allclose(Minv, Minv.T, rtol=0, atol=0)
-        np.testing.assert_allclose(Minv, np.linalg.inv(any_arm.mass_matrix(q)), rtol=1e-10, atol=1e-12)
+        np.testing.assert_array_equal(Minv, Minv.T)
+        # crba fills at least the upper triangle (the whole matrix in recent Pinocchio)
+        inv_crba = np.linalg.inv(symmetrize(pin.crba(any_arm.model, any_arm.data, q)))
+        np.testing.assert_allclose(Minv, inv_crba, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(Minv @ any_arm.mass_matrix(q), np.eye(any_arm.nv), atol=1e-10)
 
 

@@ -1,0 +1,145 @@
+"""dobac_pin.config and dobac_pin.presets: validation and the paper's numbers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import dobac_pin as dp
+from dobac_pin import ConfigError, DobacConfig, RbfConfig
+
+POSITIVE = (
+    "k1", "k2", "a", "beta", "gamma", "dt", "critic_scale", "min_angle_scale", "min_rate_scale",
+)  # fmt: skip
+NON_NEGATIVE = ("kc1", "kc2", "ka1", "ka2", "ka3", "actor_margin")
+NON_FINITE = (math.nan, math.inf, -math.inf)
+
+
+@pytest.mark.parametrize("value", [*NON_FINITE, 0.0, -1.0, "10", None, True])
+@pytest.mark.parametrize("name", POSITIVE)
+def test_positive_gains_reject_bad_values(name, value):
+    with pytest.raises(ConfigError) as info:
+        DobacConfig(**{name: value})
+    assert info.value.field == name
+
+
+@pytest.mark.parametrize("value", [*NON_FINITE, -1e-9, "1"])
+@pytest.mark.parametrize("name", NON_NEGATIVE)
+def test_rates_reject_bad_values(name, value):
+    with pytest.raises(ConfigError) as info:
+        DobacConfig(**{name: value})
+    assert info.value.field == name
+
+
+@pytest.mark.parametrize("name", NON_NEGATIVE)
+def test_rates_may_be_zero(name):
+    assert getattr(DobacConfig(**{name: 0.0}), name) == 0.0
+
+
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("Q", (50.0, -1.0)), ("Q", (math.nan,)), ("Q", ()),
+        ("R", (0.0,)), ("R", (0.1, -0.1)), ("R", (math.inf,)),
+        ("K_V", (math.nan,)), ("K_V", ()), ("K_V", ("a",)),
+    ],
+)  # fmt: skip
+def test_vector_fields_reject_bad_values(name, value):
+    with pytest.raises(ConfigError) as info:
+        DobacConfig(**{name: value})
+    assert info.value.field == name
+
+
+def test_vector_fields_accept_scalars_and_arrays():
+    c = DobacConfig(Q=7.0, R=np.array([0.5, 0.25]), K_V=-1e-3)
+    assert c.Q == (7.0,) and c.R == (0.5, 0.25) and c.K_V == (-1e-3,)
+    assert DobacConfig(Q=(0.0, 1.0)).Q == (0.0, 1.0)  # a zero error weight is allowed
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{"n_nodes": 0}, {"n_nodes": 2.5}, {"n_nodes": True}, {"width": 0.0}, {"width": math.nan},
+     {"layout": "grid"}],
+)  # fmt: skip
+def test_rbf_config_validation(kwargs):
+    with pytest.raises(ConfigError):
+        RbfConfig(**kwargs)
+
+
+def test_rbf_fields_must_be_rbf_configs():
+    with pytest.raises(ConfigError, match="actor_rbf"):
+        DobacConfig(actor_rbf={"n_nodes": 10})
+
+
+def test_replace_validates_again():
+    c = DobacConfig.paper_simulation()
+    assert c.replace(k1=5.0).k1 == 5.0 and c.k1 == 30.0
+    with pytest.raises(ConfigError):
+        c.replace(k1=-5.0)
+
+
+def test_config_is_frozen():
+    with pytest.raises(AttributeError):
+        DobacConfig().k1 = 3.0  # type: ignore[misc]
+
+
+@pytest.mark.parametrize("field", ["Q", "R", "K_V"])
+@pytest.mark.parametrize("controller", ["controller1", "controller2"])
+def test_wrong_length_per_joint_vectors_raise_when_built(field, controller):
+    study = dp.paper_simulation()
+    arm = study.arm()
+    config = study.controller.replace(**{field: (1.0, 2.0, 3.0)})  # nv = 2
+    with pytest.raises(ConfigError, match="one per joint") as info:
+        dp.make_controller(controller, arm, config, study.reference, 1.0)
+    assert info.value.field == field
+
+
+def test_single_entry_vectors_broadcast_when_built():
+    study = dp.paper_simulation()
+    config = study.controller.replace(Q=(7.0,), R=(0.2,))
+    ctl = dp.make_controller("controller1", study.arm(), config, study.reference, 1.0)
+    np.testing.assert_array_equal(ctl.critic.Q, [7.0, 7.0])
+    np.testing.assert_array_equal(ctl.critic.R, [0.2, 0.2])
+
+
+def test_paper_simulation_gains():
+    c = DobacConfig.paper_simulation()
+    assert (c.k1, c.k2, c.a, c.beta) == (30.0, 10.0, 20.0, 100.0)
+    assert (c.kc1, c.kc2, c.ka1, c.ka2, c.ka3, c.gamma) == (2.0, 0.1, 20.0, 1.0, 5.0, 0.1)
+    assert c.Q == (50.0, 200.0) and c.R == (0.1, 0.1)
+    assert c.actor_rbf.n_nodes == 10 and c.critic_rbf.n_nodes == 10
+    assert c == DobacConfig()  # the defaults are Sec. 4.1
+
+
+def test_paper_payload_gains():
+    c = DobacConfig.paper_payload()
+    assert (c.k1, c.k2, c.a, c.beta) == (150.0, 50.0, 10.0, 50.0)
+    assert (c.kc1, c.kc2, c.ka1, c.ka2, c.ka3, c.gamma) == (2.0, 0.5, 20.0, 2.0, 5.0, 0.1)
+    assert c.Q == (50.0,) and c.R == (1.0,)
+    assert c.dt == 5e-4  # Ts = 0.5 ms
+
+
+def test_paper_simulation_study():
+    s = dp.paper_simulation()
+    assert s.robot == "two_link_planar"
+    assert s.plant.friction.viscous == (5.3, 1.1)
+    assert s.plant.disturbance.amplitude == (3.0, 0.2) and s.plant.disturbance.omega == (1.0,)
+    assert s.reference.amplitude == (0.6, 0.8) and s.reference.omega == (3.14,)
+    assert s.window == 20.0
+    assert s.paper["Mz"]["controller1"] == [0.0009, 0.0058]
+    assert s.paper["Mz"]["controller2"] == [0.0021, 0.0103]
+
+
+@pytest.mark.parametrize("mp", [0.0, 0.5, 1.0])
+def test_paper_payload_study(mp):
+    s = dp.paper_payload(mp)
+    assert s.robot == "single_link"
+    masses = [p.mass for p in s.plant.payloads]
+    assert masses == ([mp] if mp > 0 else [])
+    assert all(p.frame == "tip" for p in s.plant.payloads)
+    amp = math.radians(10.0)
+    assert s.reference.amplitude == (amp,) and s.reference.bias == (amp,)
+    assert s.reference.phase == (-math.pi / 2,) and s.reference.omega == (3.14,)
+    assert s.paper["Mz_growth"]["controller1"] == {"0.5": 0.016, "1.0": 0.055}

@@ -1,0 +1,242 @@
+"""dobac_pin.controllers (with simulation): names, the control law, closed-loop runs, replay."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import dobac_pin as dp
+from dobac_pin.controllers import ALIASES, CONTROLLERS, canonical_name
+
+SHORT = 2.0  # [s]
+
+
+def run(name: str, duration: float = SHORT, study=None):
+    study = study or dp.paper_simulation()
+    arm = study.arm()
+    plant = dp.Plant(arm, study.plant)
+    ctl = dp.make_controller(name, arm, study.controller, study.reference, duration, plant=plant)
+    return ctl, dp.simulate(plant, ctl, study.reference, duration)
+
+
+# --- Names -------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "name, canonical",
+    [("controller1", "controller1"), ("dobac", "controller1"), ("controller2", "controller2"),
+     ("ac", "controller2"), ("pd", "pd"), ("oracle", "oracle")],
+)  # fmt: skip
+def test_names_and_aliases_resolve(name, canonical):
+    assert canonical_name(name) == canonical
+    study = dp.paper_simulation()
+    arm = study.arm()
+    ctl = dp.make_controller(name, arm, study.controller, study.reference, 1.0, plant=dp.Plant(arm))
+    assert ctl.name == canonical
+
+
+def test_aliases_table():
+    assert ALIASES == {"dobac": "controller1", "ac": "controller2"}
+    assert set(CONTROLLERS) == {"controller1", "controller2", "pd", "oracle"}
+
+
+@pytest.mark.parametrize("name", ["controller3", "DOBAC", "", "pid"])
+def test_unknown_name_raises(name):
+    study = dp.paper_simulation()
+    with pytest.raises(dp.ControllerNotFound) as info:
+        dp.make_controller(name, study.arm(), study.controller, study.reference, 1.0)
+    assert info.value.name == name
+    assert {"controller1", "controller2", "pd", "oracle", "dobac", "ac"} <= set(info.value.valid)
+    assert "controller1" in str(info.value)
+
+
+def test_oracle_needs_the_plant():
+    study = dp.paper_simulation()
+    with pytest.raises(ValueError, match="plant"):
+        dp.make_controller("oracle", study.arm(), study.controller, study.reference, 1.0)
+
+
+def test_controller2_has_no_observer():
+    study = dp.paper_simulation()
+    arm = study.arm()
+    c1 = dp.make_controller("controller1", arm, study.controller, study.reference, 1.0)
+    c2 = dp.make_controller("controller2", arm, study.controller, study.reference, 1.0)
+    assert c1.observer is not None and c1.observer.a == 20.0
+    assert c2.observer is None
+    assert c1.estimator.beta == c2.estimator.beta == 100.0
+    assert c1.actor.Wa.shape == (10, 2) and c1.critic.Wc.shape == (10,)
+
+
+# --- Closed-loop runs --------------------------------------------------------------------
+def test_oracle_tracks_the_paper_reference():
+    _, r = run("oracle")
+    assert np.abs(r.e).max() < 1e-4
+    np.testing.assert_allclose(r.lumped_hat, r.f_hat)  # the oracle's estimate is all f_hat
+
+
+@pytest.mark.parametrize("name", ["pd", "controller1", "controller2"])
+def test_runs_with_finite_outputs(name):
+    _, r = run(name)
+    assert r.n == int(round(SHORT / 5e-4)) and r.controller == name
+    assert r.q.shape == (r.n, 2) and r.tau.shape == (r.n, 2)
+    for field in ("q", "v", "tau", "e", "lumped_true", "lumped_hat", "value", "wa_norm", "wc_norm"):
+        assert np.all(np.isfinite(getattr(r, field))), field
+    assert np.abs(r.e).max() < 0.1  # it tracks, roughly: the reference swings 0.6-0.8 rad
+    if name == "pd":
+        np.testing.assert_array_equal(r.lumped_hat, 0.0)
+    else:
+        assert r.wa_norm[-1] > 0 and r.wc_norm[-1] > 0  # it learned something
+    if name != "controller1":
+        np.testing.assert_array_equal(r.xi_hat, 0.0)
+
+
+def test_controller1_beats_controller2_and_pd(paper_run_controller1):
+    _, r1 = paper_run_controller1
+    _, r2 = run("controller2")
+    _, rpd = run("pd")
+    late = r1.t >= 1.0
+    m1, m2, mpd = (np.abs(r.e[late]).max(axis=0) for r in (r1, r2, rpd))
+    assert np.all(m1 < m2) and np.all(m1 < mpd)
+
+
+def test_controller1_estimate_follows_the_truth(paper_run_controller1):
+    """After the observer's transient, f_hat + xi_hat tracks f + d (DOBAC.md Figs. 4-5)."""
+    _, r = paper_run_controller1
+    rel = dp.estimate_rel_rms(r, 1.0)
+    assert np.all(rel < 0.2)
+
+
+@pytest.mark.parametrize("name", ["controller1", "controller2"])
+def test_runs_on_the_single_link_rig(name):
+    _, r = run(name, duration=1.0, study=dp.paper_payload(0.5))
+    assert np.all(np.isfinite(r.tau)) and r.tau.shape == (r.n, 1)
+    assert np.abs(r.e).max() < 0.01
+
+
+# --- Controller 1's law, by hand ---------------------------------------------------------
+def test_controller1_tick_by_hand(paper_model, rng):
+    """u = M(q)(yr'' - k1 z1' - k2 z2 - f_hat - xi_hat), and Eqs. (7), (16), (20), (22)."""
+    study = dp.paper_simulation()
+    c = study.controller
+    ctl = dp.make_controller("controller1", study.arm(), c, study.reference, 5.0)
+    ctl.reset(0.0, np.zeros(2), np.zeros(2))
+    # give every internal state a non-trivial value
+    ctl.actor.Wa = rng.normal(size=(10, 2))
+    ctl.critic.Wc = rng.normal(size=10)
+    ctl.observer.h = rng.normal(size=2)
+    ctl.estimator.x2_hat = rng.normal(size=2)
+    Wa, Wc = ctl.actor.Wa.copy(), ctl.critic.Wc.copy()
+    h, x2_hat = ctl.observer.h.copy(), ctl.estimator.x2_hat.copy()
+
+    t, q, v = 1.3, np.array([0.45, -0.3]), np.array([0.8, -1.1])
+    A, w = np.array([0.6, 0.8]), 3.14
+    e, de, dde = 1 - np.exp(-t), np.exp(-t), -np.exp(-t)
+    sn, cs = np.sin(w * t), np.cos(w * t)
+    yr = A * sn * e
+    yr_d = A * w * cs * e + A * sn * de
+    yr_dd = -A * w * w * sn * e + 2 * A * w * cs * de + A * sn * dde
+
+    z1 = q - yr
+    z1_d = v - yr_d
+    z2 = z1_d + c.k1 * z1
+    rbf_a = ctl.actor.rbf
+    xa = np.concatenate((q, v))
+    d_a = (xa - rbf_a.offset) / rbf_a.scale - rbf_a.centers
+    phi_a = np.exp(-np.sum(d_a**2, axis=1) / c.actor_rbf.width**2)
+    f_hat = Wa.T @ phi_a
+    xi_hat = h + c.a * v
+    gu = yr_dd - c.k1 * z1_d - c.k2 * z2 - f_hat - xi_hat
+    u_expected = paper_model.M(q) @ gu
+
+    u = ctl.compute(t, q, v, study.reference.sample(t))
+    np.testing.assert_allclose(u, u_expected, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(ctl.f_hat, f_hat, rtol=1e-12)
+    np.testing.assert_allclose(ctl.xi_hat, xi_hat, rtol=1e-12)
+
+    # the learning and estimation steps of the same tick (explicit Euler over dt)
+    dt = c.dt
+    centers_c = ctl.critic.rbf.centers
+    d_c = z1 / c.critic_scale - centers_c
+    phi_c = np.exp(-np.sum(d_c**2, axis=1) / c.critic_rbf.width**2)
+    dphi_c = -2 / c.critic_rbf.width**2 * phi_c[:, None] * d_c / c.critic_scale
+    V = Wc @ phi_c
+    K = dphi_c @ z1_d - c.gamma * phi_c
+    r = z1 @ (np.array(c.Q) * z1) + u @ (np.array(c.R) * u)
+    e_c = r + Wc @ K
+    x2_tilde = x2_hat - v
+    K_V = np.full(2, c.K_V[0])
+    assert ctl.value == pytest.approx(V, rel=1e-12)
+    np.testing.assert_allclose(ctl.critic.Wc, Wc + dt * (-c.kc1 * e_c * K - c.kc2 * Wc), rtol=1e-10)
+    Wa_dot = (
+        -c.ka1 * np.outer(phi_a, K_V * V + f_hat) - c.ka2 * Wa - c.ka3 * np.outer(phi_a, x2_tilde)
+    )
+    np.testing.assert_allclose(ctl.actor.Wa, Wa + dt * Wa_dot, rtol=1e-10)
+    h_dot = -c.a * (h + c.a * v) - c.a * (f_hat + gu)
+    np.testing.assert_allclose(ctl.observer.h, h + dt * h_dot, rtol=1e-10)
+    x2_dot = gu + f_hat + xi_hat - c.beta * x2_tilde
+    np.testing.assert_allclose(ctl.estimator.x2_hat, x2_hat + dt * x2_dot, rtol=1e-10)
+
+
+def test_reset_clears_learned_state(rng):
+    study = dp.paper_simulation()
+    ctl = dp.make_controller("controller1", study.arm(), study.controller, study.reference, 1.0)
+    ctl.actor.Wa = rng.normal(size=(10, 2))
+    ctl.critic.Wc = rng.normal(size=10)
+    v0 = np.array([0.1, -0.2])
+    ctl.reset(0.0, np.zeros(2), v0)
+    assert ctl.weight_norms() == (0.0, 0.0)
+    np.testing.assert_allclose(ctl.observer.estimate(v0), 0.0, atol=1e-15)
+    np.testing.assert_array_equal(ctl.estimator.error(v0), 0.0)
+
+
+# --- Replay on the paper's analytic model ------------------------------------------------
+def test_replay_on_the_analytic_model(paper_run_controller1, paper_model):
+    """The logged torques, held over each period, drive the paper's printed model
+    (M, C of Sec. 4, F = diag(5.3, 1.1) v, tau_d = [3 sin t, 0.2 sin t]) through the
+    logged angles: the plant is that model and nothing else."""
+    study, r = paper_run_controller1
+    dt = study.controller.dt
+    assert r.dt == dt
+    f = paper_model.acceleration
+    q, v = r.q[0].copy(), r.v[0].copy()
+    q_replay = np.empty_like(r.q)
+    for k in range(r.n):
+        q_replay[k] = q
+        t, tau = r.t[k], r.tau[k]
+        a1 = f(t, q, v, tau)
+        q2, v2 = q + 0.5 * dt * v, v + 0.5 * dt * a1
+        a2 = f(t + 0.5 * dt, q2, v2, tau)
+        q3, v3 = q + 0.5 * dt * v2, v + 0.5 * dt * a2
+        a3 = f(t + 0.5 * dt, q3, v3, tau)
+        q4, v4 = q + dt * v3, v + dt * a3
+        a4 = f(t + dt, q4, v4, tau)
+        q = q + dt / 6 * (v + 2 * v2 + 2 * v3 + v4)
+        v = v + dt / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+    np.testing.assert_allclose(q_replay, r.q, rtol=0, atol=1e-8)
+    # and the logged ground truth is v' - M^-1 tau of that model
+    k = r.n // 2
+    a_true = f(r.t[k], r.q[k], r.v[k], r.tau[k])
+    lumped = a_true - np.linalg.solve(paper_model.M(r.q[k]), r.tau[k])
+    np.testing.assert_allclose(r.lumped_true[k], lumped, rtol=1e-9, atol=1e-9)
+
+
+def test_simulate_rejects_bad_durations():
+    study = dp.paper_simulation()
+    arm = study.arm()
+    ctl = dp.make_controller("pd", arm, study.controller, study.reference, 1.0)
+    for duration in (0.0, -1.0, np.nan, 1e-4):
+        with pytest.raises(dp.ConfigError, match="duration"):
+            dp.simulate(dp.Plant(arm, study.plant), ctl, study.reference, duration)
+
+
+def test_simulate_stops_beyond_max_velocity():
+    """A velocity beyond the bound stops the run; the error carries the trajectory so far."""
+    study = dp.paper_simulation()
+    arm = study.arm()
+    ctl = dp.make_controller("pd", arm, study.controller, study.reference, 1.0)
+    with pytest.raises(dp.DivergenceError) as info:
+        dp.simulate(dp.Plant(arm, study.plant), ctl, study.reference, 1.0, v0=np.array([5.0, 0.0]),
+                    max_velocity=2.0)  # fmt: skip
+    err = info.value
+    assert err.quantity == "velocity" and err.joint in ("joint1", "joint2")
+    assert err.result is not None and 0 < err.result.n < 2000
+    assert err.time == pytest.approx(err.result.n * 5e-4)
+    np.testing.assert_array_equal(err.result.v[0], [5.0, 0.0])

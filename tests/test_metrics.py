@@ -1,0 +1,151 @@
+"""dobac_pin.metrics and dobac_pin.result: indices on hand-made runs, lossless save/load."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dobac_pin import ConfigError, DobacError, SimulationResult, summary, tracking_indices
+from dobac_pin.metrics import estimate_rel_rms, saturated_fraction, torque_max, window_mask
+from dobac_pin.result import ARRAYS
+
+DT = 1e-3  # [s]
+
+
+def make_result(n: int, nv: int = 2, rng=None, **arrays) -> SimulationResult:
+    """A result of n ticks with every array zero (or random) unless given."""
+    rng = rng or np.random.default_rng(0)
+    shapes = {
+        "t": (n,), "value": (n,), "wa_norm": (n,), "wc_norm": (n,), "saturated": (n,),
+        "q": (n, nv), "q_ref": (n, nv),
+    }  # fmt: skip
+    kw = {}
+    for name in ARRAYS:
+        shape = shapes.get(name, (n, nv))
+        kw[name] = rng.normal(size=shape)
+    kw["t"] = np.arange(n) * DT
+    kw["saturated"] = rng.uniform(size=n) < 0.3
+    kw.update(arrays)
+    return SimulationResult(
+        **kw, controller="controller1", robot="two_link_planar", dt=DT,
+        joint_names=("joint1", "joint2")[:nv],
+        meta={"duration": n * DT, "nested": {"list": [1, 2.5, "x"], "flag": True}},
+    )  # fmt: skip
+
+
+@pytest.fixture
+def sine_run():
+    """4 s run; the last 2 s hold e = A sin(2 pi f t) (4 full periods), before them junk."""
+    n = 4000
+    t = np.arange(n) * DT
+    A = np.array([0.002, 0.01])  # [rad]
+    e = A * np.sin(2 * np.pi * 2.0 * t)[:, None]
+    e[t < 2.0] = 5.0  # must be outside the window
+    return make_result(n, e=e), A
+
+
+def test_window_mask_takes_the_last_seconds(sine_run):
+    result, _ = sine_run
+    assert result.duration == pytest.approx(4.0)
+    mask = window_mask(result, 2.0)
+    assert mask.sum() == 2000
+    assert result.t[mask][0] == pytest.approx(2.0)
+    assert window_mask(result, result.duration).all()
+
+
+def test_tracking_indices_of_a_sine(sine_run):
+    result, A = sine_run
+    idx = tracking_indices(result, 2.0)
+    np.testing.assert_allclose(idx["Mz"], A, rtol=1e-12)
+    np.testing.assert_allclose(idx["mu"], 2 * A / math.pi, rtol=1e-4)
+    np.testing.assert_allclose(idx["sigma"], A * math.sqrt(0.5 - 4 / math.pi**2), rtol=1e-4)
+
+
+def test_tracking_indices_see_the_junk_when_the_window_covers_it(sine_run):
+    result, _ = sine_run
+    np.testing.assert_array_equal(tracking_indices(result, 3.0)["Mz"], [5.0, 5.0])
+
+
+@pytest.mark.parametrize("window", [4.5, 100.0, 0.0, -1.0, np.nan, np.inf])
+def test_invalid_window_raises(sine_run, window):
+    result, _ = sine_run
+    with pytest.raises(ConfigError, match="window"):
+        tracking_indices(result, window)
+
+
+def test_estimate_rel_rms():
+    n = 2000
+    t = np.arange(n) * DT
+    truth = np.stack((3.0 * np.sin(2 * np.pi * t), 0.5 * np.sin(2 * np.pi * t)), axis=1)
+    exact = make_result(n, lumped_true=truth, lumped_hat=truth)
+    np.testing.assert_array_equal(estimate_rel_rms(exact, 1.0), 0.0)
+    scaled = make_result(n, lumped_true=truth, lumped_hat=1.1 * truth)
+    np.testing.assert_allclose(estimate_rel_rms(scaled, 1.0), [0.1, 0.1], rtol=1e-12)
+    offset = make_result(n, lumped_true=truth, lumped_hat=truth + np.array([0.3, 0.05]))
+    # RMS of a sine of amplitude A over full periods is A / sqrt(2)
+    expected = np.array([0.3 / (3.0 / math.sqrt(2)), 0.05 / (0.5 / math.sqrt(2))])
+    np.testing.assert_allclose(estimate_rel_rms(offset, 1.0), expected, rtol=1e-9)
+
+
+def test_torque_max_and_saturated_fraction():
+    tau = np.array([[1.0, -7.0], [-3.0, 2.0], [0.5, 0.0], [2.0, 1.0]])
+    sat = np.array([True, False, False, True])
+    result = make_result(4, tau=tau, saturated=sat)
+    np.testing.assert_array_equal(torque_max(result), [3.0, 7.0])
+    assert saturated_fraction(result) == 0.5
+
+
+def test_summary_record(sine_run):
+    result, A = sine_run
+    rec = summary(result, 2.0)
+    assert rec["controller"] == "controller1"
+    np.testing.assert_allclose(rec["Mz"], A)
+    assert set(rec) >= {"Mz", "mu", "sigma", "tau_max", "estimate_rel_rms", "saturated_fraction"}
+    assert all(isinstance(rec[k], list) for k in ("Mz", "mu", "sigma", "tau_max"))
+
+
+def assert_results_equal(a: SimulationResult, b: SimulationResult) -> None:
+    for name in ARRAYS:
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.dtype == y.dtype, name
+        assert np.array_equal(x, y), name
+    for name in ("controller", "robot", "dt", "joint_names"):
+        assert getattr(a, name) == getattr(b, name), name
+    assert a.meta == b.meta
+
+
+def test_save_load_roundtrip_is_lossless(tmp_path):
+    original = make_result(257, rng=np.random.default_rng(1))
+    path = original.save(tmp_path / "sub" / "run.npz")
+    assert path.is_file()
+    assert_results_equal(original, SimulationResult.load(path))
+    assert not list(path.parent.glob("*.tmp"))  # the atomic write left no temporary file
+
+
+def test_save_load_roundtrip_of_a_real_run(tmp_path, paper_run_controller1):
+    _, result = paper_run_controller1
+    loaded = SimulationResult.load(result.save(tmp_path / "c1.npz"))
+    assert_results_equal(result, loaded)
+    assert loaded.duration == result.duration
+
+
+def test_truncated(sine_run):
+    result, _ = sine_run
+    head = result.truncated(10)
+    assert head.n == 10 and head.controller == result.controller
+    np.testing.assert_array_equal(head.e, result.e[:10])
+
+
+def test_load_errors(tmp_path):
+    with pytest.raises(DobacError, match="no result file"):
+        SimulationResult.load(tmp_path / "missing.npz")
+    junk = tmp_path / "junk.npz"
+    np.savez(junk, something=np.zeros(3))
+    with pytest.raises(DobacError, match="not a dobac_pin result"):
+        SimulationResult.load(junk)
+    text = tmp_path / "text.npz"
+    text.write_text("hello")
+    with pytest.raises(DobacError):
+        SimulationResult.load(text)
