@@ -46,8 +46,17 @@ def _joint_axes(nv: int, title: str, width: float = 8.0):
     return fig, axes[:, 0]
 
 
+def _legend(fig, ax, ncol: int = 4) -> None:
+    """One legend for the figure, in a row under the title, clear of the curves."""
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=min(ncol, len(labels)),
+               bbox_to_anchor=(0.5, 0.955))  # fmt: skip
+    fig._dobac_legend = True
+
+
 def _save(fig, path: str | Path) -> Path:
-    fig.tight_layout()
+    top = 0.90 if getattr(fig, "_dobac_legend", False) else 0.97
+    fig.tight_layout(rect=(0, 0, 1, top))
     out = write_atomic(path, lambda f: fig.savefig(f, format="png"))
     plt.close(fig)
     return out
@@ -68,7 +77,7 @@ def plot_tracking(result: SimulationResult, path: str | Path, title: str = "") -
             ax.plot(result.t, result.s_ref[:, j] + result.e[:, j],
                     color=_color(result.controller, 0), lw=1.0, label="q")  # fmt: skip
             ax.set_ylabel(f"{_joint_name(result, j)} [rad]")
-        axes[0].legend(loc="upper right", ncol=2)
+        _legend(fig, axes[0])
         axes[-1].set_xlabel("time [s]")
         return _save(fig, path)
 
@@ -100,7 +109,7 @@ def plot_errors(
             axes[0, 1].set_title(f"last {window:g} s", fontsize=9)
         for ax in axes[-1]:
             ax.set_xlabel("time [s]")
-        axes[0, 0].legend(loc="upper right")
+        _legend(fig, axes[0, 0])
         return _save(fig, path)
 
 
@@ -129,7 +138,7 @@ def plot_estimates(
                 ax.plot(r.t[m], r.lumped_hat[m, j], color=color, lw=0.9, ls="--",
                         label=f"estimate, {_label(label)}")  # fmt: skip
             ax.set_ylabel(f"{_joint_name(first, j)} [rad/s²]")
-        axes[0].legend(loc="upper right", ncol=2 if truth_per_run else 1)
+        _legend(fig, axes[0], ncol=3 if truth_per_run else 4)
         axes[-1].set_xlabel("time [s]")
         return _save(fig, path)
 
@@ -144,7 +153,7 @@ def plot_inputs(results: Mapping[str, SimulationResult], path: str | Path,
             for i, (label, r) in enumerate(results.items()):
                 ax.plot(r.t, r.tau[:, j], color=_color(label, i), lw=0.8, label=_label(label))
             ax.set_ylabel(f"τ, {_joint_name(first, j)} [N m]")
-        axes[0].legend(loc="upper right")
+        _legend(fig, axes[0])
         axes[-1].set_xlabel("time [s]")
         return _save(fig, path)
 
@@ -164,7 +173,7 @@ def plot_learning(results: Mapping[str, SimulationResult], path: str | Path,
         axes[1].set_ylabel("‖Wc‖ [-]")
         axes[2].set_ylabel("V̂ [-]")
         axes[2].set_xlabel("time [s]")
-        axes[0].legend(loc="lower right")
+        _legend(fig, axes[0])
         return _save(fig, path)
 
 
@@ -185,5 +194,5 @@ def plot_index_vs_payload(
         ax.set_xticks(x, [f"{p:g}" for p in payloads])
         ax.set_xlabel("payload mp [kg]")
         ax.set_ylabel("Mz [rad]")
-        ax.legend()
+        _legend(fig, ax)
         return _save(fig, path)

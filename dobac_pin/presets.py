@@ -56,14 +56,16 @@ def paper_simulation() -> Study:
 
 
 # The single-link rig's unknown effects (Sec. 4.2), which the paper does not quantify.
-# Our choices, for a DC servo joint of this size (Kollmorgen DH063A class, about 1-3 N m
-# continuous), each a few percent to tens of percent of the ~3.5 N m the motion needs:
-#  - viscous friction 0.2 N m s/rad: at the reference's peak rate (~0.55 rad/s) about
-#    0.1 N m, the order of a geared servo's damping;
-#  - Coulomb friction 0.3 N m, smoothed over 0.01 rad/s: a bearing-and-brush breakaway
-#    of ~10 % of the gravity torque;
+# Our choices, for a servo joint of this size (Jr = 0.3 kg m^2 is far above a motor
+# rotor's own inertia, so the joint carries a heavy hub or gear stage; the URDF's effort
+# limit is 30 N m, the motion itself needs about 2.6 N m at no load):
+#  - viscous friction 0.3 N m s/rad: ~0.16 N m at the reference's peak rate (0.55 rad/s);
+#  - Coulomb friction 0.8 N m (2.7 % of the effort limit, ~30 % of the no-load torque:
+#    bearings, seals and gear mesh of a geared or hub-loaded joint), smoothed by tanh over
+#    0.01 rad/s so the plant stays smooth for RK4;
 #  - disturbance 0.2 sin(2 t) + 0.05 N m: a small periodic load (cable drag, cogging).
-SINGLE_LINK_FRICTION = Friction(viscous=(0.3,), coulomb=(0.5,), smoothing=0.01)
+# How much the payload hurts Controller 1 depends on how large these are: see README.
+SINGLE_LINK_FRICTION = Friction(viscous=(0.3,), coulomb=(0.8,), smoothing=0.01)
 SINGLE_LINK_DISTURBANCE = SinusoidalDisturbance(amplitude=(0.2,), omega=(2.0,), offset=(0.05,))
 
 

@@ -1,0 +1,58 @@
+"""Every scenario script, run end to end at a short duration."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import dobac_pin as dp
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(name, SCENARIOS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_paper_simulation_end_to_end(tmp_path, capsys):
+    assert load("paper_simulation").main(["--out", str(tmp_path), "--duration", "2", "--no-show", "--quiet"]) == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["scenario"] == "paper_simulation"
+    assert metrics["window_s"] == 1.0
+    assert set(metrics["runs"]) == {"controller1", "controller2", "pd", "oracle"}
+    for name, run in metrics["runs"].items():
+        assert run["controller"] == name
+        for key in ("Mz", "mu", "sigma", "tau_max", "estimate_rel_rms"):
+            assert len(run[key]) == 2 and all(np.isfinite(run[key]))
+        result = dp.SimulationResult.load(tmp_path / run["file"])
+        np.testing.assert_allclose(dp.tracking_indices(result, 1.0)["Mz"], run["Mz"])
+        for array in ("t", "q", "v", "tau", "q_ref", "lumped_true", "lumped_hat"):
+            assert getattr(result, array).shape[0] == 4000
+    assert metrics["paper"]["Mz"]["controller1"] == [0.0009, 0.0058]
+    for png in ("tracking", "errors", "estimate", "inputs", "learning"):
+        assert (tmp_path / f"{png}.png").stat().st_size > 10_000
+    out = capsys.readouterr().out
+    assert "controller1" in out and "0.0058" in out
+
+
+def test_paper_payload_end_to_end(tmp_path, capsys):
+    assert load("paper_payload").main(["--out", str(tmp_path), "--duration", "1", "--no-show", "--quiet"]) == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["scenario"] == "paper_payload"
+    runs = metrics["runs"]
+    assert len(runs) == 12
+    assert {r["payload_kg"] for r in runs.values()} == {0.0, 0.5, 1.0}
+    assert {r["controller"] for r in runs.values()} == {"controller1", "controller2", "pd", "oracle"}
+    for run in runs.values():
+        result = dp.SimulationResult.load(tmp_path / run["file"])
+        # The control period really is 0.5 ms in the saved trajectory.
+        np.testing.assert_allclose(np.diff(result.t), 5e-4, rtol=0, atol=1e-12)
+        assert result.dt == 5e-4
+    for png in ("errors_mp0", "errors_mp0.5", "errors_mp1", "estimate", "mz_vs_payload"):
+        assert (tmp_path / f"{png}.png").is_file()
+    assert "Mz growth" in capsys.readouterr().out
