@@ -49,8 +49,9 @@ class Arm:
 
     def __post_init__(self) -> None:
         model = self.model
-        if any(model.joints[j].shortname() in FLOATING_JOINTS for j in range(1, model.njoints)):
-            raise FloatingBaseError(self.name)
+        for jid in range(1, model.njoints):
+            if model.joints[jid].shortname() in FLOATING_JOINTS:
+                raise FloatingBaseError(self.name, model.names[jid])
         if model.nv == 0:
             raise ModelError(f"{self.name} has no moving joint")
         self.data = model.createData()

@@ -27,11 +27,13 @@ class ModelError(DobacError):
 class FloatingBaseError(ModelError):
     """The model has a free-flyer (floating) root joint; the controller needs a fixed base."""
 
-    def __init__(self, name: str) -> None:
+    def __init__(self, name: str, joint: str = "root_joint") -> None:
         self.name = name
+        self.joint = joint
         super().__init__(
-            f"{name} has a floating base; load it with a fixed base "
-            "(build without a root joint) or lock the base joint, then retry"
+            f"{name} has a floating base (joint {joint!r}): fix it in place by locking that "
+            f"joint (lock=[{joint!r}], or --lock {joint}), or load a URDF without a floating "
+            "root joint"
         )
 
 
