@@ -27,7 +27,7 @@ from .exceptions import (
 from .metrics import estimate_rel_rms, summary, tracking_indices
 from .plant import Friction, Payload, Plant, PlantConfig, SinusoidalDisturbance
 from .presets import Study, paper_payload, paper_simulation
-from . import report
+from . import progress, report
 from .reference import RampedSine, ReferenceSample
 from .result import SimulationResult
 from .simulation import simulate

@@ -110,8 +110,13 @@ class DobacConfig:
     # loop; 1e-3 keeps the critic's pull a small fraction of the lumped term.
     K_V: Vector = (1e-3,)
     # Item 1: actor RBFs on xa = [q; v], normalised by the reference's range (offset =
-    # midpoint, scale = half-range of each joint's angle and rate, plus a margin).
-    actor_rbf: RbfConfig = field(default_factory=lambda: RbfConfig(10, 1.0, "diagonal"))
+    # midpoint, scale = half-range of each joint's angle and rate, plus a margin). Centres
+    # uniformly random (seeded) in the normalised box: with the paper's 10 nodes on a 2m-
+    # dimensional input, the usual diagonal layout depends on the state only through
+    # |x|^2 and sum(x) and cannot represent f + d (a least-squares fit leaves 90 % / 58 %
+    # of it on the 2-DOF arm); the random layout leaves 35 % / 3 %
+    # (scenarios/controller2_sensitivity.py).
+    actor_rbf: RbfConfig = field(default_factory=lambda: RbfConfig(10, 1.0, "random", seed=0))
     # Critic RBFs on xc = z1, normalised by critic_scale [rad].
     critic_rbf: RbfConfig = field(default_factory=lambda: RbfConfig(10, 1.0, "diagonal"))
     critic_scale: float = 0.05  # [rad]: the error range the critic resolves
@@ -121,6 +126,10 @@ class DobacConfig:
     # Floors on the actor normalisation scale, for joints the reference barely moves.
     min_angle_scale: float = 0.1  # [rad]
     min_rate_scale: float = 0.5  # [rad/s]
+    # Not in the paper: the controller clips its torque at its own URDF's effort limits
+    # and feeds the clipped torque (g u_sat) to the observer and the estimator, so that a
+    # saturated actuator does not wind their states up (anti-windup).
+    torque_limits: bool = True
 
     def __post_init__(self) -> None:
         for name in ("k1", "k2", "a", "beta", "gamma", "dt", "critic_scale"):

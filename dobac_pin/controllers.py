@@ -57,6 +57,11 @@ class TrackingController:
         self.f_hat = self._zero
         self.xi_hat = self._zero
         self.value = 0.0
+        effort = np.asarray(arm.model.effortLimit, dtype=float)
+        limited = (effort > 0) & (effort < 1e6) if config.torque_limits else np.zeros(arm.nv, bool)
+        self.effort_limit = np.where(limited, effort, np.inf)
+        self.limited = bool(limited.any())
+        self.u_demand = self._zero  # the unclipped command of the last tick
 
     def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         self.f_hat = self.xi_hat = self._zero
@@ -80,10 +85,15 @@ class TrackingController:
         """yr'' - k1 z1' - k2 z2: the acceleration the law asks for before compensation."""
         return ref.s_ddot - self.config.k1 * z1_dot - self.config.k2 * z2
 
+    def saturate(self, u: np.ndarray) -> np.ndarray:
+        """u clipped at the nominal model's effort limits (if the config asks)."""
+        self.u_demand = u
+        return np.clip(u, -self.effort_limit, self.effort_limit) if self.limited else u
+
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: ReferenceSample) -> np.ndarray:
         """The torque to hold over [t, t + dt]; advances the internal states by dt."""
         _, z1_dot, z2 = self.errors(q, v, ref)
-        return self.arm.mass_matrix(q) @ self.feedback(ref, z1_dot, z2)
+        return self.saturate(self.arm.mass_matrix(q) @ self.feedback(ref, z1_dot, z2))
 
 
 class PdController(TrackingController):
@@ -114,7 +124,7 @@ class OracleController(TrackingController):
     def compute(self, t, q, v, ref):
         _, z1_dot, z2 = self.errors(q, v, ref)
         w = self.feedback(ref, z1_dot, z2)
-        u = self.inverse_dynamics(t, q, v, w)
+        u = self.saturate(self.inverse_dynamics(t, q, v, w))
         self.f_hat = w - self.arm.minverse(q) @ u
         return u
 
@@ -167,7 +177,10 @@ class DobacController(TrackingController):
         self.f_hat = self.actor.output(phi_a)  # Eq. (17)
         self.xi_hat = self.observer.estimate(v) if self.observer is not None else self._zero
         gu = self.feedback(ref, z1_dot, z2) - self.f_hat - self.xi_hat  # g u, Eq. (8)
-        u = self.arm.mass_matrix(q) @ gu
+        u_demand = self.arm.mass_matrix(q) @ gu
+        u = self.saturate(u_demand)
+        if u is not u_demand and np.any(u != u_demand):  # anti-windup: what is applied
+            gu = gu + self.arm.minverse(q) @ (u - u_demand)
         # Learning and estimation, all from the values at this tick (explicit Euler).
         self.value, K = self.critic.evaluate(z1, z1_dot)  # Eqs. (12)-(15)
         x2_tilde = self.estimator.error(v)

@@ -99,13 +99,16 @@ def check_reference_limits(arm: Arm, reference: Reference, duration: float) -> l
     return out
 
 
-def torque_scale(arm: Arm) -> np.ndarray:
-    """Per joint: the URDF effort limit, or (none given) |G(q_home)| + M_jj * 10 rad/s^2."""
-    effort = np.asarray(arm.model.effortLimit, dtype=float)
+def torque_scale(arm: Arm, acceleration: float = 10.0) -> np.ndarray:
+    """Per joint, the torque a motion needs: |G(q_home)| + M_jj(q_home) * acceleration.
+
+    acceleration [rad/s^2] is of the order the default reference asks (0.3 rad at
+    3.14 rad/s gives 3 rad/s^2; 10 leaves room). Effort limits are not used: they say what
+    the motor can give, not what the arm needs, and on small joints (fingers) they are
+    orders of magnitude above it.
+    """
     g = np.abs(pin.computeGeneralizedGravity(arm.model, arm.data, arm.q_home))
-    fallback = g + 10.0 * np.diag(arm.mass_matrix(arm.q_home))
-    ok = np.isfinite(effort) & (effort > 0) & (effort < 1e6)
-    return np.where(ok, effort, fallback)
+    return g + acceleration * np.diag(arm.mass_matrix(arm.q_home))
 
 
 def controller_for_arm(arm: Arm, r_scale: float = 1.0, **changes) -> DobacConfig:
@@ -117,19 +120,22 @@ def controller_for_arm(arm: Arm, r_scale: float = 1.0, **changes) -> DobacConfig
 
 
 def plant_for_arm(
-    arm: Arm, viscous: float = 0.01, coulomb: float = 0.01, disturbance: float = 0.02,
+    arm: Arm, damping: float = 2.0, coulomb: float = 0.05, disturbance: float = 0.05,
     **changes,
 ) -> PlantConfig:  # fmt: skip
-    """Friction and disturbance as fractions of each joint's torque scale.
+    """Friction and disturbance sized from the arm's own inertia and gravity.
 
-    viscous [1/(rad/s)]: F_v = viscous * scale * v; coulomb: F_c = coulomb * scale;
-    disturbance: tau_d = disturbance * scale * sin(t + 0.7 j) (a slow load that differs
-    per joint).
+    viscous_j = damping * M_jj(q_home) [N m s/rad]: a damping rate of ``damping`` [1/s],
+    the order of the paper's arm (fd / M_jj = 1.5 and 5.6 /s), which keeps the plant's
+    time constants far above the control period on any arm; Coulomb friction and the
+    disturbance amplitude are fractions of the torque scale (:func:`torque_scale`);
+    tau_d = disturbance * scale * sin(t + 0.7 j), a slow load that differs per joint.
     """
     scale = torque_scale(arm)
+    m_diag = np.diag(arm.mass_matrix(arm.q_home))
     phases = 0.7 * np.arange(arm.nv)
     return PlantConfig(
-        friction=Friction(viscous=tuple(viscous * scale), coulomb=tuple(coulomb * scale)),
+        friction=Friction(viscous=tuple(damping * m_diag), coulomb=tuple(coulomb * scale)),
         disturbance=SinusoidalDisturbance(
             amplitude=tuple(disturbance * scale), omega=(1.0,), phase=tuple(phases)
         ),

@@ -136,7 +136,9 @@ class Plant:
                 np.array(broadcast(getattr(dist, k), nv, k))
                 for k in ("amplitude", "omega", "phase", "offset")
             )
-        self.effort_limit = np.asarray(self.model.effortLimit, dtype=float).copy()
+        # Effort limits as the URDF gives them; a missing (0) or absurd one means no limit.
+        effort = np.asarray(self.model.effortLimit, dtype=float).copy()
+        self.effort_limit = np.where((effort > 0) & (effort < 1e6), effort, np.inf)
         self.saturate = self.config.torque_limits
         self._zero = np.zeros(nv)
 

@@ -76,7 +76,8 @@ def simulate(
         q_next, v_next, a = plant.step(t, q, v, applied, dt)
 
         log["q"][k], log["v"][k], log["tau"][k] = q, v, applied
-        log["saturated"][k] = applied is not tau and bool(np.any(applied != tau))
+        demand = controller.u_demand
+        log["saturated"][k] = bool(np.any(applied != demand)) if demand.shape == applied.shape else False
         q_ref = arm.configuration(ref.s)
         log["q_ref"][k], log["s_ref"][k] = q_ref, ref.s
         log["v_ref"][k], log["a_ref"][k] = ref.s_dot, ref.s_ddot

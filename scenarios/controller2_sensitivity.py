@@ -32,10 +32,18 @@ lumped_hat) / ((s + k1)(s + k2)), so Mz scales with the residual: the paper's Co
 (0.0021, 0.0103) needs alpha ~ 0.7, while its Controller 1 (0.0009, 0.0058) is what the
 observer (residual |s / (s + a)| = 0.155 at 3.14 rad/s) gives almost alone.
 
+A second, independent limit is representational: the "LS ceiling" column is the RMS share
+of the true f + d that no weights on that actor layer could remove (least-squares fit of
+the logged f + d of the pd run on phi_a). With the diagonal layout (centres t (1,1,1,1))
+every node is a function of |s|^2 and of the sum of the normalised inputs only, so even a
+perfect learner leaves ~90 % (joint 1) and ~58 % (joint 2) of f + d; a random layout can
+represent ~65 % and ~97 %. The time-varying d(t) (1 rad/s, against the 3.14 rad/s motion)
+is not a function of [q; v] at all.
+
 The script prints, per reading, Mz of Controllers 1 and 2, the C2/C1 ratio, the measured
-actor share alpha (least-squares coefficient of f_hat on the true f + d over the window)
-and the relative RMS error of Controller 2's estimate, and writes everything to
-``DIR/sensitivity.json``.
+actor share (least-squares coefficient of f_hat on the true f + d over the window), the
+relative RMS error of Controller 2's estimate, the LS ceiling and whether Controller 1
+stays within 35 % of the paper, and writes everything to ``DIR/sensitivity.json``.
 
 Usage::
 
@@ -173,12 +181,16 @@ def grid(quick: bool) -> list[Reading]:
                 kind="diagnostic", note="alpha = 5/25 = 0.2"),  # fmt: skip
         Reading("DIAG ka1=0, ka3*beta", changes={"ka1": 0.0, "ka3": 500.0},
                 kind="diagnostic", note="what a strong actor would give"),  # fmt: skip
+        Reading("DIAG ka1=0, ka3*beta, random layout", changes={"ka1": 0.0, "ka3": 500.0},
+                actor={"layout": "random", "seed": 0}, kind="diagnostic",
+                note="a strong actor on a layout that can represent f + d"),  # fmt: skip
     ]
     if quick:
         keep = {
             "default", "actor random layout", "actor b=0.3", "actor b=5", "actor raw inputs",
-            "critic_scale 0.2", "K_V=0", "K_V=1e-1", "K_V=-1e-2",
-            "per-joint critic Wc(10,2)", "DIAG ka1=0, ka3*beta",
+            "actor raw inputs b=3", "critic_scale 0.2", "K_V=0", "K_V=1e-2", "K_V=1e-1",
+            "K_V=-1e-2", "per-joint critic Wc(10,2)", "per-joint critic, K_V=-1e-2",
+            "DIAG ka1=0, ka3*beta", "DIAG ka1=0, ka3*beta, random layout",
         }
         rows = [r for r in rows if r.name in keep]
     return rows
@@ -205,13 +217,15 @@ def build(name, arm, cfg, reading, study, duration, plant):
     return cls(arm, cfg, offset, scale, observer=observer)
 
 
-def measure(plant, controller, study, duration, window) -> dict:
+def measure(plant, controller, study, duration, window, keep=None) -> dict:
     t0 = time.process_time()
     try:
         r = dp.simulate(plant, controller, study.reference, duration)
     except dp.DivergenceError as err:
         return {"diverged": True, "time": err.time, "message": str(err),
                 "cpu_s": time.process_time() - t0}  # fmt: skip
+    if keep is not None:
+        keep.append(r)
     idx = dp.tracking_indices(r, window)
     m = r.t >= r.duration - window - 1e-9
     truth, f_hat = r.lumped_true[m], r.f_hat[m]
@@ -228,6 +242,23 @@ def measure(plant, controller, study, duration, window) -> dict:
         "tau_max": np.abs(r.tau).max(0).tolist(),
         "cpu_s": time.process_time() - t0,
     }
+
+
+def representation_ceiling(controller, result, window) -> list[float]:
+    """RMS share of the true f + d that NO weights of this actor layer could remove.
+
+    Least-squares fit of the logged f + d on the actor's features phi_a([q; v]) over the
+    window of a (pd) run: rms(f + d - Phi W_ls) / rms(f + d), per joint. It bounds what a
+    perfect learner on this RBF layer could achieve (the part of d(t) that is not a
+    function of the state is also out of reach, beyond the in-window fit).
+    """
+    m = result.t >= result.duration - window - 1e-9
+    X = np.concatenate((result.q[m], result.v[m]), axis=1)
+    F = result.lumped_true[m]
+    phi = np.array([controller.actor.features(x) for x in X])
+    w, *_ = np.linalg.lstsq(phi, F, rcond=None)
+    res = F - phi @ w
+    return (np.sqrt((res**2).mean(0)) / np.sqrt((F**2).mean(0))).tolist()
 
 
 def fmt_mz(rec) -> str:
@@ -263,15 +294,17 @@ def main(argv=None) -> int:
         "study": study.name, "duration": duration, "window": window,
         "paper": study.paper["Mz"], "alpha_predicted": alpha_pred, "rows": [],
     }  # fmt: skip
+    pd_runs: list = []
     pd_rec = measure(plant, build("pd", arm, base, Reading("pd"), study, duration, plant),
-                     study, duration, window)  # fmt: skip
+                     study, duration, window, keep=pd_runs)  # fmt: skip
     out["pd"] = pd_rec
     print(f"Sec. 4.1, {duration:g} s, window {window:g} s; pd baseline Mz = {fmt_mz(pd_rec)}")
     print(f"paper: C1 {tuple(study.paper['Mz']['controller1'])}, "
           f"C2 {tuple(study.paper['Mz']['controller2'])}; predicted actor share "
           f"alpha = (ka3/beta)/(ka1+ka3/beta) = {alpha_pred:.4f}")  # fmt: skip
-    head = (f"{'reading':46s} {'kind':5s} {'C1 Mz [rad]':>20s} {'C2 Mz [rad]':>20s} "
-            f"{'C2/C1':>13s} {'C2 share':>15s} {'C2 relRMS':>13s} {'C1 in 35%':>9s}")  # fmt: skip
+    head = (f"{'reading':46s} {'kind':10s} {'C1 Mz [rad]':>20s} {'C2 Mz [rad]':>20s} "
+            f"{'C2/C1':>13s} {'C2 share':>15s} {'C2 relRMS':>13s} {'LS ceiling':>13s} "
+            f"{'C1 in 35%':>9s}")  # fmt: skip
     print(head)
     print("-" * len(head))
     paper_c1 = np.array(study.paper["Mz"]["controller1"])
@@ -285,14 +318,17 @@ def main(argv=None) -> int:
             c = build(name, arm, cfg, reading, study, duration, plant)
             rec[name] = measure(plant, c, study, duration, window)
         c1, c2 = rec["controller1"], rec["controller2"]
+        ceiling = representation_ceiling(c, pd_runs[0], window) if pd_runs else [np.nan] * 2
+        rec["ls_ceiling_residual_share"] = ceiling
         ok = (not c1["diverged"]) and bool(
             np.all(np.abs(np.array(c1["Mz"]) / paper_c1 - 1.0) <= 0.35)
         )
         rec["c1_within_35pct"] = ok
         share = "-" if c2["diverged"] else "({:.3f}, {:.3f})".format(*c2["actor_share"])
         rel = "-" if c2["diverged"] else "({:.2f}, {:.2f})".format(*c2["estimate_rel_rms"])
-        print(f"{reading.name:46s} {reading.kind[:5]:5s} {fmt_mz(c1):>20s} {fmt_mz(c2):>20s} "
-              f"{ratio(c1, c2):>13s} {share:>15s} {rel:>13s} {'yes' if ok else 'NO':>9s}",
+        print(f"{reading.name:46s} {reading.kind:10s} {fmt_mz(c1):>20s} {fmt_mz(c2):>20s} "
+              f"{ratio(c1, c2):>13s} {share:>15s} {rel:>13s} "
+              f"{'({:.2f}, {:.2f})'.format(*ceiling):>13s} {'yes' if ok else 'NO':>9s}",
               flush=True)  # fmt: skip
         out["rows"].append(rec)
     path = write_json(Path(args.out) / "sensitivity.json", out)

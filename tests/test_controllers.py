@@ -113,9 +113,13 @@ def test_runs_on_the_single_link_rig(name):
 
 # --- Controller 1's law, by hand ---------------------------------------------------------
 def test_controller1_tick_by_hand(paper_model, rng):
-    """u = M(q)(yr'' - k1 z1' - k2 z2 - f_hat - xi_hat), and Eqs. (7), (16), (20), (22)."""
+    """u = M(q)(yr'' - k1 z1' - k2 z2 - f_hat - xi_hat), and Eqs. (7), (16), (20), (22).
+
+    The state is far off the reference, so the torque would exceed the URDF's effort
+    limits: saturation (tested separately) is switched off to check the equations alone.
+    """
     study = dp.paper_simulation()
-    c = study.controller
+    c = study.controller.replace(torque_limits=False)
     ctl = dp.make_controller("controller1", study.arm(), c, study.reference, 5.0)
     ctl.reset(0.0, np.zeros(2), np.zeros(2))
     # give every internal state a non-trivial value
@@ -240,3 +244,25 @@ def test_simulate_stops_beyond_max_velocity():
     assert err.result is not None and 0 < err.result.n < 2000
     assert err.time == pytest.approx(err.result.n * 5e-4)
     np.testing.assert_array_equal(err.result.v[0], [5.0, 0.0])
+
+
+def test_saturation_clips_at_the_effort_limits_and_feeds_the_observer_the_applied_torque():
+    """Anti-windup: with the torque clipped, the observer and estimator see g u_sat."""
+    study = dp.paper_simulation()
+    arm = study.arm()
+    ctl = dp.make_controller("controller1", arm, study.controller, study.reference, 5.0)
+    q, v = np.array([0.45, -0.3]), np.array([0.8, -1.1])
+    ctl.reset(0.0, q, v)
+    h0, x2_hat0 = ctl.observer.h.copy(), ctl.estimator.x2_hat.copy()
+    ref = study.reference.sample(1.3)
+    u = ctl.compute(1.3, q, v, ref)
+    limit = np.asarray(arm.model.effortLimit)
+    assert np.any(np.abs(ctl.u_demand) > limit)  # the law asked for more than the motor has
+    np.testing.assert_array_equal(u, np.clip(ctl.u_demand, -limit, limit))
+    gu_applied = arm.minverse(q) @ u
+    a, dt = study.controller.a, study.controller.dt
+    f_hat = np.zeros(2)  # zero actor weights at reset
+    np.testing.assert_allclose(ctl.observer.h, h0 + dt * (-a * (h0 + a * v) - a * (f_hat + gu_applied)))
+    xi_hat = h0 + a * v
+    expected_x2 = x2_hat0 + dt * (gu_applied + f_hat + xi_hat - study.controller.beta * (x2_hat0 - v))
+    np.testing.assert_allclose(ctl.estimator.x2_hat, expected_x2)

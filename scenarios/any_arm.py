@@ -1,0 +1,76 @@
+"""DOBAC on arms the paper never saw: UR5, and Panda with its fingers locked.
+
+Each arm is loaded from example-robot-data, given the library's defaults (the paper's
+Sec. 4.1 gains with the input weight normalised by the arm's inertia, a generalised sine
+reference inside the joint limits, friction and a disturbance torque scaled from the
+effort limits, torques saturated at those limits) and run under DOBAC (Controller 1) and
+`pd`. Gravity is unknown to both controllers, as the friction and the disturbance are.
+Prints Mz per joint over the second half of the run and the ratio DOBAC / pd, and writes
+metrics.json and the .npz files into --out.
+
+    python scenarios/any_arm.py --out out/any_arm
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import dobac_pin as dp
+from dobac_pin.io import write_json
+from dobac_pin.metrics import summary
+from dobac_pin.robots import load_arm
+from dobac_pin.settings import defaults_for
+
+ARMS = {"ur5": (), "panda": ("panda_finger_joint1", "panda_finger_joint2")}
+CONTROLLERS = ("dobac", "pd")
+
+
+def run_arm(robot: str, lock: tuple[str, ...], duration: float, out: Path, progress: bool) -> dict:
+    arm = load_arm(robot, lock=lock)  # 1. the arm, reduced if joints are locked
+    settings = defaults_for(arm)  # 2. defaults derived from the model
+    reference = settings.build_reference(arm)  # 3. generalised sine inside the limits
+    runs = {}
+    for name in CONTROLLERS:
+        plant = dp.Plant(arm, settings.plant)  # 4. the true plant: friction, disturbance
+        ctrl = dp.make_controller(name, arm, settings.controller, reference, duration, plant=plant)
+        bar = dp.progress.ProgressBar(f"{robot}: {name}", enabled=progress)
+        result = dp.simulate(plant, ctrl, reference, duration, progress=bar)  # 5. run
+        result.controller = name
+        result.save(out / f"{robot}_{name}.npz")
+        runs[name] = {**summary(result, duration / 2), "controller": name,
+                      "file": f"{robot}_{name}.npz"}  # fmt: skip
+    return {"robot": robot, "locked": list(lock), "joints": arm.joint_names, "runs": runs}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("out/any_arm"))
+    parser.add_argument("--duration", type=float, default=20.0, help="[s] (default 20)")
+    parser.add_argument("--no-show", action="store_true", help="(no figures; kept for symmetry)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    args = parser.parse_args(argv)
+    if not args.duration > 0:
+        parser.error(f"--duration must be > 0, got {args.duration}")
+
+    report = {}
+    for robot, lock in ARMS.items():
+        report[robot] = rec = run_arm(robot, lock, args.duration, args.out, not args.quiet)
+        d, p = (np.array(rec["runs"][c]["Mz"]) for c in CONTROLLERS)
+        print(f"\n{robot}: Mz over the last {args.duration / 2:g} s [rad]")
+        print(f"{'joint':<22}{'dobac':>12}{'pd':>12}{'dobac/pd':>10}")
+        for j, name in enumerate(rec["joints"]):
+            print(f"{name:<22}{d[j]:>12.4g}{p[j]:>12.4g}{d[j] / p[j]:>10.3f}")
+        rec["ratio"] = (d / p).tolist()
+        sat = max(r["saturated_fraction"] for r in rec["runs"].values())
+        print(f"worst ratio {max(rec['ratio']):.3f}; saturated ticks {sat:.2%}")
+    write_json(args.out / "metrics.json", {"scenario": "any_arm", "window_s": args.duration / 2,
+                                           "arms": report})  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
