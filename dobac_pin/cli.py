@@ -160,7 +160,7 @@ def check_out_dir(out: Path, force: bool) -> None:
 
 def cmd_simulate(args) -> int:
     from .controllers import make_controller
-    from .defaults import ReferenceLimitWarning, check_reference_limits
+    from .defaults import check_reference_limits
     from .io import write_json
     from .metrics import summary
     from .plant import Plant
@@ -169,7 +169,7 @@ def cmd_simulate(args) -> int:
     from .simulation import simulate
 
     with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", ReferenceLimitWarning)
+        warnings.simplefilter("always", UserWarning)
         arm, settings, reference = prepare_run(args)
         check_reference_limits(arm, reference, settings.duration)
     for w in caught:

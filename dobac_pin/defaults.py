@@ -35,6 +35,20 @@ class ReferenceLimitWarning(UserWarning):
     """The reference leaves the URDF's joint position limits."""
 
 
+class TorqueLimitWarning(UserWarning):
+    """The arm cannot hold its home configuration within the URDF's effort limits."""
+
+
+def joints_over_effort(arm: Arm, fraction: float = 0.9) -> list[tuple[str, float, float]]:
+    """Joints whose gravity torque at home exceeds ``fraction`` of their effort limit:
+    (name, |G_j(q_home)| [N m], effort limit [N m])."""
+    g = np.abs(pin.computeGeneralizedGravity(arm.model, arm.data, arm.q_home))
+    effort = np.asarray(arm.model.effortLimit, dtype=float)
+    names = arm.joint_names
+    return [(names[j], float(g[j]), float(effort[j])) for j in range(arm.nv)
+            if 0 < effort[j] < 1e6 and g[j] > fraction * effort[j]]  # fmt: skip
+
+
 def joint_swing(arm: Arm, amplitude: float = 0.3, margin: float = 0.05):
     """Per joint, the amplitude and the centre offset (bias) from home of a swing that stays
     ``margin`` inside the joint limits: amplitude ``min(amplitude, 45 % of the range)``

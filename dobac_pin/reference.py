@@ -190,6 +190,11 @@ class SampledReference:
         data = _read_csv(path)
         if data.ndim != 2 or data.shape[1] < 2 or np.isnan(data).any():
             raise ConfigError("reference", str(path), "needs numeric rows: t, p_1, ..., p_nv")
+        if offset is not None and data.shape[1] - 1 != len(offset):
+            raise ConfigError(
+                "reference", str(path),
+                f"has {data.shape[1] - 1} joint columns, the arm has {len(offset)} joints",
+            )  # fmt: skip
         s = data[:, 1:] - (0.0 if offset is None else np.asarray(offset, dtype=float))
         return cls(data[:, 0], s)
 
@@ -207,7 +212,8 @@ def _read_csv(path) -> np.ndarray:
                 rows.append([float(x) for x in line.split(",")])
             except ValueError:
                 if rows or header_seen:
-                    raise ConfigError("reference", f"{path}:{lineno}", "is not a numeric row") from None
+                    where = f"{path}:{lineno}"
+                    raise ConfigError("reference", where, "is not a numeric row") from None
                 header_seen = True  # the header line
                 continue
     if not rows or len({len(r) for r in rows}) != 1:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import sys
 import warnings
 from pathlib import Path
 
@@ -35,11 +36,33 @@ def fixed_base_candidates() -> list[str]:
 
 @contextlib.contextmanager
 def _quiet():
-    """Silence the URDF parser's and loaders' chatter on stdout/stderr."""
+    """Silence the URDF parser's and loaders' chatter, Python's and the C++ libraries'.
+
+    urdfdom prints its parse errors straight to file descriptor 2, below Python's
+    sys.stderr; both descriptors are pointed at /dev/null for the duration.
+    """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-            yield
+            saved = []
+            try:
+                for fd in (1, 2):
+                    try:
+                        saved.append((fd, os.dup(fd)))
+                    except OSError:
+                        continue
+                for stream in (sys.__stdout__, sys.__stderr__):
+                    if stream is not None:
+                        stream.flush()
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                for fd, _ in saved:
+                    os.dup2(devnull, fd)
+                os.close(devnull)
+                yield
+            finally:
+                for fd, copy in saved:
+                    os.dup2(copy, fd)
+                    os.close(copy)
 
 
 def _lock_joints(model, visual, q_home, lock):

@@ -16,12 +16,20 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .arm import Arm
 from .config import DobacConfig, RbfConfig
-from .defaults import controller_for_arm, minjerk_for_arm, plant_for_arm, sine_for_arm
+from .defaults import (
+    TorqueLimitWarning,
+    controller_for_arm,
+    joints_over_effort,
+    minjerk_for_arm,
+    plant_for_arm,
+    sine_for_arm,
+)
 from .exceptions import ConfigError
 from .plant import Friction, Payload, PlantConfig, SinusoidalDisturbance
 from .presets import Study, paper_payload, paper_simulation
@@ -116,7 +124,19 @@ def defaults_for(arm: Arm) -> RunSettings:
     elif arm.name == "single_link":
         study = paper_payload()
     else:
-        return RunSettings(controller_for_arm(arm), plant_for_arm(arm, torque_limits=True))
+        over = joints_over_effort(arm)
+        if over:
+            name, g, effort = over[0]
+            warnings.warn(
+                f"{arm.name} cannot hold its home configuration within the URDF's effort "
+                f"limits (joint {name!r} needs {g:.3g} N m against {effort:.3g} N m"
+                + (f", and {len(over) - 1} more" if len(over) > 1 else "")
+                + "): torque limits are off for this run; give another q_home to keep them",
+                TorqueLimitWarning, stacklevel=2,
+            )  # fmt: skip
+        limits = not over
+        return RunSettings(controller_for_arm(arm, torque_limits=limits),
+                           plant_for_arm(arm, torque_limits=limits))  # fmt: skip
     return RunSettings(study.controller, dataclasses.replace(study.plant, torque_limits=True),
                        duration=study.duration, window=study.window, study=study)  # fmt: skip
 
