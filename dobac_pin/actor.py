@@ -5,14 +5,40 @@
 
 ``K_V * V_hat`` is the element-wise product of the vector K_V in R^m with the scalar critic
 value. The first term pulls f_hat towards -K_V V_hat (the critic's push), the second is
-leakage, the third descends the serial-parallel model's error x2_tilde.
+leakage, the third descends the serial-parallel model's error x2_tilde. The compiled
+functions are the implementation the controller's step calls.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .rbf import GaussianRbf
+
+
+@njit(cache=True)
+def actor_output(Wa, phi, f_hat):
+    """f_hat = Wa^T phi, written into f_hat."""
+    n_nodes, nv = Wa.shape
+    for j in range(nv):
+        acc = 0.0
+        for i in range(n_nodes):
+            acc += Wa[i, j] * phi[i]
+        f_hat[j] = acc
+
+
+@njit(cache=True)
+def actor_update(Wa, phi, value, x2_tilde, K_V, ka1, ka2, ka3, dt):
+    """Wa += dt (-ka1 phi (K_V V + Wa^T phi)^T - ka2 Wa - ka3 phi x2_tilde^T): Eq. (22)."""
+    n_nodes, nv = Wa.shape
+    for j in range(nv):
+        acc = 0.0
+        for i in range(n_nodes):
+            acc += Wa[i, j] * phi[i]
+        pull = ka1 * (K_V[j] * value + acc) + ka3 * x2_tilde[j]  # e_a and x2_tilde terms
+        for i in range(n_nodes):
+            Wa[i, j] += dt * (-phi[i] * pull - ka2 * Wa[i, j])
 
 
 class Actor:
@@ -26,6 +52,7 @@ class Actor:
         self.ka3 = float(ka3)
         self.K_V = np.broadcast_to(np.asarray(K_V, dtype=float), (nv,)).copy()
         self.Wa = np.zeros((rbf.n_nodes, nv))
+        self.phi = np.empty(rbf.n_nodes)  # workspace of the compiled step
 
     def reset(self) -> None:
         self.Wa = np.zeros((self.rbf.n_nodes, self.nv))
@@ -35,11 +62,11 @@ class Actor:
 
     def output(self, phi: np.ndarray) -> np.ndarray:
         """f_hat = Wa^T phi_a."""
-        return self.Wa.T @ phi
+        out = np.empty(self.nv)
+        actor_output(self.Wa, np.asarray(phi, float), out)
+        return out
 
     def update(self, phi: np.ndarray, value: float, x2_tilde: np.ndarray, dt: float) -> None:
         """Advance Wa over one control period (explicit Euler), Eq. (22)."""
-        e_a = self.K_V * value + self.Wa.T @ phi
-        self.Wa += dt * (
-            -self.ka1 * np.outer(phi, e_a) - self.ka2 * self.Wa - self.ka3 * np.outer(phi, x2_tilde)
-        )
+        actor_update(self.Wa, np.asarray(phi, float), float(value), np.asarray(x2_tilde, float),
+                     self.K_V, self.ka1, self.ka2, self.ka3, dt)  # fmt: skip

@@ -22,14 +22,16 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .actor import Actor
+from numba import njit
+
+from .actor import Actor, actor_output, actor_update
 from .arm import Arm
 from .config import DobacConfig, broadcast
-from .critic import Critic
-from .estimator import SerialParallelEstimator
+from .critic import Critic, critic_cost, critic_evaluate, critic_update
+from .estimator import SerialParallelEstimator, estimator_update
 from .exceptions import ControllerNotFound
-from .observer import DisturbanceObserver
-from .rbf import GaussianRbf, rbf_centers
+from .observer import DisturbanceObserver, observer_estimate, observer_update
+from .rbf import GaussianRbf, rbf_centers, rbf_features, rbf_features_jacobian
 from .reference import Reference, ReferenceSample, reference_range
 
 CONTROLLERS = ("controller1", "controller2", "pd", "oracle")
@@ -129,8 +131,107 @@ class OracleController(TrackingController):
         return u
 
 
+# Layout of the gains vector G and the per-joint rows J of the compiled step.
+G_K1, G_K2, G_A, G_BETA, G_KC1, G_KC2, G_KA1, G_KA2, G_KA3, G_GAMMA, G_DT = range(11)
+G_INV_B2_ACTOR, G_INV_B2_CRITIC, G_OBSERVER, G_LIMITED, G_SIZE = 11, 12, 13, 14, 15
+J_Q, J_R, J_KV, J_LIMIT, J_QHOME, J_SIZE = range(6)
+
+
+@njit(cache=True)
+def dobac_step(G, J, Wa, Wc, h, x2_hat, Ca, Oa, Cc, Oc, q, s, v, s_dot, s_ddot, M, work, out):
+    """One tick of Controller 1 (G[G_OBSERVER] = 1) or 2 (= 0): DOBAC.md Sec. 2.
+
+    From the measured (q, v) and the reference (s, s', s'') to the torque, with the
+    actor, critic, estimator and observer advanced over one period (explicit Euler),
+    all in place. q - q_home must be the joint coordinates (revolute and prismatic
+    joints); for other joints the caller passes coordinates and a shifted s (see
+    DobacController.compute). ``out`` = [u, u_demand, f_hat, xi_hat, z1, V, |Wa|, |Wc|].
+    """
+    nv = v.shape[0]
+    n_a = Ca.shape[0]
+    n_c = Cc.shape[0]
+    k1, k2, dt = G[G_K1], G[G_K2], G[G_DT]
+    u = out[0:nv]
+    u_demand = out[nv : 2 * nv]
+    f_hat = out[2 * nv : 3 * nv]
+    xi_hat = out[3 * nv : 4 * nv]
+    z1 = out[4 * nv : 5 * nv]
+    xa = work[0 : 2 * nv]
+    z1_dot = work[2 * nv : 3 * nv]
+    gu = work[3 * nv : 4 * nv]
+    x2_tilde = work[4 * nv : 5 * nv]
+    lumped = work[5 * nv : 6 * nv]
+    o = 6 * nv
+    phi_a = work[o : o + n_a]
+    phi_c = work[o + n_a : o + n_a + n_c]
+    K = work[o + n_a + n_c : o + n_a + 2 * n_c]
+    jac_c = work[o + n_a + 2 * n_c : o + n_a + 2 * n_c + n_c * nv].reshape((n_c, nv))
+    # Filtered errors, Eq. (3), and the actor's input [q - q_home; v].
+    for j in range(nv):
+        x = q[j] - J[J_QHOME, j]
+        z1[j] = x - s[j]
+        z1_dot[j] = v[j] - s_dot[j]
+        xa[j] = x
+        xa[nv + j] = v[j]
+    # Actor, Eqs. (5), (17); observer estimate, Eq. (7).
+    rbf_features(xa, Oa[0], Oa[1], Ca, G[G_INV_B2_ACTOR], phi_a)
+    actor_output(Wa, phi_a, f_hat)
+    if G[G_OBSERVER] > 0.0:
+        observer_estimate(h, v, G[G_A], xi_hat)
+    else:
+        xi_hat[:] = 0.0
+    # Control law, Eq. (8): g u = yr'' - k1 z1' - k2 z2 - f_hat - xi_hat, u = M (g u).
+    for j in range(nv):
+        gu[j] = s_ddot[j] - k1 * z1_dot[j] - k2 * (z1_dot[j] + k1 * z1[j]) - f_hat[j] - xi_hat[j]
+    for i in range(nv):
+        acc = 0.0
+        for j in range(nv):
+            acc += M[i, j] * gu[j]
+        u_demand[i] = acc
+        u[i] = acc
+    if G[G_LIMITED] > 0.0:  # saturation; the observer and estimator see what is applied
+        clipped = False
+        for j in range(nv):
+            lim = J[J_LIMIT, j]
+            if u[j] > lim:
+                u[j] = lim
+                clipped = True
+            elif u[j] < -lim:
+                u[j] = -lim
+                clipped = True
+        if clipped:
+            gu += np.linalg.solve(M, u - u_demand)
+    # Critic, Eqs. (11)-(15), on xc = z1 (offset and scale in Oc).
+    rbf_features_jacobian(z1, Oc[0], Oc[1], Cc, G[G_INV_B2_CRITIC], phi_c, jac_c)
+    value = critic_evaluate(Wc, phi_c, jac_c, z1_dot, G[G_GAMMA], K)
+    # Learning and estimation, all from this tick's values.
+    for j in range(nv):
+        x2_tilde[j] = x2_hat[j] - v[j]
+        lumped[j] = f_hat[j] + xi_hat[j]
+    actor_update(Wa, phi_a, value, x2_tilde, J[J_KV], G[G_KA1], G[G_KA2], G[G_KA3], dt)  # (22)
+    critic_update(Wc, critic_cost(z1, u, J[J_Q], J[J_R]), K, G[G_KC1], G[G_KC2], dt)  # (16)
+    estimator_update(x2_hat, v, gu, lumped, G[G_BETA], dt)  # Eq. (20)
+    if G[G_OBSERVER] > 0.0:
+        observer_update(h, v, f_hat, gu, G[G_A], dt)  # Eq. (7)
+    wa2 = 0.0
+    for i in range(n_a):
+        for j in range(nv):
+            wa2 += Wa[i, j] * Wa[i, j]
+    wc2 = 0.0
+    for i in range(n_c):
+        wc2 += Wc[i] * Wc[i]
+    out[5 * nv] = value
+    out[5 * nv + 1] = np.sqrt(wa2)
+    out[5 * nv + 2] = np.sqrt(wc2)
+
+
 class DobacController(TrackingController):
-    """Controller 1 (``observer=True``) or Controller 2 (``observer=False``), DOBAC.md Sec. 2."""
+    """Controller 1 (``observer=True``) or Controller 2 (``observer=False``), DOBAC.md Sec. 2.
+
+    The step is :func:`dobac_step`, compiled with numba (cached on disk after the first
+    run); the actor, critic, estimator and observer objects hold its state and expose
+    each equation on its own for inspection and tests.
+    """
 
     def __init__(
         self,
@@ -158,6 +259,30 @@ class DobacController(TrackingController):
         )
         self.estimator = SerialParallelEstimator(c.beta, nv)
         self.observer = DisturbanceObserver(c.a, nv) if observer else None
+        # The compiled step's parameters, packed once.
+        G = np.zeros(G_SIZE)
+        G[[G_K1, G_K2, G_A, G_BETA, G_KC1, G_KC2, G_KA1, G_KA2, G_KA3, G_GAMMA, G_DT]] = (
+            c.k1, c.k2, c.a, c.beta, c.kc1, c.kc2, c.ka1, c.ka2, c.ka3, c.gamma, c.dt,
+        )  # fmt: skip
+        G[G_INV_B2_ACTOR] = actor_rbf.inv_b2
+        G[G_INV_B2_CRITIC] = critic_rbf.inv_b2
+        G[G_OBSERVER] = 1.0 if observer else 0.0
+        G[G_LIMITED] = 1.0 if self.limited else 0.0
+        self._G = G
+        self._J = np.zeros((J_SIZE, nv))
+        self._J[J_Q], self._J[J_R], self._J[J_KV] = self.critic.Q, self.critic.R, self.actor.K_V
+        self._J[J_LIMIT] = self.effort_limit
+        # Joints whose coordinates are q - q_home (revolute, prismatic): the step computes
+        # z1 itself; otherwise pin.difference does it here (continuous joints).
+        self.euclidean = arm.nq == arm.nv
+        if self.euclidean:
+            self._J[J_QHOME] = arm.q_home
+        self._Oa = np.stack((actor_rbf.offset, actor_rbf.scale))
+        self._Oc = np.stack((critic_rbf.offset, critic_rbf.scale))
+        n_a, n_c = actor_rbf.n_nodes, critic_rbf.n_nodes
+        self._work = np.zeros(6 * nv + n_a + 2 * n_c + n_c * nv)
+        self._out = np.zeros(5 * nv + 3)
+        self._h_off = np.zeros(nv)  # the observer's state when there is no observer
 
     def reset(self, t, q, v):
         super().reset(t, q, v)
@@ -171,25 +296,26 @@ class DobacController(TrackingController):
         return float(np.linalg.norm(self.actor.Wa)), float(np.linalg.norm(self.critic.Wc))
 
     def compute(self, t, q, v, ref):
-        dt = self.dt
-        z1, z1_dot, z2 = self.errors(q, v, ref)
-        phi_a = self.actor.features(np.concatenate((self.arm.coordinates(q), v)))
-        self.f_hat = self.actor.output(phi_a)  # Eq. (17)
-        self.xi_hat = self.observer.estimate(v) if self.observer is not None else self._zero
-        gu = self.feedback(ref, z1_dot, z2) - self.f_hat - self.xi_hat  # g u, Eq. (8)
-        u_demand = self.arm.mass_matrix(q) @ gu
-        u = self.saturate(u_demand)
-        if u is not u_demand and np.any(u != u_demand):  # anti-windup: what is applied
-            gu = gu + self.arm.minverse(q) @ (u - u_demand)
-        # Learning and estimation, all from the values at this tick (explicit Euler).
-        self.value, K = self.critic.evaluate(z1, z1_dot)  # Eqs. (12)-(15)
-        x2_tilde = self.estimator.error(v)
-        self.actor.update(phi_a, self.value, x2_tilde, dt)  # Eq. (22)
-        self.critic.update(self.critic.cost(z1, u), K, dt)  # Eq. (16)
-        self.estimator.update(v, gu, self.f_hat + self.xi_hat, dt)  # Eq. (20)
-        if self.observer is not None:
-            self.observer.update(v, self.f_hat, gu, dt)  # Eq. (7)
-        return u
+        arm = self.arm
+        M = arm.mass_matrix(q)
+        s = ref.s
+        if not self.euclidean:
+            coords = arm.coordinates(q)
+            z1 = arm.difference(arm.configuration(ref.s), q)
+            q, s = coords, coords - z1  # so that (q - 0) - s = z1 in the step
+        out = self._out
+        dobac_step(
+            self._G, self._J, self.actor.Wa, self.critic.Wc,
+            self.observer.h if self.observer is not None else self._h_off,
+            self.estimator.x2_hat, self.actor.rbf.centers, self._Oa, self.critic.rbf.centers,
+            self._Oc, q, s, v, ref.s_dot, ref.s_ddot, M, self._work, out,
+        )  # fmt: skip
+        nv = self.nv
+        self.u_demand = out[nv : 2 * nv].copy()
+        self.f_hat = out[2 * nv : 3 * nv].copy()
+        self.xi_hat = out[3 * nv : 4 * nv].copy()
+        self.value = float(out[5 * nv])
+        return out[:nv].copy()
 
 
 def actor_normalisation(

@@ -7,14 +7,56 @@
     Wc'   = -kc1 e_c K - kc2 Wc
 
 The paper prints K = gamma phi_c + (d phi_c / d xc) xc'; the sign used here is the one
-that makes Wc' a gradient step on e_c^2 / 2 (DOBAC.md Sec. 3, item 3).
+that makes Wc' a gradient step on e_c^2 / 2 (DOBAC.md Sec. 3, item 3). The compiled
+functions are the implementation the controller's step calls.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from .rbf import GaussianRbf
+from .rbf import GaussianRbf, rbf_features_jacobian
+
+
+@njit(cache=True)
+def critic_cost(z1, u, Q, R):
+    """r = z1^T Q z1 + u^T R u, with Q and R diagonal (vectors)."""
+    r = 0.0
+    for j in range(z1.shape[0]):
+        r += Q[j] * z1[j] * z1[j] + R[j] * u[j] * u[j]
+    return r
+
+
+@njit(cache=True)
+def critic_evaluate(Wc, phi, jac, z1_dot, gamma, K):
+    """V_hat = Wc^T phi and K = jac z1' - gamma phi (into K); returns V_hat."""
+    value = 0.0
+    for i in range(phi.shape[0]):
+        acc = 0.0
+        for k in range(z1_dot.shape[0]):
+            acc += jac[i, k] * z1_dot[k]
+        K[i] = acc - gamma * phi[i]
+        value += Wc[i] * phi[i]
+    return value
+
+
+@njit(cache=True)
+def critic_td_error(Wc, r, K):
+    """e_c = r + Wc^T K."""
+    e = r
+    for i in range(K.shape[0]):
+        e += Wc[i] * K[i]
+    return e
+
+
+@njit(cache=True)
+def critic_update(Wc, r, K, kc1, kc2, dt):
+    """Wc += dt (-kc1 e_c K - kc2 Wc): Eq. (16), explicit Euler, in place; returns e_c."""
+    e_c = critic_td_error(Wc, r, K)
+    for i in range(Wc.shape[0]):
+        Wc[i] += dt * (-kc1 * e_c * K[i] - kc2 * Wc[i])
+    return e_c
 
 
 class Critic:
@@ -28,26 +70,28 @@ class Critic:
         self.kc1 = float(kc1)
         self.kc2 = float(kc2)
         self.Wc = np.zeros(rbf.n_nodes)
+        self.phi = np.empty(rbf.n_nodes)  # workspace of the compiled step
+        self.jac = np.empty((rbf.n_nodes, rbf.n_inputs))
+        self.K = np.empty(rbf.n_nodes)
 
     def reset(self) -> None:
         self.Wc = np.zeros(self.rbf.n_nodes)
 
     def cost(self, z1: np.ndarray, u: np.ndarray) -> float:
         """r = z1^T Q z1 + u^T R u (Q, R diagonal, stored as vectors)."""
-        return float(z1 @ (self.Q * z1) + u @ (self.R * u))
+        return float(critic_cost(np.asarray(z1, float), np.asarray(u, float), self.Q, self.R))
 
     def evaluate(self, z1: np.ndarray, z1_dot: np.ndarray) -> tuple[float, np.ndarray]:
         """V_hat and K at the current error and error rate."""
         phi, jac = self.rbf.value_and_jacobian(z1)
-        K = jac @ z1_dot - self.gamma * phi
-        return float(self.Wc @ phi), K
+        K = np.empty(self.rbf.n_nodes)
+        value = critic_evaluate(self.Wc, phi, jac, np.asarray(z1_dot, float), self.gamma, K)
+        return float(value), K
 
     def td_error(self, r: float, K: np.ndarray) -> float:
         """e_c = r + Wc^T K."""
-        return r + float(self.Wc @ K)
+        return float(critic_td_error(self.Wc, float(r), K))
 
     def update(self, r: float, K: np.ndarray, dt: float) -> float:
         """Advance Wc over one control period (explicit Euler); returns e_c."""
-        e_c = self.td_error(r, K)
-        self.Wc += dt * (-self.kc1 * e_c * K - self.kc2 * self.Wc)
-        return e_c
+        return float(critic_update(self.Wc, float(r), K, self.kc1, self.kc2, dt))

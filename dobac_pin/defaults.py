@@ -61,9 +61,10 @@ def joint_swing(arm: Arm, amplitude: float = 0.3, margin: float = 0.05):
     for j in range(arm.nv):
         if not (np.isfinite(lo[j]) and np.isfinite(hi[j]) and hi[j] > lo[j]):
             continue  # continuous or unlimited joint: any amplitude fits
-        room = max(0.0, (hi[j] - lo[j]) / 2 - margin)
+        m = min(margin, 0.1 * (hi[j] - lo[j]))  # a short joint (a finger) keeps 10 %
+        room = max(0.0, (hi[j] - lo[j]) / 2 - m)
         amp[j] = min(0.45 * (hi[j] - lo[j]) if prismatic[j] else amplitude, 0.9 * room)
-        centre = np.clip(home[j], lo[j] + margin + amp[j], hi[j] - margin - amp[j])
+        centre = np.clip(home[j], lo[j] + m + amp[j], hi[j] - m - amp[j])
         bias[j] = centre - home[j]
     return amp, bias
 

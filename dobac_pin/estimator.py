@@ -10,6 +10,14 @@ steady state x2_tilde ~ (f_hat + xi_hat - f - d) / beta.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def estimator_update(x2_hat, v, gu, lumped_hat, beta, dt):
+    """x2_hat += dt (g u + lumped_hat - beta (x2_hat - v)): Eq. (20), explicit Euler."""
+    for j in range(x2_hat.shape[0]):
+        x2_hat[j] += dt * (gu[j] + lumped_hat[j] - beta * (x2_hat[j] - v[j]))
 
 
 class SerialParallelEstimator:
@@ -26,5 +34,5 @@ class SerialParallelEstimator:
 
     def update(self, v: np.ndarray, gu: np.ndarray, lumped_hat: np.ndarray, dt: float) -> None:
         """Advance x2_hat over one control period (explicit Euler), Eq. (20)."""
-        x2_tilde = self.x2_hat - v
-        self.x2_hat += dt * (gu + lumped_hat - self.beta * x2_tilde)
+        estimator_update(self.x2_hat, *(np.asarray(x, dtype=float) for x in (v, gu, lumped_hat)),
+                         self.beta, dt)  # fmt: skip

@@ -6,11 +6,27 @@
 xi_hat estimates the lumped residual xi = (f + d) - f_hat the actor has not learned.
 Substituting v' = g u + f + d shows xi_hat' = a (f + d - f_hat - xi_hat): a first-order
 filter of bandwidth ``a`` [1/s] on the unknown term, which is what the tests check.
+The compiled functions are the implementation the controller's step calls.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def observer_estimate(h, v, a, xi_hat):
+    """xi_hat = h + a v, written into xi_hat."""
+    for j in range(h.shape[0]):
+        xi_hat[j] = h[j] + a * v[j]
+
+
+@njit(cache=True)
+def observer_update(h, v, f_hat, gu, a, dt):
+    """h += dt (-a (h + a v) - a (f_hat + g u)): Eq. (7), explicit Euler, in place."""
+    for j in range(h.shape[0]):
+        h[j] += dt * (-a * (h[j] + a * v[j]) - a * (f_hat[j] + gu[j]))
 
 
 class DisturbanceObserver:
@@ -24,9 +40,10 @@ class DisturbanceObserver:
 
     def estimate(self, v: np.ndarray) -> np.ndarray:
         """xi_hat = h + a v."""
-        return self.h + self.a * v
+        out = np.empty_like(self.h)
+        observer_estimate(self.h, np.asarray(v, dtype=float), self.a, out)
+        return out
 
     def update(self, v: np.ndarray, f_hat: np.ndarray, gu: np.ndarray, dt: float) -> None:
         """Advance h over one control period (explicit Euler), Eq. (7)."""
-        a = self.a
-        self.h += dt * (-a * (self.h + a * v) - a * (f_hat + gu))
+        observer_update(self.h, *(np.asarray(x, dtype=float) for x in (v, f_hat, gu)), self.a, dt)

@@ -73,6 +73,8 @@ class Payload:
 
     def __post_init__(self) -> None:
         _check_positive("payload mass", self.mass, allow_zero=True)
+        if not isinstance(self.frame, str):
+            raise ConfigError("payload frame", self.frame, "must be a frame name")
         if len(self.offset) != 3 or not all(math.isfinite(x) for x in self.offset):
             raise ConfigError("payload offset", self.offset, "must be 3 finite numbers [m]")
         if len(self.inertia) != 6 or not all(math.isfinite(x) for x in self.inertia):

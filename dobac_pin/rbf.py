@@ -4,12 +4,15 @@
 
 The input is first normalised, ``s = (x - offset) / scale``, so that the range the input
 actually visits maps to about [-1, 1] in every coordinate; the centres ``c_i`` and the
-width ``b`` live in those normalised units.
+width ``b`` live in those normalised units. :func:`rbf_features` and
+:func:`rbf_features_jacobian` are the implementation (compiled with numba, called by the
+controller's compiled step); :class:`GaussianRbf` holds a layer's parameters.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .exceptions import ConfigError
 
@@ -32,11 +35,39 @@ def rbf_centers(n_nodes: int, n_inputs: int, layout: str = "diagonal", seed: int
     raise ConfigError("layout", layout, f"must be one of {LAYOUTS}")
 
 
+@njit(cache=True)
+def rbf_features(x, offset, scale, centers, inv_b2, phi):
+    """phi_i = exp(-inv_b2 || (x - offset) / scale - c_i ||^2), written into phi (N,)."""
+    n_nodes, n_in = centers.shape
+    for i in range(n_nodes):
+        acc = 0.0
+        for k in range(n_in):
+            d = (x[k] - offset[k]) / scale[k] - centers[i, k]
+            acc += d * d
+        phi[i] = np.exp(-inv_b2 * acc)
+
+
+@njit(cache=True)
+def rbf_features_jacobian(x, offset, scale, centers, inv_b2, phi, jac):
+    """phi (N,) and d phi / d x (N, n): d phi_i / d x_k = -2 inv_b2 phi_i d_ik / scale_k."""
+    n_nodes, n_in = centers.shape
+    for i in range(n_nodes):
+        acc = 0.0
+        for k in range(n_in):
+            d = (x[k] - offset[k]) / scale[k] - centers[i, k]
+            jac[i, k] = d
+            acc += d * d
+        p = np.exp(-inv_b2 * acc)
+        phi[i] = p
+        for k in range(n_in):
+            jac[i, k] *= -2.0 * inv_b2 * p / scale[k]
+
+
 class GaussianRbf:
     """A layer of N Gaussian RBFs on an n-dimensional input."""
 
     def __init__(self, centers: np.ndarray, width: float, offset: np.ndarray, scale: np.ndarray):
-        self.centers = np.asarray(centers, dtype=float)
+        self.centers = np.ascontiguousarray(centers, dtype=float)
         self.n_nodes, self.n_inputs = self.centers.shape
         if not (np.isfinite(width) and width > 0):
             raise ConfigError("width", width, "must be finite and > 0")
@@ -45,16 +76,19 @@ class GaussianRbf:
         self.scale = np.broadcast_to(np.asarray(scale, dtype=float), (self.n_inputs,)).copy()
         if not np.all(np.isfinite(self.scale) & (self.scale > 0)):
             raise ConfigError("scale", self.scale.tolist(), "every entry must be finite and > 0")
-        self._inv_b2 = 1.0 / self.width**2
+        self.inv_b2 = 1.0 / self.width**2
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """phi(x), shape (N,)."""
-        d = (x - self.offset) / self.scale - self.centers
-        return np.exp(-self._inv_b2 * np.einsum("ij,ij->i", d, d))
+        phi = np.empty(self.n_nodes)
+        rbf_features(np.asarray(x, dtype=float), self.offset, self.scale, self.centers,
+                     self.inv_b2, phi)  # fmt: skip
+        return phi
 
     def value_and_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """phi(x) (N,) and d phi / d x (N, n)."""
-        d = (x - self.offset) / self.scale - self.centers
-        phi = np.exp(-self._inv_b2 * np.einsum("ij,ij->i", d, d))
-        jac = (-2.0 * self._inv_b2) * (phi[:, None] * d) / self.scale
+        phi = np.empty(self.n_nodes)
+        jac = np.empty((self.n_nodes, self.n_inputs))
+        rbf_features_jacobian(np.asarray(x, dtype=float), self.offset, self.scale, self.centers,
+                              self.inv_b2, phi, jac)  # fmt: skip
         return phi, jac

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .arm import Arm
-from .config import DobacConfig, RbfConfig
+from .config import DobacConfig, RbfConfig, _check_positive
 from .defaults import (
     TorqueLimitWarning,
     controller_for_arm,
@@ -60,8 +60,18 @@ class ReferenceSpec:
         if self.kind not in REFERENCE_KEYS:
             raise ConfigError("reference.kind", self.kind, f"must be one of {', '.join(REFERENCE_KEYS)}")
         _check_keys("reference", self.params, REFERENCE_KEYS[self.kind])
+        if self.kind == "csv" and not isinstance(self.params.get("file"), str):
+            raise ConfigError("reference.file", self.params.get("file"), "must name a CSV file")
 
     def build(self, arm: Arm) -> Reference:
+        try:
+            return self._build(arm)
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, ConfigError):
+                raise
+            raise ConfigError(f"reference ({self.kind})", self.params, str(exc)) from None
+
+    def _build(self, arm: Arm) -> Reference:
         p = dict(self.params)
         if self.kind == "sine":
             return sine_for_arm(arm, **p)
@@ -92,11 +102,12 @@ class RunSettings:
     study: Study | None = None  # the paper study this came from, if any
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.duration, int | float) and math.isfinite(self.duration) and self.duration > 0):
-            raise ConfigError("duration", self.duration, "must be finite and > 0 [s]")
+        _check_positive("duration", self.duration)
+        _check_positive("max_velocity", self.max_velocity)
+        if isinstance(self.controllers, str) or not all(isinstance(c, str) for c in self.controllers):
+            raise ConfigError("controllers", self.controllers, "must be a list of names")
         if self.window is not None:
-            if not (math.isfinite(self.window) and self.window > 0):
-                raise ConfigError("window", self.window, "must be finite and > 0 [s]")
+            _check_positive("window", self.window)
             if self.window > self.duration:
                 raise ConfigError("window", self.window, f"is longer than the run ({self.duration:g} s)")
         if self.duration < self.controller.dt:
@@ -202,6 +213,9 @@ def load_toml(path: str | Path) -> dict:
 def apply_toml(settings: RunSettings, data: dict) -> RunSettings:
     """Override ``settings`` with a parsed TOML document."""
     _check_keys("config", data, ("simulation", "controller", "plant", "reference"))
+    for section, table in data.items():
+        if not isinstance(table, dict):
+            raise ConfigError(section, table, "must be a table ([section])")
     changes: dict = {}
     if "controller" in data:
         changes["controller"] = override(settings.controller, data["controller"], "controller")
@@ -216,4 +230,11 @@ def apply_toml(settings: RunSettings, data: dict) -> RunSettings:
         _check_keys("simulation", sim, ("duration", "window", "controllers", "max_velocity"))
         for key, value in sim.items():
             changes[key] = tuple(value) if isinstance(value, list) else value
-    return settings.replace(**changes)
+        if isinstance(changes.get("controllers"), str):
+            changes["controllers"] = (changes["controllers"],)
+        if "duration" in sim and "window" not in sim:
+            changes["window"] = None  # the second half of the new duration
+    try:
+        return settings.replace(**changes)
+    except TypeError as exc:
+        raise ConfigError("config", data, str(exc)) from None
