@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
 from .exceptions import FloatingBaseError, FrameNotFound, ModelError
 
@@ -29,9 +30,19 @@ def builtin_urdf(name: str) -> Path:
     return path
 
 
+@njit(cache=True)
+def _symmetrized(upper):
+    out = upper.copy()
+    n = out.shape[0]
+    for i in range(n):
+        for j in range(i):
+            out[i, j] = out[j, i]
+    return out
+
+
 def symmetrize(upper: np.ndarray) -> np.ndarray:
     """Full symmetric matrix from the upper triangle that crba/computeMinverse fill."""
-    return np.triu(upper) + np.triu(upper, 1).T
+    return _symmetrized(upper)
 
 
 @dataclass

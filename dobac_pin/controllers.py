@@ -46,7 +46,12 @@ def canonical_name(name: str) -> str:
 
 
 class TrackingController:
-    """The filtered-error law shared by every controller; subclasses give lumped_hat."""
+    """The filtered-error law shared by every controller; subclasses give lumped_hat.
+
+    Each tick leaves its diagnostics in ``out`` = [u, u_demand, f_hat, xi_hat, z1, V,
+    |Wa|, |Wc|] (u the torque returned, u_demand before saturation), which the
+    simulation logs in one copy; ``M`` is the nominal mass matrix at the tick.
+    """
 
     name = "tracking"
 
@@ -54,27 +59,43 @@ class TrackingController:
         self.arm = arm
         self.config = config
         self.dt = config.dt
-        self.nv = arm.nv
-        self._zero = np.zeros(arm.nv)
-        self.f_hat = self._zero
-        self.xi_hat = self._zero
-        self.value = 0.0
+        nv = self.nv = arm.nv
         effort = np.asarray(arm.model.effortLimit, dtype=float)
-        limited = (effort > 0) & (effort < 1e6) if config.torque_limits else np.zeros(arm.nv, bool)
+        limited = (effort > 0) & (effort < 1e6) if config.torque_limits else np.zeros(nv, bool)
         self.effort_limit = np.where(limited, effort, np.inf)
         self.limited = bool(limited.any())
-        self.u_demand = self._zero  # the unclipped command of the last tick
+        self.out = np.zeros(5 * nv + 3)
+        self.M = np.eye(nv)
 
     def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
-        self.f_hat = self.xi_hat = self._zero
-        self.value = 0.0
+        self.out[:] = 0.0
+
+    def _part(self, i: int) -> np.ndarray:
+        return self.out[i * self.nv : (i + 1) * self.nv].copy()
+
+    @property
+    def u_demand(self) -> np.ndarray:
+        """The command of the last tick before saturation."""
+        return self._part(1)
+
+    @property
+    def f_hat(self) -> np.ndarray:
+        return self._part(2)
+
+    @property
+    def xi_hat(self) -> np.ndarray:
+        return self._part(3)
 
     @property
     def lumped_hat(self) -> np.ndarray:
-        return self.f_hat + self.xi_hat
+        return self._part(2) + self._part(3)
+
+    @property
+    def value(self) -> float:
+        return float(self.out[5 * self.nv])
 
     def weight_norms(self) -> tuple[float, float]:
-        return 0.0, 0.0
+        return float(self.out[5 * self.nv + 1]), float(self.out[5 * self.nv + 2])
 
     def errors(self, q: np.ndarray, v: np.ndarray, ref: ReferenceSample):
         """z1 (tangent space, so continuous joints are right), z1' and z2, Eq. (3)."""
@@ -88,14 +109,20 @@ class TrackingController:
         return ref.s_ddot - self.config.k1 * z1_dot - self.config.k2 * z2
 
     def saturate(self, u: np.ndarray) -> np.ndarray:
-        """u clipped at the nominal model's effort limits (if the config asks)."""
-        self.u_demand = u
-        return np.clip(u, -self.effort_limit, self.effort_limit) if self.limited else u
+        """u clipped at the nominal model's effort limits (if the config asks); both kept."""
+        nv = self.nv
+        self.out[nv : 2 * nv] = u
+        if self.limited:
+            u = np.clip(u, -self.effort_limit, self.effort_limit)
+        self.out[:nv] = u
+        return u
 
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: ReferenceSample) -> np.ndarray:
         """The torque to hold over [t, t + dt]; advances the internal states by dt."""
-        _, z1_dot, z2 = self.errors(q, v, ref)
-        return self.saturate(self.arm.mass_matrix(q) @ self.feedback(ref, z1_dot, z2))
+        z1, z1_dot, z2 = self.errors(q, v, ref)
+        self.out[4 * self.nv : 5 * self.nv] = z1
+        self.M = self.arm.mass_matrix(q)
+        return self.saturate(self.M @ self.feedback(ref, z1_dot, z2))
 
 
 class PdController(TrackingController):
@@ -124,10 +151,13 @@ class OracleController(TrackingController):
         self.inverse_dynamics = inverse_dynamics
 
     def compute(self, t, q, v, ref):
-        _, z1_dot, z2 = self.errors(q, v, ref)
+        z1, z1_dot, z2 = self.errors(q, v, ref)
         w = self.feedback(ref, z1_dot, z2)
         u = self.saturate(self.inverse_dynamics(t, q, v, w))
-        self.f_hat = w - self.arm.minverse(q) @ u
+        nv = self.nv
+        self.M = self.arm.mass_matrix(q)
+        self.out[2 * nv : 3 * nv] = w - np.linalg.solve(self.M, u)
+        self.out[4 * nv : 5 * nv] = z1
         return u
 
 
@@ -281,7 +311,6 @@ class DobacController(TrackingController):
         self._Oc = np.stack((critic_rbf.offset, critic_rbf.scale))
         n_a, n_c = actor_rbf.n_nodes, critic_rbf.n_nodes
         self._work = np.zeros(6 * nv + n_a + 2 * n_c + n_c * nv)
-        self._out = np.zeros(5 * nv + 3)
         self._h_off = np.zeros(nv)  # the observer's state when there is no observer
 
     def reset(self, t, q, v):
@@ -292,30 +321,22 @@ class DobacController(TrackingController):
         if self.observer is not None:
             self.observer.reset(v)
 
-    def weight_norms(self) -> tuple[float, float]:
-        return float(np.linalg.norm(self.actor.Wa)), float(np.linalg.norm(self.critic.Wc))
-
     def compute(self, t, q, v, ref):
         arm = self.arm
-        M = arm.mass_matrix(q)
+        M = self.M = arm.mass_matrix(q)
         s = ref.s
         if not self.euclidean:
             coords = arm.coordinates(q)
             z1 = arm.difference(arm.configuration(ref.s), q)
             q, s = coords, coords - z1  # so that (q - 0) - s = z1 in the step
-        out = self._out
+        out = self.out
         dobac_step(
             self._G, self._J, self.actor.Wa, self.critic.Wc,
             self.observer.h if self.observer is not None else self._h_off,
             self.estimator.x2_hat, self.actor.rbf.centers, self._Oa, self.critic.rbf.centers,
             self._Oc, q, s, v, ref.s_dot, ref.s_ddot, M, self._work, out,
         )  # fmt: skip
-        nv = self.nv
-        self.u_demand = out[nv : 2 * nv].copy()
-        self.f_hat = out[2 * nv : 3 * nv].copy()
-        self.xi_hat = out[3 * nv : 4 * nv].copy()
-        self.value = float(out[5 * nv])
-        return out[:nv].copy()
+        return out[: self.nv].copy()
 
 
 def actor_normalisation(

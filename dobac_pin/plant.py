@@ -17,8 +17,9 @@ from typing import Literal
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
-from .arm import Arm
+from .arm import Arm, symmetrize
 from .config import Vector, _as_vector, _check_positive, broadcast
 from .exceptions import ConfigError
 
@@ -105,6 +106,66 @@ class PlantConfig:
         object.__setattr__(self, "payloads", tuple(self.payloads))
 
 
+# Rows of the plant's per-joint parameter matrix E.
+E_VISCOUS, E_COULOMB, E_AMP, E_OMEGA, E_PHASE, E_OFFSET = range(6)
+RK4_NODES = (0.0, 0.5, 0.5, 1.0)
+
+
+@njit(cache=True)
+def external_torque(t, v, E, smoothing, out):
+    """F(v) + tau_d(t) into out: viscous v + coulomb tanh(v / smoothing) + A sin(w t + p) + c."""
+    for j in range(v.shape[0]):
+        out[j] = (
+            E[E_VISCOUS, j] * v[j] + E[E_COULOMB, j] * np.tanh(v[j] / smoothing)
+            + E[E_AMP, j] * np.sin(E[E_OMEGA, j] * t + E[E_PHASE, j]) + E[E_OFFSET, j]
+        )  # fmt: skip
+
+
+@njit(cache=True)
+def rk4_stage(i, h, t, B, a, E, smoothing):
+    """Prepare stage i of classical RK4 for a model whose configuration space is R^n.
+
+    B rows: 0 q, 1 v, 2 q_i, 3 v_i, 4 sum w_i v_i, 5 sum w_i a_i, 6 tau, 7 tau_eff.
+    ``a`` is the previous stage's acceleration (unused for i = 0). Writes the stage state
+    (q_i, v_i) and the torque ABA must see there, tau - F(v_i) - tau_d(t_i); i = 4
+    finishes the step into rows 0 and 1. Returns nothing: everything is in B.
+    """
+    w_prev = (1.0, 2.0, 2.0, 1.0)
+    nv = B.shape[1]
+    if i > 0:
+        for j in range(nv):
+            B[5, j] += w_prev[i - 1] * a[j]
+    if i == 4:
+        for j in range(nv):
+            B[0, j] += (h / 6.0) * B[4, j]
+            B[1, j] += (h / 6.0) * B[5, j]
+        return
+    c = 0.0 if i == 0 else (0.5 if i < 3 else 1.0)
+    for j in range(nv):
+        if i == 0:
+            B[2, j] = B[0, j]
+            B[3, j] = B[1, j]
+            B[4, j] = 0.0
+            B[5, j] = 0.0
+        else:
+            B[2, j] = B[0, j] + c * h * B[3, j]  # q_i = q + c h v_{i-1}
+            B[3, j] = B[1, j] + c * h * a[j]  # v_i = v + c h a_{i-1}
+        B[4, j] += w_prev[i] * B[3, j]
+    external_torque(t + c * h, B[3], E, smoothing, B[7])
+    for j in range(nv):
+        B[7, j] = B[6, j] - B[7, j]
+
+
+@njit(cache=True)
+def rk4_start(h, t, B, q, v, tau, E, smoothing):
+    """Load (q, v, tau) into B and prepare stage 0 (see :func:`rk4_stage`)."""
+    for j in range(q.shape[0]):
+        B[0, j] = q[j]
+        B[1, j] = v[j]
+        B[6, j] = tau[j]
+    rk4_stage(0, h, t, B, q, E, smoothing)
+
+
 def attach_payload(model: pin.Model, payload: Payload, frame_id: int) -> None:
     """Add the payload's inertia to the body of the joint that carries the frame."""
     frame = model.frames[frame_id]
@@ -128,16 +189,26 @@ class Plant:
         self.data = self.model.createData()
         nv = self.model.nv
         fr = self.config.friction
-        self.viscous = np.array(broadcast(fr.viscous, nv, "viscous"))
-        self.coulomb = np.array(broadcast(fr.coulomb, nv, "coulomb"))
         self.smoothing = fr.smoothing
         self._disturbance_fn = disturbance
-        dist = self.config.disturbance
-        if dist is not None:
-            self._d_amp, self._d_omega, self._d_phase, self._d_offset = (
-                np.array(broadcast(getattr(dist, k), nv, k))
-                for k in ("amplitude", "omega", "phase", "offset")
-            )
+        dist = self.config.disturbance or SinusoidalDisturbance()
+        E = np.zeros((6, nv))
+        E[E_VISCOUS] = broadcast(fr.viscous, nv, "viscous")
+        E[E_COULOMB] = broadcast(fr.coulomb, nv, "coulomb")
+        for row, key in ((E_AMP, "amplitude"), (E_OMEGA, "omega"), (E_PHASE, "phase"),
+                         (E_OFFSET, "offset")):  # fmt: skip
+            E[row] = broadcast(getattr(dist, key), nv, key)
+        self.E = E
+        self.viscous, self.coulomb = E[E_VISCOUS], E[E_COULOMB]
+        # Configuration space R^n (revolute and prismatic joints only): pin.integrate is
+        # q + v dt there, and the compiled RK4 adds directly; otherwise pin.integrate.
+        self.vector_space = self.model.nq == self.model.nv and all(
+            self.model.joints[j].shortname() != "JointModelSpherical"
+            and "Composite" not in self.model.joints[j].shortname()
+            for j in range(1, self.model.njoints)
+        )
+        self._B = np.zeros((8, nv))
+        self._stage = [self._B[r] for r in range(8)]
         # Effort limits as the URDF gives them; a missing (0) or absurd one means no limit.
         effort = np.asarray(self.model.effortLimit, dtype=float).copy()
         self.effort_limit = np.where((effort > 0) & (effort < 1e6), effort, np.inf)
@@ -155,16 +226,29 @@ class Plant:
     # --- Torques the controller does not know ------------------------------------------
     def friction(self, v: np.ndarray) -> np.ndarray:
         """F(v) [N m]."""
-        return self.viscous * v + self.coulomb * np.tanh(v / self.smoothing)
+        E = self.E.copy()
+        E[[E_AMP, E_OFFSET]] = 0.0
+        out = np.empty(self.nv)
+        external_torque(0.0, np.asarray(v, dtype=float), E, self.smoothing, out)
+        return out
 
     def disturbance(self, t: float) -> np.ndarray:
         """tau_d(t) [N m]."""
-        d = self._zero
-        if self.config.disturbance is not None:
-            d = self._d_amp * np.sin(self._d_omega * t + self._d_phase) + self._d_offset
+        E = self.E.copy()
+        E[[E_VISCOUS, E_COULOMB]] = 0.0
+        d = np.empty(self.nv)
+        external_torque(float(t), self._zero, E, self.smoothing, d)
         if self._disturbance_fn is not None:
             d = d + np.asarray(self._disturbance_fn(t), dtype=float)
         return d
+
+    def external(self, t: float, v: np.ndarray) -> np.ndarray:
+        """F(v) + tau_d(t) [N m]."""
+        out = np.empty(self.nv)
+        external_torque(float(t), np.asarray(v, dtype=float), self.E, self.smoothing, out)
+        if self._disturbance_fn is not None:
+            out += np.asarray(self._disturbance_fn(t), dtype=float)
+        return out
 
     def applied_torque(self, tau: np.ndarray) -> np.ndarray:
         """The torque the actuators deliver (saturated at the effort limits if asked)."""
@@ -175,15 +259,14 @@ class Plant:
     # --- Dynamics ------------------------------------------------------------------------
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """v' from ABA on the true model, friction and disturbance as joint torques."""
-        return pin.aba(self.model, self.data, q, v, tau - self.friction(v) - self.disturbance(t))
+        return pin.aba(self.model, self.data, q, v, tau - self.external(t, v))
 
     def inverse_dynamics(self, t: float, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """The torque that produces v' = a: RNEA on the true model plus F and tau_d."""
-        return pin.rnea(self.model, self.data, q, v, a) + self.friction(v) + self.disturbance(t)
+        return pin.rnea(self.model, self.data, q, v, a) + self.external(t, v)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        M = pin.crba(self.model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        return symmetrize(pin.crba(self.model, self.data, q))
 
     def step(
         self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float
@@ -197,7 +280,9 @@ class Plant:
         a0 = None
         for i in range(self.config.substeps):
             ti = t + i * h
-            if self.config.integrator == "rk4":
+            if self.config.integrator == "rk4" and self.vector_space and self._disturbance_fn is None:
+                q, v, a = self._rk4_compiled(ti, q, v, tau, h)
+            elif self.config.integrator == "rk4":
                 q, v, a = self._rk4(ti, q, v, tau, h)
             else:
                 a = self.acceleration(ti, q, v, tau)
@@ -205,6 +290,31 @@ class Plant:
             if a0 is None:
                 a0 = a
         return q, v, a0
+
+    def _rk4_compiled(self, t, q, v, tau, h):
+        """The same RK4 as :meth:`_rk4` with the stage algebra compiled (R^n only)."""
+        B, qs, vs, tau_eff = self._B, self._stage[2], self._stage[3], self._stage[7]
+        model, data, E, sm = self.model, self.data, self.E, self.smoothing
+        rk4_start(h, t, B, q, v, tau, E, sm)
+        a1 = pin.aba(model, data, qs, vs, tau_eff)
+        rk4_stage(1, h, t, B, a1, E, sm)
+        a = pin.aba(model, data, qs, vs, tau_eff)
+        rk4_stage(2, h, t, B, a, E, sm)
+        a = pin.aba(model, data, qs, vs, tau_eff)
+        rk4_stage(3, h, t, B, a, E, sm)
+        a = pin.aba(model, data, qs, vs, tau_eff)
+        rk4_stage(4, h, t, B, a, E, sm)
+        return B[0].copy(), B[1].copy(), a1
+
+    def stepper(self, dt: float):
+        """The fastest exact way to advance one control period: a function
+        ``(t, q, v, tau) -> (q_next, v_next, a0)`` equal to ``step(t, q, v, tau, dt)``."""
+        if self.config.substeps == 1 and self.config.integrator == "rk4" and (
+            self.vector_space and self._disturbance_fn is None
+        ):
+            rk4 = self._rk4_compiled
+            return lambda t, q, v, tau: rk4(t, q, v, tau, dt)
+        return lambda t, q, v, tau: self.step(t, q, v, tau, dt)
 
     def _rk4(self, t, q, v, tau, h):
         model = self.model

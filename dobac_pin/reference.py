@@ -56,15 +56,21 @@ class RampedSine:
             object.__setattr__(self, f"_{name}", np.array(broadcast(getattr(self, name), n, name)))
 
     def sample(self, t: float) -> ReferenceSample:
+        s, sd, sdd = self.sample_many(np.array([float(t)]))
+        return ReferenceSample(s[0], sd[0], sdd[0])
+
+    def sample_many(self, t: np.ndarray):
+        """s, s', s'' at the times t (n,), each of shape (n, nv)."""
+        t = np.asarray(t, dtype=float)[:, None]
         A, w = self._amplitude, self._omega  # type: ignore[attr-defined]
         arg = w * t + self._phase  # type: ignore[attr-defined]
         sin, cos = np.sin(arg), np.cos(arg)
         p = self._bias + A * sin  # type: ignore[attr-defined]
         p1 = A * w * cos
         p2 = -A * w * w * sin
-        decay = math.exp(-t / self.ramp_time)
+        decay = np.exp(-t / self.ramp_time)
         e, e1, e2 = 1.0 - decay, decay / self.ramp_time, -decay / self.ramp_time**2
-        return ReferenceSample(p * e, p1 * e + p * e1, p2 * e + 2.0 * p1 * e1 + p * e2)
+        return p * e, p1 * e + p * e1, p2 * e + 2.0 * p1 * e1 + p * e2
 
 
 def reference_range(reference: Reference, duration: float, n: int = 4001):

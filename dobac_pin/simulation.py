@@ -12,12 +12,36 @@ import math
 from collections.abc import Callable
 
 import numpy as np
+from numba import njit
 
 from .controllers import TrackingController
 from .exceptions import ConfigError, DivergenceError
 from .plant import Plant
-from .reference import Reference
+from .reference import Reference, ReferenceSample
 from .result import SimulationResult
+
+
+def reference_table(reference: Reference, t: np.ndarray):
+    """s, s', s'' at every time of t, shape (n, nv) each (vectorised where the
+    reference offers ``sample_many``)."""
+    many = getattr(reference, "sample_many", None)
+    if many is not None:
+        return many(t)
+    samples = [reference.sample(float(x)) for x in t]
+    return tuple(np.array([getattr(r, k) for r in samples]) for k in ("s", "s_dot", "s_ddot"))
+
+
+@njit(cache=True)
+def _log_tick(k, a, M, tau, v_next, q_next, max_velocity, lumped_true):
+    """lumped_true[k] = a - M^-1 tau; returns the index of a diverged joint, or -1."""
+    lumped_true[k] = a - np.linalg.solve(M, tau)
+    for j in range(v_next.shape[0]):
+        if not (abs(v_next[j]) <= max_velocity):  # also catches NaN
+            return j
+    for j in range(q_next.shape[0]):
+        if not np.isfinite(q_next[j]):
+            return 0
+    return -1
 
 
 def simulate(
@@ -42,57 +66,55 @@ def simulate(
         raise ConfigError("duration", duration, "must be finite and > 0 [s]")
     if duration < dt:
         raise ConfigError("duration", duration, f"is shorter than one control period ({dt} s)")
+    if not max_velocity > 0:
+        raise ConfigError("max_velocity", max_velocity, "must be > 0")
     n = int(round(duration / dt))
     nq, nv = arm.nq, arm.nv
-    ref0 = reference.sample(0.0)
-    q = arm.configuration(ref0.s) if q0 is None else np.asarray(q0, dtype=float).copy()
-    v = ref0.s_dot.copy() if v0 is None else np.asarray(v0, dtype=float).copy()
+    t_all = np.arange(n) * dt
+    S, SD, SDD = (
+        np.ascontiguousarray(x, dtype=float).reshape(n, nv)
+        for x in reference_table(reference, t_all)
+    )
+    q = arm.configuration(S[0]) if q0 is None else np.asarray(q0, dtype=float).copy()
+    v = SD[0].copy() if v0 is None else np.asarray(v0, dtype=float).copy()
 
-    log = {
-        "t": np.arange(n) * dt, "q": np.empty((n, nq)), "v": np.empty((n, nv)),
-        "tau": np.empty((n, nv)), "q_ref": np.empty((n, nq)),
-        "s_ref": np.empty((n, nv)), "v_ref": np.empty((n, nv)),
-        "a_ref": np.empty((n, nv)), "e": np.empty((n, nv)), "lumped_true": np.empty((n, nv)),
-        "lumped_hat": np.empty((n, nv)), "f_hat": np.empty((n, nv)), "xi_hat": np.empty((n, nv)),
-        "value": np.empty(n), "wa_norm": np.empty(n), "wc_norm": np.empty(n),
-        "saturated": np.zeros(n, dtype=bool),
-    }  # fmt: skip
+    Q, V, T = np.empty((n, nq)), np.empty((n, nv)), np.empty((n, nv))
+    D = np.empty((n, controller.out.shape[0]))
+    L = np.empty((n, nv))
 
     def record(k: int) -> SimulationResult:
-        arrays = {key: val[:k] for key, val in log.items()}
+        if plant.vector_space:
+            q_ref = arm.q_home + S[:k]
+        else:
+            q_ref = np.array([arm.configuration(s) for s in S[:k]]).reshape(k, nq)
+        d = D[:k]
+        f_hat, xi_hat = d[:, 2 * nv : 3 * nv], d[:, 3 * nv : 4 * nv]
         return SimulationResult(
-            **arrays, controller=controller.name, robot=arm.name, dt=dt,
+            t=t_all[:k].copy(), q=Q[:k].copy(), v=V[:k].copy(), tau=T[:k].copy(),
+            q_ref=q_ref, s_ref=S[:k].copy(), v_ref=SD[:k].copy(), a_ref=SDD[:k].copy(),
+            e=d[:, 4 * nv : 5 * nv].copy(), lumped_true=L[:k].copy(),
+            lumped_hat=f_hat + xi_hat, f_hat=f_hat.copy(), xi_hat=xi_hat.copy(),
+            value=d[:, 5 * nv].copy(), wa_norm=d[:, 5 * nv + 1].copy(),
+            wc_norm=d[:, 5 * nv + 2].copy(),
+            saturated=np.any(T[:k] != d[:, nv : 2 * nv], axis=1),
+            controller=controller.name, robot=arm.name, dt=dt,
             joint_names=tuple(arm.joint_names), meta={"duration": duration},
         )  # fmt: skip
 
     controller.reset(0.0, q, v)
     names = arm.joint_names
     every = max(1, n // 100)
+    advance = plant.stepper(dt)
     for k in range(n):
         t = k * dt
-        ref = reference.sample(t)
-        tau = controller.compute(t, q, v, ref)
+        tau = controller.compute(t, q, v, ReferenceSample(S[k], SD[k], SDD[k]))
         applied = plant.applied_torque(tau)
-        q_next, v_next, a = plant.step(t, q, v, applied, dt)
-
-        log["q"][k], log["v"][k], log["tau"][k] = q, v, applied
-        demand = controller.u_demand
-        log["saturated"][k] = bool(np.any(applied != demand)) if demand.shape == applied.shape else False
-        q_ref = arm.configuration(ref.s)
-        log["q_ref"][k], log["s_ref"][k] = q_ref, ref.s
-        log["v_ref"][k], log["a_ref"][k] = ref.s_dot, ref.s_ddot
-        log["e"][k] = arm.difference(q_ref, q)
-        log["lumped_true"][k] = a - arm.minverse(q) @ applied
-        log["f_hat"][k], log["xi_hat"][k] = controller.f_hat, controller.xi_hat
-        log["lumped_hat"][k] = controller.lumped_hat
-        log["value"][k] = controller.value
-        log["wa_norm"][k], log["wc_norm"][k] = controller.weight_norms()
-
-        bad = ~np.isfinite(v_next) | (np.abs(v_next) > max_velocity)
-        if bad.any() or not np.all(np.isfinite(q_next)):
-            j = int(np.argmax(bad)) if bad.any() else 0
+        q_next, v_next, a = advance(t, q, v, applied)
+        Q[k], V[k], T[k], D[k] = q, v, applied, controller.out
+        bad = _log_tick(k, a, controller.M, applied, v_next, q_next, max_velocity, L)
+        if bad >= 0:
             raise DivergenceError(
-                t + dt, names[j], "velocity", float(v_next[j]), result=record(k + 1)
+                t + dt, names[bad], "velocity", float(v_next[bad]), result=record(k + 1)
             )
         q, v = q_next, v_next
         if progress is not None and (k % every == 0 or k == n - 1):
