@@ -159,14 +159,10 @@ def check_out_dir(out: Path, force: bool) -> None:
 
 
 def cmd_simulate(args) -> int:
-    from .controllers import make_controller
     from .defaults import check_reference_limits
     from .io import write_json
-    from .metrics import summary
-    from .plant import Plant
-    from .progress import ProgressBar
     from .report import metrics_table
-    from .simulation import simulate
+    from .runner import run_settings
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", UserWarning)
@@ -177,24 +173,8 @@ def cmd_simulate(args) -> int:
     out = args.out or Path("out") / Path(arm.name).name
     check_out_dir(out, args.force)
     window = settings.metric_window
-    runs, failed = {}, []
-    for name in settings.controllers:
-        plant = Plant(arm, settings.plant)
-        ctrl = make_controller(name, arm, settings.controller, reference, settings.duration, plant=plant)
-        bar = ProgressBar(f"{arm.name}: {name}", enabled=not args.quiet)
-        try:
-            result = simulate(plant, ctrl, reference, settings.duration,
-                              max_velocity=settings.max_velocity, progress=bar)  # fmt: skip
-        except DivergenceError as exc:
-            exc.result.controller = name
-            exc.result.save(out / f"{name}.npz")
-            runs[name] = {"controller": name, "error": str(exc), "file": f"{name}.npz"}
-            failed.append(f"{name}: {exc}")
-            continue
-        result.controller = name
-        result.meta.update({"robot": arm.name, "reference": type(reference).__name__})
-        result.save(out / f"{name}.npz")
-        runs[name] = {**summary(result, window), "controller": name, "file": f"{name}.npz"}
+    results, runs = run_settings(arm, settings, reference, out, progress=not args.quiet)
+    failed = [f"{name}: {rec['error']}" for name, rec in runs.items() if "error" in rec]
     write_json(out / "metrics.json", {"robot": arm.name, "window_s": window,
                                       "duration_s": settings.duration, "dt_s": settings.controller.dt,
                                       "runs": runs})  # fmt: skip

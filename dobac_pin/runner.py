@@ -6,6 +6,7 @@ from pathlib import Path
 
 from .arm import Arm
 from .controllers import canonical_name, make_controller
+from .exceptions import DivergenceError
 from .metrics import summary
 from .plant import Plant
 from .presets import Study
@@ -40,3 +41,36 @@ def run_and_save(
     record = summary(result, study.window if window is None else window)
     record["file"] = f"{run_name}.npz"
     return result, record
+
+
+def run_settings(
+    arm: Arm, settings, reference, out_dir: Path, prefix: str = "", progress: bool = False,
+) -> tuple[dict[str, SimulationResult], dict[str, dict]]:  # fmt: skip
+    """Run every controller of ``settings`` (a RunSettings) on the arm; save each result as
+    ``out_dir/{prefix}{name}.npz`` and return the results and their metrics records.
+
+    A run that diverges keeps its trajectory up to that point (saved too) and is
+    recorded with its error instead of metrics; the others go on.
+    """
+    results, runs = {}, {}
+    window = settings.metric_window
+    for name in settings.controllers:
+        plant = Plant(arm, settings.plant)
+        ctrl = make_controller(name, arm, settings.controller, reference, settings.duration,
+                               plant=plant)  # fmt: skip
+        bar = ProgressBar(f"{arm.name}: {name}", enabled=progress)
+        file = f"{prefix}{name}.npz"
+        try:
+            result = simulate(plant, ctrl, reference, settings.duration,
+                              max_velocity=settings.max_velocity, progress=bar)  # fmt: skip
+        except DivergenceError as exc:
+            exc.result.controller = name
+            exc.result.save(Path(out_dir) / file)
+            runs[name] = {"controller": name, "error": str(exc), "file": file}
+            continue
+        result.controller = name
+        result.meta.update({"robot": arm.name, "reference": type(reference).__name__})
+        result.save(Path(out_dir) / file)
+        results[name] = result
+        runs[name] = {**summary(result, window), "controller": name, "file": file}
+    return results, runs

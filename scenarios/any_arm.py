@@ -19,10 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-import dobac_pin as dp
 from dobac_pin.io import write_json
-from dobac_pin.metrics import summary
 from dobac_pin.robots import load_arm
+from dobac_pin.runner import run_settings
 from dobac_pin.settings import defaults_for
 
 ARMS = {"ur5": (), "panda": ("panda_finger_joint1", "panda_finger_joint2")}
@@ -31,18 +30,11 @@ CONTROLLERS = ("dobac", "pd")
 
 def run_arm(robot: str, lock: tuple[str, ...], duration: float, out: Path, progress: bool) -> dict:
     arm = load_arm(robot, lock=lock)  # 1. the arm, reduced if joints are locked
-    settings = defaults_for(arm)  # 2. defaults derived from the model
+    settings = defaults_for(arm).replace(  # 2. defaults derived from the model
+        duration=duration, window=None, controllers=CONTROLLERS
+    )
     reference = settings.build_reference(arm)  # 3. generalised sine inside the limits
-    runs = {}
-    for name in CONTROLLERS:
-        plant = dp.Plant(arm, settings.plant)  # 4. the true plant: friction, disturbance
-        ctrl = dp.make_controller(name, arm, settings.controller, reference, duration, plant=plant)
-        bar = dp.progress.ProgressBar(f"{robot}: {name}", enabled=progress)
-        result = dp.simulate(plant, ctrl, reference, duration, progress=bar)  # 5. run
-        result.controller = name
-        result.save(out / f"{robot}_{name}.npz")
-        runs[name] = {**summary(result, duration / 2), "controller": name,
-                      "file": f"{robot}_{name}.npz"}  # fmt: skip
+    _, runs = run_settings(arm, settings, reference, out, prefix=f"{robot}_", progress=progress)
     return {"robot": robot, "locked": list(lock), "joints": arm.joint_names, "runs": runs}
 
 

@@ -61,6 +61,7 @@ from pathlib import Path
 import numpy as np
 
 import dobac_pin as dp
+from dobac_pin.actor import actor_update
 from dobac_pin.controllers import actor_normalisation
 from dobac_pin.io import write_json
 
@@ -117,8 +118,30 @@ class PerJointCriticController(dp.DobacController):
         )
 
     def compute(self, t, q, v, ref):
-        u = super().compute(t, q, v, ref)
-        self.value = float(np.sum(self.value))
+        """The tick of DobacController, composed from the component objects, with a
+        vector critic value: the actor's pull is K_V[j] * V_j (passed as K_V * V, V = 1)."""
+        arm, dt, nv = self.arm, self.dt, self.nv
+        z1, z1_dot, z2 = self.errors(q, v, ref)
+        phi_a = self.actor.features(np.concatenate((arm.coordinates(q), v)))
+        f_hat = self.actor.output(phi_a)
+        xi_hat = self.observer.estimate(v) if self.observer is not None else np.zeros(nv)
+        gu = self.feedback(ref, z1_dot, z2) - f_hat - xi_hat
+        self.M = arm.mass_matrix(q)
+        u = self.saturate(self.M @ gu)
+        gu = gu + np.linalg.solve(self.M, u - self.M @ gu)  # what is applied
+        value, K = self.critic.evaluate(z1, z1_dot)
+        x2_tilde = self.estimator.error(v)
+        actor_update(self.actor.Wa, phi_a, 1.0, x2_tilde, self.actor.K_V * value,
+                     self.actor.ka1, self.actor.ka2, self.actor.ka3, dt)  # fmt: skip
+        self.critic.update(self.critic.cost(z1, u), K, dt)
+        self.estimator.update(v, gu, f_hat + xi_hat, dt)
+        if self.observer is not None:
+            self.observer.update(v, f_hat, gu, dt)
+        out = self.out
+        out[2 * nv : 3 * nv], out[3 * nv : 4 * nv], out[4 * nv : 5 * nv] = f_hat, xi_hat, z1
+        out[5 * nv] = float(np.sum(value))
+        out[5 * nv + 1] = np.linalg.norm(self.actor.Wa)
+        out[5 * nv + 2] = np.linalg.norm(self.critic.Wc)
         return u
 
 
@@ -141,9 +164,9 @@ class Reading:
 
 def grid(quick: bool) -> list[Reading]:
     rows = [
-        Reading("default", note="diagonal, b=1, margin 0.2, critic_scale 0.05, K_V=1e-3"),
+        Reading("default", note="random layout (seed 0), b=1, margin 0.2, critic_scale 0.05, K_V=1e-3"),
         # actor RBF layer
-        Reading("actor random layout", actor={"layout": "random", "seed": 0}),
+        Reading("actor diagonal layout", actor={"layout": "diagonal"}),
         Reading("actor random layout seed 1", actor={"layout": "random", "seed": 1}),
         Reading("actor b=0.3", actor={"width": 0.3}),
         Reading("actor b=0.5", actor={"width": 0.5}),
@@ -187,7 +210,7 @@ def grid(quick: bool) -> list[Reading]:
     ]
     if quick:
         keep = {
-            "default", "actor random layout", "actor b=0.3", "actor b=5", "actor raw inputs",
+            "default", "actor diagonal layout", "actor b=0.3", "actor b=5", "actor raw inputs",
             "actor raw inputs b=3", "critic_scale 0.2", "K_V=0", "K_V=1e-2", "K_V=1e-1",
             "K_V=-1e-2", "per-joint critic Wc(10,2)", "per-joint critic, K_V=-1e-2",
             "DIAG ka1=0, ka3*beta", "DIAG ka1=0, ka3*beta, random layout",

@@ -2,6 +2,7 @@
 
 import importlib.util
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 def load(name):
     spec = importlib.util.spec_from_file_location(name, SCENARIOS / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses defined in the script look themselves up here
     spec.loader.exec_module(module)
     return module
 
@@ -56,3 +58,24 @@ def test_paper_payload_end_to_end(tmp_path, capsys):
     for png in ("errors_mp0", "errors_mp0.5", "errors_mp1", "estimate", "mz_vs_payload"):
         assert (tmp_path / f"{png}.png").is_file()
     assert "Mz growth" in capsys.readouterr().out
+
+
+def test_any_arm_end_to_end(tmp_path, capsys):
+    assert load("any_arm").main(["--out", str(tmp_path), "--duration", "1", "--quiet"]) == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert set(metrics["arms"]) == {"ur5", "panda"}
+    assert len(metrics["arms"]["panda"]["joints"]) == 7  # fingers locked
+    for robot, rec in metrics["arms"].items():
+        assert set(rec["runs"]) == {"dobac", "pd"}
+        for run in rec["runs"].values():
+            result = dp.SimulationResult.load(tmp_path / run["file"])
+            assert np.all(np.isfinite(result.q))
+    assert "dobac/pd" in capsys.readouterr().out
+
+
+def test_controller2_sensitivity_end_to_end(tmp_path, capsys):
+    module = load("controller2_sensitivity")
+    assert module.main(["--out", str(tmp_path), "--duration", "0.5", "--quick"]) in (0, None)
+    data = json.loads((tmp_path / "sensitivity.json").read_text())
+    assert data
+    assert "C2" in capsys.readouterr().out
