@@ -31,7 +31,8 @@ def builtin_urdf(name: str) -> Path:
 
 
 @njit(cache=True)
-def _symmetrized(upper):
+def symmetrized(upper):
+    """A copy of the matrix with its lower triangle mirrored from the upper one."""
     out = upper.copy()
     n = out.shape[0]
     for i in range(n):
@@ -42,7 +43,7 @@ def _symmetrized(upper):
 
 def symmetrize(upper: np.ndarray) -> np.ndarray:
     """Full symmetric matrix from the upper triangle that crba/computeMinverse fill."""
-    return _symmetrized(upper)
+    return symmetrized(upper)
 
 
 @dataclass

@@ -21,11 +21,11 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-
+import pinocchio as pin
 from numba import njit
 
 from .actor import Actor, actor_output, actor_update
-from .arm import Arm
+from .arm import Arm, symmetrized
 from .config import DobacConfig, broadcast
 from .critic import Critic, critic_cost, critic_evaluate, critic_update
 from .estimator import SerialParallelEstimator, estimator_update
@@ -50,7 +50,8 @@ class TrackingController:
 
     Each tick leaves its diagnostics in ``out`` = [u, u_demand, f_hat, xi_hat, z1, V,
     |Wa|, |Wc|] (u the torque returned, u_demand before saturation), which the
-    simulation logs in one copy; ``M`` is the nominal mass matrix at the tick.
+    simulation logs in one copy; ``M`` is the nominal mass matrix at the tick (its upper
+    triangle is what counts: the compiled step keeps pin.crba's raw output).
     """
 
     name = "tracking"
@@ -168,8 +169,30 @@ J_Q, J_R, J_KV, J_LIMIT, J_QHOME, J_SIZE = range(6)
 
 
 @njit(cache=True)
-def dobac_step(G, J, Wa, Wc, h, x2_hat, Ca, Oa, Cc, Oc, q, s, v, s_dot, s_ddot, M, work, out):
+def unpack_parameters(P, n_a, n_c, nv):
+    """Views of the packed constants P = [G, J, Ca, Oa, Cc, Oc] (see pack_parameters)."""
+    o = G_SIZE
+    J = P[o : o + J_SIZE * nv].reshape((J_SIZE, nv))
+    o += J_SIZE * nv
+    Ca = P[o : o + n_a * 2 * nv].reshape((n_a, 2 * nv))
+    o += n_a * 2 * nv
+    Oa = P[o : o + 4 * nv].reshape((2, 2 * nv))
+    o += 4 * nv
+    Cc = P[o : o + n_c * nv].reshape((n_c, nv))
+    o += n_c * nv
+    Oc = P[o : o + 2 * nv].reshape((2, nv))
+    return P[:G_SIZE], J, Ca, Oa, Cc, Oc
+
+
+def pack_parameters(G, J, Ca, Oa, Cc, Oc) -> np.ndarray:
+    return np.concatenate([np.ravel(x) for x in (G, J, Ca, Oa, Cc, Oc)])
+
+
+@njit(cache=True)
+def dobac_step(P, Wa, Wc, h, x2_hat, q, s, v, s_dot, s_ddot, M, work, out):
     """One tick of Controller 1 (G[G_OBSERVER] = 1) or 2 (= 0): DOBAC.md Sec. 2.
+
+    M is the nominal mass matrix; only its upper triangle is read (pin.crba's output).
 
     From the measured (q, v) and the reference (s, s', s'') to the torque, with the
     actor, critic, estimator and observer advanced over one period (explicit Euler),
@@ -178,8 +201,9 @@ def dobac_step(G, J, Wa, Wc, h, x2_hat, Ca, Oa, Cc, Oc, q, s, v, s_dot, s_ddot, 
     DobacController.compute). ``out`` = [u, u_demand, f_hat, xi_hat, z1, V, |Wa|, |Wc|].
     """
     nv = v.shape[0]
-    n_a = Ca.shape[0]
-    n_c = Cc.shape[0]
+    n_a = Wa.shape[0]
+    n_c = Wc.shape[0]
+    G, J, Ca, Oa, Cc, Oc = unpack_parameters(P, n_a, n_c, nv)
     k1, k2, dt = G[G_K1], G[G_K2], G[G_DT]
     u = out[0:nv]
     u_demand = out[nv : 2 * nv]
@@ -213,10 +237,10 @@ def dobac_step(G, J, Wa, Wc, h, x2_hat, Ca, Oa, Cc, Oc, q, s, v, s_dot, s_ddot, 
     # Control law, Eq. (8): g u = yr'' - k1 z1' - k2 z2 - f_hat - xi_hat, u = M (g u).
     for j in range(nv):
         gu[j] = s_ddot[j] - k1 * z1_dot[j] - k2 * (z1_dot[j] + k1 * z1[j]) - f_hat[j] - xi_hat[j]
-    for i in range(nv):
+    for i in range(nv):  # M holds its upper triangle only (as pin.crba fills it)
         acc = 0.0
         for j in range(nv):
-            acc += M[i, j] * gu[j]
+            acc += (M[i, j] if j >= i else M[j, i]) * gu[j]
         u_demand[i] = acc
         u[i] = acc
     if G[G_LIMITED] > 0.0:  # saturation; the observer and estimator see what is applied
@@ -230,7 +254,7 @@ def dobac_step(G, J, Wa, Wc, h, x2_hat, Ca, Oa, Cc, Oc, q, s, v, s_dot, s_ddot, 
                 u[j] = -lim
                 clipped = True
         if clipped:
-            gu += np.linalg.solve(M, u - u_demand)
+            gu += np.linalg.solve(symmetrized(M), u - u_demand)
     # Critic, Eqs. (11)-(15), on xc = z1 (offset and scale in Oc).
     rbf_features_jacobian(z1, Oc[0], Oc[1], Cc, G[G_INV_B2_CRITIC], phi_c, jac_c)
     value = critic_evaluate(Wc, phi_c, jac_c, z1_dot, G[G_GAMMA], K)
@@ -307,8 +331,10 @@ class DobacController(TrackingController):
         self.euclidean = arm.nq == arm.nv
         if self.euclidean:
             self._J[J_QHOME] = arm.q_home
-        self._Oa = np.stack((actor_rbf.offset, actor_rbf.scale))
-        self._Oc = np.stack((critic_rbf.offset, critic_rbf.scale))
+        self._P = pack_parameters(
+            G, self._J, actor_rbf.centers, np.stack((actor_rbf.offset, actor_rbf.scale)),
+            critic_rbf.centers, np.stack((critic_rbf.offset, critic_rbf.scale)),
+        )  # fmt: skip
         n_a, n_c = actor_rbf.n_nodes, critic_rbf.n_nodes
         self._work = np.zeros(6 * nv + n_a + 2 * n_c + n_c * nv)
         self._h_off = np.zeros(nv)  # the observer's state when there is no observer
@@ -323,7 +349,7 @@ class DobacController(TrackingController):
 
     def compute(self, t, q, v, ref):
         arm = self.arm
-        M = self.M = arm.mass_matrix(q)
+        M = self.M = pin.crba(arm.model, arm.data, q)  # upper triangle (see dobac_step)
         s = ref.s
         if not self.euclidean:
             coords = arm.coordinates(q)
@@ -331,10 +357,9 @@ class DobacController(TrackingController):
             q, s = coords, coords - z1  # so that (q - 0) - s = z1 in the step
         out = self.out
         dobac_step(
-            self._G, self._J, self.actor.Wa, self.critic.Wc,
+            self._P, self.actor.Wa, self.critic.Wc,
             self.observer.h if self.observer is not None else self._h_off,
-            self.estimator.x2_hat, self.actor.rbf.centers, self._Oa, self.critic.rbf.centers,
-            self._Oc, q, s, v, ref.s_dot, ref.s_ddot, M, self._work, out,
+            self.estimator.x2_hat, q, s, v, ref.s_dot, ref.s_ddot, M, self._work, out,
         )  # fmt: skip
         return out[: self.nv].copy()
 

@@ -14,6 +14,7 @@ from collections.abc import Callable
 import numpy as np
 from numba import njit
 
+from .arm import symmetrized
 from .controllers import TrackingController
 from .exceptions import ConfigError, DivergenceError
 from .plant import Plant
@@ -33,8 +34,9 @@ def reference_table(reference: Reference, t: np.ndarray):
 
 @njit(cache=True)
 def _log_tick(k, a, M, tau, v_next, q_next, max_velocity, lumped_true):
-    """lumped_true[k] = a - M^-1 tau; returns the index of a diverged joint, or -1."""
-    lumped_true[k] = a - np.linalg.solve(M, tau)
+    """lumped_true[k] = a - M^-1 tau (M from its upper triangle); returns the index of a
+    diverged joint, or -1."""
+    lumped_true[k] = a - np.linalg.solve(symmetrized(M), tau)
     for j in range(v_next.shape[0]):
         if not (abs(v_next[j]) <= max_velocity):  # also catches NaN
             return j
