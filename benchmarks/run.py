@@ -1,0 +1,195 @@
+"""Speed benchmarks of dobac_pin: one run, one table, optional JSON.
+
+    python benchmarks/run.py [--quick] [--json FILE]
+
+Measures, in the same process and run:
+  controller_step_us  median cost of one Controller 1 step (measured state -> torque,
+                      with the observer, estimator, critic and actor updates), per arm;
+  reference_us        the median of one pin.aba and one pin.computeMinverse call on the
+                      same arm, so every controller figure is also a ratio;
+  rtf                 real-time factor (simulated s per wall s) of a closed-loop run with
+                      RK4 at 0.5 ms, per arm;
+  scaling             controller and simulation step against the number of joints (a
+                      serial chain of 1 to 30 revolute joints built as URDF) and against
+                      the number of RBF nodes (10 to 200);
+  machine             CPU model, core count, numpy / pin / numba versions.
+Medians over repeated blocks; the first calls (numba compile, caches) are not timed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+import dobac_pin as dp
+from dobac_pin.io import write_json
+from dobac_pin.reference import ReferenceSample
+from dobac_pin.robots import load_arm
+from dobac_pin.settings import defaults_for
+
+ARMS = {"single_link": (), "two_link_planar": (), "ur5": (),
+        "panda": ("panda_finger_joint1", "panda_finger_joint2")}  # fmt: skip
+
+
+def median_us(fn, calls: int, blocks: int = 7) -> float:
+    """Median over ``blocks`` of the mean cost of ``calls`` calls, in microseconds."""
+    fn()
+    samples = []
+    for _ in range(blocks):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        samples.append((time.perf_counter() - t0) / calls * 1e6)
+    return float(np.median(samples))
+
+
+def chain_urdf(n: int) -> str:
+    """A serial chain of n revolute joints (alternating axes), 0.2 m links of 1 kg."""
+    links = ['<link name="l0"/>']
+    joints = []
+    for i in range(1, n + 1):
+        axis = "0 0 1" if i % 2 else "0 1 0"
+        links.append(
+            f'<link name="l{i}"><inertial><origin xyz="0.1 0 0"/><mass value="1.0"/>'
+            '<inertia ixx="0.001" iyy="0.004" izz="0.004" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        )
+        joints.append(
+            f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
+            f'<origin xyz="{0.2 if i > 1 else 0} 0 0"/><axis xyz="{axis}"/>'
+            '<limit lower="-3" upper="3" effort="1000" velocity="10"/></joint>'
+        )
+    return f'<robot name="chain{n}">{"".join(links)}{"".join(joints)}</robot>'
+
+
+def controller_and_plant(arm, settings=None, n_nodes=None):
+    settings = settings or defaults_for(arm)
+    cfg = settings.controller
+    if n_nodes is not None:
+        cfg = cfg.replace(actor_rbf=cfg.actor_rbf.__class__(n_nodes, 1.0, "random"),
+                          critic_rbf=cfg.critic_rbf.__class__(n_nodes, 1.0, "diagonal"))  # fmt: skip
+    reference = settings.build_reference(arm)
+    plant = dp.Plant(arm, settings.plant)
+    ctrl = dp.make_controller("dobac", arm, cfg, reference, 10.0, plant=plant)
+    return ctrl, plant, reference
+
+
+def step_costs(arm, calls, n_nodes=None):
+    """(controller step, pin.aba, pin.computeMinverse, one plant RK4 step) in us."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        ctrl, plant, reference = controller_and_plant(arm, n_nodes=n_nodes)
+    rng = np.random.default_rng(0)
+    s0 = reference.sample(0.7)
+    q = arm.configuration(s0.s + 0.01 * rng.normal(size=arm.nv))
+    v = s0.s_dot + 0.01 * rng.normal(size=arm.nv)
+    ctrl.reset(0.0, q, v)
+    ref = ReferenceSample(s0.s.copy(), s0.s_dot.copy(), s0.s_ddot.copy())
+    tau = ctrl.compute(0.7, q, v, ref)
+    m, d = plant.model, plant.data
+    advance = plant.stepper(5e-4)
+    return (
+        median_us(lambda: ctrl.compute(0.7, q, v, ref), calls),
+        median_us(lambda: pin.aba(m, d, q, v, tau), calls),
+        median_us(lambda: pin.computeMinverse(m, d, q), calls),
+        median_us(lambda: advance(0.7, q, v, tau), calls),
+    )
+
+
+def rtf(arm, duration: float) -> float:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        ctrl, plant, reference = controller_and_plant(arm)
+    dp.simulate(plant, ctrl, reference, 0.01)  # compile and warm up
+    t0 = time.perf_counter()
+    dp.simulate(plant, ctrl, reference, duration)
+    return duration / (time.perf_counter() - t0)
+
+
+def paper_rtf(duration: float) -> float:
+    study = dp.paper_simulation()
+    arm = study.arm()
+    plant = dp.Plant(arm, study.plant)
+    ctrl = dp.make_controller("controller1", arm, study.controller, study.reference, duration)
+    dp.simulate(plant, ctrl, study.reference, 0.01)
+    t0 = time.perf_counter()
+    dp.simulate(plant, ctrl, study.reference, duration)
+    return duration / (time.perf_counter() - t0)
+
+
+def machine() -> dict:
+    cpu = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import numba
+
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "numpy": np.__version__, "pin": pin.__version__, "numba": numba.__version__}  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer calls, short runs (a smoke test)")
+    parser.add_argument("--json", type=Path, help="also write the results to this JSON file")
+    args = parser.parse_args(argv)
+    calls = 200 if args.quick else 3000
+    duration = 0.5 if args.quick else 10.0
+    out: dict = {"machine": machine(), "quick": args.quick, "controller_step_us": {},
+                 "reference_us": {}, "plant_step_us": {}, "ratio_to_aba": {}, "rtf": {},
+                 "scaling": {"joints": [], "rbf_nodes": []}}  # fmt: skip
+    for name, lock in ARMS.items():
+        arm = load_arm(name, lock=lock)
+        step, aba, minv, rk4 = step_costs(arm, calls)
+        out["controller_step_us"][name] = step
+        out["reference_us"][name] = {"aba": aba, "computeMinverse": minv}
+        out["plant_step_us"][name] = rk4
+        out["ratio_to_aba"][name] = step / aba
+        out["rtf"][name] = rtf(arm, duration)
+    out["rtf"]["paper_simulation"] = paper_rtf(duration if args.quick else 40.0)
+    for n in ((1, 2, 6, 12) if args.quick else (1, 2, 4, 7, 12, 20, 30)):
+        arm = load_arm(chain_urdf(n), name=f"chain{n}")
+        step, aba, _, rk4 = step_costs(arm, calls // 2)
+        out["scaling"]["joints"].append({"nv": n, "controller_step_us": step, "aba_us": aba,
+                                         "plant_step_us": rk4})  # fmt: skip
+    arm = load_arm("ur5")
+    for nodes in ((10, 50) if args.quick else (10, 25, 50, 100, 200)):
+        step, aba, _, _ = step_costs(arm, calls // 2, n_nodes=nodes)
+        out["scaling"]["rbf_nodes"].append({"nodes": nodes, "controller_step_us": step, "aba_us": aba})
+
+    print(f"{'arm':<18}{'step [us]':>11}{'aba [us]':>10}{'Minv [us]':>11}{'step/aba':>10}"
+          f"{'RK4 [us]':>10}{'RTF':>8}")  # fmt: skip
+    for name in ARMS:
+        r = out["reference_us"][name]
+        print(f"{name:<18}{out['controller_step_us'][name]:>11.2f}{r['aba']:>10.2f}"
+              f"{r['computeMinverse']:>11.2f}{out['ratio_to_aba'][name]:>10.2f}"
+              f"{out['plant_step_us'][name]:>10.2f}{out['rtf'][name]:>8.1f}")  # fmt: skip
+    print(f"paper simulation (2-DOF, RK4 at 0.5 ms, Controller 1): RTF {out['rtf']['paper_simulation']:.1f}")
+    print("joints: " + ", ".join(f"{r['nv']}: {r['controller_step_us']:.1f}/{r['plant_step_us']:.1f} us"
+                                 for r in out["scaling"]["joints"]))  # fmt: skip
+    print("RBF nodes (ur5): " + ", ".join(f"{r['nodes']}: {r['controller_step_us']:.1f} us"
+                                          for r in out["scaling"]["rbf_nodes"]))  # fmt: skip
+    if args.json:
+        write_json(args.json, out)
+    json.dump(out, sys.stdout, indent=1)
+    print()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,25 @@
+"""The benchmark suite runs (quick mode) and writes valid JSON; no timing is asserted."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_benchmarks_quick_writes_valid_json(tmp_path):
+    out = tmp_path / "bench.json"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick", "--json", str(out)],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    for arm in ("single_link", "two_link_planar", "ur5", "panda"):
+        assert data["controller_step_us"][arm] > 0
+        assert data["reference_us"][arm]["aba"] > 0
+        assert data["rtf"][arm] > 0
+    assert data["rtf"]["paper_simulation"] > 0
+    assert [r["nv"] for r in data["scaling"]["joints"]] == [1, 2, 6, 12]
+    assert data["machine"]["pin"]
