@@ -36,6 +36,7 @@ table { border-collapse: collapse; margin: 6px 0 14px; font-variant-numeric: tab
 th, td { padding: 3px 9px; border-bottom: 1px solid #e4e4e4; text-align: right; }
 th { background: #f3f4f6; font-weight: 600; }
 td.name, th.name { text-align: left; }
+p.caption { margin: 14px 0 2px; }
 td.paper { color: #666; }
 td.error { color: #b00; text-align: left; }
 figure { margin: 14px 0 24px; }
@@ -112,7 +113,7 @@ def _tables(title: str, runs: Mapping, context: Mapping, metrics: Mapping, out_d
                 cells = [f'<td class="name">{html.escape(str(name))}</td>']
                 if payload:
                     cells.append(f"<td>{_fmt(rec.get('payload_kg', ''))}</td>")
-                values = list(rec.get(key, []))
+                values = list(rec.get(key, []))[:n]
                 cells += [f"<td>{_fmt(v)}</td>" for v in values + [""] * (n - len(values))]
                 if key == "Mz" and paper:
                     ref = _paper_mz(metrics, rec)
@@ -122,21 +123,32 @@ def _tables(title: str, runs: Mapping, context: Mapping, metrics: Mapping, out_d
                     sat = rec.get("saturated_fraction")
                     cells.append(f"<td>{'' if sat is None else f'{100 * float(sat):.2g} %'}</td>")
                 rows.append("<tr>" + "".join(cells) + "</tr>")
-            parts.append(f"<table><caption style='text-align:left'><b>{key}</b> [rad], {what} "
-                         "over the metric window</caption><thead><tr>" + "".join(head)
-                         + "</tr></thead><tbody>" + "\n".join(rows) + "</tbody></table>")  # fmt: skip
+            parts.append(
+                f'<p class="caption"><b>{key}</b> [rad], {what} over the metric window</p>'
+                "<table><thead><tr>"
+                + "".join(head)
+                + "</tr></thead><tbody>"
+                + "\n".join(rows)
+                + "</tbody></table>"
+            )
     for name, rec in bad.items():
         msg = rec.get("error", "no indices recorded")
-        parts.append(f'<table><tr><td class="name">{html.escape(str(name))}</td>'
-                     f'<td class="error">{html.escape(str(msg))}</td></tr></table>')  # fmt: skip
+        parts.append(
+            f'<table><tr><td class="name">{html.escape(str(name))}</td>'
+            f'<td class="error">{html.escape(str(msg))}</td></tr></table>'
+        )
     return "\n".join(parts)
 
 
 def _facts(metrics: Mapping) -> str:
     facts = []
-    for key, label, unit in (("scenario", "scenario", ""), ("robot", "robot", ""),
-                             ("duration_s", "duration", " s"), ("window_s", "metric window", " s"),
-                             ("dt_s", "control period", " s")):  # fmt: skip
+    for key, label, unit in (
+        ("scenario", "scenario", ""),
+        ("robot", "robot", ""),
+        ("duration_s", "duration", " s"),
+        ("window_s", "metric window", " s"),
+        ("dt_s", "control period", " s"),
+    ):
         if key in metrics:
             value = metrics[key]
             shown = _fmt(value) if isinstance(value, (int, float)) else html.escape(str(value))
@@ -167,8 +179,9 @@ def load_metrics(out_dir: str | Path) -> dict | None:
     return data
 
 
-def write_report(out_dir: str | Path, playbacks: Iterable[str | Path] = (),
-                 title: str | None = None) -> Path:  # fmt: skip
+def write_report(
+    out_dir: str | Path, playbacks: Iterable[str | Path] = (), title: str | None = None
+) -> Path:
     """Write ``out_dir/report.html``: metrics, figures (embedded) and links to the playbacks
     (every .html file in the folder, and ``playbacks`` wherever they are)."""
     out_dir = Path(out_dir)
@@ -179,9 +192,12 @@ def write_report(out_dir: str | Path, playbacks: Iterable[str | Path] = (),
     name = (metrics or {}).get("scenario") or (metrics or {}).get("robot") or out_dir.resolve().name
     heading = title or f"Results: {name}"
 
-    body = [f"<h1>{html.escape(heading)}</h1>",
-            f'<p class="facts">{html.escape(str(out_dir))}'
-            + (f" &middot; {_facts(metrics)}" if metrics else "") + "</p>"]  # fmt: skip
+    body = [
+        f"<h1>{html.escape(heading)}</h1>",
+        f'<p class="facts">{html.escape(str(out_dir))}'
+        + (f" &middot; {_facts(metrics)}" if metrics else "")
+        + "</p>",
+    ]
 
     body.append("<h2>Tracking indices</h2>")
     if metrics is None:
@@ -206,28 +222,42 @@ def write_report(out_dir: str | Path, playbacks: Iterable[str | Path] = (),
         for p in links:
             rel = os.path.relpath(p, out_dir.resolve())
             href = html.escape(Path(rel).as_posix(), quote=True)
-            items.append(f'<li><a href="{href}">{html.escape(p.stem)}</a> '
-                         f'<span class="facts">({_size(p)}, opens offline)</span></li>')  # fmt: skip
+            items.append(
+                f'<li><a href="{href}">{html.escape(p.stem)}</a> '
+                f'<span class="facts">({_size(p)}, opens offline)</span></li>'
+            )
         body.append('<ul class="files">' + "\n".join(items) + "</ul>")
     else:
-        body.append("<p>No playback files (write them with <code>dobac-pin play RESULT.npz</code> "
-                    "or <code>--html</code>).</p>")  # fmt: skip
+        body.append(
+            "<p>No playback files (write them with <code>dobac-pin play RESULT.npz</code> "
+            "or <code>--html</code>).</p>"
+        )
 
     figures = sorted(out_dir.glob("*.png"))
     body.append("<h2>Figures</h2>")
     if not figures:
         body.append("<p>No figures in this folder.</p>")
     for fig in figures:
-        body.append(f'<figure><img src="{_data_uri(fig)}" alt="{html.escape(fig.stem, quote=True)}">'
-                    f"<figcaption>{html.escape(fig.name)}</figcaption></figure>")  # fmt: skip
+        body.append(
+            f'<figure><img src="{_data_uri(fig)}" alt="{html.escape(fig.stem, quote=True)}">'
+            f"<figcaption>{html.escape(fig.name)}</figcaption></figure>"
+        )
 
     results = sorted(out_dir.glob("*.npz"))
     if results:
-        body.append("<h2>Result files</h2><ul class='files'>" + "".join(
-            f"<li>{html.escape(p.name)} <span class='facts'>({_size(p)})</span></li>" for p in results
-        ) + "</ul>")  # fmt: skip
+        body.append(
+            "<h2>Result files</h2><ul class='files'>"
+            + "".join(
+                f"<li>{html.escape(p.name)} <span class='facts'>({_size(p)})</span></li>"
+                for p in results
+            )
+            + "</ul>"
+        )
 
-    page = (f'<!DOCTYPE html>\n<html>\n<head>\n<meta charset="utf-8">\n'
-            f"<title>{html.escape(heading)}</title>\n<style>{_STYLE}</style>\n</head>\n<body>\n"
-            + "\n".join(body) + "\n</body>\n</html>\n")  # fmt: skip
+    page = (
+        f'<!DOCTYPE html>\n<html>\n<head>\n<meta charset="utf-8">\n'
+        f"<title>{html.escape(heading)}</title>\n<style>{_STYLE}</style>\n</head>\n<body>\n"
+        + "\n".join(body)
+        + "\n</body>\n</html>\n"
+    )
     return write_atomic(target, lambda f: f.write(page.encode("utf-8")))

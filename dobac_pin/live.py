@@ -24,6 +24,7 @@ import signal
 import sys
 import threading
 import time
+import warnings
 import weakref
 from typing import TextIO
 
@@ -34,26 +35,28 @@ import zmq
 from .arm import Arm
 from .exceptions import ConfigError, DobacError
 from .playback import (
+    EE_COLOR,
     GHOST,
-    PATH_COLORS,
     PATHS,
     REFERENCE_COLOR,
     ROBOT,
-    EE_COLOR,
     arm_commands,
+    arm_points,
     camera_commands,
+    camera_fit,
     frame_indices,
     joint_nodes,
     joint_path,
     joint_placements,
     line_object,
+    path_color,
+    reach_points,
     robot_visuals,
-    scene_extent,
     set_object,
     set_transform,
+    stable_uuid,
     style_commands,
     tool_positions,
-    _uid,
 )
 from .result import SimulationResult
 
@@ -83,18 +86,22 @@ class LocalMeshcatServer:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._error: BaseException | None = None
         self._ready = threading.Event()
-        self._stopped = threading.Event()
         self._thread = threading.Thread(target=self._run, name="dobac-meshcat-server", daemon=True)
         self._thread.start()
         if not self._ready.wait(timeout):
             raise MeshcatServerError(f"the Meshcat server did not start within {timeout:g} s")
         if self._error is not None:
-            raise MeshcatServerError(f"the Meshcat server did not start: {self._error}") from self._error
+            raise MeshcatServerError(
+                f"the Meshcat server did not start: {self._error}"
+            ) from self._error
 
     @staticmethod
     def _bridge_class():
         import tornado.web
-        from meshcat.servers import zmqserver as zs
+
+        with warnings.catch_warnings():  # meshcat imports pyzmq's deprecated eventloop
+            warnings.simplefilter("ignore", DeprecationWarning)
+            from meshcat.servers import zmqserver as zs
 
         class QuietSocket(zs.WebSocketHandler):
             def open(self):
@@ -113,12 +120,18 @@ class LocalMeshcatServer:
             every interface: ``app.listen(port)``)."""
 
             def make_app(self):
-                app = tornado.web.Application([
-                    (r"/static/(.*)", zs.StaticFileHandlerNoCache,
-                     {"path": zs.VIEWER_ROOT, "default_filename": zs.VIEWER_HTML}),
-                    (r"/", QuietSocket, {"bridge": self}),
-                    (r"/favicon.ico", NoIcon),
-                ], log_function=lambda handler: None)  # fmt: skip
+                app = tornado.web.Application(
+                    [
+                        (
+                            r"/static/(.*)",
+                            zs.StaticFileHandlerNoCache,
+                            {"path": zs.VIEWER_ROOT, "default_filename": zs.VIEWER_HTML},
+                        ),
+                        (r"/", QuietSocket, {"bridge": self}),
+                        (r"/favicon.ico", NoIcon),
+                    ],
+                    log_function=lambda handler: None,
+                )
                 servers = self.http_servers = []
                 listen = app.listen
 
@@ -137,11 +150,9 @@ class LocalMeshcatServer:
         asyncio.set_event_loop(loop)
         self._loop = loop
         try:
-            import contextlib
-            import io
-
-            with contextlib.redirect_stderr(io.StringIO()):  # "Port ... in use, trying another"
-                bridge = self._bridge_class()(host=HOST)
+            # meshcat's own port search (from 7000 and 6000), saying on stderr when one is
+            # taken; our make_app binds the web server to 127.0.0.1, as ZeroMQ already is.
+            bridge = self._bridge_class()(host=HOST)
             self._bridge = bridge
             self.zmq_url, self.web_url = bridge.zmq_url, bridge.web_url
             self.ports = (int(bridge.fileserver_port), int(bridge.zmq_url.rsplit(":", 1)[1]))
@@ -159,24 +170,26 @@ class LocalMeshcatServer:
                 bridge.zmq_socket.close(linger=0)
             finally:
                 loop.close()
-                self._stopped.set()
 
     async def _shutdown(self) -> None:
         bridge = self._bridge
         for socket in list(bridge.websocket_pool):
             socket.close()
+        bridge.websocket_pool.clear()
         for server in getattr(bridge, "http_servers", []):
             server.stop()
             try:
                 await asyncio.wait_for(server.close_all_connections(), 2.0)
-            except (asyncio.TimeoutError, Exception):  # noqa: BLE001 - closing anyway
+            except Exception:  # noqa: BLE001 - a connection that will not close: closing anyway
                 pass
         asyncio.get_running_loop().stop()
 
     @property
     def clients(self) -> int:
         """Browser tabs connected now."""
-        return len(self._bridge.websocket_pool) if self._bridge is not None else 0
+        if self._bridge is None or not self.running:
+            return 0
+        return len(self._bridge.websocket_pool)
 
     @property
     def running(self) -> bool:
@@ -238,7 +251,9 @@ class _Client:
         return url
 
     def send(self, cmd: dict) -> None:
-        reply = self._request([cmd["type"].encode(), cmd.get("path", "").encode(), umsgpack.packb(cmd)])
+        reply = self._request(
+            [cmd["type"].encode(), cmd.get("path", "").encode(), umsgpack.packb(cmd)]
+        )
         if reply != b"ok":
             raise MeshcatServerError(f"the Meshcat server refused a {cmd['type']}: {reply[:200]!r}")
 
@@ -268,9 +283,7 @@ class _StreamedPlant:
         self._viewer = viewer
         self._reference = reference
 
-    def step(self, t, q, v, tau, dt):
-        out = self._plant.step(t, q, v, tau, dt)
-        t_next = t + dt
+    def _shown(self, t_next: float, out):
         viewer = self._viewer
         if viewer._due(t_next):
             q_ref = None
@@ -278,6 +291,14 @@ class _StreamedPlant:
                 q_ref = viewer.arm.configuration(self._reference.sample(t_next).s)
             viewer._draw(out[0], t_next, q_ref)
         return out
+
+    def step(self, t, q, v, tau, dt):
+        return self._shown(t + dt, self._plant.step(t, q, v, tau, dt))
+
+    def stepper(self, dt):
+        """The wrapped plant's fast stepper, drawing as :meth:`step` does."""
+        advance = self._plant.stepper(dt)
+        return lambda t, q, v, tau: self._shown(t + dt, advance(t, q, v, tau))
 
     def __getattr__(self, name):
         return getattr(self._plant, name)
@@ -294,11 +315,20 @@ class LiveViewer:
     """
 
     def __init__(
-        self, arm: Arm, zmq_url: str | None = None, speed: float = 1.0, fps: float = 30.0,
-        ghost: bool = True, paths: bool = True, out: TextIO | None = None, timeout: float = 10.0,
-    ) -> None:  # fmt: skip
+        self,
+        arm: Arm,
+        zmq_url: str | None = None,
+        speed: float = 1.0,
+        fps: float = 30.0,
+        ghost: bool = True,
+        paths: bool = True,
+        out: TextIO | None = None,
+        timeout: float = 10.0,
+    ) -> None:
         if not (speed > 0):
-            raise ConfigError("speed", speed, "must be > 0 (1 = real time, inf = as fast as possible)")
+            raise ConfigError(
+                "speed", speed, "must be > 0 (1 = real time, inf = as fast as possible)"
+            )
         if not (math.isfinite(fps) and fps > 0):
             raise ConfigError("fps", fps, "must be finite and > 0 [frames/s]")
         self.arm = arm
@@ -311,6 +341,7 @@ class LiveViewer:
         self._client: _Client | None = None
         self._closed = False
         self._old_sigterm = None
+        self._data = arm.model.createData()  # ours: the controller may use arm.data
         self.visuals = robot_visuals(arm)
         self.joints = [j for j in joint_nodes(arm, self.visuals) if j != 0]
         self._reset_clock()
@@ -399,20 +430,25 @@ class LiveViewer:
         if self.ghost:
             for cmd in arm_commands(arm, self.visuals, GHOST, ghost=True):
                 self.send(cmd)
-        self.aim(np.asarray([arm.q_home]))
+        self.send_camera(reach_points(arm))
         self._place(ROBOT, arm.q_home)
         if self.ghost:
             self._place(GHOST, arm.q_home)
 
-    def aim(self, qs: np.ndarray) -> None:
-        """Place the camera to hold the arm over the configurations qs."""
-        centre, radius = scene_extent(self.arm, np.asarray(qs))
-        reach = sum(float(np.linalg.norm(p.translation)) for p in self.arm.model.jointPlacements)
-        for cmd in camera_commands(centre, max(radius, 0.6 * reach)):
+    def send_camera(self, points: np.ndarray) -> None:
+        """Place the camera to hold the points (m, 3) in view."""
+        # A live tab's orbit controls look at the world origin (see camera_commands).
+        for cmd in camera_commands(*camera_fit(points, target=np.zeros(3))):
             self.send(cmd)
 
+    def aim(self, qs: np.ndarray) -> None:
+        """Place the camera to hold the arm over the configurations qs."""
+        self.send_camera(arm_points(self.arm, np.asarray(qs)))
+
     def _place(self, root: str, q: np.ndarray) -> None:
-        for j, M in zip(self.joints, joint_placements(self.arm, q, self.joints)):
+        for j, M in zip(
+            self.joints, joint_placements(self.arm, q, self.joints, self._data), strict=True
+        ):
             self.send(set_transform(joint_path(self.arm, root, j), M))
 
     def _reset_clock(self, t: float | None = None) -> None:
@@ -447,9 +483,9 @@ class LiveViewer:
         if q_ref is not None and self.ghost:
             self._place(GHOST, q_ref)
         if self.paths:
-            self._trail.append(tool_positions(self.arm, np.asarray([q]))[0])
+            self._trail.append(tool_positions(self.arm, np.asarray([q]), self._data)[0])
             if q_ref is not None:
-                self._trail_ref.append(tool_positions(self.arm, np.asarray([q_ref]))[0])
+                self._trail_ref.append(tool_positions(self.arm, np.asarray([q_ref]), self._data)[0])
             now = time.perf_counter()
             if now - self._trail_wall >= TRAIL_PERIOD:
                 self._trail_wall = now
@@ -458,11 +494,21 @@ class LiveViewer:
     def _draw_trails(self) -> None:
         color = getattr(self, "path_color", EE_COLOR)
         if len(self._trail) >= 2:
-            self.send(set_object(f"{PATHS}/end_effector",
-                                 line_object(_uid("live", "ee"), np.array(self._trail), color)))  # fmt: skip
+            self.send(
+                set_object(
+                    f"{PATHS}/end_effector",
+                    line_object(stable_uuid("live", "ee"), np.array(self._trail), color),
+                )
+            )
         if len(self._trail_ref) >= 2 and not self._ref_fixed:
-            self.send(set_object(f"{PATHS}/reference", line_object(
-                _uid("live", "ref"), np.array(self._trail_ref), REFERENCE_COLOR)))  # fmt: skip
+            self.send(
+                set_object(
+                    f"{PATHS}/reference",
+                    line_object(
+                        stable_uuid("live", "ref"), np.array(self._trail_ref), REFERENCE_COLOR
+                    ),
+                )
+            )
 
     def show(self, q: np.ndarray, t: float | None = None, q_ref: np.ndarray | None = None) -> bool:
         """Draw the arm at q (and the ghost at q_ref) at simulation time t [s].
@@ -471,7 +517,9 @@ class LiveViewer:
         """
         if not self._due(t):
             return False
-        self._draw(np.asarray(q, dtype=float), t, None if q_ref is None else np.asarray(q_ref, dtype=float))
+        self._draw(
+            np.asarray(q, dtype=float), t, None if q_ref is None else np.asarray(q_ref, dtype=float)
+        )
         return True
 
     def stream(self, plant, reference=None):
@@ -483,27 +531,39 @@ class LiveViewer:
         """Replay a saved run at this viewer's speed, ``fps`` frames per simulated second."""
         q = np.asarray(result.q, dtype=float)
         if q.ndim != 2 or q.shape[1] != self.arm.nq:
-            raise ConfigError("result", f"q of shape {q.shape}",
-                              f"does not fit {self.arm.name} (nq = {self.arm.nq})")  # fmt: skip
+            raise ConfigError(
+                "result",
+                f"q of shape {q.shape}",
+                f"does not fit {self.arm.name} (nq = {self.arm.nq})",
+            )
         times, idx = frame_indices(result, self.fps)
-        self.path_color = PATH_COLORS.get(result.controller, EE_COLOR)
+        self.path_color = path_color(result.controller)
         self.aim(np.concatenate([q[idx], result.q_ref[idx]]))
         self._reset_clock()
         self._ref_fixed = True
         if self.paths:
             full = tool_positions(self.arm, np.asarray(result.q_ref)[idx])
-            self.send(set_object(f"{PATHS}/reference",
-                                 line_object(_uid("live", "ref"), full, REFERENCE_COLOR)))  # fmt: skip
-        for t, i in zip(times, idx):
+            self.send(
+                set_object(
+                    f"{PATHS}/reference",
+                    line_object(stable_uuid("live", "ref"), full, REFERENCE_COLOR),
+                )
+            )
+        for t, i in zip(times, idx, strict=True):
             self._draw(q[i], float(t), np.asarray(result.q_ref[i], dtype=float))
         if self.paths:
             self._draw_trails()
 
 
 def play(
-    result: SimulationResult, arm: Arm, speed: float = 1.0, zmq_url: str | None = None,
-    fps: float = 30.0, wait: float | None = None, out: TextIO | None = None,
-) -> None:  # fmt: skip
+    result: SimulationResult,
+    arm: Arm,
+    speed: float = 1.0,
+    zmq_url: str | None = None,
+    fps: float = 30.0,
+    wait: float | None = None,
+    out: TextIO | None = None,
+) -> None:
     """Replay ``result`` in a browser at ``speed`` times real time.
 
     Starts a 127.0.0.1 server unless ``zmq_url`` names a running one, prints the URL,

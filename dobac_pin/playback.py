@@ -5,8 +5,10 @@ Meshcat server would send it: the arm's visuals (URDF primitives, or the mesh fi
 themselves, embedded), a translucent ghost at the reference configuration, the
 end-effector and reference paths as lines, a camera placed from the arm's size, and one
 ``set_animation`` whose tracks are the links' placements from Pinocchio's forward
-kinematics, decimated to ``fps``. No server is started and the page fetches nothing: the
-commands are msgpack blobs, base64-encoded in the page and decoded in place.
+kinematics, decimated to ``fps``. No server is started and the page fetches nothing: each
+command is the msgpack blob meshcat's server would send, gzip-compressed and base64-encoded
+in the page, inflated there by the browser's DecompressionStream and handed to the viewer.
+The ghost shares the robot's geometries (cloned in the page), so meshes are stored once.
 
 The scene layout (shared with :mod:`dobac_pin.live`)::
 
@@ -20,14 +22,15 @@ The scene layout (shared with :mod:`dobac_pin.live`)::
 from __future__ import annotations
 
 import base64
+import gzip
 import html
+import importlib.util
 import json
 import math
 import uuid
 import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +49,7 @@ GHOST_COLOR = 0x2CA02C  # the reference: green, translucent
 GHOST_OPACITY = 0.3
 REFERENCE_COLOR = 0x2CA02C
 PATH_COLORS = {"controller1": 0x1F77B4, "controller2": 0xD62728, "pd": 0x7F7F7F, "oracle": 0x2CA02C}
-EE_COLOR = 0xD62728  # a run whose controller has no colour of its own
+EE_COLOR = 0x9467BD  # a run whose controller has no colour of its own
 FOV = 75.0  # [deg] vertical field of view of Meshcat's default camera
 MAX_PATH_POINTS = 4000
 _UUID_NS = uuid.UUID("5f0c8f0e-7d1b-4a53-9d55-0b3c1a7f5e21")
@@ -69,7 +72,8 @@ class Visual:
     source: str = ""  # the mesh file it came from, if any
 
 
-def _uid(*parts: str) -> str:
+def stable_uuid(*parts: str) -> str:
+    """A UUID fixed by its parts: the same arm and run give the same page, byte for byte."""
     return str(uuid.uuid5(_UUID_NS, "/".join(parts)))
 
 
@@ -87,7 +91,9 @@ def _column_major(matrix: np.ndarray) -> list[float]:
     return [float(x) for x in np.asarray(matrix, dtype=float).T.flatten()]
 
 
-_Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])  # three.js y-axis -> z
+_Y_TO_Z = np.array(
+    [[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]]
+)  # three.js y-axis -> z
 
 
 def _primitive(geom, key: str) -> tuple[dict, np.ndarray] | None:
@@ -99,20 +105,42 @@ def _primitive(geom, key: str) -> tuple[dict, np.ndarray] | None:
         w, h, d = (2.0 * float(x) for x in geom.halfSide)
         return {"uuid": key, "type": "BoxGeometry", "width": w, "height": h, "depth": d}, eye
     if isinstance(geom, coal.Sphere):
-        return {"uuid": key, "type": "SphereGeometry", "radius": float(geom.radius),
-                "widthSegments": 32, "heightSegments": 16}, eye  # fmt: skip
+        return {
+            "uuid": key,
+            "type": "SphereGeometry",
+            "radius": float(geom.radius),
+            "widthSegments": 32,
+            "heightSegments": 16,
+        }, eye
     if isinstance(geom, coal.Ellipsoid):
-        sphere = {"uuid": key, "type": "SphereGeometry", "radius": 1.0,
-                  "widthSegments": 32, "heightSegments": 16}  # fmt: skip
+        sphere = {
+            "uuid": key,
+            "type": "SphereGeometry",
+            "radius": 1.0,
+            "widthSegments": 32,
+            "heightSegments": 16,
+        }
         return sphere, np.diag([*map(float, geom.radii), 1.0])
     if isinstance(geom, coal.Cylinder):
         r, h = float(geom.radius), 2.0 * float(geom.halfLength)
-        return {"uuid": key, "type": "CylinderGeometry", "radiusTop": r, "radiusBottom": r,
-                "height": h, "radialSegments": 48}, _Y_TO_Z  # fmt: skip
+        return {
+            "uuid": key,
+            "type": "CylinderGeometry",
+            "radiusTop": r,
+            "radiusBottom": r,
+            "height": h,
+            "radialSegments": 48,
+        }, _Y_TO_Z
     if isinstance(geom, coal.Cone):
         r, h = float(geom.radius), 2.0 * float(geom.halfLength)
-        return {"uuid": key, "type": "CylinderGeometry", "radiusTop": 0.0, "radiusBottom": r,
-                "height": h, "radialSegments": 48}, _Y_TO_Z  # fmt: skip
+        return {
+            "uuid": key,
+            "type": "CylinderGeometry",
+            "radiusTop": 0.0,
+            "radiusBottom": r,
+            "height": h,
+            "radialSegments": 48,
+        }, _Y_TO_Z
     if isinstance(geom, coal.Capsule):
         from pinocchio.visualize.meshcat_visualizer import createCapsule
 
@@ -142,18 +170,37 @@ def _buffer_geometry(key: str, vertices, faces) -> dict:
     v = np.ascontiguousarray(vertices, dtype=np.float32).reshape(-1, 3)
     f = np.ascontiguousarray(faces, dtype=np.uint32).reshape(-1)
     return {
-        "uuid": key, "type": "BufferGeometry",
+        "uuid": key,
+        "type": "BufferGeometry",
         "data": {
-            "attributes": {"position": {"itemSize": 3, "type": "Float32Array", "normalized": False,
-                                        "array": umsgpack.Ext(0x17, v.tobytes())}},
-            "index": {"itemSize": 1, "type": "Uint32Array", "normalized": False,
-                      "array": umsgpack.Ext(0x16, f.tobytes())},
+            "attributes": {
+                "position": {
+                    "itemSize": 3,
+                    "type": "Float32Array",
+                    "normalized": False,
+                    "array": umsgpack.Ext(0x17, v.tobytes()),
+                }
+            },
+            "index": {
+                "itemSize": 1,
+                "type": "Uint32Array",
+                "normalized": False,
+                "array": umsgpack.Ext(0x16, f.tobytes()),
+            },
         },
-    }  # fmt: skip
+    }
 
 
-_MIME = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".gif": "image/gif",
-         ".bmp": "image/bmp", ".tga": "image/x-tga", ".tif": "image/tiff", ".tiff": "image/tiff"}  # fmt: skip
+_MIME = {
+    ".png": "image/png",
+    ".jpg": "image/jpeg",
+    ".jpeg": "image/jpeg",
+    ".gif": "image/gif",
+    ".bmp": "image/bmp",
+    ".tga": "image/x-tga",
+    ".tif": "image/tiff",
+    ".tiff": "image/tiff",
+}
 
 
 def _dae_textures(path: Path) -> dict[str, str]:
@@ -164,7 +211,11 @@ def _dae_textures(path: Path) -> dict[str, str]:
         raise ModelError(f"{path} is not a readable Collada file: {exc}") from exc
     out = {}
     for el in root.iter():
-        if el.tag.endswith("init_from") and el.text and Path(el.text.strip()).suffix.lower() in _MIME:
+        if (
+            el.tag.endswith("init_from")
+            and el.text
+            and Path(el.text.strip()).suffix.lower() in _MIME
+        ):
             name = el.text.strip()
             file = Path(name[7:] if name.startswith("file://") else name)
             file = file if file.is_absolute() else path.parent / file
@@ -187,8 +238,13 @@ def _mesh_file(obj: pin.GeometryObject, key: str) -> tuple[dict, dict | None] | 
     geometry = {"uuid": key, "type": "_meshfile_geometry", "format": ext[1:], "data": data}
     native = None
     if ext == ".dae" and not obj.overrideMaterial:
-        native = {"uuid": key + "-object", "type": "_meshfile_object", "format": "dae",
-                  "data": data, "resources": _dae_textures(path)}  # fmt: skip
+        native = {
+            "uuid": key + "-object",
+            "type": "_meshfile_object",
+            "format": "dae",
+            "data": data,
+            "resources": _dae_textures(path),
+        }
     return geometry, native
 
 
@@ -197,13 +253,20 @@ def _stick_figure(arm: Arm) -> list[Visual]:
     model = arm.model
     data = model.createData()
     pin.forwardKinematics(model, data, arm.q_home)
-    reach = sum(float(np.linalg.norm(model.jointPlacements[j].translation)) for j in range(1, model.njoints))
+    reach = sum(
+        float(np.linalg.norm(model.jointPlacements[j].translation)) for j in range(1, model.njoints)
+    )
     radius = max(0.02 * reach, 0.01)
     visuals = []
     for j in range(1, model.njoints):
         name = _node_name(model.names[j])
-        sphere = {"uuid": _uid("stick", name, "joint"), "type": "SphereGeometry",
-                  "radius": 1.6 * radius, "widthSegments": 24, "heightSegments": 12}  # fmt: skip
+        sphere = {
+            "uuid": stable_uuid("stick", name, "joint"),
+            "type": "SphereGeometry",
+            "radius": 1.6 * radius,
+            "widthSegments": 24,
+            "heightSegments": 12,
+        }
         visuals.append(Visual(f"{name}_joint", j, np.eye(4), sphere, 0x999999))
         d = np.asarray(model.jointPlacements[j].translation, dtype=float)
         length = float(np.linalg.norm(d))
@@ -215,26 +278,56 @@ def _stick_figure(arm: Arm) -> list[Visual]:
             T = np.eye(4)
             T[:3, :3] = np.column_stack([x, np.cross(z, x), z])
             T[:3, 3] = 0.5 * d
-            rod = {"uuid": _uid("stick", name, "rod"), "type": "CylinderGeometry",
-                   "radiusTop": radius, "radiusBottom": radius, "height": length,
-                   "radialSegments": 24}  # fmt: skip
-            visuals.append(Visual(f"{name}_link", int(model.parents[j]), T @ _Y_TO_Z, rod, 0x4477CC))
+            rod = {
+                "uuid": stable_uuid("stick", name, "rod"),
+                "type": "CylinderGeometry",
+                "radiusTop": radius,
+                "radiusBottom": radius,
+                "height": length,
+                "radialSegments": 24,
+            }
+            visuals.append(
+                Visual(f"{name}_link", int(model.parents[j]), T @ _Y_TO_Z, rod, 0x4477CC)
+            )
     fid = arm.frame_id(arm.tool_frame)
     frame = model.frames[fid]
-    tip = {"uuid": _uid("stick", "tool"), "type": "SphereGeometry", "radius": 1.3 * radius,
-           "widthSegments": 24, "heightSegments": 12}  # fmt: skip
-    visuals.append(Visual("tool", int(frame.parentJoint), frame.placement.homogeneous, tip, 0xE07020))
+    tip = {
+        "uuid": stable_uuid("stick", "tool"),
+        "type": "SphereGeometry",
+        "radius": 1.3 * radius,
+        "widthSegments": 24,
+        "heightSegments": 12,
+    }
+    visuals.append(
+        Visual("tool", int(frame.parentJoint), frame.placement.homogeneous, tip, 0xE07020)
+    )
     return visuals
+
+
+def visual_model(arm: Arm):
+    """The arm's visual GeometryModel; built from its URDF when the arm was loaded without
+    one (``load_builtin``, ``load_urdf``); None when there is none to be had."""
+    if arm.visual_model is not None:
+        return arm.visual_model
+    if arm.urdf and Path(arm.urdf).is_file():
+        dirs = [str(Path(arm.urdf).parent), *arm.package_dirs]
+        try:
+            return pin.buildGeomFromUrdf(
+                arm.model, arm.urdf, pin.GeometryType.VISUAL, package_dirs=dirs
+            )
+        except (RuntimeError, ValueError):
+            return None
+    return None
 
 
 def robot_visuals(arm: Arm) -> list[Visual]:
     """The arm's visuals as three.js objects: primitives, embedded mesh files, or (with no
     visual model, or none of its geometries drawable) a stick figure of the kinematic tree."""
     visuals: list[Visual] = []
-    gmodel = arm.visual_model
+    gmodel = visual_model(arm)
     skipped = []
     for obj in getattr(gmodel, "geometryObjects", []):
-        key = _uid(arm.name, obj.name)
+        key = stable_uuid(arm.name, obj.name)
         scale = np.diag([*map(float, obj.meshScale), 1.0])
         native = None
         source = ""
@@ -252,10 +345,18 @@ def robot_visuals(arm: Arm) -> list[Visual]:
             skipped.append(obj.name)
             continue
         rgba = np.asarray(obj.meshColor, dtype=float)
-        visuals.append(Visual(
-            _node_name(obj.name), int(obj.parentJoint), obj.placement.homogeneous @ intrinsic,
-            geometry, _color_int(rgba), float(rgba[3]), native, source,
-        ))  # fmt: skip
+        visuals.append(
+            Visual(
+                _node_name(obj.name),
+                int(obj.parentJoint),
+                obj.placement.homogeneous @ intrinsic,
+                geometry,
+                _color_int(rgba),
+                float(rgba[3]),
+                native,
+                source,
+            )
+        )
     if skipped:
         warnings.warn(f"{arm.name}: cannot draw the visuals {', '.join(skipped)}", stacklevel=2)
     return visuals or _stick_figure(arm)
@@ -263,8 +364,15 @@ def robot_visuals(arm: Arm) -> list[Visual]:
 
 def _phong(key: str, color: int, opacity: float = 1.0, ghost: bool = False) -> dict:
     transparent = ghost or opacity < 1.0
-    material = {"uuid": key, "type": "MeshPhongMaterial", "color": color, "side": 2,
-                "transparent": transparent, "opacity": opacity, "shininess": 30}  # fmt: skip
+    material = {
+        "uuid": key,
+        "type": "MeshPhongMaterial",
+        "color": color,
+        "side": 2,
+        "transparent": transparent,
+        "opacity": opacity,
+        "shininess": 30,
+    }
     if ghost:
         material["depthWrite"] = False
     return material
@@ -276,19 +384,32 @@ def object_json(visual: Visual, root: str, ghost: bool = False) -> dict:
     A Collada file keeps its own materials (``_meshfile_object``) unless it is drawn as the
     ghost; everything else is a Mesh of the geometry with a Phong material.
     """
-    key = _uid(root, visual.name, visual.geometry["uuid"])
+    key = stable_uuid(root, visual.name, visual.geometry["uuid"])
     if visual.native is not None and not ghost:
-        return {"metadata": {"version": 4.5, "type": "Object"}, "geometries": [], "materials": [],
-                "object": {**visual.native, "uuid": key}}  # fmt: skip
+        return {
+            "metadata": {"version": 4.5, "type": "Object"},
+            "geometries": [],
+            "materials": [],
+            "object": {**visual.native, "uuid": key},
+        }
     geometry = {**visual.geometry, "uuid": key + "-g"}
-    material = (_phong(key + "-m", GHOST_COLOR, GHOST_OPACITY, ghost=True) if ghost
-                else _phong(key + "-m", visual.color, visual.opacity))  # fmt: skip
+    material = (
+        _phong(key + "-m", GHOST_COLOR, GHOST_OPACITY, ghost=True)
+        if ghost
+        else _phong(key + "-m", visual.color, visual.opacity)
+    )
     return {
         "metadata": {"version": 4.5, "type": "Object"},
-        "geometries": [geometry], "materials": [material],
-        "object": {"uuid": key, "type": "Mesh", "geometry": geometry["uuid"],
-                   "material": material["uuid"], "matrix": _column_major(np.eye(4))},
-    }  # fmt: skip
+        "geometries": [geometry],
+        "materials": [material],
+        "object": {
+            "uuid": key,
+            "type": "Mesh",
+            "geometry": geometry["uuid"],
+            "material": material["uuid"],
+            "matrix": _column_major(np.eye(4)),
+        },
+    }
 
 
 def joint_nodes(arm: Arm, visuals: list[Visual]) -> list[int]:
@@ -316,8 +437,9 @@ def set_property(path: str, prop: str, value) -> dict:
     return {"type": "set_property", "path": path, "property": prop, "value": value}
 
 
-def arm_commands(arm: Arm, visuals: list[Visual], root: str, ghost: bool = False,
-                 objects: bool = True) -> list[dict]:  # fmt: skip
+def arm_commands(
+    arm: Arm, visuals: list[Visual], root: str, ghost: bool = False, objects: bool = True
+) -> list[dict]:
     """``set_object`` of every visual (unless ``objects`` is False) and its fixed placement."""
     cmds = []
     for v in visuals:
@@ -328,69 +450,143 @@ def arm_commands(arm: Arm, visuals: list[Visual], root: str, ghost: bool = False
     return cmds
 
 
-def joint_placements(arm: Arm, q: np.ndarray, joints: list[int]) -> list[np.ndarray]:
-    """oMi (4x4) of each of ``joints`` at configuration q (forward kinematics)."""
-    pin.forwardKinematics(arm.model, arm.data, q)
-    return [arm.data.oMi[j].homogeneous for j in joints]
+def joint_placements(
+    arm: Arm, q: np.ndarray, joints: list[int], data: pin.Data | None = None
+) -> list[np.ndarray]:
+    """oMi (4x4) of each of ``joints`` at configuration q (forward kinematics).
+
+    In a ``data`` of its own (a new one if not given): never the arm's ``data``, which
+    the controller computing from the same Arm may rely on.
+    """
+    data = data if data is not None else arm.model.createData()
+    pin.forwardKinematics(arm.model, data, q)
+    return [data.oMi[j].homogeneous for j in joints]
 
 
-def tool_positions(arm: Arm, qs: np.ndarray) -> np.ndarray:
+def tool_positions(arm: Arm, qs: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
     """(n, 3) world positions of the tool frame along configurations qs."""
+    data = data if data is not None else arm.model.createData()
     fid = arm.frame_id(arm.tool_frame)
     out = np.empty((len(qs), 3))
     for k, q in enumerate(qs):
-        pin.framesForwardKinematics(arm.model, arm.data, q)
-        out[k] = arm.data.oMf[fid].translation
+        pin.framesForwardKinematics(arm.model, data, q)
+        out[k] = data.oMf[fid].translation
     return out
 
 
 def line_object(key: str, points: np.ndarray, color: int, linewidth: float = 2.0) -> dict:
     """three.js JSON of a polyline through ``points`` (n, 3)."""
     pts = np.ascontiguousarray(points, dtype=np.float32)
-    geometry = {"uuid": key + "-g", "type": "BufferGeometry", "data": {"attributes": {
-        "position": {"itemSize": 3, "type": "Float32Array", "normalized": False,
-                     "array": umsgpack.Ext(0x17, pts.tobytes())}}}}  # fmt: skip
-    material = {"uuid": key + "-m", "type": "LineBasicMaterial", "color": color,
-                "linewidth": linewidth, "transparent": False, "opacity": 1.0}  # fmt: skip
+    geometry = {
+        "uuid": key + "-g",
+        "type": "BufferGeometry",
+        "data": {
+            "attributes": {
+                "position": {
+                    "itemSize": 3,
+                    "type": "Float32Array",
+                    "normalized": False,
+                    "array": umsgpack.Ext(0x17, pts.tobytes()),
+                }
+            }
+        },
+    }
+    material = {
+        "uuid": key + "-m",
+        "type": "LineBasicMaterial",
+        "color": color,
+        "linewidth": linewidth,
+        "transparent": False,
+        "opacity": 1.0,
+    }
     return {
         "metadata": {"version": 4.5, "type": "Object"},
-        "geometries": [geometry], "materials": [material],
-        "object": {"uuid": key, "type": "Line", "geometry": geometry["uuid"],
-                   "material": material["uuid"], "matrix": _column_major(np.eye(4))},
-    }  # fmt: skip
+        "geometries": [geometry],
+        "materials": [material],
+        "object": {
+            "uuid": key,
+            "type": "Line",
+            "geometry": geometry["uuid"],
+            "material": material["uuid"],
+            "matrix": _column_major(np.eye(4)),
+        },
+    }
 
 
-def scene_extent(arm: Arm, qs: np.ndarray) -> tuple[np.ndarray, float]:
-    """Centre and radius [m] of a sphere holding the arm over the configurations qs."""
-    model, data = arm.model, arm.data
+def arm_points(arm: Arm, qs: np.ndarray, count: int = 60) -> np.ndarray:
+    """(m, 3) positions of the base, every joint and every frame over (up to ``count`` of)
+    the configurations qs: the points the camera must hold in view."""
+    model = arm.model
+    data = model.createData()
     pts = [np.zeros(3)]
-    step = max(1, len(qs) // 60)
-    for q in qs[::step]:
+    for q in qs[:: max(1, len(qs) // count)]:
         pin.framesForwardKinematics(model, data, q)
         pts += [data.oMi[j].translation.copy() for j in range(model.njoints)]
         pts += [f.translation.copy() for f in data.oMf]
-    pts = np.array(pts)
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    centre = 0.5 * (lo + hi)
-    radius = 0.5 * float(np.linalg.norm(hi - lo))
-    return centre, max(radius, 0.15) + 0.1 * max(radius, 0.15)
+    return np.array(pts)
 
 
-def camera_commands(centre: np.ndarray, radius: float, direction=(1.0, -1.4, 0.9)) -> list[dict]:
-    """Aim Meshcat's default camera at ``centre`` from far enough to hold the sphere."""
+def reach_points(arm: Arm) -> np.ndarray:
+    """Corners of the box the arm can reach, at most (sum of its joint offsets), around
+    its home pose: for a camera that must hold an arm whose motion is not known yet."""
+    home = arm_points(arm, np.asarray([arm.q_home]))
+    reach = 0.7 * sum(float(np.linalg.norm(p.translation)) for p in arm.model.jointPlacements)
+    lo = np.minimum(home.min(axis=0), [-reach, -reach, 0.0])
+    hi = np.maximum(home.max(axis=0), [reach, reach, reach])
+    return np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
+
+
+CAMERA_DIRECTION = (0.9, -1.3, 1.2)  # from the target towards the camera: front right, above
+
+
+def camera_fit(
+    points: np.ndarray,
+    direction=CAMERA_DIRECTION,
+    fill: float = 0.8,
+    padding: float = 0.05,
+    target=None,
+) -> tuple[np.ndarray, float]:
+    """Target (the points' box centre, unless given) and the distance [m] from which,
+    looking at it along -direction, every point lies within ``fill`` of the half field of
+    view (the vertical one, used for both axes: any landscape window holds it). ``padding``
+    [m] pads each point for the links' thickness."""
     d = np.asarray(direction, dtype=float)
     d /= np.linalg.norm(d)
-    distance = 1.25 * radius / math.tan(math.radians(FOV) / 2)
-    offset = distance * d
-    target = np.eye(4)
-    target[:3, 3] = centre
-    # The camera sits in /Cameras/default/rotated, whose axes are three.js's (y up):
-    # a world offset (x, y, z) is (x, z, -y) there; the orbit target is the node's origin.
+    points = np.asarray(points, dtype=float)
+    if target is None:
+        target = 0.5 * (points.min(axis=0) + points.max(axis=0))
+    target = np.asarray(target, dtype=float)
+    right = np.cross(-d, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, -d)
+    o = points - target
+    half = fill * math.tan(math.radians(FOV) / 2)
+    lateral = np.maximum(np.abs(o @ right), np.abs(o @ up)) + padding
+    depth = o @ d + padding  # towards the camera
+    distance = float(np.max(depth + lateral / half))
+    return target, max(distance, float(np.max(depth)) + 0.1, 0.3)
+
+
+def camera_commands(target: np.ndarray, distance: float, direction=CAMERA_DIRECTION) -> list[dict]:
+    """Put Meshcat's default camera ``distance`` [m] from ``target`` along ``direction``.
+
+    The camera node /Cameras/default/rotated cancels the scene root's y-up turn, so the
+    camera's position is in three.js world axes: world (x, y, z) is (x, z, -y) there. Its
+    orbit controls look at the world origin; the static page moves their target to
+    ``target`` (Meshcat 0.3.2 has no command for it), a live tab keeps the origin.
+    """
+    d = np.asarray(direction, dtype=float)
+    d /= np.linalg.norm(d)
+    eye = np.asarray(target, dtype=float) + distance * d
     return [
-        set_transform("/Cameras/default", target),
-        set_property("/Cameras/default/rotated/<object>", "position",
-                     [float(offset[0]), float(offset[2]), float(-offset[1])]),
-    ]  # fmt: skip
+        set_property(
+            "/Cameras/default/rotated/<object>",
+            "position",
+            [float(eye[0]), float(eye[2]), float(-eye[1])],
+        )
+    ]
 
 
 def style_commands() -> list[dict]:
@@ -433,27 +629,36 @@ def _tracks(placements: list[list[np.ndarray]]) -> list[dict]:
     return [pos, quat]
 
 
-def animation_command(arm: Arm, joints: list[int], roots_qs: dict[str, np.ndarray], fps: float,
-                      play: bool = True) -> dict:  # fmt: skip
+def animation_command(
+    arm: Arm, joints: list[int], roots_qs: dict[str, np.ndarray], fps: float, play: bool = True
+) -> dict:
     """One ``set_animation``: for each root, the moving joints' placements along its qs."""
     animations = []
     for root, qs in roots_qs.items():
-        per_frame = [joint_placements(arm, q, joints) for q in qs]
+        data = arm.model.createData()
+        per_frame = [joint_placements(arm, q, joints, data) for q in qs]
         for i, j in enumerate(joints):
             if j == 0:
                 continue  # the fixed base does not move
-            clip = {"fps": float(fps), "name": "default",
-                    "tracks": _tracks([frame[i] for frame in per_frame])}  # fmt: skip
+            clip = {
+                "fps": float(fps),
+                "name": "default",
+                "tracks": _tracks([frame[i] for frame in per_frame]),
+            }
             animations.append({"path": joint_path(arm, root, j), "clip": clip})
-    return {"type": "set_animation", "path": "", "animations": animations,
-            "options": {"play": play, "repetitions": 1}}  # fmt: skip
+    return {
+        "type": "set_animation",
+        "path": "",
+        "animations": animations,
+        "options": {"play": play, "repetitions": 1},
+    }
 
 
-def _decimate_path(points: np.ndarray, limit: int = MAX_PATH_POINTS) -> np.ndarray:
-    if len(points) <= limit:
-        return points
-    idx = np.unique(np.linspace(0, len(points) - 1, limit).round().astype(int))
-    return points[idx]
+def path_indices(n: int, limit: int = MAX_PATH_POINTS) -> np.ndarray:
+    """At most ``limit`` sample indices, evenly spread over n, first and last included."""
+    if n <= limit:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, limit).round().astype(int))
 
 
 # --------------------------------------------------------------------------- the page
@@ -461,7 +666,10 @@ def _decimate_path(points: np.ndarray, limit: int = MAX_PATH_POINTS) -> np.ndarr
 
 def meshcat_bundle() -> str:
     """Meshcat's viewer bundle (main.min.js), the one its own ``static_html`` inlines."""
-    path = Path(str(resources.files("meshcat") / "viewer" / "dist" / "main.min.js"))
+    spec = importlib.util.find_spec("meshcat")  # located, not imported (meshcat imports IPython)
+    if spec is None or not spec.submodule_search_locations:
+        raise ModelError("meshcat is not installed (pip install meshcat)")
+    path = Path(list(spec.submodule_search_locations)[0]) / "viewer" / "dist" / "main.min.js"
     text = path.read_text(encoding="utf-8")
     if "</script" in text.lower():  # cannot happen with meshcat 0.3.2; guards the inlining
         raise ModelError(f"{path} cannot be inlined in a <script> element")
@@ -469,8 +677,13 @@ def meshcat_bundle() -> str:
 
 
 def pack(commands: list[dict]) -> list[str]:
-    """Each command as meshcat's server sends it (msgpack), base64-encoded for the page."""
-    return [base64.b64encode(umsgpack.packb(c)).decode("ascii") for c in commands]
+    """Each command as meshcat's server sends it (msgpack), gzip-compressed (a Collada mesh
+    shrinks to a third) and base64-encoded for the page, which inflates it with the
+    browser's own DecompressionStream."""
+    return [
+        base64.b64encode(gzip.compress(umsgpack.packb(c), compresslevel=6, mtime=0)).decode("ascii")
+        for c in commands
+    ]
 
 
 def _script_json(obj) -> str:
@@ -511,41 +724,63 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
   var meta = JSON.parse(document.getElementById("dobac-playback").textContent);
   var blobs = JSON.parse(document.getElementById("dobac-commands").textContent);
   function split(path) {{ return path.split("/").filter(function (x) {{ return x.length > 0; }}); }}
-  function run(b64) {{
+  function inflate(b64) {{
     var text = atob(b64), bytes = new Uint8Array(text.length);
     for (var i = 0; i < text.length; i++) bytes[i] = text.charCodeAt(i);
-    viewer.handle_command_bytearray(bytes);
+    var stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"));
+    return new Response(stream).arrayBuffer().then(function (b) {{ return new Uint8Array(b); }});
+  }}
+  function run(list) {{
+    return Promise.all(list.map(inflate)).then(function (commands) {{
+      commands.forEach(function (c) {{ viewer.handle_command_bytearray(c); }});
+    }});
   }}
   // The ghost shares the robot's geometries (no second copy of the meshes in the file).
   function ghost(pairs) {{
     pairs.forEach(function (pair) {{
       var src = viewer.scene_tree.find(split(pair[0]).concat(["<object>"])).object;
       var copy = src.clone();
-      copy.material = new THREE.MeshPhongMaterial({{color: meta.ghost.color,
-        transparent: true, opacity: meta.ghost.opacity, depthWrite: false, side: THREE.DoubleSide}});
+      copy.material = new THREE.MeshPhongMaterial({{color: meta.ghost.color, transparent: true,
+        opacity: meta.ghost.opacity, depthWrite: false, side: THREE.DoubleSide}});
       copy.castShadow = false;
       viewer.scene_tree.find(split(pair[1]).concat(["<object>"])).set_object(copy);
     }});
   }}
-  try {{
-    blobs.objects.forEach(run);
-    ghost(meta.ghost.pairs);
-    blobs.scene.forEach(run);
-    run(blobs.animation);
-    viewer.set_dirty();
-    window.dobacReady = true;
-  }} catch (err) {{
+  function fail(err) {{
     var box = document.createElement("div");
     box.id = "dobac-error";
     box.textContent = "playback failed to load: " + err;
     document.body.appendChild(box);
     console.error(err);
   }}
+  if (typeof DecompressionStream === "undefined") {{
+    fail("this browser has no DecompressionStream: open the file in a browser from 2023 on");
+    return;
+  }}
+  run(blobs.objects).then(function () {{
+    ghost(meta.ghost.pairs);
+    return run(blobs.scene);
+  }}).then(function () {{
+    var c = meta.camera.target;  // world (x, y, z) is three.js (x, z, -y)
+    viewer.controls.target.set(c[0], c[2], -c[1]);
+    viewer.controls.update();
+    return run([blobs.animation]);
+  }}).then(function () {{
+    viewer.set_dirty();
+    window.dobacReady = true;
+  }}).catch(fail);
 }})();
 </script>
 </body>
 </html>
 """
+
+
+def path_color(controller: str) -> int:
+    """The end-effector path's colour: the controller's colour in the figures."""
+    from .controllers import ALIASES
+
+    return PATH_COLORS.get(ALIASES.get(controller, controller), EE_COLOR)
 
 
 def _hex(color: int) -> str:
@@ -554,15 +789,18 @@ def _hex(color: int) -> str:
 
 def _legend(arm: Arm, result: SimulationResult, ghost: bool, paths: bool, ee_color: int) -> str:
     name = html.escape(result.controller or "run")
-    lines = [f"<b>{html.escape(arm.name)}</b> &middot; {name} &middot; "
-             f"{result.duration:.3g} s"]  # fmt: skip
+    lines = [f"<b>{html.escape(arm.name)}</b> &middot; {name} &middot; {result.duration:.3g} s"]
     if paths:
-        lines.append(f'<i style="background:{_hex(ee_color)}"></i>end-effector path '
-                     f"({html.escape(arm.tool_frame)})")  # fmt: skip
+        lines.append(
+            f'<i style="background:{_hex(ee_color)}"></i>end-effector path '
+            f"({html.escape(arm.tool_frame)})"
+        )
         lines.append(f'<i style="background:{_hex(REFERENCE_COLOR)}"></i>reference path')
     if ghost:
-        lines.append(f'<i style="background:{_hex(GHOST_COLOR)};opacity:{GHOST_OPACITY + 0.2}">'
-                     "</i>translucent: reference configuration")  # fmt: skip
+        lines.append(
+            f'<i style="background:{_hex(GHOST_COLOR)};opacity:{GHOST_OPACITY + 0.2}">'
+            "</i>translucent: reference configuration"
+        )
     lines.append("Open Controls &rsaquo; Animations to play, pause and scrub.")
     return "<br>".join(lines)
 
@@ -570,16 +808,23 @@ def _legend(arm: Arm, result: SimulationResult, ghost: bool, paths: bool, ee_col
 def _check_result(result: SimulationResult, arm: Arm) -> None:
     q = np.asarray(result.q)
     if q.ndim != 2 or q.shape[1] != arm.nq:
-        raise ConfigError("result", f"q of shape {q.shape}",
-                          f"does not fit {arm.name} (nq = {arm.nq}): load the arm the run used "
-                          "(same robot, same locked joints)")  # fmt: skip
+        raise ConfigError(
+            "result",
+            f"q of shape {q.shape}",
+            f"does not fit {arm.name} (nq = {arm.nq}): load the arm the run used "
+            "(same robot, same locked joints)",
+        )
     if np.asarray(result.q_ref).shape != q.shape:
-        raise ConfigError("result", f"q_ref of shape {np.asarray(result.q_ref).shape}",
-                          f"must have the shape of q {q.shape}")  # fmt: skip
+        raise ConfigError(
+            "result",
+            f"q_ref of shape {np.asarray(result.q_ref).shape}",
+            f"must have the shape of q {q.shape}",
+        )
 
 
-def build_page(result: SimulationResult, arm: Arm, fps: float = 30.0, ghost: bool = True,
-               paths: bool = True) -> str:  # fmt: skip
+def build_page(
+    result: SimulationResult, arm: Arm, fps: float = 30.0, ghost: bool = True, paths: bool = True
+) -> str:
     """The playback page of ``result`` on ``arm``, as HTML text (see :func:`write_html`)."""
     _check_result(result, arm)
     times, idx = frame_indices(result, fps)
@@ -596,41 +841,67 @@ def build_page(result: SimulationResult, arm: Arm, fps: float = 30.0, ghost: boo
         pairs = [[visual_path(arm, ROBOT, v), visual_path(arm, GHOST, v)] for v in visuals]
     if not any(j != 0 for j in joints):
         raise ModelError(f"{arm.name}: no visual moves with a joint; nothing to animate")
-    ee_color = PATH_COLORS.get(result.controller, EE_COLOR)
+    ee_color = path_color(result.controller)
     if paths:
-        ee = _decimate_path(tool_positions(arm, q))
-        ref = _decimate_path(tool_positions(arm, q_ref))
-        scene.append(set_object(f"{PATHS}/end_effector", line_object(_uid("path", "ee"), ee, ee_color)))
-        scene.append(set_object(f"{PATHS}/reference",
-                                line_object(_uid("path", "ref"), ref, REFERENCE_COLOR)))  # fmt: skip
-    centre, radius = scene_extent(arm, np.concatenate([q[idx], q_ref[idx]]))
-    scene += camera_commands(centre, radius)
+        keep = path_indices(len(q))
+        ee, ref = tool_positions(arm, q[keep]), tool_positions(arm, q_ref[keep])
+        scene.append(
+            set_object(
+                f"{PATHS}/end_effector", line_object(stable_uuid("path", "ee"), ee, ee_color)
+            )
+        )
+        scene.append(
+            set_object(
+                f"{PATHS}/reference", line_object(stable_uuid("path", "ref"), ref, REFERENCE_COLOR)
+            )
+        )
+    target, distance = camera_fit(arm_points(arm, np.concatenate([q[idx], q_ref[idx]])))
+    scene += camera_commands(target, distance)
     roots = {ROBOT: q[idx]}
     if ghost:
         roots[GHOST] = q_ref[idx]
     animation = animation_command(arm, joints, roots, fps)
 
     meta = {
-        "format": 1, "robot": arm.name, "controller": result.controller, "fps": float(fps),
-        "dt": float(result.dt), "duration": float(result.duration), "frames": len(times),
-        "times": [float(x) for x in times], "sample_index": [int(i) for i in idx],
-        "tool_frame": arm.tool_frame, "roots": {"robot": ROBOT, "ghost": GHOST if ghost else None,
-                                               "paths": PATHS if paths else None},
+        "format": 1,
+        "robot": arm.name,
+        "controller": result.controller,
+        "fps": float(fps),
+        "dt": float(result.dt),
+        "duration": float(result.duration),
+        "frames": len(times),
+        "times": [float(x) for x in times],
+        "sample_index": [int(i) for i in idx],
+        "tool_frame": arm.tool_frame,
+        "roots": {
+            "robot": ROBOT,
+            "ghost": GHOST if ghost else None,
+            "paths": PATHS if paths else None,
+        },
         "joints": {joint_path(arm, ROBOT, j): arm.model.names[j] for j in joints},
         "visuals": {visual_path(arm, ROBOT, v): v.name for v in visuals},
         "ghost": {"color": GHOST_COLOR, "opacity": GHOST_OPACITY, "pairs": pairs},
-        "camera": {"target": [float(x) for x in centre], "radius": radius},
-    }  # fmt: skip
+        "camera": {"target": [float(x) for x in target], "distance": distance},
+    }
     blobs = {"objects": pack(objects), "scene": pack(scene), "animation": pack([animation])[0]}
     title = f"{arm.name}: {result.controller or 'run'} ({result.duration:.3g} s)"
     return _PAGE.format(
-        title=html.escape(title), legend=_legend(arm, result, ghost, paths, ee_color),
-        bundle=meshcat_bundle(), meta=_script_json(meta), commands=_script_json(blobs),
-    )  # fmt: skip
+        title=html.escape(title),
+        legend=_legend(arm, result, ghost, paths, ee_color),
+        bundle=meshcat_bundle(),
+        meta=_script_json(meta),
+        commands=_script_json(blobs),
+    )
 
 
-def write_html(result: SimulationResult, arm: Arm, path: str | Path, fps: float = 30.0,
-               ghost: bool = True, paths: bool = True) -> Path:  # fmt: skip
+def write_html(
+    result: SimulationResult,
+    arm: Arm,
+    path: str | Path,
+    fps: float = 30.0,
+    ghost: bool = True,
+    paths: bool = True,
+) -> Path:
     """Write one self-contained HTML file that plays ``result`` as a Meshcat animation.
 
     Frames are the run's samples nearest k / fps, played at the recorded time scale;
@@ -641,16 +912,21 @@ def write_html(result: SimulationResult, arm: Arm, path: str | Path, fps: float 
     return write_atomic(path, lambda f: f.write(text.encode("utf-8")))
 
 
-def write_html_runs(results: dict[str, SimulationResult], arm: Arm, target: str | Path,
-                    fps: float = 30.0, **kwargs) -> dict[str, Path]:  # fmt: skip
-    """One playback file per run: ``target`` is a folder (``DIR/<run>.html``) or, for a
-    name ending in .html, the file name with ``_<run>`` inserted when there are several."""
+def run_paths(target: str | Path, names: list[str]) -> dict[str, Path]:
+    """Where the playbacks of several runs go: DIR/<run>.html for a folder (an existing one,
+    or a name without suffix); for FILE, FILE itself for one run and FILE with ``_<run>``
+    before its suffix for several."""
     target = Path(target)
-    out = {}
-    for name, result in results.items():
-        if target.suffix.lower() in (".html", ".htm"):
-            path = target if len(results) == 1 else target.with_name(f"{target.stem}_{name}{target.suffix}")
-        else:
-            path = target / f"{name}.html"
-        out[name] = write_html(result, arm, path, fps=fps, **kwargs)
-    return out
+    if target.is_dir() or not target.suffix:
+        return {n: target / f"{n}.html" for n in names}
+    if len(names) == 1:
+        return {names[0]: target}
+    return {n: target.with_name(f"{target.stem}_{n}{target.suffix}") for n in names}
+
+
+def write_html_runs(
+    results: dict[str, SimulationResult], arm: Arm, target: str | Path, fps: float = 30.0, **kwargs
+) -> dict[str, Path]:
+    """One playback file per run, placed by :func:`run_paths` (the scenarios' ``--html DIR``)."""
+    paths = run_paths(target, list(results))
+    return {n: write_html(results[n], arm, paths[n], fps=fps, **kwargs) for n in results}
