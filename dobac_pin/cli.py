@@ -96,6 +96,7 @@ def build_parser() -> Parser:
     rob = sub.add_parser("robots", help="list the example-robot-data arms that load as fixed-base arms",
                          description="List the example-robot-data models that load as usable "
                                      "fixed-base arms, with their joint counts.")  # fmt: skip
+    rob.add_argument("--refresh", action="store_true", help="rebuild the cached list")
     rob.set_defaults(func=cmd_robots)
     return parser
 
@@ -195,7 +196,7 @@ def cmd_simulate(args) -> int:
 def cmd_robots(args) -> int:
     from .robots import list_fixed_base_arms
 
-    arms = list_fixed_base_arms()
+    arms = list_fixed_base_arms(refresh=args.refresh)
     print(f"{'robot':<28} {'joints':>6} {'nq':>4} {'nv':>4}")
     for a in arms:
         print(f"{a['name']:<28} {a['joints']:>6} {a['nq']:>4} {a['nv']:>4}")

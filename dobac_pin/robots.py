@@ -172,8 +172,34 @@ def check_mass_matrix(arm: Arm, q: np.ndarray | None = None) -> None:
         )
 
 
-def list_fixed_base_arms() -> list[dict]:
-    """example-robot-data models that load as usable fixed-base arms, with their sizes."""
+def _cache_file() -> Path:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        erd = version("example-robot-data")
+    except PackageNotFoundError:  # pragma: no cover
+        erd = "unknown"
+    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "dobac-pin"
+    return root / f"robots-erd{erd}-pin{pin.__version__}.json"
+
+
+def list_fixed_base_arms(refresh: bool = False) -> list[dict]:
+    """example-robot-data models that load as usable fixed-base arms, with their sizes.
+
+    Loading every candidate takes tens of seconds, so the list is cached per
+    example-robot-data and Pinocchio version (in $XDG_CACHE_HOME/dobac-pin);
+    ``refresh`` rebuilds it.
+    """
+    import json
+
+    from .io import write_json
+
+    cache = _cache_file()
+    if not refresh and cache.is_file():
+        try:
+            return json.loads(cache.read_text())
+        except (OSError, ValueError):
+            pass  # a damaged cache is rebuilt
     arms = []
     for robot in fixed_base_candidates():
         try:
@@ -181,4 +207,8 @@ def list_fixed_base_arms() -> list[dict]:
         except Exception:  # noqa: BLE001 - a model that does not load is not listed
             continue
         arms.append({"name": robot, "nq": arm.nq, "nv": arm.nv, "joints": arm.model.njoints - 1})
+    try:
+        write_json(cache, arms)
+    except OSError:
+        pass  # no writable cache folder: the list is still right
     return arms

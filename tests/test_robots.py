@@ -385,3 +385,22 @@ def test_continuous_joints():
     q = arm.configuration(s)
     np.testing.assert_allclose(np.hypot(q[0::2], q[1::2]), 1.0)
     np.testing.assert_allclose(arm.coordinates(q), s, atol=1e-12)
+
+
+def test_robot_list_is_cached_per_version(tmp_path, monkeypatch):
+    """The list is read back from the cache; a damaged cache is not trusted."""
+    import json
+
+    from dobac_pin import robots
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    cache = robots._cache_file()
+    assert cache.parent == tmp_path / "dobac-pin" and "erd" in cache.name and "pin" in cache.name
+    cache.parent.mkdir(parents=True)
+    fake = [{"name": "ur5", "nq": 6, "nv": 6, "joints": 6}]
+    cache.write_text(json.dumps(fake))
+    assert robots.list_fixed_base_arms() == fake
+    cache.write_text("{not json")
+    monkeypatch.setattr(robots, "fixed_base_candidates", lambda: ["ur5", "solo8"])
+    assert robots.list_fixed_base_arms() == fake  # rebuilt: solo8 floats, so not listed
+    assert json.loads(cache.read_text()) == fake
