@@ -2,6 +2,7 @@
 
     dobac-pin simulate --robot NAME_OR_PATH [options]   run controllers on an arm
     dobac-pin robots                                    list the usable example-robot-data arms
+    dobac-pin play RESULT.npz [--html FILE | --meshcat] play a saved run in the browser
 
 Bad input prints one line saying what is wrong and exits with status 2; never a traceback.
 """
@@ -13,7 +14,14 @@ import sys
 import warnings
 from pathlib import Path
 
-from .exceptions import ConfigError, DivergenceError, DobacError
+from .exceptions import ConfigError, DobacError
+from .playback_cli import (
+    add_play_parser,
+    add_playback_options,
+    after_simulate,
+    arm_meta,
+    live_session,
+)
 
 PROG = "dobac-pin"
 
@@ -92,12 +100,14 @@ def build_parser() -> Parser:
     add_run_options(sim)
     sim.add_argument("--out", type=Path, help="output folder (default out/ROBOT)")
     sim.add_argument("--force", action="store_true", help="write into a non-empty --out folder")
+    add_playback_options(sim)
     sim.set_defaults(func=cmd_simulate)
     rob = sub.add_parser("robots", help="list the example-robot-data arms that load as fixed-base arms",
                          description="List the example-robot-data models that load as usable "
                                      "fixed-base arms, with their joint counts.")  # fmt: skip
     rob.add_argument("--refresh", action="store_true", help="rebuild the cached list")
     rob.set_defaults(func=cmd_robots)
+    add_play_parser(sub)
     return parser
 
 
@@ -174,7 +184,11 @@ def cmd_simulate(args) -> int:
     out = args.out or Path("out") / Path(arm.name).name
     check_out_dir(out, args.force)
     window = settings.metric_window
-    results, runs = run_settings(arm, settings, reference, out, progress=not args.quiet)
+    with live_session(args, arm) as live:  # a Meshcat server on 127.0.0.1 with --meshcat
+        results, runs = run_settings(
+            arm, settings, reference, out, progress=not args.quiet, meta=arm_meta(args),
+            plant_hook=lambda plant: live.stream(plant, reference),
+        )  # fmt: skip
     failed = [f"{name}: {rec['error']}" for name, rec in runs.items() if "error" in rec]
     write_json(out / "metrics.json", {"robot": arm.name, "window_s": window,
                                       "duration_s": settings.duration, "dt_s": settings.controller.dt,
@@ -189,6 +203,11 @@ def cmd_simulate(args) -> int:
                   "of the ticks (effort limits of the URDF)", file=sys.stderr)  # fmt: skip
     for line in failed:
         print(f"{PROG}: {line}", file=sys.stderr)
+    if results:
+        from .plots import standard_figures
+
+        standard_figures(results, out, window=window)
+    after_simulate(args, arm, results, out)  # --html playback files and report.html
     print(f"wrote {out}/metrics.json and {len(runs)} .npz files")
     return 1 if failed else 0
 

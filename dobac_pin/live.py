@@ -117,7 +117,12 @@ class LocalMeshcatServer:
 
         class LocalBridge(zs.ZMQWebSocketBridge):
             """The stock bridge, its web server bound to 127.0.0.1 (the stock one binds
-            every interface: ``app.listen(port)``)."""
+            every interface: ``app.listen(port)``), with a ZeroMQ context of its own, so
+            that terminating it closes the listening socket before close() returns."""
+
+            def __init__(self, *args, **kwargs):
+                self.context = zmq.Context()  # the stock bridge shares one per class
+                super().__init__(*args, **kwargs)
 
             def make_app(self):
                 app = tornado.web.Application(
@@ -168,6 +173,7 @@ class LocalMeshcatServer:
             try:
                 bridge.zmq_stream.close()
                 bridge.zmq_socket.close(linger=0)
+                bridge.context.term()  # returns once ZeroMQ has closed its sockets
             finally:
                 loop.close()
 

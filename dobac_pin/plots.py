@@ -20,11 +20,13 @@ from .result import SimulationResult  # noqa: E402
 
 COLORS = {
     "controller1": "#1f77b4", "controller2": "#d62728", "pd": "#7f7f7f", "oracle": "#2ca02c",
+    "dobac": "#1f77b4", "ac": "#d62728",
     "reference": "#000000", "truth": "#000000",
 }  # fmt: skip
 LABELS = {
     "controller1": "Controller 1 (DOBAC)", "controller2": "Controller 2 (AC, no observer)",
     "pd": "PD (no compensation)", "oracle": "oracle (true f + d)",
+    "dobac": "DOBAC (Controller 1)", "ac": "AC, no observer (Controller 2)",
 }  # fmt: skip
 STYLE = {
     "figure.dpi": 110, "axes.grid": True, "grid.alpha": 0.3, "axes.spines.top": False,
@@ -196,3 +198,24 @@ def plot_index_vs_payload(
         ax.set_ylabel("Mz [rad]")
         _legend(fig, ax)
         return _save(fig, path)
+
+
+def standard_figures(
+    results: Mapping[str, SimulationResult], out_dir: str | Path, window: float | None = None,
+    prefix: str = "",
+) -> list[Path]:  # fmt: skip
+    """The usual set for a folder of runs: tracking (first learning run, else the first),
+    errors of every run on one axis, compound estimates against the truth, control inputs,
+    and weight norms and critic value of the learning runs."""
+    out_dir = Path(out_dir)
+    if not results:
+        return []
+    learning = {k: r for k, r in results.items() if np.any(r.wa_norm)} or dict(results)
+    main = next(iter(learning.values()))
+    return [
+        plot_tracking(main, out_dir / f"{prefix}tracking.png"),
+        plot_errors(results, out_dir / f"{prefix}errors.png", window=window),
+        plot_estimates(results, out_dir / f"{prefix}estimate.png"),
+        plot_inputs(results, out_dir / f"{prefix}inputs.png"),
+        plot_learning(learning, out_dir / f"{prefix}learning.png"),
+    ]

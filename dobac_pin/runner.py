@@ -45,12 +45,14 @@ def run_and_save(
 
 def run_settings(
     arm: Arm, settings, reference, out_dir: Path, prefix: str = "", progress: bool = False,
+    meta: dict | None = None, plant_hook=None,
 ) -> tuple[dict[str, SimulationResult], dict[str, dict]]:  # fmt: skip
     """Run every controller of ``settings`` (a RunSettings) on the arm; save each result as
     ``out_dir/{prefix}{name}.npz`` and return the results and their metrics records.
 
     A run that diverges keeps its trajectory up to that point (saved too) and is
-    recorded with its error instead of metrics; the others go on.
+    recorded with its error instead of metrics; the others go on. ``meta`` is added to
+    each result's metadata; ``plant_hook(plant)`` may wrap each plant (live streaming).
     """
     results, runs = {}, {}
     window = settings.metric_window
@@ -58,6 +60,8 @@ def run_settings(
         plant = Plant(arm, settings.plant)
         ctrl = make_controller(name, arm, settings.controller, reference, settings.duration,
                                plant=plant)  # fmt: skip
+        if plant_hook is not None:
+            plant = plant_hook(plant)
         bar = ProgressBar(f"{arm.name}: {name}", enabled=progress)
         file = f"{prefix}{name}.npz"
         try:
@@ -65,11 +69,12 @@ def run_settings(
                               max_velocity=settings.max_velocity, progress=bar)  # fmt: skip
         except DivergenceError as exc:
             exc.result.controller = name
+            exc.result.meta.update(meta or {})
             exc.result.save(Path(out_dir) / file)
             runs[name] = {"controller": name, "error": str(exc), "file": file}
             continue
         result.controller = name
-        result.meta.update({"robot": arm.name, "reference": type(reference).__name__})
+        result.meta.update({"robot": arm.name, "reference": type(reference).__name__, **(meta or {})})
         result.save(Path(out_dir) / file)
         results[name] = result
         runs[name] = {**summary(result, window), "controller": name, "file": file}

@@ -19,7 +19,9 @@ from pathlib import Path
 
 import dobac_pin as dp
 from dobac_pin import plots
+from dobac_pin.html_report import write_report
 from dobac_pin.io import write_json
+from dobac_pin.playback import write_html_runs
 from dobac_pin.report import metrics_table, show
 from dobac_pin.runner import run_and_save
 
@@ -37,6 +39,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=40.0, help="[s] (default 40)")
     parser.add_argument("--no-show", action="store_true", help="do not open the figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--html", type=Path, metavar="DIR",
+                        help="also write one self-contained Meshcat playback per run into DIR")
     args = parser.parse_args(argv)
     if not args.duration > 0:
         parser.error(f"--duration must be > 0, got {args.duration}")
@@ -78,6 +82,11 @@ def main(argv: list[str] | None = None) -> int:
         PAYLOADS, mz, args.out / "mz_vs_payload.png", "Mz against payload (cf. paper Fig. 14)"
     ))  # fmt: skip
 
+    playbacks = (
+        write_html_runs({run_name(n, mp): r for (n, mp), r in results.items()}, arm, args.html)
+        if args.html else {}
+    )  # fmt: skip
+    report = write_report(args.out, playbacks=playbacks.values())
     print(f"\nPayload study, Sec. 4.2: indices of |z1| over the last {window:g} s [rad]")
     print(metrics_table(runs))
     print("\nMz growth from 0 kg (ours | paper):")
@@ -89,7 +98,8 @@ def main(argv: list[str] | None = None) -> int:
             f"{k} kg: " + (f"+{v:.1%}" if v < 1 else f"x{v:g}") for k, v in paper[name].items()
         )
         print(f"  {name}: {ours}   | {ref}")
-    print(f"\nwrote {args.out}/metrics.json, {len(runs)} .npz files, {len(figures)} figures")
+    print(f"\nwrote {args.out}/metrics.json, {len(runs)} .npz files, {len(figures)} figures, "
+          f"{len(playbacks)} playbacks, {report}")  # fmt: skip
     if not args.no_show:
         show(figures)
     return 0

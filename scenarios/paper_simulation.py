@@ -19,7 +19,9 @@ from pathlib import Path
 
 import dobac_pin as dp
 from dobac_pin import plots
+from dobac_pin.html_report import write_report
 from dobac_pin.io import write_json
+from dobac_pin.playback import write_html_runs
 from dobac_pin.report import metrics_table, show
 from dobac_pin.runner import run_and_save
 
@@ -32,6 +34,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=40.0, help="[s] (default 40)")
     parser.add_argument("--no-show", action="store_true", help="do not open the figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--html", type=Path, metavar="DIR",
+                        help="also write one self-contained Meshcat playback per run into DIR")
     args = parser.parse_args(argv)
 
     study = dp.paper_simulation()
@@ -64,12 +68,15 @@ def main(argv: list[str] | None = None) -> int:
         plots.plot_learning(c12, args.out / "learning.png"),
     ]  # fmt: skip
 
+    playbacks = write_html_runs(results, arm, args.html) if args.html else {}
+    report = write_report(args.out, playbacks=playbacks.values())
     print(f"\nPaper simulation, Sec. 4.1: indices of |z1| over the last {window:g} s")
     print(metrics_table(runs, paper=study.paper["Mz"]))
     print("\ncompound estimate, relative RMS error over the window:")
     for name in ("controller1", "controller2"):
         print(f"  {name}: {dp.report.fmt_vector(runs[name]['estimate_rel_rms'], '.3f')}")
-    print(f"\nwrote {args.out}/metrics.json, {len(runs)} .npz files, {len(figures)} figures")
+    print(f"\nwrote {args.out}/metrics.json, {len(runs)} .npz files, {len(figures)} figures, "
+          f"{len(playbacks)} playbacks, {report}")  # fmt: skip
     if not args.no_show:
         show(figures)
     return 0

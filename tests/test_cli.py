@@ -93,7 +93,7 @@ BAD_INPUTS = {
     "reference_bad_csv": (simulate("--reference", "bad.csv"), ["bad.csv:3"]),
     "out_is_a_file": (simulate(out="a_file"), ["a_file", "is a file"]),
     "out_not_empty": (simulate(out="full"), ["full", "--force"]),
-    "unknown_flag": (simulate("--speed", "3"), ["--speed"]),
+    "unknown_flag": (simulate("--bogus", "3"), ["--bogus"]),
     "missing_robot": (["simulate", "--quiet"], ["--robot"]),
     "unknown_command": (["simulte"], ["simulte"]),
 }
@@ -167,7 +167,10 @@ def test_good_run_succeeds(good_run):
     code, out, err, out_dir = good_run
     assert code == 0
     assert "Traceback" not in err
-    assert sorted(p.name for p in out_dir.iterdir()) == ["dobac.npz", "metrics.json", "pd.npz"]
+    assert sorted(p.name for p in out_dir.iterdir()) == [
+        "dobac.npz", "errors.png", "estimate.png", "inputs.png", "learning.png",
+        "metrics.json", "pd.npz", "report.html", "tracking.png",
+    ]  # fmt: skip
     assert "wrote" in out and "metrics.json" in out
 
 

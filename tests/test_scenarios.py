@@ -22,7 +22,9 @@ def load(name):
 
 
 def test_paper_simulation_end_to_end(tmp_path, capsys):
-    assert load("paper_simulation").main(["--out", str(tmp_path), "--duration", "2", "--no-show", "--quiet"]) == 0
+    argv = ["--out", str(tmp_path), "--duration", "2", "--no-show", "--quiet",
+            "--html", str(tmp_path / "play")]  # fmt: skip
+    assert load("paper_simulation").main(argv) == 0
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["scenario"] == "paper_simulation"
     assert metrics["window_s"] == 1.0
@@ -40,6 +42,11 @@ def test_paper_simulation_end_to_end(tmp_path, capsys):
         assert (tmp_path / f"{png}.png").stat().st_size > 10_000
     out = capsys.readouterr().out
     assert "controller1" in out and "0.0058" in out
+    for name in ("controller1", "controller2", "pd", "oracle"):
+        page = (tmp_path / "play" / f"{name}.html").read_text()
+        assert "set_animation" in page or "animation" in page
+    report = (tmp_path / "report.html").read_text()
+    assert "controller1" in report and "play/controller1.html" in report
 
 
 def test_paper_payload_end_to_end(tmp_path, capsys):
