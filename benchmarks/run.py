@@ -12,6 +12,10 @@ Measures, in the same process and run:
   scaling             controller and simulation step against the number of joints (a
                       serial chain of 1 to 30 revolute joints built as URDF) and against
                       the number of RBF nodes (10 to 200);
+  batch               throughput of batched rollouts of the paper simulation (1, 16, 256
+                      and 1024 runs differing in disturbance amplitude), as simulated
+                      run-seconds per wall second, and the time 1024 runs of 40 s take
+                      at that rate;
   machine             CPU model, core count, numpy / pin / numba versions.
 Medians over repeated blocks; the first calls (numba compile, caches) are not timed.
 """
@@ -128,6 +132,27 @@ def paper_rtf(duration: float) -> float:
     return duration / (time.perf_counter() - t0)
 
 
+def batch_throughput(n_runs: int, duration: float) -> dict:
+    from dataclasses import replace
+
+    from dobac_pin.batch import BatchRun, simulate_batch
+
+    study = dp.paper_simulation()
+    arm = study.arm()
+    scales = np.random.default_rng(0).uniform(0.5, 2.0, n_runs)
+    runs = [BatchRun(plant=replace(study.plant, disturbance=study.plant.disturbance.scaled(x)))
+            for x in scales]  # fmt: skip
+    simulate_batch(arm, runs[:1], study.reference, 0.01, config=study.controller,
+                   plant=study.plant)  # fmt: skip
+    t0 = time.perf_counter()
+    simulate_batch(arm, runs, study.reference, duration, config=study.controller,
+                   plant=study.plant, record_every=20)  # fmt: skip
+    wall = time.perf_counter() - t0
+    rate = n_runs * duration / wall
+    return {"runs": n_runs, "duration_s": duration, "wall_s": wall, "run_seconds_per_s": rate,
+            "projected_1024x40s_s": 1024 * 40.0 / rate}  # fmt: skip
+
+
 def machine() -> dict:
     cpu = platform.processor()
     try:
@@ -152,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
     duration = 0.5 if args.quick else 10.0
     out: dict = {"machine": machine(), "quick": args.quick, "controller_step_us": {},
                  "reference_us": {}, "plant_step_us": {}, "ratio_to_aba": {}, "rtf": {},
-                 "scaling": {"joints": [], "rbf_nodes": []}}  # fmt: skip
+                 "scaling": {"joints": [], "rbf_nodes": []}, "batch": []}  # fmt: skip
     for name, lock in ARMS.items():
         arm = load_arm(name, lock=lock)
         step, aba, minv, rk4 = step_costs(arm, calls)
@@ -172,6 +197,9 @@ def main(argv: list[str] | None = None) -> int:
         step, aba, _, _ = step_costs(arm, calls // 2, n_nodes=nodes)
         out["scaling"]["rbf_nodes"].append({"nodes": nodes, "controller_step_us": step, "aba_us": aba})
 
+    for n_runs in (1, 16, 256, 1024):
+        out["batch"].append(batch_throughput(n_runs, 0.05 if args.quick else 1.0))
+
     print(f"{'arm':<18}{'step [us]':>11}{'aba [us]':>10}{'Minv [us]':>11}{'step/aba':>10}"
           f"{'RK4 [us]':>10}{'RTF':>8}")  # fmt: skip
     for name in ARMS:
@@ -184,6 +212,9 @@ def main(argv: list[str] | None = None) -> int:
                                  for r in out["scaling"]["joints"]))  # fmt: skip
     print("RBF nodes (ur5): " + ", ".join(f"{r['nodes']}: {r['controller_step_us']:.1f} us"
                                           for r in out["scaling"]["rbf_nodes"]))  # fmt: skip
+    print("batch (paper simulation): " + ", ".join(
+        f"{b['runs']} runs: {b['run_seconds_per_s']:.0f} run-s/s" for b in out["batch"])
+        + f"; 1024 x 40 s projected {out['batch'][-1]['projected_1024x40s_s']:.0f} s")  # fmt: skip
     if args.json:
         write_json(args.json, out)
     json.dump(out, sys.stdout, indent=1)

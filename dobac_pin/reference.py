@@ -76,9 +76,14 @@ class RampedSine:
 def reference_range(reference: Reference, duration: float, n: int = 4001):
     """Per-joint (min, max) of s and of s_dot over [0, duration], sampled on n points."""
     ts = np.linspace(0.0, duration, n)
-    samples = [reference.sample(t) for t in ts]
-    s = np.array([x.s for x in samples])
-    sd = np.array([x.s_dot for x in samples])
+    many = getattr(reference, "sample_many", None)
+    if many is not None:
+        s, sd, _ = many(ts)
+    else:
+        samples = [reference.sample(t) for t in ts]
+        s = np.array([x.s for x in samples])
+        sd = np.array([x.s_dot for x in samples])
+    s, sd = np.asarray(s).reshape(n, -1), np.asarray(sd).reshape(n, -1)
     return (s.min(0), s.max(0)), (sd.min(0), sd.max(0))
 
 
