@@ -170,7 +170,9 @@ def machine() -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="fewer calls, short runs (a smoke test)")
+    parser.add_argument(
+        "--quick", action="store_true", help="fewer calls, short runs (a smoke test)"
+    )
     parser.add_argument("--json", type=Path, help="also write the results to this JSON file")
     args = parser.parse_args(argv)
     calls = 200 if args.quick else 3000
@@ -187,15 +189,17 @@ def main(argv: list[str] | None = None) -> int:
         out["ratio_to_aba"][name] = step / aba
         out["rtf"][name] = rtf(arm, duration)
     out["rtf"]["paper_simulation"] = paper_rtf(duration if args.quick else 40.0)
-    for n in ((1, 2, 6, 12) if args.quick else (1, 2, 4, 7, 12, 20, 30)):
+    for n in (1, 2, 6, 12) if args.quick else (1, 2, 4, 7, 12, 20, 30):
         arm = load_arm(chain_urdf(n), name=f"chain{n}")
         step, aba, _, rk4 = step_costs(arm, calls // 2)
         out["scaling"]["joints"].append({"nv": n, "controller_step_us": step, "aba_us": aba,
                                          "plant_step_us": rk4})  # fmt: skip
     arm = load_arm("ur5")
-    for nodes in ((10, 50) if args.quick else (10, 25, 50, 100, 200)):
+    for nodes in (10, 50) if args.quick else (10, 25, 50, 100, 200):
         step, aba, _, _ = step_costs(arm, calls // 2, n_nodes=nodes)
-        out["scaling"]["rbf_nodes"].append({"nodes": nodes, "controller_step_us": step, "aba_us": aba})
+        out["scaling"]["rbf_nodes"].append(
+            {"nodes": nodes, "controller_step_us": step, "aba_us": aba}
+        )
 
     for n_runs in (1, 16, 256, 1024):
         out["batch"].append(batch_throughput(n_runs, 0.05 if args.quick else 1.0))
@@ -207,7 +211,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:<18}{out['controller_step_us'][name]:>11.2f}{r['aba']:>10.2f}"
               f"{r['computeMinverse']:>11.2f}{out['ratio_to_aba'][name]:>10.2f}"
               f"{out['plant_step_us'][name]:>10.2f}{out['rtf'][name]:>8.1f}")  # fmt: skip
-    print(f"paper simulation (2-DOF, RK4 at 0.5 ms, Controller 1): RTF {out['rtf']['paper_simulation']:.1f}")
+    print(
+        f"paper simulation (2-DOF, RK4 at 0.5 ms, Controller 1): RTF {out['rtf']['paper_simulation']:.1f}"
+    )
     print("joints: " + ", ".join(f"{r['nv']}: {r['controller_step_us']:.1f}/{r['plant_step_us']:.1f} us"
                                  for r in out["scaling"]["joints"]))  # fmt: skip
     print("RBF nodes (ur5): " + ", ".join(f"{r['nodes']}: {r['controller_step_us']:.1f} us"

@@ -4,6 +4,7 @@ Liang, Yao, Ge and Yao, "Disturbance observer based actor-critic learning contro
 uncertain nonlinear systems", Chinese Journal of Aeronautics 36(11), 2023.
 """
 
+from . import progress, report
 from .arm import Arm, builtin_urdf, load_builtin, load_urdf
 from .config import DobacConfig, RbfConfig
 from .controllers import (
@@ -27,7 +28,6 @@ from .exceptions import (
 from .metrics import estimate_rel_rms, summary, tracking_indices
 from .plant import Friction, Payload, Plant, PlantConfig, SinusoidalDisturbance
 from .presets import Study, paper_payload, paper_simulation
-from . import progress, report
 from .reference import RampedSine, ReferenceSample
 from .result import SimulationResult
 from .simulation import simulate
@@ -35,6 +35,8 @@ from .simulation import simulate
 __version__ = "0.1.0"
 
 __all__ = [
+    "progress",
+    "report",
     "Arm", "builtin_urdf", "load_builtin", "load_urdf", "DobacConfig", "RbfConfig",
     "DobacController", "OracleController", "PdController", "TrackingController",
     "make_controller", "ConfigError", "ControllerNotFound", "DivergenceError", "DobacError",

@@ -116,8 +116,12 @@ class Arm:
         for jid in range(1, self.model.njoints):
             j = self.model.joints[jid]
             if j.nq == j.nv:
-                lo[j.idx_v : j.idx_v + j.nv] = self.model.lowerPositionLimit[j.idx_q : j.idx_q + j.nq]
-                hi[j.idx_v : j.idx_v + j.nv] = self.model.upperPositionLimit[j.idx_q : j.idx_q + j.nq]
+                lo[j.idx_v : j.idx_v + j.nv] = self.model.lowerPositionLimit[
+                    j.idx_q : j.idx_q + j.nq
+                ]
+                hi[j.idx_v : j.idx_v + j.nv] = self.model.upperPositionLimit[
+                    j.idx_q : j.idx_q + j.nq
+                ]
         return lo, hi
 
     def angles(self, q: np.ndarray) -> np.ndarray:
@@ -129,7 +133,11 @@ class Arm:
         mask = np.zeros(self.nv, dtype=bool)
         for jid in range(1, self.model.njoints):
             j = self.model.joints[jid]
-            if "Prismatic" in j.shortname() or j.shortname() in ("JointModelPX", "JointModelPY", "JointModelPZ"):
+            if "Prismatic" in j.shortname() or j.shortname() in (
+                "JointModelPX",
+                "JointModelPY",
+                "JointModelPZ",
+            ):
                 mask[j.idx_v : j.idx_v + j.nv] = True
         return mask
 

@@ -155,7 +155,7 @@ def simulate_batch(
     # Initial states and controller resets, exactly as single runs do them.
     Q = np.empty((R, nv))
     V = np.empty((R, nv))
-    for r, (run, c) in enumerate(zip(runs, ctrls)):
+    for r, (run, c) in enumerate(zip(runs, ctrls, strict=True)):
         Q[r] = arm.configuration(S[0]) if run.q0 is None else run.q0
         V[r] = SD[0] if run.v0 is None else run.v0
         c.reset(0.0, Q[r].copy(), V[r].copy())
@@ -174,7 +174,9 @@ def simulate_batch(
     groups: dict[tuple, list[int]] = {}
     for r, p in enumerate(plants):
         groups.setdefault(tuple(p.config.payloads), []).append(r)
-    pools = [(pin.ModelPool(plants[idx[0]].model, threads), np.array(idx)) for idx in groups.values()]
+    pools = [
+        (pin.ModelPool(plants[idx[0]].model, threads), np.array(idx)) for idx in groups.values()
+    ]
     single = len(pools) == 1
 
     B = np.zeros((8, R, nv))

@@ -77,17 +77,32 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
                         "(default: all four)")  # fmt: skip
     p.add_argument("--duration", type=_positive_float("--duration"), help="[s] (default 20)")
     p.add_argument("--dt", type=_positive_float("--dt"), help="control period [s] (default 5e-4)")
-    p.add_argument("--window", type=_positive_float("--window"),
-                   help="metrics over the last WINDOW s (default: second half of the run)")
+    p.add_argument(
+        "--window",
+        type=_positive_float("--window"),
+        help="metrics over the last WINDOW s (default: second half of the run)",
+    )
     p.add_argument("--reference", help="sine (default), minjerk, or a CSV file of t, q_1..q_n rows")
-    p.add_argument("--payload", type=_payload, action="append", default=[],
-                   help="KG@FRAME: a point payload on the true plant (repeatable)")
+    p.add_argument(
+        "--payload",
+        type=_payload,
+        action="append",
+        default=[],
+        help="KG@FRAME: a point payload on the true plant (repeatable)",
+    )
     p.add_argument("--lock", type=_names, default=[], help="JOINT,...: joints locked at home")
-    p.add_argument("--package-dir", action="append", default=[],
-                   help="extra folder to resolve package:// mesh paths (repeatable)")
+    p.add_argument(
+        "--package-dir",
+        action="append",
+        default=[],
+        help="extra folder to resolve package:// mesh paths (repeatable)",
+    )
     p.add_argument("--config", type=Path, help="a TOML file overriding the defaults")
-    p.add_argument("--no-torque-limits", action="store_true",
-                   help="do not saturate torques at the URDF effort limits")
+    p.add_argument(
+        "--no-torque-limits",
+        action="store_true",
+        help="do not saturate torques at the URDF effort limits",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
@@ -134,13 +149,19 @@ def prepare_run(args):
         changes["controller"] = settings.controller.replace(dt=args.dt)
     plant = settings.plant
     if args.payload:
-        plant = plant.__class__(**{**plant.__dict__, "payloads": plant.payloads + tuple(args.payload)})
+        plant = plant.__class__(
+            **{**plant.__dict__, "payloads": plant.payloads + tuple(args.payload)}
+        )
     if args.no_torque_limits:
         plant = plant.__class__(**{**plant.__dict__, "torque_limits": False})
     changes["plant"] = plant
     if args.reference is not None:
         kind = args.reference
-        spec = ReferenceSpec(kind) if kind in ("sine", "minjerk") else ReferenceSpec("csv", {"file": kind})
+        spec = (
+            ReferenceSpec(kind)
+            if kind in ("sine", "minjerk")
+            else ReferenceSpec("csv", {"file": kind})
+        )
         changes["reference"] = spec
     settings = settings.replace(**changes)
     from .controllers import canonical_name
@@ -159,7 +180,9 @@ def check_out_dir(out: Path, force: bool) -> None:
     if out.exists() and not out.is_dir():
         raise ConfigError("--out", str(out), "is a file, not a folder")
     if out.is_dir() and any(out.iterdir()) and not force:
-        raise ConfigError("--out", str(out), "exists and is not empty (pass --force to write into it)")
+        raise ConfigError(
+            "--out", str(out), "exists and is not empty (pass --force to write into it)"
+        )
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / ".dobac-pin-write-test"

@@ -44,14 +44,18 @@ def _as_vector(name: str, value, positive: bool, allow_zero: bool = False) -> Ve
         if not _is_real(x) or not math.isfinite(x):
             raise ConfigError(name, value, "every entry must be a finite number")
         if positive and (x < 0 or (x == 0 and not allow_zero)):
-            raise ConfigError(name, value, "every entry must be > 0" + (" or 0" if allow_zero else ""))
+            raise ConfigError(
+                name, value, "every entry must be > 0" + (" or 0" if allow_zero else "")
+            )
     return tuple(float(x) for x in values)
 
 
 def _check_positive(name: str, value: float, allow_zero: bool = False) -> None:
     ok = _is_real(value) and math.isfinite(value)
     if not ok or value < 0 or (value == 0 and not allow_zero):
-        raise ConfigError(name, value, "must be a finite number " + (">= 0" if allow_zero else "> 0"))
+        raise ConfigError(
+            name, value, "must be a finite number " + (">= 0" if allow_zero else "> 0")
+        )
 
 
 def broadcast(values: Vector, n: int, name: str) -> list[float]:
@@ -73,7 +77,11 @@ class RbfConfig:
     seed: int = 0  # for the random layout
 
     def __post_init__(self) -> None:
-        if not isinstance(self.n_nodes, numbers.Integral) or _is_bool(self.n_nodes) or self.n_nodes < 1:
+        if (
+            not isinstance(self.n_nodes, numbers.Integral)
+            or _is_bool(self.n_nodes)
+            or self.n_nodes < 1
+        ):
             raise ConfigError("n_nodes", self.n_nodes, "must be a positive integer")
         object.__setattr__(self, "n_nodes", int(self.n_nodes))
         _check_positive("width", self.width)

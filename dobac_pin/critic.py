@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .rbf import GaussianRbf, rbf_features_jacobian
+from .rbf import GaussianRbf
 
 
 @njit(cache=True)

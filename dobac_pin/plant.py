@@ -101,7 +101,11 @@ class PlantConfig:
     def __post_init__(self) -> None:
         if self.integrator not in ("rk4", "euler"):
             raise ConfigError("integrator", self.integrator, "must be 'rk4' or 'euler'")
-        if not isinstance(self.substeps, int) or isinstance(self.substeps, bool) or self.substeps < 1:
+        if (
+            not isinstance(self.substeps, int)
+            or isinstance(self.substeps, bool)
+            or self.substeps < 1
+        ):
             raise ConfigError("substeps", self.substeps, "must be a positive integer")
         object.__setattr__(self, "payloads", tuple(self.payloads))
 
@@ -280,7 +284,11 @@ class Plant:
         a0 = None
         for i in range(self.config.substeps):
             ti = t + i * h
-            if self.config.integrator == "rk4" and self.vector_space and self._disturbance_fn is None:
+            if (
+                self.config.integrator == "rk4"
+                and self.vector_space
+                and self._disturbance_fn is None
+            ):
                 q, v, a = self._rk4_compiled(ti, q, v, tau, h)
             elif self.config.integrator == "rk4":
                 q, v, a = self._rk4(ti, q, v, tau, h)
@@ -309,8 +317,10 @@ class Plant:
     def stepper(self, dt: float):
         """The fastest exact way to advance one control period: a function
         ``(t, q, v, tau) -> (q_next, v_next, a0)`` equal to ``step(t, q, v, tau, dt)``."""
-        if self.config.substeps == 1 and self.config.integrator == "rk4" and (
-            self.vector_space and self._disturbance_fn is None
+        if (
+            self.config.substeps == 1
+            and self.config.integrator == "rk4"
+            and (self.vector_space and self._disturbance_fn is None)
         ):
             rk4 = self._rk4_compiled
             return lambda t, q, v, tau: rk4(t, q, v, tau, dt)

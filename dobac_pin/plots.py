@@ -85,7 +85,9 @@ def plot_tracking(result: SimulationResult, path: str | Path, title: str = "") -
 
 
 def plot_errors(
-    results: Mapping[str, SimulationResult], path: str | Path, title: str = "Tracking errors",
+    results: Mapping[str, SimulationResult],
+    path: str | Path,
+    title: str = "Tracking errors",
     window: float | None = None,
 ) -> Path:
     """Tracking error z1 of each controller, per joint, on one axis (Figs. 3, 8, 10, 12).
@@ -116,8 +118,10 @@ def plot_errors(
 
 
 def plot_estimates(
-    results: Mapping[str, SimulationResult], path: str | Path,
-    title: str = "Compound estimate of f + d", window: float | None = None,
+    results: Mapping[str, SimulationResult],
+    path: str | Path,
+    title: str = "Compound estimate of f + d",
+    window: float | None = None,
     truth_per_run: bool = False,
 ) -> Path:
     """Each run's lumped_hat against the true f + d, per joint (Figs. 4, 5, 9, 11, 13).
@@ -134,9 +138,13 @@ def plot_estimates(
                 m = r.t >= r.duration - window if window else slice(None)
                 color = _color(label, i)
                 if truth_per_run or i == 0:
-                    ax.plot(r.t[m], r.lumped_true[m, j], lw=1.4,
-                            color=color if truth_per_run else "k",
-                            label=f"true f + d, {label}" if truth_per_run else "true f + d")
+                    ax.plot(
+                        r.t[m],
+                        r.lumped_true[m, j],
+                        lw=1.4,
+                        color=color if truth_per_run else "k",
+                        label=f"true f + d, {label}" if truth_per_run else "true f + d",
+                    )
                 ax.plot(r.t[m], r.lumped_hat[m, j], color=color, lw=0.9, ls="--",
                         label=f"estimate, {_label(label)}")  # fmt: skip
             ax.set_ylabel(f"{_joint_name(first, j)} [rad/s²]")
@@ -180,7 +188,9 @@ def plot_learning(results: Mapping[str, SimulationResult], path: str | Path,
 
 
 def plot_index_vs_payload(
-    payloads: Sequence[float], mz: Mapping[str, Sequence[float]], path: str | Path,
+    payloads: Sequence[float],
+    mz: Mapping[str, Sequence[float]],
+    path: str | Path,
     title: str = "Mz against payload",
 ) -> Path:
     """Mz of each controller against the payload mass (Fig. 14)."""

@@ -27,7 +27,9 @@ class ProgressBar:
             fill = int(self.width * frac)
             bar = "#" * fill + "-" * (self.width - fill)
             end = "\n" if done >= total else ""
-            self.stream.write(f"\r{self.label:<24} [{bar}] {100 * frac:5.1f}% {elapsed:6.1f} s{end}")
+            self.stream.write(
+                f"\r{self.label:<24} [{bar}] {100 * frac:5.1f}% {elapsed:6.1f} s{end}"
+            )
         else:  # a log file: one line per 10 %
             decile = int(10 * frac)
             if decile == self._last_decile:

@@ -74,7 +74,9 @@ def run_settings(
             runs[name] = {"controller": name, "error": str(exc), "file": file}
             continue
         result.controller = name
-        result.meta.update({"robot": arm.name, "reference": type(reference).__name__, **(meta or {})})
+        result.meta.update(
+            {"robot": arm.name, "reference": type(reference).__name__, **(meta or {})}
+        )
         result.save(Path(out_dir) / file)
         results[name] = result
         runs[name] = {**summary(result, window), "controller": name, "file": file}

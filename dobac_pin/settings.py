@@ -14,7 +14,6 @@ Every key is checked: an unknown one raises ConfigError naming the valid keys.
 from __future__ import annotations
 
 import dataclasses
-import math
 import sys
 import warnings
 from dataclasses import dataclass, field
@@ -58,7 +57,9 @@ class ReferenceSpec:
 
     def __post_init__(self) -> None:
         if self.kind not in REFERENCE_KEYS:
-            raise ConfigError("reference.kind", self.kind, f"must be one of {', '.join(REFERENCE_KEYS)}")
+            raise ConfigError(
+                "reference.kind", self.kind, f"must be one of {', '.join(REFERENCE_KEYS)}"
+            )
         _check_keys("reference", self.params, REFERENCE_KEYS[self.kind])
         if self.kind == "csv" and not isinstance(self.params.get("file"), str):
             raise ConfigError("reference.file", self.params.get("file"), "must name a CSV file")
@@ -84,7 +85,9 @@ class ReferenceSpec:
             return minjerk_for_arm(arm, **p)
         ref = SampledReference.from_csv(p["file"], offset=arm.angles(arm.q_home))
         if ref.nv != arm.nv:
-            raise ConfigError("reference", p["file"], f"has {ref.nv} joint columns, the arm has {arm.nv}")
+            raise ConfigError(
+                "reference", p["file"], f"has {ref.nv} joint columns, the arm has {arm.nv}"
+            )
         return ref
 
 
@@ -104,14 +107,20 @@ class RunSettings:
     def __post_init__(self) -> None:
         _check_positive("duration", self.duration)
         _check_positive("max_velocity", self.max_velocity)
-        if isinstance(self.controllers, str) or not all(isinstance(c, str) for c in self.controllers):
+        if isinstance(self.controllers, str) or not all(
+            isinstance(c, str) for c in self.controllers
+        ):
             raise ConfigError("controllers", self.controllers, "must be a list of names")
         if self.window is not None:
             _check_positive("window", self.window)
             if self.window > self.duration:
-                raise ConfigError("window", self.window, f"is longer than the run ({self.duration:g} s)")
+                raise ConfigError(
+                    "window", self.window, f"is longer than the run ({self.duration:g} s)"
+                )
         if self.duration < self.controller.dt:
-            raise ConfigError("duration", self.duration, f"is shorter than dt ({self.controller.dt} s)")
+            raise ConfigError(
+                "duration", self.duration, f"is shorter than dt ({self.controller.dt} s)"
+            )
 
     @property
     def metric_window(self) -> float:

@@ -113,9 +113,7 @@ class PerJointCriticController(dp.DobacController):
     def __init__(self, arm, config, actor_offset, actor_scale, observer=True):
         super().__init__(arm, config, actor_offset, actor_scale, observer=observer)
         old = self.critic
-        self.critic = PerJointCritic(
-            old.rbf, old.Q, old.R, old.gamma, old.kc1, old.kc2, arm.nv
-        )
+        self.critic = PerJointCritic(old.rbf, old.Q, old.R, old.gamma, old.kc1, old.kc2, arm.nv)
 
     def compute(self, t, q, v, ref):
         """The tick of DobacController, composed from the component objects, with a
@@ -164,7 +162,9 @@ class Reading:
 
 def grid(quick: bool) -> list[Reading]:
     rows = [
-        Reading("default", note="random layout (seed 0), b=1, margin 0.2, critic_scale 0.05, K_V=1e-3"),
+        Reading(
+            "default", note="random layout (seed 0), b=1, margin 0.2, critic_scale 0.05, K_V=1e-3"
+        ),
         # actor RBF layer
         Reading("actor diagonal layout", actor={"layout": "diagonal"}),
         Reading("actor random layout seed 1", actor={"layout": "random", "seed": 1}),
@@ -195,25 +195,53 @@ def grid(quick: bool) -> list[Reading]:
         # critic shape
         Reading("per-joint critic Wc(10,2)", per_joint_critic=True),
         Reading("per-joint critic, K_V=1e-2", per_joint_critic=True, changes={"K_V": (1e-2,)}),
-        Reading("per-joint critic, K_V=-1e-2", per_joint_critic=True,
-                changes={"K_V": (-1e-2,)}),  # fmt: skip
+        Reading(
+            "per-joint critic, K_V=-1e-2", per_joint_critic=True, changes={"K_V": (-1e-2,)}
+        ),  # fmt: skip
         # diagnostics: printed gains changed, NOT readings of the paper
-        Reading("DIAG ka1=0", changes={"ka1": 0.0}, kind="diagnostic",
-                note="removes the leakage-like critic term"),  # fmt: skip
-        Reading("DIAG ka3*beta (x2_tilde read as beta*x2_tilde)", changes={"ka3": 500.0},
-                kind="diagnostic", note="alpha = 5/25 = 0.2"),  # fmt: skip
-        Reading("DIAG ka1=0, ka3*beta", changes={"ka1": 0.0, "ka3": 500.0},
-                kind="diagnostic", note="what a strong actor would give"),  # fmt: skip
-        Reading("DIAG ka1=0, ka3*beta, random layout", changes={"ka1": 0.0, "ka3": 500.0},
-                actor={"layout": "random", "seed": 0}, kind="diagnostic",
-                note="a strong actor on a layout that can represent f + d"),  # fmt: skip
+        Reading(
+            "DIAG ka1=0",
+            changes={"ka1": 0.0},
+            kind="diagnostic",
+            note="removes the leakage-like critic term",
+        ),  # fmt: skip
+        Reading(
+            "DIAG ka3*beta (x2_tilde read as beta*x2_tilde)",
+            changes={"ka3": 500.0},
+            kind="diagnostic",
+            note="alpha = 5/25 = 0.2",
+        ),  # fmt: skip
+        Reading(
+            "DIAG ka1=0, ka3*beta",
+            changes={"ka1": 0.0, "ka3": 500.0},
+            kind="diagnostic",
+            note="what a strong actor would give",
+        ),  # fmt: skip
+        Reading(
+            "DIAG ka1=0, ka3*beta, random layout",
+            changes={"ka1": 0.0, "ka3": 500.0},
+            actor={"layout": "random", "seed": 0},
+            kind="diagnostic",
+            note="a strong actor on a layout that can represent f + d",
+        ),  # fmt: skip
     ]
     if quick:
         keep = {
-            "default", "actor diagonal layout", "actor b=0.3", "actor b=5", "actor raw inputs",
-            "actor raw inputs b=3", "critic_scale 0.2", "K_V=0", "K_V=1e-2", "K_V=1e-1",
-            "K_V=-1e-2", "per-joint critic Wc(10,2)", "per-joint critic, K_V=-1e-2",
-            "DIAG ka1=0, ka3*beta", "DIAG ka1=0, ka3*beta, random layout",
+            "default",
+            "actor diagonal layout",
+            "actor b=0.3",
+            "actor b=5",
+            "actor raw inputs",
+            "actor raw inputs b=3",
+            "critic_scale 0.2",
+            "K_V=0",
+            "K_V=1e-2",
+            "K_V=1e-1",
+            "K_V=-1e-2",
+            "per-joint critic Wc(10,2)",
+            "per-joint critic, K_V=-1e-2",
+            "DIAG ka1=0, ka3*beta",
+            "DIAG ka1=0, ka3*beta, random layout",
         }
         rows = [r for r in rows if r.name in keep]
     return rows

@@ -39,8 +39,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=40.0, help="[s] (default 40)")
     parser.add_argument("--no-show", action="store_true", help="do not open the figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
-    parser.add_argument("--html", type=Path, metavar="DIR",
-                        help="also write one self-contained Meshcat playback per run into DIR")
+    parser.add_argument(
+        "--html",
+        type=Path,
+        metavar="DIR",
+        help="also write one self-contained Meshcat playback per run into DIR",
+    )
     args = parser.parse_args(argv)
     if not args.duration > 0:
         parser.error(f"--duration must be > 0, got {args.duration}")
@@ -77,7 +81,10 @@ def main(argv: list[str] | None = None) -> int:
         "Controller 1: compound estimate against the true f + d (cf. Figs. 9, 11, 13)",
         window=min(5.0, window), truth_per_run=True,
     ))  # fmt: skip
-    mz = {n: [runs[run_name(n, mp)]["Mz"][0] for mp in PAYLOADS] for n in ("controller1", "controller2", "pd")}
+    mz = {
+        n: [runs[run_name(n, mp)]["Mz"][0] for mp in PAYLOADS]
+        for n in ("controller1", "controller2", "pd")
+    }
     figures.append(plots.plot_index_vs_payload(
         PAYLOADS, mz, args.out / "mz_vs_payload.png", "Mz against payload (cf. paper Fig. 14)"
     ))  # fmt: skip
@@ -93,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     paper = study.paper["Mz_growth"]
     for name in ("controller1", "controller2"):
         m0 = mz[name][0]
-        ours = "  ".join(f"{mp:g} kg: x{m / m0:.3f}" for mp, m in zip(PAYLOADS[1:], mz[name][1:]))
+        ours = "  ".join(f"{mp:g} kg: x{m / m0:.3f}" for mp, m in zip(PAYLOADS[1:], mz[name][1:], strict=True))
         ref = "  ".join(
             f"{k} kg: " + (f"+{v:.1%}" if v < 1 else f"x{v:g}") for k, v in paper[name].items()
         )

@@ -34,8 +34,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=40.0, help="[s] (default 40)")
     parser.add_argument("--no-show", action="store_true", help="do not open the figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
-    parser.add_argument("--html", type=Path, metavar="DIR",
-                        help="also write one self-contained Meshcat playback per run into DIR")
+    parser.add_argument(
+        "--html",
+        type=Path,
+        metavar="DIR",
+        help="also write one self-contained Meshcat playback per run into DIR",
+    )
     args = parser.parse_args(argv)
 
     study = dp.paper_simulation()

@@ -42,7 +42,7 @@ def test_a_batch_equals_the_same_runs_one_by_one(study):
     batch = simulate_batch(arm, runs, study.reference, duration, config=study.controller,
                            plant=study.plant)  # fmt: skip
     assert len(batch) == len(runs)
-    for run, rb in zip(runs, batch):
+    for run, rb in zip(runs, batch, strict=True):
         rs = single(arm, study, run, duration)
         assert rb.controller == rs.controller and rb.n == rs.n
         np.testing.assert_array_equal(rb.t, rs.t)

@@ -84,8 +84,10 @@ BAD_INPUTS = {
     "payload_frame": (simulate("--payload", "1@nosuchframe"), ["nosuchframe", "tool"]),
     "unknown_controller": (simulate("--controllers", "dobac,foo"), ["foo", "pd"]),
     "unknown_lock": (simulate("--lock", "nosuchjoint"), ["nosuchjoint", "joint1"]),
-    "window_longer_than_duration": (simulate("--duration", "1", "--window", "2"),
-                                    ["window", "longer than the run"]),  # fmt: skip
+    "window_longer_than_duration": (
+        simulate("--duration", "1", "--window", "2"),
+        ["window", "longer than the run"],
+    ),  # fmt: skip
     "config_unknown_key": (simulate("--config", "unknown_key.toml"), ["controller.nosuch_gain"]),
     "config_invalid_toml": (simulate("--config", "invalid.toml"), ["not valid TOML"]),
     "config_missing": (simulate("--config", "none.toml"), ["none.toml", "no such file"]),

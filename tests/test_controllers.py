@@ -262,7 +262,11 @@ def test_saturation_clips_at_the_effort_limits_and_feeds_the_observer_the_applie
     gu_applied = arm.minverse(q) @ u
     a, dt = study.controller.a, study.controller.dt
     f_hat = np.zeros(2)  # zero actor weights at reset
-    np.testing.assert_allclose(ctl.observer.h, h0 + dt * (-a * (h0 + a * v) - a * (f_hat + gu_applied)))
+    np.testing.assert_allclose(
+        ctl.observer.h, h0 + dt * (-a * (h0 + a * v) - a * (f_hat + gu_applied))
+    )
     xi_hat = h0 + a * v
-    expected_x2 = x2_hat0 + dt * (gu_applied + f_hat + xi_hat - study.controller.beta * (x2_hat0 - v))
+    expected_x2 = x2_hat0 + dt * (
+        gu_applied + f_hat + xi_hat - study.controller.beta * (x2_hat0 - v)
+    )
     np.testing.assert_allclose(ctl.estimator.x2_hat, expected_x2)

@@ -102,9 +102,7 @@ def test_critic_update_descends_the_squared_td_error(critic, rng):
             return 0.5 * critic.td_error(r, K) ** 2
 
         h = 1e-6
-        grad = np.array(
-            [(loss(W0 + h * e) - loss(W0 - h * e)) / (2 * h) for e in np.eye(len(W0))]
-        )
+        grad = np.array([(loss(W0 + h * e) - loss(W0 - h * e)) / (2 * h) for e in np.eye(len(W0))])
         before = loss(W0.copy())
         critic.Wc = W0.copy()
         critic.update(r, K, dt)

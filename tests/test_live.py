@@ -11,7 +11,6 @@ import signal
 import socket
 import subprocess
 import sys
-import tempfile
 import textwrap
 import time
 from pathlib import Path
@@ -20,56 +19,12 @@ import numpy as np
 import pinocchio as pin
 import psutil
 import pytest
+from browser import chromium_context, synthetic_result  # noqa: E402, I001
 
 import dobac_pin as dp
 from dobac_pin.exceptions import ConfigError
 from dobac_pin.live import LiveViewer, LocalMeshcatServer, MeshcatServerError, play
 from dobac_pin.robots import load_arm
-
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-dev-shm-usage",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
-
-
-def synthetic_result(arm: dp.Arm, duration: float, dt: float = 0.01) -> dp.SimulationResult:
-    t = np.arange(int(round(duration / dt))) * dt
-    s = 0.5 * np.sin(1.3 * t[:, None] + np.arange(arm.nv))
-    q = np.array([arm.configuration(x) for x in s])
-    q_ref = np.array([arm.configuration(0.9 * x) for x in s])
-    n, z = len(t), np.zeros((len(t), arm.nv))
-    return dp.SimulationResult(
-        t=t,
-        q=q,
-        v=z,
-        tau=z,
-        q_ref=q_ref,
-        s_ref=0.9 * s,
-        v_ref=z,
-        a_ref=z,
-        e=0.1 * s,
-        lumped_true=z,
-        lumped_hat=z,
-        f_hat=z,
-        xi_hat=z,
-        value=np.zeros(n),
-        wa_norm=np.zeros(n),
-        wc_norm=np.zeros(n),
-        saturated=np.zeros(n, bool),
-        controller="controller1",
-        robot=arm.name,
-        dt=dt,
-        joint_names=tuple(arm.joint_names),
-        meta={"robot": arm.name},
-    )
 
 
 def listening(pid: int) -> set[tuple[str, int]]:
@@ -228,20 +183,9 @@ def test_show_skips_frames_closer_than_one_over_fps(two_link_visual):
 
 @pytest.fixture(scope="module")
 def chromium():
-    if not Path(CHROMIUM).exists():
-        pytest.skip(f"{CHROMIUM} is missing (apt-get install -y chromium)")
-    from playwright.sync_api import sync_playwright
-
-    with tempfile.TemporaryDirectory(prefix="dobac-chromium-") as profile, sync_playwright() as pw:
-        context = pw.chromium.launch_persistent_context(
-            profile,
-            executable_path=CHROMIUM,
-            headless=True,
-            args=CHROMIUM_ARGS,
-            viewport={"width": 800, "height": 600},
-        )
+    """One headless Chromium for the module (Debian's; Playwright downloads nothing)."""
+    with chromium_context() as context:
         yield context
-        context.close()
 
 
 JS_FK_ERROR = """([paths, expected]) => {

@@ -88,8 +88,8 @@ def test_slowly_varying_disturbance_is_filtered_at_bandwidth_a():
 
     ts, xis = run_observer(a, d_integral, duration=3.0, dt=1e-4)
     t = ts[:, None]
-    expected = D / (a**2 + w**2) * (
-        a**2 * np.sin(w * t) - a * w * np.cos(w * t) + a * w * np.exp(-a * t)
+    expected = (
+        D / (a**2 + w**2) * (a**2 * np.sin(w * t) - a * w * np.cos(w * t) + a * w * np.exp(-a * t))
     )
     np.testing.assert_allclose(xis, expected, rtol=0, atol=2e-3 * np.abs(D).max())
     # after the transient the estimate lags d by about w / a of its amplitude

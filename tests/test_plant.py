@@ -137,9 +137,7 @@ def test_friction_values(two_link):
     v = np.array([0.5, -2.0])
     np.testing.assert_allclose(plant.friction(v), [5.3 * 0.5, -1.1 * 2.0], rtol=1e-15)
     plant = Plant(two_link, PlantConfig(friction=Friction(viscous=(0.2,), coulomb=(0.3,))))
-    np.testing.assert_allclose(
-        plant.friction(v), 0.2 * v + 0.3 * np.tanh(v / 0.01), rtol=1e-15
-    )
+    np.testing.assert_allclose(plant.friction(v), 0.2 * v + 0.3 * np.tanh(v / 0.01), rtol=1e-15)
     np.testing.assert_allclose(plant.friction(np.zeros(2)), 0.0, atol=0)
     assert plant.friction(np.array([1.0, -1.0])) == pytest.approx([0.5, -0.5], rel=1e-12)
 

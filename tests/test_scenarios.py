@@ -6,7 +6,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 import dobac_pin as dp
 
@@ -50,13 +49,23 @@ def test_paper_simulation_end_to_end(tmp_path, capsys):
 
 
 def test_paper_payload_end_to_end(tmp_path, capsys):
-    assert load("paper_payload").main(["--out", str(tmp_path), "--duration", "1", "--no-show", "--quiet"]) == 0
+    assert (
+        load("paper_payload").main(
+            ["--out", str(tmp_path), "--duration", "1", "--no-show", "--quiet"]
+        )
+        == 0
+    )
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["scenario"] == "paper_payload"
     runs = metrics["runs"]
     assert len(runs) == 12
     assert {r["payload_kg"] for r in runs.values()} == {0.0, 0.5, 1.0}
-    assert {r["controller"] for r in runs.values()} == {"controller1", "controller2", "pd", "oracle"}
+    assert {r["controller"] for r in runs.values()} == {
+        "controller1",
+        "controller2",
+        "pd",
+        "oracle",
+    }
     for run in runs.values():
         result = dp.SimulationResult.load(tmp_path / run["file"])
         # The control period really is 0.5 ms in the saved trajectory.
@@ -72,7 +81,7 @@ def test_any_arm_end_to_end(tmp_path, capsys):
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert set(metrics["arms"]) == {"ur5", "panda"}
     assert len(metrics["arms"]["panda"]["joints"]) == 7  # fingers locked
-    for robot, rec in metrics["arms"].items():
+    for rec in metrics["arms"].values():
         assert set(rec["runs"]) == {"dobac", "pd"}
         for run in rec["runs"].values():
             result = dp.SimulationResult.load(tmp_path / run["file"])

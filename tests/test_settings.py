@@ -208,8 +208,11 @@ def test_disturbance_table_on_a_plant_without_one(arm):
     [
         ('[reference]\nkind = "sine"\namplitude = 0.1\nomega = 2.0\n', "sine", RampedSine),
         ("[reference]\namplitude = 0.1\n", "sine", RampedSine),  # kind defaults to sine
-        ('[reference]\nkind = "minjerk"\nwaypoints = [[0, 0], [0.2, -0.1]]\n', "minjerk",
-         MinimumJerk),  # fmt: skip
+        (
+            '[reference]\nkind = "minjerk"\nwaypoints = [[0, 0], [0.2, -0.1]]\n',
+            "minjerk",
+            MinimumJerk,
+        ),  # fmt: skip
     ],
     ids=["sine", "default_kind", "minjerk_waypoints"],
 )
@@ -268,15 +271,21 @@ UNKNOWN = {
     "simulation": ("[simulation]\nduraton = 1.0\n", "simulation.duraton"),
     "controller": ("[controller]\nk3 = 1.0\n", "controller.k3"),
     "controller.actor_rbf": ("[controller.actor_rbf]\nnodes = 3\n", "controller.actor_rbf.nodes"),
-    "controller.critic_rbf": ("[controller.critic_rbf]\nwidht = 3\n",
-                              "controller.critic_rbf.widht"),  # fmt: skip
+    "controller.critic_rbf": (
+        "[controller.critic_rbf]\nwidht = 3\n",
+        "controller.critic_rbf.widht",
+    ),  # fmt: skip
     "plant": ("[plant]\nintegrater = 'rk4'\n", "plant.integrater"),
     "plant.friction": ("[plant.friction]\nstiction = 1.0\n", "plant.friction.stiction"),
     "plant.disturbance": ("[plant.disturbance]\nbias = 1.0\n", "plant.disturbance.bias"),
-    "plant.payloads": ("[[plant.payloads]]\nmass = 1.0\nframe = 'tool'\nlink = 'x'\n",
-                       "plant.payloads.link"),  # fmt: skip
-    "reference.sine": ("[reference]\nkind = 'sine'\nsegment_time = 1.0\n",
-                       "reference.segment_time"),  # fmt: skip
+    "plant.payloads": (
+        "[[plant.payloads]]\nmass = 1.0\nframe = 'tool'\nlink = 'x'\n",
+        "plant.payloads.link",
+    ),  # fmt: skip
+    "reference.sine": (
+        "[reference]\nkind = 'sine'\nsegment_time = 1.0\n",
+        "reference.segment_time",
+    ),  # fmt: skip
     "reference.minjerk": ("[reference]\nkind = 'minjerk'\nomega = 1.0\n", "reference.omega"),
     "reference.csv": ("[reference]\nkind = 'csv'\npath = 'a.csv'\n", "reference.path"),
 }
