@@ -270,3 +270,33 @@ def test_saturation_clips_at_the_effort_limits_and_feeds_the_observer_the_applie
         gu_applied + f_hat + xi_hat - study.controller.beta * (x2_hat0 - v)
     )
     np.testing.assert_allclose(ctl.estimator.x2_hat, expected_x2)
+
+
+@pytest.mark.parametrize("name", ["controller1", "controller2"])
+@pytest.mark.parametrize("robot", ["two_link_planar", "ur5"])
+def test_fused_loop_gives_the_generic_loops_numbers(name, robot):
+    """simulate's fused compiled tick is the same computation as the generic loop."""
+    from dobac_pin.robots import load_arm
+    from dobac_pin.settings import defaults_for
+
+    arm = load_arm(robot)
+    settings = defaults_for(arm)
+    reference = settings.build_reference(arm)
+    runs = []
+    for fused in (True, False):
+        plant = dp.Plant(arm, settings.plant)
+        ctrl = dp.make_controller(name, arm, settings.controller, reference, 1.0, plant=plant)
+        runs.append(dp.simulate(plant, ctrl, reference, 1.0, fused=fused))
+    for field in ("q", "v", "tau", "e", "lumped_true", "lumped_hat", "value", "wa_norm",
+                  "wc_norm", "saturated"):  # fmt: skip
+        np.testing.assert_array_equal(getattr(runs[0], field), getattr(runs[1], field))
+
+
+def test_fused_loop_stops_on_divergence_with_the_trajectory():
+    study = dp.paper_simulation()
+    arm = study.arm()
+    plant = dp.Plant(arm, study.plant)
+    ctrl = dp.make_controller("controller1", arm, study.controller, study.reference, 1.0)
+    with pytest.raises(dp.DivergenceError) as err:
+        dp.simulate(plant, ctrl, study.reference, 1.0, v0=np.array([0.0, 50.0]), max_velocity=40.0)
+    assert err.value.joint == "joint2" and err.value.result.n >= 1
