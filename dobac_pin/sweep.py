@@ -1,0 +1,169 @@
+"""Parameter sweeps on any ``concurrent.futures.Executor``, streamed to JSON lines, resumable.
+
+    records = sweep(fn, [{"payload": 0.0}, {"payload": 0.5}], out="results.jsonl")
+
+``fn(params)`` is called once per parameter set (in worker processes by default; a Dask
+``Client(...).get_executor()`` or mpi4py's ``MPIPoolExecutor()`` work the same way, and
+the core imports neither). The answer is one record per set, in input order:
+``{"params": ..., "result": ...}`` or ``{"params": ..., "error": "Type: message"}`` for a
+run that raised (the sweep goes on). With ``out``, every finished record is written to a
+JSON-lines file, atomically (a temporary file, then a rename), so the file is always
+whole; running the same sweep into the same file again skips the sets already there,
+after Ctrl-C or a crash, with nothing run twice or duplicated.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import traceback
+from collections.abc import Callable, Iterable, Mapping
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+
+from .exceptions import ConfigError
+from .io import write_atomic
+from .progress import ProgressBar
+
+
+def _jsonable(obj):
+    """Plain JSON types from numpy arrays and scalars, tuples and dataclass-free mappings."""
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
+def params_key(params: Mapping) -> str:
+    """A stable identity of a parameter set (its canonical JSON, hashed)."""
+    text = json.dumps(_jsonable(params), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _call(fn: Callable, params: Mapping) -> dict:
+    """Run one set in the worker; an exception becomes an error record."""
+    try:
+        return {"result": _jsonable(fn(params))}
+    except Exception as exc:  # noqa: BLE001 - a failing run is recorded, the sweep goes on
+        last = traceback.extract_tb(exc.__traceback__)[-1:] or [None]
+        where = f" ({last[0].filename}:{last[0].lineno})" if last[0] else ""
+        return {"error": f"{type(exc).__name__}: {exc}{where}"}
+
+
+def read_records(path: str | Path) -> dict[str, dict]:
+    """The records already in a sweep file, by parameter key (a damaged line is dropped)."""
+    path = Path(path)
+    done: dict[str, dict] = {}
+    if not path.exists():
+        return done
+    if not path.is_file():
+        raise ConfigError("out", str(path), "is not a file")
+    for line in path.read_text().splitlines():
+        try:
+            rec = json.loads(line)
+            done[rec["key"]] = rec
+        except (ValueError, KeyError, TypeError):
+            continue
+    return done
+
+
+def _write(path: Path, records: Iterable[dict]) -> None:
+    text = "".join(json.dumps(r, sort_keys=True) + "\n" for r in records)
+    write_atomic(path, lambda f: f.write(text), mode="w")
+
+
+def sweep(
+    fn: Callable[[Mapping], object],
+    params: Iterable[Mapping],
+    executor: Executor | None = None,
+    out: str | Path | None = None,
+    max_workers: int | None = None,
+    progress: bool = True,
+    retry_errors: bool = False,
+) -> list[dict]:
+    """Run ``fn`` on every parameter set; one record per set, in input order.
+
+    ``executor``: any concurrent.futures.Executor (default: a process pool of
+    ``max_workers``, shut down at the end). ``out``: the JSON-lines file to stream to and
+    resume from; records there (errors too, unless ``retry_errors``) are not run again.
+    """
+    sets = [dict(p) for p in params]
+    keys = [params_key(p) for p in sets]
+    path = Path(out) if out is not None else None
+    done = read_records(path) if path is not None else {}
+    if retry_errors:
+        done = {k: r for k, r in done.items() if "error" not in r}
+    todo = {}
+    for key, p in zip(keys, sets, strict=True):
+        if key not in done and key not in todo:
+            todo[key] = p
+    bar = ProgressBar("sweep", enabled=progress)
+    total = len(set(keys))
+    finished = len(set(keys) & set(done))
+    if todo:
+        own = executor is None
+        pool = executor or ProcessPoolExecutor(max_workers=max_workers)
+        try:
+            futures = {pool.submit(_call, fn, p): key for key, p in todo.items()}
+            for future in as_completed(futures):
+                key = futures[future]
+                try:
+                    outcome = future.result()
+                except Exception as exc:  # noqa: BLE001 - the worker itself died
+                    outcome = {"error": f"{type(exc).__name__}: {exc}"}
+                done[key] = {"key": key, "params": _jsonable(todo[key]), **outcome}
+                finished += 1
+                if path is not None:
+                    _write(path, done.values())
+                bar(finished, total)
+        finally:
+            if own:
+                pool.shutdown(wait=True, cancel_futures=True)
+    else:
+        bar(total, total)
+    return [{k: v for k, v in done[key].items() if k != "key"} for key in keys]
+
+
+def paper_point(params: Mapping) -> dict:
+    """One closed-loop run of a paper study, for sweeps: what a grid point needs.
+
+    params: ``study`` ("paper_simulation" or "paper_payload"), ``controller`` (default
+    "controller1"), ``payload`` [kg] at the arm's tool frame, ``disturbance`` (a scale on
+    the study's disturbance torque, default 1), ``duration`` [s] and ``window`` [s]
+    (default: the study's, or half the duration). Returns the run's metrics record.
+    """
+    from dataclasses import replace
+
+    from .metrics import summary
+    from .plant import Payload
+    from .presets import paper_payload, paper_simulation
+    from .runner import run_one
+
+    known = {"study", "controller", "payload", "disturbance", "duration", "window"}
+    unknown = set(params) - known
+    if unknown:
+        raise ConfigError("params", sorted(unknown), f"unknown keys (valid: {sorted(known)})")
+    name = params.get("study", "paper_simulation")
+    if name not in ("paper_simulation", "paper_payload"):
+        raise ConfigError("study", name, "must be paper_simulation or paper_payload")
+    study = paper_simulation() if name == "paper_simulation" else paper_payload()
+    arm = study.arm()
+    plant = study.plant
+    payload = float(params.get("payload", 0.0))
+    if payload:
+        plant = replace(plant, payloads=(*plant.payloads, Payload(payload, arm.tool_frame)))
+    scale = float(params.get("disturbance", 1.0))
+    if plant.disturbance is not None and scale != 1.0:
+        plant = replace(plant, disturbance=plant.disturbance.scaled(scale))
+    duration = float(params.get("duration", study.duration))
+    window = float(params.get("window", min(study.window, duration / 2)))
+    study = study.replace(plant=plant, duration=duration, window=window)
+    result = run_one(study, params.get("controller", "controller1"), arm=arm)
+    return summary(result, window)

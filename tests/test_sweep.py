@@ -1,0 +1,122 @@
+"""sweep(): records in input order, errors recorded, streamed atomically, resumable."""
+
+import json
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+from dobac_pin.sweep import params_key, read_records, sweep
+
+sys.path.insert(0, str(Path(__file__).parent))
+import sweep_functions  # noqa: E402
+
+
+def test_records_come_in_input_order_with_errors_recorded():
+    params = [{"x": x} for x in (3, -1, 2, 0, -5, 1)]
+    records = sweep(sweep_functions.square, params, max_workers=2, progress=False)
+    assert [r["params"] for r in records] == params
+    assert [r["result"]["y"] for r in records if "result" in r] == [9, 4, 0, 1]
+    errors = [r for r in records if "error" in r]
+    assert len(errors) == 2 and "ValueError: negative x: -1" in errors[0]["error"]
+    assert records[0]["result"]["arr"] == [0, 3]  # numpy made JSON
+
+
+def test_any_executor_gives_the_same_records(tmp_path):
+    params = [{"x": x} for x in range(8)]
+    with ThreadPoolExecutor(3) as pool:
+        threaded = sweep(sweep_functions.square, params, executor=pool, progress=False)
+    serial = sweep(sweep_functions.square, params, max_workers=1, progress=False)
+    assert threaded == serial
+
+
+def test_the_file_is_whole_json_lines_and_a_rerun_runs_nothing(tmp_path):
+    out = tmp_path / "results.jsonl"
+    log = tmp_path / "log"
+    log.mkdir()
+    params = [{"i": i, "log": str(log), "sleep": 0.0} for i in range(6)]
+    first = sweep(sweep_functions.slow_logged, params, out=out, max_workers=2, progress=False)
+    lines = out.read_text().splitlines()
+    assert len(lines) == 6 and all(json.loads(x)["key"] for x in lines)
+    again = sweep(sweep_functions.slow_logged, params, out=out, max_workers=2, progress=False)
+    assert again == first
+    assert len(list(log.iterdir())) == 6  # nothing ran twice
+    assert not list(tmp_path.glob(".results.jsonl.*"))  # no temporary file left
+
+
+def test_a_sweep_killed_midway_resumes_without_duplicates_or_gaps(tmp_path):
+    out = tmp_path / "results.jsonl"
+    log = tmp_path / "log"
+    log.mkdir()
+    n = 16
+    script = f"""
+import sys
+sys.path.insert(0, {str(Path(__file__).parent)!r})
+import sweep_functions
+from dobac_pin.sweep import sweep
+params = [{{"i": i, "log": {str(log)!r}, "sleep": 0.15}} for i in range({n})]
+sweep(sweep_functions.slow_logged, params, out={str(out)!r}, max_workers=1, progress=False)
+"""
+    proc = subprocess.Popen([sys.executable, "-c", script])
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(read_records(out)) < 4:
+        time.sleep(0.05)
+    proc.kill()  # SIGKILL: no clean-up at all
+    proc.wait()
+    partial = read_records(out)
+    assert 4 <= len(partial) < n
+    # The same sets (the sleep is part of their identity), rerun into the same file.
+    params = [{"i": i, "log": str(log), "sleep": 0.15} for i in range(n)]
+    records = sweep(sweep_functions.slow_logged, params, out=out, max_workers=2, progress=False)
+    assert [r["result"]["i"] for r in records] == list(range(n))
+    lines = out.read_text().splitlines()
+    keys = [json.loads(x)["key"] for x in lines]
+    assert len(keys) == n and len(set(keys)) == n  # none duplicated, none missing
+    assert set(keys) == {params_key(p) for p in params}
+    calls = sorted(int(p.name.split("-")[0]) for p in log.iterdir())
+    ran_twice = {i for i in calls if calls.count(i) > 1}
+    recorded_before = {rec["params"]["i"] for rec in partial.values()}
+    # A recorded set never runs again; only sets in flight at the kill (run, not recorded)
+    # may run a second time.
+    assert not ran_twice & recorded_before
+    assert set(calls) == set(range(n))
+
+
+def test_out_that_is_a_folder_is_refused(tmp_path):
+    from dobac_pin.exceptions import ConfigError
+
+    with pytest.raises(ConfigError, match="not a file"):
+        sweep(sweep_functions.square, [{"x": 1}], out=tmp_path, progress=False)
+
+
+def test_a_30_run_sweep_on_a_dask_local_cluster_equals_the_serial_sweep(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    from dobac_pin.sweep import paper_point
+
+    params = [
+        {"controller": c, "payload": p, "disturbance": d, "duration": 0.3}
+        for c in ("controller1", "controller2")
+        for p in (0.0, 0.5, 1.0)
+        for d in (0.5, 1.0, 1.5, 2.0, 3.0)
+    ]
+    assert len(params) == 30
+    serial = sweep(paper_point, params, max_workers=1, progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:  # fmt: skip
+        with distributed.Client(cluster) as client:
+            on_dask = sweep(paper_point, params, executor=client.get_executor(),
+                            out=tmp_path / "dask.jsonl", progress=False)  # fmt: skip
+    assert on_dask == serial
+    assert all("result" in r for r in serial)
+    assert len({r["result"]["Mz"][0] for r in serial}) == 30  # every point differs
+
+
+def test_paper_point_rejects_unknown_keys():
+    from dobac_pin.exceptions import ConfigError
+    from dobac_pin.sweep import paper_point
+
+    with pytest.raises(ConfigError, match="unknown keys"):
+        paper_point({"payloads": 1.0})
