@@ -3,6 +3,7 @@
     dobac-pin simulate --robot NAME_OR_PATH [options]   run controllers on an arm
     dobac-pin robots                                    list the usable example-robot-data arms
     dobac-pin play RESULT.npz [--html FILE | --meshcat] play a saved run in the browser
+    dobac-pin sweep --robot R --grid payload=0,1 ...    a resumable grid of runs
 
 Bad input prints one line saying what is wrong and exits with status 2; never a traceback.
 """
@@ -123,6 +124,9 @@ def build_parser() -> Parser:
     rob.add_argument("--refresh", action="store_true", help="rebuild the cached list")
     rob.set_defaults(func=cmd_robots)
     add_play_parser(sub)
+    from .sweep_cli import add_sweep_parser
+
+    add_sweep_parser(sub, add_run_options)
     return parser
 
 

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+import dobac_pin as dp
+from dobac_pin.cli import check_out_dir
 from dobac_pin.io import write_json
 from dobac_pin.robots import load_arm
 from dobac_pin.runner import run_settings
@@ -44,9 +46,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=20.0, help="[s] (default 20)")
     parser.add_argument("--no-show", action="store_true", help="(no figures; kept for symmetry)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--force", action="store_true", help="write into a non-empty --out")
     args = parser.parse_args(argv)
     if not args.duration > 0:
         parser.error(f"--duration must be > 0, got {args.duration}")
+    try:
+        check_out_dir(args.out, args.force)
+    except dp.DobacError as exc:
+        parser.exit(2, f"{parser.prog}: error: {exc}\n")
 
     report = {}
     for robot, lock in ARMS.items():

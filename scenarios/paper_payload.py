@@ -19,6 +19,7 @@ from pathlib import Path
 
 import dobac_pin as dp
 from dobac_pin import plots
+from dobac_pin.cli import check_out_dir
 from dobac_pin.html_report import write_report
 from dobac_pin.io import write_json
 from dobac_pin.playback import write_html_runs
@@ -39,6 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=40.0, help="[s] (default 40)")
     parser.add_argument("--no-show", action="store_true", help="do not open the figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--force", action="store_true", help="write into a non-empty --out")
     parser.add_argument(
         "--html",
         type=Path,
@@ -48,6 +50,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not args.duration > 0:
         parser.error(f"--duration must be > 0, got {args.duration}")
+    try:
+        check_out_dir(args.out, args.force)
+    except dp.DobacError as exc:
+        parser.exit(2, f"{parser.prog}: error: {exc}\n")
     window = min(20.0, args.duration / 2)
 
     results: dict[tuple[str, float], dp.SimulationResult] = {}
@@ -100,7 +106,9 @@ def main(argv: list[str] | None = None) -> int:
     paper = study.paper["Mz_growth"]
     for name in ("controller1", "controller2"):
         m0 = mz[name][0]
-        ours = "  ".join(f"{mp:g} kg: x{m / m0:.3f}" for mp, m in zip(PAYLOADS[1:], mz[name][1:], strict=True))
+        ours = "  ".join(
+            f"{mp:g} kg: x{m / m0:.3f}" for mp, m in zip(PAYLOADS[1:], mz[name][1:], strict=True)
+        )
         ref = "  ".join(
             f"{k} kg: " + (f"+{v:.1%}" if v < 1 else f"x{v:g}") for k, v in paper[name].items()
         )

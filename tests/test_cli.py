@@ -305,3 +305,37 @@ def test_robots_lists_fixed_base_arms_with_joint_counts(capsys):
     assert rows["double_pendulum_continuous"] == (2, 4, 2)
     assert "solo8" not in rows and "talos" not in rows  # floating bases are not listed
     assert out.splitlines()[-1].startswith(f"{len(rows)} fixed-base arms")
+
+
+# --- dobac-pin sweep -----------------------------------------------------------------------
+def test_sweep_runs_the_grid_writes_jsonl_and_resumes(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    argv = ["sweep", "--robot", "two_link_planar", "--grid", "payload=0,0.5",
+            "--grid", "disturbance=1,2", "--controllers", "dobac,ac", "--duration", "0.2",
+            "--workers", "2", "--out", str(out), "--quiet"]  # fmt: skip
+    code, stdout, err = run_cli(argv, capsys)
+    assert code == 0, err
+    records = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
+    assert len(records) == 8 and all("result" in r for r in records)
+    assert {(r["params"]["controller"], r["params"]["payload"], r["params"]["disturbance"])
+            for r in records} == {(c, p, d) for c in ("controller1", "controller2")
+                                  for p in (0.0, 0.5) for d in (1.0, 2.0)}  # fmt: skip
+    assert "max Mz" in stdout
+    before = (out / "results.jsonl").read_text()
+    code, _, _ = run_cli(argv, capsys)  # resumes: nothing to run, nothing duplicated
+    assert code == 0 and (out / "results.jsonl").read_text() == before
+    other = [*argv[:-3], "--out", str(out), "--quiet"]
+    other[other.index("payload=0,0.5")] = "payload=0,1"
+    code, _, err = run_cli(other, capsys)  # a different sweep into the same folder
+    assert code == 2 and "another sweep" in err
+
+
+@pytest.mark.parametrize("grid, fragment", [
+    ("mass=1,2", "NAME one of payload, disturbance"),
+    ("payload=a,b", "values must be numbers"),
+    ("disturbance=-1", "finite and >= 0"),
+])  # fmt: skip
+def test_sweep_bad_grid_is_one_line_exit_2(tmp_path, capsys, grid, fragment):
+    code, _, err = run_cli(["sweep", "--robot", "two_link_planar", "--grid", grid,
+                            "--out", str(tmp_path / "s")], capsys)  # fmt: skip
+    assert code == 2 and fragment in err and len(err.strip().splitlines()) == 1

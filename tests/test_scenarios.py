@@ -95,3 +95,16 @@ def test_controller2_sensitivity_end_to_end(tmp_path, capsys):
     data = json.loads((tmp_path / "sensitivity.json").read_text())
     assert data
     assert "C2" in capsys.readouterr().out
+
+
+def test_payload_map_end_to_end(tmp_path, capsys):
+    argv = ["--out", str(tmp_path), "--duration", "0.4", "--quiet", "--workers", "2"]
+    assert load("payload_map").main(argv) == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    c1, c2 = (np.array(metrics["max_Mz"][c]) for c in ("controller1", "controller2"))
+    assert c1.shape == c2.shape == (4, 4)
+    assert np.all(c1 < c2)  # the observer helps at every grid point
+    assert np.all(np.diff(c2[:, 0]) > 0)  # payloads hurt Controller 2
+    assert (tmp_path / "payload_map.png").stat().st_size > 10_000
+    lines = (tmp_path / "results.jsonl").read_text().splitlines()
+    assert len(lines) == 32
