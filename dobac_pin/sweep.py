@@ -57,6 +57,19 @@ def _call(fn: Callable, params: Mapping) -> dict:
         return {"error": f"{type(exc).__name__}: {exc}{where}"}
 
 
+def _call_chunk(fn: Callable, batch_fn: Callable | None, chunk: list[Mapping]) -> list[dict]:
+    """Run a chunk of sets in one worker: through ``batch_fn`` (one batched rollout) when
+    given, falling back to ``fn`` set by set if the batch as a whole fails."""
+    if batch_fn is not None:
+        try:
+            results = batch_fn(chunk)
+            if len(results) == len(chunk):
+                return [{"result": _jsonable(r)} for r in results]
+        except Exception:  # noqa: BLE001 - isolate the failing set(s) below
+            pass
+    return [_call(fn, p) for p in chunk]
+
+
 def read_records(path: str | Path) -> dict[str, dict]:
     """The records already in a sweep file, by parameter key (a damaged line is dropped)."""
     path = Path(path)
@@ -87,13 +100,20 @@ def sweep(
     max_workers: int | None = None,
     progress: bool = True,
     retry_errors: bool = False,
+    batch_fn: Callable[[list[Mapping]], list] | None = None,
+    chunk_size: int = 1,
 ) -> list[dict]:
     """Run ``fn`` on every parameter set; one record per set, in input order.
 
     ``executor``: any concurrent.futures.Executor (default: a process pool of
     ``max_workers``, shut down at the end). ``out``: the JSON-lines file to stream to and
     resume from; records there (errors too, unless ``retry_errors``) are not run again.
+    ``batch_fn`` (with ``chunk_size`` > 1): a function running a list of sets at once (a
+    batched rollout, :mod:`dobac_pin.batch`), given chunks of that size; a chunk whose
+    batch fails runs set by set through ``fn``, so one bad set stays one error record.
     """
+    if not (isinstance(chunk_size, int) and chunk_size >= 1):
+        raise ConfigError("chunk_size", chunk_size, "must be a positive integer")
     sets = [dict(p) for p in params]
     keys = [params_key(p) for p in sets]
     path = Path(out) if out is not None else None
@@ -111,15 +131,22 @@ def sweep(
         own = executor is None
         pool = executor or ProcessPoolExecutor(max_workers=max_workers)
         try:
-            futures = {pool.submit(_call, fn, p): key for key, p in todo.items()}
+            items = list(todo.items())
+            size = chunk_size if batch_fn is not None else 1
+            chunks = [items[i : i + size] for i in range(0, len(items), size)]
+            futures = {
+                pool.submit(_call_chunk, fn, batch_fn, [p for _, p in chunk]): chunk
+                for chunk in chunks
+            }
             for future in as_completed(futures):
-                key = futures[future]
+                chunk = futures[future]
                 try:
-                    outcome = future.result()
+                    outcomes = future.result()
                 except Exception as exc:  # noqa: BLE001 - the worker itself died
-                    outcome = {"error": f"{type(exc).__name__}: {exc}"}
-                done[key] = {"key": key, "params": _jsonable(todo[key]), **outcome}
-                finished += 1
+                    outcomes = [{"error": f"{type(exc).__name__}: {exc}"}] * len(chunk)
+                for (key, p), outcome in zip(chunk, outcomes, strict=True):
+                    done[key] = {"key": key, "params": _jsonable(p), **outcome}
+                finished += len(chunk)
                 if path is not None:
                     _write(path, done.values())
                 bar(finished, total)

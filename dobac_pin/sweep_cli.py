@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import os
 from dataclasses import replace
 from functools import partial
 from pathlib import Path
@@ -61,6 +62,11 @@ def add_sweep_parser(subparsers, add_run_options) -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="start over in a folder of another sweep")
+    p.add_argument(
+        "--no-batch",
+        action="store_true",
+        help="run every point alone (default: batched rollouts where they apply)",
+    )
     p.set_defaults(func=cmd_sweep)
     return p
 
@@ -87,6 +93,47 @@ def sweep_point(options: dict, point: dict) -> dict:
     result = simulate(true_plant, ctrl, reference, settings.duration,
                       max_velocity=settings.max_velocity)  # fmt: skip
     return summary(result, settings.metric_window)
+
+
+def sweep_points_batched(options: dict, points: list[dict]) -> list[dict]:
+    """Several grid points as one batched rollout (dobac_pin.batch): same arm, reference
+    and duration, Controllers 1/2, plants differing in payload and disturbance."""
+    from .batch import BatchRun, simulate_batch
+    from .metrics import summary
+    from .plant import Payload
+
+    args = argparse.Namespace(**options)
+    arm, settings, reference = prepare_run_cached(args)
+    runs = []
+    for point in points:
+        plant = settings.plant
+        if point.get("payload", 0.0) > 0:
+            frame = options.get("payload_frame") or arm.tool_frame
+            plant = replace(plant, payloads=(*plant.payloads, Payload(point["payload"], frame)))
+        if "disturbance" in point and plant.disturbance is not None:
+            plant = replace(plant, disturbance=plant.disturbance.scaled(point["disturbance"]))
+        runs.append(BatchRun(point["controller"], plant=plant))
+    results = simulate_batch(arm, runs, reference, settings.duration,
+                             config=settings.controller, plant=settings.plant,
+                             max_velocity=settings.max_velocity)  # fmt: skip
+    if any("error" in r.meta for r in results):
+        raise ConfigError("batch", "diverged", "a run diverged; rerun the chunk one by one")
+    return [summary(r, settings.metric_window) for r in results]
+
+
+def prepare_run_cached(args):
+    from .cli import prepare_run
+
+    return prepare_run(args)
+
+
+def batchable(arm, settings) -> bool:
+    """Whether the sweep's runs can go through dobac_pin.batch (see simulate_batch)."""
+    from .controllers import canonical_name
+
+    return arm.nq == arm.nv and all(
+        canonical_name(c) in ("controller1", "controller2") for c in settings.controllers
+    )
 
 
 def _executor(kind: str, workers: int | None):
@@ -130,7 +177,8 @@ def cmd_sweep(args) -> int:
         for combo in itertools.product(*[values for _, values in axes])
     ]
     spec = {"robot": args.robot, "options": {k: v for k, v in options.items()
-                                              if k not in ("quiet", "force", "executor", "workers")},
+                                              if k not in ("quiet", "force", "executor", "workers",
+                                                           "no_batch")},
             "grid": grid}  # fmt: skip
     spec_file = args.out / "sweep.json"
     if args.out.is_dir() and spec_file.is_file() and not args.force:
@@ -146,9 +194,14 @@ def cmd_sweep(args) -> int:
     write_json(spec_file, json.loads(json.dumps(spec, default=str)))
     executor, client = _executor(args.executor, args.workers)
     try:
+        chunk = max(1, -(-len(points) // (args.workers or os.cpu_count() or 1)))
+        # Batched rollouts pay off from about 8 runs per worker (their compiled kernels
+        # take a few seconds to load in each worker process).
+        batch = batchable(arm, settings) and not args.no_batch and chunk >= 8
         records = sweep(partial(sweep_point, options), points, executor=executor,
                         out=args.out / "results.jsonl", max_workers=args.workers,
-                        progress=not args.quiet)  # fmt: skip
+                        progress=not args.quiet, chunk_size=chunk,
+                        batch_fn=partial(sweep_points_batched, options) if batch else None)  # fmt: skip
     finally:
         if client is not None:
             client.close()

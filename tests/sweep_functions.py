@@ -18,3 +18,10 @@ def slow_logged(params):
     time.sleep(params.get("sleep", 0.1))
     Path(params["log"], f"{params['i']}-{os.getpid()}-{time.monotonic_ns()}").touch()
     return {"i": params["i"]}
+
+
+def square_batch(chunk):
+    """A batched square: fails as a whole if any set is negative."""
+    if any(p["x"] < 0 for p in chunk):
+        raise ValueError("a negative x in the chunk")
+    return [{"y": p["x"] ** 2, "arr": [0, p["x"]], "batched": True} for p in chunk]

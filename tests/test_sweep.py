@@ -120,3 +120,32 @@ def test_paper_point_rejects_unknown_keys():
 
     with pytest.raises(ConfigError, match="unknown keys"):
         paper_point({"payloads": 1.0})
+
+
+def test_batched_chunks_fall_back_to_single_runs_when_a_batch_fails():
+    params = [{"x": x} for x in (1, 2, 3, 4, -1, 6)]
+    records = sweep(sweep_functions.square, params, max_workers=2, progress=False,
+                    batch_fn=sweep_functions.square_batch, chunk_size=3)  # fmt: skip
+    assert [r["params"] for r in records] == params
+    assert all(r["result"].get("batched") for r in records[:3])  # first chunk: one batch
+    assert "error" in records[4] and records[3]["result"]["y"] == 16  # second: one by one
+    assert "batched" not in records[3]["result"]
+
+
+def test_sweep_points_batched_equals_single_points():
+    import argparse
+
+    from dobac_pin.cli import build_parser
+    from dobac_pin.sweep_cli import sweep_point, sweep_points_batched
+
+    args = build_parser().parse_args(["sweep", "--robot", "two_link_planar", "--duration", "0.3",
+                                      "--out", "unused"])  # fmt: skip
+    options = {k: v for k, v in vars(args).items() if k not in ("func", "command", "grid")}
+    assert isinstance(args, argparse.Namespace)
+    points = [{"controller": "controller1", "payload": 0.0, "disturbance": 1.0},
+              {"controller": "controller2", "payload": 0.5, "disturbance": 2.0}]  # fmt: skip
+    batched = sweep_points_batched(options, points)
+    for point, b in zip(points, batched, strict=True):
+        one = sweep_point(options, point)
+        for key in ("Mz", "mu", "sigma", "tau_max"):
+            assert b[key] == pytest.approx(one[key], rel=1e-9, abs=1e-12)
