@@ -78,7 +78,10 @@ def _log(j, A1, M, B, Q, V, out, logQ, logV, logT, logD, logL, status):
         logV[r, j] = V[r]
         logT[r, j] = B[6, r]
         logD[r, j] = out[r]
-        logL[r, j] = A1[r] - np.linalg.solve(symmetrized(M[r]), B[6, r])
+        if np.all(np.isfinite(B[6, r])):
+            logL[r, j] = A1[r] - np.linalg.solve(symmetrized(M[r]), B[6, r])
+        else:  # a non-finite torque: the run is cut at this tick by _advance
+            logL[r, j] = np.nan
 
 
 @njit(cache=True)

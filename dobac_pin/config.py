@@ -30,8 +30,17 @@ def _is_bool(x) -> bool:
     return isinstance(x, bool | np.bool_)
 
 
+def _finite(x) -> bool:
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an int beyond float range
+        return False
+
+
 def _as_vector(name: str, value, positive: bool, allow_zero: bool = False) -> Vector:
-    if _is_real(value) or (isinstance(value, np.ndarray) and value.ndim == 0):
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()
+    if _is_real(value):
         values: tuple = (value,)
     else:
         try:
@@ -41,7 +50,7 @@ def _as_vector(name: str, value, positive: bool, allow_zero: bool = False) -> Ve
     if not values:
         raise ConfigError(name, value, "must hold at least one number")
     for x in values:
-        if not _is_real(x) or not math.isfinite(x):
+        if not _is_real(x) or not _finite(x):
             raise ConfigError(name, value, "every entry must be a finite number")
         if positive and (x < 0 or (x == 0 and not allow_zero)):
             raise ConfigError(
@@ -50,12 +59,13 @@ def _as_vector(name: str, value, positive: bool, allow_zero: bool = False) -> Ve
     return tuple(float(x) for x in values)
 
 
-def _check_positive(name: str, value: float, allow_zero: bool = False) -> None:
-    ok = _is_real(value) and math.isfinite(value)
+def _check_positive(name: str, value: float, allow_zero: bool = False) -> float:
+    ok = _is_real(value) and _finite(value)
     if not ok or value < 0 or (value == 0 and not allow_zero):
         raise ConfigError(
             name, value, "must be a finite number " + (">= 0" if allow_zero else "> 0")
         )
+    return float(value)
 
 
 def broadcast(values: Vector, n: int, name: str) -> list[float]:
@@ -84,9 +94,12 @@ class RbfConfig:
         ):
             raise ConfigError("n_nodes", self.n_nodes, "must be a positive integer")
         object.__setattr__(self, "n_nodes", int(self.n_nodes))
-        _check_positive("width", self.width)
+        object.__setattr__(self, "width", _check_positive("width", self.width))
         if self.layout not in LAYOUTS:
             raise ConfigError("layout", self.layout, f"must be one of {', '.join(LAYOUTS)}")
+        if not isinstance(self.seed, numbers.Integral) or _is_bool(self.seed) or self.seed < 0:
+            raise ConfigError("seed", self.seed, "must be a non-negative integer")
+        object.__setattr__(self, "seed", int(self.seed))
 
 
 @dataclass(frozen=True)
@@ -141,11 +154,11 @@ class DobacConfig:
 
     def __post_init__(self) -> None:
         for name in ("k1", "k2", "a", "beta", "gamma", "dt", "critic_scale"):
-            _check_positive(name, getattr(self, name))
+            object.__setattr__(self, name, _check_positive(name, getattr(self, name)))
         for name in ("kc1", "kc2", "ka1", "ka2", "ka3", "actor_margin"):
-            _check_positive(name, getattr(self, name), allow_zero=True)
+            object.__setattr__(self, name, _check_positive(name, getattr(self, name), True))
         for name in ("min_angle_scale", "min_rate_scale"):
-            _check_positive(name, getattr(self, name))
+            object.__setattr__(self, name, _check_positive(name, getattr(self, name)))
         object.__setattr__(self, "Q", _as_vector("Q", self.Q, positive=True, allow_zero=True))
         object.__setattr__(self, "R", _as_vector("R", self.R, positive=True))
         object.__setattr__(self, "K_V", _as_vector("K_V", self.K_V, positive=False))

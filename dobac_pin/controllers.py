@@ -253,7 +253,7 @@ def dobac_step(P, Wa, Wc, h, x2_hat, q, s, v, s_dot, s_ddot, M, work, out):
             elif u[j] < -lim:
                 u[j] = -lim
                 clipped = True
-        if clipped:
+        if clipped and np.all(np.isfinite(u_demand)):
             gu += np.linalg.solve(symmetrized(M), u - u_demand)
     # Critic, Eqs. (11)-(15), on xc = z1 (offset and scale in Oc).
     rbf_features_jacobian(z1, Oc[0], Oc[1], Cc, G[G_INV_B2_CRITIC], phi_c, jac_c)

@@ -35,7 +35,7 @@ class Friction:
     def __post_init__(self) -> None:
         object.__setattr__(self, "viscous", _as_vector("viscous", self.viscous, True, True))
         object.__setattr__(self, "coulomb", _as_vector("coulomb", self.coulomb, True, True))
-        _check_positive("smoothing", self.smoothing)
+        object.__setattr__(self, "smoothing", _check_positive("smoothing", self.smoothing))
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,17 @@ class SinusoidalDisturbance:
         )  # fmt: skip
 
 
+def _fixed_vector(value, n):
+    """value as a tuple of n finite floats, or None."""
+    try:
+        values = tuple(float(x) for x in value)
+    except (TypeError, ValueError, OverflowError):
+        return None
+    if len(values) != n or not all(math.isfinite(x) for x in values):
+        return None
+    return values
+
+
 @dataclass(frozen=True)
 class Payload:
     """A rigid payload fixed at a frame of the URDF.
@@ -73,13 +84,21 @@ class Payload:
     inertia: tuple[float, float, float, float, float, float] = (0.0,) * 6
 
     def __post_init__(self) -> None:
-        _check_positive("payload mass", self.mass, allow_zero=True)
+        object.__setattr__(self, "mass", _check_positive("payload mass", self.mass, True))
         if not isinstance(self.frame, str):
             raise ConfigError("payload frame", self.frame, "must be a frame name")
-        if len(self.offset) != 3 or not all(math.isfinite(x) for x in self.offset):
+        offset = _fixed_vector(self.offset, 3)
+        if offset is None:
             raise ConfigError("payload offset", self.offset, "must be 3 finite numbers [m]")
-        if len(self.inertia) != 6 or not all(math.isfinite(x) for x in self.inertia):
+        inertia = _fixed_vector(self.inertia, 6)
+        if inertia is None:
             raise ConfigError("payload inertia", self.inertia, "must be 6 finite numbers")
+        ixx, iyy, izz, ixy, ixz, iyz = inertia
+        rot = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        if np.linalg.eigvalsh(rot).min() < -1e-12 * max(1.0, np.abs(rot).max()):
+            raise ConfigError("payload inertia", self.inertia, "must be positive semi-definite")
+        object.__setattr__(self, "offset", offset)
+        object.__setattr__(self, "inertia", inertia)
 
     def spatial_inertia(self) -> pin.Inertia:
         ixx, iyy, izz, ixy, ixz, iyz = self.inertia
@@ -107,7 +126,16 @@ class PlantConfig:
             or self.substeps < 1
         ):
             raise ConfigError("substeps", self.substeps, "must be a positive integer")
+        if not isinstance(self.friction, Friction):
+            raise ConfigError("friction", self.friction, "must be a Friction")
+        if self.disturbance is not None and not isinstance(self.disturbance, SinusoidalDisturbance):
+            raise ConfigError("disturbance", self.disturbance, "must be a SinusoidalDisturbance")
+        if isinstance(self.payloads, str | bytes) or not hasattr(self.payloads, "__iter__"):
+            raise ConfigError("payloads", self.payloads, "must be a sequence of Payloads")
         object.__setattr__(self, "payloads", tuple(self.payloads))
+        for p in self.payloads:
+            if not isinstance(p, Payload):
+                raise ConfigError("payloads", self.payloads, "must be a sequence of Payloads")
 
 
 # Rows of the plant's per-joint parameter matrix E.

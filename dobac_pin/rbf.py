@@ -76,7 +76,8 @@ class GaussianRbf:
         self.scale = np.broadcast_to(np.asarray(scale, dtype=float), (self.n_inputs,)).copy()
         if not np.all(np.isfinite(self.scale) & (self.scale > 0)):
             raise ConfigError("scale", self.scale.tolist(), "every entry must be finite and > 0")
-        self.inv_b2 = 1.0 / self.width**2
+        with np.errstate(over="ignore", divide="ignore"):
+            self.inv_b2 = float(1.0 / np.float64(self.width) ** 2)  # 0 or inf at the extremes
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """phi(x), shape (N,)."""

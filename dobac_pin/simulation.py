@@ -37,7 +37,10 @@ def reference_table(reference: Reference, t: np.ndarray):
 def _log_tick(k, a, M, tau, v_next, q_next, max_velocity, lumped_true):
     """lumped_true[k] = a - M^-1 tau (M from its upper triangle); returns the index of a
     diverged joint, or -1."""
-    lumped_true[k] = a - np.linalg.solve(symmetrized(M), tau)
+    if np.all(np.isfinite(tau)):
+        lumped_true[k] = a - np.linalg.solve(symmetrized(M), tau)
+    else:  # a non-finite torque: the run stops below, its last row says so
+        lumped_true[k] = np.nan
     for j in range(v_next.shape[0]):
         if not (abs(v_next[j]) <= max_velocity):  # also catches NaN
             return j
@@ -67,7 +70,10 @@ def _finish_tick(k, t, dt, B, a, a1, M, E, smoothing, max_velocity, L, q, v):
     """RK4's last stage into (q, v), the ground truth f + d of the tick, and the
     divergence check (index of the bad joint, or -1)."""
     rk4_stage(4, dt, t, B, a, E, smoothing)
-    L[k] = a1 - np.linalg.solve(symmetrized(M), B[6])
+    if np.all(np.isfinite(B[6])):
+        L[k] = a1 - np.linalg.solve(symmetrized(M), B[6])
+    else:  # a non-finite torque: the run stops below, its last row says so
+        L[k] = np.nan
     q[:] = B[0]
     v[:] = B[1]
     for j in range(B.shape[1]):

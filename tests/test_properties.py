@@ -9,11 +9,15 @@
 2. Random configurations (DobacConfig with its RbfConfigs; PlantConfig with its Friction,
    SinusoidalDisturbance and Payloads) drawn from valid and invalid values: a config is
    either accepted and a 0.05 s run on two_link_planar gives finite output, or it is
-   rejected with dobac_pin.ConfigError. No other exception ever escapes.
+   rejected with dobac_pin.ConfigError; finite but absurd values (1e300) may also end in
+   DivergenceError, a payload on an unknown frame in FrameNotFound. No other exception
+   may escape.
 
 Every property counts the examples it ran (EXAMPLES); the count goes into the test's
 ``record_property`` (the JUnit XML), its printed summary (``-s``) and the message of an
-assertion on the minimum count. ``test_zz_summary`` prints them all.
+assertion on the minimum count. ``test_zz_summary`` prints them all, with how many
+configurations ran, were rejected or diverged. DOBAC_PROPERTY_SCALE multiplies the
+number of examples (default 1: about 20 s on two cores).
 """
 
 from __future__ import annotations
@@ -43,8 +47,8 @@ EXAMPLES: Counter = Counter()  # examples each property ran (shrinking replays i
 
 # DOBAC_PROPERTY_SCALE=10 runs ten times the examples (a nightly or a local deep run).
 SCALE = float(os.environ.get("DOBAC_PROPERTY_SCALE", "1"))
-CHAIN_EXAMPLES = max(1, round(30 * SCALE))
-CONFIG_EXAMPLES = max(1, round(150 * SCALE))
+CHAIN_EXAMPLES = max(1, round(40 * SCALE))
+CONFIG_EXAMPLES = max(1, round(300 * SCALE))
 CHAIN_DURATION = 1.0  # [s]
 CONFIG_DURATION = 0.05  # [s]
 
@@ -62,7 +66,7 @@ def report_examples(record_property, key: str, minimum: int) -> None:
     assert n >= minimum, f"{key} ran only {n} hypothesis examples (expected >= {minimum})"
 
 
-def all_finite(result: dp.SimulationResult, names=None) -> list[str]:
+def non_finite(result: dp.SimulationResult, names=None) -> list[str]:
     """Names of the result's float arrays that hold a non-finite entry."""
     from dobac_pin.result import ARRAYS
 
@@ -255,7 +259,7 @@ def random_chain_property(case):
     except DivergenceError as exc:  # pragma: no cover - the failure being looked for
         raise AssertionError(f"DOBAC diverged on a random chain: {exc}") from exc
     assert result.n == round(CHAIN_DURATION / run.controller.dt)
-    bad = all_finite(result)
+    bad = non_finite(result)
     assert not bad, f"non-finite entries in {bad}"
 
 
@@ -493,7 +497,7 @@ def check_outcome(build, tags: set[str]) -> None:
     OUTCOMES["ran"] += 1
     if must_reject:
         raise AssertionError(f"an invalid configuration was accepted (tags {sorted(tags)})")
-    bad = all_finite(result, ("q", "v", "tau") if may_diverge else None)
+    bad = non_finite(result, ("q", "v", "tau") if may_diverge else None)
     assert not bad, f"an accepted configuration gave non-finite {bad} without DivergenceError"
     assert result.n == round(CONFIG_DURATION / result.dt)
 
@@ -562,18 +566,14 @@ PAYLOAD_REQUIRED = {
         "bad": st.sampled_from([None, 3, b"link2", ("link2",)]),
     },
 }
+BAD_OFFSETS = [(0.0, 0.0), (0.0,) * 4, (NAN, 0.0, 0.0), (0.0, INF, 0.0), None, 5, "abc",
+               ("a", "b", "c"), (10**400, 0, 0)]  # fmt: skip
+BAD_INERTIAS = [(0.0,) * 5, (NAN,) + (0.0,) * 5, None, 0.1, "abcdef",
+                (-1.0, 0.1, 0.1, 0, 0, 0),  # a negative moment
+                (0.1, 0.1, 0.1, 1.0, 0, 0)]  # indefinite  # fmt: skip
 PAYLOAD_OPTIONAL = {
-    "offset": {
-        "ok": triples(3, -0.5, 0.5),
-        "bad": st.sampled_from([(0.0, 0.0), (0.0,) * 4, (NAN, 0.0, 0.0), (0.0, INF, 0.0), None,
-                                5, "abc", ("a", "b", "c"), (10**400, 0, 0)]),
-    },  # fmt: skip
-    "inertia": {
-        "ok": physical_inertia(),
-        "bad": st.sampled_from([(0.0,) * 5, (NAN,) + (0.0,) * 5, None, 0.1, "abcdef",
-                                (-1.0, 0.1, 0.1, 0, 0, 0),  # a negative moment
-                                (0.1, 0.1, 0.1, 1.0, 0, 0)]),  # indefinite
-    },  # fmt: skip
+    "offset": {"ok": triples(3, -0.5, 0.5), "bad": st.sampled_from(BAD_OFFSETS)},
+    "inertia": {"ok": physical_inertia(), "bad": st.sampled_from(BAD_INERTIAS)},
 }
 PLANT_FIELDS = {
     "integrator": {
@@ -663,8 +663,8 @@ def test_zz_summary(record_property):
     """The example counts of every property that ran in this session."""
     for key, n in sorted(EXAMPLES.items()):
         record_property(f"hypothesis_examples_{key}", n)
-    print("\n[hypothesis] examples per property: "
-          + ", ".join(f"{k} = {n}" for k, n in sorted(EXAMPLES.items()))
-          + "; config outcomes: " + ", ".join(f"{k} {n}" for k, n in sorted(OUTCOMES.items())))  # fmt: skip
+    counts = ", ".join(f"{k} = {n}" for k, n in sorted(EXAMPLES.items()))
+    outcomes = ", ".join(f"{k} {n}" for k, n in sorted(OUTCOMES.items()))
+    print(f"\n[hypothesis] examples per property: {counts}; config outcomes: {outcomes}")
     if not EXAMPLES:
         pytest.skip("no property ran in this session (run the whole file)")
