@@ -50,3 +50,37 @@ def show(paths: Iterable[Path]) -> None:
         return
     for p in paths:
         webbrowser.open(Path(p).resolve().as_uri())
+
+
+def scenario_parser(doc: str, out: str, duration: float, html: bool = True):
+    """The options every scenario script shares: --out, --duration, --no-show, --quiet,
+    --force (and --html DIR)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path(out))
+    parser.add_argument("--duration", type=float, default=duration,
+                        help=f"[s] (default {duration:g})")  # fmt: skip
+    parser.add_argument("--no-show", action="store_true", help="do not open the figures")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    if html:
+        parser.add_argument("--html", type=Path, metavar="DIR",
+                            help="also write one self-contained Meshcat playback per run into DIR")  # fmt: skip
+    return parser
+
+
+def parse_scenario_args(parser, argv):
+    """Parse, then refuse a non-positive duration or an --out that is a file, not writable,
+    or not empty without --force (one line, exit status 2)."""
+    from .cli import check_out_dir
+    from .exceptions import DobacError
+
+    args = parser.parse_args(argv)
+    if not args.duration > 0:
+        parser.error(f"--duration must be > 0, got {args.duration}")
+    try:
+        check_out_dir(args.out, args.force)
+    except DobacError as exc:
+        parser.exit(2, f"{parser.prog}: error: {exc}\n")
+    return args

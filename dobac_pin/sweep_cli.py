@@ -71,23 +71,30 @@ def add_sweep_parser(subparsers, add_run_options) -> argparse.ArgumentParser:
     return p
 
 
-def sweep_point(options: dict, point: dict) -> dict:
-    """One grid point: the simulate options, the point's payload / disturbance, one run."""
-    from .cli import prepare_run
-    from .controllers import make_controller
-    from .metrics import summary
-    from .plant import Payload, Plant
-    from .simulation import simulate
+def point_plant(plant, arm, options: dict, point: dict):
+    """The plant of a grid point: its payload [kg] at the payload frame (the arm's tool
+    frame unless --payload-frame) and its disturbance scale."""
+    from .plant import Payload
 
-    args = argparse.Namespace(**{**options, "controllers": [point["controller"]]})
-    arm, settings, reference = prepare_run(args)
-    plant = settings.plant
     if point.get("payload", 0.0) > 0:
         frame = options.get("payload_frame") or arm.tool_frame
         plant = replace(plant, payloads=(*plant.payloads, Payload(point["payload"], frame)))
     if "disturbance" in point and plant.disturbance is not None:
         plant = replace(plant, disturbance=plant.disturbance.scaled(point["disturbance"]))
-    true_plant = Plant(arm, plant)
+    return plant
+
+
+def sweep_point(options: dict, point: dict) -> dict:
+    """One grid point: the simulate options, the point's payload / disturbance, one run."""
+    from .cli import prepare_run
+    from .controllers import make_controller
+    from .metrics import summary
+    from .plant import Plant
+    from .simulation import simulate
+
+    args = argparse.Namespace(**{**options, "controllers": [point["controller"]]})
+    arm, settings, reference = prepare_run(args)
+    true_plant = Plant(arm, point_plant(settings.plant, arm, options, point))
     ctrl = make_controller(point["controller"], arm, settings.controller, reference,
                            settings.duration, plant=true_plant)  # fmt: skip
     result = simulate(true_plant, ctrl, reference, settings.duration,
@@ -100,19 +107,13 @@ def sweep_points_batched(options: dict, points: list[dict]) -> list[dict]:
     and duration, Controllers 1/2, plants differing in payload and disturbance."""
     from .batch import BatchRun, simulate_batch
     from .metrics import summary
-    from .plant import Payload
 
     args = argparse.Namespace(**options)
     arm, settings, reference = prepare_run_cached(args)
-    runs = []
-    for point in points:
-        plant = settings.plant
-        if point.get("payload", 0.0) > 0:
-            frame = options.get("payload_frame") or arm.tool_frame
-            plant = replace(plant, payloads=(*plant.payloads, Payload(point["payload"], frame)))
-        if "disturbance" in point and plant.disturbance is not None:
-            plant = replace(plant, disturbance=plant.disturbance.scaled(point["disturbance"]))
-        runs.append(BatchRun(point["controller"], plant=plant))
+    runs = [
+        BatchRun(p["controller"], plant=point_plant(settings.plant, arm, options, p))
+        for p in points
+    ]
     results = simulate_batch(arm, runs, reference, settings.duration,
                              config=settings.controller, plant=settings.plant,
                              max_velocity=settings.max_velocity)  # fmt: skip

@@ -13,15 +13,13 @@ metrics.json and the .npz files into --out.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 import numpy as np
 
-import dobac_pin as dp
-from dobac_pin.cli import check_out_dir
 from dobac_pin.io import write_json
+from dobac_pin.report import parse_scenario_args, scenario_parser
 from dobac_pin.robots import load_arm
 from dobac_pin.runner import run_settings
 from dobac_pin.settings import defaults_for
@@ -41,19 +39,8 @@ def run_arm(robot: str, lock: tuple[str, ...], duration: float, out: Path, progr
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("out/any_arm"))
-    parser.add_argument("--duration", type=float, default=20.0, help="[s] (default 20)")
-    parser.add_argument("--no-show", action="store_true", help="(no figures; kept for symmetry)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
-    parser.add_argument("--force", action="store_true", help="write into a non-empty --out")
-    args = parser.parse_args(argv)
-    if not args.duration > 0:
-        parser.error(f"--duration must be > 0, got {args.duration}")
-    try:
-        check_out_dir(args.out, args.force)
-    except dp.DobacError as exc:
-        parser.exit(2, f"{parser.prog}: error: {exc}\n")
+    parser = scenario_parser(__doc__, "out/any_arm", 20.0, html=False)
+    args = parse_scenario_args(parser, argv)
 
     report = {}
     for robot, lock in ARMS.items():

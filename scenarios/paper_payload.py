@@ -13,17 +13,14 @@ Writes into --out: metrics.json, one .npz per run, and PNG figures.
 
 from __future__ import annotations
 
-import argparse
 import sys
-from pathlib import Path
 
 import dobac_pin as dp
 from dobac_pin import plots
-from dobac_pin.cli import check_out_dir
 from dobac_pin.html_report import write_report
 from dobac_pin.io import write_json
 from dobac_pin.playback import write_html_runs
-from dobac_pin.report import metrics_table, show
+from dobac_pin.report import metrics_table, parse_scenario_args, scenario_parser, show
 from dobac_pin.runner import run_and_save
 
 CONTROLLERS = ("controller1", "controller2", "pd", "oracle")
@@ -35,25 +32,8 @@ def run_name(controller: str, payload: float) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("out/paper_payload"))
-    parser.add_argument("--duration", type=float, default=40.0, help="[s] (default 40)")
-    parser.add_argument("--no-show", action="store_true", help="do not open the figures")
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
-    parser.add_argument("--force", action="store_true", help="write into a non-empty --out")
-    parser.add_argument(
-        "--html",
-        type=Path,
-        metavar="DIR",
-        help="also write one self-contained Meshcat playback per run into DIR",
-    )
-    args = parser.parse_args(argv)
-    if not args.duration > 0:
-        parser.error(f"--duration must be > 0, got {args.duration}")
-    try:
-        check_out_dir(args.out, args.force)
-    except dp.DobacError as exc:
-        parser.exit(2, f"{parser.prog}: error: {exc}\n")
+    parser = scenario_parser(__doc__, "out/paper_payload", 40.0, html=True)
+    args = parse_scenario_args(parser, argv)
     window = min(20.0, args.duration / 2)
 
     results: dict[tuple[str, float], dp.SimulationResult] = {}
