@@ -1,6 +1,8 @@
 """sweep(): records in input order, errors recorded, streamed atomically, resumable."""
 
 import json
+import os
+import signal
 import subprocess
 import sys
 import time
@@ -60,11 +62,13 @@ from dobac_pin.sweep import sweep
 params = [{{"i": i, "log": {str(log)!r}, "sleep": 0.15}} for i in range({n})]
 sweep(sweep_functions.slow_logged, params, out={str(out)!r}, max_workers=1, progress=False)
 """
-    proc = subprocess.Popen([sys.executable, "-c", script])
+    # Its own process group, so the kill takes the sweep and its worker processes at once
+    # (as a crash of the machine would), leaving no orphan behind.
+    proc = subprocess.Popen([sys.executable, "-c", script], start_new_session=True)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and len(read_records(out)) < 4:
         time.sleep(0.05)
-    proc.kill()  # SIGKILL: no clean-up at all
+    os.killpg(proc.pid, signal.SIGKILL)  # no clean-up at all
     proc.wait()
     partial = read_records(out)
     assert 4 <= len(partial) < n
