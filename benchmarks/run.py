@@ -8,7 +8,8 @@ Measures, in the same process and run:
   reference_us        the median of one pin.aba and one pin.computeMinverse call on the
                       same arm, so every controller figure is also a ratio;
   rtf                 real-time factor (simulated s per wall s) of a closed-loop run with
-                      RK4 at 0.5 ms, per arm;
+                      RK4 at 0.5 ms, per arm (median of 3 runs), and of the paper
+                      simulation (2-DOF, 40 s, Controller 1);
   scaling             controller and simulation step against the number of joints (a
                       serial chain of 1 to 30 revolute joints built as URDF) and against
                       the number of RBF nodes (10 to 200);
@@ -109,27 +110,32 @@ def step_costs(arm, calls, n_nodes=None):
     )
 
 
-def rtf(arm, duration: float) -> float:
+def timed_rtf(plant, ctrl, reference, duration: float, repeats: int) -> float:
+    """Median real-time factor of ``repeats`` closed-loop runs (after a warm-up run)."""
+    dp.simulate(plant, ctrl, reference, 0.01)  # compile and warm up
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        dp.simulate(plant, ctrl, reference, duration)
+        rates.append(duration / (time.perf_counter() - t0))
+    return float(np.median(rates))
+
+
+def rtf(arm, duration: float, repeats: int) -> float:
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         ctrl, plant, reference = controller_and_plant(arm)
-    dp.simulate(plant, ctrl, reference, 0.01)  # compile and warm up
-    t0 = time.perf_counter()
-    dp.simulate(plant, ctrl, reference, duration)
-    return duration / (time.perf_counter() - t0)
+    return timed_rtf(plant, ctrl, reference, duration, repeats)
 
 
-def paper_rtf(duration: float) -> float:
+def paper_rtf(duration: float, repeats: int) -> float:
     study = dp.paper_simulation()
     arm = study.arm()
     plant = dp.Plant(arm, study.plant)
     ctrl = dp.make_controller("controller1", arm, study.controller, study.reference, duration)
-    dp.simulate(plant, ctrl, study.reference, 0.01)
-    t0 = time.perf_counter()
-    dp.simulate(plant, ctrl, study.reference, duration)
-    return duration / (time.perf_counter() - t0)
+    return timed_rtf(plant, ctrl, study.reference, duration, repeats)
 
 
 def batch_throughput(n_runs: int, duration: float) -> dict:
@@ -151,6 +157,20 @@ def batch_throughput(n_runs: int, duration: float) -> dict:
     rate = n_runs * duration / wall
     return {"runs": n_runs, "duration_s": duration, "wall_s": wall, "run_seconds_per_s": rate,
             "projected_1024x40s_s": 1024 * 40.0 / rate}  # fmt: skip
+
+
+def targets(out: dict) -> dict:
+    """The speed targets of the project, each with its measured value and the ratio
+    value / target (a ceiling is met at a ratio <= 1, a floor at >= 1)."""
+    rows = {
+        "ur5_step_over_aba": (out["ratio_to_aba"]["ur5"], 2.0, "max"),
+        "panda_step_over_aba": (out["ratio_to_aba"]["panda"], 2.0, "max"),
+        "paper_simulation_rtf": (out["rtf"]["paper_simulation"], 50.0, "min"),
+        "batch_1024x40s_wall_s": (out["batch"][-1]["projected_1024x40s_s"], 300.0, "max"),
+    }
+    return {name: {"value": v, "target": t, "kind": kind, "ratio": v / t,
+                   "met": v <= t if kind == "max" else v >= t}
+            for name, (v, t, kind) in rows.items()}  # fmt: skip
 
 
 def machine() -> dict:
@@ -177,6 +197,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     calls = 200 if args.quick else 3000
     duration = 0.5 if args.quick else 10.0
+    repeats = 1 if args.quick else 3
     out: dict = {"machine": machine(), "quick": args.quick, "controller_step_us": {},
                  "reference_us": {}, "plant_step_us": {}, "ratio_to_aba": {}, "rtf": {},
                  "scaling": {"joints": [], "rbf_nodes": []}, "batch": []}  # fmt: skip
@@ -187,8 +208,8 @@ def main(argv: list[str] | None = None) -> int:
         out["reference_us"][name] = {"aba": aba, "computeMinverse": minv}
         out["plant_step_us"][name] = rk4
         out["ratio_to_aba"][name] = step / aba
-        out["rtf"][name] = rtf(arm, duration)
-    out["rtf"]["paper_simulation"] = paper_rtf(duration if args.quick else 40.0)
+        out["rtf"][name] = rtf(arm, duration, repeats)
+    out["rtf"]["paper_simulation"] = paper_rtf(duration if args.quick else 40.0, repeats)
     for n in (1, 2, 6, 12) if args.quick else (1, 2, 4, 7, 12, 20, 30):
         arm = load_arm(chain_urdf(n), name=f"chain{n}")
         step, aba, _, rk4 = step_costs(arm, calls // 2)
@@ -203,6 +224,7 @@ def main(argv: list[str] | None = None) -> int:
 
     for n_runs in (1, 16, 256, 1024):
         out["batch"].append(batch_throughput(n_runs, 0.05 if args.quick else 1.0))
+    out["targets"] = targets(out)
 
     print(f"{'arm':<18}{'step [us]':>11}{'aba [us]':>10}{'Minv [us]':>11}{'step/aba':>10}"
           f"{'RK4 [us]':>10}{'RTF':>8}")  # fmt: skip
@@ -221,6 +243,9 @@ def main(argv: list[str] | None = None) -> int:
     print("batch (paper simulation): " + ", ".join(
         f"{b['runs']} runs: {b['run_seconds_per_s']:.0f} run-s/s" for b in out["batch"])
         + f"; 1024 x 40 s projected {out['batch'][-1]['projected_1024x40s_s']:.0f} s")  # fmt: skip
+    print("targets: " + ", ".join(
+        f"{k} {r['value']:.3g} ({'<=' if r['kind'] == 'max' else '>='} {r['target']:g}: "
+        f"{'met' if r['met'] else 'MISSED'})" for k, r in out["targets"].items()))  # fmt: skip
     if args.json:
         write_json(args.json, out)
     json.dump(out, sys.stdout, indent=1)

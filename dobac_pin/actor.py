@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .buffers import BufferArray, storage
 from .rbf import GaussianRbf
 
 
@@ -42,8 +43,17 @@ def actor_update(Wa, phi, value, x2_tilde, K_V, ka1, ka2, ka3, dt):
 
 
 class Actor:
+    Wa = BufferArray()  # (N, m), in the controller's state buffer when given one
+
     def __init__(
-        self, rbf: GaussianRbf, nv: int, ka1: float, ka2: float, ka3: float, K_V: np.ndarray
+        self,
+        rbf: GaussianRbf,
+        nv: int,
+        ka1: float,
+        ka2: float,
+        ka3: float,
+        K_V: np.ndarray,
+        buffer: np.ndarray | None = None,
     ) -> None:
         self.rbf = rbf
         self.nv = nv
@@ -51,11 +61,10 @@ class Actor:
         self.ka2 = float(ka2)
         self.ka3 = float(ka3)
         self.K_V = np.broadcast_to(np.asarray(K_V, dtype=float), (nv,)).copy()
-        self.Wa = np.zeros((rbf.n_nodes, nv))
-        self.phi = np.empty(rbf.n_nodes)  # workspace of the compiled step
+        self.Wa = storage(buffer, (rbf.n_nodes, nv))
 
     def reset(self) -> None:
-        self.Wa = np.zeros((self.rbf.n_nodes, self.nv))
+        self.Wa[...] = 0.0
 
     def features(self, xa: np.ndarray) -> np.ndarray:
         return self.rbf(xa)

@@ -41,6 +41,43 @@ def symmetrized(upper):
     return out
 
 
+@njit(cache=True)
+def spd_solve(upper, b, L, x):
+    """Solve A x = b for a symmetric positive definite A given by its upper triangle
+    (pin.crba's output), by Cholesky A = L L^T into the work matrix L; in place, no
+    allocation (the compiled steps call it every tick). Returns False, leaving x
+    undefined, when A is not numerically positive definite or b is not finite.
+    """
+    n = b.shape[0]
+    for j in range(n):
+        d = upper[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:  # also catches NaN
+            return False
+        d = np.sqrt(d)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            acc = upper[j, i]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc / d
+    for i in range(n):  # L y = b
+        acc = b[i]
+        for k in range(i):
+            acc -= L[i, k] * x[k]
+        x[i] = acc / L[i, i]
+    for i in range(n - 1, -1, -1):  # L^T x = y
+        acc = x[i]
+        for k in range(i + 1, n):
+            acc -= L[k, i] * x[k]
+        x[i] = acc / L[i, i]
+    for i in range(n):
+        if not np.isfinite(x[i]):
+            return False
+    return True
+
+
 def symmetrize(upper: np.ndarray) -> np.ndarray:
     """Full symmetric matrix from the upper triangle that crba/computeMinverse fill."""
     return symmetrized(upper)

@@ -21,14 +21,14 @@ import numpy as np
 import pinocchio as pin
 from numba import njit, prange
 
-from .arm import Arm, symmetrized
+from .arm import Arm
 from .config import DobacConfig
-from .controllers import DobacController, dobac_step, make_controller
+from .controllers import DobacController, dobac_step, make_controller, state_out
 from .exceptions import ConfigError
-from .plant import Plant, PlantConfig, rk4_stage
+from .plant import E_LIMIT, Plant, PlantConfig, rk4_stage
 from .reference import Reference
 from .result import SimulationResult
-from .simulation import reference_table
+from .simulation import lumped_truth, reference_table
 
 
 @dataclass(frozen=True)
@@ -43,32 +43,31 @@ class BatchRun:
 
 
 @njit(cache=True, parallel=True)
-def _controllers(P, Wa, Wc, h, x2, Q, s, V, s_dot, s_ddot, M, work, out):
+def _controllers(P, X, Q, V, s, s_dot, s_ddot, M):
     for r in prange(P.shape[0]):
-        dobac_step(P[r], Wa[r], Wc[r], h[r], x2[r], Q[r], s, V[r], s_dot, s_ddot, M[r],
-                   work[r], out[r])  # fmt: skip
+        dobac_step(P[r], X[r], Q[r], V[r], s, s_dot, s_ddot, M[r])
 
 
 @njit(cache=True, parallel=True)
-def _start(h, t, B, Q, V, out, limit, E, smoothing, nv):
+def _start(h, t, B, Q, V, out, E, nv):
     """Load each run's state and its applied (saturated) torque; prepare RK4 stage 0."""
     for r in prange(B.shape[1]):
         for j in range(nv):
             B[0, r, j] = Q[r, j]
             B[1, r, j] = V[r, j]
             u = out[r, j]
-            B[6, r, j] = min(max(u, -limit[r, j]), limit[r, j])
-        rk4_stage(0, h, t, B[:, r, :], V[r], E[r], smoothing[r])
+            B[6, r, j] = min(max(u, -E[r, E_LIMIT, j]), E[r, E_LIMIT, j])
+        rk4_stage(0, h, t, B[:, r, :], V[r], E[r])
 
 
 @njit(cache=True, parallel=True)
-def _stage(i, h, t, B, A, E, smoothing):
+def _stage(i, h, t, B, A, E):
     for r in prange(B.shape[1]):
-        rk4_stage(i, h, t, B[:, r, :], A[r], E[r], smoothing[r])
+        rk4_stage(i, h, t, B[:, r, :], A[r], E[r])
 
 
 @njit(cache=True)
-def _log(j, A1, M, B, Q, V, out, logQ, logV, logT, logD, logL, status):
+def _log(j, A1, M, B, Q, V, out, logQ, logV, logT, logD, logL, status, W):
     """Row j of the logs: state and torque at the tick, the controller's out, f + d
     (not for runs that have diverged: their later rows are not reported)."""
     for r in range(Q.shape[0]):
@@ -78,10 +77,7 @@ def _log(j, A1, M, B, Q, V, out, logQ, logV, logT, logD, logL, status):
         logV[r, j] = V[r]
         logT[r, j] = B[6, r]
         logD[r, j] = out[r]
-        if np.all(np.isfinite(B[6, r])):
-            logL[r, j] = A1[r] - np.linalg.solve(symmetrized(M[r]), B[6, r])
-        else:  # a non-finite torque: the run is cut at this tick by _advance
-            logL[r, j] = np.nan
+        lumped_truth(A1[r], M[r], B[6, r], W, logL[r, j])  # NaN for a non-finite torque
 
 
 @njit(cache=True)
@@ -145,7 +141,7 @@ def simulate_batch(
     dt = ctrls[0].dt
     if any(c.dt != dt for c in ctrls):
         raise ConfigError("dt", [c.dt for c in ctrls], "every run of a batch needs the same dt")
-    shapes = {(c._P.shape, c.actor.Wa.shape, c.critic.Wc.shape) for c in ctrls}
+    shapes = {(c._P.shape, c._X.shape, c.actor.Wa.shape) for c in ctrls}
     if len(shapes) != 1:
         raise ConfigError("rbf", shapes, "every run of a batch needs the same RBF sizes")
     if not (math.isfinite(duration) and duration >= dt):
@@ -163,15 +159,11 @@ def simulate_batch(
         V[r] = SD[0] if run.v0 is None else run.v0
         c.reset(0.0, Q[r].copy(), V[r].copy())
     P = np.stack([c._P for c in ctrls])
-    Wa = np.stack([c.actor.Wa for c in ctrls])
-    Wc = np.stack([c.critic.Wc for c in ctrls])
-    H = np.stack([c.observer.h if c.observer is not None else c._h_off for c in ctrls])
-    X2 = np.stack([c.estimator.x2_hat for c in ctrls])
-    work = np.stack([c._work for c in ctrls])
-    out = np.zeros((R, ctrls[0].out.shape[0]))
+    X = np.stack([c._X for c in ctrls])  # every run's state (see controllers.unpack_state)
+    c0 = ctrls[0]
+    o = state_out(c0.actor.rbf.n_nodes, c0.critic.rbf.n_nodes, nv)
+    out = X[:, o : o + c0.out.shape[0]]  # each run's out, a view of its state
     E = np.stack([p.E for p in plants])
-    smoothing = np.array([p.smoothing for p in plants])
-    limit = np.stack([p.effort_limit if p.saturate else np.full(nv, np.inf) for p in plants])
     # Groups of runs sharing a true model (payloads), one ModelPool each.
     threads = threads or os.cpu_count() or 1
     groups: dict[tuple, list[int]] = {}
@@ -186,6 +178,7 @@ def simulate_batch(
     A = np.zeros((R, nv))
     A1 = np.zeros((R, nv))
     M = np.empty((R, nv, nv))
+    W = np.empty((nv + 1, nv))  # scratch of lumped_truth
     m_rec = (n + record_every - 1) // record_every
     logQ, logV, logT, logL = (np.empty((R, m_rec, nv)) for _ in range(4))
     logD = np.empty((R, m_rec, out.shape[1]))
@@ -206,15 +199,15 @@ def simulate_batch(
         t = k * dt
         for r in range(R):
             M[r] = pin.crba(model, data, Q[r])
-        _controllers(P, Wa, Wc, H, X2, Q, S[k], V, SD[k], SDD[k], M, work, out)
-        _start(dt, t, B, Q, V, out, limit, E, smoothing, nv)
+        _controllers(P, X, Q, V, S[k], SD[k], SDD[k], M)
+        _start(dt, t, B, Q, V, out, E, nv)
         aba_all(A1)
         for i in (1, 2, 3):
-            _stage(i, dt, t, B, A1 if i == 1 else A, E, smoothing)
+            _stage(i, dt, t, B, A1 if i == 1 else A, E)
             aba_all(A)
         if k % record_every == 0:
-            _log(k // record_every, A1, M, B, Q, V, out, logQ, logV, logT, logD, logL, status)
-        _stage(4, dt, t, B, A, E, smoothing)
+            _log(k // record_every, A1, M, B, Q, V, out, logQ, logV, logT, logD, logL, status, W)
+        _stage(4, dt, t, B, A, E)
         _advance(B, Q, V, status, k, max_velocity)
         if progress is not None and (k % every == 0 or k == n - 1):
             progress(k + 1, n)

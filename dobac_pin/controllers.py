@@ -25,7 +25,7 @@ import pinocchio as pin
 from numba import njit
 
 from .actor import Actor, actor_output, actor_update
-from .arm import Arm, symmetrized
+from .arm import Arm, spd_solve
 from .config import DobacConfig, broadcast
 from .critic import Critic, critic_cost, critic_evaluate, critic_update
 from .estimator import SerialParallelEstimator, estimator_update
@@ -164,46 +164,80 @@ class OracleController(TrackingController):
 
 # Layout of the gains vector G and the per-joint rows J of the compiled step.
 G_K1, G_K2, G_A, G_BETA, G_KC1, G_KC2, G_KA1, G_KA2, G_KA3, G_GAMMA, G_DT = range(11)
-G_INV_B2_ACTOR, G_INV_B2_CRITIC, G_OBSERVER, G_LIMITED, G_SIZE = 11, 12, 13, 14, 15
+G_INV_B2_ACTOR, G_INV_B2_CRITIC, G_OBSERVER, G_LIMITED, G_NA, G_NC, G_SIZE = range(11, 18)
 J_Q, J_R, J_KV, J_LIMIT, J_QHOME, J_SIZE = range(6)
 
 
 @njit(cache=True)
-def unpack_parameters(P, n_a, n_c, nv):
-    """Views of the packed constants P = [G, J, Ca, Oa, Cc, Oc] (see pack_parameters)."""
+def unpack_parameters(P, nv):
+    """Views of the packed constants P = [G, J, Ca, Oa, Cc, Oc] (see pack_parameters):
+    G, the rows of J, the actor's centres, offset and scale, the critic's likewise.
+    1-D slices are free in compiled code; each reshape costs ~30 ns, so only the two
+    centre matrices are reshaped."""
+    n_a, n_c = int(P[G_NA]), int(P[G_NC])
     o = G_SIZE
-    J = P[o : o + J_SIZE * nv].reshape((J_SIZE, nv))
+    J = P[o : o + J_SIZE * nv]
     o += J_SIZE * nv
     Ca = P[o : o + n_a * 2 * nv].reshape((n_a, 2 * nv))
     o += n_a * 2 * nv
-    Oa = P[o : o + 4 * nv].reshape((2, 2 * nv))
+    oa, sa = P[o : o + 2 * nv], P[o + 2 * nv : o + 4 * nv]
     o += 4 * nv
     Cc = P[o : o + n_c * nv].reshape((n_c, nv))
     o += n_c * nv
-    Oc = P[o : o + 2 * nv].reshape((2, nv))
-    return P[:G_SIZE], J, Ca, Oa, Cc, Oc
+    oc, sc = P[o : o + nv], P[o + nv : o + 2 * nv]
+    return P[:G_SIZE], J, Ca, oa, sa, Cc, oc, sc
 
 
 def pack_parameters(G, J, Ca, Oa, Cc, Oc) -> np.ndarray:
     return np.concatenate([np.ravel(x) for x in (G, J, Ca, Oa, Cc, Oc)])
 
 
+def state_size(n_a: int, n_c: int, nv: int) -> int:
+    """Length of the state buffer X of a controller (see :func:`unpack_state`)."""
+    out, work = 5 * nv + 3, 8 * nv + n_a + 2 * n_c + n_c * nv + nv * nv
+    return state_out(n_a, n_c, nv) + out + work
+
+
 @njit(cache=True)
-def dobac_step(P, Wa, Wc, h, x2_hat, q, s, v, s_dot, s_ddot, M, work, out):
+def state_out(n_a, n_c, nv):
+    """Offset of ``out`` in the state buffer (see :func:`unpack_state`)."""
+    return n_a * nv + n_c + 2 * nv
+
+
+@njit(cache=True)
+def unpack_state(X, n_a, n_c, nv):
+    """Views of the state buffer X = [Wa, Wc, h, x2_hat, out, work]: the actor's and
+    critic's weights, the observer's and estimator's states, the tick's diagnostics
+    ``out`` = [u, u_demand, f_hat, xi_hat, z1, V, |Wa|, |Wc|] and the step's scratch."""
+    o = n_a * nv
+    Wa = X[:o].reshape((n_a, nv))
+    Wc = X[o : o + n_c]
+    o += n_c
+    h = X[o : o + nv]
+    x2_hat = X[o + nv : o + 2 * nv]
+    o = state_out(n_a, n_c, nv)
+    out = X[o : o + 5 * nv + 3]
+    return Wa, Wc, h, x2_hat, out, X[o + 5 * nv + 3 :]
+
+
+@njit(cache=True)
+def dobac_step(P, X, q, v, s, s_dot, s_ddot, M):
     """One tick of Controller 1 (G[G_OBSERVER] = 1) or 2 (= 0): DOBAC.md Sec. 2.
 
-    M is the nominal mass matrix; only its upper triangle is read (pin.crba's output).
+    P holds the constants (gains, RBF layers), X the state, advanced in place (see
+    unpack_parameters and unpack_state); M is the nominal mass matrix, of which only the
+    upper triangle is read (pin.crba's output).
 
     From the measured (q, v) and the reference (s, s', s'') to the torque, with the
-    actor, critic, estimator and observer advanced over one period (explicit Euler),
-    all in place. q - q_home must be the joint coordinates (revolute and prismatic
-    joints); for other joints the caller passes coordinates and a shifted s (see
-    DobacController.compute). ``out`` = [u, u_demand, f_hat, xi_hat, z1, V, |Wa|, |Wc|].
+    actor, critic, estimator and observer advanced over one period (explicit Euler).
+    q - q_home must be the joint coordinates (revolute and prismatic joints); for other
+    joints the caller passes coordinates and a shifted s (see DobacController.compute).
+    The torque and the diagnostics are left in ``out`` (a view of X).
     """
     nv = v.shape[0]
-    n_a = Wa.shape[0]
-    n_c = Wc.shape[0]
-    G, J, Ca, Oa, Cc, Oc = unpack_parameters(P, n_a, n_c, nv)
+    G, J, Ca, oa, sa, Cc, oc, sc = unpack_parameters(P, nv)
+    n_a, n_c = Ca.shape[0], Cc.shape[0]
+    Wa, Wc, h, x2_hat, out, work = unpack_state(X, n_a, n_c, nv)
     k1, k2, dt = G[G_K1], G[G_K2], G[G_DT]
     u = out[0:nv]
     u_demand = out[nv : 2 * nv]
@@ -215,20 +249,24 @@ def dobac_step(P, Wa, Wc, h, x2_hat, q, s, v, s_dot, s_ddot, M, work, out):
     gu = work[3 * nv : 4 * nv]
     x2_tilde = work[4 * nv : 5 * nv]
     lumped = work[5 * nv : 6 * nv]
-    o = 6 * nv
+    du = work[6 * nv : 7 * nv]
+    dgu = work[7 * nv : 8 * nv]
+    o = 8 * nv
     phi_a = work[o : o + n_a]
     phi_c = work[o + n_a : o + n_a + n_c]
     K = work[o + n_a + n_c : o + n_a + 2 * n_c]
-    jac_c = work[o + n_a + 2 * n_c : o + n_a + 2 * n_c + n_c * nv].reshape((n_c, nv))
+    o += n_a + 2 * n_c
+    jac_c = work[o : o + n_c * nv].reshape((n_c, nv))
+    o += n_c * nv
     # Filtered errors, Eq. (3), and the actor's input [q - q_home; v].
     for j in range(nv):
-        x = q[j] - J[J_QHOME, j]
+        x = q[j] - J[J_QHOME * nv + j]
         z1[j] = x - s[j]
         z1_dot[j] = v[j] - s_dot[j]
         xa[j] = x
         xa[nv + j] = v[j]
     # Actor, Eqs. (5), (17); observer estimate, Eq. (7).
-    rbf_features(xa, Oa[0], Oa[1], Ca, G[G_INV_B2_ACTOR], phi_a)
+    rbf_features(xa, oa, sa, Ca, G[G_INV_B2_ACTOR], phi_a)
     actor_output(Wa, phi_a, f_hat)
     if G[G_OBSERVER] > 0.0:
         observer_estimate(h, v, G[G_A], xi_hat)
@@ -246,24 +284,30 @@ def dobac_step(P, Wa, Wc, h, x2_hat, q, s, v, s_dot, s_ddot, M, work, out):
     if G[G_LIMITED] > 0.0:  # saturation; the observer and estimator see what is applied
         clipped = False
         for j in range(nv):
-            lim = J[J_LIMIT, j]
+            lim = J[J_LIMIT * nv + j]
             if u[j] > lim:
                 u[j] = lim
                 clipped = True
             elif u[j] < -lim:
                 u[j] = -lim
                 clipped = True
-        if clipped and np.all(np.isfinite(u_demand)):
-            gu += np.linalg.solve(symmetrized(M), u - u_demand)
-    # Critic, Eqs. (11)-(15), on xc = z1 (offset and scale in Oc).
-    rbf_features_jacobian(z1, Oc[0], Oc[1], Cc, G[G_INV_B2_CRITIC], phi_c, jac_c)
+        if clipped:  # anti-windup: g u of the applied torque, g (u - u_demand) added
+            for j in range(nv):
+                du[j] = u[j] - u_demand[j]
+            if spd_solve(M, du, work[o : o + nv * nv].reshape((nv, nv)), dgu):
+                for j in range(nv):
+                    gu[j] += dgu[j]
+    # Critic, Eqs. (11)-(15), on xc = z1 (offset and scale in oc, sc).
+    rbf_features_jacobian(z1, oc, sc, Cc, G[G_INV_B2_CRITIC], phi_c, jac_c)
     value = critic_evaluate(Wc, phi_c, jac_c, z1_dot, G[G_GAMMA], K)
     # Learning and estimation, all from this tick's values.
     for j in range(nv):
         x2_tilde[j] = x2_hat[j] - v[j]
         lumped[j] = f_hat[j] + xi_hat[j]
-    actor_update(Wa, phi_a, value, x2_tilde, J[J_KV], G[G_KA1], G[G_KA2], G[G_KA3], dt)  # (22)
-    critic_update(Wc, critic_cost(z1, u, J[J_Q], J[J_R]), K, G[G_KC1], G[G_KC2], dt)  # (16)
+    K_V = J[J_KV * nv : (J_KV + 1) * nv]
+    Q, R = J[J_Q * nv : (J_Q + 1) * nv], J[J_R * nv : (J_R + 1) * nv]
+    actor_update(Wa, phi_a, value, x2_tilde, K_V, G[G_KA1], G[G_KA2], G[G_KA3], dt)  # (22)
+    critic_update(Wc, critic_cost(z1, u, Q, R), K, G[G_KC1], G[G_KC2], dt)  # (16)
     estimator_update(x2_hat, v, gu, lumped, G[G_BETA], dt)  # Eq. (20)
     if G[G_OBSERVER] > 0.0:
         observer_update(h, v, f_hat, gu, G[G_A], dt)  # Eq. (7)
@@ -307,12 +351,23 @@ class DobacController(TrackingController):
             rbf_centers(c.critic_rbf.n_nodes, nv, c.critic_rbf.layout, c.critic_rbf.seed),
             c.critic_rbf.width, np.zeros(nv), np.full(nv, c.critic_scale),
         )  # fmt: skip
-        self.actor = Actor(actor_rbf, nv, c.ka1, c.ka2, c.ka3, broadcast(c.K_V, nv, "K_V"))
-        self.critic = Critic(
-            critic_rbf, broadcast(c.Q, nv, "Q"), broadcast(c.R, nv, "R"), c.gamma, c.kc1, c.kc2
+        # All the state lives in one buffer X (see unpack_state), the components' arrays
+        # are views of it: the compiled step then takes a single argument for the state.
+        n_a, n_c = actor_rbf.n_nodes, critic_rbf.n_nodes
+        self._X = np.zeros(state_size(n_a, n_c, nv))
+        Wa, Wc, h, x2_hat, out, _ = unpack_state(self._X, n_a, n_c, nv)
+        self.out = out
+        self._u = out[:nv]
+        self.actor = Actor(
+            actor_rbf, nv, c.ka1, c.ka2, c.ka3, broadcast(c.K_V, nv, "K_V"), buffer=Wa
         )
-        self.estimator = SerialParallelEstimator(c.beta, nv)
-        self.observer = DisturbanceObserver(c.a, nv) if observer else None
+        self.critic = Critic(
+            critic_rbf, broadcast(c.Q, nv, "Q"), broadcast(c.R, nv, "R"), c.gamma, c.kc1, c.kc2,
+            buffer=Wc,
+        )  # fmt: skip
+        self.estimator = SerialParallelEstimator(c.beta, nv, buffer=x2_hat)
+        # Controller 2 leaves h in the buffer unused (its step skips the observer).
+        self.observer = DisturbanceObserver(c.a, nv, buffer=h) if observer else None
         # The compiled step's parameters, packed once.
         G = np.zeros(G_SIZE)
         G[[G_K1, G_K2, G_A, G_BETA, G_KC1, G_KC2, G_KA1, G_KA2, G_KA3, G_GAMMA, G_DT]] = (
@@ -322,6 +377,7 @@ class DobacController(TrackingController):
         G[G_INV_B2_CRITIC] = critic_rbf.inv_b2
         G[G_OBSERVER] = 1.0 if observer else 0.0
         G[G_LIMITED] = 1.0 if self.limited else 0.0
+        G[G_NA], G[G_NC] = n_a, n_c
         self._G = G
         self._J = np.zeros((J_SIZE, nv))
         self._J[J_Q], self._J[J_R], self._J[J_KV] = self.critic.Q, self.critic.R, self.actor.K_V
@@ -335,9 +391,7 @@ class DobacController(TrackingController):
             G, self._J, actor_rbf.centers, np.stack((actor_rbf.offset, actor_rbf.scale)),
             critic_rbf.centers, np.stack((critic_rbf.offset, critic_rbf.scale)),
         )  # fmt: skip
-        n_a, n_c = actor_rbf.n_nodes, critic_rbf.n_nodes
-        self._work = np.zeros(6 * nv + n_a + 2 * n_c + n_c * nv)
-        self._h_off = np.zeros(nv)  # the observer's state when there is no observer
+        self._model, self._data = arm.model, arm.data
 
     def reset(self, t, q, v):
         super().reset(t, q, v)
@@ -348,20 +402,16 @@ class DobacController(TrackingController):
             self.observer.reset(v)
 
     def compute(self, t, q, v, ref):
-        arm = self.arm
-        M = self.M = pin.crba(arm.model, arm.data, q)  # upper triangle (see dobac_step)
-        s = ref.s
-        if not self.euclidean:
+        M = self.M = pin.crba(self._model, self._data, q)  # upper triangle (see dobac_step)
+        if self.euclidean:
+            dobac_step(self._P, self._X, q, v, ref.s, ref.s_dot, ref.s_ddot, M)
+        else:
+            arm = self.arm
             coords = arm.coordinates(q)
             z1 = arm.difference(arm.configuration(ref.s), q)
-            q, s = coords, coords - z1  # so that (q - 0) - s = z1 in the step
-        out = self.out
-        dobac_step(
-            self._P, self.actor.Wa, self.critic.Wc,
-            self.observer.h if self.observer is not None else self._h_off,
-            self.estimator.x2_hat, q, s, v, ref.s_dot, ref.s_ddot, M, self._work, out,
-        )  # fmt: skip
-        return out[: self.nv].copy()
+            # (q - 0) - s = z1 in the step
+            dobac_step(self._P, self._X, coords, v, coords - z1, ref.s_dot, ref.s_ddot, M)
+        return self._u.copy()
 
 
 def actor_normalisation(

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .buffers import BufferArray, storage
 from .rbf import GaussianRbf
 
 
@@ -60,8 +61,17 @@ def critic_update(Wc, r, K, kc1, kc2, dt):
 
 
 class Critic:
+    Wc = BufferArray()  # (N,), in the controller's state buffer when given one
+
     def __init__(
-        self, rbf: GaussianRbf, Q: np.ndarray, R: np.ndarray, gamma: float, kc1: float, kc2: float
+        self,
+        rbf: GaussianRbf,
+        Q: np.ndarray,
+        R: np.ndarray,
+        gamma: float,
+        kc1: float,
+        kc2: float,
+        buffer: np.ndarray | None = None,
     ) -> None:
         self.rbf = rbf
         self.Q = np.asarray(Q, dtype=float)
@@ -69,13 +79,10 @@ class Critic:
         self.gamma = float(gamma)
         self.kc1 = float(kc1)
         self.kc2 = float(kc2)
-        self.Wc = np.zeros(rbf.n_nodes)
-        self.phi = np.empty(rbf.n_nodes)  # workspace of the compiled step
-        self.jac = np.empty((rbf.n_nodes, rbf.n_inputs))
-        self.K = np.empty(rbf.n_nodes)
+        self.Wc = storage(buffer, (rbf.n_nodes,))
 
     def reset(self) -> None:
-        self.Wc = np.zeros(self.rbf.n_nodes)
+        self.Wc[...] = 0.0
 
     def cost(self, z1: np.ndarray, u: np.ndarray) -> float:
         """r = z1^T Q z1 + u^T R u (Q, R diagonal, stored as vectors)."""

@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .buffers import BufferArray, storage
+
 
 @njit(cache=True)
 def estimator_update(x2_hat, v, gu, lumped_hat, beta, dt):
@@ -21,9 +23,11 @@ def estimator_update(x2_hat, v, gu, lumped_hat, beta, dt):
 
 
 class SerialParallelEstimator:
-    def __init__(self, beta: float, nv: int) -> None:
+    x2_hat = BufferArray()  # (m,), in the controller's state buffer when given one
+
+    def __init__(self, beta: float, nv: int, buffer: np.ndarray | None = None) -> None:
         self.beta = float(beta)
-        self.x2_hat = np.zeros(nv)
+        self.x2_hat = storage(buffer, (nv,))
 
     def reset(self, v0: np.ndarray) -> None:
         self.x2_hat = np.asarray(v0, dtype=float).copy()

@@ -14,6 +14,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .buffers import BufferArray, storage
+
 
 @njit(cache=True)
 def observer_estimate(h, v, a, xi_hat):
@@ -30,9 +32,11 @@ def observer_update(h, v, f_hat, gu, a, dt):
 
 
 class DisturbanceObserver:
-    def __init__(self, a: float, nv: int) -> None:
+    h = BufferArray()  # (m,), in the controller's state buffer when given one
+
+    def __init__(self, a: float, nv: int, buffer: np.ndarray | None = None) -> None:
         self.a = float(a)
-        self.h = np.zeros(nv)
+        self.h = storage(buffer, (nv,))
 
     def reset(self, v0: np.ndarray) -> None:
         """Start with xi_hat = 0: h = -a v0."""

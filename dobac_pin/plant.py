@@ -138,23 +138,34 @@ class PlantConfig:
                 raise ConfigError("payloads", self.payloads, "must be a sequence of Payloads")
 
 
-# Rows of the plant's per-joint parameter matrix E.
-E_VISCOUS, E_COULOMB, E_AMP, E_OMEGA, E_PHASE, E_OFFSET = range(6)
+# Rows of the plant's per-joint parameter matrix E: friction, disturbance, the Coulomb
+# smoothing velocity and the torque limit the actuators saturate at (inf: none).
+E_VISCOUS, E_COULOMB, E_AMP, E_OMEGA, E_PHASE, E_OFFSET, E_SMOOTH, E_LIMIT, E_ROWS = range(9)
 RK4_NODES = (0.0, 0.5, 0.5, 1.0)
 
 
 @njit(cache=True)
-def external_torque(t, v, E, smoothing, out):
+def external_torque(t, v, E, out):
     """F(v) + tau_d(t) into out: viscous v + coulomb tanh(v / smoothing) + A sin(w t + p) + c."""
     for j in range(v.shape[0]):
         out[j] = (
-            E[E_VISCOUS, j] * v[j] + E[E_COULOMB, j] * np.tanh(v[j] / smoothing)
+            E[E_VISCOUS, j] * v[j] + E[E_COULOMB, j] * np.tanh(v[j] / E[E_SMOOTH, j])
             + E[E_AMP, j] * np.sin(E[E_OMEGA, j] * t + E[E_PHASE, j]) + E[E_OFFSET, j]
         )  # fmt: skip
 
 
 @njit(cache=True)
-def rk4_stage(i, h, t, B, a, E, smoothing):
+def rk4_finish(h, B, a):
+    """RK4's last step (stage 4 of :func:`rk4_stage`): a = the fourth stage's
+    acceleration; (q, v) in rows 0 and 1 of B advanced over h."""
+    for j in range(B.shape[1]):
+        B[5, j] += a[j]
+        B[0, j] += (h / 6.0) * B[4, j]
+        B[1, j] += (h / 6.0) * B[5, j]
+
+
+@njit(cache=True)
+def rk4_stage(i, h, t, B, a, E):
     """Prepare stage i of classical RK4 for a model whose configuration space is R^n.
 
     B rows: 0 q, 1 v, 2 q_i, 3 v_i, 4 sum w_i v_i, 5 sum w_i a_i, 6 tau, 7 tau_eff.
@@ -164,14 +175,12 @@ def rk4_stage(i, h, t, B, a, E, smoothing):
     """
     w_prev = (1.0, 2.0, 2.0, 1.0)
     nv = B.shape[1]
+    if i == 4:
+        rk4_finish(h, B, a)
+        return
     if i > 0:
         for j in range(nv):
             B[5, j] += w_prev[i - 1] * a[j]
-    if i == 4:
-        for j in range(nv):
-            B[0, j] += (h / 6.0) * B[4, j]
-            B[1, j] += (h / 6.0) * B[5, j]
-        return
     c = 0.0 if i == 0 else (0.5 if i < 3 else 1.0)
     for j in range(nv):
         if i == 0:
@@ -183,19 +192,19 @@ def rk4_stage(i, h, t, B, a, E, smoothing):
             B[2, j] = B[0, j] + c * h * B[3, j]  # q_i = q + c h v_{i-1}
             B[3, j] = B[1, j] + c * h * a[j]  # v_i = v + c h a_{i-1}
         B[4, j] += w_prev[i] * B[3, j]
-    external_torque(t + c * h, B[3], E, smoothing, B[7])
+    external_torque(t + c * h, B[3], E, B[7])
     for j in range(nv):
         B[7, j] = B[6, j] - B[7, j]
 
 
 @njit(cache=True)
-def rk4_start(h, t, B, q, v, tau, E, smoothing):
+def rk4_start(h, t, B, q, v, tau, E):
     """Load (q, v, tau) into B and prepare stage 0 (see :func:`rk4_stage`)."""
     for j in range(q.shape[0]):
         B[0, j] = q[j]
         B[1, j] = v[j]
         B[6, j] = tau[j]
-    rk4_stage(0, h, t, B, q, E, smoothing)
+    rk4_stage(0, h, t, B, q, E)
 
 
 def attach_payload(model: pin.Model, payload: Payload, frame_id: int) -> None:
@@ -224,14 +233,13 @@ class Plant:
         self.smoothing = fr.smoothing
         self._disturbance_fn = disturbance
         dist = self.config.disturbance or SinusoidalDisturbance()
-        E = np.zeros((6, nv))
+        E = np.zeros((E_ROWS, nv))
         E[E_VISCOUS] = broadcast(fr.viscous, nv, "viscous")
         E[E_COULOMB] = broadcast(fr.coulomb, nv, "coulomb")
         for row, key in ((E_AMP, "amplitude"), (E_OMEGA, "omega"), (E_PHASE, "phase"),
                          (E_OFFSET, "offset")):  # fmt: skip
             E[row] = broadcast(getattr(dist, key), nv, key)
-        self.E = E
-        self.viscous, self.coulomb = E[E_VISCOUS], E[E_COULOMB]
+        E[E_SMOOTH] = self.smoothing
         # Configuration space R^n (revolute and prismatic joints only): pin.integrate is
         # q + v dt there, and the compiled RK4 adds directly; otherwise pin.integrate.
         self.vector_space = self.model.nq == self.model.nv and all(
@@ -245,6 +253,9 @@ class Plant:
         effort = np.asarray(self.model.effortLimit, dtype=float).copy()
         self.effort_limit = np.where((effort > 0) & (effort < 1e6), effort, np.inf)
         self.saturate = self.config.torque_limits
+        E[E_LIMIT] = self.effort_limit if self.saturate else np.inf
+        self.E = E
+        self.viscous, self.coulomb = E[E_VISCOUS], E[E_COULOMB]
         self._zero = np.zeros(nv)
 
     @property
@@ -261,7 +272,7 @@ class Plant:
         E = self.E.copy()
         E[[E_AMP, E_OFFSET]] = 0.0
         out = np.empty(self.nv)
-        external_torque(0.0, np.asarray(v, dtype=float), E, self.smoothing, out)
+        external_torque(0.0, np.asarray(v, dtype=float), E, out)
         return out
 
     def disturbance(self, t: float) -> np.ndarray:
@@ -269,7 +280,7 @@ class Plant:
         E = self.E.copy()
         E[[E_VISCOUS, E_COULOMB]] = 0.0
         d = np.empty(self.nv)
-        external_torque(float(t), self._zero, E, self.smoothing, d)
+        external_torque(float(t), self._zero, E, d)
         if self._disturbance_fn is not None:
             d = d + np.asarray(self._disturbance_fn(t), dtype=float)
         return d
@@ -277,7 +288,7 @@ class Plant:
     def external(self, t: float, v: np.ndarray) -> np.ndarray:
         """F(v) + tau_d(t) [N m]."""
         out = np.empty(self.nv)
-        external_torque(float(t), np.asarray(v, dtype=float), self.E, self.smoothing, out)
+        external_torque(float(t), np.asarray(v, dtype=float), self.E, out)
         if self._disturbance_fn is not None:
             out += np.asarray(self._disturbance_fn(t), dtype=float)
         return out
@@ -330,16 +341,16 @@ class Plant:
     def _rk4_compiled(self, t, q, v, tau, h):
         """The same RK4 as :meth:`_rk4` with the stage algebra compiled (R^n only)."""
         B, qs, vs, tau_eff = self._B, self._stage[2], self._stage[3], self._stage[7]
-        model, data, E, sm = self.model, self.data, self.E, self.smoothing
-        rk4_start(h, t, B, q, v, tau, E, sm)
+        model, data, E = self.model, self.data, self.E
+        rk4_start(h, t, B, q, v, tau, E)
         a1 = pin.aba(model, data, qs, vs, tau_eff)
-        rk4_stage(1, h, t, B, a1, E, sm)
+        rk4_stage(1, h, t, B, a1, E)
         a = pin.aba(model, data, qs, vs, tau_eff)
-        rk4_stage(2, h, t, B, a, E, sm)
+        rk4_stage(2, h, t, B, a, E)
         a = pin.aba(model, data, qs, vs, tau_eff)
-        rk4_stage(3, h, t, B, a, E, sm)
+        rk4_stage(3, h, t, B, a, E)
         a = pin.aba(model, data, qs, vs, tau_eff)
-        rk4_stage(4, h, t, B, a, E, sm)
+        rk4_stage(4, h, t, B, a, E)
         return B[0].copy(), B[1].copy(), a1
 
     def stepper(self, dt: float):

@@ -15,10 +15,18 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from .arm import symmetrized
-from .controllers import DobacController, TrackingController, dobac_step
+from .arm import spd_solve
+from .controllers import (
+    G_DT,
+    G_NA,
+    G_NC,
+    DobacController,
+    TrackingController,
+    dobac_step,
+    state_out,
+)
 from .exceptions import ConfigError, DivergenceError
-from .plant import Plant, rk4_stage, rk4_start
+from .plant import E_LIMIT, Plant, rk4_finish, rk4_stage, rk4_start
 from .reference import Reference, ReferenceSample
 from .result import SimulationResult
 
@@ -34,55 +42,77 @@ def reference_table(reference: Reference, t: np.ndarray):
 
 
 @njit(cache=True)
-def _log_tick(k, a, M, tau, v_next, q_next, max_velocity, lumped_true):
-    """lumped_true[k] = a - M^-1 tau (M from its upper triangle); returns the index of a
-    diverged joint, or -1."""
-    if np.all(np.isfinite(tau)):
-        lumped_true[k] = a - np.linalg.solve(symmetrized(M), tau)
-    else:  # a non-finite torque: the run stops below, its last row says so
-        lumped_true[k] = np.nan
-    for j in range(v_next.shape[0]):
-        if not (abs(v_next[j]) <= max_velocity):  # also catches NaN
-            return j
-    for j in range(q_next.shape[0]):
-        if not np.isfinite(q_next[j]):
-            return 0
-    return -1
+def log_layout(nq, nv, nd):
+    """Column offsets of a run's log, one row per tick: s, s', s'', q, v, the applied
+    torque, the controller's ``out`` (nd columns), the true f + d; and the row width."""
+    o_q = 3 * nv
+    o_v = o_q + nq
+    o_t = o_v + nv
+    o_d = o_t + nv
+    o_l = o_d + nd
+    return 0, nv, 2 * nv, o_q, o_v, o_t, o_d, o_l, o_l + nv
 
 
 @njit(cache=True)
-def _dobac_tick(k, t, dt, P, Wa, Wc, h, x2, q, S, v, SD, SDD, M, work, out, B, E,
-                smoothing, limit, Q, V, T, D):  # fmt: skip
-    """The controller's step (reference row k of S, SD, SDD), the plant's torque
-    saturation, the tick's log rows and RK4 stage 0, fused into one compiled call (the
-    same functions the generic loop calls)."""
-    dobac_step(P, Wa, Wc, h, x2, q, S[k], v, SD[k], SDD[k], M, work, out)
+def lumped_truth(a, M, tau, W, out):
+    """out = a - M^-1 tau, f + d as the controller's nominal model defines it (M from
+    its upper triangle; W is (nv + 1, nv) scratch); NaN when tau is not finite."""
+    nv = a.shape[0]
+    x = W[nv]
+    if spd_solve(M, tau, W[:nv], x):
+        for j in range(nv):
+            out[j] = a[j] - x[j]
+    else:  # a non-finite torque: the run stops, its last row says so
+        out[:] = np.nan
+
+
+@njit(cache=True)
+def diverged(q, v, max_velocity):
+    """Index of a joint whose velocity is beyond max_velocity or NaN (0 for a non-finite
+    q), or -1."""
     for j in range(v.shape[0]):
-        Q[k, j] = q[j]
-        V[k, j] = v[j]
-        T[k, j] = min(max(out[j], -limit[j]), limit[j])
-    D[k] = out
-    rk4_start(dt, t, B, q, v, T[k], E, smoothing)
+        if not (abs(v[j]) <= max_velocity):  # also catches NaN
+            return j
+    for j in range(q.shape[0]):
+        if not np.isfinite(q[j]):
+            return 0
+    return -1
 
 
 @njit(cache=True)
-def _finish_tick(k, t, dt, B, a, a1, M, E, smoothing, max_velocity, L, q, v):
-    """RK4's last stage into (q, v), the ground truth f + d of the tick, and the
+def _log_tick(a, M, tau, W, lumped_true, q_next, v_next, max_velocity):
+    lumped_truth(a, M, tau, W, lumped_true)
+    return diverged(q_next, v_next, max_velocity)
+
+
+@njit(cache=True)
+def _dobac_tick(k, t, P, X, LOG, M, B, E):
+    """Tick k of the fused loop, state (q, v) in rows 0 and 1 of the plant's buffer B:
+    the controller's step on row k of the log's reference, the plant's torque
+    saturation, the tick's log entries and RK4 stage 0 (the generic loop's functions)."""
+    nv = B.shape[1]
+    out = X[state_out(int(P[G_NA]), int(P[G_NC]), nv) :][: 5 * nv + 3]
+    row = LOG[k]
+    o_s, o_sd, o_sdd, o_q, o_v, o_t, o_d, _, _ = log_layout(nv, nv, out.shape[0])
+    q, v = B[0], B[1]
+    dobac_step(P, X, q, v, row[o_s : o_s + nv], row[o_sd : o_sd + nv], row[o_sdd : o_sdd + nv], M)
+    for j in range(nv):
+        row[o_q + j] = q[j]
+        row[o_v + j] = v[j]
+        row[o_t + j] = min(max(out[j], -E[E_LIMIT, j]), E[E_LIMIT, j])
+    row[o_d : o_d + out.shape[0]] = out
+    rk4_start(P[G_DT], t, B, q, v, row[o_t : o_t + nv], E)
+
+
+@njit(cache=True)
+def _finish_tick(k, h, B, a, a1, M, LOG, W, max_velocity):
+    """RK4's last stage into rows 0 and 1 of B, the tick's true f + d, and the
     divergence check (index of the bad joint, or -1)."""
-    rk4_stage(4, dt, t, B, a, E, smoothing)
-    if np.all(np.isfinite(B[6])):
-        L[k] = a1 - np.linalg.solve(symmetrized(M), B[6])
-    else:  # a non-finite torque: the run stops below, its last row says so
-        L[k] = np.nan
-    q[:] = B[0]
-    v[:] = B[1]
-    for j in range(B.shape[1]):
-        if not (abs(B[1, j]) <= max_velocity):
-            return j
-    for j in range(B.shape[1]):
-        if not np.isfinite(B[0, j]):
-            return 0
-    return -1
+    rk4_finish(h, B, a)
+    nv = B.shape[1]
+    o_l = LOG.shape[1] - nv
+    lumped_truth(a1, M, B[6], W, LOG[k, o_l:])
+    return diverged(B[0], B[1], max_velocity)
 
 
 def _fused(plant: Plant, controller: TrackingController) -> bool:
@@ -109,8 +139,9 @@ def simulate(
     """Run the closed loop for ``duration`` seconds at the controller's period.
 
     ``fused``: for Controllers 1 and 2 on arms of revolute and prismatic joints, run each
-    tick as two compiled calls around the four ABA calls (the same compiled functions as
-    the generic loop, which ``fused=False`` forces; the results are identical).
+    tick as three compiled calls around crba and the four ABA calls (the same compiled
+    functions as the generic loop, which ``fused=False`` forces; the results are
+    identical).
 
     The run starts on the reference (q0 = q_ref(0), v0 = s_dot(0)) unless q0, v0 are
     given. It stops with :class:`DivergenceError` (carrying the trajectory so far) when a
@@ -127,16 +158,16 @@ def simulate(
     n = int(round(duration / dt))
     nq, nv = arm.nq, arm.nv
     t_all = np.arange(n) * dt
-    S, SD, SDD = (
-        np.ascontiguousarray(x, dtype=float).reshape(n, nv)
-        for x in reference_table(reference, t_all)
-    )
+    nd = controller.out.shape[0]
+    o_s, o_sd, o_sdd, o_q, o_v, o_t, o_d, o_l, width = log_layout(nq, nv, nd)
+    LOG = np.empty((n, width))  # one row per tick (log_layout); the views below name it
+    S, SD, SDD = LOG[:, o_s:o_sd], LOG[:, o_sd:o_sdd], LOG[:, o_sdd:o_q]
+    Q, V, T = LOG[:, o_q:o_v], LOG[:, o_v:o_t], LOG[:, o_t:o_d]
+    D, L = LOG[:, o_d:o_l], LOG[:, o_l:]
+    for view, x in zip((S, SD, SDD), reference_table(reference, t_all), strict=True):
+        view[...] = np.asarray(x, dtype=float).reshape(n, nv)
     q = arm.configuration(S[0]) if q0 is None else np.asarray(q0, dtype=float).copy()
     v = SD[0].copy() if v0 is None else np.asarray(v0, dtype=float).copy()
-
-    Q, V, T = np.empty((n, nq)), np.empty((n, nv)), np.empty((n, nv))
-    D = np.empty((n, controller.out.shape[0]))
-    L = np.empty((n, nv))
 
     def record(k: int) -> SimulationResult:
         if plant.vector_space:
@@ -160,9 +191,10 @@ def simulate(
     controller.reset(0.0, q, v)
     names = arm.joint_names
     every = max(1, n // 100)
+    W = np.empty((nv + 1, nv))  # scratch of lumped_truth
     if fused and _fused(plant, controller):
-        return _simulate_fused(plant, controller, S, SD, SDD, q, v, Q, V, T, D, L, record,
-                               max_velocity, progress, every)  # fmt: skip
+        return _simulate_fused(plant, controller, LOG, W, q, v, record, max_velocity, progress,
+                               every)  # fmt: skip
     advance = plant.stepper(dt)
     for k in range(n):
         t = k * dt
@@ -170,7 +202,7 @@ def simulate(
         applied = plant.applied_torque(tau)
         q_next, v_next, a = advance(t, q, v, applied)
         Q[k], V[k], T[k], D[k] = q, v, applied, controller.out
-        bad = _log_tick(k, a, controller.M, applied, v_next, q_next, max_velocity, L)
+        bad = _log_tick(a, controller.M, T[k], W, L[k], q_next, v_next, max_velocity)
         if bad >= 0:
             raise DivergenceError(
                 t + dt, names[bad], "velocity", float(v_next[bad]), result=record(k + 1)
@@ -181,32 +213,29 @@ def simulate(
     return record(n)
 
 
-def _simulate_fused(plant, ctrl, S, SD, SDD, q, v, Q, V, T, D, L, record, max_velocity,
-                    progress, every):  # fmt: skip
-    arm, dt, n = ctrl.arm, ctrl.dt, len(S)
-    model, data = arm.model, arm.data
-    pm, pdata, E, sm = plant.model, plant.data, plant.E, plant.smoothing
-    limit = plant.effort_limit if plant.saturate else np.full(arm.nv, np.inf)
+def _simulate_fused(plant, ctrl, LOG, W, q, v, record, max_velocity, progress, every):
+    """The generic loop's tick as three compiled calls around crba and the four ABA calls
+    (fewer, smaller calls: numba's per-call cost is most of a 2-DOF tick)."""
+    arm, dt, n = ctrl.arm, ctrl.dt, LOG.shape[0]
+    model, data, crba, aba = arm.model, arm.data, pin.crba, pin.aba
+    pm, pdata, E = plant.model, plant.data, plant.E
     B = plant._B
     qs, vs, tau_eff = B[2], B[3], B[7]
-    P, work, out = ctrl._P, ctrl._work, ctrl.out
-    q, v = np.array(q, dtype=float), np.array(v, dtype=float)  # updated in place each tick
-    actor, critic, estimator = ctrl.actor, ctrl.critic, ctrl.estimator
-    observer = ctrl.observer
+    P, X = ctrl._P, ctrl._X
+    B[0], B[1] = q, v  # the state lives in rows 0 and 1 of B
+    q = B[0]
     for k in range(n):
         t = k * dt
-        M = pin.crba(model, data, q)
-        h = observer.h if observer is not None else ctrl._h_off
-        _dobac_tick(k, t, dt, P, actor.Wa, critic.Wc, h, estimator.x2_hat, q, S, v, SD, SDD, M,
-                    work, out, B, E, sm, limit, Q, V, T, D)  # fmt: skip
-        a1 = pin.aba(pm, pdata, qs, vs, tau_eff)
-        rk4_stage(1, dt, t, B, a1, E, sm)
-        a = pin.aba(pm, pdata, qs, vs, tau_eff)
-        rk4_stage(2, dt, t, B, a, E, sm)
-        a = pin.aba(pm, pdata, qs, vs, tau_eff)
-        rk4_stage(3, dt, t, B, a, E, sm)
-        a = pin.aba(pm, pdata, qs, vs, tau_eff)
-        bad = _finish_tick(k, t, dt, B, a, a1, M, E, sm, max_velocity, L, q, v)
+        M = crba(model, data, q)
+        _dobac_tick(k, t, P, X, LOG, M, B, E)
+        a1 = aba(pm, pdata, qs, vs, tau_eff)
+        rk4_stage(1, dt, t, B, a1, E)
+        a = aba(pm, pdata, qs, vs, tau_eff)
+        rk4_stage(2, dt, t, B, a, E)
+        a = aba(pm, pdata, qs, vs, tau_eff)
+        rk4_stage(3, dt, t, B, a, E)
+        a = aba(pm, pdata, qs, vs, tau_eff)
+        bad = _finish_tick(k, dt, B, a, a1, M, LOG, W, max_velocity)
         if bad >= 0:
             raise DivergenceError(t + dt, arm.joint_names[bad], "velocity", float(B[1, bad]),
                                   result=record(k + 1))  # fmt: skip

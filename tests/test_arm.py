@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 import dobac_pin as dp
-from dobac_pin.arm import builtin_urdf, symmetrize
+from dobac_pin.arm import builtin_urdf, spd_solve, symmetrize
 
 N_STATES = 20
 
@@ -78,6 +78,37 @@ def test_mass_matrix_symmetric(any_arm, rng):
 def test_symmetrize_uses_the_upper_triangle():
     upper = np.array([[1.0, 2.0], [99.0, 3.0]])  # the lower entry is garbage
     np.testing.assert_array_equal(symmetrize(upper), [[1.0, 2.0], [2.0, 3.0]])
+
+
+@pytest.mark.parametrize("n", [1, 2, 6, 30])
+def test_spd_solve_matches_numpy_from_the_upper_triangle(rng, n):
+    A = rng.normal(size=(n, n))
+    A = A @ A.T + n * np.eye(n)
+    upper = np.triu(A) + np.tril(rng.normal(size=(n, n)) * 1e3, -1)  # garbage below
+    b = rng.normal(size=n)
+    L, x = np.empty((n, n)), np.empty(n)
+    assert spd_solve(upper, b, L, x)
+    np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.tril(L) @ np.tril(L).T, A, rtol=1e-12)
+
+
+def test_spd_solve_refuses_indefinite_and_non_finite():
+    L, x = np.empty((2, 2)), np.empty(2)
+    assert not spd_solve(np.array([[1.0, 2.0], [0.0, 1.0]]), np.ones(2), L, x)  # indefinite
+    assert not spd_solve(np.eye(2), np.array([1.0, np.nan]), L, x)
+    assert not spd_solve(np.array([[np.nan, 0.0], [0.0, 1.0]]), np.ones(2), L, x)
+
+
+def test_spd_solve_on_the_mass_matrix_of_any_arm(any_arm, rng):
+    q = rng.uniform(-1.0, 1.0, any_arm.nq) if any_arm.nq == any_arm.nv else any_arm.q_home
+    upper = pin.crba(any_arm.model, any_arm.data, q)
+    tau = rng.normal(size=any_arm.nv)
+    x = np.empty(any_arm.nv)
+    assert spd_solve(upper, tau, np.empty((any_arm.nv, any_arm.nv)), x)
+    np.testing.assert_allclose(x, pin.aba(any_arm.model, any_arm.data, q, np.zeros(any_arm.nv),
+                                          tau + pin.computeGeneralizedGravity(
+                                              any_arm.model, any_arm.data, q)),
+                               rtol=1e-9, atol=1e-9)  # fmt: skip
 
 
 def test_configuration_and_coordinates_roundtrip(two_link, rng):

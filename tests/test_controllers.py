@@ -65,6 +65,27 @@ def test_controller2_has_no_observer():
     assert c1.actor.Wa.shape == (10, 2) and c1.critic.Wc.shape == (10,)
 
 
+def test_component_states_are_views_of_one_buffer(rng):
+    """The step takes the controller's state as one buffer; the components' arrays are
+    views of it, and assigning to one copies into it (a new array would be lost)."""
+    study = dp.paper_simulation()
+    ctl = dp.make_controller("controller1", study.arm(), study.controller, study.reference, 1.0)
+    parts = (ctl.actor.Wa, ctl.critic.Wc, ctl.observer.h, ctl.estimator.x2_hat, ctl.out)
+    assert all(np.shares_memory(x, ctl._X) for x in parts)
+    assert not any(np.shares_memory(a, b) for i, a in enumerate(parts) for b in parts[i + 1 :])
+    Wa = rng.normal(size=(10, 2))
+    ctl.actor.Wa = Wa
+    assert np.shares_memory(ctl.actor.Wa, ctl._X)
+    np.testing.assert_array_equal(ctl.actor.Wa, Wa)
+    ctl.reset(0.0, np.zeros(2), np.array([0.1, -0.2]))
+    assert np.shares_memory(ctl.actor.Wa, ctl._X) and not ctl.actor.Wa.any()
+    np.testing.assert_array_equal(ctl.observer.h, -20.0 * np.array([0.1, -0.2]))
+    with pytest.raises(ValueError, match=r"Actor.Wa has shape \(10, 2\)"):
+        ctl.actor.Wa = np.zeros((10, 3))
+    with pytest.raises(ValueError, match="Critic.Wc"):
+        ctl.critic.Wc = np.zeros(11)
+
+
 # --- Closed-loop runs --------------------------------------------------------------------
 def test_oracle_tracks_the_paper_reference():
     _, r = run("oracle")
