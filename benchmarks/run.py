@@ -11,8 +11,9 @@ Measures, in the same process and run:
                       RK4 at 0.5 ms, per arm (median of 3 runs), and of the paper
                       simulation (2-DOF, 40 s, Controller 1);
   scaling             controller and simulation step against the number of joints (a
-                      serial chain of 1 to 30 revolute joints built as URDF) and against
-                      the number of RBF nodes (10 to 200);
+                      serial chain of 1 to 30 revolute joints built as URDF, and the
+                      29-joint Unitree G1 with its base locked) and against the number
+                      of RBF nodes (10 to 200);
   batch               throughput of batched rollouts of the paper simulation (1, 16, 256
                       and 1024 runs differing in disturbance amplitude), as simulated
                       run-seconds per wall second, and the time 1024 runs of 40 s take
@@ -200,7 +201,7 @@ def main(argv: list[str] | None = None) -> int:
     repeats = 1 if args.quick else 3
     out: dict = {"machine": machine(), "quick": args.quick, "controller_step_us": {},
                  "reference_us": {}, "plant_step_us": {}, "ratio_to_aba": {}, "rtf": {},
-                 "scaling": {"joints": [], "rbf_nodes": []}, "batch": []}  # fmt: skip
+                 "scaling": {"joints": [], "robots": [], "rbf_nodes": []}, "batch": []}  # fmt: skip
     for name, lock in ARMS.items():
         arm = load_arm(name, lock=lock)
         step, aba, minv, rk4 = step_costs(arm, calls)
@@ -215,6 +216,12 @@ def main(argv: list[str] | None = None) -> int:
         step, aba, _, rk4 = step_costs(arm, calls // 2)
         out["scaling"]["joints"].append({"nv": n, "controller_step_us": step, "aba_us": aba,
                                          "plant_step_us": rk4})  # fmt: skip
+    # A real tree of 29 joints: Unitree G1 with its floating base locked.
+    arm = load_arm("g1", lock=("root_joint",))
+    step, aba, _, rk4 = step_costs(arm, calls // 2)
+    out["scaling"]["robots"] = [{"robot": "g1 (root_joint locked)", "nv": arm.nv,
+                                 "controller_step_us": step, "aba_us": aba,
+                                 "plant_step_us": rk4}]  # fmt: skip
     arm = load_arm("ur5")
     for nodes in (10, 50) if args.quick else (10, 25, 50, 100, 200):
         step, aba, _, _ = step_costs(arm, calls // 2, n_nodes=nodes)
@@ -238,6 +245,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     print("joints: " + ", ".join(f"{r['nv']}: {r['controller_step_us']:.1f}/{r['plant_step_us']:.1f} us"
                                  for r in out["scaling"]["joints"]))  # fmt: skip
+    print("robots: " + ", ".join(f"{r['robot']} ({r['nv']} joints): {r['controller_step_us']:.1f}"
+                                  f"/{r['plant_step_us']:.1f} us" for r in out["scaling"]["robots"]))  # fmt: skip
     print("RBF nodes (ur5): " + ", ".join(f"{r['nodes']}: {r['controller_step_us']:.1f} us"
                                           for r in out["scaling"]["rbf_nodes"]))  # fmt: skip
     print("batch (paper simulation): " + ", ".join(

@@ -24,6 +24,7 @@ def test_benchmarks_quick_writes_valid_json(tmp_path):
         assert data["rtf"][arm] > 0
     assert data["rtf"]["paper_simulation"] > 0
     assert [r["nv"] for r in data["scaling"]["joints"]] == [1, 2, 6, 12]
+    assert [r["nv"] for r in data["scaling"]["robots"]] == [29]
     assert data["machine"]["pin"]
     assert [b["runs"] for b in data["batch"]] == [1, 16, 256, 1024]
     assert all(b["run_seconds_per_s"] > 0 for b in data["batch"])
