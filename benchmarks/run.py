@@ -245,8 +245,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     print("joints: " + ", ".join(f"{r['nv']}: {r['controller_step_us']:.1f}/{r['plant_step_us']:.1f} us"
                                  for r in out["scaling"]["joints"]))  # fmt: skip
-    print("robots: " + ", ".join(f"{r['robot']} ({r['nv']} joints): {r['controller_step_us']:.1f}"
-                                  f"/{r['plant_step_us']:.1f} us" for r in out["scaling"]["robots"]))  # fmt: skip
+    for r in out["scaling"]["robots"]:
+        print(f"{r['robot']}, {r['nv']} joints: step {r['controller_step_us']:.1f} us, "
+              f"RK4 {r['plant_step_us']:.1f} us")  # fmt: skip
     print("RBF nodes (ur5): " + ", ".join(f"{r['nodes']}: {r['controller_step_us']:.1f} us"
                                           for r in out["scaling"]["rbf_nodes"]))  # fmt: skip
     print("batch (paper simulation): " + ", ".join(

@@ -43,6 +43,12 @@ class BufferArray:
         current[...] = value
 
 
+def rebind(obj, name: str, view: np.ndarray) -> None:
+    """Point obj's BufferArray attribute ``name`` at ``view`` (no copy): for an owner
+    whose buffer was replaced wholesale, as a deep copy or unpickling does."""
+    obj.__dict__["_" + name] = view
+
+
 def storage(buffer: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:
     """A zeroed array of ``shape``: the given buffer view reshaped, or a new array."""
     if buffer is None:

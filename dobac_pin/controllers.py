@@ -26,6 +26,7 @@ from numba import njit
 
 from .actor import Actor, actor_output, actor_update
 from .arm import Arm, spd_solve
+from .buffers import rebind
 from .config import DobacConfig, broadcast
 from .critic import Critic, critic_cost, critic_evaluate, critic_update
 from .estimator import SerialParallelEstimator, estimator_update
@@ -356,8 +357,7 @@ class DobacController(TrackingController):
         n_a, n_c = actor_rbf.n_nodes, critic_rbf.n_nodes
         self._X = np.zeros(state_size(n_a, n_c, nv))
         Wa, Wc, h, x2_hat, out, _ = unpack_state(self._X, n_a, n_c, nv)
-        self.out = out
-        self._u = out[:nv]
+        self.out, self._u = out, out[:nv]
         self.actor = Actor(
             actor_rbf, nv, c.ka1, c.ka2, c.ka3, broadcast(c.K_V, nv, "K_V"), buffer=Wa
         )
@@ -392,6 +392,19 @@ class DobacController(TrackingController):
             critic_rbf.centers, np.stack((critic_rbf.offset, critic_rbf.scale)),
         )  # fmt: skip
         self._model, self._data = arm.model, arm.data
+
+    def __setstate__(self, state: dict) -> None:
+        """After a deep copy or unpickling, point the components at the new buffer (their
+        own copies would otherwise be detached from what the step updates)."""
+        self.__dict__.update(state)
+        n_a, n_c = self.actor.rbf.n_nodes, self.critic.rbf.n_nodes
+        Wa, Wc, h, x2_hat, out, _ = unpack_state(self._X, n_a, n_c, self.nv)
+        self.out, self._u = out, out[: self.nv]
+        rebind(self.actor, "Wa", Wa)
+        rebind(self.critic, "Wc", Wc)
+        rebind(self.estimator, "x2_hat", x2_hat)
+        if self.observer is not None:
+            rebind(self.observer, "h", h)
 
     def reset(self, t, q, v):
         super().reset(t, q, v)

@@ -248,15 +248,23 @@ class Plant:
             for j in range(1, self.model.njoints)
         )
         self._B = np.zeros((8, nv))
-        self._stage = [self._B[r] for r in range(8)]
         # Effort limits as the URDF gives them; a missing (0) or absurd one means no limit.
         effort = np.asarray(self.model.effortLimit, dtype=float).copy()
         self.effort_limit = np.where((effort > 0) & (effort < 1e6), effort, np.inf)
         self.saturate = self.config.torque_limits
         E[E_LIMIT] = self.effort_limit if self.saturate else np.inf
         self.E = E
-        self.viscous, self.coulomb = E[E_VISCOUS], E[E_COULOMB]
         self._zero = np.zeros(nv)
+
+    @property
+    def viscous(self) -> np.ndarray:
+        """Viscous friction coefficients per joint [N m s/rad or N s/m]."""
+        return self.E[E_VISCOUS].copy()
+
+    @property
+    def coulomb(self) -> np.ndarray:
+        """Coulomb friction levels per joint [N m or N]."""
+        return self.E[E_COULOMB].copy()
 
     @property
     def nq(self) -> int:
@@ -340,7 +348,8 @@ class Plant:
 
     def _rk4_compiled(self, t, q, v, tau, h):
         """The same RK4 as :meth:`_rk4` with the stage algebra compiled (R^n only)."""
-        B, qs, vs, tau_eff = self._B, self._stage[2], self._stage[3], self._stage[7]
+        B = self._B  # no views kept between calls: a deep copy of the plant stays whole
+        qs, vs, tau_eff = B[2], B[3], B[7]
         model, data, E = self.model, self.data, self.E
         rk4_start(h, t, B, q, v, tau, E)
         a1 = pin.aba(model, data, qs, vs, tau_eff)

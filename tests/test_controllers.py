@@ -86,6 +86,29 @@ def test_component_states_are_views_of_one_buffer(rng):
         ctl.critic.Wc = np.zeros(11)
 
 
+def test_a_deep_copy_keeps_its_own_buffer_and_continues_identically(rng):
+    import copy
+    from operator import attrgetter
+
+    study = dp.paper_simulation()
+    ctl = dp.make_controller("controller1", study.arm(), study.controller, study.reference, 1.0)
+    ctl.reset(0.0, np.zeros(2), np.zeros(2))
+    ref = study.reference
+    q, v = np.array([0.1, -0.2]), np.array([0.3, 0.1])
+    for k in range(5):
+        ctl.compute(k * 5e-4, q, v, ref.sample(k * 5e-4))
+    twin = copy.deepcopy(ctl)
+    for part in ("actor.Wa", "critic.Wc", "observer.h", "estimator.x2_hat", "out"):
+        a, b = (attrgetter(part)(c) for c in (ctl, twin))
+        assert np.shares_memory(b, twin._X) and not np.shares_memory(b, ctl._X), part
+        np.testing.assert_array_equal(a, b)
+    for k in range(5, 10):
+        np.testing.assert_array_equal(ctl.compute(k * 5e-4, q, v, ref.sample(k * 5e-4)),
+                                      twin.compute(k * 5e-4, q, v, ref.sample(k * 5e-4)))  # fmt: skip
+    np.testing.assert_array_equal(ctl.actor.Wa, twin.actor.Wa)
+    assert ctl.actor.Wa.any()
+
+
 # --- Closed-loop runs --------------------------------------------------------------------
 def test_oracle_tracks_the_paper_reference():
     _, r = run("oracle")

@@ -100,6 +100,23 @@ def test_step_returns_acceleration_at_start(two_link, rng):
         np.testing.assert_array_equal(a0, plant.acceleration(0.7, q, v, tau))
 
 
+def test_a_deep_copy_of_the_plant_steps_identically(two_link, rng):
+    import copy
+
+    plant = Plant(two_link, rich_config(2))
+    twin = copy.deepcopy(plant)
+    advance, advance_twin = plant.stepper(5e-4), twin.stepper(5e-4)
+    q, v = rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2)
+    qt, vt = q.copy(), v.copy()
+    for k in range(20):
+        tau = rng.uniform(-5, 5, 2)
+        q, v, a = advance(k * 5e-4, q, v, tau)
+        qt, vt, at = advance_twin(k * 5e-4, qt, vt, tau)
+        np.testing.assert_array_equal(q, qt)
+        np.testing.assert_array_equal(a, at)
+    np.testing.assert_array_equal(twin.viscous, (5.3, 1.1))
+
+
 @pytest.mark.parametrize("mp", [0.5, 1.0])
 def test_tip_payload_adds_mp_L2(single_link, rng, mp):
     plant = Plant(single_link, PlantConfig(payloads=(Payload(mp, "tip"),)))
