@@ -18,6 +18,9 @@ Measures, in the same process and run:
                       and 1024 runs differing in disturbance amplitude), as simulated
                       run-seconds per wall second, and the time 1024 runs of 40 s take
                       at that rate;
+  targets             each speed target of the project (step / aba <= 2 on UR5 and Panda,
+                      paper RTF >= 50, 1024 x 40 s batched in <= 300 s) with its
+                      measured value, ratio and whether it is met;
   machine             CPU model, core count, numpy / pin / numba versions.
 Medians over repeated blocks; the first calls (numba compile, caches) are not timed.
 """

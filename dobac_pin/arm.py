@@ -41,20 +41,33 @@ def symmetrized(upper):
     return out
 
 
+# Outcomes of spd_solve.
+SOLVED, NOT_POSITIVE_DEFINITE, NOT_FINITE = 0, 1, 2
+
+
 @njit(cache=True)
 def spd_solve(upper, b, L, x):
     """Solve A x = b for a symmetric positive definite A given by its upper triangle
     (pin.crba's output), by Cholesky A = L L^T into the work matrix L; in place, no
-    allocation (the compiled steps call it every tick). Returns False, leaving x
-    undefined, when A is not numerically positive definite or b is not finite.
+    allocation (the compiled steps call it every tick).
+
+    Returns SOLVED, NOT_FINITE (b or A has a NaN or inf; x undefined) or
+    NOT_POSITIVE_DEFINITE (a pivot <= 0: a mass matrix that is singular, i.e. a
+    degenerate model; x undefined).
     """
     n = b.shape[0]
+    for i in range(n):
+        if not np.isfinite(b[i]):
+            return NOT_FINITE
+        for j in range(i, n):
+            if not np.isfinite(upper[i, j]):
+                return NOT_FINITE
     for j in range(n):
         d = upper[j, j]
         for k in range(j):
             d -= L[j, k] * L[j, k]
-        if not d > 0.0:  # also catches NaN
-            return False
+        if not d > 0.0:
+            return NOT_POSITIVE_DEFINITE
         d = np.sqrt(d)
         L[j, j] = d
         for i in range(j + 1, n):
@@ -72,10 +85,7 @@ def spd_solve(upper, b, L, x):
         for k in range(i + 1, n):
             acc -= L[k, i] * x[k]
         x[i] = acc / L[i, i]
-    for i in range(n):
-        if not np.isfinite(x[i]):
-            return False
-    return True
+    return SOLVED
 
 
 def symmetrize(upper: np.ndarray) -> np.ndarray:

@@ -25,12 +25,12 @@ import pinocchio as pin
 from numba import njit
 
 from .actor import Actor, actor_output, actor_update
-from .arm import Arm, spd_solve
+from .arm import NOT_POSITIVE_DEFINITE, SOLVED, Arm, spd_solve
 from .buffers import rebind
 from .config import DobacConfig, broadcast
 from .critic import Critic, critic_cost, critic_evaluate, critic_update
 from .estimator import SerialParallelEstimator, estimator_update
-from .exceptions import ControllerNotFound
+from .exceptions import ControllerNotFound, ModelError
 from .observer import DisturbanceObserver, observer_estimate, observer_update
 from .rbf import GaussianRbf, rbf_centers, rbf_features, rbf_features_jacobian
 from .reference import Reference, ReferenceSample, reference_range
@@ -295,7 +295,10 @@ def dobac_step(P, X, q, v, s, s_dot, s_ddot, M):
         if clipped:  # anti-windup: g u of the applied torque, g (u - u_demand) added
             for j in range(nv):
                 du[j] = u[j] - u_demand[j]
-            if spd_solve(M, du, work[o : o + nv * nv].reshape((nv, nv)), dgu):
+            status = spd_solve(M, du, work[o : o + nv * nv].reshape((nv, nv)), dgu)
+            if status == NOT_POSITIVE_DEFINITE:
+                raise ModelError("the nominal mass matrix is not positive definite")
+            if status == SOLVED:  # (not for a non-finite demand: the run is diverging)
                 for j in range(nv):
                     gu[j] += dgu[j]
     # Critic, Eqs. (11)-(15), on xc = z1 (offset and scale in oc, sc).

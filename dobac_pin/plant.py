@@ -223,23 +223,35 @@ class Plant:
         disturbance: Callable[[float], np.ndarray] | None = None,
     ) -> None:
         self.arm = arm
+        self._disturbance_fn = disturbance
         self.config = config or PlantConfig()
+
+    @property
+    def config(self) -> PlantConfig:
+        """What the plant adds to the URDF. Assigning a new config rebuilds the plant
+        (model with payloads, the compiled code's parameters E), so nothing goes stale."""
+        return self._config
+
+    @config.setter
+    def config(self, config: PlantConfig) -> None:
+        if not isinstance(config, PlantConfig):
+            raise ConfigError("config", config, "must be a PlantConfig")
+        arm = self.arm
+        self._config = config
         self.model = arm.model.copy()
-        for payload in self.config.payloads:
+        for payload in config.payloads:
             attach_payload(self.model, payload, arm.frame_id(payload.frame))
         self.data = self.model.createData()
         nv = self.model.nv
-        fr = self.config.friction
-        self.smoothing = fr.smoothing
-        self._disturbance_fn = disturbance
-        dist = self.config.disturbance or SinusoidalDisturbance()
+        fr = config.friction
+        dist = config.disturbance or SinusoidalDisturbance()
         E = np.zeros((E_ROWS, nv))
         E[E_VISCOUS] = broadcast(fr.viscous, nv, "viscous")
         E[E_COULOMB] = broadcast(fr.coulomb, nv, "coulomb")
         for row, key in ((E_AMP, "amplitude"), (E_OMEGA, "omega"), (E_PHASE, "phase"),
                          (E_OFFSET, "offset")):  # fmt: skip
             E[row] = broadcast(getattr(dist, key), nv, key)
-        E[E_SMOOTH] = self.smoothing
+        E[E_SMOOTH] = fr.smoothing
         # Configuration space R^n (revolute and prismatic joints only): pin.integrate is
         # q + v dt there, and the compiled RK4 adds directly; otherwise pin.integrate.
         self.vector_space = self.model.nq == self.model.nv and all(
@@ -250,12 +262,12 @@ class Plant:
         self._B = np.zeros((8, nv))
         # Effort limits as the URDF gives them; a missing (0) or absurd one means no limit.
         effort = np.asarray(self.model.effortLimit, dtype=float).copy()
-        self.effort_limit = np.where((effort > 0) & (effort < 1e6), effort, np.inf)
-        self.saturate = self.config.torque_limits
-        E[E_LIMIT] = self.effort_limit if self.saturate else np.inf
-        self.E = E
+        self._effort_limit = np.where((effort > 0) & (effort < 1e6), effort, np.inf)
+        E[E_LIMIT] = self._effort_limit if config.torque_limits else np.inf
+        self.E = E  # what the compiled code reads
         self._zero = np.zeros(nv)
 
+    # Read-only views of the config's numbers: to change them, assign a new config.
     @property
     def viscous(self) -> np.ndarray:
         """Viscous friction coefficients per joint [N m s/rad or N s/m]."""
@@ -265,6 +277,21 @@ class Plant:
     def coulomb(self) -> np.ndarray:
         """Coulomb friction levels per joint [N m or N]."""
         return self.E[E_COULOMB].copy()
+
+    @property
+    def smoothing(self) -> float:
+        """Velocity scale of the Coulomb term's tanh [rad/s or m/s]."""
+        return self.config.friction.smoothing
+
+    @property
+    def saturate(self) -> bool:
+        """Whether the actuators saturate at the effort limits."""
+        return self.config.torque_limits
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        """The URDF's effort limits (inf where it gives none), saturating or not."""
+        return self._effort_limit.copy()
 
     @property
     def nq(self) -> int:
@@ -303,8 +330,8 @@ class Plant:
 
     def applied_torque(self, tau: np.ndarray) -> np.ndarray:
         """The torque the actuators deliver (saturated at the effort limits if asked)."""
-        if self.saturate:
-            return np.clip(tau, -self.effort_limit, self.effort_limit)
+        if self.config.torque_limits:
+            return np.clip(tau, -self.E[E_LIMIT], self.E[E_LIMIT])
         return tau
 
     # --- Dynamics ------------------------------------------------------------------------

@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from .arm import spd_solve
+from .arm import NOT_POSITIVE_DEFINITE, SOLVED, spd_solve
 from .controllers import (
     G_DT,
     G_NA,
@@ -25,7 +25,7 @@ from .controllers import (
     dobac_step,
     state_out,
 )
-from .exceptions import ConfigError, DivergenceError
+from .exceptions import ConfigError, DivergenceError, ModelError
 from .plant import E_LIMIT, Plant, rk4_finish, rk4_stage, rk4_start
 from .reference import Reference, ReferenceSample
 from .result import SimulationResult
@@ -59,7 +59,10 @@ def lumped_truth(a, M, tau, W, out):
     its upper triangle; W is (nv + 1, nv) scratch); NaN when tau is not finite."""
     nv = a.shape[0]
     x = W[nv]
-    if spd_solve(M, tau, W[:nv], x):
+    status = spd_solve(M, tau, W[:nv], x)
+    if status == NOT_POSITIVE_DEFINITE:
+        raise ModelError("the nominal mass matrix is not positive definite")
+    if status == SOLVED:
         for j in range(nv):
             out[j] = a[j] - x[j]
     else:  # a non-finite torque: the run stops, its last row says so
@@ -81,6 +84,7 @@ def diverged(q, v, max_velocity):
 
 @njit(cache=True)
 def _log_tick(a, M, tau, W, lumped_true, q_next, v_next, max_velocity):
+    """The generic loop's log of a tick: the true f + d, and the divergence check."""
     lumped_truth(a, M, tau, W, lumped_true)
     return diverged(q_next, v_next, max_velocity)
 
@@ -139,9 +143,9 @@ def simulate(
     """Run the closed loop for ``duration`` seconds at the controller's period.
 
     ``fused``: for Controllers 1 and 2 on arms of revolute and prismatic joints, run each
-    tick as three compiled calls around crba and the four ABA calls (the same compiled
-    functions as the generic loop, which ``fused=False`` forces; the results are
-    identical).
+    tick as five small compiled calls between crba and the four ABA calls (the same
+    compiled functions as the generic loop, which ``fused=False`` forces; the results
+    are identical).
 
     The run starts on the reference (q0 = q_ref(0), v0 = s_dot(0)) unless q0, v0 are
     given. It stops with :class:`DivergenceError` (carrying the trajectory so far) when a
@@ -214,12 +218,13 @@ def simulate(
 
 
 def _simulate_fused(plant, ctrl, LOG, W, q, v, record, max_velocity, progress, every):
-    """The generic loop's tick as three compiled calls around crba and the four ABA calls
-    (fewer, smaller calls: numba's per-call cost is most of a 2-DOF tick)."""
+    """The generic loop's tick as crba, the controller's step with RK4 stage 0, then ABA
+    and a stage three times, ABA and the last stage with the log: five compiled calls
+    with few arguments each (numba's per-call cost is most of a 2-DOF tick)."""
     arm, dt, n = ctrl.arm, ctrl.dt, LOG.shape[0]
     model, data, crba, aba = arm.model, arm.data, pin.crba, pin.aba
     pm, pdata, E = plant.model, plant.data, plant.E
-    B = plant._B
+    B = np.zeros_like(plant._B)  # this run's own: a callback may use the plant meanwhile
     qs, vs, tau_eff = B[2], B[3], B[7]
     P, X = ctrl._P, ctrl._X
     B[0], B[1] = q, v  # the state lives in rows 0 and 1 of B

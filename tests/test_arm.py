@@ -7,7 +7,14 @@ import pinocchio as pin
 import pytest
 
 import dobac_pin as dp
-from dobac_pin.arm import builtin_urdf, spd_solve, symmetrize
+from dobac_pin.arm import (
+    NOT_FINITE,
+    NOT_POSITIVE_DEFINITE,
+    SOLVED,
+    builtin_urdf,
+    spd_solve,
+    symmetrize,
+)
 
 N_STATES = 20
 
@@ -87,16 +94,18 @@ def test_spd_solve_matches_numpy_from_the_upper_triangle(rng, n):
     upper = np.triu(A) + np.tril(rng.normal(size=(n, n)) * 1e3, -1)  # garbage below
     b = rng.normal(size=n)
     L, x = np.empty((n, n)), np.empty(n)
-    assert spd_solve(upper, b, L, x)
+    assert spd_solve(upper, b, L, x) == SOLVED
     np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(np.tril(L) @ np.tril(L).T, A, rtol=1e-12)
 
 
 def test_spd_solve_refuses_indefinite_and_non_finite():
     L, x = np.empty((2, 2)), np.empty(2)
-    assert not spd_solve(np.array([[1.0, 2.0], [0.0, 1.0]]), np.ones(2), L, x)  # indefinite
-    assert not spd_solve(np.eye(2), np.array([1.0, np.nan]), L, x)
-    assert not spd_solve(np.array([[np.nan, 0.0], [0.0, 1.0]]), np.ones(2), L, x)
+    indefinite = np.array([[1.0, 2.0], [0.0, 1.0]])
+    assert spd_solve(indefinite, np.ones(2), L, x) == NOT_POSITIVE_DEFINITE
+    assert spd_solve(np.diag([1.0, 0.0]), np.ones(2), L, x) == NOT_POSITIVE_DEFINITE
+    assert spd_solve(np.eye(2), np.array([1.0, np.nan]), L, x) == NOT_FINITE
+    assert spd_solve(np.array([[np.inf, 0.0], [0.0, 1.0]]), np.ones(2), L, x) == NOT_FINITE
 
 
 def test_spd_solve_on_the_mass_matrix_of_any_arm(any_arm, rng):
@@ -104,7 +113,7 @@ def test_spd_solve_on_the_mass_matrix_of_any_arm(any_arm, rng):
     upper = pin.crba(any_arm.model, any_arm.data, q)
     tau = rng.normal(size=any_arm.nv)
     x = np.empty(any_arm.nv)
-    assert spd_solve(upper, tau, np.empty((any_arm.nv, any_arm.nv)), x)
+    assert spd_solve(upper, tau, np.empty((any_arm.nv, any_arm.nv)), x) == SOLVED
     np.testing.assert_allclose(x, pin.aba(any_arm.model, any_arm.data, q, np.zeros(any_arm.nv),
                                           tau + pin.computeGeneralizedGravity(
                                               any_arm.model, any_arm.data, q)),

@@ -316,6 +316,37 @@ def test_saturation_clips_at_the_effort_limits_and_feeds_the_observer_the_applie
     np.testing.assert_allclose(ctl.estimator.x2_hat, expected_x2)
 
 
+def test_fused_loop_is_not_disturbed_by_a_callback_that_uses_the_plant():
+    """The fused loop keeps its RK4 state in a buffer of its own."""
+    study = dp.paper_simulation()
+    arm = study.arm()
+    runs = []
+    for fused in (True, False):
+        plant = dp.Plant(arm, study.plant)
+        ctl = dp.make_controller("controller1", arm, study.controller, study.reference, 0.2)
+
+        def peek(k, n, plant=plant):
+            plant.step(0.0, np.ones(2), np.ones(2), np.ones(2), 5e-4)
+
+        runs.append(dp.simulate(plant, ctl, study.reference, 0.2, fused=fused, progress=peek))
+    np.testing.assert_array_equal(runs[0].q, runs[1].q)
+
+
+def test_a_degenerate_nominal_model_raises_instead_of_skipping_the_anti_windup():
+    """A link without inertia makes M singular: the anti-windup solve cannot be done, and
+    saying so beats feeding the observer the unsaturated torque."""
+    import pinocchio as pin
+
+    study = dp.paper_simulation()
+    arm = study.arm()
+    arm.model.inertias[2] = pin.Inertia.Zero()
+    ctl = dp.make_controller("controller1", arm, study.controller, study.reference, 5.0)
+    q, v = np.array([0.45, -0.3]), np.array([0.8, -1.1])
+    ctl.reset(0.0, q, v)
+    with pytest.raises(dp.ModelError, match="not positive definite"):
+        ctl.compute(1.3, q, v, study.reference.sample(1.3))  # saturates (test above)
+
+
 @pytest.mark.parametrize("name", ["controller1", "controller2"])
 @pytest.mark.parametrize("robot", ["two_link_planar", "ur5"])
 def test_fused_loop_gives_the_generic_loops_numbers(name, robot):

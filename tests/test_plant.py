@@ -117,6 +117,32 @@ def test_a_deep_copy_of_the_plant_steps_identically(two_link, rng):
     np.testing.assert_array_equal(twin.viscous, (5.3, 1.1))
 
 
+def test_plant_parameters_change_only_through_a_new_config(two_link):
+    """The compiled code reads the plant's parameter matrix: a setter that did not reach
+    it would be a silent no-op, so the attributes are read-only and a new config
+    rebuilds the plant."""
+    from dataclasses import replace
+
+    plant = Plant(two_link, rich_config(2))
+    for name, value in (("smoothing", 1.0), ("saturate", True), ("viscous", 0.0),
+                        ("coulomb", 0.0), ("effort_limit", 1.0)):  # fmt: skip
+        with pytest.raises(AttributeError):
+            setattr(plant, name, value)
+    plant.viscous[:] = 0.0  # a copy: no effect
+    np.testing.assert_array_equal(plant.viscous, (5.3, 1.1))
+    v = np.array([1.0, -1.0])
+    before = plant.external(0.3, v)
+    plant.config = replace(rich_config(2), friction=Friction(viscous=(1.0, 2.0)))
+    np.testing.assert_allclose(plant.external(0.3, v) - plant.disturbance(0.3), (1.0, -2.0))
+    assert not np.array_equal(before, plant.external(0.3, v))
+    plant.config = replace(plant.config, torque_limits=True)
+    assert plant.saturate
+    np.testing.assert_array_equal(plant.applied_torque(np.array([1e6, -1e6])),
+                                  [two_link.model.effortLimit[0], -two_link.model.effortLimit[1]])  # fmt: skip
+    with pytest.raises(ConfigError):
+        plant.config = "rk4"
+
+
 @pytest.mark.parametrize("mp", [0.5, 1.0])
 def test_tip_payload_adds_mp_L2(single_link, rng, mp):
     plant = Plant(single_link, PlantConfig(payloads=(Payload(mp, "tip"),)))
