@@ -53,9 +53,13 @@ class TrackingController:
     |Wa|, |Wc|] (u the torque returned, u_demand before saturation), which the
     simulation logs in one copy; ``M`` is the nominal mass matrix at the tick (its upper
     triangle is what counts: the compiled step keeps pin.crba's raw output).
+
+    The arm, config, period and effort limits are fixed at construction (the compiled
+    step packs them): rebinding one raises; build a new controller instead.
     """
 
     name = "tracking"
+    _FIXED = frozenset({"arm", "config", "dt", "nv", "effort_limit", "limited"})
 
     def __init__(self, arm: Arm, config: DobacConfig) -> None:
         self.arm = arm
@@ -65,9 +69,18 @@ class TrackingController:
         effort = np.asarray(arm.model.effortLimit, dtype=float)
         limited = (effort > 0) & (effort < 1e6) if config.torque_limits else np.zeros(nv, bool)
         self.effort_limit = np.where(limited, effort, np.inf)
+        self.effort_limit.flags.writeable = False
         self.limited = bool(limited.any())
         self.out = np.zeros(5 * nv + 3)
         self.M = np.eye(nv)
+
+    def __setattr__(self, name: str, value) -> None:
+        if name in self._FIXED and name in self.__dict__:
+            raise AttributeError(
+                f"{type(self).__name__}.{name} is fixed at construction (the compiled step "
+                "packs it); build a new controller, e.g. from config.replace(...)"
+            )
+        object.__setattr__(self, name, value)
 
     def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         self.out[:] = 0.0

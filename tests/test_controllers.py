@@ -86,6 +86,19 @@ def test_component_states_are_views_of_one_buffer(rng):
         ctl.critic.Wc = np.zeros(11)
 
 
+@pytest.mark.parametrize("name", ["controller1", "pd"])
+def test_what_the_step_packs_cannot_be_rebound(name):
+    study = dp.paper_simulation()
+    ctl = dp.make_controller(name, study.arm(), study.controller, study.reference, 1.0)
+    for attr, value in (("config", study.controller.replace(k1=1.0)), ("dt", 1e-3),
+                        ("effort_limit", np.ones(2)), ("limited", False)):  # fmt: skip
+        with pytest.raises(AttributeError, match=f"{attr} is fixed at construction"):
+            setattr(ctl, attr, value)
+    with pytest.raises(ValueError, match="read-only"):
+        ctl.effort_limit[0] = 1.0
+    ctl.M = np.eye(2)  # the tick's diagnostics stay assignable
+
+
 def test_a_deep_copy_keeps_its_own_buffer_and_continues_identically(rng):
     import copy
     from operator import attrgetter
