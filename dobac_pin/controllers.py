@@ -46,6 +46,27 @@ def canonical_name(name: str) -> str:
     return name
 
 
+class FixedAttribute:
+    """An attribute set once, in ``__init__``; rebinding it raises (a data descriptor,
+    so other attributes keep Python's fast assignment path)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name, self.slot = name, "_" + name
+
+    def __get__(self, obj, objtype=None):
+        if obj is None:
+            return self
+        return obj.__dict__[self.slot]
+
+    def __set__(self, obj, value) -> None:
+        if self.slot in obj.__dict__:
+            raise AttributeError(
+                f"{type(obj).__name__}.{self.name} is fixed at construction (the compiled "
+                "step packs it); build a new controller, e.g. from config.replace(...)"
+            )
+        obj.__dict__[self.slot] = value
+
+
 class TrackingController:
     """The filtered-error law shared by every controller; subclasses give lumped_hat.
 
@@ -59,13 +80,18 @@ class TrackingController:
     """
 
     name = "tracking"
-    _FIXED = frozenset({"arm", "config", "dt", "nv", "effort_limit", "limited"})
+    arm = FixedAttribute()
+    config = FixedAttribute()
+    dt = FixedAttribute()
+    nv = FixedAttribute()
+    effort_limit = FixedAttribute()
+    limited = FixedAttribute()
 
     def __init__(self, arm: Arm, config: DobacConfig) -> None:
         self.arm = arm
         self.config = config
         self.dt = config.dt
-        nv = self.nv = arm.nv
+        self.nv = nv = arm.nv
         effort = np.asarray(arm.model.effortLimit, dtype=float)
         limited = (effort > 0) & (effort < 1e6) if config.torque_limits else np.zeros(nv, bool)
         self.effort_limit = np.where(limited, effort, np.inf)
@@ -73,14 +99,6 @@ class TrackingController:
         self.limited = bool(limited.any())
         self.out = np.zeros(5 * nv + 3)
         self.M = np.eye(nv)
-
-    def __setattr__(self, name: str, value) -> None:
-        if name in self._FIXED and name in self.__dict__:
-            raise AttributeError(
-                f"{type(self).__name__}.{name} is fixed at construction (the compiled step "
-                "packs it); build a new controller, e.g. from config.replace(...)"
-            )
-        object.__setattr__(self, name, value)
 
     def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         self.out[:] = 0.0
