@@ -6,7 +6,9 @@ Measures, in the same process and run:
   controller_step_us  median cost of one Controller 1 step (measured state -> torque,
                       with the observer, estimator, critic and actor updates), per arm;
   reference_us        the median of one pin.aba and one pin.computeMinverse call on the
-                      same arm, so every controller figure is also a ratio;
+                      same arm, so every controller figure is also a ratio
+                      (ratio_to_aba: the median of step / aba over rounds that time
+                      the step and the calls in turn);
   rtf                 real-time factor (simulated s per wall s) of a closed-loop run with
                       RK4 at 0.5 ms, per arm (median of 3 runs), and of the paper
                       simulation (2-DOF, 40 s, Controller 1);
@@ -22,7 +24,7 @@ Measures, in the same process and run:
                       paper RTF >= 50, 1024 x 40 s batched in <= 300 s) with its
                       measured value, ratio and whether it is met;
   machine             CPU model, core count, numpy / pin / numba versions.
-Medians over repeated blocks; the first calls (numba compile, caches) are not timed.
+Medians over interleaved rounds; the first calls (numba compile, caches) are not timed.
 """
 
 from __future__ import annotations
@@ -48,16 +50,21 @@ ARMS = {"single_link": (), "two_link_planar": (), "ur5": (),
         "panda": ("panda_finger_joint1", "panda_finger_joint2")}  # fmt: skip
 
 
-def median_us(fn, calls: int, blocks: int = 7) -> float:
-    """Median over ``blocks`` of the mean cost of ``calls`` calls, in microseconds."""
-    fn()
-    samples = []
-    for _ in range(blocks):
-        t0 = time.perf_counter()
-        for _ in range(calls):
-            fn()
-        samples.append((time.perf_counter() - t0) / calls * 1e6)
-    return float(np.median(samples))
+def interleaved_us(fns, calls: int, blocks: int = 9) -> np.ndarray:
+    """Mean cost in microseconds of ``calls`` calls of each function, measured in
+    ``blocks`` rounds that take the functions in turn: shape (blocks, len(fns)). A
+    machine whose speed drifts (a shared VM) then slows every function of a round alike,
+    so per-round ratios are steadier than ratios of separate medians."""
+    for fn in fns:
+        fn()
+    samples = np.empty((blocks, len(fns)))
+    for b in range(blocks):
+        for i, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                fn()
+            samples[b, i] = (time.perf_counter() - t0) / calls * 1e6
+    return samples
 
 
 def chain_urdf(n: int) -> str:
@@ -91,7 +98,8 @@ def controller_and_plant(arm, settings=None, n_nodes=None):
 
 
 def step_costs(arm, calls, n_nodes=None):
-    """(controller step, pin.aba, pin.computeMinverse, one plant RK4 step) in us."""
+    """(controller step, pin.aba, pin.computeMinverse, one plant RK4 step) in us, and the
+    median over rounds of step / aba."""
     import warnings
 
     with warnings.catch_warnings():
@@ -106,12 +114,12 @@ def step_costs(arm, calls, n_nodes=None):
     tau = ctrl.compute(0.7, q, v, ref)
     m, d = plant.model, plant.data
     advance = plant.stepper(5e-4)
-    return (
-        median_us(lambda: ctrl.compute(0.7, q, v, ref), calls),
-        median_us(lambda: pin.aba(m, d, q, v, tau), calls),
-        median_us(lambda: pin.computeMinverse(m, d, q), calls),
-        median_us(lambda: advance(0.7, q, v, tau), calls),
-    )
+    samples = interleaved_us(
+        [lambda: ctrl.compute(0.7, q, v, ref), lambda: pin.aba(m, d, q, v, tau),
+         lambda: pin.computeMinverse(m, d, q), lambda: advance(0.7, q, v, tau)], calls,
+    )  # fmt: skip
+    step, aba, minv, rk4 = np.median(samples, axis=0)
+    return step, aba, minv, rk4, float(np.median(samples[:, 0] / samples[:, 1]))
 
 
 def timed_rtf(plant, ctrl, reference, duration: float, repeats: int) -> float:
@@ -207,27 +215,27 @@ def main(argv: list[str] | None = None) -> int:
                  "scaling": {"joints": [], "robots": [], "rbf_nodes": []}, "batch": []}  # fmt: skip
     for name, lock in ARMS.items():
         arm = load_arm(name, lock=lock)
-        step, aba, minv, rk4 = step_costs(arm, calls)
+        step, aba, minv, rk4, ratio = step_costs(arm, calls)
         out["controller_step_us"][name] = step
         out["reference_us"][name] = {"aba": aba, "computeMinverse": minv}
         out["plant_step_us"][name] = rk4
-        out["ratio_to_aba"][name] = step / aba
+        out["ratio_to_aba"][name] = ratio  # median of the rounds' ratios
         out["rtf"][name] = rtf(arm, duration, repeats)
     out["rtf"]["paper_simulation"] = paper_rtf(duration if args.quick else 40.0, repeats)
     for n in (1, 2, 6, 12) if args.quick else (1, 2, 4, 7, 12, 20, 30):
         arm = load_arm(chain_urdf(n), name=f"chain{n}")
-        step, aba, _, rk4 = step_costs(arm, calls // 2)
+        step, aba, _, rk4, _ = step_costs(arm, calls // 2)
         out["scaling"]["joints"].append({"nv": n, "controller_step_us": step, "aba_us": aba,
                                          "plant_step_us": rk4})  # fmt: skip
     # A real tree of 29 joints: Unitree G1 with its floating base locked.
     arm = load_arm("g1", lock=("root_joint",))
-    step, aba, _, rk4 = step_costs(arm, calls // 2)
+    step, aba, _, rk4, _ = step_costs(arm, calls // 2)
     out["scaling"]["robots"] = [{"robot": "g1 (root_joint locked)", "nv": arm.nv,
                                  "controller_step_us": step, "aba_us": aba,
                                  "plant_step_us": rk4}]  # fmt: skip
     arm = load_arm("ur5")
     for nodes in (10, 50) if args.quick else (10, 25, 50, 100, 200):
-        step, aba, _, _ = step_costs(arm, calls // 2, n_nodes=nodes)
+        step, aba, _, _, _ = step_costs(arm, calls // 2, n_nodes=nodes)
         out["scaling"]["rbf_nodes"].append(
             {"nodes": nodes, "controller_step_us": step, "aba_us": aba}
         )
