@@ -12,6 +12,8 @@ Measures, in the same process and run:
   rtf                 real-time factor (simulated s per wall s) of a closed-loop run with
                       RK4 at 0.5 ms, per arm (median of 3 runs), and of the paper
                       simulation (2-DOF, 40 s, Controller 1);
+  reference_sample_us one reference.sample(t) (the paper's ramped sine, a minimum-jerk
+                      move): what a user's own control loop adds per tick;
   scaling             controller and simulation step against the number of joints (a
                       serial chain of 1 to 30 revolute joints built as URDF, and the
                       29-joint Unitree G1 with its base locked) and against the number
@@ -150,6 +152,14 @@ def paper_rtf(duration: float, repeats: int) -> float:
     return timed_rtf(plant, ctrl, study.reference, duration, repeats)
 
 
+def reference_costs(calls: int) -> dict:
+    """One reference.sample(t), what a user's own loop pays per tick besides the step."""
+    sine = dp.paper_simulation().reference
+    jerk = dp.MinimumJerk(waypoints=((0.0, 0.0), (0.5, -0.5), (1.0, 0.2)), segment_time=1.0)
+    samples = interleaved_us([lambda: sine.sample(0.7), lambda: jerk.sample(0.7)], calls)
+    return dict(zip(("ramped_sine", "minimum_jerk"), np.median(samples, axis=0).tolist()))
+
+
 def batch_throughput(n_runs: int, duration: float) -> dict:
     from dataclasses import replace
 
@@ -222,6 +232,7 @@ def main(argv: list[str] | None = None) -> int:
         out["ratio_to_aba"][name] = ratio  # median of the rounds' ratios
         out["rtf"][name] = rtf(arm, duration, repeats)
     out["rtf"]["paper_simulation"] = paper_rtf(duration if args.quick else 40.0, repeats)
+    out["reference_sample_us"] = reference_costs(calls)
     for n in (1, 2, 6, 12) if args.quick else (1, 2, 4, 7, 12, 20, 30):
         arm = load_arm(chain_urdf(n), name=f"chain{n}")
         step, aba, _, rk4, _ = step_costs(arm, calls // 2)
@@ -254,6 +265,8 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"paper simulation (2-DOF, RK4 at 0.5 ms, Controller 1): RTF {out['rtf']['paper_simulation']:.1f}"
     )
+    print("reference.sample(t): " + ", ".join(f"{k} {v:.2f} us"
+                                             for k, v in out["reference_sample_us"].items()))  # fmt: skip
     print("joints: " + ", ".join(f"{r['nv']}: {r['controller_step_us']:.1f}/{r['plant_step_us']:.1f} us"
                                  for r in out["scaling"]["joints"]))  # fmt: skip
     for r in out["scaling"]["robots"]:

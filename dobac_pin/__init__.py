@@ -28,7 +28,13 @@ from .exceptions import (
 from .metrics import estimate_rel_rms, summary, tracking_indices
 from .plant import Friction, Payload, Plant, PlantConfig, SinusoidalDisturbance
 from .presets import Study, paper_payload, paper_simulation
-from .reference import RampedSine, ReferenceSample
+from .reference import (
+    CallableReference,
+    MinimumJerk,
+    RampedSine,
+    ReferenceSample,
+    SampledReference,
+)
 from .result import SimulationResult
 from .simulation import simulate
 
@@ -43,5 +49,6 @@ __all__ = [
     "FloatingBaseError", "FrameNotFound", "JointNotFound", "ModelError", "RobotNotFound",
     "estimate_rel_rms", "summary", "tracking_indices", "Friction", "Payload", "Plant",
     "PlantConfig", "SinusoidalDisturbance", "Study", "paper_payload", "paper_simulation",
-    "RampedSine", "ReferenceSample", "SimulationResult", "simulate",
+    "CallableReference", "MinimumJerk", "RampedSine", "ReferenceSample", "SampledReference",
+    "SimulationResult", "simulate",
 ]  # fmt: skip

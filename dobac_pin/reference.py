@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
 import numpy as np
+from numba import njit
 
 from .config import Vector, _as_vector, broadcast
 from .exceptions import ConfigError
@@ -27,6 +28,27 @@ class Reference(Protocol):
     nv: int
 
     def sample(self, t: float) -> ReferenceSample: ...
+
+
+@njit(cache=True)
+def ramped_sine_at(t, P, ramp_time, s, s_dot, s_ddot):
+    """s, s', s'' of a RampedSine at time t, P rows = amplitude, omega, phase, bias."""
+    decay = math.exp(-t / ramp_time)
+    e, e1, e2 = 1.0 - decay, decay / ramp_time, -decay / ramp_time**2
+    for j in range(s.shape[0]):
+        A, w = P[0, j], P[1, j]
+        arg = w * t + P[2, j]
+        sin, cos = math.sin(arg), math.cos(arg)
+        p, p1, p2 = P[3, j] + A * sin, A * w * cos, -A * w * w * sin
+        s[j] = p * e
+        s_dot[j] = p1 * e + p * e1
+        s_ddot[j] = p2 * e + 2.0 * p1 * e1 + p * e2
+
+
+@njit(cache=True)
+def ramped_sine_many(t, P, ramp_time, S, SD, SDD):
+    for i in range(t.shape[0]):
+        ramped_sine_at(t[i], P, ramp_time, S[i], SD[i], SDD[i])
 
 
 @dataclass(frozen=True)
@@ -50,27 +72,25 @@ class RampedSine:
             object.__setattr__(self, name, _as_vector(name, getattr(self, name), positive=False))
         if not (math.isfinite(self.ramp_time) and self.ramp_time > 0):
             raise ConfigError("ramp_time", self.ramp_time, "must be finite and > 0")
+        object.__setattr__(self, "ramp_time", float(self.ramp_time))
         n = self.nv or max(len(self.amplitude), len(self.omega), len(self.phase), len(self.bias))
         object.__setattr__(self, "nv", n)
-        for name in ("amplitude", "omega", "phase", "bias"):
-            object.__setattr__(self, f"_{name}", np.array(broadcast(getattr(self, name), n, name)))
+        P = np.array(
+            [broadcast(getattr(self, k), n, k) for k in ("amplitude", "omega", "phase", "bias")]
+        )
+        object.__setattr__(self, "_P", P)  # the compiled formula's parameters
 
     def sample(self, t: float) -> ReferenceSample:
-        s, sd, sdd = self.sample_many(np.array([float(t)]))
-        return ReferenceSample(s[0], sd[0], sdd[0])
+        out = np.empty((3, self.nv))
+        ramped_sine_at(float(t), self._P, self.ramp_time, out[0], out[1], out[2])  # type: ignore[attr-defined]
+        return ReferenceSample(out[0], out[1], out[2])
 
     def sample_many(self, t: np.ndarray):
         """s, s', s'' at the times t (n,), each of shape (n, nv)."""
-        t = np.asarray(t, dtype=float)[:, None]
-        A, w = self._amplitude, self._omega  # type: ignore[attr-defined]
-        arg = w * t + self._phase  # type: ignore[attr-defined]
-        sin, cos = np.sin(arg), np.cos(arg)
-        p = self._bias + A * sin  # type: ignore[attr-defined]
-        p1 = A * w * cos
-        p2 = -A * w * w * sin
-        decay = np.exp(-t / self.ramp_time)
-        e, e1, e2 = 1.0 - decay, decay / self.ramp_time, -decay / self.ramp_time**2
-        return p * e, p1 * e + p * e1, p2 * e + 2.0 * p1 * e1 + p * e2
+        t = np.ascontiguousarray(t, dtype=float).reshape(-1)
+        S, SD, SDD = (np.empty((t.shape[0], self.nv)) for _ in range(3))
+        ramped_sine_many(t, self._P, self.ramp_time, S, SD, SDD)  # type: ignore[attr-defined]
+        return S, SD, SDD
 
 
 def reference_range(reference: Reference, duration: float, n: int = 4001):

@@ -33,3 +33,4 @@ def test_benchmarks_quick_writes_valid_json(tmp_path):
     for row in data["targets"].values():  # consistent, whatever this machine measured
         assert row["ratio"] == row["value"] / row["target"]
         assert row["met"] == (row["ratio"] <= 1 if row["kind"] == "max" else row["ratio"] >= 1)
+    assert set(data["reference_sample_us"]) == {"ramped_sine", "minimum_jerk"}

@@ -33,6 +33,21 @@ def test_derivatives_match_finite_differences(name):
         np.testing.assert_allclose(now.s_ddot, fd, atol=1e-7 * scale)
 
 
+@pytest.mark.parametrize("name", REFERENCES)
+def test_sample_and_sample_many_agree(name):
+    """One compiled formula serves both; the samples do not alias one another."""
+    ref = REFERENCES[name]
+    ts = np.linspace(0.0, 5.0, 11)
+    many = ref.sample_many(ts)
+    for i, t in enumerate(ts):
+        one = ref.sample(t)
+        for k in range(3):
+            np.testing.assert_array_equal(one[k], many[k][i])
+    a, b = ref.sample(1.0), ref.sample(2.0)
+    assert not np.shares_memory(a.s, b.s)
+    assert ref.sample(1).s.dtype == float  # an integer time is a time
+
+
 @pytest.mark.parametrize("t", [0.0, 0.25, 0.5, 1.0, 2.5, 10.0])
 def test_paper_simulation_reference_values(t):
     """yr1 = 0.6 sin(3.14 t)(1 - e^-t), yr2 = 0.8 sin(3.14 t)(1 - e^-t) [rad]."""
