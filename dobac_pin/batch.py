@@ -28,7 +28,7 @@ from .exceptions import ConfigError
 from .plant import E_LIMIT, Plant, PlantConfig, rk4_stage
 from .reference import Reference
 from .result import SimulationResult
-from .simulation import lumped_truth, reference_table
+from .simulation import diverged, lumped_truth, reference_table
 
 
 @dataclass(frozen=True)
@@ -87,11 +87,7 @@ def _advance(B, Q, V, status, k, max_velocity):
     for r in range(Q.shape[0]):
         if status[r] >= 0:
             continue
-        bad = False
-        for j in range(Q.shape[1]):
-            if not (abs(B[1, r, j]) <= max_velocity) or not np.isfinite(B[0, r, j]):
-                bad = True
-        if bad:
+        if diverged(B[0, r], B[1, r], max_velocity) >= 0:
             status[r] = k
             continue
         for j in range(Q.shape[1]):

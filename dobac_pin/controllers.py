@@ -97,7 +97,7 @@ class TrackingController:
         self.effort_limit = np.where(limited, effort, np.inf)
         self.effort_limit.flags.writeable = False
         self.limited = bool(limited.any())
-        self.out = np.zeros(5 * nv + 3)
+        self.out = np.zeros(out_size(nv))
         self.M = np.eye(nv)
 
     def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
@@ -226,8 +226,14 @@ def pack_parameters(G, J, Ca, Oa, Cc, Oc) -> np.ndarray:
 
 def state_size(n_a: int, n_c: int, nv: int) -> int:
     """Length of the state buffer X of a controller (see :func:`unpack_state`)."""
-    out, work = 5 * nv + 3, 8 * nv + n_a + 2 * n_c + n_c * nv + nv * nv
-    return state_out(n_a, n_c, nv) + out + work
+    work = 8 * nv + n_a + 2 * n_c + n_c * nv + nv * nv
+    return state_out(n_a, n_c, nv) + out_size(nv) + work
+
+
+@njit(cache=True)
+def out_size(nv):
+    """Length of a controller's ``out`` = [u, u_demand, f_hat, xi_hat, z1, V, |Wa|, |Wc|]."""
+    return 5 * nv + 3
 
 
 @njit(cache=True)
@@ -248,8 +254,8 @@ def unpack_state(X, n_a, n_c, nv):
     h = X[o : o + nv]
     x2_hat = X[o + nv : o + 2 * nv]
     o = state_out(n_a, n_c, nv)
-    out = X[o : o + 5 * nv + 3]
-    return Wa, Wc, h, x2_hat, out, X[o + 5 * nv + 3 :]
+    n_out = out_size(nv)
+    return Wa, Wc, h, x2_hat, X[o : o + n_out], X[o + n_out :]
 
 
 @njit(cache=True)

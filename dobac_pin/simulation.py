@@ -23,6 +23,7 @@ from .controllers import (
     DobacController,
     TrackingController,
     dobac_step,
+    out_size,
     state_out,
 )
 from .exceptions import ConfigError, DivergenceError, ModelError
@@ -95,7 +96,8 @@ def _dobac_tick(k, t, P, X, LOG, M, B, E):
     the controller's step on row k of the log's reference, the plant's torque
     saturation, the tick's log entries and RK4 stage 0 (the generic loop's functions)."""
     nv = B.shape[1]
-    out = X[state_out(int(P[G_NA]), int(P[G_NC]), nv) :][: 5 * nv + 3]
+    o = state_out(int(P[G_NA]), int(P[G_NC]), nv)
+    out = X[o : o + out_size(nv)]
     row = LOG[k]
     o_s, o_sd, o_sdd, o_q, o_v, o_t, o_d, _, _ = log_layout(nv, nv, out.shape[0])
     q, v = B[0], B[1]
