@@ -2,16 +2,32 @@
 
 Liang, Yao, Ge and Yao, "Disturbance observer based actor-critic learning control for
 uncertain nonlinear systems", Chinese Journal of Aeronautics 36(11), 2023.
+
+The package is layered by role, each layer importing only those below it:
+
+    cli        the dobac-pin command line
+    studies    what to run (RunSpec, the paper's studies, defaults, sweeps) | viz (figures,
+               playback, report)
+    sim        the closed loop, batches, results, metrics
+    control    the controllers | plant (the true arm)
+    reference  target trajectories
+    model      the arm as the controller knows it
+
+Everything below is re-exported here; :mod:`dobac_pin.viz` and :mod:`dobac_pin.cli` are
+imported on their own (they pull matplotlib and Meshcat).
 """
 
-from . import progress, report
-from .arm import Arm, builtin_urdf, load_builtin, load_urdf
-from .config import DobacConfig, RbfConfig
-from .controllers import (
+from .control import (
+    ALIASES,
+    CONTROLLERS,
+    REGISTRY,
+    DobacConfig,
     DobacController,
     OracleController,
     PdController,
+    RbfConfig,
     TrackingController,
+    canonical_name,
     make_controller,
 )
 from .exceptions import (
@@ -25,30 +41,44 @@ from .exceptions import (
     ModelError,
     RobotNotFound,
 )
-from .metrics import estimate_rel_rms, summary, tracking_indices
+from .model import Arm, builtin_urdf, list_fixed_base_arms, load_arm, load_builtin, load_urdf
 from .plant import Friction, Payload, Plant, PlantConfig, SinusoidalDisturbance
-from .presets import Study, paper_payload, paper_simulation
 from .reference import (
     CallableReference,
     MinimumJerk,
     RampedSine,
+    Reference,
     ReferenceSample,
     SampledReference,
 )
-from .result import SimulationResult
-from .simulation import simulate
+from .sim import SimulationResult, estimate_rel_rms, simulate, simulate_batch, summary, tracking_indices
+from .studies import (
+    ArmSource,
+    ReferenceSpec,
+    RunOutcome,
+    RunSpec,
+    apply_toml,
+    defaults_for,
+    load_toml,
+    paper_payload,
+    paper_point,
+    paper_simulation,
+    run,
+    spec_for,
+    sweep,
+)
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
-    "progress",
-    "report",
-    "Arm", "builtin_urdf", "load_builtin", "load_urdf", "DobacConfig", "RbfConfig",
-    "DobacController", "OracleController", "PdController", "TrackingController",
-    "make_controller", "ConfigError", "ControllerNotFound", "DivergenceError", "DobacError",
-    "FloatingBaseError", "FrameNotFound", "JointNotFound", "ModelError", "RobotNotFound",
-    "estimate_rel_rms", "summary", "tracking_indices", "Friction", "Payload", "Plant",
-    "PlantConfig", "SinusoidalDisturbance", "Study", "paper_payload", "paper_simulation",
-    "CallableReference", "MinimumJerk", "RampedSine", "ReferenceSample", "SampledReference",
-    "SimulationResult", "simulate",
+    "ALIASES", "CONTROLLERS", "REGISTRY", "DobacConfig", "DobacController", "OracleController",
+    "PdController", "RbfConfig", "TrackingController", "canonical_name", "make_controller",
+    "ConfigError", "ControllerNotFound", "DivergenceError", "DobacError", "FloatingBaseError",
+    "FrameNotFound", "JointNotFound", "ModelError", "RobotNotFound", "Arm", "builtin_urdf",
+    "list_fixed_base_arms", "load_arm", "load_builtin", "load_urdf", "Friction", "Payload",
+    "Plant", "PlantConfig", "SinusoidalDisturbance", "CallableReference", "MinimumJerk",
+    "RampedSine", "Reference", "ReferenceSample", "SampledReference", "SimulationResult",
+    "estimate_rel_rms", "simulate", "simulate_batch", "summary", "tracking_indices",
+    "ArmSource", "ReferenceSpec", "RunOutcome", "RunSpec", "apply_toml", "defaults_for",
+    "load_toml", "paper_payload", "paper_point", "paper_simulation", "run", "spec_for", "sweep",
 ]  # fmt: skip

@@ -82,3 +82,12 @@ class DivergenceError(DobacError):
         super().__init__(
             f"simulation diverged at t = {time:.4f} s: {quantity} of joint {joint!r} is {value:.4g}"
         )
+
+    def record(self) -> dict:
+        """The facts as plain data: what a result, a batch and a sweep record."""
+        return {"time": self.time, "joint": self.joint, "quantity": self.quantity,
+                "value": self.value, "message": str(self)}  # fmt: skip
+
+    @classmethod
+    def from_record(cls, record: dict, result=None) -> DivergenceError:
+        return cls(record["time"], record["joint"], record["quantity"], record["value"], result)

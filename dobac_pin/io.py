@@ -8,6 +8,8 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+from .exceptions import ConfigError
+
 
 def _umask() -> int:
     mask = os.umask(0)
@@ -38,3 +40,21 @@ def write_atomic(path: str | Path, write: Callable[[object], None], mode: str = 
 
 def write_json(path: str | Path, obj) -> Path:
     return write_atomic(path, lambda f: f.write(json.dumps(obj, indent=2) + "\n"), mode="w")
+
+
+def prepare_out_dir(out: str | Path, force: bool = False, name: str = "--out") -> Path:
+    """Make sure ``out`` is a writable folder that holds no earlier results (unless
+    ``force``): refused with a ConfigError naming ``name`` before anything runs."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(name, str(out), "is a file, not a folder")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise ConfigError(name, str(out), "exists and is not empty (pass --force to write into it)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".dobac-pin-write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(name, str(out), f"is not writable ({exc.strerror})") from None
+    return out

@@ -1,0 +1,117 @@
+"""The options every command that simulates shares (simulate, sweep), and what they make:
+the arm and its run specification."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+from pathlib import Path
+
+from ..model.arm import Arm
+from ..plant.config import Payload
+from ..reference.base import Reference
+from ..studies.defaults import spec_for
+from ..studies.presets import STUDIES
+from ..studies.references import ReferenceSpec
+from ..studies.spec import ArmSource, RunSpec
+from ..studies.toml import apply_toml, load_toml
+
+
+def positive_float(name: str, allow_inf: bool = False):
+    """An argparse type: a number > 0 (finite unless ``allow_inf``)."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not value > 0 or (value == float("inf") and not allow_inf):
+            limit = "> 0 (inf: no waiting)" if allow_inf else "finite and > 0"
+            raise argparse.ArgumentTypeError(f"{name} must be {limit}, got {text!r}")
+        return value
+
+    return parse
+
+
+def names(text: str) -> list[str]:
+    """An argparse type: comma-separated names."""
+    return [x.strip() for x in text.split(",") if x.strip()]
+
+
+def payload(text: str) -> Payload:
+    mass, sep, frame = text.partition("@")
+    try:
+        m = float(mass)
+    except ValueError:
+        m = float("nan")
+    if not sep or not frame or not (m >= 0 and m < float("inf")):
+        raise argparse.ArgumentTypeError(f"--payload takes KG@FRAME (e.g. 1.5@tool0), got {text!r}")
+    return Payload(m, frame)
+
+
+def add_run_options(p: argparse.ArgumentParser) -> None:
+    """The options shared by every command that simulates (simulate, sweep)."""
+    p.add_argument("--robot", required=True,
+                   help="a URDF file, a shipped arm (two_link_planar, single_link: the paper's "
+                        "studies) or an example-robot-data name (see `dobac-pin robots`)")  # fmt: skip
+    p.add_argument("--study", choices=sorted(STUDIES),
+                   help="run a paper study on its shipped arm (what --robot two_link_planar or "
+                        "single_link run by default)")  # fmt: skip
+    p.add_argument("--controllers", type=names, default=None,
+                   help="comma-separated: dobac (Controller 1), ac (Controller 2), pd, oracle "
+                        "(default: all four)")  # fmt: skip
+    p.add_argument("--duration", type=positive_float("--duration"), help="[s] (default 20)")
+    p.add_argument("--dt", type=positive_float("--dt"), help="control period [s] (default 5e-4)")
+    p.add_argument("--window", type=positive_float("--window"),
+                   help="metrics over the last WINDOW s (default: second half of the run)")  # fmt: skip
+    p.add_argument("--reference", help="sine (default), minjerk, or a CSV file of t, q_1..q_n rows")
+    p.add_argument("--payload", type=payload, action="append", default=[],
+                   help="KG@FRAME: a point payload on the true plant (repeatable)")  # fmt: skip
+    p.add_argument("--lock", type=names, default=[], help="JOINT,...: joints locked at home")
+    p.add_argument("--package-dir", action="append", default=[],
+                   help="extra folder to resolve package:// mesh paths (repeatable)")  # fmt: skip
+    p.add_argument("--config", type=Path, help="a TOML file overriding the defaults")
+    p.add_argument("--no-torque-limits", action="store_true",
+                   help="do not saturate torques at the URDF effort limits")  # fmt: skip
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def arm_source(args: argparse.Namespace) -> ArmSource:
+    return ArmSource(str(args.robot), tuple(args.lock), tuple(args.package_dir))
+
+
+def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
+    """The arm, its run specification (the study or defaults, the TOML file, then the
+    flags) and the reference, all validated before anything runs."""
+    source = arm_source(args)
+    arm = source.load()
+    spec = spec_for(source, arm, getattr(args, "study", None))
+    if spec.arm is None:
+        spec = spec.replace(arm=source)
+    if args.config is not None:
+        spec = apply_toml(spec, load_toml(args.config))
+    changes: dict = {}
+    if args.duration is not None:
+        changes["duration"] = args.duration
+    if args.window is not None:
+        changes["window"] = args.window
+    elif args.duration is not None:
+        changes["window"] = None  # second half of the new duration
+    if args.controllers is not None:
+        changes["controllers"] = tuple(args.controllers)
+    if args.dt is not None:
+        changes["controller"] = spec.controller.replace(dt=args.dt)
+    plant = spec.plant
+    if args.payload:
+        plant = replace(plant, payloads=plant.payloads + tuple(args.payload))
+    if args.no_torque_limits:
+        plant = replace(plant, torque_limits=False)
+    changes["plant"] = plant
+    if args.reference is not None:
+        kind = args.reference
+        changes["reference"] = (ReferenceSpec(kind) if kind in ("sine", "minjerk")
+                                else ReferenceSpec("csv", {"file": kind}))  # fmt: skip
+    spec = spec.replace(**changes)
+    for p in spec.plant.payloads:
+        arm.frame_id(p.frame)
+    return arm, spec, spec.build_reference(arm)

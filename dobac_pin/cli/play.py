@@ -1,0 +1,226 @@
+"""Command-line pieces for browser playback: ``dobac-pin play`` and ``simulate --html/--meshcat``.
+
+    dobac-pin play RESULT.npz [--html FILE | --meshcat] [--fps N] [--speed X]
+                   [--zmq-url URL] [--robot NAME_OR_PATH] [--lock J,...] [--package-dir DIR]
+
+Without ``--html`` or ``--meshcat``, ``play`` writes RESULT.html beside the result.
+Bad input raises :class:`dobac_pin.exceptions.DobacError` subclasses, which the command
+line prints as one line (exit status 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from ..exceptions import ConfigError, DobacError
+from ..model.loader import load_arm
+from ..sim.result import SimulationResult
+from ..viz.live import LiveViewer, play
+from ..viz.playback import run_paths, write_html
+from ..viz.report import write_report
+from .options import names, positive_float
+
+
+def _add_view_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--fps",
+        type=positive_float("--fps"),
+        default=30.0,
+        help="frames per simulated second of the playback (default 30)",
+    )
+    p.add_argument(
+        "--speed",
+        type=positive_float("--speed", allow_inf=True),
+        default=1.0,
+        help="live playback speed: 1 = real time (default), 0.5 = half, inf = no waiting",
+    )
+    p.add_argument(
+        "--zmq-url",
+        metavar="URL",
+        help="use the Meshcat server already running there (e.g. tcp://127.0.0.1:6000) "
+        "instead of starting one",
+    )
+
+
+def add_play_parser(subparsers) -> argparse.ArgumentParser:
+    """The ``play`` command: a saved result to an HTML file or a live browser tab."""
+    p = subparsers.add_parser(
+        "play",
+        help="play a saved result in a browser (an offline HTML file, or live Meshcat)",
+        description="Turn a result (.npz) into one self-contained HTML file that plays it as a "
+        "Meshcat animation (default: RESULT.html beside it), or replay it live "
+        "with --meshcat (a server on 127.0.0.1 only, stopped at the end).",
+    )
+    p.add_argument("result", type=Path, metavar="RESULT.npz", help="a result written by simulate")
+    how = p.add_mutually_exclusive_group()
+    how.add_argument("--html", type=Path, metavar="FILE", help="write the playback to FILE")
+    how.add_argument(
+        "--meshcat",
+        action="store_true",
+        help="replay live in a browser tab (prints the URL; Ctrl-C stops)",
+    )
+    _add_view_options(p)
+    p.add_argument(
+        "--robot",
+        help="the arm the run used, if the result does not say or it moved: "
+        "a URDF file, a shipped arm or an example-robot-data name",
+    )
+    p.add_argument("--lock", type=names, default=None, help="JOINT,...: joints the run locked")
+    p.add_argument(
+        "--package-dir",
+        action="append",
+        default=None,
+        help="extra folder to resolve package:// mesh paths (repeatable)",
+    )
+    p.set_defaults(func=cmd_play)
+    return p
+
+
+def add_playback_options(parser: argparse.ArgumentParser) -> None:
+    """``--html FILE``, ``--meshcat``, ``--zmq-url`` (and ``--fps``, ``--speed``) for simulate."""
+    parser.add_argument(
+        "--html",
+        type=Path,
+        metavar="FILE",
+        help="write a playback HTML file (FILE_<run>.html for several runs)",
+    )
+    parser.add_argument(
+        "--meshcat",
+        action="store_true",
+        help="watch the runs live in a browser tab (a server on 127.0.0.1 only)",
+    )
+    _add_view_options(parser)
+
+
+# --------------------------------------------------------------------------- the arm
+
+
+class ResultArmError(DobacError):
+    """The arm a result was run on cannot be reloaded as it was (name unknown, nq differs)."""
+
+    def __init__(self, source: str, reason: str) -> None:
+        self.source = source
+        self.reason = reason
+        super().__init__(
+            f"cannot play the result on {source!r}: {reason}; pass --robot (and "
+            "--lock, --package-dir) as the run had them"
+        )
+
+
+def arm_meta(args) -> dict:
+    """What a result needs to reload its arm later: store it in ``result.meta``."""
+    source = str(args.robot)
+    if Path(source).is_file():
+        source = str(Path(source).resolve())
+    return {
+        "robot_source": source,
+        "lock": list(getattr(args, "lock", None) or []),
+        "package_dirs": [
+            str(Path(d).resolve()) for d in (getattr(args, "package_dir", None) or [])
+        ],
+    }
+
+
+def resolve_arm(result: SimulationResult, robot: str | None = None, lock=None, package_dirs=None):
+    """The arm a result was run on: ``robot`` if given, else what its metadata records."""
+    meta = result.meta or {}
+    given = robot is not None
+    source = robot or meta.get("robot_source") or meta.get("robot") or result.robot
+    if not source:
+        raise ResultArmError("", "the result does not name its arm")
+    lock = meta.get("lock", []) if lock is None else lock
+    package_dirs = meta.get("package_dirs", []) if package_dirs is None else package_dirs
+    try:
+        arm = load_arm(source, lock=tuple(lock), package_dirs=tuple(package_dirs))
+    except DobacError as exc:
+        if given:
+            raise
+        raise ResultArmError(source, f"it does not load ({exc})") from None
+    nq = result.q.shape[1] if result.q.ndim == 2 else None
+    if nq != arm.nq:
+        raise ResultArmError(source, f"the arm has nq = {arm.nq}, the result nq = {nq}")
+    return arm
+
+
+# --------------------------------------------------------------------------- commands
+
+
+def _load_result(path: Path) -> SimulationResult:
+    if not path.is_file():
+        raise ConfigError("RESULT", str(path), "is not a file (give a .npz written by simulate)")
+    return SimulationResult.load(path)
+
+
+def _write(result, arm, path: Path, fps: float) -> Path:
+    try:
+        return write_html(result, arm, path, fps=fps)
+    except OSError as exc:
+        raise ConfigError(
+            "--html", str(path), f"cannot be written ({exc.strerror or exc})"
+        ) from None
+
+
+def _mb(path: Path) -> str:
+    return f"{path.stat().st_size / 1e6:.1f} MB"
+
+
+def cmd_play(args) -> int:
+    if args.html is not None and args.zmq_url:
+        raise ConfigError("--zmq-url", args.zmq_url, "is for live playback (--meshcat), not --html")
+    result = _load_result(args.result)
+    arm = resolve_arm(result, args.robot, args.lock, args.package_dir)
+    if args.meshcat or args.zmq_url:
+        play(result, arm, speed=args.speed, zmq_url=args.zmq_url, fps=args.fps, wait=math.inf)
+        print("playback done; the server is stopped (the tab keeps the last frame)")
+        return 0
+    path = args.html if args.html is not None else args.result.with_suffix(".html")
+    out = _write(result, arm, path, args.fps)
+    print(f"wrote {out} ({_mb(out)}; open it in any browser, offline)")
+    if (out.parent / "report.html").is_file():  # the folder's report now links it too
+        write_report(out.parent)
+    return 0
+
+
+class _NoLive:
+    """What :func:`live_session` returns without --meshcat: draws nothing."""
+
+    def monitor(self, reference=None):
+        return None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        pass
+
+
+def live_session(args, arm):
+    """A :class:`dobac_pin.viz.live.LiveViewer` for ``simulate --meshcat`` (or ``--zmq-url``),
+    else an object whose ``monitor(reference)`` is None (no drawing)."""
+    if not (getattr(args, "meshcat", False) or getattr(args, "zmq_url", None)):
+        return _NoLive()
+    return LiveViewer(arm, zmq_url=args.zmq_url, speed=args.speed, fps=args.fps)
+
+
+def after_simulate(args, arm, results: dict[str, SimulationResult], out_dir) -> dict[str, Path]:
+    """After ``simulate``: what ``play`` needs to reload the arm, in each result's metadata
+    (``out_dir/<run>.npz`` saved again), the playback files (with --html) and
+    ``out_dir/report.html``."""
+    if getattr(args, "robot", None):
+        for name, result in results.items():
+            path = Path(out_dir) / f"{name}.npz"
+            if "robot_source" not in result.meta and path.is_file():
+                result.meta.update(arm_meta(args))
+                result.save(path)
+    written: dict[str, Path] = {}
+    target = getattr(args, "html", None)
+    if target is not None and results:
+        fps = getattr(args, "fps", 30.0)
+        for name, path in run_paths(Path(target), list(results)).items():
+            written[name] = _write(results[name], arm, path, fps)
+            print(f"wrote {written[name]} ({_mb(written[name])}, playback of {name})")
+    report = write_report(out_dir, playbacks=written.values())
+    print(f"wrote {report}")
+    return written

@@ -1,0 +1,62 @@
+"""What every scenario script shares: its options, its output folder, opening its figures.
+
+The scenarios (``scenarios/*.py``) are thin: they parse these options, wire a study's
+runs to the figures and the report, and print a table; the logic lives in the package.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import webbrowser
+from collections.abc import Iterable
+from pathlib import Path
+
+from ..exceptions import DobacError
+from ..io import prepare_out_dir
+
+
+def has_display() -> bool:
+    return sys.platform in ("darwin", "win32") or bool(
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    )
+
+
+def show(paths: Iterable[Path]) -> None:
+    """Open written figures in the desktop's viewer; says so when there is no display."""
+    paths = list(paths)
+    if not has_display():
+        print(f"(no display: {len(paths)} figure(s) written, not shown)")
+        return
+    for p in paths:
+        webbrowser.open(Path(p).resolve().as_uri())
+
+
+def scenario_parser(doc: str, out: str, duration: float, html: bool = True) -> argparse.ArgumentParser:
+    """The options every scenario script shares: --out, --duration, --no-show, --quiet,
+    --force (and --html DIR)."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path(out))
+    parser.add_argument("--duration", type=float, default=duration,
+                        help=f"[s] (default {duration:g})")  # fmt: skip
+    parser.add_argument("--no-show", action="store_true", help="do not open the figures")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    if html:
+        parser.add_argument("--html", type=Path, metavar="DIR",
+                            help="also write one self-contained Meshcat playback per run into DIR")  # fmt: skip
+    return parser
+
+
+def parse_scenario_args(parser: argparse.ArgumentParser, argv) -> argparse.Namespace:
+    """Parse, then refuse a non-positive duration or an --out that is a file, not writable,
+    or not empty without --force (one line, exit status 2)."""
+    args = parser.parse_args(argv)
+    if not args.duration > 0:
+        parser.error(f"--duration must be > 0, got {args.duration}")
+    try:
+        prepare_out_dir(args.out, args.force)
+    except DobacError as exc:
+        parser.exit(2, f"{parser.prog}: error: {exc}\n")
+    return args

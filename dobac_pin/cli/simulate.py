@@ -1,0 +1,64 @@
+"""``dobac-pin simulate``: run controllers on an arm, write metrics, results, figures, report."""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from pathlib import Path
+
+from ..io import prepare_out_dir, write_json
+from ..studies.references import check_reference_limits
+from ..studies.runner import run
+from ..viz.plots import standard_figures
+from ..viz.tables import metrics_table
+from .options import add_run_options, prepare_run
+from .play import add_playback_options, after_simulate, arm_meta, live_session
+
+PROG = "dobac-pin"
+
+
+def add_simulate_parser(subparsers) -> None:
+    sim = subparsers.add_parser(
+        "simulate", help="run controllers on an arm and write metrics and results",
+        description="Run each controller on the arm, print Mz/mu/sigma per joint, write "
+                    "DIR/metrics.json and one .npz per run.",
+    )  # fmt: skip
+    add_run_options(sim)
+    sim.add_argument("--out", type=Path, help="output folder (default out/ROBOT)")
+    sim.add_argument("--force", action="store_true", help="write into a non-empty --out folder")
+    add_playback_options(sim)
+    sim.set_defaults(func=cmd_simulate)
+
+
+def cmd_simulate(args) -> int:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UserWarning)
+        arm, spec, reference = prepare_run(args)
+        check_reference_limits(arm, reference, spec.duration)
+    for w in caught:
+        print(f"{PROG}: warning: {w.message}", file=sys.stderr)
+    out = prepare_out_dir(args.out or Path("out") / Path(arm.name).name, args.force)
+    window = spec.metric_window
+    with live_session(args, arm) as live:  # a Meshcat server on 127.0.0.1 with --meshcat
+        outcome = run(spec, arm=arm, out_dir=out, progress=not args.quiet, meta=arm_meta(args),
+                      monitor=lambda name: live.monitor(reference))  # fmt: skip
+    runs = outcome.records
+    write_json(out / "metrics.json", {"robot": arm.name, "window_s": window,
+                                      "duration_s": spec.duration, "dt_s": spec.controller.dt,
+                                      "runs": runs})  # fmt: skip
+    good = {k: v for k, v in runs.items() if "Mz" in v}
+    if good:
+        print(f"\n{arm.name}: indices of |z1| over the last {window:g} s")
+        print(metrics_table(good, joints=arm.joint_names))
+    for name, rec in good.items():
+        if rec["saturated_fraction"] > 0:
+            print(f"{PROG}: warning: {name} saturated the torque on {rec['saturated_fraction']:.1%} "
+                  "of the ticks (effort limits of the URDF)", file=sys.stderr)  # fmt: skip
+    for name, error in outcome.failed.items():
+        print(f"{PROG}: {name}: {error}", file=sys.stderr)
+    results = {k: r for k, r in outcome.results.items() if not r.diverged}
+    if results:
+        standard_figures(results, out, window=window)
+    after_simulate(args, arm, results, out)  # --html playback files and report.html
+    print(f"wrote {out}/metrics.json and {len(runs)} .npz files")
+    return 1 if outcome.failed else 0

@@ -1,0 +1,24 @@
+"""Controllers: the tracking law and what each controller adds to it, all compiled.
+
+- :class:`DobacConfig`, :class:`RbfConfig`: every gain of the paper and every open choice.
+- :class:`TrackingController`: the one extension point (the law of Eqs. 3 and 8 around
+  a compiled estimate of the unknown term); :class:`DobacController` (Controllers 1
+  and 2), :class:`PdController`, :class:`OracleController`.
+- :func:`make_controller` and :data:`REGISTRY`: every controller by name.
+- The equations on their own: :mod:`.rbf`, :mod:`.actor`, :mod:`.critic`,
+  :mod:`.observer`, :mod:`.estimator`, :mod:`.law`; the named array layouts: :mod:`.layout`.
+"""
+
+from .base import TrackingController
+from .config import DobacConfig, RbfConfig
+from .dobac import DobacController, actor_normalisation
+from .layout import Layout, OutLayout
+from .oracle import OracleController, TrueDynamics
+from .pd import PdController
+from .registry import ALIASES, CONTROLLERS, REGISTRY, ControllerEntry, canonical_name, make_controller
+
+__all__ = [
+    "TrackingController", "DobacConfig", "RbfConfig", "DobacController", "actor_normalisation",
+    "Layout", "OutLayout", "OracleController", "TrueDynamics", "PdController", "ALIASES",
+    "CONTROLLERS", "REGISTRY", "ControllerEntry", "canonical_name", "make_controller",
+]  # fmt: skip

@@ -1,0 +1,217 @@
+"""The one extension point for controllers: the tracking law with the estimate a subclass
+supplies, all of it compiled.
+
+A controller is two flat arrays and one compiled step:
+
+- its parameters ``P`` = [the law's | its own], packed once at construction;
+- its state ``X`` = [out | the law's scratch | its own], advanced in place each tick;
+- its ``kernel``: a module-level numba function of ``(P, X, q, v, s, s', s'', M, aux, t)``
+  composed from :func:`dobac_pin.control.law.begin`, the controller's estimate,
+  :func:`dobac_pin.control.law.finish` and its learning.
+
+``M`` is the nominal mass matrix (``pin.crba``'s upper triangle); ``aux`` holds any other
+model terms the controller asked for this tick (:meth:`TrackingController.model_terms`,
+``terms_rows`` rows of nv; none for most). The simulation loop calls the kernel directly,
+so every controller runs on the same compiled path; :meth:`compute` is the same step for
+a control loop of your own.
+
+A new controller is one module (a subclass and its compiled estimate, learning and step)
+plus its line in :mod:`dobac_pin.control.registry`.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+import pinocchio as pin
+
+from ..model.arm import Arm
+from ..reference.base import ReferenceSample
+from .config import DobacConfig
+from .layout import (
+    LAW_DT,
+    LAW_FEEDFORWARD,
+    LAW_K1,
+    LAW_K2,
+    LAW_LIMIT,
+    LAW_LIMITED,
+    LAW_QHOME,
+    N_LAW_SCALARS,
+    Layout,
+    OutLayout,
+    law_params_size,
+    law_state_size,
+)
+
+
+class FixedAttribute:
+    """An attribute set once, in ``__init__``; rebinding it raises (a data descriptor,
+    so other attributes keep Python's fast assignment path)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name, self.slot = name, "_" + name
+
+    def __get__(self, obj, objtype=None):
+        if obj is None:
+            return self
+        return obj.__dict__[self.slot]
+
+    def __set__(self, obj, value) -> None:
+        if self.slot in obj.__dict__:
+            raise AttributeError(
+                f"{type(obj).__name__}.{self.name} is fixed at construction (the compiled "
+                "step packs it); build a new controller, e.g. from config.replace(...)"
+            )
+        obj.__dict__[self.slot] = value
+
+
+_NO_TERMS = np.zeros((0, 1))
+
+
+class TrackingController:
+    """The filtered-error law shared by every controller; subclasses give the estimate.
+
+    Each tick leaves its diagnostics in ``out`` (:class:`dobac_pin.control.layout.OutLayout`:
+    u, u_demand, f_hat, xi_hat, z1, V, |Wa|, |Wc|), which the simulation logs.
+
+    The arm, config, period and effort limits are fixed at construction (the compiled
+    step packs them): rebinding one raises; build a new controller instead.
+    """
+
+    name: ClassVar[str] = "tracking"
+    kernel: ClassVar = None  # the compiled step (a module-level numba function)
+    terms_rows: ClassVar[int] = 0  # rows of aux the controller asks for each tick
+    arm = FixedAttribute()
+    config = FixedAttribute()
+    dt = FixedAttribute()
+    nv = FixedAttribute()
+    effort_limit = FixedAttribute()
+    limited = FixedAttribute()
+    P = FixedAttribute()  # the packed parameters (the compiled step only reads them)
+    X = FixedAttribute()  # the state buffer, advanced in place by each tick
+
+    def __init__(
+        self,
+        arm: Arm,
+        config: DobacConfig,
+        params: Layout | None = None,
+        state: Layout | None = None,
+        values: dict[str, np.ndarray | float] | None = None,
+        feedforward: bool = False,
+    ) -> None:
+        self.arm = arm
+        self.config = config
+        self.dt = config.dt
+        self.nv = nv = arm.nv
+        self.effort_limit = arm.effort_limits(config.torque_limits)
+        self.limited = bool(np.isfinite(self.effort_limit).any())
+        self.model, self.data = arm.model, arm.data  # the nominal model the law uses
+        self.params_layout = params or Layout(())
+        self.state_layout = state or Layout(())
+        self.out_layout = OutLayout(nv)
+        # P = [law scalars | law rows | own header | own parameters]
+        hp = int(law_params_size(nv))
+        n_head = len(self.params_layout.names) + len(self.state_layout.names)
+        P = np.zeros(hp + n_head + self.params_layout.size)
+        P[LAW_K1], P[LAW_K2], P[LAW_DT] = config.k1, config.k2, config.dt
+        P[LAW_LIMITED] = 1.0 if self.limited else 0.0
+        P[LAW_FEEDFORWARD] = 1.0 if feedforward else 0.0
+        rows = P[N_LAW_SCALARS:hp].reshape(-1, nv)
+        rows[LAW_LIMIT] = self.effort_limit
+        # q - q_home are joint coordinates on a vector-space arm: the kernel computes z1
+        # itself; otherwise compute() passes coordinates and a shifted s (q_home row 0).
+        self.euclidean = arm.vector_space
+        if self.euclidean:
+            rows[LAW_QHOME] = arm.q_home
+        n_p = len(self.params_layout.names)
+        P[hp : hp + n_p] = self.params_layout.header(hp + n_head)
+        P[hp + n_p : hp + n_head] = self.state_layout.header(int(law_state_size(nv)))
+        own = P[hp + n_head :]
+        for key, value in (values or {}).items():
+            self.params_layout.view(own, key)[...] = value
+        self.P = P
+        self.X = np.zeros(int(law_state_size(nv)) + self.state_layout.size)
+        self._aux = np.zeros((self.terms_rows, nv)) if self.terms_rows else _NO_TERMS
+        self.M = np.eye(nv)
+        self._bind()
+
+    # --- the compiled step's arrays ----------------------------------------------------
+    def own_params(self, name: str) -> np.ndarray:
+        """Field ``name`` of the controller's own parameters (a read-only view)."""
+        n_head = len(self.params_layout.names) + len(self.state_layout.names)
+        own = self.P[int(law_params_size(self.nv)) + n_head :].view()
+        own.flags.writeable = False
+        return self.params_layout.view(own, name)
+
+    def own_state(self, name: str) -> np.ndarray:
+        """Field ``name`` of the controller's own state (a view into X)."""
+        return self.state_layout.view(self.X[int(law_state_size(self.nv)) :], name)
+
+    def _bind(self) -> None:
+        """Point ``out`` (and a subclass's components) at the state buffer."""
+        self.out = self.X[: self.out_layout.size]
+
+    def __setstate__(self, state: dict) -> None:
+        """After a deep copy or unpickling, point the views at the new buffer (their own
+        copies would otherwise be detached from what the step updates)."""
+        self.__dict__.update(state)
+        self._bind()
+
+    # --- running ---------------------------------------------------------------------
+    def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Start a run at (q, v): zero the diagnostics (subclasses reset their states)."""
+        self.out[:] = 0.0
+
+    def model_terms(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The ``aux`` rows the kernel reads this tick (none unless ``terms_rows``)."""
+        return self._aux
+
+    def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: ReferenceSample) -> np.ndarray:
+        """The torque to hold over [t, t + dt]; advances the internal states by dt."""
+        M = self.M = pin.crba(self.model, self.data, q)  # upper triangle (see law.finish)
+        aux = self.model_terms(t, q, v)
+        if self.euclidean:
+            self.kernel(self.P, self.X, q, v, ref.s, ref.s_dot, ref.s_ddot, M, aux, t)
+        else:
+            coords, s = self.shifted_reference(q, ref.s)
+            self.kernel(self.P, self.X, coords, v, s, ref.s_dot, ref.s_ddot, M, aux, t)
+        return self.out[: self.nv].copy()
+
+    def shifted_reference(self, q: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For an arm whose configuration space is not R^n: joint coordinates about home
+        and a reference shifted so that the kernel's (coords - 0) - s is pin.difference's
+        z1 (continuous joints are right across +-pi)."""
+        arm = self.arm
+        coords = arm.coordinates(q)
+        z1 = arm.difference(arm.configuration(s), q)
+        return coords, coords - z1
+
+    # --- the last tick's diagnostics ---------------------------------------------------
+    def _part(self, name: str) -> np.ndarray:
+        return np.array(self.out[self.out_layout.slices[name]], copy=True)
+
+    @property
+    def u_demand(self) -> np.ndarray:
+        """The command of the last tick before saturation."""
+        return self._part("u_demand")
+
+    @property
+    def f_hat(self) -> np.ndarray:
+        return self._part("f_hat")
+
+    @property
+    def xi_hat(self) -> np.ndarray:
+        return self._part("xi_hat")
+
+    @property
+    def lumped_hat(self) -> np.ndarray:
+        return self._part("f_hat") + self._part("xi_hat")
+
+    @property
+    def value(self) -> float:
+        return float(self.out[self.out_layout.slices["value"]])
+
+    def weight_norms(self) -> tuple[float, float]:
+        s = self.out_layout.slices
+        return float(self.out[s["wa_norm"]]), float(self.out[s["wc_norm"]])

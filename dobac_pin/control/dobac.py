@@ -1,0 +1,251 @@
+"""Controllers 1 and 2 of Liang et al. (2023): actor-critic learning with (1) or without
+(2) the adaptive neural disturbance observer.
+
+    f_hat  = Wa^T phi_a([q - q_home; v])           the actor, Eqs. (5), (17)
+    xi_hat = h + a v                               the observer, Eq. (7) (Controller 1)
+    g u    = w - f_hat - xi_hat                    the law, Eq. (8) (dobac_pin.control.law)
+
+then, from this tick's values, the critic (Eqs. 11-16), the composite actor update
+(Eq. 22), the serial-parallel estimator (Eq. 20) and the observer (Eq. 7) advance over
+one period (explicit Euler). The step is one compiled function built from the compiled
+equations of :mod:`.rbf`, :mod:`.actor`, :mod:`.critic`, :mod:`.observer` and
+:mod:`.estimator`; the component objects hold views of the controller's state buffer
+and expose each equation on its own for inspection and tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .._validation import broadcast
+from ..model.arm import Arm
+from ..reference.base import Reference, reference_range
+from ._buffers import rebind
+from .actor import Actor, actor_output, actor_update
+from .base import TrackingController
+from .config import DobacConfig
+from .critic import Critic, critic_cost, critic_evaluate, critic_update
+from .estimator import SerialParallelEstimator, estimator_update
+from .law import begin, finish, period
+from .layout import (
+    F_HAT,
+    LAW_QHOME,
+    U,
+    VALUE,
+    W_GU,
+    W_Z1_DOT,
+    WA_NORM,
+    WC_NORM,
+    XI_HAT,
+    Z1,
+    Layout,
+    field,
+    field2,
+    law_params_size,
+    law_row,
+    out_block,
+    out_scalar,
+    work_block,
+)
+from .observer import DisturbanceObserver, observer_estimate, observer_update
+from .rbf import GaussianRbf, rbf_centers, rbf_features, rbf_features_jacobian
+
+# The gains vector, the first field of the own parameters.
+G_A, G_BETA, G_KC1, G_KC2, G_KA1, G_KA2, G_KA3, G_GAMMA = range(8)
+G_INV_B2_ACTOR, G_INV_B2_CRITIC, G_OBSERVER, G_NA, G_NC, N_GAINS = range(8, 14)
+# Field indices of the own parameters and state (see dobac_layouts).
+P_GAINS, P_Q, P_R, P_KV, P_CA, P_OA, P_SA, P_CC, P_OC, P_SC, N_P = range(11)
+X_WA, X_WC, X_H, X_X2HAT, X_XA, X_X2T, X_LUMPED, X_PHIA, X_PHIC, X_K, X_JACC = range(11)
+
+
+def dobac_layouts(n_a: int, n_c: int, nv: int) -> tuple[Layout, Layout]:
+    """The own parameters and the own state of Controllers 1 and 2 (in the order of the
+    P_* and X_* field indices)."""
+    params = Layout((
+        ("gains", N_GAINS), ("Q", nv), ("R", nv), ("K_V", nv),
+        ("actor_centers", (n_a, 2 * nv)), ("actor_offset", 2 * nv), ("actor_scale", 2 * nv),
+        ("critic_centers", (n_c, nv)), ("critic_offset", nv), ("critic_scale", nv),
+    ))  # fmt: skip
+    state = Layout((
+        ("Wa", (n_a, nv)), ("Wc", n_c), ("h", nv), ("x2_hat", nv),
+        # scratch of the step
+        ("xa", 2 * nv), ("x2_tilde", nv), ("lumped", nv), ("phi_a", n_a), ("phi_c", n_c),
+        ("K", n_c), ("jac_c", (n_c, nv)),
+    ))  # fmt: skip
+    return params, state
+
+
+@njit(cache=True)
+def estimate(P, X, q, v):
+    """f_hat = Wa^T phi_a([q - q_home; v]) and, for Controller 1, xi_hat = h + a v."""
+    nv = v.shape[0]
+    hp = law_params_size(nv)
+    hx = hp + N_P
+    g = field(P, P, hp, P_GAINS, N_GAINS)
+    n_a = int(g[G_NA])
+    q_home = law_row(P, LAW_QHOME, nv)
+    xa = field(X, P, hx, X_XA, 2 * nv)
+    for j in range(nv):
+        xa[j] = q[j] - q_home[j]
+        xa[nv + j] = v[j]
+    phi_a = field(X, P, hx, X_PHIA, n_a)
+    rbf_features(xa, field(P, P, hp, P_OA, 2 * nv), field(P, P, hp, P_SA, 2 * nv),
+                 field2(P, P, hp, P_CA, n_a, 2 * nv), g[G_INV_B2_ACTOR], phi_a)  # fmt: skip
+    f_hat = out_block(X, F_HAT, nv)
+    actor_output(field2(X, P, hx, X_WA, n_a, nv), phi_a, f_hat)
+    xi_hat = out_block(X, XI_HAT, nv)
+    if g[G_OBSERVER] > 0.0:
+        observer_estimate(field(X, P, hx, X_H, nv), v, g[G_A], xi_hat)
+    else:
+        xi_hat[:] = 0.0
+
+
+@njit(cache=True)
+def learn(P, X, v):
+    """Critic, actor, estimator and observer over one period, from this tick's values
+    (the applied g u, after the law's saturation)."""
+    nv = v.shape[0]
+    hp = law_params_size(nv)
+    hx = hp + N_P
+    g = field(P, P, hp, P_GAINS, N_GAINS)
+    n_a, n_c = int(g[G_NA]), int(g[G_NC])
+    dt = period(P)
+    z1, u = out_block(X, Z1, nv), out_block(X, U, nv)
+    f_hat, xi_hat = out_block(X, F_HAT, nv), out_block(X, XI_HAT, nv)
+    z1_dot, gu = work_block(X, W_Z1_DOT, nv), work_block(X, W_GU, nv)
+    Wa, Wc = field2(X, P, hx, X_WA, n_a, nv), field(X, P, hx, X_WC, n_c)
+    h, x2_hat = field(X, P, hx, X_H, nv), field(X, P, hx, X_X2HAT, nv)
+    x2_tilde, lumped = field(X, P, hx, X_X2T, nv), field(X, P, hx, X_LUMPED, nv)
+    phi_c, K = field(X, P, hx, X_PHIC, n_c), field(X, P, hx, X_K, n_c)
+    # Critic, Eqs. (11)-(15), on xc = z1 (offset and scale of its normalisation).
+    jac_c = field2(X, P, hx, X_JACC, n_c, nv)
+    rbf_features_jacobian(z1, field(P, P, hp, P_OC, nv), field(P, P, hp, P_SC, nv),
+                          field2(P, P, hp, P_CC, n_c, nv), g[G_INV_B2_CRITIC], phi_c, jac_c)  # fmt: skip
+    value = critic_evaluate(Wc, phi_c, jac_c, z1_dot, g[G_GAMMA], K)
+    for j in range(nv):
+        x2_tilde[j] = x2_hat[j] - v[j]
+        lumped[j] = f_hat[j] + xi_hat[j]
+    Q, R = field(P, P, hp, P_Q, nv), field(P, P, hp, P_R, nv)
+    phi_a = field(X, P, hx, X_PHIA, n_a)
+    actor_update(Wa, phi_a, value, x2_tilde, field(P, P, hp, P_KV, nv),
+                 g[G_KA1], g[G_KA2], g[G_KA3], dt)  # Eq. (22)  # fmt: skip
+    critic_update(Wc, critic_cost(z1, u, Q, R), K, g[G_KC1], g[G_KC2], dt)  # Eq. (16)
+    estimator_update(x2_hat, v, gu, lumped, g[G_BETA], dt)  # Eq. (20)
+    if g[G_OBSERVER] > 0.0:
+        observer_update(h, v, f_hat, gu, g[G_A], dt)  # Eq. (7)
+    wa2 = 0.0
+    for i in range(n_a):
+        for j in range(nv):
+            wa2 += Wa[i, j] * Wa[i, j]
+    wc2 = 0.0
+    for i in range(n_c):
+        wc2 += Wc[i] * Wc[i]
+    X[out_scalar(nv, VALUE)] = value
+    X[out_scalar(nv, WA_NORM)] = np.sqrt(wa2)
+    X[out_scalar(nv, WC_NORM)] = np.sqrt(wc2)
+
+
+@njit(cache=True)
+def step(P, X, q, v, s, s_dot, s_ddot, M, aux, t):
+    """One tick of Controller 1 or 2: the law around the actor-critic and the observer."""
+    begin(P, X, q, v, s, s_dot, s_ddot)
+    estimate(P, X, q, v)
+    finish(P, X, M)
+    learn(P, X, v)
+
+
+class DobacController(TrackingController):
+    """Controller 1 (``observer=True``) or Controller 2 (``observer=False``).
+
+    ``actor_offset`` and ``actor_scale`` normalise the actor's input [q - q_home; v]
+    (:func:`actor_normalisation` derives them from the reference's range).
+    """
+
+    kernel = staticmethod(step)
+
+    def __init__(
+        self,
+        arm: Arm,
+        config: DobacConfig,
+        actor_offset: np.ndarray,
+        actor_scale: np.ndarray,
+        observer: bool = True,
+    ) -> None:
+        nv = arm.nv
+        self.name = "controller1" if observer else "controller2"
+        c = config
+        actor_rbf = GaussianRbf(
+            rbf_centers(c.actor_rbf.n_nodes, 2 * nv, c.actor_rbf.layout, c.actor_rbf.seed),
+            c.actor_rbf.width, actor_offset, actor_scale,
+        )  # fmt: skip
+        critic_rbf = GaussianRbf(
+            rbf_centers(c.critic_rbf.n_nodes, nv, c.critic_rbf.layout, c.critic_rbf.seed),
+            c.critic_rbf.width, np.zeros(nv), np.full(nv, c.critic_scale),
+        )  # fmt: skip
+        n_a, n_c = actor_rbf.n_nodes, critic_rbf.n_nodes
+        gains = np.zeros(N_GAINS)
+        gains[[G_A, G_BETA, G_KC1, G_KC2, G_KA1, G_KA2, G_KA3, G_GAMMA]] = (
+            c.a, c.beta, c.kc1, c.kc2, c.ka1, c.ka2, c.ka3, c.gamma,
+        )  # fmt: skip
+        gains[G_INV_B2_ACTOR], gains[G_INV_B2_CRITIC] = actor_rbf.inv_b2, critic_rbf.inv_b2
+        gains[G_OBSERVER] = 1.0 if observer else 0.0
+        gains[G_NA], gains[G_NC] = n_a, n_c
+        params, state = dobac_layouts(n_a, n_c, nv)
+        values = {
+            "gains": gains, "Q": broadcast(c.Q, nv, "Q"), "R": broadcast(c.R, nv, "R"),
+            "K_V": broadcast(c.K_V, nv, "K_V"), "actor_centers": actor_rbf.centers,
+            "actor_offset": actor_rbf.offset, "actor_scale": actor_rbf.scale,
+            "critic_centers": critic_rbf.centers, "critic_offset": critic_rbf.offset,
+            "critic_scale": critic_rbf.scale,
+        }  # fmt: skip
+        self._rbfs = (actor_rbf, critic_rbf)
+        self._observer = observer
+        super().__init__(arm, config, params, state, values)
+
+    def _bind(self) -> None:
+        """The components hold views of the state buffer (assigning to ``actor.Wa``
+        copies into it), so the compiled step always sees what the user set."""
+        super()._bind()
+        c, nv = self.config, self.nv
+        actor_rbf, critic_rbf = self._rbfs
+        if "actor" not in self.__dict__:
+            self.actor = Actor(actor_rbf, nv, c.ka1, c.ka2, c.ka3, broadcast(c.K_V, nv, "K_V"),
+                               buffer=self.own_state("Wa"))  # fmt: skip
+            self.critic = Critic(critic_rbf, broadcast(c.Q, nv, "Q"), broadcast(c.R, nv, "R"),
+                                 c.gamma, c.kc1, c.kc2, buffer=self.own_state("Wc"))  # fmt: skip
+            self.estimator = SerialParallelEstimator(c.beta, nv, buffer=self.own_state("x2_hat"))
+            # Controller 2 leaves h in the buffer unused (its step skips the observer).
+            self.observer = (
+                DisturbanceObserver(c.a, nv, buffer=self.own_state("h")) if self._observer else None
+            )
+            return
+        rebind(self.actor, "Wa", self.own_state("Wa"))
+        rebind(self.critic, "Wc", self.own_state("Wc"))
+        rebind(self.estimator, "x2_hat", self.own_state("x2_hat"))
+        if self.observer is not None:
+            rebind(self.observer, "h", self.own_state("h"))
+
+    def reset(self, t, q, v):
+        super().reset(t, q, v)
+        self.actor.reset()
+        self.critic.reset()
+        self.estimator.reset(v)
+        if self.observer is not None:
+            self.observer.reset(v)
+
+
+def actor_normalisation(
+    config: DobacConfig, reference: Reference, duration: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Offset and scale of the actor input [s; s_dot] from the range the reference visits."""
+    (s_lo, s_hi), (sd_lo, sd_hi) = reference_range(reference, duration)
+    grow = 1.0 + config.actor_margin
+    offset = np.concatenate(((s_lo + s_hi) / 2, (sd_lo + sd_hi) / 2))
+    scale = np.concatenate(
+        (
+            np.maximum(grow * (s_hi - s_lo) / 2, config.min_angle_scale),
+            np.maximum(grow * (sd_hi - sd_lo) / 2, config.min_rate_scale),
+        )
+    )
+    return offset, scale

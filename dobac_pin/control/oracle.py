@@ -1,0 +1,85 @@
+"""The law fed the true lumped term: the best the law can do (a baseline, not a controller
+one could build).
+
+With the command w = yr'' - k1 z1' - k2 z2, the true plant's acceleration equals w when
+the torque is RNEA_true(q, v, w) + F(v) + tau_d(t) = M_true w + h_true(q, v) + F + tau_d,
+so the lumped term the law must subtract is f + d = w - M^-1 (that torque), with M the
+controller's nominal model. The oracle alone is handed the plant's truth, by definition:
+any object with the true ``model`` (pin.Model) and ``external(t, v)`` (F(v) + tau_d(t)),
+as :class:`dobac_pin.plant.Plant` has.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+import pinocchio as pin
+from numba import njit
+
+from ..exceptions import ModelError
+from ..model.arm import Arm
+from ..model.linalg import NOT_POSITIVE_DEFINITE, spd_solve, upper_matvec
+from .base import TrackingController
+from .config import DobacConfig
+from .law import begin, finish
+from .layout import F_HAT, W_DU, W_GU, XI_HAT, cholesky_work, out_block, work_block
+
+
+class TrueDynamics(Protocol):
+    """What the oracle reads of the plant: its true model and its unknown torques."""
+
+    model: pin.Model
+
+    def external(self, t: float, v: np.ndarray) -> np.ndarray: ...
+
+
+@njit(cache=True)
+def estimate(X, M, aux):
+    """f_hat = w - M^-1 (M_true w + h_true + F + tau_d), xi_hat = 0; aux rows: M_true
+    (upper triangle, nv rows), h_true, F + tau_d."""
+    nv = M.shape[0]
+    w = work_block(X, W_GU, nv)
+    tau = work_block(X, W_DU, nv)
+    f_hat = out_block(X, F_HAT, nv)
+    upper_matvec(aux[:nv], w, tau)
+    for j in range(nv):
+        tau[j] += aux[nv, j] + aux[nv + 1, j]
+    if spd_solve(M, tau, cholesky_work(X, nv), f_hat) == NOT_POSITIVE_DEFINITE:
+        raise ModelError("the nominal mass matrix is not positive definite")
+    for j in range(nv):
+        f_hat[j] = w[j] - f_hat[j]  # NaN when the torque is not finite: the run stops
+    out_block(X, XI_HAT, nv)[:] = 0.0
+
+
+@njit(cache=True)
+def step(P, X, q, v, s, s_dot, s_ddot, M, aux, t):
+    """One tick of the oracle: the law with the true lumped term as its estimate."""
+    begin(P, X, q, v, s, s_dot, s_ddot)
+    estimate(X, M, aux)
+    finish(P, X, M)
+
+
+class OracleController(TrackingController):
+    """The law with the true lumped term (computed from the plant's true model)."""
+
+    name = "oracle"
+    kernel = staticmethod(step)
+
+    def __init__(self, arm: Arm, config: DobacConfig, truth: TrueDynamics) -> None:
+        if truth.model.nv != arm.nv:
+            raise ModelError(f"the plant has nv = {truth.model.nv}, the arm nv = {arm.nv}")
+        self.terms_rows = arm.nv + 2
+        super().__init__(arm, config)
+        self._truth = truth
+        self._true_model = truth.model
+        self._true_data = truth.model.createData()
+
+    def model_terms(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """M_true(q) (upper triangle), h_true(q, v) = C v + G and F(v) + tau_d(t)."""
+        aux, nv = self._aux, self.nv
+        model, data = self._true_model, self._true_data
+        aux[:nv] = pin.crba(model, data, q)
+        aux[nv] = pin.nonLinearEffects(model, data, q, v)
+        aux[nv + 1] = self._truth.external(t, v)
+        return aux

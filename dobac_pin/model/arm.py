@@ -1,0 +1,143 @@
+"""The arm as the controller knows it: a nominal Pinocchio model, its home configuration
+and its tool frame.
+
+The controller's ``g(x) = M(q)^-1`` comes from this model only; the true plant
+(:mod:`dobac_pin.plant`) builds its own copy and adds what the controller does not know.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import FloatingBaseError, FrameNotFound, ModelError
+from .limits import effort_limits
+from .linalg import symmetrize
+
+# Joints that make a base float (6-DOF free flyer, 3-DOF planar): not an actuated arm joint.
+FLOATING_JOINTS = ("JointModelFreeFlyer", "JointModelPlanar")
+# Joints whose configuration space is R^nv with pin.integrate(q, v) = q + v.
+_ADDITIVE_JOINTS = (
+    "JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
+    "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned",
+    "JointModelTranslation",
+)  # fmt: skip
+
+
+@dataclass
+class Arm:
+    """A fixed-base arm: a Pinocchio model, its name, home configuration and tool frame."""
+
+    model: pin.Model
+    name: str = "arm"
+    q_home: np.ndarray | None = None
+    tool_frame: str | None = None
+    urdf: str | None = None  # path of the URDF it came from, when known
+    visual_model: object = None  # pin.GeometryModel of the visuals, when loaded
+    package_dirs: tuple[str, ...] = ()
+    data: pin.Data = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        model = self.model
+        for jid in range(1, model.njoints):
+            if model.joints[jid].shortname() in FLOATING_JOINTS:
+                raise FloatingBaseError(self.name, model.names[jid])
+        if model.nv == 0:
+            raise ModelError(f"{self.name} has no moving joint")
+        self.data = model.createData()
+        if self.q_home is None:
+            self.q_home = pin.neutral(model)
+        self.q_home = np.asarray(self.q_home, dtype=float).copy()
+        if self.q_home.shape != (model.nq,):
+            raise ModelError(f"q_home has shape {self.q_home.shape}, expected ({model.nq},)")
+        if self.tool_frame is None:
+            self.tool_frame = model.frames[len(model.frames) - 1].name
+        self.frame_id(self.tool_frame)
+
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    @property
+    def vector_space(self) -> bool:
+        """Whether the configuration space is R^nv (revolute and prismatic joints only):
+        then q - q_home are the joint coordinates and pin.integrate is addition."""
+        return self.model.nq == self.model.nv and all(
+            self.model.joints[j].shortname() in _ADDITIVE_JOINTS
+            for j in range(1, self.model.njoints)
+        )
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the nv velocity coordinates' joints (one entry per velocity)."""
+        names = []
+        for jid in range(1, self.model.njoints):
+            names += [self.model.names[jid]] * self.model.joints[jid].nv
+        return names
+
+    def frame_id(self, name: str) -> int:
+        if not self.model.existFrame(name):
+            raise FrameNotFound(name, [f.name for f in self.model.frames])
+        return self.model.getFrameId(name)
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q) from ``pin.crba``, symmetrised."""
+        return symmetrize(pin.crba(self.model, self.data, q))
+
+    def minverse(self, q: np.ndarray) -> np.ndarray:
+        """g(x) = M(q)^-1 from ``pin.computeMinverse``, symmetrised."""
+        return symmetrize(pin.computeMinverse(self.model, self.data, q))
+
+    def effort_limits(self, enabled: bool = True) -> np.ndarray:
+        """The URDF's effort limit per velocity coordinate (inf where none is given)."""
+        return effort_limits(self.model, enabled)
+
+    def configuration(self, s: np.ndarray) -> np.ndarray:
+        """Configuration reached from the home configuration by the tangent vector s."""
+        return pin.integrate(self.model, self.q_home, s)
+
+    def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per velocity coordinate, the (lower, upper) joint position limits in absolute
+        joint coordinates (those of :meth:`angles`); +-inf for continuous joints."""
+        lo, hi = np.full(self.nv, -np.inf), np.full(self.nv, np.inf)
+        for jid in range(1, self.model.njoints):
+            j = self.model.joints[jid]
+            if j.nq == j.nv:
+                lo[j.idx_v : j.idx_v + j.nv] = self.model.lowerPositionLimit[
+                    j.idx_q : j.idx_q + j.nq
+                ]
+                hi[j.idx_v : j.idx_v + j.nv] = self.model.upperPositionLimit[
+                    j.idx_q : j.idx_q + j.nq
+                ]
+        return lo, hi
+
+    def angles(self, q: np.ndarray) -> np.ndarray:
+        """Absolute joint coordinates (angle of a continuous joint in (-pi, pi])."""
+        return pin.difference(self.model, pin.neutral(self.model), q)
+
+    def prismatic_mask(self) -> np.ndarray:
+        """True for the velocity coordinates of prismatic joints (metres, not radians)."""
+        mask = np.zeros(self.nv, dtype=bool)
+        for jid in range(1, self.model.njoints):
+            j = self.model.joints[jid]
+            if "Prismatic" in j.shortname() or j.shortname() in (
+                "JointModelPX",
+                "JointModelPY",
+                "JointModelPZ",
+            ):
+                mask[j.idx_v : j.idx_v + j.nv] = True
+        return mask
+
+    def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+        """q1 - q0 in tangent coordinates: ``pin.difference(model, q0, q1)``."""
+        return pin.difference(self.model, q0, q1)
+
+    def coordinates(self, q: np.ndarray) -> np.ndarray:
+        """Joint angles (tangent coordinates about home): ``pin.difference(q_home, q)``."""
+        return pin.difference(self.model, self.q_home, q)

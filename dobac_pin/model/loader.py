@@ -1,0 +1,197 @@
+"""Loading any arm: a URDF file, a URDF string, a shipped model or an example-robot-data name.
+
+Joints can be locked by name (``pin.buildReducedModel``) to get a reduced model, e.g.
+Panda's fingers. A floating-base model is refused with a message saying how to proceed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import sys
+import warnings
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import JointNotFound, ModelError, RobotNotFound
+from .arm import Arm
+
+BUILTIN_URDFS = ("two_link_planar", "single_link")
+
+
+def builtin_urdf(name: str) -> Path:
+    """Path of a URDF shipped with the package (``two_link_planar`` or ``single_link``)."""
+    path = Path(str(resources.files("dobac_pin.model") / "urdf" / f"{name}.urdf"))
+    if name not in BUILTIN_URDFS or not path.is_file():
+        raise ModelError(f"no shipped URDF named {name!r} (shipped: {', '.join(BUILTIN_URDFS)})")
+    return path
+
+
+def example_robot_names() -> list[str]:
+    """Every model example-robot-data knows, floating or not."""
+    # example-robot-data takes 0.3 s to import: only when a robot is asked for by name.
+    from example_robot_data.robots_loader import ROBOTS
+
+    return sorted(ROBOTS)
+
+
+def fixed_base_candidates() -> list[str]:
+    """example-robot-data models whose loader does not add a free-flyer root joint."""
+    from example_robot_data.robots_loader import ROBOTS
+
+    return sorted(name for name, loader in ROBOTS.items() if not loader.free_flyer)
+
+
+@contextlib.contextmanager
+def _quiet():
+    """Silence the URDF parser's and loaders' chatter, Python's and the C++ libraries'.
+
+    urdfdom prints its parse errors straight to file descriptor 2, below Python's
+    sys.stderr; both descriptors are pointed at /dev/null for the duration.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            saved = []
+            try:
+                for fd in (1, 2):
+                    try:
+                        saved.append((fd, os.dup(fd)))
+                    except OSError:
+                        continue
+                for stream in (sys.__stdout__, sys.__stderr__):
+                    if stream is not None:
+                        stream.flush()
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                for fd, _ in saved:
+                    os.dup2(devnull, fd)
+                os.close(devnull)
+                yield
+            finally:
+                for fd, copy in saved:
+                    os.dup2(copy, fd)
+                    os.close(copy)
+
+
+def _lock_joints(model, visual, q_home, lock):
+    ids = []
+    for name in lock:
+        if not model.existJointName(name):
+            raise JointNotFound(name, [n for n in model.names[1:]])
+        ids.append(model.getJointId(name))
+    if not ids:
+        return model, visual, q_home
+    if visual is not None:
+        reduced, geoms = pin.buildReducedModel(model, [visual], ids, q_home)
+        visual = geoms[0]
+    else:
+        reduced = pin.buildReducedModel(model, ids, q_home)
+    # The home configuration of the kept joints.
+    q_red = pin.neutral(reduced)
+    for jid in range(1, reduced.njoints):
+        src = model.joints[model.getJointId(reduced.names[jid])]
+        dst = reduced.joints[jid]
+        q_red[dst.idx_q : dst.idx_q + dst.nq] = q_home[src.idx_q : src.idx_q + src.nq]
+    return reduced, visual, q_red
+
+
+def _from_erd(name: str):
+    import example_robot_data  # 0.3 s to import: only when a robot is asked for by name
+
+    with _quiet():
+        robot = example_robot_data.load(name)
+    q0 = getattr(robot, "q0", None)
+    return robot.model, robot.visual_model, q0, getattr(robot, "urdf", None)
+
+
+def load_arm(
+    source: str | os.PathLike,
+    *,
+    lock: tuple[str, ...] | list[str] = (),
+    package_dirs: tuple[str, ...] | list[str] = (),
+    name: str | None = None,
+    tool_frame: str | None = None,
+    q_home: np.ndarray | None = None,
+) -> Arm:
+    """Load a fixed-base arm.
+
+    ``source``: a URDF file path (``package://`` URIs and relative mesh paths resolved
+    against the file's folder and ``package_dirs``), a URDF XML string, a shipped model
+    (``two_link_planar``, ``single_link``) or an example-robot-data name (``ur5``,
+    ``panda``, ...). ``lock``: joint names fixed at the home configuration.
+    """
+    text = os.fspath(source)
+    urdf = None
+    visual = None
+    q0 = None
+    if text.lstrip().startswith("<"):
+        label = name or "urdf_string"
+        try:
+            with _quiet():
+                model = pin.buildModelFromXML(text)
+        except (RuntimeError, ValueError) as exc:
+            raise ModelError(f"the URDF string is malformed: {str(exc).splitlines()[0]}") from exc
+    elif text in BUILTIN_URDFS or Path(text).suffix.lower() in (".urdf", ".xml") or os.sep in text:
+        path = builtin_urdf(text) if text in BUILTIN_URDFS else Path(text)
+        label = name or (text if text in BUILTIN_URDFS else path.stem)
+        if not path.is_file():
+            raise ModelError(f"no URDF file at {path}: check the path")
+        dirs = [str(path.parent), *map(str, package_dirs)]
+        try:
+            with _quiet():
+                model = pin.buildModelFromUrdf(str(path))
+        except (RuntimeError, ValueError) as exc:
+            raise ModelError(f"{path} is not a valid URDF: {str(exc).splitlines()[0]}") from exc
+        try:
+            with _quiet():
+                visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, dirs)
+        except (RuntimeError, ValueError):
+            visual = None  # meshes not found: dynamics still work, playback has no meshes
+        urdf = str(path)
+    else:
+        known = example_robot_names()
+        if text not in known:
+            raise RobotNotFound(text, [*BUILTIN_URDFS, *known])
+        label = name or text
+        try:
+            model, visual, q0, urdf = _from_erd(text)
+        except Exception as exc:  # the loaders raise whatever their parser raises
+            raise ModelError(f"example-robot-data could not load {text!r}: {exc}") from exc
+    if q_home is None:
+        q_home = q0 if q0 is not None else pin.neutral(model)
+    q_home = np.asarray(q_home, dtype=float)
+    model, visual, q_home = _lock_joints(model, visual, q_home, tuple(lock))
+    arm = Arm(model, name=label, q_home=q_home, tool_frame=tool_frame, urdf=urdf, visual_model=visual,
+              package_dirs=tuple(map(str, package_dirs)))  # fmt: skip
+    check_mass_matrix(arm)
+    return arm
+
+
+def check_mass_matrix(arm: Arm, q: np.ndarray | None = None) -> None:
+    """Refuse a model whose mass matrix is singular (a massless moving link, say)."""
+    M = arm.mass_matrix(arm.q_home if q is None else q)
+    eig = np.linalg.eigvalsh(M)
+    if not np.all(np.isfinite(eig)) or eig.min() <= 1e-9 * max(1.0, eig.max()):
+        j = int(np.argmin(np.diag(M)))
+        raise ModelError(
+            f"{arm.name} has a singular mass matrix (smallest eigenvalue {eig.min():.3g}; "
+            f"joint {arm.joint_names[j]!r} carries almost no inertia): give its links mass "
+            "and inertia, or lock the joint"
+        )
+
+
+def load_urdf(path: str | Path, name: str | None = None, **kwargs) -> Arm:
+    """Load a fixed-base arm from a URDF file (:func:`load_arm` on a path)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"no URDF file at {path}")
+    return load_arm(path, name=name, **kwargs)
+
+
+def load_builtin(name: str, **kwargs) -> Arm:
+    """Load one of the shipped arms: ``two_link_planar`` or ``single_link``."""
+    return load_arm(builtin_urdf(name), name=name, **kwargs)

@@ -1,0 +1,18 @@
+"""The true plant: the arm as it really is, integrated with Pinocchio's ABA.
+
+- :class:`Plant`: the URDF with payloads attached, friction and a disturbance as joint
+  torques, torques saturating at the effort limits; :meth:`Plant.stepper` integrates it.
+- :class:`PlantConfig`, :class:`Friction`, :class:`SinusoidalDisturbance`,
+  :class:`Payload`: what the plant adds to the URDF (the controller knows none of it).
+- :mod:`.rk4`: the one RK4 (compiled stages); :mod:`.unknowns`: the friction and
+  disturbance law.
+"""
+
+from .config import Friction, Payload, PlantConfig, SinusoidalDisturbance
+from .pinocchio_plant import Plant, attach_payload
+from .rk4 import EulerStepper, Rk4Stepper
+
+__all__ = [
+    "Friction", "Payload", "PlantConfig", "SinusoidalDisturbance", "Plant", "attach_payload",
+    "EulerStepper", "Rk4Stepper",
+]  # fmt: skip

@@ -1,0 +1,128 @@
+"""What the true plant adds to the URDF, and how it is integrated.
+
+The controller knows none of this: friction F(v), a disturbance tau_d(t) and payloads
+enter the true plant only (:class:`dobac_pin.plant.Plant`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import pinocchio as pin
+
+from .._validation import Vector, as_vector, check_count, check_positive
+from ..exceptions import ConfigError
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Joint friction F(v) = viscous * v + coulomb * tanh(v / smoothing)."""
+
+    viscous: Vector = (0.0,)  # [N m s / rad]
+    coulomb: Vector = (0.0,)  # [N m]
+    smoothing: float = 0.01  # [rad/s]: velocity over which Coulomb friction builds up
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "viscous", as_vector("viscous", self.viscous, True, True))
+        object.__setattr__(self, "coulomb", as_vector("coulomb", self.coulomb, True, True))
+        object.__setattr__(self, "smoothing", check_positive("smoothing", self.smoothing))
+
+
+@dataclass(frozen=True)
+class SinusoidalDisturbance:
+    """tau_d(t) = amplitude * sin(omega t + phase) + offset, per joint [N m]."""
+
+    amplitude: Vector = (0.0,)  # [N m]
+    omega: Vector = (1.0,)  # [rad/s]
+    phase: Vector = (0.0,)  # [rad]
+    offset: Vector = (0.0,)  # [N m]
+
+    def __post_init__(self) -> None:
+        for name in ("amplitude", "omega", "phase", "offset"):
+            object.__setattr__(self, name, as_vector(name, getattr(self, name), positive=False))
+
+    def scaled(self, factor: float) -> SinusoidalDisturbance:
+        return SinusoidalDisturbance(
+            tuple(factor * a for a in self.amplitude), self.omega, self.phase,
+            tuple(factor * o for o in self.offset),
+        )  # fmt: skip
+
+
+def _fixed_vector(value, n):
+    """value as a tuple of n finite floats, or None."""
+    try:
+        values = tuple(float(x) for x in value)
+    except (TypeError, ValueError, OverflowError):
+        return None
+    if len(values) != n or not all(math.isfinite(x) for x in values):
+        return None
+    return values
+
+
+@dataclass(frozen=True)
+class Payload:
+    """A rigid payload fixed at a frame of the URDF.
+
+    ``mass`` [kg] at ``offset`` [m] from the frame origin (in the frame's axes), with
+    rotational inertia ``inertia`` = (ixx, iyy, izz, ixy, ixz, iyz) about its centre of
+    mass [kg m^2] (a point mass by default).
+    """
+
+    mass: float
+    frame: str
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    inertia: tuple[float, float, float, float, float, float] = (0.0,) * 6
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mass", check_positive("payload mass", self.mass, True))
+        if not isinstance(self.frame, str):
+            raise ConfigError("payload frame", self.frame, "must be a frame name")
+        offset = _fixed_vector(self.offset, 3)
+        if offset is None:
+            raise ConfigError("payload offset", self.offset, "must be 3 finite numbers [m]")
+        inertia = _fixed_vector(self.inertia, 6)
+        if inertia is None:
+            raise ConfigError("payload inertia", self.inertia, "must be 6 finite numbers")
+        ixx, iyy, izz, ixy, ixz, iyz = inertia
+        rot = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        if np.linalg.eigvalsh(rot).min() < -1e-12 * max(1.0, np.abs(rot).max()):
+            raise ConfigError("payload inertia", self.inertia, "must be positive semi-definite")
+        object.__setattr__(self, "offset", offset)
+        object.__setattr__(self, "inertia", inertia)
+
+    def spatial_inertia(self) -> pin.Inertia:
+        ixx, iyy, izz, ixy, ixz, iyz = self.inertia
+        rot = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        return pin.Inertia(self.mass, np.asarray(self.offset, dtype=float), rot)
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """What the true plant adds to the URDF, and how it is integrated."""
+
+    friction: Friction = field(default_factory=Friction)
+    disturbance: SinusoidalDisturbance | None = None
+    payloads: tuple[Payload, ...] = ()
+    integrator: Literal["rk4", "euler"] = "rk4"
+    substeps: int = 1  # integrator steps per control period
+    torque_limits: bool = True  # the actuators saturate at the URDF's effort limits
+
+    def __post_init__(self) -> None:
+        if self.integrator not in ("rk4", "euler"):
+            raise ConfigError("integrator", self.integrator, "must be 'rk4' or 'euler'")
+        object.__setattr__(self, "substeps", check_count("substeps", self.substeps))
+        if not isinstance(self.friction, Friction):
+            raise ConfigError("friction", self.friction, "must be a Friction")
+        if self.disturbance is not None and not isinstance(self.disturbance, SinusoidalDisturbance):
+            raise ConfigError("disturbance", self.disturbance, "must be a SinusoidalDisturbance")
+        if isinstance(self.payloads, str | bytes) or not hasattr(self.payloads, "__iter__"):
+            raise ConfigError("payloads", self.payloads, "must be a sequence of Payloads")
+        object.__setattr__(self, "payloads", tuple(self.payloads))
+        for p in self.payloads:
+            if not isinstance(p, Payload):
+                raise ConfigError("payloads", self.payloads, "must be a sequence of Payloads")
+
+

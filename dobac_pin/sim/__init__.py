@@ -1,0 +1,27 @@
+"""The closed loop and what it produces.
+
+- :func:`simulate`: one run of a controller against a plant, tick by tick through
+  :func:`run_loop` (the one loop); :func:`simulate_batch`: many runs advanced together.
+- :class:`SimulationResult`: the typed record of a run (saved and loaded losslessly),
+  built in one place (:func:`build_result`).
+- :mod:`.metrics`: the paper's tracking indices and the rest, as plain functions.
+"""
+
+from .batch import simulate_batch
+from .loop import run_loop, simulate
+from .metrics import (
+    estimate_rel_rms,
+    run_record,
+    saturated_fraction,
+    summary,
+    torque_max,
+    tracking_indices,
+    window_mask,
+)
+from .result import ARRAYS, SimulationResult, build_result, log_layout
+
+__all__ = [
+    "simulate_batch", "run_loop", "simulate", "estimate_rel_rms", "run_record",
+    "saturated_fraction", "summary", "torque_max", "tracking_indices", "window_mask", "ARRAYS",
+    "SimulationResult", "build_result", "log_layout",
+]  # fmt: skip

@@ -1,0 +1,202 @@
+"""Batched rollouts: N independent closed loops advanced together, through the one loop.
+
+The runs share the arm's nominal model, the reference, the control period and the
+duration, and one controller kind (the same kernel and array sizes); they may differ in
+gains and open choices, in the plant's friction, disturbance and payloads, and in the
+initial state. Each tick, every controller runs its compiled kernel (in parallel over
+the runs), and the plants advance with one ``pin.abaInParallel`` call per RK4 stage for
+each group of runs sharing a true model (a ``pin.ModelPool`` each). Each run comes back
+as the same :class:`SimulationResult` a single run gives, equal to it to rounding (ABA
+in parallel and one call at a time agree to ~1e-14); a run that diverges is cut at that
+tick and carries its ``divergence``, as a single run does.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+from numba import njit, prange
+
+from ..control.base import TrackingController
+from ..control.registry import controller_step, kernel_code
+from ..exceptions import ConfigError, DivergenceError
+from ..plant.pinocchio_plant import Plant
+from ..plant.rk4 import rk4_begin, rk4_stage
+from ..reference.base import Reference, sample_table
+from .kernels import diverged, lumped_truth
+from .loop import Progress, initial_state, run_loop, ticks
+from .result import SimulationResult, build_result, log_layout
+
+
+@njit(cache=True, parallel=True)
+def _steps(code, P, X, Q, V, s, s_dot, s_ddot, M, AUX, t):
+    for r in prange(P.shape[0]):
+        controller_step(code, P[r], X[r], Q[r], V[r], s, s_dot, s_ddot, M[r], AUX[r], t)
+
+
+@njit(cache=True, parallel=True)
+def _start(h, t, B, Q, V, X, E):
+    """Load each run's state and its torque (saturated); prepare RK4 stage 0."""
+    nv = Q.shape[1]
+    for r in prange(B.shape[1]):
+        for j in range(nv):
+            B[0, r, j] = Q[r, j]
+            B[1, r, j] = V[r, j]
+        rk4_begin(h, t, B[:, r, :], X[r, :nv], E[r])
+
+
+@njit(cache=True, parallel=True)
+def _stage(i, h, t, B, A, E):
+    for r in prange(B.shape[1]):
+        rk4_stage(i, h, t, B[:, r, :], A[r], E[r])
+
+
+@njit(cache=True)
+def _log(j, A1, M, B, Q, V, X, LOG, status, W):
+    """Row j of each running run's log: state, applied torque, out, the true f + d."""
+    nv = Q.shape[1]
+    width = LOG.shape[2]
+    n_out = width - 4 * nv
+    for r in range(Q.shape[0]):
+        if status[r] >= 0:
+            continue
+        row = LOG[r, j]
+        for i in range(nv):
+            row[i] = Q[r, i]
+            row[nv + i] = V[r, i]
+            row[2 * nv + i] = B[6, r, i]
+        for i in range(n_out):
+            row[3 * nv + i] = X[r, i]
+        lumped_truth(A1[r], M[r], B[6, r], W, row[width - nv :])  # NaN for a non-finite torque
+
+
+@njit(cache=True)
+def _advance(B, Q, V, status, bad, k, max_velocity):
+    """Take the finished step into (Q, V); a run that diverges is marked at its first bad
+    tick (and joint) and frozen at its last good state."""
+    for r in range(Q.shape[0]):
+        if status[r] >= 0:
+            continue
+        j = diverged(B[0, r], B[1, r], max_velocity)
+        if j >= 0:
+            status[r] = k
+            bad[r] = j
+            continue
+        for i in range(Q.shape[1]):
+            Q[r, i] = B[0, r, i]
+            V[r, i] = B[1, r, i]
+
+
+def simulate_batch(
+    plants: Sequence[Plant],
+    controllers: Sequence[TrackingController],
+    reference: Reference,
+    duration: float,
+    q0: Sequence[np.ndarray | None] | None = None,
+    v0: Sequence[np.ndarray | None] | None = None,
+    threads: int | None = None,
+    record_every: int = 1,
+    max_velocity: float = 1e3,
+    progress: Progress | None = None,
+) -> list[SimulationResult]:
+    """Advance the runs ``(plants[r], controllers[r])`` together; one result per run, in
+    order (see the module's docstring for what the runs must share)."""
+    R = len(controllers)
+    if R == 0 or len(plants) != R:
+        raise ConfigError("runs", (len(plants), R), "needs as many plants as controllers (>= 1)")
+    c0 = controllers[0]
+    arm, dt, code = c0.arm, c0.dt, kernel_code(c0)
+    if not arm.vector_space:
+        raise ConfigError("arm", arm.name, "batched rollouts need revolute/prismatic joints only")
+    if code is None:
+        raise ConfigError("controller", c0.name, "has no kernel in the registry's dispatch")
+    for c, p in zip(controllers, plants, strict=True):
+        if c.arm is not arm:
+            raise ConfigError("controllers", c.name, "every run of a batch needs the same arm")
+        if kernel_code(c) != code or c.P.shape != c0.P.shape or c.X.shape != c0.X.shape:
+            raise ConfigError("controllers", c.name,
+                              "every run of a batch needs one controller kind and RBF size")  # fmt: skip
+        if c.dt != dt:
+            raise ConfigError("dt", c.dt, f"every run of a batch needs the same dt ({dt})")
+        if p.arm is not arm or not p.stepper(dt).fused:
+            raise ConfigError("plant", p.config,
+                              "batches integrate the arm with RK4, one step per tick, "
+                              "the disturbance in the config")  # fmt: skip
+    if not max_velocity > 0:
+        raise ConfigError("max_velocity", max_velocity, "must be > 0")
+    n, rows = ticks(duration, dt, record_every)
+    every, nv = record_every, arm.nv
+    t_all = np.arange(n) * dt
+    S, SD, SDD = (np.ascontiguousarray(x) for x in sample_table(reference, t_all))
+
+    # Initial states and controller resets, exactly as single runs do them.
+    Q, V = np.empty((R, nv)), np.empty((R, nv))
+    for r, c in enumerate(controllers):
+        Q[r], V[r] = initial_state(arm, S[0], SD[0], (q0 or [None] * R)[r], (v0 or [None] * R)[r])
+        c.reset(0.0, Q[r].copy(), V[r].copy())
+    P = np.stack([c.P for c in controllers])
+    X = np.stack([c.X for c in controllers])  # every run's state (out at the start of each)
+    E = np.stack([p.E for p in plants])
+    rows_aux = c0.terms_rows
+    AUX = np.zeros((R, rows_aux, nv) if rows_aux else (R, 0, nv))
+    threads = threads or os.cpu_count() or 1
+    groups: dict[tuple, list[int]] = {}
+    for r, p in enumerate(plants):
+        groups.setdefault(tuple(p.config.payloads), []).append(r)
+    pools = [(pin.ModelPool(plants[idx[0]].model, threads), np.array(idx)) for idx in groups.values()]
+    single = len(pools) == 1
+    B = np.zeros((8, R, nv))
+    A, A1 = np.zeros((R, nv)), np.zeros((R, nv))
+    M = np.empty((R, nv, nv))
+    W = np.empty((nv + 1, nv))  # scratch of lumped_truth
+    width = sum(s.stop - s.start for s in log_layout(nv, nv, c0.out.shape[0]).values())
+    LOG = np.empty((R, rows, width))
+    status, bad = np.full(R, -1), np.zeros(R, dtype=np.int64)
+    model, data = arm.model, arm.data
+
+    def aba_all(dest):
+        if single:
+            pin.abaInParallel(threads, pools[0][0], B[2].T, B[3].T, B[7].T, dest.T)
+            return
+        for pool, idx in pools:
+            a = pin.abaInParallel(threads, pool, B[2][idx].T.copy(order="F"),
+                                  B[3][idx].T.copy(order="F"), B[7][idx].T.copy(order="F"))  # fmt: skip
+            dest[idx] = a.T
+
+    def tick(k: int, t: float) -> int:
+        for r in range(R):
+            M[r] = pin.crba(model, data, Q[r])
+            if rows_aux:
+                AUX[r] = controllers[r].model_terms(t, Q[r], V[r])
+        _steps(code, P, X, Q, V, S[k], SD[k], SDD[k], M, AUX, t)
+        _start(dt, t, B, Q, V, X, E)
+        aba_all(A1)
+        for i in (1, 2, 3):
+            _stage(i, dt, t, B, A1 if i == 1 else A, E)
+            aba_all(A)
+        if k % every == 0:
+            _log(k // every, A1, M, B, Q, V, X, LOG, status, W)
+        _stage(4, dt, t, B, A, E)
+        _advance(B, Q, V, status, bad, k, max_velocity)
+        return 0 if np.all(status >= 0) else -1  # stop when every run has diverged
+
+    run_loop(n, dt, tick, progress)
+    for r, c in enumerate(controllers):  # each controller's state as its own run leaves it
+        c.X[:] = X[r]
+    results = []
+    meta = {"duration": duration, "record_every": every, "control_dt": dt}
+    ref = (S[::every], SD[::every], SDD[::every])
+    for r, c in enumerate(controllers):
+        divergence = None
+        keep = rows
+        if status[r] >= 0:
+            keep = status[r] // every + 1
+            j = int(bad[r])
+            divergence = DivergenceError((status[r] + 1) * dt, arm.joint_names[j], "velocity",
+                                         float(B[1, r, j])).record()  # fmt: skip
+        results.append(build_result(arm, c.name, t_all[::every][:keep], ref, LOG[r, :keep],
+                                    dt * every, {**meta, "batch_index": r}, divergence))  # fmt: skip
+    return results

@@ -1,0 +1,202 @@
+"""The closed loop: the one place where the controller and the plant meet.
+
+At each tick t[k] = k dt the controller's compiled step reads the measured (q, v), the
+reference and its nominal mass matrix and leaves a torque in its ``out``; the plant holds
+that torque over [t[k], t[k+1]) and integrates. The loop logs the ground truth of the
+lumped term, f + d = v' - g tau with g = M^-1 of the controller's nominal model, which
+the controller never sees. :func:`run_loop` is the loop itself; a single run
+(:func:`simulate`) and a batch (:func:`dobac_pin.sim.batch.simulate_batch`) are the two
+kinds of tick it drives.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from .._validation import check_count
+from ..control.base import TrackingController
+from ..exceptions import ConfigError, DivergenceError
+from ..reference.base import Reference, sample_table
+from ..control.registry import kernel_code
+from ..plant.rk4 import rk4_stage
+from .kernels import record_outcome, record_state, tick_end, tick_start
+from .result import SimulationResult, build_result, log_layout
+
+Progress = Callable[[int, int], None]
+
+
+def run_loop(n: int, dt: float, tick: Callable[[int, float], int], progress: Progress | None = None) -> int:
+    """Run ``tick(k, k dt)`` for k = 0 .. n - 1; a tick returns -1, or >= 0 when the run
+    must stop there (a divergence). Returns the index of the tick that stopped it, or -1."""
+    every = max(1, n // 100)
+    for k in range(n):
+        if tick(k, k * dt) >= 0:
+            return k
+        if progress is not None and (k % every == 0 or k == n - 1):
+            progress(k + 1, n)
+    return -1
+
+
+def ticks(duration: float, dt: float, record_every: int = 1) -> tuple[int, int]:
+    """The number of control ticks of a run and of the rows it records."""
+    if not (isinstance(duration, int | float) and math.isfinite(duration) and duration > 0):
+        raise ConfigError("duration", duration, "must be finite and > 0 [s]")
+    if duration < dt:
+        raise ConfigError("duration", duration, f"is shorter than one control period ({dt} s)")
+    every = check_count("record_every", record_every)
+    n = int(round(duration / dt))
+    return n, (n + every - 1) // every
+
+
+def initial_state(arm, S0, SD0, q0, v0) -> tuple[np.ndarray, np.ndarray]:
+    """On the reference at t = 0 unless given."""
+    q = arm.configuration(S0) if q0 is None else np.asarray(q0, dtype=float).copy()
+    v = SD0.copy() if v0 is None else np.asarray(v0, dtype=float).copy()
+    if q.shape != (arm.nq,) or v.shape != (arm.nv,):
+        raise ConfigError("q0, v0", (q.shape, v.shape), f"must have shapes ({arm.nq},), ({arm.nv},)")
+    return q, v
+
+
+def simulate(
+    plant,
+    controller: TrackingController,
+    reference: Reference,
+    duration: float,
+    q0: np.ndarray | None = None,
+    v0: np.ndarray | None = None,
+    max_velocity: float = 1e3,
+    progress: Progress | None = None,
+    record_every: int = 1,
+    monitor: Callable[[float, np.ndarray], None] | None = None,
+    on_divergence: str = "raise",
+) -> SimulationResult:
+    """Run the closed loop for ``duration`` seconds at the controller's period.
+
+    The run starts on the reference (q0 = q_ref(0), v0 = s_dot(0)) unless q0, v0 are
+    given; ``record_every`` keeps every k-th tick in the result; ``monitor(t, q)`` is
+    called after every tick with the new state (a live viewer). A run whose state goes
+    non-finite or whose velocity exceeds ``max_velocity`` [rad/s or m/s] stops there:
+    with ``on_divergence="raise"`` (default) as a :class:`DivergenceError` carrying the
+    trajectory so far, with ``"return"`` as that result, its ``divergence`` set.
+    """
+    arm = controller.arm
+    dt = controller.dt
+    if not max_velocity > 0:
+        raise ConfigError("max_velocity", max_velocity, "must be > 0")
+    if on_divergence not in ("raise", "return"):
+        raise ConfigError("on_divergence", on_divergence, "must be 'raise' or 'return'")
+    if plant.nv != arm.nv:
+        raise ConfigError("plant", plant.nv, f"has nv = {plant.nv}, the controller's arm {arm.nv}")
+    n, rows = ticks(duration, dt, record_every)
+    every = record_every
+    t_all = np.arange(n) * dt
+    S, SD, SDD = sample_table(reference, t_all)
+    q, v = initial_state(arm, S[0], SD[0], q0, v0)
+    nq, nv = arm.nq, arm.nv
+    out = controller.out
+    LOG = np.empty((rows, sum(s.stop - s.start for s in log_layout(nq, nv, out.shape[0]).values())))
+    controller.reset(0.0, q, v)
+    stepper = plant.stepper(dt)
+    stepper.load(q, v)
+    q, v = stepper.q, stepper.v  # the state lives in the stepper
+    code = kernel_code(controller)
+    if code is not None and controller.euclidean and stepper.fused:
+        tick, last = _fused_tick(controller, stepper, code, (S, SD, SDD), LOG, every,
+                                 max_velocity, monitor)  # fmt: skip
+    else:
+        tick, last = _stepper_tick(controller, stepper, (S, SD, SDD), LOG, every,
+                                   max_velocity, monitor)  # fmt: skip
+    stop = run_loop(n, dt, tick, progress)
+    if last["M"] is not None:
+        controller.M = last["M"]
+    meta = {"duration": duration, "record_every": every, "control_dt": dt}
+    if stop < 0:
+        return build_result(arm, controller.name, t_all[::every], (S[::every], SD[::every],
+                            SDD[::every]), LOG, dt * every, meta)  # fmt: skip
+    kept = stop // every + 1
+    bad = last["bad"]
+    error = DivergenceError((stop + 1) * dt, arm.joint_names[bad], "velocity", float(v[bad]))
+    result = build_result(arm, controller.name, t_all[::every][:kept],
+                          (S[::every], SD[::every], SDD[::every]), LOG[:kept], dt * every, meta,
+                          divergence=error.record())  # fmt: skip
+    if on_divergence == "raise":
+        error.result = result
+        raise error
+    return result
+
+
+def _fused_tick(controller, stepper, code, reference, LOG, every, max_velocity, monitor):
+    """A tick on a plant whose RK4 stages run here: crba, the controller's kernel with
+    stage 0, then ABA and a stage three times, ABA and the last stage with the log: five
+    compiled calls with few arguments each (numba's per-call cost is most of a 2-DOF tick)."""
+    S, SD, SDD = reference
+    P, X, out = controller.P, controller.X, controller.out
+    model, data, crba, aba = controller.model, controller.data, pin.crba, pin.aba
+    terms = controller.model_terms if controller.terms_rows else None
+    B, E, h = stepper.B, stepper.E, stepper.h
+    pm, pdata = stepper.model, stepper.data
+    q, v, qs, vs, tau_eff = B[0], B[1], B[2], B[3], B[7]
+    aux = controller.model_terms(0.0, q, v)
+    W = np.empty((B.shape[1] + 1, B.shape[1]))  # scratch of the truth's solve
+    LOG[0, : 2 * B.shape[1]] = np.concatenate((q, v))
+    last = {"M": None, "bad": -1}
+
+    def tick(k: int, t: float) -> int:
+        M = crba(model, data, q)
+        tick_start(code, P, X, S[k], SD[k], SDD[k], M,
+                   terms(t, q, v) if terms is not None else aux, t, h, B, E)  # fmt: skip
+        a1 = aba(pm, pdata, qs, vs, tau_eff)
+        rk4_stage(1, h, t, B, a1, E)
+        a = aba(pm, pdata, qs, vs, tau_eff)
+        rk4_stage(2, h, t, B, a, E)
+        a = aba(pm, pdata, qs, vs, tau_eff)
+        rk4_stage(3, h, t, B, a, E)
+        a = aba(pm, pdata, qs, vs, tau_eff)
+        bad = tick_end(k, h, B, a, a1, M, LOG, out, W, max_velocity, every)
+        if monitor is not None:
+            monitor(t + h, q)
+        last["M"], last["bad"] = M, bad
+        return bad
+
+    return tick, last
+
+
+def _stepper_tick(controller, stepper, reference, LOG, every, max_velocity, monitor):
+    """A tick on any plant: the controller's kernel, then the plant's stepper (an arm
+    whose configuration space is not R^n, several substeps, Euler, a Python tau_d(t))."""
+    S, SD, SDD = reference
+    kernel, P, X, out = controller.kernel, controller.P, controller.X, controller.out
+    model, data, crba = controller.model, controller.data, pin.crba
+    terms = controller.model_terms if controller.terms_rows else None
+    q, v, tau = stepper.q, stepper.v, stepper.tau
+    aux = controller.model_terms(0.0, q, v)
+    euclidean, shifted = controller.euclidean, controller.shifted_reference
+    u = out[: controller.nv]
+    W = np.empty((controller.nv + 1, controller.nv))
+    advance, dt = stepper.advance, controller.dt
+    last = {"M": None, "bad": -1}
+
+    def tick(k: int, t: float) -> int:
+        M = crba(model, data, q)
+        a = terms(t, q, v) if terms is not None else aux
+        if euclidean:
+            kernel(P, X, q, v, S[k], SD[k], SDD[k], M, a, t)
+        else:
+            coords, s = shifted(q, S[k])
+            kernel(P, X, coords, v, s, SD[k], SDD[k], M, a, t)
+        record = k % every == 0
+        row = LOG[k // every]
+        if record:
+            record_state(row, q, v, out)
+        a0 = advance(t, u)
+        bad = record_outcome(row, tau, a0, M, W, q, v, max_velocity, record)
+        if monitor is not None:
+            monitor(t + dt, q)
+        last["M"], last["bad"] = M, bad
+        return bad
+
+    return tick, last

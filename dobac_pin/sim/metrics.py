@@ -1,0 +1,66 @@
+"""Tracking indices of Liang et al. (2023), Sec. 4 (docs/method.md), as plain functions.
+
+Over a trailing window of the run: the maximum Mz, the mean mu and the standard deviation
+sigma of |z1|, per joint.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..exceptions import ConfigError
+from .result import SimulationResult
+
+
+def window_mask(result: SimulationResult, window: float) -> np.ndarray:
+    """Ticks in the last ``window`` seconds of the run."""
+    if not (np.isfinite(window) and window > 0):
+        raise ConfigError("window", window, "must be finite and > 0 [s]")
+    if window > result.duration + 1e-12:
+        raise ConfigError("window", window, f"is longer than the run ({result.duration:g} s)")
+    return result.t >= result.duration - window - 1e-9
+
+
+def tracking_indices(result: SimulationResult, window: float) -> dict[str, np.ndarray]:
+    """Mz = max |z1|, mu = mean |z1|, sigma = std |z1| per joint over the last ``window`` s."""
+    err = np.abs(result.e[window_mask(result, window)])
+    return {"Mz": err.max(axis=0), "mu": err.mean(axis=0), "sigma": err.std(axis=0)}
+
+
+def estimate_rel_rms(result: SimulationResult, window: float) -> np.ndarray:
+    """RMS(lumped_hat - lumped_true) / RMS(lumped_true) per joint over the window."""
+    m = window_mask(result, window)
+    err = result.lumped_hat[m] - result.lumped_true[m]
+    truth = result.lumped_true[m]
+    return np.sqrt((err**2).mean(axis=0)) / np.maximum(np.sqrt((truth**2).mean(axis=0)), 1e-300)
+
+
+def torque_max(result: SimulationResult) -> np.ndarray:
+    """max |tau| per joint over the whole run [N m]."""
+    return np.abs(result.tau).max(axis=0)
+
+
+def saturated_fraction(result: SimulationResult) -> float:
+    """Share of ticks at which the plant clipped the torque at its effort limit."""
+    return float(np.mean(result.saturated)) if result.n else 0.0
+
+
+def summary(result: SimulationResult, window: float) -> dict:
+    """The per-run metrics record written to metrics.json."""
+    idx = tracking_indices(result, window)
+    return {
+        "controller": result.controller,
+        **{k: v.tolist() for k, v in idx.items()},
+        "tau_max": torque_max(result).tolist(),
+        "estimate_rel_rms": estimate_rel_rms(result, window).tolist(),
+        "saturated_fraction": saturated_fraction(result),
+    }
+
+
+def run_record(result: SimulationResult, window: float) -> dict:
+    """What a run leaves in metrics.json, a batch and a sweep alike: its metrics, or for a
+    run that diverged the error and its facts (no indices)."""
+    if result.divergence is not None:
+        return {"controller": result.controller, "error": result.divergence["message"],
+                "divergence": dict(result.divergence)}  # fmt: skip
+    return summary(result, window)

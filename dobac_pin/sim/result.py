@@ -1,0 +1,158 @@
+"""The typed record of one closed-loop run, built in one place, saved to and loaded from
+``.npz`` losslessly."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from ..control.layout import OutLayout
+from ..exceptions import DivergenceError, DobacError
+from ..io import write_atomic
+from ..model.arm import Arm
+
+ARRAYS = (
+    "t", "q", "v", "tau", "q_ref", "s_ref", "v_ref", "a_ref", "e",
+    "lumped_true", "lumped_hat", "f_hat", "xi_hat", "value", "wa_norm", "wc_norm", "saturated",
+)  # fmt: skip
+
+
+@dataclass
+class SimulationResult:
+    """One run, sampled at the recorded ticks t[k] (every control tick unless the run
+    kept every k-th: ``meta["record_every"]``).
+
+    ``q``, ``v`` are measured at t[k]; ``tau`` is the torque held over the tick;
+    ``e`` = q - q_ref in tangent coordinates (z1); ``lumped_true`` = v' - M^-1 tau at t[k]
+    (the ground truth of f + d, with M the controller's nominal model); ``lumped_hat`` =
+    the controller's estimate (f_hat + xi_hat). ``divergence`` holds the facts of a run
+    that left the admissible region (it then ends at that tick), else None.
+    """
+
+    t: np.ndarray  # (n,) [s]
+    q: np.ndarray  # (n, nq)
+    v: np.ndarray  # (n, nv) [rad/s]
+    tau: np.ndarray  # (n, nv) [N m]
+    q_ref: np.ndarray  # (n, nq) reference configuration
+    s_ref: np.ndarray  # (n, nv) the same as a tangent vector about the home configuration
+    v_ref: np.ndarray  # (n, nv)
+    a_ref: np.ndarray  # (n, nv)
+    e: np.ndarray  # (n, nv) [rad]
+    lumped_true: np.ndarray  # (n, nv) [rad/s^2]
+    lumped_hat: np.ndarray  # (n, nv)
+    f_hat: np.ndarray  # (n, nv)
+    xi_hat: np.ndarray  # (n, nv)
+    value: np.ndarray  # (n,) critic value V_hat
+    wa_norm: np.ndarray  # (n,) Frobenius norm of the actor weights
+    wc_norm: np.ndarray  # (n,) norm of the critic weights
+    saturated: np.ndarray  # (n,) bool: the torque was clipped at this tick
+    controller: str = ""
+    robot: str = ""
+    dt: float = 0.0  # [s] between recorded samples
+    joint_names: tuple[str, ...] = ()
+    meta: dict = field(default_factory=dict)
+    divergence: dict | None = None
+
+    @property
+    def n(self) -> int:
+        return len(self.t)
+
+    @property
+    def nv(self) -> int:
+        return self.v.shape[1]
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] + self.dt) if self.n else 0.0
+
+    @property
+    def diverged(self) -> bool:
+        return self.divergence is not None
+
+    def raise_if_diverged(self) -> SimulationResult:
+        """Raise :class:`DivergenceError` (carrying this result) if the run diverged."""
+        if self.divergence is not None:
+            raise DivergenceError.from_record(self.divergence, result=self)
+        return self
+
+    def truncated(self, n: int) -> SimulationResult:
+        """The first n samples."""
+        kw = {name: getattr(self, name)[:n] for name in ARRAYS}
+        rest = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ARRAYS}
+        return SimulationResult(**kw, **rest)
+
+    def save(self, path: str | Path) -> Path:
+        """Write every array and the metadata to ``path`` (.npz), atomically."""
+        header = {
+            "controller": self.controller, "robot": self.robot, "dt": self.dt,
+            "joint_names": list(self.joint_names), "meta": self.meta, "format": 1,
+            "divergence": self.divergence,
+        }  # fmt: skip
+        arrays = {name: getattr(self, name) for name in ARRAYS}
+        return write_atomic(path, lambda f: np.savez(f, header=json.dumps(header), **arrays))
+
+    @classmethod
+    def load(cls, path: str | Path) -> SimulationResult:
+        path = Path(path)
+        if not path.is_file():
+            raise DobacError(f"no result file at {path}")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                header = json.loads(str(z["header"]))
+                arrays = {name: z[name] for name in ARRAYS}
+        except (OSError, ValueError, KeyError) as exc:
+            raise DobacError(f"{path} is not a dobac_pin result file: {exc}") from exc
+        return cls(
+            **arrays, controller=header["controller"], robot=header["robot"],
+            dt=float(header["dt"]), joint_names=tuple(header["joint_names"]), meta=header["meta"],
+            divergence=header.get("divergence"),
+        )  # fmt: skip
+
+
+def log_layout(nq: int, nv: int, n_out: int) -> dict[str, slice]:
+    """Columns of a run's log, one row per recorded tick: the state at the tick, the
+    applied torque, the controller's ``out`` and the true f + d."""
+    sizes = (("q", nq), ("v", nv), ("tau", nv), ("out", n_out), ("lumped_true", nv))
+    slices, o = {}, 0
+    for name, size in sizes:
+        slices[name] = slice(o, o + size)
+        o += size
+    return slices
+
+
+def build_result(
+    arm: Arm,
+    controller: str,
+    t: np.ndarray,
+    reference: tuple[np.ndarray, np.ndarray, np.ndarray],
+    log: np.ndarray,
+    dt: float,
+    meta: dict,
+    divergence: dict | None = None,
+) -> SimulationResult:
+    """The one result builder: a run's recorded log rows (see :func:`log_layout`) and the
+    reference at the same ticks (s, s', s'') into a :class:`SimulationResult`."""
+    nq, nv, k = arm.nq, arm.nv, len(t)
+    out_layout = OutLayout(nv)
+    cols = log_layout(nq, nv, out_layout.size)
+    S, SD, SDD = (np.asarray(x[:k], dtype=float) for x in reference)
+    out = out_layout.columns(log[:k, cols["out"]])
+    if arm.vector_space:
+        q_ref = arm.q_home + S
+    else:
+        q_ref = np.array([arm.configuration(s) for s in S]).reshape(k, nq)
+    tau = log[:k, cols["tau"]].copy()
+    f_hat, xi_hat = out["f_hat"].copy(), out["xi_hat"].copy()
+    return SimulationResult(
+        t=np.asarray(t, dtype=float).copy(), q=log[:k, cols["q"]].copy(),
+        v=log[:k, cols["v"]].copy(), tau=tau, q_ref=q_ref, s_ref=S.copy(), v_ref=SD.copy(),
+        a_ref=SDD.copy(), e=out["z1"].copy(), lumped_true=log[:k, cols["lumped_true"]].copy(),
+        lumped_hat=f_hat + xi_hat, f_hat=f_hat, xi_hat=xi_hat, value=out["value"].copy(),
+        wa_norm=out["wa_norm"].copy(), wc_norm=out["wc_norm"].copy(),
+        saturated=np.any(tau != out["u_demand"], axis=1),
+        controller=controller, robot=arm.name, dt=float(dt),
+        joint_names=tuple(arm.joint_names), meta=dict(meta), divergence=divergence,
+    )  # fmt: skip

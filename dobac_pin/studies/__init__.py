@@ -1,0 +1,44 @@
+"""What to run: run specifications, the paper's studies, defaults for any arm, sweeps.
+
+- :class:`RunSpec` (and :class:`ArmSource`): everything a run needs, as one type.
+- :func:`paper_simulation`, :func:`paper_payload`: the paper's two studies.
+- :func:`defaults_for`: a specification derived from any arm's model;
+  :func:`spec_for`: the paper's study when the user asked for the paper's arm by name.
+- :func:`apply_toml`, :func:`load_toml`: a TOML file over a specification.
+- :func:`run` (and :func:`run_batch`): a specification's runs through the one loop.
+- :func:`sweep`: parameter sets on any executor, streamed and resumable;
+  :func:`paper_point`, :func:`run_point`: what one grid point runs.
+"""
+
+from .defaults import (
+    TorqueLimitWarning,
+    controller_for_arm,
+    defaults_for,
+    joints_over_effort,
+    plant_for_arm,
+    spec_for,
+    torque_scale,
+)
+from .presets import PAPER_CONTROLLERS, STUDIES, paper_payload, paper_simulation
+from .references import (
+    ReferenceLimitWarning,
+    ReferenceSpec,
+    check_reference_limits,
+    joint_swing,
+    minjerk_for_arm,
+    sine_for_arm,
+)
+from .runner import RunOutcome, build_run, run, run_batch
+from .spec import ArmSource, RunSpec
+from .sweep import GRID_NAMES, paper_point, params_key, point_spec, read_records, run_point, run_points, sweep
+from .toml import apply_toml, load_toml
+
+__all__ = [
+    "TorqueLimitWarning", "controller_for_arm", "defaults_for", "joints_over_effort",
+    "plant_for_arm", "spec_for", "torque_scale", "PAPER_CONTROLLERS", "STUDIES",
+    "paper_payload", "paper_simulation", "ReferenceLimitWarning", "ReferenceSpec",
+    "check_reference_limits", "joint_swing", "minjerk_for_arm", "sine_for_arm", "RunOutcome",
+    "build_run", "run", "run_batch", "ArmSource", "RunSpec", "GRID_NAMES", "paper_point",
+    "params_key", "point_spec", "read_records", "run_point", "run_points", "sweep",
+    "apply_toml", "load_toml",
+]  # fmt: skip

@@ -1,0 +1,143 @@
+"""References for any arm: the paper's sinusoid and minimum-jerk moves inside the joint
+limits, and :class:`ReferenceSpec`, a reference named by kind and parameters (as a TOML
+file or the command line gives it) and built for an arm.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..exceptions import ConfigError
+from ..model.arm import Arm
+from ..reference import MinimumJerk, RampedSine, Reference, SampledReference, reference_range
+
+
+class ReferenceLimitWarning(UserWarning):
+    """The reference leaves the URDF's joint position limits."""
+
+
+REFERENCE_KEYS = {
+    "sine": ("amplitude", "omega", "spread", "margin", "ramp_time"),
+    "minjerk": ("amplitude", "segment_time", "margin", "waypoints"),
+    "csv": ("file",),
+}
+
+
+def check_keys(section: str, table: dict, valid) -> None:
+    """Refuse a key of ``table`` that is not among ``valid`` (naming the valid ones)."""
+    for key in table:
+        if key not in valid:
+            raise ConfigError(
+                f"{section}.{key}", table[key], f"unknown key (valid: {', '.join(sorted(valid))})"
+            )
+
+
+def joint_swing(arm: Arm, amplitude: float = 0.3, margin: float = 0.05):
+    """Per joint, the amplitude and the centre offset (bias) from home of a swing that stays
+    ``margin`` inside the joint limits: amplitude ``min(amplitude, 45 % of the range)``
+    (prismatic joints: 45 % of the range), at most 90 % of the half-range less margin."""
+    lo, hi = arm.position_limits()
+    home = arm.angles(arm.q_home)
+    prismatic = arm.prismatic_mask()
+    amp = np.full(arm.nv, float(amplitude))
+    bias = np.zeros(arm.nv)
+    for j in range(arm.nv):
+        if not (np.isfinite(lo[j]) and np.isfinite(hi[j]) and hi[j] > lo[j]):
+            continue  # continuous or unlimited joint: any amplitude fits
+        m = min(margin, 0.1 * (hi[j] - lo[j]))  # a short joint (a finger) keeps 10 %
+        room = max(0.0, (hi[j] - lo[j]) / 2 - m)
+        amp[j] = min(0.45 * (hi[j] - lo[j]) if prismatic[j] else amplitude, 0.9 * room)
+        centre = np.clip(home[j], lo[j] + m + amp[j], hi[j] - m - amp[j])
+        bias[j] = centre - home[j]
+    return amp, bias
+
+
+def sine_for_arm(
+    arm: Arm, amplitude: float = 0.3, omega: float = 3.14, spread: float = 0.15,
+    margin: float = 0.05, ramp_time: float = 1.0,
+) -> RampedSine:  # fmt: skip
+    """The paper's ramped sinusoid generalised to every joint, inside the joint limits.
+
+    amplitude [rad] (revolute; prismatic joints get 45 % of their range), omega [rad/s]
+    for the first joint and omega / (1 + spread j) for joint j, margin [rad or m] kept
+    from each limit.
+    """
+    amp, bias = joint_swing(arm, amplitude, margin)
+    omegas = omega / (1.0 + spread * np.arange(arm.nv))
+    return RampedSine(tuple(amp), tuple(omegas), (0.0,), tuple(bias), ramp_time, nv=arm.nv)
+
+
+def minjerk_for_arm(
+    arm: Arm, amplitude: float = 0.3, segment_time: float = 2.0, margin: float = 0.05
+) -> MinimumJerk:
+    """Minimum-jerk moves centre -> +swing -> centre -> -swing -> ..., inside the limits.
+
+    The first move starts at home (the centre may be offset from home to fit the limits).
+    """
+    amp, bias = joint_swing(arm, amplitude, margin)
+    points = [np.zeros(arm.nv), bias + amp, bias, bias - amp]
+    return MinimumJerk(tuple(tuple(p) for p in points), segment_time, cyclic=True)
+
+
+def check_reference_limits(arm: Arm, reference: Reference, duration: float) -> list[str]:
+    """Warn (ReferenceLimitWarning) for each joint the reference takes outside its limits."""
+    lo, hi = arm.position_limits()
+    (s_lo, s_hi), _ = reference_range(reference, duration)
+    home = arm.angles(arm.q_home)
+    names = arm.joint_names
+    out = []
+    for j in range(arm.nv):
+        if home[j] + s_lo[j] < lo[j] - 1e-9 or home[j] + s_hi[j] > hi[j] + 1e-9:
+            msg = (
+                f"the reference takes joint {names[j]!r} to [{home[j] + s_lo[j]:.3f}, "
+                f"{home[j] + s_hi[j]:.3f}], outside its limits [{lo[j]:.3f}, {hi[j]:.3f}]"
+            )
+            warnings.warn(msg, ReferenceLimitWarning, stacklevel=2)
+            out.append(msg)
+    return out
+
+
+@dataclass(frozen=True)
+class ReferenceSpec:
+    """Which reference to build for the arm, and its parameters."""
+
+    kind: str = "sine"
+    params: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.kind not in REFERENCE_KEYS:
+            raise ConfigError(
+                "reference.kind", self.kind, f"must be one of {', '.join(REFERENCE_KEYS)}"
+            )
+        check_keys("reference", self.params, REFERENCE_KEYS[self.kind])
+        if self.kind == "csv" and not isinstance(self.params.get("file"), str):
+            raise ConfigError("reference.file", self.params.get("file"), "must name a CSV file")
+
+    def build(self, arm: Arm) -> Reference:
+        try:
+            return self._build(arm)
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, ConfigError):
+                raise
+            raise ConfigError(f"reference ({self.kind})", self.params, str(exc)) from None
+
+    def _build(self, arm: Arm) -> Reference:
+        p = dict(self.params)
+        if self.kind == "sine":
+            return sine_for_arm(arm, **p)
+        if self.kind == "minjerk":
+            waypoints = p.pop("waypoints", None)
+            if waypoints is not None:
+                return MinimumJerk(tuple(map(tuple, waypoints)), p.get("segment_time", 2.0))
+            return minjerk_for_arm(arm, **p)
+        ref = SampledReference.from_csv(p["file"], offset=arm.angles(arm.q_home))
+        if ref.nv != arm.nv:
+            raise ConfigError(
+                "reference", p["file"], f"has {ref.nv} joint columns, the arm has {arm.nv}"
+            )
+        return ref
+
+

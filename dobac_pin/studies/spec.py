@@ -1,0 +1,119 @@
+"""What to run, as one type: :class:`RunSpec` (and :class:`ArmSource`, how to load the arm).
+
+A run specification holds everything a run needs besides the arm itself: the
+controllers' settings, the plant's unknowns, the reference, the timing and which
+controllers to run. The paper's studies are named specifications
+(:mod:`dobac_pin.studies.presets`); any arm gets one derived from its model
+(:func:`dobac_pin.studies.defaults.defaults_for`); a TOML file overrides any field
+(:mod:`dobac_pin.studies.toml`). Specifications are plain frozen dataclasses, so they
+travel to sweep workers as they are.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from .._validation import check_count, check_positive
+from ..control.config import DobacConfig
+from ..control.registry import canonical_name
+from ..exceptions import ConfigError
+from ..model.arm import Arm
+from ..model.loader import load_arm
+from ..plant.config import PlantConfig
+from ..reference.base import Reference
+from .references import ReferenceSpec, sine_for_arm
+
+
+@dataclass(frozen=True)
+class ArmSource:
+    """How to load an arm: a URDF path, a shipped arm or an example-robot-data name, the
+    joints locked at home and the folders that resolve ``package://`` meshes."""
+
+    robot: str
+    lock: tuple[str, ...] = ()
+    package_dirs: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.robot, str) or not self.robot:
+            raise ConfigError("robot", self.robot, "must name a URDF file or a robot")
+        object.__setattr__(self, "lock", tuple(self.lock))
+        object.__setattr__(self, "package_dirs", tuple(str(d) for d in self.package_dirs))
+
+    def load(self) -> Arm:
+        return load_arm(self.robot, lock=self.lock, package_dirs=self.package_dirs)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything a run needs besides the arm: gains, plant, reference, timing, controllers.
+
+    ``reference`` is a :class:`ReferenceSpec` (built for the arm) or a ready reference;
+    None means the library's sine for the arm. ``window`` None means the second half of
+    the run. ``study`` names the paper study this reproduces (with the paper's numbers in
+    ``paper``), ``arm`` the arm it is for, if it names one.
+    """
+
+    controller: DobacConfig = field(default_factory=DobacConfig)
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    reference: ReferenceSpec | Reference | None = None
+    duration: float = 20.0  # [s]
+    window: float | None = None  # [s]
+    controllers: tuple[str, ...] = ("dobac", "ac", "pd", "oracle")
+    max_velocity: float = 1e3  # [rad/s or m/s] beyond which a run has diverged
+    record_every: int = 1  # keep every k-th tick in the results
+    arm: ArmSource | None = None
+    study: str | None = None
+    paper: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "duration", check_positive("duration", self.duration))
+        check_positive("max_velocity", self.max_velocity)
+        object.__setattr__(self, "record_every", check_count("record_every", self.record_every))
+        if not isinstance(self.controller, DobacConfig):
+            raise ConfigError("controller", self.controller, "must be a DobacConfig")
+        if not isinstance(self.plant, PlantConfig):
+            raise ConfigError("plant", self.plant, "must be a PlantConfig")
+        if isinstance(self.controllers, str) or not all(
+            isinstance(c, str) for c in self.controllers
+        ):
+            raise ConfigError("controllers", self.controllers, "must be a list of names")
+        object.__setattr__(self, "controllers", tuple(self.controllers))
+        for name in self.controllers:
+            canonical_name(name)
+        if self.window is not None:
+            check_positive("window", self.window)
+            if self.window > self.duration:
+                raise ConfigError(
+                    "window", self.window, f"is longer than the run ({self.duration:g} s)"
+                )
+        if self.duration < self.controller.dt:
+            raise ConfigError(
+                "duration", self.duration, f"is shorter than dt ({self.controller.dt} s)"
+            )
+
+    @property
+    def metric_window(self) -> float:
+        """The window of the metrics [s]: ``window``, or the second half of the run."""
+        return self.window if self.window is not None else self.duration / 2
+
+    def build_reference(self, arm: Arm) -> Reference:
+        if self.reference is None:
+            reference = sine_for_arm(arm)
+        elif isinstance(self.reference, ReferenceSpec):
+            reference = self.reference.build(arm)
+        else:
+            reference = self.reference
+        if reference.nv != arm.nv:
+            raise ConfigError("reference", reference.nv,
+                              f"has {reference.nv} joints, the arm has {arm.nv}")  # fmt: skip
+        return reference
+
+    def load_arm(self) -> Arm:
+        if self.arm is None:
+            raise ConfigError("arm", None, "the run specification names no arm: pass one")
+        return self.arm.load()
+
+    def replace(self, **changes) -> RunSpec:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)

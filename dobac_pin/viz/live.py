@@ -1,0 +1,531 @@
+"""Live browser playback: a Meshcat server on 127.0.0.1 that shows a run as it goes.
+
+meshcat-python's own server (``meshcat-server``, or ``meshcat.Visualizer()`` with no URL)
+is a separate process whose websocket listens on every interface, and its client can
+hang (``vis.wait()``) or fail (``vis.close()``). Here the same bridge runs in a thread of
+this process, its web server and ZeroMQ socket bound to 127.0.0.1 only: it ends with the
+run (a context manager; the command line turns SIGTERM into a clean exit), and since it
+is not a process of its own it can never be left behind, whatever kills the run. The client is a
+ZeroMQ socket with time-outs. A server the user already runs is used through its
+``zmq_url`` instead (and left running).
+
+    with LiveViewer(arm, speed=1.0) as viewer:      # prints the URL to open
+        result = simulate(plant, controller, reference, 20.0, monitor=viewer.monitor(reference))
+
+    play(SimulationResult.load("out/ur5/dobac.npz"), arm, speed=0.5)
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import sys
+import threading
+import time
+import warnings
+from typing import TextIO
+
+import numpy as np
+import umsgpack
+import zmq
+
+from ..exceptions import ConfigError, DobacError
+from ..model.arm import Arm
+from ..sim.result import SimulationResult
+from .playback import (
+    EE_COLOR,
+    GHOST,
+    PATHS,
+    REFERENCE_COLOR,
+    ROBOT,
+    arm_commands,
+    arm_points,
+    camera_commands,
+    camera_fit,
+    frame_indices,
+    joint_nodes,
+    joint_path,
+    joint_placements,
+    line_object,
+    path_color,
+    reach_points,
+    robot_visuals,
+    set_object,
+    set_transform,
+    stable_uuid,
+    style_commands,
+    tool_positions,
+)
+
+HOST = "127.0.0.1"
+TRAIL_PERIOD = 0.5  # [s] wall-clock time between redraws of the growing paths
+
+
+class MeshcatServerError(DobacError):
+    """The Meshcat server cannot be started, or does not answer."""
+
+
+# --------------------------------------------------------------------------- the server
+
+
+class LocalMeshcatServer:
+    """Meshcat's ZeroMQ-to-websocket bridge, in a thread, listening on 127.0.0.1 only.
+
+    ``zmq_url`` and ``web_url`` are set once it listens; :meth:`close` stops it and frees
+    both ports. The bridge is meshcat's own (same scene cache, same viewer files).
+    """
+
+    def __init__(self, timeout: float = 10.0) -> None:
+        self.zmq_url: str = ""
+        self.web_url: str = ""
+        self.ports: tuple[int, int] = (0, 0)  # (web, zmq)
+        self._bridge = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._error: BaseException | None = None
+        self._ready = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="dobac-meshcat-server", daemon=True)
+        self._thread.start()
+        if not self._ready.wait(timeout):
+            raise MeshcatServerError(f"the Meshcat server did not start within {timeout:g} s")
+        if self._error is not None:
+            raise MeshcatServerError(
+                f"the Meshcat server did not start: {self._error}"
+            ) from self._error
+
+    @staticmethod
+    def _bridge_class():
+        import tornado.web
+
+        with warnings.catch_warnings():  # meshcat imports pyzmq's deprecated eventloop
+            warnings.simplefilter("ignore", DeprecationWarning)
+            from meshcat.servers import zmqserver as zs
+
+        class QuietSocket(zs.WebSocketHandler):
+            def open(self):
+                self.bridge.websocket_pool.add(self)
+                self.bridge.send_scene(self)
+
+            def on_close(self):
+                self.bridge.websocket_pool.discard(self)
+
+        class NoIcon(tornado.web.RequestHandler):
+            def get(self):
+                self.set_status(204)  # no favicon: not a 404 in the browser's console
+
+        class LocalBridge(zs.ZMQWebSocketBridge):
+            """The stock bridge, its web server bound to 127.0.0.1 (the stock one binds
+            every interface: ``app.listen(port)``), with a ZeroMQ context of its own, so
+            that terminating it closes the listening socket before close() returns."""
+
+            def __init__(self, *args, **kwargs):
+                self.context = zmq.Context()  # the stock bridge shares one per class
+                super().__init__(*args, **kwargs)
+
+            def make_app(self):
+                app = tornado.web.Application(
+                    [
+                        (
+                            r"/static/(.*)",
+                            zs.StaticFileHandlerNoCache,
+                            {"path": zs.VIEWER_ROOT, "default_filename": zs.VIEWER_HTML},
+                        ),
+                        (r"/", QuietSocket, {"bridge": self}),
+                        (r"/favicon.ico", NoIcon),
+                    ],
+                    log_function=lambda handler: None,
+                )
+                servers = self.http_servers = []
+                listen = app.listen
+
+                def listen_local(port, address=None, **kwargs):
+                    server = listen(port, address=HOST, **kwargs)
+                    servers.append(server)
+                    return server
+
+                app.listen = listen_local
+                return app
+
+        return LocalBridge
+
+    def _run(self) -> None:
+        loop = asyncio.new_event_loop()
+        asyncio.set_event_loop(loop)
+        self._loop = loop
+        try:
+            # meshcat's own port search (from 7000 and 6000), saying on stderr when one is
+            # taken; our make_app binds the web server to 127.0.0.1, as ZeroMQ already is.
+            bridge = self._bridge_class()(host=HOST)
+            self._bridge = bridge
+            self.zmq_url, self.web_url = bridge.zmq_url, bridge.web_url
+            self.ports = (int(bridge.fileserver_port), int(bridge.zmq_url.rsplit(":", 1)[1]))
+        except BaseException as exc:  # noqa: BLE001 - reported to the starting thread
+            self._error = exc
+            self._ready.set()
+            loop.close()
+            return
+        self._ready.set()
+        try:
+            loop.run_forever()
+        finally:
+            try:
+                bridge.zmq_stream.close()
+                bridge.zmq_socket.close(linger=0)
+                bridge.context.term()  # returns once ZeroMQ has closed its sockets
+            finally:
+                loop.close()
+
+    async def _shutdown(self) -> None:
+        bridge = self._bridge
+        for socket in list(bridge.websocket_pool):
+            socket.close()
+        bridge.websocket_pool.clear()
+        for server in getattr(bridge, "http_servers", []):
+            server.stop()
+            try:
+                await asyncio.wait_for(server.close_all_connections(), 2.0)
+            except Exception:  # noqa: BLE001 - a connection that will not close: closing anyway
+                pass
+        asyncio.get_running_loop().stop()
+
+    @property
+    def clients(self) -> int:
+        """Browser tabs connected now."""
+        if self._bridge is None or not self.running:
+            return 0
+        return len(self._bridge.websocket_pool)
+
+    @property
+    def running(self) -> bool:
+        return self._thread.is_alive()
+
+    def close(self, timeout: float = 5.0) -> None:
+        """Close the browser connections, stop listening, end the thread (idempotent)."""
+        if self._loop is None or not self._thread.is_alive():
+            return
+        try:
+            asyncio.run_coroutine_threadsafe(self._shutdown(), self._loop)
+        except RuntimeError:  # the loop is already closed
+            return
+        self._thread.join(timeout)
+
+
+# --------------------------------------------------------------------------- the client
+
+
+class _Client:
+    """A ZeroMQ REQ socket to a Meshcat server, with time-outs (meshcat's own blocks)."""
+
+    def __init__(self, zmq_url: str, timeout: float) -> None:
+        self.zmq_url = zmq_url
+        self.timeout_ms = int(1000 * timeout)
+        self.context = zmq.Context.instance()
+        self.socket = self._connect()
+
+    def _connect(self):
+        socket = self.context.socket(zmq.REQ)
+        socket.setsockopt(zmq.LINGER, 0)
+        socket.setsockopt(zmq.RCVTIMEO, self.timeout_ms)
+        socket.setsockopt(zmq.SNDTIMEO, self.timeout_ms)
+        try:
+            socket.connect(self.zmq_url)
+        except zmq.ZMQError as exc:
+            socket.close(linger=0)
+            raise ConfigError("zmq_url", self.zmq_url, f"is not a ZeroMQ address ({exc})") from None
+        return socket
+
+    def _request(self, frames: list[bytes]) -> bytes:
+        try:
+            self.socket.send_multipart(frames)
+            return self.socket.recv()
+        except zmq.Again:
+            self.socket.close(linger=0)
+            self.socket = self._connect()  # a REQ socket that timed out cannot be reused
+            raise MeshcatServerError(
+                f"no Meshcat server answers at {self.zmq_url} (start one with `meshcat-server`, "
+                "or leave out the ZeroMQ URL to let dobac-pin start its own)"
+            ) from None
+
+    def web_url(self) -> str:
+        url = self._request([b"url"]).decode("utf-8")
+        # meshcat's client reconnects after asking for the URL (its server's receiver
+        # callback can stall otherwise); so do we.
+        self.socket.close(linger=0)
+        self.socket = self._connect()
+        return url
+
+    def send(self, cmd: dict) -> None:
+        reply = self._request(
+            [cmd["type"].encode(), cmd.get("path", "").encode(), umsgpack.packb(cmd)]
+        )
+        if reply != b"ok":
+            raise MeshcatServerError(f"the Meshcat server refused a {cmd['type']}: {reply[:200]!r}")
+
+    def close(self) -> None:
+        self.socket.close(linger=0)
+
+
+# --------------------------------------------------------------------------- the viewer
+
+class LiveViewer:
+    """The arm in a browser tab, moved from the simulation loop.
+
+    With no ``zmq_url`` a :class:`LocalMeshcatServer` is started (127.0.0.1 only) and
+    stopped by :meth:`close`; with one, that server is used and left running. The URL to
+    open is printed to ``out``. :meth:`show` draws a configuration at simulation time t,
+    at most ``fps`` frames per simulated second, waiting so that simulated time runs
+    ``speed`` times as fast as the wall clock (``speed=math.inf``: no waiting).
+    """
+
+    def __init__(
+        self,
+        arm: Arm,
+        zmq_url: str | None = None,
+        speed: float = 1.0,
+        fps: float = 30.0,
+        ghost: bool = True,
+        paths: bool = True,
+        out: TextIO | None = None,
+        timeout: float = 10.0,
+    ) -> None:
+        if not (speed > 0):
+            raise ConfigError(
+                "speed", speed, "must be > 0 (1 = real time, inf = as fast as possible)"
+            )
+        if not (math.isfinite(fps) and fps > 0):
+            raise ConfigError("fps", fps, "must be finite and > 0 [frames/s]")
+        self.arm = arm
+        self.speed = float(speed)
+        self.fps = float(fps)
+        self.ghost = ghost
+        self.paths = paths
+        self.out = out if out is not None else sys.stdout
+        self.server: LocalMeshcatServer | None = None
+        self._client: _Client | None = None
+        self._closed = False
+        self._data = arm.model.createData()  # ours: the controller may use arm.data
+        self.visuals = robot_visuals(arm)
+        self.joints = [j for j in joint_nodes(arm, self.visuals) if j != 0]
+        self._reset_clock()
+        try:
+            if zmq_url is None:
+                self.server = LocalMeshcatServer(timeout=timeout)
+                zmq_url = self.server.zmq_url
+                self.url = self.server.web_url
+                self._client = _Client(zmq_url, timeout)
+            else:
+                self._client = _Client(zmq_url, timeout)
+                self.url = self._client.web_url()
+            self.zmq_url = zmq_url
+            self._load_scene()
+        except BaseException:
+            self.close()
+            raise
+        where = "dobac-pin's server, 127.0.0.1 only" if self.server else f"server at {zmq_url}"
+        print(f"Meshcat: open {self.url} in a browser ({where})", file=self.out, flush=True)
+
+    # -- life cycle
+
+    def __enter__(self) -> LiveViewer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Disconnect, and stop the server if this viewer started it (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._client is not None:
+            self._client.close()
+        if self.server is not None:
+            self.server.close()
+
+    @property
+    def clients(self) -> int | None:
+        """Browser tabs connected to our own server (None for a server we did not start)."""
+        return self.server.clients if self.server is not None else None
+
+    def wait_for_browser(self, timeout: float | None = None) -> bool:
+        """Wait until a browser tab is connected (own server only; unlike meshcat's
+        ``wait()`` this never hangs past ``timeout``). Returns whether one is."""
+        if self.server is None:
+            return False
+        deadline = math.inf if timeout is None else time.monotonic() + timeout
+        while self.server.clients == 0:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.05)
+        return True
+
+    # -- drawing
+
+    def send(self, cmd: dict) -> None:
+        if self._closed or self._client is None:
+            raise MeshcatServerError("the live viewer is closed")
+        self._client.send(cmd)
+
+    def _load_scene(self) -> None:
+        arm = self.arm
+        for cmd in style_commands():
+            self.send(cmd)
+        for cmd in arm_commands(arm, self.visuals, ROBOT):
+            self.send(cmd)
+        if self.ghost:
+            for cmd in arm_commands(arm, self.visuals, GHOST, ghost=True):
+                self.send(cmd)
+        self.send_camera(reach_points(arm))
+        self._place(ROBOT, arm.q_home)
+        if self.ghost:
+            self._place(GHOST, arm.q_home)
+
+    def send_camera(self, points: np.ndarray) -> None:
+        """Place the camera to hold the points (m, 3) in view."""
+        # A live tab's orbit controls look at the world origin (see camera_commands).
+        for cmd in camera_commands(*camera_fit(points, target=np.zeros(3))):
+            self.send(cmd)
+
+    def aim(self, qs: np.ndarray) -> None:
+        """Place the camera to hold the arm over the configurations qs."""
+        self.send_camera(arm_points(self.arm, np.asarray(qs)))
+
+    def _place(self, root: str, q: np.ndarray) -> None:
+        for j, M in zip(
+            self.joints, joint_placements(self.arm, q, self.joints, self._data), strict=True
+        ):
+            self.send(set_transform(joint_path(self.arm, root, j), M))
+
+    def _reset_clock(self, t: float | None = None) -> None:
+        self._t0 = t
+        self._t_last = None
+        self._wall0 = time.perf_counter()
+        self._trail: list[np.ndarray] = []
+        self._trail_ref: list[np.ndarray] = []
+        self._trail_wall = -math.inf
+        self._ref_fixed = False  # the whole reference path is drawn (replay of a result)
+
+    def _due(self, t: float | None) -> bool:
+        """Whether a frame at simulation time t is to be drawn (a time going back starts
+        a new run: clock and paths restart)."""
+        if t is None or self._t_last is None:
+            return True
+        if t < self._t_last - 1e-12:
+            self._reset_clock()
+            return True
+        return t - self._t_last >= 1.0 / self.fps - 1e-9
+
+    def _draw(self, q: np.ndarray, t: float | None, q_ref: np.ndarray | None) -> None:
+        if t is not None:
+            if self._t0 is None:
+                self._t0, self._wall0 = t, time.perf_counter()
+            if math.isfinite(self.speed):
+                wait = self._wall0 + (t - self._t0) / self.speed - time.perf_counter()
+                if wait > 0:
+                    time.sleep(wait)
+            self._t_last = t
+        self._place(ROBOT, q)
+        if q_ref is not None and self.ghost:
+            self._place(GHOST, q_ref)
+        if self.paths:
+            self._trail.append(tool_positions(self.arm, np.asarray([q]), self._data)[0])
+            if q_ref is not None:
+                self._trail_ref.append(tool_positions(self.arm, np.asarray([q_ref]), self._data)[0])
+            now = time.perf_counter()
+            if now - self._trail_wall >= TRAIL_PERIOD:
+                self._trail_wall = now
+                self._draw_trails()
+
+    def _draw_trails(self) -> None:
+        color = getattr(self, "path_color", EE_COLOR)
+        if len(self._trail) >= 2:
+            self.send(
+                set_object(
+                    f"{PATHS}/end_effector",
+                    line_object(stable_uuid("live", "ee"), np.array(self._trail), color),
+                )
+            )
+        if len(self._trail_ref) >= 2 and not self._ref_fixed:
+            self.send(
+                set_object(
+                    f"{PATHS}/reference",
+                    line_object(
+                        stable_uuid("live", "ref"), np.array(self._trail_ref), REFERENCE_COLOR
+                    ),
+                )
+            )
+
+    def show(self, q: np.ndarray, t: float | None = None, q_ref: np.ndarray | None = None) -> bool:
+        """Draw the arm at q (and the ghost at q_ref) at simulation time t [s].
+
+        Returns False when the frame is skipped (less than 1 / fps after the last one).
+        """
+        if not self._due(t):
+            return False
+        self._draw(
+            np.asarray(q, dtype=float), t, None if q_ref is None else np.asarray(q_ref, dtype=float)
+        )
+        return True
+
+    def monitor(self, reference=None):
+        """A per-tick callback for :func:`dobac_pin.simulate` (``monitor=``): draws each
+        new state here, at most ``fps`` frames per simulated second, and the ghost at
+        ``reference``'s configuration."""
+
+        def show(t: float, q: np.ndarray) -> None:
+            if self._due(t):
+                q_ref = None
+                if reference is not None and self.ghost:
+                    q_ref = self.arm.configuration(reference.sample(t).s)
+                self._draw(np.array(q, dtype=float), t, q_ref)
+
+        return show
+
+    def play(self, result: SimulationResult) -> None:
+        """Replay a saved run at this viewer's speed, ``fps`` frames per simulated second."""
+        q = np.asarray(result.q, dtype=float)
+        if q.ndim != 2 or q.shape[1] != self.arm.nq:
+            raise ConfigError(
+                "result",
+                f"q of shape {q.shape}",
+                f"does not fit {self.arm.name} (nq = {self.arm.nq})",
+            )
+        times, idx = frame_indices(result, self.fps)
+        self.path_color = path_color(result.controller)
+        self.aim(np.concatenate([q[idx], result.q_ref[idx]]))
+        self._reset_clock()
+        self._ref_fixed = True
+        if self.paths:
+            full = tool_positions(self.arm, np.asarray(result.q_ref)[idx])
+            self.send(
+                set_object(
+                    f"{PATHS}/reference",
+                    line_object(stable_uuid("live", "ref"), full, REFERENCE_COLOR),
+                )
+            )
+        for t, i in zip(times, idx, strict=True):
+            self._draw(q[i], float(t), np.asarray(result.q_ref[i], dtype=float))
+        if self.paths:
+            self._draw_trails()
+
+
+def play(
+    result: SimulationResult,
+    arm: Arm,
+    speed: float = 1.0,
+    zmq_url: str | None = None,
+    fps: float = 30.0,
+    wait: float | None = None,
+    out: TextIO | None = None,
+) -> None:
+    """Replay ``result`` in a browser at ``speed`` times real time.
+
+    Starts a 127.0.0.1 server unless ``zmq_url`` names a running one, prints the URL,
+    waits up to ``wait`` seconds (None: not at all; math.inf: until then) for a browser
+    tab to connect to it, plays, and shuts the server down, also on Ctrl-C.
+    """
+    with LiveViewer(arm, zmq_url=zmq_url, speed=speed, fps=fps, out=out) as viewer:
+        if wait is not None and viewer.server is not None:
+            stream = viewer.out
+            print("waiting for a browser to connect (Ctrl-C to stop)", file=stream, flush=True)
+            viewer.wait_for_browser(None if math.isinf(wait) else wait)
+        viewer.play(result)

@@ -1,0 +1,263 @@
+"""One page per results folder: ``report.html`` with the metrics, the figures and the playbacks.
+
+It reads ``metrics.json`` in any of the project's layouts (``runs`` at the top, as written
+by ``dobac-pin simulate`` and the paper scenarios, or per arm under ``arms``, as written by
+the any-arm scenario), shows Mz, mu and sigma per joint for every run (and the paper's Mz
+where the file carries it), embeds every PNG figure of the folder as a data URI, and links
+the playback HTML files. The page fetches nothing.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import DobacError
+from ..io import write_atomic
+
+REPORT = "report.html"
+INDICES = (("Mz", "max |z1|"), ("mu", "mean |z1|"), ("sigma", "std |z1|"))
+
+_STYLE = """
+body { font: 14px/1.45 system-ui, -apple-system, "Segoe UI", sans-serif; color: #222;
+       margin: 24px auto; max-width: 1180px; padding: 0 16px; }
+h1 { font-size: 22px; margin-bottom: 4px; }
+h2 { font-size: 17px; margin-top: 28px; border-bottom: 1px solid #ddd; padding-bottom: 3px; }
+h3 { font-size: 15px; margin: 18px 0 6px; }
+.facts { color: #555; }
+table { border-collapse: collapse; margin: 6px 0 14px; font-variant-numeric: tabular-nums; }
+th, td { padding: 3px 9px; border-bottom: 1px solid #e4e4e4; text-align: right; }
+th { background: #f3f4f6; font-weight: 600; }
+td.name, th.name { text-align: left; }
+p.caption { margin: 14px 0 2px; }
+td.paper { color: #666; }
+td.error { color: #b00; text-align: left; }
+figure { margin: 14px 0 24px; }
+figure img { max-width: 100%; border: 1px solid #eee; }
+figcaption { color: #555; font-size: 13px; }
+ul.files li { margin: 3px 0; }
+"""
+
+
+def _fmt(x) -> str:
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return html.escape(str(x))
+    return "&ndash;" if not math.isfinite(v) else f"{v:.4g}"
+
+
+def _joint_names(rec: Mapping, out_dir: Path, n: int) -> list[str]:
+    """Joint names of a run, from its .npz header when the folder has it."""
+    file = rec.get("file")
+    if file and (out_dir / file).is_file():
+        try:
+            with np.load(out_dir / file, allow_pickle=False) as z:
+                names = json.loads(str(z["header"])).get("joint_names", [])
+            if len(names) == n:
+                return list(names)
+        except (OSError, ValueError, KeyError):
+            pass
+    return [f"joint {j + 1}" for j in range(n)]
+
+
+def run_groups(metrics: Mapping) -> list[tuple[str, Mapping, Mapping]]:
+    """(title, runs, context) for each table the metrics call for."""
+    if isinstance(metrics.get("runs"), Mapping):
+        return [("", metrics["runs"], metrics)]
+    groups = []
+    for robot, rec in (metrics.get("arms") or {}).items():
+        if isinstance(rec, Mapping) and isinstance(rec.get("runs"), Mapping):
+            locked = rec.get("locked") or []
+            title = robot + (f" (locked: {', '.join(locked)})" if locked else "")
+            groups.append((title, rec["runs"], rec))
+    return groups
+
+
+def _paper_mz(metrics: Mapping, rec: Mapping):
+    paper = metrics.get("paper")
+    if isinstance(paper, Mapping) and isinstance(paper.get("Mz"), Mapping):
+        return paper["Mz"].get(rec.get("controller", ""))
+    return None
+
+
+def _tables(title: str, runs: Mapping, context: Mapping, metrics: Mapping, out_dir: Path) -> str:
+    good = {k: v for k, v in runs.items() if isinstance(v, Mapping) and "Mz" in v}
+    bad = {k: v for k, v in runs.items() if isinstance(v, Mapping) and "Mz" not in v}
+    parts = [f"<h3>{html.escape(title)}</h3>"] if title else []
+    if good:
+        first = next(iter(good.values()))
+        n = len(first["Mz"])
+        joints = context.get("joints") or _joint_names(first, out_dir, n)
+        joints = list(joints) if len(joints) == n else [f"joint {j + 1}" for j in range(n)]
+        payload = any("payload_kg" in r for r in good.values())
+        paper = any(_paper_mz(metrics, r) is not None for r in good.values())
+        for key, what in INDICES:
+            head = ['<th class="name">run</th>']
+            if payload:
+                head.append("<th>payload [kg]</th>")
+            head += [f"<th>{html.escape(j)}</th>" for j in joints]
+            if key == "Mz" and paper:
+                head.append('<th class="name">paper Mz</th>')
+            if key == "Mz":
+                head.append("<th>saturated</th>")
+            rows = []
+            for name, rec in good.items():
+                cells = [f'<td class="name">{html.escape(str(name))}</td>']
+                if payload:
+                    cells.append(f"<td>{_fmt(rec.get('payload_kg', ''))}</td>")
+                values = list(rec.get(key, []))[:n]
+                cells += [f"<td>{_fmt(v)}</td>" for v in values + [""] * (n - len(values))]
+                if key == "Mz" and paper:
+                    ref = _paper_mz(metrics, rec)
+                    shown = ", ".join(_fmt(v) for v in ref) if ref is not None else ""
+                    cells.append(f'<td class="paper name">{shown}</td>')
+                if key == "Mz":
+                    sat = rec.get("saturated_fraction")
+                    cells.append(f"<td>{'' if sat is None else f'{100 * float(sat):.2g} %'}</td>")
+                rows.append("<tr>" + "".join(cells) + "</tr>")
+            parts.append(
+                f'<p class="caption"><b>{key}</b> [rad], {what} over the metric window</p>'
+                "<table><thead><tr>"
+                + "".join(head)
+                + "</tr></thead><tbody>"
+                + "\n".join(rows)
+                + "</tbody></table>"
+            )
+    for name, rec in bad.items():
+        msg = rec.get("error", "no indices recorded")
+        parts.append(
+            f'<table><tr><td class="name">{html.escape(str(name))}</td>'
+            f'<td class="error">{html.escape(str(msg))}</td></tr></table>'
+        )
+    return "\n".join(parts)
+
+
+def _facts(metrics: Mapping) -> str:
+    facts = []
+    for key, label, unit in (
+        ("scenario", "scenario", ""),
+        ("robot", "robot", ""),
+        ("duration_s", "duration", " s"),
+        ("window_s", "metric window", " s"),
+        ("dt_s", "control period", " s"),
+    ):
+        if key in metrics:
+            value = metrics[key]
+            shown = _fmt(value) if isinstance(value, (int, float)) else html.escape(str(value))
+            facts.append(f"{label} {shown}{unit}")
+    return " &middot; ".join(facts)
+
+
+def _data_uri(path: Path) -> str:
+    return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode("ascii")
+
+
+def _size(path: Path) -> str:
+    n = path.stat().st_size
+    return f"{n / 1e6:.1f} MB" if n >= 1e6 else f"{n / 1e3:.0f} kB"
+
+
+def load_metrics(out_dir: str | Path) -> dict | None:
+    """``out_dir/metrics.json``, or None when the folder has none."""
+    path = Path(out_dir) / "metrics.json"
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise DobacError(f"{path} is not readable JSON: {exc}") from exc
+    if not isinstance(data, dict):
+        raise DobacError(f"{path} does not hold a JSON object")
+    return data
+
+
+def write_report(
+    out_dir: str | Path, playbacks: Iterable[str | Path] = (), title: str | None = None
+) -> Path:
+    """Write ``out_dir/report.html``: metrics, figures (embedded) and links to the playbacks
+    (every .html file in the folder, and ``playbacks`` wherever they are)."""
+    out_dir = Path(out_dir)
+    if not out_dir.is_dir():
+        raise DobacError(f"no results folder at {out_dir}")
+    metrics = load_metrics(out_dir)
+    target = out_dir / REPORT
+    name = (metrics or {}).get("scenario") or (metrics or {}).get("robot") or out_dir.resolve().name
+    heading = title or f"Results: {name}"
+
+    body = [
+        f"<h1>{html.escape(heading)}</h1>",
+        f'<p class="facts">{html.escape(str(out_dir))}'
+        + (f" &middot; {_facts(metrics)}" if metrics else "")
+        + "</p>",
+    ]
+
+    body.append("<h2>Tracking indices</h2>")
+    if metrics is None:
+        body.append("<p>No metrics.json in this folder.</p>")
+    else:
+        groups = run_groups(metrics)
+        if not groups:
+            body.append("<p>metrics.json has no runs with tracking indices.</p>")
+        for group_title, runs, context in groups:
+            body.append(_tables(group_title, runs, context, metrics, out_dir))
+
+    links: dict[Path, None] = {}
+    for p in sorted(out_dir.glob("*.html")):
+        if p.name != REPORT:
+            links[p.resolve()] = None
+    for p in playbacks:
+        if Path(p).is_file():
+            links[Path(p).resolve()] = None
+    body.append("<h2>Playback</h2>")
+    if links:
+        items = []
+        for p in links:
+            rel = os.path.relpath(p, out_dir.resolve())
+            href = html.escape(Path(rel).as_posix(), quote=True)
+            items.append(
+                f'<li><a href="{href}">{html.escape(p.stem)}</a> '
+                f'<span class="facts">({_size(p)}, opens offline)</span></li>'
+            )
+        body.append('<ul class="files">' + "\n".join(items) + "</ul>")
+    else:
+        body.append(
+            "<p>No playback files (write them with <code>dobac-pin play RESULT.npz</code> "
+            "or <code>--html</code>).</p>"
+        )
+
+    figures = sorted(out_dir.glob("*.png"))
+    body.append("<h2>Figures</h2>")
+    if not figures:
+        body.append("<p>No figures in this folder.</p>")
+    for fig in figures:
+        body.append(
+            f'<figure><img src="{_data_uri(fig)}" alt="{html.escape(fig.stem, quote=True)}">'
+            f"<figcaption>{html.escape(fig.name)}</figcaption></figure>"
+        )
+
+    results = sorted(out_dir.glob("*.npz"))
+    if results:
+        body.append(
+            "<h2>Result files</h2><ul class='files'>"
+            + "".join(
+                f"<li>{html.escape(p.name)} <span class='facts'>({_size(p)})</span></li>"
+                for p in results
+            )
+            + "</ul>"
+        )
+
+    page = (
+        f'<!DOCTYPE html>\n<html>\n<head>\n<meta charset="utf-8">\n'
+        f"<title>{html.escape(heading)}</title>\n<style>{_STYLE}</style>\n</head>\n<body>\n"
+        + "\n".join(body)
+        + "\n</body>\n</html>\n"
+    )
+    return write_atomic(target, lambda f: f.write(page.encode("utf-8")))

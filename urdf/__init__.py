@@ -1,1 +1,0 @@
-"""The URDF models shipped with dobac_pin, installed as the package ``dobac_pin.urdf``."""
