@@ -12,6 +12,8 @@ Measures, in the same process and run:
   rtf                 real-time factor (simulated s per wall s) of a closed-loop run with
                       RK4 at 0.5 ms, per arm (median of 3 runs), and of the paper
                       simulation (2-DOF, 40 s, Controller 1);
+  tick_us             the whole cost of one closed-loop tick (controller, plant, log) of
+                      every registered controller on the paper's 2-DOF arm;
   reference_sample_us one reference.sample(t) (the paper's ramped sine, a minimum-jerk
                       move): what a user's own control loop adds per tick;
   scaling             controller and simulation step against the number of joints (a
@@ -37,16 +39,20 @@ import os
 import platform
 import sys
 import time
+import warnings
+from dataclasses import replace
 from pathlib import Path
 
+import numba
 import numpy as np
 import pinocchio as pin
 
 import dobac_pin as dp
 from dobac_pin.io import write_json
+from dobac_pin.model import load_arm
 from dobac_pin.reference import ReferenceSample
-from dobac_pin.robots import load_arm
-from dobac_pin.settings import defaults_for
+from dobac_pin.sim import simulate_batch
+from dobac_pin.studies import defaults_for
 
 ARMS = {"single_link": (), "two_link_planar": (), "ur5": (),
         "panda": ("panda_finger_joint1", "panda_finger_joint2")}  # fmt: skip
@@ -102,8 +108,6 @@ def controller_and_plant(arm, settings=None, n_nodes=None):
 def step_costs(arm, calls, n_nodes=None):
     """(controller step, pin.aba, pin.computeMinverse, one plant RK4 step) in us, and the
     median over rounds of step / aba."""
-    import warnings
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         ctrl, plant, reference = controller_and_plant(arm, n_nodes=n_nodes)
@@ -115,10 +119,15 @@ def step_costs(arm, calls, n_nodes=None):
     ref = ReferenceSample(s0.s.copy(), s0.s_dot.copy(), s0.s_ddot.copy())
     tau = ctrl.compute(0.7, q, v, ref)
     m, d = plant.model, plant.data
-    advance = plant.stepper(5e-4)
+    stepper = plant.stepper(5e-4)
+
+    def rk4_step():
+        stepper.load(q, v)
+        stepper.advance(0.7, tau)
+
     samples = interleaved_us(
         [lambda: ctrl.compute(0.7, q, v, ref), lambda: pin.aba(m, d, q, v, tau),
-         lambda: pin.computeMinverse(m, d, q), lambda: advance(0.7, q, v, tau)], calls,
+         lambda: pin.computeMinverse(m, d, q), rk4_step], calls,
     )  # fmt: skip
     step, aba, minv, rk4 = np.median(samples, axis=0)
     return step, aba, minv, rk4, float(np.median(samples[:, 0] / samples[:, 1]))
@@ -136,20 +145,25 @@ def timed_rtf(plant, ctrl, reference, duration: float, repeats: int) -> float:
 
 
 def rtf(arm, duration: float, repeats: int) -> float:
-    import warnings
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         ctrl, plant, reference = controller_and_plant(arm)
     return timed_rtf(plant, ctrl, reference, duration, repeats)
 
 
-def paper_rtf(duration: float, repeats: int) -> float:
+def paper_rtf(duration: float, repeats: int, controller: str = "controller1") -> float:
     study = dp.paper_simulation()
-    arm = study.arm()
+    arm = study.load_arm()
     plant = dp.Plant(arm, study.plant)
-    ctrl = dp.make_controller("controller1", arm, study.controller, study.reference, duration)
+    ctrl = dp.make_controller(controller, arm, study.controller, study.reference, duration,
+                              plant=plant)  # fmt: skip
     return timed_rtf(plant, ctrl, study.reference, duration, repeats)
+
+
+def tick_costs(duration: float, repeats: int) -> dict:
+    """us per closed-loop tick (controller, plant, log) of each controller, 2-DOF arm."""
+    dt = dp.paper_simulation().controller.dt
+    return {name: 1e6 * dt / paper_rtf(duration, repeats, name) for name in dp.CONTROLLERS}
 
 
 def reference_costs(calls: int) -> dict:
@@ -161,20 +175,16 @@ def reference_costs(calls: int) -> dict:
 
 
 def batch_throughput(n_runs: int, duration: float) -> dict:
-    from dataclasses import replace
-
-    from dobac_pin.batch import BatchRun, simulate_batch
-
     study = dp.paper_simulation()
-    arm = study.arm()
+    arm = study.load_arm()
     scales = np.random.default_rng(0).uniform(0.5, 2.0, n_runs)
-    runs = [BatchRun(plant=replace(study.plant, disturbance=study.plant.disturbance.scaled(x)))
-            for x in scales]  # fmt: skip
-    simulate_batch(arm, runs[:1], study.reference, 0.01, config=study.controller,
-                   plant=study.plant)  # fmt: skip
+    plants = [dp.Plant(arm, replace(study.plant, disturbance=study.plant.disturbance.scaled(x)))
+              for x in scales]  # fmt: skip
+    controllers = [dp.make_controller("controller1", arm, study.controller, study.reference,
+                                      duration) for _ in plants]  # fmt: skip
+    simulate_batch(plants[:1], controllers[:1], study.reference, 0.01)  # compile, warm up
     t0 = time.perf_counter()
-    simulate_batch(arm, runs, study.reference, duration, config=study.controller,
-                   plant=study.plant, record_every=20)  # fmt: skip
+    simulate_batch(plants, controllers, study.reference, duration, record_every=20)
     wall = time.perf_counter() - t0
     rate = n_runs * duration / wall
     return {"runs": n_runs, "duration_s": duration, "wall_s": wall, "run_seconds_per_s": rate,
@@ -204,8 +214,6 @@ def machine() -> dict:
                 break
     except OSError:
         pass
-    import numba
-
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
             "numpy": np.__version__, "pin": pin.__version__, "numba": numba.__version__}  # fmt: skip
 
@@ -232,6 +240,7 @@ def main(argv: list[str] | None = None) -> int:
         out["ratio_to_aba"][name] = ratio  # median of the rounds' ratios
         out["rtf"][name] = rtf(arm, duration, repeats)
     out["rtf"]["paper_simulation"] = paper_rtf(duration if args.quick else 40.0, repeats)
+    out["tick_us"] = tick_costs(duration, repeats)
     out["reference_sample_us"] = reference_costs(calls)
     for n in (1, 2, 6, 12) if args.quick else (1, 2, 4, 7, 12, 20, 30):
         arm = load_arm(chain_urdf(n), name=f"chain{n}")
@@ -265,6 +274,8 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"paper simulation (2-DOF, RK4 at 0.5 ms, Controller 1): RTF {out['rtf']['paper_simulation']:.1f}"
     )
+    print("one closed-loop tick, 2-DOF arm: " + ", ".join(f"{k} {v:.2f} us"
+                                                       for k, v in out["tick_us"].items()))  # fmt: skip
     print("reference.sample(t): " + ", ".join(f"{k} {v:.2f} us"
                                              for k, v in out["reference_sample_us"].items()))  # fmt: skip
     print("joints: " + ", ".join(f"{r['nv']}: {r['controller_step_us']:.1f}/{r['plant_step_us']:.1f} us"

@@ -51,7 +51,14 @@ from .reference import (
     ReferenceSample,
     SampledReference,
 )
-from .sim import SimulationResult, estimate_rel_rms, simulate, simulate_batch, summary, tracking_indices
+from .sim import (
+    SimulationResult,
+    estimate_rel_rms,
+    simulate,
+    simulate_batch,
+    summary,
+    tracking_indices,
+)
 from .studies import (
     ArmSource,
     ReferenceSpec,

@@ -18,23 +18,21 @@ from pathlib import Path
 
 import numpy as np
 
+import dobac_pin as dp
+from dobac_pin.cli.scenario import parse_scenario_args, scenario_parser
 from dobac_pin.io import write_json
-from dobac_pin.report import parse_scenario_args, scenario_parser
-from dobac_pin.robots import load_arm
-from dobac_pin.runner import run_settings
-from dobac_pin.settings import defaults_for
+from dobac_pin.studies import defaults_for
 
 ARMS = {"ur5": (), "panda": ("panda_finger_joint1", "panda_finger_joint2")}
 CONTROLLERS = ("dobac", "pd")
 
 
 def run_arm(robot: str, lock: tuple[str, ...], duration: float, out: Path, progress: bool) -> dict:
-    arm = load_arm(robot, lock=lock)  # 1. the arm, reduced if joints are locked
-    settings = defaults_for(arm).replace(  # 2. defaults derived from the model
-        duration=duration, window=None, controllers=CONTROLLERS
+    arm = dp.load_arm(robot, lock=lock)  # 1. the arm, reduced if joints are locked
+    spec = defaults_for(arm).replace(  # 2. defaults derived from the model, among them
+        duration=duration, window=None, controllers=CONTROLLERS  # a sine inside the limits
     )
-    reference = settings.build_reference(arm)  # 3. generalised sine inside the limits
-    _, runs = run_settings(arm, settings, reference, out, prefix=f"{robot}_", progress=progress)
+    runs = dp.run(spec, arm=arm, out_dir=out, prefix=f"{robot}_", progress=progress).records
     return {"robot": robot, "locked": list(lock), "joints": arm.joint_names, "runs": runs}
 
 

@@ -10,8 +10,7 @@ varied, one at a time from the package defaults:
 * K_V (zero, small, large, negative);
 * the critic's shape: the package's scalar V_hat = Wc^T phi_c (Wc in R^N) against the
   paper's literal Wc = zeros(N, m), one critic per joint, V_hat_j = Wc[:, j]^T phi_c(z1)
-  trained on r_j = Q_j z1_j^2 + R_j u_j^2 (measured with a local subclass; the package is
-  not changed).
+  trained on r_j = Q_j z1_j^2 + R_j u_j^2 (DobacConfig(critic_shape="per_joint")).
 
 A few rows marked ``diagnostic`` DO change a printed gain (ka1 = 0, ka3 * beta); they are
 not readings of the paper, only a check of the analysis below.
@@ -61,87 +60,8 @@ from pathlib import Path
 import numpy as np
 
 import dobac_pin as dp
-from dobac_pin.actor import actor_update
-from dobac_pin.controllers import actor_normalisation
+from dobac_pin.control import actor_normalisation
 from dobac_pin.io import write_json
-
-# --------------------------------------------------------------------------------------
-# The paper's literal critic shape, Wc = zeros(N, m): one critic per joint (local only).
-# --------------------------------------------------------------------------------------
-
-
-class PerJointCritic:
-    """m critics on one RBF layer: V_hat_j = Wc[:, j]^T phi_c(z1), Wc in R^{N x m}.
-
-    r_j = Q_j z1_j^2 + R_j u_j^2, e_c,j = r_j + Wc[:, j]^T K, Wc' = -kc1 K e_c^T - kc2 Wc,
-    with the same K = (d phi_c / d z1) z1' - gamma phi_c as the package's scalar critic.
-    The sum over j of these r_j is the package's scalar r, so the sum of the V_hat_j is
-    the scalar V_hat's target.
-    """
-
-    def __init__(self, rbf, Q, R, gamma, kc1, kc2, nv):
-        self.rbf = rbf
-        self.Q = np.asarray(Q, dtype=float)
-        self.R = np.asarray(R, dtype=float)
-        self.gamma, self.kc1, self.kc2 = float(gamma), float(kc1), float(kc2)
-        self.Wc = np.zeros((rbf.n_nodes, nv))
-
-    def reset(self):
-        self.Wc = np.zeros_like(self.Wc)
-
-    def cost(self, z1, u):
-        return self.Q * z1 * z1 + self.R * u * u  # (m,)
-
-    def evaluate(self, z1, z1_dot):
-        phi, jac = self.rbf.value_and_jacobian(z1)
-        K = jac @ z1_dot - self.gamma * phi
-        return self.Wc.T @ phi, K  # V_hat in R^m
-
-    def update(self, r, K, dt):
-        e_c = r + self.Wc.T @ K
-        self.Wc += dt * (-self.kc1 * np.outer(K, e_c) - self.kc2 * self.Wc)
-        return e_c
-
-
-class PerJointCriticController(dp.DobacController):
-    """Controllers 1/2 with the per-joint critic; the actor gets K_V * V_hat element-wise.
-
-    The package's Actor.update already forms ``K_V * value`` element-wise, so a vector
-    value is all it needs; the logged ``value`` is the sum of the per-joint values.
-    """
-
-    def __init__(self, arm, config, actor_offset, actor_scale, observer=True):
-        super().__init__(arm, config, actor_offset, actor_scale, observer=observer)
-        old = self.critic
-        self.critic = PerJointCritic(old.rbf, old.Q, old.R, old.gamma, old.kc1, old.kc2, arm.nv)
-
-    def compute(self, t, q, v, ref):
-        """The tick of DobacController, composed from the component objects, with a
-        vector critic value: the actor's pull is K_V[j] * V_j (passed as K_V * V, V = 1)."""
-        arm, dt, nv = self.arm, self.dt, self.nv
-        z1, z1_dot, z2 = self.errors(q, v, ref)
-        phi_a = self.actor.features(np.concatenate((arm.coordinates(q), v)))
-        f_hat = self.actor.output(phi_a)
-        xi_hat = self.observer.estimate(v) if self.observer is not None else np.zeros(nv)
-        gu = self.feedback(ref, z1_dot, z2) - f_hat - xi_hat
-        self.M = arm.mass_matrix(q)
-        u = self.saturate(self.M @ gu)
-        gu = gu + np.linalg.solve(self.M, u - self.M @ gu)  # what is applied
-        value, K = self.critic.evaluate(z1, z1_dot)
-        x2_tilde = self.estimator.error(v)
-        actor_update(self.actor.Wa, phi_a, 1.0, x2_tilde, self.actor.K_V * value,
-                     self.actor.ka1, self.actor.ka2, self.actor.ka3, dt)  # fmt: skip
-        self.critic.update(self.critic.cost(z1, u), K, dt)
-        self.estimator.update(v, gu, f_hat + xi_hat, dt)
-        if self.observer is not None:
-            self.observer.update(v, f_hat, gu, dt)
-        out = self.out
-        out[2 * nv : 3 * nv], out[3 * nv : 4 * nv], out[4 * nv : 5 * nv] = f_hat, xi_hat, z1
-        out[5 * nv] = float(np.sum(value))
-        out[5 * nv + 1] = np.linalg.norm(self.actor.Wa)
-        out[5 * nv + 2] = np.linalg.norm(self.critic.Wc)
-        return u
-
 
 # --------------------------------------------------------------------------------------
 # The grid
@@ -249,6 +169,8 @@ def grid(quick: bool) -> list[Reading]:
 
 def config_for(base: dp.DobacConfig, reading: Reading) -> dp.DobacConfig:
     changes = dict(reading.changes)
+    if reading.per_joint_critic:
+        changes["critic_shape"] = "per_joint"
     if reading.actor:
         changes["actor_rbf"] = dp.RbfConfig(**{**base.actor_rbf.__dict__, **reading.actor})
     if reading.critic:
@@ -264,8 +186,7 @@ def build(name, arm, cfg, reading, study, duration, plant):
         offset, scale = np.zeros(2 * arm.nv), np.ones(2 * arm.nv)
     else:
         offset, scale = actor_normalisation(cfg, study.reference, duration)
-    cls = PerJointCriticController if reading.per_joint_critic else dp.DobacController
-    return cls(arm, cfg, offset, scale, observer=observer)
+    return dp.DobacController(arm, cfg, offset, scale, observer=observer)
 
 
 def measure(plant, controller, study, duration, window, keep=None) -> dict:
@@ -335,14 +256,14 @@ def main(argv=None) -> int:
     window = args.window if args.window is not None else duration / 2
 
     study = dp.paper_simulation()
-    arm = study.arm()
+    arm = study.load_arm()
     plant = dp.Plant(arm, study.plant)
     base = study.controller
     ka1, ka3, beta = base.ka1, base.ka3, base.beta
     alpha_pred = (ka3 / beta) / (ka1 + ka3 / beta)
 
     out = {
-        "study": study.name, "duration": duration, "window": window,
+        "study": study.study, "duration": duration, "window": window,
         "paper": study.paper["Mz"], "alpha_predicted": alpha_pred, "rows": [],
     }  # fmt: skip
     pd_runs: list = []

@@ -16,14 +16,13 @@ from __future__ import annotations
 import sys
 
 import dobac_pin as dp
-from dobac_pin import plots
-from dobac_pin.html_report import write_report
+from dobac_pin.cli.scenario import parse_scenario_args, scenario_parser, show
 from dobac_pin.io import write_json
-from dobac_pin.playback import write_html_runs
-from dobac_pin.report import metrics_table, parse_scenario_args, scenario_parser, show
-from dobac_pin.runner import run_and_save
+from dobac_pin.viz import plots
+from dobac_pin.viz.playback import write_html_runs
+from dobac_pin.viz.report import write_report
+from dobac_pin.viz.tables import metrics_table
 
-CONTROLLERS = ("controller1", "controller2", "pd", "oracle")
 PAYLOADS = (0.0, 0.5, 1.0)  # [kg]
 
 
@@ -38,15 +37,15 @@ def main(argv: list[str] | None = None) -> int:
 
     results: dict[tuple[str, float], dp.SimulationResult] = {}
     runs: dict[str, dict] = {}
-    arm = dp.paper_payload().arm()
+    arm = dp.paper_payload().load_arm()
     for mp in PAYLOADS:
         study = dp.paper_payload(mp).replace(duration=args.duration, window=window)
-        for name in CONTROLLERS:
+        outcome = dp.run(study, arm=arm, out_dir=args.out, suffix=f"_mp{mp:g}",
+                         progress=not args.quiet)  # fmt: skip
+        for name, result in outcome.results.items():
             key = run_name(name, mp)
-            results[name, mp], rec = run_and_save(
-                study, name, args.out, key, arm=arm, progress=not args.quiet
-            )
-            runs[key] = {"controller": name, "payload_kg": mp, **rec}
+            results[name, mp] = result
+            runs[key] = {**outcome.records[name], "controller": name, "payload_kg": mp}
     study = dp.paper_payload()
     write_json(args.out / "metrics.json", {
         "scenario": "paper_payload", "window_s": window, "duration_s": args.duration,

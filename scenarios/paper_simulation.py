@@ -16,29 +16,23 @@ from __future__ import annotations
 import sys
 
 import dobac_pin as dp
-from dobac_pin import plots
-from dobac_pin.html_report import write_report
+from dobac_pin.cli.scenario import parse_scenario_args, scenario_parser, show
 from dobac_pin.io import write_json
-from dobac_pin.playback import write_html_runs
-from dobac_pin.report import metrics_table, parse_scenario_args, scenario_parser, show
-from dobac_pin.runner import run_and_save
-
-CONTROLLERS = ("controller1", "controller2", "pd", "oracle")
+from dobac_pin.viz import plots
+from dobac_pin.viz.playback import write_html_runs
+from dobac_pin.viz.report import write_report
+from dobac_pin.viz.tables import fmt_vector, metrics_table
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = scenario_parser(__doc__, "out/paper_simulation", 40.0, html=True)
     args = parse_scenario_args(parser, argv)
-    study = dp.paper_simulation()
+    study = dp.paper_simulation()  # Controllers 1 and 2, pd and oracle
     window = min(study.window, args.duration / 2)  # the paper's last 20 s of a 40 s run
     study = study.replace(duration=args.duration, window=window)
-    arm = study.arm()
-
-    results, runs = {}, {}
-    for name in CONTROLLERS:
-        results[name], runs[name] = run_and_save(
-            study, name, args.out, name, arm=arm, progress=not args.quiet
-        )
+    arm = study.load_arm()
+    outcome = dp.run(study, arm=arm, out_dir=args.out, progress=not args.quiet)
+    results, runs = outcome.results, outcome.records
     metrics = {
         "scenario": "paper_simulation", "window_s": window, "duration_s": args.duration,
         "dt_s": study.controller.dt, "runs": runs, "paper": study.paper,
@@ -63,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     print(metrics_table(runs, paper=study.paper["Mz"]))
     print("\ncompound estimate, relative RMS error over the window:")
     for name in ("controller1", "controller2"):
-        print(f"  {name}: {dp.report.fmt_vector(runs[name]['estimate_rel_rms'], '.3f')}")
+        print(f"  {name}: {fmt_vector(runs[name]['estimate_rel_rms'], '.3f')}")
     print(f"\nwrote {args.out}/metrics.json, {len(runs)} .npz files, {len(figures)} figures, "
           f"{len(playbacks)} playbacks, {report}")  # fmt: skip
     if not args.no_show:

@@ -21,8 +21,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from dobac_pin.io import write_atomic, write_json  # noqa: E402
-from dobac_pin.plots import LABELS, STYLE  # noqa: E402
-from dobac_pin.sweep import paper_point, sweep  # noqa: E402
+from dobac_pin.studies import paper_point, sweep  # noqa: E402
+from dobac_pin.viz.plots import LABELS, STYLE  # noqa: E402
 
 PAYLOADS = (0.0, 0.5, 1.0, 1.5)  # [kg]
 DISTURBANCES = (0.5, 1.0, 2.0, 3.0)  # scale on [3 sin t, 0.2 sin t] N m

@@ -79,7 +79,7 @@ SHORT = 2.0  # [s] the duration of the closed-loop runs in the tests
 def paper_run_controller1():
     """Controller 1 on the paper's simulation for SHORT seconds: (study, result)."""
     study = dp.paper_simulation()
-    arm = study.arm()
+    arm = study.load_arm()
     plant = dp.Plant(arm, study.plant)
     ctl = dp.make_controller("controller1", arm, study.controller, study.reference, SHORT)
     return study, dp.simulate(plant, ctl, study.reference, SHORT)

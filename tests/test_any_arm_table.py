@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import dobac_pin as dp
-from dobac_pin.robots import fixed_base_candidates, load_arm
-from dobac_pin.settings import defaults_for
+from dobac_pin.model import fixed_base_candidates, load_arm
+from dobac_pin.studies import defaults_for
 
 DURATION = 5.0  # [s]
 

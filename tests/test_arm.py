@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 import dobac_pin as dp
-from dobac_pin.arm import (
+from dobac_pin.model import (
     NOT_FINITE,
     NOT_POSITIVE_DEFINITE,
     SOLVED,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import dobac_pin as dp
-from dobac_pin.batch import BatchRun, simulate_batch
+from dobac_pin.sim.batch import simulate_batch
 
 FIELDS = ("q", "v", "tau", "e", "lumped_true", "lumped_hat", "f_hat", "xi_hat", "value",
           "wa_norm", "wc_norm")  # fmt: skip
@@ -17,33 +17,38 @@ def study():
     return dp.paper_simulation()
 
 
-def single(arm, study, run, duration):
-    plant = dp.Plant(arm, run.plant or study.plant)
-    ctrl = dp.make_controller(run.controller, arm, run.config or study.controller,
-                              study.reference, duration, plant=plant)  # fmt: skip
-    q0 = None if run.q0 is None else np.array(run.q0)
-    v0 = None if run.v0 is None else np.array(run.v0)
-    return dp.simulate(plant, ctrl, study.reference, duration, q0=q0, v0=v0)
+def build(arm, study, name="controller1", config=None, plant=None, duration=1.0):
+    p = dp.Plant(arm, plant or study.plant)
+    c = dp.make_controller(name, arm, config or study.controller, study.reference, duration,
+                           plant=p)  # fmt: skip
+    return p, c
 
 
 def test_a_batch_equals_the_same_runs_one_by_one(study):
     """Runs differing in gains, controller, disturbance, payload and initial state."""
-    arm = study.arm()
-    runs = [
-        BatchRun("controller1"),
-        BatchRun("controller2", config=study.controller.replace(k1=25.0, ka3=8.0)),
-        BatchRun("controller1", plant=replace(study.plant,
-                                              disturbance=study.plant.disturbance.scaled(2.0))),
-        BatchRun("controller1", q0=(0.05, -0.05), v0=(0.1, 0.0)),
-        BatchRun("controller1", plant=replace(study.plant, payloads=(dp.Payload(0.5, "tool"),))),
-        BatchRun("controller2", plant=replace(study.plant, payloads=(dp.Payload(0.5, "tool"),))),
-    ]  # fmt: skip
+    arm = study.load_arm()
     duration = 1.5
-    batch = simulate_batch(arm, runs, study.reference, duration, config=study.controller,
-                           plant=study.plant)  # fmt: skip
+    payload = replace(study.plant, payloads=(dp.Payload(0.5, "tool"),))
+    cases = [
+        dict(name="controller1"),
+        dict(name="controller2", config=study.controller.replace(k1=25.0, ka3=8.0)),
+        dict(plant=replace(study.plant, disturbance=study.plant.disturbance.scaled(2.0))),
+        dict(start=((0.05, -0.05), (0.1, 0.0))),
+        dict(plant=payload),
+        dict(name="controller2", plant=payload),
+    ]  # fmt: skip
+    runs = [build(arm, study, c.get("name", "controller1"), c.get("config"), c.get("plant"),
+                  duration) for c in cases]  # fmt: skip
+    starts = [c.get("start", (None, None)) for c in cases]
+    batch = simulate_batch([p for p, _ in runs], [c for _, c in runs], study.reference, duration,
+                           q0=[s[0] for s in starts], v0=[s[1] for s in starts])  # fmt: skip
     assert len(batch) == len(runs)
-    for run, rb in zip(runs, batch, strict=True):
-        rs = single(arm, study, run, duration)
+    for case, start, rb in zip(cases, starts, batch, strict=True):
+        p, c = build(arm, study, case.get("name", "controller1"), case.get("config"),
+                     case.get("plant"), duration)  # fmt: skip
+        q0 = None if start[0] is None else np.array(start[0])
+        v0 = None if start[1] is None else np.array(start[1])
+        rs = dp.simulate(p, c, study.reference, duration, q0=q0, v0=v0)
         assert rb.controller == rs.controller and rb.n == rs.n
         np.testing.assert_array_equal(rb.t, rs.t)
         for name in FIELDS:
@@ -55,34 +60,61 @@ def test_a_batch_equals_the_same_runs_one_by_one(study):
     assert np.abs(batch[0].e - batch[4].e).max() > 1e-6
 
 
+@pytest.mark.parametrize("name", ["pd", "oracle"])
+def test_every_controller_kind_batches_and_equals_its_single_run(study, name):
+    arm = study.load_arm()
+    p1, c1 = build(arm, study, name, duration=0.5)
+    p2, c2 = build(arm, study, name, plant=replace(study.plant,
+                   disturbance=study.plant.disturbance.scaled(3.0)), duration=0.5)  # fmt: skip
+    batch = simulate_batch([p1, p2], [c1, c2], study.reference, 0.5)
+    for (p, c), rb in zip((build(arm, study, name, duration=0.5),
+                           build(arm, study, name, plant=replace(study.plant,
+                           disturbance=study.plant.disturbance.scaled(3.0)), duration=0.5)),
+                          batch, strict=True):  # fmt: skip
+        rs = dp.simulate(p, c, study.reference, 0.5)
+        for field in FIELDS:
+            np.testing.assert_allclose(getattr(rb, field), getattr(rs, field), rtol=0,
+                                       atol=1e-9, err_msg=field)  # fmt: skip
+    assert np.abs(batch[0].e - batch[1].e).max() > 1e-7
+
+
 def test_record_every_keeps_every_kth_tick(study):
-    arm = study.arm()
-    full, = simulate_batch(arm, [BatchRun()], study.reference, 0.5, config=study.controller,
-                           plant=study.plant)  # fmt: skip
-    sparse, = simulate_batch(arm, [BatchRun()], study.reference, 0.5, config=study.controller,
-                             plant=study.plant, record_every=10)  # fmt: skip
+    arm = study.load_arm()
+    full, = simulate_batch(*zip(build(arm, study, duration=0.5)), study.reference, 0.5)
+    sparse, = simulate_batch(*zip(build(arm, study, duration=0.5)), study.reference, 0.5,
+                             record_every=10)  # fmt: skip
     np.testing.assert_array_equal(sparse.t, full.t[::10])
     np.testing.assert_allclose(sparse.q, full.q[::10], atol=1e-12)
     assert sparse.meta["record_every"] == 10
 
 
 def test_a_diverging_run_is_cut_and_the_others_go_on(study):
-    arm = study.arm()
-    runs = [BatchRun(), BatchRun(v0=(5e3, 0.0))]
-    ok, bad = simulate_batch(arm, runs, study.reference, 0.2, config=study.controller,
-                             plant=study.plant)  # fmt: skip
-    assert ok.n == 400 and "error" not in ok.meta
-    assert bad.n < ok.n and "diverged" in bad.meta["error"]
+    """The diverged run carries its divergence as a single run's DivergenceError does."""
+    arm = study.load_arm()
+    runs = [build(arm, study, duration=0.2), build(arm, study, duration=0.2)]
+    ok, bad = simulate_batch([p for p, _ in runs], [c for _, c in runs], study.reference, 0.2,
+                             v0=[None, (5e3, 0.0)])  # fmt: skip
+    assert ok.n == 400 and ok.divergence is None
+    assert bad.n < ok.n and bad.divergence["quantity"] == "velocity"
+    p, c = build(arm, study, duration=0.2)
+    with pytest.raises(dp.DivergenceError) as err:
+        dp.simulate(p, c, study.reference, 0.2, v0=np.array([5e3, 0.0]))
+    assert err.value.record() == bad.divergence
+    with pytest.raises(dp.DivergenceError):
+        bad.raise_if_diverged()
 
 
-@pytest.mark.parametrize("runs, message", [
-    ([], "at least one run"),
-    ([BatchRun("pd")], "controller1/2"),
-    ([BatchRun(), BatchRun(config=dp.DobacConfig.paper_simulation().replace(dt=1e-3))], "same dt"),
-    ([BatchRun(), BatchRun(config=dp.DobacConfig.paper_simulation().replace(
-        actor_rbf=dp.RbfConfig(20)))], "RBF sizes"),
-])  # fmt: skip
-def test_bad_batches_raise_config_error(study, runs, message):
-    with pytest.raises(dp.ConfigError, match=message):
-        simulate_batch(study.arm(), runs, study.reference, 0.1, config=study.controller,
-                       plant=study.plant)  # fmt: skip
+def test_bad_batches_raise_config_error(study):
+    arm = study.load_arm()
+    p, c = build(arm, study, duration=0.1)
+    with pytest.raises(dp.ConfigError, match="as many plants"):
+        simulate_batch([], [], study.reference, 0.1)
+    with pytest.raises(dp.ConfigError, match="one controller kind"):
+        simulate_batch([p, p], [c, build(arm, study, "pd", duration=0.1)[1]], study.reference, 0.1)
+    slow = build(arm, study, config=study.controller.replace(dt=1e-3), duration=0.1)[1]
+    with pytest.raises(dp.ConfigError, match="same dt"):
+        simulate_batch([p, p], [c, slow], study.reference, 0.1)
+    big = build(arm, study, config=study.controller.replace(actor_rbf=dp.RbfConfig(20)),
+                duration=0.1)[1]  # fmt: skip
+    with pytest.raises(dp.ConfigError, match="RBF size"):
+        simulate_batch([p, p], [c, big], study.reference, 0.1)

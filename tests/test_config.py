@@ -89,7 +89,7 @@ def test_config_is_frozen():
 @pytest.mark.parametrize("controller", ["controller1", "controller2"])
 def test_wrong_length_per_joint_vectors_raise_when_built(field, controller):
     study = dp.paper_simulation()
-    arm = study.arm()
+    arm = study.load_arm()
     config = study.controller.replace(**{field: (1.0, 2.0, 3.0)})  # nv = 2
     with pytest.raises(ConfigError, match="one per joint") as info:
         dp.make_controller(controller, arm, config, study.reference, 1.0)
@@ -99,7 +99,7 @@ def test_wrong_length_per_joint_vectors_raise_when_built(field, controller):
 def test_single_entry_vectors_broadcast_when_built():
     study = dp.paper_simulation()
     config = study.controller.replace(Q=(7.0,), R=(0.2,))
-    ctl = dp.make_controller("controller1", study.arm(), config, study.reference, 1.0)
+    ctl = dp.make_controller("controller1", study.load_arm(), config, study.reference, 1.0)
     np.testing.assert_array_equal(ctl.critic.Q, [7.0, 7.0])
     np.testing.assert_array_equal(ctl.critic.R, [0.2, 0.2])
 
@@ -123,7 +123,7 @@ def test_paper_payload_gains():
 
 def test_paper_simulation_study():
     s = dp.paper_simulation()
-    assert s.robot == "two_link_planar"
+    assert s.arm.robot == "two_link_planar" and s.study == "paper_simulation"
     assert s.plant.friction.viscous == (5.3, 1.1)
     assert s.plant.disturbance.amplitude == (3.0, 0.2) and s.plant.disturbance.omega == (1.0,)
     assert s.reference.amplitude == (0.6, 0.8) and s.reference.omega == (3.14,)
@@ -135,7 +135,7 @@ def test_paper_simulation_study():
 @pytest.mark.parametrize("mp", [0.0, 0.5, 1.0])
 def test_paper_payload_study(mp):
     s = dp.paper_payload(mp)
-    assert s.robot == "single_link"
+    assert s.arm.robot == "single_link" and s.study == "paper_payload"
     masses = [p.mass for p in s.plant.payloads]
     assert masses == ([mp] if mp > 0 else [])
     assert all(p.frame == "tip" for p in s.plant.payloads)

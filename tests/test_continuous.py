@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import dobac_pin as dp
-from dobac_pin.robots import load_arm
-from dobac_pin.settings import defaults_for
+from dobac_pin.model import load_arm
+from dobac_pin.studies import defaults_for
 
 DURATION = 5.0  # [s]
 WINDOW = DURATION / 2  # [s] the second half

@@ -3,17 +3,20 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import dobac_pin as dp
-from dobac_pin.controllers import ALIASES, CONTROLLERS, canonical_name
+from dobac_pin.control import ALIASES, CONTROLLERS, canonical_name
+from dobac_pin.model import load_arm
+from dobac_pin.studies import defaults_for
 
 SHORT = 2.0  # [s]
 
 
 def run(name: str, duration: float = SHORT, study=None):
     study = study or dp.paper_simulation()
-    arm = study.arm()
+    arm = study.load_arm()
     plant = dp.Plant(arm, study.plant)
     ctl = dp.make_controller(name, arm, study.controller, study.reference, duration, plant=plant)
     return ctl, dp.simulate(plant, ctl, study.reference, duration)
@@ -28,7 +31,7 @@ def run(name: str, duration: float = SHORT, study=None):
 def test_names_and_aliases_resolve(name, canonical):
     assert canonical_name(name) == canonical
     study = dp.paper_simulation()
-    arm = study.arm()
+    arm = study.load_arm()
     ctl = dp.make_controller(name, arm, study.controller, study.reference, 1.0, plant=dp.Plant(arm))
     assert ctl.name == canonical
 
@@ -42,7 +45,7 @@ def test_aliases_table():
 def test_unknown_name_raises(name):
     study = dp.paper_simulation()
     with pytest.raises(dp.ControllerNotFound) as info:
-        dp.make_controller(name, study.arm(), study.controller, study.reference, 1.0)
+        dp.make_controller(name, study.load_arm(), study.controller, study.reference, 1.0)
     assert info.value.name == name
     assert {"controller1", "controller2", "pd", "oracle", "dobac", "ac"} <= set(info.value.valid)
     assert "controller1" in str(info.value)
@@ -51,12 +54,12 @@ def test_unknown_name_raises(name):
 def test_oracle_needs_the_plant():
     study = dp.paper_simulation()
     with pytest.raises(ValueError, match="plant"):
-        dp.make_controller("oracle", study.arm(), study.controller, study.reference, 1.0)
+        dp.make_controller("oracle", study.load_arm(), study.controller, study.reference, 1.0)
 
 
 def test_controller2_has_no_observer():
     study = dp.paper_simulation()
-    arm = study.arm()
+    arm = study.load_arm()
     c1 = dp.make_controller("controller1", arm, study.controller, study.reference, 1.0)
     c2 = dp.make_controller("controller2", arm, study.controller, study.reference, 1.0)
     assert c1.observer is not None and c1.observer.a == 20.0
@@ -69,7 +72,7 @@ def test_component_states_are_views_of_one_buffer(rng):
     """The step takes the controller's state as one buffer; the components' arrays are
     views of it, and assigning to one copies into it (a new array would be lost)."""
     study = dp.paper_simulation()
-    ctl = dp.make_controller("controller1", study.arm(), study.controller, study.reference, 1.0)
+    ctl = dp.make_controller("controller1", study.load_arm(), study.controller, study.reference, 1.0)
     parts = (ctl.actor.Wa, ctl.critic.Wc, ctl.observer.h, ctl.estimator.x2_hat, ctl.out)
     assert all(np.shares_memory(x, ctl._X) for x in parts)
     assert not any(np.shares_memory(a, b) for i, a in enumerate(parts) for b in parts[i + 1 :])
@@ -89,7 +92,7 @@ def test_component_states_are_views_of_one_buffer(rng):
 @pytest.mark.parametrize("name", ["controller1", "pd"])
 def test_what_the_step_packs_cannot_be_rebound(name):
     study = dp.paper_simulation()
-    ctl = dp.make_controller(name, study.arm(), study.controller, study.reference, 1.0)
+    ctl = dp.make_controller(name, study.load_arm(), study.controller, study.reference, 1.0)
     for attr, value in (("config", study.controller.replace(k1=1.0)), ("dt", 1e-3),
                         ("effort_limit", np.ones(2)), ("limited", False)):  # fmt: skip
         with pytest.raises(AttributeError, match=f"{attr} is fixed at construction"):
@@ -104,7 +107,7 @@ def test_a_deep_copy_keeps_its_own_buffer_and_continues_identically(rng):
     from operator import attrgetter
 
     study = dp.paper_simulation()
-    ctl = dp.make_controller("controller1", study.arm(), study.controller, study.reference, 1.0)
+    ctl = dp.make_controller("controller1", study.load_arm(), study.controller, study.reference, 1.0)
     ctl.reset(0.0, np.zeros(2), np.zeros(2))
     ref = study.reference
     q, v = np.array([0.1, -0.2]), np.array([0.3, 0.1])
@@ -177,7 +180,7 @@ def test_controller1_tick_by_hand(paper_model, rng):
     """
     study = dp.paper_simulation()
     c = study.controller.replace(torque_limits=False)
-    ctl = dp.make_controller("controller1", study.arm(), c, study.reference, 5.0)
+    ctl = dp.make_controller("controller1", study.load_arm(), c, study.reference, 5.0)
     ctl.reset(0.0, np.zeros(2), np.zeros(2))
     # give every internal state a non-trivial value
     ctl.actor.Wa = rng.normal(size=(10, 2))
@@ -238,7 +241,7 @@ def test_controller1_tick_by_hand(paper_model, rng):
 
 def test_reset_clears_learned_state(rng):
     study = dp.paper_simulation()
-    ctl = dp.make_controller("controller1", study.arm(), study.controller, study.reference, 1.0)
+    ctl = dp.make_controller("controller1", study.load_arm(), study.controller, study.reference, 1.0)
     ctl.actor.Wa = rng.normal(size=(10, 2))
     ctl.critic.Wc = rng.normal(size=10)
     v0 = np.array([0.1, -0.2])
@@ -281,7 +284,7 @@ def test_replay_on_the_analytic_model(paper_run_controller1, paper_model):
 
 def test_simulate_rejects_bad_durations():
     study = dp.paper_simulation()
-    arm = study.arm()
+    arm = study.load_arm()
     ctl = dp.make_controller("pd", arm, study.controller, study.reference, 1.0)
     for duration in (0.0, -1.0, np.nan, 1e-4):
         with pytest.raises(dp.ConfigError, match="duration"):
@@ -291,7 +294,7 @@ def test_simulate_rejects_bad_durations():
 def test_simulate_stops_beyond_max_velocity():
     """A velocity beyond the bound stops the run; the error carries the trajectory so far."""
     study = dp.paper_simulation()
-    arm = study.arm()
+    arm = study.load_arm()
     ctl = dp.make_controller("pd", arm, study.controller, study.reference, 1.0)
     with pytest.raises(dp.DivergenceError) as info:
         dp.simulate(dp.Plant(arm, study.plant), ctl, study.reference, 1.0, v0=np.array([5.0, 0.0]),
@@ -306,7 +309,7 @@ def test_simulate_stops_beyond_max_velocity():
 def test_saturation_clips_at_the_effort_limits_and_feeds_the_observer_the_applied_torque():
     """Anti-windup: with the torque clipped, the observer and estimator see g u_sat."""
     study = dp.paper_simulation()
-    arm = study.arm()
+    arm = study.load_arm()
     ctl = dp.make_controller("controller1", arm, study.controller, study.reference, 5.0)
     q, v = np.array([0.45, -0.3]), np.array([0.8, -1.1])
     ctl.reset(0.0, q, v)
@@ -332,7 +335,7 @@ def test_saturation_clips_at_the_effort_limits_and_feeds_the_observer_the_applie
 def test_fused_loop_is_not_disturbed_by_a_callback_that_uses_the_plant():
     """The fused loop keeps its RK4 state in a buffer of its own."""
     study = dp.paper_simulation()
-    arm = study.arm()
+    arm = study.load_arm()
     runs = []
     for fused in (True, False):
         plant = dp.Plant(arm, study.plant)
@@ -351,7 +354,7 @@ def test_a_degenerate_nominal_model_raises_instead_of_skipping_the_anti_windup()
     import pinocchio as pin
 
     study = dp.paper_simulation()
-    arm = study.arm()
+    arm = study.load_arm()
     arm.model.inertias[2] = pin.Inertia.Zero()
     ctl = dp.make_controller("controller1", arm, study.controller, study.reference, 5.0)
     q, v = np.array([0.45, -0.3]), np.array([0.8, -1.1])
@@ -360,13 +363,12 @@ def test_a_degenerate_nominal_model_raises_instead_of_skipping_the_anti_windup()
         ctl.compute(1.3, q, v, study.reference.sample(1.3))  # saturates (test above)
 
 
-@pytest.mark.parametrize("name", ["controller1", "controller2"])
+@pytest.mark.parametrize("name", ["controller1", "controller2", "pd", "oracle"])
 @pytest.mark.parametrize("robot", ["two_link_planar", "ur5"])
 def test_fused_loop_gives_the_generic_loops_numbers(name, robot):
-    """simulate's fused compiled tick is the same computation as the generic loop."""
-    from dobac_pin.robots import load_arm
-    from dobac_pin.settings import defaults_for
-
+    """simulate's fused compiled tick (the registry's dispatch to the controller's kernel,
+    the plant's RK4 stages driven by the loop) is the same computation as the stepper
+    tick (the controller class's own kernel, the plant's own stepper)."""
     arm = load_arm(robot)
     settings = defaults_for(arm)
     reference = settings.build_reference(arm)
@@ -380,9 +382,32 @@ def test_fused_loop_gives_the_generic_loops_numbers(name, robot):
         np.testing.assert_array_equal(getattr(runs[0], field), getattr(runs[1], field))
 
 
+def test_every_registered_controller_is_reached_through_the_dispatch():
+    """controller_step(code, ...) runs the kernel of the class each code stands for."""
+    from dobac_pin.control.registry import REGISTRY, controller_step, kernel_code
+
+    study = dp.paper_simulation()
+    arm = study.load_arm()
+    plant = dp.Plant(arm, study.plant)
+    q, v = np.array([0.3, -0.2]), np.array([0.5, 0.1])
+    ref = study.reference.sample(0.7)
+    for entry in REGISTRY.values():
+        a = entry.build(arm, study.controller, study.reference, 1.0, plant)
+        b = entry.build(arm, study.controller, study.reference, 1.0, plant)
+        assert kernel_code(a) == entry.code and isinstance(a, entry.cls)
+        for c in (a, b):
+            c.reset(0.0, q, v)
+        M = pin.crba(arm.model, arm.data, q)
+        a.kernel(a.P, a.X, q, v, ref.s, ref.s_dot, ref.s_ddot, M, a.model_terms(0.7, q, v), 0.7)
+        controller_step(entry.code, b.P, b.X, q, v, ref.s, ref.s_dot, ref.s_ddot, M,
+                        b.model_terms(0.7, q, v), 0.7)  # fmt: skip
+        np.testing.assert_array_equal(a.X, b.X)
+        assert np.any(a.out != 0.0)
+
+
 def test_fused_loop_stops_on_divergence_with_the_trajectory():
     study = dp.paper_simulation()
-    arm = study.arm()
+    arm = study.load_arm()
     plant = dp.Plant(arm, study.plant)
     ctrl = dp.make_controller("controller1", arm, study.controller, study.reference, 1.0)
     with pytest.raises(dp.DivergenceError) as err:

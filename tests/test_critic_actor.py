@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dobac_pin.actor import Actor
-from dobac_pin.critic import Critic
-from dobac_pin.rbf import GaussianRbf, rbf_centers
+from dobac_pin.control.actor import Actor
+from dobac_pin.control.critic import Critic
+from dobac_pin.control.rbf import GaussianRbf, rbf_centers
 
 GAMMA = 0.1
 
@@ -164,3 +164,65 @@ def test_actor_reset_and_KV_broadcast(rng):
     a.Wa = rng.normal(size=(6, 1))
     a.reset()
     np.testing.assert_array_equal(a.Wa, np.zeros((6, 1)))
+
+
+# --- one critic per joint (DobacConfig(critic_shape="per_joint")) -------------------------
+# A plain-numpy reference of the tick with the paper's literal Wc = zeros(N, m): the
+# compiled kernel is checked against it (the reference lives here, not in the package).
+
+
+def _per_joint_reference_tick(ctl, Wa, Wc, h, x2_hat, q, v, ref):
+    """One tick of Controller 1 with one critic per joint, in numpy: (u, f_hat, xi_hat)
+    and the states advanced in place."""
+    c, arm, dt = ctl.config, ctl.arm, ctl.dt
+    z1 = q - arm.q_home - ref.s
+    z1_dot = v - ref.s_dot
+    phi_a = ctl.actor.rbf(np.concatenate((q - arm.q_home, v)))
+    f_hat = Wa.T @ phi_a
+    xi_hat = h + c.a * v
+    gu = ref.s_ddot - c.k1 * z1_dot - c.k2 * (z1_dot + c.k1 * z1) - f_hat - xi_hat
+    M = arm.mass_matrix(q)
+    u = M @ gu  # no saturation at these states
+    phi_c, jac = ctl.critic.rbf.value_and_jacobian(z1)
+    K = jac @ z1_dot - c.gamma * phi_c
+    V = Wc.T @ phi_c
+    Q, R, K_V = ctl.critic.Q, ctl.critic.R, ctl.actor.K_V
+    x2_tilde = x2_hat - v
+    pull = c.ka1 * (K_V * V + Wa.T @ phi_a) + c.ka3 * x2_tilde
+    r = Q * z1 * z1 + R * u * u
+    e_c = r + Wc.T @ K
+    Wa += dt * (-np.outer(phi_a, pull) - c.ka2 * Wa)
+    Wc += dt * (-c.kc1 * np.outer(K, e_c) - c.kc2 * Wc)
+    x2_hat += dt * (gu + f_hat + xi_hat - c.beta * (x2_hat - v))
+    h += dt * (-c.a * (h + c.a * v) - c.a * (f_hat + gu))
+    return u, f_hat, xi_hat, float(V.sum())
+
+
+def test_per_joint_critic_kernel_equals_its_numpy_reference():
+    import dobac_pin as dp
+
+    study = dp.paper_simulation()
+    arm = study.load_arm()
+    cfg = study.controller.replace(critic_shape="per_joint", K_V=(1e-2,))
+    ctl = dp.make_controller("controller1", arm, cfg, study.reference, 2.0)
+    rng = np.random.default_rng(3)
+    q, v = np.array([0.3, -0.2]), np.array([0.4, 0.1])
+    ctl.reset(0.0, q, v)
+    assert ctl.critic.Wc.shape == (10, 2)
+    Wa, Wc = np.zeros((10, 2)), np.zeros((10, 2))
+    h, x2_hat = -cfg.a * v, v.copy()
+    for k in range(200):
+        t = 0.5 + k * cfg.dt
+        ref = study.reference.sample(t)
+        q = arm.q_home + ref.s + 0.02 * rng.normal(size=2)  # near the reference: the
+        v = ref.s_dot + 0.05 * rng.normal(size=2)  # critic's RBFs span 0.05 rad of z1
+        u = ctl.compute(t, q, v, ref)
+        u_ref, f_ref, xi_ref, value = _per_joint_reference_tick(ctl, Wa, Wc, h, x2_hat, q, v, ref)
+        np.testing.assert_allclose(u, u_ref, rtol=1e-11, atol=1e-12)
+        assert ctl.value == pytest.approx(value, rel=1e-9, abs=1e-15)
+        np.testing.assert_allclose(ctl.f_hat, f_ref, rtol=1e-10, atol=1e-14)
+        np.testing.assert_allclose(ctl.xi_hat, xi_ref, rtol=1e-11, atol=1e-12)
+    np.testing.assert_allclose(ctl.critic.Wc, Wc, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(ctl.actor.Wa, Wa, rtol=1e-9, atol=1e-15)
+    assert np.abs(Wc).max() > 1e-3 and np.abs(Wa).max() > 1e-4  # both learned
+    assert not np.allclose(Wc[:, 0], Wc[:, 1])  # two critics, not one

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from dobac_pin import ConfigError, DobacError, SimulationResult, summary, tracking_indices
-from dobac_pin.metrics import estimate_rel_rms, saturated_fraction, torque_max, window_mask
-from dobac_pin.result import ARRAYS
+from dobac_pin.sim.metrics import estimate_rel_rms, saturated_fraction, torque_max, window_mask
+from dobac_pin.sim.result import ARRAYS
 
 DT = 1e-3  # [s]
 

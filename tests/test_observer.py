@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dobac_pin.estimator import SerialParallelEstimator
-from dobac_pin.observer import DisturbanceObserver
+from dobac_pin.control.estimator import SerialParallelEstimator
+from dobac_pin.control.observer import DisturbanceObserver
 
 G = np.linalg.inv(np.array([[3.84, 0.38], [0.38, 0.196]]))  # a 2-DOF arm's M^-1
 V0 = np.array([0.3, -0.2])  # [rad/s]

@@ -5,7 +5,7 @@ import pinocchio as pin
 import pytest
 
 import dobac_pin as dp
-from dobac_pin.robots import load_arm
+from dobac_pin.model import load_arm
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +80,7 @@ def test_unknown_payload_frame_names_the_valid_frames(ur5):
 
 def test_single_link_payload_study_preset_attaches_at_the_tip():
     study = dp.paper_payload(1.0)
-    arm = study.arm()
+    arm = study.load_arm()
     plant = dp.Plant(arm, study.plant)
     q = np.zeros(1)
     L, mp, ml = 0.5, 1.0, 0.5

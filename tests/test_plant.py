@@ -46,7 +46,7 @@ def test_rnea_of_aba_on_the_plant_model(any_arm, rng):
 def test_paper_plant_is_the_papers_equation(paper_model, rng):
     """Sec. 4.1: v' = M^-1 (tau - C v - F v - tau_d) with the printed M, C, F, tau_d."""
     study = dp.paper_simulation()
-    plant = Plant(study.arm(), study.plant)
+    plant = Plant(study.load_arm(), study.plant)
     for _ in range(20):
         t = float(rng.uniform(0, 40))
         q, v, tau = rng.uniform(-np.pi, np.pi, 2), rng.uniform(-3, 3, 2), rng.uniform(-20, 20, 2)
@@ -105,14 +105,15 @@ def test_a_deep_copy_of_the_plant_steps_identically(two_link, rng):
 
     plant = Plant(two_link, rich_config(2))
     twin = copy.deepcopy(plant)
-    advance, advance_twin = plant.stepper(5e-4), twin.stepper(5e-4)
+    stepper, stepper_twin = plant.stepper(5e-4), twin.stepper(5e-4)
     q, v = rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2)
-    qt, vt = q.copy(), v.copy()
+    stepper.load(q, v)
+    stepper_twin.load(q, v)
     for k in range(20):
         tau = rng.uniform(-5, 5, 2)
-        q, v, a = advance(k * 5e-4, q, v, tau)
-        qt, vt, at = advance_twin(k * 5e-4, qt, vt, tau)
-        np.testing.assert_array_equal(q, qt)
+        a = stepper.advance(k * 5e-4, tau)
+        at = stepper_twin.advance(k * 5e-4, tau)
+        np.testing.assert_array_equal(stepper.q, stepper_twin.q)
         np.testing.assert_array_equal(a, at)
     np.testing.assert_array_equal(twin.viscous, (5.3, 1.1))
 
@@ -165,7 +166,7 @@ def test_payload_leaves_the_nominal_model_alone(single_link):
 def test_paper_payload_preset_inertia():
     for mp in (0.0, 0.5, 1.0):
         study = dp.paper_payload(mp)
-        plant = Plant(study.arm(), study.plant)
+        plant = Plant(study.load_arm(), study.plant)
         J = plant.mass_matrix(np.zeros(1))[0, 0]
         assert J == pytest.approx(0.3 + 0.5 * 0.25 / 3 + mp * 0.25, abs=1e-12)
 
@@ -216,8 +217,10 @@ def test_torque_limits(single_link):
     np.testing.assert_array_equal(plant.applied_torque(np.array([100.0])), [30.0])
     np.testing.assert_array_equal(plant.applied_torque(np.array([-100.0])), [-30.0])
     np.testing.assert_array_equal(plant.applied_torque(np.array([12.0])), [12.0])
-    free = Plant(single_link)
+    free = Plant(single_link, PlantConfig(torque_limits=False))
     np.testing.assert_array_equal(free.applied_torque(np.array([100.0])), [100.0])
+    # Saturating actuators are the default, as the controller's own limits are.
+    np.testing.assert_array_equal(Plant(single_link).applied_torque(np.array([100.0])), [30.0])
 
 
 @pytest.mark.parametrize(

@@ -38,10 +38,9 @@ from hypothesis import strategies as st
 
 import dobac_pin as dp
 from dobac_pin import ConfigError, DivergenceError, FrameNotFound
-from dobac_pin.controllers import make_controller
-from dobac_pin.defaults import TorqueLimitWarning
-from dobac_pin.robots import load_arm
-from dobac_pin.settings import defaults_for
+from dobac_pin.control import make_controller
+from dobac_pin.model import load_arm
+from dobac_pin.studies import TorqueLimitWarning, defaults_for
 
 EXAMPLES: Counter = Counter()  # examples each property ran (shrinking replays included)
 
@@ -68,7 +67,7 @@ def report_examples(record_property, key: str, minimum: int) -> None:
 
 def non_finite(result: dp.SimulationResult, names=None) -> list[str]:
     """Names of the result's float arrays that hold a non-finite entry."""
-    from dobac_pin.result import ARRAYS
+    from dobac_pin.sim.result import ARRAYS
 
     bad = []
     for name in names or ARRAYS:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dobac_pin import ConfigError
-from dobac_pin.rbf import GaussianRbf, rbf_centers
+from dobac_pin.control.rbf import GaussianRbf, rbf_centers
 
 
 def central_difference(f, x, h=1e-6):

@@ -11,14 +11,14 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 from dobac_pin import ConfigError, RampedSine
-from dobac_pin.defaults import (
+from dobac_pin.model import load_arm
+from dobac_pin.reference import CallableReference, MinimumJerk, SampledReference
+from dobac_pin.studies import (
     ReferenceLimitWarning,
     check_reference_limits,
     minjerk_for_arm,
     sine_for_arm,
 )
-from dobac_pin.reference import CallableReference, MinimumJerk, SampledReference
-from dobac_pin.robots import load_arm
 
 H = 1e-5  # [s] central-difference step
 

@@ -12,8 +12,7 @@ import pytest
 
 import dobac_pin as dp
 from dobac_pin import FloatingBaseError, JointNotFound, ModelError, RobotNotFound
-from dobac_pin.arm import builtin_urdf
-from dobac_pin.robots import check_mass_matrix, load_arm
+from dobac_pin.model import builtin_urdf, check_mass_matrix, load_arm
 
 PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
 
@@ -391,7 +390,7 @@ def test_robot_list_is_cached_per_version(tmp_path, monkeypatch):
     """The list is read back from the cache; a damaged cache is not trusted."""
     import json
 
-    from dobac_pin import robots
+    from dobac_pin.model import catalog as robots
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     cache = robots._cache_file()

@@ -1,5 +1,6 @@
-"""dobac_pin.settings: a TOML file of controller, plant, reference and simulation settings
-overriding the defaults, every key checked."""
+"""dobac_pin.studies: run specifications, the paper's study chosen by what the user asked
+for, and a TOML file of controller, plant, reference and simulation settings overriding
+them, every key checked."""
 
 from __future__ import annotations
 
@@ -11,16 +12,18 @@ import pytest
 
 import dobac_pin as dp
 from dobac_pin import ConfigError
+from dobac_pin.model import load_arm
 from dobac_pin.reference import MinimumJerk, RampedSine, SampledReference
-from dobac_pin.robots import load_arm
-from dobac_pin.settings import (
+from dobac_pin.studies import (
+    ArmSource,
     ReferenceSpec,
-    RunSettings,
+    RunSpec,
     apply_toml,
     defaults_for,
     load_toml,
-    override,
+    spec_for,
 )
+from dobac_pin.studies.toml import override
 
 FULL_TOML = """
 # every section at once
@@ -86,12 +89,12 @@ def arm() -> dp.Arm:
 
 
 @pytest.fixture
-def base(arm) -> RunSettings:
-    return defaults_for(arm)
+def base(arm) -> RunSpec:
+    return spec_for(ArmSource("two_link_planar"), arm)
 
 
 @pytest.fixture
-def full(tmp_path, base) -> RunSettings:
+def full(tmp_path, base) -> RunSpec:
     return apply_toml(base, load_toml(write(tmp_path, FULL_TOML)))
 
 
@@ -245,14 +248,32 @@ def test_csv_reference_with_wrong_joint_count(tmp_path, base, arm):
 # --- defaults_for --------------------------------------------------------------------------
 
 
-def test_defaults_for_a_paper_arm_is_the_study(arm):
-    settings = defaults_for(arm)
+def test_the_paper_arm_asked_for_by_name_gets_the_study(arm):
+    settings = spec_for(ArmSource("two_link_planar"), arm)
     study = dp.paper_simulation()
-    assert settings.study is not None and settings.study.name == study.name
-    assert settings.controller == study.controller
-    assert settings.duration == study.duration
+    assert settings == study and settings.study == "paper_simulation"
     assert settings.plant.torque_limits
-    assert settings.reference is None
+    single = load_arm("single_link")
+    assert spec_for(ArmSource("single_link"), single) == dp.paper_payload()
+    assert spec_for(ArmSource("two_link_planar"), arm, study="paper_simulation") == study
+
+
+def test_the_study_is_chosen_by_what_was_asked_never_by_the_arms_name(arm, tmp_path):
+    """A user's URDF named two_link_planar, or the paper arm with a joint locked, is not
+    the paper's study: it gets defaults derived from its model."""
+    copy = tmp_path / "two_link_planar.urdf"
+    copy.write_text(dp.builtin_urdf("two_link_planar").read_text())
+    by_path = load_arm(copy)
+    assert by_path.name == "two_link_planar"
+    spec = spec_for(ArmSource(str(copy)), by_path)
+    assert spec.study is None and spec.arm == ArmSource(str(copy))
+    locked = load_arm("two_link_planar", lock=["joint1"])
+    spec = spec_for(ArmSource("two_link_planar", lock=("joint1",)), locked)
+    assert spec.study is None and spec.build_reference(locked).nv == 1
+    with pytest.raises(ConfigError, match="no joint locked"):
+        spec_for(ArmSource("two_link_planar", lock=("joint1",)), locked, study="paper_simulation")
+    with pytest.raises(ConfigError, match="must be one of"):
+        spec_for(ArmSource("two_link_planar"), arm, study="paper_simulations")
 
 
 def test_defaults_for_another_arm_derive_from_the_model():

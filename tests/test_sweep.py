@@ -7,11 +7,12 @@ import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
+from functools import partial
 from pathlib import Path
 
 import pytest
 
-from dobac_pin.sweep import params_key, read_records, sweep
+from dobac_pin.studies.sweep import params_key, read_records, sweep
 
 sys.path.insert(0, str(Path(__file__).parent))
 import sweep_functions  # noqa: E402
@@ -58,7 +59,7 @@ def test_a_sweep_killed_midway_resumes_without_duplicates_or_gaps(tmp_path):
 import sys
 sys.path.insert(0, {str(Path(__file__).parent)!r})
 import sweep_functions
-from dobac_pin.sweep import sweep
+from dobac_pin.studies.sweep import sweep
 params = [{{"i": i, "log": {str(log)!r}, "sleep": 0.15}} for i in range({n})]
 sweep(sweep_functions.slow_logged, params, out={str(out)!r}, max_workers=1, progress=False)
 """
@@ -98,7 +99,7 @@ def test_out_that_is_a_folder_is_refused(tmp_path):
 
 def test_a_30_run_sweep_on_a_dask_local_cluster_equals_the_serial_sweep(tmp_path):
     distributed = pytest.importorskip("distributed")
-    from dobac_pin.sweep import paper_point
+    from dobac_pin.studies.sweep import paper_point
 
     params = [
         {"controller": c, "payload": p, "disturbance": d, "duration": 0.3}
@@ -120,7 +121,7 @@ def test_a_30_run_sweep_on_a_dask_local_cluster_equals_the_serial_sweep(tmp_path
 
 def test_paper_point_rejects_unknown_keys():
     from dobac_pin.exceptions import ConfigError
-    from dobac_pin.sweep import paper_point
+    from dobac_pin.studies.sweep import paper_point
 
     with pytest.raises(ConfigError, match="unknown keys"):
         paper_point({"payloads": 1.0})
@@ -137,19 +138,37 @@ def test_batched_chunks_fall_back_to_single_runs_when_a_batch_fails():
 
 
 def test_sweep_points_batched_equals_single_points():
-    import argparse
+    """A grid point is a run specification and a point; workers get plain dataclasses
+    (no command-line namespace), batched or one by one, with the same records."""
+    import pickle
 
-    from dobac_pin.cli import build_parser
-    from dobac_pin.sweep_cli import sweep_point, sweep_points_batched
+    from dobac_pin.studies import paper_simulation, run_point, run_points
 
-    args = build_parser().parse_args(["sweep", "--robot", "two_link_planar", "--duration", "0.3",
-                                      "--out", "unused"])  # fmt: skip
-    options = {k: v for k, v in vars(args).items() if k not in ("func", "command", "grid")}
-    assert isinstance(args, argparse.Namespace)
+    spec = paper_simulation().replace(duration=0.3, window=None)
+    assert pickle.loads(pickle.dumps(spec)) == spec  # it travels to workers as it is
     points = [{"controller": "controller1", "payload": 0.0, "disturbance": 1.0},
-              {"controller": "controller2", "payload": 0.5, "disturbance": 2.0}]  # fmt: skip
-    batched = sweep_points_batched(options, points)
+              {"controller": "controller2", "payload": 0.5, "disturbance": 2.0},
+              {"controller": "pd", "payload": 0.5, "disturbance": 1.0},
+              {"controller": "controller1", "payload": 0.5, "disturbance": 3.0}]  # fmt: skip
+    batched = run_points(spec, None, points)
     for point, b in zip(points, batched, strict=True):
-        one = sweep_point(options, point)
+        one = run_point(spec, None, point)
+        assert b["controller"] == one["controller"] == point["controller"]
         for key in ("Mz", "mu", "sigma", "tau_max"):
             assert b[key] == pytest.approx(one[key], rel=1e-9, abs=1e-12)
+
+
+def test_a_diverged_point_is_recorded_as_an_error_with_its_facts(tmp_path):
+    """Single and batched points record a divergence the same way: an error and its facts."""
+    from dobac_pin.studies import paper_simulation, run_point, run_points
+
+    spec = paper_simulation().replace(duration=0.3, window=None, max_velocity=1e-3)
+    point = {"controller": "controller1", "payload": 0.0, "disturbance": 1.0}
+    one = sweep(partial(run_point, spec, None), [point], max_workers=1, progress=False)[0]
+    many = sweep(partial(run_point, spec, None), [point, {**point, "payload": 0.5}],
+                 max_workers=1, progress=False, chunk_size=2,
+                 batch_fn=partial(run_points, spec, None))  # fmt: skip
+    for rec in (one, many[0]):
+        assert "result" not in rec and "diverged" in rec["error"]
+        assert rec["divergence"]["quantity"] == "velocity"
+    assert one["divergence"] == many[0]["divergence"]

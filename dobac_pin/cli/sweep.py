@@ -107,14 +107,15 @@ def cmd_sweep(args) -> int:
         for c in names
         for combo in itertools.product(*[values for _, values in axes])
     ]
-    spec = {"robot": args.robot, "options": {k: v for k, v in options.items()
+    # What makes this sweep this sweep: a rerun with the same identity resumes it.
+    identity = {"robot": args.robot, "options": {k: v for k, v in options.items()
                                               if k not in ("quiet", "force", "executor", "workers",
                                                            "no_batch")},
             "grid": grid}  # fmt: skip
     spec_file = args.out / "sweep.json"
     if args.out.is_dir() and spec_file.is_file() and not args.force:
         previous = json.loads(spec_file.read_text())
-        if previous != json.loads(json.dumps(spec, default=str)):
+        if previous != json.loads(json.dumps(identity, default=str)):
             raise ConfigError("--out", str(args.out),
                               "holds another sweep (other options or grid); pass --force")  # fmt: skip
     elif args.out.exists() and not spec_file.is_file():
@@ -122,7 +123,7 @@ def cmd_sweep(args) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     if args.force and (args.out / "results.jsonl").exists():
         (args.out / "results.jsonl").unlink()
-    write_json(spec_file, json.loads(json.dumps(spec, default=str)))
+    write_json(spec_file, json.loads(json.dumps(identity, default=str)))
     executor, client = _executor(args.executor, args.workers)
     try:
         chunk = max(1, -(-len(points) // (args.workers or os.cpu_count() or 1)))

@@ -15,7 +15,14 @@ from .dobac import DobacController, actor_normalisation
 from .layout import Layout, OutLayout
 from .oracle import OracleController, TrueDynamics
 from .pd import PdController
-from .registry import ALIASES, CONTROLLERS, REGISTRY, ControllerEntry, canonical_name, make_controller
+from .registry import (
+    ALIASES,
+    CONTROLLERS,
+    REGISTRY,
+    ControllerEntry,
+    canonical_name,
+    make_controller,
+)
 
 __all__ = [
     "TrackingController", "DobacConfig", "RbfConfig", "DobacController", "actor_normalisation",

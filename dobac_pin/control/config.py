@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
-from .._validation import Vector, as_vector, check_count, check_positive, is_bool
+from .._validation import Vector, as_vector, check_count, check_positive
 from ..exceptions import ConfigError
 from .rbf import LAYOUTS
 
@@ -71,6 +71,11 @@ class DobacConfig:
     actor_rbf: RbfConfig = field(default_factory=lambda: RbfConfig(10, 1.0, "random", seed=0))
     # Critic RBFs on xc = z1, normalised by critic_scale [rad].
     critic_rbf: RbfConfig = field(default_factory=lambda: RbfConfig(10, 1.0, "diagonal"))
+    # Item 2: the critic's shape. "scalar": one V_hat = Wc^T phi_c (Wc in R^N), since the
+    # cost r is a scalar. "per_joint": the paper's literal Wc = zeros(N, m), one critic per
+    # joint, V_j = Wc[:, j]^T phi_c(z1) trained on r_j = Q_j z1_j^2 + R_j u_j^2, and the
+    # actor pulled by K_V[j] V_j (docs/reproduction.md: neither moves Controller 2).
+    critic_shape: Literal["scalar", "per_joint"] = "scalar"
     critic_scale: float = 0.05  # [rad]: the error range the critic resolves
     # Margin added to the reference's half-range when normalising the actor input
     # (fraction of the half-range), so the visited states sit inside [-1, 1].
@@ -96,6 +101,8 @@ class DobacConfig:
         for name in ("actor_rbf", "critic_rbf"):
             if not isinstance(getattr(self, name), RbfConfig):
                 raise ConfigError(name, getattr(self, name), "must be an RbfConfig")
+        if self.critic_shape not in ("scalar", "per_joint"):
+            raise ConfigError("critic_shape", self.critic_shape, "must be 'scalar' or 'per_joint'")
 
     def replace(self, **changes) -> DobacConfig:
         """A copy with some fields changed (validated again)."""

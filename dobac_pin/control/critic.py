@@ -60,8 +60,44 @@ def critic_update(Wc, r, K, kc1, kc2, dt):
     return e_c
 
 
+@njit(cache=True)
+def critic_evaluate_per_joint(Wc, phi, jac, z1_dot, gamma, K, V):
+    """One critic per joint on the same RBF layer (the paper's Wc = zeros(N, m)):
+    V_j = Wc[:, j]^T phi into V and the shared K = jac z1' - gamma phi; returns sum_j V_j."""
+    n_nodes, nv = Wc.shape
+    for i in range(n_nodes):
+        acc = 0.0
+        for k in range(z1_dot.shape[0]):
+            acc += jac[i, k] * z1_dot[k]
+        K[i] = acc - gamma * phi[i]
+    total = 0.0
+    for j in range(nv):
+        acc = 0.0
+        for i in range(n_nodes):
+            acc += Wc[i, j] * phi[i]
+        V[j] = acc
+        total += acc
+    return total
+
+
+@njit(cache=True)
+def critic_update_per_joint(Wc, z1, u, Q, R, K, kc1, kc2, dt):
+    """Per joint j, on r_j = Q_j z1_j^2 + R_j u_j^2 (their sum is the scalar critic's r):
+    e_j = r_j + Wc[:, j]^T K, Wc[:, j] += dt (-kc1 e_j K - kc2 Wc[:, j])."""
+    n_nodes, nv = Wc.shape
+    for j in range(nv):
+        e = Q[j] * z1[j] * z1[j] + R[j] * u[j] * u[j]
+        for i in range(n_nodes):
+            e += Wc[i, j] * K[i]
+        for i in range(n_nodes):
+            Wc[i, j] += dt * (-kc1 * e * K[i] - kc2 * Wc[i, j])
+
+
 class Critic:
-    Wc = BufferArray()  # (N,), in the controller's state buffer when given one
+    """The scalar critic (``Wc`` of shape (N,)) or one critic per joint (``Wc`` of shape
+    (N, m), ``per_joint=True``): its equations one at a time, for inspection and tests."""
+
+    Wc = BufferArray()  # (N,) or (N, m), in the controller's state buffer when given one
 
     def __init__(
         self,
@@ -72,14 +108,17 @@ class Critic:
         kc1: float,
         kc2: float,
         buffer: np.ndarray | None = None,
+        per_joint: bool = False,
     ) -> None:
         self.rbf = rbf
+        self.per_joint = per_joint
         self.Q = np.asarray(Q, dtype=float)
         self.R = np.asarray(R, dtype=float)
         self.gamma = float(gamma)
         self.kc1 = float(kc1)
         self.kc2 = float(kc2)
-        self.Wc = storage(buffer, (rbf.n_nodes,))
+        shape = (rbf.n_nodes, len(self.Q)) if per_joint else (rbf.n_nodes,)
+        self.Wc = storage(buffer, shape)
 
     def reset(self) -> None:
         self.Wc[...] = 0.0
@@ -88,11 +127,16 @@ class Critic:
         """r = z1^T Q z1 + u^T R u (Q, R diagonal, stored as vectors)."""
         return float(critic_cost(np.asarray(z1, float), np.asarray(u, float), self.Q, self.R))
 
-    def evaluate(self, z1: np.ndarray, z1_dot: np.ndarray) -> tuple[float, np.ndarray]:
-        """V_hat and K at the current error and error rate."""
+    def evaluate(self, z1: np.ndarray, z1_dot: np.ndarray) -> tuple[float | np.ndarray, np.ndarray]:
+        """V_hat (per joint: the vector of V_j) and K at the current error and error rate."""
         phi, jac = self.rbf.value_and_jacobian(z1)
         K = np.empty(self.rbf.n_nodes)
-        value = critic_evaluate(self.Wc, phi, jac, np.asarray(z1_dot, float), self.gamma, K)
+        z1_dot = np.asarray(z1_dot, float)
+        if self.per_joint:
+            V = np.empty(self.Wc.shape[1])
+            critic_evaluate_per_joint(self.Wc, phi, jac, z1_dot, self.gamma, K, V)
+            return V, K
+        value = critic_evaluate(self.Wc, phi, jac, z1_dot, self.gamma, K)
         return float(value), K
 
     def td_error(self, r: float, K: np.ndarray) -> float:

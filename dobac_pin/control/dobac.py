@@ -25,13 +25,19 @@ from ._buffers import rebind
 from .actor import Actor, actor_output, actor_update
 from .base import TrackingController
 from .config import DobacConfig
-from .critic import Critic, critic_cost, critic_evaluate, critic_update
+from .critic import (
+    Critic,
+    critic_cost,
+    critic_evaluate,
+    critic_evaluate_per_joint,
+    critic_update,
+    critic_update_per_joint,
+)
 from .estimator import SerialParallelEstimator, estimator_update
 from .law import begin, finish, period
 from .layout import (
     F_HAT,
     LAW_QHOME,
-    U,
     VALUE,
     W_GU,
     W_Z1_DOT,
@@ -40,6 +46,7 @@ from .layout import (
     XI_HAT,
     Z1,
     Layout,
+    U,
     field,
     field2,
     law_params_size,
@@ -53,13 +60,15 @@ from .rbf import GaussianRbf, rbf_centers, rbf_features, rbf_features_jacobian
 
 # The gains vector, the first field of the own parameters.
 G_A, G_BETA, G_KC1, G_KC2, G_KA1, G_KA2, G_KA3, G_GAMMA = range(8)
-G_INV_B2_ACTOR, G_INV_B2_CRITIC, G_OBSERVER, G_NA, G_NC, N_GAINS = range(8, 14)
+G_INV_B2_ACTOR, G_INV_B2_CRITIC, G_OBSERVER, G_NA, G_NC, G_PER_JOINT, N_GAINS = range(8, 15)
 # Field indices of the own parameters and state (see dobac_layouts).
 P_GAINS, P_Q, P_R, P_KV, P_CA, P_OA, P_SA, P_CC, P_OC, P_SC, N_P = range(11)
-X_WA, X_WC, X_H, X_X2HAT, X_XA, X_X2T, X_LUMPED, X_PHIA, X_PHIC, X_K, X_JACC = range(11)
+X_WA, X_WC, X_H, X_X2HAT, X_XA, X_X2T, X_LUMPED, X_PHIA, X_PHIC, X_K, X_JACC, X_V, X_PULL = (
+    range(13)
+)
 
 
-def dobac_layouts(n_a: int, n_c: int, nv: int) -> tuple[Layout, Layout]:
+def dobac_layouts(n_a: int, n_c: int, nv: int, per_joint: bool = False) -> tuple[Layout, Layout]:
     """The own parameters and the own state of Controllers 1 and 2 (in the order of the
     P_* and X_* field indices)."""
     params = Layout((
@@ -68,10 +77,10 @@ def dobac_layouts(n_a: int, n_c: int, nv: int) -> tuple[Layout, Layout]:
         ("critic_centers", (n_c, nv)), ("critic_offset", nv), ("critic_scale", nv),
     ))  # fmt: skip
     state = Layout((
-        ("Wa", (n_a, nv)), ("Wc", n_c), ("h", nv), ("x2_hat", nv),
+        ("Wa", (n_a, nv)), ("Wc", (n_c, nv) if per_joint else n_c), ("h", nv), ("x2_hat", nv),
         # scratch of the step
         ("xa", 2 * nv), ("x2_tilde", nv), ("lumped", nv), ("phi_a", n_a), ("phi_c", n_c),
-        ("K", n_c), ("jac_c", (n_c, nv)),
+        ("K", n_c), ("jac_c", (n_c, nv)), ("V", nv), ("pull", nv),
     ))  # fmt: skip
     return params, state
 
@@ -114,7 +123,9 @@ def learn(P, X, v):
     z1, u = out_block(X, Z1, nv), out_block(X, U, nv)
     f_hat, xi_hat = out_block(X, F_HAT, nv), out_block(X, XI_HAT, nv)
     z1_dot, gu = work_block(X, W_Z1_DOT, nv), work_block(X, W_GU, nv)
-    Wa, Wc = field2(X, P, hx, X_WA, n_a, nv), field(X, P, hx, X_WC, n_c)
+    per_joint = g[G_PER_JOINT] > 0.0
+    Wa = field2(X, P, hx, X_WA, n_a, nv)
+    Wc = field(X, P, hx, X_WC, n_c * nv if per_joint else n_c)  # flat (see the norm below)
     h, x2_hat = field(X, P, hx, X_H, nv), field(X, P, hx, X_X2HAT, nv)
     x2_tilde, lumped = field(X, P, hx, X_X2T, nv), field(X, P, hx, X_LUMPED, nv)
     phi_c, K = field(X, P, hx, X_PHIC, n_c), field(X, P, hx, X_K, n_c)
@@ -122,15 +133,24 @@ def learn(P, X, v):
     jac_c = field2(X, P, hx, X_JACC, n_c, nv)
     rbf_features_jacobian(z1, field(P, P, hp, P_OC, nv), field(P, P, hp, P_SC, nv),
                           field2(P, P, hp, P_CC, n_c, nv), g[G_INV_B2_CRITIC], phi_c, jac_c)  # fmt: skip
-    value = critic_evaluate(Wc, phi_c, jac_c, z1_dot, g[G_GAMMA], K)
+    Q, R = field(P, P, hp, P_Q, nv), field(P, P, hp, P_R, nv)
+    phi_a = field(X, P, hx, X_PHIA, n_a)
+    K_V = field(P, P, hp, P_KV, nv)
     for j in range(nv):
         x2_tilde[j] = x2_hat[j] - v[j]
         lumped[j] = f_hat[j] + xi_hat[j]
-    Q, R = field(P, P, hp, P_Q, nv), field(P, P, hp, P_R, nv)
-    phi_a = field(X, P, hx, X_PHIA, n_a)
-    actor_update(Wa, phi_a, value, x2_tilde, field(P, P, hp, P_KV, nv),
-                 g[G_KA1], g[G_KA2], g[G_KA3], dt)  # Eq. (22)  # fmt: skip
-    critic_update(Wc, critic_cost(z1, u, Q, R), K, g[G_KC1], g[G_KC2], dt)  # Eq. (16)
+    if per_joint:  # one critic per joint; the actor pulled by K_V[j] V_j
+        Wc2 = field2(X, P, hx, X_WC, n_c, nv)
+        V, pull = field(X, P, hx, X_V, nv), field(X, P, hx, X_PULL, nv)
+        value = critic_evaluate_per_joint(Wc2, phi_c, jac_c, z1_dot, g[G_GAMMA], K, V)
+        for j in range(nv):
+            pull[j] = K_V[j] * V[j]
+        actor_update(Wa, phi_a, 1.0, x2_tilde, pull, g[G_KA1], g[G_KA2], g[G_KA3], dt)
+        critic_update_per_joint(Wc2, z1, u, Q, R, K, g[G_KC1], g[G_KC2], dt)
+    else:
+        value = critic_evaluate(Wc, phi_c, jac_c, z1_dot, g[G_GAMMA], K)
+        actor_update(Wa, phi_a, value, x2_tilde, K_V, g[G_KA1], g[G_KA2], g[G_KA3], dt)  # (22)
+        critic_update(Wc, critic_cost(z1, u, Q, R), K, g[G_KC1], g[G_KC2], dt)  # Eq. (16)
     estimator_update(x2_hat, v, gu, lumped, g[G_BETA], dt)  # Eq. (20)
     if g[G_OBSERVER] > 0.0:
         observer_update(h, v, f_hat, gu, g[G_A], dt)  # Eq. (7)
@@ -139,7 +159,7 @@ def learn(P, X, v):
         for j in range(nv):
             wa2 += Wa[i, j] * Wa[i, j]
     wc2 = 0.0
-    for i in range(n_c):
+    for i in range(Wc.shape[0]):
         wc2 += Wc[i] * Wc[i]
     X[out_scalar(nv, VALUE)] = value
     X[out_scalar(nv, WA_NORM)] = np.sqrt(wa2)
@@ -191,7 +211,9 @@ class DobacController(TrackingController):
         gains[G_INV_B2_ACTOR], gains[G_INV_B2_CRITIC] = actor_rbf.inv_b2, critic_rbf.inv_b2
         gains[G_OBSERVER] = 1.0 if observer else 0.0
         gains[G_NA], gains[G_NC] = n_a, n_c
-        params, state = dobac_layouts(n_a, n_c, nv)
+        per_joint = c.critic_shape == "per_joint"
+        gains[G_PER_JOINT] = 1.0 if per_joint else 0.0
+        params, state = dobac_layouts(n_a, n_c, nv, per_joint)
         values = {
             "gains": gains, "Q": broadcast(c.Q, nv, "Q"), "R": broadcast(c.R, nv, "R"),
             "K_V": broadcast(c.K_V, nv, "K_V"), "actor_centers": actor_rbf.centers,
@@ -213,7 +235,8 @@ class DobacController(TrackingController):
             self.actor = Actor(actor_rbf, nv, c.ka1, c.ka2, c.ka3, broadcast(c.K_V, nv, "K_V"),
                                buffer=self.own_state("Wa"))  # fmt: skip
             self.critic = Critic(critic_rbf, broadcast(c.Q, nv, "Q"), broadcast(c.R, nv, "R"),
-                                 c.gamma, c.kc1, c.kc2, buffer=self.own_state("Wc"))  # fmt: skip
+                                 c.gamma, c.kc1, c.kc2, buffer=self.own_state("Wc"),
+                                 per_joint=c.critic_shape == "per_joint")  # fmt: skip
             self.estimator = SerialParallelEstimator(c.beta, nv, buffer=self.own_state("x2_hat"))
             # Controller 2 leaves h in the buffer unused (its step skips the observer).
             self.observer = (

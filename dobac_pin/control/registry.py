@@ -16,9 +16,9 @@ from numba import njit
 from ..exceptions import ConfigError, ControllerNotFound
 from ..model.arm import Arm
 from ..reference.base import Reference
+from . import dobac, oracle, pd
 from .base import TrackingController
 from .config import DobacConfig
-from . import dobac, oracle, pd
 from .dobac import DobacController, actor_normalisation
 from .oracle import OracleController
 from .pd import PdController

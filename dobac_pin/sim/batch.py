@@ -74,9 +74,9 @@ def _log(j, A1, M, B, Q, V, X, LOG, status, W):
 
 
 @njit(cache=True)
-def _advance(B, Q, V, status, bad, k, max_velocity):
+def _advance(B, Q, V, status, bad, value, k, max_velocity):
     """Take the finished step into (Q, V); a run that diverges is marked at its first bad
-    tick (and joint) and frozen at its last good state."""
+    tick (its joint and that joint's velocity) and frozen at its last good state."""
     for r in range(Q.shape[0]):
         if status[r] >= 0:
             continue
@@ -84,6 +84,7 @@ def _advance(B, Q, V, status, bad, k, max_velocity):
         if j >= 0:
             status[r] = k
             bad[r] = j
+            value[r] = B[1, r, j]
             continue
         for i in range(Q.shape[1]):
             Q[r, i] = B[0, r, i]
@@ -154,7 +155,7 @@ def simulate_batch(
     W = np.empty((nv + 1, nv))  # scratch of lumped_truth
     width = sum(s.stop - s.start for s in log_layout(nv, nv, c0.out.shape[0]).values())
     LOG = np.empty((R, rows, width))
-    status, bad = np.full(R, -1), np.zeros(R, dtype=np.int64)
+    status, bad, value = np.full(R, -1), np.zeros(R, dtype=np.int64), np.zeros(R)
     model, data = arm.model, arm.data
 
     def aba_all(dest):
@@ -180,7 +181,7 @@ def simulate_batch(
         if k % every == 0:
             _log(k // every, A1, M, B, Q, V, X, LOG, status, W)
         _stage(4, dt, t, B, A, E)
-        _advance(B, Q, V, status, bad, k, max_velocity)
+        _advance(B, Q, V, status, bad, value, k, max_velocity)
         return 0 if np.all(status >= 0) else -1  # stop when every run has diverged
 
     run_loop(n, dt, tick, progress)
@@ -195,8 +196,8 @@ def simulate_batch(
         if status[r] >= 0:
             keep = status[r] // every + 1
             j = int(bad[r])
-            divergence = DivergenceError((status[r] + 1) * dt, arm.joint_names[j], "velocity",
-                                         float(B[1, r, j])).record()  # fmt: skip
+            divergence = DivergenceError(float((status[r] + 1) * dt), arm.joint_names[j],
+                                         "velocity", float(value[r])).record()  # fmt: skip
         results.append(build_result(arm, c.name, t_all[::every][:keep], ref, LOG[r, :keep],
                                     dt * every, {**meta, "batch_index": r}, divergence))  # fmt: skip
     return results

@@ -19,10 +19,10 @@ import pinocchio as pin
 
 from .._validation import check_count
 from ..control.base import TrackingController
-from ..exceptions import ConfigError, DivergenceError
-from ..reference.base import Reference, sample_table
 from ..control.registry import kernel_code
+from ..exceptions import ConfigError, DivergenceError
 from ..plant.rk4 import rk4_stage
+from ..reference.base import Reference, sample_table
 from .kernels import record_outcome, record_state, tick_end, tick_start
 from .result import SimulationResult, build_result, log_layout
 
@@ -73,6 +73,7 @@ def simulate(
     record_every: int = 1,
     monitor: Callable[[float, np.ndarray], None] | None = None,
     on_divergence: str = "raise",
+    fused: bool = True,
 ) -> SimulationResult:
     """Run the closed loop for ``duration`` seconds at the controller's period.
 
@@ -82,6 +83,10 @@ def simulate(
     non-finite or whose velocity exceeds ``max_velocity`` [rad/s or m/s] stops there:
     with ``on_divergence="raise"`` (default) as a :class:`DivergenceError` carrying the
     trajectory so far, with ``"return"`` as that result, its ``divergence`` set.
+
+    ``fused``: drive the plant's RK4 stages in the loop's own compiled tick where the
+    plant allows it (a Pinocchio plant on R^n, one RK4 step per tick); ``False`` forces
+    the plant's stepper, which gives the same numbers, digit for digit, slower.
     """
     arm = controller.arm
     dt = controller.dt
@@ -104,7 +109,7 @@ def simulate(
     stepper.load(q, v)
     q, v = stepper.q, stepper.v  # the state lives in the stepper
     code = kernel_code(controller)
-    if code is not None and controller.euclidean and stepper.fused:
+    if fused and code is not None and controller.euclidean and stepper.fused:
         tick, last = _fused_tick(controller, stepper, code, (S, SD, SDD), LOG, every,
                                  max_velocity, monitor)  # fmt: skip
     else:
@@ -119,7 +124,7 @@ def simulate(
                             SDD[::every]), LOG, dt * every, meta)  # fmt: skip
     kept = stop // every + 1
     bad = last["bad"]
-    error = DivergenceError((stop + 1) * dt, arm.joint_names[bad], "velocity", float(v[bad]))
+    error = DivergenceError(float((stop + 1) * dt), arm.joint_names[bad], "velocity", float(v[bad]))
     result = build_result(arm, controller.name, t_all[::every][:kept],
                           (S[::every], SD[::every], SDD[::every]), LOG[:kept], dt * every, meta,
                           divergence=error.record())  # fmt: skip

@@ -30,7 +30,16 @@ from .references import (
 )
 from .runner import RunOutcome, build_run, run, run_batch
 from .spec import ArmSource, RunSpec
-from .sweep import GRID_NAMES, paper_point, params_key, point_spec, read_records, run_point, run_points, sweep
+from .sweep import (
+    GRID_NAMES,
+    paper_point,
+    params_key,
+    point_spec,
+    read_records,
+    run_point,
+    run_points,
+    sweep,
+)
 from .toml import apply_toml, load_toml
 
 __all__ = [

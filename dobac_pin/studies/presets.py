@@ -10,6 +10,7 @@ the indices are over its "last 20 s".
 from __future__ import annotations
 
 import math
+
 from ..control.config import DobacConfig
 from ..plant.config import Friction, Payload, PlantConfig, SinusoidalDisturbance
 from ..reference.sine import RampedSine

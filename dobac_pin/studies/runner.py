@@ -49,13 +49,14 @@ def run(
     arm: Arm | None = None,
     out_dir: str | Path | None = None,
     prefix: str = "",
+    suffix: str = "",
     progress: bool = False,
     meta: dict | None = None,
     monitor: Callable[[str], Callable | None] | None = None,
 ) -> RunOutcome:
     """Run every controller of ``spec`` on ``arm`` (default: the arm the spec names).
 
-    With ``out_dir``, each result is saved as ``out_dir/{prefix}{name}.npz`` (a diverged
+    With ``out_dir``, each result is saved as ``out_dir/{prefix}{name}{suffix}.npz`` (a diverged
     run's partial trajectory too) and its record names the file. ``meta`` is added to
     each result's metadata; ``monitor(name)`` may return a per-tick callback for that
     run (a live viewer's).
@@ -75,7 +76,7 @@ def run(
         record = run_record(result, spec.metric_window)
         record["controller"] = name
         if out_dir is not None:
-            file = f"{prefix}{name}.npz"
+            file = f"{prefix}{name}{suffix}.npz"
             result.save(Path(out_dir) / file)
             record["file"] = file
         outcome.results[name] = result

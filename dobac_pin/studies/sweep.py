@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import multiprocessing
 import traceback
 from collections.abc import Callable, Iterable, Mapping
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
@@ -92,6 +93,14 @@ def _call_chunk(fn: Callable, batch_fn: Callable | None, chunk: list[Mapping]) -
     return [_call(fn, p) for p in chunk]
 
 
+def _context():
+    """How the default pool starts its workers: from a clean server process where the
+    platform has one (forkserver), never by forking this one, whose numba threads (from a
+    batched rollout run here before) a forked worker would inherit in a broken state."""
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
 def read_records(path: str | Path) -> dict[str, dict]:
     """The records already in a sweep file, by parameter key (a damaged line is dropped)."""
     path = Path(path)
@@ -151,7 +160,7 @@ def sweep(
     finished = len(set(keys) & set(done))
     if todo:
         own = executor is None
-        pool = executor or ProcessPoolExecutor(max_workers=max_workers)
+        pool = executor or ProcessPoolExecutor(max_workers=max_workers, mp_context=_context())
         try:
             items = list(todo.items())
             size = chunk_size if batch_fn is not None else 1
