@@ -8,7 +8,7 @@ import pytest
 import dobac_pin as dp
 from dobac_pin.sim.batch import simulate_batch
 
-FIELDS = ("q", "v", "tau", "e", "lumped_true", "lumped_hat", "f_hat", "xi_hat", "value",
+FIELDS = ("q", "v", "tau", "z1", "lumped_true", "lumped_hat", "f_hat", "xi_hat", "value",
           "wa_norm", "wc_norm")  # fmt: skip
 
 
@@ -56,8 +56,8 @@ def test_a_batch_equals_the_same_runs_one_by_one(study):
                                        err_msg=name)  # fmt: skip
         np.testing.assert_array_equal(rb.saturated, rs.saturated)
     # The runs really differ from each other.
-    assert np.abs(batch[0].e - batch[2].e).max() > 1e-5
-    assert np.abs(batch[0].e - batch[4].e).max() > 1e-6
+    assert np.abs(batch[0].z1 - batch[2].z1).max() > 1e-5
+    assert np.abs(batch[0].z1 - batch[4].z1).max() > 1e-6
 
 
 @pytest.mark.parametrize("name", ["pd", "oracle"])
@@ -75,7 +75,7 @@ def test_every_controller_kind_batches_and_equals_its_single_run(study, name):
         for field in FIELDS:
             np.testing.assert_allclose(getattr(rb, field), getattr(rs, field), rtol=0,
                                        atol=1e-9, err_msg=field)  # fmt: skip
-    assert np.abs(batch[0].e - batch[1].e).max() > 1e-7
+    assert np.abs(batch[0].z1 - batch[1].z1).max() > 1e-7
 
 
 def test_record_every_keeps_every_kth_tick(study):

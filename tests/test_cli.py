@@ -201,7 +201,7 @@ def test_npz_files_load_and_match_the_metrics(good_run):
         assert result.robot == "two_link_planar"
         assert result.n == 2000 and result.dt == 5e-4
         assert result.duration == pytest.approx(1.0)
-        assert np.all(np.isfinite(result.e))
+        assert np.all(np.isfinite(result.z1))
         idx = dp.tracking_indices(result, metrics["window_s"])
         np.testing.assert_allclose(idx["Mz"], run["Mz"], rtol=1e-12)
         np.testing.assert_allclose(idx["mu"], run["mu"], rtol=1e-12)
@@ -339,3 +339,33 @@ def test_sweep_bad_grid_is_one_line_exit_2(tmp_path, capsys, grid, fragment):
     code, _, err = run_cli(["sweep", "--robot", "two_link_planar", "--grid", grid,
                             "--out", str(tmp_path / "s")], capsys)  # fmt: skip
     assert code == 2 and fragment in err and len(err.strip().splitlines()) == 1
+
+
+# --- which study a run gets: what the user asked for, never the arm's name -----------------
+def _metrics(out_dir: Path) -> dict:
+    return json.loads((out_dir / "metrics.json").read_text())
+
+
+def test_the_paper_arm_by_name_runs_the_study_and_a_copy_by_path_does_not(workdir, capsys):
+    """The shipped name gets the paper's study (its 40 s, its gains); a user's URDF file of
+    the same name, and the paper arm with a joint locked, get defaults from the model."""
+    copy = workdir / "two_link_planar.urdf"
+    copy.write_text(dp.builtin_urdf("two_link_planar").read_text())
+    argv = ["simulate", "--controllers", "pd", "--quiet", "--dt", "1e-3"]
+    code, _, err = run_cli([*argv, "--robot", "two_link_planar", "--out", "study"], capsys)
+    assert code == 0, err
+    assert _metrics(workdir / "study")["duration_s"] == 40.0  # the paper's study
+    code, _, err = run_cli([*argv, "--robot", str(copy), "--duration", "0.1", "--out", "copy"],
+                           capsys)  # fmt: skip
+    assert code == 0, err
+    copied = dp.SimulationResult.load(workdir / "copy" / "pd.npz")
+    assert "study" not in copied.meta  # defaults derived from the model, not the study
+    code, _, err = run_cli(["simulate", "--robot", "two_link_planar", "--lock", "joint1",
+                            "--duration", "0.1", "--controllers", "dobac,pd", "--quiet",
+                            "--out", "locked"], capsys)  # fmt: skip
+    assert code == 0, err
+    locked = _metrics(workdir / "locked")["runs"]
+    assert len(locked["dobac"]["Mz"]) == 1  # one joint left, and it runs
+    code, _, err = run_cli(["simulate", "--robot", "two_link_planar", "--lock", "joint1",
+                            "--study", "paper_simulation", "--out", "bad"], capsys)  # fmt: skip
+    assert_one_line_error(code, err, "paper_simulation", "no joint locked")

@@ -66,7 +66,7 @@ def test_the_reference_crosses_pi(arm):
 
 
 def test_no_nan(dobac):
-    for name in ("q", "v", "tau", "e", "lumped_hat"):
+    for name in ("q", "v", "tau", "z1", "lumped_hat"):
         assert np.all(np.isfinite(getattr(dobac, name))), name
 
 
@@ -82,15 +82,15 @@ def test_measured_angle_wraps(dobac):
 
 
 def test_no_jump_in_the_error(dobac):
-    de = np.abs(np.diff(dobac.e, axis=0)).max()
+    de = np.abs(np.diff(dobac.z1, axis=0)).max()
     assert de < 1e-2  # vs the 2 pi a naive angle difference would show at the crossing
-    assert np.abs(dobac.e).max() < 0.5
+    assert np.abs(dobac.z1).max() < 0.5
 
 
 def test_error_is_the_wrapped_angle_difference(dobac):
     """e (pin.difference) equals the measured minus the reference angle, wrapped."""
     expected = wrap(measured_angles(dobac.q) - measured_angles(dobac.q_ref))
-    np.testing.assert_allclose(dobac.e, expected, atol=1e-9)
+    np.testing.assert_allclose(dobac.z1, expected, atol=1e-9)
 
 
 def test_error_is_small_at_the_crossings(dobac):
@@ -99,7 +99,7 @@ def test_error_is_small_at_the_crossings(dobac):
     for j in range(2):
         ticks = np.flatnonzero(crossing[:, j])
         assert len(ticks) >= 1
-        assert np.abs(dobac.e[ticks, j]).max() < 0.05
+        assert np.abs(dobac.z1[ticks, j]).max() < 0.05
 
 
 def test_dobac_tracks_in_the_second_half(dobac):
@@ -112,7 +112,7 @@ def test_dobac_beats_pd(dobac, pd):
     mz_pd = dp.tracking_indices(pd, WINDOW)["Mz"]
     assert np.all(mz_dobac <= 0.5 * mz_pd), (mz_dobac, mz_pd)
     # pd's error crosses +-pi without a jump too.
-    assert np.abs(np.diff(pd.e, axis=0)).max() < 1e-2
+    assert np.abs(np.diff(pd.z1, axis=0)).max() < 1e-2
 
 
 def test_home_near_pi(arm):
@@ -127,5 +127,5 @@ def test_home_near_pi(arm):
     result = dp.simulate(plant, ctrl, ref, duration)
     angles = measured_angles(result.q)
     assert np.abs(np.diff(angles[:, 0])).max() > 6.0  # joint 1 wraps
-    assert np.abs(np.diff(result.e, axis=0)).max() < 1e-2
-    assert np.abs(result.e).max() < 0.2
+    assert np.abs(np.diff(result.z1, axis=0)).max() < 1e-2
+    assert np.abs(result.z1).max() < 0.2

@@ -128,7 +128,7 @@ def test_a_deep_copy_keeps_its_own_buffer_and_continues_identically(rng):
 # --- Closed-loop runs --------------------------------------------------------------------
 def test_oracle_tracks_the_paper_reference():
     _, r = run("oracle")
-    assert np.abs(r.e).max() < 1e-4
+    assert np.abs(r.z1).max() < 1e-4
     np.testing.assert_allclose(r.lumped_hat, r.f_hat)  # the oracle's estimate is all f_hat
 
 
@@ -137,9 +137,9 @@ def test_runs_with_finite_outputs(name):
     _, r = run(name)
     assert r.n == int(round(SHORT / 5e-4)) and r.controller == name
     assert r.q.shape == (r.n, 2) and r.tau.shape == (r.n, 2)
-    for field in ("q", "v", "tau", "e", "lumped_true", "lumped_hat", "value", "wa_norm", "wc_norm"):
+    for field in ("q", "v", "tau", "z1", "lumped_true", "lumped_hat", "value", "wa_norm", "wc_norm"):
         assert np.all(np.isfinite(getattr(r, field))), field
-    assert np.abs(r.e).max() < 0.1  # it tracks, roughly: the reference swings 0.6-0.8 rad
+    assert np.abs(r.z1).max() < 0.1  # it tracks, roughly: the reference swings 0.6-0.8 rad
     if name == "pd":
         np.testing.assert_array_equal(r.lumped_hat, 0.0)
     else:
@@ -153,7 +153,7 @@ def test_controller1_beats_controller2_and_pd(paper_run_controller1):
     _, r2 = run("controller2")
     _, rpd = run("pd")
     late = r1.t >= 1.0
-    m1, m2, mpd = (np.abs(r.e[late]).max(axis=0) for r in (r1, r2, rpd))
+    m1, m2, mpd = (np.abs(r.z1[late]).max(axis=0) for r in (r1, r2, rpd))
     assert np.all(m1 < m2) and np.all(m1 < mpd)
 
 
@@ -168,7 +168,7 @@ def test_controller1_estimate_follows_the_truth(paper_run_controller1):
 def test_runs_on_the_single_link_rig(name):
     _, r = run(name, duration=1.0, study=dp.paper_payload(0.5))
     assert np.all(np.isfinite(r.tau)) and r.tau.shape == (r.n, 1)
-    assert np.abs(r.e).max() < 0.01
+    assert np.abs(r.z1).max() < 0.01
 
 
 # --- Controller 1's law, by hand ---------------------------------------------------------
@@ -377,7 +377,7 @@ def test_fused_loop_gives_the_generic_loops_numbers(name, robot):
         plant = dp.Plant(arm, settings.plant)
         ctrl = dp.make_controller(name, arm, settings.controller, reference, 1.0, plant=plant)
         runs.append(dp.simulate(plant, ctrl, reference, 1.0, fused=fused))
-    for field in ("q", "v", "tau", "e", "lumped_true", "lumped_hat", "value", "wa_norm",
+    for field in ("q", "v", "tau", "z1", "lumped_true", "lumped_hat", "value", "wa_norm",
                   "wc_norm", "saturated"):  # fmt: skip
         np.testing.assert_array_equal(getattr(runs[0], field), getattr(runs[1], field))
 

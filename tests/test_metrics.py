@@ -135,7 +135,7 @@ def test_truncated(sine_run):
     result, _ = sine_run
     head = result.truncated(10)
     assert head.n == 10 and head.controller == result.controller
-    np.testing.assert_array_equal(head.e, result.e[:10])
+    np.testing.assert_array_equal(head.z1, result.z1[:10])
 
 
 def test_load_errors(tmp_path):
@@ -149,3 +149,19 @@ def test_load_errors(tmp_path):
     text.write_text("hello")
     with pytest.raises(DobacError):
         SimulationResult.load(text)
+
+
+def test_a_result_saved_before_0_2_loads_with_its_tracking_error(tmp_path):
+    """Format 1 stored the tracking error as "e"; it loads as z1."""
+    import json
+
+    result = make_result(20, rng=np.random.default_rng(1))
+    path = result.save(tmp_path / "new.npz")
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    header = json.loads(str(arrays.pop("header")))
+    header["format"] = 1
+    arrays["e"] = arrays.pop("z1")
+    np.savez(tmp_path / "old.npz", header=json.dumps(header), **arrays)
+    old = SimulationResult.load(tmp_path / "old.npz")
+    np.testing.assert_array_equal(old.z1, result.z1)

@@ -121,8 +121,8 @@ class TrackingController:
         rows[LAW_LIMIT] = self.effort_limit
         # q - q_home are joint coordinates on a vector-space arm: the kernel computes z1
         # itself; otherwise compute() passes coordinates and a shifted s (q_home row 0).
-        self.euclidean = arm.vector_space
-        if self.euclidean:
+        self.vector_space = arm.vector_space
+        if self.vector_space:
             rows[LAW_QHOME] = arm.q_home
         n_p = len(self.params_layout.names)
         P[hp : hp + n_p] = self.params_layout.header(hp + n_head)
@@ -171,7 +171,7 @@ class TrackingController:
         """The torque to hold over [t, t + dt]; advances the internal states by dt."""
         M = self.M = pin.crba(self.model, self.data, q)  # upper triangle (see law.finish)
         aux = self.model_terms(t, q, v)
-        if self.euclidean:
+        if self.vector_space:
             self.kernel(self.P, self.X, q, v, ref.s, ref.s_dot, ref.s_ddot, M, aux, t)
         else:
             coords, s = self.shifted_reference(q, ref.s)

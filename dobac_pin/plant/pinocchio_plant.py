@@ -18,11 +18,19 @@ import pinocchio as pin
 
 from ..exceptions import ConfigError
 from ..model.arm import Arm
-from ..model.limits import effort_limits
+from ..model.limits import effort_limits, saturate
 from ..model.linalg import symmetrize
 from .config import Payload, PlantConfig
 from .rk4 import EulerStepper, Rk4Stepper
-from .unknowns import E_AMP, E_COULOMB, E_OFFSET, E_VISCOUS, external_torque, unknowns_matrix
+from .unknowns import (
+    E_AMP,
+    E_COULOMB,
+    E_LIMIT,
+    E_OFFSET,
+    E_VISCOUS,
+    external_torque,
+    unknowns_matrix,
+)
 
 
 def attach_payload(model: pin.Model, payload: Payload, frame_id: int) -> None:
@@ -138,9 +146,9 @@ class Plant:
 
     def applied_torque(self, tau: np.ndarray) -> np.ndarray:
         """The torque the actuators deliver (saturated at the effort limits if asked)."""
-        if self.config.torque_limits:
-            return np.clip(tau, -self._effort_limit, self._effort_limit)
-        return np.asarray(tau, dtype=float)
+        out = np.empty(self.nv)
+        saturate(np.asarray(tau, dtype=float), self.E[E_LIMIT], out)
+        return out
 
     # --- Dynamics ------------------------------------------------------------------------
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:

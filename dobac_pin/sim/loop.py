@@ -109,7 +109,7 @@ def simulate(
     stepper.load(q, v)
     q, v = stepper.q, stepper.v  # the state lives in the stepper
     code = kernel_code(controller)
-    if fused and code is not None and controller.euclidean and stepper.fused:
+    if fused and code is not None and controller.vector_space and stepper.fused:
         tick, last = _fused_tick(controller, stepper, code, (S, SD, SDD), LOG, every,
                                  max_velocity, monitor)  # fmt: skip
     else:
@@ -179,7 +179,7 @@ def _stepper_tick(controller, stepper, reference, LOG, every, max_velocity, moni
     terms = controller.model_terms if controller.terms_rows else None
     q, v, tau = stepper.q, stepper.v, stepper.tau
     aux = controller.model_terms(0.0, q, v)
-    euclidean, shifted = controller.euclidean, controller.shifted_reference
+    vector_space, shifted = controller.vector_space, controller.shifted_reference
     u = out[: controller.nv]
     W = np.empty((controller.nv + 1, controller.nv))
     advance, dt = stepper.advance, controller.dt
@@ -188,7 +188,7 @@ def _stepper_tick(controller, stepper, reference, LOG, every, max_velocity, moni
     def tick(k: int, t: float) -> int:
         M = crba(model, data, q)
         a = terms(t, q, v) if terms is not None else aux
-        if euclidean:
+        if vector_space:
             kernel(P, X, q, v, S[k], SD[k], SDD[k], M, a, t)
         else:
             coords, s = shifted(q, S[k])

@@ -23,7 +23,7 @@ def window_mask(result: SimulationResult, window: float) -> np.ndarray:
 
 def tracking_indices(result: SimulationResult, window: float) -> dict[str, np.ndarray]:
     """Mz = max |z1|, mu = mean |z1|, sigma = std |z1| per joint over the last ``window`` s."""
-    err = np.abs(result.e[window_mask(result, window)])
+    err = np.abs(result.z1[window_mask(result, window)])
     return {"Mz": err.max(axis=0), "mu": err.mean(axis=0), "sigma": err.std(axis=0)}
 
 

@@ -14,8 +14,9 @@ from ..exceptions import DivergenceError, DobacError
 from ..io import write_atomic
 from ..model.arm import Arm
 
+FORMAT = 2  # of the saved file (1: before 0.2, the tracking error stored as "e")
 ARRAYS = (
-    "t", "q", "v", "tau", "q_ref", "s_ref", "v_ref", "a_ref", "e",
+    "t", "q", "v", "tau", "q_ref", "s_ref", "v_ref", "a_ref", "z1",
     "lumped_true", "lumped_hat", "f_hat", "xi_hat", "value", "wa_norm", "wc_norm", "saturated",
 )  # fmt: skip
 
@@ -26,7 +27,7 @@ class SimulationResult:
     kept every k-th: ``meta["record_every"]``).
 
     ``q``, ``v`` are measured at t[k]; ``tau`` is the torque held over the tick;
-    ``e`` = q - q_ref in tangent coordinates (z1); ``lumped_true`` = v' - M^-1 tau at t[k]
+    ``z1`` = q - q_ref in tangent coordinates (the paper's tracking error); ``lumped_true`` = v' - M^-1 tau at t[k]
     (the ground truth of f + d, with M the controller's nominal model); ``lumped_hat`` =
     the controller's estimate (f_hat + xi_hat). ``divergence`` holds the facts of a run
     that left the admissible region (it then ends at that tick), else None.
@@ -40,7 +41,7 @@ class SimulationResult:
     s_ref: np.ndarray  # (n, nv) the same as a tangent vector about the home configuration
     v_ref: np.ndarray  # (n, nv)
     a_ref: np.ndarray  # (n, nv)
-    e: np.ndarray  # (n, nv) [rad]
+    z1: np.ndarray  # (n, nv) [rad] tracking error q - q_ref
     lumped_true: np.ndarray  # (n, nv) [rad/s^2]
     lumped_hat: np.ndarray  # (n, nv)
     f_hat: np.ndarray  # (n, nv)
@@ -88,7 +89,7 @@ class SimulationResult:
         """Write every array and the metadata to ``path`` (.npz), atomically."""
         header = {
             "controller": self.controller, "robot": self.robot, "dt": self.dt,
-            "joint_names": list(self.joint_names), "meta": self.meta, "format": 1,
+            "joint_names": list(self.joint_names), "meta": self.meta, "format": FORMAT,
             "divergence": self.divergence,
         }  # fmt: skip
         arrays = {name: getattr(self, name) for name in ARRAYS}
@@ -102,7 +103,9 @@ class SimulationResult:
         try:
             with np.load(path, allow_pickle=False) as z:
                 header = json.loads(str(z["header"]))
-                arrays = {name: z[name] for name in ARRAYS}
+                # format 1 (before 0.2) called the tracking error "e"
+                names = {n: ("e" if n == "z1" and header.get("format") == 1 else n) for n in ARRAYS}
+                arrays = {name: z[stored] for name, stored in names.items()}
         except (OSError, ValueError, KeyError) as exc:
             raise DobacError(f"{path} is not a dobac_pin result file: {exc}") from exc
         return cls(
@@ -149,7 +152,7 @@ def build_result(
     return SimulationResult(
         t=np.asarray(t, dtype=float).copy(), q=log[:k, cols["q"]].copy(),
         v=log[:k, cols["v"]].copy(), tau=tau, q_ref=q_ref, s_ref=S.copy(), v_ref=SD.copy(),
-        a_ref=SDD.copy(), e=out["z1"].copy(), lumped_true=log[:k, cols["lumped_true"]].copy(),
+        a_ref=SDD.copy(), z1=out["z1"].copy(), lumped_true=log[:k, cols["lumped_true"]].copy(),
         lumped_hat=f_hat + xi_hat, f_hat=f_hat, xi_hat=xi_hat, value=out["value"].copy(),
         wa_norm=out["wa_norm"].copy(), wc_norm=out["wc_norm"].copy(),
         saturated=np.any(tau != out["u_demand"], axis=1),

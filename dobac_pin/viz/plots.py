@@ -76,7 +76,7 @@ def plot_tracking(result: SimulationResult, path: str | Path, title: str = "") -
             # In the reference's own chart (tangent coordinates about home), so a
             # continuous joint is drawn unwrapped: q = s_ref + z1.
             ax.plot(result.t, result.s_ref[:, j], color="k", lw=1.0, ls="--", label="reference")
-            ax.plot(result.t, result.s_ref[:, j] + result.e[:, j],
+            ax.plot(result.t, result.s_ref[:, j] + result.z1[:, j],
                     color=_color(result.controller, 0), lw=1.0, label="q")  # fmt: skip
             ax.set_ylabel(f"{_joint_name(result, j)} [rad]")
         _legend(fig, axes[0])
@@ -104,10 +104,10 @@ def plot_errors(
         for j in range(first.nv):
             for i, (label, r) in enumerate(results.items()):
                 kw = dict(color=_color(label, i), lw=0.8, label=_label(label))
-                axes[j, 0].plot(r.t, r.e[:, j], **kw)
+                axes[j, 0].plot(r.t, r.z1[:, j], **kw)
                 if window:
                     m = r.t >= r.duration - window
-                    axes[j, 1].plot(r.t[m], r.e[m, j], **kw)
+                    axes[j, 1].plot(r.t[m], r.z1[m, j], **kw)
             axes[j, 0].set_ylabel(f"z1, {_joint_name(first, j)} [rad]")
         if window:
             axes[0, 1].set_title(f"last {window:g} s", fontsize=9)
