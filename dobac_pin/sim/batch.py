@@ -26,7 +26,7 @@ from ..exceptions import ConfigError, DivergenceError
 from ..plant.pinocchio_plant import Plant
 from ..plant.rk4 import rk4_begin, rk4_stage
 from ..reference.base import Reference, sample_table
-from .kernels import diverged, lumped_truth
+from ._kernels import diverged, lumped_truth
 from .loop import Progress, initial_state, run_loop, ticks
 from .result import SimulationResult, build_result, log_layout
 

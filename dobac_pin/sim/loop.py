@@ -23,7 +23,7 @@ from ..control.registry import kernel_code
 from ..exceptions import ConfigError, DivergenceError
 from ..plant.rk4 import rk4_stage
 from ..reference.base import Reference, sample_table
-from .kernels import record_outcome, record_state, tick_end, tick_start
+from ._kernels import record_outcome, record_state, tick_end, tick_start
 from .result import SimulationResult, build_result, log_layout
 
 Progress = Callable[[int, int], None]
