@@ -3,7 +3,7 @@
 Each arm is loaded from example-robot-data, given the library's defaults (the paper's
 Sec. 4.1 gains with the input weight normalised by the arm's inertia, a generalised sine
 reference inside the joint limits, friction and a disturbance torque scaled from the
-effort limits, torques saturated at those limits) and run under DOBAC (Controller 1) and
+arm's inertia and gravity, torques saturated at the URDF's effort limits) and run under DOBAC (Controller 1) and
 `pd`. Gravity is unknown to both controllers, as the friction and the disturbance are.
 Prints Mz per joint over the second half of the run and the ratio DOBAC / pd, and writes
 metrics.json and the .npz files into --out.

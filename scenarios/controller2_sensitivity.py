@@ -1,7 +1,7 @@
 """Sensitivity of Controllers 1 and 2 (Sec. 4.1 study) to the paper's unstated choices.
 
 Every printed gain of Liang et al. (2023), Sec. 4.1 (k1, k2, a, beta, kc1, kc2, ka1, ka2,
-ka3, gamma, Q, R) is kept; only the choices the paper leaves open (DOBAC.md Sec. 3) are
+ka3, gamma, Q, R) is kept; only the choices the paper leaves open (docs/method.md, "Open choices") are
 varied, one at a time from the package defaults:
 
 * actor RBF centre layout (diagonal / random) and width b;

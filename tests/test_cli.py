@@ -369,3 +369,20 @@ def test_the_paper_arm_by_name_runs_the_study_and_a_copy_by_path_does_not(workdi
     code, _, err = run_cli(["simulate", "--robot", "two_link_planar", "--lock", "joint1",
                             "--study", "paper_simulation", "--out", "bad"], capsys)  # fmt: skip
     assert_one_line_error(code, err, "paper_simulation", "no joint locked")
+
+
+def test_no_torque_limits_turns_off_both_the_plant_and_the_controller(workdir):
+    """The flag does all it says: the actuators do not saturate, nor does the controller
+    clip its own command (with k1 = 1e4 the demand is far beyond the 30 N m limit)."""
+    from dobac_pin.cli.options import prepare_run
+
+    (workdir / "stiff.toml").write_text("[controller]\nk1 = 1e4\nk2 = 1e3\n")
+    base = ["simulate", "--robot", "single_link", "--config", "stiff.toml", "--duration", "0.2"]
+    for flags, limited in (([], True), (["--no-torque-limits"], False)):
+        args = build_parser().parse_args([*base, *flags])
+        arm, spec, reference = prepare_run(args)
+        assert spec.plant.torque_limits is limited and spec.controller.torque_limits is limited
+        outcome = dp.run(spec.replace(controllers=("pd",)), arm=arm)
+        result = outcome.results["pd"]
+        assert bool(np.abs(result.tau).max() <= 30.0 + 1e-12) is limited
+        assert bool(outcome.records["pd"]["saturated_fraction"] > 0) is limited

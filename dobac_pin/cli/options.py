@@ -60,7 +60,8 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controllers", type=names, default=None,
                    help="comma-separated: dobac (Controller 1), ac (Controller 2), pd, oracle "
                         "(default: all four)")  # fmt: skip
-    p.add_argument("--duration", type=positive_float("--duration"), help="[s] (default 20)")
+    p.add_argument("--duration", type=positive_float("--duration"),
+                   help="[s] (default 20; the paper's studies 40)")  # fmt: skip
     p.add_argument("--dt", type=positive_float("--dt"), help="control period [s] (default 5e-4)")
     p.add_argument("--window", type=positive_float("--window"),
                    help="metrics over the last WINDOW s (default: second half of the run)")  # fmt: skip
@@ -72,7 +73,8 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
                    help="extra folder to resolve package:// mesh paths (repeatable)")  # fmt: skip
     p.add_argument("--config", type=Path, help="a TOML file overriding the defaults")
     p.add_argument("--no-torque-limits", action="store_true",
-                   help="do not saturate torques at the URDF effort limits")  # fmt: skip
+                   help="no torque saturation at the URDF's effort limits: neither the "
+                        "plant's actuators nor the controller's own clipping")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
@@ -104,9 +106,11 @@ def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
     plant = spec.plant
     if args.payload:
         plant = replace(plant, payloads=plant.payloads + tuple(args.payload))
+    controller = changes.get("controller", spec.controller)
     if args.no_torque_limits:
         plant = replace(plant, torque_limits=False)
-    changes["plant"] = plant
+        controller = controller.replace(torque_limits=False)
+    changes["plant"], changes["controller"] = plant, controller
     if args.reference is not None:
         kind = args.reference
         changes["reference"] = (ReferenceSpec(kind) if kind in ("sine", "minjerk")

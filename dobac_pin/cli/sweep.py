@@ -44,7 +44,8 @@ def _grid(text: str) -> tuple[str, list[float]]:
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "sweep", help="a grid of payloads and disturbance scales, streamed and resumable",
-        description=__doc__.splitlines()[0],
+        description="A grid of payloads and disturbance scales on any arm: one run per "
+                    "controller and grid point, streamed to DIR/results.jsonl, resumable.",
     )  # fmt: skip
     add_run_options(p)
     p.add_argument(

@@ -50,9 +50,9 @@ class DobacConfig:
     ka1: float = 20.0  # actor rate on the critic term, Eq. (22)
     ka2: float = 1.0  # actor leakage, Eq. (22)
     ka3: float = 5.0  # actor rate on the estimator error, Eq. (22)
-    gamma: float = 0.1  # discount, Eq. (13)
-    Q: Vector = (50.0, 200.0)  # diagonal of the error weight in r, Eq. (11)
-    R: Vector = (0.1, 0.1)  # diagonal of the input weight in r, Eq. (11)
+    gamma: float = 0.1  # discount, Eq. (11)
+    Q: Vector = (50.0, 200.0)  # diagonal of the error weight in r, Eq. (12)
+    R: Vector = (0.1, 0.1)  # diagonal of the input weight in r, Eq. (12)
     dt: float = 5e-4  # control period Ts [s]; u is held between ticks
 
     # --- Open choices (docs/method.md) --------------------------------------------------

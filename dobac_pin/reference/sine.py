@@ -39,7 +39,7 @@ class RampedSine:
     """s_j(t) = (bias_j + A_j sin(w_j t + phase_j)) (1 - exp(-t / ramp_time)).
 
     The paper's Sec. 4.1 references are A = (0.6, 0.8) rad, w = 3.14 rad/s, no bias; its
-    Sec. 4.2 reference 10 [1 - cos(3.14 t)] [1 - exp(-t)] is bias = A = 10 (in the unit
+    Sec. 4.2 reference ``10 [1 - cos(3.14 t)] [1 - exp(-t)]`` is bias = A = 10 (in the unit
     chosen), phase = -pi/2. The ramp (1 - exp(-t)) starts the motion at rest.
     """
 

@@ -32,9 +32,12 @@ from .result import SimulationResult, build_result, log_layout
 
 
 @njit(cache=True, parallel=True)
-def _steps(code, P, X, Q, V, s, s_dot, s_ddot, M, AUX, t):
+def _steps(code, P, X, Q, V, s, s_dot, s_ddot, M, AUX, t, status):
+    """Every running run's controller step (a diverged run's controller is left as its
+    last step left it, as a single run's is)."""
     for r in prange(P.shape[0]):
-        controller_step(code, P[r], X[r], Q[r], V[r], s, s_dot, s_ddot, M[r], AUX[r], t)
+        if status[r] < 0:
+            controller_step(code, P[r], X[r], Q[r], V[r], s, s_dot, s_ddot, M[r], AUX[r], t)
 
 
 @njit(cache=True, parallel=True)
@@ -172,7 +175,7 @@ def simulate_batch(
             M[r] = pin.crba(model, data, Q[r])
             if rows_aux:
                 AUX[r] = controllers[r].model_terms(t, Q[r], V[r])
-        _steps(code, P, X, Q, V, S[k], SD[k], SDD[k], M, AUX, t)
+        _steps(code, P, X, Q, V, S[k], SD[k], SDD[k], M, AUX, t, status)
         _start(dt, t, B, Q, V, X, E)
         aba_all(A1)
         for i in (1, 2, 3):

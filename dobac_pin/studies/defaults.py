@@ -13,9 +13,10 @@ How each default is derived (docs/defaults.md):
   R_j = r_scale / M_jj(q_home)^2, so that u' R u weighs the commanded acceleration alike on
   a 1 kg and a 100 kg arm. The RBF centres and widths follow the reference's range (the
   actor normalisation of dobac_pin.control.dobac).
-* Plant (the unknowns a real arm has): viscous and smoothed Coulomb friction and a
-  sinusoidal disturbance, each a stated fraction of the joint's torque scale (its URDF
-  effort limit, or, where none is given, its gravity and inertia torques at home).
+* Plant (the unknowns a real arm has): viscous friction from the joint's inertia, and
+  smoothed Coulomb friction and a sinusoidal disturbance, each a stated fraction of the
+  joint's torque scale, its gravity and inertia torques at home (:func:`torque_scale`;
+  effort limits say what a motor can give, not what the arm needs).
 """
 
 from __future__ import annotations

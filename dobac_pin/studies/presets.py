@@ -49,7 +49,8 @@ def paper_simulation() -> RunSpec:
 #    bearings, seals and gear mesh of a geared or hub-loaded joint), smoothed by tanh over
 #    0.01 rad/s so the plant stays smooth for RK4;
 #  - disturbance 0.2 sin(2 t) + 0.05 N m: a small periodic load (cable drag, cogging).
-# How much the payload hurts Controller 1 depends on how large these are: see README.
+# How much the payload hurts Controller 1 depends on how large these are: see
+# docs/reproduction.md.
 SINGLE_LINK_FRICTION = Friction(viscous=(0.3,), coulomb=(0.8,), smoothing=0.01)
 SINGLE_LINK_DISTURBANCE = SinusoidalDisturbance(amplitude=(0.2,), omega=(2.0,), offset=(0.05,))
 
@@ -57,7 +58,7 @@ SINGLE_LINK_DISTURBANCE = SinusoidalDisturbance(amplitude=(0.2,), omega=(2.0,), 
 def paper_payload(payload_kg: float = 0.0) -> RunSpec:
     """Sec. 4.2: the single-link rig with a point payload of ``payload_kg`` at the tip.
 
-    The reference is 10 [1 - cos(3.14 t)] [1 - exp(-t)] read in degrees (the paper prints
+    The reference is ``10 [1 - cos(3.14 t)] [1 - exp(-t)]`` read in degrees (the paper prints
     no unit; 10 rad would be 3 turns, far outside a link's range, and the rig's encoder
     counts in degrees): a 0-20 degree swing, bias = A = 10 deg, phase = -pi/2.
     """

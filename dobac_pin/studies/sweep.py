@@ -140,7 +140,7 @@ def sweep(
     ``max_workers``, shut down at the end). ``out``: the JSON-lines file to stream to and
     resume from; records there (errors too, unless ``retry_errors``) are not run again.
     ``batch_fn`` (with ``chunk_size`` > 1): a function running a list of sets at once (a
-    batched rollout, :mod:`dobac_pin.batch`), given chunks of that size; a chunk whose
+    batched rollout, :mod:`dobac_pin.sim.batch`), given chunks of that size; a chunk whose
     batch fails runs set by set through ``fn``, so one bad set stays one error record.
     """
     if not (isinstance(chunk_size, int) and chunk_size >= 1):
