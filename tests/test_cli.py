@@ -373,11 +373,10 @@ def test_the_paper_arm_by_name_runs_the_study_and_a_copy_by_path_does_not(workdi
 
 def test_no_torque_limits_turns_off_both_the_plant_and_the_controller(workdir):
     """The flag does all it says: the actuators do not saturate, nor does the controller
-    clip its own command (with k1 = 1e4 the demand is far beyond the 30 N m limit)."""
+    clip its own command (8 kg at the tip need 40 N m against the rig's 30 N m limit)."""
     from dobac_pin.cli.options import prepare_run
 
-    (workdir / "stiff.toml").write_text("[controller]\nk1 = 1e4\nk2 = 1e3\n")
-    base = ["simulate", "--robot", "single_link", "--config", "stiff.toml", "--duration", "0.2"]
+    base = ["simulate", "--robot", "single_link", "--payload", "8@tip", "--duration", "0.5"]
     for flags, limited in (([], True), (["--no-torque-limits"], False)):
         args = build_parser().parse_args([*base, *flags])
         arm, spec, reference = prepare_run(args)
