@@ -1,5 +1,6 @@
-"""Live playback (dobac_pin.live): a Meshcat server on 127.0.0.1 only, that leaves nothing
-behind, checked with psutil, real sockets, subprocesses and a headless Chromium."""
+"""Live playback (dobac_pin.viz.live): a Meshcat server on 127.0.0.1 only, that leaves
+nothing behind and draws the static page's scene, checked with psutil, real sockets,
+subprocesses and a headless Chromium."""
 
 from __future__ import annotations
 
@@ -11,20 +12,24 @@ import signal
 import socket
 import subprocess
 import sys
-import textwrap
 import time
-from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 import psutil
 import pytest
-from browser import chromium_context, synthetic_result  # noqa: E402, I001
+from browser import (  # noqa: I001
+    LoadedPage,
+    chromium,  # noqa: F401 - a fixture
+    geometry_placements,
+    synthetic_result,
+    world_matrices,
+)
 
 import dobac_pin as dp
 from dobac_pin.exceptions import ConfigError
-from dobac_pin.live import LiveViewer, LocalMeshcatServer, MeshcatServerError, play
-from dobac_pin.robots import load_arm
+from dobac_pin.model import load_arm
+from dobac_pin.viz.live import LiveViewer, LocalMeshcatServer, MeshcatServerError, play
+from dobac_pin.viz.scene import GHOST_COLOR, GHOST_OPACITY
 
 
 def listening(pid: int) -> set[tuple[str, int]]:
@@ -142,12 +147,12 @@ def test_streaming_a_simulation_changes_nothing_and_keeps_the_pace(two_link_visu
     study = dp.paper_simulation()
     duration, speed, fps = 0.6, 2.0, 25
 
-    def run(wrap=lambda plant: plant):
+    def run(monitor=None):
         plant = dp.Plant(two_link_visual, study.plant)
         ctrl = dp.make_controller(
             "controller1", two_link_visual, study.controller, study.reference, duration
         )
-        return dp.simulate(wrap(plant), ctrl, study.reference, duration)
+        return dp.simulate(plant, ctrl, study.reference, duration, monitor=monitor)
 
     plain = run()
     sent = []
@@ -160,7 +165,7 @@ def test_streaming_a_simulation_changes_nothing_and_keeps_the_pace(two_link_visu
 
         viewer._draw = spy
         start = time.perf_counter()
-        streamed = run(lambda plant: viewer.stream(plant, study.reference))
+        streamed = run(viewer.monitor(study.reference))
         wall = time.perf_counter() - start
     np.testing.assert_array_equal(plain.q, streamed.q)
     assert wall >= duration / speed - 0.05  # simulated time ran at twice the wall clock
@@ -181,95 +186,85 @@ def test_show_skips_frames_closer_than_one_over_fps(two_link_visual):
 # --------------------------------------------------------------------------- in a browser
 
 
-@pytest.fixture(scope="module")
-def chromium():
-    """One headless Chromium for the module (Debian's; Playwright downloads nothing)."""
-    with chromium_context() as context:
-        yield context
-
-
-JS_FK_ERROR = """([paths, expected]) => {
-  const scene = viewer.scene;
-  scene.updateMatrixWorld(true);
-  const toWorld = scene.matrixWorld.clone().invert();
-  let worst = 0;
-  paths.forEach((p, i) => {
-    const m = viewer.scene_tree.find(p.split("/").filter((x) => x)).object.matrixWorld.clone()
-      .premultiply(toWorld).elements;
-    m.forEach((x, k) => { worst = Math.max(worst, Math.abs(x - expected[i][k])); });
+JS_GHOST_MATERIALS = """(paths) => paths.map((p) => {
+  const out = [];
+  viewer.scene_tree.find(p.split("/").filter((x) => x)).object.traverse((o) => {
+    if (o.isMesh) out.push([o.material.transparent, o.material.opacity, o.material.color.getHex()]);
   });
-  return worst; }"""
+  return out; })"""
+
+
+JS_PATH_TYPE = (
+    "() => viewer.scene_tree.find(['meshcat', 'paths', 'end_effector', '<object>']).object.type"
+)
+
+
+def wait_for(condition, what: str, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout  # the tab parses the meshes first
+    while not condition():
+        assert time.monotonic() < deadline, what
+        time.sleep(0.2)
 
 
 @pytest.mark.parametrize("robot", ["two_link_planar", "ur5"])
-def test_a_browser_tab_shows_the_arm_at_forward_kinematics(chromium, robot):
+def test_a_browser_tab_shows_the_static_page_scene(chromium, robot):  # noqa: F811
+    """Each geometry's node, robot and ghost, at Pinocchio's oMg . diag(meshScale), the
+    ghost translucent green, the paths drawn, and nothing fetched from elsewhere."""
     arm = load_arm(robot)
     rng = np.random.default_rng(0)
     q = arm.configuration(rng.uniform(-1, 1, arm.nv))
     q_ref = arm.configuration(rng.uniform(-1, 1, arm.nv))
     with LiveViewer(arm, speed=math.inf, out=io.StringIO()) as viewer:
-        page = chromium.new_page()
-        requests, errors = [], []
-        page.on("request", lambda r: requests.append(r.url))
-        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-        page.on("pageerror", lambda e: errors.append(str(e)))
+        loaded = LoadedPage(chromium, viewer.url, ready="")
         try:
-            page.goto(viewer.url)
             assert viewer.wait_for_browser(30)
             assert viewer.clients == 1
             viewer.show(q, 0.0, q_ref)
-            data = arm.model.createData()
-            for root, qq in (("robot", q), ("ghost", q_ref)):
-                pin.forwardKinematics(arm.model, data, qq)
-                paths = [f"/meshcat/{root}/{arm.model.names[j]}" for j in viewer.joints]
-                expected = [data.oMi[j].homogeneous.T.flatten().tolist() for j in viewer.joints]
-                deadline = time.monotonic() + 60  # the tab parses the meshes first
-                while (err := page.evaluate(JS_FK_ERROR, [paths, expected])) > 1e-4:
-                    assert time.monotonic() < deadline, f"{root}: still {err:.3g} off"
-                    time.sleep(0.2)
-            origins = {r.split("/")[2] for r in requests}
-            assert origins == {f"127.0.0.1:{viewer.server.ports[0]}"}, requests
-            assert errors == []
+            viewer.show(q_ref, 1.0, q_ref)
+            nodes = viewer.scene.nodes  # {robot node path: geometry name}
+            for root, qq in (("robot", q_ref), ("ghost", q_ref)):
+                expected = geometry_placements(arm.model, viewer.scene.geometry_model, qq)
+                paths = [p.replace("/robot/", f"/{root}/", 1) for p in nodes]
+
+                def error(paths=paths, expected=expected):
+                    got = world_matrices(loaded, paths)
+                    return max(
+                        np.abs(M - expected[n]).max()
+                        for M, n in zip(got, nodes.values(), strict=True)
+                    )
+
+                wait_for(lambda error=error: error() < 1e-4, f"{root} not at its placements")
+            ghosts = [p.replace("/robot/", "/ghost/", 1) for p in nodes]
+            wait_for(lambda: all(loaded.evaluate(JS_GHOST_MATERIALS, ghosts)), "no ghost meshes")
+            for materials in loaded.evaluate(JS_GHOST_MATERIALS, ghosts):
+                for transparent, opacity, color in materials:
+                    assert transparent and color == GHOST_COLOR
+                    assert opacity == pytest.approx(GHOST_OPACITY)
+            viewer._draw_trails()
+            wait_for(lambda: loaded.evaluate(JS_PATH_TYPE) == "Line", "no end-effector path")
+            origins = {r.split("/")[2] for r in loaded.requests}
+            assert origins == {f"127.0.0.1:{viewer.server.ports[0]}"}, loaded.requests
+            assert loaded.errors == []
         finally:
-            page.close()
+            loaded.close()
     assert viewer.clients == 0
 
 
 # --------------------------------------------------------------------------- processes
 
 
-SCRIPT = textwrap.dedent("""
-    import sys
-    from dobac_pin.cli import Parser
-    from dobac_pin.exceptions import DobacError
-    from dobac_pin.playback_cli import add_play_parser
-
-    parser = Parser(prog="dobac-pin")
-    add_play_parser(parser.add_subparsers(dest="command", parser_class=Parser))
-    args = parser.parse_args(sys.argv[1:])
-    try:
-        sys.exit(args.func(args))
-    except DobacError as exc:
-        print(f"dobac-pin: error: {exc}", file=sys.stderr)
-        sys.exit(2)
-    except KeyboardInterrupt:
-        print("dobac-pin: interrupted", file=sys.stderr)
-        sys.exit(130)
-""")  # the command line's main(), with the play command wired as cli.py will wire it
-
-
 @pytest.fixture(scope="module")
 def saved(tmp_path_factory, two_link_visual):
     folder = tmp_path_factory.mktemp("live")
-    (folder / "play.py").write_text(SCRIPT)
     synthetic_result(two_link_visual, duration=60.0).save(folder / "long.npz")
     synthetic_result(two_link_visual, duration=0.5).save(folder / "short.npz")
     return folder
 
 
-def start(folder: Path, *argv: str) -> subprocess.Popen:
+def start(*argv: str) -> subprocess.Popen:
+    """The command line (``dobac-pin ARGV``) in a process of its own."""
     return subprocess.Popen(
-        [sys.executable, "-u", str(folder / "play.py"), *argv],
+        [sys.executable, "-u", "-m", "dobac_pin.cli", *argv],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -298,7 +293,7 @@ def port_of(url: str) -> int:
     "sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 128 + signal.SIGTERM)]
 )
 def test_an_interrupted_live_playback_leaves_nothing(saved, sig, status):
-    proc = start(saved, "play", str(saved / "long.npz"), "--meshcat", "--speed", "1")
+    proc = start("play", str(saved / "long.npz"), "--meshcat", "--speed", "1")
     try:
         url = read_url(proc)
         ports = listening(proc.pid)
@@ -318,8 +313,8 @@ def test_an_interrupted_live_playback_leaves_nothing(saved, sig, status):
 
 def test_a_finished_live_playback_leaves_nothing(saved, two_link_visual):
     code = (
-        "import math, dobac_pin as dp\nfrom dobac_pin.live import play\n"
-        "from dobac_pin.robots import load_arm\n"
+        "import math, dobac_pin as dp\nfrom dobac_pin.viz.live import play\n"
+        "from dobac_pin.model import load_arm\n"
         f"result = dp.SimulationResult.load({str(saved / 'short.npz')!r})\n"
         "play(result, load_arm('two_link_planar'), speed=4)\n"
         "print('done')\n"

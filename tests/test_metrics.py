@@ -43,7 +43,7 @@ def sine_run():
     A = np.array([0.002, 0.01])  # [rad]
     e = A * np.sin(2 * np.pi * 2.0 * t)[:, None]
     e[t < 2.0] = 5.0  # must be outside the window
-    return make_result(n, e=e), A
+    return make_result(n, z1=e), A
 
 
 def test_window_mask_takes_the_last_seconds(sine_run):

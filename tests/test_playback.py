@@ -1,37 +1,54 @@
-"""Static playback (dobac_pin.playback), the report page (dobac_pin.html_report) and the
-``play`` command (dobac_pin.playback_cli), checked in a real headless Chromium.
+"""Static playback (dobac_pin.viz.playback and its scene, camera, animation and page
+modules), the report page (dobac_pin.viz.report) and the ``play`` command
+(dobac_pin.cli.play), checked in a real headless Chromium.
 
 The browser tests read the three.js scene of the page (``viewer.scene_tree``) with
-``page.evaluate`` and compare it with Pinocchio's forward kinematics; they skip only when
-Debian's /usr/bin/chromium is missing (CI installs it).
+``page.evaluate`` and compare it with Pinocchio's forward kinematics and geometry
+placements; they skip only when Debian's /usr/bin/chromium is missing (CI installs it).
 """
 
 from __future__ import annotations
 
 import argparse
 import base64
+import gzip
 import io
 import json
 import math
+import re
 import struct
+import threading
+import uuid
 from pathlib import Path
 
+import coal
 import numpy as np
 import pinocchio as pin
+import psutil
 import pytest
-from browser import chromium_context, synthetic_result  # noqa: E402, I001
+import umsgpack
+from browser import (  # noqa: I001
+    LoadedPage,
+    chromium,  # noqa: F401 - a fixture
+    geometry_placements,
+    synthetic_result,
+    world_matrices,
+)
+from PIL import Image
 
 import dobac_pin as dp
-from dobac_pin import playback
+from dobac_pin import cli
+from dobac_pin.cli import Parser
+from dobac_pin.cli.play import add_play_parser, add_playback_options, after_simulate, arm_meta
 from dobac_pin.exceptions import ConfigError, DobacError
-from dobac_pin.html_report import write_report
-from dobac_pin.playback_cli import add_play_parser, add_playback_options, after_simulate, arm_meta
-from dobac_pin.robots import load_arm
+from dobac_pin.model import load_arm
+from dobac_pin.viz import animation, page, playback, plots, scene
+from dobac_pin.viz.report import write_report
 
 FK_TOL = 1e-4  # [m] and [-] (rotation matrix entries)
 
 
-# --------------------------------------------------------------------------- runs
+# --------------------------------------------------------------------------- arms and runs
 
 
 def write_stl(path: Path) -> Path:
@@ -53,10 +70,10 @@ STL_URDF = """<?xml version="1.0"?>
     <visual><geometry><box size="0.2 0.2 0.05"/></geometry></visual>
   </link>
   <joint name="j1" type="revolute">
-    <parent link="base"/><child link="l1"/><origin xyz="0 0 0.05"/><axis xyz="0 0 1"/>
+    <parent link="base"/><child link="{l1}"/><origin xyz="0 0 0.05"/><axis xyz="0 0 1"/>
     <limit lower="-3" upper="3" effort="50" velocity="5"/>
   </joint>
-  <link name="l1">
+  <link name="{l1}">
     <inertial>
       <origin xyz="0.2 0 0"/><mass value="1"/>
       <inertia ixx="0.01" iyy="0.02" izz="0.02" ixy="0" ixz="0" iyz="0"/>
@@ -67,7 +84,7 @@ STL_URDF = """<?xml version="1.0"?>
     </visual>
   </link>
   <joint name="j2" type="revolute">
-    <parent link="l1"/><child link="l2"/><origin xyz="0.4 0 0"/><axis xyz="0 1 0"/>
+    <parent link="{l1}"/><child link="l2"/><origin xyz="0.4 0 0"/><axis xyz="0 1 0"/>
     <limit lower="-3" upper="3" effort="50" velocity="5"/>
   </joint>
   <link name="l2">
@@ -77,82 +94,89 @@ STL_URDF = """<?xml version="1.0"?>
     </inertial>
     <visual><geometry><mesh filename="{stl}" scale="2 1.5 1"/></geometry></visual>
     <visual><origin xyz="0.25 0 0"/><geometry><sphere radius="0.04"/></geometry></visual>
+    <visual>
+      <origin xyz="0.1 0.05 0.05" rpy="0.4 -0.3 0.7"/>
+      <geometry><mesh filename="{stl}" scale="1 -2 1.5"/></geometry>
+    </visual>
+    <visual>
+      <origin xyz="0.15 -0.05 0" rpy="0.2 0.5 -0.4"/>
+      <geometry><box size="0.06 0.03 0.02"/></geometry>
+    </visual>
   </link>
   <joint name="tool_joint" type="fixed">
-    <parent link="l2"/><child link="tool"/><origin xyz="0.3 0 0"/>
+    <parent link="l2"/><child link="{tool}"/><origin xyz="0.3 0 0"/>
   </joint>
-  <link name="tool"/>
+  <link name="{tool}"/>
 </robot>
-"""
+"""  # a scaled and a mirrored mesh, and every primitive a URDF can hold
+
+
+def stl_urdf(folder: Path, l1: str = "l1", tool: str = "tool") -> Path:
+    stl = write_stl(folder / "tetra.stl")
+    urdf = folder / "stl_arm.urdf"
+    urdf.write_text(STL_URDF.format(stl=stl, l1=l1, tool=tool))
+    return urdf
 
 
 @pytest.fixture(scope="module")
 def stl_arm(tmp_path_factory) -> dp.Arm:
-    folder = tmp_path_factory.mktemp("stl_arm")
-    stl = write_stl(folder / "tetra.stl")
-    urdf = folder / "stl_arm.urdf"
-    urdf.write_text(STL_URDF.format(stl=stl))
-    return load_arm(urdf)
+    return load_arm(stl_urdf(tmp_path_factory.mktemp("stl_arm")))
 
 
-def arm_for(name: str, request) -> dp.Arm:
-    return request.getfixturevalue("stl_arm") if name == "stl_arm" else load_arm(name)
+@pytest.fixture(scope="module")
+def shapes_arm(stl_arm) -> dp.Arm:
+    """The STL arm with the coal primitives a URDF cannot hold added to its visuals."""
+    gmodel = stl_arm.visual_model.copy()
+    for name, joint, xyz, rpy, shape in [
+        ("capsule", 1, (0.1, 0.08, 0.0), (0.3, 0.2, 0.1), coal.Capsule(0.02, 0.1)),
+        ("ellipsoid", 2, (0.2, 0.0, 0.08), (0.0, 0.4, 0.9), coal.Ellipsoid(0.05, 0.03, 0.02)),
+        ("cone", 2, (0.05, -0.08, 0.0), (1.0, 0.0, 0.3), coal.Cone(0.03, 0.12)),
+    ]:
+        placement = pin.SE3(pin.rpy.rpyToMatrix(*rpy), np.array(xyz))
+        gmodel.addGeometryObject(pin.GeometryObject(name, joint, placement, shape))
+    return dp.Arm(stl_arm.model, name="shapes", tool_frame=stl_arm.tool_frame, visual_model=gmodel)
+
+
+@pytest.fixture(scope="module")
+def closed_loop_run():
+    """Controller 1 on the paper's simulation for 2 s: (arm, result)."""
+    study = dp.paper_simulation()
+    arm = study.load_arm()
+    plant = dp.Plant(arm, study.plant)
+    ctl = dp.make_controller("controller1", arm, study.controller, study.reference, 2.0)
+    return arm, dp.simulate(plant, ctl, study.reference, 2.0)
+
+
+def page_blobs(text: str) -> dict:
+    """The commands embedded in a page, decoded: {"objects": [...], "scene": [...],
+    "animation": {...}}."""
+    blobs = json.loads(text.split('id="dobac-commands" type="application/json">')[1].split("<")[0])
+
+    def decode(b64: str) -> dict:
+        return umsgpack.unpackb(gzip.decompress(base64.b64decode(b64)))
+
+    return {
+        "objects": [decode(b) for b in blobs["objects"]],
+        "scene": [decode(b) for b in blobs["scene"]],
+        "animation": decode(blobs["animation"]),
+    }
+
+
+def page_meta(text: str) -> dict:
+    return json.loads(text.split('id="dobac-playback" type="application/json">')[1].split("<")[0])
 
 
 # --------------------------------------------------------------------------- browser
 
 
-@pytest.fixture(scope="module")
-def chromium():
-    """One headless Chromium for the module (Debian's; Playwright downloads nothing)."""
-    with chromium_context() as context:
-        yield context
-
-
-class LoadedPage:
-    """A page with every request it made and every error it logged."""
-
-    def __init__(self, context, url: str, ready: str = "window.dobacReady === true") -> None:
-        self.page = context.new_page()
-        self.requests: list[str] = []
-        self.errors: list[str] = []
-        self.page.on("request", lambda r: self.requests.append(r.url))
-        self.page.on("console", lambda m: self.errors.append(m.text) if m.type == "error" else None)
-        self.page.on("pageerror", lambda e: self.errors.append(str(e)))
-        self.page.goto(url)
-        if ready:
-            self.page.wait_for_function(ready, timeout=90_000)
-
-    def evaluate(self, script: str, arg=None):
-        return self.page.evaluate(script, arg)
-
-    def close(self) -> None:
-        self.page.close()
-
-
-JS_MATRICES = """(paths) => {
-  const scene = viewer.scene;
-  scene.updateMatrixWorld(true);
-  const toWorld = scene.matrixWorld.clone().invert();  // the scene root turns z-up into y-up
-  return paths.map((p) => {
-    const node = viewer.scene_tree.find(p.split("/").filter((x) => x.length > 0)).object;
-    return node.matrixWorld.clone().premultiply(toWorld).elements;
-  });
-}"""
-
 JS_SEEK = "(t) => { viewer.animator.pause(); viewer.animator.seek(t); viewer.set_dirty(); }"
 JS_CAPTURE = "() => viewer.capture_image()"
 JS_ROBOT_VISIBLE = """(v) => { viewer.scene_tree.find(["meshcat", "robot"]).object.visible = v;
   viewer.set_dirty(); }"""
-
-
-def world_matrices(loaded: LoadedPage, paths: list[str]) -> list[np.ndarray]:
-    return [np.array(m).reshape(4, 4).T for m in loaded.evaluate(JS_MATRICES, paths)]
+JS_FIND = "const find = (p) => viewer.scene_tree.find(p.split('/').filter((x) => x)).object;"
 
 
 def capture(loaded: LoadedPage) -> np.ndarray:
-    from PIL import Image
-
     uri = loaded.evaluate(JS_CAPTURE)
     img = Image.open(io.BytesIO(base64.b64decode(uri.split(",", 1)[1]))).convert("RGBA")
     return np.asarray(img, dtype=np.int16)
@@ -163,17 +187,22 @@ def changed_share(a: np.ndarray, b: np.ndarray, threshold: int = 10) -> float:
     return float(np.mean(np.abs(a - b).max(axis=2) > threshold))
 
 
-ROBOTS = ["two_link_planar", "ur5", "stl_arm"]
+def ghost_path(path: str) -> str:
+    return path.replace("/meshcat/robot/", "/meshcat/ghost/", 1)
+
+
+ROBOTS = ["two_link_planar", "ur5", "stl_arm", "shapes"]
 
 
 @pytest.fixture(scope="module", params=ROBOTS)
-def played(request, chromium, tmp_path_factory):
+def played(request, chromium, tmp_path_factory):  # noqa: F811 - the fixture
     """(loaded page, arm, result, meta) of a playback file of each robot."""
     name = request.param
-    arm = arm_for(name, request)
     if name == "two_link_planar":
-        _, result = request.getfixturevalue("paper_run_controller1")  # a real closed-loop run
+        arm, result = request.getfixturevalue("closed_loop_run")  # a real closed-loop run
     else:
+        fixture = {"stl_arm": "stl_arm", "shapes": "shapes_arm"}.get(name)
+        arm = request.getfixturevalue(fixture) if fixture else load_arm(name)
         result = synthetic_result(arm)
     path = playback.write_html(
         result, arm, tmp_path_factory.mktemp("html") / f"{name}.html", fps=20
@@ -189,6 +218,7 @@ def test_page_fetches_nothing_and_logs_no_error(played):
     outside = [u for u in loaded.requests if not u.startswith(("file:", "data:"))]
     assert outside == []
     assert loaded.errors == []
+    assert loaded.evaluate("document.getElementById('dobac-error')") is None
 
 
 def test_robot_is_drawn(played):
@@ -205,31 +235,20 @@ def test_robot_is_drawn(played):
 
 
 @pytest.mark.parametrize("where", [0.0, 0.37, 1.0])
-def test_seeking_puts_links_at_forward_kinematics(played, where):
+def test_seeking_puts_each_geometry_at_its_placement(played, where):
+    """Each geometry's node, robot and ghost, is at Pinocchio's oMg . diag(meshScale)."""
     loaded, arm, result, meta = played
     k = int(round(where * (meta["frames"] - 1)))
     t, i = meta["times"][k], meta["sample_index"][k]
     assert abs(result.t[i] - t) <= result.dt / 2 + 1e-12  # the nearest sample
     loaded.evaluate(JS_SEEK, t)
-    model, data = arm.model, arm.model.createData()
-    gdata = arm.visual_model.createData() if arm.visual_model is not None else None
-    for root, q in (("robot", result.q[i]), ("ghost", result.q_ref[i])):
-        pin.forwardKinematics(model, data, q)
-        joints = {p.replace("/robot/", f"/{root}/"): n for p, n in meta["joints"].items()}
-        got = world_matrices(loaded, list(joints))
-        for (path, name), M in zip(joints.items(), got, strict=True):
-            np.testing.assert_allclose(
-                M, data.oMi[model.getJointId(name)].homogeneous, atol=FK_TOL, err_msg=path
-            )
-        if gdata is not None:
-            pin.updateGeometryPlacements(model, data, arm.visual_model, gdata)
-            visuals = {p.replace("/robot/", f"/{root}/"): n for p, n in meta["visuals"].items()}
-            got = world_matrices(loaded, list(visuals))
-            for (path, name), M in zip(visuals.items(), got, strict=True):
-                gid = arm.visual_model.getGeometryId(name)
-                np.testing.assert_allclose(
-                    M[:3, 3], gdata.oMg[gid].translation, atol=FK_TOL, err_msg=path
-                )
+    gmodel = scene.ArmScene(arm).geometry_model
+    for q, root in ((result.q[i], "robot"), (result.q_ref[i], "ghost")):
+        expected = geometry_placements(arm.model, gmodel, q)
+        paths = {p if root == "robot" else ghost_path(p): n for p, n in meta["visuals"].items()}
+        got = world_matrices(loaded, list(paths))
+        for (path, name), M in zip(paths.items(), got, strict=True):
+            np.testing.assert_allclose(M, expected[name], atol=FK_TOL, err_msg=path)
 
 
 def test_two_frames_give_different_images(played):
@@ -278,10 +297,10 @@ def test_paths_follow_the_tool_frame(played):
         .geometry.attributes.position.array;
       return [Array.from(a.slice(0, 3)), Array.from(a.slice(a.length - 3)), a.length / 3]; })""")
     for (first, last, count), qs in zip(pts, (result.q, result.q_ref), strict=True):
-        ends = playback.tool_positions(arm, qs[[0, -1]])
+        ends = scene.tool_positions(arm, qs[[0, -1]])
         np.testing.assert_allclose(first, ends[0], atol=1e-5)
         np.testing.assert_allclose(last, ends[1], atol=1e-5)
-        assert count == min(len(qs), playback.MAX_PATH_POINTS)
+        assert count == min(len(qs), scene.MAX_PATH_POINTS)
 
 
 def test_camera_holds_the_arm_in_view(played):
@@ -306,31 +325,228 @@ def test_camera_holds_the_arm_in_view(played):
     assert np.all(np.abs(ndc[:, :2]).max(axis=0) > 0.15)  # and not a speck in the middle
 
 
-def test_mesh_scale_reaches_the_page(played):
+def test_mesh_scale_survives_the_animation(played):
+    """The animation moves position and quaternion only: the scale each node got from its
+    first set_transform is still there mid-run, for the robot and the ghost."""
     loaded, arm, _, meta = played
-    if arm.visual_model is None:
-        pytest.skip("no visual model")
+    loaded.evaluate(JS_SEEK, meta["times"][meta["frames"] // 2])
+    gmodel = scene.ArmScene(arm).geometry_model
     for path, name in meta["visuals"].items():
-        g = arm.visual_model.geometryObjects[arm.visual_model.getGeometryId(name)]
-        if g.meshPath.lower().endswith((".stl", ".dae", ".obj")):
-            js = "(p) => viewer.scene_tree.find(p.split('/').filter((x) => x)).object.scale"
-            scale = loaded.evaluate(js + ".toArray()", path)
-            np.testing.assert_allclose(scale, g.meshScale, rtol=1e-6)
+        g = gmodel.geometryObjects[gmodel.getGeometryId(name)]
+        for p in (path, ghost_path(path)):
+            s = loaded.evaluate(f"(p) => {{ {JS_FIND} return find(p).scale.toArray(); }}", p)
+            # three.js keeps a mirroring on the x axis: the sizes, and the handedness
+            np.testing.assert_allclose(np.abs(s), np.abs(g.meshScale), rtol=1e-6, err_msg=p)
+            assert np.prod(s) * np.prod(g.meshScale) > 0, p
+
+
+def test_ghost_is_translucent_green_and_shares_the_meshes(played):
+    loaded, _, _, meta = played
+    found = loaded.evaluate(
+        f"""(pairs) => {{ {JS_FIND}
+      return pairs.map(([r, g]) => {{
+        const meshes = (p) => {{ const out = []; find(p).traverse((o) => {{
+          if (o.isMesh) out.push(o); }}); return out; }};
+        const robot = meshes(r), ghost = meshes(g);
+        return [robot.length, ghost.length,
+          ghost.every((m, i) => m.geometry === robot[i].geometry),
+          ghost.map((m) => [m.material.transparent, m.material.opacity,
+                            m.material.color.getHex(), m.material.depthWrite])]; }}); }}""",
+        meta["ghost"]["pairs"],
+    )
+    assert len(found) == len(meta["visuals"]) > 0
+    for n_robot, n_ghost, shared, materials in found:
+        assert n_robot == n_ghost > 0 and shared  # the same geometry objects: stored once
+        for transparent, opacity, color, depth_write in materials:
+            assert transparent and not depth_write
+            assert opacity == pytest.approx(scene.GHOST_OPACITY)
+            assert color == scene.GHOST_COLOR
+    shown = capture(loaded)
+    loaded.evaluate("() => { viewer.scene_tree.find(['meshcat', 'ghost']).object.visible = false;"
+                    " viewer.set_dirty(); }")  # fmt: skip
+    hidden = capture(loaded)
+    loaded.evaluate("() => { viewer.scene_tree.find(['meshcat', 'ghost']).object.visible = true;"
+                    " viewer.set_dirty(); }")  # fmt: skip
+    assert changed_share(shown, hidden) > 0.002  # the ghost is drawn
+
+
+JS_LOCAL_BOXES = """([paths, inverses]) => {
+  const THREE = MeshCat.THREE, scene = viewer.scene;
+  scene.updateMatrixWorld(true);
+  const toWorld = scene.matrixWorld.clone().invert();
+  return paths.map((p, i) => {
+    const node = viewer.scene_tree.find(p.split("/").filter((x) => x)).object;
+    const toLocal = new THREE.Matrix4().fromArray(inverses[i]).multiply(toWorld);
+    const box = new THREE.Box3(), v = new THREE.Vector3();
+    node.traverse((o) => {
+      if (!o.isMesh) return;
+      const m = toLocal.clone().multiply(o.matrixWorld), pos = o.geometry.attributes.position;
+      for (let k = 0; k < pos.count; k++) {
+        box.expandByPoint(v.fromBufferAttribute(pos, k).applyMatrix4(m));
+      }
+    });
+    return [box.min.toArray(), box.max.toArray()];
+  }); }"""
+
+
+def model_box(g: pin.GeometryObject) -> tuple[np.ndarray, np.ndarray]:
+    """The box a geometry fills in its own frame (oMg, unscaled), from coal's shape."""
+    shape = g.geometry
+    if isinstance(shape, coal.Box):
+        h = np.asarray(shape.halfSide)
+    elif isinstance(shape, coal.Sphere):
+        h = np.full(3, shape.radius)
+    elif isinstance(shape, coal.Ellipsoid):
+        h = np.asarray(shape.radii)
+    elif isinstance(shape, (coal.Cylinder, coal.Cone)):
+        h = np.array([shape.radius, shape.radius, shape.halfLength])
+    elif isinstance(shape, coal.Capsule):
+        h = np.array([shape.radius, shape.radius, shape.halfLength + shape.radius])
+    else:  # a mesh file: coal's vertices carry the mesh scale
+        v = np.asarray(shape.vertices())
+        return v.min(axis=0), v.max(axis=0)
+    return -h, h
+
+
+@pytest.mark.parametrize("root", ["robot", "ghost"])
+def test_every_shape_is_drawn_at_its_size(chromium, shapes_arm, tmp_path, root):  # noqa: F811
+    """Scaled and mirrored meshes, boxes, cylinders, spheres, capsules, ellipsoids and
+    cones: the vertices the page draws, brought into each geometry's own frame (Pinocchio's
+    oMg), fill the box the model says, mid-animation, for the robot and the ghost."""
+    result = synthetic_result(shapes_arm, duration=1.0)
+    path = playback.write_html(result, shapes_arm, tmp_path / "shapes.html", fps=20)
+    loaded = LoadedPage(chromium, path.resolve().as_uri())
+    try:
+        meta = json.loads(loaded.evaluate("document.getElementById('dobac-playback').textContent"))
+        k = meta["frames"] // 2
+        loaded.evaluate(JS_SEEK, meta["times"][k])
+        i = meta["sample_index"][k]
+        q = result.q[i] if root == "robot" else result.q_ref[i]
+        gmodel = shapes_arm.visual_model
+        kinds = {type(g.geometry).__name__ for g in gmodel.geometryObjects}
+        assert kinds >= {"Box", "Sphere", "Cylinder", "Capsule", "Ellipsoid", "Cone"}
+        assert {tuple(g.meshScale) for g in gmodel.geometryObjects} >= {(2, 1.5, 1), (1, -2, 1.5)}
+        data, gdata = shapes_arm.model.createData(), gmodel.createData()
+        pin.forwardKinematics(shapes_arm.model, data, q)
+        pin.updateGeometryPlacements(shapes_arm.model, data, gmodel, gdata)
+        paths = {p if root == "robot" else ghost_path(p): n for p, n in meta["visuals"].items()}
+        assert sorted(paths.values()) == sorted(g.name for g in gmodel.geometryObjects)
+        inverses = [
+            gdata.oMg[gmodel.getGeometryId(n)].inverse().homogeneous.T.flatten().tolist()
+            for n in paths.values()
+        ]
+        boxes = loaded.evaluate(JS_LOCAL_BOXES, [list(paths), inverses])
+        for (path_, name), (lo, hi) in zip(paths.items(), boxes, strict=True):
+            want_lo, want_hi = model_box(gmodel.geometryObjects[gmodel.getGeometryId(name)])
+            tol = 0.012 * float(np.max(want_hi - want_lo)) + 1e-6  # tessellation of round shapes
+            np.testing.assert_allclose(lo, want_lo, atol=tol, err_msg=path_)
+            np.testing.assert_allclose(hi, want_hi, atol=tol, err_msg=path_)
+    finally:
+        loaded.close()
+
+
+MARKUP = "</script><script>window.pwned = 1;</script><!--&\u2028"
+
+
+def test_markup_in_names_cannot_escape_the_page(chromium, tmp_path):  # noqa: F811
+    """Names with ``</script>`` (the arm's, a link's, the tool frame's, the controller's)
+    neither break the page nor run: they come back as text."""
+    link = "l1</script><b>x"
+    urdf = stl_urdf(tmp_path, l1=link.replace("<", "&lt;").replace(">", "&gt;"),
+                    tool="tool&lt;/script&gt;")  # fmt: skip
+    arm = load_arm(urdf, name=MARKUP)
+    result = synthetic_result(arm, duration=0.5, controller=MARKUP)
+    path = playback.write_html(result, arm, tmp_path / "markup.html")
+    text = path.read_text()
+    assert text.count("</script>") == 4  # the page's own four script elements, no more
+    loaded = LoadedPage(chromium, path.resolve().as_uri())
+    try:
+        assert loaded.evaluate("window.pwned") is None and loaded.errors == []
+        meta = json.loads(loaded.evaluate("document.getElementById('dobac-playback').textContent"))
+        assert meta["robot"] == MARKUP and meta["controller"] == MARKUP
+        assert meta["tool_frame"] == "tool</script>"
+        assert any(n.startswith(link) for n in meta["visuals"].values())
+        legend = loaded.evaluate("document.getElementById('dobac-legend').textContent")
+        assert MARKUP in legend and "tool</script>" in legend
+        assert MARKUP in loaded.evaluate("document.title")
+    finally:
+        loaded.close()
+
+
+def test_a_page_that_cannot_load_says_so(chromium, tmp_path, two_link):  # noqa: F811
+    text = playback.build_page(synthetic_result(two_link, duration=0.3), two_link)
+    page_, commands = text.split('id="dobac-commands"', 1)
+    not_gzip = base64.b64encode(b"not gzip").decode()
+    commands = re.sub('"animation":"[^"]*"', f'"animation":"{not_gzip}"', commands)
+    broken = tmp_path / "broken.html"
+    broken.write_text(f'{page_}id="dobac-commands"{commands}')
+    loaded = LoadedPage(chromium, broken.resolve().as_uri(), ready="")
+    try:
+        loaded.page.wait_for_selector("#dobac-error", timeout=30_000)
+        assert "playback failed to load" in loaded.evaluate(
+            "document.getElementById('dobac-error').textContent"
+        )
+        assert loaded.evaluate("window.dobacReady") is None
+    finally:
+        loaded.close()
 
 
 # --------------------------------------------------------------------------- without a browser
 
 
+def test_recording_the_scene_starts_and_connects_nothing(stl_arm):
+    """Pinocchio's MeshcatVisualizer draws into our Recorder: no server process, no
+    socket, no thread is left (meshcat.Visualizer with a window starts none)."""
+    me = psutil.Process()
+    before = (me.children(recursive=True), me.net_connections(kind="all"), threading.active_count())
+    drawn = scene.ArmScene(stl_arm)
+    drawn.placements(stl_arm.q_home)
+    assert drawn.objects and drawn.nodes
+    after = (me.children(recursive=True), me.net_connections(kind="all"), threading.active_count())
+    assert after == before
+
+
 def test_frame_indices(two_link):
     result = synthetic_result(two_link, duration=1.0, dt=0.003)
-    times, idx = playback.frame_indices(result, 30.0)
+    times, idx = animation.frame_indices(result, 30.0)
     np.testing.assert_allclose(times, np.arange(len(times)) / 30.0)
     assert times[-1] <= result.t[-1] < times[-1] + 1 / 30.0
     nearest = np.abs(result.t[None, :] - times[:, None]).argmin(axis=1)
     np.testing.assert_array_equal(idx, nearest)
     for bad in (0.0, -1.0, math.inf, math.nan):
         with pytest.raises(ConfigError):
-            playback.frame_indices(result, bad)
+            animation.frame_indices(result, bad)
+
+
+def test_decompose_splits_as_three_js(rng):
+    """position, quaternion and scale recompose into the placement, mirrors included."""
+    for scale in ([1, 1, 1], [2, 1.5, 1], [1, -2, 1.5], [-1, -1, -1], [0.1, 3, -0.5]):
+        M = pin.SE3.Random().homogeneous @ np.diag([*scale, 1.0])
+        p, xyzw, s = animation.decompose(M)
+        R = pin.Quaternion(np.array(xyzw)).toRotationMatrix()
+        np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
+        np.testing.assert_allclose(R @ np.diag(s), M[:3, :3], atol=1e-12)
+        np.testing.assert_allclose(p, M[:3, 3])
+
+
+def test_page_is_deterministic_and_its_uuids_stable(tmp_path, stl_arm):
+    result = synthetic_result(stl_arm, duration=0.5)
+    again = load_arm(stl_arm.urdf)  # another load of the same arm
+    a = playback.build_page(result, stl_arm)
+    assert a == playback.build_page(result, again)
+    uuids = []
+
+    def collect(x):
+        if isinstance(x, dict):
+            uuids.extend(v for k, v in x.items() if k == "uuid")
+            [collect(v) for v in x.values()]
+        elif isinstance(x, list):
+            [collect(v) for v in x]
+
+    blobs = page_blobs(a)
+    collect(blobs)
+    assert uuids and all(uuid.UUID(u).version == 5 for u in uuids)  # none of meshcat's uuid1
+    assert len(set(uuids)) == len(uuids)
 
 
 def test_write_html_is_self_contained(tmp_path, two_link):
@@ -342,8 +558,43 @@ def test_write_html_is_self_contained(tmp_path, two_link):
         and "<link" not in text
         and "fetch(" not in text.split("</script>", 1)[1]
     )
-    assert playback.meshcat_bundle() in text
+    assert page.meshcat_bundle() in text
     assert list(tmp_path.iterdir()) == [path]  # written atomically: no temporary left
+
+
+def test_meshes_are_embedded_once(stl_arm, tmp_path):
+    """The STL file's bytes are in the page, in the robot's objects only (the ghost is
+    cloned from them in the page), each geometry at its own node."""
+    text = playback.build_page(synthetic_result(stl_arm, duration=0.3), stl_arm)
+    blobs, meta = page_blobs(text), page_meta(text)
+    stl = (Path(stl_arm.urdf).parent / "tetra.stl").read_bytes()
+    files = [c for c in blobs["objects"] if stl in umsgpack.packb(c)]
+    assert len(files) == 2  # the scaled and the mirrored mesh
+    assert all(c["path"].startswith("/meshcat/robot/visuals/") for c in blobs["objects"])
+    assert [c["path"] for c in blobs["objects"]] == list(meta["visuals"])
+    assert meta["ghost"]["pairs"] == [[p, ghost_path(p)] for p in meta["visuals"]]
+    assert {a["path"] for a in blobs["animation"]["animations"]} == {
+        *meta["visuals"],
+        *map(ghost_path, meta["visuals"]),
+    }
+
+
+def test_without_ghost_or_paths(two_link):
+    text = playback.build_page(synthetic_result(two_link, duration=0.3), two_link,
+                               ghost=False, paths=False)  # fmt: skip
+    blobs, meta = page_blobs(text), page_meta(text)
+    assert meta["roots"] == {"robot": "/meshcat/robot", "ghost": None, "paths": None}
+    assert meta["ghost"]["pairs"] == []
+    paths = [c.get("path", "") for c in blobs["scene"]] + [
+        a["path"] for a in blobs["animation"]["animations"]
+    ]
+    assert not any(p.startswith(("/meshcat/ghost", "/meshcat/paths")) for p in paths)
+
+
+def test_script_json_escapes_markup():
+    text = page.script_json({"a": "</script><!--&\u2028\u2029"})
+    assert not any(c in text for c in "<>&\u2028\u2029")
+    assert json.loads(text) == {"a": "</script><!--&\u2028\u2029"}
 
 
 def test_result_of_another_arm_is_refused(tmp_path, two_link, single_link):
@@ -353,17 +604,28 @@ def test_result_of_another_arm_is_refused(tmp_path, two_link, single_link):
 
 def test_arm_without_visuals_is_drawn_as_a_stick_figure(two_link):
     bare = dp.Arm(two_link.model, name="bare", tool_frame=two_link.tool_frame)
-    visuals = playback.robot_visuals(bare)
-    assert {v.joint for v in visuals} == {1, 2}
-    assert {v.name for v in visuals} >= {"joint1_joint", "joint2_joint", "joint2_link", "tool"}
-    page = playback.build_page(synthetic_result(bare, duration=0.3), bare)
-    assert "/meshcat/robot/joint2" in page
+    drawn = scene.ArmScene(bare)
+    joints = {g.parentJoint for g in drawn.geometry_model.geometryObjects}
+    assert joints == {1, 2}  # joint 1 sits at the base's origin: no rod from the base
+    assert set(drawn.nodes.values()) >= {"joint1_joint", "joint2_joint", "joint2_link", "tool"}
+    meta = page_meta(playback.build_page(synthetic_result(bare, duration=0.3), bare))
+    assert "/meshcat/robot/visuals/joint2_joint" in meta["visuals"]
+
+
+def test_undrawable_visuals_warn_and_fall_back_to_a_stick_figure(two_link):
+    gmodel = pin.GeometryModel()
+    triangle = coal.TriangleP(np.zeros(3), np.array([0.1, 0, 0]), np.array([0, 0.1, 0]))
+    gmodel.addGeometryObject(pin.GeometryObject("flat", 1, pin.SE3.Identity(), triangle))
+    arm = dp.Arm(two_link.model, name="odd", tool_frame=two_link.tool_frame, visual_model=gmodel)
+    with pytest.warns(UserWarning, match="odd: cannot draw the visuals flat"):
+        drawn = scene.ArmScene(arm)
+    assert "tool" in drawn.nodes.values()
 
 
 def test_arm_loaded_without_visuals_gets_them_from_its_urdf(two_link):
-    assert two_link.visual_model is None  # load_builtin does not load visuals
-    visuals = playback.robot_visuals(two_link)
-    assert [v.name for v in visuals] == [
+    arm = dp.Arm(two_link.model, name="no_visuals", urdf=two_link.urdf)
+    assert arm.visual_model is None
+    assert list(scene.ArmScene(arm).nodes.values()) == [
         g.name for g in load_arm("two_link_planar").visual_model.geometryObjects
     ]
 
@@ -378,12 +640,17 @@ def test_run_paths(tmp_path):
     assert playback.run_paths(tmp_path / "new_dir", ["x"]) == {"x": tmp_path / "new_dir" / "x.html"}
 
 
+def test_write_html_runs(tmp_path, two_link):
+    results = {n: synthetic_result(two_link, duration=0.2, controller=n) for n in ("a", "b")}
+    written = playback.write_html_runs(results, two_link, tmp_path / "out")
+    assert written == {n: tmp_path / "out" / f"{n}.html" for n in results}
+    assert page_meta(written["b"].read_text())["controller"] == "b"
+
+
 # --------------------------------------------------------------------------- the command line
 
 
 def play_parser():
-    from dobac_pin.cli import Parser
-
     parser = Parser(prog="dobac-pin")
     sub = parser.add_subparsers(dest="command", parser_class=Parser)
     add_play_parser(sub)
@@ -553,9 +820,7 @@ def test_report_without_metrics_and_bad_folder(tmp_path):
         write_report(tmp_path)
 
 
-def test_report_page_in_the_browser(tmp_path, chromium, two_link):
-    from dobac_pin import plots
-
+def test_report_page_in_the_browser(tmp_path, chromium, two_link):  # noqa: F811
     (tmp_path / "metrics.json").write_text(json.dumps(METRICS["paper"]))
     result = synthetic_result(two_link, duration=0.5)
     plots.plot_tracking(result, tmp_path / "tracking.png")
@@ -574,25 +839,7 @@ def test_report_page_in_the_browser(tmp_path, chromium, two_link):
         loaded.close()
 
 
-def wired_parser(monkeypatch):
-    """cli.build_parser with the play command wired as cli.py wires it."""
-    from dobac_pin import cli
-
-    build = cli.build_parser
-
-    def build_wired():
-        parser = build()
-        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-        if "play" not in sub.choices:
-            add_play_parser(sub)
-        return parser
-
-    monkeypatch.setattr(cli, "build_parser", build_wired)
-    return cli
-
-
-def test_play_through_the_command_line(tmp_path, two_link, monkeypatch, capsys):
-    cli = wired_parser(monkeypatch)
+def test_play_through_the_command_line(tmp_path, two_link, capsys):
     synthetic_result(two_link, duration=0.3).save(tmp_path / "run.npz")
     assert cli.main(["play", str(tmp_path / "run.npz"), "--fps", "12"]) == 0
     assert (tmp_path / "run.html").is_file()

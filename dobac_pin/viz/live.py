@@ -7,7 +7,9 @@ this process, its web server and ZeroMQ socket bound to 127.0.0.1 only: it ends 
 run (a context manager; the command line turns SIGTERM into a clean exit), and since it
 is not a process of its own it can never be left behind, whatever kills the run. The client is a
 ZeroMQ socket with time-outs. A server the user already runs is used through its
-``zmq_url`` instead (and left running).
+``zmq_url`` instead (and left running). The tab shows the static page's scene
+(:mod:`.scene`: each geometry as Pinocchio's MeshcatVisualizer loads and places it, the
+translucent ghost at the reference, the paths), each frame one ``set_transform`` per node.
 
     with LiveViewer(arm, speed=1.0) as viewer:      # prints the URL to open
         result = simulate(plant, controller, reference, 20.0, monitor=viewer.monitor(reference))
@@ -32,27 +34,16 @@ import zmq
 from ..exceptions import ConfigError, DobacError
 from ..model.arm import Arm
 from ..sim.result import SimulationResult
-from .playback import (
+from .animation import frame_indices
+from .camera import arm_points, camera_commands, camera_fit, reach_points
+from .scene import (
     EE_COLOR,
     GHOST,
-    PATHS,
-    REFERENCE_COLOR,
     ROBOT,
-    arm_commands,
-    arm_points,
-    camera_commands,
-    camera_fit,
-    frame_indices,
-    joint_nodes,
-    joint_path,
-    joint_placements,
-    line_object,
+    ArmScene,
+    end_effector_path,
     path_color,
-    reach_points,
-    robot_visuals,
-    set_object,
-    set_transform,
-    stable_uuid,
+    reference_path,
     style_commands,
     tool_positions,
 )
@@ -266,6 +257,7 @@ class _Client:
 
 # --------------------------------------------------------------------------- the viewer
 
+
 class LiveViewer:
     """The arm in a browser tab, moved from the simulation loop.
 
@@ -303,8 +295,7 @@ class LiveViewer:
         self._client: _Client | None = None
         self._closed = False
         self._data = arm.model.createData()  # ours: the controller may use arm.data
-        self.visuals = robot_visuals(arm)
-        self.joints = [j for j in joint_nodes(arm, self.visuals) if j != 0]
+        self.scene = ArmScene(arm)  # the arm as the static page draws it
         self._reset_clock()
         try:
             if zmq_url is None:
@@ -367,13 +358,10 @@ class LiveViewer:
 
     def _load_scene(self) -> None:
         arm = self.arm
-        for cmd in style_commands():
+        # A live tab is meshcat's own page, which cannot clone: the ghost has its own objects.
+        objects = self.scene.objects + (self.scene.ghost_objects() if self.ghost else [])
+        for cmd in style_commands() + objects:
             self.send(cmd)
-        for cmd in arm_commands(arm, self.visuals, ROBOT):
-            self.send(cmd)
-        if self.ghost:
-            for cmd in arm_commands(arm, self.visuals, GHOST, ghost=True):
-                self.send(cmd)
         self.send_camera(reach_points(arm))
         self._place(ROBOT, arm.q_home)
         if self.ghost:
@@ -390,10 +378,8 @@ class LiveViewer:
         self.send_camera(arm_points(self.arm, np.asarray(qs)))
 
     def _place(self, root: str, q: np.ndarray) -> None:
-        for j, M in zip(
-            self.joints, joint_placements(self.arm, q, self.joints, self._data), strict=True
-        ):
-            self.send(set_transform(joint_path(self.arm, root, j), M))
+        for cmd in self.scene.transforms(root, q):
+            self.send(cmd)
 
     def _reset_clock(self, t: float | None = None) -> None:
         self._t0 = t
@@ -438,21 +424,9 @@ class LiveViewer:
     def _draw_trails(self) -> None:
         color = getattr(self, "path_color", EE_COLOR)
         if len(self._trail) >= 2:
-            self.send(
-                set_object(
-                    f"{PATHS}/end_effector",
-                    line_object(stable_uuid("live", "ee"), np.array(self._trail), color),
-                )
-            )
+            self.send(end_effector_path(np.array(self._trail), color))
         if len(self._trail_ref) >= 2 and not self._ref_fixed:
-            self.send(
-                set_object(
-                    f"{PATHS}/reference",
-                    line_object(
-                        stable_uuid("live", "ref"), np.array(self._trail_ref), REFERENCE_COLOR
-                    ),
-                )
-            )
+            self.send(reference_path(np.array(self._trail_ref)))
 
     def show(self, q: np.ndarray, t: float | None = None, q_ref: np.ndarray | None = None) -> bool:
         """Draw the arm at q (and the ghost at q_ref) at simulation time t [s].
@@ -496,12 +470,7 @@ class LiveViewer:
         self._ref_fixed = True
         if self.paths:
             full = tool_positions(self.arm, np.asarray(result.q_ref)[idx])
-            self.send(
-                set_object(
-                    f"{PATHS}/reference",
-                    line_object(stable_uuid("live", "ref"), full, REFERENCE_COLOR),
-                )
-            )
+            self.send(reference_path(full))
         for t, i in zip(times, idx, strict=True):
             self._draw(q[i], float(t), np.asarray(result.q_ref[i], dtype=float))
         if self.paths:
