@@ -19,6 +19,9 @@ class ConfigError(DobacError, ValueError):
         self.requirement = requirement
         super().__init__(f"{field} = {value!r} is invalid: {requirement}")
 
+    def __reduce__(self):  # the facts survive pickling (a process pool returns errors)
+        return type(self), (self.field, self.value, self.requirement)
+
 
 class ModelError(DobacError):
     """A robot model cannot be used (missing file, malformed URDF, singular inertia...)."""
@@ -36,6 +39,9 @@ class FloatingBaseError(ModelError):
             "root joint"
         )
 
+    def __reduce__(self):
+        return type(self), (self.name, self.joint)
+
 
 class NameNotFound(DobacError, KeyError):
     """A name (frame, joint, robot, controller) is not among the valid ones."""
@@ -52,6 +58,9 @@ class NameNotFound(DobacError, KeyError):
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0])
+
+    def __reduce__(self):
+        return type(self), (self.name, self.valid)
 
 
 class FrameNotFound(NameNotFound):
@@ -82,6 +91,9 @@ class DivergenceError(DobacError):
         super().__init__(
             f"simulation diverged at t = {time:.4f} s: {quantity} of joint {joint!r} is {value:.4g}"
         )
+
+    def __reduce__(self):
+        return type(self), (self.time, self.joint, self.quantity, self.value, self.result)
 
     def record(self) -> dict:
         """The facts as plain data: what a result, a batch and a sweep record."""

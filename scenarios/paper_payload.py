@@ -33,13 +33,13 @@ def run_name(controller: str, payload: float) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = scenario_parser(__doc__, "out/paper_payload", 40.0, html=True)
     args = parse_scenario_args(parser, argv)
-    window = min(20.0, args.duration / 2)
+    window = dp.paper_payload().with_duration(args.duration).metric_window
 
     results: dict[tuple[str, float], dp.SimulationResult] = {}
     runs: dict[str, dict] = {}
     arm = dp.paper_payload().load_arm()
     for mp in PAYLOADS:
-        study = dp.paper_payload(mp).replace(duration=args.duration, window=window)
+        study = dp.paper_payload(mp).with_duration(args.duration)
         outcome = dp.run(study, arm=arm, out_dir=args.out, suffix=f"_mp{mp:g}",
                          progress=not args.quiet)  # fmt: skip
         for name, result in outcome.results.items():

@@ -27,9 +27,9 @@ from dobac_pin.viz.tables import fmt_vector, metrics_table
 def main(argv: list[str] | None = None) -> int:
     parser = scenario_parser(__doc__, "out/paper_simulation", 40.0, html=True)
     args = parse_scenario_args(parser, argv)
-    study = dp.paper_simulation()  # Controllers 1 and 2, pd and oracle
-    window = min(study.window, args.duration / 2)  # the paper's last 20 s of a 40 s run
-    study = study.replace(duration=args.duration, window=window)
+    # Controllers 1 and 2, pd and oracle; the paper's last 20 s (of 40 s) where they fit
+    study = dp.paper_simulation().with_duration(args.duration)
+    window = study.metric_window
     arm = study.load_arm()
     outcome = dp.run(study, arm=arm, out_dir=args.out, progress=not args.quiet)
     results, runs = outcome.results, outcome.records

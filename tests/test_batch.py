@@ -118,3 +118,29 @@ def test_bad_batches_raise_config_error(study):
                 duration=0.1)[1]  # fmt: skip
     with pytest.raises(dp.ConfigError, match="RBF size"):
         simulate_batch([p, p], [c, big], study.reference, 0.1)
+
+
+def test_a_one_joint_arm_batches_with_several_runs_per_payload():
+    """pin.abaInParallel returns a 1-D array for nv = 1: each payload group still lands
+    where it belongs (the paper's single-link rig, payloads 0, 0.5, 0.5)."""
+    study = dp.paper_payload()
+    arm = study.load_arm()
+    plants = [dp.Plant(arm, replace(study.plant, payloads=(dp.Payload(m, "tip"),) if m else ()))
+              for m in (0.0, 0.5, 0.5, 1.0)]  # fmt: skip
+    ctrls = [dp.make_controller("controller1", arm, study.controller, study.reference, 0.3)
+             for _ in plants]  # fmt: skip
+    batch = simulate_batch(plants, ctrls, study.reference, 0.3)
+    for plant, rb in zip(plants, batch, strict=True):
+        c = dp.make_controller("controller1", arm, study.controller, study.reference, 0.3)
+        rs = dp.simulate(dp.Plant(arm, plant.config), c, study.reference, 0.3)
+        np.testing.assert_allclose(rb.q, rs.q, atol=1e-12)
+        np.testing.assert_allclose(rb.lumped_true, rs.lumped_true, atol=1e-9)
+    np.testing.assert_array_equal(batch[1].q, batch[2].q)
+
+
+def test_start_states_are_checked(study):
+    arm = study.load_arm()
+    runs = [build(arm, study, duration=0.1) for _ in range(2)]
+    with pytest.raises(dp.ConfigError, match="one start"):
+        simulate_batch([p for p, _ in runs], [c for _, c in runs], study.reference, 0.1,
+                       q0=[None])  # fmt: skip

@@ -199,6 +199,8 @@ def test_npz_files_load_and_match_the_metrics(good_run):
         result = dp.SimulationResult.load(out_dir / run["file"])
         assert result.controller == name
         assert result.robot == "two_link_planar"
+        # what `dobac-pin play` needs to load the arm again
+        assert result.meta["robot_source"] == "two_link_planar" and result.meta["lock"] == []
         assert result.n == 2000 and result.dt == 5e-4
         assert result.duration == pytest.approx(1.0)
         assert np.all(np.isfinite(result.z1))
@@ -385,3 +387,17 @@ def test_no_torque_limits_turns_off_both_the_plant_and_the_controller(workdir):
         result = outcome.results["pd"]
         assert bool(np.abs(result.tau).max() <= 30.0 + 1e-12) is limited
         assert bool(outcome.records["pd"]["saturated_fraction"] > 0) is limited
+
+
+def test_a_sweep_over_an_edited_toml_file_is_another_sweep(workdir, capsys):
+    """The sweep's identity holds the resolved specification and the files it read: an
+    edited TOML file does not resume (and silently reuse) the old results."""
+    (workdir / "gains.toml").write_text("[controller]\nk1 = 30.0\n")
+    argv = ["sweep", "--robot", "two_link_planar", "--grid", "payload=0", "--controllers",
+            "pd", "--duration", "0.1", "--workers", "1", "--config", "gains.toml", "--out",
+            "sw", "--quiet"]  # fmt: skip
+    code, _, err = run_cli(argv, capsys)
+    assert code == 0, err
+    (workdir / "gains.toml").write_text("[controller]\nk1 = 2.0\nk2 = 1.0\n")
+    code, _, err = run_cli(argv, capsys)
+    assert_one_line_error(code, err, "another sweep")

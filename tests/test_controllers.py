@@ -413,3 +413,34 @@ def test_fused_loop_stops_on_divergence_with_the_trajectory():
     with pytest.raises(dp.DivergenceError) as err:
         dp.simulate(plant, ctrl, study.reference, 1.0, v0=np.array([0.0, 50.0]), max_velocity=40.0)
     assert err.value.joint == "joint2" and err.value.result.n >= 1
+
+
+def test_the_oracle_reads_the_plant_as_it_is_and_refuses_another():
+    """A new plant config rebuilds the plant's model: the oracle reads the new one (its
+    estimate stays the truth); simulating it against another plant is refused."""
+    from dataclasses import replace
+
+    study = dp.paper_simulation()
+    arm = study.load_arm()
+    plant = dp.Plant(arm, study.plant)
+    oracle = dp.make_controller("oracle", arm, study.controller, study.reference, 0.3, plant=plant)
+    plant.config = replace(study.plant, payloads=(dp.Payload(1.0, "tool"),))
+    result = dp.simulate(plant, oracle, study.reference, 0.3)
+    assert np.abs(result.lumped_hat - result.lumped_true).max() < 1e-9
+    with pytest.raises(dp.ConfigError, match="another plant"):
+        dp.simulate(dp.Plant(arm, study.plant), oracle, study.reference, 0.3)
+
+
+def test_a_reference_of_another_arm_and_a_non_finite_state_are_reported():
+    study = dp.paper_simulation()
+    arm = study.load_arm()
+    one_joint = dp.RampedSine(amplitude=(0.1,))
+    with pytest.raises(dp.ConfigError, match="2 joints"):
+        dp.make_controller("dobac", arm, study.controller, one_joint, 1.0)
+    plant = dp.Plant(arm, study.plant)
+    ctrl = dp.make_controller("pd", arm, study.controller, study.reference, 1.0)
+    with pytest.raises(dp.ConfigError, match="joints"):
+        dp.simulate(plant, ctrl, one_joint, 0.1)
+    with pytest.raises(dp.DivergenceError) as err:
+        dp.simulate(plant, ctrl, study.reference, 0.1, q0=np.array([np.nan, 0.0]))
+    assert err.value.quantity in ("velocity", "configuration")

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+import dobac_pin as dp
 from dobac_pin import ConfigError, DobacError, SimulationResult, summary, tracking_indices
 from dobac_pin.sim.metrics import estimate_rel_rms, saturated_fraction, torque_max, window_mask
 from dobac_pin.sim.result import ARRAYS
@@ -165,3 +166,30 @@ def test_a_result_saved_before_0_2_loads_with_its_tracking_error(tmp_path):
     np.savez(tmp_path / "old.npz", header=json.dumps(header), **arrays)
     old = SimulationResult.load(tmp_path / "old.npz")
     np.testing.assert_array_equal(old.z1, result.z1)
+
+
+def test_a_window_shorter_than_one_recorded_sample_is_refused():
+    """With every 1000th tick recorded (0.5 s apart), a 0.1 s window holds no sample."""
+    study = dp.paper_simulation().with_duration(1.0)
+    with pytest.raises(ConfigError, match="shorter than one recorded sample"):
+        study.replace(record_every=1000, window=0.1)
+    outcome = dp.run(study.replace(record_every=100, controllers=("pd",)))
+    result = outcome.results["pd"]
+    assert result.duration == pytest.approx(1.0)  # ticks x control period, not the samples'
+    with pytest.raises(ConfigError, match="holds no sample"):
+        tracking_indices(result, 0.01)
+
+
+@pytest.mark.parametrize("error", [
+    dp.ConfigError("k1", -1.0, "must be > 0"),
+    dp.RobotNotFound("ur55", ["ur5", "panda"]),
+    dp.FloatingBaseError("solo8", "root_joint"),
+    dp.DivergenceError(0.5, "joint1", "velocity", 1e4),
+])  # fmt: skip
+def test_errors_keep_their_facts_through_pickling(error):
+    """A process pool returns a worker's exception pickled: its facts must survive."""
+    import pickle
+
+    back = pickle.loads(pickle.dumps(error))
+    assert type(back) is type(error) and str(back) == str(error)
+    assert vars(back) == vars(error)

@@ -2,7 +2,8 @@
 numbers the project has always produced (tests/data/paper_numbers.json).
 
 Refactors must not move them: Controllers 1 and 2, pd and oracle on the Sec. 4.1 arm,
-and the four controllers at each payload of the Sec. 4.2 rig, to 1e-12 relative.
+and the four controllers at each payload of the Sec. 4.2 rig, to 1e-12 relative, and
+Controllers 1 and 2 (whose computation no refactor reorders) bit for bit.
 
 The oracle's numbers are held as far as floating point carries them. Its tracking error
 (2e-5 rad at most) is the difference of two angles of about 0.6 rad, whose resolution is
@@ -37,6 +38,8 @@ def test_paper_numbers_unchanged(tag):
         indices = dp.tracking_indices(result, spec.window)
         atol = 1e-15 if name == "oracle" else 0.0  # [rad]
         for key in ("Mz", "mu", "sigma"):
+            if name in ("controller1", "controller2"):  # the same computation: bit for bit
+                np.testing.assert_array_equal(indices[key], golden[key], err_msg=f"{tag}/{name}")
             np.testing.assert_allclose(indices[key], golden[key], rtol=1e-12, atol=atol,
                                        err_msg=f"{tag}/{name} {key}")  # fmt: skip
         rel = dp.estimate_rel_rms(result, spec.window)

@@ -257,3 +257,28 @@ def test_wrong_length_per_joint_vectors_raise_at_plant(two_link):
         Plant(two_link, PlantConfig(friction=Friction(viscous=(1.0, 2.0, 3.0))))
     with pytest.raises(ConfigError, match="amplitude"):
         Plant(two_link, PlantConfig(disturbance=SinusoidalDisturbance(amplitude=(1.0, 2.0, 3.0))))
+
+
+def test_rk4_sees_the_unknowns_of_a_plant_subclass_and_of_a_python_disturbance(two_link):
+    """A plant that adds its own torque (a subclass's external, or a Python tau_d(t)) is
+    integrated with it, at every RK4 stage, and equals the same torque given in the config."""
+    study = dp.paper_simulation()
+    base = study.plant
+
+    class Stiction(Plant):
+        def external(self, t, v):
+            return super().external(t, v) + np.array([1.0, 0.5]) * np.sin(2.0 * t)
+
+    runs = {}
+    for name, plant in {
+        "config": Plant(two_link, base),
+        "subclass": Stiction(two_link, base),
+        "function": Plant(two_link, base, disturbance=lambda t: np.array([1.0, 0.5]) * np.sin(2 * t)),
+    }.items():
+        ctrl = dp.make_controller("pd", two_link, study.controller, study.reference, 0.5, plant=plant)
+        runs[name] = dp.simulate(plant, ctrl, study.reference, 0.5)
+        assert plant.unknowns_compiled is (name == "config")
+    assert np.abs(runs["config"].q - runs["subclass"].q).max() > 1e-4
+    np.testing.assert_allclose(runs["subclass"].q, runs["function"].q, atol=1e-13)
+    np.testing.assert_allclose(runs["subclass"].lumped_true, runs["function"].lumped_true,
+                               atol=1e-10)  # fmt: skip

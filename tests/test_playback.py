@@ -727,8 +727,6 @@ def test_after_simulate_writes_one_file_per_run_and_the_report(tmp_path, two_lin
     )
     written = after_simulate(args, two_link, results, tmp_path)
     assert written == {n: tmp_path / f"play_{n}.html" for n in results}
-    saved = dp.SimulationResult.load(tmp_path / "pd.npz")
-    assert saved.meta["robot_source"] == "two_link_planar" and saved.meta["lock"] == []
     report = (tmp_path / "report.html").read_text()
     assert 'href="play_controller1.html"' in report and 'href="play_pd.html"' in report
 

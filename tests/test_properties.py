@@ -439,6 +439,25 @@ DOBAC_TARGETS = (
 )
 
 
+def _critic_step_unstable(kwargs: dict, critic_rbf: dict) -> bool:
+    """Whether the critic's learning step (Eq. 16, explicit Euler over dt) is beyond
+    Euler's stability bound for valid values: its rate kc1 |K|^2 reaches kc1 gamma^2 N
+    (at z1' = 0, every basis function near 1), and the step diverges once that times dt
+    passes 2. Such a configuration is valid, and may diverge."""
+    d = dp.DobacConfig()
+    try:
+        kc1 = float(kwargs.get("kc1", d.kc1))
+        gamma = float(kwargs.get("gamma", d.gamma))
+        dt = float(kwargs.get("dt", d.dt))
+        n_c = int(critic_rbf.get("n_nodes", d.critic_rbf.n_nodes))
+    except (TypeError, ValueError, OverflowError):
+        return False  # a bad value: the config is refused anyway
+    try:
+        return kc1 * gamma * gamma * n_c * dt >= 1.0
+    except OverflowError:
+        return True
+
+
 @st.composite
 def dobac_config(draw):
     """A thunk building a DobacConfig from drawn fields, and the tags of the fields."""
@@ -452,6 +471,8 @@ def dobac_config(draw):
         elif pick.include(name):
             rbfs[name] = pick.fields(name + ".", RBF_FIELDS)
     note(f"DobacConfig({kwargs!r}, RBFs {rbfs!r})")
+    if _critic_step_unstable(kwargs, rbfs.get("critic_rbf", {})):
+        pick.tags.add("extreme")
 
     def build():
         return dp.DobacConfig(**kwargs, **{k: dp.RbfConfig(**v) for k, v in rbfs.items()})
@@ -460,7 +481,7 @@ def dobac_config(draw):
 
 
 ARM = dp.load_builtin("two_link_planar")
-RUN = defaults_for(ARM)  # the paper's Sec. 4.1 study
+RUN = dp.paper_simulation()  # the paper's Sec. 4.1 study
 REFERENCE = RUN.build_reference(ARM)
 CONTROLLERS = st.sampled_from(["dobac", "dobac", "ac", "pd", "oracle"])
 

@@ -219,10 +219,29 @@ def test_disturbance_table_on_a_plant_without_one(arm):
     ],
     ids=["sine", "default_kind", "minjerk_waypoints"],
 )
-def test_reference_kinds(tmp_path, base, arm, text, kind, cls):
-    settings = apply_toml(base, load_toml(write(tmp_path, text)))
+def test_reference_kinds(tmp_path, arm, text, kind, cls):
+    settings = apply_toml(defaults_for(arm), load_toml(write(tmp_path, text)))
     assert settings.reference.kind == kind
     assert isinstance(settings.build_reference(arm), cls)
+
+
+def test_a_partial_reference_table_over_a_study_is_refused(tmp_path, base):
+    """The study's reference is fixed (the paper's amplitudes): a [reference] table without
+    its kind would replace it with the library's sine, keeping nothing of it."""
+    with pytest.raises(ConfigError, match="replaces the study's own reference"):
+        apply_toml(base, load_toml(write(tmp_path, "[reference]\nomega = 2.0\n")))
+    spec = apply_toml(base, load_toml(write(tmp_path, "[reference]\nkind = 'sine'\nomega = 2.0\n")))
+    assert spec.reference == ReferenceSpec("sine", {"omega": 2.0})
+
+
+def test_one_rule_for_a_new_duration(base):
+    """A fixed window (the paper's last 20 s) is kept where it fits in the second half of
+    the new run, else becomes the second half; a second-half window stays one."""
+    assert base.with_duration(100.0).metric_window == 20.0
+    assert base.with_duration(10.0).metric_window == 5.0
+    assert base.with_duration(10.0, window=2.0).metric_window == 2.0
+    derived = defaults_for(load_arm("ur5"))
+    assert derived.window is None and derived.with_duration(8.0).metric_window == 4.0
 
 
 def test_csv_reference_from_toml(tmp_path, base, arm):

@@ -88,17 +88,13 @@ def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
     source = arm_source(args)
     arm = source.load()
     spec = spec_for(source, arm, getattr(args, "study", None))
-    if spec.arm is None:
-        spec = spec.replace(arm=source)
     if args.config is not None:
         spec = apply_toml(spec, load_toml(args.config))
     changes: dict = {}
     if args.duration is not None:
-        changes["duration"] = args.duration
-    if args.window is not None:
+        spec = spec.with_duration(args.duration, args.window)
+    elif args.window is not None:
         changes["window"] = args.window
-    elif args.duration is not None:
-        changes["window"] = None  # second half of the new duration
     if args.controllers is not None:
         changes["controllers"] = tuple(args.controllers)
     if args.dt is not None:

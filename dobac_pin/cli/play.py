@@ -205,15 +205,8 @@ def live_session(args, arm):
 
 
 def after_simulate(args, arm, results: dict[str, SimulationResult], out_dir) -> dict[str, Path]:
-    """After ``simulate``: what ``play`` needs to reload the arm, in each result's metadata
-    (``out_dir/<run>.npz`` saved again), the playback files (with --html) and
-    ``out_dir/report.html``."""
-    if getattr(args, "robot", None):
-        for name, result in results.items():
-            path = Path(out_dir) / f"{name}.npz"
-            if "robot_source" not in result.meta and path.is_file():
-                result.meta.update(arm_meta(args))
-                result.save(path)
+    """After ``simulate`` (whose results carry what ``play`` needs to reload the arm,
+    :func:`arm_meta`): the playback files (with --html) and ``out_dir/report.html``."""
     written: dict[str, Path] = {}
     target = getattr(args, "html", None)
     if target is not None and results:

@@ -13,6 +13,7 @@ unless --payload-frame names another; ``disturbance`` scales the plant's disturb
 from __future__ import annotations
 
 import argparse
+import hashlib
 import itertools
 import json
 import os
@@ -92,6 +93,15 @@ def _executor(kind: str, workers: int | None):
     return client.get_executor(), client
 
 
+def _file_hashes(*paths) -> dict[str, str]:
+    """sha256 of each argument that names a file."""
+    out = {}
+    for p in paths:
+        if p is not None and Path(str(p)).is_file():
+            out[str(p)] = hashlib.sha256(Path(str(p)).read_bytes()).hexdigest()
+    return out
+
+
 def cmd_sweep(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", args.workers, "must be >= 1")
@@ -108,11 +118,14 @@ def cmd_sweep(args) -> int:
         for c in names
         for combo in itertools.product(*[values for _, values in axes])
     ]
-    # What makes this sweep this sweep: a rerun with the same identity resumes it.
+    # What makes this sweep this sweep: a rerun with the same identity resumes it. The
+    # run specification as resolved, and the contents of every file it was read from (a
+    # TOML file, a CSV reference, a URDF), so that an edited file is another sweep.
     identity = {"robot": args.robot, "options": {k: v for k, v in options.items()
-                                              if k not in ("quiet", "force", "executor", "workers",
-                                                           "no_batch")},
-            "grid": grid}  # fmt: skip
+                                                 if k not in ("quiet", "force", "executor",
+                                                              "workers", "no_batch")},
+                "grid": grid, "spec": repr(spec),
+                "files": _file_hashes(args.config, args.reference, args.robot)}  # fmt: skip
     spec_file = args.out / "sweep.json"
     if args.out.is_dir() and spec_file.is_file() and not args.force:
         previous = json.loads(spec_file.read_text())

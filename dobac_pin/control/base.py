@@ -16,7 +16,11 @@ so every controller runs on the same compiled path; :meth:`compute` is the same 
 a control loop of your own.
 
 A new controller is one module (a subclass and its compiled estimate, learning and step)
-plus its line in :mod:`dobac_pin.control.registry`.
+plus its entry in :mod:`dobac_pin.control.registry`'s ``REGISTRY`` and its branch in the
+registry's compiled dispatch ``controller_step`` (without the branch it still runs, through
+its own kernel, on the slower stepper tick, and cannot batch). The simulation calls the
+kernel, not :meth:`TrackingController.compute`: a subclass changes the kernel, never
+``compute`` alone.
 """
 
 from __future__ import annotations
@@ -166,6 +170,10 @@ class TrackingController:
     def model_terms(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The ``aux`` rows the kernel reads this tick (none unless ``terms_rows``)."""
         return self._aux
+
+    def check_plant(self, plant) -> None:
+        """Refuse a plant this controller cannot run against (the oracle: another plant
+        than the one it reads the truth of). The simulation calls it before a run."""
 
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: ReferenceSample) -> np.ndarray:
         """The torque to hold over [t, t + dt]; advances the internal states by dt."""

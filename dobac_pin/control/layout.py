@@ -59,7 +59,10 @@ def out_scalar(nv, i):
 
 
 class OutLayout:
-    """Names to slices of ``out`` for an arm of nv joints (Python side)."""
+    """Names to slices of ``out`` for an arm of nv joints (Python side); ``doc`` says
+    what each field holds."""
+
+    doc = OUT_DOC
 
     def __init__(self, nv: int) -> None:
         self.nv = nv
@@ -131,9 +134,6 @@ class Layout:
         self.offsets = tuple(int(x) for x in np.concatenate(([0], np.cumsum(sizes)[:-1])))
         self.size = int(sum(sizes))
         self._index = {name: k for k, name in enumerate(self.names)}
-
-    def index(self, name: str) -> int:
-        return self._index[name]
 
     def slice(self, name: str) -> slice:
         k = self._index[name]

@@ -17,9 +17,9 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from ..exceptions import ModelError
+from ..exceptions import ConfigError, ModelError
 from ..model.arm import Arm
-from ..model.linalg import NOT_POSITIVE_DEFINITE, spd_solve, upper_matvec
+from ..model.linalg import NOT_POSITIVE_DEFINITE, SOLVED, spd_solve, upper_matvec
 from .base import TrackingController
 from .config import DobacConfig
 from .law import begin, finish
@@ -45,10 +45,14 @@ def estimate(X, M, aux):
     upper_matvec(aux[:nv], w, tau)
     for j in range(nv):
         tau[j] += aux[nv, j] + aux[nv + 1, j]
-    if spd_solve(M, tau, cholesky_work(X, nv), f_hat) == NOT_POSITIVE_DEFINITE:
+    status = spd_solve(M, tau, cholesky_work(X, nv), f_hat)
+    if status == NOT_POSITIVE_DEFINITE:
         raise ModelError("the nominal mass matrix is not positive definite")
-    for j in range(nv):
-        f_hat[j] = w[j] - f_hat[j]  # NaN when the torque is not finite: the run stops
+    if status == SOLVED:
+        for j in range(nv):
+            f_hat[j] = w[j] - f_hat[j]
+    else:  # a non-finite true torque: so is the estimate, and the run stops
+        f_hat[:] = np.nan
     out_block(X, XI_HAT, nv)[:] = 0.0
 
 
@@ -71,15 +75,24 @@ class OracleController(TrackingController):
             raise ModelError(f"the plant has nv = {truth.model.nv}, the arm nv = {arm.nv}")
         self.terms_rows = arm.nv + 2
         super().__init__(arm, config)
-        self._truth = truth
+        self.truth = truth
         self._true_model = truth.model
         self._true_data = truth.model.createData()
 
+    def check_plant(self, plant) -> None:
+        if plant is not self.truth:
+            raise ConfigError("controller", self.name, "reads the truth of another plant than "
+                              "the one simulated: build it with this plant")  # fmt: skip
+
     def model_terms(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """M_true(q) (upper triangle), h_true(q, v) = C v + G and F(v) + tau_d(t)."""
+        """M_true(q) (upper triangle), h_true(q, v) = C v + G and F(v) + tau_d(t), of the
+        plant's model as it is now (a new plant config rebuilds it)."""
         aux, nv = self._aux, self.nv
+        if self.truth.model is not self._true_model:
+            self._true_model = self.truth.model
+            self._true_data = self._true_model.createData()
         model, data = self._true_model, self._true_data
         aux[:nv] = pin.crba(model, data, q)
         aux[nv] = pin.nonLinearEffects(model, data, q, v)
-        aux[nv + 1] = self._truth.external(t, v)
+        aux[nv + 1] = self.truth.external(t, v)
         return aux

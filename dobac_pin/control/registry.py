@@ -103,7 +103,11 @@ def make_controller(
 ) -> TrackingController:
     """Build a controller by name (see :data:`REGISTRY`); ``plant`` is read by the
     oracle only (its true model and unknown torques)."""
-    return REGISTRY[canonical_name(name)].build(arm, config, reference, duration, plant)
+    entry = REGISTRY[canonical_name(name)]
+    if getattr(reference, "nv", None) != arm.nv:
+        raise ConfigError("reference", getattr(reference, "nv", reference),
+                          f"must have the arm's {arm.nv} joints")  # fmt: skip
+    return entry.build(arm, config, reference, duration, plant)
 
 
 def kernel_code(controller: TrackingController) -> int | None:

@@ -109,6 +109,13 @@ class Plant:
         return self._disturbance_fn
 
     @property
+    def unknowns_compiled(self) -> bool:
+        """Whether F(v) + tau_d(t) is all in the compiled law of E (no Python tau_d(t), no
+        subclass with its own :meth:`external`): then RK4 evaluates it in compiled code;
+        otherwise it calls :meth:`external` at every stage."""
+        return self._disturbance_fn is None and type(self).external is Plant.external
+
+    @property
     def nq(self) -> int:
         return self.model.nq
 

@@ -41,7 +41,7 @@ def rk4_stage(i, h, t, B, a, E):
     (q_i, v_i) and the torque ABA must see there, tau - F(v_i) - tau_d(t_i); i = 4
     finishes the step into rows 0 and 1. Returns nothing: everything is in B.
     """
-    w_prev = (1.0, 2.0, 2.0, 1.0)
+    w_prev = RK4_WEIGHTS
     nv = B.shape[1]
     if i == 4:
         rk4_finish(h, B, a)
@@ -49,7 +49,7 @@ def rk4_stage(i, h, t, B, a, E):
     if i > 0:
         for j in range(nv):
             B[5, j] += w_prev[i - 1] * a[j]
-    c = 0.0 if i == 0 else (0.5 if i < 3 else 1.0)
+    c = RK4_NODES[i]
     for j in range(nv):
         if i == 0:
             B[2, j] = B[0, j]
@@ -95,11 +95,15 @@ class Rk4Stepper:
         self.q = self.B[0] if self.vector_space else np.zeros(plant.nq)
         self.v = self.B[1]
         self.tau = self.B[6]
-        self.extra = plant.disturbance_function  # a Python tau_d(t) added to E's, or None
+        # The unknown torques F(v) + tau_d(t) at each stage: the compiled law of E, or the
+        # plant's own external(t, v) when it has more (a Python tau_d(t), or a subclass
+        # with its own friction law).
+        compiled = plant.unknowns_compiled
+        self.external = None if compiled else plant.external
         # Whether a simulation may drive the stages itself, in compiled code around
-        # pin.aba (dobac_pin.sim's fused tick): one RK4 step on R^n, all of tau_d in E.
+        # pin.aba (dobac_pin.sim's fused tick): one RK4 step on R^n, the unknowns in E.
         self.fused = type(self).advance is Rk4Stepper.advance and (
-            self.vector_space and self.substeps == 1 and self.extra is None
+            self.vector_space and self.substeps == 1 and compiled
         )
 
     def load(self, q: np.ndarray, v: np.ndarray) -> None:
@@ -122,8 +126,8 @@ class Rk4Stepper:
                 rk4_stage(0, h, tk, B, B[1], E)
             for i in range(1, 5):
                 q_i = B[2] if self.vector_space else pin.integrate(model, q0, B[2])
-                if self.extra is not None:
-                    B[7] -= self.extra(tk + RK4_NODES[i - 1] * h)
+                if self.external is not None:
+                    B[7] = B[6] - self.external(tk + RK4_NODES[i - 1] * h, B[3])
                 a = aba(model, data, q_i, B[3], B[7])
                 if a0 is None:
                     a0 = a

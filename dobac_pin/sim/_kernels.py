@@ -1,5 +1,6 @@
 """What the loop computes each tick besides the controller and the plant, compiled: the
-log row, the ground truth of the lumped term, and the divergence check."""
+log row, the ground truth of the lumped term, the divergence check, and the fused tick's
+two calls."""
 
 from __future__ import annotations
 
@@ -30,41 +31,43 @@ def lumped_truth(a, M, tau, W, out):
 
 @njit(cache=True)
 def diverged(q, v, max_velocity):
-    """Index of a joint whose velocity is beyond max_velocity or NaN (0 for a non-finite
-    q), or -1."""
-    for j in range(v.shape[0]):
+    """-1, or what left the admissible region: j < nv for the velocity of coordinate j
+    (beyond max_velocity, or NaN), nv + i for entry i of q (not finite)."""
+    nv = v.shape[0]
+    for j in range(nv):
         if not (abs(v[j]) <= max_velocity):  # also catches NaN
             return j
-    for j in range(q.shape[0]):
-        if not np.isfinite(q[j]):
-            return 0
+    for i in range(q.shape[0]):
+        if not np.isfinite(q[i]):
+            return nv + i
     return -1
 
 
 @njit(cache=True)
-def record_state(row, q, v, out):
-    """The first columns of a log row (see result.log_layout): q, v; and out after tau."""
+def log_row(row, q, v, tau, out, a0, M, W):
+    """One row of a run's log (see result.log_layout): q and v at the tick, the torque
+    applied over it, the controller's out, and the true f + d = a0 - M^-1 tau at the tick
+    (a0 the true acceleration there). The one writer of every kind of tick."""
     nq, nv = q.shape[0], v.shape[0]
-    for j in range(nq):
-        row[j] = q[j]
+    for i in range(nq):
+        row[i] = q[i]
+    o = nq
     for j in range(nv):
-        row[nq + j] = v[j]
-    o = nq + 2 * nv
+        row[o + j] = v[j]
+        row[o + nv + j] = tau[j]
+    o += 2 * nv
     for j in range(out.shape[0]):
         row[o + j] = out[j]
+    lumped_truth(a0, M, tau, W, row[o + out.shape[0] :])
 
 
 @njit(cache=True)
-def record_outcome(row, tau, a0, M, W, q_next, v_next, max_velocity, record):
-    """The rest of the row when ``record`` (the applied torque and the true f + d at the
-    tick's start), and the divergence check of the new state (a joint index, or -1)."""
-    nv = tau.shape[0]
+def log_tick(row, q0, v0, tau, out, a0, M, W, q, v, max_velocity, record):
+    """The stepper tick's end: the row of the tick (from its start state q0, v0) when
+    ``record``, and the divergence check of the new state (q, v)."""
     if record:
-        o = q_next.shape[0] + nv  # after q and v
-        for j in range(nv):
-            row[o + j] = tau[j]
-        lumped_truth(a0, M, tau, W, row[row.shape[0] - nv :])
-    return diverged(q_next, v_next, max_velocity)
+        log_row(row, q0, v0, tau, out, a0, M, W)
+    return diverged(q, v, max_velocity)
 
 
 # The fused tick on a plant integrated stage by stage (Rk4Stepper.fused): the
@@ -82,23 +85,9 @@ def tick_start(code, P, X, s, s_dot, s_ddot, M, aux, t, h, B, E):
 
 @njit(cache=True)
 def tick_end(k, h, B, a, a1, M, LOG, out, W, max_velocity, every):
-    """RK4's last stage into rows 0 and 1 of B; row k // every of the log (when k is a
-    recorded tick: the applied torque, out and the true f + d at the tick's start) and
-    the new state into the next recorded row; the divergence check (a joint, or -1)."""
-    rk4_finish(h, B, a)
-    nv = B.shape[1]
+    """Row k // every of the log when k is a recorded tick (rows 0 and 1 of B still hold
+    the tick's start state), RK4's last stage into them, and the divergence check."""
     if k % every == 0:
-        row = LOG[k // every]
-        o = 2 * nv
-        for j in range(nv):
-            row[o + j] = B[6, j]
-        o += nv
-        for j in range(out.shape[0]):
-            row[o + j] = out[j]
-        lumped_truth(a1, M, B[6], W, row[row.shape[0] - nv :])
-    if (k + 1) % every == 0 and (k + 1) // every < LOG.shape[0]:
-        row = LOG[(k + 1) // every]
-        for j in range(nv):
-            row[j] = B[0, j]
-            row[nv + j] = B[1, j]
+        log_row(LOG[k // every], B[0], B[1], B[6], out, a1, M, W)
+    rk4_finish(h, B, a)
     return diverged(B[0], B[1], max_velocity)

@@ -22,12 +22,12 @@ from numba import njit, prange
 
 from ..control.base import TrackingController
 from ..control.registry import controller_step, kernel_code
-from ..exceptions import ConfigError, DivergenceError
+from ..exceptions import ConfigError
 from ..plant.pinocchio_plant import Plant
 from ..plant.rk4 import rk4_begin, rk4_stage
 from ..reference.base import Reference, sample_table
-from ._kernels import diverged, lumped_truth
-from .loop import Progress, initial_state, run_loop, ticks
+from ._kernels import diverged, log_row
+from .loop import Progress, divergence_error, initial_state, run_loop, ticks
 from .result import SimulationResult, build_result, log_layout
 
 
@@ -60,26 +60,16 @@ def _stage(i, h, t, B, A, E):
 @njit(cache=True)
 def _log(j, A1, M, B, Q, V, X, LOG, status, W):
     """Row j of each running run's log: state, applied torque, out, the true f + d."""
-    nv = Q.shape[1]
-    width = LOG.shape[2]
-    n_out = width - 4 * nv
+    n_out = LOG.shape[2] - 4 * Q.shape[1]
     for r in range(Q.shape[0]):
-        if status[r] >= 0:
-            continue
-        row = LOG[r, j]
-        for i in range(nv):
-            row[i] = Q[r, i]
-            row[nv + i] = V[r, i]
-            row[2 * nv + i] = B[6, r, i]
-        for i in range(n_out):
-            row[3 * nv + i] = X[r, i]
-        lumped_truth(A1[r], M[r], B[6, r], W, row[width - nv :])  # NaN for a non-finite torque
+        if status[r] < 0:
+            log_row(LOG[r, j], Q[r], V[r], B[6, r], X[r, :n_out], A1[r], M[r], W)
 
 
 @njit(cache=True)
-def _advance(B, Q, V, status, bad, value, k, max_velocity):
+def _advance(B, Q, V, status, bad, k, max_velocity):
     """Take the finished step into (Q, V); a run that diverges is marked at its first bad
-    tick (its joint and that joint's velocity) and frozen at its last good state."""
+    tick (and what went bad) and frozen at its last good state."""
     for r in range(Q.shape[0]):
         if status[r] >= 0:
             continue
@@ -87,7 +77,6 @@ def _advance(B, Q, V, status, bad, value, k, max_velocity):
         if j >= 0:
             status[r] = k
             bad[r] = j
-            value[r] = B[1, r, j]
             continue
         for i in range(Q.shape[1]):
             Q[r, i] = B[0, r, i]
@@ -125,21 +114,30 @@ def simulate_batch(
                               "every run of a batch needs one controller kind and RBF size")  # fmt: skip
         if c.dt != dt:
             raise ConfigError("dt", c.dt, f"every run of a batch needs the same dt ({dt})")
+        c.check_plant(p)
         if p.arm is not arm or not p.stepper(dt).fused:
             raise ConfigError("plant", p.config,
                               "batches integrate the arm with RK4, one step per tick, "
                               "the disturbance in the config")  # fmt: skip
     if not max_velocity > 0:
         raise ConfigError("max_velocity", max_velocity, "must be > 0")
+    if reference.nv != arm.nv:
+        raise ConfigError("reference", reference.nv, f"has {reference.nv} joints, the arm {arm.nv}")
     n, rows = ticks(duration, dt, record_every)
     every, nv = record_every, arm.nv
     t_all = np.arange(n) * dt
     S, SD, SDD = (np.ascontiguousarray(x) for x in sample_table(reference, t_all))
 
     # Initial states and controller resets, exactly as single runs do them.
+    starts = []
+    for name, given in (("q0", q0), ("v0", v0)):
+        given = [None] * R if given is None else list(given)
+        if len(given) != R:
+            raise ConfigError(name, len(given), f"needs one start (or None) per run: {R}")
+        starts.append(given)
     Q, V = np.empty((R, nv)), np.empty((R, nv))
     for r, c in enumerate(controllers):
-        Q[r], V[r] = initial_state(arm, S[0], SD[0], (q0 or [None] * R)[r], (v0 or [None] * R)[r])
+        Q[r], V[r] = initial_state(arm, S[0], SD[0], starts[0][r], starts[1][r])
         c.reset(0.0, Q[r].copy(), V[r].copy())
     P = np.stack([c.P for c in controllers])
     X = np.stack([c.X for c in controllers])  # every run's state (out at the start of each)
@@ -158,7 +156,8 @@ def simulate_batch(
     W = np.empty((nv + 1, nv))  # scratch of lumped_truth
     width = sum(s.stop - s.start for s in log_layout(nv, nv, c0.out.shape[0]).values())
     LOG = np.empty((R, rows, width))
-    status, bad, value = np.full(R, -1), np.zeros(R, dtype=np.int64), np.zeros(R)
+    status, bad = np.full(R, -1), np.zeros(R, dtype=np.int64)
+    at_divergence = np.zeros((R, 2, nv))  # each diverged run's state when it diverged
     model, data = arm.model, arm.data
 
     def aba_all(dest):
@@ -168,7 +167,7 @@ def simulate_batch(
         for pool, idx in pools:
             a = pin.abaInParallel(threads, pool, B[2][idx].T.copy(order="F"),
                                   B[3][idx].T.copy(order="F"), B[7][idx].T.copy(order="F"))  # fmt: skip
-            dest[idx] = a.T
+            dest[idx] = np.asarray(a).reshape(nv, len(idx)).T  # (a 1-D array when nv = 1)
 
     def tick(k: int, t: float) -> int:
         for r in range(R):
@@ -184,7 +183,11 @@ def simulate_batch(
         if k % every == 0:
             _log(k // every, A1, M, B, Q, V, X, LOG, status, W)
         _stage(4, dt, t, B, A, E)
-        _advance(B, Q, V, status, bad, value, k, max_velocity)
+        running = status < 0
+        _advance(B, Q, V, status, bad, k, max_velocity)
+        now = running & (status >= 0)
+        if now.any():
+            at_divergence[now] = B[:2, now].transpose(1, 0, 2)
         return 0 if np.all(status >= 0) else -1  # stop when every run has diverged
 
     run_loop(n, dt, tick, progress)
@@ -196,11 +199,12 @@ def simulate_batch(
     for r, c in enumerate(controllers):
         divergence = None
         keep = rows
+        meta["ticks"] = n if status[r] < 0 else int(status[r]) + 1
         if status[r] >= 0:
             keep = status[r] // every + 1
-            j = int(bad[r])
-            divergence = DivergenceError(float((status[r] + 1) * dt), arm.joint_names[j],
-                                         "velocity", float(value[r])).record()  # fmt: skip
+            q_bad, v_bad = at_divergence[r]
+            divergence = divergence_error(arm, int(bad[r]), q_bad, v_bad,
+                                          (status[r] + 1) * dt).record()  # fmt: skip
         results.append(build_result(arm, c.name, t_all[::every][:keep], ref, LOG[r, :keep],
                                     dt * every, {**meta, "batch_index": r}, divergence))  # fmt: skip
     return results

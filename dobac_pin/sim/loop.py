@@ -23,10 +23,22 @@ from ..control.registry import kernel_code
 from ..exceptions import ConfigError, DivergenceError
 from ..plant.rk4 import rk4_stage
 from ..reference.base import Reference, sample_table
-from ._kernels import record_outcome, record_state, tick_end, tick_start
+from ._kernels import log_tick, tick_end, tick_start
 from .result import SimulationResult, build_result, log_layout
 
 Progress = Callable[[int, int], None]
+
+
+def divergence_error(arm, bad: int, q: np.ndarray, v: np.ndarray, time: float) -> DivergenceError:
+    """The error of a run that left the admissible region at ``time``, from what
+    ``diverged`` reported (a velocity index, or nv + an index of q)."""
+    if bad < arm.nv:
+        return DivergenceError(float(time), arm.joint_names[bad], "velocity", float(v[bad]))
+    i = bad - arm.nv
+    model = arm.model
+    jid = next(j for j in range(1, model.njoints)
+               if model.joints[j].idx_q <= i < model.joints[j].idx_q + model.joints[j].nq)  # fmt: skip
+    return DivergenceError(float(time), model.names[jid], "configuration", float(q[i]))
 
 
 def run_loop(n: int, dt: float, tick: Callable[[int, float], int], progress: Progress | None = None) -> int:
@@ -94,8 +106,15 @@ def simulate(
         raise ConfigError("max_velocity", max_velocity, "must be > 0")
     if on_divergence not in ("raise", "return"):
         raise ConfigError("on_divergence", on_divergence, "must be 'raise' or 'return'")
-    if plant.nv != arm.nv:
-        raise ConfigError("plant", plant.nv, f"has nv = {plant.nv}, the controller's arm {arm.nv}")
+    if controller.kernel is None:
+        raise ConfigError("controller", type(controller).__name__, "has no compiled kernel")
+    if plant.nq != arm.nq or plant.nv != arm.nv:
+        raise ConfigError("plant", (plant.nq, plant.nv),
+                          f"has (nq, nv) = ({plant.nq}, {plant.nv}), the controller's arm "
+                          f"({arm.nq}, {arm.nv})")  # fmt: skip
+    if reference.nv != arm.nv:
+        raise ConfigError("reference", reference.nv, f"has {reference.nv} joints, the arm {arm.nv}")
+    controller.check_plant(plant)
     n, rows = ticks(duration, dt, record_every)
     every = record_every
     t_all = np.arange(n) * dt
@@ -118,13 +137,13 @@ def simulate(
     stop = run_loop(n, dt, tick, progress)
     if last["M"] is not None:
         controller.M = last["M"]
-    meta = {"duration": duration, "record_every": every, "control_dt": dt}
+    meta = {"duration": duration, "record_every": every, "control_dt": dt,
+            "ticks": n if stop < 0 else stop + 1}  # fmt: skip
     if stop < 0:
         return build_result(arm, controller.name, t_all[::every], (S[::every], SD[::every],
                             SDD[::every]), LOG, dt * every, meta)  # fmt: skip
     kept = stop // every + 1
-    bad = last["bad"]
-    error = DivergenceError(float((stop + 1) * dt), arm.joint_names[bad], "velocity", float(v[bad]))
+    error = divergence_error(arm, last["bad"], q, v, (stop + 1) * dt)
     result = build_result(arm, controller.name, t_all[::every][:kept],
                           (S[::every], SD[::every], SDD[::every]), LOG[:kept], dt * every, meta,
                           divergence=error.record())  # fmt: skip
@@ -147,7 +166,6 @@ def _fused_tick(controller, stepper, code, reference, LOG, every, max_velocity, 
     q, v, qs, vs, tau_eff = B[0], B[1], B[2], B[3], B[7]
     aux = controller.model_terms(0.0, q, v)
     W = np.empty((B.shape[1] + 1, B.shape[1]))  # scratch of the truth's solve
-    LOG[0, : 2 * B.shape[1]] = np.concatenate((q, v))
     last = {"M": None, "bad": -1}
 
     def tick(k: int, t: float) -> int:
@@ -182,6 +200,7 @@ def _stepper_tick(controller, stepper, reference, LOG, every, max_velocity, moni
     vector_space, shifted = controller.vector_space, controller.shifted_reference
     u = out[: controller.nv]
     W = np.empty((controller.nv + 1, controller.nv))
+    q0, v0 = np.empty_like(q), np.empty_like(v)  # the tick's start state, for its row
     advance, dt = stepper.advance, controller.dt
     last = {"M": None, "bad": -1}
 
@@ -194,11 +213,10 @@ def _stepper_tick(controller, stepper, reference, LOG, every, max_velocity, moni
             coords, s = shifted(q, S[k])
             kernel(P, X, coords, v, s, SD[k], SDD[k], M, a, t)
         record = k % every == 0
-        row = LOG[k // every]
         if record:
-            record_state(row, q, v, out)
+            q0[:], v0[:] = q, v
         a0 = advance(t, u)
-        bad = record_outcome(row, tau, a0, M, W, q, v, max_velocity, record)
+        bad = log_tick(LOG[k // every], q0, v0, tau, out, a0, M, W, q, v, max_velocity, record)
         if monitor is not None:
             monitor(t + dt, q)
         last["M"], last["bad"] = M, bad

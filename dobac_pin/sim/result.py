@@ -67,7 +67,15 @@ class SimulationResult:
 
     @property
     def duration(self) -> float:
-        return float(self.t[-1] + self.dt) if self.n else 0.0
+        """The simulated time [s]: the control ticks run times the control period (to the
+        divergence, for a run that diverged), or, for a result that does not record
+        them, the last sample's time plus the sample spacing."""
+        if not self.n:
+            return 0.0
+        ticks, control_dt = self.meta.get("ticks"), self.meta.get("control_dt")
+        if ticks is not None and control_dt is not None:
+            return float(ticks * control_dt)
+        return float(self.t[-1] + self.dt)
 
     @property
     def diverged(self) -> bool:
@@ -80,9 +88,10 @@ class SimulationResult:
         return self
 
     def truncated(self, n: int) -> SimulationResult:
-        """The first n samples."""
+        """The first n samples (a run that ends at the last of them)."""
         kw = {name: getattr(self, name)[:n] for name in ARRAYS}
         rest = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ARRAYS}
+        rest["meta"] = {k: v for k, v in self.meta.items() if k != "ticks"}
         return SimulationResult(**kw, **rest)
 
     def save(self, path: str | Path) -> Path:

@@ -79,8 +79,19 @@ class RunSpec:
         ):
             raise ConfigError("controllers", self.controllers, "must be a list of names")
         object.__setattr__(self, "controllers", tuple(self.controllers))
+        if not self.controllers:
+            raise ConfigError("controllers", self.controllers, "must name at least one controller")
+        if len(set(self.controllers)) != len(self.controllers):
+            raise ConfigError("controllers", self.controllers, "names a controller twice")
         for name in self.controllers:
             canonical_name(name)
+        if self.reference is not None and not isinstance(self.reference, ReferenceSpec) and not (
+            hasattr(self.reference, "nv") and callable(getattr(self.reference, "sample", None))
+        ):
+            raise ConfigError("reference", self.reference,
+                              "must be a ReferenceSpec or a reference (nv and sample(t))")  # fmt: skip
+        if self.arm is not None and not isinstance(self.arm, ArmSource):
+            raise ConfigError("arm", self.arm, "must be an ArmSource (or None)")
         if self.window is not None:
             check_positive("window", self.window)
             if self.window > self.duration:
@@ -91,6 +102,10 @@ class RunSpec:
             raise ConfigError(
                 "duration", self.duration, f"is shorter than dt ({self.controller.dt} s)"
             )
+        sample = self.controller.dt * self.record_every  # [s] between recorded samples
+        if self.metric_window < sample:
+            raise ConfigError("window", self.metric_window,
+                              f"is shorter than one recorded sample ({sample:g} s)")  # fmt: skip
 
     @property
     def metric_window(self) -> float:
@@ -117,3 +132,12 @@ class RunSpec:
     def replace(self, **changes) -> RunSpec:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
+
+    def with_duration(self, duration: float, window: float | None = None) -> RunSpec:
+        """The run made ``duration`` long. The metric window is ``window`` if given; else
+        a window of the second half stays the second half, and a fixed window (the paper's
+        last 20 s) is kept where it fits in the second half, else becomes it. The one
+        rule the command line, TOML files, sweeps and the scenarios apply."""
+        if window is None and self.window is not None:
+            window = self.window if self.window <= duration / 2 else None
+        return self.replace(duration=duration, window=window)

@@ -199,20 +199,36 @@ def point_spec(spec: RunSpec, arm: Arm, point: Mapping, payload_frame: str | Non
     the arm's tool frame), ``disturbance`` a scale on the plant's disturbance torque,
     ``controller`` the one controller to run."""
     plant = spec.plant
+    unknown = set(point) - {"controller", *GRID_NAMES}
+    if unknown or "controller" not in point:
+        raise ConfigError("point", dict(point), f"takes controller and {', '.join(GRID_NAMES)}")
     mass = float(point.get("payload", 0.0))
+    if not mass >= 0:
+        raise ConfigError("payload", mass, "must be >= 0 [kg]")
     if mass > 0:
         frame = payload_frame or arm.tool_frame
         plant = replace(plant, payloads=(*plant.payloads, Payload(mass, frame)))
     scale = float(point.get("disturbance", 1.0))
-    if plant.disturbance is not None and scale != 1.0:
+    if not scale >= 0:
+        raise ConfigError("disturbance", scale, "must be a scale >= 0")
+    if scale != 1.0:
+        if plant.disturbance is None:
+            raise ConfigError("disturbance", scale, "scales the plant's disturbance, and it has none")
         plant = replace(plant, disturbance=plant.disturbance.scaled(scale))
     return spec.replace(plant=plant, controllers=(point["controller"],))
 
 
 @lru_cache(maxsize=8)
-def _arm(source: ArmSource) -> Arm:
-    """The arm of a sweep, loaded once per worker process."""
+def _cached_arm(source: ArmSource) -> Arm:
     return source.load()
+
+
+def _arm(source: ArmSource | None) -> Arm:
+    """The arm of a sweep, loaded once per worker process."""
+    if source is None:
+        raise ConfigError("spec.arm", None, "a sweep's run specification must name its arm "
+                          "(RunSpec(arm=ArmSource(...)), as defaults_for(arm, source) does)")  # fmt: skip
+    return _cached_arm(source)
 
 
 def run_point(spec: RunSpec, payload_frame: str | None, point: Mapping) -> dict:
@@ -253,9 +269,9 @@ def paper_point(params: Mapping) -> dict:
     if name not in STUDIES:
         raise ConfigError("study", name, f"must be one of {', '.join(STUDIES)}")
     spec = STUDIES[name]()
-    duration = float(params.get("duration", spec.duration))
-    window = float(params.get("window", min(spec.window, duration / 2)))
-    spec = spec.replace(duration=duration, window=window)
+    window = params.get("window")
+    spec = spec.with_duration(float(params.get("duration", spec.duration)),
+                              None if window is None else float(window))  # fmt: skip
     point = {"controller": params.get("controller", "controller1"),
              "payload": params.get("payload", 0.0), "disturbance": params.get("disturbance", 1.0)}  # fmt: skip
     return run_point(spec, None, point)

@@ -94,6 +94,11 @@ def apply_toml(settings: RunSpec, data: dict) -> RunSpec:
         changes["plant"] = override(settings.plant, data["plant"], "plant")
     if "reference" in data:
         table = dict(data["reference"])
+        if "kind" not in table and settings.reference is not None and not isinstance(
+            settings.reference, ReferenceSpec
+        ):
+            raise ConfigError("reference", table, "replaces the study's own reference: say which "
+                              "(kind = 'sine', 'minjerk' or 'csv') with all its parameters")  # fmt: skip
         kind = table.pop("kind", "sine")
         changes["reference"] = ReferenceSpec(kind, table)
     if "simulation" in data:
@@ -104,8 +109,13 @@ def apply_toml(settings: RunSpec, data: dict) -> RunSpec:
             changes[key] = tuple(value) if isinstance(value, list) else value
         if isinstance(changes.get("controllers"), str):
             changes["controllers"] = (changes["controllers"],)
-        if "duration" in sim and "window" not in sim:
-            changes["window"] = None  # the second half of the new duration
+        if "duration" in sim:
+            duration = changes.pop("duration")
+            window = changes.pop("window", None)
+            try:
+                settings = settings.with_duration(duration, window)
+            except TypeError as exc:
+                raise ConfigError("simulation.duration", duration, str(exc)) from None
     try:
         return settings.replace(**changes)
     except TypeError as exc:
