@@ -498,12 +498,17 @@ def test_recording_the_scene_starts_and_connects_nothing(stl_arm):
     """Pinocchio's MeshcatVisualizer draws into our Recorder: no server process, no
     socket, no thread is left (meshcat.Visualizer with a window starts none)."""
     me = psutil.Process()
-    before = (me.children(recursive=True), me.net_connections(kind="all"), threading.active_count())
+
+    def alive_children() -> set[int]:  # (a browser of other tests may reap its own meanwhile)
+        return {c.pid for c in me.children(recursive=True) if c.is_running()}
+
+    before = (alive_children(), me.net_connections(kind="all"), threading.active_count())
     drawn = scene.ArmScene(stl_arm)
     drawn.placements(stl_arm.q_home)
     assert drawn.objects and drawn.nodes
-    after = (me.children(recursive=True), me.net_connections(kind="all"), threading.active_count())
-    assert after == before
+    after = (alive_children(), me.net_connections(kind="all"), threading.active_count())
+    assert after[0] <= before[0]  # no new process
+    assert after[1:] == before[1:]  # no new socket, no new thread
 
 
 def test_frame_indices(two_link):
