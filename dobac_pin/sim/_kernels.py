@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..control.law import period
 from ..control.registry import controller_step
 from ..exceptions import ModelError
 from ..model.linalg import NOT_POSITIVE_DEFINITE, SOLVED, spd_solve
@@ -76,11 +77,13 @@ def log_tick(row, q0, v0, tau, out, a0, M, W, q, v, max_velocity, record):
 
 
 @njit(cache=True)
-def tick_start(code, P, X, s, s_dot, s_ddot, M, aux, t, h, B, E):
-    """The controller's step on the state in rows 0 and 1 of B, then its torque (the
-    first nv entries of its out, at the start of X) applied and RK4 stage 0 prepared."""
-    controller_step(code, P, X, B[0], B[1], s, s_dot, s_ddot, M, aux, t)
-    rk4_begin(h, t, B, X[: B.shape[1]], E)
+def tick_start(code, k, t, P, X, REF, M, aux, B, E):
+    """The controller's step at tick k (the reference's s, s', s'' in REF[k]) on the
+    state in rows 0 and 1 of B, then its torque (the first nv entries of its out, at the
+    start of X) applied and RK4 stage 0 prepared, over one control period."""
+    ref = REF[k]
+    controller_step(code, P, X, B[0], B[1], ref[0], ref[1], ref[2], M, aux, t)
+    rk4_begin(period(P), t, B, X[: B.shape[1]], E)
 
 
 @njit(cache=True)

@@ -157,7 +157,7 @@ def _fused_tick(controller, stepper, code, reference, LOG, every, max_velocity, 
     """A tick on a plant whose RK4 stages run here: crba, the controller's kernel with
     stage 0, then ABA and a stage three times, ABA and the last stage with the log: five
     compiled calls with few arguments each (numba's per-call cost is most of a 2-DOF tick)."""
-    S, SD, SDD = reference
+    REF = np.ascontiguousarray(np.stack(reference, axis=1))  # (n, 3, nv): s, s', s'' by tick
     P, X, out = controller.P, controller.X, controller.out
     model, data, crba, aba = controller.model, controller.data, pin.crba, pin.aba
     terms = controller.model_terms if controller.terms_rows else None
@@ -170,8 +170,7 @@ def _fused_tick(controller, stepper, code, reference, LOG, every, max_velocity, 
 
     def tick(k: int, t: float) -> int:
         M = crba(model, data, q)
-        tick_start(code, P, X, S[k], SD[k], SDD[k], M,
-                   terms(t, q, v) if terms is not None else aux, t, h, B, E)  # fmt: skip
+        tick_start(code, k, t, P, X, REF, M, terms(t, q, v) if terms is not None else aux, B, E)
         a1 = aba(pm, pdata, qs, vs, tau_eff)
         rk4_stage(1, h, t, B, a1, E)
         a = aba(pm, pdata, qs, vs, tau_eff)
