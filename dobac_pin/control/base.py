@@ -155,6 +155,10 @@ class TrackingController:
     def _bind(self) -> None:
         """Point ``out`` (and a subclass's components) at the state buffer."""
         self.out = self.X[: self.out_layout.size]
+        # What compute() reads every tick, in one plain attribute: each FixedAttribute
+        # read is a Python call, a tenth of a microsecond of a 3 us step.
+        self._tick = (type(self).kernel, self.P, self.X, self.model, self.data,
+                      self.out[: self.nv], bool(self.terms_rows), self.vector_space)  # fmt: skip
 
     def __setstate__(self, state: dict) -> None:
         """After a deep copy or unpickling, point the views at the new buffer (their own
@@ -177,14 +181,15 @@ class TrackingController:
 
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: ReferenceSample) -> np.ndarray:
         """The torque to hold over [t, t + dt]; advances the internal states by dt."""
-        M = self.M = pin.crba(self.model, self.data, q)  # upper triangle (see law.finish)
-        aux = self.model_terms(t, q, v)
-        if self.vector_space:
-            self.kernel(self.P, self.X, q, v, ref.s, ref.s_dot, ref.s_ddot, M, aux, t)
+        kernel, P, X, model, data, u, terms, vector_space = self._tick
+        M = self.M = pin.crba(model, data, q)  # upper triangle (see law.finish)
+        aux = self.model_terms(t, q, v) if terms else self._aux
+        if vector_space:
+            kernel(P, X, q, v, ref.s, ref.s_dot, ref.s_ddot, M, aux, t)
         else:
             coords, s = self.shifted_reference(q, ref.s)
-            self.kernel(self.P, self.X, coords, v, s, ref.s_dot, ref.s_ddot, M, aux, t)
-        return self.out[: self.nv].copy()
+            kernel(P, X, coords, v, s, ref.s_dot, ref.s_ddot, M, aux, t)
+        return u.copy()
 
     def shifted_reference(self, q: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For an arm whose configuration space is not R^n: joint coordinates about home
