@@ -398,9 +398,10 @@ def test_every_registered_controller_is_reached_through_the_dispatch():
         for c in (a, b):
             c.reset(0.0, q, v)
         M = pin.crba(arm.model, arm.data, q)
-        a.kernel(a.P, a.X, q, v, ref.s, ref.s_dot, ref.s_ddot, M, a.model_terms(0.7, q, v), 0.7)
-        controller_step(entry.code, b.P, b.X, q, v, ref.s, ref.s_dot, ref.s_ddot, M,
-                        b.model_terms(0.7, q, v), 0.7)  # fmt: skip
+        for c in (a, b):
+            c.model_terms(0.7, q, v)  # into the state (the oracle's true-model terms)
+        a.kernel(a.P, a.X, q, v, ref.s, ref.s_dot, ref.s_ddot, M)
+        controller_step(entry.code, b.P, b.X, q, v, ref.s, ref.s_dot, ref.s_ddot, M)
         np.testing.assert_array_equal(a.X, b.X)
         assert np.any(a.out != 0.0)
 

@@ -5,13 +5,14 @@ A controller is two flat arrays and one compiled step:
 
 - its parameters ``P`` = [the law's | its own], packed once at construction;
 - its state ``X`` = [out | the law's scratch | its own], advanced in place each tick;
-- its ``kernel``: a module-level numba function of ``(P, X, q, v, s, s', s'', M, aux, t)``
+- its ``kernel``: a module-level numba function of ``(P, X, q, v, s, s', s'', M)``
   composed from :func:`dobac_pin.control.law.begin`, the controller's estimate,
   :func:`dobac_pin.control.law.finish` and its learning.
 
-``M`` is the nominal mass matrix (``pin.crba``'s upper triangle); ``aux`` holds any other
-model terms the controller asked for this tick (:meth:`TrackingController.model_terms`,
-``terms_rows`` rows of nv; none for most). The simulation loop calls the kernel directly,
+``M`` is the nominal mass matrix (``pin.crba``'s upper triangle). A controller that needs
+other model terms each tick (``terms_rows`` rows of nv; none for most) declares a
+``terms`` field in its state, and :meth:`TrackingController.model_terms` writes them
+there from Pinocchio before the kernel runs. The simulation loop calls the kernel directly,
 so every controller runs on the same compiled path; :meth:`compute` is the same step for
 a control loop of your own.
 
@@ -70,9 +71,6 @@ class FixedAttribute:
         obj.__dict__[self.slot] = value
 
 
-_NO_TERMS = np.zeros((0, 1))
-
-
 class TrackingController:
     """The filtered-error law shared by every controller; subclasses give the estimate.
 
@@ -85,7 +83,7 @@ class TrackingController:
 
     name: ClassVar[str] = "tracking"
     kernel: ClassVar = None  # the compiled step (a module-level numba function)
-    terms_rows: ClassVar[int] = 0  # rows of aux the controller asks for each tick
+    terms_rows: ClassVar[int] = 0  # rows of model terms (its "terms" state field) per tick
     arm = FixedAttribute()
     config = FixedAttribute()
     dt = FixedAttribute()
@@ -136,7 +134,6 @@ class TrackingController:
             self.params_layout.view(own, key)[...] = value
         self.P = P
         self.X = np.zeros(int(law_state_size(nv)) + self.state_layout.size)
-        self._aux = np.zeros((self.terms_rows, nv)) if self.terms_rows else _NO_TERMS
         self.M = np.eye(nv)
         self._bind()
 
@@ -152,11 +149,18 @@ class TrackingController:
         """Field ``name`` of the controller's own state (a view into X)."""
         return self.state_layout.view(self.X[int(law_state_size(self.nv)) :], name)
 
+    def state_slice(self, name: str) -> slice:
+        """Where field ``name`` of the controller's own state lies in X."""
+        own = self.state_layout.slice(name)
+        base = int(law_state_size(self.nv))
+        return slice(base + own.start, base + own.stop)
+
     def _bind(self) -> None:
         """Point ``out`` (and a subclass's components) at the state buffer."""
         self.out = self.X[: self.out_layout.size]
         # What compute() reads every tick, in one plain attribute: each FixedAttribute
         # read is a Python call, a tenth of a microsecond of a 3 us step.
+        self.terms = self.own_state("terms") if self.terms_rows else None
         self._tick = (type(self).kernel, self.P, self.X, self.model, self.data,
                       self.out[: self.nv], bool(self.terms_rows), self.vector_space)  # fmt: skip
 
@@ -171,9 +175,10 @@ class TrackingController:
         """Start a run at (q, v): zero the diagnostics (subclasses reset their states)."""
         self.out[:] = 0.0
 
-    def model_terms(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The ``aux`` rows the kernel reads this tick (none unless ``terms_rows``)."""
-        return self._aux
+    def model_terms(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
+        """Write this tick's model terms into the ``terms`` state field the kernel reads,
+        and return it (None for a controller that needs none: ``terms_rows`` = 0)."""
+        return self.terms
 
     def check_plant(self, plant) -> None:
         """Refuse a plant this controller cannot run against (the oracle: another plant
@@ -183,12 +188,13 @@ class TrackingController:
         """The torque to hold over [t, t + dt]; advances the internal states by dt."""
         kernel, P, X, model, data, u, terms, vector_space = self._tick
         M = self.M = pin.crba(model, data, q)  # upper triangle (see law.finish)
-        aux = self.model_terms(t, q, v) if terms else self._aux
+        if terms:
+            self.model_terms(t, q, v)
         if vector_space:
-            kernel(P, X, q, v, ref.s, ref.s_dot, ref.s_ddot, M, aux, t)
+            kernel(P, X, q, v, ref.s, ref.s_dot, ref.s_ddot, M)
         else:
             coords, s = self.shifted_reference(q, ref.s)
-            kernel(P, X, coords, v, s, ref.s_dot, ref.s_ddot, M, aux, t)
+            kernel(P, X, coords, v, s, ref.s_dot, ref.s_ddot, M)
         return u.copy()
 
     def shifted_reference(self, q: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -167,7 +167,7 @@ def learn(P, X, v):
 
 
 @njit(cache=True)
-def step(P, X, q, v, s, s_dot, s_ddot, M, aux, t):
+def step(P, X, q, v, s, s_dot, s_ddot, M):
     """One tick of Controller 1 or 2: the law around the actor-critic and the observer."""
     begin(P, X, q, v, s, s_dot, s_ddot)
     estimate(P, X, q, v)

@@ -23,7 +23,18 @@ from ..model.linalg import NOT_POSITIVE_DEFINITE, SOLVED, spd_solve, upper_matve
 from .base import TrackingController
 from .config import DobacConfig
 from .law import begin, finish
-from .layout import F_HAT, W_DU, W_GU, XI_HAT, cholesky_work, out_block, work_block
+from .layout import (
+    F_HAT,
+    W_DU,
+    W_GU,
+    XI_HAT,
+    Layout,
+    cholesky_work,
+    field2,
+    law_params_size,
+    out_block,
+    work_block,
+)
 
 
 class TrueDynamics(Protocol):
@@ -35,10 +46,12 @@ class TrueDynamics(Protocol):
 
 
 @njit(cache=True)
-def estimate(X, M, aux):
-    """f_hat = w - M^-1 (M_true w + h_true + F + tau_d), xi_hat = 0; aux rows: M_true
-    (upper triangle, nv rows), h_true, F + tau_d."""
+def estimate(P, X, M):
+    """f_hat = w - M^-1 (M_true w + h_true + F + tau_d), xi_hat = 0, from the terms the
+    oracle's model_terms left in its state: M_true (upper triangle, nv rows), h_true,
+    F + tau_d."""
     nv = M.shape[0]
+    aux = field2(X, P, law_params_size(nv), 0, nv + 2, nv)
     w = work_block(X, W_GU, nv)
     tau = work_block(X, W_DU, nv)
     f_hat = out_block(X, F_HAT, nv)
@@ -57,10 +70,10 @@ def estimate(X, M, aux):
 
 
 @njit(cache=True)
-def step(P, X, q, v, s, s_dot, s_ddot, M, aux, t):
+def step(P, X, q, v, s, s_dot, s_ddot, M):
     """One tick of the oracle: the law with the true lumped term as its estimate."""
     begin(P, X, q, v, s, s_dot, s_ddot)
-    estimate(X, M, aux)
+    estimate(P, X, M)
     finish(P, X, M)
 
 
@@ -74,7 +87,8 @@ class OracleController(TrackingController):
         if truth.model.nv != arm.nv:
             raise ModelError(f"the plant has nv = {truth.model.nv}, the arm nv = {arm.nv}")
         self.terms_rows = arm.nv + 2
-        super().__init__(arm, config)
+        # its one state field: the terms of the true model, written each tick
+        super().__init__(arm, config, state=Layout((("terms", (arm.nv + 2, arm.nv)),)))
         self.truth = truth
         self._true_model = truth.model
         self._true_data = truth.model.createData()
@@ -87,7 +101,7 @@ class OracleController(TrackingController):
     def model_terms(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """M_true(q) (upper triangle), h_true(q, v) = C v + G and F(v) + tau_d(t), of the
         plant's model as it is now (a new plant config rebuilds it)."""
-        aux, nv = self._aux, self.nv
+        aux, nv = self.terms, self.nv
         if self.truth.model is not self._true_model:
             self._true_model = self.truth.model
             self._true_data = self._true_model.createData()

@@ -9,7 +9,7 @@ from .law import begin, finish
 
 
 @njit(cache=True)
-def step(P, X, q, v, s, s_dot, s_ddot, M, aux, t):
+def step(P, X, q, v, s, s_dot, s_ddot, M):
     """u = M(q) (yr'' - k1 z1' - k2 z2), clipped at the nominal effort limits."""
     begin(P, X, q, v, s, s_dot, s_ddot)
     finish(P, X, M)

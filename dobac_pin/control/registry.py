@@ -44,14 +44,14 @@ CODE_DOBAC, CODE_PD, CODE_ORACLE = range(3)
 
 
 @njit(cache=True)
-def controller_step(code, P, X, q, v, s, s_dot, s_ddot, M, aux, t):
+def controller_step(code, P, X, q, v, s, s_dot, s_ddot, M):
     """The kernel of the controller class with this code (see ControllerEntry.code)."""
     if code == CODE_DOBAC:
-        dobac.step(P, X, q, v, s, s_dot, s_ddot, M, aux, t)
+        dobac.step(P, X, q, v, s, s_dot, s_ddot, M)
     elif code == CODE_PD:
-        pd.step(P, X, q, v, s, s_dot, s_ddot, M, aux, t)
+        pd.step(P, X, q, v, s, s_dot, s_ddot, M)
     elif code == CODE_ORACLE:
-        oracle.step(P, X, q, v, s, s_dot, s_ddot, M, aux, t)
+        oracle.step(P, X, q, v, s, s_dot, s_ddot, M)
     else:
         raise ValueError("no controller kernel has this code")
 

@@ -77,12 +77,12 @@ def log_tick(row, q0, v0, tau, out, a0, M, W, q, v, max_velocity, record):
 
 
 @njit(cache=True)
-def tick_start(code, k, t, P, X, REF, M, aux, B, E):
+def tick_start(code, k, t, P, X, REF, M, B, E):
     """The controller's step at tick k (the reference's s, s', s'' in REF[k]) on the
     state in rows 0 and 1 of B, then its torque (the first nv entries of its out, at the
     start of X) applied and RK4 stage 0 prepared, over one control period."""
     ref = REF[k]
-    controller_step(code, P, X, B[0], B[1], ref[0], ref[1], ref[2], M, aux, t)
+    controller_step(code, P, X, B[0], B[1], ref[0], ref[1], ref[2], M)
     rk4_begin(period(P), t, B, X[: B.shape[1]], E)
 
 

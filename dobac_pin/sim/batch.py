@@ -32,12 +32,12 @@ from .result import SimulationResult, build_result, log_layout
 
 
 @njit(cache=True, parallel=True)
-def _steps(code, P, X, Q, V, s, s_dot, s_ddot, M, AUX, t, status):
+def _steps(code, P, X, Q, V, s, s_dot, s_ddot, M, status):
     """Every running run's controller step (a diverged run's controller is left as its
     last step left it, as a single run's is)."""
     for r in prange(P.shape[0]):
         if status[r] < 0:
-            controller_step(code, P[r], X[r], Q[r], V[r], s, s_dot, s_ddot, M[r], AUX[r], t)
+            controller_step(code, P[r], X[r], Q[r], V[r], s, s_dot, s_ddot, M[r])
 
 
 @njit(cache=True, parallel=True)
@@ -142,8 +142,8 @@ def simulate_batch(
     P = np.stack([c.P for c in controllers])
     X = np.stack([c.X for c in controllers])  # every run's state (out at the start of each)
     E = np.stack([p.E for p in plants])
-    rows_aux = c0.terms_rows
-    AUX = np.zeros((R, rows_aux, nv) if rows_aux else (R, 0, nv))
+    # A controller's model terms (its "terms" state field) go into its row of X.
+    terms = c0.state_slice("terms") if c0.terms_rows else None
     threads = threads or os.cpu_count() or 1
     groups: dict[tuple, list[int]] = {}
     for r, p in enumerate(plants):
@@ -172,9 +172,9 @@ def simulate_batch(
     def tick(k: int, t: float) -> int:
         for r in range(R):
             M[r] = pin.crba(model, data, Q[r])
-            if rows_aux:
-                AUX[r] = controllers[r].model_terms(t, Q[r], V[r])
-        _steps(code, P, X, Q, V, S[k], SD[k], SDD[k], M, AUX, t, status)
+            if terms is not None:
+                X[r, terms] = controllers[r].model_terms(t, Q[r], V[r]).ravel()
+        _steps(code, P, X, Q, V, S[k], SD[k], SDD[k], M, status)
         _start(dt, t, B, Q, V, X, E)
         aba_all(A1)
         for i in (1, 2, 3):

@@ -164,13 +164,14 @@ def _fused_tick(controller, stepper, code, reference, LOG, every, max_velocity, 
     B, E, h = stepper.B, stepper.E, stepper.h
     pm, pdata = stepper.model, stepper.data
     q, v, qs, vs, tau_eff = B[0], B[1], B[2], B[3], B[7]
-    aux = controller.model_terms(0.0, q, v)
     W = np.empty((B.shape[1] + 1, B.shape[1]))  # scratch of the truth's solve
     last = {"M": None, "bad": -1}
 
     def tick(k: int, t: float) -> int:
         M = crba(model, data, q)
-        tick_start(code, k, t, P, X, REF, M, terms(t, q, v) if terms is not None else aux, B, E)
+        if terms is not None:
+            terms(t, q, v)  # into the controller's state
+        tick_start(code, k, t, P, X, REF, M, B, E)
         a1 = aba(pm, pdata, qs, vs, tau_eff)
         rk4_stage(1, h, t, B, a1, E)
         a = aba(pm, pdata, qs, vs, tau_eff)
@@ -195,7 +196,6 @@ def _stepper_tick(controller, stepper, reference, LOG, every, max_velocity, moni
     model, data, crba = controller.model, controller.data, pin.crba
     terms = controller.model_terms if controller.terms_rows else None
     q, v, tau = stepper.q, stepper.v, stepper.tau
-    aux = controller.model_terms(0.0, q, v)
     vector_space, shifted = controller.vector_space, controller.shifted_reference
     u = out[: controller.nv]
     W = np.empty((controller.nv + 1, controller.nv))
@@ -205,12 +205,13 @@ def _stepper_tick(controller, stepper, reference, LOG, every, max_velocity, moni
 
     def tick(k: int, t: float) -> int:
         M = crba(model, data, q)
-        a = terms(t, q, v) if terms is not None else aux
+        if terms is not None:
+            terms(t, q, v)  # into the controller's state
         if vector_space:
-            kernel(P, X, q, v, S[k], SD[k], SDD[k], M, a, t)
+            kernel(P, X, q, v, S[k], SD[k], SDD[k], M)
         else:
             coords, s = shifted(q, S[k])
-            kernel(P, X, coords, v, s, SD[k], SDD[k], M, a, t)
+            kernel(P, X, coords, v, s, SD[k], SDD[k], M)
         record = k % every == 0
         if record:
             q0[:], v0[:] = q, v
