@@ -36,7 +36,6 @@ from ..reference.base import ReferenceSample
 from .config import DobacConfig
 from .layout import (
     LAW_DT,
-    LAW_FEEDFORWARD,
     LAW_K1,
     LAW_K2,
     LAW_LIMIT,
@@ -100,7 +99,6 @@ class TrackingController:
         params: Layout | None = None,
         state: Layout | None = None,
         values: dict[str, np.ndarray | float] | None = None,
-        feedforward: bool = False,
     ) -> None:
         self.arm = arm
         self.config = config
@@ -118,7 +116,6 @@ class TrackingController:
         P = np.zeros(hp + n_head + self.params_layout.size)
         P[LAW_K1], P[LAW_K2], P[LAW_DT] = config.k1, config.k2, config.dt
         P[LAW_LIMITED] = 1.0 if self.limited else 0.0
-        P[LAW_FEEDFORWARD] = 1.0 if feedforward else 0.0
         rows = P[N_LAW_SCALARS:hp].reshape(-1, nv)
         rows[LAW_LIMIT] = self.effort_limit
         # q - q_home are joint coordinates on a vector-space arm: the kernel computes z1
@@ -126,41 +123,41 @@ class TrackingController:
         self.vector_space = arm.vector_space
         if self.vector_space:
             rows[LAW_QHOME] = arm.q_home
+        self._own_params_at = hp + n_head  # where the own parameters start in P
+        self._own_state_at = int(law_state_size(nv))  # and the own state in X
         n_p = len(self.params_layout.names)
-        P[hp : hp + n_p] = self.params_layout.header(hp + n_head)
-        P[hp + n_p : hp + n_head] = self.state_layout.header(int(law_state_size(nv)))
-        own = P[hp + n_head :]
+        P[hp : hp + n_p] = self.params_layout.header(self._own_params_at)
+        P[hp + n_p : hp + n_head] = self.state_layout.header(self._own_state_at)
+        own = P[self._own_params_at :]
         for key, value in (values or {}).items():
             self.params_layout.view(own, key)[...] = value
         self.P = P
-        self.X = np.zeros(int(law_state_size(nv)) + self.state_layout.size)
+        self.X = np.zeros(self._own_state_at + self.state_layout.size)
         self.M = np.eye(nv)
         self._bind()
 
     # --- the compiled step's arrays ----------------------------------------------------
     def own_params(self, name: str) -> np.ndarray:
         """Field ``name`` of the controller's own parameters (a read-only view)."""
-        n_head = len(self.params_layout.names) + len(self.state_layout.names)
-        own = self.P[int(law_params_size(self.nv)) + n_head :].view()
+        own = self.P[self._own_params_at :].view()
         own.flags.writeable = False
         return self.params_layout.view(own, name)
 
     def own_state(self, name: str) -> np.ndarray:
         """Field ``name`` of the controller's own state (a view into X)."""
-        return self.state_layout.view(self.X[int(law_state_size(self.nv)) :], name)
+        return self.state_layout.view(self.X[self._own_state_at :], name)
 
     def state_slice(self, name: str) -> slice:
         """Where field ``name`` of the controller's own state lies in X."""
         own = self.state_layout.slice(name)
-        base = int(law_state_size(self.nv))
-        return slice(base + own.start, base + own.stop)
+        return slice(self._own_state_at + own.start, self._own_state_at + own.stop)
 
     def _bind(self) -> None:
         """Point ``out`` (and a subclass's components) at the state buffer."""
         self.out = self.X[: self.out_layout.size]
+        self.terms = self.own_state("terms") if self.terms_rows else None
         # What compute() reads every tick, in one plain attribute: each FixedAttribute
         # read is a Python call, a tenth of a microsecond of a 3 us step.
-        self.terms = self.own_state("terms") if self.terms_rows else None
         self._tick = (type(self).kernel, self.P, self.X, self.model, self.data,
                       self.out[: self.nv], bool(self.terms_rows), self.vector_space)  # fmt: skip
 

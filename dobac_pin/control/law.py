@@ -2,14 +2,14 @@
 
     z1 = q - yr,   z2 = z1' + k1 z1,
     w  = yr'' - k1 z1' - k2 z2                     the acceleration the law asks for
-    g u = w - f_hat - xi_hat,   u = M(q) (g u) [+ tau_ff]
+    g u = w - f_hat - xi_hat,   u = M(q) (g u)
 
 Every controller runs this law; what it supplies is its estimate of the lumped unknown
-term f + d, in two parts (``f_hat`` learned, ``xi_hat`` observed), and, if it has one, a
-torque feed-forward ``tau_ff``. A controller's compiled step is
+term f + d, in two parts (``f_hat`` learned, ``xi_hat`` observed). A controller's
+compiled step is
 
     begin(P, X, q, v, s, s_dot, s_ddot)            z1, z1', w
-    ... its estimate: f_hat, xi_hat (and tau_ff) into out ...
+    ... its estimate: f_hat, xi_hat into out ...
     finish(P, X, M)                                g u, u, saturation, anti-windup
     ... its learning: the states it advances, from the applied g u ...
 
@@ -28,7 +28,6 @@ from ..model.linalg import NOT_POSITIVE_DEFINITE, SOLVED, spd_solve, upper_matve
 from .layout import (
     F_HAT,
     LAW_DT,
-    LAW_FEEDFORWARD,
     LAW_K1,
     LAW_K2,
     LAW_LIMIT,
@@ -38,7 +37,6 @@ from .layout import (
     W_DGU,
     W_DU,
     W_GU,
-    W_TAU_FF,
     W_Z1_DOT,
     XI_HAT,
     Z1,
@@ -72,7 +70,7 @@ def begin(P, X, q, v, s, s_dot, s_ddot):
 
 @njit(cache=True)
 def finish(P, X, M):
-    """Eq. (8) from the estimate in out: g u = w - f_hat - xi_hat, u = M g u (+ tau_ff),
+    """Eq. (8) from the estimate in out: g u = w - f_hat - xi_hat, u = M g u,
     clipped at the nominal effort limits with g u corrected to what is applied.
 
     M is the nominal mass matrix, of which only the upper triangle is read (pin.crba)."""
@@ -85,10 +83,6 @@ def finish(P, X, M):
     for j in range(nv):
         gu[j] = gu[j] - f_hat[j] - xi_hat[j]
     upper_matvec(M, gu, u_demand)
-    if P[LAW_FEEDFORWARD] > 0.0:
-        tau_ff = work_block(X, W_TAU_FF, nv)
-        for j in range(nv):
-            u_demand[j] += tau_ff[j]
     for j in range(nv):
         u[j] = u_demand[j]
     if P[LAW_LIMITED] > 0.0 and saturate(u, law_row(P, LAW_LIMIT, nv), u):

@@ -80,10 +80,10 @@ class OutLayout:
 
 # --- the tracking law's part of P and X --------------------------------------------------
 # P: scalars, then per-joint rows.
-LAW_K1, LAW_K2, LAW_DT, LAW_LIMITED, LAW_FEEDFORWARD, N_LAW_SCALARS = range(6)
+LAW_K1, LAW_K2, LAW_DT, LAW_LIMITED, N_LAW_SCALARS = range(5)
 LAW_LIMIT, LAW_QHOME, N_LAW_ROWS = range(3)
 # X after out: blocks of nv, then the nv x nv Cholesky work matrix.
-W_Z1_DOT, W_GU, W_DU, W_DGU, W_TAU_FF, N_WORK_BLOCKS = range(6)
+W_Z1_DOT, W_GU, W_DU, W_DGU, N_WORK_BLOCKS = range(5)
 
 
 @njit(cache=True)
@@ -105,7 +105,7 @@ def law_row(P, row, nv):
 
 @njit(cache=True)
 def work_block(X, i, nv):
-    """Block i (W_Z1_DOT, W_GU, W_DU, W_DGU, W_TAU_FF) of the law's scratch."""
+    """Block i (W_Z1_DOT, W_GU, W_DU, W_DGU) of the law's scratch."""
     o = out_size(nv) + i * nv
     return X[o : o + nv]
 

@@ -27,8 +27,8 @@ from ..plant.pinocchio_plant import Plant
 from ..plant.rk4 import rk4_begin, rk4_stage
 from ..reference.base import Reference, sample_table
 from ._kernels import diverged, log_row
-from .loop import Progress, divergence_error, initial_state, run_loop, ticks
-from .result import SimulationResult, build_result, log_layout
+from .loop import Progress, check_run, divergence_error, initial_state, run_loop, ticks
+from .result import SimulationResult, build_result, log_width
 
 
 @njit(cache=True, parallel=True)
@@ -67,20 +67,25 @@ def _log(j, A1, M, B, Q, V, X, LOG, status, W):
 
 
 @njit(cache=True)
-def _advance(B, Q, V, status, bad, k, max_velocity):
+def _advance(B, Q, V, status, failed, k, max_velocity):
     """Take the finished step into (Q, V); a run that diverges is marked at its first bad
-    tick (and what went bad) and frozen at its last good state."""
+    tick, its bad state kept in ``failed`` and the run frozen at its last good state.
+    Returns how many runs are still going."""
+    running = 0
     for r in range(Q.shape[0]):
         if status[r] >= 0:
             continue
-        j = diverged(B[0, r], B[1, r], max_velocity)
-        if j >= 0:
+        if diverged(B[0, r], B[1, r], max_velocity) >= 0:
             status[r] = k
-            bad[r] = j
+            for i in range(Q.shape[1]):
+                failed[r, 0, i] = B[0, r, i]
+                failed[r, 1, i] = B[1, r, i]
             continue
+        running += 1
         for i in range(Q.shape[1]):
             Q[r, i] = B[0, r, i]
             V[r, i] = B[1, r, i]
+    return running
 
 
 def simulate_batch(
@@ -119,10 +124,7 @@ def simulate_batch(
             raise ConfigError("plant", p.config,
                               "batches integrate the arm with RK4, one step per tick, "
                               "the disturbance in the config")  # fmt: skip
-    if not max_velocity > 0:
-        raise ConfigError("max_velocity", max_velocity, "must be > 0")
-    if reference.nv != arm.nv:
-        raise ConfigError("reference", reference.nv, f"has {reference.nv} joints, the arm {arm.nv}")
+    check_run(arm, reference, max_velocity)
     n, rows = ticks(duration, dt, record_every)
     every, nv = record_every, arm.nv
     t_all = np.arange(n) * dt
@@ -154,10 +156,9 @@ def simulate_batch(
     A, A1 = np.zeros((R, nv)), np.zeros((R, nv))
     M = np.empty((R, nv, nv))
     W = np.empty((nv + 1, nv))  # scratch of lumped_truth
-    width = sum(s.stop - s.start for s in log_layout(nv, nv, c0.out.shape[0]).values())
-    LOG = np.empty((R, rows, width))
-    status, bad = np.full(R, -1), np.zeros(R, dtype=np.int64)
-    at_divergence = np.zeros((R, 2, nv))  # each diverged run's state when it diverged
+    LOG = np.empty((R, rows, log_width(nv, nv, c0.out.shape[0])))
+    status = np.full(R, -1)  # the tick at which each run diverged, or -1
+    failed = np.zeros((R, 2, nv))  # each diverged run's (q, v) when it failed the check
     model, data = arm.model, arm.data
 
     def aba_all(dest):
@@ -183,12 +184,8 @@ def simulate_batch(
         if k % every == 0:
             _log(k // every, A1, M, B, Q, V, X, LOG, status, W)
         _stage(4, dt, t, B, A, E)
-        running = status < 0
-        _advance(B, Q, V, status, bad, k, max_velocity)
-        now = running & (status >= 0)
-        if now.any():
-            at_divergence[now] = B[:2, now].transpose(1, 0, 2)
-        return 0 if np.all(status >= 0) else -1  # stop when every run has diverged
+        running = _advance(B, Q, V, status, failed, k, max_velocity)
+        return -1 if running else 0  # stop when every run has diverged
 
     run_loop(n, dt, tick, progress)
     for r, c in enumerate(controllers):  # each controller's state as its own run leaves it
@@ -202,8 +199,7 @@ def simulate_batch(
         meta["ticks"] = n if status[r] < 0 else int(status[r]) + 1
         if status[r] >= 0:
             keep = status[r] // every + 1
-            q_bad, v_bad = at_divergence[r]
-            divergence = divergence_error(arm, int(bad[r]), q_bad, v_bad,
+            divergence = divergence_error(arm, *failed[r], max_velocity,
                                           (status[r] + 1) * dt).record()  # fmt: skip
         results.append(build_result(arm, c.name, t_all[::every][:keep], ref, LOG[r, :keep],
                                     dt * every, {**meta, "batch_index": r}, divergence))  # fmt: skip

@@ -23,15 +23,17 @@ from ..control.registry import kernel_code
 from ..exceptions import ConfigError, DivergenceError
 from ..plant.rk4 import rk4_stage
 from ..reference.base import Reference, sample_table
-from ._kernels import log_tick, tick_end, tick_start
-from .result import SimulationResult, build_result, log_layout
+from ._kernels import diverged, log_tick, tick_end, tick_start
+from .result import SimulationResult, build_result, log_width
 
 Progress = Callable[[int, int], None]
 
 
-def divergence_error(arm, bad: int, q: np.ndarray, v: np.ndarray, time: float) -> DivergenceError:
-    """The error of a run that left the admissible region at ``time``, from what
-    ``diverged`` reported (a velocity index, or nv + an index of q)."""
+def divergence_error(arm, q: np.ndarray, v: np.ndarray, max_velocity: float,
+                     time: float) -> DivergenceError:  # fmt: skip
+    """The error of a run whose state (q, v) left the admissible region at ``time``: what
+    went bad, as the loop's check saw it (a velocity, else an entry of q)."""
+    bad = diverged(q, v, max_velocity)
     if bad < arm.nv:
         return DivergenceError(float(time), arm.joint_names[bad], "velocity", float(v[bad]))
     i = bad - arm.nv
@@ -62,6 +64,14 @@ def ticks(duration: float, dt: float, record_every: int = 1) -> tuple[int, int]:
     every = check_count("record_every", record_every)
     n = int(round(duration / dt))
     return n, (n + every - 1) // every
+
+
+def check_run(arm, reference: Reference, max_velocity: float) -> None:
+    """What every run checks before it starts, single or batched."""
+    if not max_velocity > 0:
+        raise ConfigError("max_velocity", max_velocity, "must be > 0")
+    if reference.nv != arm.nv:
+        raise ConfigError("reference", reference.nv, f"has {reference.nv} joints, the arm {arm.nv}")
 
 
 def initial_state(arm, S0, SD0, q0, v0) -> tuple[np.ndarray, np.ndarray]:
@@ -102,8 +112,7 @@ def simulate(
     """
     arm = controller.arm
     dt = controller.dt
-    if not max_velocity > 0:
-        raise ConfigError("max_velocity", max_velocity, "must be > 0")
+    check_run(arm, reference, max_velocity)
     if on_divergence not in ("raise", "return"):
         raise ConfigError("on_divergence", on_divergence, "must be 'raise' or 'return'")
     if controller.kernel is None:
@@ -112,8 +121,6 @@ def simulate(
         raise ConfigError("plant", (plant.nq, plant.nv),
                           f"has (nq, nv) = ({plant.nq}, {plant.nv}), the controller's arm "
                           f"({arm.nq}, {arm.nv})")  # fmt: skip
-    if reference.nv != arm.nv:
-        raise ConfigError("reference", reference.nv, f"has {reference.nv} joints, the arm {arm.nv}")
     controller.check_plant(plant)
     n, rows = ticks(duration, dt, record_every)
     every = record_every
@@ -122,7 +129,7 @@ def simulate(
     q, v = initial_state(arm, S[0], SD[0], q0, v0)
     nq, nv = arm.nq, arm.nv
     out = controller.out
-    LOG = np.empty((rows, sum(s.stop - s.start for s in log_layout(nq, nv, out.shape[0]).values())))
+    LOG = np.empty((rows, log_width(nq, nv, out.shape[0])))
     controller.reset(0.0, q, v)
     stepper = plant.stepper(dt)
     stepper.load(q, v)
@@ -139,13 +146,13 @@ def simulate(
         controller.M = last["M"]
     meta = {"duration": duration, "record_every": every, "control_dt": dt,
             "ticks": n if stop < 0 else stop + 1}  # fmt: skip
+    kept = rows if stop < 0 else stop // every + 1
+    recorded = (t_all[::every][:kept], (S[::every], SD[::every], SDD[::every]), LOG[:kept])
     if stop < 0:
-        return build_result(arm, controller.name, t_all[::every], (S[::every], SD[::every],
-                            SDD[::every]), LOG, dt * every, meta)  # fmt: skip
-    kept = stop // every + 1
-    error = divergence_error(arm, last["bad"], q, v, (stop + 1) * dt)
-    result = build_result(arm, controller.name, t_all[::every][:kept],
-                          (S[::every], SD[::every], SDD[::every]), LOG[:kept], dt * every, meta,
+        return build_result(arm, controller.name, *recorded, dt * every, meta)
+    # The stepper's state is the one that failed the check.
+    error = divergence_error(arm, q, v, max_velocity, (stop + 1) * dt)
+    result = build_result(arm, controller.name, *recorded, dt * every, meta,
                           divergence=error.record())  # fmt: skip
     if on_divergence == "raise":
         error.result = result
@@ -165,7 +172,7 @@ def _fused_tick(controller, stepper, code, reference, LOG, every, max_velocity, 
     pm, pdata = stepper.model, stepper.data
     q, v, qs, vs, tau_eff = B[0], B[1], B[2], B[3], B[7]
     W = np.empty((B.shape[1] + 1, B.shape[1]))  # scratch of the truth's solve
-    last = {"M": None, "bad": -1}
+    last = {"M": None}
 
     def tick(k: int, t: float) -> int:
         M = crba(model, data, q)
@@ -182,7 +189,7 @@ def _fused_tick(controller, stepper, code, reference, LOG, every, max_velocity, 
         bad = tick_end(k, h, B, a, a1, M, LOG, out, W, max_velocity, every)
         if monitor is not None:
             monitor(t + h, q)
-        last["M"], last["bad"] = M, bad
+        last["M"] = M
         return bad
 
     return tick, last
@@ -201,7 +208,7 @@ def _stepper_tick(controller, stepper, reference, LOG, every, max_velocity, moni
     W = np.empty((controller.nv + 1, controller.nv))
     q0, v0 = np.empty_like(q), np.empty_like(v)  # the tick's start state, for its row
     advance, dt = stepper.advance, controller.dt
-    last = {"M": None, "bad": -1}
+    last = {"M": None}
 
     def tick(k: int, t: float) -> int:
         M = crba(model, data, q)
@@ -219,7 +226,7 @@ def _stepper_tick(controller, stepper, reference, LOG, every, max_velocity, moni
         bad = log_tick(LOG[k // every], q0, v0, tau, out, a0, M, W, q, v, max_velocity, record)
         if monitor is not None:
             monitor(t + dt, q)
-        last["M"], last["bad"] = M, bad
+        last["M"] = M
         return bad
 
     return tick, last

@@ -135,6 +135,11 @@ def log_layout(nq: int, nv: int, n_out: int) -> dict[str, slice]:
     return slices
 
 
+def log_width(nq: int, nv: int, n_out: int) -> int:
+    """The length of a log row (see :func:`log_layout`)."""
+    return log_layout(nq, nv, n_out)["lumped_true"].stop
+
+
 def build_result(
     arm: Arm,
     controller: str,
