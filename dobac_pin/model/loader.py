@@ -19,6 +19,7 @@ import pinocchio as pin
 
 from ..exceptions import JointNotFound, ModelError, RobotNotFound
 from .arm import Arm
+from .meshes import load_visuals
 
 BUILTIN_URDFS = ("two_link_planar", "single_link")
 
@@ -140,17 +141,13 @@ def load_arm(
         label = name or (text if text in BUILTIN_URDFS else path.stem)
         if not path.is_file():
             raise ModelError(f"no URDF file at {path}: check the path")
-        dirs = [str(path.parent), *map(str, package_dirs)]
         try:
             with _quiet():
                 model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as exc:
             raise ModelError(f"{path} is not a valid URDF: {str(exc).splitlines()[0]}") from exc
-        try:
-            with _quiet():
-                visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, dirs)
-        except (RuntimeError, ValueError):
-            visual = None  # meshes not found: dynamics still work, playback has no meshes
+        # Mesh by mesh: a missing one is a box and a MeshWarning, the others still load.
+        visual = load_visuals(model, path, package_dirs, label)
         urdf = str(path)
     else:
         known = example_robot_names()

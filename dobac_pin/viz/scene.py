@@ -32,6 +32,7 @@ import pinocchio as pin
 
 from ..control.registry import ALIASES
 from ..model.arm import Arm
+from ..model.meshes import load_visuals
 
 with warnings.catch_warnings():  # meshcat imports pyzmq's deprecated eventloop
     warnings.simplefilter("ignore", DeprecationWarning)
@@ -141,13 +142,7 @@ def visual_model(arm: Arm):
     if arm.visual_model is not None:
         return arm.visual_model
     if arm.urdf and Path(arm.urdf).is_file():
-        dirs = [str(Path(arm.urdf).parent), *arm.package_dirs]
-        try:
-            return pin.buildGeomFromUrdf(
-                arm.model, arm.urdf, pin.GeometryType.VISUAL, package_dirs=dirs
-            )
-        except (RuntimeError, ValueError):
-            return None
+        return load_visuals(arm.model, arm.urdf, arm.package_dirs, arm.name)
     return None
 
 
