@@ -14,6 +14,7 @@ import argparse
 import signal
 import sys
 import threading
+import warnings
 
 from ..exceptions import DobacError
 from .play import add_play_parser
@@ -51,8 +52,14 @@ def _terminate(signum, frame):
     raise SystemExit(128 + signum)
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning on the command line: one line, as the errors are, no source location."""
+    print(f"{PROG}: warning: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    shown, warnings.showwarning = warnings.showwarning, _show_warning
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _terminate)
     else:  # pragma: no cover - main() called from a thread (a test harness)
@@ -70,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
     finally:
+        warnings.showwarning = shown
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
 

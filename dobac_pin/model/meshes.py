@@ -195,9 +195,9 @@ def _stand_in(visual, link, root, radius: float) -> None:
 
 
 def _stand_in_radius(root) -> float:
-    """Half the thickness of a stand-in box [m]: 4 % of the joints' total offset."""
+    """Half the thickness of a stand-in box [m]: 3 % of the joints' total offset."""
     reach = sum(float(np.linalg.norm(_xyz(j))) for j in root.iter("joint"))
-    return float(np.clip(0.04 * reach, 0.01, 0.06))
+    return float(np.clip(0.03 * reach, 0.01, 0.05))
 
 
 def build_visual_model(model: pin.Model, urdf: str | os.PathLike, package_dirs=()):

@@ -152,7 +152,7 @@ class LiveViewer:
         arm = self.arm
         # A live tab is meshcat's own page, which cannot clone: the ghost has its own objects.
         objects = self.scene.objects + (self.scene.ghost_objects() if self.ghost else [])
-        for cmd in style_commands() + objects:
+        for cmd in style_commands() + self.scene.floor_commands() + objects:
             self.send(cmd)
         self.send_camera(reach_points(arm))
         self._place(ROBOT, arm.q_home)

@@ -68,7 +68,8 @@ def build_page(
     placements = node_placements(arm_scene, roots)
 
     # Each node's first placement sets its mesh scale, which the animation keeps.
-    scene = style_commands() + [set_transform(p, frames[0]) for p, frames in placements.items()]
+    scene = style_commands() + arm_scene.floor_commands()
+    scene += [set_transform(p, frames[0]) for p, frames in placements.items()]
     ee_color = path_color(result.controller)
     if paths:
         keep = path_indices(len(q))

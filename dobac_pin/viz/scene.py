@@ -51,6 +51,9 @@ REFERENCE_COLOR = 0x2CA02C
 PATH_COLORS = {"controller1": 0x1F77B4, "controller2": 0xD62728, "pd": 0x7F7F7F, "oracle": 0x2CA02C}
 EE_COLOR = 0x9467BD  # a run whose controller has no colour of its own
 MAX_PATH_POINTS = 4000
+GRID = "/Grid"  # meshcat's floor: a GridHelper of 40 x 40 cells of 0.5 m, 10 m each side of 0
+GRID_HALF = 10.0  # [m] the half-size of meshcat's /Grid, unscaled
+GRID_HALVES = (0.5, 1.0, 2.0, 5.0, 10.0)  # [m] half-sizes drawn: cells of a 40th of the width
 _UUID_NS = uuid.UUID("5f0c8f0e-7d1b-4a53-9d55-0b3c1a7f5e21")
 
 
@@ -146,6 +149,14 @@ def visual_model(arm: Arm):
     return None
 
 
+def _frame_heights(arm: Arm, q: np.ndarray) -> np.ndarray:
+    """The heights [m] of the world origin (the base), every joint and every frame at q."""
+    data = arm.model.createData()
+    pin.framesForwardKinematics(arm.model, data, q)
+    heights = [0.0] + [f.translation[2] for f in data.oMf] + [m.translation[2] for m in data.oMi]
+    return np.array(heights)
+
+
 def _rgba(color: int) -> np.ndarray:
     return np.array([(color >> 16) & 255, (color >> 8) & 255, color & 255, 255]) / 255.0
 
@@ -228,6 +239,33 @@ class ArmScene:
                 ]
                 skipped.append(f"{obj.name} ({why[0]})" if why else obj.name)
         return skipped
+
+    def lowest_point(self, q: np.ndarray) -> float:
+        """The height [m] of the arm's lowest point at q: its visuals' boxes (placed as
+        drawn), its joints and frames."""
+        z = list(_frame_heights(self.arm, q))
+        objects = {g.name: g for g in self.geometry_model.geometryObjects}
+        for path, M in self.placements(q).items():
+            geometry = objects[self.nodes[path]].geometry
+            geometry.computeLocalAABB()
+            lo, hi = np.asarray(geometry.aabb_local.min_), np.asarray(geometry.aabb_local.max_)
+            corners = np.array([[x, y, w, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                                for w in (lo[2], hi[2])])  # fmt: skip
+            z.append(float((corners @ M.T)[:, 2].min()))
+        return float(min(z))
+
+    def floor_commands(self, q: np.ndarray | None = None) -> list[dict]:
+        """meshcat's /Grid moved under the arm: at the height of its lowest point at q (the
+        home configuration by default; the world origin, its base, included), and scaled to the arm's reach
+        (a 20 m grid whose lines pass behind the camera is drawn by some WebGL
+        implementations as a band of lines above the arm)."""
+        q = self.arm.q_home if q is None else q
+        height = self.lowest_point(q)
+        reach = sum(float(np.linalg.norm(p.translation)) for p in self.arm.model.jointPlacements)
+        half = next((h for h in GRID_HALVES if h >= 1.2 * reach), GRID_HALF)
+        matrix = np.diag([half / GRID_HALF, half / GRID_HALF, 1.0, 1.0])
+        matrix[2, 3] = height
+        return [set_transform(GRID, matrix)]
 
     def placements(self, q: np.ndarray) -> dict[str, np.ndarray]:
         """{node path at ROBOT: 4x4 placement} at configuration q, as Pinocchio's
