@@ -298,15 +298,18 @@ def test_robots_lists_fixed_base_arms_with_joint_counts(capsys):
     """Loads every candidate model of example-robot-data: slow, so one test."""
     code, out, _ = run_cli(["robots"], capsys)
     assert code == 0
+    arms_part, other_part = out.split("\nother fixed-base models (")
     rows = {}
-    for line in out.splitlines()[1:-1]:
-        name, joints, nq, nv = line.split()
-        rows[name] = (int(joints), int(nq), int(nv))
+    for line in arms_part.splitlines()[2:]:
+        if line.strip():
+            name, joints, nq, nv, *_ = line.split()
+            rows[name] = (int(joints), int(nq), int(nv))
     assert rows["ur5"] == (6, 6, 6)
     assert rows["panda"] == (9, 9, 9)
     assert rows["double_pendulum_continuous"] == (2, 4, 2)
     assert "solo8" not in rows and "talos" not in rows  # floating bases are not listed
-    assert out.splitlines()[-1].startswith(f"{len(rows)} fixed-base arms")
+    assert "allegro_left_hand" not in rows and "allegro_left_hand" in other_part
+    assert out.splitlines()[-1].startswith(f"{len(rows)} arms")
 
 
 # --- dobac-pin sweep -----------------------------------------------------------------------

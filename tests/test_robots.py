@@ -396,7 +396,7 @@ def test_robot_list_is_cached_per_version(tmp_path, monkeypatch):
     cache = robots._cache_file()
     assert cache.parent == tmp_path / "dobac-pin" and "erd" in cache.name and "pin" in cache.name
     cache.parent.mkdir(parents=True)
-    fake = [{"name": "ur5", "nq": 6, "nv": 6, "joints": 6}]
+    fake = [{"name": "ur5", "kind": "arm", "why": "6-joint chain", "joints": 6, "nq": 6, "nv": 6}]
     cache.write_text(json.dumps(fake))
     assert robots.list_fixed_base_arms() == fake
     cache.write_text("{not json")

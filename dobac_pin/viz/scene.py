@@ -256,9 +256,9 @@ class ArmScene:
 
     def floor_commands(self, q: np.ndarray | None = None) -> list[dict]:
         """meshcat's /Grid moved under the arm: at the height of its lowest point at q (the
-        home configuration by default; the world origin, its base, included), and scaled to the arm's reach
-        (a 20 m grid whose lines pass behind the camera is drawn by some WebGL
-        implementations as a band of lines above the arm)."""
+        home configuration by default; the world origin, its base, included), and scaled
+        to the arm's reach (a 20 m grid whose lines pass behind the camera is drawn by
+        some WebGL implementations as a band of lines above the arm)."""
         q = self.arm.q_home if q is None else q
         height = self.lowest_point(q)
         reach = sum(float(np.linalg.norm(p.translation)) for p in self.arm.model.jointPlacements)
