@@ -54,6 +54,7 @@ MAX_PATH_POINTS = 4000
 GRID = "/Grid"  # meshcat's floor: a GridHelper of 40 x 40 cells of 0.5 m, 10 m each side of 0
 GRID_HALF = 10.0  # [m] the half-size of meshcat's /Grid, unscaled
 GRID_HALVES = (0.5, 1.0, 2.0, 5.0, 10.0)  # [m] half-sizes drawn: cells of a 40th of the width
+HANGING = 0.25  # an arm reaching below its base by more than this share of its reach hangs
 _UUID_NS = uuid.UUID("5f0c8f0e-7d1b-4a53-9d55-0b3c1a7f5e21")
 
 
@@ -240,31 +241,43 @@ class ArmScene:
                 skipped.append(f"{obj.name} ({why[0]})" if why else obj.name)
         return skipped
 
-    def lowest_point(self, q: np.ndarray) -> float:
-        """The height [m] of the arm's lowest point at q: its visuals' boxes (placed as
-        drawn), its joints and frames."""
-        z = list(_frame_heights(self.arm, q))
+    def lowest_points(self, q: np.ndarray) -> tuple[float, float]:
+        """(base, arm): the heights [m] of the lowest point of the base (the world origin
+        and the visuals fixed to it) and of the whole arm (its visuals' boxes as drawn,
+        its joints and frames) at q."""
+        base, arm = [0.0], list(_frame_heights(self.arm, q))
         objects = {g.name: g for g in self.geometry_model.geometryObjects}
         for path, M in self.placements(q).items():
-            geometry = objects[self.nodes[path]].geometry
-            geometry.computeLocalAABB()
-            lo, hi = np.asarray(geometry.aabb_local.min_), np.asarray(geometry.aabb_local.max_)
+            obj = objects[self.nodes[path]]
+            obj.geometry.computeLocalAABB()
+            box = obj.geometry.aabb_local
+            lo, hi = np.asarray(box.min_), np.asarray(box.max_)
             corners = np.array([[x, y, w, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
                                 for w in (lo[2], hi[2])])  # fmt: skip
-            z.append(float((corners @ M.T)[:, 2].min()))
-        return float(min(z))
+            z = float((corners @ M.T)[:, 2].min())
+            arm.append(z)
+            if obj.parentJoint == 0:
+                base.append(z)
+        return float(min(base)), float(min(arm))
+
+    def reach(self) -> float:
+        """The sum of the joints' offsets [m]: how far the arm can reach, at most."""
+        return sum(float(np.linalg.norm(p.translation)) for p in self.arm.model.jointPlacements)
+
+    def floor_height(self, q: np.ndarray | None = None) -> float:
+        """Where the floor goes [m]: under the base, at its lowest point, unless the arm
+        hangs below it at q (home by default) by more than :data:`HANGING` of its reach
+        (a ceiling or wall mount): then under the arm's lowest point."""
+        base, arm = self.lowest_points(self.arm.q_home if q is None else q)
+        return arm if arm < base - HANGING * self.reach() else base
 
     def floor_commands(self, q: np.ndarray | None = None) -> list[dict]:
-        """meshcat's /Grid moved under the arm: at the height of its lowest point at q (the
-        home configuration by default; the world origin, its base, included), and scaled
-        to the arm's reach (a 20 m grid whose lines pass behind the camera is drawn by
-        some WebGL implementations as a band of lines above the arm)."""
-        q = self.arm.q_home if q is None else q
-        height = self.lowest_point(q)
-        reach = sum(float(np.linalg.norm(p.translation)) for p in self.arm.model.jointPlacements)
-        half = next((h for h in GRID_HALVES if h >= 1.2 * reach), GRID_HALF)
+        """meshcat's /Grid at :meth:`floor_height` and scaled to the arm's reach (a 20 m
+        grid whose lines pass behind the camera is drawn by some WebGL implementations as
+        a band of lines above the arm)."""
+        half = next((h for h in GRID_HALVES if h >= 1.2 * self.reach()), GRID_HALF)
         matrix = np.diag([half / GRID_HALF, half / GRID_HALF, 1.0, 1.0])
-        matrix[2, 3] = height
+        matrix[2, 3] = self.floor_height(q)
         return [set_transform(GRID, matrix)]
 
     def placements(self, q: np.ndarray) -> dict[str, np.ndarray]:
