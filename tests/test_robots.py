@@ -217,11 +217,13 @@ def test_package_dir_as_str(mesh_robot):
 
 
 def test_missing_package_still_loads_dynamics(mesh_robot):
-    """Without the package folder the meshes cannot be found: the dynamics still load."""
-    path, *_ = mesh_robot
-    arm = load_arm(path)
+    """Without the package folder its mesh cannot be found: the dynamics still load, the
+    other mesh too, and a warning names the missing one (tests/test_meshes.py)."""
+    path, _, rel_mesh, _ = mesh_robot
+    with pytest.warns(UserWarning, match="package://mypkg/meshes/cover.stl"):
+        arm = load_arm(path)
     assert arm.nv == 1
-    assert arm.visual_model is None
+    assert rel_mesh.resolve() in {Path(g.meshPath) for g in arm.visual_model.geometryObjects}
     assert arm.mass_matrix(arm.q_home)[0, 0] > 0
 
 
