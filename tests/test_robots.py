@@ -217,11 +217,13 @@ def test_package_dir_as_str(mesh_robot):
 
 
 def test_missing_package_still_loads_dynamics(mesh_robot):
-    """Without the package folder the meshes cannot be found: the dynamics still load."""
-    path, *_ = mesh_robot
-    arm = load_arm(path)
+    """Without the package folder its mesh cannot be found: the dynamics still load, the
+    other mesh too, and a warning names the missing one (tests/test_meshes.py)."""
+    path, _, rel_mesh, _ = mesh_robot
+    with pytest.warns(UserWarning, match="package://mypkg/meshes/cover.stl"):
+        arm = load_arm(path)
     assert arm.nv == 1
-    assert arm.visual_model is None
+    assert rel_mesh.resolve() in {Path(g.meshPath) for g in arm.visual_model.geometryObjects}
     assert arm.mass_matrix(arm.q_home)[0, 0] > 0
 
 
@@ -396,7 +398,7 @@ def test_robot_list_is_cached_per_version(tmp_path, monkeypatch):
     cache = robots._cache_file()
     assert cache.parent == tmp_path / "dobac-pin" and "erd" in cache.name and "pin" in cache.name
     cache.parent.mkdir(parents=True)
-    fake = [{"name": "ur5", "nq": 6, "nv": 6, "joints": 6}]
+    fake = [{"name": "ur5", "kind": "arm", "why": "6-joint chain", "joints": 6, "nq": 6, "nv": 6}]
     cache.write_text(json.dumps(fake))
     assert robots.list_fixed_base_arms() == fake
     cache.write_text("{not json")
