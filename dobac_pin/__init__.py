@@ -39,6 +39,7 @@ from .exceptions import (
     FrameNotFound,
     JointNotFound,
     ModelError,
+    ResultFileError,
     RobotNotFound,
 )
 from .model import Arm, builtin_urdf, list_fixed_base_arms, load_arm, load_builtin, load_urdf
@@ -81,7 +82,7 @@ __all__ = [
     "ALIASES", "CONTROLLERS", "REGISTRY", "DobacConfig", "DobacController", "OracleController",
     "PdController", "RbfConfig", "TrackingController", "canonical_name", "make_controller",
     "ConfigError", "ControllerNotFound", "DivergenceError", "DobacError", "FloatingBaseError",
-    "FrameNotFound", "JointNotFound", "ModelError", "RobotNotFound", "Arm", "builtin_urdf",
+    "FrameNotFound", "JointNotFound", "ModelError", "ResultFileError", "RobotNotFound", "Arm", "builtin_urdf",
     "list_fixed_base_arms", "load_arm", "load_builtin", "load_urdf", "Friction", "Payload",
     "Plant", "PlantConfig", "SinusoidalDisturbance", "CallableReference", "MinimumJerk",
     "RampedSine", "Reference", "ReferenceSample", "SampledReference", "SimulationResult",

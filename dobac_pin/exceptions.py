@@ -103,3 +103,16 @@ class DivergenceError(DobacError):
     @classmethod
     def from_record(cls, record: dict, result=None) -> DivergenceError:
         return cls(record["time"], record["joint"], record["quantity"], record["value"], result)
+
+
+class ResultFileError(DobacError):
+    """A file is not a result dobac_pin can read back (damaged, foreign, or of another
+    layout): ``path`` and ``reason`` say which file and what is wrong with it."""
+
+    def __init__(self, path: object, reason: str) -> None:
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"{path} is not a dobac_pin result file: {reason}")
+
+    def __reduce__(self):
+        return type(self), (self.path, self.reason)

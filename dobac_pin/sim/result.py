@@ -9,22 +9,27 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validation import check_count
 from ..control.layout import OutLayout
-from ..exceptions import DivergenceError, DobacError
-from ..io import write_atomic
+from ..exceptions import ConfigError, DivergenceError
 from ..model.arm import Arm
+from . import result_file
+from .result_file import ARRAYS, FORMAT
 
-FORMAT = 2  # of the saved file (1: before 0.2, the tracking error stored as "e")
-ARRAYS = (
-    "t", "q", "v", "tau", "q_ref", "s_ref", "v_ref", "a_ref", "z1",
-    "lumped_true", "lumped_hat", "f_hat", "xi_hat", "value", "wa_norm", "wc_norm", "saturated",
-)  # fmt: skip
+SAVE_INTERVAL = 5e-3  # [s] between the samples a run's file keeps by default (see save)
+
+
+def default_save_every(dt: float) -> int:
+    """The decimation of a saved file by default: every k-th sample, k the most that keeps
+    the samples at most :data:`SAVE_INTERVAL` apart (10 at the paper's 0.5 ms), at least 1."""
+    return max(1, int(SAVE_INTERVAL / dt + 1e-9)) if dt > 0 else 1
 
 
 @dataclass
 class SimulationResult:
     """One run, sampled at the recorded ticks t[k] (every control tick unless the run
-    kept every k-th: ``meta["record_every"]``).
+    kept every k-th: ``meta["record_every"]``; a file saved with every k-th of those
+    samples loads with ``meta["saved_every"]`` = k, see :meth:`save`).
 
     ``q``, ``v`` are measured at t[k]; ``tau`` is the torque held over the tick;
     ``z1`` = q - q_ref in tangent coordinates (the paper's tracking error); ``lumped_true`` = v' - M^-1 tau at t[k]
@@ -94,29 +99,55 @@ class SimulationResult:
         rest["meta"] = {k: v for k, v in self.meta.items() if k != "ticks"}
         return SimulationResult(**kw, **rest)
 
-    def save(self, path: str | Path) -> Path:
-        """Write every array and the metadata to ``path`` (.npz), atomically."""
+    @property
+    def saved_every(self) -> int:
+        """1, or k for a result decimated to every k-th sample (:meth:`decimated`, a
+        file written by :meth:`save` with ``every=k``)."""
+        return int(self.meta.get("saved_every", 1))
+
+    def decimated(self, every: int) -> SimulationResult:
+        """Every ``every``-th sample (the first, then one per ``every`` x ``dt``), with
+        ``meta["saved_every"]`` multiplied by ``every``; the run's facts (``ticks``,
+        ``duration``, ``divergence``) are kept. Indices recomputed from it approximate
+        those of the full run (a maximum over fewer samples can only be smaller)."""
+        every = check_count("every", every)
+        if every == 1:
+            return self
+        kw = {name: getattr(self, name)[::every].copy() for name in ARRAYS}
+        rest = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ARRAYS}
+        rest["dt"] = self.dt * every
+        rest["meta"] = {**self.meta, "saved_every": self.saved_every * every}
+        return SimulationResult(**kw, **rest)
+
+    def save(self, path: str | Path, every: int | None = 1) -> Path:
+        """Write the arrays and the metadata to ``path`` (.npz, compressed), atomically.
+
+        ``every`` = 1 (default) writes every sample: :meth:`load` gives this result back
+        bit for bit. ``every`` = k writes :meth:`decimated` (k) (the file's meta says
+        ``saved_every``); None: the default of the runs' files, samples about
+        :data:`SAVE_INTERVAL` apart (:func:`default_save_every`). A result that would
+        not load back is refused (ConfigError) and nothing is written.
+        """
+        every = default_save_every(self.dt) if every is None else check_count("every", every)
+        kept = self.decimated(every)
         header = {
-            "controller": self.controller, "robot": self.robot, "dt": self.dt,
-            "joint_names": list(self.joint_names), "meta": self.meta, "format": FORMAT,
-            "divergence": self.divergence,
+            "controller": kept.controller, "robot": kept.robot, "dt": kept.dt,
+            "joint_names": list(kept.joint_names), "meta": kept.meta, "format": FORMAT,
+            "divergence": kept.divergence,
         }  # fmt: skip
-        arrays = {name: getattr(self, name) for name in ARRAYS}
-        return write_atomic(path, lambda f: np.savez(f, header=json.dumps(header), **arrays))
+        arrays = {name: getattr(kept, name) for name in ARRAYS}
+
+        def refuse(reason: str) -> ConfigError:
+            return ConfigError("result", kept.controller or "run", f"cannot be saved: {reason}")
+
+        return result_file.write(path, header, arrays, refuse)
 
     @classmethod
     def load(cls, path: str | Path) -> SimulationResult:
-        path = Path(path)
-        if not path.is_file():
-            raise DobacError(f"no result file at {path}")
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                header = json.loads(str(z["header"]))
-                # format 1 (before 0.2) called the tracking error "e"
-                names = {n: ("e" if n == "z1" and header.get("format") == 1 else n) for n in ARRAYS}
-                arrays = {name: z[stored] for name, stored in names.items()}
-        except (OSError, ValueError, KeyError) as exc:
-            raise DobacError(f"{path} is not a dobac_pin result file: {exc}") from exc
+        """The result saved at ``path``, checked whole before use (see
+        :mod:`dobac_pin.sim.result_file`): a damaged, foreign or inconsistent file raises
+        :class:`~dobac_pin.exceptions.ResultFileError` saying what is wrong."""
+        header, arrays = result_file.read(path)
         return cls(
             **arrays, controller=header["controller"], robot=header["robot"],
             dt=float(header["dt"]), joint_names=tuple(header["joint_names"]), meta=header["meta"],

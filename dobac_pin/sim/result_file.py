@@ -1,0 +1,213 @@
+"""The result file (``.npz``): what it holds, the check of all of it before use, the writer.
+
+A result file is a NumPy ``.npz`` archive (a zip, deflate-compressed since 0.3; numpy
+reads either) holding one array per series of :class:`~dobac_pin.sim.SimulationResult`
+(:data:`ARRAYS`) and ``header``, a JSON object with ``format``, ``controller``,
+``robot``, ``dt`` [s] (between stored samples), ``joint_names``, ``meta`` and
+``divergence``. No array may be an object array (pickles are refused).
+
+:func:`read` checks the whole file against that layout (the header's fields and their
+types, every array's dtype and shape against ``t`` and the arm's nq, nv, the finiteness
+of the series) before anything uses it, and raises
+:class:`~dobac_pin.exceptions.ResultFileError` saying what is wrong.
+"""
+
+from __future__ import annotations
+
+import json
+import numbers
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+from .._validation import is_bool, is_finite, is_real
+from ..exceptions import ResultFileError
+from ..io import write_atomic
+
+FORMAT = 2  # of the saved file (1: before 0.2, the tracking error stored as "e")
+FORMATS = (1, 2)  # the formats this version reads
+
+# Every stored series and its columns: "nq", "nv", or None for a 1-D series.
+COLUMNS = {
+    "t": None, "q": "nq", "v": "nv", "tau": "nv", "q_ref": "nq", "s_ref": "nv", "v_ref": "nv",
+    "a_ref": "nv", "z1": "nv", "lumped_true": "nv", "lumped_hat": "nv", "f_hat": "nv",
+    "xi_hat": "nv", "value": None, "wa_norm": None, "wc_norm": None, "saturated": None,
+}  # fmt: skip
+ARRAYS = tuple(COLUMNS)
+BOOLEAN = ("saturated",)
+
+# The header's fields, each with its check: None when it holds, else what is wrong.
+_STR = ("a string", lambda x: isinstance(x, str))
+_REAL = ("a number", is_real)
+_POSITIVE = ("a finite number > 0", lambda x: is_real(x) and is_finite(x) and x > 0)
+_COUNT = ("an integer >= 1", lambda x: isinstance(x, numbers.Integral) and not is_bool(x) and x >= 1)
+_NATURAL = ("an integer >= 0", lambda x: isinstance(x, numbers.Integral) and not is_bool(x) and x >= 0)
+_STRINGS = ("a list of strings", lambda x: isinstance(x, list) and all(isinstance(s, str) for s in x))
+_OBJECT = ("a JSON object", lambda x: isinstance(x, dict))
+HEADER = {"controller": _STR, "robot": _STR, "dt": _POSITIVE, "joint_names": _STRINGS,
+          "meta": _OBJECT}  # fmt: skip
+# The entries of meta that the library reads (others are the user's and kept as they are).
+META = {
+    "duration": _POSITIVE, "control_dt": _POSITIVE, "ticks": _NATURAL, "record_every": _COUNT,
+    "saved_every": _COUNT, "robot": _STR, "robot_source": _STR, "lock": _STRINGS,
+    "package_dirs": _STRINGS, "study": _STR, "reference": _STR,
+}  # fmt: skip
+DIVERGENCE = {"time": _REAL, "joint": _STR, "quantity": _STR, "value": _REAL}
+
+
+def _check_fields(where: str, record: Mapping, schema: dict, required: bool) -> None:
+    for key, (kind, ok) in schema.items():
+        if key not in record:
+            if required:
+                raise _Bad(f"its {where} has no {key!r}")
+            continue
+        if not ok(record[key]):
+            raise _Bad(f"its {where} {key!r} is {record[key]!r}, not {kind}")
+
+
+class _Bad(Exception):
+    """What is wrong with a file (turned into a ResultFileError naming the file)."""
+
+
+def check_header(header) -> dict:
+    """``header`` (the decoded JSON) if it has the layout of :data:`FORMATS`, else _Bad."""
+    if not isinstance(header, dict):
+        raise _Bad(f"its header is a JSON {type(header).__name__}, not an object")
+    version = header.get("format")
+    if not (isinstance(version, int) and not is_bool(version)):
+        raise _Bad(f"its header's 'format' is {version!r}, not a format number")
+    if version not in FORMATS:
+        newer = version > FORMAT
+        raise _Bad(f"it has format {version}; this dobac_pin reads formats "
+                   f"{FORMATS[0]} to {FORMATS[-1]}" + (" (upgrade dobac-pin)" if newer else ""))  # fmt: skip
+    _check_fields("header's", header, HEADER, required=True)
+    _check_fields("meta's", header["meta"], META, required=False)
+    divergence = header.get("divergence")
+    if divergence is not None:
+        if not isinstance(divergence, dict):
+            raise _Bad(f"its header's 'divergence' is {divergence!r}, not null or an object")
+        _check_fields("divergence record's", divergence, DIVERGENCE, required=True)
+    return header
+
+
+def check_arrays(arrays: Mapping[str, np.ndarray], header: dict) -> None:
+    """Dtypes and shapes of every series against ``t``, nq and nv; ``t`` increasing at the
+    spacing ``dt``; every float series finite (but the last sample of a diverged run)."""
+    for name in ARRAYS:
+        a = arrays[name]
+        if not isinstance(a, np.ndarray):
+            raise _Bad(f"its {name!r} is not an array")
+        want = "b" if name in BOOLEAN else "f"
+        if a.dtype.kind != want:
+            raise _Bad(f"its {name!r} has dtype {a.dtype}, not {'bool' if want == 'b' else 'float'}")
+    t, q, v = arrays["t"], arrays["q"], arrays["v"]
+    if t.ndim != 1 or len(t) == 0:
+        raise _Bad(f"its 't' has shape {t.shape}, not (n,) with n >= 1")
+    n = len(t)
+    for name, what in (("q", "nq"), ("v", "nv")):
+        a = arrays[name]
+        if a.ndim != 2 or a.shape[0] != n or a.shape[1] == 0:
+            raise _Bad(f"its {name!r} has shape {a.shape}, not (n, {what}) with n = {n} samples")
+    sizes = {"nq": q.shape[1], "nv": v.shape[1]}
+    if sizes["nq"] < sizes["nv"]:
+        raise _Bad(f"its q has {sizes['nq']} columns, fewer than the {sizes['nv']} of v")
+    for name, cols in COLUMNS.items():
+        want = (n,) if cols is None else (n, sizes[cols])
+        if arrays[name].shape != want:
+            raise _Bad(f"its {name!r} has shape {arrays[name].shape}, not {want}"
+                       + ("" if cols is None else f" (n, {cols})"))  # fmt: skip
+    if len(header["joint_names"]) != sizes["nv"]:
+        raise _Bad(f"it names {len(header['joint_names'])} joints for nv = {sizes['nv']}")
+    if not np.all(np.isfinite(t)):
+        raise _Bad("its times 't' are not all finite")
+    dt = float(header["dt"])
+    if n > 1 and np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt:
+        raise _Bad(f"its samples 't' are not spaced by its dt = {dt:g} s")
+    head = n - 1 if header.get("divergence") is not None else n  # a run ends where it diverged
+    for name in ARRAYS:
+        if name not in BOOLEAN and not np.all(np.isfinite(arrays[name][:head])):
+            k = int(np.argwhere(~np.isfinite(arrays[name][:head]))[0][0])
+            raise _Bad(f"its {name!r} is not finite at t = {t[k]:g} s (sample {k})")
+
+
+def _stored_names(header: dict) -> dict[str, str]:
+    """The array name in the file of each series (format 1 called the tracking error e)."""
+    return {n: ("e" if n == "z1" and header["format"] == 1 else n) for n in ARRAYS}
+
+
+def _open(path: Path):
+    if path.stat().st_size == 0:
+        raise _Bad("the file is empty (0 bytes)")
+    try:
+        z = np.load(path, allow_pickle=False)
+    except ValueError as exc:
+        if "pickled" in str(exc):
+            raise _Bad("it holds pickled data, which dobac_pin never loads") from None
+        raise _Bad(f"it is neither an .npz archive nor an .npy array ({exc})") from None
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise _Bad("it holds a single array (an .npy file), not the arrays of a result (.npz)")
+    return z
+
+
+def _member(z, name: str):
+    try:
+        return z[name]
+    except ValueError as exc:
+        if "pickled" in str(exc):
+            raise _Bad(f"its {name!r} is an object array (pickled), which is refused") from None
+        raise _Bad(f"its {name!r} cannot be read ({exc})") from None
+
+
+def _read(path: Path) -> tuple[dict, dict]:
+    with _open(path) as z:
+        files = list(z.files)
+        if "header" not in files:
+            shown = ", ".join(files[:8]) + (", ..." if len(files) > 8 else "")
+            raise _Bad(f"it has no header (it holds: {shown or 'nothing'})")
+        raw = _member(z, "header")
+        if not (isinstance(raw, np.ndarray) and raw.ndim == 0 and raw.dtype.kind == "U"):
+            raise _Bad("its header is not a JSON text")
+        try:
+            header = json.loads(str(raw))
+        except ValueError as exc:
+            raise _Bad(f"its header is not valid JSON ({exc})") from None
+        check_header(header)
+        names = _stored_names(header)
+        missing = [stored for stored in names.values() if stored not in files]
+        if missing:
+            raise _Bad(f"it misses the arrays {', '.join(missing)}")
+        arrays = {name: _member(z, stored) for name, stored in names.items()}
+    check_arrays(arrays, header)
+    return header, arrays
+
+
+def read(path: str | Path) -> tuple[dict, dict[str, np.ndarray]]:
+    """The checked header and arrays of the result file at ``path``; a
+    :class:`ResultFileError` saying what is wrong with it otherwise."""
+    path = Path(path)
+    if not path.is_file():
+        what = "it is a folder" if path.is_dir() else "no result file at this path"
+        raise ResultFileError(path, f"{what} (give a .npz written by dobac-pin simulate)")
+    try:
+        return _read(path)
+    except _Bad as exc:
+        raise ResultFileError(path, str(exc)) from None
+    except OSError as exc:
+        raise ResultFileError(path, f"it cannot be read ({exc.strerror or exc})") from None
+    except Exception as exc:  # a damaged archive: zipfile, zlib, EOF and numpy's own errors
+        raise ResultFileError(path, f"it is damaged ({type(exc).__name__}: {exc})") from None
+
+
+def write(path: str | Path, header: dict, arrays: Mapping[str, np.ndarray],
+          refuse: Callable[[str], Exception]) -> Path:
+    """Check ``header`` and ``arrays`` as :func:`read` would (``refuse(reason)`` is raised
+    otherwise: nothing is written), then write them, compressed, atomically."""
+    try:
+        text = json.dumps(header)
+        check_arrays(arrays, check_header(json.loads(text)))
+    except _Bad as exc:
+        raise refuse(str(exc)) from None
+    except (TypeError, ValueError) as exc:  # meta holding what JSON cannot
+        raise refuse(f"its header cannot be written as JSON ({exc})") from None
+    return write_atomic(path, lambda f: np.savez_compressed(f, header=text, **arrays))
