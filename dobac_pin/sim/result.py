@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -32,7 +31,8 @@ class SimulationResult:
     samples loads with ``meta["saved_every"]`` = k, see :meth:`save`).
 
     ``q``, ``v`` are measured at t[k]; ``tau`` is the torque held over the tick;
-    ``z1`` = q - q_ref in tangent coordinates (the paper's tracking error); ``lumped_true`` = v' - M^-1 tau at t[k]
+    ``z1`` = q - q_ref in tangent coordinates (the paper's tracking error);
+    ``lumped_true`` = v' - M^-1 tau at t[k]
     (the ground truth of f + d, with M the controller's nominal model); ``lumped_hat`` =
     the controller's estimate (f_hat + xi_hat). ``divergence`` holds the facts of a run
     that left the admissible region (it then ends at that tick), else None.

@@ -38,12 +38,20 @@ ARRAYS = tuple(COLUMNS)
 BOOLEAN = ("saturated",)
 
 # The header's fields, each with its check: None when it holds, else what is wrong.
+def _is_count(x, minimum: int) -> bool:
+    return isinstance(x, numbers.Integral) and not is_bool(x) and x >= minimum
+
+
+def _is_strings(x) -> bool:
+    return isinstance(x, list) and all(isinstance(s, str) for s in x)
+
+
 _STR = ("a string", lambda x: isinstance(x, str))
 _REAL = ("a number", is_real)
 _POSITIVE = ("a finite number > 0", lambda x: is_real(x) and is_finite(x) and x > 0)
-_COUNT = ("an integer >= 1", lambda x: isinstance(x, numbers.Integral) and not is_bool(x) and x >= 1)
-_NATURAL = ("an integer >= 0", lambda x: isinstance(x, numbers.Integral) and not is_bool(x) and x >= 0)
-_STRINGS = ("a list of strings", lambda x: isinstance(x, list) and all(isinstance(s, str) for s in x))
+_COUNT = ("an integer >= 1", lambda x: _is_count(x, 1))
+_NATURAL = ("an integer >= 0", lambda x: _is_count(x, 0))
+_STRINGS = ("a list of strings", _is_strings)
 _OBJECT = ("a JSON object", lambda x: isinstance(x, dict))
 HEADER = {"controller": _STR, "robot": _STR, "dt": _POSITIVE, "joint_names": _STRINGS,
           "meta": _OBJECT}  # fmt: skip
@@ -78,9 +86,9 @@ def check_header(header) -> dict:
     if not (isinstance(version, int) and not is_bool(version)):
         raise _Bad(f"its header's 'format' is {version!r}, not a format number")
     if version not in FORMATS:
-        newer = version > FORMAT
+        hint = " (upgrade dobac-pin)" if version > FORMAT else ""
         raise _Bad(f"it has format {version}; this dobac_pin reads formats "
-                   f"{FORMATS[0]} to {FORMATS[-1]}" + (" (upgrade dobac-pin)" if newer else ""))  # fmt: skip
+                   f"{FORMATS[0]} to {FORMATS[-1]}{hint}")  # fmt: skip
     _check_fields("header's", header, HEADER, required=True)
     _check_fields("meta's", header["meta"], META, required=False)
     divergence = header.get("divergence")
@@ -98,9 +106,9 @@ def check_arrays(arrays: Mapping[str, np.ndarray], header: dict) -> None:
         a = arrays[name]
         if not isinstance(a, np.ndarray):
             raise _Bad(f"its {name!r} is not an array")
-        want = "b" if name in BOOLEAN else "f"
-        if a.dtype.kind != want:
-            raise _Bad(f"its {name!r} has dtype {a.dtype}, not {'bool' if want == 'b' else 'float'}")
+        kind, what = ("b", "bool") if name in BOOLEAN else ("f", "float")
+        if a.dtype.kind != kind:
+            raise _Bad(f"its {name!r} has dtype {a.dtype}, not {what}")
     t, q, v = arrays["t"], arrays["q"], arrays["v"]
     if t.ndim != 1 or len(t) == 0:
         raise _Bad(f"its 't' has shape {t.shape}, not (n,) with n >= 1")
