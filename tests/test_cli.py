@@ -158,7 +158,8 @@ def test_malformed_urdf_through_the_command(workdir):
 def good_run(tmp_path_factory):
     """`simulate --robot two_link_planar --duration 1 --controllers dobac,pd`: (code, out, dir)."""
     out_dir = tmp_path_factory.mktemp("cli") / "two_link"
-    argv = simulate("--duration", "1", "--controllers", "dobac,pd", out=str(out_dir))
+    argv = simulate("--duration", "1", "--controllers", "dobac,pd", "--record-every", "1",
+                    out=str(out_dir))  # fmt: skip
     stdout, stderr = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
         code = main(argv)

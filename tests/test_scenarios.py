@@ -33,9 +33,11 @@ def test_paper_simulation_end_to_end(tmp_path, capsys):
         for key in ("Mz", "mu", "sigma", "tau_max", "estimate_rel_rms"):
             assert len(run[key]) == 2 and all(np.isfinite(run[key]))
         result = dp.SimulationResult.load(tmp_path / run["file"])
-        np.testing.assert_allclose(dp.tracking_indices(result, 1.0)["Mz"], run["Mz"])
+        assert result.saved_every == 10  # every 10th tick (5 ms) saved; the metrics use all
+        mz = dp.tracking_indices(result, 1.0)["Mz"]  # over fewer samples: at most the metrics'
+        assert np.all(mz <= np.asarray(run["Mz"])) and np.all(mz >= 0.9 * np.asarray(run["Mz"]))
         for array in ("t", "q", "v", "tau", "q_ref", "lumped_true", "lumped_hat"):
-            assert getattr(result, array).shape[0] == 4000
+            assert getattr(result, array).shape[0] == 400
     assert metrics["paper"]["Mz"]["controller1"] == [0.0009, 0.0058]
     for png in ("tracking", "errors", "estimate", "inputs", "learning"):
         assert (tmp_path / f"{png}.png").stat().st_size > 10_000
@@ -68,9 +70,10 @@ def test_paper_payload_end_to_end(tmp_path, capsys):
     }
     for run in runs.values():
         result = dp.SimulationResult.load(tmp_path / run["file"])
-        # The control period really is 0.5 ms in the saved trajectory.
-        np.testing.assert_allclose(np.diff(result.t), 5e-4, rtol=0, atol=1e-12)
-        assert result.dt == 5e-4
+        # The control period really is 0.5 ms; the file keeps every 10th tick.
+        assert result.meta["control_dt"] == 5e-4 and result.saved_every == 10
+        np.testing.assert_allclose(np.diff(result.t), 5e-3, rtol=0, atol=1e-12)
+        assert result.dt == 5e-3
     for png in ("errors_mp0", "errors_mp0.5", "errors_mp1", "estimate", "mz_vs_payload"):
         assert (tmp_path / f"{png}.png").is_file()
     assert "Mz growth" in capsys.readouterr().out

@@ -33,6 +33,21 @@ def positive_float(name: str, allow_inf: bool = False):
     return parse
 
 
+def positive_int(name: str):
+    """An argparse type: an integer >= 1."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = 0
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer >= 1, got {text!r}")
+        return value
+
+    return parse
+
+
 def names(text: str) -> list[str]:
     """An argparse type: comma-separated names."""
     return [x.strip() for x in text.split(",") if x.strip()]
@@ -76,6 +91,14 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
                    help="no torque saturation at the URDF's effort limits: neither the "
                         "plant's actuators nor the controller's own clipping")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def add_record_option(p: argparse.ArgumentParser) -> None:
+    """``--record-every N``: the samples a run's .npz file keeps (the metrics use all)."""
+    p.add_argument("--record-every", type=positive_int("--record-every"), default=None,
+                   metavar="N", help="keep every N-th control tick in the .npz files (1: every "
+                   "tick, full resolution; default: the most that keeps samples <= 5 ms apart, "
+                   "10 at dt = 5e-4); the metrics always use every tick")  # fmt: skip
 
 
 def arm_source(args: argparse.Namespace) -> ArmSource:

@@ -11,7 +11,7 @@ from ..studies.references import check_reference_limits
 from ..studies.runner import run
 from ..viz.plots import standard_figures
 from ..viz.tables import metrics_table
-from .options import add_run_options, prepare_run
+from .options import add_record_option, add_run_options, prepare_run
 from .play import add_playback_options, after_simulate, arm_meta, live_session
 
 PROG = "dobac-pin"
@@ -26,6 +26,7 @@ def add_simulate_parser(subparsers) -> None:
     add_run_options(sim)
     sim.add_argument("--out", type=Path, help="output folder (default out/ROBOT)")
     sim.add_argument("--force", action="store_true", help="write into a non-empty --out folder")
+    add_record_option(sim)
     add_playback_options(sim)
     sim.set_defaults(func=cmd_simulate)
 
@@ -41,7 +42,8 @@ def cmd_simulate(args) -> int:
     window = spec.metric_window
     with live_session(args, arm) as live:  # a Meshcat server on 127.0.0.1 with --meshcat
         outcome = run(spec, arm=arm, out_dir=out, progress=not args.quiet, meta=arm_meta(args),
-                      monitor=lambda name: live.monitor(reference))  # fmt: skip
+                      monitor=lambda name: live.monitor(reference),
+                      save_every=args.record_every)  # fmt: skip
     runs = outcome.records
     write_json(out / "metrics.json", {"robot": arm.name, "window_s": window,
                                       "duration_s": spec.duration, "dt_s": spec.controller.dt,

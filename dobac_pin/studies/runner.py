@@ -53,13 +53,16 @@ def run(
     progress: bool = False,
     meta: dict | None = None,
     monitor: Callable[[str], Callable | None] | None = None,
+    save_every: int | None = None,
 ) -> RunOutcome:
     """Run every controller of ``spec`` on ``arm`` (default: the arm the spec names).
 
     With ``out_dir``, each result is saved as ``out_dir/{prefix}{name}{suffix}.npz`` (a diverged
     run's partial trajectory too) and its record names the file. ``meta`` is added to
     each result's metadata; ``monitor(name)`` may return a per-tick callback for that
-    run (a live viewer's).
+    run (a live viewer's). The metrics come from the full run; its file keeps every
+    ``save_every``-th sample (1: all; None: samples about 5 ms apart, see
+    :meth:`~dobac_pin.sim.SimulationResult.save`).
     """
     arm = arm if arm is not None else spec.load_arm()
     reference = spec.build_reference(arm)
@@ -77,7 +80,7 @@ def run(
         record["controller"] = name
         if out_dir is not None:
             file = f"{prefix}{name}{suffix}.npz"
-            result.save(Path(out_dir) / file)
+            result.save(Path(out_dir) / file, every=save_every)
             record["file"] = file
         outcome.results[name] = result
         outcome.records[name] = record
