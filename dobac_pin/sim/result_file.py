@@ -37,7 +37,7 @@ COLUMNS = {
 ARRAYS = tuple(COLUMNS)
 BOOLEAN = ("saturated",)
 
-# The header's fields, each with its check: None when it holds, else what is wrong.
+
 def _is_count(x, minimum: int) -> bool:
     return isinstance(x, numbers.Integral) and not is_bool(x) and x >= minimum
 
@@ -46,6 +46,7 @@ def _is_strings(x) -> bool:
     return isinstance(x, list) and all(isinstance(s, str) for s in x)
 
 
+# The header's fields, each as (what it must be, its check).
 _STR = ("a string", lambda x: isinstance(x, str))
 _REAL = ("a number", is_real)
 _POSITIVE = ("a finite number > 0", lambda x: is_real(x) and is_finite(x) and x > 0)
@@ -149,10 +150,10 @@ def _open(path: Path):
         raise _Bad("the file is empty (0 bytes)")
     try:
         z = np.load(path, allow_pickle=False)
-    except ValueError as exc:
-        if "pickled" in str(exc):
-            raise _Bad("it holds pickled data, which dobac_pin never loads") from None
-        raise _Bad(f"it is neither an .npz archive nor an .npy array ({exc})") from None
+    except ValueError as exc:  # numpy takes what is neither zip nor .npy for a pickle
+        if "Object arrays" in str(exc):
+            raise _Bad("it holds an object array (pickled), which dobac_pin never loads") from None
+        raise _Bad("it is neither an .npz archive nor an .npy array") from None
     if not isinstance(z, np.lib.npyio.NpzFile):
         raise _Bad("it holds a single array (an .npy file), not the arrays of a result (.npz)")
     return z
@@ -162,7 +163,7 @@ def _member(z, name: str):
     try:
         return z[name]
     except ValueError as exc:
-        if "pickled" in str(exc):
+        if "Object arrays" in str(exc):
             raise _Bad(f"its {name!r} is an object array (pickled), which is refused") from None
         raise _Bad(f"its {name!r} cannot be read ({exc})") from None
 
@@ -207,8 +208,12 @@ def read(path: str | Path) -> tuple[dict, dict[str, np.ndarray]]:
         raise ResultFileError(path, f"it is damaged ({type(exc).__name__}: {exc})") from None
 
 
-def write(path: str | Path, header: dict, arrays: Mapping[str, np.ndarray],
-          refuse: Callable[[str], Exception]) -> Path:
+def write(
+    path: str | Path,
+    header: dict,
+    arrays: Mapping[str, np.ndarray],
+    refuse: Callable[[str], Exception],
+) -> Path:
     """Check ``header`` and ``arrays`` as :func:`read` would (``refuse(reason)`` is raised
     otherwise: nothing is written), then write them, compressed, atomically."""
     try:
