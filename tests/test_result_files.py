@@ -360,3 +360,24 @@ def test_save_every_must_be_a_positive_integer(tmp_path, every):
     with pytest.raises(ConfigError, match="every"):
         make_result().save(tmp_path / "run.npz", every=every)
     assert not (tmp_path / "run.npz").exists()
+
+
+def test_read_of_the_header_alone(tmp_path):
+    from dobac_pin.sim import result_file
+
+    header, arrays = result_file.read(make_result().save(tmp_path / "run.npz"), arrays=False)
+    assert header["joint_names"] == ["joint1", "joint2"] and arrays == {}
+
+
+@pytest.mark.parametrize("case", ["truncated", "header a list", "joint_names numbers"])
+def test_the_report_of_a_folder_with_a_bad_file_still_builds(tmp_path, case):
+    """The report reads joint names from a run's file: a bad one leaves it to say joint 1."""
+    from dobac_pin.viz.report import write_report
+
+    build = {c[0]: c[1] for c in CASES}[case]
+    (tmp_path / "pd.npz").write_bytes(build())
+    run = {"controller": "pd", "file": "pd.npz", "Mz": [0.1, 0.2], "mu": [0.1, 0.1],
+           "sigma": [0.0, 0.0]}  # fmt: skip
+    (tmp_path / "metrics.json").write_text(json.dumps({"robot": "arm", "runs": {"pd": run}}))
+    text = write_report(tmp_path).read_text()
+    assert "<th>joint 1</th>" in text and "<th>joint 2</th>" in text

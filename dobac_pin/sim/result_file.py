@@ -168,20 +168,26 @@ def _member(z, name: str):
         raise _Bad(f"its {name!r} cannot be read ({exc})") from None
 
 
-def _read(path: Path) -> tuple[dict, dict]:
+def _header(z) -> dict:
+    files = list(z.files)
+    if "header" not in files:
+        shown = ", ".join(files[:8]) + (", ..." if len(files) > 8 else "")
+        raise _Bad(f"it has no header (it holds: {shown or 'nothing'})")
+    raw = _member(z, "header")
+    if not (isinstance(raw, np.ndarray) and raw.ndim == 0 and raw.dtype.kind == "U"):
+        raise _Bad("its header is not a JSON text")
+    try:
+        return check_header(json.loads(str(raw)))
+    except ValueError as exc:
+        raise _Bad(f"its header is not valid JSON ({exc})") from None
+
+
+def _read(path: Path, arrays: bool = True) -> tuple[dict, dict]:
     with _open(path) as z:
+        header = _header(z)
+        if not arrays:
+            return header, {}
         files = list(z.files)
-        if "header" not in files:
-            shown = ", ".join(files[:8]) + (", ..." if len(files) > 8 else "")
-            raise _Bad(f"it has no header (it holds: {shown or 'nothing'})")
-        raw = _member(z, "header")
-        if not (isinstance(raw, np.ndarray) and raw.ndim == 0 and raw.dtype.kind == "U"):
-            raise _Bad("its header is not a JSON text")
-        try:
-            header = json.loads(str(raw))
-        except ValueError as exc:
-            raise _Bad(f"its header is not valid JSON ({exc})") from None
-        check_header(header)
         names = _stored_names(header)
         missing = [stored for stored in names.values() if stored not in files]
         if missing:
@@ -191,15 +197,16 @@ def _read(path: Path) -> tuple[dict, dict]:
     return header, arrays
 
 
-def read(path: str | Path) -> tuple[dict, dict[str, np.ndarray]]:
-    """The checked header and arrays of the result file at ``path``; a
-    :class:`ResultFileError` saying what is wrong with it otherwise."""
+def read(path: str | Path, arrays: bool = True) -> tuple[dict, dict[str, np.ndarray]]:
+    """The checked header and arrays of the result file at ``path`` (``arrays`` False:
+    the header alone, and no arrays); a :class:`ResultFileError` saying what is wrong
+    with it otherwise."""
     path = Path(path)
     if not path.is_file():
         what = "it is a folder" if path.is_dir() else "no result file at this path"
         raise ResultFileError(path, f"{what} (give a .npz written by dobac-pin simulate)")
     try:
-        return _read(path)
+        return _read(path, arrays)
     except _Bad as exc:
         raise ResultFileError(path, str(exc)) from None
     except OSError as exc:

@@ -17,10 +17,9 @@ import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
-import numpy as np
-
 from ..exceptions import DobacError
 from ..io import write_atomic
+from ..sim import result_file
 
 REPORT = "report.html"
 INDICES = (("Mz", "max |z1|"), ("mu", "mean |z1|"), ("sigma", "std |z1|"))
@@ -59,11 +58,10 @@ def _joint_names(rec: Mapping, out_dir: Path, n: int) -> list[str]:
     file = rec.get("file")
     if file and (out_dir / file).is_file():
         try:
-            with np.load(out_dir / file, allow_pickle=False) as z:
-                names = json.loads(str(z["header"])).get("joint_names", [])
+            names = result_file.read(out_dir / file, arrays=False)[0]["joint_names"]
             if len(names) == n:
                 return list(names)
-        except (OSError, ValueError, KeyError):
+        except DobacError:  # a damaged or foreign file: the table still shows
             pass
     return [f"joint {j + 1}" for j in range(n)]
 
@@ -103,7 +101,7 @@ def _tables(title: str, runs: Mapping, context: Mapping, metrics: Mapping, out_d
             head = ['<th class="name">run</th>']
             if payload:
                 head.append("<th>payload [kg]</th>")
-            head += [f"<th>{html.escape(j)}</th>" for j in joints]
+            head += [f"<th>{html.escape(str(j))}</th>" for j in joints]
             if key == "Mz" and paper:
                 head.append('<th class="name">paper Mz</th>')
             if key == "Mz":
