@@ -189,9 +189,9 @@ CASES = [
     ("format a string", spoil_header(setitem("format", "2")), "'format' is '2'"),
     ("format a bool", spoil_header(setitem("format", True)), "'format' is True"),
     ("format 0", spoil_header(setitem("format", 0)), "format 0; this dobac_pin reads"),
-    ("no robot", spoil_header(without("robot")), "header's has no 'robot'"),
-    ("controller a number", spoil_header(setitem("controller", 3)), "'controller' is 3, not a "
-     "string"),
+    ("no robot", spoil_header(without("robot")), "its header has no 'robot'"),
+    ("controller a number", spoil_header(setitem("controller", 3)),
+     "its header's 'controller' is 3, not a string"),
     ("dt a string", spoil_header(setitem("dt", "0.005")), "'dt' is '0.005', not a finite number"),
     ("dt NaN", spoil_header(setitem("dt", float("nan"))), "'dt' is nan, not a finite number > 0"),
     ("dt zero", spoil_header(setitem("dt", 0)), "'dt' is 0, not a finite number > 0"),
@@ -213,10 +213,10 @@ CASES = [
     ("meta robot_source", spoil_header(meta_item("robot_source", ["ur5"])), "'robot_source'"),
     ("divergence a string", spoil_header(setitem("divergence", "yes")), "'divergence' is 'yes', "
      "not null or an object"),
-    ("divergence empty", spoil_header(setitem("divergence", {})), "divergence record's has no "
-     "'time'"),
+    ("divergence empty", spoil_header(setitem("divergence", {})),
+     "divergence record has no 'time'"),
     ("divergence time text", spoil_header(setitem("divergence", {"time": "1", "joint": "j",
-     "quantity": "velocity", "value": 1.0})), "'time' is '1', not a number"),
+     "quantity": "velocity", "value": 1.0})), "divergence record's 'time' is '1', not a number"),
     ("missing q", spoil_arrays(without("q")), "misses the arrays q"),
     ("missing several", spoil_arrays(lambda a: [a.pop(k) for k in ("tau", "wa_norm")]),
      "misses the arrays tau, wa_norm"),

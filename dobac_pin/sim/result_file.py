@@ -72,7 +72,7 @@ def _check_fields(where: str, record: Mapping, schema: dict, required: bool) -> 
                 raise _Bad(f"its {where} has no {key!r}")
             continue
         if not ok(record[key]):
-            raise _Bad(f"its {where} {key!r} is {record[key]!r}, not {kind}")
+            raise _Bad(f"its {where}'s {key!r} is {record[key]!r}, not {kind}")
 
 
 class _Bad(Exception):
@@ -90,13 +90,13 @@ def check_header(header) -> dict:
         hint = " (upgrade dobac-pin)" if version > FORMAT else ""
         raise _Bad(f"it has format {version}; this dobac_pin reads formats "
                    f"{FORMATS[0]} to {FORMATS[-1]}{hint}")  # fmt: skip
-    _check_fields("header's", header, HEADER, required=True)
-    _check_fields("meta's", header["meta"], META, required=False)
+    _check_fields("header", header, HEADER, required=True)
+    _check_fields("meta", header["meta"], META, required=False)
     divergence = header.get("divergence")
     if divergence is not None:
         if not isinstance(divergence, dict):
             raise _Bad(f"its header's 'divergence' is {divergence!r}, not null or an object")
-        _check_fields("divergence record's", divergence, DIVERGENCE, required=True)
+        _check_fields("divergence record", divergence, DIVERGENCE, required=True)
     return header
 
 
