@@ -39,6 +39,7 @@ from .exceptions import (
     FrameNotFound,
     JointNotFound,
     ModelError,
+    ResultFileError,
     RobotNotFound,
 )
 from .model import Arm, builtin_urdf, list_fixed_base_arms, load_arm, load_builtin, load_urdf
@@ -81,9 +82,10 @@ __all__ = [
     "ALIASES", "CONTROLLERS", "REGISTRY", "DobacConfig", "DobacController", "OracleController",
     "PdController", "RbfConfig", "TrackingController", "canonical_name", "make_controller",
     "ConfigError", "ControllerNotFound", "DivergenceError", "DobacError", "FloatingBaseError",
-    "FrameNotFound", "JointNotFound", "ModelError", "RobotNotFound", "Arm", "builtin_urdf",
-    "list_fixed_base_arms", "load_arm", "load_builtin", "load_urdf", "Friction", "Payload",
-    "Plant", "PlantConfig", "SinusoidalDisturbance", "CallableReference", "MinimumJerk",
+    "FrameNotFound", "JointNotFound", "ModelError", "ResultFileError", "RobotNotFound", "Arm",
+    "builtin_urdf", "list_fixed_base_arms", "load_arm", "load_builtin", "load_urdf", "Friction",
+    "Payload", "Plant", "PlantConfig", "SinusoidalDisturbance", "CallableReference",
+    "MinimumJerk",
     "RampedSine", "Reference", "ReferenceSample", "SampledReference", "SimulationResult",
     "estimate_rel_rms", "simulate", "simulate_batch", "summary", "tracking_indices",
     "ArmSource", "ReferenceSpec", "RunOutcome", "RunSpec", "apply_toml", "defaults_for",
