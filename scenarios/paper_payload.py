@@ -37,11 +37,13 @@ def main(argv: list[str] | None = None) -> int:
 
     results: dict[tuple[str, float], dp.SimulationResult] = {}
     runs: dict[str, dict] = {}
+    caught: list[dict] = []
     arm = dp.paper_payload().load_arm()
     for mp in PAYLOADS:
         study = dp.paper_payload(mp).with_duration(args.duration)
         outcome = dp.run(study, arm=arm, out_dir=args.out, suffix=f"_mp{mp:g}",
                          progress=not args.quiet)  # fmt: skip
+        caught += outcome.warnings
         for name, result in outcome.results.items():
             key = run_name(name, mp)
             results[name, mp] = result
@@ -50,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     write_json(args.out / "metrics.json", {
         "scenario": "paper_payload", "window_s": window, "duration_s": args.duration,
         "dt_s": study.controller.dt, "reference_unit": "deg (10 [1 - cos(3.14 t)] [1 - exp(-t)])",
-        "runs": runs, "paper": study.paper,
+        "runs": runs, "paper": study.paper, "warnings": caught,
     })  # fmt: skip
 
     figures = []

@@ -36,6 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     metrics = {
         "scenario": "paper_simulation", "window_s": window, "duration_s": args.duration,
         "dt_s": study.controller.dt, "runs": runs, "paper": study.paper,
+        "warnings": outcome.warnings,
     }  # fmt: skip
     write_json(args.out / "metrics.json", metrics)
 
@@ -43,8 +44,8 @@ def main(argv: list[str] | None = None) -> int:
     figures = [
         plots.plot_tracking(results["controller1"], args.out / "tracking.png",
                             "Tracking under Controller 1 (cf. paper Fig. 2)"),
-        plots.plot_errors(c12, args.out / "errors.png",
-                          "Tracking errors (cf. paper Fig. 3)", window=window),
+        plots.plot_errors(c12, args.out / "errors.png", "Tracking errors (cf. paper Fig. 3)",
+                          window=window, paper_mz=study.paper["Mz"]),
         plots.plot_estimates(c12, args.out / "estimate.png",
                              "Compound estimate against the true f + d (cf. paper Figs. 4-5)"),
         plots.plot_inputs(c12, args.out / "inputs.png", "Control inputs (cf. paper Fig. 6)"),

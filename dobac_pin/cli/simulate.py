@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..io import prepare_out_dir, write_json
 from ..studies.references import check_reference_limits
-from ..studies.runner import run
+from ..studies.runner import DivergenceWarning, run, warning_records
 from ..viz.plots import standard_figures
 from ..viz.tables import metrics_table
 from .options import add_run_options, prepare_run
@@ -39,26 +39,27 @@ def cmd_simulate(args) -> int:
         print(f"{PROG}: warning: {w.message}", file=sys.stderr)
     out = prepare_out_dir(args.out or Path("out") / Path(arm.name).name, args.force)
     window = spec.metric_window
-    with live_session(args, arm) as live:  # a Meshcat server on 127.0.0.1 with --meshcat
+    with live_session(args, arm) as live, warnings.catch_warnings(record=True) as during:
+        warnings.simplefilter("always", UserWarning)  # a Meshcat server with --meshcat
         outcome = run(spec, arm=arm, out_dir=out, progress=not args.quiet, meta=arm_meta(args),
                       monitor=lambda name: live.monitor(reference))  # fmt: skip
     runs = outcome.records
+    notes = warning_records(caught) + outcome.warnings
     write_json(out / "metrics.json", {"robot": arm.name, "window_s": window,
                                       "duration_s": spec.duration, "dt_s": spec.controller.dt,
-                                      "runs": runs})  # fmt: skip
+                                      "runs": runs, "warnings": notes})  # fmt: skip
     good = {k: v for k, v in runs.items() if "Mz" in v}
     if good:
         print(f"\n{arm.name}: indices of |z1| over the last {window:g} s")
         print(metrics_table(good, joints=arm.joint_names))
-    for name, rec in good.items():
-        if rec["saturated_fraction"] > 0:
-            print(f"{PROG}: warning: {name} saturated the torque on {rec['saturated_fraction']:.1%} "
-                  "of the ticks (effort limits of the URDF)", file=sys.stderr)  # fmt: skip
+    for w in during:  # the runs' warnings (a divergence is printed as the error below)
+        if not issubclass(w.category, DivergenceWarning):
+            print(f"{PROG}: warning: {w.message}", file=sys.stderr)
     for name, error in outcome.failed.items():
         print(f"{PROG}: {name}: {error}", file=sys.stderr)
     results = {k: r for k, r in outcome.results.items() if not r.diverged}
     if results:
-        standard_figures(results, out, window=window)
+        standard_figures(results, out, window=window, paper_mz=(spec.paper or {}).get("Mz"))
     after_simulate(args, arm, results, out)  # --html playback files and report.html
     print(f"wrote {out}/metrics.json and {len(runs)} .npz files")
     return 1 if outcome.failed else 0

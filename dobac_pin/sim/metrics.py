@@ -9,7 +9,35 @@ from __future__ import annotations
 import numpy as np
 
 from ..exceptions import ConfigError
+from ..model.arm import Arm
 from .result import SimulationResult
+
+# Per velocity coordinate: the unit of a position, and what a velocity, an acceleration
+# and a generalised force are in, for a revolute (or continuous) and a prismatic joint.
+UNITS = {
+    "rad": {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s²", "effort": "N m"},
+    "m": {"position": "m", "velocity": "m/s", "acceleration": "m/s²", "effort": "N"},
+}
+# What each per-joint field of a metrics record is measured in.
+FIELD_QUANTITY = {"Mz": "position", "mu": "position", "sigma": "position", "tau_max": "effort"}
+
+
+def joint_units(arm: Arm) -> list[str]:
+    """The position unit of each velocity coordinate: "m" (prismatic) or "rad"."""
+    return ["m" if p else "rad" for p in arm.prismatic_mask()]
+
+
+def result_units(result: SimulationResult) -> list[str]:
+    """The position unit of each joint of a run (``meta["joint_units"]``, which
+    :func:`dobac_pin.studies.run` records; "rad" for a result without it)."""
+    units = list(result.meta.get("joint_units") or [])
+    return units if len(units) == result.nv else ["rad"] * result.nv
+
+
+def unit_of(position_unit: str, quantity: str) -> str:
+    """The unit of ``quantity`` (position, velocity, acceleration, effort) of a joint whose
+    positions are in ``position_unit``."""
+    return UNITS.get(position_unit, UNITS["rad"])[quantity]
 
 
 def window_mask(result: SimulationResult, window: float) -> np.ndarray:
@@ -52,12 +80,17 @@ def saturated_fraction(result: SimulationResult) -> float:
 def summary(result: SimulationResult, window: float) -> dict:
     """The per-run metrics record written to metrics.json."""
     idx = tracking_indices(result, window)
+    units = result_units(result)
     return {
         "controller": result.controller,
         **{k: v.tolist() for k, v in idx.items()},
         "tau_max": torque_max(result).tolist(),
         "estimate_rel_rms": estimate_rel_rms(result, window).tolist(),
         "saturated_fraction": saturated_fraction(result),
+        "joints": list(result.joint_names) or [f"joint {j + 1}" for j in range(result.nv)],
+        "units": {k: [unit_of(u, q) for u in units] for k, q in FIELD_QUANTITY.items()}
+        | {"estimate_rel_rms": "1", "saturated_fraction": "1"},
+        "window": {"start_s": max(result.duration - window, 0.0), "end_s": result.duration},
     }
 
 

@@ -4,11 +4,17 @@
 same way whether it finished or diverged: a :class:`~dobac_pin.sim.SimulationResult`
 (for a divergence, the trajectory up to that tick with its ``divergence`` set) and its
 metrics record (:func:`dobac_pin.sim.run_record`: the indices, or the error).
+
+The warnings a run raises (a torque the plant clipped, a run that diverged, and whatever
+the library warns about on the way) are kept in :attr:`RunOutcome.warnings` as
+``{"category", "message"}`` records for metrics.json and the report, and re-emitted, so
+stderr still shows them.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import warnings
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,17 +24,34 @@ from ..plant.pinocchio_plant import Plant
 from ..progress import ProgressBar
 from ..sim.batch import simulate_batch
 from ..sim.loop import simulate
-from ..sim.metrics import run_record
+from ..sim.metrics import joint_units, run_record
 from ..sim.result import SimulationResult
 from .spec import RunSpec
 
 
+class SaturationWarning(UserWarning):
+    """A run's torque was clipped at the URDF's effort limits on some ticks."""
+
+
+class DivergenceWarning(UserWarning):
+    """A run left the admissible region and stopped (its record holds the error)."""
+
+
+def warning_records(caught: Iterable[warnings.WarningMessage]) -> list[dict]:
+    """``{"category", "message"}`` of each caught warning that concerns the user (a
+    UserWarning or a RuntimeWarning: not a library's deprecation notice), for metrics.json."""
+    return [{"category": w.category.__name__, "message": str(w.message)} for w in caught
+            if issubclass(w.category, (UserWarning, RuntimeWarning))]  # fmt: skip
+
+
 @dataclass
 class RunOutcome:
-    """The results of a specification's runs and their metrics records, by run name."""
+    """The results of a specification's runs, their metrics records, by run name, and the
+    warnings the runs raised (``{"category", "message"}`` records, in order)."""
 
     results: dict[str, SimulationResult] = field(default_factory=dict)
     records: dict[str, dict] = field(default_factory=dict)
+    warnings: list[dict] = field(default_factory=list)
 
     @property
     def failed(self) -> dict[str, str]:
@@ -59,8 +82,19 @@ def run(
     With ``out_dir``, each result is saved as ``out_dir/{prefix}{name}{suffix}.npz`` (a diverged
     run's partial trajectory too) and its record names the file. ``meta`` is added to
     each result's metadata; ``monitor(name)`` may return a per-tick callback for that
-    run (a live viewer's).
+    run (a live viewer's). The warnings raised on the way are recorded in the outcome's
+    ``warnings`` and re-emitted.
     """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        outcome = _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor)
+    outcome.warnings = warning_records(caught)
+    for w in caught:  # stderr still shows them (under the caller's filters)
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+    return outcome
+
+
+def _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor) -> RunOutcome:
     arm = arm if arm is not None else spec.load_arm()
     reference = spec.build_reference(arm)
     outcome = RunOutcome()
@@ -81,12 +115,23 @@ def run(
             record["file"] = file
         outcome.results[name] = result
         outcome.records[name] = record
+        _warn_about(name, record)
     return outcome
+
+
+def _warn_about(name: str, record: dict) -> None:
+    if "error" in record:
+        warnings.warn(f"{name}: {record['error']}", DivergenceWarning, stacklevel=3)
+    elif record.get("saturated_fraction", 0.0) > 0:
+        share = record["saturated_fraction"]
+        warnings.warn(f"{name} saturated the torque on {share:.1%} of the ticks "
+                      "(effort limits of the URDF)", SaturationWarning, stacklevel=3)  # fmt: skip
 
 
 def _finish(result: SimulationResult, name: str, spec: RunSpec, arm: Arm, reference, meta) -> None:
     result.controller = name
-    result.meta.update({"robot": arm.name, "reference": type(reference).__name__})
+    result.meta.update({"robot": arm.name, "reference": type(reference).__name__,
+                        "joint_units": joint_units(arm)})  # fmt: skip
     if spec.study:
         result.meta["study"] = spec.study
     result.meta.update(meta or {})

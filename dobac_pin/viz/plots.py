@@ -16,6 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..io import write_atomic  # noqa: E402
+from ..sim.metrics import result_units, unit_of  # noqa: E402
 from ..sim.result import SimulationResult  # noqa: E402
 
 COLORS = {
@@ -28,10 +29,20 @@ LABELS = {
     "pd": "PD (no compensation)", "oracle": "oracle (true f + d)",
     "dobac": "DOBAC (Controller 1)", "ac": "AC, no observer (Controller 2)",
 }  # fmt: skip
+# Line styles that keep runs apart where their curves coincide (``ac`` and ``pd`` differ by
+# about 1e-5 relative on the UR5): pd a wide pale band, the others thin lines on top of it.
+LINES = {
+    "pd": {"lw": 2.6, "alpha": 0.45, "zorder": 1},
+    "controller2": {"ls": (0, (4, 2))}, "ac": {"ls": (0, (4, 2))},
+    "oracle": {"ls": "-."},
+}  # fmt: skip
 STYLE = {
     "figure.dpi": 110, "axes.grid": True, "grid.alpha": 0.3, "axes.spines.top": False,
     "axes.spines.right": False, "font.size": 9, "legend.fontsize": 8, "legend.frameon": False,
+    "axes.titlesize": 9,
 }  # fmt: skip
+MAX_POINTS = 4000  # drawn per line at most: a min/max envelope keeps every peak
+SAME = 1e-3  # two runs whose curves differ by less than this (relative) get a note
 
 
 def _color(label: str, i: int) -> str:
@@ -42,23 +53,97 @@ def _label(label: str) -> str:
     return LABELS.get(label, label)
 
 
+def _line(label: str, i: int, lw: float = 0.9) -> dict:
+    """Colour, width, dashes and legend label of run ``label`` (the ``i``-th)."""
+    return {"color": _color(label, i), "lw": lw, "zorder": 2, "label": _label(label),
+            **LINES.get(label, {})}  # fmt: skip
+
+
+def decimate(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
+    """(t, y) with at most ``max_points`` points, for drawing: the samples are cut into
+    ``max_points / 2`` consecutive buckets and each keeps its minimum and its maximum (in
+    time order), so every peak of y stays on the line. Short series are returned as is."""
+    t, y = np.asarray(t), np.asarray(y)
+    n = len(t)
+    buckets = max(max_points // 2, 1)
+    if n <= max_points:
+        return t, y
+    size = -(-n // buckets)  # ceil
+    pad = buckets * size - n
+    yy = np.concatenate([y, np.full(pad, y[-1])]).reshape(buckets, size)
+    lo, hi = yy.argmin(axis=1), yy.argmax(axis=1)
+    base = np.arange(buckets) * size
+    idx = np.minimum(np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1) + base[:, None],
+                     n - 1).ravel()  # fmt: skip
+    return t[idx], y[idx]
+
+
+def _plot(ax, t, y, **kw):
+    return ax.plot(*decimate(t, y), **kw)
+
+
+def _units(result: SimulationResult, quantity: str) -> list[str]:
+    return [unit_of(u, quantity) for u in result_units(result)]
+
+
 def _joint_axes(nv: int, title: str, width: float = 8.0):
     fig, axes = plt.subplots(nv, 1, figsize=(width, 1.9 + 1.6 * nv), sharex=True, squeeze=False)
     fig.suptitle(title)
     return fig, axes[:, 0]
 
 
-def _legend(fig, ax, ncol: int = 4) -> None:
-    """One legend for the figure, in a row under the title, clear of the curves."""
+def _joint_title(ax, result: SimulationResult, j: int) -> None:
+    """The joint's name above its axis (long URDF names do not fit beside the ticks)."""
+    ax.set_title(_joint_name(result, j), loc="left", fontsize=8.5, pad=3)
+
+
+def _legend(fig, ax, note: str = "") -> None:
+    """One legend for the figure, under the title, as many columns as fit in its width;
+    ``note`` a line of text under it. :func:`_save` makes room for both."""
     handles, labels = ax.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", ncol=min(ncol, len(labels)),
-               bbox_to_anchor=(0.5, 0.955))  # fmt: skip
-    fig._dobac_legend = True
+    seen = dict(zip(labels, handles, strict=True))  # one entry per label
+    fig._dobac_legend = (list(seen.values()), list(seen), note)
+
+
+def _place_legend(fig) -> float:
+    """Draw the legend (and note) of :func:`_legend` inside the figure, under the title;
+    the figure fraction left above the axes."""
+    handles, labels, note = fig._dobac_legend
+    renderer = fig.canvas.get_renderer()
+    title = fig._suptitle
+    top = 1.0 - 0.01
+    if title is not None:
+        title.set_y(top)
+        title.set_va("top")
+        top = fig.transFigure.inverted().transform(title.get_window_extent(renderer))[0, 1] - 0.005
+    legend = None
+    for rows in range(1, len(labels) + 1):  # the fewest rows that fit, balanced columns
+        ncol = -(-len(labels) // rows)
+        if legend is not None:
+            legend.remove()
+        legend = fig.legend(handles, labels, loc="upper center", ncol=ncol,
+                            bbox_to_anchor=(0.5, top), bbox_transform=fig.transFigure)  # fmt: skip
+        box = legend.get_window_extent(renderer).transformed(fig.transFigure.inverted())
+        if box.x0 >= 0.005 and box.x1 <= 0.995:
+            break
+    top = box.y0
+    if note:
+        text = fig.text(0.5, top, note, ha="center", va="top", fontsize=7.5, color="#555")
+        top = fig.transFigure.inverted().transform(text.get_window_extent(renderer))[0, 1]
+    return top - 0.005
 
 
 def _save(fig, path: str | Path) -> Path:
-    top = 0.90 if getattr(fig, "_dobac_legend", False) else 0.97
+    if getattr(fig, "_dobac_legend", None):
+        top = _place_legend(fig)
+    else:
+        top = 0.97
     fig.tight_layout(rect=(0, 0, 1, top))
+    # tight_layout pads the rectangle's edge as well: give that room back to the axes
+    to_fig = fig.transFigure.inverted()
+    highest = max(ax.get_tightbbox().transformed(to_fig).y1 for ax in fig.axes)
+    if top - highest > 0.01:
+        fig.subplots_adjust(top=fig.subplotpars.top + top - highest - 0.005)
     out = write_atomic(path, lambda f: fig.savefig(f, format="png"))
     plt.close(fig)
     return out
@@ -68,17 +153,36 @@ def _joint_name(result: SimulationResult, j: int) -> str:
     return result.joint_names[j] if j < len(result.joint_names) else f"joint {j + 1}"
 
 
+def _coincide(results: Mapping[str, SimulationResult], series: str) -> str:
+    """A note naming the runs whose ``series`` coincide (within SAME, relative), else ""."""
+    items = list(results.items())
+    pairs = []
+    for i, (a, ra) in enumerate(items):
+        for b, rb in items[i + 1 :]:
+            xa, xb = getattr(ra, series), getattr(rb, series)
+            if xa.shape != xb.shape:
+                continue
+            scale = max(np.abs(xa).max(initial=0.0), 1e-300)
+            diff = np.abs(xa - xb).max(initial=0.0) / scale
+            if diff < SAME:
+                pairs.append(f"{a} and {b} differ by {diff:.1g} (relative)")
+    return ("; ".join(pairs) + ": their lines overlap, drawn in distinct styles") if pairs else ""
+
+
 def plot_tracking(result: SimulationResult, path: str | Path, title: str = "") -> Path:
-    """Joint angles against the reference (Fig. 2)."""
+    """Joint positions against the reference (Fig. 2), as q - q_home per joint.
+
+    In the reference's own chart (tangent coordinates about home), so a continuous joint
+    is drawn unwrapped: q - q_home = s_ref + z1, in rad (m for a prismatic joint)."""
+    units = _units(result, "position")
     with plt.rc_context(STYLE):
         fig, axes = _joint_axes(result.nv, title or f"Tracking, {_label(result.controller)}")
         for j, ax in enumerate(axes):
-            # In the reference's own chart (tangent coordinates about home), so a
-            # continuous joint is drawn unwrapped: q = s_ref + z1.
-            ax.plot(result.t, result.s_ref[:, j], color="k", lw=1.0, ls="--", label="reference")
-            ax.plot(result.t, result.s_ref[:, j] + result.z1[:, j],
-                    color=_color(result.controller, 0), lw=1.0, label="q")  # fmt: skip
-            ax.set_ylabel(f"{_joint_name(result, j)} [rad]")
+            _plot(ax, result.t, result.s_ref[:, j], color="k", lw=1.0, ls="--", label="reference")
+            _plot(ax, result.t, result.s_ref[:, j] + result.z1[:, j],
+                  color=_color(result.controller, 0), lw=1.0, label="q (measured)")  # fmt: skip
+            _joint_title(ax, result, j)
+            ax.set_ylabel(f"q − q_home [{units[j]}]")
         _legend(fig, axes[0])
         axes[-1].set_xlabel("time [s]")
         return _save(fig, path)
@@ -89,12 +193,17 @@ def plot_errors(
     path: str | Path,
     title: str = "Tracking errors",
     window: float | None = None,
+    paper_mz: Mapping[str, Sequence[float]] | None = None,
 ) -> Path:
     """Tracking error z1 of each controller, per joint, on one axis (Figs. 3, 8, 10, 12).
 
-    With ``window``, a second column zooms on the last ``window`` seconds.
+    With ``window``, a second column zooms on the last ``window`` seconds. ``paper_mz``
+    (the paper's Mz by controller, e.g. ``study.paper["Mz"]``) is drawn as dotted lines
+    at +-Mz, in the controller's colour, for the runs it names (on the zoom column when
+    there is one: Mz is a maximum over the metric window).
     """
     first = next(iter(results.values()))
+    units = _units(first, "position")
     ncol = 2 if window else 1
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(
@@ -103,18 +212,31 @@ def plot_errors(
         fig.suptitle(title)
         for j in range(first.nv):
             for i, (label, r) in enumerate(results.items()):
-                kw = dict(color=_color(label, i), lw=0.8, label=_label(label))
-                axes[j, 0].plot(r.t, r.z1[:, j], **kw)
+                kw = _line(label, i, lw=0.8)
+                _plot(axes[j, 0], r.t, r.z1[:, j], **kw)
                 if window:
                     m = r.t >= r.duration - window
-                    axes[j, 1].plot(r.t[m], r.z1[m, j], **kw)
-            axes[j, 0].set_ylabel(f"z1, {_joint_name(first, j)} [rad]")
+                    _plot(axes[j, 1], r.t[m], r.z1[m, j], **kw)
+            for i, label in enumerate(results):
+                mz = (paper_mz or {}).get(label)
+                if mz is not None and j < len(mz):
+                    ax = axes[j, -1]
+                    for sign in (1, -1):
+                        ax.axhline(sign * mz[j], color=_color(label, i), lw=1.0, ls=":",
+                                   zorder=3, label=f"paper Mz, {_label(label)}")  # fmt: skip
+            _joint_title(axes[j, 0], first, j)
+            axes[j, 0].set_ylabel(f"z1 [{units[j]}]")
         if window:
-            axes[0, 1].set_title(f"last {window:g} s", fontsize=9)
+            axes[0, 1].set_title(f"last {window:g} s (the metric window)", fontsize=9)
         for ax in axes[-1]:
             ax.set_xlabel("time [s]")
-        _legend(fig, axes[0, 0])
+        _legend(fig, axes[0, -1], _coincide(results, "z1"))
         return _save(fig, path)
+
+
+def has_estimate(result: SimulationResult) -> bool:
+    """Whether the controller estimates f + d at all (pd's lumped_hat is zero throughout)."""
+    return bool(np.any(result.lumped_hat))
 
 
 def plot_estimates(
@@ -128,9 +250,11 @@ def plot_estimates(
 
     The truth is drawn once (black) when every run shares it; with ``truth_per_run``
     (runs on different plants, e.g. payloads) each run's truth is drawn in its colour.
-    ``window`` keeps only the last ``window`` seconds.
+    Runs without an estimate (pd: zero throughout) draw no estimate line. ``window``
+    keeps only the last ``window`` seconds.
     """
     first = next(iter(results.values()))
+    units = _units(first, "acceleration")
     with plt.rc_context(STYLE):
         fig, axes = _joint_axes(first.nv, title)
         for j, ax in enumerate(axes):
@@ -138,32 +262,33 @@ def plot_estimates(
                 m = r.t >= r.duration - window if window else slice(None)
                 color = _color(label, i)
                 if truth_per_run or i == 0:
-                    ax.plot(
-                        r.t[m],
-                        r.lumped_true[m, j],
-                        lw=1.4,
-                        color=color if truth_per_run else "k",
-                        label=f"true f + d, {label}" if truth_per_run else "true f + d",
-                    )
-                ax.plot(r.t[m], r.lumped_hat[m, j], color=color, lw=0.9, ls="--",
-                        label=f"estimate, {_label(label)}")  # fmt: skip
-            ax.set_ylabel(f"{_joint_name(first, j)} [rad/s²]")
-        _legend(fig, axes[0], ncol=3 if truth_per_run else 4)
+                    truth = f"true f + d, {label}" if truth_per_run else "true f + d"
+                    _plot(ax, r.t[m], r.lumped_true[m, j], lw=1.4,
+                          color=color if truth_per_run else "k", label=truth)  # fmt: skip
+                if has_estimate(r):
+                    _plot(ax, r.t[m], r.lumped_hat[m, j], color=color, lw=0.9, ls="--",
+                          label=f"estimate, {_label(label)}")  # fmt: skip
+            _joint_title(ax, first, j)
+            ax.set_ylabel(f"f + d [{units[j]}]")
+        shown = {k: r for k, r in results.items() if has_estimate(r)}
+        _legend(fig, axes[0], _coincide(shown, "lumped_hat"))
         axes[-1].set_xlabel("time [s]")
         return _save(fig, path)
 
 
 def plot_inputs(results: Mapping[str, SimulationResult], path: str | Path,
                 title: str = "Control inputs") -> Path:  # fmt: skip
-    """Joint torques of each controller, per joint (Fig. 6)."""
+    """Joint torques (forces, for prismatic joints) of each controller, per joint (Fig. 6)."""
     first = next(iter(results.values()))
+    units = _units(first, "effort")
     with plt.rc_context(STYLE):
         fig, axes = _joint_axes(first.nv, title)
         for j, ax in enumerate(axes):
             for i, (label, r) in enumerate(results.items()):
-                ax.plot(r.t, r.tau[:, j], color=_color(label, i), lw=0.8, label=_label(label))
-            ax.set_ylabel(f"τ, {_joint_name(first, j)} [N m]")
-        _legend(fig, axes[0])
+                _plot(ax, r.t, r.tau[:, j], **_line(label, i, lw=0.8))
+            _joint_title(ax, first, j)
+            ax.set_ylabel(f"{'f' if units[j] == 'N' else 'τ'} [{units[j]}]")
+        _legend(fig, axes[0], _coincide(results, "tau"))
         axes[-1].set_xlabel("time [s]")
         return _save(fig, path)
 
@@ -175,10 +300,10 @@ def plot_learning(results: Mapping[str, SimulationResult], path: str | Path,
         fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
         fig.suptitle(title)
         for i, (label, r) in enumerate(results.items()):
-            kw = dict(color=_color(label, i), lw=0.9, label=_label(label))
-            axes[0].plot(r.t, r.wa_norm, **kw)
-            axes[1].plot(r.t, r.wc_norm, **kw)
-            axes[2].plot(r.t, r.value, **kw)
+            kw = _line(label, i)
+            _plot(axes[0], r.t, r.wa_norm, **kw)
+            _plot(axes[1], r.t, r.wc_norm, **kw)
+            _plot(axes[2], r.t, r.value, **kw)
         axes[0].set_ylabel("‖Wa‖ [-]")
         axes[1].set_ylabel("‖Wc‖ [-]")
         axes[2].set_ylabel("V̂ [-]")
@@ -212,11 +337,12 @@ def plot_index_vs_payload(
 
 def standard_figures(
     results: Mapping[str, SimulationResult], out_dir: str | Path, window: float | None = None,
-    prefix: str = "",
+    prefix: str = "", paper_mz: Mapping[str, Sequence[float]] | None = None,
 ) -> list[Path]:  # fmt: skip
     """The usual set for a folder of runs: tracking (first learning run, else the first),
-    errors of every run on one axis, compound estimates against the truth, control inputs,
-    and weight norms and critic value of the learning runs."""
+    errors of every run on one axis (with the paper's Mz, ``paper_mz``, where given),
+    compound estimates against the truth, control inputs, and weight norms and critic
+    value of the learning runs."""
     out_dir = Path(out_dir)
     if not results:
         return []
@@ -224,7 +350,7 @@ def standard_figures(
     main = next(iter(learning.values()))
     return [
         plot_tracking(main, out_dir / f"{prefix}tracking.png"),
-        plot_errors(results, out_dir / f"{prefix}errors.png", window=window),
+        plot_errors(results, out_dir / f"{prefix}errors.png", window=window, paper_mz=paper_mz),
         plot_estimates(results, out_dir / f"{prefix}estimate.png"),
         plot_inputs(results, out_dir / f"{prefix}inputs.png"),
         plot_learning(learning, out_dir / f"{prefix}learning.png"),

@@ -2,9 +2,10 @@
 
 It reads ``metrics.json`` in any of the project's layouts (``runs`` at the top, as written
 by ``dobac-pin simulate`` and the paper scenarios, or per arm under ``arms``, as written by
-the any-arm scenario), shows Mz, mu and sigma per joint for every run (and the paper's Mz
-where the file carries it), embeds every PNG figure of the folder as a data URI, and links
-the playback HTML files. The page fetches nothing.
+the any-arm scenario), shows Mz, mu and sigma per joint for every run, each joint with its
+unit (and the paper's Mz where the file carries it), the warnings the runs raised, embeds
+every PNG figure of the folder as a data URI, and links the playback HTML files. The page
+fetches nothing.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ td.name, th.name { text-align: left; }
 p.caption { margin: 14px 0 2px; }
 td.paper { color: #666; }
 td.error { color: #b00; text-align: left; }
+ul.warnings li { color: #8a5a00; margin: 3px 0; }
 figure { margin: 14px 0 24px; }
 figure img { max-width: 100%; border: 1px solid #eee; }
 figcaption { color: #555; font-size: 13px; }
@@ -95,15 +97,19 @@ def _tables(title: str, runs: Mapping, context: Mapping, metrics: Mapping, out_d
     if good:
         first = next(iter(good.values()))
         n = len(first["Mz"])
-        joints = context.get("joints") or _joint_names(first, out_dir, n)
+        joints = first.get("joints") or context.get("joints") or _joint_names(first, out_dir, n)
         joints = list(joints) if len(joints) == n else [f"joint {j + 1}" for j in range(n)]
         payload = any("payload_kg" in r for r in good.values())
         paper = any(_paper_mz(metrics, r) is not None for r in good.values())
         for key, what in INDICES:
+            units = list((first.get("units") or {}).get(key) or [])
+            units = units if len(units) == n else ["rad"] * n
             head = ['<th class="name">run</th>']
             if payload:
                 head.append("<th>payload [kg]</th>")
-            head += [f"<th>{html.escape(j)}</th>" for j in joints]
+            same = len(set(units)) == 1  # then the unit is in the caption, else by joint
+            head += [f"<th>{html.escape(j if same else f'{j} [{u}]')}</th>"
+                     for j, u in zip(joints, units, strict=True)]  # fmt: skip
             if key == "Mz" and paper:
                 head.append('<th class="name">paper Mz</th>')
             if key == "Mz":
@@ -124,7 +130,8 @@ def _tables(title: str, runs: Mapping, context: Mapping, metrics: Mapping, out_d
                     cells.append(f"<td>{'' if sat is None else f'{100 * float(sat):.2g} %'}</td>")
                 rows.append("<tr>" + "".join(cells) + "</tr>")
             parts.append(
-                f'<p class="caption"><b>{key}</b> [rad], {what} over the metric window</p>'
+                f'<p class="caption"><b>{key}</b>{f" [{html.escape(units[0])}]" if same else ""}, '
+                f"{what} over the metric window</p>"
                 "<table><thead><tr>"
                 + "".join(head)
                 + "</tr></thead><tbody>"
@@ -138,6 +145,17 @@ def _tables(title: str, runs: Mapping, context: Mapping, metrics: Mapping, out_d
             f'<td class="error">{html.escape(str(msg))}</td></tr></table>'
         )
     return "\n".join(parts)
+
+
+def _warnings(metrics: Mapping) -> str:
+    """The warnings metrics.json records (``warnings``: {category, message}), or ""."""
+    items = metrics.get("warnings")
+    items = [w for w in items if isinstance(w, Mapping)] if isinstance(items, list) else []
+    if not items:
+        return ""
+    rows = [f"<li><b>{html.escape(str(w.get('category', 'warning')))}</b>: "
+            f"{html.escape(str(w.get('message', '')))}</li>" for w in items]  # fmt: skip
+    return "<h2>Warnings</h2><ul class='warnings'>" + "\n".join(rows) + "</ul>"
 
 
 def _facts(metrics: Mapping) -> str:
@@ -208,6 +226,8 @@ def write_report(
             body.append("<p>metrics.json has no runs with tracking indices.</p>")
         for group_title, runs, context in groups:
             body.append(_tables(group_title, runs, context, metrics, out_dir))
+
+    body.append(_warnings(metrics or {}))
 
     links: dict[Path, None] = {}
     for p in sorted(out_dir.glob("*.html")):

@@ -1,32 +1,81 @@
-"""Text tables of a run's metrics, as the command line and the scenarios print them."""
+"""Text tables of a run's metrics, as the command line and the scenarios print them.
+
+Joint names are printed whole: a table with a column per joint when it fits in
+:data:`WIDTH` characters, else a row per joint (a column per run). Each joint carries
+its own unit (rad, or m for a prismatic joint), read from the records' ``units``.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
+
+INDICES = ("Mz", "mu", "sigma")
+WIDTH = 100  # [characters] widest table with a column per joint
 
 
 def fmt_vector(values: Iterable[float], spec: str = ".4g") -> str:
     return "(" + ", ".join(format(x, spec) for x in values) + ")"
 
 
+def _joints(first: Mapping, nv: int, joints: Iterable[str] | None) -> list[str]:
+    names = list(joints) if joints is not None else list(first.get("joints") or [])
+    return names if len(names) == nv else [f"joint {j + 1}" for j in range(nv)]
+
+
+def _units(first: Mapping, key: str, nv: int) -> list[str]:
+    units = list((first.get("units") or {}).get(key) or [])
+    return units if len(units) == nv else ["rad"] * nv
+
+
 def metrics_table(
     runs: Mapping[str, dict], paper: Mapping[str, Iterable[float]] | None = None,
     joints: Iterable[str] | None = None,
 ) -> str:  # fmt: skip
-    """Mz, mu and sigma per joint, one block each, a row per run; the paper's Mz beside."""
+    """Mz, mu and sigma per joint, one block each; the paper's Mz beside (``paper``: Mz by
+    controller). A column per joint when the table fits in :data:`WIDTH` characters, else
+    a row per joint and a column per run; names are never cut."""
     first = next(iter(runs.values()))
     nv = len(first["Mz"])
-    names = list(joints) if joints is not None else [f"joint {j + 1}" for j in range(nv)]
-    names = [n if len(n) <= 11 else n[:10] + "." for n in names]
-    width = max(12, *(len(k) + 2 for k in runs))
-    lines = []
-    for key, unit in (("Mz", "rad"), ("mu", "rad"), ("sigma", "rad")):
-        head = f"{key + ' [' + unit + ']':<{width}}" + "".join(f"{n:>12}" for n in names)
-        lines += [head, "-" * len(head)]
-        for name, rec in runs.items():
-            row = f"{name:<{width}}" + "".join(f"{x:>12.4g}" for x in rec[key])
-            if key == "Mz" and paper and rec.get("controller") in paper:
-                row += "   paper " + fmt_vector(paper[rec["controller"]])
-            lines.append(row)
-        lines.append("")
-    return "\n".join(lines[:-1])
+    names = _joints(first, nv, joints)
+    blocks = [_by_joint_column(runs, key, names, _units(first, key, nv), paper) for key in INDICES]
+    if max(len(line) for block in blocks for line in block) > WIDTH:
+        blocks = [_by_joint_row(runs, key, names, _units(first, key, nv), paper) for key in INDICES]
+    return "\n\n".join("\n".join(block) for block in blocks)
+
+
+def _paper_for(paper, rec: Mapping):
+    return paper.get(rec.get("controller")) if paper else None
+
+
+def _by_joint_column(runs, key, names, units, paper) -> list[str]:
+    """A row per run, a column per joint (the unit in the title when all joints share it)."""
+    same = len(set(units)) == 1
+    heads = names if same else [f"{n} [{u}]" for n, u in zip(names, units, strict=True)]
+    col = max(12, *(len(h) + 2 for h in heads))
+    title = f"{key} [{units[0]}]" if same else key
+    width = max(len(title) + 2, *(len(k) + 2 for k in runs))
+    head = f"{title:<{width}}" + "".join(f"{h:>{col}}" for h in heads)
+    lines = [head, "-" * len(head)]
+    for name, rec in runs.items():
+        row = f"{name:<{width}}" + "".join(f"{x:>{col}.4g}" for x in rec[key])
+        ref = _paper_for(paper, rec) if key == "Mz" else None
+        if ref is not None:
+            row += "   paper " + fmt_vector(ref)
+        lines.append(row)
+    return lines
+
+
+def _by_joint_row(runs, key, names, units, paper) -> list[str]:
+    """A row per joint (its name and unit), a column per run, then the paper's Mz."""
+    labels = [f"{n} [{u}]" for n, u in zip(names, units, strict=True)]
+    refs = {k: _paper_for(paper, r) for k, r in runs.items()} if key == "Mz" else {}
+    refs = {k: v for k, v in refs.items() if v is not None}
+    cols = list(runs) + [f"paper {runs[k].get('controller', k)}" for k in refs]
+    width = max(len(key) + 2, *(len(s) + 2 for s in labels))
+    col = max(11, *(len(c) + 2 for c in cols))
+    head = f"{key:<{width}}" + "".join(f"{c:>{col}}" for c in cols)
+    lines = [head, "-" * len(head)]
+    for j, label in enumerate(labels):
+        values = [rec[key][j] for rec in runs.values()] + [ref[j] for ref in refs.values()]
+        lines.append(f"{label:<{width}}" + "".join(f"{x:>{col}.4g}" for x in values))
+    return lines
