@@ -223,7 +223,7 @@ def plot_errors(
                     ax = axes[j, -1]
                     for sign in (1, -1):
                         ax.axhline(sign * mz[j], color=_color(label, i), lw=1.0, ls=":",
-                                   zorder=3, label=f"paper Mz, {_label(label)}")  # fmt: skip
+                                   zorder=3, label=f"± paper Mz, {_label(label)}")  # fmt: skip
             _joint_title(axes[j, 0], first, j)
             axes[j, 0].set_ylabel(f"z1 [{units[j]}]")
         if window:
@@ -287,7 +287,7 @@ def plot_inputs(results: Mapping[str, SimulationResult], path: str | Path,
             for i, (label, r) in enumerate(results.items()):
                 _plot(ax, r.t, r.tau[:, j], **_line(label, i, lw=0.8))
             _joint_title(ax, first, j)
-            ax.set_ylabel(f"{'f' if units[j] == 'N' else 'τ'} [{units[j]}]")
+            ax.set_ylabel(f"{'F' if units[j] == 'N' else 'τ'} [{units[j]}]")
         _legend(fig, axes[0], _coincide(results, "tau"))
         axes[-1].set_xlabel("time [s]")
         return _save(fig, path)

@@ -1,0 +1,184 @@
+"""The default figures: every legend and note inside the figure, pd draws no estimate,
+runs whose curves coincide get told apart, the paper's Mz drawn on the paper runs, and
+long series drawn decimated with their peaks kept."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from figure_capture import Captured, simulate
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+import dobac_pin as dp
+from dobac_pin.sim.result import ARRAYS
+from dobac_pin.viz import plots
+
+PAPER_MZ = dp.paper_simulation().paper["Mz"]
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
+
+@pytest.fixture(scope="module")
+def four_controllers(tmp_path_factory):
+    """`simulate --robot two_link_planar` (the paper's study: controller1, controller2, pd,
+    oracle) for 1 s: the figures it saved, by file name."""
+    out = tmp_path_factory.mktemp("figures") / "two_link"
+    with pytest.MonkeyPatch.context() as mp:
+        figures = Captured.install(mp)
+        code, *_ = simulate("two_link_planar", out, "--duration", "1")
+    assert code == 0
+    return figures
+
+
+def renderer(fig):
+    """A renderer for a saved (closed) figure."""
+    return FigureCanvasAgg(fig).get_renderer()
+
+
+def notes(fig) -> list[str]:
+    return [t.get_text() for t in fig.texts if t is not fig._suptitle]
+
+
+def inside(fig, artist) -> bool:
+    box = artist.get_window_extent(renderer(fig))
+    w, h = fig.bbox.width, fig.bbox.height
+    return box.x0 >= 0 and box.y0 >= 0 and box.x1 <= w + 0.5 and box.y1 <= h + 0.5
+
+
+def test_the_standard_set_is_drawn(four_controllers):
+    assert sorted(four_controllers) == ["errors.png", "estimate.png", "inputs.png",
+                                        "learning.png", "tracking.png"]  # fmt: skip
+
+
+@pytest.mark.parametrize("name", ["errors.png", "estimate.png", "inputs.png", "learning.png",
+                                  "tracking.png"])  # fmt: skip
+def test_legends_titles_and_notes_lie_inside_the_figure(four_controllers, name):
+    fig = four_controllers[name]
+    assert fig.legends, "one figure legend"
+    for artist in [*fig.legends, *fig.texts, fig._suptitle]:
+        assert inside(fig, artist), artist
+    r = renderer(fig)
+    legend = fig.legends[0].get_window_extent(r)
+    for ax in fig.axes:  # the legend sits above every axis, titles included
+        assert ax.get_tightbbox(r).y1 <= legend.y0 + 0.5
+
+
+def test_pd_draws_no_estimate(four_controllers):
+    fig = four_controllers["estimate.png"]
+    for ax in fig.axes:
+        labels = [line.get_label() for line in ax.get_lines()]
+        assert labels == ["true f + d", "estimate, Controller 1 (DOBAC)",
+                          "estimate, Controller 2 (AC, no observer)",
+                          "estimate, oracle (true f + d)"]  # fmt: skip
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert not any("PD" in t for t in legend)
+
+
+def paper_lines(fig) -> dict[str, list[float]]:
+    """The y of each horizontal "paper Mz" line, by label, over the figure's axes."""
+    found: dict[str, list[float]] = {}
+    for ax in fig.axes:
+        for line in ax.get_lines():
+            if "paper Mz" in line.get_label():
+                y = np.unique(line.get_ydata())
+                assert len(y) == 1  # horizontal
+                found.setdefault(line.get_label(), []).append(float(y[0]))
+    return found
+
+
+def expected_paper_lines() -> dict[str, list[float]]:
+    return {f"± paper Mz, {plots.LABELS[k]}": sorted(s * m for m in mz for s in (1, -1))
+            for k, mz in PAPER_MZ.items()}  # fmt: skip
+
+
+def test_the_paper_study_figure_draws_the_papers_mz(four_controllers):
+    found = paper_lines(four_controllers["errors.png"])
+    assert {k: sorted(v) for k, v in found.items()} == expected_paper_lines()
+
+
+def test_the_paper_scenario_draws_the_papers_mz(tmp_path, monkeypatch):
+    figures = Captured.install(monkeypatch)
+    path = SCENARIOS / "paper_simulation.py"
+    spec = importlib.util.spec_from_file_location("paper_simulation", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["paper_simulation"] = module
+    spec.loader.exec_module(module)
+    assert module.main(["--out", str(tmp_path), "--duration", "1", "--no-show", "--quiet"]) == 0
+    found = paper_lines(figures["errors.png"])
+    assert {k: sorted(v) for k, v in found.items()} == expected_paper_lines()
+    # on the zoom column (the metric window), where Mz is measured
+    window_axes = figures["errors.png"].axes[1::2]
+    assert all(any("paper Mz" in ln.get_label() for ln in ax.get_lines()) for ax in window_axes)
+
+
+def test_no_paper_lines_for_runs_the_paper_does_not_name(tmp_path, monkeypatch):
+    figures = Captured.install(monkeypatch)
+    runs = {"dobac": fake("dobac", 500, 2, np.sin), "pd": fake("pd", 500, 2, np.cos)}
+    plots.plot_errors(runs, tmp_path / "errors.png", window=1.0, paper_mz=PAPER_MZ)
+    assert paper_lines(figures["errors.png"]) == {}
+
+
+def fake(controller: str, n: int, nv: int, wave, seed: int = 0) -> dp.SimulationResult:
+    """A result of n samples over 10 s whose z1 (and every other series) is wave(t)."""
+    t = np.linspace(0.0, 10.0, n, endpoint=False)
+    col = np.asarray(wave(t), dtype=float)
+    arrays = {name: np.tile(col[:, None], (1, nv)) for name in ARRAYS}
+    for name in ("t", "value", "wa_norm", "wc_norm"):
+        arrays[name] = t if name == "t" else col.copy()
+    arrays["saturated"] = np.zeros(n, dtype=bool)
+    return dp.SimulationResult(**arrays, controller=controller, dt=10.0 / n,
+                               joint_names=tuple(f"j{k}" for k in range(nv)))  # fmt: skip
+
+
+def test_decimate_keeps_every_peak_and_the_time_order():
+    rng = np.random.default_rng(1)
+    t = np.arange(80_000) * 5e-4
+    y = rng.normal(0.0, 1e-3, t.size)
+    spikes = rng.choice(t.size, 7, replace=False)
+    y[spikes] = np.linspace(2.0, 3.0, 7) * rng.choice([-1, 1], 7)
+    td, yd = plots.decimate(t, y)
+    assert len(td) <= plots.MAX_POINTS
+    assert np.all(np.diff(td) >= 0)
+    assert set(y[spikes]) <= set(yd)  # every spike is drawn
+    assert yd.max() == y.max() and yd.min() == y.min()
+    short = plots.decimate(t[:100], y[:100])
+    assert np.array_equal(short[0], t[:100]) and np.array_equal(short[1], y[:100])
+
+
+def test_long_runs_are_drawn_decimated_with_their_peaks(tmp_path):
+    n = 80_000
+    peak = np.zeros(n)
+    peak[54_321] = 0.25  # one sample: a line drawn with a stride could miss it
+    result = fake("dobac", n, 1, lambda t: 0.01 * np.sin(t) + peak)
+    with pytest.MonkeyPatch.context() as mp:
+        figures = Captured.install(mp)
+        plots.plot_errors({"dobac": result}, tmp_path / "errors.png", window=4.0)
+    for ax in figures["errors.png"].axes:
+        for line in ax.get_lines():
+            assert len(line.get_xdata()) <= plots.MAX_POINTS
+    full = figures["errors.png"].axes[0].get_lines()[0]
+    assert np.max(full.get_ydata()) == pytest.approx(0.25 + 0.01 * np.sin(result.t[54_321]))
+
+
+def test_coinciding_runs_get_distinct_styles_and_a_note(tmp_path):
+    ac = fake("ac", 2000, 2, np.sin)
+    pd = fake("pd", 2000, 2, lambda t: np.sin(t) * (1 + 1e-5))
+    with pytest.MonkeyPatch.context() as mp:
+        figures = Captured.install(mp)
+        plots.plot_errors({"ac": ac, "pd": pd}, tmp_path / "errors.png")
+    fig = figures["errors.png"]
+    a, p = fig.axes[0].get_lines()
+    assert (a.get_linestyle(), a.get_linewidth()) != (p.get_linestyle(), p.get_linewidth())
+    assert a.get_zorder() > p.get_zorder()  # the thin dashed line on top of pd's band
+    assert any("ac and pd differ by 1e-05" in t for t in notes(fig))
+
+
+def test_distinct_runs_get_no_note(tmp_path):
+    with pytest.MonkeyPatch.context() as mp:
+        figures = Captured.install(mp)
+        plots.plot_errors({"ac": fake("ac", 500, 1, np.sin), "pd": fake("pd", 500, 1, np.cos)},
+                          tmp_path / "errors.png")  # fmt: skip
+    assert notes(figures["errors.png"]) == []
