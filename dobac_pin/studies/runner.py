@@ -121,11 +121,11 @@ def _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor) -> Run
 
 def _warn_about(name: str, record: dict) -> None:
     if "error" in record:
-        warnings.warn(f"{name}: {record['error']}", DivergenceWarning, stacklevel=3)
+        warnings.warn(f"{name}: {record['error']}", DivergenceWarning, stacklevel=4)
     elif record.get("saturated_fraction", 0.0) > 0:
         share = record["saturated_fraction"]
         warnings.warn(f"{name} saturated the torque on {share:.1%} of the ticks "
-                      "(effort limits of the URDF)", SaturationWarning, stacklevel=3)  # fmt: skip
+                      "(effort limits of the URDF)", SaturationWarning, stacklevel=4)  # fmt: skip
 
 
 def _finish(result: SimulationResult, name: str, spec: RunSpec, arm: Arm, reference, meta) -> None:
