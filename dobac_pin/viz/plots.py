@@ -42,6 +42,7 @@ STYLE = {
     "axes.titlesize": 9,
 }  # fmt: skip
 MAX_POINTS = 4000  # drawn per line at most: a min/max envelope keeps every peak
+PAD = 1.08  # [font sizes] tight_layout's padding (its default)
 SAME = 1e-3  # two runs whose curves differ by less than this (relative) get a note
 
 
@@ -59,11 +60,13 @@ def _line(label: str, i: int, lw: float = 0.9) -> dict:
             **LINES.get(label, {})}  # fmt: skip
 
 
-def decimate(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
-    """(t, y) with at most ``max_points`` points, for drawing: the samples are cut into
-    ``max_points / 2`` consecutive buckets and each keeps its minimum and its maximum (in
-    time order), so every peak of y stays on the line. Short series are returned as is."""
+def decimate(t: np.ndarray, y: np.ndarray, max_points: int | None = None):
+    """(t, y) with at most ``max_points`` (default :data:`MAX_POINTS`) points, for drawing:
+    the samples are cut into ``max_points / 2`` consecutive buckets and each keeps its
+    minimum and its maximum (in time order), so every peak of y stays on the line. Short
+    series are returned as is."""
     t, y = np.asarray(t), np.asarray(y)
+    max_points = MAX_POINTS if max_points is None else max_points
     n = len(t)
     buckets = max(max_points // 2, 1)
     if n <= max_points:
@@ -135,15 +138,11 @@ def _place_legend(fig) -> float:
 
 def _save(fig, path: str | Path) -> Path:
     if getattr(fig, "_dobac_legend", None):
-        top = _place_legend(fig)
+        # tight_layout keeps a pad inside the rectangle: under the legend, give it back
+        top = _place_legend(fig) + PAD * plt.rcParams["font.size"] / 72 / fig.get_figheight()
     else:
         top = 0.97
-    fig.tight_layout(rect=(0, 0, 1, top))
-    # tight_layout pads the rectangle's edge as well: give that room back to the axes
-    to_fig = fig.transFigure.inverted()
-    highest = max(ax.get_tightbbox().transformed(to_fig).y1 for ax in fig.axes)
-    if top - highest > 0.01:
-        fig.subplots_adjust(top=fig.subplotpars.top + top - highest - 0.005)
+    fig.tight_layout(pad=PAD, rect=(0, 0, 1, min(top, 1.0)))
     out = write_atomic(path, lambda f: fig.savefig(f, format="png"))
     plt.close(fig)
     return out
