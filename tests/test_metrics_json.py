@@ -85,3 +85,14 @@ def test_the_report_escapes_warning_messages(tmp_path):
     page = write_report(tmp_path).read_text()
     assert "&lt;script&gt;x&lt;/script&gt; &amp; y" in page
     assert "<script>" not in page
+
+
+def test_a_warning_before_the_runs_is_recorded_too(tmp_path):
+    csv = tmp_path / "far.csv"
+    csv.write_text("t, yaw, slide\n0, 0, 0\n0.5, 0.1, 0.5\n")  # slide's range is +-0.2 m
+    code, _, err, metrics = simulate(slider_urdf(tmp_path), tmp_path / "out", "--duration", "0.5",
+                                     "--controllers", "pd", "--reference", str(csv))  # fmt: skip
+    assert code == 0
+    limits = [w for w in metrics["warnings"] if w["category"] == "ReferenceLimitWarning"]
+    assert len(limits) == 1 and "'slide'" in limits[0]["message"]
+    assert f"dobac-pin: warning: {limits[0]['message']}" in err
