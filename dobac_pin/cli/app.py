@@ -4,6 +4,7 @@
     dobac-pin robots                                    list the usable example-robot-data arms
     dobac-pin play RESULT.npz [--html FILE | --meshcat] play a saved run in the browser
     dobac-pin sweep --robot R --grid payload=0,1 ...    a resumable grid of runs
+    dobac-pin paper simulation|payload [--out DIR]      the paper's Sec. 4.1 and 4.2 studies
 
 Bad input prints one line saying what is wrong and exits with status 2; never a traceback.
 """
@@ -16,6 +17,7 @@ import sys
 import threading
 
 from ..exceptions import DobacError
+from .paper import add_paper_parser
 from .play import add_play_parser
 from .robots import add_robots_parser
 from .simulate import add_simulate_parser
@@ -42,6 +44,7 @@ def build_parser() -> Parser:
     add_robots_parser(sub)
     add_play_parser(sub)
     add_sweep_parser(sub)
+    add_paper_parser(sub)
     return parser
 
 

@@ -1,19 +1,21 @@
 """What every scenario script shares: its options, its output folder, opening its figures.
 
 The scenarios (``scenarios/*.py``) are thin: they parse these options, wire a study's
-runs to the figures and the report, and print a table; the logic lives in the package.
+runs to the figures and the report, and print a table; the logic lives in the package
+(the paper's two studies entirely: ``dobac-pin paper``, :mod:`.paper`).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import webbrowser
 from collections.abc import Iterable
 from pathlib import Path
 
-from ..exceptions import DobacError
+from ..exceptions import ConfigError, DobacError
 from ..io import prepare_out_dir
 
 
@@ -33,30 +35,42 @@ def show(paths: Iterable[Path]) -> None:
         webbrowser.open(Path(p).resolve().as_uri())
 
 
-def scenario_parser(doc: str, out: str, duration: float, html: bool = True) -> argparse.ArgumentParser:
-    """The options every scenario script shares: --out, --duration, --no-show, --quiet,
-    --force (and --html DIR)."""
-    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path(out))
+def add_scenario_options(parser: argparse.ArgumentParser, out: str, duration: float,
+                         html: bool = True) -> None:  # fmt: skip
+    """The options every scenario and ``dobac-pin paper`` study shares: --out, --duration,
+    --no-show, --quiet, --force (and --html DIR)."""
+    parser.add_argument("--out", type=Path, default=Path(out),
+                        help=f"the output folder (default {out})")  # fmt: skip
     parser.add_argument("--duration", type=float, default=duration,
-                        help=f"[s] (default {duration:g})")  # fmt: skip
+                        help=f"length of each run [s] (default {duration:g})")  # fmt: skip
     parser.add_argument("--no-show", action="store_true", help="do not open the figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.add_argument("--force", action="store_true", help="write into a non-empty --out")
     if html:
         parser.add_argument("--html", type=Path, metavar="DIR",
                             help="also write one self-contained Meshcat playback per run into DIR")  # fmt: skip
+
+
+def scenario_parser(doc: str, out: str, duration: float, html: bool = True) -> argparse.ArgumentParser:
+    """A scenario script's parser: its docstring's first line and the shared options."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    add_scenario_options(parser, out, duration, html)
     return parser
 
 
+def check_scenario_args(args: argparse.Namespace) -> None:
+    """Refuse a duration that is not finite and > 0, or an --out that is a file, not
+    writable, or not empty without --force (a ConfigError, before anything runs)."""
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise ConfigError("--duration", args.duration, "must be finite and > 0 [s]")
+    prepare_out_dir(args.out, args.force)
+
+
 def parse_scenario_args(parser: argparse.ArgumentParser, argv) -> argparse.Namespace:
-    """Parse, then refuse a non-positive duration or an --out that is a file, not writable,
-    or not empty without --force (one line, exit status 2)."""
+    """Parse, then :func:`check_scenario_args` (a refusal: one line, exit status 2)."""
     args = parser.parse_args(argv)
-    if not args.duration > 0:
-        parser.error(f"--duration must be > 0, got {args.duration}")
     try:
-        prepare_out_dir(args.out, args.force)
+        check_scenario_args(args)
     except DobacError as exc:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
     return args

@@ -1,0 +1,160 @@
+"""``dobac-pin paper simulation | payload``: the paper's two studies, as installed.
+
+- ``simulation``: Sec. 4.1 (Figs. 2-6). The 2-DOF horizontal arm with viscous friction
+  diag(5.3, 1.1) v and disturbance [3 sin t, 0.2 sin t] N m, tracking
+  yr = [0.6, 0.8] sin(3.14 t) (1 - exp(-t)) rad, under Controller 1 (DOBAC),
+  Controller 2 (actor-critic without the observer), ``pd`` and ``oracle``, all with the
+  paper's gains (:func:`dobac_pin.paper_simulation`).
+- ``payload``: Sec. 4.2 (Figs. 8-14). The single-link rig (Jr = 0.3 kg m^2, a 0.5 kg,
+  0.5 m link in a vertical plane) with friction, a disturbance and a tip payload of 0,
+  0.5 and 1 kg, none of them in the controller's nominal model, under the same four
+  controllers with the paper's Sec. 4.2 gains (:func:`dobac_pin.paper_payload`),
+  tracking 10 [1 - cos(3.14 t)] [1 - exp(-t)] degrees.
+
+Each prints Mz, mu and sigma over the last 20 s of 40 s beside the paper's numbers and
+writes into ``--out``: ``metrics.json``, one ``.npz`` per run, PNG figures and
+``report.html`` (and with ``--html DIR`` one offline playback per run). The scripts
+``scenarios/paper_simulation.py`` and ``scenarios/paper_payload.py`` call these commands.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..io import write_json
+from ..sim.result import SimulationResult
+from ..studies.presets import paper_payload, paper_simulation
+from ..studies.runner import run
+from ..viz import plots
+from ..viz.playback import write_html_runs
+from ..viz.report import write_report
+from ..viz.tables import fmt_vector, metrics_table
+from .scenario import add_scenario_options, check_scenario_args, show
+
+PAYLOADS = (0.0, 0.5, 1.0)  # [kg], the paper's Sec. 4.2
+PAPER_DURATION = 40.0  # [s]
+
+
+def add_paper_parser(subparsers) -> None:
+    paper = subparsers.add_parser(
+        "paper", help="reproduce the paper's studies (Sec. 4.1 simulation, Sec. 4.2 payload)",
+        description="Reproduce a study of Liang et al. (2023): print its indices beside the "
+                    "paper's and write metrics.json, one .npz per run, figures and report.html.",
+    )  # fmt: skip
+    studies = paper.add_subparsers(dest="study", metavar="STUDY", required=True)
+    for name, help_, func in (
+        ("simulation", "Sec. 4.1: the 2-DOF arm, Figs. 2-6", cmd_paper_simulation),
+        ("payload", "Sec. 4.2: the single-link rig with 0, 0.5, 1 kg payloads, Figs. 8-14",
+         cmd_paper_payload),
+    ):  # fmt: skip
+        study = studies.add_parser(name, help=help_, description=help_)
+        add_scenario_options(study, f"out/paper_{name}", PAPER_DURATION, html=True)
+        study.set_defaults(func=func)
+
+
+def _finish(args, arm, results: dict[str, SimulationResult], figures: list[Path],
+            n_runs: int) -> None:  # fmt: skip
+    """Playbacks, the report, the summary line and the figures on screen."""
+    playbacks = write_html_runs(results, arm, args.html) if args.html else {}
+    report = write_report(args.out, playbacks=playbacks.values())
+    print(f"\nwrote {args.out}/metrics.json, {n_runs} .npz files, {len(figures)} figures, "
+          f"{len(playbacks)} playbacks, {report}")  # fmt: skip
+    if not args.no_show:
+        show(figures)
+
+
+def cmd_paper_simulation(args) -> int:
+    """Sec. 4.1: Controllers 1 and 2, pd and oracle on the 2-DOF arm."""
+    check_scenario_args(args)
+    study = paper_simulation().with_duration(args.duration)
+    window = study.metric_window  # the paper's last 20 s (of 40 s), or the second half
+    arm = study.load_arm()
+    outcome = run(study, arm=arm, out_dir=args.out, progress=not args.quiet)
+    results, runs = outcome.results, outcome.records
+    write_json(args.out / "metrics.json", {
+        "scenario": "paper_simulation", "window_s": window, "duration_s": args.duration,
+        "dt_s": study.controller.dt, "runs": runs, "paper": study.paper,
+    })  # fmt: skip
+
+    c12 = {k: results[k] for k in ("controller1", "controller2")}
+    figures = [
+        plots.plot_tracking(results["controller1"], args.out / "tracking.png",
+                            "Tracking under Controller 1 (cf. paper Fig. 2)"),
+        plots.plot_errors(c12, args.out / "errors.png",
+                          "Tracking errors (cf. paper Fig. 3)", window=window),
+        plots.plot_estimates(c12, args.out / "estimate.png",
+                             "Compound estimate against the true f + d (cf. paper Figs. 4-5)"),
+        plots.plot_inputs(c12, args.out / "inputs.png", "Control inputs (cf. paper Fig. 6)"),
+        plots.plot_learning(c12, args.out / "learning.png"),
+    ]  # fmt: skip
+    print(f"\nPaper simulation, Sec. 4.1: indices of |z1| over the last {window:g} s")
+    print(metrics_table(runs, paper=study.paper["Mz"]))
+    print("\ncompound estimate, relative RMS error over the window:")
+    for name in ("controller1", "controller2"):
+        print(f"  {name}: {fmt_vector(runs[name]['estimate_rel_rms'], '.3f')}")
+    _finish(args, arm, results, figures, len(runs))
+    return 0
+
+
+def run_name(controller: str, payload: float) -> str:
+    """The name of a payload-study run: ``controller1_mp0.5``."""
+    return f"{controller}_mp{payload:g}"
+
+
+def cmd_paper_payload(args) -> int:
+    """Sec. 4.2: the four controllers on the single-link rig, each payload in turn."""
+    check_scenario_args(args)
+    study = paper_payload()
+    window = study.with_duration(args.duration).metric_window
+    arm = study.load_arm()
+    results: dict[str, SimulationResult] = {}
+    runs: dict[str, dict] = {}
+    for mp in PAYLOADS:
+        outcome = run(paper_payload(mp).with_duration(args.duration), arm=arm,
+                      out_dir=args.out, suffix=f"_mp{mp:g}", progress=not args.quiet)  # fmt: skip
+        for name, result in outcome.results.items():
+            results[run_name(name, mp)] = result
+            runs[run_name(name, mp)] = {**outcome.records[name], "controller": name,
+                                        "payload_kg": mp}  # fmt: skip
+    write_json(args.out / "metrics.json", {
+        "scenario": "paper_payload", "window_s": window, "duration_s": args.duration,
+        "dt_s": study.controller.dt, "reference_unit": "deg (10 [1 - cos(3.14 t)] [1 - exp(-t)])",
+        "runs": runs, "paper": study.paper,
+    })  # fmt: skip
+
+    figures = [
+        plots.plot_errors(
+            {n: results[run_name(n, mp)] for n in ("controller1", "controller2")},
+            args.out / f"errors_mp{mp:g}.png",
+            f"Tracking errors, payload {mp:g} kg (cf. paper Figs. 8, 10, 12)", window=window,
+        )
+        for mp in PAYLOADS
+    ]  # fmt: skip
+    figures.append(plots.plot_estimates(
+        {f"payload {mp:g} kg": results[run_name("controller1", mp)] for mp in PAYLOADS},
+        args.out / "estimate.png",
+        "Controller 1: compound estimate against the true f + d (cf. Figs. 9, 11, 13)",
+        window=min(5.0, window), truth_per_run=True,
+    ))  # fmt: skip
+    mz = {
+        n: [runs[run_name(n, mp)]["Mz"][0] for mp in PAYLOADS]
+        for n in ("controller1", "controller2", "pd")
+    }
+    figures.append(plots.plot_index_vs_payload(
+        PAYLOADS, mz, args.out / "mz_vs_payload.png", "Mz against payload (cf. paper Fig. 14)"
+    ))  # fmt: skip
+    print(f"\nPayload study, Sec. 4.2: indices of |z1| over the last {window:g} s [rad]")
+    print(metrics_table(runs))
+    print("\nMz growth from 0 kg (ours | paper):")
+    for name in ("controller1", "controller2"):
+        m0 = mz[name][0]
+        ours = "  ".join(
+            f"{mp:g} kg: x{m / m0:.3f}" for mp, m in zip(PAYLOADS[1:], mz[name][1:], strict=True)
+        )
+        ref = "  ".join(
+            f"{k} kg: " + (f"+{v:.1%}" if v < 1 else f"x{v:g}")
+            for k, v in study.paper["Mz_growth"][name].items()
+        )
+        print(f"  {name}: {ours}   | {ref}")
+    _finish(args, arm, results, figures, len(runs))
+    return 0
