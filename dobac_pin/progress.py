@@ -1,39 +1,58 @@
-"""A dependency-free progress bar on standard error."""
+"""A progress bar on standard error: tqdm on a terminal, one line per run in a log."""
 
 from __future__ import annotations
 
 import sys
 import time
 
+from tqdm import tqdm
+
 
 class ProgressBar:
-    """``bar(done, total)`` redraws one line; quiet when disabled."""
+    """``bar(done, total)`` reports progress; nothing at all when disabled.
+
+    On a terminal (``stream.isatty()``) tqdm draws the bar in place (carriage returns)
+    and leaves it at 100 % when ``done`` reaches ``total`` (a first call with ``done > 0``,
+    a resumed sweep, starts the bar there: its rate counts only what this process does).
+    Elsewhere (a log file, a pipe) nothing is written until the end, then one line:
+    ``label: total/total in T s``; a run that stops early (a divergence) writes nothing,
+    its error says the rest.
+    ``width`` is the bar's length in characters.
+    """
 
     def __init__(self, label: str, enabled: bool = True, stream=None, width: int = 30) -> None:
         self.label = label
         self.enabled = enabled
-        self.stream = stream or sys.stderr
+        self.stream = stream if stream is not None else sys.stderr
         self.width = width
         self.start = time.perf_counter()
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self._last_decile = -1
+        isatty = getattr(self.stream, "isatty", None)
+        self.tty = bool(isatty and isatty())
+        self._bar: tqdm | None = None
+        self._closed = False
 
     def __call__(self, done: int, total: int) -> None:
-        if not self.enabled:
+        if not self.enabled or self._closed:
             return
-        frac = done / total if total else 1.0
-        elapsed = time.perf_counter() - self.start
         if self.tty:
-            fill = int(self.width * frac)
-            bar = "#" * fill + "-" * (self.width - fill)
-            end = "\n" if done >= total else ""
-            self.stream.write(
-                f"\r{self.label:<24} [{bar}] {100 * frac:5.1f}% {elapsed:6.1f} s{end}"
-            )
-        else:  # a log file: one line per 10 %
-            decile = int(10 * frac)
-            if decile == self._last_decile:
-                return
-            self._last_decile = decile
-            self.stream.write(f"{self.label}: {100 * frac:.0f}% ({elapsed:.1f} s)\n")
-        self.stream.flush()
+            if self._bar is None:
+                self._bar = tqdm(
+                    total=total, initial=done, desc=self.label, file=self.stream, leave=True,
+                    bar_format=f"{{l_bar}}{{bar:{self.width}}}{{r_bar}}", mininterval=0.1,
+                )  # fmt: skip
+            self._bar.total = total
+            self._bar.update(done - self._bar.n)
+        if done >= total:
+            self.close(total)
+
+    def close(self, total: int | None = None) -> None:
+        """End the bar (the in-place bar keeps its last state; a log gets its one line)."""
+        if self._closed or not self.enabled:
+            return
+        self._closed = True
+        if self._bar is not None:
+            self._bar.close()
+        elif total is not None:
+            elapsed = time.perf_counter() - self.start
+            self.stream.write(f"{self.label}: {total}/{total} in {elapsed:.1f} s\n")
+            self.stream.flush()
