@@ -12,7 +12,7 @@ from ..plant.config import Payload
 from ..reference.base import Reference
 from ..studies.defaults import spec_for
 from ..studies.presets import STUDIES
-from ..studies.references import ReferenceSpec
+from ..studies.references import ReferenceSpec, check_reference_end, held
 from ..studies.spec import ArmSource, RunSpec
 from ..studies.toml import apply_toml, load_toml
 
@@ -66,6 +66,9 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--window", type=positive_float("--window"),
                    help="metrics over the last WINDOW s (default: second half of the run)")  # fmt: skip
     p.add_argument("--reference", help="sine (default), minjerk, or a CSV file of t, q_1..q_n rows")
+    p.add_argument("--hold-reference", action="store_true",
+                   help="a CSV reference shorter than the run holds its last row (with a warning) "
+                        "instead of being refused")  # fmt: skip
     p.add_argument("--payload", type=payload, action="append", default=[],
                    help="KG@FRAME: a point payload on the true plant (repeatable)")  # fmt: skip
     p.add_argument("--lock", type=names, default=[], help="JOINT,...: joints locked at home")
@@ -111,7 +114,11 @@ def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
         kind = args.reference
         changes["reference"] = (ReferenceSpec(kind) if kind in ("sine", "minjerk")
                                 else ReferenceSpec("csv", {"file": kind}))  # fmt: skip
+    if args.hold_reference:
+        changes["reference"] = held(changes.get("reference", spec.reference))
     spec = spec.replace(**changes)
     for p in spec.plant.payloads:
         arm.frame_id(p.frame)
-    return arm, spec, spec.build_reference(arm)
+    reference = spec.build_reference(arm)
+    check_reference_end(reference, spec.duration)
+    return arm, spec, reference

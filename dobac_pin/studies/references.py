@@ -22,7 +22,7 @@ class ReferenceLimitWarning(UserWarning):
 REFERENCE_KEYS = {
     "sine": ("amplitude", "omega", "spread", "margin", "ramp_time"),
     "minjerk": ("amplitude", "segment_time", "margin", "waypoints"),
-    "csv": ("file",),
+    "csv": ("file", "hold"),
 }
 
 
@@ -82,8 +82,18 @@ def minjerk_for_arm(
     return MinimumJerk(tuple(tuple(p) for p in points), segment_time, cyclic=True)
 
 
+def check_reference_end(reference: Reference, duration: float) -> None:
+    """Refuse a reference that ends before ``duration`` [s] (a CSV file shorter than the
+    run), unless it holds its last row: then a ReferenceHoldWarning."""
+    check_end = getattr(reference, "check_end", None)
+    if check_end is not None:
+        check_end(duration)
+
+
 def check_reference_limits(arm: Arm, reference: Reference, duration: float) -> list[str]:
-    """Warn (ReferenceLimitWarning) for each joint the reference takes outside its limits."""
+    """Warn (ReferenceLimitWarning) for each joint the reference takes outside its limits
+    (after :func:`check_reference_end`)."""
+    check_reference_end(reference, duration)
     lo, hi = arm.position_limits()
     (s_lo, s_hi), _ = reference_range(reference, duration)
     home = arm.angles(arm.q_home)
@@ -102,7 +112,8 @@ def check_reference_limits(arm: Arm, reference: Reference, duration: float) -> l
 
 @dataclass(frozen=True)
 class ReferenceSpec:
-    """Which reference to build for the arm, and its parameters."""
+    """Which reference to build for the arm, and its parameters (:data:`REFERENCE_KEYS`;
+    ``csv``: ``file`` and ``hold``, see :class:`~dobac_pin.reference.SampledReference`)."""
 
     kind: str = "sine"
     params: dict = field(default_factory=dict)
@@ -115,6 +126,8 @@ class ReferenceSpec:
         check_keys("reference", self.params, REFERENCE_KEYS[self.kind])
         if self.kind == "csv" and not isinstance(self.params.get("file"), str):
             raise ConfigError("reference.file", self.params.get("file"), "must name a CSV file")
+        if not isinstance(self.params.get("hold", False), bool):
+            raise ConfigError("reference.hold", self.params["hold"], "must be true or false")
 
     def build(self, arm: Arm) -> Reference:
         try:
@@ -133,7 +146,8 @@ class ReferenceSpec:
             if waypoints is not None:
                 return MinimumJerk(tuple(map(tuple, waypoints)), p.get("segment_time", 2.0))
             return minjerk_for_arm(arm, **p)
-        ref = SampledReference.from_csv(p["file"], offset=arm.angles(arm.q_home))
+        ref = SampledReference.from_csv(p["file"], offset=arm.angles(arm.q_home),
+                                        hold=p.get("hold", False))  # fmt: skip
         if ref.nv != arm.nv:
             raise ConfigError(
                 "reference", p["file"], f"has {ref.nv} joint columns, the arm has {arm.nv}"
@@ -141,3 +155,13 @@ class ReferenceSpec:
         return ref
 
 
+
+
+def held(reference) -> ReferenceSpec:
+    """The CSV reference ``reference`` (a ReferenceSpec) holding its last row past its end
+    (``--hold-reference``); any other reference is refused: it has no end to hold."""
+    if not (isinstance(reference, ReferenceSpec) and reference.kind == "csv"):
+        raise ConfigError("--hold-reference", getattr(reference, "kind", type(reference).__name__),
+                          "holds a CSV reference only (--reference FILE.csv, or kind = 'csv' "
+                          "under [reference])")  # fmt: skip
+    return ReferenceSpec("csv", {**reference.params, "hold": True})
