@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -17,7 +18,7 @@ class ProgressBar:
     Elsewhere (a log file, a pipe) nothing is written until the end, then one line:
     ``label: total/total in T s``; a run that stops early (a divergence) writes nothing,
     its error says the rest.
-    ``width`` is the bar's length in characters.
+    ``width`` is the bar's length in characters (less on a narrow terminal).
     """
 
     def __init__(self, label: str, enabled: bool = True, stream=None, width: int = 30) -> None:
@@ -36,9 +37,12 @@ class ProgressBar:
             return
         if self.tty:
             if self._bar is None:
+                size = _terminal_size(self.stream)
+                # the bar shrinks (to 10) before the counts and the rate do on a narrow terminal
+                bar = max(10, min(self.width, size["ncols"] - len(self.label) - 55))
                 self._bar = tqdm(
                     total=total, initial=done, desc=self.label, file=self.stream, leave=True,
-                    bar_format=f"{{l_bar}}{{bar:{self.width}}}{{r_bar}}", mininterval=0.1,
+                    bar_format=f"{{l_bar}}{{bar:{bar}}}{{r_bar}}", mininterval=0.1, **size,
                 )  # fmt: skip
             self._bar.total = total
             self._bar.update(done - self._bar.n)
@@ -56,3 +60,13 @@ class ProgressBar:
             elapsed = time.perf_counter() - self.start
             self.stream.write(f"{self.label}: {total}/{total} in {elapsed:.1f} s\n")
             self.stream.flush()
+
+
+def _terminal_size(stream) -> dict[str, int]:
+    """tqdm's ncols and nrows: the terminal's, or 80 x 24 where it reports none (a bare
+    pty says 0 x 0, and tqdm would then draw nothing at all)."""
+    try:
+        size = os.get_terminal_size(stream.fileno())
+    except (AttributeError, OSError, ValueError):
+        return {"ncols": 80, "nrows": 24}
+    return {"ncols": size.columns or 80, "nrows": size.lines or 24}
