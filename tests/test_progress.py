@@ -2,6 +2,7 @@
 
 import io
 import os
+import pty
 import subprocess
 import sys
 from pathlib import Path
@@ -88,3 +89,21 @@ def test_cli_progress_in_a_log_and_quiet(tmp_path):
     quiet = cli(*common, "--quiet", "--out", str(tmp_path / "quiet"))
     assert quiet.returncode == 0, quiet.stderr
     assert quiet.stderr == ""
+
+
+def test_a_terminal_of_no_size_still_gets_its_bar():
+    """A process whose standard error is a bare pty, which reports 0 x 0 (tqdm alone
+    draws nothing there)."""
+    master, slave = pty.openpty()
+    assert os.get_terminal_size(slave) == (0, 0)
+    code = ("from dobac_pin.progress import ProgressBar\n"
+            "bar = ProgressBar('ur5: dobac')\n"
+            "for k in range(0, 1001, 10):\n    bar(k, 1000)\n")  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=slave,
+                          env=env, timeout=120)  # fmt: skip
+    os.close(slave)
+    text = os.read(master, 65536).decode()
+    os.close(master)
+    assert proc.returncode == 0
+    assert text.count("\r") >= 2 and "ur5: dobac: 100%" in text and "1000/1000" in text
