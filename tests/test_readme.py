@@ -13,6 +13,9 @@ examples of docs/cli.md load on the arm they name.
 - ``toml`` blocks start with ``# FILE: for --robot ROBOT``: they are written as FILE
   for the commands, and loaded and built against ROBOT here.
 - ``text`` blocks (the layout) are not code.
+
+``dobac-pin robots`` reads the user's cached list (4 s here; building it, once per
+example-robot-data and Pinocchio version, loads every model: 69 s here).
 """
 
 from __future__ import annotations
