@@ -155,8 +155,6 @@ class ReferenceSpec:
         return ref
 
 
-
-
 def held(reference) -> ReferenceSpec:
     """The CSV reference ``reference`` (a ReferenceSpec) holding its last row past its end
     (``--hold-reference``); any other reference is refused: it has no end to hold."""
