@@ -9,6 +9,13 @@ import time
 from tqdm import tqdm
 
 
+class _Bar(tqdm):
+    """tqdm without its monitor thread (a bar redrawn by its own calls needs none, and a
+    process without other threads can fork its runs: dobac_pin._parallel)."""
+
+    monitor_interval = 0
+
+
 class ProgressBar:
     """``bar(done, total)`` reports progress; nothing at all when disabled.
 
@@ -29,7 +36,7 @@ class ProgressBar:
         self.start = time.perf_counter()
         isatty = getattr(self.stream, "isatty", None)
         self.tty = bool(isatty and isatty())
-        self._bar: tqdm | None = None
+        self._bar: _Bar | None = None
         self._closed = False
 
     def __call__(self, done: int, total: int) -> None:
@@ -40,7 +47,7 @@ class ProgressBar:
                 size = _terminal_size(self.stream)
                 # the bar shrinks (to 10) before the counts and the rate do on a narrow terminal
                 bar = max(10, min(self.width, size["ncols"] - len(self.label) - 55))
-                self._bar = tqdm(
+                self._bar = _Bar(
                     total=total, initial=done, desc=self.label, file=self.stream, leave=True,
                     bar_format=f"{{l_bar}}{{bar:{bar}}}{{r_bar}}", mininterval=0.1, **size,
                 )  # fmt: skip

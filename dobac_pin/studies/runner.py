@@ -18,12 +18,14 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .._parallel import can_fork, cores, fork_map
 from ..control.registry import make_controller
+from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..plant.pinocchio_plant import Plant
 from ..progress import ProgressBar
 from ..sim.batch import simulate_batch
-from ..sim.loop import simulate
+from ..sim.loop import simulate, ticks
 from ..sim.metrics import joint_units, run_record
 from ..sim.result import SimulationResult
 from .spec import RunSpec
@@ -77,6 +79,7 @@ def run(
     meta: dict | None = None,
     monitor: Callable[[str], Callable | None] | None = None,
     save_every: int | None = None,
+    workers: int | None = None,
 ) -> RunOutcome:
     """Run every controller of ``spec`` on ``arm`` (default: the arm the spec names).
 
@@ -87,37 +90,68 @@ def run(
     ``save_every``-th sample (1: all; None: samples about 5 ms apart, see
     :meth:`~dobac_pin.sim.SimulationResult.save`). The warnings raised on the way are
     recorded in the outcome's ``warnings`` and re-emitted.
+
+    The runs are independent: with ``workers`` > 1 (None: one per core, or 1 with a
+    ``monitor``) they run side by side in forked processes
+    (:func:`dobac_pin._parallel.fork_map`), with one progress bar for them all; the
+    results are the same, bit for bit, as one after the other.
     """
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         outcome = _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor,
-                           save_every)
+                           save_every, workers)
     outcome.warnings = warning_records(caught)
     for w in caught:  # stderr still shows them (under the caller's filters)
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
     return outcome
 
 
-def _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor,
-             save_every) -> RunOutcome:
+def _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor, save_every,
+             workers) -> RunOutcome:
     arm = arm if arm is not None else spec.load_arm()
     reference = spec.build_reference(arm)
+    names = list(spec.controllers)
+
+    def one(name: str, report=None):
+        """One run, start to saved file: (result, record, the warnings it raised)."""
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            plant, controller, _ = build_run(spec, name, arm, reference)
+            if report is not None:
+                bar = lambda done, total: report(done)  # noqa: E731 - the parent draws
+            else:
+                bar = ProgressBar(f"{arm.name}: {name}", enabled=progress)
+            result = simulate(plant, controller, reference, spec.duration,
+                              max_velocity=spec.max_velocity, progress=bar,
+                              record_every=spec.record_every,
+                              monitor=monitor(name) if monitor is not None else None,
+                              on_divergence="return")  # fmt: skip
+            _finish(result, name, spec, arm, reference, meta)
+            record = run_record(result, spec.metric_window)
+            record["controller"] = name
+            if out_dir is not None:
+                file = f"{prefix}{name}{suffix}.npz"
+                result.save(Path(out_dir) / file, every=save_every)
+                record["file"] = file
+        said = [(w.category, str(w.message), w.filename, w.lineno) for w in caught]
+        return result, record, said
+
+    if workers is None:
+        workers = 1 if monitor is not None else cores()
+    if monitor is not None and workers > 1:
+        raise ConfigError("workers", workers, "must be 1 with a monitor (a live viewer "
+                          "follows the runs in this process)")  # fmt: skip
+    parallel = min(workers, len(names)) > 1 and can_fork()
+    if parallel:
+        total = len(names) * ticks(spec.duration, spec.controller.dt, spec.record_every)[0]
+        bar = ProgressBar(f"{arm.name}: {len(names)} runs", enabled=progress)
+        done = fork_map(one, names, workers, progress=lambda n: bar(n, total))
+    else:
+        done = [one(name) for name in names]
     outcome = RunOutcome()
-    for name in spec.controllers:
-        plant, controller, _ = build_run(spec, name, arm, reference)
-        bar = ProgressBar(f"{arm.name}: {name}", enabled=progress)
-        result = simulate(plant, controller, reference, spec.duration,
-                          max_velocity=spec.max_velocity, progress=bar,
-                          record_every=spec.record_every,
-                          monitor=monitor(name) if monitor is not None else None,
-                          on_divergence="return")  # fmt: skip
-        _finish(result, name, spec, arm, reference, meta)
-        record = run_record(result, spec.metric_window)
-        record["controller"] = name
-        if out_dir is not None:
-            file = f"{prefix}{name}{suffix}.npz"
-            result.save(Path(out_dir) / file, every=save_every)
-            record["file"] = file
+    for name, (result, record, said) in zip(names, done, strict=True):
+        for category, message, filename, lineno in said:  # in the runs' order
+            warnings.warn_explicit(message, category, filename, lineno)
         outcome.results[name] = result
         outcome.records[name] = record
         _warn_about(name, record)

@@ -1,0 +1,120 @@
+"""dobac_pin._parallel.fork_map: the same results as a loop, in order, errors raised,
+a serial fallback where forking is unsafe, and no worker left when the parent dies."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from dobac_pin._parallel import can_fork, fork_map
+
+needs_fork = pytest.mark.skipif(not can_fork(), reason="this process cannot fork safely")
+
+
+def square_and_pid(x):
+    return x * x, os.getpid()
+
+
+@needs_fork
+def test_results_in_order_from_other_processes():
+    out = fork_map(square_and_pid, range(7), workers=2)
+    assert [v for v, _ in out] == [x * x for x in range(7)]
+    assert os.getpid() not in {pid for _, pid in out}
+
+
+def test_one_worker_runs_here():
+    out = fork_map(square_and_pid, [3, 4], workers=1)
+    assert out == [(9, os.getpid()), (16, os.getpid())]
+
+
+@needs_fork
+def test_closures_need_no_pickling_and_arrays_come_back_bitwise():
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(50, 50))
+
+    def work(k):  # a closure over A: inherited by the fork, not pickled
+        return np.linalg.matrix_power(A / 7.0, k)
+
+    assert all(np.array_equal(a, b) for a, b in
+               zip(fork_map(work, range(1, 5), workers=2), [work(k) for k in range(1, 5)],
+                   strict=True))  # fmt: skip
+
+
+def fail_on_three(x):
+    if x == 3:
+        raise ValueError(f"bad item {x}")
+    return x
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_an_error_in_a_task_is_raised(workers):
+    with pytest.raises(ValueError, match="bad item 3"):
+        fork_map(fail_on_three, range(5), workers=workers)
+
+
+@needs_fork
+def test_progress_sums_the_tasks_counts():
+    seen = []
+
+    def work(x, report):
+        for i in range(1, 4):
+            report(i)
+            time.sleep(0.05)
+        return x
+
+    assert fork_map(work, range(4), workers=2, progress=seen.append, poll=0.02) == [0, 1, 2, 3]
+    assert seen[-1] == 12 and seen == sorted(seen)
+
+
+def test_a_running_thread_makes_it_serial():
+    stop = threading.Event()
+    thread = threading.Thread(target=stop.wait)
+    thread.start()
+    try:
+        assert not can_fork()
+        out = fork_map(square_and_pid, range(3), workers=2)
+        assert {pid for _, pid in out} == {os.getpid()}
+    finally:
+        stop.set()
+        thread.join()
+
+
+def alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(") ")[1].split()[0] != "Z"  # a zombie has ended
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_workers_end_with_their_parent(tmp_path, sig):
+    code = textwrap.dedent(f"""
+        import os, time
+        from pathlib import Path
+        from dobac_pin._parallel import fork_map
+        def work(x):
+            Path({str(tmp_path)!r}, f"{{x}}.tmp").write_text(str(os.getpid()))
+            os.rename(Path({str(tmp_path)!r}, f"{{x}}.tmp"), Path({str(tmp_path)!r}, f"{{x}}.pid"))
+            time.sleep(60)
+        fork_map(work, range(2), workers=2)
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", code])
+    deadline = time.monotonic() + 60
+    while len(list(tmp_path.glob("*.pid"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    pids = [int(p.read_text()) for p in tmp_path.glob("*.pid")]
+    assert len(pids) == 2 and all(alive(p) for p in pids)
+    proc.send_signal(sig)
+    proc.wait(timeout=20)
+    deadline = time.monotonic() + 10
+    while any(alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(alive(p) for p in pids)
