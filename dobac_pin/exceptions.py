@@ -103,3 +103,15 @@ class DivergenceError(DobacError):
     @classmethod
     def from_record(cls, record: dict, result=None) -> DivergenceError:
         return cls(record["time"], record["joint"], record["quantity"], record["value"], result)
+
+
+class SweepFileError(DobacError):
+    """A sweep's file (its ``sweep.json`` or ``results.jsonl``) is damaged or not one."""
+
+    def __init__(self, path: object, problem: str) -> None:
+        self.path = str(path)
+        self.problem = problem
+        super().__init__(f"{path} is not a dobac_pin sweep file: {problem}")
+
+    def __reduce__(self):
+        return type(self), (self.path, self.problem)

@@ -15,23 +15,28 @@ after Ctrl-C or a crash, with nothing run twice or duplicated.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
-import multiprocessing
+import os
+import re
 import traceback
+import warnings
 from collections.abc import Callable, Iterable, Mapping
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, as_completed
+from contextlib import contextmanager, nullcontext
 from dataclasses import replace
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import ConfigError, DivergenceError
-from ..io import write_atomic
+from ..exceptions import ConfigError, DivergenceError, SweepFileError
+from ..io import prepare_out_dir, write_atomic
 from ..model.arm import Arm
 from ..plant.config import Payload
 from ..progress import ProgressBar
 from ..sim.metrics import run_record
+from ._pool import WORKERS_PER_CORE, cores, max_workers_limit, own_pool, stop_workers
 from .presets import STUDIES
 from .runner import run, run_batch
 from .spec import ArmSource, RunSpec
@@ -93,34 +98,114 @@ def _call_chunk(fn: Callable, batch_fn: Callable | None, chunk: list[Mapping]) -
     return [_call(fn, p) for p in chunk]
 
 
-def _context():
-    """How the default pool starts its workers: from a clean server process where the
-    platform has one (forkserver), never by forking this one, whose numba threads (from a
-    batched rollout run here before) a forked worker would inherit in a broken state."""
-    methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+MAX_SETS = 100_000  # the most parameter sets of one sweep (its file is rewritten per record)
+RECORD_KEYS = frozenset({"key", "params", "result", "error", "divergence"})
+
+
+def _record_problem(rec) -> str | None:
+    """What is wrong with one line of a sweep file read as JSON, or None."""
+    if not isinstance(rec, dict):
+        return f"a JSON {type(rec).__name__}, not a record (an object)"
+    if not isinstance(rec.get("key"), str) or not isinstance(rec.get("params"), dict):
+        return "a record needs a string 'key' and an object 'params'"
+    if extra := set(rec) - RECORD_KEYS:
+        return f"unknown fields {sorted(extra)} (a record has {sorted(RECORD_KEYS)})"
+    if ("result" in rec) == ("error" in rec):
+        return "a record has exactly one of 'result' and 'error'"
+    if rec["key"] != params_key(rec["params"]):
+        return f"key {rec['key']!r} is not that of its params (edited by hand?)"
+    return None
 
 
 def read_records(path: str | Path) -> dict[str, dict]:
-    """The records already in a sweep file, by parameter key (a damaged line is dropped)."""
+    """The records already in a sweep file, by parameter key.
+
+    Raises SweepFileError for a file that is not one (not UTF-8 text, a line that is not
+    JSON or not a record, a record whose key does not match its params, a set twice). A
+    last line cut short (no newline, not JSON: a crash artefact) is dropped with a warning,
+    and its set runs again."""
     path = Path(path)
     done: dict[str, dict] = {}
     if not path.exists():
         return done
     if not path.is_file():
         raise ConfigError("out", str(path), "is not a file")
-    for line in path.read_text().splitlines():
+    try:
+        text = path.read_bytes().decode()
+    except UnicodeDecodeError as exc:
+        raise SweepFileError(path, f"not UTF-8 text (byte {exc.start})") from None
+    lines = text.split("\n")
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
         try:
             rec = json.loads(line)
-            done[rec["key"]] = rec
-        except (ValueError, KeyError, TypeError):
-            continue
+        except ValueError as exc:
+            if number == len(lines):  # no newline after it: cut short by a crash
+                warnings.warn(f"{path}: dropped its last line, cut short (a sweep killed while "
+                              "writing it?); that set runs again", stacklevel=2)  # fmt: skip
+                break
+            raise SweepFileError(path, f"line {number} is not JSON ({exc})") from None
+        if problem := _record_problem(rec):
+            raise SweepFileError(path, f"line {number}: {problem}")
+        if rec["key"] in done:
+            raise SweepFileError(path, f"line {number} repeats the set {rec['params']}")
+        done[rec["key"]] = rec
     return done
 
 
 def _write(path: Path, records: Iterable[dict]) -> None:
     text = "".join(json.dumps(r, sort_keys=True) + "\n" for r in records)
     write_atomic(path, lambda f: f.write(text), mode="w")
+
+
+def _is_our_temporary(path: Path, name: str) -> bool:
+    """A temporary file of write_atomic for the file ``name`` (its mkstemp pattern)."""
+    return re.fullmatch(rf"\.{re.escape(name)}\.[A-Za-z0-9_]{{8}}\.tmp", path.name) is not None
+
+
+@contextmanager
+def _holding(path: Path):
+    """Hold the sweep file ``path`` for this sweep: an exclusive lock on a hidden file
+    beside it (released by the system however the process ends), so that a second sweep
+    into the same file at the same time is refused. Under the lock, temporary files of
+    ``path`` can only be left by a sweep that was killed while writing: they are removed."""
+    prepare_out_dir(path.parent, force=True, name="out")  # a writable folder, or refused
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows: no lock, no clean-up
+        yield
+        return
+    lock = path.with_name(f".{path.name}.lock")
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise ConfigError("out", str(path), "is being written by another sweep "
+                              "running now: wait for it, or write to another file") from None
+        try:
+            if os.stat(lock).st_ino == os.fstat(fd).st_ino:
+                break  # (else the lock file was removed by the sweep before: take the new one)
+        except FileNotFoundError:
+            pass
+        os.close(fd)
+    try:
+        for stale in path.parent.iterdir():
+            if _is_our_temporary(stale, path.name):
+                stale.unlink(missing_ok=True)
+        yield
+    finally:
+        lock.unlink(missing_ok=True)
+        os.close(fd)
+
+
+def _check_workers(max_workers) -> None:
+    limit = max_workers_limit()
+    if max_workers is not None and not (isinstance(max_workers, int) and 1 <= max_workers <= limit):
+        raise ConfigError("max_workers", max_workers, f"must be an integer from 1 to {limit} "
+                          f"({WORKERS_PER_CORE} per core of this machine's {cores()})")  # fmt: skip
 
 
 def sweep(
@@ -136,57 +221,78 @@ def sweep(
 ) -> list[dict]:
     """Run ``fn`` on every parameter set; one record per set, in input order.
 
-    ``executor``: any concurrent.futures.Executor (default: a process pool of
-    ``max_workers``, shut down at the end). ``out``: the JSON-lines file to stream to and
-    resume from; records there (errors too, unless ``retry_errors``) are not run again.
-    ``batch_fn`` (with ``chunk_size`` > 1): a function running a list of sets at once (a
-    batched rollout, :mod:`dobac_pin.sim.batch`), given chunks of that size; a chunk whose
-    batch fails runs set by set through ``fn``, so one bad set stays one error record.
+    ``executor``: any concurrent.futures.Executor (default: a process pool of at most
+    ``max_workers`` (default: the cores; never more than there are chunks to run, nor
+    than WORKERS_PER_CORE per core), shut down at the end, whose workers end with this
+    process however it ends). ``out``: the JSON-lines file to stream to and resume from;
+    records there (errors too, unless ``retry_errors``) are not run again; a second sweep
+    into the same file at the same time is refused. ``batch_fn`` (with ``chunk_size`` >
+    1): a function running a list of sets at once (a batched rollout,
+    :mod:`dobac_pin.sim.batch`), given chunks of that size; a chunk whose batch fails
+    runs set by set through ``fn``, so one bad set stays one error record. At most
+    MAX_SETS sets.
     """
     if not (isinstance(chunk_size, int) and chunk_size >= 1):
         raise ConfigError("chunk_size", chunk_size, "must be a positive integer")
-    sets = [dict(p) for p in params]
+    _check_workers(max_workers)
+    sets = [dict(p) for p in itertools.islice(params, MAX_SETS + 1)]
+    if len(sets) > MAX_SETS:
+        raise ConfigError("params", f"more than {MAX_SETS:,} sets",
+                          f"a sweep takes at most {MAX_SETS:,}: split it into several")  # fmt: skip
     keys = [params_key(p) for p in sets]
     path = Path(out) if out is not None else None
-    done = read_records(path) if path is not None else {}
-    if retry_errors:
-        done = {k: r for k, r in done.items() if "error" not in r}
-    todo = {}
-    for key, p in zip(keys, sets, strict=True):
-        if key not in done and key not in todo:
-            todo[key] = p
-    bar = ProgressBar("sweep", enabled=progress)
-    total = len(set(keys))
-    finished = len(set(keys) & set(done))
-    if todo:
-        own = executor is None
-        pool = executor or ProcessPoolExecutor(max_workers=max_workers, mp_context=_context())
-        try:
-            items = list(todo.items())
-            size = chunk_size if batch_fn is not None else 1
-            chunks = [items[i : i + size] for i in range(0, len(items), size)]
-            futures = {
-                pool.submit(_call_chunk, fn, batch_fn, [p for _, p in chunk]): chunk
-                for chunk in chunks
-            }
-            for future in as_completed(futures):
-                chunk = futures[future]
-                try:
-                    outcomes = future.result()
-                except Exception as exc:  # noqa: BLE001 - the worker itself died
-                    outcomes = [{"error": f"{type(exc).__name__}: {exc}"}] * len(chunk)
-                for (key, p), outcome in zip(chunk, outcomes, strict=True):
-                    done[key] = {"key": key, "params": _jsonable(p), **outcome}
-                finished += len(chunk)
-                if path is not None:
-                    _write(path, done.values())
-                bar(finished, total)
-        finally:
-            if own:
-                pool.shutdown(wait=True, cancel_futures=True)
-    else:
-        bar(total, total)
+    if path is not None and path.exists() and not path.is_file():
+        raise ConfigError("out", str(path), "is not a file")
+    with _holding(path) if path is not None else nullcontext():
+        done = read_records(path) if path is not None else {}
+        if retry_errors:
+            done = {k: r for k, r in done.items() if "error" not in r}
+        todo = {}
+        for key, p in zip(keys, sets, strict=True):
+            if key not in done and key not in todo:
+                todo[key] = p
+        bar = ProgressBar("sweep", enabled=progress)
+        total = len(set(keys))
+        finished = len(set(keys) & set(done))
+        items = list(todo.items())
+        size = chunk_size if batch_fn is not None else 1
+        chunks = [items[i : i + size] for i in range(0, len(items), size)]
+        if chunks:
+            _run(fn, batch_fn, chunks, executor, max_workers, path, done, bar, finished, total)
+        else:
+            bar(total, total)
     return [{k: v for k, v in done[key].items() if k != "key"} for key in keys]
+
+
+def _run(fn, batch_fn, chunks, executor, max_workers, path, done, bar, finished, total) -> None:
+    """Run the chunks on the executor (or a pool of our own), recording each as it ends."""
+    own = executor is None
+    pool = executor or own_pool(min(max_workers or cores(), len(chunks)))
+    futures = {}
+    try:
+        for chunk in chunks:
+            futures[pool.submit(_call_chunk, fn, batch_fn, [p for _, p in chunk])] = chunk
+        for future in as_completed(futures):
+            chunk = futures[future]
+            try:
+                outcomes = future.result()
+            except Exception as exc:  # noqa: BLE001 - the worker itself died
+                outcomes = [{"error": f"{type(exc).__name__}: {exc}"}] * len(chunk)
+            for (key, p), outcome in zip(chunk, outcomes, strict=True):
+                done[key] = {"key": key, "params": _jsonable(p), **outcome}
+            finished += len(chunk)
+            if path is not None:
+                _write(path, done.values())
+            bar(finished, total)
+    except BaseException:  # Ctrl-C, SIGTERM (SystemExit), an error: stop, do not wait
+        for future in futures:
+            future.cancel()
+        if own:
+            stop_workers(pool)
+        raise
+    finally:
+        if own:
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 # --------------------------------------------------------------------------- grid points
