@@ -168,8 +168,9 @@ def test_resume_removes_our_stale_temporaries_only(tmp_path):
     sweep(sweep_functions.square, [{"x": 1}], out=out, max_workers=1, progress=False)
     stale = tmp_path / ".results.jsonl.k3_ab9xz.tmp"
     stale.write_text('{"key": "half a rec')
-    kept = [tmp_path / ".results.jsonl.notours", tmp_path / ".other.jsonl.k3_ab9xz.tmp",
-            tmp_path / ".results.jsonl.k3_ab9xz.tmp.bak", tmp_path / "results.jsonl.k3ab9xzz.tmp"]  # fmt: skip
+    kept = [tmp_path / name for name in (".results.jsonl.notours", ".other.jsonl.k3_ab9xz.tmp",
+                                         ".results.jsonl.k3_ab9xz.tmp.bak",
+                                         "results.jsonl.k3ab9xzz.tmp")]  # fmt: skip
     for path in kept:
         path.write_text("a user's file")
     records = sweep(sweep_functions.square, [{"x": 1}, {"x": 2}], out=out, max_workers=1,

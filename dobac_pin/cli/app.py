@@ -6,14 +6,20 @@
     dobac-pin sweep --robot R --grid payload=0,1 ...    a resumable grid of runs
 
 Bad input prints one line saying what is wrong and exits with status 2; never a traceback.
+A closed standard output (``dobac-pin ... | head``) does not stop a command: what it
+prints goes nowhere from then on, every file is still written, and the exit status is the
+command's own. A warning is one line, ``dobac-pin: warning: ...``.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import signal
 import sys
 import threading
+import warnings
 
 from ..exceptions import DobacError
 from .play import add_play_parser
@@ -51,7 +57,66 @@ def _terminate(signum, frame):
     raise SystemExit(128 + signum)
 
 
+class PipeGuard:
+    """A text stream that outlives its reader (``dobac-pin ... | head``): on a broken pipe,
+    its file descriptor is pointed at os.devnull, and the command goes on."""
+
+    def __init__(self, stream) -> None:
+        self.stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self.stream.write(text)
+        except BrokenPipeError:
+            self._to_devnull()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self.stream.flush()
+        except BrokenPipeError:
+            self._to_devnull()
+
+    def _to_devnull(self) -> None:
+        try:
+            fd = self.stream.fileno()
+        except (AttributeError, OSError, ValueError):  # not a file (a test's capture)
+            return
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, fd)  # (also what Python's final flush writes to)
+        os.close(devnull)
+        with contextlib.suppress(OSError):
+            self.stream.flush()  # what was buffered goes to devnull now
+
+    def __getattr__(self, name):  # isatty, fileno, encoding...
+        return getattr(self.stream, name)
+
+
+@contextlib.contextmanager
+def _guarded_output():
+    """Standard output and error through PipeGuard, warnings in one line, for a command."""
+    saved = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = PipeGuard(sys.stdout), PipeGuard(sys.stderr)
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        try:
+            yield
+        finally:
+            for stream in (sys.stdout, sys.stderr):
+                stream.flush()
+            sys.stdout, sys.stderr = saved
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"{PROG}: warning: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
+    with _guarded_output():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _terminate)

@@ -16,30 +16,83 @@ import argparse
 import hashlib
 import itertools
 import json
-import os
+import math
+import re
+import sys
 from functools import partial
 from pathlib import Path
 
 from ..control.registry import canonical_name
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, SweepFileError
 from ..io import prepare_out_dir, write_json
-from ..studies.sweep import GRID_NAMES, run_point, run_points, sweep
+from ..studies.sweep import (
+    GRID_NAMES,
+    MAX_SETS,
+    WORKERS_PER_CORE,
+    cores,
+    max_workers_limit,
+    run_point,
+    run_points,
+    sweep,
+)
 from .options import add_run_options, prepare_run
+
+PROG = "dobac-pin"
 
 
 def _grid(text: str) -> tuple[str, list[float]]:
+    """An argparse type: NAME=v1,v2,... with distinct finite values >= 0."""
     name, sep, values = text.partition("=")
+    name = name.strip()
     if not sep or name not in GRID_NAMES:
         raise argparse.ArgumentTypeError(
             f"--grid takes NAME=v1,v2,... with NAME one of {', '.join(GRID_NAMES)}, got {text!r}"
         )
-    try:
-        numbers = [float(v) for v in values.split(",") if v.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--grid {name}: values must be numbers") from None
-    if not numbers or any(not (x >= 0 and x < float("inf")) for x in numbers):
-        raise argparse.ArgumentTypeError(f"--grid {name}: values must be finite and >= 0")
+    items = [v.strip() for v in values.split(",")]
+    if items == [""]:
+        raise argparse.ArgumentTypeError(f"--grid {name}= has no values: give {name}=v1,v2,...")
+    if "" in items:
+        raise argparse.ArgumentTypeError(f"--grid {name}: an empty value in {values!r} "
+                                         "(a comma too many?)")  # fmt: skip
+    numbers = []
+    for item in items:
+        try:
+            x = float(item)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"--grid {name}: values must be numbers, got {item!r}") from None  # fmt: skip
+        if not (x >= 0 and x < float("inf")):
+            raise argparse.ArgumentTypeError(f"--grid {name}: values must be finite and >= 0, "
+                                             f"got {item!r}")  # fmt: skip
+        if x in numbers:
+            raise argparse.ArgumentTypeError(f"--grid {name}: {item} is given twice")
+        numbers.append(x)
     return name, numbers
+
+
+def _workers(text: str) -> int:
+    """An argparse type: a whole number >= 1 (the upper bound depends on the machine)."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"--workers must be a whole number >= 1, got {text!r}")
+    return n
+
+
+EXECUTORS = ("process", "dask")
+# A Dask scheduler's address: SCHEME://HOST[:PORT] or HOST:PORT.
+ADDRESS = re.compile(r"[A-Za-z][A-Za-z0-9+.-]*://[^\s/]+|[^\s:/]+:\d+")
+
+
+def _executor_kind(text: str) -> str:
+    if text in EXECUTORS or ADDRESS.fullmatch(text):
+        return text
+    raise argparse.ArgumentTypeError(
+        f"--executor must be {' or '.join(EXECUTORS)} or a Dask scheduler's address "
+        f"(tcp://HOST:PORT), got {text!r}"
+    )
 
 
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
@@ -59,10 +112,13 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--payload-frame", help="frame for the grid's payload (default: tool frame)")
     p.add_argument(
         "--executor",
+        type=_executor_kind,
         default="process",
         help="process (default), dask (a local Dask cluster) or a scheduler address",
     )
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
+    p.add_argument("--workers", type=_workers, default=None,
+                   help=f"worker processes (default: the cores; at most {WORKERS_PER_CORE} per "
+                        "core, and never more than there are runs)")  # fmt: skip
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="start over in a folder of another sweep")
     p.add_argument(
@@ -75,8 +131,9 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _executor(kind: str, workers: int | None):
+    """The executor ``kind`` names and what to close after the sweep (None: our own pool)."""
     if kind == "process":
-        return None, None
+        return None, []
     try:
         import distributed
     except ImportError:
@@ -85,12 +142,12 @@ def _executor(kind: str, workers: int | None):
         cluster = distributed.LocalCluster(n_workers=workers or None, threads_per_worker=1,
                                            dashboard_address=None)  # fmt: skip
         client = distributed.Client(cluster)
-    else:
-        try:
-            client = distributed.Client(kind, timeout="10s")
-        except (OSError, TimeoutError) as exc:
-            raise ConfigError("--executor", kind, f"no Dask scheduler there ({exc})") from None
-    return client.get_executor(), client
+        return client.get_executor(), [client, cluster]
+    try:
+        client = distributed.Client(kind, timeout="10s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ConfigError("--executor", kind, f"no Dask scheduler there ({exc})") from None
+    return client.get_executor(), [client]
 
 
 def _file_hashes(*paths) -> dict[str, str]:
@@ -102,17 +159,59 @@ def _file_hashes(*paths) -> dict[str, str]:
     return out
 
 
+def _axes(args, controllers: int) -> list[tuple[str, list[float]]]:
+    """The grid's axes, each given once, of at most MAX_SETS runs in all (checked before
+    any point is made)."""
+    if not args.grid:
+        raise ConfigError("--grid", None, "a sweep needs at least one --grid NAME=v1,v2,... "
+                          "(one run of each controller: dobac-pin simulate)")  # fmt: skip
+    seen = [name for name, _ in args.grid]
+    for name in GRID_NAMES:
+        if seen.count(name) > 1:
+            raise ConfigError("--grid", name, "is given twice: put all its values in one "
+                              f"--grid {name}=v1,v2,...")  # fmt: skip
+    grid = dict(args.grid)
+    axes = [(n, grid[n]) for n in GRID_NAMES if n in grid]
+    runs = math.prod([controllers, *(len(v) for _, v in axes)])
+    if runs > MAX_SETS:
+        sizes = " x ".join([f"{controllers} controllers", *(f"{len(v)} {n}" for n, v in axes)])
+        raise ConfigError("--grid", f"{sizes} = {runs:,} runs",
+                          f"a sweep takes at most {MAX_SETS:,}: split it into several")  # fmt: skip
+    return axes
+
+
+def _check_workers(args) -> None:
+    limit = max_workers_limit()
+    if args.workers is not None and args.workers > limit:
+        raise ConfigError("--workers", args.workers, f"at most {limit} ({WORKERS_PER_CORE} per "
+                          f"core; this machine has {cores()})")  # fmt: skip
+
+
+IDENTITY_KEYS = ("robot", "options", "grid", "spec", "files")
+
+
+def _previous(spec_file: Path):
+    """The identity stored in a sweep folder's sweep.json."""
+    try:
+        previous = json.loads(spec_file.read_bytes().decode())
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise SweepFileError(spec_file, f"not JSON ({exc})") from None
+    if not (isinstance(previous, dict) and set(previous) == set(IDENTITY_KEYS)):
+        got = sorted(previous) if isinstance(previous, dict) else type(previous).__name__
+        raise SweepFileError(spec_file, f"a sweep.json holds {list(IDENTITY_KEYS)}, got {got}")
+    return previous
+
+
+
 def cmd_sweep(args) -> int:
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError("--workers", args.workers, "must be >= 1")
+    _check_workers(args)
     arm, spec, _ = prepare_run(args)  # validates every option once, here
     if args.payload_frame is not None:
         arm.frame_id(args.payload_frame)
+    names = [canonical_name(c) for c in spec.controllers]
+    axes = _axes(args, len(names))
     options = {k: v for k, v in vars(args).items() if k not in ("func", "command", "grid")}
     options["out"] = str(args.out)
-    grid = dict(args.grid)
-    names = [canonical_name(c) for c in spec.controllers]
-    axes = [(n, grid[n]) for n in GRID_NAMES if n in grid]
     points = [
         {"controller": c, **dict(zip([a for a, _ in axes], combo, strict=True))}
         for c in names
@@ -124,33 +223,41 @@ def cmd_sweep(args) -> int:
     identity = {"robot": args.robot, "options": {k: v for k, v in options.items()
                                                  if k not in ("quiet", "force", "executor",
                                                               "workers", "no_batch")},
-                "grid": grid, "spec": repr(spec),
+                "grid": dict(axes), "spec": repr(spec),
                 "files": _file_hashes(args.config, args.reference, args.robot)}  # fmt: skip
-    spec_file = args.out / "sweep.json"
-    if args.out.is_dir() and spec_file.is_file() and not args.force:
-        previous = json.loads(spec_file.read_text())
-        if previous != json.loads(json.dumps(identity, default=str)):
-            raise ConfigError("--out", str(args.out),
-                              "holds another sweep (other options or grid); pass --force")  # fmt: skip
-    elif args.out.exists() and not spec_file.is_file():
-        prepare_out_dir(args.out, args.force)
-    args.out.mkdir(parents=True, exist_ok=True)
-    if args.force and (args.out / "results.jsonl").exists():
-        (args.out / "results.jsonl").unlink()
-    write_json(spec_file, json.loads(json.dumps(identity, default=str)))
-    executor, client = _executor(args.executor, args.workers)
+    identity = json.loads(json.dumps(identity, default=str))
+    tag = hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
+    spec_file, results = args.out / "sweep.json", args.out / "results.jsonl"
+    if args.out.exists() and not args.out.is_dir():
+        raise ConfigError("--out", str(args.out), "is a file, not a folder")
+    resume = spec_file.is_file() and not args.force
+    if resume and _previous(spec_file) != identity:
+        raise ConfigError("--out", str(args.out),
+                          "holds another sweep (other options or grid); pass --force")  # fmt: skip
+    workers = min(args.workers or cores(), len(points))
+    if args.workers is not None and args.workers > workers and not args.quiet:
+        print(f"{PROG}: note: {len(points)} runs: {workers} worker processes, not "
+              f"{args.workers}", file=sys.stderr)  # fmt: skip
+    executor, closers = _executor(args.executor, workers)
     try:
-        chunk = max(1, -(-len(points) // (args.workers or os.cpu_count() or 1)))
+        # A writable folder (checked before anything runs), of no other results unless
+        # --force, which starts over.
+        prepare_out_dir(args.out, force=resume or args.force)
+        if args.force:
+            results.unlink(missing_ok=True)
+        write_json(spec_file, identity)
+        chunk = -(-len(points) // workers)
         # Batched rollouts pay off from about 8 runs per worker (their compiled kernels
         # take a few seconds to load in each worker process).
         batch = arm.vector_space and not args.no_batch and chunk >= 8
+        batch_fn = partial(run_points, spec, args.payload_frame) if batch else None
+        # A damaged results.jsonl is refused (SweepFileError) before anything runs.
         records = sweep(partial(run_point, spec, args.payload_frame), points, executor=executor,
-                        out=args.out / "results.jsonl", max_workers=args.workers,
-                        progress=not args.quiet, chunk_size=chunk,
-                        batch_fn=partial(run_points, spec, args.payload_frame) if batch else None)  # fmt: skip
+                        out=results, max_workers=workers, progress=not args.quiet,
+                        chunk_size=chunk, identity=tag, batch_fn=batch_fn)  # fmt: skip
     finally:
-        if client is not None:
-            client.close()
+        for closer in closers:
+            closer.close()
     head = f"{'controller':<14}" + "".join(f"{a:>13}" for a, _ in axes) + f"{'max Mz [rad]':>15}"
     print(head)
     print("-" * len(head))

@@ -99,10 +99,10 @@ def _call_chunk(fn: Callable, batch_fn: Callable | None, chunk: list[Mapping]) -
 
 
 MAX_SETS = 100_000  # the most parameter sets of one sweep (its file is rewritten per record)
-RECORD_KEYS = frozenset({"key", "params", "result", "error", "divergence"})
+RECORD_KEYS = frozenset({"key", "sweep", "params", "result", "error", "divergence"})
 
 
-def _record_problem(rec) -> str | None:
+def _record_problem(rec, identity: str | None) -> str | None:
     """What is wrong with one line of a sweep file read as JSON, or None."""
     if not isinstance(rec, dict):
         return f"a JSON {type(rec).__name__}, not a record (an object)"
@@ -114,14 +114,18 @@ def _record_problem(rec) -> str | None:
         return "a record has exactly one of 'result' and 'error'"
     if rec["key"] != params_key(rec["params"]):
         return f"key {rec['key']!r} is not that of its params (edited by hand?)"
+    if identity is not None and rec.get("sweep") != identity:
+        return (f"a record of another sweep ({rec.get('sweep', 'none given')}, this one is "
+                f"{identity}): copied from elsewhere, or written by an older dobac-pin")
     return None
 
 
-def read_records(path: str | Path) -> dict[str, dict]:
+def read_records(path: str | Path, identity: str | None = None) -> dict[str, dict]:
     """The records already in a sweep file, by parameter key.
 
     Raises SweepFileError for a file that is not one (not UTF-8 text, a line that is not
-    JSON or not a record, a record whose key does not match its params, a set twice). A
+    JSON or not a record, a record whose key does not match its params, a set twice, a
+    record of another sweep than ``identity`` when it is given: see :func:`sweep`). A
     last line cut short (no newline, not JSON: a crash artefact) is dropped with a warning,
     and its set runs again."""
     path = Path(path)
@@ -146,7 +150,7 @@ def read_records(path: str | Path) -> dict[str, dict]:
                               "writing it?); that set runs again", stacklevel=2)  # fmt: skip
                 break
             raise SweepFileError(path, f"line {number} is not JSON ({exc})") from None
-        if problem := _record_problem(rec):
+        if problem := _record_problem(rec, identity):
             raise SweepFileError(path, f"line {number}: {problem}")
         if rec["key"] in done:
             raise SweepFileError(path, f"line {number} repeats the set {rec['params']}")
@@ -218,6 +222,7 @@ def sweep(
     retry_errors: bool = False,
     batch_fn: Callable[[list[Mapping]], list] | None = None,
     chunk_size: int = 1,
+    identity: str | None = None,
 ) -> list[dict]:
     """Run ``fn`` on every parameter set; one record per set, in input order.
 
@@ -230,7 +235,9 @@ def sweep(
     1): a function running a list of sets at once (a batched rollout,
     :mod:`dobac_pin.sim.batch`), given chunks of that size; a chunk whose batch fails
     runs set by set through ``fn``, so one bad set stays one error record. At most
-    MAX_SETS sets.
+    MAX_SETS sets. ``identity``: what names this sweep (e.g. a hash of what defines it
+    beyond the parameter sets): stored in every record, and records in ``out`` of another
+    identity are refused (SweepFileError) rather than taken for this sweep's.
     """
     if not (isinstance(chunk_size, int) and chunk_size >= 1):
         raise ConfigError("chunk_size", chunk_size, "must be a positive integer")
@@ -244,7 +251,7 @@ def sweep(
     if path is not None and path.exists() and not path.is_file():
         raise ConfigError("out", str(path), "is not a file")
     with _holding(path) if path is not None else nullcontext():
-        done = read_records(path) if path is not None else {}
+        done = read_records(path, identity) if path is not None else {}
         if retry_errors:
             done = {k: r for k, r in done.items() if "error" not in r}
         todo = {}
@@ -258,13 +265,14 @@ def sweep(
         size = chunk_size if batch_fn is not None else 1
         chunks = [items[i : i + size] for i in range(0, len(items), size)]
         if chunks:
-            _run(fn, batch_fn, chunks, executor, max_workers, path, done, bar, finished, total)
+            tag = {} if identity is None else {"sweep": identity}
+            _run(fn, batch_fn, chunks, executor, max_workers, path, done, tag, bar, finished, total)
         else:
             bar(total, total)
-    return [{k: v for k, v in done[key].items() if k != "key"} for key in keys]
+    return [{k: v for k, v in done[key].items() if k not in ("key", "sweep")} for key in keys]
 
 
-def _run(fn, batch_fn, chunks, executor, max_workers, path, done, bar, finished, total) -> None:
+def _run(fn, batch_fn, chunks, executor, max_workers, path, done, tag, bar, finished, total):
     """Run the chunks on the executor (or a pool of our own), recording each as it ends."""
     own = executor is None
     pool = executor or own_pool(min(max_workers or cores(), len(chunks)))
@@ -279,7 +287,7 @@ def _run(fn, batch_fn, chunks, executor, max_workers, path, done, bar, finished,
             except Exception as exc:  # noqa: BLE001 - the worker itself died
                 outcomes = [{"error": f"{type(exc).__name__}: {exc}"}] * len(chunk)
             for (key, p), outcome in zip(chunk, outcomes, strict=True):
-                done[key] = {"key": key, "params": _jsonable(p), **outcome}
+                done[key] = {"key": key, **tag, "params": _jsonable(p), **outcome}
             finished += len(chunk)
             if path is not None:
                 _write(path, done.values())
