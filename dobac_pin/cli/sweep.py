@@ -210,8 +210,9 @@ def cmd_sweep(args) -> int:
         arm.frame_id(args.payload_frame)
     names = [canonical_name(c) for c in spec.controllers]
     axes = _axes(args, len(names))
-    options = {k: v for k, v in vars(args).items() if k not in ("func", "command", "grid")}
-    options["out"] = str(args.out)
+    # (Not the folder itself: a sweep folder moved elsewhere resumes there.)
+    options = {k: v for k, v in vars(args).items()
+               if k not in ("func", "command", "grid", "out")}  # fmt: skip
     points = [
         {"controller": c, **dict(zip([a for a, _ in axes], combo, strict=True))}
         for c in names
