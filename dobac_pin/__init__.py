@@ -40,6 +40,7 @@ from .exceptions import (
     JointNotFound,
     ModelError,
     RobotNotFound,
+    SweepFileError,
 )
 from .model import Arm, builtin_urdf, list_fixed_base_arms, load_arm, load_builtin, load_urdf
 from .plant import Friction, Payload, Plant, PlantConfig, SinusoidalDisturbance
@@ -81,7 +82,8 @@ __all__ = [
     "ALIASES", "CONTROLLERS", "REGISTRY", "DobacConfig", "DobacController", "OracleController",
     "PdController", "RbfConfig", "TrackingController", "canonical_name", "make_controller",
     "ConfigError", "ControllerNotFound", "DivergenceError", "DobacError", "FloatingBaseError",
-    "FrameNotFound", "JointNotFound", "ModelError", "RobotNotFound", "Arm", "builtin_urdf",
+    "FrameNotFound", "JointNotFound", "ModelError", "RobotNotFound", "SweepFileError", "Arm",
+    "builtin_urdf",
     "list_fixed_base_arms", "load_arm", "load_builtin", "load_urdf", "Friction", "Payload",
     "Plant", "PlantConfig", "SinusoidalDisturbance", "CallableReference", "MinimumJerk",
     "RampedSine", "Reference", "ReferenceSample", "SampledReference", "SimulationResult",
