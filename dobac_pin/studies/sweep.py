@@ -264,16 +264,27 @@ def sweep(
         items = list(todo.items())
         size = chunk_size if batch_fn is not None else 1
         chunks = [items[i : i + size] for i in range(0, len(items), size)]
+        tag = {} if identity is None else {"sweep": identity}
+
+        def record(chunk: list, outcomes: list[dict]) -> None:
+            nonlocal finished
+            for (key, p), outcome in zip(chunk, outcomes, strict=True):
+                done[key] = {"key": key, **tag, "params": _jsonable(p), **outcome}
+            finished += len(chunk)
+            if path is not None:
+                _write(path, done.values())
+            bar(finished, total)
+
         if chunks:
-            tag = {} if identity is None else {"sweep": identity}
-            _run(fn, batch_fn, chunks, executor, max_workers, path, done, tag, bar, finished, total)
+            _run(fn, batch_fn, chunks, executor, max_workers, record)
         else:
             bar(total, total)
     return [{k: v for k, v in done[key].items() if k not in ("key", "sweep")} for key in keys]
 
 
-def _run(fn, batch_fn, chunks, executor, max_workers, path, done, tag, bar, finished, total):
-    """Run the chunks on the executor (or a pool of our own), recording each as it ends."""
+def _run(fn, batch_fn, chunks: list, executor, max_workers: int | None, record) -> None:
+    """Run the chunks on the executor (or a pool of our own), ``record(chunk, outcomes)``
+    as each ends."""
     own = executor is None
     pool = executor or own_pool(min(max_workers or cores(), len(chunks)))
     futures = {}
@@ -286,12 +297,7 @@ def _run(fn, batch_fn, chunks, executor, max_workers, path, done, tag, bar, fini
                 outcomes = future.result()
             except Exception as exc:  # noqa: BLE001 - the worker itself died
                 outcomes = [{"error": f"{type(exc).__name__}: {exc}"}] * len(chunk)
-            for (key, p), outcome in zip(chunk, outcomes, strict=True):
-                done[key] = {"key": key, **tag, "params": _jsonable(p), **outcome}
-            finished += len(chunk)
-            if path is not None:
-                _write(path, done.values())
-            bar(finished, total)
+            record(chunk, outcomes)
     except BaseException:  # Ctrl-C, SIGTERM (SystemExit), an error: stop, do not wait
         for future in futures:
             future.cancel()
