@@ -21,9 +21,9 @@ SIMULATE = ["simulate", "--robot", "two_link_planar", "--duration", "0.5", "--qu
 
 def _closed_stdout(argv: list[str], cwd: Path, stderr_too: bool = False):
     """Run the command with its standard output (and error) a pipe closed at once."""
+    stderr = subprocess.STDOUT if stderr_too else subprocess.PIPE
     proc = subprocess.Popen([sys.executable, "-m", "dobac_pin.cli", *argv], cwd=cwd, env=ENV,
-                            stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT if stderr_too else subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=stderr)  # fmt: skip
     proc.stdout.close()  # the reader is gone before the first line
     err = "" if stderr_too else proc.stderr.read().decode()
     code = proc.wait(timeout=600)
@@ -57,7 +57,7 @@ def test_robots_with_a_closed_stdout(tmp_path):
 @pytest.mark.parametrize("stderr_too", [False, True], ids=["stdout", "stdout-and-stderr"])
 def test_sweep_with_a_closed_stdout_records_every_run(tmp_path, stderr_too):
     argv = ["sweep", "--robot", "two_link_planar", "--grid", "payload=0,0.5", "--controllers",
-            "pd", "--duration", "0.2", "--workers", "1", "--out", "sw"]  # progress bars too
+            "pd", "--duration", "0.2", "--workers", "1", "--out", "sw"]  # fmt: skip
     code, err = _closed_stdout(argv, tmp_path, stderr_too)
     assert code == 0, err
     assert "Traceback" not in err and "Exception ignored" not in err

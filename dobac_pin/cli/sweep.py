@@ -202,7 +202,6 @@ def _previous(spec_file: Path):
     return previous
 
 
-
 def cmd_sweep(args) -> int:
     _check_workers(args)
     arm, spec, _ = prepare_run(args)  # validates every option once, here

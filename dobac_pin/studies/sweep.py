@@ -115,8 +115,9 @@ def _record_problem(rec, identity: str | None) -> str | None:
     if rec["key"] != params_key(rec["params"]):
         return f"key {rec['key']!r} is not that of its params (edited by hand?)"
     if identity is not None and rec.get("sweep") != identity:
-        return (f"a record of another sweep ({rec.get('sweep', 'none given')}, this one is "
-                f"{identity}): copied from elsewhere, or written by an older dobac-pin")
+        theirs = rec.get("sweep", "none given")
+        return (f"a record of another sweep ({theirs}, this one is {identity}): copied from "
+                "elsewhere, or written by an older dobac-pin")  # fmt: skip
     return None
 
 
@@ -188,7 +189,7 @@ def _holding(path: Path):
         except BlockingIOError:
             os.close(fd)
             raise ConfigError("out", str(path), "is being written by another sweep "
-                              "running now: wait for it, or write to another file") from None
+                              "running now: wait for it, or write elsewhere") from None  # fmt: skip
         try:
             if os.stat(lock).st_ino == os.fstat(fd).st_ino:
                 break  # (else the lock file was removed by the sweep before: take the new one)
