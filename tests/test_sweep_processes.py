@@ -64,8 +64,17 @@ def _wait_for(predicate, timeout: float, what: str):
     raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
+def _imported(pid: int) -> bool:
+    """Whether the process has loaded Pinocchio (a worker past importing dobac_pin)."""
+    try:
+        return b"pinocchio" in Path(f"/proc/{pid}/maps").read_bytes()
+    except OSError:
+        return False
+
+
 def _running_sweep(argv: list[str], workers: int, cwd: Path):
-    """Start a sweep, wait until its forkserver has ``workers`` workers; its descendants."""
+    """Start a sweep, wait until its forkserver has ``workers`` workers past their imports
+    (the kill then tests the workers' end, not an import's length); its descendants."""
     proc = subprocess.Popen(argv, cwd=cwd, env=ENV, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)  # fmt: skip
 
@@ -73,8 +82,8 @@ def _running_sweep(argv: list[str], workers: int, cwd: Path):
         if proc.poll() is not None:
             raise AssertionError(f"the sweep ended early: {proc.communicate()}")
         found = _descendants(proc.pid)
-        deepest = [p for p in found if _children(p) and len(_children(p)) >= workers]
-        return found if deepest else None
+        ready = [p for p in found if len([c for c in _children(p) if _imported(c)]) >= workers]
+        return found if ready else None
 
     found = _wait_for(enough, 120, f"{workers} workers")
     time.sleep(1.0)  # let them start on their runs
