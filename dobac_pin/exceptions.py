@@ -105,14 +105,32 @@ class DivergenceError(DobacError):
         return cls(record["time"], record["joint"], record["quantity"], record["value"], result)
 
 
-class ResultFileError(DobacError):
-    """A file is not a result dobac_pin can read back (damaged, foreign, or of another
-    layout): ``path`` and ``reason`` say which file and what is wrong with it."""
+class FileFormatError(DobacError):
+    """A file is not one dobac_pin can read back (damaged, foreign, or of another layout):
+    ``path`` and ``reason`` say which file and what is wrong with it."""
+
+    kind = "dobac_pin"
 
     def __init__(self, path: object, reason: str) -> None:
         self.path = str(path)
         self.reason = reason
-        super().__init__(f"{path} is not a dobac_pin result file: {reason}")
+        super().__init__(f"{path} is not a {self.kind} file: {reason}")
 
     def __reduce__(self):
         return type(self), (self.path, self.reason)
+
+
+class ResultFileError(FileFormatError):
+    """A file is not a result (``.npz``) of dobac_pin's."""
+
+    kind = "dobac_pin result"
+
+
+class SweepFileError(FileFormatError):
+    """A sweep's file (its ``sweep.json`` or ``results.jsonl``) is damaged or not one."""
+
+    kind = "dobac_pin sweep"
+
+    @property
+    def problem(self) -> str:
+        return self.reason
