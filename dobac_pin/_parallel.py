@@ -20,6 +20,7 @@ parent dies (even by SIGKILL); the pool is terminated when the call ends or rais
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import multiprocessing
 import os
@@ -36,9 +37,9 @@ PR_SET_PDEATHSIG = 1
 
 
 def cores() -> int:
-    """The cores this process may run on."""
+    """The cores this process may run on (its CPU affinity where the system has one)."""
     try:
-        return len(os.sched_getaffinity(0))
+        return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):  # pragma: no cover - not Linux
         return os.cpu_count() or 1
 
@@ -65,13 +66,17 @@ def can_fork() -> bool:
             and threading.active_count() == 1 and threads_running() <= _BASELINE)  # fmt: skip
 
 
-def _die_with_parent(parent: int) -> None:
-    """Worker initializer: end when the parent does (SIGKILL on its death, Linux)."""
-    if sys.platform.startswith("linux"):
-        try:
-            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-        except (OSError, AttributeError):  # pragma: no cover - no prctl
-            pass
+def die_with_parent() -> None:
+    """Linux: the kernel kills this process (SIGKILL) when its parent dies."""
+    if not sys.platform.startswith("linux"):
+        return
+    with contextlib.suppress(OSError, AttributeError):  # no libc prctl
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+
+
+def _worker_start(parent: int) -> None:
+    """A fork_map worker's initializer: end when the parent does."""
+    die_with_parent()
     if os.getppid() != parent:  # the parent died before prctl took effect
         os._exit(1)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
@@ -118,7 +123,7 @@ def fork_map(
     counters = ctx.Array("q", len(items), lock=False) if progress is not None else None
     _TASKS = (fn, items, counters)
     try:
-        with ctx.Pool(n, initializer=_die_with_parent, initargs=(os.getpid(),)) as pool:
+        with ctx.Pool(n, initializer=_worker_start, initargs=(os.getpid(),)) as pool:
             pending = pool.map_async(_task, range(len(items)), chunksize=1)
             while not pending.ready():
                 pending.wait(poll)

@@ -17,26 +17,17 @@ waiting for the runs in flight (a resume runs them again).
 
 from __future__ import annotations
 
-import ctypes
 import multiprocessing
 import os
-import signal
-import sys
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import suppress
 
+from .._parallel import cores, die_with_parent
+
 POLL = 0.5  # [s] how often a worker checks that its sweep is alive
 WORKERS_PER_CORE = 4  # the most worker processes a pool gets per core of the machine
-PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
-
-
-def cores() -> int:
-    """The cores this process may run on (its CPU affinity where the system has one)."""
-    if hasattr(os, "sched_getaffinity"):
-        return max(1, len(os.sched_getaffinity(0)))
-    return os.cpu_count() or 1
 
 
 def max_workers_limit() -> int:
@@ -67,14 +58,6 @@ def _identity(pid: int) -> str | None:
     return None if fields[0] in (b"Z", b"X") else fields[19].decode()
 
 
-def _die_with_parent() -> None:
-    """Linux: the kernel kills this process when its parent dies."""
-    if not sys.platform.startswith("linux"):
-        return
-    with suppress(OSError, AttributeError):  # no libc prctl: the watch thread covers it
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
-
-
 def _watch(pid: int, identity: str | None) -> None:
     while _identity(pid) == identity:
         time.sleep(POLL)
@@ -83,7 +66,7 @@ def _watch(pid: int, identity: str | None) -> None:
 
 def _worker_init(sweep_pid: int, sweep_identity: str | None) -> None:
     """Each worker's initializer: end with the sweep (see the module's docstring)."""
-    _die_with_parent()
+    die_with_parent()
     threading.Thread(target=_watch, args=(sweep_pid, sweep_identity),
                      name="dobac-pin-sweep-watch", daemon=True).start()  # fmt: skip
 
