@@ -25,6 +25,7 @@ import warnings
 
 import numpy as np
 import pinocchio as pin
+import scipy.linalg
 
 from ..control.config import DobacConfig
 from ..exceptions import ConfigError
@@ -69,6 +70,62 @@ def controller_for_arm(arm: Arm, r_scale: float = 1.0, **changes) -> DobacConfig
     return base.replace(Q=(50.0,), R=R, **changes)
 
 
+# The fastest damping mode the default viscous friction may give the plant [1/s]: 0.2 / dt
+# at the default period of 0.5 ms, well inside RK4's real stability bound (h lambda < 2.785),
+# and still inside it up to dt = 7 ms (docs/defaults.md#viscous-friction-and-stiffness).
+MAX_DAMPING_RATE = 400.0
+
+
+def damping_rates(arm: Arm, viscous) -> np.ndarray:
+    """The plant's damping rates [1/s] at q_home under a diagonal viscous friction B:
+    the generalised eigenvalues of (B, M(q_home)), those of M^-1 B, in ascending order.
+    An explicit integrator of step h is stable on them while h max(rates) stays inside
+    its real stability bound (2.785 for RK4)."""
+    return _fastest_rate(arm)(viscous, everything=True)
+
+
+def _fastest_rate(arm: Arm):
+    """rate(b): the largest generalised eigenvalue of (diag(b), M(q_home)), with the
+    Cholesky factor M = L L' computed once: the eigenvalues of L^-1 diag(b) L^-T."""
+    l_inv = np.linalg.inv(np.linalg.cholesky(arm.mass_matrix(arm.q_home)))
+    n = arm.nv
+
+    def rate(b, everything=False):
+        b = np.broadcast_to(np.asarray(b, dtype=float), (n,))
+        c = (l_inv * b) @ l_inv.T
+        if everything:
+            return scipy.linalg.eigh(c, eigvals_only=True)
+        return float(scipy.linalg.eigh(c, eigvals_only=True, subset_by_index=(n - 1, n - 1))[0])
+
+    return rate
+
+
+def default_viscous(arm: Arm, damping: float = 2.0, max_rate: float = MAX_DAMPING_RATE) -> np.ndarray:
+    """The default viscous friction [N m s/rad] per joint.
+
+    ``damping * M_jj(q_home)``: a damping rate of ``damping`` [1/s] per joint, unless the
+    arm is so ill-conditioned (a long chain of light links) that this makes a plant
+    damping mode faster than ``max_rate`` [1/s]; then each joint's friction is capped at
+    ``damping * c * m_j``, with m_j = 1 / (M^-1)_jj the inertia the joint feels when every
+    other joint is free, and c the largest factor (found by bisection, to 0.1 %) that keeps
+    the fastest mode within ``max_rate``. Joints whose friction is under the cap keep it.
+    """
+    rate = _fastest_rate(arm)
+    m_diag = np.diag(arm.mass_matrix(arm.q_home))
+    viscous = damping * m_diag
+    if rate(viscous) <= max_rate:
+        return viscous
+    m_free = 1.0 / np.diag(arm.minverse(arm.q_home))
+    capped = lambda c: damping * np.minimum(m_diag, c * m_free)  # noqa: E731
+    lo, hi = 1.0, float(np.max(m_diag / m_free))  # hi: no joint capped, too fast
+    while rate(capped(lo)) > max_rate:  # the rate at c is at most damping nv c
+        lo, hi = lo / 4.0, lo
+    while hi > 1.001 * lo:
+        mid = np.sqrt(lo * hi)
+        lo, hi = (mid, hi) if rate(capped(mid)) <= max_rate else (lo, mid)
+    return capped(lo)
+
+
 def plant_for_arm(
     arm: Arm, damping: float = 2.0, coulomb: float = 0.05, disturbance: float = 0.05,
     **changes,
@@ -76,16 +133,16 @@ def plant_for_arm(
     """Friction and disturbance sized from the arm's own inertia and gravity.
 
     viscous_j = damping * M_jj(q_home) [N m s/rad]: a damping rate of ``damping`` [1/s],
-    the order of the paper's arm (fd / M_jj = 1.5 and 5.6 /s), which keeps the plant's
-    time constants far above the control period on any arm; Coulomb friction and the
-    disturbance amplitude are fractions of the torque scale (:func:`torque_scale`);
+    the order of the paper's arm (fd / M_jj = 1.5 and 5.6 /s), capped on ill-conditioned
+    arms so that the plant's fastest damping mode stays at most ``MAX_DAMPING_RATE``
+    (:func:`default_viscous`); Coulomb friction and the disturbance amplitude are
+    fractions of the torque scale (:func:`torque_scale`);
     tau_d = disturbance * scale * sin(t + 0.7 j), a slow load that differs per joint.
     """
     scale = torque_scale(arm)
-    m_diag = np.diag(arm.mass_matrix(arm.q_home))
     phases = 0.7 * np.arange(arm.nv)
     return PlantConfig(
-        friction=Friction(viscous=tuple(damping * m_diag), coulomb=tuple(coulomb * scale)),
+        friction=Friction(viscous=tuple(default_viscous(arm, damping)), coulomb=tuple(coulomb * scale)),
         disturbance=SinusoidalDisturbance(
             amplitude=tuple(disturbance * scale), omega=(1.0,), phase=tuple(phases)
         ),
