@@ -2,8 +2,10 @@
 
 The chain hangs from its base along -z (the stable equilibrium at q = 0), its joints
 alternating about x and y, each link a 5 cm rod of 0.1 kg. Every motor is sized for its
-load: the effort limit of joint j is ten times the gravity torque of the links it
-carries held horizontally (room for the torques of a fast motion). A valid, well-posed but ill-conditioned arm: the mass matrix of a
+load: the effort limit of joint j is a hundred times the gravity torque of the links it
+carries held horizontally (room for the inertial torques of a whole-chain swing: a
+joint that saturates leaves its neighbours' torques unbalanced, and on links this light
+that whips the chain beyond any velocity bound within milliseconds). A valid, well-posed but ill-conditioned arm: the mass matrix of a
 long chain spans many decades.
 """
 
@@ -12,6 +14,7 @@ from __future__ import annotations
 LINK = 0.05  # [m]
 MASS = 0.1  # [kg]
 RADIUS = 0.01  # [m] of the rod
+EFFORT_MARGIN = 100  # effort limit / gravity torque of the carried links held horizontally
 
 
 def chain_urdf(n: int, name: str | None = None) -> str:
@@ -22,7 +25,7 @@ def chain_urdf(n: int, name: str | None = None) -> str:
     joints = []
     for i in range(n):
         carried = n - i  # links beyond joint i
-        effort = 10 * 9.81 * MASS * LINK * carried**2 / 2  # [N m]
+        effort = EFFORT_MARGIN * 9.81 * MASS * LINK * carried**2 / 2  # [N m]
         axis = "1 0 0" if i % 2 else "0 1 0"
         parent = "base" if i == 0 else f"link{i - 1}"
         links.append(

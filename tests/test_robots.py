@@ -86,7 +86,10 @@ def ur5() -> dp.Arm:
 
 @pytest.fixture(scope="module")
 def panda() -> dp.Arm:
-    return load_arm("panda")
+    """The 9-joint model as Pinocchio's parser builds it, finger 2 an independent joint
+    (load_arm refuses its unlocked <mimic> finger: tests/test_model_validity.py)."""
+    robot = example_robot_data.load("panda")
+    return dp.Arm(robot.model, name="panda", q_home=robot.q0, visual_model=robot.visual_model)
 
 
 @pytest.fixture(scope="module")
@@ -177,12 +180,13 @@ def test_load_ur5(ur5):
     np.testing.assert_allclose(ur5.mass_matrix(robot.q0), np.triu(M) + np.triu(M, 1).T, atol=1e-12)
 
 
-def test_load_panda(panda):
+def test_load_panda():
+    panda = load_arm("panda", lock=["panda_finger_joint2"])  # the mimic finger locked
     assert panda.name == "panda"
-    assert (panda.nq, panda.nv) == (9, 9)
-    assert set(PANDA_FINGERS) <= set(panda.joint_names)
+    assert (panda.nq, panda.nv) == (8, 8)
+    assert PANDA_FINGERS[0] in panda.joint_names and PANDA_FINGERS[1] not in panda.joint_names
     # The home configuration is example-robot-data's q0 (the SRDF's), not the neutral one.
-    np.testing.assert_allclose(panda.q_home, example_robot_data.load("panda").q0)
+    np.testing.assert_allclose(panda.q_home, example_robot_data.load("panda").q0[:8])
 
 
 def test_erd_arm_mass_matrix_is_positive_definite(ur5, panda_arm, rng):

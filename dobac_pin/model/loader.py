@@ -19,6 +19,7 @@ import pinocchio as pin
 
 from ..exceptions import JointNotFound, ModelError, RobotNotFound
 from .arm import Arm
+from .validate import check_model, check_urdf
 
 BUILTIN_URDFS = ("two_link_planar", "single_link")
 
@@ -125,6 +126,7 @@ def load_arm(
     ``panda``, ...). ``lock``: joint names fixed at the home configuration.
     """
     text = os.fspath(source)
+    check_urdf(text, lock, name)  # before urdfdom, which drops or accepts what is wrong
     urdf = None
     visual = None
     q0 = None
@@ -164,6 +166,7 @@ def load_arm(
     if q_home is None:
         q_home = q0 if q0 is not None else pin.neutral(model)
     q_home = np.asarray(q_home, dtype=float)
+    check_model(model, label, lock, urdf)
     model, visual, q_home = _lock_joints(model, visual, q_home, tuple(lock))
     arm = Arm(model, name=label, q_home=q_home, tool_frame=tool_frame, urdf=urdf, visual_model=visual,
               package_dirs=tuple(map(str, package_dirs)))  # fmt: skip
@@ -171,17 +174,37 @@ def load_arm(
     return arm
 
 
+# The least inertia a moving joint may carry of its own [kg m^2, or kg for a prismatic
+# joint]: a 1 g bead 1 mm from the axis. The smallest of the example-robot-data arms (a
+# finger joint of the Psyonic hand) carries 2e-6, a 200-joint chain of 5 cm links 3e-5.
+INERTIA_FLOOR = 1e-9
+
+
 def check_mass_matrix(arm: Arm, q: np.ndarray | None = None) -> None:
-    """Refuse a model whose mass matrix is singular (a massless moving link, say)."""
+    """Refuse a model whose mass matrix is singular (a massless moving link, say).
+
+    Each joint must carry an inertia of its own: the Cholesky pivots of M(q), the inertia
+    joint j moves with the joints before it free and those after it locked, must be
+    above an absolute floor (:data:`INERTIA_FLOOR`, or the round-off of the largest
+    diagonal). A relative test on the eigenvalues would refuse a long, well-posed chain,
+    whose M spans many decades, and accept a massless link on a light arm.
+    """
     M = arm.mass_matrix(arm.q_home if q is None else q)
-    eig = np.linalg.eigvalsh(M)
-    if not np.all(np.isfinite(eig)) or eig.min() <= 1e-9 * max(1.0, eig.max()):
-        j = int(np.argmin(np.diag(M)))
-        raise ModelError(
-            f"{arm.name} has a singular mass matrix (smallest eigenvalue {eig.min():.3g}; "
-            f"joint {arm.joint_names[j]!r} carries almost no inertia): give its links mass "
-            "and inertia, or lock the joint"
-        )
+    n = M.shape[0]
+    if not np.all(np.isfinite(M)):
+        raise ModelError(f"{arm.name} has a mass matrix that is not finite: check its inertias")
+    floor = max(INERTIA_FLOOR, 1e3 * np.finfo(float).eps * float(np.abs(np.diag(M)).max()))
+    L = np.zeros_like(M)
+    for j in range(n):
+        pivot = M[j, j] - L[j, :j] @ L[j, :j]
+        if not pivot > floor:
+            raise ModelError(
+                f"{arm.name} has a singular mass matrix: joint {arm.joint_names[j]!r} carries "
+                f"{pivot:.3g} kg m^2 (or kg) of inertia of its own, at most {floor:.3g}: give "
+                "the links it moves mass and inertia, or lock the joint"
+            )
+        L[j, j] = np.sqrt(pivot)
+        L[j + 1 :, j] = (M[j + 1 :, j] - L[j + 1 :, :j] @ L[j, :j]) / L[j, j]
 
 
 def load_urdf(path: str | Path, name: str | None = None, **kwargs) -> Arm:

@@ -33,6 +33,7 @@ from ..model.arm import Arm
 from ..model.loader import BUILTIN_URDFS
 from ..plant.config import Friction, PlantConfig, SinusoidalDisturbance
 from .presets import STUDIES
+from .references import ReferenceSpec
 from .spec import ArmSource, RunSpec
 
 
@@ -134,20 +135,47 @@ def plant_for_arm(
 
     viscous_j = damping * M_jj(q_home) [N m s/rad]: a damping rate of ``damping`` [1/s],
     the order of the paper's arm (fd / M_jj = 1.5 and 5.6 /s), capped on ill-conditioned
-    arms so that the plant's fastest damping mode stays at most ``MAX_DAMPING_RATE``
+    arms so that the plant's fastest damping mode stays within ``MAX_DAMPING_RATE``
     (:func:`default_viscous`); Coulomb friction and the disturbance amplitude are
-    fractions of the torque scale (:func:`torque_scale`);
-    tau_d = disturbance * scale * sin(t + 0.7 j), a slow load that differs per joint.
+    fractions of the torque scale (:func:`torque_scale`), scaled down on a joint by the
+    same factor as its viscous friction (a torque M_jj-sized is as much too large for
+    a joint that feels far less inertia); tau_d = disturbance * scale * sin(t + 0.7 j), a
+    slow load that differs per joint.
     """
-    scale = torque_scale(arm)
+    viscous = default_viscous(arm, damping)
+    scale = torque_scale(arm) * viscous / (damping * np.diag(arm.mass_matrix(arm.q_home)))
     phases = 0.7 * np.arange(arm.nv)
     return PlantConfig(
-        friction=Friction(viscous=tuple(default_viscous(arm, damping)), coulomb=tuple(coulomb * scale)),
+        friction=Friction(viscous=tuple(viscous), coulomb=tuple(coulomb * scale)),
         disturbance=SinusoidalDisturbance(
             amplitude=tuple(disturbance * scale), omega=(1.0,), phase=tuple(phases)
         ),
         **changes,
     )
+
+
+# The default reference swings every joint 0.3 rad; along a deep serial chain the swings
+# add up (30 joints: 9 rad of curl, 200 joints: 60 rad) and the whole-chain motion whips
+# the light end beyond any velocity bound under pd and DOBAC alike (a 200-joint chain of
+# 5 cm links does, 0.7 s into the run, at any control period). The swing summed along the
+# deepest chain of joints is kept at most SWING_BUDGET [rad]: the example-robot-data arms
+# (at most 15 joints deep, Tiago) keep 0.3 rad.
+SWING_BUDGET = 5.0
+
+
+def chain_depth(arm: Arm) -> int:
+    """The number of moving coordinates on the longest path from the base to a leaf."""
+    model = arm.model
+    depth = [0] * model.njoints
+    for jid in range(1, model.njoints):
+        depth[jid] = depth[model.parents[jid]] + model.joints[jid].nv
+    return max(depth)
+
+
+def default_amplitude(arm: Arm, amplitude: float = 0.3) -> float:
+    """The default reference amplitude [rad]: ``amplitude``, or less on a chain deeper
+    than ``SWING_BUDGET / amplitude`` joints, so the swings sum to SWING_BUDGET."""
+    return min(amplitude, SWING_BUDGET / chain_depth(arm))
 
 
 def defaults_for(arm: Arm, source: ArmSource | None = None) -> RunSpec:
@@ -165,8 +193,10 @@ def defaults_for(arm: Arm, source: ArmSource | None = None) -> RunSpec:
             TorqueLimitWarning, stacklevel=2,
         )  # fmt: skip
     limits = not over
+    amplitude = default_amplitude(arm)
+    reference = None if amplitude == 0.3 else ReferenceSpec("sine", {"amplitude": amplitude})
     return RunSpec(controller_for_arm(arm, torque_limits=limits),
-                   plant_for_arm(arm, torque_limits=limits), arm=source)  # fmt: skip
+                   plant_for_arm(arm, torque_limits=limits), reference=reference, arm=source)  # fmt: skip
 
 
 def spec_for(source: ArmSource, arm: Arm, study: str | None = None) -> RunSpec:

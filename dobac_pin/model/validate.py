@@ -1,0 +1,227 @@
+"""Checks that refuse a malformed model instead of simulating another one.
+
+urdfdom drops an inertial it cannot parse (``mass="nan"`` makes the link massless) and
+accepts a negative mass, a non-positive-definite inertia, a zero axis, lower > upper
+limits; Pinocchio's URDF parser treats a ``<mimic>`` joint as an independent actuated
+joint. Each of these silently gives a different robot. So the URDF's XML is read here
+(:func:`check_urdf`, before Pinocchio parses it, for a message that names the element)
+and the built ``pin.Model`` is checked too (:func:`check_model`: what a model from any
+source must satisfy). Every refusal is a :class:`ModelError` naming the link or joint,
+the value, and what to do.
+
+Mimic joints are refused unless locked: Pinocchio's forward dynamics (ABA) and M^-1 do
+not support its coupled mimic joint, and an independent joint is another robot.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import ModelError
+
+MOVING_TYPES = ("revolute", "continuous", "prismatic", "floating", "planar")
+LIMITED_TYPES = ("revolute", "prismatic")  # the joints whose lower/upper limits are used
+
+
+class MimicJointError(ModelError):
+    """The URDF has ``<mimic>`` joints that are not locked: dobac-pin cannot couple them."""
+
+    def __init__(self, name: str, joints: list[tuple[str, str]]) -> None:
+        self.name = name
+        self.joints = joints  # (mimic joint, the joint it follows)
+        mimics = [j for j, _ in joints]
+        pairs = ", ".join(f"{j!r} mimics {m!r}" for j, m in joints[:4])
+        more = f" and {len(joints) - 4} more" if len(joints) > 4 else ""
+        super().__init__(
+            f"{name}: joint {pairs}{more}; dobac-pin cannot simulate a coupled (mimic) joint "
+            "and will not move it as an independent actuated joint: lock it at home "
+            f"(lock={mimics!r}, or --lock {','.join(mimics)}), with the joint it follows "
+            "if that one should not move either"
+        )
+
+    def __reduce__(self):
+        return type(self), (self.name, self.joints)
+
+
+def _numbers(element: ET.Element, attribute: str, default: str) -> list[float] | None:
+    """The attribute's whitespace-separated numbers (NaN for a word that is none)."""
+    out = []
+    for word in element.get(attribute, default).split():
+        try:
+            out.append(float(word))
+        except ValueError:
+            out.append(math.nan)
+    return out
+
+
+def _fmt(element: ET.Element, attribute: str) -> str:
+    return f'{attribute}="{element.get(attribute)}"'
+
+
+def _owner(kind: str, name: str | None) -> str:
+    return f"{kind} {name!r}"
+
+
+def _origin_problems(parent: ET.Element, owner: str) -> list[str]:
+    problems = []
+    for origin in parent.findall("origin"):
+        for attribute in ("xyz", "rpy"):
+            values = _numbers(origin, attribute, "0 0 0")
+            if len(values) != 3 or not all(map(math.isfinite, values)):
+                problems.append(f"{owner} has origin {_fmt(origin, attribute)}: give 3 finite "
+                                "numbers [m or rad]")  # fmt: skip
+    return problems
+
+
+def _inertial_problems(link: ET.Element) -> list[str]:
+    owner = _owner("link", link.get("name"))
+    inertial = link.find("inertial")
+    if inertial is None:
+        return []
+    problems = _origin_problems(inertial, f"{owner}'s inertial")
+    mass = inertial.find("mass")
+    if mass is not None:
+        value = _numbers(mass, "value", "nan")
+        if len(value) != 1 or not math.isfinite(value[0]) or value[0] < 0:
+            dropped = (" (urdfdom would drop the inertial and make the link massless)"
+                       if len(value) != 1 or not math.isfinite(value[0]) else "")  # fmt: skip
+            problems.append(f"{owner} has mass {_fmt(mass, 'value')}: give a finite mass >= 0 "
+                            f"[kg]{dropped}")  # fmt: skip
+    inertia = inertial.find("inertia")
+    if inertia is not None:
+        names = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+        values = {n: _numbers(inertia, n, "0") for n in names}
+        bad = [n for n, v in values.items() if len(v) != 1 or not math.isfinite(v[0])]
+        if bad:
+            problems.append(f"{owner} has inertia {_fmt(inertia, bad[0])}: give 6 finite "
+                            "numbers [kg m^2]")  # fmt: skip
+        else:
+            (xx,), (xy,), (xz,), (yy,), (yz,), (zz,) = (values[n] for n in names)
+            moments = np.linalg.eigvalsh(np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))
+            if moments[0] < -1e-9 * max(1e-12, abs(moments[-1])):
+                problems.append(
+                    f"{owner} has an inertia tensor that is not positive semi-definite "
+                    f"(principal moments {', '.join(f'{m:.3g}' for m in moments)} kg m^2): "
+                    "give the tensor of a physical body about its centre of mass"
+                )
+    return problems
+
+
+def _joint_problems(joint: ET.Element) -> list[str]:
+    owner = _owner("joint", joint.get("name"))
+    kind = joint.get("type")
+    problems = _origin_problems(joint, owner)
+    axis = joint.find("axis")
+    if axis is not None and kind in MOVING_TYPES:
+        xyz = _numbers(axis, "xyz", "1 0 0")
+        if len(xyz) != 3 or not all(map(math.isfinite, xyz)):
+            problems.append(f"{owner} has axis {_fmt(axis, 'xyz')}: give 3 finite numbers")
+        elif math.hypot(*xyz) < 1e-12:
+            problems.append(f"{owner} has axis {_fmt(axis, 'xyz')}, of zero length: give the "
+                            "direction the joint turns or slides about")  # fmt: skip
+    limit = joint.find("limit")
+    if limit is not None and kind in MOVING_TYPES:
+        values = {}
+        for attribute in ("lower", "upper", "effort", "velocity"):
+            if limit.get(attribute) is None:
+                continue
+            number = _numbers(limit, attribute, "")
+            if len(number) != 1 or math.isnan(number[0]):
+                problems.append(f"{owner} has limit {_fmt(limit, attribute)}: give a number")
+                continue
+            values[attribute] = number[0]
+        for attribute in ("effort", "velocity"):
+            if values.get(attribute, 0.0) < 0:
+                problems.append(f"{owner} has a negative {attribute} limit "
+                                f"({_fmt(limit, attribute)}): give a limit >= 0 (0: none)")  # fmt: skip
+        lower, upper = values.get("lower"), values.get("upper")
+        if kind in LIMITED_TYPES and lower is not None and upper is not None and lower > upper:
+            problems.append(f"{owner} has lower > upper limits (lower={lower:g}, "
+                            f"upper={upper:g}): swap them or correct the one that is wrong")  # fmt: skip
+    return problems
+
+
+def _refuse(name: str, problems: list[str]) -> None:
+    if problems:
+        more = f" (and {len(problems) - 1} more problems)" if len(problems) > 1 else ""
+        raise ModelError(f"{name}: {problems[0]}{more}")
+
+
+def check_urdf(source: str | os.PathLike | None, lock=(), name: str | None = None) -> None:
+    """Refuse a URDF (XML text, or the path of an existing file) with a non-finite or
+    negative mass, a non-finite or non-positive-semi-definite inertia, a non-finite
+    origin or axis, a zero axis, NaN, negative or crossed limits, or unlocked ``<mimic>``
+    joints (:class:`MimicJointError`). Anything else (an example-robot-data name, a
+    missing file) is left to the loader. XML that does not parse is left to urdfdom."""
+    if source is None:
+        return
+    text = os.fspath(source)
+    if text.lstrip().startswith("<"):
+        label, xml = name, text
+    elif Path(text).is_file():
+        label = name or Path(text).stem
+        try:
+            xml = Path(text).read_text(encoding="utf-8", errors="replace")
+        except OSError:
+            return  # the loader says what is wrong with the file
+    else:
+        return
+    try:
+        root = ET.fromstring(xml)
+    except ET.ParseError:
+        return  # not XML: urdfdom's message is the one to give
+    label = label or root.get("name") or "urdf"
+    problems = []
+    for link in root.iter("link"):
+        problems += _inertial_problems(link)
+        for part in (*link.findall("visual"), *link.findall("collision")):
+            problems += _origin_problems(part, f"{_owner('link', link.get('name'))}'s {part.tag}")
+    joints = list(root.iter("joint"))
+    for joint in joints:
+        problems += _joint_problems(joint)
+    _refuse(label, problems)
+    locked = set(lock)
+    mimics = [(j.get("name"), j.find("mimic").get("joint")) for j in joints
+              if j.find("mimic") is not None and j.get("type") != "fixed"
+              and j.get("name") not in locked]  # fmt: skip
+    if mimics:
+        raise MimicJointError(label, mimics)
+
+
+def check_model(model, name: str, lock=(), urdf: str | os.PathLike | None = None) -> None:
+    """Refuse a built ``pin.Model`` whose bodies or joints are not finite: masses finite
+    and >= 0, centres of mass and rotational inertias finite and positive semi-definite,
+    joint placements finite, joint limits not NaN, lower <= upper, effort and velocity
+    limits >= 0. ``urdf``: the URDF file it was built from, checked by
+    :func:`check_urdf` too (for its mimic joints, which the model no longer shows)."""
+    check_urdf(urdf, lock, name)
+    problems = []
+    for jid in range(1, model.njoints):
+        body, joint = _owner("joint", model.names[jid]), model.joints[jid]
+        inertia = model.inertias[jid]
+        mass = float(inertia.mass)
+        rotational = np.asarray(inertia.inertia, dtype=float)
+        if not (math.isfinite(mass) and mass >= 0):
+            problems.append(f"the body of {body} has mass {mass:g} kg: give a finite mass >= 0")
+        elif not (np.all(np.isfinite(inertia.lever)) and np.all(np.isfinite(rotational))):
+            problems.append(f"the body of {body} has a non-finite centre of mass or inertia")
+        elif np.linalg.eigvalsh(rotational)[0] < -1e-9 * max(1e-12, np.abs(rotational).max()):
+            problems.append(f"the body of {body} has a rotational inertia that is not "
+                            "positive semi-definite")  # fmt: skip
+        placement = model.jointPlacements[jid]
+        if not (np.all(np.isfinite(placement.translation)) and np.all(np.isfinite(placement.rotation))):
+            problems.append(f"{body} has a non-finite placement: check its origin")
+        q, v = slice(joint.idx_q, joint.idx_q + joint.nq), slice(joint.idx_v, joint.idx_v + joint.nv)
+        lower, upper = model.lowerPositionLimit[q], model.upperPositionLimit[q]
+        if np.any(np.isnan(lower)) or np.any(np.isnan(upper)) or np.any(lower > upper):
+            problems.append(f"{body} has position limits lower={lower} > upper={upper} or NaN: "
+                            "correct them")  # fmt: skip
+        for label, values in (("effort", model.effortLimit[v]), ("velocity", model.velocityLimit[v])):
+            if np.any(np.isnan(values)) or np.any(values < 0):
+                problems.append(f"{body} has {label} limit {values}: give a limit >= 0 (0: none)")
+    _refuse(name, problems)
