@@ -152,11 +152,14 @@ def _refuse(name: str, problems: list[str]) -> None:
         raise ModelError(f"{name}: {problems[0]}{more}")
 
 
-def check_urdf(source: str | os.PathLike | None, lock=(), name: str | None = None) -> None:
+def check_urdf(
+    source: str | os.PathLike | None, lock=(), name: str | None = None, model=None
+) -> None:
     """Refuse a URDF (XML text, or the path of an existing file) with a non-finite or
     negative mass, a non-finite or non-positive-semi-definite inertia, a non-finite
     origin or axis, a zero axis, NaN, negative or crossed limits, or unlocked ``<mimic>``
-    joints (:class:`MimicJointError`). Anything else (an example-robot-data name, a
+    joints (:class:`MimicJointError`; with ``model``, only those it has: example-robot-data
+    loaders may build fewer joints than their URDF holds). Anything else (an example-robot-data name, a
     missing file) is left to the loader. XML that does not parse is left to urdfdom."""
     if source is None:
         return
@@ -188,7 +191,8 @@ def check_urdf(source: str | os.PathLike | None, lock=(), name: str | None = Non
     locked = set(lock)
     mimics = [(j.get("name"), j.find("mimic").get("joint")) for j in joints
               if j.find("mimic") is not None and j.get("type") != "fixed"
-              and j.get("name") not in locked]  # fmt: skip
+              and j.get("name") not in locked
+              and (model is None or model.existJointName(j.get("name")))]  # fmt: skip
     if mimics:
         raise MimicJointError(label, mimics)
 
@@ -199,7 +203,7 @@ def check_model(model, name: str, lock=(), urdf: str | os.PathLike | None = None
     joint placements finite, joint limits not NaN, lower <= upper, effort and velocity
     limits >= 0. ``urdf``: the URDF file it was built from, checked by
     :func:`check_urdf` too (for its mimic joints, which the model no longer shows)."""
-    check_urdf(urdf, lock, name)
+    check_urdf(urdf, lock, name, model)
     problems = []
     for jid in range(1, model.njoints):
         body, joint = _owner("joint", model.names[jid]), model.joints[jid]
