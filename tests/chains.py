@@ -5,8 +5,8 @@ alternating about x and y, each link a 5 cm rod of 0.1 kg. Every motor is sized 
 load: the effort limit of joint j is a hundred times the gravity torque of the links it
 carries held horizontally (room for the inertial torques of a whole-chain swing: a
 joint that saturates leaves its neighbours' torques unbalanced, and on links this light
-that whips the chain beyond any velocity bound within milliseconds). A valid, well-posed but ill-conditioned arm: the mass matrix of a
-long chain spans many decades.
+that whips the chain beyond any velocity bound within milliseconds). A valid, well-posed
+but ill-conditioned arm: the mass matrix of a long chain spans many decades.
 """
 
 from __future__ import annotations
@@ -44,4 +44,5 @@ def chain_urdf(n: int, name: str | None = None) -> str:
         f'<joint name="tip_joint" type="fixed"><parent link="link{n - 1}"/><child link="tip"/>'
         f'<origin xyz="0 0 {-LINK}"/></joint>'
     )
-    return f'<?xml version="1.0"?><robot name="{name or f"chain{n}"}">{"".join(links)}{"".join(joints)}</robot>'
+    body = "".join(links) + "".join(joints)
+    return f'<?xml version="1.0"?><robot name="{name or f"chain{n}"}">{body}</robot>'

@@ -31,6 +31,7 @@ from dobac_pin.studies.defaults import (
     damping_rates,
     default_amplitude,
     default_viscous,
+    torque_scale,
 )
 
 DT = 5e-4  # [s] the default control period
@@ -65,8 +66,11 @@ def test_capped_friction_keeps_the_light_joints_and_damps_every_mode(chain30):
     assert damping_rates(chain30, viscous)[0] > 0  # every mode is damped
 
 
+PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
+
+
 @pytest.mark.parametrize("robot, lock", [("ur5", ()), ("z1", ()), ("double_pendulum", ()),
-                                         ("panda", ("panda_finger_joint1", "panda_finger_joint2"))])  # fmt: skip
+                                         ("panda", PANDA_FINGERS)])  # fmt: skip
 def test_arms_within_the_bound_keep_their_friction_and_reference(robot, lock):
     arm = load_arm(robot, lock=lock)
     m_diag = np.diag(arm.mass_matrix(arm.q_home))
@@ -81,10 +85,9 @@ def test_arms_within_the_bound_keep_their_friction_and_reference(robot, lock):
 
 def test_unknown_torques_scale_with_the_friction_cap(chain30):
     plant = plant_for_arm(chain30)
-    factor = np.asarray(plant.friction.viscous) / (2.0 * np.diag(chain30.mass_matrix(chain30.q_home)))
+    m_diag = np.diag(chain30.mass_matrix(chain30.q_home))
+    factor = np.asarray(plant.friction.viscous) / (2.0 * m_diag)
     assert factor.min() < 0.1  # the base joints are capped
-    from dobac_pin.studies.defaults import torque_scale
-
     np.testing.assert_allclose(plant.friction.coulomb, 0.05 * torque_scale(chain30) * factor)
     np.testing.assert_allclose(plant.disturbance.amplitude, 0.05 * torque_scale(chain30) * factor)
 

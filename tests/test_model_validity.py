@@ -40,7 +40,8 @@ def broken(old: str, new: str) -> str:
 CASES = [
     ("mass nan", broken(MASS, '<mass value="nan"/>'), ("link 'link0'", 'value="nan"', "massless")),
     ("mass inf", broken(MASS, '<mass value="inf"/>'), ("link 'link0'", 'value="inf"')),
-    ("mass negative", broken(MASS, '<mass value="-0.1"/>'), ("link 'link0'", 'value="-0.1"', ">= 0")),
+    ("mass negative", broken(MASS, '<mass value="-0.1"/>'),
+     ("link 'link0'", 'value="-0.1"', ">= 0")),
     ("mass not a number", broken(MASS, '<mass value="heavy"/>'), ("link 'link0'", "heavy")),
     ("inertia nan", broken('ixx="', 'ixx="nan" ixx_="'), ("link 'link0'", 'ixx="nan"')),
     ("inertia negative moment", broken('ixx="', 'ixx="-1" ixx_="'),
@@ -61,7 +62,7 @@ CASES = [
      ("joint 'joint0'", "negative effort", 'effort="-1"')),
     ("velocity negative", broken('velocity="10"', 'velocity="-10"'),
      ("joint 'joint0'", "negative velocity", 'velocity="-10"')),
-]
+]  # fmt: skip
 IDS = [c[0] for c in CASES]
 
 
@@ -89,7 +90,8 @@ def test_malformed_urdf_on_the_command_line(tmp_path, capsys, name, urdf, fragme
     path.write_text(urdf)
     out = tmp_path / "out"
     code, _, err = run_cli(["simulate", "--robot", str(path), "--duration", "0.01",
-                            "--controllers", "pd", "--quiet", "--out", str(out)], capsys)  # fmt: skip
+                            "--controllers", "pd", "--quiet", "--out", str(out)],
+                           capsys)  # fmt: skip
     assert_one_line_error(code, err, *fragments)
     assert not out.exists()  # nothing written
 
@@ -102,7 +104,8 @@ def test_every_problem_is_counted():
 
 def test_equal_limits_and_zero_effort_are_accepted():
     """lower == upper (urdfdom's default when a limit is omitted) and effort 0 (no limit)."""
-    arm = load_arm(VALID.replace(LIMIT, 'lower="0" upper="0"').replace('effort="', 'effort="0" e="'))
+    urdf = VALID.replace(LIMIT, 'lower="0" upper="0"').replace('effort="', 'effort="0" e="')
+    arm = load_arm(urdf)
     assert arm.nv == 2
 
 

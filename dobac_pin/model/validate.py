@@ -138,11 +138,13 @@ def _joint_problems(joint: ET.Element) -> list[str]:
         for attribute in ("effort", "velocity"):
             if values.get(attribute, 0.0) < 0:
                 problems.append(f"{owner} has a negative {attribute} limit "
-                                f"({_fmt(limit, attribute)}): give a limit >= 0 (0: none)")  # fmt: skip
+                                f"({_fmt(limit, attribute)}): give a limit >= 0 "
+                                "(0: none)")  # fmt: skip
         lower, upper = values.get("lower"), values.get("upper")
         if kind in LIMITED_TYPES and lower is not None and upper is not None and lower > upper:
             problems.append(f"{owner} has lower > upper limits (lower={lower:g}, "
-                            f"upper={upper:g}): swap them or correct the one that is wrong")  # fmt: skip
+                            f"upper={upper:g}): swap them or correct the one that is "
+                            "wrong")  # fmt: skip
     return problems
 
 
@@ -159,8 +161,9 @@ def check_urdf(
     negative mass, a non-finite or non-positive-semi-definite inertia, a non-finite
     origin or axis, a zero axis, NaN, negative or crossed limits, or unlocked ``<mimic>``
     joints (:class:`MimicJointError`; with ``model``, only those it has: example-robot-data
-    loaders may build fewer joints than their URDF holds). Anything else (an example-robot-data name, a
-    missing file) is left to the loader. XML that does not parse is left to urdfdom."""
+    loaders may build fewer joints than their URDF holds). Anything else (an
+    example-robot-data name, a missing file) is left to the loader, and text that does not
+    parse as XML to urdfdom."""
     if source is None:
         return
     text = os.fspath(source)
@@ -218,14 +221,17 @@ def check_model(model, name: str, lock=(), urdf: str | os.PathLike | None = None
             problems.append(f"the body of {body} has a rotational inertia that is not "
                             "positive semi-definite")  # fmt: skip
         placement = model.jointPlacements[jid]
-        if not (np.all(np.isfinite(placement.translation)) and np.all(np.isfinite(placement.rotation))):
+        if not (np.all(np.isfinite(placement.translation))
+                and np.all(np.isfinite(placement.rotation))):  # fmt: skip
             problems.append(f"{body} has a non-finite placement: check its origin")
-        q, v = slice(joint.idx_q, joint.idx_q + joint.nq), slice(joint.idx_v, joint.idx_v + joint.nv)
+        q = slice(joint.idx_q, joint.idx_q + joint.nq)
+        v = slice(joint.idx_v, joint.idx_v + joint.nv)
         lower, upper = model.lowerPositionLimit[q], model.upperPositionLimit[q]
         if np.any(np.isnan(lower)) or np.any(np.isnan(upper)) or np.any(lower > upper):
             problems.append(f"{body} has position limits lower={lower} > upper={upper} or NaN: "
                             "correct them")  # fmt: skip
-        for label, values in (("effort", model.effortLimit[v]), ("velocity", model.velocityLimit[v])):
+        for label, values in (("effort", model.effortLimit[v]),
+                              ("velocity", model.velocityLimit[v])):  # fmt: skip
             if np.any(np.isnan(values)) or np.any(values < 0):
                 problems.append(f"{body} has {label} limit {values}: give a limit >= 0 (0: none)")
     _refuse(name, problems)

@@ -101,7 +101,9 @@ def _fastest_rate(arm: Arm):
     return rate
 
 
-def default_viscous(arm: Arm, damping: float = 2.0, max_rate: float = MAX_DAMPING_RATE) -> np.ndarray:
+def default_viscous(
+    arm: Arm, damping: float = 2.0, max_rate: float = MAX_DAMPING_RATE
+) -> np.ndarray:
     """The default viscous friction [N m s/rad] per joint.
 
     ``damping * M_jj(q_home)``: a damping rate of ``damping`` [1/s] per joint, unless the
@@ -196,7 +198,8 @@ def defaults_for(arm: Arm, source: ArmSource | None = None) -> RunSpec:
     amplitude = default_amplitude(arm)
     reference = None if amplitude == 0.3 else ReferenceSpec("sine", {"amplitude": amplitude})
     return RunSpec(controller_for_arm(arm, torque_limits=limits),
-                   plant_for_arm(arm, torque_limits=limits), reference=reference, arm=source)  # fmt: skip
+                   plant_for_arm(arm, torque_limits=limits), reference=reference,
+                   arm=source)  # fmt: skip
 
 
 def spec_for(source: ArmSource, arm: Arm, study: str | None = None) -> RunSpec:
