@@ -109,6 +109,18 @@ def test_equal_limits_and_zero_effort_are_accepted():
     assert arm.nv == 2
 
 
+def test_indefinite_inertia_of_a_link_welded_to_the_base_is_accepted():
+    """It never enters M (Tiago's antennas have one); on a moving link it is refused."""
+    welded = ('<link name="antenna"><inertial><mass value="0.01"/><inertia ixx="-1e-8" '
+              'iyy="1e-8" izz="1e-8" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+              '<joint name="antenna_joint" type="fixed"><parent link="base"/>'
+              '<child link="antenna"/></joint></robot>')  # fmt: skip
+    assert load_arm(VALID.replace("</robot>", welded)).nv == 2
+    moving = welded.replace('parent link="base"', 'parent link="link1"')
+    with pytest.raises(ModelError, match="link 'antenna'.*not positive semi-definite"):
+        load_arm(VALID.replace("</robot>", moving))
+
+
 def test_the_valid_chain_loads_with_its_masses():
     arm = load_arm(VALID)
     masses = [arm.model.inertias[j].mass for j in range(1, arm.model.njoints)]
@@ -206,6 +218,7 @@ def test_check_urdf_leaves_names_and_missing_files_to_the_loader(tmp_path):
 ACCEPTED = [
     ("two_link_planar", ()), ("single_link", ()), ("ur5", ()), ("ur3", ()), ("z1", ()),
     ("double_pendulum", ()), ("kinova", ()), ("talos_arm", ()), ("bravo7_no_ee", ()),
+    ("tiago_no_hand", ()),  # an indefinite inertia on its base's antenna, which never moves
     ("panda", ("panda_finger_joint1", "panda_finger_joint2")),
 ]  # fmt: skip
 

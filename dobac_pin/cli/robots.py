@@ -19,6 +19,7 @@ def cmd_robots(args) -> int:
     arms = list_fixed_base_arms(refresh=args.refresh)
     print(f"{'robot':<28} {'joints':>6} {'nq':>4} {'nv':>4}")
     for a in arms:
-        print(f"{a['name']:<28} {a['joints']:>6} {a['nq']:>4} {a['nv']:>4}")
+        lock = f"  --lock {','.join(a['lock'])}" if a.get("lock") else ""
+        print(f"{a['name']:<28} {a['joints']:>6} {a['nq']:>4} {a['nv']:>4}{lock}")
     print(f"{len(arms)} fixed-base arms (load any with --robot NAME)")
     return 0

@@ -15,6 +15,7 @@ import pinocchio as pin
 
 from ..io import write_json
 from .loader import fixed_base_candidates, load_arm
+from .validate import MimicJointError
 
 
 def _cache_file() -> Path:
@@ -23,7 +24,8 @@ def _cache_file() -> Path:
     except PackageNotFoundError:  # pragma: no cover
         erd = "unknown"
     root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "dobac-pin"
-    return root / f"robots-erd{erd}-pin{pin.__version__}.json"
+    # "-mimic": the lists written before mimic joints were refused did not lock them.
+    return root / f"robots-erd{erd}-pin{pin.__version__}-mimic.json"
 
 
 def list_fixed_base_arms(refresh: bool = False) -> list[dict]:
@@ -31,7 +33,8 @@ def list_fixed_base_arms(refresh: bool = False) -> list[dict]:
 
     Loading every candidate takes tens of seconds, so the list is cached per
     example-robot-data and Pinocchio version (in $XDG_CACHE_HOME/dobac-pin);
-    ``refresh`` rebuilds it.
+    ``refresh`` rebuilds it. A model with mimic joints is listed with the ``lock`` it
+    needs (the mimic joints, which load_arm refuses unlocked).
     """
     cache = _cache_file()
     if not refresh and cache.is_file():
@@ -41,11 +44,17 @@ def list_fixed_base_arms(refresh: bool = False) -> list[dict]:
             pass  # a damaged cache is rebuilt
     arms = []
     for robot in fixed_base_candidates():
+        lock = []
         try:
-            arm = load_arm(robot)
+            try:
+                arm = load_arm(robot)
+            except MimicJointError as exc:
+                lock = [joint for joint, _ in exc.joints]
+                arm = load_arm(robot, lock=lock)
         except Exception:  # noqa: BLE001 - a model that does not load is not listed
             continue
-        arms.append({"name": robot, "nq": arm.nq, "nv": arm.nv, "joints": arm.model.njoints - 1})
+        entry = {"name": robot, "nq": arm.nq, "nv": arm.nv, "joints": arm.model.njoints - 1}
+        arms.append({**entry, "lock": lock} if lock else entry)
     try:
         write_json(cache, arms)
     except OSError:

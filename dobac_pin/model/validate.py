@@ -78,7 +78,27 @@ def _origin_problems(parent: ET.Element, owner: str) -> list[str]:
     return problems
 
 
-def _inertial_problems(link: ET.Element) -> list[str]:
+def _moving_links(joints: list[ET.Element]) -> set[str]:
+    """The links with a moving joint between them and the root (the others are welded to
+    the fixed base: their inertia never enters the dynamics)."""
+    parent = {}
+    for joint in joints:
+        p, c = joint.find("parent"), joint.find("child")
+        if p is not None and c is not None:
+            parent[c.get("link")] = (p.get("link"), joint.get("type") in MOVING_TYPES)
+    moving = set()
+    for link in parent:
+        seen, node = set(), link
+        while node in parent and node not in seen:  # (a cycle is urdfdom's to refuse)
+            seen.add(node)
+            node, moves = parent[node]
+            if moves:
+                moving.add(link)
+                break
+    return moving
+
+
+def _inertial_problems(link: ET.Element, moves: bool = True) -> list[str]:
     owner = _owner("link", link.get("name"))
     inertial = link.find("inertial")
     if inertial is None:
@@ -103,7 +123,7 @@ def _inertial_problems(link: ET.Element) -> list[str]:
         else:
             (xx,), (xy,), (xz,), (yy,), (yz,), (zz,) = (values[n] for n in names)
             moments = np.linalg.eigvalsh(np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))
-            if moments[0] < -1e-9 * max(1e-12, abs(moments[-1])):
+            if moves and moments[0] < -1e-9 * max(1e-12, abs(moments[-1])):
                 problems.append(
                     f"{owner} has an inertia tensor that is not positive semi-definite "
                     f"(principal moments {', '.join(f'{m:.3g}' for m in moments)} kg m^2): "
@@ -158,7 +178,8 @@ def check_urdf(
     source: str | os.PathLike | None, lock=(), name: str | None = None, model=None
 ) -> None:
     """Refuse a URDF (XML text, or the path of an existing file) with a non-finite or
-    negative mass, a non-finite or non-positive-semi-definite inertia, a non-finite
+    negative mass, a non-finite inertia or, on a link that moves, one that is not
+    positive semi-definite (on a link welded to the base it never enters M), a non-finite
     origin or axis, a zero axis, NaN, negative or crossed limits, or unlocked ``<mimic>``
     joints (:class:`MimicJointError`; with ``model``, only those it has: example-robot-data
     loaders may build fewer joints than their URDF holds). Anything else (an
@@ -183,11 +204,12 @@ def check_urdf(
         return  # not XML: urdfdom's message is the one to give
     label = label or root.get("name") or "urdf"
     problems = []
+    joints = list(root.iter("joint"))
+    moving = _moving_links(joints)
     for link in root.iter("link"):
-        problems += _inertial_problems(link)
+        problems += _inertial_problems(link, link.get("name") in moving)
         for part in (*link.findall("visual"), *link.findall("collision")):
             problems += _origin_problems(part, f"{_owner('link', link.get('name'))}'s {part.tag}")
-    joints = list(root.iter("joint"))
     for joint in joints:
         problems += _joint_problems(joint)
     _refuse(label, problems)
