@@ -60,6 +60,9 @@ CASES = [
     ("lower nan", broken(LIMIT, 'lower="nan" upper="2.5"'), ("joint 'joint0'", 'lower="nan"')),
     ("effort negative", broken('effort="', 'effort="-1" effort_="'),
      ("joint 'joint0'", "negative effort", 'effort="-1"')),
+    ("inertial without mass", broken(MASS, ""), ("urdfdom dropped", "must have a mass")),
+    ("inertia attribute missing", broken("<inertia ixx=", "<inertia ixxx="),
+     ("urdfdom dropped", "ixx")),
     ("velocity negative", broken('velocity="10"', 'velocity="-10"'),
      ("joint 'joint0'", "negative velocity", 'velocity="-10"')),
 ]  # fmt: skip
@@ -71,7 +74,7 @@ def test_malformed_urdf_string_is_refused_by_name(name, urdf, fragments):
     with pytest.raises(ModelError) as info:
         load_arm(urdf)
     message = str(info.value)
-    assert message.startswith("chain2: ")
+    assert message.startswith("chain2: ") and message.count("\n") == 0
     for fragment in fragments:
         assert fragment in message, (fragment, message)
 

@@ -17,10 +17,13 @@ from __future__ import annotations
 
 import math
 import os
+import sys
+import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from ..exceptions import ModelError
 
@@ -168,6 +171,32 @@ def _joint_problems(joint: ET.Element) -> list[str]:
     return problems
 
 
+def urdfdom_complaint(xml: str) -> str | None:
+    """The first error urdfdom prints (to file descriptor 2) while Pinocchio builds the
+    model from ``xml``, when it still builds one: what it dropped (an inertial, a
+    limit...). None if it said nothing, or refused the URDF (the loader says so)."""
+    for stream in (sys.__stdout__, sys.__stderr__):
+        if stream is not None:
+            stream.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:  # no descriptor 2: nothing to read urdfdom's complaints from
+        return None
+    with tempfile.TemporaryFile() as log:
+        os.dup2(log.fileno(), 2)
+        try:
+            pin.buildModelFromXML(xml)
+        except (RuntimeError, ValueError):
+            return None
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        log.seek(0)
+        text = log.read().decode("utf-8", errors="replace")
+    errors = [line.split("Error:", 1)[1].strip() for line in text.splitlines() if "Error:" in line]
+    return errors[0] if errors else None
+
+
 def _refuse(name: str, problems: list[str]) -> None:
     if problems:
         more = f" (and {len(problems) - 1} more problems)" if len(problems) > 1 else ""
@@ -213,6 +242,10 @@ def check_urdf(
     for joint in joints:
         problems += _joint_problems(joint)
     _refuse(label, problems)
+    complaint = urdfdom_complaint(xml)
+    if complaint is not None:
+        raise ModelError(f"{label}: urdfdom dropped part of the URDF ({complaint}): correct "
+                         "it, or the model would not be the URDF's")  # fmt: skip
     locked = set(lock)
     mimics = [(j.get("name"), j.find("mimic").get("joint")) for j in joints
               if j.find("mimic") is not None and j.get("type") != "fixed"
