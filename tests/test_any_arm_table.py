@@ -11,6 +11,7 @@ import pytest
 
 import dobac_pin as dp
 from dobac_pin.model import fixed_base_candidates, load_arm
+from dobac_pin.model.validate import MimicJointError
 from dobac_pin.studies import defaults_for
 
 DURATION = 5.0  # [s]
@@ -20,6 +21,8 @@ DURATION = 5.0  # [s]
 def test_dobac_tracks_better_than_pd_on_every_listed_arm(robot):
     try:
         arm = load_arm(robot)
+    except MimicJointError as exc:  # listed with its mimic joints locked
+        arm = load_arm(robot, lock=[joint for joint, _ in exc.joints])
     except dp.ModelError as exc:  # not listed by `dobac-pin robots`; refused cleanly
         assert str(exc)
         return
