@@ -187,7 +187,7 @@ def check_mass_matrix(arm: Arm, q: np.ndarray | None = None) -> None:
     joint j moves with the joints before it free and those after it locked, must be
     above an absolute floor (:data:`INERTIA_FLOOR`, or the round-off of the largest
     diagonal). A relative test on the eigenvalues would refuse a long, well-posed chain,
-    whose M spans many decades, and accept a massless link on a light arm.
+    whose M spans many decades.
     """
     M = arm.mass_matrix(arm.q_home if q is None else q)
     n = M.shape[0]
