@@ -299,11 +299,14 @@ def test_robots_lists_fixed_base_arms_with_joint_counts(capsys):
     code, out, _ = run_cli(["robots"], capsys)
     assert code == 0
     rows = {}
+    locks = {}
     for line in out.splitlines()[1:-1]:
-        name, joints, nq, nv = line.split()
+        name, joints, nq, nv, *lock = line.split()
         rows[name] = (int(joints), int(nq), int(nv))
-    assert rows["ur5"] == (6, 6, 6)
-    assert rows["panda"] == (9, 9, 9)
+        locks[name] = lock
+    assert rows["ur5"] == (6, 6, 6) and locks["ur5"] == []
+    assert rows["panda"] == (8, 8, 8)  # listed with its mimic finger locked
+    assert locks["panda"] == ["--lock", "panda_finger_joint2"]
     assert rows["double_pendulum_continuous"] == (2, 4, 2)
     assert "solo8" not in rows and "talos" not in rows  # floating bases are not listed
     assert out.splitlines()[-1].startswith(f"{len(rows)} fixed-base arms")

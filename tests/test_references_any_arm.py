@@ -270,7 +270,8 @@ DURATION = 20.0  # [s]
 ARMS = {
     "ur5": ("ur5", ()),
     "panda_fingers_locked": ("panda", ("panda_finger_joint1", "panda_finger_joint2")),
-    "panda": ("panda", ()),  # two prismatic fingers with a 4 cm range
+    # a prismatic finger with a 4 cm range (the second mimics it: locked, or refused)
+    "panda": ("panda", ("panda_finger_joint2",)),
 }
 
 
