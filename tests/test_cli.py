@@ -301,12 +301,15 @@ def test_robots_lists_fixed_base_arms_with_joint_counts(capsys):
     assert code == 0
     arms_part, other_part = out.split("\nother fixed-base models (")
     rows = {}
+    locks = {}
     for line in arms_part.splitlines()[2:]:
         if line.strip():
-            name, joints, nq, nv, *_ = line.split()
+            name, joints, nq, nv, *rest = line.split()
             rows[name] = (int(joints), int(nq), int(nv))
-    assert rows["ur5"] == (6, 6, 6)
-    assert rows["panda"] == (9, 9, 9)
+            locks[name] = rest[rest.index("--lock") + 1] if "--lock" in rest else None
+    assert rows["ur5"] == (6, 6, 6) and locks["ur5"] is None
+    assert rows["panda"] == (8, 8, 8)  # listed with its mimic finger locked
+    assert locks["panda"] == "panda_finger_joint2"
     assert rows["double_pendulum_continuous"] == (2, 4, 2)
     assert "solo8" not in rows and "talos" not in rows  # floating bases are not listed
     assert "allegro_left_hand" not in rows and "allegro_left_hand" in other_part

@@ -70,7 +70,8 @@ def test_classify_joint_trees(edges, kind, words):
     [("two_link_planar", "arm"), ("ur5", "arm"), ("panda", "arm"), ("allegro_right_hand", "other")],
 )
 def test_classify_known_models(robot, kind):
-    arm = load_builtin(robot) if robot == "two_link_planar" else load_arm(robot)
+    lock = ["panda_finger_joint2"] if robot == "panda" else []  # its mimic finger
+    arm = load_builtin(robot) if robot == "two_link_planar" else load_arm(robot, lock=lock)
     assert catalog.classify(arm.model)[0] == kind
 
 
@@ -89,8 +90,9 @@ def test_list_is_built_with_progress_and_then_read_from_the_cache(few_candidates
         progress=lambda done, total: calls.append((done, total))
     )
     assert [(m["name"], m["kind"], m["joints"]) for m in models] == [
-        ("ur5", "arm", 6), ("panda", "arm", 9), ("allegro_right_hand", "other", 16),
-    ]  # fmt: skip
+        ("ur5", "arm", 6), ("panda", "arm", 8), ("allegro_right_hand", "other", 16),
+    ]  # fmt: skip (panda: its mimic finger locked, which the entry names)
+    assert models[1]["lock"] == ["panda_finger_joint2"] and "lock" not in models[0]
     assert calls[0] == (0, 3) and calls[-1] == (3, 3)
     assert json.loads(catalog._cache_file().read_text()) == models
 
@@ -110,7 +112,8 @@ def test_robots_prints_two_sections_and_nothing_on_a_non_terminal_stderr(few_can
     assert err == ""  # capsys is no terminal: no progress bar
     arms, other = out.split("\nother fixed-base models (")
     assert arms.startswith("arms")
-    assert "ur5" in arms and "panda" in arms and "7-joint chain + 2-joint gripper" in arms
+    assert "ur5" in arms and "6-joint chain" in arms
+    assert "8-joint chain  --lock panda_finger_joint2" in arms  # the mimic finger locked
     assert "allegro_right_hand" in other and "allegro_right_hand" not in arms
     assert out.splitlines()[-1] == "2 arms, 1 other fixed-base models"
 
@@ -125,6 +128,6 @@ def test_robots_draws_a_progress_bar_on_a_terminal(few_candidates, monkeypatch, 
     monkeypatch.setattr("sys.stderr", terminal)
     assert main(["robots"]) == 0
     bar = terminal.getvalue()
-    assert "loading robot models" in bar and "100.0%" in bar
+    assert "loading robot models" in bar and "100%" in bar
     out = capsys.readouterr().out
     assert "loading" not in out and "%" not in out  # stdout holds the list only

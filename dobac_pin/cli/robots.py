@@ -27,7 +27,8 @@ def _section(title: str, models: list[dict], last: str) -> None:
     print(title)
     print(_ROW.format("robot", "joints", "nq", "nv", last))
     for m in models:
-        print(_ROW.format(m["name"], m["joints"], m["nq"], m["nv"], m.get("why", "")))
+        lock = f"  --lock {','.join(m['lock'])}" if m.get("lock") else ""
+        print(_ROW.format(m["name"], m["joints"], m["nq"], m["nv"], m.get("why", "") + lock))
 
 
 def cmd_robots(args) -> int:

@@ -22,6 +22,7 @@ import pinocchio as pin
 
 from ..io import write_json
 from .loader import fixed_base_candidates, load_arm
+from .validate import MimicJointError
 
 CACHE_FORMAT = 2  # 2: each entry has "kind" ("arm" or "other") and "why"
 MAX_ARM_JOINTS = 10  # a 7-joint arm with a 2-finger gripper has 9
@@ -35,7 +36,8 @@ def _cache_file() -> Path:
     except PackageNotFoundError:  # pragma: no cover
         erd = "unknown"
     root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "dobac-pin"
-    return root / f"robots-v{CACHE_FORMAT}-erd{erd}-pin{pin.__version__}.json"
+    # "-mimic": the lists written before mimic joints were refused did not lock them.
+    return root / f"robots-v{CACHE_FORMAT}-erd{erd}-pin{pin.__version__}-mimic.json"
 
 
 def _subtree(children: dict[int, list[int]], j: int) -> list[int]:
@@ -87,7 +89,8 @@ def list_fixed_base_models(
     Loading every candidate takes tens of seconds, so the list is cached per
     example-robot-data and Pinocchio version (in $XDG_CACHE_HOME/dobac-pin);
     ``refresh`` rebuilds it. ``progress(done, total)`` is called as the models load
-    (not when the cache answers).
+    (not when the cache answers). A model with mimic joints is listed with the ``lock``
+    it needs (the mimic joints, which load_arm refuses unlocked).
     """
     cache = _cache_file()
     if not refresh and cache.is_file():
@@ -100,13 +103,19 @@ def list_fixed_base_models(
     for done, robot in enumerate(candidates):
         if progress is not None:
             progress(done, len(candidates))
+        lock = []
         try:
-            arm = load_arm(robot)
+            try:
+                arm = load_arm(robot)
+            except MimicJointError as exc:
+                lock = [joint for joint, _ in exc.joints]
+                arm = load_arm(robot, lock=lock)
         except Exception:  # noqa: BLE001 - a model that does not load is not listed
             continue
         kind, why = classify(arm.model)
-        models.append({"name": robot, "kind": kind, "why": why, "joints": arm.model.njoints - 1,
-                       "nq": arm.nq, "nv": arm.nv})  # fmt: skip
+        entry = {"name": robot, "kind": kind, "why": why, "joints": arm.model.njoints - 1,
+                 "nq": arm.nq, "nv": arm.nv}  # fmt: skip
+        models.append({**entry, "lock": lock} if lock else entry)
     if progress is not None:
         progress(len(candidates), len(candidates))
     try:
