@@ -8,6 +8,10 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
+import re
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
@@ -79,3 +83,109 @@ def broadcast(values: Vector, n: int, name: str) -> list[float]:
     if len(values) != n:
         raise ConfigError(name, values, f"needs 1 or {n} entries (one per joint)")
     return list(values)
+
+
+def check_finite_real(name: str, value) -> float:
+    """``value`` as a finite float (any sign; a bool or a string is not a number)."""
+    if not is_real(value) or not is_finite(value):
+        raise ConfigError(name, value, "must be a finite number")
+    return float(value)
+
+
+# --------------------------------------------------------------------------- size budget
+
+#: The environment variable that sets the memory budget of one allocation step, in bytes
+#: (a plain number, or with a suffix: 512M, 8G, 1.5T).
+MEMORY_ENV = "DOBAC_PIN_MAX_MEMORY"
+#: The default budget: a quarter of the physical memory, at most 4 GiB.
+DEFAULT_MEMORY_CAP = 4 * 2**30  # [bytes]
+_SUFFIXES = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
+
+
+def _physical_memory() -> int | None:
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+        return None
+
+
+def memory_budget() -> int:
+    """The most memory [bytes] one run (or batch, or playback page) may allocate:
+    ``$DOBAC_PIN_MAX_MEMORY`` if set, else a quarter of the physical memory, at most 4 GiB."""
+    text = os.environ.get(MEMORY_ENV, "").strip()
+    if text:
+        match = re.fullmatch(r"([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*([kKmMgGtT]?)i?[bB]?", text)
+        value = float(match[1]) * _SUFFIXES[match[2].upper()] if match else math.nan
+        if not (math.isfinite(value) and value > 0):
+            raise ConfigError(MEMORY_ENV, text, "must be a size in bytes > 0 (e.g. 2G, 512M)")
+        return int(value)
+    physical = _physical_memory()
+    return min(DEFAULT_MEMORY_CAP, physical // 4) if physical else DEFAULT_MEMORY_CAP
+
+
+def format_bytes(n: float) -> str:
+    """A size for a message: 1.5 GB, 320 MB, 12 kB (powers of 1000)."""
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if abs(n) >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n:.0f} B"
+
+
+class SizeLimitError(ConfigError):
+    """What a run would allocate exceeds the memory budget (:func:`memory_budget`)."""
+
+    def __init__(self, what: str, nbytes: float, budget: int, remedy: str) -> None:
+        self.nbytes = float(nbytes)
+        self.budget = int(budget)
+        self.remedy = remedy
+        ConfigError.__init__(self, what, f"{format_bytes(nbytes)} of memory",
+                             f"over the budget of {format_bytes(budget)} ({MEMORY_ENV}); "
+                             f"{remedy}")  # fmt: skip
+        self.args = (f"{what} would need {format_bytes(nbytes)} of memory, over the budget of "
+                     f"{format_bytes(budget)} (set {MEMORY_ENV} to change it): {remedy}",)  # fmt: skip
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+    def __reduce__(self):
+        return type(self), (self.field, self.nbytes, self.budget, self.remedy)
+
+
+def check_allocation(what: str, nbytes: float, remedy: str) -> None:
+    """Refuse, before anything is allocated, a step that would need ``nbytes`` of memory
+    beyond :func:`memory_budget`: a :class:`SizeLimitError` naming ``what``, the size and
+    ``remedy`` (how to get under the budget). ``nbytes`` may be a float (it may not fit an
+    int64: 1e12 s at 1e-10 s per tick)."""
+    if not (nbytes <= memory_budget()):  # NaN too
+        raise SizeLimitError(what, nbytes, memory_budget(), remedy)
+
+
+# --------------------------------------------------------------------------- output paths
+
+
+def check_writable(name: str, path, folder: bool = False) -> None:
+    """Refuse (ConfigError naming ``name``) an output path that cannot be written, before
+    anything runs, leaving nothing behind: ``path`` (a file, or a folder when ``folder``)
+    must be of that kind if it exists, and its nearest existing folder must take a new file
+    (probed with a temporary file, removed at once: permissions alone do not say it for
+    root or a read-only file system)."""
+    path = Path(path)
+    if path.exists():
+        if folder and not path.is_dir():
+            raise ConfigError(name, str(path), "is a file, not a folder")
+        if not folder and path.is_dir():
+            raise ConfigError(name, str(path), "is a folder, not a file")
+    parent = path if folder and path.is_dir() else path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ConfigError(name, str(path), f"cannot be written: {parent} is a file, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".dobac-pin-write-test", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise ConfigError(name, str(path),
+                          f"cannot be written ({exc.strerror or exc} in {parent})") from None  # fmt: skip
+    if path.is_file() and not os.access(path, os.W_OK):
+        raise ConfigError(name, str(path), "cannot be written (the file is read-only)")

@@ -114,4 +114,5 @@ def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
     spec = spec.replace(**changes)
     for p in spec.plant.payloads:
         arm.frame_id(p.frame)
+    spec.check_size(arm)  # before the reference's table or anything else is allocated
     return arm, spec, spec.build_reference(arm)

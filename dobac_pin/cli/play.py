@@ -14,6 +14,7 @@ import argparse
 import math
 from pathlib import Path
 
+from .._validation import check_allocation, check_writable, memory_budget
 from ..exceptions import ConfigError, DobacError
 from ..model.loader import load_arm
 from ..sim.result import SimulationResult
@@ -162,6 +163,31 @@ def _write(result, arm, path: Path, fps: float) -> Path:
         ) from None
 
 
+# What one scene node costs per frame of a playback page: its position, quaternion and
+# scale (10 numbers) as Python floats in the keyframe lists and as JSON text [bytes].
+NODE_FRAME_BYTES = 400
+
+
+def check_playback(arm, duration: float, fps: float) -> int:
+    """The number of frames of a playback of ``duration`` s at ``fps``, after refusing
+    (:func:`~dobac_pin._validation.check_allocation`) one whose keyframes (the arm's visual
+    nodes and their ghost) exceed the memory budget; called before any run."""
+    frames = math.floor(duration * fps + 1e-9) + 1
+    visual = getattr(arm, "visual_model", None)
+    nodes = 2 * max(1, visual.ngeoms if visual is not None else arm.model.nframes)
+    check_allocation(
+        f"a playback of {duration:g} s at {fps:g} frames/s ({frames:.4g} frames of {nodes} nodes)",
+        float(frames) * nodes * NODE_FRAME_BYTES,
+        f"a lower --fps (at most {max_fps(duration, nodes):.3g} here) or a shorter run",
+    )
+    return frames
+
+
+def max_fps(duration: float, nodes: int) -> float:
+    """The highest frame rate whose playback of ``duration`` s fits the memory budget."""
+    return memory_budget() / (nodes * NODE_FRAME_BYTES) / max(duration, 1e-9)
+
+
 def _mb(path: Path) -> str:
     return f"{path.stat().st_size / 1e6:.1f} MB"
 
@@ -169,13 +195,16 @@ def _mb(path: Path) -> str:
 def cmd_play(args) -> int:
     if args.html is not None and args.zmq_url:
         raise ConfigError("--zmq-url", args.zmq_url, "is for live playback (--meshcat), not --html")
+    path = args.html if args.html is not None else args.result.with_suffix(".html")
     result = _load_result(args.result)
+    if not (args.meshcat or args.zmq_url):
+        check_writable("--html", path)
     arm = resolve_arm(result, args.robot, args.lock, args.package_dir)
+    check_playback(arm, result.duration, args.fps)
     if args.meshcat or args.zmq_url:
         play(result, arm, speed=args.speed, zmq_url=args.zmq_url, fps=args.fps, wait=math.inf)
         print("playback done; the server is stopped (the tab keeps the last frame)")
         return 0
-    path = args.html if args.html is not None else args.result.with_suffix(".html")
     out = _write(result, arm, path, args.fps)
     print(f"wrote {out} ({_mb(out)}; open it in any browser, offline)")
     if (out.parent / "report.html").is_file():  # the folder's report now links it too
@@ -202,6 +231,18 @@ def live_session(args, arm):
     if not (getattr(args, "meshcat", False) or getattr(args, "zmq_url", None)):
         return _NoLive()
     return LiveViewer(arm, zmq_url=args.zmq_url, speed=args.speed, fps=args.fps)
+
+
+def check_simulate_outputs(args, arm, duration: float, runs: list[str]) -> None:
+    """Before ``simulate`` runs anything: every ``--html`` file it will write can be
+    written, and the playbacks fit the memory budget."""
+    target = getattr(args, "html", None)
+    if target is not None:
+        for path in run_paths(Path(target), runs).values():
+            check_writable("--html", path)
+        check_playback(arm, duration, getattr(args, "fps", 30.0))
+    if getattr(args, "meshcat", False) or getattr(args, "zmq_url", None):
+        check_playback(arm, duration, args.fps)
 
 
 def after_simulate(args, arm, results: dict[str, SimulationResult], out_dir) -> dict[str, Path]:

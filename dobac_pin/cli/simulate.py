@@ -6,13 +6,15 @@ import sys
 import warnings
 from pathlib import Path
 
+from .._validation import check_writable
 from ..io import prepare_out_dir, write_json
 from ..studies.references import check_reference_limits
 from ..studies.runner import run
 from ..viz.plots import standard_figures
 from ..viz.tables import metrics_table
 from .options import add_run_options, prepare_run
-from .play import add_playback_options, after_simulate, arm_meta, live_session
+from .play import (add_playback_options, after_simulate, arm_meta, check_simulate_outputs,
+                   live_session)
 
 PROG = "dobac-pin"
 
@@ -37,7 +39,10 @@ def cmd_simulate(args) -> int:
         check_reference_limits(arm, reference, spec.duration)
     for w in caught:
         print(f"{PROG}: warning: {w.message}", file=sys.stderr)
-    out = prepare_out_dir(args.out or Path("out") / Path(arm.name).name, args.force)
+    out_path = args.out or Path("out") / Path(arm.name).name
+    check_writable("--out", out_path, folder=True)
+    check_simulate_outputs(args, arm, spec.duration, list(spec.controllers))
+    out = prepare_out_dir(out_path, args.force)
     window = spec.metric_window
     with live_session(args, arm) as live:  # a Meshcat server on 127.0.0.1 with --meshcat
         outcome = run(spec, arm=arm, out_dir=out, progress=not args.quiet, meta=arm_meta(args),

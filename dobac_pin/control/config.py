@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
-from .._validation import Vector, as_vector, check_count, check_positive
+from .._validation import Vector, as_vector, check_allocation, check_count, check_positive
 from ..exceptions import ConfigError
 from .rbf import LAYOUTS
 
@@ -103,6 +103,27 @@ class DobacConfig:
                 raise ConfigError(name, getattr(self, name), "must be an RbfConfig")
         if self.critic_shape not in ("scalar", "per_joint"):
             raise ConfigError("critic_shape", self.critic_shape, "must be 'scalar' or 'per_joint'")
+
+    def memory_bytes(self, nv: int) -> float:
+        """The memory [bytes] a controller of this configuration allocates on an arm of nv
+        joints, counted twice (the centres are built, then copied into the parameters):
+        the actor's centres (N_a x 2 nv) and weights (N_a x nv), the critic's centres,
+        Jacobian and weights (N_c x nv each), and their scratch rows."""
+        n_a, n_c = self.actor_rbf.n_nodes, self.critic_rbf.n_nodes
+        floats = n_a * (3 * nv + 1) + n_c * (3 * nv + 3)
+        return 2 * 8.0 * floats
+
+    def check_size(self, nv: int, runs: int = 1) -> float:
+        """Refuse (:func:`~dobac_pin._validation.check_allocation`) RBF layers whose weights
+        and centres exceed the memory budget on ``runs`` controllers of nv joints; returns
+        the bytes they take."""
+        nbytes = runs * self.memory_bytes(nv)
+        check_allocation(
+            f"{runs} controller(s) of {self.actor_rbf.n_nodes} actor and "
+            f"{self.critic_rbf.n_nodes} critic RBF nodes on {nv} joints", nbytes,
+            "fewer nodes ([controller.actor_rbf] / [controller.critic_rbf] n_nodes)",
+        )  # fmt: skip
+        return nbytes
 
     def replace(self, **changes) -> DobacConfig:
         """A copy with some fields changed (validated again)."""

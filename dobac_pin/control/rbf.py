@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .._validation import check_allocation
 from ..exceptions import ConfigError
 
 LAYOUTS = ("diagonal", "random")
@@ -27,6 +28,9 @@ def rbf_centers(n_nodes: int, n_inputs: int, layout: str = "diagonal", seed: int
     """
     if n_nodes < 1:
         raise ConfigError("n_nodes", n_nodes, "must be a positive integer")
+    # The centres, the weights and the Jacobian a layer carries are each about this size.
+    check_allocation(f"an RBF layer of {n_nodes} nodes on {n_inputs} inputs",
+                     3 * 8.0 * n_nodes * n_inputs, "fewer nodes (n_nodes)")  # fmt: skip
     if layout == "diagonal":
         t = np.linspace(-1.0, 1.0, n_nodes) if n_nodes > 1 else np.zeros(1)
         return np.repeat(t[:, None], n_inputs, axis=1)

@@ -44,10 +44,11 @@ def sample_table(reference: Reference, t: np.ndarray):
     """s, s', s'' at every time of t, shape (n, nv) each (vectorised where the
     reference offers ``sample_many``)."""
     many = getattr(reference, "sample_many", None)
+    n = len(t)
     if many is not None:
         S, SD, SDD = many(t)
-    else:
-        samples = [reference.sample(float(x)) for x in t]
-        S, SD, SDD = (np.array([getattr(r, k) for r in samples]) for k in ("s", "s_dot", "s_ddot"))
-    n = len(t)
+    else:  # filled in place: no Python object per tick
+        S, SD, SDD = (np.empty((n, reference.nv)) for _ in range(3))
+        for i, x in enumerate(t):
+            S[i], SD[i], SDD[i] = reference.sample(float(x))
     return tuple(np.asarray(x, dtype=float).reshape(n, reference.nv) for x in (S, SD, SDD))

@@ -27,7 +27,7 @@ from ..plant.pinocchio_plant import Plant
 from ..plant.rk4 import rk4_begin, rk4_stage
 from ..reference.base import Reference, sample_table
 from ._kernels import diverged, log_row
-from .loop import Progress, check_run, divergence_error, initial_state, run_loop, ticks
+from .loop import Progress, check_run, check_run_size, divergence_error, initial_state, run_loop
 from .result import SimulationResult, build_result, log_width
 
 
@@ -125,7 +125,8 @@ def simulate_batch(
                               "batches integrate the arm with RK4, one step per tick, "
                               "the disturbance in the config")  # fmt: skip
     check_run(arm, reference, max_velocity)
-    n, rows = ticks(duration, dt, record_every)
+    n, rows = check_run_size(f"a batch of {R} runs", duration, dt, record_every, nv, nv,
+                             c0.out.shape[0], runs=R)  # fmt: skip
     every, nv = record_every, arm.nv
     t_all = np.arange(n) * dt
     S, SD, SDD = (np.ascontiguousarray(x) for x in sample_table(reference, t_all))

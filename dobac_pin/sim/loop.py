@@ -17,7 +17,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from .._validation import check_count
+from .._validation import check_allocation, check_count, memory_budget
 from ..control.base import TrackingController
 from ..control.registry import kernel_code
 from ..exceptions import ConfigError, DivergenceError
@@ -64,6 +64,48 @@ def ticks(duration: float, dt: float, record_every: int = 1) -> tuple[int, int]:
     every = check_count("record_every", record_every)
     n = int(round(duration / dt))
     return n, (n + every - 1) // every
+
+
+def run_bytes(n: int, rows: int, nq: int, nv: int, n_out: int, runs: int = 1, kept: int = 1) -> float:
+    """The memory [bytes] a run (or a batch of ``runs``) allocates for ``n`` ticks of
+    which ``rows`` are recorded: the time and reference tables (t, s, s', s'' per tick and
+    the compiled tick's copy of the last three), each run's log of ``rows`` x
+    :func:`log_width` floats, and the results built from the logs (the same columns, the
+    reference's), ``kept`` of them held at once per run (a float: it may exceed int64)."""
+    width = log_width(nq, nv, n_out)
+    tables = 8.0 * n * (1 + 6 * nv)
+    logs = 8.0 * runs * rows * width
+    results = 8.0 * runs * kept * rows * (width + nq + 3 * nv + 4)
+    return tables + logs + results
+
+
+def check_run_size(what: str, duration: float, dt: float, record_every: int, nq: int, nv: int,
+                   n_out: int, runs: int = 1, kept: int = 1, extra: float = 0.0) -> tuple[int, int]:
+    """The run's (ticks, recorded rows), after refusing (:func:`check_allocation`) a run
+    whose tables, logs and results (:func:`run_bytes`) and ``extra`` bytes (its
+    controllers) exceed the memory budget, with the way under it: the largest
+    ``record_every``, duration or dt that fits."""  # fmt: skip
+    n, rows = ticks(duration, dt, record_every)
+    total = run_bytes(n, rows, nq, nv, n_out, runs, kept) + extra
+    budget = memory_budget()
+    if total <= budget:
+        return n, rows
+    per_tick = run_bytes(1, 0, nq, nv, n_out, runs, kept)  # the tables: every tick
+    per_row = run_bytes(0, 1, nq, nv, n_out, runs, kept)  # the log and the results
+    room = budget - extra
+    fits = int(room / (per_tick + per_row / record_every)) if room > 0 else 0
+    remedies = []
+    if room > per_tick * n:  # the tables fit: keep fewer rows
+        every = math.ceil(per_row * n / (room - per_tick * n))
+        remedies.append(f"keep every k-th tick with record_every >= {every}")
+    if fits >= 1:
+        remedies.append(f"a shorter run (duration <= {fits * dt:.4g} s at dt = {dt:g} s)")
+        remedies.append(f"a larger dt (>= {duration / fits:.3g} s for {duration:g} s)")
+    else:
+        remedies.append("fewer RBF nodes or fewer runs at once")
+    check_allocation(f"{what}: {n:.4g} ticks of {dt:g} s, {rows:.4g} recorded rows",
+                     total, "; or ".join(remedies))  # fmt: skip
+    return n, rows
 
 
 def check_run(arm, reference: Reference, max_velocity: float) -> None:
@@ -122,7 +164,8 @@ def simulate(
                           f"has (nq, nv) = ({plant.nq}, {plant.nv}), the controller's arm "
                           f"({arm.nq}, {arm.nv})")  # fmt: skip
     controller.check_plant(plant)
-    n, rows = ticks(duration, dt, record_every)
+    n, rows = check_run_size("the run", duration, dt, record_every, arm.nq, arm.nv,
+                             controller.out.shape[0])  # fmt: skip
     every = record_every
     t_all = np.arange(n) * dt
     S, SD, SDD = sample_table(reference, t_all)

@@ -62,6 +62,7 @@ def run(
     run (a live viewer's).
     """
     arm = arm if arm is not None else spec.load_arm()
+    spec.check_size(arm)
     reference = spec.build_reference(arm)
     outcome = RunOutcome()
     for name in spec.controllers:
@@ -96,6 +97,7 @@ def run_batch(specs: list[RunSpec], name: str, arm: Arm, threads: int | None = N
     """The controller ``name`` of each specification, as one batched rollout
     (:func:`dobac_pin.sim.simulate_batch`): the specifications must share the
     reference, the duration and the controller's sizes."""
+    specs[0].check_size(arm, runs=len(specs))
     reference = specs[0].build_reference(arm)
     runs = [build_run(spec, name, arm, reference) for spec in specs]
     results = simulate_batch([p for p, _, _ in runs], [c for _, c, _ in runs], reference,

@@ -16,12 +16,14 @@ from dataclasses import dataclass, field
 
 from .._validation import check_count, check_positive
 from ..control.config import DobacConfig
+from ..control.layout import OutLayout
 from ..control.registry import canonical_name
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..model.loader import load_arm
 from ..plant.config import PlantConfig
 from ..reference.base import Reference
+from ..sim.loop import check_run_size
 from .references import ReferenceSpec, sine_for_arm
 
 
@@ -128,6 +130,18 @@ class RunSpec:
         if self.arm is None:
             raise ConfigError("arm", None, "the run specification names no arm: pass one")
         return self.arm.load()
+
+    def check_size(self, arm: Arm, runs: int = 1) -> None:
+        """Refuse, before anything is allocated, a run of this specification on ``arm``
+        (``runs`` at once, a batch) whose controllers, time and reference tables, logs
+        and results exceed the memory budget
+        (:func:`dobac_pin._validation.memory_budget`); the message says how to get under
+        it (``record_every``, a shorter run, a larger dt, fewer RBF nodes)."""
+        extra = self.controller.check_size(arm.nv, runs)
+        kept = len(self.controllers) if runs == 1 else 1  # a spec's results are kept together
+        check_run_size(f"{kept * runs} run(s) of {self.duration:g} s on {arm.name}",
+                       self.duration, self.controller.dt, self.record_every, arm.nq, arm.nv,
+                       OutLayout(arm.nv).size, runs=runs, kept=kept, extra=extra)  # fmt: skip
 
     def replace(self, **changes) -> RunSpec:
         """A copy with some fields changed (validated again)."""
