@@ -13,8 +13,13 @@ from ..studies.runner import run
 from ..viz.plots import standard_figures
 from ..viz.tables import metrics_table
 from .options import add_run_options, prepare_run
-from .play import (add_playback_options, after_simulate, arm_meta, check_simulate_outputs,
-                   live_session)
+from .play import (
+    add_playback_options,
+    after_simulate,
+    arm_meta,
+    check_simulate_outputs,
+    live_session,
+)
 
 PROG = "dobac-pin"
 

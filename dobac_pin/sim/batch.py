@@ -125,8 +125,8 @@ def simulate_batch(
                               "batches integrate the arm with RK4, one step per tick, "
                               "the disturbance in the config")  # fmt: skip
     check_run(arm, reference, max_velocity)
-    n, rows = check_run_size(f"a batch of {R} runs", duration, dt, record_every, nv, nv,
-                             c0.out.shape[0], runs=R)  # fmt: skip
+    n, rows = check_run_size(f"a batch of {R} runs", duration, dt, record_every, arm.nq,
+                             arm.nv, c0.out.shape[0], runs=R)  # fmt: skip
     every, nv = record_every, arm.nv
     t_all = np.arange(n) * dt
     S, SD, SDD = (np.ascontiguousarray(x) for x in sample_table(reference, t_all))

@@ -66,7 +66,8 @@ def ticks(duration: float, dt: float, record_every: int = 1) -> tuple[int, int]:
     return n, (n + every - 1) // every
 
 
-def run_bytes(n: int, rows: int, nq: int, nv: int, n_out: int, runs: int = 1, kept: int = 1) -> float:
+def run_bytes(n: int, rows: int, nq: int, nv: int, n_out: int, runs: int = 1,
+              kept: int = 1) -> float:  # fmt: skip
     """The memory [bytes] a run (or a batch of ``runs``) allocates for ``n`` ticks of
     which ``rows`` are recorded: the time and reference tables (t, s, s', s'' per tick and
     the compiled tick's copy of the last three), each run's log of ``rows`` x
