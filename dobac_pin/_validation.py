@@ -141,8 +141,10 @@ class SizeLimitError(ConfigError):
         ConfigError.__init__(self, what, f"{format_bytes(nbytes)} of memory",
                              f"over the budget of {format_bytes(budget)} ({MEMORY_ENV}); "
                              f"{remedy}")  # fmt: skip
-        self.args = (f"{what} would need {format_bytes(nbytes)} of memory, over the budget of "
-                     f"{format_bytes(budget)} (set {MEMORY_ENV} to change it): {remedy}",)  # fmt: skip
+        self.args = (
+            f"{what} would need {format_bytes(nbytes)} of memory, over the budget of "
+            f"{format_bytes(budget)} (set {MEMORY_ENV} to change it): {remedy}",
+        )
 
     def __str__(self) -> str:
         return str(self.args[0])
@@ -185,7 +187,7 @@ def check_writable(name: str, path, folder: bool = False) -> None:
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise ConfigError(name, str(path),
-                          f"cannot be written ({exc.strerror or exc} in {parent})") from None  # fmt: skip
+        reason = f"cannot be written ({exc.strerror or exc} in {parent})"
+        raise ConfigError(name, str(path), reason) from None
     if path.is_file() and not os.access(path, os.W_OK):
         raise ConfigError(name, str(path), "cannot be written (the file is read-only)")

@@ -4,6 +4,7 @@ the arm and its run specification."""
 from __future__ import annotations
 
 import argparse
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -14,7 +15,7 @@ from ..studies.defaults import spec_for
 from ..studies.presets import STUDIES
 from ..studies.references import ReferenceSpec
 from ..studies.spec import ArmSource, RunSpec
-from ..studies.toml import apply_toml, load_toml
+from ..studies.toml import apply_toml, check_arm_table, load_toml
 
 
 def positive_float(name: str, allow_inf: bool = False):
@@ -36,6 +37,21 @@ def positive_float(name: str, allow_inf: bool = False):
 def names(text: str) -> list[str]:
     """An argparse type: comma-separated names."""
     return [x.strip() for x in text.split(",") if x.strip()]
+
+
+def q_home(text: str) -> str | tuple[float, ...]:
+    """An argparse type: ``mid`` or comma-separated finite numbers."""
+    if text.strip().lower() == "mid":
+        return "mid"
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        values = ()
+    if not values or not all(math.isfinite(x) for x in values):
+        raise argparse.ArgumentTypeError(
+            f"--q-home takes mid or comma-separated finite numbers (one per joint), got {text!r}"
+        )
+    return values
 
 
 def payload(text: str) -> Payload:
@@ -69,6 +85,11 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--payload", type=payload, action="append", default=[],
                    help="KG@FRAME: a point payload on the true plant (repeatable)")  # fmt: skip
     p.add_argument("--lock", type=names, default=[], help="JOINT,...: joints locked at home")
+    p.add_argument("--q-home", type=q_home, default=None, metavar="VALUES|mid",
+                   help="home pose: one value per joint in tangent order, comma-separated "
+                        "(an angle for a continuous joint), or mid for the middle of the "
+                        "joint limits (default: the model's; zero, or mid where zero is "
+                        "outside a joint's limits)")  # fmt: skip
     p.add_argument("--package-dir", action="append", default=[],
                    help="extra folder to resolve package:// mesh paths (repeatable)")  # fmt: skip
     p.add_argument("--config", type=Path, help="a TOML file overriding the defaults")
@@ -78,18 +99,25 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
-def arm_source(args: argparse.Namespace) -> ArmSource:
-    return ArmSource(str(args.robot), tuple(args.lock), tuple(args.package_dir))
+def arm_source(args: argparse.Namespace, toml: dict | None = None) -> ArmSource:
+    """How to load the arm: the flags, over a TOML file's ``[arm]`` table."""
+    table = dict((toml or {}).get("arm", {}))
+    q = getattr(args, "q_home", None)
+    return ArmSource(str(args.robot), tuple(args.lock), tuple(args.package_dir),
+                     q_home=q if q is not None else table.get("q_home"))  # fmt: skip
 
 
 def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
     """The arm, its run specification (the study or defaults, the TOML file, then the
     flags) and the reference, all validated before anything runs."""
-    source = arm_source(args)
+    toml = load_toml(args.config) if args.config is not None else None
+    if toml is not None:
+        check_arm_table(toml.get("arm", {}))
+    source = arm_source(args, toml)
     arm = source.load()
     spec = spec_for(source, arm, getattr(args, "study", None))
-    if args.config is not None:
-        spec = apply_toml(spec, load_toml(args.config))
+    if toml is not None:
+        spec = apply_toml(spec, toml)
     changes: dict = {}
     if args.duration is not None:
         spec = spec.with_duration(args.duration, args.window)
@@ -114,5 +142,6 @@ def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
     spec = spec.replace(**changes)
     for p in spec.plant.payloads:
         arm.frame_id(p.frame)
+    spec.check_joint_vectors(arm)
     spec.check_size(arm)  # before the reference's table or anything else is allocated
     return arm, spec, spec.build_reference(arm)

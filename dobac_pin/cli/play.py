@@ -163,15 +163,23 @@ def _write(result, arm, path: Path, fps: float) -> Path:
         ) from None
 
 
-# What one scene node costs per frame of a playback page: its position, quaternion and
-# scale (10 numbers) as Python floats in the keyframe lists and as JSON text [bytes].
-NODE_FRAME_BYTES = 400
+# What one scene node costs per frame while a playback page is built: its position,
+# quaternion and scale as Python floats in the keyframe lists, the packed and the JSON
+# text [bytes] (measured: 1.4 kB, 20001 frames of 12 nodes, peak RSS up 340 MB).
+NODE_FRAME_BYTES = 2000
 
 
-def check_playback(arm, duration: float, fps: float) -> int:
-    """The number of frames of a playback of ``duration`` s at ``fps``, after refusing
-    (:func:`~dobac_pin._validation.check_allocation`) one whose keyframes (the arm's visual
-    nodes and their ghost) exceed the memory budget; called before any run."""
+def check_playback(arm, duration: float, fps: float, sample_rate: float | None = None) -> int:
+    """The number of frames of a playback of ``duration`` s at ``fps``, after refusing a
+    frame rate above the run's ``sample_rate`` [samples/s] (its frames would repeat
+    samples) and (:func:`~dobac_pin._validation.check_allocation`) a playback whose
+    keyframes (the arm's visual nodes and their ghost) exceed the memory budget; called
+    before any run."""
+    if sample_rate is not None and fps > sample_rate * (1 + 1e-9):
+        raise ConfigError(
+            "--fps", fps, f"is above the run's {sample_rate:.6g} samples/s (every frame "
+            f"beyond would repeat a sample): give --fps <= {sample_rate:.6g}",
+        )
     frames = math.floor(duration * fps + 1e-9) + 1
     visual = getattr(arm, "visual_model", None)
     nodes = 2 * max(1, visual.ngeoms if visual is not None else arm.model.nframes)
@@ -200,7 +208,8 @@ def cmd_play(args) -> int:
     if not (args.meshcat or args.zmq_url):
         check_writable("--html", path)
     arm = resolve_arm(result, args.robot, args.lock, args.package_dir)
-    check_playback(arm, result.duration, args.fps)
+    page = not (args.meshcat or args.zmq_url) and result.dt > 0
+    check_playback(arm, result.duration, args.fps, 1.0 / result.dt if page else None)
     if args.meshcat or args.zmq_url:
         play(result, arm, speed=args.speed, zmq_url=args.zmq_url, fps=args.fps, wait=math.inf)
         print("playback done; the server is stopped (the tab keeps the last frame)")
@@ -233,16 +242,15 @@ def live_session(args, arm):
     return LiveViewer(arm, zmq_url=args.zmq_url, speed=args.speed, fps=args.fps)
 
 
-def check_simulate_outputs(args, arm, duration: float, runs: list[str]) -> None:
+def check_simulate_outputs(args, arm, spec) -> None:
     """Before ``simulate`` runs anything: every ``--html`` file it will write can be
-    written, and the playbacks fit the memory budget."""
+    written, and the playbacks fit the run's sample rate and the memory budget."""
     target = getattr(args, "html", None)
+    rate = 1.0 / (spec.controller.dt * spec.record_every)  # [samples/s]
     if target is not None:
-        for path in run_paths(Path(target), runs).values():
+        for path in run_paths(Path(target), list(spec.controllers)).values():
             check_writable("--html", path)
-        check_playback(arm, duration, getattr(args, "fps", 30.0))
-    if getattr(args, "meshcat", False) or getattr(args, "zmq_url", None):
-        check_playback(arm, duration, args.fps)
+        check_playback(arm, spec.duration, getattr(args, "fps", 30.0), rate)
 
 
 def after_simulate(args, arm, results: dict[str, SimulationResult], out_dir) -> dict[str, Path]:

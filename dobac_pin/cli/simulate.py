@@ -46,7 +46,7 @@ def cmd_simulate(args) -> int:
         print(f"{PROG}: warning: {w.message}", file=sys.stderr)
     out_path = args.out or Path("out") / Path(arm.name).name
     check_writable("--out", out_path, folder=True)
-    check_simulate_outputs(args, arm, spec.duration, list(spec.controllers))
+    check_simulate_outputs(args, arm, spec)
     out = prepare_out_dir(out_path, args.force)
     window = spec.metric_window
     with live_session(args, arm) as live:  # a Meshcat server on 127.0.0.1 with --meshcat

@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import FloatingBaseError, FrameNotFound, ModelError
+from .._validation import as_vector
+from ..exceptions import ConfigError, FloatingBaseError, FrameNotFound, ModelError
 from .limits import effort_limits
 from .linalg import symmetrize
 
@@ -24,6 +25,69 @@ _ADDITIVE_JOINTS = (
     "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned",
     "JointModelTranslation",
 )  # fmt: skip
+
+
+# A position limit beyond this [rad or m] is no limit (URDFs without one get +-1.8e308).
+NO_POSITION_LIMIT = 1e10
+
+
+def joint_limits(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
+    """Per velocity coordinate, the (lower, upper) position limits of the model's joints
+    in joint coordinates; +-inf for continuous joints (nq = 2, nv = 1) and none given."""
+    lo, hi = np.full(model.nv, -np.inf), np.full(model.nv, np.inf)
+    for jid in range(1, model.njoints):
+        j = model.joints[jid]
+        if j.nq == j.nv:
+            lo[j.idx_v : j.idx_v + j.nv] = model.lowerPositionLimit[j.idx_q : j.idx_q + j.nq]
+            hi[j.idx_v : j.idx_v + j.nv] = model.upperPositionLimit[j.idx_q : j.idx_q + j.nq]
+    lo[lo < -NO_POSITION_LIMIT], hi[hi > NO_POSITION_LIMIT] = -np.inf, np.inf
+    return lo, hi
+
+
+def _mid(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The middle of each finite range, 0 where a joint has no limit."""
+    finite = np.isfinite(lo) & np.isfinite(hi)
+    return np.where(finite, (np.where(finite, lo, 0) + np.where(finite, hi, 0)) / 2, 0.0)
+
+
+def default_home(model: pin.Model) -> np.ndarray:
+    """The home configuration of a model without one: zero (``pin.neutral``), except the
+    joints whose zero lies outside their position limits, at the middle of their limits."""
+    lo, hi = joint_limits(model)
+    coords = np.where((lo > 0) | (hi < 0), _mid(lo, hi), 0.0)
+    return pin.integrate(model, pin.neutral(model), coords)
+
+
+def home_configuration(model: pin.Model, value, name: str = "q_home") -> np.ndarray:
+    """A home configuration from what a user gives: ``"mid"`` (the middle of each joint's
+    limits, 0 for joints without), nv joint coordinates in tangent order (an angle for a
+    continuous joint) or, where nq != nv, nq configuration entries. Refused (ConfigError)
+    unless finite and inside the position limits."""
+    lo, hi = joint_limits(model)
+    if isinstance(value, str):
+        if value.strip().lower() != "mid":
+            raise ConfigError(name, value, "must be 'mid' or one number per joint")
+        return pin.integrate(model, pin.neutral(model), _mid(lo, hi))
+    values = as_vector(name, value, positive=False)
+    if len(values) == model.nv:
+        q = pin.integrate(model, pin.neutral(model), np.array(values))
+    elif len(values) == model.nq:
+        q = np.array(values)
+        for jid in range(1, model.njoints):  # a continuous joint's (cos, sin) on the circle
+            j = model.joints[jid]
+            if j.nq == 2 and j.nv == 1 and not np.isclose(np.hypot(*q[j.idx_q : j.idx_q + 2]), 1):
+                raise ConfigError(name, values, f"joint {model.names[jid]!r} takes (cos, sin) "
+                                  "of unit norm, or give one angle per joint")  # fmt: skip
+    else:
+        raise ConfigError(name, values, f"needs {model.nv} values, one per joint in tangent "
+                          "order (an angle for a continuous joint), or 'mid'")  # fmt: skip
+    coords = pin.difference(model, pin.neutral(model), q)
+    names = [model.names[j] for j in range(1, model.njoints) for _ in range(model.joints[j].nv)]
+    for k in range(model.nv):
+        if not lo[k] - 1e-9 <= coords[k] <= hi[k] + 1e-9:
+            raise ConfigError(name, values, f"joint {names[k]!r} at {coords[k]:.4g} is outside "
+                              f"its limits [{lo[k]:.4g}, {hi[k]:.4g}]")  # fmt: skip
+    return q
 
 
 @dataclass
@@ -48,7 +112,7 @@ class Arm:
             raise ModelError(f"{self.name} has no moving joint")
         self.data = model.createData()
         if self.q_home is None:
-            self.q_home = pin.neutral(model)
+            self.q_home = default_home(model)
         self.q_home = np.asarray(self.q_home, dtype=float).copy()
         if self.q_home.shape != (model.nq,):
             raise ModelError(f"q_home has shape {self.q_home.shape}, expected ({model.nq},)")
@@ -105,17 +169,7 @@ class Arm:
     def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """Per velocity coordinate, the (lower, upper) joint position limits in absolute
         joint coordinates (those of :meth:`angles`); +-inf for continuous joints."""
-        lo, hi = np.full(self.nv, -np.inf), np.full(self.nv, np.inf)
-        for jid in range(1, self.model.njoints):
-            j = self.model.joints[jid]
-            if j.nq == j.nv:
-                lo[j.idx_v : j.idx_v + j.nv] = self.model.lowerPositionLimit[
-                    j.idx_q : j.idx_q + j.nq
-                ]
-                hi[j.idx_v : j.idx_v + j.nv] = self.model.upperPositionLimit[
-                    j.idx_q : j.idx_q + j.nq
-                ]
-        return lo, hi
+        return joint_limits(self.model)
 
     def angles(self, q: np.ndarray) -> np.ndarray:
         """Absolute joint coordinates (angle of a continuous joint in (-pi, pi])."""

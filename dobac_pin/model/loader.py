@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import JointNotFound, ModelError, RobotNotFound
-from .arm import Arm
+from ..exceptions import ConfigError, JointNotFound, ModelError, RobotNotFound
+from .arm import Arm, default_home, home_configuration
 
 BUILTIN_URDFS = ("two_link_planar", "single_link")
 
@@ -77,11 +77,18 @@ def _quiet():
                     os.close(copy)
 
 
+def _home_length(value) -> int | None:
+    """How many values a user's q_home holds (None for "mid")."""
+    return None if isinstance(value, str) else int(np.size(value))
+
+
 def _lock_joints(model, visual, q_home, lock):
     ids = []
     for name in lock:
-        if not model.existJointName(name):
-            raise JointNotFound(name, [n for n in model.names[1:]])
+        if not isinstance(name, str) or not model.existJointName(name):
+            raise JointNotFound(str(name), [n for n in model.names[1:]])
+        if model.getJointId(name) in ids:
+            raise ConfigError("lock", list(lock), f"names joint {name!r} twice")
         ids.append(model.getJointId(name))
     if not ids:
         return model, visual, q_home
@@ -115,7 +122,7 @@ def load_arm(
     package_dirs: tuple[str, ...] | list[str] = (),
     name: str | None = None,
     tool_frame: str | None = None,
-    q_home: np.ndarray | None = None,
+    q_home=None,
 ) -> Arm:
     """Load a fixed-base arm.
 
@@ -123,6 +130,13 @@ def load_arm(
     against the file's folder and ``package_dirs``), a URDF XML string, a shipped model
     (``two_link_planar``, ``single_link``) or an example-robot-data name (``ur5``,
     ``panda``, ...). ``lock``: joint names fixed at the home configuration.
+
+    ``q_home``: the home configuration (:func:`~dobac_pin.model.arm.home_configuration`):
+    ``"mid"`` (the middle of each joint's limits), one value per joint in tangent order
+    (an angle for a continuous joint; of the full model, or of the arm left after
+    ``lock``), or nq configuration entries; finite and inside the limits. By default the
+    model's SRDF posture (example-robot-data), else zero, except the joints whose zero is
+    outside their limits, at the middle of their limits.
     """
     text = os.fspath(source)
     urdf = None
@@ -161,10 +175,14 @@ def load_arm(
             model, visual, q0, urdf = _from_erd(text)
         except Exception as exc:  # the loaders raise whatever their parser raises
             raise ModelError(f"example-robot-data could not load {text!r}: {exc}") from exc
-    if q_home is None:
-        q_home = q0 if q0 is not None else pin.neutral(model)
-    q_home = np.asarray(q_home, dtype=float)
-    model, visual, q_home = _lock_joints(model, visual, q_home, tuple(lock))
+    home = q0 if q0 is not None else default_home(model)
+    kept = q_home is not None and lock and _home_length(q_home) not in (model.nv, model.nq)
+    if q_home is not None and not kept:  # the full model's (the locked joints stay there)
+        home = home_configuration(model, q_home)
+    model, visual, home = _lock_joints(model, visual, np.asarray(home, dtype=float), tuple(lock))
+    if kept:  # one value per joint of the reduced arm
+        home = home_configuration(model, q_home)
+    q_home = home
     arm = Arm(model, name=label, q_home=q_home, tool_frame=tool_frame, urdf=urdf, visual_model=visual,
               package_dirs=tuple(map(str, package_dirs)))  # fmt: skip
     check_mass_matrix(arm)

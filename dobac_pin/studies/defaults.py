@@ -104,7 +104,8 @@ def defaults_for(arm: Arm, source: ArmSource | None = None) -> RunSpec:
             f"{arm.name} cannot hold its home configuration within the URDF's effort "
             f"limits (joint {name!r} needs {g:.3g} N m against {effort:.3g} N m"
             + (f", and {len(over) - 1} more" if len(over) > 1 else "")
-            + "): torque limits are off for this run; give another q_home to keep them",
+            + "): torque limits are off for this run; give another home pose to keep them "
+            "(--q-home VALUES or mid, [arm] q_home in a TOML file, load_arm(q_home=...))",
             TorqueLimitWarning, stacklevel=2,
         )  # fmt: skip
     limits = not over
@@ -123,10 +124,10 @@ def spec_for(source: ArmSource, arm: Arm, study: str | None = None) -> RunSpec:
         if study not in STUDIES:
             raise ConfigError("study", study, f"must be one of {', '.join(STUDIES)}")
         spec = STUDIES[study]()
-        if source.robot != spec.arm.robot or source.lock:
+        if source.robot != spec.arm.robot or source.lock or source.q_home is not None:
             raise ConfigError("study", study, f"is defined on the shipped arm {spec.arm.robot!r} "
-                              "with no joint locked")  # fmt: skip
+                              "with no joint locked, at its own home pose")  # fmt: skip
         return spec
-    if source.robot in BUILTIN_URDFS and not source.lock:
+    if source.robot in BUILTIN_URDFS and not source.lock and source.q_home is None:
         return STUDIES["paper_simulation" if source.robot == "two_link_planar" else "paper_payload"]()
     return defaults_for(arm, source)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from .._validation import check_count, check_positive
+from .._validation import as_vector, broadcast, check_count, check_positive
 from ..control.config import DobacConfig
 from ..control.layout import OutLayout
 from ..control.registry import canonical_name
@@ -35,15 +35,25 @@ class ArmSource:
     robot: str
     lock: tuple[str, ...] = ()
     package_dirs: tuple[str, ...] = ()
+    # The home configuration: None (the model's, see load_arm), "mid" or one value per joint.
+    q_home: str | tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.robot, str) or not self.robot:
             raise ConfigError("robot", self.robot, "must name a URDF file or a robot")
-        object.__setattr__(self, "lock", tuple(self.lock))
-        object.__setattr__(self, "package_dirs", tuple(str(d) for d in self.package_dirs))
+        for name in ("lock", "package_dirs"):
+            value = getattr(self, name)
+            if isinstance(value, str) or not all(isinstance(x, str) and x for x in value):
+                raise ConfigError(name, value, "must be a list of non-empty names")
+            object.__setattr__(self, name, tuple(value))
+        if len(set(self.lock)) != len(self.lock):
+            raise ConfigError("lock", self.lock, "names a joint twice")
+        if self.q_home is not None and not (isinstance(self.q_home, str) and self.q_home == "mid"):
+            object.__setattr__(self, "q_home", as_vector("q_home", self.q_home, positive=False))
 
     def load(self) -> Arm:
-        return load_arm(self.robot, lock=self.lock, package_dirs=self.package_dirs)
+        return load_arm(self.robot, lock=self.lock, package_dirs=self.package_dirs,
+                        q_home=self.q_home)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -130,6 +140,18 @@ class RunSpec:
         if self.arm is None:
             raise ConfigError("arm", None, "the run specification names no arm: pass one")
         return self.arm.load()
+
+    def check_joint_vectors(self, arm: Arm) -> None:
+        """Refuse a per-joint setting (Q, R, K_V, friction, disturbance) whose length is
+        neither 1 (every joint) nor the arm's nv, before anything runs."""
+        plant = self.plant
+        groups = (("controller", self.controller, ("Q", "R", "K_V")),
+                  ("plant.friction", plant.friction, ("viscous", "coulomb")),
+                  ("plant.disturbance", plant.disturbance, ("amplitude", "omega", "phase",
+                                                            "offset")))  # fmt: skip
+        for section, obj, names in groups:
+            for name in names if obj is not None else ():
+                broadcast(getattr(obj, name), arm.nv, f"{section}.{name}")
 
     def check_size(self, arm: Arm, runs: int = 1) -> None:
         """Refuse, before anything is allocated, a run of this specification on ``arm``

@@ -7,13 +7,16 @@
     [plant.disturbance]     amplitude, omega, phase, offset
     [[plant.payloads]]      mass, frame, offset, inertia
     [reference]             kind = "sine" | "minjerk" | "csv", and that kind's parameters
+    [arm]                   q_home = "mid" or one number per joint (tangent order)
 
-Every key is checked: an unknown one raises ConfigError naming the valid keys.
+Every key is checked: an unknown one raises ConfigError naming the valid keys, and every
+value's type is the field's (a boolean is true/false, never "no"; an integer is not 1.5).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
 from pathlib import Path
 
@@ -31,6 +34,53 @@ else:  # pragma: no cover
 NESTED = {"actor_rbf": RbfConfig, "critic_rbf": RbfConfig, "friction": Friction,
           "disturbance": SinusoidalDisturbance}  # fmt: skip
 
+def _plain(x) -> bool:
+    """A TOML number (not a boolean)."""
+    return isinstance(x, int | float) and not isinstance(x, bool)
+
+
+def check_type(key: str, value, current) -> None:
+    """Refuse a TOML value whose type is not the field's (judged by its current value):
+    a boolean for a boolean, an integer for an integer, a number for a float, a string
+    for a string, an array for a tuple, a table for a nested setting. A field whose
+    current value is None takes what its dataclass validates."""
+    if current is None:
+        return
+    if isinstance(current, bool):
+        ok, kind = isinstance(value, bool), "true or false"
+    elif isinstance(current, int):
+        ok, kind = isinstance(value, int) and not isinstance(value, bool), "an integer"
+    elif isinstance(current, float):
+        ok, kind = isinstance(value, int | float) and not isinstance(value, bool), "a number"
+    elif isinstance(current, str):
+        ok, kind = isinstance(value, str), "a string"
+    elif isinstance(current, tuple):
+        ok, kind = isinstance(value, list | int | float) and not isinstance(value, bool), (
+            "an array (or one number for every joint)")  # fmt: skip
+        if isinstance(value, list):
+            ok = all(_plain(x) or isinstance(x, str | dict) for x in value)
+    elif dataclasses.is_dataclass(current):
+        ok, kind = isinstance(value, dict), "a table"
+    else:
+        return
+    if not ok:
+        raise ConfigError(key, value, f"must be {kind} (a TOML {type(value).__name__} was given)")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(key, value, "must be a finite number")
+
+
+def check_arm_table(table) -> dict:
+    """The ``[arm]`` table: ``q_home`` ("mid" or one number per joint)."""
+    if not isinstance(table, dict):
+        raise ConfigError("arm", table, "must be a table ([arm])")
+    check_keys("arm", table, ("q_home",))
+    value = table.get("q_home")
+    numbers = isinstance(value, list) and value and all(map(_plain, value))
+    if value is not None and not (value == "mid" or numbers):
+        raise ConfigError("arm.q_home", value, 'must be "mid" or one number per joint (an array)')
+    return table
+
+
 def override(obj, table: dict, section: str):
     """A copy of dataclass ``obj`` with the fields named in ``table`` replaced (recursively)."""
     if not isinstance(table, dict):
@@ -40,6 +90,7 @@ def override(obj, table: dict, section: str):
     changes = {}
     for key, value in table.items():
         current = getattr(obj, key)
+        check_type(f"{section}.{key}", value, current)
         if key == "payloads":
             if not isinstance(value, list):
                 raise ConfigError(f"{section}.payloads", value, "must be an array of tables")
@@ -61,6 +112,10 @@ def _build(cls, table, section):
     if not isinstance(table, dict):
         raise ConfigError(section, table, "must be a table")
     check_keys(section, table, [f.name for f in dataclasses.fields(cls)])
+    defaults = {f.name: f.default for f in dataclasses.fields(cls)
+                if f.default is not dataclasses.MISSING}  # fmt: skip
+    for key, value in table.items():
+        check_type(f"{section}.{key}", value, defaults.get(key))
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in table.items()}
     try:
         return cls(**values)
@@ -83,11 +138,17 @@ def load_toml(path: str | Path) -> dict:
 
 def apply_toml(settings: RunSpec, data: dict) -> RunSpec:
     """Override ``settings`` with a parsed TOML document."""
-    check_keys("config", data, ("simulation", "controller", "plant", "reference"))
+    check_keys("config", data, ("simulation", "controller", "plant", "reference", "arm"))
     for section, table in data.items():
         if not isinstance(table, dict):
             raise ConfigError(section, table, "must be a table ([section])")
     changes: dict = {}
+    if "arm" in data and "q_home" in check_arm_table(data["arm"]):
+        if settings.arm is None:
+            raise ConfigError("arm.q_home", data["arm"]["q_home"],
+                              "the run specification names no arm to give it to")  # fmt: skip
+        q = data["arm"]["q_home"]
+        changes["arm"] = dataclasses.replace(settings.arm, q_home=q if q == "mid" else tuple(q))
     if "controller" in data:
         changes["controller"] = override(settings.controller, data["controller"], "controller")
     if "plant" in data:
@@ -106,6 +167,16 @@ def apply_toml(settings: RunSpec, data: dict) -> RunSpec:
         check_keys("simulation", sim, ("duration", "window", "controllers", "max_velocity",
                                        "record_every"))
         for key, value in sim.items():
+            if key == "controllers":
+                names = value if isinstance(value, list) else [value]
+                ok = isinstance(value, list | str) and all(isinstance(x, str) and x for x in names)
+                if not ok:
+                    raise ConfigError("simulation.controllers", value,
+                                      "must be a non-empty array of controller names")  # fmt: skip
+            elif key == "window" and value is not None:
+                check_type("simulation.window", value, 0.0)
+            else:
+                check_type(f"simulation.{key}", value, getattr(settings, key))
             changes[key] = tuple(value) if isinstance(value, list) else value
         if isinstance(changes.get("controllers"), str):
             changes["controllers"] = (changes["controllers"],)
