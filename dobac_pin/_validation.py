@@ -162,6 +162,28 @@ def check_allocation(what: str, nbytes: float, remedy: str) -> None:
         raise SizeLimitError(what, nbytes, memory_budget(), remedy)
 
 
+#: The environment variable that sets the most integrator steps one run may take.
+STEPS_ENV = "DOBAC_PIN_MAX_STEPS"
+#: The default: 1e9 steps (hours of a small arm's RK4; the paper's 40 s run takes 8e4).
+DEFAULT_MAX_STEPS = 10**9
+
+
+def check_work(what: str, steps: float, remedy: str) -> None:
+    """Refuse (:class:`ConfigError` naming ``what``) a run of more than
+    ``$DOBAC_PIN_MAX_STEPS`` (default :data:`DEFAULT_MAX_STEPS`) integrator steps, which
+    would occupy the machine for hours whatever memory it takes."""
+    text = os.environ.get(STEPS_ENV, "").strip()
+    try:
+        limit = float(text) if text else float(DEFAULT_MAX_STEPS)
+    except ValueError:
+        limit = math.nan
+    if not (math.isfinite(limit) and limit >= 1):
+        raise ConfigError(STEPS_ENV, text, "must be a number of steps >= 1 (e.g. 1e9)")
+    if not steps <= limit:
+        raise ConfigError(what, f"{steps:.4g} integrator steps", f"over the limit of {limit:.4g} "
+                          f"({STEPS_ENV}); {remedy}")  # fmt: skip
+
+
 # --------------------------------------------------------------------------- output paths
 
 

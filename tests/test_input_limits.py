@@ -344,3 +344,28 @@ def test_check_writable_leaves_nothing_behind(tmp_path):
     (tmp_path / "f").write_text("")
     with pytest.raises(ConfigError, match="is a file"):
         check_writable("--out", tmp_path / "f", folder=True)
+
+
+@pytest.mark.parametrize("flags, fragment", [
+    (["--dt", "1", "--duration", "1", "--window", "1"], ">= 2 ticks"),
+    (["--dt", "0.6", "--duration", "1.2", "--window", "1"], None),
+    (["--dt", "0.6", "--duration", "1", "--window", "1"], "would last 1.2 s"),
+    (["--dt", "3e-4", "--duration", "20"], "whole number of control periods"),
+])  # fmt: skip
+def test_a_run_of_one_tick_or_a_fraction_is_refused(here, capsys, flags, fragment):
+    code, _, err = cli(["simulate", "--robot", "two_link_planar", "--quiet", "--controllers", "pd",
+                        "--out", "o", *flags], capsys)  # fmt: skip
+    if fragment is None:  # two ticks of 0.6 s, exactly the run asked for
+        assert code == 0, err
+        assert dp.SimulationResult.load(here / "o" / "pd.npz").duration == pytest.approx(1.2)
+    else:
+        assert_refused(code, err, fragment)
+
+
+@pytest.mark.parametrize("substeps", [10**8, 10**6])
+def test_integrator_steps_over_the_limit_are_refused(here, capsys, substeps):
+    path = toml(here / "s.toml", f"[plant]\nsubsteps = {substeps}\n")
+    code, out, err = cli(["simulate", "--robot", "two_link_planar", "--config", path, "--quiet"],
+                         capsys)  # fmt: skip
+    assert_refused(code, err, "integrator steps", "fewer substeps")
+    assert out == ""

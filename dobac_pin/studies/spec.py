@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from .._validation import as_vector, broadcast, check_count, check_positive
+from .._validation import as_vector, broadcast, check_count, check_positive, check_work
 from ..control.config import DobacConfig
 from ..control.layout import OutLayout
 from ..control.registry import canonical_name
@@ -114,6 +114,15 @@ class RunSpec:
             raise ConfigError(
                 "duration", self.duration, f"is shorter than dt ({self.controller.dt} s)"
             )
+        dt = self.controller.dt
+        n = round(self.duration / dt)
+        if n < 2:
+            raise ConfigError("duration", self.duration, f"is one control period (dt = "
+                              f"{dt:g} s): a closed loop needs >= 2 ticks")  # fmt: skip
+        if abs(n * dt - self.duration) > 1e-6 * dt + 1e-12 * self.duration:
+            raise ConfigError("duration", self.duration, f"is not a whole number of control "
+                              f"periods (dt = {dt:g} s): the run would last {n * dt:.6g} s; "
+                              "give a multiple of dt")  # fmt: skip
         sample = self.controller.dt * self.record_every  # [s] between recorded samples
         if self.metric_window < sample:
             raise ConfigError("window", self.metric_window,
@@ -159,6 +168,10 @@ class RunSpec:
         and results exceed the memory budget
         (:func:`dobac_pin._validation.memory_budget`); the message says how to get under
         it (``record_every``, a shorter run, a larger dt, fewer RBF nodes)."""
+        n = round(self.duration / self.controller.dt)
+        check_work("plant.substeps", float(n) * self.plant.substeps * runs,
+                   f"{n:.4g} ticks x {self.plant.substeps} substeps: fewer substeps, a shorter "
+                   "run or a larger dt")  # fmt: skip
         extra = self.controller.check_size(arm.nv, runs)
         kept = len(self.controllers) if runs == 1 else 1  # a spec's results are kept together
         check_run_size(f"{kept * runs} run(s) of {self.duration:g} s on {arm.name}",
