@@ -167,16 +167,18 @@ class RunSpec:
         (``runs`` at once, a batch) whose controllers, time and reference tables, logs
         and results exceed the memory budget
         (:func:`dobac_pin._validation.memory_budget`); the message says how to get under
-        it (``record_every``, a shorter run, a larger dt, fewer RBF nodes)."""
-        n = round(self.duration / self.controller.dt)
-        check_work("plant.substeps", float(n) * self.plant.substeps * runs,
-                   f"{n:.4g} ticks x {self.plant.substeps} substeps: fewer substeps, a shorter "
-                   "run or a larger dt")  # fmt: skip
+        it (``record_every``, a shorter run, a larger dt, fewer RBF nodes). Then refuse
+        more integrator steps (ticks x substeps) than the work limit
+        (:func:`dobac_pin._validation.check_work`)."""
         extra = self.controller.check_size(arm.nv, runs)
         kept = len(self.controllers) if runs == 1 else 1  # a spec's results are kept together
         check_run_size(f"{kept * runs} run(s) of {self.duration:g} s on {arm.name}",
                        self.duration, self.controller.dt, self.record_every, arm.nq, arm.nv,
                        OutLayout(arm.nv).size, runs=runs, kept=kept, extra=extra)  # fmt: skip
+        n = round(self.duration / self.controller.dt)
+        check_work("the run", float(n) * self.plant.substeps * runs,
+                   f"{n:.4g} ticks x {self.plant.substeps} substeps: fewer substeps, a shorter "
+                   "run or a larger dt")  # fmt: skip
 
     def replace(self, **changes) -> RunSpec:
         """A copy with some fields changed (validated again)."""

@@ -34,6 +34,7 @@ else:  # pragma: no cover
 NESTED = {"actor_rbf": RbfConfig, "critic_rbf": RbfConfig, "friction": Friction,
           "disturbance": SinusoidalDisturbance}  # fmt: skip
 
+
 def _plain(x) -> bool:
     """A TOML number (not a boolean)."""
     return isinstance(x, int | float) and not isinstance(x, bool)
@@ -49,16 +50,15 @@ def check_type(key: str, value, current) -> None:
     if isinstance(current, bool):
         ok, kind = isinstance(value, bool), "true or false"
     elif isinstance(current, int):
-        ok, kind = isinstance(value, int) and not isinstance(value, bool), "an integer"
+        ok, kind = _plain(value) and isinstance(value, int), "an integer"
     elif isinstance(current, float):
-        ok, kind = isinstance(value, int | float) and not isinstance(value, bool), "a number"
+        ok, kind = _plain(value), "a number"
     elif isinstance(current, str):
         ok, kind = isinstance(value, str), "a string"
     elif isinstance(current, tuple):
-        ok, kind = isinstance(value, list | int | float) and not isinstance(value, bool), (
-            "an array (or one number for every joint)")  # fmt: skip
-        if isinstance(value, list):
-            ok = all(_plain(x) or isinstance(x, str | dict) for x in value)
+        kind = "an array (or one number for every joint)"
+        ok = _plain(value) or (isinstance(value, list) and all(
+            _plain(x) or isinstance(x, str | dict) for x in value))  # fmt: skip
     elif dataclasses.is_dataclass(current):
         ok, kind = isinstance(value, dict), "a table"
     else:
