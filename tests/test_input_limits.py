@@ -196,7 +196,7 @@ def test_worst_cases_peak_below_500_mb(here):
 # ----------------------------------------------------------------- class 3: degenerate values
 
 DEGENERATE = {
-    "dt_is_the_run": (["--dt", "1", "--duration", "1"], "window"),
+    "dt_is_the_run": (["--dt", "1", "--duration", "1"], ">= 2 ticks"),
     "dt_beyond_the_run": (["--dt", "2", "--duration", "1"], "shorter than dt"),
     "window_below_a_tick": (["--window", "1e-9"], "one recorded sample"),
     "window_beyond_the_run": (["--window", "30", "--duration", "1"], "longer than the run"),

@@ -65,8 +65,9 @@ def test_python_q_home(urdf, value, expected):
     ([True, 1.0], "finite"), ([], "at least one"),
 ])  # fmt: skip
 def test_bad_q_home_is_refused(urdf, value, fragment):
-    with pytest.raises(ConfigError, match=fragment):
+    with pytest.raises(ConfigError, match=fragment) as info:
         dp.load_arm(str(urdf), q_home=value)
+    assert isinstance(info.value, dp.ModelError)  # a bad value, about the model
 
 
 def test_continuous_joints_take_an_angle():

@@ -58,17 +58,25 @@ def default_home(model: pin.Model) -> np.ndarray:
     return pin.integrate(model, pin.neutral(model), coords)
 
 
+class HomePoseError(ConfigError, ModelError):
+    """A home pose the model cannot take (length, finiteness, limits): a bad value
+    (ConfigError) about the model (ModelError)."""
+
+
 def home_configuration(model: pin.Model, value, name: str = "q_home") -> np.ndarray:
     """A home configuration from what a user gives: ``"mid"`` (the middle of each joint's
     limits, 0 for joints without), nv joint coordinates in tangent order (an angle for a
-    continuous joint) or, where nq != nv, nq configuration entries. Refused (ConfigError)
+    continuous joint) or, where nq != nv, nq configuration entries. Refused (HomePoseError)
     unless finite and inside the position limits."""
     lo, hi = joint_limits(model)
     if isinstance(value, str):
         if value.strip().lower() != "mid":
-            raise ConfigError(name, value, "must be 'mid' or one number per joint")
+            raise HomePoseError(name, value, "must be 'mid' or one number per joint")
         return pin.integrate(model, pin.neutral(model), _mid(lo, hi))
-    values = as_vector(name, value, positive=False)
+    try:
+        values = as_vector(name, value, positive=False)
+    except ConfigError as exc:
+        raise HomePoseError(exc.field, exc.value, exc.requirement) from None
     if len(values) == model.nv:
         q = pin.integrate(model, pin.neutral(model), np.array(values))
     elif len(values) == model.nq:
@@ -76,16 +84,16 @@ def home_configuration(model: pin.Model, value, name: str = "q_home") -> np.ndar
         for jid in range(1, model.njoints):  # a continuous joint's (cos, sin) on the circle
             j = model.joints[jid]
             if j.nq == 2 and j.nv == 1 and not np.isclose(np.hypot(*q[j.idx_q : j.idx_q + 2]), 1):
-                raise ConfigError(name, values, f"joint {model.names[jid]!r} takes (cos, sin) "
+                raise HomePoseError(name, values, f"joint {model.names[jid]!r} takes (cos, sin) "
                                   "of unit norm, or give one angle per joint")  # fmt: skip
     else:
-        raise ConfigError(name, values, f"needs {model.nv} values, one per joint in tangent "
+        raise HomePoseError(name, values, f"needs {model.nv} values, one per joint in tangent "
                           "order (an angle for a continuous joint), or 'mid'")  # fmt: skip
     coords = pin.difference(model, pin.neutral(model), q)
     names = [model.names[j] for j in range(1, model.njoints) for _ in range(model.joints[j].nv)]
     for k in range(model.nv):
         if not lo[k] - 1e-9 <= coords[k] <= hi[k] + 1e-9:
-            raise ConfigError(name, values, f"joint {names[k]!r} at {coords[k]:.4g} is outside "
+            raise HomePoseError(name, values, f"joint {names[k]!r} at {coords[k]:.4g} is outside "
                               f"its limits [{lo[k]:.4g}, {hi[k]:.4g}]")  # fmt: skip
     return q
 
