@@ -14,14 +14,16 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from .._validation import check_count, check_positive
+from .._validation import as_vector, broadcast, check_count, check_positive, check_work
 from ..control.config import DobacConfig
+from ..control.layout import OutLayout
 from ..control.registry import canonical_name
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..model.loader import load_arm
 from ..plant.config import PlantConfig
 from ..reference.base import Reference
+from ..sim.loop import check_run_size
 from .references import ReferenceSpec, sine_for_arm
 
 
@@ -33,15 +35,25 @@ class ArmSource:
     robot: str
     lock: tuple[str, ...] = ()
     package_dirs: tuple[str, ...] = ()
+    # The home configuration: None (the model's, see load_arm), "mid" or one value per joint.
+    q_home: str | tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.robot, str) or not self.robot:
             raise ConfigError("robot", self.robot, "must name a URDF file or a robot")
-        object.__setattr__(self, "lock", tuple(self.lock))
-        object.__setattr__(self, "package_dirs", tuple(str(d) for d in self.package_dirs))
+        for name in ("lock", "package_dirs"):
+            value = getattr(self, name)
+            if isinstance(value, str) or not all(isinstance(x, str) and x for x in value):
+                raise ConfigError(name, value, "must be a list of non-empty names")
+            object.__setattr__(self, name, tuple(value))
+        if len(set(self.lock)) != len(self.lock):
+            raise ConfigError("lock", self.lock, "names a joint twice")
+        if self.q_home is not None and not (isinstance(self.q_home, str) and self.q_home == "mid"):
+            object.__setattr__(self, "q_home", as_vector("q_home", self.q_home, positive=False))
 
     def load(self) -> Arm:
-        return load_arm(self.robot, lock=self.lock, package_dirs=self.package_dirs)
+        return load_arm(self.robot, lock=self.lock, package_dirs=self.package_dirs,
+                        q_home=self.q_home)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -102,6 +114,15 @@ class RunSpec:
             raise ConfigError(
                 "duration", self.duration, f"is shorter than dt ({self.controller.dt} s)"
             )
+        dt = self.controller.dt
+        n = round(self.duration / dt)
+        if n < 2:
+            raise ConfigError("duration", self.duration, f"is one control period (dt = "
+                              f"{dt:g} s): a closed loop needs >= 2 ticks")  # fmt: skip
+        if abs(n * dt - self.duration) > 1e-6 * dt + 1e-12 * self.duration:
+            raise ConfigError("duration", self.duration, f"is not a whole number of control "
+                              f"periods (dt = {dt:g} s): the run would last {n * dt:.6g} s; "
+                              "give a multiple of dt")  # fmt: skip
         sample = self.controller.dt * self.record_every  # [s] between recorded samples
         if self.metric_window < sample:
             raise ConfigError("window", self.metric_window,
@@ -128,6 +149,36 @@ class RunSpec:
         if self.arm is None:
             raise ConfigError("arm", None, "the run specification names no arm: pass one")
         return self.arm.load()
+
+    def check_joint_vectors(self, arm: Arm) -> None:
+        """Refuse a per-joint setting (Q, R, K_V, friction, disturbance) whose length is
+        neither 1 (every joint) nor the arm's nv, before anything runs."""
+        plant = self.plant
+        groups = (("controller", self.controller, ("Q", "R", "K_V")),
+                  ("plant.friction", plant.friction, ("viscous", "coulomb")),
+                  ("plant.disturbance", plant.disturbance, ("amplitude", "omega", "phase",
+                                                            "offset")))  # fmt: skip
+        for section, obj, names in groups:
+            for name in names if obj is not None else ():
+                broadcast(getattr(obj, name), arm.nv, f"{section}.{name}")
+
+    def check_size(self, arm: Arm, runs: int = 1) -> None:
+        """Refuse, before anything is allocated, a run of this specification on ``arm``
+        (``runs`` at once, a batch) whose controllers, time and reference tables, logs
+        and results exceed the memory budget
+        (:func:`dobac_pin._validation.memory_budget`); the message says how to get under
+        it (``record_every``, a shorter run, a larger dt, fewer RBF nodes). Then refuse
+        more integrator steps (ticks x substeps) than the work limit
+        (:func:`dobac_pin._validation.check_work`)."""
+        extra = self.controller.check_size(arm.nv, runs)
+        kept = len(self.controllers) if runs == 1 else 1  # a spec's results are kept together
+        check_run_size(f"{kept * runs} run(s) of {self.duration:g} s on {arm.name}",
+                       self.duration, self.controller.dt, self.record_every, arm.nq, arm.nv,
+                       OutLayout(arm.nv).size, runs=runs, kept=kept, extra=extra)  # fmt: skip
+        n = round(self.duration / self.controller.dt)
+        check_work("the run", float(n) * self.plant.substeps * runs,
+                   f"{n:.4g} ticks x {self.plant.substeps} substeps: fewer substeps, a shorter "
+                   "run or a larger dt")  # fmt: skip
 
     def replace(self, **changes) -> RunSpec:
         """A copy with some fields changed (validated again)."""
