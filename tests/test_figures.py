@@ -182,3 +182,30 @@ def test_distinct_runs_get_no_note(tmp_path):
         plots.plot_errors({"ac": fake("ac", 500, 1, np.sin), "pd": fake("pd", 500, 1, np.cos)},
                           tmp_path / "errors.png")  # fmt: skip
     assert notes(figures["errors.png"]) == []
+
+
+def test_a_long_chain_draws_the_joints_with_the_largest_error(tmp_path, monkeypatch):
+    """200 joints: each figure draws MAX_JOINT_AXES of them, those with the largest |z1|,
+    and says so in its title."""
+    figures = Captured.install(monkeypatch)
+    nv = 200
+    run = fake("dobac", 400, nv, np.sin)
+    run.z1 = run.z1 * np.linspace(0.01, 1.0, nv)  # the last joints err the most
+    plots.standard_figures({"dobac": run}, tmp_path)
+    largest = list(range(nv - plots.MAX_JOINT_AXES, nv))
+    assert plots.shown_joints({"dobac": run}) == largest
+    for name in ("tracking.png", "errors.png", "estimate.png", "inputs.png"):
+        fig = figures[name]
+        titles = [ax.get_title(loc="left") for ax in fig.axes if ax.get_title(loc="left")]
+        assert titles == [f"j{k}" for k in largest], name
+        assert f"{plots.MAX_JOINT_AXES} of {nv} joints" in fig._suptitle.get_text()
+
+
+def test_names_that_look_like_mathtext_are_drawn_as_text(tmp_path, monkeypatch):
+    figures = Captured.install(monkeypatch)
+    run = fake("dobac", 200, 2, np.sin)
+    run.joint_names = ("j$\\frac$", "$x^$")  # broken mathtext: saving used to raise
+    paths = plots.standard_figures({"dobac": run}, tmp_path)
+    assert all(p.stat().st_size > 0 for p in paths)
+    titles = [ax.get_title(loc="left") for ax in figures["tracking.png"].axes]
+    assert titles == ["j$\\frac$", "$x^$"]

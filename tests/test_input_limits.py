@@ -372,3 +372,19 @@ def test_integrator_steps_over_the_limit_are_refused(here, capsys, substeps):
                          capsys)  # fmt: skip
     assert_refused(code, err, "integrator steps", "fewer substeps")
     assert out == ""
+
+
+def test_playback_limits_hold_in_python_too(tmp_path):
+    """write_html from Python refuses the frame rates the CLI refuses: above the run's
+    sample rate, or over the memory budget, before anything is built."""
+    from dobac_pin.viz.playback import write_html
+
+    spec = dp.paper_simulation().with_duration(0.05).replace(controllers=("pd",))
+    outcome = dp.run(spec)
+    result, arm = outcome.results["pd"], spec.load_arm()
+    for fps in (1e9, 2001.0, float("nan"), -1.0):
+        with pytest.raises(ConfigError, match="fps"):
+            write_html(result, arm, tmp_path / "x.html", fps=fps)
+    assert not (tmp_path / "x.html").exists()
+    write_html(result, arm, tmp_path / "ok.html", fps=30.0)
+    assert (tmp_path / "ok.html").stat().st_size > 0

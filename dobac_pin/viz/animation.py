@@ -15,9 +15,44 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from .._validation import check_allocation, memory_budget
 from ..exceptions import ConfigError
 from ..sim.result import SimulationResult
 from .scene import ArmScene, rerooted
+
+# What one scene node costs per frame while a playback page is built: its position,
+# quaternion and scale as Python floats in the keyframe lists, the packed and the JSON
+# text [bytes] (measured: 1.4 kB, 20001 frames of 12 nodes, peak RSS up 340 MB).
+NODE_FRAME_BYTES = 2000
+
+
+def check_playback(arm, duration: float, fps: float, sample_rate: float | None = None) -> int:
+    """The number of frames of a playback of ``duration`` s at ``fps``, after refusing a
+    frame rate above the run's ``sample_rate`` [samples/s] (its frames would repeat
+    samples) and (:func:`~dobac_pin._validation.check_allocation`) a playback whose
+    keyframes (the arm's visual nodes and their ghost) exceed the memory budget; called
+    before any run."""
+    if not (math.isfinite(fps) and fps > 0):
+        raise ConfigError("fps", fps, "must be finite and > 0 [frames/s]")
+    if sample_rate is not None and fps > sample_rate * (1 + 1e-9):
+        raise ConfigError(
+            "--fps", fps, f"is above the run's {sample_rate:.6g} samples/s (every frame "
+            f"beyond would repeat a sample): give --fps <= {sample_rate:.6g}",
+        )
+    frames = math.floor(duration * fps + 1e-9) + 1
+    visual = getattr(arm, "visual_model", None)
+    nodes = 2 * max(1, visual.ngeoms if visual is not None else arm.model.nframes)
+    check_allocation(
+        f"a playback of {duration:g} s at {fps:g} frames/s ({frames:.4g} frames of {nodes} nodes)",
+        float(frames) * nodes * NODE_FRAME_BYTES,
+        f"a lower --fps (at most {max_fps(duration, nodes):.3g} here) or a shorter run",
+    )
+    return frames
+
+
+def max_fps(duration: float, nodes: int) -> float:
+    """The highest frame rate whose playback of ``duration`` s fits the memory budget."""
+    return memory_budget() / (nodes * NODE_FRAME_BYTES) / max(duration, 1e-9)
 
 
 def frame_indices(result: SimulationResult, fps: float) -> tuple[np.ndarray, np.ndarray]:

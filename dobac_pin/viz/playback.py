@@ -16,7 +16,7 @@ from ..exceptions import ConfigError
 from ..io import write_atomic
 from ..model.arm import Arm
 from ..sim.result import SimulationResult
-from .animation import animation_command, frame_indices, node_placements
+from .animation import animation_command, check_playback, frame_indices, node_placements
 from .camera import arm_points, camera_commands, camera_fit
 from .page import legend, render_page
 from .scene import (
@@ -60,6 +60,8 @@ def build_page(
 ) -> str:
     """The playback page of ``result`` on ``arm``, as HTML text (see :func:`write_html`)."""
     _check_result(result, arm)
+    rate = 1.0 / result.dt if result.dt > 0 else None
+    check_playback(arm, float(result.t[-1] - result.t[0]) if result.n else 0.0, fps, rate)
     times, idx = frame_indices(result, fps)
     q = np.asarray(result.q, dtype=float)
     q_ref = np.asarray(result.q_ref, dtype=float)

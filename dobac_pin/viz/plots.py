@@ -40,9 +40,11 @@ STYLE = {
     "figure.dpi": 110, "axes.grid": True, "grid.alpha": 0.3, "axes.spines.top": False,
     "axes.spines.right": False, "font.size": 9, "legend.fontsize": 8, "legend.frameon": False,
     "axes.titlesize": 9,
+    "text.parse_math": False,  # a name such as "j$\\frac$" is text, not (broken) mathtext
 }  # fmt: skip
 MAX_POINTS = 4000  # drawn per line at most: a min/max envelope keeps every peak
 PAD = 1.08  # [font sizes] tight_layout's padding (its default)
+MAX_JOINT_AXES = 12  # joints a figure draws at most (the ones with the largest |z1|)
 SAME = 1e-3  # two runs whose curves differ by less than this (relative) get a note
 
 
@@ -89,9 +91,28 @@ def _units(result: SimulationResult, quantity: str) -> list[str]:
     return [unit_of(u, quantity) for u in result_units(result)]
 
 
-def _joint_axes(nv: int, title: str, width: float = 8.0):
-    fig, axes = plt.subplots(nv, 1, figsize=(width, 1.9 + 1.6 * nv), sharex=True, squeeze=False)
-    fig.suptitle(title)
+def shown_joints(results: Mapping[str, SimulationResult] | SimulationResult) -> list[int]:
+    """The joints a figure draws: all of them up to MAX_JOINT_AXES, else the
+    MAX_JOINT_AXES with the largest |z1| over the runs (in joint order): a figure of a
+    200-joint chain stays readable, and cheap to draw."""
+    runs = [results] if isinstance(results, SimulationResult) else list(results.values())
+    nv = runs[0].nv
+    if nv <= MAX_JOINT_AXES:
+        return list(range(nv))
+    peak = np.max([np.nan_to_num(np.abs(r.z1)).max(axis=0, initial=0.0) for r in runs], axis=0)
+    return sorted(np.argsort(-peak, kind="stable")[:MAX_JOINT_AXES].tolist())
+
+
+def _subset_title(title: str, joints: list[int], nv: int) -> str:
+    if len(joints) == nv:
+        return title
+    return f"{title}\n({len(joints)} of {nv} joints: those with the largest |z1|)"
+
+
+def _joint_axes(joints: list[int], nv: int, title: str, width: float = 8.0):
+    n = len(joints)
+    fig, axes = plt.subplots(n, 1, figsize=(width, 1.9 + 1.6 * n), sharex=True, squeeze=False)
+    fig.suptitle(_subset_title(title, joints, nv))
     return fig, axes[:, 0]
 
 
@@ -175,8 +196,10 @@ def plot_tracking(result: SimulationResult, path: str | Path, title: str = "") -
     is drawn unwrapped: q - q_home = s_ref + z1, in rad (m for a prismatic joint)."""
     units = _units(result, "position")
     with plt.rc_context(STYLE):
-        fig, axes = _joint_axes(result.nv, title or f"Tracking, {_label(result.controller)}")
-        for j, ax in enumerate(axes):
+        joints = shown_joints(result)
+        fig, axes = _joint_axes(joints, result.nv,
+                                title or f"Tracking, {_label(result.controller)}")  # fmt: skip
+        for j, ax in zip(joints, axes, strict=True):
             _plot(ax, result.t, result.s_ref[:, j], color="k", lw=1.0, ls="--", label="reference")
             _plot(ax, result.t, result.s_ref[:, j] + result.z1[:, j],
                   color=_color(result.controller, 0), lw=1.0, label="q (measured)")  # fmt: skip
@@ -205,26 +228,27 @@ def plot_errors(
     units = _units(first, "position")
     ncol = 2 if window else 1
     with plt.rc_context(STYLE):
+        joints = shown_joints(results)
         fig, axes = plt.subplots(
-            first.nv, ncol, figsize=(5.0 * ncol + 1, 1.9 + 1.6 * first.nv), squeeze=False
+            len(joints), ncol, figsize=(5.0 * ncol + 1, 1.9 + 1.6 * len(joints)), squeeze=False
         )
-        fig.suptitle(title)
-        for j in range(first.nv):
+        fig.suptitle(_subset_title(title, joints, first.nv))
+        for row, j in enumerate(joints):
             for i, (label, r) in enumerate(results.items()):
                 kw = _line(label, i, lw=0.8)
-                _plot(axes[j, 0], r.t, r.z1[:, j], **kw)
+                _plot(axes[row, 0], r.t, r.z1[:, j], **kw)
                 if window:
                     m = r.t >= r.duration - window
-                    _plot(axes[j, 1], r.t[m], r.z1[m, j], **kw)
+                    _plot(axes[row, 1], r.t[m], r.z1[m, j], **kw)
             for i, label in enumerate(results):
                 mz = (paper_mz or {}).get(label)
                 if mz is not None and j < len(mz):
-                    ax = axes[j, -1]
+                    ax = axes[row, -1]
                     for sign in (1, -1):
                         ax.axhline(sign * mz[j], color=_color(label, i), lw=1.0, ls=":",
                                    zorder=3, label=f"± paper Mz, {_label(label)}")  # fmt: skip
-            _joint_title(axes[j, 0], first, j)
-            axes[j, 0].set_ylabel(f"z1 [{units[j]}]")
+            _joint_title(axes[row, 0], first, j)
+            axes[row, 0].set_ylabel(f"z1 [{units[j]}]")
         if window:
             axes[0, 1].set_title(f"last {window:g} s (the metric window)", fontsize=9)
         for ax in axes[-1]:
@@ -255,8 +279,9 @@ def plot_estimates(
     first = next(iter(results.values()))
     units = _units(first, "acceleration")
     with plt.rc_context(STYLE):
-        fig, axes = _joint_axes(first.nv, title)
-        for j, ax in enumerate(axes):
+        joints = shown_joints(results)
+        fig, axes = _joint_axes(joints, first.nv, title)
+        for j, ax in zip(joints, axes, strict=True):
             for i, (label, r) in enumerate(results.items()):
                 m = r.t >= r.duration - window if window else slice(None)
                 color = _color(label, i)
@@ -281,8 +306,9 @@ def plot_inputs(results: Mapping[str, SimulationResult], path: str | Path,
     first = next(iter(results.values()))
     units = _units(first, "effort")
     with plt.rc_context(STYLE):
-        fig, axes = _joint_axes(first.nv, title)
-        for j, ax in enumerate(axes):
+        joints = shown_joints(results)
+        fig, axes = _joint_axes(joints, first.nv, title)
+        for j, ax in zip(joints, axes, strict=True):
             for i, (label, r) in enumerate(results.items()):
                 _plot(ax, r.t, r.tau[:, j], **_line(label, i, lw=0.8))
             _joint_title(ax, first, j)
