@@ -132,8 +132,9 @@ def test_chain30_runs_2s_with_the_defaults_under_dobac_and_pd(tmp_path, capsys):
     runs = json.loads((out / "metrics.json").read_text())["runs"]
     for name in ("dobac", "pd"):
         assert "Mz" in runs[name] and np.all(np.isfinite(runs[name]["Mz"])), runs[name]
-        result = np.load(out / f"{name}.npz")
-        assert result["t"][-1] >= 2.0 - 2 * DT and np.all(np.isfinite(result["q"]))
+        result = dp.SimulationResult.load(out / f"{name}.npz")  # (every 10th tick kept)
+        assert result.divergence is None and result.meta["ticks"] == round(2.0 / DT)
+        assert result.t[-1] >= 2.0 - 10 * DT and np.all(np.isfinite(result.q))
 
 
 def test_chain200_runs_with_the_defaults_under_dobac_and_pd(chain200):

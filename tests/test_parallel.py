@@ -9,41 +9,59 @@ import textwrap
 import threading
 import time
 
-import numpy as np
 import pytest
 
 from dobac_pin._parallel import can_fork, fork_map
-
-needs_fork = pytest.mark.skipif(not can_fork(), reason="this process cannot fork safely")
 
 
 def square_and_pid(x):
     return x * x, os.getpid()
 
 
-@needs_fork
-def test_results_in_order_from_other_processes():
-    out = fork_map(square_and_pid, range(7), workers=2)
-    assert [v for v, _ in out] == [x * x for x in range(7)]
-    assert os.getpid() not in {pid for _, pid in out}
+FORKED_CHECKS = """
+import os, time
+import numpy as np
+from dobac_pin._parallel import can_fork, fork_map
+
+assert can_fork()
+
+def square_and_pid(x):
+    return x * x, os.getpid()
+
+out = fork_map(square_and_pid, range(7), workers=2)
+assert [v for v, _ in out] == [x * x for x in range(7)], out
+assert os.getpid() not in {pid for _, pid in out}, "ran here"
+
+A = np.random.default_rng(0).normal(size=(50, 50))
+def power(k):  # a closure over A: inherited by the fork, not pickled
+    return np.linalg.matrix_power(A / 7.0, k)
+assert all(np.array_equal(a, b) for a, b in
+           zip(fork_map(power, range(1, 5), workers=2), [power(k) for k in range(1, 5)]))
+
+seen = []
+def counting(x, report):
+    for i in range(1, 4):
+        report(i)
+        time.sleep(0.05)
+    return x
+assert fork_map(counting, range(4), workers=2, progress=seen.append, poll=0.02) == [0, 1, 2, 3]
+assert seen[-1] == 12 and seen == sorted(seen), seen
+print("ok")
+"""
+
+
+def test_forked_results_in_order_closures_arrays_and_progress():
+    """In a fresh interpreter (the test process may hold other tests' threads, and then
+    forks nothing): results in order from other processes, closures inherited, arrays
+    back bit for bit, the progress counts summed."""
+    proc = subprocess.run([sys.executable, "-c", FORKED_CHECKS], capture_output=True,
+                          text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
 
 
 def test_one_worker_runs_here():
     out = fork_map(square_and_pid, [3, 4], workers=1)
     assert out == [(9, os.getpid()), (16, os.getpid())]
-
-
-@needs_fork
-def test_closures_need_no_pickling_and_arrays_come_back_bitwise():
-    rng = np.random.default_rng(0)
-    A = rng.normal(size=(50, 50))
-
-    def work(k):  # a closure over A: inherited by the fork, not pickled
-        return np.linalg.matrix_power(A / 7.0, k)
-
-    assert all(np.array_equal(a, b) for a, b in
-               zip(fork_map(work, range(1, 5), workers=2), [work(k) for k in range(1, 5)],
-                   strict=True))  # fmt: skip
 
 
 def fail_on_three(x):
@@ -56,20 +74,6 @@ def fail_on_three(x):
 def test_an_error_in_a_task_is_raised(workers):
     with pytest.raises(ValueError, match="bad item 3"):
         fork_map(fail_on_three, range(5), workers=workers)
-
-
-@needs_fork
-def test_progress_sums_the_tasks_counts():
-    seen = []
-
-    def work(x, report):
-        for i in range(1, 4):
-            report(i)
-            time.sleep(0.05)
-        return x
-
-    assert fork_map(work, range(4), workers=2, progress=seen.append, poll=0.02) == [0, 1, 2, 3]
-    assert seen[-1] == 12 and seen == sorted(seen)
 
 
 def test_a_running_thread_makes_it_serial():
