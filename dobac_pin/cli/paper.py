@@ -26,7 +26,6 @@ from ..sim.result import SimulationResult
 from ..studies.presets import paper_payload, paper_simulation
 from ..studies.runner import run
 from ..viz import plots
-from ..viz.playback import write_html_runs
 from ..viz.report import write_report
 from ..viz.tables import fmt_vector, metrics_table
 from .scenario import add_scenario_options, check_scenario_args, show
@@ -55,7 +54,11 @@ def add_paper_parser(subparsers) -> None:
 def _finish(args, arm, results: dict[str, SimulationResult], figures: list[Path],
             n_runs: int) -> None:  # fmt: skip
     """Playbacks, the report, the summary line and the figures on screen."""
-    playbacks = write_html_runs(results, arm, args.html) if args.html else {}
+    playbacks = {}
+    if args.html:
+        from ..viz.playback import write_html_runs  # (meshcat: only for a playback)
+
+        playbacks = write_html_runs(results, arm, args.html)
     report = write_report(args.out, playbacks=playbacks.values())
     print(f"\nwrote {args.out}/metrics.json, {n_runs} .npz files, {len(figures)} figures, "
           f"{len(playbacks)} playbacks, {report}")  # fmt: skip

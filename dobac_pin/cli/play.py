@@ -18,9 +18,6 @@ from .._validation import check_writable
 from ..exceptions import ConfigError, DobacError
 from ..model.loader import load_arm
 from ..sim.result import SimulationResult
-from ..viz.animation import check_playback
-from ..viz.live import LiveViewer, play
-from ..viz.playback import run_paths, write_html
 from ..viz.report import write_report
 from .options import names, positive_float
 
@@ -156,6 +153,8 @@ def _load_result(path: Path) -> SimulationResult:
 
 
 def _write(result, arm, path: Path, fps: float) -> Path:
+    from ..viz.playback import write_html  # (the viewers' imports: only for a playback)
+
     try:
         return write_html(result, arm, path, fps=fps)
     except OSError as exc:
@@ -177,6 +176,9 @@ def cmd_play(args) -> int:
         check_writable("--html", path)
     arm = resolve_arm(result, args.robot, args.lock, args.package_dir)
     page = not (args.meshcat or args.zmq_url) and result.dt > 0
+    from ..viz.animation import check_playback
+    from ..viz.live import play
+
     check_playback(arm, result.duration, args.fps, 1.0 / result.dt if page else None)
     if args.meshcat or args.zmq_url:
         play(result, arm, speed=args.speed, zmq_url=args.zmq_url, fps=args.fps, wait=math.inf)
@@ -207,6 +209,8 @@ def live_session(args, arm):
     else an object whose ``monitor(reference)`` is None (no drawing)."""
     if not (getattr(args, "meshcat", False) or getattr(args, "zmq_url", None)):
         return _NoLive()
+    from ..viz.live import LiveViewer  # (meshcat's server: only for a live session)
+
     return LiveViewer(arm, zmq_url=args.zmq_url, speed=args.speed, fps=args.fps)
 
 
@@ -216,6 +220,9 @@ def check_simulate_outputs(args, arm, spec) -> None:
     target = getattr(args, "html", None)
     rate = 1.0 / (spec.controller.dt * spec.record_every)  # [samples/s]
     if target is not None:
+        from ..viz.animation import check_playback
+        from ..viz.playback import run_paths
+
         for path in run_paths(Path(target), list(spec.controllers)).values():
             check_writable("--html", path)
         check_playback(arm, spec.duration, getattr(args, "fps", 30.0), rate)
@@ -227,6 +234,8 @@ def after_simulate(args, arm, results: dict[str, SimulationResult], out_dir) -> 
     written: dict[str, Path] = {}
     target = getattr(args, "html", None)
     if target is not None and results:
+        from ..viz.playback import run_paths
+
         fps = getattr(args, "fps", 30.0)
         for name, path in run_paths(Path(target), list(results)).items():
             written[name] = _write(results[name], arm, path, fps)
