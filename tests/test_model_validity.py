@@ -20,6 +20,7 @@ from test_cli import assert_one_line_error, run_cli
 import dobac_pin as dp
 from dobac_pin.exceptions import ModelError
 from dobac_pin.model import load_arm
+from dobac_pin.model.loader import builtin_urdf
 from dobac_pin.model.validate import MimicJointError, check_model, check_urdf
 
 VALID = chain_urdf(2, name="chain2")
@@ -241,3 +242,24 @@ def test_talos_arm_mimic_gripper_is_not_in_its_model():
     assert "<mimic" in text
     arm = dp.load_arm("talos_arm")
     assert arm.nv == robot.model.nv
+
+
+def test_a_urdf_too_large_to_be_one_is_refused_before_parsing(tmp_path, monkeypatch, capsys):
+    """A URDF padded to more than MAX_URDF_BYTES (a 200 MB file kept the loader busy for
+    minutes): refused at once, from a file and as text, on the CLI in one line."""
+    from dobac_pin.cli import main
+    from dobac_pin.model import validate
+
+    monkeypatch.setattr(validate, "MAX_URDF_BYTES", 4096)
+    text = builtin_urdf("two_link_planar").read_text()
+    padded = text.replace("</robot>", "<!--" + "x" * 8192 + "--></robot>")
+    path = tmp_path / "padded.urdf"
+    path.write_text(padded)
+    for source in (path, padded):
+        with pytest.raises(ModelError, match="MiB"):
+            dp.load_arm(source)
+    assert main(["simulate", "--robot", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "a URDF may have here" in err[0]
+    assert not (tmp_path / "o").exists()
+    dp.load_arm(builtin_urdf("two_link_planar"))  # a real one is far below

@@ -203,6 +203,20 @@ def _refuse(name: str, problems: list[str]) -> None:
         raise ModelError(f"{name}: {problems[0]}{more}")
 
 
+MAX_URDF_BYTES = 64 * 2**20  # the largest URDF read: robots' files are kilobytes to a few MB
+
+
+def check_urdf_size(label: str, size: int) -> None:
+    """Refuse a URDF larger than MAX_URDF_BYTES before anything parses it (urdfdom and the
+    checks would hold several copies of it, for minutes)."""
+    if size > MAX_URDF_BYTES:
+        raise ModelError(
+            f"{label} is {size / 2**20:.0f} MiB, more than the {MAX_URDF_BYTES / 2**20:.0f} MiB "
+            "a URDF may have here: a URDF holds the kinematics and inertias (meshes are "
+            "separate files); remove what else it carries"
+        )
+
+
 def check_urdf(
     source: str | os.PathLike | None, lock=(), name: str | None = None, model=None
 ) -> None:
@@ -218,9 +232,11 @@ def check_urdf(
         return
     text = os.fspath(source)
     if text.lstrip().startswith("<"):
+        check_urdf_size(name or "the URDF text", len(text.encode("utf-8", errors="replace")))
         label, xml = name, text
     elif Path(text).is_file():
         label = name or Path(text).stem
+        check_urdf_size(text, Path(text).stat().st_size)
         try:
             xml = Path(text).read_text(encoding="utf-8", errors="replace")
         except OSError:
