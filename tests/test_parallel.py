@@ -122,3 +122,29 @@ def test_workers_end_with_their_parent(tmp_path, sig):
     while any(alive(p) for p in pids) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not any(alive(p) for p in pids)
+
+
+STUDY_CHECK = """
+import numpy as np
+import dobac_pin as dp
+from dobac_pin._parallel import can_fork
+
+assert can_fork()
+spec = dp.paper_simulation().with_duration(2.0)
+arm = spec.load_arm()
+one, two = dp.run(spec, arm=arm, workers=1), dp.run(spec, arm=arm, workers=2)
+assert list(one.results) == list(two.results) == list(spec.controllers)
+for name in spec.controllers:
+    a, b = one.results[name], two.results[name]
+    for series in ("t", "q", "v", "tau", "z1", "lumped_true", "lumped_hat", "value"):
+        assert np.array_equal(getattr(a, series), getattr(b, series)), (name, series)
+    assert one.records[name] == two.records[name], name
+print("ok")
+"""
+
+
+def test_a_study_run_side_by_side_equals_one_after_the_other():
+    """dp.run with two workers (forked) gives the paper study's results bit for bit."""
+    proc = subprocess.run([sys.executable, "-c", STUDY_CHECK], capture_output=True,
+                          text=True, timeout=300)  # fmt: skip
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
