@@ -45,7 +45,7 @@ def one_line_error(argv, capsys, *fragments) -> str:
 @pytest.mark.parametrize("workers", ["0", "-3", "two", "1.5"])
 def test_workers_below_one_or_not_a_number_is_refused(tmp_path, capsys, workers):
     one_line_error([*BASE, *GRID, "--workers", workers, "--out", str(tmp_path / "s")], capsys,
-                   "--workers must be a whole number >= 1")  # fmt: skip
+                   "--workers must be an integer >= 1")  # fmt: skip
     assert not (tmp_path / "s").exists()
 
 

@@ -35,7 +35,7 @@ from ..studies.sweep import (
     run_points,
     sweep,
 )
-from .options import add_run_options, prepare_run
+from .options import add_run_options, positive_int, prepare_run
 
 PROG = "dobac-pin"
 
@@ -68,17 +68,6 @@ def _grid(text: str) -> tuple[str, list[float]]:
             raise argparse.ArgumentTypeError(f"--grid {name}: {item} is given twice")
         numbers.append(x)
     return name, numbers
-
-
-def _workers(text: str) -> int:
-    """An argparse type: a whole number >= 1 (the upper bound depends on the machine)."""
-    try:
-        n = int(text)
-    except ValueError:
-        n = 0
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"--workers must be a whole number >= 1, got {text!r}")
-    return n
 
 
 EXECUTORS = ("process", "dask")
@@ -116,7 +105,7 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
         default="process",
         help="process (default), dask (a local Dask cluster) or a scheduler address",
     )
-    p.add_argument("--workers", type=_workers, default=None,
+    p.add_argument("--workers", type=positive_int("--workers"), default=None,
                    help=f"worker processes (default: the cores; at most {WORKERS_PER_CORE} per "
                         "core, and never more than there are runs)")  # fmt: skip
     p.add_argument("--out", type=Path, required=True, help="output folder")
