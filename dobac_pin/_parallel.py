@@ -9,9 +9,9 @@ closure is fine); only the results travel back, pickled.
 
 It falls back to calling ``fn`` in this process, in order, when forking is not safe or
 not worth it: one worker or one item, a platform without ``fork``, a pool's worker
-process (a sweep's: its runs stay in it), or a process that
-already runs threads of its own (Python's, or native ones beyond numpy's BLAS pool:
-forking a multi-threaded process can deadlock the child). The results are the same either way, bit for bit: each task
+process (a sweep's: its runs stay in it), or a process that already runs threads of its
+own (Python's, or native ones beyond numpy's BLAS pool: forking a multi-threaded process
+can deadlock the child). The results are the same either way, bit for bit: each task
 runs the same code on the same inputs.
 
 Each worker ends with its parent: on Linux ``PR_SET_PDEATHSIG`` sends it SIGKILL if the
@@ -80,7 +80,13 @@ def _worker_start(parent: int) -> None:
     if os.getppid() != parent:  # the parent died before prctl took effect
         os._exit(1)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    # The pool ends its workers with SIGTERM: raised as SystemExit, it unwinds the task,
+    # so that what the task was writing is cleaned up (dobac_pin.io.write_atomic).
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
+
+
+def _exit_on_sigterm(signum, frame):
+    raise SystemExit(128 + signum)
 
 
 def _task(index: int):

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import shutil
+import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -58,3 +61,28 @@ def prepare_out_dir(out: str | Path, force: bool = False, name: str = "--out") -
     except OSError as exc:
         raise ConfigError(name, str(out), f"is not writable ({exc.strerror})") from None
     return out
+
+
+@contextlib.contextmanager
+def output_folder(out: str | Path, force: bool = False, name: str = "--out"):
+    """:func:`prepare_out_dir`, for a command that writes into ``out``: if the command
+    ends by an exception (an error, Ctrl-C, SIGTERM), what it had added to the folder is
+    removed (and the folder, if it made it), so that no half set of outputs stays."""
+    out = Path(out)
+    existed = out.exists()
+    before = set(out.iterdir()) if out.is_dir() else set()
+    prepare_out_dir(out, force, name)
+    try:
+        yield out
+    except BaseException:
+        added = sorted(set(out.iterdir()) - before) if out.is_dir() else []
+        for p in added:
+            with contextlib.suppress(OSError):
+                shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+        if not existed:
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        if added:
+            print(f"dobac-pin: stopped: removed the {len(added)} files it had written to {out}",
+                  file=sys.stderr)  # fmt: skip
+        raise

@@ -7,7 +7,7 @@ import warnings
 from pathlib import Path
 
 from .._validation import check_writable
-from ..io import prepare_out_dir, write_json
+from ..io import output_folder, write_json
 from ..studies.references import check_reference_limits
 from ..studies.runner import DivergenceWarning, run, warning_records
 from ..viz.plots import standard_figures
@@ -48,30 +48,32 @@ def cmd_simulate(args) -> int:
     out_path = args.out or Path("out") / Path(arm.name).name
     check_writable("--out", out_path, folder=True)
     check_simulate_outputs(args, arm, spec)
-    out = prepare_out_dir(out_path, args.force)
-    window = spec.metric_window
-    with live_session(args, arm) as live, warnings.catch_warnings(record=True) as during:
-        warnings.simplefilter("always", UserWarning)  # a Meshcat server with --meshcat
-        outcome = run(spec, arm=arm, out_dir=out, progress=not args.quiet, meta=arm_meta(args),
-                      monitor=lambda name: live.monitor(reference),
-                      save_every=args.record_every)  # fmt: skip
-    runs = outcome.records
-    notes = warning_records(caught) + outcome.warnings
-    write_json(out / "metrics.json", {"robot": arm.name, "window_s": window,
-                                      "duration_s": spec.duration, "dt_s": spec.controller.dt,
-                                      "runs": runs, "warnings": notes})  # fmt: skip
-    good = {k: v for k, v in runs.items() if "Mz" in v}
-    if good:
-        print(f"\n{arm.name}: indices of |z1| over the last {window:g} s")
-        print(metrics_table(good, joints=arm.joint_names))
-    for w in during:  # the runs' warnings (a divergence is printed as the error below)
-        if not issubclass(w.category, DivergenceWarning):
-            print(f"{PROG}: warning: {w.message}", file=sys.stderr)
-    for name, error in outcome.failed.items():
-        print(f"{PROG}: {name}: {error}", file=sys.stderr)
-    results = {k: r for k, r in outcome.results.items() if not r.diverged}
-    if results:
-        standard_figures(results, out, window=window, paper_mz=(spec.paper or {}).get("Mz"))
-    after_simulate(args, arm, results, out)  # --html playback files and report.html
-    print(f"wrote {out}/metrics.json and {len(runs)} .npz files")
-    return 1 if outcome.failed else 0
+    with output_folder(out_path, args.force) as out:  # (removed again if it fails)
+        window = spec.metric_window
+        # A live viewer follows the runs in this process; without one they run side by side.
+        watched = bool(getattr(args, "meshcat", False) or getattr(args, "zmq_url", None))
+        with live_session(args, arm) as live, warnings.catch_warnings(record=True) as during:
+            warnings.simplefilter("always", UserWarning)  # a Meshcat server with --meshcat
+            outcome = run(spec, arm=arm, out_dir=out, progress=not args.quiet, meta=arm_meta(args),
+                          monitor=(lambda name: live.monitor(reference)) if watched else None,
+                          save_every=args.record_every)  # fmt: skip
+        runs = outcome.records
+        notes = warning_records(caught) + outcome.warnings
+        write_json(out / "metrics.json", {"robot": arm.name, "window_s": window,
+                                          "duration_s": spec.duration, "dt_s": spec.controller.dt,
+                                          "runs": runs, "warnings": notes})  # fmt: skip
+        good = {k: v for k, v in runs.items() if "Mz" in v}
+        if good:
+            print(f"\n{arm.name}: indices of |z1| over the last {window:g} s")
+            print(metrics_table(good, joints=arm.joint_names))
+        for w in during:  # the runs' warnings (a divergence is printed as the error below)
+            if not issubclass(w.category, DivergenceWarning):
+                print(f"{PROG}: warning: {w.message}", file=sys.stderr)
+        for name, error in outcome.failed.items():
+            print(f"{PROG}: {name}: {error}", file=sys.stderr)
+        results = {k: r for k, r in outcome.results.items() if not r.diverged}
+        if results:
+            standard_figures(results, out, window=window, paper_mz=(spec.paper or {}).get("Mz"))
+        after_simulate(args, arm, results, out)  # --html playback files and report.html
+        print(f"wrote {out}/metrics.json and {len(runs)} .npz files")
+        return 1 if outcome.failed else 0

@@ -1,0 +1,87 @@
+"""A command stopped while its runs go on side by side (SIGTERM, SIGINT, SIGKILL):
+no worker process stays, no temporary file stays, and, when it could clean up, no half
+set of outputs stays (the folder it made is removed again)."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+EXE = Path(sys.executable).with_name("dobac-pin")
+COMMAND = ["simulate", "--robot", "ur5", "--duration", "30", "--controllers", "dobac,pd",
+           "--quiet"]  # fmt: skip
+
+
+def children(pid: int) -> list[int]:
+    try:
+        text = Path(f"/proc/{pid}/task/{pid}/children").read_text()
+    except OSError:
+        return []
+    return [int(x) for x in text.split()]
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state not in ("Z", "X")
+
+
+def start_and_wait_for_workers(out: Path) -> tuple[subprocess.Popen, list[int]]:
+    # SIGINT as a terminal's Ctrl-C sends it (a shell's background job starts with it
+    # ignored, and Python keeps it so)
+    proc = subprocess.Popen([str(EXE), *COMMAND, "--out", str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline:
+        workers = children(proc.pid)
+        if len(workers) >= 2 and out.is_dir():
+            time.sleep(1.0)  # the runs are under way
+            return proc, children(proc.pid)
+        if proc.poll() is not None:
+            break
+        time.sleep(0.05)
+    proc.kill()
+    raise AssertionError(f"no two workers appeared: {proc.communicate()}")
+
+
+def gone(pids: list[int], timeout: float = 15.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while any(alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return not any(alive(p) for p in pids)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_a_stopped_simulate_leaves_no_worker_and_no_outputs(tmp_path, sig, status):
+    out = tmp_path / "out"
+    proc, workers = start_and_wait_for_workers(out)
+    assert len(workers) >= 2  # the two runs go on side by side
+    proc.send_signal(sig)
+    try:
+        _, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise
+    assert proc.returncode == status, err
+    assert "Traceback" not in err
+    assert gone(workers)
+    assert not out.exists(), sorted(out.rglob("*"))  # it made the folder: removed again
+    assert not list(tmp_path.rglob("*.tmp"))
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_a_killed_simulate_leaves_no_worker(tmp_path):
+    out = tmp_path / "out"
+    proc, workers = start_and_wait_for_workers(out)
+    proc.kill()
+    proc.communicate(timeout=60)
+    assert gone(workers)  # PR_SET_PDEATHSIG: the kernel ends them
