@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from dobac_pin._parallel import cores
 from dobac_pin.progress import ProgressBar
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -77,15 +78,20 @@ def cli(*args: str) -> subprocess.CompletedProcess:
 
 
 def test_cli_progress_in_a_log_and_quiet(tmp_path):
-    """stderr is a pipe here, as in a log: one line per run; --quiet: nothing at all."""
+    """stderr is a pipe here, as in a log: one line per run, or one for the runs that go
+    side by side (on a machine of two cores or more); --quiet: nothing at all."""
     common = ["simulate", "--robot", "two_link_planar", "--controllers", "dobac,pd",
               "--duration", "0.5"]  # fmt: skip
     loud = cli(*common, "--out", str(tmp_path / "loud"))
     assert loud.returncode == 0, loud.stderr
     lines = loud.stderr.splitlines()
-    assert len(lines) == 2, loud.stderr
-    assert lines[0].startswith("two_link_planar: dobac: 1000/1000 in ")
-    assert lines[1].startswith("two_link_planar: pd: 1000/1000 in ")
+    if cores() >= 2:
+        assert len(lines) == 1, loud.stderr
+        assert lines[0].startswith("two_link_planar: 2 runs: 2000/2000 in ")
+    else:
+        assert len(lines) == 2, loud.stderr
+        assert lines[0].startswith("two_link_planar: dobac: 1000/1000 in ")
+        assert lines[1].startswith("two_link_planar: pd: 1000/1000 in ")
     quiet = cli(*common, "--quiet", "--out", str(tmp_path / "quiet"))
     assert quiet.returncode == 0, quiet.stderr
     assert quiet.stderr == ""
