@@ -10,7 +10,6 @@ from .._validation import check_writable
 from ..io import output_folder, write_json
 from ..studies.references import check_reference_limits
 from ..studies.runner import DivergenceWarning, run, warning_records
-from ..viz.plots import standard_figures
 from ..viz.tables import metrics_table
 from .options import add_record_option, add_run_options, prepare_run
 from .play import (
@@ -73,6 +72,8 @@ def cmd_simulate(args) -> int:
             print(f"{PROG}: {name}: {error}", file=sys.stderr)
         results = {k: r for k, r in outcome.results.items() if not r.diverged}
         if results:
+            from ..viz.plots import standard_figures  # (matplotlib: imported when drawing)
+
             standard_figures(results, out, window=window, paper_mz=(spec.paper or {}).get("Mz"))
         after_simulate(args, arm, results, out)  # --html playback files and report.html
         print(f"wrote {out}/metrics.json and {len(runs)} .npz files")
