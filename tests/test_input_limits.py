@@ -90,8 +90,9 @@ def test_record_every_is_the_remedy_when_only_the_log_is_too_large(here, capsys,
     monkeypatch.setenv(MEMORY_ENV, "256M")
     code, _, err = cli(["simulate", "--robot", "two_link_planar", "--duration", "400", "--quiet"],
                        capsys)  # fmt: skip
-    assert_refused(code, err, "record_every >=", "268 MB")
-    every = int(err.split("record_every >= ")[1].split(";")[0])
+    assert_refused(code, err, "[simulation] record_every = ", "in the TOML file",
+                   "metrics then being over the kept ticks", "268 MB")
+    every = int(err.split("[simulation] record_every = ")[1].split()[0])
     path = toml(here / "e.toml", f"[simulation]\nrecord_every = {every}\n")
     spec = apply_toml(dp.paper_simulation().with_duration(400.0), dp.load_toml(path))
     spec.check_size(dp.load_arm("two_link_planar"))  # fits now

@@ -30,6 +30,15 @@ from ..exceptions import ModelError
 MOVING_TYPES = ("revolute", "continuous", "prismatic", "floating", "planar")
 LIMITED_TYPES = ("revolute", "prismatic")  # the joints whose lower/upper limits are used
 
+# Bounds on a URDF's numbers: far beyond any robot (a mining excavator's boom is ~1e5 kg,
+# its inertia ~1e6 kg m^2 about its own centre of mass, its reach ~1e1 m), yet small
+# enough that M(q), its inverse and the controllers' products stay far from float overflow
+# (a link of 1e300 kg gives M ~ 1e300 and NaN at the first tick, or a Q/R of 0.0 when the
+# gains are scaled by the inertia).
+MAX_MASS = 1e6  # [kg] the largest mass of one link
+MAX_INERTIA = 1e6  # [kg m^2] the largest magnitude of one inertia entry (ixx ... izz)
+MAX_LENGTH = 1e4  # [m] the largest magnitude of one origin coordinate (xyz)
+
 
 class MimicJointError(ModelError):
     """The URDF has ``<mimic>`` joints that are not locked: dobac-pin cannot couple them."""
@@ -78,6 +87,9 @@ def _origin_problems(parent: ET.Element, owner: str) -> list[str]:
             if len(values) != 3 or not all(map(math.isfinite, values)):
                 problems.append(f"{owner} has origin {_fmt(origin, attribute)}: give 3 finite "
                                 "numbers [m or rad]")  # fmt: skip
+            elif attribute == "xyz" and max(map(abs, values)) > MAX_LENGTH:
+                problems.append(f"{owner} has origin {_fmt(origin, attribute)}: give "
+                                f"coordinates within +-{MAX_LENGTH:g} m")  # fmt: skip
     return problems
 
 
@@ -115,14 +127,21 @@ def _inertial_problems(link: ET.Element, moves: bool = True) -> list[str]:
                        if len(value) != 1 or not math.isfinite(value[0]) else "")  # fmt: skip
             problems.append(f"{owner} has mass {_fmt(mass, 'value')}: give a finite mass >= 0 "
                             f"[kg]{dropped}")  # fmt: skip
+        elif value[0] > MAX_MASS:
+            problems.append(f"{owner} has mass {_fmt(mass, 'value')}: give a mass <= "
+                            f"{MAX_MASS:g} kg (a robot link's, in kg)")  # fmt: skip
     inertia = inertial.find("inertia")
     if inertia is not None:
         names = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
         values = {n: _numbers(inertia, n, "0") for n in names}
         bad = [n for n, v in values.items() if len(v) != 1 or not math.isfinite(v[0])]
+        huge = [n for n, v in values.items() if n not in bad and abs(v[0]) > MAX_INERTIA]
         if bad:
             problems.append(f"{owner} has inertia {_fmt(inertia, bad[0])}: give 6 finite "
                             "numbers [kg m^2]")  # fmt: skip
+        elif huge:
+            problems.append(f"{owner} has inertia {_fmt(inertia, huge[0])}: give entries "
+                            f"within +-{MAX_INERTIA:g} kg m^2")  # fmt: skip
         else:
             (xx,), (xy,), (xz,), (yy,), (yz,), (zz,) = (values[n] for n in names)
             moments = np.linalg.eigvalsh(np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))

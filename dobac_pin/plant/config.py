@@ -15,6 +15,20 @@ import pinocchio as pin
 
 from .._validation import Vector, as_vector, check_count, check_positive
 from ..exceptions import ConfigError
+from ..model.validate import MAX_INERTIA, MAX_LENGTH, MAX_MASS
+
+# The largest torque (or force) a friction or disturbance term may give [N m or N]: far
+# beyond any actuator (a large industrial arm's joint gives ~1e4 N m), small enough that the
+# plant's sums and the RK4 stages cannot overflow to inf or NaN at the first tick.
+MAX_TORQUE = 1e9  # [N m] Coulomb friction, disturbance amplitude and offset
+MAX_VISCOUS = 1e9  # [N m s / rad] viscous friction
+
+
+def _capped(name: str, values: Vector, cap: float, unit: str) -> Vector:
+    """``values`` (finite, from as_vector), refused if an entry's magnitude exceeds ``cap``."""
+    if max(abs(x) for x in values) > cap:
+        raise ConfigError(name, values, f"every entry must be within +-{cap:g} {unit}")
+    return values
 
 
 @dataclass(frozen=True)
@@ -26,8 +40,10 @@ class Friction:
     smoothing: float = 0.01  # [rad/s]: velocity over which Coulomb friction builds up
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "viscous", as_vector("viscous", self.viscous, True, True))
-        object.__setattr__(self, "coulomb", as_vector("coulomb", self.coulomb, True, True))
+        for name, cap, unit in (("viscous", MAX_VISCOUS, "N m s/rad"),
+                                ("coulomb", MAX_TORQUE, "N m")):  # fmt: skip
+            values = as_vector(name, getattr(self, name), True, True)
+            object.__setattr__(self, name, _capped(name, values, cap, unit))
         object.__setattr__(self, "smoothing", check_positive("smoothing", self.smoothing))
 
 
@@ -42,7 +58,10 @@ class SinusoidalDisturbance:
 
     def __post_init__(self) -> None:
         for name in ("amplitude", "omega", "phase", "offset"):
-            object.__setattr__(self, name, as_vector(name, getattr(self, name), positive=False))
+            values = as_vector(name, getattr(self, name), positive=False)
+            if name in ("amplitude", "offset"):
+                values = _capped(name, values, MAX_TORQUE, "N m")
+            object.__setattr__(self, name, values)
 
     def scaled(self, factor: float) -> SinusoidalDisturbance:
         return SinusoidalDisturbance(
@@ -77,15 +96,20 @@ class Payload:
     inertia: tuple[float, float, float, float, float, float] = (0.0,) * 6
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "mass", check_positive("payload mass", self.mass, True))
+        mass = check_positive("payload mass", self.mass, True)
+        if mass > MAX_MASS:
+            raise ConfigError("payload mass", self.mass, f"must be <= {MAX_MASS:g} kg")
+        object.__setattr__(self, "mass", mass)
         if not isinstance(self.frame, str):
             raise ConfigError("payload frame", self.frame, "must be a frame name")
         offset = _fixed_vector(self.offset, 3)
         if offset is None:
             raise ConfigError("payload offset", self.offset, "must be 3 finite numbers [m]")
+        _capped("payload offset", offset, MAX_LENGTH, "m")
         inertia = _fixed_vector(self.inertia, 6)
         if inertia is None:
             raise ConfigError("payload inertia", self.inertia, "must be 6 finite numbers")
+        _capped("payload inertia", inertia, MAX_INERTIA, "kg m^2")
         ixx, iyy, izz, ixy, ixz, iyz = inertia
         rot = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
         if np.linalg.eigvalsh(rot).min() < -1e-12 * max(1.0, np.abs(rot).max()):

@@ -85,7 +85,8 @@ def check_run_size(what: str, duration: float, dt: float, record_every: int, nq:
     """The run's (ticks, recorded rows), after refusing (:func:`check_allocation`) a run
     whose tables, logs and results (:func:`run_bytes`) and ``extra`` bytes (its
     controllers) exceed the memory budget, with the way under it: the largest
-    ``record_every``, duration or dt that fits."""  # fmt: skip
+    ``record_every`` (as the TOML, RunSpec or simulate() setting that thins the run in
+    memory), duration or dt that fits."""  # fmt: skip
     n, rows = ticks(duration, dt, record_every)
     total = run_bytes(n, rows, nq, nv, n_out, runs, kept) + extra
     budget = memory_budget()
@@ -98,7 +99,12 @@ def check_run_size(what: str, duration: float, dt: float, record_every: int, nq:
     remedies = []
     if room > per_tick * n:  # the tables fit: keep fewer rows
         every = math.ceil(per_row * n / (room - per_tick * n))
-        remedies.append(f"keep every k-th tick with record_every >= {every}")
+        remedies.append(
+            f"keep every k-th tick in memory, k >= {every}: [simulation] record_every = "
+            f"{every} in the TOML file (RunSpec.record_every, simulate(record_every={every}) "
+            "in Python), the metrics then being over the kept ticks (the command line's "
+            "--record-every thins the saved files only)"
+        )
     if fits >= 1:
         remedies.append(f"a shorter run (duration <= {fits * dt:.4g} s at dt = {dt:g} s)")
         remedies.append(f"a larger dt (>= {duration / fits:.3g} s for {duration:g} s)")

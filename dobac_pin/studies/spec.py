@@ -93,10 +93,15 @@ class RunSpec:
         object.__setattr__(self, "controllers", tuple(self.controllers))
         if not self.controllers:
             raise ConfigError("controllers", self.controllers, "must name at least one controller")
-        if len(set(self.controllers)) != len(self.controllers):
-            raise ConfigError("controllers", self.controllers, "names a controller twice")
+        seen: dict[str, str] = {}  # canonical name -> the spelling first given
         for name in self.controllers:
-            canonical_name(name)
+            canonical = canonical_name(name)
+            if canonical in seen:
+                same = (f"{seen[canonical]!r} twice" if seen[canonical] == name else
+                        f"{seen[canonical]!r} and {name!r}, both {canonical!r}")  # fmt: skip
+                raise ConfigError("controllers", self.controllers,
+                                  f"names a controller twice ({same}): give each once")  # fmt: skip
+            seen[canonical] = name
         if self.reference is not None and not isinstance(self.reference, ReferenceSpec) and not (
             hasattr(self.reference, "nv") and callable(getattr(self.reference, "sample", None))
         ):
