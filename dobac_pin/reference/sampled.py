@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validation import check_allocation
 from ..exceptions import ConfigError
 from .base import ReferenceSample
 
@@ -20,6 +21,13 @@ class ReferenceHoldWarning(UserWarning):
 # command (the check before it runs, then each controller's run) warns once.
 _HELD_FILES: set[tuple[str, float]] = set()
 END_TOLERANCE = 1e-9  # [s] a run may end this far past the last sample and still fit
+# The closest two samples may be [s]: the spline's velocity and acceleration divide by the
+# spacing h (s' ~ dp / h, s'' ~ dp / h^2), so samples 1e-300 s apart overflow to inf and
+# NaN; 1e-6 s is far below any control period (the paper's is 5e-4 s) and keeps s'' finite.
+MIN_SPACING = 1e-6
+# The largest magnitude of a sampled position [rad or m] (1e6 rad: 1.6e5 turns), so that
+# the spline's coefficients (positions / h^3) stay finite at the closest spacing.
+MAX_POSITION = 1e6
 
 
 class CallableReference:
@@ -64,10 +72,24 @@ class SampledReference:
             s = s[:, None]
         if t.ndim != 1 or len(t) < 2 or s.shape[0] != len(t):
             raise ConfigError("samples", s.shape, "need >= 2 rows of time and one column per joint")
+        field, value = ("reference", source) if source else ("samples", "time column")
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(s))):
-            raise ConfigError("samples", "non-finite", "every sample must be finite")
-        if np.any(np.diff(t) <= 0):
-            raise ConfigError("samples", "time column", "time must increase strictly")
+            raise ConfigError(field, source or "non-finite", "every sample must be finite")
+        if np.abs(s).max() > MAX_POSITION:
+            raise ConfigError(field, source or "positions", f"has a position of "
+                              f"{np.abs(s).max():g}: every position must be within "
+                              f"+-{MAX_POSITION:g} rad or m")  # fmt: skip
+        gaps = np.diff(t)
+        k = int(np.argmin(gaps))
+        where = f"samples {k + 1} and {k + 2}: t = {t[k]:.17g} s, {t[k + 1]:.17g} s"
+        if gaps[k] <= 0:
+            raise ConfigError(field, value, f"time must increase strictly ({where})")
+        if gaps[k] < MIN_SPACING:
+            raise ConfigError(
+                field, value,
+                f"samples must be >= {MIN_SPACING:g} s apart ({where}): the spline's "
+                "velocity and acceleration divide by the spacing; merge or resample them",
+            )  # fmt: skip
         if not isinstance(hold, bool):
             raise ConfigError("hold", hold, "must be true or false")
         self.t0, self.t1 = float(t[0]), float(t[-1])
@@ -140,27 +162,99 @@ class SampledReference:
                 "reference", str(path),
                 f"has {data.shape[1] - 1} joint columns, the arm has {len(offset)} joints",
             )  # fmt: skip
+        t0 = data[0, 0]
+        if np.isfinite(t0) and abs(t0) > END_TOLERANCE:
+            raise ConfigError("reference", str(path),
+                              f"starts at t = {t0:g} s: the time column starts at 0 (the "
+                              f"run's start): subtract {t0:g} s from it")  # fmt: skip
         s = data[:, 1:] - (0.0 if offset is None else np.asarray(offset, dtype=float))
         return cls(data[:, 0], s, hold=hold, source=str(path))
 
 
+def _count_lines(path) -> int:
+    """The number of lines of a file (read in blocks: no more memory than one)."""
+    count, last = 0, b"\n"
+    with open(path, "rb") as f:
+        while block := f.read(2**20):
+            count += block.count(b"\n")
+            last = block[-1:]
+    return count + (last != b"\n")
+
+
+def _lines(f, skip: int = 0):
+    """(line number, text) of the lines after the first ``skip`` that hold something, with
+    their comments and surrounding spaces removed."""
+    for lineno, raw in enumerate(f, 1):
+        line = raw.split("#", 1)[0].strip()
+        if line and lineno > skip:
+            yield lineno, line
+
+
+def _width(line: str) -> int:
+    """The number of numbers of a row, 0 if it is not a numeric row."""
+    try:
+        return len([float(x) for x in line.split(",")])
+    except ValueError:
+        return 0
+
+
+def _first_row(path) -> tuple[int, int]:
+    """(the header's line number, 0 without one; the number of columns of the first
+    numeric row, 0 if none) of a CSV file."""
+    header_at = 0
+    with open(path, errors="replace") as f:
+        for lineno, line in _lines(f):
+            if width := _width(line):
+                return header_at, width
+            if header_at:
+                raise ConfigError("reference", f"{path}:{lineno}", "is not a numeric row")
+            header_at = lineno
+    return header_at, 0
+
+
+def _bad_row(path, skip: int, width: int) -> ConfigError:
+    """The error for the first row after line ``skip`` that is not ``width`` numbers."""
+    with open(path, errors="replace") as f:
+        for lineno, line in _lines(f, skip):
+            if not (n := _width(line)):
+                return ConfigError("reference", f"{path}:{lineno}", "is not a numeric row")
+            if n != width:
+                return ConfigError("reference", f"{path}:{lineno}",
+                                   f"has {n} columns, the rows before it {width}: give rows "
+                                   "of equal length t, p_1, ..., p_nv")  # fmt: skip
+    return ConfigError("reference", str(path), "needs numeric rows: t, p_1, ..., p_nv")
+
+
+#: The memory [bytes] per value (a row's time or position) that reading a CSV reference
+#: and building its spline take at their peak, measured: the parsed table (twice, while
+#: numpy grows it), the positions, and scipy's CubicSpline with its two derivatives
+#: (12 floats per position, 5 per time row, at the peak of its solve).
+CSV_BYTES_PER_ROW = (8 * 15, 8 * 7)  # [bytes] per joint column, per row
+
+
 def _read_csv(path) -> np.ndarray:
-    """Numeric rows of a CSV file; '#' comments, blank lines and one header line allowed."""
-    rows: list[list[float]] = []
-    header_seen = False
-    with open(path) as f:
-        for lineno, line in enumerate(f, 1):
-            line = line.split("#", 1)[0].strip()
-            if not line:
-                continue
-            try:
-                rows.append([float(x) for x in line.split(",")])
-            except ValueError:
-                if rows or header_seen:
-                    where = f"{path}:{lineno}"
-                    raise ConfigError("reference", where, "is not a numeric row") from None
-                header_seen = True  # the header line
-                continue
-    if not rows or len({len(r) for r in rows}) != 1:
+    """Numeric rows of a CSV file; '#' comments, blank lines and one header line allowed.
+
+    Before anything is parsed, the file's lines bound its rows: a file whose table and
+    spline would exceed the memory budget (:func:`dobac_pin._validation.memory_budget`) is
+    refused then; numpy parses the rows (``np.loadtxt``, after the header)."""
+    skip, width = _first_row(path)
+    if width:
+        rows = _count_lines(path) - skip
+        per_joint, per_row = CSV_BYTES_PER_ROW
+        check_allocation(
+            f"the reference {path} ({rows} rows of {width} columns)",
+            float(rows) * (per_row + per_joint * max(width - 1, 1)),
+            "give fewer rows (a cubic spline needs no more than a few per second of motion) "
+            "or resample the file",
+        )  # fmt: skip
+    with open(path, errors="replace") as f, warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "input contained no data": said below
+        rows = (line for _, line in _lines(f, skip))
+        try:
+            data = np.loadtxt(rows, delimiter=",", comments=None, ndmin=2, dtype=float)
+        except ValueError:
+            raise _bad_row(path, skip, width) from None
+    if not data.size:
         raise ConfigError("reference", str(path), "needs rows of equal length: t, p_1, ..., p_nv")
-    return np.array(rows)
+    return data
