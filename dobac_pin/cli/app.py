@@ -23,6 +23,7 @@ import threading
 import warnings
 
 from ..exceptions import DobacError
+from .options import refuse_repeats
 from .paper import add_paper_parser
 from .play import add_play_parser
 from .robots import add_robots_parser
@@ -37,7 +38,13 @@ class UsageError(DobacError):
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse that reports a usage error in one line (and exit status 2)."""
+    """argparse that reports a usage error in one line (and exit status 2) and refuses a
+    single-value option given twice (:class:`~dobac_pin.cli.options.StoreOnce`): every
+    command's parser is one (``parser_class``)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        refuse_repeats(self)
 
     def error(self, message: str):  # noqa: D401
         raise UsageError(f"{self.prog}: {message} (see {self.prog} --help)")

@@ -5,17 +5,52 @@ from __future__ import annotations
 
 import argparse
 import math
+import weakref
 from dataclasses import replace
 from pathlib import Path
 
+from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..plant.config import Payload
 from ..reference.base import Reference
+from ..sim.loop import ticks
 from ..studies.defaults import spec_for
 from ..studies.presets import STUDIES
 from ..studies.references import ReferenceSpec, check_reference_end, held
 from ..studies.spec import ArmSource, RunSpec
 from ..studies.toml import apply_toml, check_arm_table, load_toml
+
+
+class StoreOnce(argparse.Action):
+    """argparse's ``store``, refusing an option given twice (``--lock a --lock b`` would
+    silently lock b only, ``--duration 1 --duration 5`` run 5 s): a usage error. What was
+    given is tracked per namespace, outside it (the namespace holds only the options)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._given: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        if self._given.get(id(namespace)) is namespace:
+            name = option_string or self.dest
+            parser.error(f"{name} is given twice ({_shown(getattr(namespace, self.dest))}, "
+                         f"then {_shown(values)}): give it once")  # fmt: skip
+        self._given[id(namespace)] = namespace
+        setattr(namespace, self.dest, values)
+
+
+def _shown(value) -> str:
+    if isinstance(value, list | tuple):
+        return ",".join(str(v) for v in value)
+    return str(value)
+
+
+def refuse_repeats(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Make every single-value option ``parser`` is given from now on (action ``store``,
+    the default; its argument groups share the registry) a :class:`StoreOnce`."""
+    parser.register("action", None, StoreOnce)
+    parser.register("action", "store", StoreOnce)
+    return parser
 
 
 def positive_float(name: str, allow_inf: bool = False):
@@ -69,6 +104,19 @@ def q_home(text: str) -> str | tuple[float, ...]:
     return values
 
 
+def folder(name: str):
+    """An argparse type: the path of an existing folder (a typo is refused, not ignored;
+    ``name`` says what the folder is for)."""
+
+    def parse(text: str) -> str:
+        if not Path(text).is_dir():
+            what = "is a file" if Path(text).exists() else "does not exist"
+            raise argparse.ArgumentTypeError(f"{text!r} {what}: give an existing {name} folder")
+        return text
+
+    return parse
+
+
 def payload(text: str) -> Payload:
     mass, sep, frame = text.partition("@")
     try:
@@ -102,13 +150,15 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
                         "instead of being refused")  # fmt: skip
     p.add_argument("--payload", type=payload, action="append", default=[],
                    help="KG@FRAME: a point payload on the true plant (repeatable)")  # fmt: skip
-    p.add_argument("--lock", type=names, default=[], help="JOINT,...: joints locked at home")
+    p.add_argument("--lock", type=names, action="extend", default=[],
+                   help="JOINT,...: joints locked at home (repeatable: --lock a --lock b is "
+                        "--lock a,b)")  # fmt: skip
     p.add_argument("--q-home", type=q_home, default=None, metavar="VALUES|mid",
                    help="home pose: one value per joint in tangent order, comma-separated "
                         "(an angle for a continuous joint), or mid for the middle of the "
                         "joint limits (default: the model's; zero, or mid where zero is "
                         "outside a joint's limits)")  # fmt: skip
-    p.add_argument("--package-dir", action="append", default=[],
+    p.add_argument("--package-dir", type=folder("mesh"), action="append", default=[],
                    help="extra folder to resolve package:// mesh paths (repeatable)")  # fmt: skip
     p.add_argument("--config", type=Path, help="a TOML file overriding the defaults")
     p.add_argument("--no-torque-limits", action="store_true",
@@ -122,7 +172,19 @@ def add_record_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--record-every", type=positive_int("--record-every"), default=None,
                    metavar="N", help="keep every N-th control tick in the .npz files (1: every "
                    "tick, full resolution; default: the most that keeps samples <= 5 ms apart, "
-                   "10 at dt = 5e-4); the metrics always use every tick")  # fmt: skip
+                   "10 at dt = 5e-4; at most the run's ticks); the metrics always use every "
+                   "tick")  # fmt: skip
+
+
+def check_record_every(every: int | None, spec: RunSpec) -> None:
+    """Refuse a ``--record-every`` beyond the run's recorded ticks (its file would keep
+    one sample) before anything runs."""
+    n, rows = ticks(spec.duration, spec.controller.dt, spec.record_every)
+    if every is not None and every > rows:
+        what = f"{n} control ticks" + ("" if rows == n else f", {rows} of them recorded")
+        raise ConfigError("--record-every", every, f"is more than the run has ({what}: "
+                          f"{spec.duration:g} s at dt = {spec.controller.dt:g} s); give "
+                          f"N <= {rows} (1: every tick)")  # fmt: skip
 
 
 def arm_source(args: argparse.Namespace, toml: dict | None = None) -> ArmSource:
@@ -174,4 +236,5 @@ def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
     spec.check_size(arm)  # before the reference's table or anything else is allocated
     reference = spec.build_reference(arm)
     check_reference_end(reference, spec.duration)
+    check_record_every(getattr(args, "record_every", None), spec)
     return arm, spec, reference

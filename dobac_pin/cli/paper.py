@@ -21,13 +21,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..io import write_json
+from ..io import prepare_out_dir, write_json
+from ..model.arm import Arm
 from ..sim.result import SimulationResult
 from ..studies.presets import paper_payload, paper_simulation
 from ..studies.runner import run
+from ..studies.spec import RunSpec
 from ..viz import plots
 from ..viz.report import write_report
 from ..viz.tables import fmt_vector, metrics_table
+from .options import add_record_option, check_record_every
+from .play import check_playback_files
 from .scenario import add_scenario_options, check_scenario_args, show
 
 PAYLOADS = (0.0, 0.5, 1.0)  # [kg], the paper's Sec. 4.2
@@ -48,7 +52,20 @@ def add_paper_parser(subparsers) -> None:
     ):  # fmt: skip
         study = studies.add_parser(name, help=help_, description=help_)
         add_scenario_options(study, f"out/paper_{name}", PAPER_DURATION, html=True)
+        add_record_option(study)
         study.set_defaults(func=func)
+
+
+def _prepare(args, arm: Arm, specs: list[RunSpec], runs: list[str]) -> None:
+    """After :func:`~.scenario.check_scenario_args` (--duration, --out), what else a
+    study's command line decides, checked before the first tick: each run's size (memory,
+    work), --record-every against the run, each --html playback file of ``runs``; then,
+    last, the --out folder is made (nothing is left behind by a refusal)."""
+    for spec in specs:
+        spec.check_size(arm)
+        check_record_every(args.record_every, spec)
+    check_playback_files(args.html, runs, arm, specs[0])
+    prepare_out_dir(args.out, args.force)
 
 
 def _finish(args, arm, results: dict[str, SimulationResult], figures: list[Path],
@@ -72,7 +89,9 @@ def cmd_paper_simulation(args) -> int:
     study = paper_simulation().with_duration(args.duration)
     window = study.metric_window  # the paper's last 20 s (of 40 s), or the second half
     arm = study.load_arm()
-    outcome = run(study, arm=arm, out_dir=args.out, progress=not args.quiet)
+    _prepare(args, arm, [study], list(study.controllers))
+    outcome = run(study, arm=arm, out_dir=args.out, progress=not args.quiet,
+                  save_every=args.record_every)  # fmt: skip
     results, runs = outcome.results, outcome.records
     write_json(args.out / "metrics.json", {
         "scenario": "paper_simulation", "window_s": window, "duration_s": args.duration,
@@ -111,12 +130,15 @@ def cmd_paper_payload(args) -> int:
     study = paper_payload()
     window = study.with_duration(args.duration).metric_window
     arm = study.load_arm()
+    specs = {mp: paper_payload(mp).with_duration(args.duration) for mp in PAYLOADS}
+    _prepare(args, arm, list(specs.values()),
+             [run_name(n, mp) for mp in PAYLOADS for n in study.controllers])  # fmt: skip
     results: dict[str, SimulationResult] = {}
     runs: dict[str, dict] = {}
     caught: list[dict] = []
-    for mp in PAYLOADS:
-        outcome = run(paper_payload(mp).with_duration(args.duration), arm=arm,
-                      out_dir=args.out, suffix=f"_mp{mp:g}", progress=not args.quiet)  # fmt: skip
+    for mp, spec in specs.items():
+        outcome = run(spec, arm=arm, out_dir=args.out, suffix=f"_mp{mp:g}",
+                      progress=not args.quiet, save_every=args.record_every)  # fmt: skip
         caught += outcome.warnings
         for name, result in outcome.results.items():
             results[run_name(name, mp)] = result

@@ -19,7 +19,7 @@ from ..exceptions import ConfigError, DobacError
 from ..model.loader import load_arm
 from ..sim.result import SimulationResult
 from ..viz.report import write_report
-from .options import names, positive_float
+from .options import folder, names, positive_float
 
 
 def _add_view_options(p: argparse.ArgumentParser) -> None:
@@ -66,9 +66,11 @@ def add_play_parser(subparsers) -> argparse.ArgumentParser:
         help="the arm the run used, if the result does not say or it moved: "
         "a URDF file, a shipped arm or an example-robot-data name",
     )
-    p.add_argument("--lock", type=names, default=None, help="JOINT,...: joints the run locked")
+    p.add_argument("--lock", type=names, action="extend", default=None,
+                   help="JOINT,...: joints the run locked (repeatable)")  # fmt: skip
     p.add_argument(
         "--package-dir",
+        type=folder("mesh"),
         action="append",
         default=None,
         help="extra folder to resolve package:// mesh paths (repeatable)",
@@ -217,15 +219,23 @@ def live_session(args, arm):
 def check_simulate_outputs(args, arm, spec) -> None:
     """Before ``simulate`` runs anything: every ``--html`` file it will write can be
     written, and the playbacks fit the run's sample rate and the memory budget."""
-    target = getattr(args, "html", None)
-    rate = 1.0 / (spec.controller.dt * spec.record_every)  # [samples/s]
-    if target is not None:
-        from ..viz.animation import check_playback
-        from ..viz.playback import run_paths
+    check_playback_files(getattr(args, "html", None), list(spec.controllers), arm, spec,
+                         getattr(args, "fps", 30.0))  # fmt: skip
 
-        for path in run_paths(Path(target), list(spec.controllers)).values():
-            check_writable("--html", path)
-        check_playback(arm, spec.duration, getattr(args, "fps", 30.0), rate)
+
+def check_playback_files(target, runs: list[str], arm, spec, fps: float = 30.0) -> None:
+    """Before anything runs: the playback file of each of ``runs`` that ``--html TARGET``
+    names (:func:`dobac_pin.viz.playback.run_paths`) can be written, and a playback of a
+    run of ``spec`` fits its sample rate and the memory budget (nothing without a target)."""
+    if target is None:
+        return
+    from ..viz.animation import check_playback
+    from ..viz.playback import run_paths
+
+    for path in run_paths(Path(target), runs).values():
+        check_writable("--html", path)
+    rate = 1.0 / (spec.controller.dt * spec.record_every)  # [samples/s]
+    check_playback(arm, spec.duration, fps, rate)
 
 
 def after_simulate(args, arm, results: dict[str, SimulationResult], out_dir) -> dict[str, Path]:

@@ -15,8 +15,10 @@ import webbrowser
 from collections.abc import Iterable
 from pathlib import Path
 
+from .._validation import check_writable
 from ..exceptions import ConfigError, DobacError
 from ..io import prepare_out_dir
+from .options import refuse_repeats
 
 
 def has_display() -> bool:
@@ -53,24 +55,28 @@ def add_scenario_options(parser: argparse.ArgumentParser, out: str, duration: fl
 
 def scenario_parser(doc: str, out: str, duration: float, html: bool = True) -> argparse.ArgumentParser:
     """A scenario script's parser: its docstring's first line and the shared options."""
-    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser = refuse_repeats(argparse.ArgumentParser(description=doc.splitlines()[0]))
     add_scenario_options(parser, out, duration, html)
     return parser
 
 
 def check_scenario_args(args: argparse.Namespace) -> None:
-    """Refuse a duration that is not finite and > 0, or an --out that is a file, not
-    writable, or not empty without --force (a ConfigError, before anything runs)."""
+    """Refuse a duration that is not finite and > 0, or an --out that is a file or not
+    writable (a ConfigError, before anything runs). Creates nothing: the caller makes the
+    folder (:func:`dobac_pin.io.prepare_out_dir`, which refuses a non-empty one without
+    --force) once everything else is checked."""
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise ConfigError("--duration", args.duration, "must be finite and > 0 [s]")
-    prepare_out_dir(args.out, args.force)
+    check_writable("--out", args.out, folder=True)
 
 
 def parse_scenario_args(parser: argparse.ArgumentParser, argv) -> argparse.Namespace:
-    """Parse, then :func:`check_scenario_args` (a refusal: one line, exit status 2)."""
+    """Parse, :func:`check_scenario_args`, then make the --out folder (a refusal: one
+    line, exit status 2)."""
     args = parser.parse_args(argv)
     try:
         check_scenario_args(args)
+        prepare_out_dir(args.out, args.force)
     except DobacError as exc:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
     return args

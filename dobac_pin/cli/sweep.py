@@ -25,6 +25,7 @@ from pathlib import Path
 from ..control.registry import canonical_name
 from ..exceptions import ConfigError, SweepFileError
 from ..io import prepare_out_dir, write_json
+from ..sim.metrics import joint_units
 from ..studies.sweep import (
     GRID_NAMES,
     MAX_SETS,
@@ -191,6 +192,36 @@ def _previous(spec_file: Path):
     return previous
 
 
+def max_by_unit(record: dict, units: list[str]) -> dict[str, float]:
+    """The largest Mz of a run's metrics record over the joints of each unit (rad, m):
+    the record's own units (``record["units"]["Mz"]``), else ``units`` (the arm's)."""
+    own = list((record.get("units") or {}).get("Mz") or [])
+    mz = record["Mz"]
+    worst: dict[str, float] = {}
+    for value, unit in zip(mz, own if len(own) == len(mz) else units, strict=True):
+        worst[unit] = max(worst.get(unit, -math.inf), value)
+    return worst
+
+
+def print_table(records: list[dict], axes, units: list[str]) -> None:
+    """One row per run: its controller, grid point and largest Mz, one column per unit
+    of the arm's joints (a revolute and a prismatic joint's Mz do not compare)."""
+    columns = list(dict.fromkeys(units))
+    head = (f"{'controller':<14}" + "".join(f"{a:>13}" for a, _ in axes)
+            + "".join(f"{f'max Mz [{u}]':>15}" for u in columns))  # fmt: skip
+    print(head)
+    print("-" * len(head))
+    for rec in records:
+        p = rec["params"]
+        cells = "".join(f"{p[a]:>13g}" for a, _ in axes)
+        if "result" in rec:
+            worst = max_by_unit(rec["result"], units)
+            tail = "".join(f"{worst.get(u, math.nan):>15.4g}" for u in columns)
+        else:
+            tail = "   error: " + rec["error"]
+        print(f"{p['controller']:<14}{cells}{tail}")
+
+
 def cmd_sweep(args) -> int:
     _check_workers(args)
     arm, spec, _ = prepare_run(args)  # validates every option once, here
@@ -247,15 +278,7 @@ def cmd_sweep(args) -> int:
     finally:
         for closer in closers:
             closer.close()
-    head = f"{'controller':<14}" + "".join(f"{a:>13}" for a, _ in axes) + f"{'max Mz [rad]':>15}"
-    print(head)
-    print("-" * len(head))
-    for rec in records:
-        p = rec["params"]
-        cells = "".join(f"{p[a]:>13g}" for a, _ in axes)
-        tail = (f"{max(rec['result']['Mz']):>15.4g}" if "result" in rec
-                else "   error: " + rec["error"])  # fmt: skip
-        print(f"{p['controller']:<14}{cells}{tail}")
+    print_table(records, axes, joint_units(arm))
     failed = sum("error" in r for r in records)
     print(f"wrote {args.out}/results.jsonl: {len(records)} runs, {failed} failed")
     return 1 if failed else 0
