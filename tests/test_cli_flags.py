@@ -110,8 +110,8 @@ def test_a_parser_parses_again_without_remembering(workdir):
 def test_defaults_are_untouched():
     parser = build_parser()
     sim = parser.parse_args(SIMULATE)
-    assert (sim.duration, sim.dt, sim.out, sim.record_every, sim.lock, sim.package_dir,
-            sim.payload, sim.fps, sim.speed) == (None, None, None, None, [], [], [], 30.0, 1.0)  # fmt: skip
+    assert (sim.duration, sim.dt, sim.out, sim.record_every) == (None, None, None, None)
+    assert (sim.lock, sim.package_dir, sim.payload, sim.fps, sim.speed) == ([], [], [], 30.0, 1.0)
     paper = parser.parse_args(PAPER)
     assert (paper.duration, paper.out, paper.html, paper.record_every) == (
         40.0, Path("out/paper_simulation"), None, None)  # fmt: skip
