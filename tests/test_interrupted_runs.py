@@ -73,6 +73,8 @@ def test_a_stopped_simulate_leaves_no_worker_and_no_outputs(tmp_path, sig, statu
         raise
     assert proc.returncode == status, err
     assert "Traceback" not in err
+    said = "dobac-pin: terminated" if sig == signal.SIGTERM else "dobac-pin: interrupted"
+    assert said in err.splitlines()
     assert gone(workers)
     assert not out.exists(), sorted(out.rglob("*"))  # it made the folder: removed again
     assert not list(tmp_path.rglob("*.tmp"))
@@ -85,3 +87,15 @@ def test_a_killed_simulate_leaves_no_worker(tmp_path):
     proc.kill()
     proc.communicate(timeout=60)
     assert gone(workers)  # PR_SET_PDEATHSIG: the kernel ends them
+
+
+def test_a_sweep_value_that_makes_no_valid_plant_is_refused_before_any_run(tmp_path, capsys):
+    from dobac_pin.cli import main
+
+    out = tmp_path / "sweep"
+    for grid in ("payload=0,1e300", "disturbance=1,1e300"):
+        code = main(["sweep", "--robot", "two_link_planar", "--grid", grid, "--controllers",
+                     "pd", "--duration", "0.2", "--quiet", "--out", str(out)])  # fmt: skip
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and "e+300" in err[0], err
+        assert not out.exists()

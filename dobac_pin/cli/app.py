@@ -63,7 +63,9 @@ def build_parser() -> Parser:
 
 def _terminate(signum, frame):
     """SIGTERM ends the command as Ctrl-C does: context managers close (a live viewer's
-    server, a sweep's pool) on the way out."""
+    server, a sweep's pool) on the way out, and it says so in one line."""
+    with contextlib.suppress(OSError, ValueError):
+        print(f"{PROG}: terminated", file=sys.stderr)
     raise SystemExit(128 + signum)
 
 

@@ -21,13 +21,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..io import prepare_out_dir, write_json
+from ..io import output_folder, write_json
 from ..model.arm import Arm
 from ..sim.result import SimulationResult
 from ..studies.presets import paper_payload, paper_simulation
 from ..studies.runner import run
 from ..studies.spec import RunSpec
-from ..viz import plots
 from ..viz.report import write_report
 from ..viz.tables import fmt_vector, metrics_table
 from .options import add_record_option, check_record_every
@@ -60,12 +59,12 @@ def _prepare(args, arm: Arm, specs: list[RunSpec], runs: list[str]) -> None:
     """After :func:`~.scenario.check_scenario_args` (--duration, --out), what else a
     study's command line decides, checked before the first tick: each run's size (memory,
     work), --record-every against the run, each --html playback file of ``runs``; then,
-    last, the --out folder is made (nothing is left behind by a refusal)."""
+    the --out folder is made after, by :func:`~dobac_pin.io.output_folder` (nothing is
+    left behind by a refusal, nor by a run that fails or is stopped)."""
     for spec in specs:
         spec.check_size(arm)
         check_record_every(args.record_every, spec)
     check_playback_files(args.html, runs, arm, specs[0])
-    prepare_out_dir(args.out, args.force)
 
 
 def _finish(args, arm, results: dict[str, SimulationResult], figures: list[Path],
@@ -90,6 +89,13 @@ def cmd_paper_simulation(args) -> int:
     window = study.metric_window  # the paper's last 20 s (of 40 s), or the second half
     arm = study.load_arm()
     _prepare(args, arm, [study], list(study.controllers))
+    with output_folder(args.out, args.force):
+        return _paper_simulation(args, study, arm, window)
+
+
+def _paper_simulation(args, study: RunSpec, arm: Arm, window: float) -> int:
+    from ..viz import plots  # (matplotlib: imported when drawing)
+
     outcome = run(study, arm=arm, out_dir=args.out, progress=not args.quiet,
                   save_every=args.record_every)  # fmt: skip
     results, runs = outcome.results, outcome.records
@@ -133,6 +139,14 @@ def cmd_paper_payload(args) -> int:
     specs = {mp: paper_payload(mp).with_duration(args.duration) for mp in PAYLOADS}
     _prepare(args, arm, list(specs.values()),
              [run_name(n, mp) for mp in PAYLOADS for n in study.controllers])  # fmt: skip
+    with output_folder(args.out, args.force):
+        return _paper_payload(args, study, specs, arm, window)
+
+
+def _paper_payload(args, study: RunSpec, specs: dict[float, RunSpec], arm: Arm,
+                   window: float) -> int:  # fmt: skip
+    from ..viz import plots  # (matplotlib: imported when drawing)
+
     results: dict[str, SimulationResult] = {}
     runs: dict[str, dict] = {}
     caught: list[dict] = []

@@ -32,6 +32,7 @@ from ..studies.sweep import (
     WORKERS_PER_CORE,
     cores,
     max_workers_limit,
+    point_spec,
     run_point,
     run_points,
     sweep,
@@ -237,6 +238,9 @@ def cmd_sweep(args) -> int:
         for c in names
         for combo in itertools.product(*[values for _, values in axes])
     ]
+    for axis, values in axes:  # each value makes a valid plant (a bounded mass, ...)
+        for value in values:
+            point_spec(spec, arm, {"controller": names[0], axis: value}, args.payload_frame)
     # What makes this sweep this sweep: a rerun with the same identity resumes it. The
     # run specification as resolved, and the contents of every file it was read from (a
     # TOML file, a CSV reference, a URDF), so that an edited file is another sweep.
