@@ -33,6 +33,8 @@ from typing import Any
 import numpy  # noqa: F401 - first, so that its BLAS threads are in the baseline below
 
 _TASKS: tuple[Callable, Sequence, Any] | None = None  # (fn, items, counters): inherited
+_IN_TASK = False  # in a worker: whether it is running a task (see _exit_on_sigterm)
+_STOPPING = False  # in a worker: SIGTERM came during a task
 PR_SET_PDEATHSIG = 1
 
 
@@ -86,14 +88,31 @@ def _worker_start(parent: int) -> None:
 
 
 def _exit_on_sigterm(signum, frame):
+    """A worker's SIGTERM: inside a task, unwind it (its ``finally`` and ``except
+    BaseException`` blocks run), then end (:func:`_task`); between tasks, end at once (the
+    worker may hold its queue's lock, which unwinding through multiprocessing's exit
+    would wait for)."""
+    global _STOPPING
+    if not _IN_TASK:
+        os._exit(128 + signum)
+    _STOPPING = True
     raise SystemExit(128 + signum)
 
 
 def _task(index: int):
+    global _IN_TASK
     fn, items, counters = _TASKS  # type: ignore[misc]
-    if counters is None:
-        return fn(items[index])
-    return fn(items[index], lambda done: counters.__setitem__(index, done))
+    _IN_TASK = True
+    try:
+        if counters is None:
+            return fn(items[index])
+        return fn(items[index], lambda done: counters.__setitem__(index, done))
+    except SystemExit as stop:
+        if _STOPPING:  # the task has unwound: end here, not through multiprocessing's exit
+            os._exit(stop.code if isinstance(stop.code, int) else 1)
+        raise
+    finally:
+        _IN_TASK = False
 
 
 def fork_map(

@@ -148,3 +148,25 @@ def test_a_study_run_side_by_side_equals_one_after_the_other():
     proc = subprocess.run([sys.executable, "-c", STUDY_CHECK], capture_output=True,
                           text=True, timeout=300)  # fmt: skip
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
+
+
+REPEATED = """
+import time
+from dobac_pin._parallel import fork_map
+
+def quick(x):
+    return x + 1
+
+for _ in range(40):  # each call ends its pool, idle workers included
+    assert fork_map(quick, range(3), workers=2) == [1, 2, 3]
+print("ok")
+"""
+
+
+def test_pools_end_their_idle_workers_without_hanging():
+    """A pool's end terminates its workers, some idle between tasks: an idle worker ends
+    at once (unwinding it through multiprocessing's exit could wait on its queue's lock:
+    one main job in two hung that way)."""
+    proc = subprocess.run([sys.executable, "-c", REPEATED], capture_output=True, text=True,
+                          timeout=120)  # fmt: skip
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
