@@ -45,6 +45,8 @@ class Captured(dict):
             return save(fig, path)
 
         monkeypatch.setattr(plots, "_save", keep)
+        # figures drawn here, not in forked processes (plots.draw), to be kept
+        monkeypatch.setattr(plots, "fork_map", lambda fn, items, workers=None: list(map(fn, items)))
         return figures
 
 

@@ -19,6 +19,7 @@ writes into ``--out``: ``metrics.json``, one ``.npz`` per run, PNG figures and
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
 from ..io import output_folder, write_json
@@ -106,16 +107,17 @@ def _paper_simulation(args, study: RunSpec, arm: Arm, window: float) -> int:
     })  # fmt: skip
 
     c12 = {k: results[k] for k in ("controller1", "controller2")}
-    figures = [
-        plots.plot_tracking(results["controller1"], args.out / "tracking.png",
-                            "Tracking under Controller 1 (cf. paper Fig. 2)"),
-        plots.plot_errors(c12, args.out / "errors.png", "Tracking errors (cf. paper Fig. 3)",
-                          window=window, paper_mz=study.paper["Mz"]),
-        plots.plot_estimates(c12, args.out / "estimate.png",
-                             "Compound estimate against the true f + d (cf. paper Figs. 4-5)"),
-        plots.plot_inputs(c12, args.out / "inputs.png", "Control inputs (cf. paper Fig. 6)"),
-        plots.plot_learning(c12, args.out / "learning.png"),
-    ]  # fmt: skip
+    figures = plots.draw([
+        partial(plots.plot_tracking, results["controller1"], args.out / "tracking.png",
+                "Tracking under Controller 1 (cf. paper Fig. 2)"),
+        partial(plots.plot_errors, c12, args.out / "errors.png",
+                "Tracking errors (cf. paper Fig. 3)", window=window, paper_mz=study.paper["Mz"]),
+        partial(plots.plot_estimates, c12, args.out / "estimate.png",
+                "Compound estimate against the true f + d (cf. paper Figs. 4-5)"),
+        partial(plots.plot_inputs, c12, args.out / "inputs.png",
+                "Control inputs (cf. paper Fig. 6)"),
+        partial(plots.plot_learning, c12, args.out / "learning.png"),
+    ])  # fmt: skip
     print(f"\nPaper simulation, Sec. 4.1: indices of |z1| over the last {window:g} s")
     print(metrics_table(runs, paper=study.paper["Mz"]))
     print("\ncompound estimate, relative RMS error over the window:")

@@ -6,7 +6,7 @@ Each function takes results keyed by a label and writes one PNG; none shows a wi
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import matplotlib
@@ -15,6 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .._parallel import fork_map  # noqa: E402
 from ..io import write_atomic  # noqa: E402
 from ..sim.metrics import result_units, unit_of  # noqa: E402
 from ..sim.result import SimulationResult  # noqa: E402
@@ -358,6 +359,13 @@ def plot_index_vs_payload(
         ax.set_ylabel("Mz [rad]")
         _legend(fig, ax)
         return _save(fig, path)
+
+
+def draw(jobs: Sequence[Callable[[], Path]], workers: int | None = None) -> list[Path]:
+    """Draw independent figures (each job draws and saves one, returning its path) side
+    by side in forked processes (:func:`dobac_pin._parallel.fork_map`: in this process
+    where forking is not safe); the paths in the jobs' order."""
+    return fork_map(lambda job: job(), list(jobs), workers)
 
 
 def standard_figures(
