@@ -82,9 +82,10 @@ def _worker_start(parent: int) -> None:
     if os.getppid() != parent:  # the parent died before prctl took effect
         os._exit(1)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
-    # The pool ends its workers with SIGTERM: raised as SystemExit, it unwinds the task,
-    # so that what the task was writing is cleaned up (dobac_pin.io.write_atomic).
-    signal.signal(signal.SIGTERM, _exit_on_sigterm)
+    # The pool ends its workers with SIGTERM. Between tasks it kills (the kernel's
+    # default); during a task it unwinds the task first (_task), so that what the task was
+    # writing is cleaned up (dobac_pin.io.write_atomic).
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _exit_on_sigterm(signum, frame):
@@ -103,6 +104,7 @@ def _task(index: int):
     global _IN_TASK
     fn, items, counters = _TASKS  # type: ignore[misc]
     _IN_TASK = True
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
     try:
         if counters is None:
             return fn(items[index])
@@ -112,6 +114,7 @@ def _task(index: int):
             os._exit(stop.code if isinstance(stop.code, int) else 1)
         raise
     finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
         _IN_TASK = False
 
 
@@ -157,6 +160,10 @@ def fork_map(
             results = pending.get()
             if progress is not None:
                 progress(sum(counters))  # type: ignore[arg-type]
+            # The workers end by themselves (close, join); terminate() (leaving the block)
+            # then has no one to signal. Only a failure or an interruption signals them.
+            pool.close()
+            pool.join()
             return results
     finally:
         _TASKS = None

@@ -224,8 +224,8 @@ def test_a_huge_grid_payload_is_refused(tmp_path, capsys):
         point_spec(dp.paper_simulation(), arm, {"controller": "pd", "payload": 1e300})
     code = main(["sweep", "--robot", "two_link_planar", "--controllers", "pd", "--duration",
                  "0.01", "--quiet", "--grid", "payload=1e300", "--out", str(tmp_path / "s")])
-    out, err = capsys.readouterr()
-    assert code != 0 and f"payload mass = 1e+300 is invalid: must be <= {MAX_MASS:g} kg" in out
+    out, err = capsys.readouterr()  # refused before any run: one line, exit status 2
+    assert code == 2 and f"payload mass = 1e+300 is invalid: must be <= {MAX_MASS:g} kg" in err
     assert "diverged" not in out + err and "nan" not in (out + err).lower()
 
 
