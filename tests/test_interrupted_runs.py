@@ -11,26 +11,11 @@ import time
 from pathlib import Path
 
 import pytest
+from procs import children, gone
 
 EXE = Path(sys.executable).with_name("dobac-pin")
 COMMAND = ["simulate", "--robot", "ur5", "--duration", "30", "--controllers", "dobac,pd",
            "--quiet"]  # fmt: skip
-
-
-def children(pid: int) -> list[int]:
-    try:
-        text = Path(f"/proc/{pid}/task/{pid}/children").read_text()
-    except OSError:
-        return []
-    return [int(x) for x in text.split()]
-
-
-def alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state not in ("Z", "X")
 
 
 def start_and_wait_for_workers(out: Path) -> tuple[subprocess.Popen, list[int]]:
@@ -44,19 +29,12 @@ def start_and_wait_for_workers(out: Path) -> tuple[subprocess.Popen, list[int]]:
         workers = children(proc.pid)
         if len(workers) >= 2 and out.is_dir():
             time.sleep(1.0)  # the runs are under way
-            return proc, children(proc.pid)
+            return proc, sorted(children(proc.pid))
         if proc.poll() is not None:
             break
         time.sleep(0.05)
     proc.kill()
     raise AssertionError(f"no two workers appeared: {proc.communicate()}")
-
-
-def gone(pids: list[int], timeout: float = 15.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while any(alive(p) for p in pids) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    return not any(alive(p) for p in pids)
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")

@@ -10,6 +10,7 @@ import threading
 import time
 
 import pytest
+from procs import alive, gone
 
 from dobac_pin._parallel import can_fork, fork_map
 
@@ -89,14 +90,6 @@ def test_a_running_thread_makes_it_serial():
         thread.join()
 
 
-def alive(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().split(") ")[1].split()[0] != "Z"  # a zombie has ended
-    except FileNotFoundError:
-        return False
-
-
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_workers_end_with_their_parent(tmp_path, sig):
@@ -118,10 +111,7 @@ def test_workers_end_with_their_parent(tmp_path, sig):
     assert len(pids) == 2 and all(alive(p) for p in pids)
     proc.send_signal(sig)
     proc.wait(timeout=20)
-    deadline = time.monotonic() + 10
-    while any(alive(p) for p in pids) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert not any(alive(p) for p in pids)
+    assert gone(pids, timeout=10)
 
 
 STUDY_CHECK = """

@@ -22,31 +22,13 @@ from dobac_pin.studies.sweep import read_records, sweep
 
 sys.path.insert(0, str(Path(__file__).parent))
 import sweep_functions  # noqa: E402
+from procs import children, descendants  # noqa: E402
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 GONE_WITHIN = 10.0  # [s] the bound asserted; the report gives the times measured
-
-
-def _children(pid: int) -> set[int]:
-    found = set()
-    for task in Path(f"/proc/{pid}/task").glob("*"):
-        try:
-            found.update(int(c) for c in (task / "children").read_text().split())
-        except OSError:
-            pass
-    return found
-
-
-def _descendants(pid: int) -> set[int]:
-    found, frontier = set(), [pid]
-    while frontier:
-        kids = _children(frontier.pop()) - found
-        found |= kids
-        frontier.extend(kids)
-    return found
 
 
 def _start(pid: int) -> str | None:
@@ -81,13 +63,13 @@ def _running_sweep(argv: list[str], workers: int, cwd: Path):
     def enough():
         if proc.poll() is not None:
             raise AssertionError(f"the sweep ended early: {proc.communicate()}")
-        found = _descendants(proc.pid)
-        ready = [p for p in found if len([c for c in _children(p) if _imported(c)]) >= workers]
+        found = descendants(proc.pid)
+        ready = [p for p in found if len([c for c in children(p) if _imported(c)]) >= workers]
         return found if ready else None
 
     found = _wait_for(enough, 120, f"{workers} workers")
     time.sleep(1.0)  # let them start on their runs
-    return proc, {pid: _start(pid) for pid in found | _descendants(proc.pid)}
+    return proc, {pid: _start(pid) for pid in found | descendants(proc.pid)}
 
 
 def _seconds_until_gone(processes: dict[int, str | None], t0: float) -> float:
