@@ -33,6 +33,7 @@ theme:
 nav:
   - Home: index.md
   - The method: method.md
+  - Controllers: controllers.md
   - Reproduction: reproduction.md
   - Any arm:
       - Defaults and results: defaults.md

@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from dobac_pin.control import CONTROLLERS
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -34,5 +36,5 @@ def test_benchmarks_quick_writes_valid_json(tmp_path):
         assert row["ratio"] == row["value"] / row["target"]
         assert row["met"] == (row["ratio"] <= 1 if row["kind"] == "max" else row["ratio"] >= 1)
     assert set(data["reference_sample_us"]) == {"ramped_sine", "minimum_jerk"}
-    assert set(data["tick_us"]) == {"controller1", "controller2", "pd", "oracle"}
+    assert set(data["tick_us"]) == set(CONTROLLERS)  # every registered controller
     assert all(v > 0 for v in data["tick_us"].values())

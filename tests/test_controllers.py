@@ -38,7 +38,8 @@ def test_names_and_aliases_resolve(name, canonical):
 
 def test_aliases_table():
     assert ALIASES == {"dobac": "controller1", "ac": "controller2"}
-    assert set(CONTROLLERS) == {"controller1", "controller2", "pd", "oracle"}
+    assert set(CONTROLLERS) == {"controller1", "dobac_model", "controller2", "dob", "pd", "ctc",
+                                "mob", "adrc", "oracle"}  # fmt: skip
 
 
 @pytest.mark.parametrize("name", ["controller3", "DOBAC", "", "pid"])

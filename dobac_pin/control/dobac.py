@@ -1,5 +1,6 @@
 """Controllers 1 and 2 of Liang et al. (2023): actor-critic learning with (1) or without
-(2) the adaptive neural disturbance observer.
+(2) the adaptive neural disturbance observer; and model-aware DOBAC, Controller 1 with
+the nominal model's h(q, v) as feed-forward.
 
     f_hat  = Wa^T phi_a([q - q_home; v])           the actor, Eqs. (5), (17)
     xi_hat = h + a v                               the observer, Eq. (7) (Controller 1)
@@ -11,14 +12,28 @@ one period (explicit Euler). The step is one compiled function built from the co
 equations of :mod:`.rbf`, :mod:`.actor`, :mod:`.critic`, :mod:`.observer` and
 :mod:`.estimator`; the component objects hold views of the controller's state buffer
 and expose each equation on its own for inspection and tests.
+
+Model-aware DOBAC (``feedforward=True``, registry name ``dobac_model``) adds the nominal
+h = C v + G (``pin.nonLinearEffects``) to the torque, so that the actor and the observer
+learn only what the URDF does not know:
+
+    u      = M (w - f_hat - xi_obs) + h,     xi_hat = xi_obs - M^-1 h
+
+(in ``out``, f_hat + xi_hat still estimates f + d := v' - M^-1 tau). With v' = g u + f + d,
+g u the applied law acceleration, the observer's target is f_r = f + d + M^-1 h, zero on
+a plant that is the nominal model; its Eq. (7) therefore takes g u - M^-1 h as its input,
+while the serial-parallel estimator (Eq. 20) keeps g u + f_hat + xi_hat, unchanged. With
+the option off the step's arithmetic is Controller 1's and 2's as it always was.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 from numba import njit
 
 from .._validation import broadcast
+from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..reference.base import Reference, reference_range
 from ._buffers import rebind
@@ -34,7 +49,7 @@ from .critic import (
     critic_update_per_joint,
 )
 from .estimator import SerialParallelEstimator, estimator_update
-from .law import begin, finish, period
+from .law import begin, finish, period, solve_nominal
 from .layout import (
     F_HAT,
     LAW_QHOME,
@@ -60,17 +75,21 @@ from .rbf import GaussianRbf, rbf_centers, rbf_features, rbf_features_jacobian
 
 # The gains vector, the first field of the own parameters.
 G_A, G_BETA, G_KC1, G_KC2, G_KA1, G_KA2, G_KA3, G_GAMMA = range(8)
-G_INV_B2_ACTOR, G_INV_B2_CRITIC, G_OBSERVER, G_NA, G_NC, G_PER_JOINT, N_GAINS = range(8, 15)
+G_INV_B2_ACTOR, G_INV_B2_CRITIC, G_OBSERVER, G_NA, G_NC, G_PER_JOINT = range(8, 14)
+G_FEEDFORWARD, N_GAINS = range(14, 16)
 # Field indices of the own parameters and state (see dobac_layouts).
 P_GAINS, P_Q, P_R, P_KV, P_CA, P_OA, P_SA, P_CC, P_OC, P_SC, N_P = range(11)
 X_WA, X_WC, X_H, X_X2HAT, X_XA, X_X2T, X_LUMPED, X_PHIA, X_PHIC, X_K, X_JACC, X_V, X_PULL = (
     range(13)
 )
+X_TERMS, X_MINV_H, X_GU_OBS = range(13, 16)  # model-aware DOBAC only (feedforward=True)
 
 
-def dobac_layouts(n_a: int, n_c: int, nv: int, per_joint: bool = False) -> tuple[Layout, Layout]:
+def dobac_layouts(n_a: int, n_c: int, nv: int, per_joint: bool = False,
+                  feedforward: bool = False) -> tuple[Layout, Layout]:  # fmt: skip
     """The own parameters and the own state of Controllers 1 and 2 (in the order of the
-    P_* and X_* field indices)."""
+    P_* and X_* field indices), and of model-aware DOBAC (``feedforward``: three more
+    state fields, the nominal h the model terms write, M^-1 h and the observer's input)."""
     params = Layout((
         ("gains", N_GAINS), ("Q", nv), ("R", nv), ("K_V", nv),
         ("actor_centers", (n_a, 2 * nv)), ("actor_offset", 2 * nv), ("actor_scale", 2 * nv),
@@ -81,13 +100,15 @@ def dobac_layouts(n_a: int, n_c: int, nv: int, per_joint: bool = False) -> tuple
         # scratch of the step
         ("xa", 2 * nv), ("x2_tilde", nv), ("lumped", nv), ("phi_a", n_a), ("phi_c", n_c),
         ("K", n_c), ("jac_c", (n_c, nv)), ("V", nv), ("pull", nv),
+        *((("terms", (1, nv)), ("minv_h", nv), ("gu_obs", nv)) if feedforward else ()),
     ))  # fmt: skip
     return params, state
 
 
 @njit(cache=True)
-def estimate(P, X, q, v):
-    """f_hat = Wa^T phi_a([q - q_home; v]) and, for Controller 1, xi_hat = h + a v."""
+def estimate(P, X, q, v, M):
+    """f_hat = Wa^T phi_a([q - q_home; v]) and, for Controller 1, xi_hat = h + a v
+    (model-aware DOBAC: xi_hat = h + a v - M^-1 h_nominal)."""
     nv = v.shape[0]
     hp = law_params_size(nv)
     hx = hp + N_P
@@ -108,6 +129,11 @@ def estimate(P, X, q, v):
         observer_estimate(field(X, P, hx, X_H, nv), v, g[G_A], xi_hat)
     else:
         xi_hat[:] = 0.0
+    if g[G_FEEDFORWARD] > 0.0:  # the nominal h as feed-forward: xi_hat -= M^-1 h
+        minv_h = field(X, P, hx, X_MINV_H, nv)
+        solve_nominal(M, field(X, P, hx, X_TERMS, nv), X, minv_h)
+        for j in range(nv):
+            xi_hat[j] -= minv_h[j]
 
 
 @njit(cache=True)
@@ -152,7 +178,13 @@ def learn(P, X, v):
         actor_update(Wa, phi_a, value, x2_tilde, K_V, g[G_KA1], g[G_KA2], g[G_KA3], dt)  # (22)
         critic_update(Wc, critic_cost(z1, u, Q, R), K, g[G_KC1], g[G_KC2], dt)  # Eq. (16)
     estimator_update(x2_hat, v, gu, lumped, g[G_BETA], dt)  # Eq. (20)
-    if g[G_OBSERVER] > 0.0:
+    if g[G_OBSERVER] > 0.0 and g[G_FEEDFORWARD] > 0.0:
+        # Eq. (7) on f_r = f + d + M^-1 h, what the URDF does not know: input g u - M^-1 h
+        gu_obs, minv_h = field(X, P, hx, X_GU_OBS, nv), field(X, P, hx, X_MINV_H, nv)
+        for j in range(nv):
+            gu_obs[j] = gu[j] - minv_h[j]
+        observer_update(h, v, f_hat, gu_obs, g[G_A], dt)
+    elif g[G_OBSERVER] > 0.0:
         observer_update(h, v, f_hat, gu, g[G_A], dt)  # Eq. (7)
     wa2 = 0.0
     for i in range(n_a):
@@ -168,15 +200,19 @@ def learn(P, X, v):
 
 @njit(cache=True)
 def step(P, X, q, v, s, s_dot, s_ddot, M):
-    """One tick of Controller 1 or 2: the law around the actor-critic and the observer."""
+    """One tick of Controller 1 or 2 (or model-aware DOBAC): the law around the
+    actor-critic and the observer."""
     begin(P, X, q, v, s, s_dot, s_ddot)
-    estimate(P, X, q, v)
+    estimate(P, X, q, v, M)
     finish(P, X, M)
     learn(P, X, v)
 
 
 class DobacController(TrackingController):
-    """Controller 1 (``observer=True``) or Controller 2 (``observer=False``).
+    """Controller 1 (``observer=True``) or Controller 2 (``observer=False``); with
+    ``feedforward=True``, model-aware DOBAC (``dobac_model``): Controller 1 with the
+    nominal h(q, v) = C v + G as feed-forward (the module's docstring; it needs the
+    observer).
 
     ``actor_offset`` and ``actor_scale`` normalise the actor's input [q - q_home; v]
     (:func:`actor_normalisation` derives them from the reference's range).
@@ -191,9 +227,14 @@ class DobacController(TrackingController):
         actor_offset: np.ndarray,
         actor_scale: np.ndarray,
         observer: bool = True,
+        feedforward: bool = False,
     ) -> None:
         nv = arm.nv
-        self.name = "controller1" if observer else "controller2"
+        if feedforward and not observer:
+            why = "needs the observer: model-aware DOBAC is Controller 1 with the nominal h"
+            raise ConfigError("feedforward", feedforward, why)
+        self.name = "dobac_model" if feedforward else "controller1" if observer else "controller2"
+        self.terms_rows = 1 if feedforward else 0
         c = config
         actor_rbf = GaussianRbf(
             rbf_centers(c.actor_rbf.n_nodes, 2 * nv, c.actor_rbf.layout, c.actor_rbf.seed),
@@ -213,7 +254,8 @@ class DobacController(TrackingController):
         gains[G_NA], gains[G_NC] = n_a, n_c
         per_joint = c.critic_shape == "per_joint"
         gains[G_PER_JOINT] = 1.0 if per_joint else 0.0
-        params, state = dobac_layouts(n_a, n_c, nv, per_joint)
+        gains[G_FEEDFORWARD] = 1.0 if feedforward else 0.0
+        params, state = dobac_layouts(n_a, n_c, nv, per_joint, feedforward)
         values = {
             "gains": gains, "Q": broadcast(c.Q, nv, "Q"), "R": broadcast(c.R, nv, "R"),
             "K_V": broadcast(c.K_V, nv, "K_V"), "actor_centers": actor_rbf.centers,
@@ -256,6 +298,13 @@ class DobacController(TrackingController):
         self.estimator.reset(v)
         if self.observer is not None:
             self.observer.reset(v)
+
+    def model_terms(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
+        """Model-aware DOBAC's row 0: the nominal h(q, v) = C v + G [N m]
+        (pin.nonLinearEffects); Controllers 1 and 2 need none."""
+        if self.terms is not None:
+            self.terms[0] = pin.nonLinearEffects(self.model, self.data, q, v)
+        return self.terms
 
 
 def actor_normalisation(

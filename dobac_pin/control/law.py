@@ -20,6 +20,7 @@ torque the actuators deliver (anti-windup).
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from ..exceptions import ModelError
@@ -97,6 +98,19 @@ def finish(P, X, M):
         if status == SOLVED:  # (not for a non-finite demand: the run is diverging)
             for j in range(nv):
                 gu[j] += dgu[j]
+
+
+@njit(cache=True)
+def solve_nominal(M, b, X, x):
+    """x = M^-1 b for the nominal mass matrix M (upper triangle), by Cholesky in the law's
+    work matrix: what a controller's estimate uses to bring a torque [N m] into the law's
+    acceleration units [rad/s^2]. A singular M (a degenerate model) raises ModelError; a
+    non-finite b or M (a diverging run) leaves x NaN, which the loop then stops on."""
+    status = spd_solve(M, b, cholesky_work(X, M.shape[0]), x)
+    if status == NOT_POSITIVE_DEFINITE:
+        raise ModelError("the nominal mass matrix is not positive definite")
+    if status != SOLVED:
+        x[:] = np.nan
 
 
 @njit(cache=True)

@@ -16,19 +16,32 @@ from numba import njit
 from ..exceptions import ConfigError, ControllerNotFound
 from ..model.arm import Arm
 from ..reference.base import Reference
-from . import dobac, oracle, pd
+from . import adrc, ctc, dob, dobac, mob, oracle, pd
+from .adrc import AdrcController
 from .base import TrackingController
 from .config import DobacConfig
+from .ctc import ComputedTorqueController
+from .dob import DobController
 from .dobac import DobacController, actor_normalisation
+from .mob import MomentumObserverController
 from .oracle import OracleController
 from .pd import PdController
 
 
-def _dobac(observer: bool):
+def _dobac(observer: bool, feedforward: bool = False):
     def build(arm, config, reference, duration, plant):
         # The actor's input is [q - q_home; v]; the reference is already about q_home.
         offset, scale = actor_normalisation(config, reference, duration)
-        return DobacController(arm, config, offset, scale, observer=observer)
+        return DobacController(arm, config, offset, scale, observer, feedforward)
+
+    return build
+
+
+def _from_config(cls: type[TrackingController]):
+    """The build of a controller made from the arm and the config alone."""
+
+    def build(arm, config, reference, duration, plant):
+        return cls(arm, config)
 
     return build
 
@@ -40,7 +53,7 @@ def _oracle(arm, config, reference, duration, plant):
 
 
 # The codes of the compiled dispatch (one per controller class).
-CODE_DOBAC, CODE_PD, CODE_ORACLE = range(3)
+CODE_DOBAC, CODE_PD, CODE_ORACLE, CODE_CTC, CODE_MOB, CODE_ADRC, CODE_DOB = range(7)
 
 
 @njit(cache=True)
@@ -52,6 +65,14 @@ def controller_step(code, P, X, q, v, s, s_dot, s_ddot, M):
         pd.step(P, X, q, v, s, s_dot, s_ddot, M)
     elif code == CODE_ORACLE:
         oracle.step(P, X, q, v, s, s_dot, s_ddot, M)
+    elif code == CODE_CTC:
+        ctc.step(P, X, q, v, s, s_dot, s_ddot, M)
+    elif code == CODE_MOB:
+        mob.step(P, X, q, v, s, s_dot, s_ddot, M)
+    elif code == CODE_ADRC:
+        adrc.step(P, X, q, v, s, s_dot, s_ddot, M)
+    elif code == CODE_DOB:
+        dob.step(P, X, q, v, s, s_dot, s_ddot, M)
     else:
         raise ValueError("no controller kernel has this code")
 
@@ -69,14 +90,26 @@ class ControllerEntry:
     aliases: tuple[str, ...] = ()
 
 
+# In listing order: DOBAC and its variants, then the baselines, the oracle last.
 REGISTRY: dict[str, ControllerEntry] = {e.name: e for e in (
     ControllerEntry("controller1", DobacController, CODE_DOBAC, _dobac(True),
                     "DOBAC: actor-critic learning with the disturbance observer", ("dobac",)),
+    ControllerEntry("dobac_model", DobacController, CODE_DOBAC, _dobac(True, True),
+                    "model-aware DOBAC: Controller 1 with the nominal C v + G as feed-forward"),
     ControllerEntry("controller2", DobacController, CODE_DOBAC, _dobac(False),
                     "actor-critic learning without the observer", ("ac",)),
-    ControllerEntry("pd", PdController, CODE_PD,
-                    lambda arm, config, reference, duration, plant: PdController(arm, config),
+    ControllerEntry("dob", DobController, CODE_DOB, _from_config(DobController),
+                    "DOBAC's disturbance observer alone (no actor, no critic)"),
+    ControllerEntry("pd", PdController, CODE_PD, _from_config(PdController),
                     "the feedback law alone (no compensation)"),
+    ControllerEntry("ctc", ComputedTorqueController, CODE_CTC,
+                    _from_config(ComputedTorqueController),
+                    "computed torque with the nominal model (M w + C v + G)"),
+    ControllerEntry("mob", MomentumObserverController, CODE_MOB,
+                    _from_config(MomentumObserverController),
+                    "computed torque plus the generalised-momentum observer (K_O = a)"),
+    ControllerEntry("adrc", AdrcController, CODE_ADRC, _from_config(AdrcController),
+                    "linear ADRC: a per-joint extended state observer (bandwidth a)"),
     ControllerEntry("oracle", OracleController, CODE_ORACLE, _oracle,
                     "the law fed the true f + d (the best it can do)"),
 )}  # fmt: skip
