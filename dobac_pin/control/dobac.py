@@ -14,16 +14,16 @@ equations of :mod:`.rbf`, :mod:`.actor`, :mod:`.critic`, :mod:`.observer` and
 and expose each equation on its own for inspection and tests.
 
 Model-aware DOBAC (``feedforward=True``, registry name ``dobac_model``) adds the nominal
-h = C v + G (``pin.nonLinearEffects``) to the torque, so that the actor and the observer
-learn only what the URDF does not know:
+h_nom = C v + G (``pin.nonLinearEffects``; not the observer's state h) to the torque, so
+that the actor and the observer learn only what the URDF does not know:
 
-    u      = M (w - f_hat - xi_obs) + h,     xi_hat = xi_obs - M^-1 h
+    xi_obs = h + a v,   u = M (w - f_hat - xi_obs) + h_nom,   xi_hat = xi_obs - M^-1 h_nom
 
 (in ``out``, f_hat + xi_hat still estimates f + d := v' - M^-1 tau). With v' = g u + f + d,
-g u the applied law acceleration, the observer's target is f_r = f + d + M^-1 h, zero on
-a plant that is the nominal model; its Eq. (7) therefore takes g u - M^-1 h as its input,
-while the serial-parallel estimator (Eq. 20) keeps g u + f_hat + xi_hat, unchanged. With
-the option off the step's arithmetic is Controller 1's and 2's as it always was.
+g u the applied law acceleration, the observer's target is f_r = f + d + M^-1 h_nom, zero
+on a plant that is the nominal model; its Eq. (7) therefore takes g u - M^-1 h_nom as its
+input, while the serial-parallel estimator (Eq. 20) keeps g u + f_hat + xi_hat, unchanged.
+With the option off the step's arithmetic is Controller 1's and 2's as it always was.
 """
 
 from __future__ import annotations
@@ -108,7 +108,7 @@ def dobac_layouts(n_a: int, n_c: int, nv: int, per_joint: bool = False,
 @njit(cache=True)
 def estimate(P, X, q, v, M):
     """f_hat = Wa^T phi_a([q - q_home; v]) and, for Controller 1, xi_hat = h + a v
-    (model-aware DOBAC: xi_hat = h + a v - M^-1 h_nominal)."""
+    (model-aware DOBAC: xi_hat = h + a v - M^-1 h_nom)."""
     nv = v.shape[0]
     hp = law_params_size(nv)
     hx = hp + N_P
@@ -129,7 +129,7 @@ def estimate(P, X, q, v, M):
         observer_estimate(field(X, P, hx, X_H, nv), v, g[G_A], xi_hat)
     else:
         xi_hat[:] = 0.0
-    if g[G_FEEDFORWARD] > 0.0:  # the nominal h as feed-forward: xi_hat -= M^-1 h
+    if g[G_FEEDFORWARD] > 0.0:  # the nominal h_nom as feed-forward: xi_hat -= M^-1 h_nom
         minv_h = field(X, P, hx, X_MINV_H, nv)
         solve_nominal(M, field(X, P, hx, X_TERMS, nv), X, minv_h)
         for j in range(nv):
@@ -179,7 +179,7 @@ def learn(P, X, v):
         critic_update(Wc, critic_cost(z1, u, Q, R), K, g[G_KC1], g[G_KC2], dt)  # Eq. (16)
     estimator_update(x2_hat, v, gu, lumped, g[G_BETA], dt)  # Eq. (20)
     if g[G_OBSERVER] > 0.0 and g[G_FEEDFORWARD] > 0.0:
-        # Eq. (7) on f_r = f + d + M^-1 h, what the URDF does not know: input g u - M^-1 h
+        # Eq. (7) on f_r = f + d + M^-1 h_nom, what the URDF does not know: g u - M^-1 h_nom
         gu_obs, minv_h = field(X, P, hx, X_GU_OBS, nv), field(X, P, hx, X_MINV_H, nv)
         for j in range(nv):
             gu_obs[j] = gu[j] - minv_h[j]
@@ -211,7 +211,7 @@ def step(P, X, q, v, s, s_dot, s_ddot, M):
 class DobacController(TrackingController):
     """Controller 1 (``observer=True``) or Controller 2 (``observer=False``); with
     ``feedforward=True``, model-aware DOBAC (``dobac_model``): Controller 1 with the
-    nominal h(q, v) = C v + G as feed-forward (the module's docstring; it needs the
+    nominal h_nom(q, v) = C v + G as feed-forward (the module's docstring; it needs the
     observer).
 
     ``actor_offset`` and ``actor_scale`` normalise the actor's input [q - q_home; v]
@@ -300,7 +300,7 @@ class DobacController(TrackingController):
             self.observer.reset(v)
 
     def model_terms(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
-        """Model-aware DOBAC's row 0: the nominal h(q, v) = C v + G [N m]
+        """Model-aware DOBAC's row 0: the nominal h_nom(q, v) = C v + G [N m]
         (pin.nonLinearEffects); Controllers 1 and 2 need none."""
         if self.terms is not None:
             self.terms[0] = pin.nonLinearEffects(self.model, self.data, q, v)

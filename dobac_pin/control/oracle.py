@@ -19,17 +19,16 @@ from numba import njit
 
 from ..exceptions import ConfigError, ModelError
 from ..model.arm import Arm
-from ..model.linalg import NOT_POSITIVE_DEFINITE, SOLVED, spd_solve, upper_matvec
+from ..model.linalg import upper_matvec
 from .base import TrackingController
 from .config import DobacConfig
-from .law import begin, finish
+from .law import begin, finish, solve_nominal
 from .layout import (
     F_HAT,
     W_DU,
     W_GU,
     XI_HAT,
     Layout,
-    cholesky_work,
     field2,
     law_params_size,
     out_block,
@@ -58,14 +57,9 @@ def estimate(P, X, M):
     upper_matvec(aux[:nv], w, tau)
     for j in range(nv):
         tau[j] += aux[nv, j] + aux[nv + 1, j]
-    status = spd_solve(M, tau, cholesky_work(X, nv), f_hat)
-    if status == NOT_POSITIVE_DEFINITE:
-        raise ModelError("the nominal mass matrix is not positive definite")
-    if status == SOLVED:
-        for j in range(nv):
-            f_hat[j] = w[j] - f_hat[j]
-    else:  # a non-finite true torque: so is the estimate, and the run stops
-        f_hat[:] = np.nan
+    solve_nominal(M, tau, X, f_hat)  # NaN for a non-finite true torque: the run stops
+    for j in range(nv):
+        f_hat[j] = w[j] - f_hat[j]
     out_block(X, XI_HAT, nv)[:] = 0.0
 
 
