@@ -275,6 +275,26 @@ def test_dobac_model_tick_by_hand(rng):
     np.testing.assert_allclose(ctl.estimator.x2_hat, x2_hat0 + c.dt * x2_dot, rtol=1e-10)
 
 
+# --- Continuous joints ----------------------------------------------------------------
+@pytest.mark.parametrize("name", NEW)
+def test_continuous_joints_cross_pi_without_a_jump(name):
+    """On an arm of continuous joints whose reference crosses +-pi, the error (and the
+    ESO, which runs on it) stays continuous while the measured angle wraps; every new
+    controller tracks better than pd there."""
+    arm = load_arm("double_pendulum_continuous")
+    settings = defaults_for(arm)
+    reference = dp.RampedSine(amplitude=(4.0, -4.0), omega=(0.4, 0.5), nv=2)
+    runs = {}
+    for controller in (name, "pd"):
+        plant = dp.Plant(arm, settings.plant)
+        ctl = dp.make_controller(controller, arm, settings.controller, reference, 5.0, plant=plant)
+        runs[controller] = simulate(plant, ctl, reference, 5.0)
+    r = runs[name]
+    assert np.abs(r.s_ref).max() > np.pi  # the wrap happens inside the run
+    assert np.abs(np.diff(r.z1, axis=0)).max() < 1e-3  # [rad] per tick: no 2 pi jump
+    assert np.abs(r.z1).max() < np.abs(runs["pd"].z1).max()
+
+
 # --- Every tick: fused, stepper, batch, compute() --------------------------------------
 @pytest.mark.parametrize("name", NEW)
 @pytest.mark.parametrize("robot", ROBOTS)

@@ -38,3 +38,26 @@ def test_benchmarks_quick_writes_valid_json(tmp_path):
     assert set(data["reference_sample_us"]) == {"ramped_sine", "minimum_jerk"}
     assert set(data["tick_us"]) == set(CONTROLLERS)  # every registered controller
     assert all(v > 0 for v in data["tick_us"].values())
+
+
+def test_controller_benchmark_quick_writes_valid_json(tmp_path):
+    """benchmarks/controllers.py: every registered controller's tick on UR5 against aba."""
+    out = tmp_path / "controllers.json"
+    script = ROOT / "benchmarks" / "controllers.py"
+    proc = subprocess.run(
+        [sys.executable, str(script), "--quick", "--json", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    assert data["arm"] == "ur5" and data["nv"] == 6 and data["aba_us"] > 0
+    assert set(data["controllers"]) == set(CONTROLLERS)
+    for name, row in data["controllers"].items():
+        assert row["tick_us"] > 0 and row["crba_us"] > 0 and row["aba_us"] > 0, name
+        assert ("met" in row) == (name in ("ctc", "mob", "adrc", "dob", "dobac_model")), name
+        if "met" in row:  # consistent, whatever this machine measured
+            assert row["met"] == (row["ratio_to_aba"] <= row["target"])
+    missed = [n for n, row in data["controllers"].items() if row.get("met") is False]
+    assert len(data["notes"]) == len(missed)
