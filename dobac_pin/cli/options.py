@@ -11,7 +11,9 @@ from pathlib import Path
 
 from ..exceptions import ConfigError
 from ..model.arm import Arm
+from ..model.perturb import NominalError
 from ..plant.config import Payload
+from ..plant.sensors import SensorConfig
 from ..reference.base import Reference
 from ..sim.loop import ticks
 from ..studies.defaults import spec_for
@@ -79,6 +81,23 @@ def positive_int(name: str):
             value = 0
         if value < 1:
             raise argparse.ArgumentTypeError(f"{name} must be an integer >= 1, got {text!r}")
+        return value
+
+    return parse
+
+
+def number(name: str, integer: bool = False):
+    """An argparse type: a finite number (an integer if ``integer``); its range is the
+    setting's own check (a ConfigError naming the flag, see :func:`sensor_setting`)."""
+
+    def parse(text: str) -> float | int:
+        try:
+            value = int(text) if integer else float(text)
+        except ValueError:
+            kind = "an integer" if integer else "a number"
+            raise argparse.ArgumentTypeError(f"{name} must be {kind}, got {text!r}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
         return value
 
     return parse
@@ -165,6 +184,88 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
                    help="no torque saturation at the URDF's effort limits: neither the "
                         "plant's actuators nor the controller's own clipping")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_sensor_options(p)
+
+
+# The sensor model's flags, by the SensorConfig field each sets.
+SENSOR_FLAGS = {"counts": "--encoder-counts", "noise": "--sensor-noise",
+                "velocity_cutoff": "--velocity-cutoff", "delay": "--delay",
+                "actuator_lag": "--actuator-lag", "seed": "--sensor-seed"}  # fmt: skip
+MODEL_ERROR_FLAGS = {"relative": "--model-error", "seed": "--model-error-seed"}
+
+
+def add_sensor_options(p: argparse.ArgumentParser) -> None:
+    """The sensor model's and the model error's flags (docs/sensors.md)."""
+    g = p.add_argument_group("sensors and model error", "what the controller reads and "
+                             "believes (default: the true state and the URDF's model)")  # fmt: skip
+    g.add_argument("--sensor", choices=("ideal", "realistic"),
+                   help="ideal: the true state (the default); realistic: "
+                        "SensorConfig.realistic(), a mid-range servo drive (the flags below "
+                        "override its fields)")  # fmt: skip
+    for dest, flag, integer, text in (
+        ("counts", "--encoder-counts", True, "N: encoder counts per revolution (>= 2)"),
+        ("noise", "--sensor-noise", False, "STD: Gaussian noise on each joint coordinate "
+         "[rad or m]"),
+        ("velocity_cutoff", "--velocity-cutoff", False, "HZ: the velocity filter's "
+         "cut-off (below 1 / (2 dt))"),
+        ("delay", "--delay", True, "TICKS: computation delay of the measurement (0-1000)"),
+        ("actuator_lag", "--actuator-lag", False, "S: the drives' first-order torque lag"),
+        ("seed", "--sensor-seed", True, "N: the sensor noise's seed"),
+    ):
+        g.add_argument(flag, dest=f"sensor_{dest}", type=number(flag, integer), default=None,
+                       help=f"{text}; any of these implies a sensor model (on "
+                            "SensorConfig() unless --sensor realistic or a TOML [sensor])")
+    g.add_argument("--model-error", dest="model_error_relative", type=number("--model-error"),
+                   default=None, metavar="REL",
+                   help="the controller's nominal masses, centres of mass and inertias off "
+                        "by up to REL (0 to 0.9; 0.2 is +-20 %%), seeded")  # fmt: skip
+    g.add_argument("--model-error-seed", dest="model_error_seed",
+                   type=number("--model-error-seed", integer=True), default=None, metavar="N",
+                   help="the model error's draw (implies --model-error 0.2 unless given)")
+
+
+def flagged(build, flags: dict[str, str]):
+    """``build()``, a ConfigError it raises about a field named by its flag in ``flags``."""
+    try:
+        return build()
+    except ConfigError as exc:
+        field = exc.field.rpartition(".")[2]
+        if field not in flags:
+            raise
+        raise ConfigError(flags[field], exc.value, exc.requirement) from None
+
+
+def sensor_setting(args: argparse.Namespace, current: SensorConfig | None,
+                   dt: float) -> SensorConfig | None:  # fmt: skip
+    """The sensor model from the flags over ``current`` (the study's or the TOML file's):
+    ``--sensor ideal`` none, ``--sensor realistic`` the preset; each field flag sets
+    its field (on SensorConfig() where there is no sensor model yet); checked at ``dt``."""
+    given = {f: getattr(args, f"sensor_{f}", None) for f in SENSOR_FLAGS}
+    given = {f: value for f, value in given.items() if value is not None}
+    kind = getattr(args, "sensor", None)
+    if kind == "ideal":
+        current = None
+    elif kind == "realistic":
+        current = SensorConfig.realistic()
+    if given:
+        base = current if current is not None else SensorConfig()
+        current = flagged(lambda: base.replace(**given), SENSOR_FLAGS)
+    if current is not None:
+        flag = "velocity_cutoff" in given
+        current.check_period(dt, "--velocity-cutoff" if flag else "sensor.velocity_cutoff")
+    return current
+
+
+def model_error_setting(args: argparse.Namespace,
+                        current: NominalError | None) -> NominalError | None:  # fmt: skip
+    """The model error from the flags over ``current``: ``--model-error REL``,
+    ``--model-error-seed N`` (either implies one)."""
+    given = {f: getattr(args, f"model_error_{f}", None) for f in MODEL_ERROR_FLAGS}
+    given = {f: value for f, value in given.items() if value is not None}
+    if not given:
+        return current
+    base = current if current is not None else NominalError()
+    return flagged(lambda: base.replace(**given), MODEL_ERROR_FLAGS)
 
 
 def add_record_option(p: argparse.ArgumentParser) -> None:
@@ -223,6 +324,8 @@ def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
         plant = replace(plant, torque_limits=False)
         controller = controller.replace(torque_limits=False)
     changes["plant"], changes["controller"] = plant, controller
+    changes["sensor"] = sensor_setting(args, spec.sensor, controller.dt)
+    changes["model_error"] = model_error_setting(args, spec.model_error)
     if args.reference is not None:
         kind = args.reference
         changes["reference"] = (ReferenceSpec(kind) if kind in ("sine", "minjerk")

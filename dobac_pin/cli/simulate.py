@@ -60,6 +60,9 @@ def cmd_simulate(args) -> int:
         notes = warning_records(caught) + outcome.warnings
         write_json(out / "metrics.json", {"robot": arm.name, "window_s": window,
                                           "duration_s": spec.duration, "dt_s": spec.controller.dt,
+                                          "sensor": spec.sensor and spec.sensor.record(),
+                                          "model_error": spec.model_error
+                                          and spec.model_error.record(),
                                           "runs": runs, "warnings": notes})  # fmt: skip
         good = {k: v for k, v in runs.items() if "Mz" in v}
         if good:

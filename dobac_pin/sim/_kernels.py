@@ -1,6 +1,6 @@
 """What the loop computes each tick besides the controller and the plant, compiled: the
 log row, the ground truth of the lumped term, the divergence check, and the fused tick's
-two calls."""
+two calls (and the start of a tick through the sensor model)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from ..control.registry import controller_step
 from ..exceptions import ModelError
 from ..model.linalg import NOT_POSITIVE_DEFINITE, SOLVED, spd_solve
 from ..plant.rk4 import rk4_begin, rk4_finish
+from ..plant.sensors import X_Q, X_V, actuate
 
 
 @njit(cache=True)
@@ -84,6 +85,18 @@ def tick_start(code, k, t, P, X, REF, M, B, E):
     ref = REF[k]
     controller_step(code, P, X, B[0], B[1], ref[0], ref[1], ref[2], M)
     rk4_begin(period(P), t, B, X[: B.shape[1]], E)
+
+
+@njit(cache=True)
+def sensed_tick_start(code, k, t, P, X, REF, M, B, E, SP, SX):
+    """:func:`tick_start` through the sensor model (its parameters SP and state SX,
+    :mod:`dobac_pin.plant.sensors`): the controller's step on what the sensors measured
+    (left in SX by :func:`~dobac_pin.plant.sensors.sense`), then the drives' lagged
+    torque applied and RK4 stage 0 prepared from the true state in rows 0 and 1 of B."""
+    ref = REF[k]
+    controller_step(code, P, X, SX[X_Q], SX[X_V], ref[0], ref[1], ref[2], M)
+    tau = actuate(SP, SX, k, X[: B.shape[1]])
+    rk4_begin(period(P), t, B, tau, E)
 
 
 @njit(cache=True)

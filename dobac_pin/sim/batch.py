@@ -9,6 +9,11 @@ each group of runs sharing a true model (a ``pin.ModelPool`` each). Each run com
 as the same :class:`SimulationResult` a single run gives, equal to it to rounding (ABA
 in parallel and one call at a time agree to ~1e-14); a run that diverges is cut at that
 tick and carries its ``divergence``, as a single run does.
+
+Batches read the true state and apply the command: a sensor model
+(:mod:`dobac_pin.plant.sensors`) and a controller whose nominal arm is not the plants'
+(a model error, :mod:`dobac_pin.model.perturb`) are refused (ConfigError); such runs go
+one by one through :func:`dobac_pin.sim.simulate`.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from ..control.registry import controller_step, kernel_code
 from ..exceptions import ConfigError
 from ..plant.pinocchio_plant import Plant
 from ..plant.rk4 import rk4_begin, rk4_stage
+from ..plant.sensors import SensorConfig
 from ..reference.base import Reference, sample_table
 from ._kernels import diverged, log_row
 from .loop import Progress, check_run, check_run_size, divergence_error, initial_state, run_loop
@@ -99,9 +105,15 @@ def simulate_batch(
     record_every: int = 1,
     max_velocity: float = 1e3,
     progress: Progress | None = None,
+    sensor: SensorConfig | None = None,
 ) -> list[SimulationResult]:
     """Advance the runs ``(plants[r], controllers[r])`` together; one result per run, in
-    order (see the module's docstring for what the runs must share)."""
+    order (see the module's docstring for what the runs must share). ``sensor`` must be
+    None: batches run no sensor model (it is taken so that asking for one is refused
+    with a ConfigError that says so, as :func:`~dobac_pin.sim.simulate` takes it)."""
+    if sensor is not None:
+        raise ConfigError("sensor", sensor, "batched rollouts read the true state: run sensed "
+                          "runs one at a time (simulate(..., sensor=...), or run())")  # fmt: skip
     R = len(controllers)
     if R == 0 or len(plants) != R:
         raise ConfigError("runs", (len(plants), R), "needs as many plants as controllers (>= 1)")
@@ -120,7 +132,12 @@ def simulate_batch(
         if c.dt != dt:
             raise ConfigError("dt", c.dt, f"every run of a batch needs the same dt ({dt})")
         c.check_plant(p)
-        if p.arm is not arm or not p.stepper(dt).fused:
+        if p.arm is not arm:
+            raise ConfigError("plant", p.arm.name, "is not of the controllers' arm (a "
+                              "controller on a nominal copy, as a model error makes?): "
+                              "batched rollouts run the controllers on the plants' own arm; "
+                              "run these one at a time (simulate, or run())")  # fmt: skip
+        if not p.stepper(dt).fused:
             raise ConfigError("plant", p.config,
                               "batches integrate the arm with RK4, one step per tick, "
                               "the disturbance in the config")  # fmt: skip

@@ -7,6 +7,13 @@ lumped term, f + d = v' - g tau with g = M^-1 of the controller's nominal model,
 the controller never sees. :func:`run_loop` is the loop itself; a single run
 (:func:`simulate`) and a batch (:func:`dobac_pin.sim.batch.simulate_batch`) are the two
 kinds of tick it drives.
+
+Without a sensor model the measured state is the true one and the plant gets the
+command. With one (:class:`dobac_pin.plant.sensors.SensorConfig`), the controller (its
+``M(q_m)``, its model terms, its kernel) reads the sensors' (q_m, v_m) and the plant
+gets the drives' lagged torque; the log keeps the true state, the torque applied and
+f + d = v' - M_nom(q)^-1 tau at the true q (a second ``pin.crba`` on the nominal model,
+on the recorded ticks).
 """
 
 from __future__ import annotations
@@ -19,12 +26,15 @@ import pinocchio as pin
 
 from .._validation import check_allocation, check_count, memory_budget
 from ..control.base import TrackingController
+from ..control.layout import OutLayout
 from ..control.registry import kernel_code
 from ..exceptions import ConfigError, DivergenceError
 from ..plant.rk4 import rk4_stage
-from ..reference.base import Reference, sample_table
-from ._kernels import diverged, log_tick, tick_end, tick_start
-from .result import SimulationResult, build_result, log_width
+from ..plant.sensors import SensorConfig, SensorModel, sense
+from ..plant.unknowns import E_LIMIT
+from ..reference.base import Reference, ReferenceSample, sample_table
+from ._kernels import diverged, log_tick, sensed_tick_start, tick_end, tick_start
+from .result import SimulationResult, build_result, log_layout, log_width
 
 Progress = Callable[[int, int], None]
 
@@ -145,6 +155,7 @@ def simulate(
     monitor: Callable[[float, np.ndarray], None] | None = None,
     on_divergence: str = "raise",
     fused: bool = True,
+    sensor: SensorConfig | None = None,
 ) -> SimulationResult:
     """Run the closed loop for ``duration`` seconds at the controller's period.
 
@@ -158,6 +169,10 @@ def simulate(
     ``fused``: drive the plant's RK4 stages in the loop's own compiled tick where the
     plant allows it (a Pinocchio plant on R^n, one RK4 step per tick); ``False`` forces
     the plant's stepper, which gives the same numbers, digit for digit, slower.
+
+    ``sensor``: the sensors and drives between plant and controller
+    (:mod:`dobac_pin.plant.sensors`; None: the controller reads the true state and the
+    plant gets its command). The result's ``meta["sensor"]`` records it.
     """
     arm = controller.arm
     dt = controller.dt
@@ -171,6 +186,7 @@ def simulate(
                           f"has (nq, nv) = ({plant.nq}, {plant.nv}), the controller's arm "
                           f"({arm.nq}, {arm.nv})")  # fmt: skip
     controller.check_plant(plant)
+    sensing = None if sensor is None else SensorModel(sensor, arm, dt)
     n, rows = check_run_size("the run", duration, dt, record_every, arm.nq, arm.nv,
                              controller.out.shape[0])  # fmt: skip
     every = record_every
@@ -180,12 +196,20 @@ def simulate(
     nq, nv = arm.nq, arm.nv
     out = controller.out
     LOG = np.empty((rows, log_width(nq, nv, out.shape[0])))
-    controller.reset(0.0, q, v)
+    if sensing is None:
+        controller.reset(0.0, q, v)
+    else:  # the controller starts from what the sensors read at t = 0
+        q_m, v_m = measurer(arm, sensing)(0, q, v)
+        controller.reset(0.0, q_m.copy(), v_m.copy())
     stepper = plant.stepper(dt)
     stepper.load(q, v)
     q, v = stepper.q, stepper.v  # the state lives in the stepper
     code = kernel_code(controller)
-    if fused and code is not None and controller.vector_space and stepper.fused:
+    compiled = fused and code is not None and controller.vector_space and stepper.fused
+    if sensing is not None:
+        tick, last = _sensed_tick(controller, stepper, code if compiled else None, (S, SD, SDD),
+                                  LOG, every, max_velocity, monitor, sensing)  # fmt: skip
+    elif compiled:
         tick, last = _fused_tick(controller, stepper, code, (S, SD, SDD), LOG, every,
                                  max_velocity, monitor)  # fmt: skip
     else:
@@ -196,14 +220,21 @@ def simulate(
         controller.M = last["M"]
     meta = {"duration": duration, "record_every": every, "control_dt": dt,
             "ticks": n if stop < 0 else stop + 1}  # fmt: skip
+    if sensor is not None:
+        meta["sensor"] = sensor.record()
     kept = rows if stop < 0 else stop // every + 1
     recorded = (t_all[::every][:kept], (S[::every], SD[::every], SDD[::every]), LOG[:kept])
     if stop < 0:
-        return build_result(arm, controller.name, *recorded, dt * every, meta)
-    # The stepper's state is the one that failed the check.
-    error = divergence_error(arm, q, v, max_velocity, (stop + 1) * dt)
-    result = build_result(arm, controller.name, *recorded, dt * every, meta,
-                          divergence=error.record())  # fmt: skip
+        result = build_result(arm, controller.name, *recorded, dt * every, meta)
+        error = None
+    else:  # the stepper's state is the one that failed the check
+        error = divergence_error(arm, q, v, max_velocity, (stop + 1) * dt)
+        result = build_result(arm, controller.name, *recorded, dt * every, meta,
+                              divergence=error.record())  # fmt: skip
+    if sensing is not None and sensing.beta < 1.0:
+        result.saturated = clipped_under_lag(LOG[:kept], arm, stepper.E[E_LIMIT])
+    if error is None:
+        return result
     if on_divergence == "raise":
         error.result = result
         raise error
@@ -277,6 +308,110 @@ def _stepper_tick(controller, stepper, reference, LOG, every, max_velocity, moni
         if monitor is not None:
             monitor(t + dt, q)
         last["M"] = M
+        return bad
+
+    return tick, last
+
+
+def clipped_under_lag(log: np.ndarray, arm, limit: np.ndarray) -> np.ndarray:
+    """Per logged tick of a run whose drives lag the command, whether the torque was
+    clipped: by the controller at its effort limits (its u differs from its u_demand) or
+    by the plant's actuators (the applied torque at their limit). (Without a lag the
+    applied torque differing from u_demand says it; with one it always differs.)"""
+    out = OutLayout(arm.nv)
+    cols = log_layout(arm.nq, arm.nv, out.size)
+    parts = out.columns(log[:, cols["out"]])
+    tau = log[:, cols["tau"]]
+    return np.any(parts["u"] != parts["u_demand"], axis=1) | np.any(np.abs(tau) >= limit, axis=1)
+
+
+def measurer(arm, sensing: SensorModel) -> Callable[[int, np.ndarray, np.ndarray], tuple]:
+    """``measure(k, q, v)``: tick k's (q_m, v_m) of the true state (q, v). The sensors read
+    the joint coordinates: q itself on an arm of revolute and prismatic joints, else the
+    absolute joint coordinates (a continuous joint's angle), from which the measured
+    configuration is rebuilt (``pin.integrate`` from the neutral one)."""
+    if arm.vector_space:
+        return sensing.measure
+    model, neutral = arm.model, pin.neutral(arm.model)
+
+    def measure(k: int, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        y, v_m = sensing.measure(k, arm.angles(q), v)
+        return pin.integrate(model, neutral, y), v_m
+
+    return measure
+
+
+def _sensed_tick(controller, stepper, code, reference, LOG, every, max_velocity, monitor,
+                 sensing):  # fmt: skip
+    """A tick through the sensor model: the sensors measure the true state, the
+    controller runs on the measurement (its M at the measured q), the drives lag its
+    command, the plant integrates, and the log keeps the true state, the applied torque
+    and f + d with the nominal M at the true q. With a dispatch ``code`` (a Pinocchio
+    plant on R^n, one RK4 step per tick) the measurement, the controller and the lag are
+    compiled calls around the plant's own ABA calls (:func:`sense`,
+    :func:`~dobac_pin.sim._kernels.sensed_tick_start`); otherwise the controller's
+    ``compute`` and the plant's stepper, which give the same numbers."""
+    model, data, crba, aba = controller.model, controller.data, pin.crba, pin.aba
+    truth = model.createData()  # the nominal model at the true state, for the log's f + d
+    out = controller.out
+    W = np.empty((controller.nv + 1, controller.nv))  # scratch of the truth's solve
+    last = {"M": None}
+    q, v = stepper.q, stepper.v
+    if code is None:
+        return _sensed_stepper_tick(controller, stepper, reference, LOG, every, max_velocity,
+                                    monitor, sensing, truth, W, last)  # fmt: skip
+    REF = np.ascontiguousarray(np.stack(reference, axis=1))  # (n, 3, nv): s, s', s'' by tick
+    P, X = controller.P, controller.X
+    terms = controller.model_terms if controller.terms_rows else None
+    SP, SX, q_m, v_m = sensing.P, sensing.X, sensing.q, sensing.v
+    B, E, h = stepper.B, stepper.E, stepper.h
+    pm, pdata = stepper.model, stepper.data
+    qs, vs, tau_eff = B[2], B[3], B[7]
+
+    def tick(k: int, t: float) -> int:
+        sense(SP, SX, k, q, v)
+        M = crba(model, data, q_m)
+        if terms is not None:
+            terms(t, q_m, v_m)  # into the controller's state
+        sensed_tick_start(code, k, t, P, X, REF, M, B, E, SP, SX)
+        a = a1 = aba(pm, pdata, qs, vs, tau_eff)
+        for i in (1, 2, 3):
+            rk4_stage(i, h, t, B, a, E)
+            a = aba(pm, pdata, qs, vs, tau_eff)
+        M_true = crba(model, truth, q) if k % every == 0 else M
+        bad = tick_end(k, h, B, a, a1, M_true, LOG, out, W, max_velocity, every)
+        if monitor is not None:
+            monitor(t + h, q)
+        last["M"] = M
+        return bad
+
+    return tick, last
+
+
+def _sensed_stepper_tick(controller, stepper, reference, LOG, every, max_velocity, monitor,
+                         sensing, truth, W, last):  # fmt: skip
+    """The sensed tick on any plant (see :func:`_sensed_tick`): the controller's
+    ``compute`` on the measurement, the plant's stepper under the lagged torque."""
+    S, SD, SDD = reference
+    model, crba, compute = controller.model, pin.crba, controller.compute
+    measure, actuate, advance = measurer(controller.arm, sensing), sensing.actuate, stepper.advance
+    q, v, tau, out = stepper.q, stepper.v, stepper.tau, controller.out
+    q0, v0 = np.empty_like(q), np.empty_like(v)  # the tick's start state, for its row
+    dt = controller.dt
+
+    def tick(k: int, t: float) -> int:
+        q_m, v_m = measure(k, q, v)
+        u = compute(t, q_m, v_m, ReferenceSample(S[k], SD[k], SDD[k]))
+        record = k % every == 0
+        if record:
+            q0[:], v0[:] = q, v
+        a0 = advance(t, actuate(k, u))
+        M_true = crba(model, truth, q0) if record else controller.M
+        bad = log_tick(LOG[k // every], q0, v0, tau, out, a0, M_true, W, q, v, max_velocity,
+                       record)  # fmt: skip
+        if monitor is not None:
+            monitor(t + dt, q)
+        last["M"] = controller.M
         return bad
 
     return tick, last

@@ -22,6 +22,7 @@ from .._parallel import can_fork, cores, fork_map
 from ..control.registry import make_controller
 from ..exceptions import ConfigError
 from ..model.arm import Arm
+from ..model.perturb import nominal_arm
 from ..plant.pinocchio_plant import Plant
 from ..progress import ProgressBar
 from ..sim.batch import simulate_batch
@@ -62,10 +63,15 @@ class RunOutcome:
 
 
 def build_run(spec: RunSpec, name: str, arm: Arm, reference=None):
-    """The plant and controller of one run of ``spec`` (the controller named ``name``)."""
+    """The plant and controller of one run of ``spec`` (the controller named ``name``):
+    the plant from the true ``arm``, the controller from its nominal copy (``arm`` itself
+    unless ``spec.model_error``, :func:`dobac_pin.model.perturb.nominal_arm`). An oracle
+    still reads the truth of the plant."""
     reference = reference if reference is not None else spec.build_reference(arm)
     plant = Plant(arm, spec.plant)
-    controller = make_controller(name, arm, spec.controller, reference, spec.duration, plant=plant)
+    nominal = nominal_arm(arm, spec.model_error)
+    controller = make_controller(name, nominal, spec.controller, reference, spec.duration,
+                                 plant=plant)  # fmt: skip
     return plant, controller, reference
 
 
@@ -126,7 +132,7 @@ def _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor, save_e
                               max_velocity=spec.max_velocity, progress=bar,
                               record_every=spec.record_every,
                               monitor=monitor(name) if monitor is not None else None,
-                              on_divergence="return")  # fmt: skip
+                              on_divergence="return", sensor=spec.sensor)  # fmt: skip
             _finish(result, name, spec, arm, reference, meta)
             record = run_record(result, spec.metric_window)
             record["controller"] = name
@@ -174,19 +180,28 @@ def _finish(result: SimulationResult, name: str, spec: RunSpec, arm: Arm, refere
                         "joint_units": joint_units(arm)})  # fmt: skip
     if spec.study:
         result.meta["study"] = spec.study
+    if spec.model_error is not None:
+        result.meta["model_error"] = spec.model_error.record()
     result.meta.update(meta or {})
 
 
 def run_batch(specs: list[RunSpec], name: str, arm: Arm, threads: int | None = None) -> list[SimulationResult]:
     """The controller ``name`` of each specification, as one batched rollout
     (:func:`dobac_pin.sim.simulate_batch`): the specifications must share the
-    reference, the duration and the controller's sizes."""
+    reference, the duration and the controller's sizes, and have neither a sensor model
+    nor a model error (batches run neither: refused, ConfigError)."""
     specs[0].check_size(arm, runs=len(specs))
+    for spec in specs:
+        if spec.model_error is not None:
+            raise ConfigError("model_error", spec.model_error, "batched rollouts run the "
+                              "controllers on the plants' own arm: run a specification with "
+                              "a model error with run(), one run at a time")  # fmt: skip
     reference = specs[0].build_reference(arm)
     runs = [build_run(spec, name, arm, reference) for spec in specs]
+    sensor = next((spec.sensor for spec in specs if spec.sensor is not None), None)
     results = simulate_batch([p for p, _, _ in runs], [c for _, c, _ in runs], reference,
                              specs[0].duration, threads=threads, record_every=specs[0].record_every,
-                             max_velocity=specs[0].max_velocity)  # fmt: skip
+                             max_velocity=specs[0].max_velocity, sensor=sensor)  # fmt: skip
     for result, spec in zip(results, specs, strict=True):
         _finish(result, name, spec, arm, reference, None)
     return results

@@ -21,7 +21,9 @@ from ..control.registry import canonical_name
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..model.loader import load_arm
+from ..model.perturb import NominalError
 from ..plant.config import PlantConfig
+from ..plant.sensors import SensorConfig
 from ..reference.base import Reference
 from ..sim.loop import check_run_size
 from .references import ReferenceSpec, sine_for_arm
@@ -64,6 +66,11 @@ class RunSpec:
     None means the library's sine for the arm. ``window`` None means the second half of
     the run. ``study`` names the paper study this reproduces (with the paper's numbers in
     ``paper``), ``arm`` the arm it is for, if it names one.
+
+    ``sensor``: the sensors and drives between plant and controller (None: the controller
+    reads the true state, as in the paper); ``model_error``: the controller's nominal arm
+    off the true one (None: the URDF's inertias, as in the paper). Neither is batched: a
+    sweep runs such points one by one.
     """
 
     controller: DobacConfig = field(default_factory=DobacConfig)
@@ -77,6 +84,8 @@ class RunSpec:
     arm: ArmSource | None = None
     study: str | None = None
     paper: dict = field(default_factory=dict)
+    sensor: SensorConfig | None = None
+    model_error: NominalError | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "duration", check_positive("duration", self.duration))
@@ -107,6 +116,12 @@ class RunSpec:
         ):
             raise ConfigError("reference", self.reference,
                               "must be a ReferenceSpec or a reference (nv and sample(t))")  # fmt: skip
+        if self.sensor is not None:
+            if not isinstance(self.sensor, SensorConfig):
+                raise ConfigError("sensor", self.sensor, "must be a SensorConfig (or None)")
+            self.sensor.check_period(self.controller.dt, "sensor.velocity_cutoff")
+        if self.model_error is not None and not isinstance(self.model_error, NominalError):
+            raise ConfigError("model_error", self.model_error, "must be a NominalError (or None)")
         if self.arm is not None and not isinstance(self.arm, ArmSource):
             raise ConfigError("arm", self.arm, "must be an ArmSource (or None)")
         if self.window is not None:

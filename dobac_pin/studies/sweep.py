@@ -362,7 +362,10 @@ def run_point(spec: RunSpec, payload_frame: str | None, point: Mapping) -> dict:
 
 def run_points(spec: RunSpec, payload_frame: str | None, points: list[Mapping]) -> list[dict]:
     """Several grid points as batched rollouts, one per controller (the same records as
-    :func:`run_point` gives, in the order of ``points``)."""
+    :func:`run_point` gives, in the order of ``points``). A specification with a sensor
+    model or a model error, which batches do not run, goes point by point."""
+    if spec.sensor is not None or spec.model_error is not None:
+        return [run_point(spec, payload_frame, p) for p in points]
     arm = _arm(spec.arm)
     records: list[dict | None] = [None] * len(points)
     by_controller: dict[str, list[int]] = {}

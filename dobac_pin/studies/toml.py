@@ -8,6 +8,8 @@
     [[plant.payloads]]      mass, frame, offset, inertia
     [reference]             kind = "sine" | "minjerk" | "csv", and that kind's parameters
     [arm]                   q_home = "mid" or one number per joint (tangent order)
+    [sensor]                preset = "realistic", and/or any SensorConfig field
+    [model_error]           relative, seed (NominalError)
 
 Every key is checked: an unknown one raises ConfigError naming the valid keys, and every
 value's type is the field's (a boolean is true/false, never "no"; an integer is not 1.5).
@@ -22,7 +24,9 @@ from pathlib import Path
 
 from ..control.config import RbfConfig
 from ..exceptions import ConfigError
+from ..model.perturb import NominalError
 from ..plant.config import Friction, Payload, SinusoidalDisturbance
+from ..plant.sensors import SensorConfig
 from .references import ReferenceSpec, check_keys
 from .spec import RunSpec
 
@@ -123,6 +127,37 @@ def _build(cls, table, section):
         raise ConfigError(section, table, str(exc)) from exc
 
 
+SENSOR_PRESETS = {"realistic": SensorConfig.realistic}
+
+
+def sensor_table(current: SensorConfig | None, table) -> SensorConfig:
+    """The ``[sensor]`` table over the specification's sensor model: ``preset =
+    "realistic"`` starts from :meth:`SensorConfig.realistic`, else from the current one
+    (or a plain SensorConfig()); the other keys set its fields."""
+    if not isinstance(table, dict):
+        raise ConfigError("sensor", table, "must be a table ([sensor])")
+    table = dict(table)
+    preset = table.pop("preset", None)
+    if preset is not None:
+        if preset not in SENSOR_PRESETS:
+            raise ConfigError("sensor.preset", preset,
+                              f"must be one of {', '.join(map(repr, SENSOR_PRESETS))}")  # fmt: skip
+        current = SENSOR_PRESETS[preset]()
+    base = current if current is not None else SensorConfig()
+    return within("sensor", lambda: override(base, table, "sensor"))
+
+
+def within(section: str, build):
+    """``build()``, a ConfigError it raises named within ``section`` (a dataclass's own
+    check names its field alone: ``delay``, not ``sensor.delay``)."""
+    try:
+        return build()
+    except ConfigError as exc:
+        if exc.field.startswith(section):
+            raise
+        raise ConfigError(f"{section}.{exc.field}", exc.value, exc.requirement) from None
+
+
 def load_toml(path: str | Path) -> dict:
     path = Path(path)
     if not path.is_file():
@@ -138,7 +173,8 @@ def load_toml(path: str | Path) -> dict:
 
 def apply_toml(settings: RunSpec, data: dict) -> RunSpec:
     """Override ``settings`` with a parsed TOML document."""
-    check_keys("config", data, ("simulation", "controller", "plant", "reference", "arm"))
+    check_keys("config", data, ("simulation", "controller", "plant", "reference", "arm",
+                                "sensor", "model_error"))
     for section, table in data.items():
         if not isinstance(table, dict):
             raise ConfigError(section, table, "must be a table ([section])")
@@ -153,6 +189,12 @@ def apply_toml(settings: RunSpec, data: dict) -> RunSpec:
         changes["controller"] = override(settings.controller, data["controller"], "controller")
     if "plant" in data:
         changes["plant"] = override(settings.plant, data["plant"], "plant")
+    if "sensor" in data:
+        changes["sensor"] = sensor_table(settings.sensor, data["sensor"])
+    if "model_error" in data:
+        base = settings.model_error or NominalError()
+        changes["model_error"] = within("model_error", lambda: override(
+            base, data["model_error"], "model_error"))  # fmt: skip
     if "reference" in data:
         table = dict(data["reference"])
         if "kind" not in table and settings.reference is not None and not isinstance(
