@@ -37,6 +37,7 @@ nav:
   - Any arm:
       - Defaults and results: defaults.md
       - Command line and TOML: cli.md
+      - Sensors and model error: sensors.md
   - Architecture: architecture.md
   - Speed: speed.md
   - Sweeps and batches: sweeps.md

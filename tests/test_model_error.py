@@ -5,16 +5,14 @@ oracle's truth unchanged, and the settings refused, read from TOML and the comma
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
 import pinocchio as pin
 import pytest
-from test_cli_flags import refused
 
 import dobac_pin as dp
-from dobac_pin.cli import build_parser, main
+from dobac_pin.cli import build_parser
 from dobac_pin.cli.options import prepare_run
 from dobac_pin.exceptions import ConfigError
 from dobac_pin.model.perturb import NominalError, nominal_arm
@@ -30,22 +28,22 @@ def arm(request) -> dp.Arm:
 
 def bodies(model: pin.Model):
     """Each joint's body: (mass, centre of mass, rotational inertia about it)."""
-    return [(I.mass, I.lever.copy(), I.inertia.copy()) for I in list(model.inertias)[1:]]
+    return [(b.mass, b.lever.copy(), b.inertia.copy()) for b in list(model.inertias)[1:]]
 
 
 @pytest.mark.parametrize("relative", [0.05, 0.2, 0.9])
 def test_every_body_is_off_by_at_most_relative(arm, relative):
     nominal = nominal_arm(arm, NominalError(relative, seed=3))
     worst = 0.0
-    for (m, c, I), (m2, c2, I2) in zip(bodies(arm.model), bodies(nominal.model), strict=True):
+    for (m, c, J), (m2, c2, J2) in zip(bodies(arm.model), bodies(nominal.model), strict=True):
         assert abs(m2 / m - 1) <= relative
         for x, x2 in zip(c, c2, strict=True):
             assert abs(x2 - x) <= relative * abs(x) + 1e-15
         # one factor for the whole rotational inertia: a valid body, scaled
-        ratio = np.trace(I2) / np.trace(I)
+        ratio = np.trace(J2) / np.trace(J)
         assert abs(ratio - 1) <= relative
-        np.testing.assert_allclose(I2, ratio * I, rtol=1e-12, atol=1e-15)
-        assert np.linalg.eigvalsh(I2).min() >= 0 and m2 > 0
+        np.testing.assert_allclose(J2, ratio * J, rtol=1e-12, atol=1e-15)
+        assert np.linalg.eigvalsh(J2).min() >= 0 and m2 > 0
         worst = max(worst, abs(m2 / m - 1), abs(ratio - 1))
     assert worst > relative / 4  # the draw spans the range (5 factors a body, uniform)
 
@@ -55,11 +53,9 @@ def test_the_mass_matrix_differs_and_the_true_arm_is_untouched(arm):
     nominal = nominal_arm(arm, NominalError(0.2))
     q = arm.q_home
     assert not np.allclose(nominal.mass_matrix(q), arm.mass_matrix(q), rtol=1e-3)
-    for (m, c, I), (m0, c0, I0) in zip(bodies(arm.model), before, strict=True):
-        assert m == m0 and np.array_equal(c, c0) and np.array_equal(I, I0)
-    plant = dp.Plant(arm)
-    for (m, c, I), (m0, c0, I0) in zip(bodies(plant.model), before, strict=True):
-        assert m == m0 and np.array_equal(c, c0) and np.array_equal(I, I0)
+    for model in (arm.model, dp.Plant(arm).model):
+        for (m, c, J), (m0, c0, J0) in zip(bodies(model), before, strict=True):
+            assert m == m0 and np.array_equal(c, c0) and np.array_equal(J, J0)
 
 
 def test_the_copy_keeps_everything_but_the_inertias(arm):
@@ -114,8 +110,8 @@ def test_no_error_is_the_urdf_bit_for_bit(two_link):
 def paper_with_error():
     """The paper's study (2 s) with and without a 30 % model error: {error?: outcome}."""
     spec = dp.paper_simulation().with_duration(2.0).replace(controllers=("pd", "oracle", "dobac"))
-    return {False: dp.run(spec, workers=1),
-            True: dp.run(spec.replace(model_error=NominalError(0.3, seed=2)), workers=1)}  # fmt: skip
+    wrong = spec.replace(model_error=NominalError(0.3, seed=2))
+    return {False: dp.run(spec, workers=1), True: dp.run(wrong, workers=1)}
 
 
 def test_the_controller_uses_the_nominal_arm_and_the_plant_the_true_one(two_link):
@@ -125,8 +121,8 @@ def test_the_controller_uses_the_nominal_arm_and_the_plant_the_true_one(two_link
     assert controller.truth is plant  # the oracle reads the true plant
     q = two_link.q_home
     np.testing.assert_array_equal(plant.mass_matrix(q), two_link.mass_matrix(q))
-    np.testing.assert_array_equal(controller.arm.mass_matrix(q),
-                                  nominal_arm(two_link, spec.model_error).mass_matrix(q))  # fmt: skip
+    expected = nominal_arm(two_link, spec.model_error).mass_matrix(q)
+    np.testing.assert_array_equal(controller.arm.mass_matrix(q), expected)
 
 
 def test_the_oracle_still_tracks_with_a_model_error(paper_with_error):
@@ -183,8 +179,9 @@ def test_toml_model_error_table():
     assert apply_toml(spec, {"model_error": {"relative": 0.1, "seed": 4}}).model_error == \
         NominalError(0.1, 4)  # fmt: skip
     assert apply_toml(spec, {"model_error": {}}).model_error == NominalError()
-    for table, fragment in (({"relative": 2.0}, "model_error.relative"),
-                            ({"seed": 1.5}, "model_error.seed"), ({"sigma": 1}, "sigma")):  # fmt: skip
+    bad = (({"relative": 2.0}, "model_error.relative"), ({"seed": 1.5}, "model_error.seed"),
+           ({"sigma": 1}, "sigma"))
+    for table, fragment in bad:
         with pytest.raises(ConfigError, match=fragment):
             apply_toml(spec, {"model_error": table})
 
@@ -202,24 +199,5 @@ def test_the_command_line_sets_the_model_error(flags, expected):
     assert spec.model_error == expected
 
 
-@pytest.mark.parametrize("flags, fragments", [
-    (["--model-error", "0.95"], ("--model-error", "0 to 0.9")),
-    (["--model-error", "x"], ("--model-error", "a number")),
-    (["--model-error-seed", "-1"], ("--model-error-seed", ">= 0")),
-    (["--model-error-seed", "1.5"], ("--model-error-seed", "an integer")),
-])  # fmt: skip
-def test_the_command_line_refuses_a_bad_model_error(tmp_path, monkeypatch, capsys, flags,
-                                                     fragments):  # fmt: skip
-    monkeypatch.chdir(tmp_path)
-    refused([*SIMULATE, "--duration", "0.1", "--out", "o", *flags], capsys, *fragments)
-    assert list(tmp_path.iterdir()) == []
-
-
-def test_simulate_records_the_model_error(tmp_path, capsys):
-    out = tmp_path / "o"
-    code = main([*SIMULATE, "--controllers", "pd", "--duration", "0.2", "--out", str(out),
-                 "--model-error", "0.25", "--model-error-seed", "3"])  # fmt: skip
-    assert code == 0, capsys.readouterr().err
-    metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["model_error"] == {"relative": 0.25, "seed": 3} and metrics["sensor"] is None
-    assert dp.SimulationResult.load(out / "pd.npz").meta["model_error"] == metrics["model_error"]
+# (The command line's refusals of bad --model-error values, and what simulate records of
+# a model error: tests/test_sensors.py, with the sensor flags'.)

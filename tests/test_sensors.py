@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -39,26 +41,28 @@ DT = 5e-4  # [s] the paper's control period
 
 
 @njit
-def _measurement_probe(P, X, q, v, s, s_dot, s_ddot, M):
-    """The feedback law alone, then the (q, v) it was given into f_hat, xi_hat."""
+def _feedback_alone(P, X, q, v, s, s_dot, s_ddot, M):
+    """The law with no estimate (f_hat = xi_hat = 0): the pd controller's torque."""
     nv = v.shape[0]
     begin(P, X, q, v, s, s_dot, s_ddot)
     out_block(X, F_HAT, nv)[:] = 0.0
     out_block(X, XI_HAT, nv)[:] = 0.0
     finish(P, X, M)
-    out_block(X, F_HAT, nv)[:] = q[:nv]
-    out_block(X, XI_HAT, nv)[:] = v
+
+
+@njit
+def _measurement_probe(P, X, q, v, s, s_dot, s_ddot, M):
+    """The feedback law, then the (q, v) it was given into f_hat, xi_hat."""
+    _feedback_alone(P, X, q, v, s, s_dot, s_ddot, M)
+    out_block(X, F_HAT, v.shape[0])[:] = q[: v.shape[0]]
+    out_block(X, XI_HAT, v.shape[0])[:] = v
 
 
 @njit
 def _command_probe(P, X, q, v, s, s_dot, s_ddot, M):
-    """The feedback law alone, then its command u into f_hat."""
-    nv = v.shape[0]
-    begin(P, X, q, v, s, s_dot, s_ddot)
-    out_block(X, F_HAT, nv)[:] = 0.0
-    out_block(X, XI_HAT, nv)[:] = 0.0
-    finish(P, X, M)
-    out_block(X, F_HAT, nv)[:] = out_block(X, U, nv)
+    """The feedback law, then its command u into f_hat."""
+    _feedback_alone(P, X, q, v, s, s_dot, s_ddot, M)
+    out_block(X, F_HAT, v.shape[0])[:] = out_block(X, U, v.shape[0])
 
 
 class MeasurementProbe(TrackingController):
@@ -149,7 +153,8 @@ def test_the_delay_line_shifts_angle_and_velocity_alike(two_link, d):
     """The same input through a model without and one with a delay of d ticks (noise,
     rounding and the filter on): the second's output is the first's, d ticks later."""
     config = SensorConfig(counts=2**14, noise=1e-4, velocity_cutoff=150.0, seed=7)
-    now, later = SensorModel(config, two_link, DT), SensorModel(config.replace(delay=d), two_link, DT)
+    now = SensorModel(config, two_link, DT)
+    later = SensorModel(config.replace(delay=d), two_link, DT)
     t = np.arange(400) * DT
     Y = np.stack([0.3 * np.sin(7 * t), 0.2 * np.cos(5 * t)], axis=1)
     out_now, out_later = [], []
@@ -371,7 +376,8 @@ def test_a_sensed_run_logs_the_true_state_and_the_applied_torque(sensed_runs):
     arm = plant.arm
     for k in range(len(result.t) - 1):
         a0 = stepper.advance(result.t[k], result.tau[k])
-        assert np.array_equal(stepper.q, result.q[k + 1]) and np.array_equal(stepper.v, result.v[k + 1])
+        assert np.array_equal(stepper.q, result.q[k + 1])
+        assert np.array_equal(stepper.v, result.v[k + 1])
         if k % 97 == 0:
             truth = a0 - np.linalg.solve(arm.mass_matrix(result.q[k]), result.tau[k])
             np.testing.assert_allclose(result.lumped_true[k], truth, rtol=1e-9, atol=1e-9)
@@ -488,24 +494,33 @@ def test_flags_override_a_toml_sensor_table(tmp_path):
     (["--actuator-lag", "-1"], ("--actuator-lag", ">= 0")),
     (["--sensor-seed", "-3"], ("--sensor-seed", "0 to")),
     (["--sensor", "perfect"], ("--sensor", "invalid choice")),
+    (["--model-error", "0.95"], ("--model-error", "0 to 0.9")),
+    (["--model-error", "x"], ("--model-error", "a number")),
+    (["--model-error-seed", "-1"], ("--model-error-seed", ">= 0")),
+    (["--model-error-seed", "1.5"], ("--model-error-seed", "an integer")),
 ])  # fmt: skip
-def test_the_command_line_refuses_bad_sensor_values(tmp_path, monkeypatch, capsys, flags,
-                                                     fragments):  # fmt: skip
+def test_the_command_line_refuses_bad_sensor_and_model_error_values(tmp_path, monkeypatch,
+                                                                    capsys, flags, fragments):
     monkeypatch.chdir(tmp_path)
     refused([*SIMULATE, "--duration", "0.1", "--out", "o", *flags], capsys, *fragments)
     assert list(tmp_path.iterdir()) == []
 
 
-def test_simulate_records_the_sensor_in_metrics_and_results(tmp_path, capsys):
+@pytest.mark.parametrize("flags, sensor, model_error", [
+    (["--sensor", "realistic", "--delay", "2"], SensorConfig.realistic().replace(delay=2).record(),
+     None),
+    (["--model-error", "0.25", "--model-error-seed", "3"], None, {"relative": 0.25, "seed": 3}),
+])  # fmt: skip
+def test_simulate_records_sensor_and_model_error_in_metrics_and_results(tmp_path, capsys, flags,
+                                                                        sensor, model_error):
     out = tmp_path / "o"
     code = main([*SIMULATE, "--controllers", "pd", "--duration", "0.2", "--out", str(out),
-                 "--sensor", "realistic", "--delay", "2"])  # fmt: skip
+                 *flags])  # fmt: skip
     assert code == 0, capsys.readouterr().err
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["sensor"] == SensorConfig.realistic().replace(delay=2).record()
-    assert metrics["model_error"] is None
-    result = dp.SimulationResult.load(out / "pd.npz")
-    assert result.meta["sensor"] == metrics["sensor"]
+    assert (metrics["sensor"], metrics["model_error"]) == (sensor, model_error)
+    meta = dp.SimulationResult.load(out / "pd.npz").meta
+    assert (meta.get("sensor"), meta.get("model_error")) == (sensor, model_error)
 
 
 def test_sweep_takes_the_sensor_flags(tmp_path, capsys):
@@ -516,3 +531,34 @@ def test_sweep_takes_the_sensor_flags(tmp_path, capsys):
     assert code == 0, capsys.readouterr().err
     records = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
     assert len(records) == 2 and all("result" in r for r in records)
+
+
+def test_the_examples_of_docs_sensors_run(tmp_path, monkeypatch):
+    """docs/sensors.md: its TOML tables load, its Python runs (made short)."""
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "sensors.md").read_text()
+    (toml,) = re.findall(r"^```toml\n(.*?)^```$", doc, flags=re.S | re.M)
+    path = tmp_path / "s.toml"
+    path.write_text(toml)
+    spec = apply_toml(dp.paper_simulation(), dp.load_toml(path))
+    assert spec.sensor == SensorConfig.realistic().replace(delay=2)
+    assert spec.model_error is not None and spec.model_error.relative == 0.2
+    (python,) = re.findall(r"^```python\n(.*?)^```$", doc, flags=re.S | re.M)
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    exec(python.replace("with_duration(10.0)", "with_duration(0.2)"), namespace)  # noqa: S102
+    outcome = namespace["outcome"]
+    assert all(r.meta["sensor"]["delay"] == 1 for r in outcome.results.values())
+
+
+def test_the_sensor_benchmark_writes_valid_json(tmp_path):
+    """benchmarks/sensors.py --quick: every case measured (no timing is asserted)."""
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path / "bench.json"
+    proc = subprocess.run([sys.executable, str(root / "benchmarks" / "sensors.py"), "--quick",
+                           "--json", str(out)], capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    ticks = json.loads(out.read_text())["tick_us"]
+    assert len(ticks) == 2 * 3 * 3 and all(v > 0 for v in ticks.values())

@@ -6,6 +6,8 @@
 - :func:`list_fixed_base_arms`: the example-robot-data models that load as arms.
 - :func:`spd_solve`, :func:`saturate`: the compiled linear solve on ``pin.crba``'s upper
   triangle and the one torque-saturation law, shared by controllers and plants.
+- :class:`NominalError`, :func:`nominal_arm` (:mod:`.perturb`): a controller's arm whose
+  inertias are off the true arm's by a seeded relative amount.
 """
 
 from .arm import Arm
@@ -22,10 +24,11 @@ from .loader import (
     load_builtin,
     load_urdf,
 )
+from .perturb import NominalError, nominal_arm
 
 __all__ = [
     "Arm", "list_fixed_base_arms", "effort_limits", "saturate", "NOT_FINITE",
     "NOT_POSITIVE_DEFINITE", "SOLVED", "spd_solve", "symmetrize", "BUILTIN_URDFS",
     "builtin_urdf", "check_mass_matrix", "example_robot_names", "fixed_base_candidates",
-    "load_arm", "load_builtin", "load_urdf",
+    "load_arm", "load_builtin", "load_urdf", "NominalError", "nominal_arm",
 ]  # fmt: skip

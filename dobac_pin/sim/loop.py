@@ -355,11 +355,11 @@ def _sensed_tick(controller, stepper, code, reference, LOG, every, max_velocity,
     truth = model.createData()  # the nominal model at the true state, for the log's f + d
     out = controller.out
     W = np.empty((controller.nv + 1, controller.nv))  # scratch of the truth's solve
-    last = {"M": None}
     q, v = stepper.q, stepper.v
     if code is None:
-        return _sensed_stepper_tick(controller, stepper, reference, LOG, every, max_velocity,
-                                    monitor, sensing, truth, W, last)  # fmt: skip
+        tick = _sensed_stepper_tick(controller, stepper, reference, LOG, every, max_velocity,
+                                    sensing, truth, W)  # fmt: skip
+        return _watched(tick, monitor, controller.dt, q), {"M": None}
     REF = np.ascontiguousarray(np.stack(reference, axis=1))  # (n, 3, nv): s, s', s'' by tick
     P, X = controller.P, controller.X
     terms = controller.model_terms if controller.terms_rows else None
@@ -379,25 +379,35 @@ def _sensed_tick(controller, stepper, code, reference, LOG, every, max_velocity,
             rk4_stage(i, h, t, B, a, E)
             a = aba(pm, pdata, qs, vs, tau_eff)
         M_true = crba(model, truth, q) if k % every == 0 else M
-        bad = tick_end(k, h, B, a, a1, M_true, LOG, out, W, max_velocity, every)
-        if monitor is not None:
-            monitor(t + h, q)
-        last["M"] = M
+        controller.M = M
+        return tick_end(k, h, B, a, a1, M_true, LOG, out, W, max_velocity, every)
+
+    return _watched(tick, monitor, h, q), {"M": None}
+
+
+def _watched(tick, monitor, dt: float, q: np.ndarray):
+    """``tick``, followed by ``monitor(t + dt, q)`` when there is a monitor."""
+    if monitor is None:
+        return tick
+
+    def watched(k: int, t: float) -> int:
+        bad = tick(k, t)
+        monitor(t + dt, q)
         return bad
 
-    return tick, last
+    return watched
 
 
-def _sensed_stepper_tick(controller, stepper, reference, LOG, every, max_velocity, monitor,
-                         sensing, truth, W, last):  # fmt: skip
+def _sensed_stepper_tick(controller, stepper, reference, LOG, every, max_velocity, sensing,
+                         truth, W):  # fmt: skip
     """The sensed tick on any plant (see :func:`_sensed_tick`): the controller's
-    ``compute`` on the measurement, the plant's stepper under the lagged torque."""
+    ``compute`` on the measurement (which keeps its M), the plant's stepper under the
+    lagged torque."""
     S, SD, SDD = reference
     model, crba, compute = controller.model, pin.crba, controller.compute
     measure, actuate, advance = measurer(controller.arm, sensing), sensing.actuate, stepper.advance
     q, v, tau, out = stepper.q, stepper.v, stepper.tau, controller.out
     q0, v0 = np.empty_like(q), np.empty_like(v)  # the tick's start state, for its row
-    dt = controller.dt
 
     def tick(k: int, t: float) -> int:
         q_m, v_m = measure(k, q, v)
@@ -407,11 +417,7 @@ def _sensed_stepper_tick(controller, stepper, reference, LOG, every, max_velocit
             q0[:], v0[:] = q, v
         a0 = advance(t, actuate(k, u))
         M_true = crba(model, truth, q0) if record else controller.M
-        bad = log_tick(LOG[k // every], q0, v0, tau, out, a0, M_true, W, q, v, max_velocity,
-                       record)  # fmt: skip
-        if monitor is not None:
-            monitor(t + dt, q)
-        last["M"] = controller.M
-        return bad
+        return log_tick(LOG[k // every], q0, v0, tau, out, a0, M_true, W, q, v, max_velocity,
+                        record)  # fmt: skip
 
-    return tick, last
+    return tick
