@@ -128,7 +128,9 @@ for name in spec.controllers:
     a, b = one.results[name], two.results[name]
     for series in ("t", "q", "v", "tau", "z1", "lumped_true", "lumped_hat", "value"):
         assert np.array_equal(getattr(a, series), getattr(b, series)), (name, series)
-    assert one.records[name] == two.records[name], name
+    timed = lambda r: {k: v for k, v in r.items() if k != "tick_cost_us"}  # a wall time
+    assert timed(one.records[name]) == timed(two.records[name]), name
+    assert one.records[name]["tick_cost_us"] > 0
 print("ok")
 """
 

@@ -114,7 +114,12 @@ def test_a_30_run_sweep_on_a_dask_local_cluster_equals_the_serial_sweep(tmp_path
         with distributed.Client(cluster) as client:
             on_dask = sweep(paper_point, params, executor=client.get_executor(),
                             out=tmp_path / "dask.jsonl", progress=False)  # fmt: skip
-    assert on_dask == serial
+
+    def untimed(records):  # each run's wall time per tick is its own
+        return [{**r, "result": {k: v for k, v in r["result"].items() if k != "tick_cost_us"}}
+                for r in records]  # fmt: skip
+
+    assert untimed(on_dask) == untimed(serial)
     assert all("result" in r for r in serial)
     assert len({r["result"]["Mz"][0] for r in serial}) == 30  # every point differs
 

@@ -5,6 +5,7 @@
     dobac-pin play RESULT.npz [--html FILE | --meshcat] play a saved run in the browser
     dobac-pin sweep --robot R --grid payload=0,1 ...    a resumable grid of runs
     dobac-pin paper simulation|payload [--out DIR]      the paper's Sec. 4.1 and 4.2 studies
+    dobac-pin arena [--duration S] [--out DIR] ...      every controller, four arms, three conditions
 
 Bad input prints one line saying what is wrong and exits with status 2; never a traceback.
 A closed standard output (``dobac-pin ... | head``) does not stop a command: what it
@@ -23,6 +24,7 @@ import threading
 import warnings
 
 from ..exceptions import DobacError
+from .arena import add_arena_parser
 from .options import refuse_repeats
 from .paper import add_paper_parser
 from .play import add_play_parser
@@ -58,6 +60,7 @@ def build_parser() -> Parser:
     add_play_parser(sub)
     add_sweep_parser(sub)
     add_paper_parser(sub)
+    add_arena_parser(sub)
     return parser
 
 

@@ -1,10 +1,16 @@
 """Tracking indices of Liang et al. (2023), Sec. 4 (docs/method.md), as plain functions.
 
 Over a trailing window of the run: the maximum Mz, the mean mu and the standard deviation
-sigma of |z1|, per joint.
+sigma of |z1|, per joint; and what a controls engineer weighs beside them (the controller
+arena, docs/arena.md): the RMS torque, the torque's total variation per second (how much
+measurement noise the controller passes to the motors), the share of the compensation the
+learned part gives, and the wall time per tick (:func:`with_tick_cost`, measured by the
+runner).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -19,7 +25,8 @@ UNITS = {
     "m": {"position": "m", "velocity": "m/s", "acceleration": "m/s²", "effort": "N"},
 }
 # What each per-joint field of a metrics record is measured in.
-FIELD_QUANTITY = {"Mz": "position", "mu": "position", "sigma": "position", "tau_max": "effort"}
+FIELD_QUANTITY = {"Mz": "position", "mu": "position", "sigma": "position", "tau_max": "effort",
+                  "torque_rms": "effort"}  # fmt: skip
 
 
 def joint_units(arm: Arm) -> list[str]:
@@ -72,6 +79,43 @@ def torque_max(result: SimulationResult) -> np.ndarray:
     return np.abs(result.tau).max(axis=0)
 
 
+def torque_rms(result: SimulationResult, window: float) -> np.ndarray:
+    """RMS of the commanded torque u (``result.tau``, after the controller's clipping at the
+    effort limits) per joint over the last ``window`` s [N m, or N for a prismatic joint]."""
+    tau = result.tau[window_mask(result, window)]
+    return np.sqrt((tau**2).mean(axis=0))
+
+
+def torque_tv(result: SimulationResult, window: float) -> np.ndarray:
+    """The total variation of the commanded torque per second, per joint over the last
+    ``window`` s: sum_k |u[k+1] - u[k]| / window [N m/s, or N/s].
+
+    A smooth command tracking a smooth reference has a small one (of the order of the
+    torque's amplitude times the reference's frequency); measurement noise that the
+    feedback and the observers amplify makes u jump from tick to tick, and this grows as
+    the noise's amplitude times the tick rate. The sum is over consecutive recorded
+    samples (every tick unless the run kept every k-th, which can only lower it)."""
+    tau = result.tau[window_mask(result, window)]
+    return np.abs(np.diff(tau, axis=0)).sum(axis=0) / window
+
+
+def actor_share(result: SimulationResult, window: float) -> float:
+    """The learned part's share of the compensation: RMS(f_hat) / RMS(f_hat + xi_hat), both
+    RMS over the window's samples and every joint (one number for the run) [1].
+
+    ``f_hat`` is the actor's output, ``xi_hat`` every other part of the controller's
+    estimate of f + d (the observer, a model's feed-forward). 0 when the controller has no
+    actor (f_hat = 0: pd, oracle, the observers alone), whatever its estimate, so that a
+    run without any compensation (pd: both zero) gives 0, never NaN. Not bounded by 1: an
+    actor and an observer that cancel each other give more."""
+    m = window_mask(result, window)
+    actor = math.sqrt(float(np.mean(result.f_hat[m] ** 2)))
+    if actor == 0.0:
+        return 0.0
+    lumped = math.sqrt(float(np.mean(result.lumped_hat[m] ** 2)))
+    return actor / lumped if lumped > 0.0 else math.inf
+
+
 def saturated_fraction(result: SimulationResult) -> float:
     """Share of ticks at which the plant clipped the torque at its effort limit."""
     return float(np.mean(result.saturated)) if result.n else 0.0
@@ -85,13 +129,27 @@ def summary(result: SimulationResult, window: float) -> dict:
         "controller": result.controller,
         **{k: v.tolist() for k, v in idx.items()},
         "tau_max": torque_max(result).tolist(),
+        "torque_rms": torque_rms(result, window).tolist(),
+        "torque_tv": torque_tv(result, window).tolist(),
+        "actor_share": actor_share(result, window),
         "estimate_rel_rms": estimate_rel_rms(result, window).tolist(),
         "saturated_fraction": saturated_fraction(result),
         "joints": list(result.joint_names) or [f"joint {j + 1}" for j in range(result.nv)],
         "units": {k: [unit_of(u, q) for u in units] for k, q in FIELD_QUANTITY.items()}
-        | {"estimate_rel_rms": "1", "saturated_fraction": "1"},
+        | {"torque_tv": [unit_of(u, "effort") + "/s" for u in units],
+           "estimate_rel_rms": "1", "saturated_fraction": "1", "actor_share": "1"},
         "window": {"start_s": max(result.duration - window, 0.0), "end_s": result.duration},
     }
+
+
+def with_tick_cost(record: dict, tick_cost_us: float) -> dict:
+    """``record`` with the run's wall time per control tick [us] (and its unit), as the
+    runner measured it around the loop (:func:`dobac_pin.studies.run`); a record of a run
+    that diverged (an error, no indices) is left as it is. Returns the same dict."""
+    if "error" not in record:
+        record["tick_cost_us"] = float(tick_cost_us)
+        record["units"]["tick_cost_us"] = "us"
+    return record
 
 
 def run_record(result: SimulationResult, window: float) -> dict:

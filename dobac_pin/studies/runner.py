@@ -13,6 +13,7 @@ stderr still shows them.
 
 from __future__ import annotations
 
+import time
 import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -26,7 +27,7 @@ from ..plant.pinocchio_plant import Plant
 from ..progress import ProgressBar
 from ..sim.batch import simulate_batch
 from ..sim.loop import simulate, ticks
-from ..sim.metrics import joint_units, run_record
+from ..sim.metrics import joint_units, run_record, with_tick_cost
 from ..sim.result import SimulationResult
 from .spec import RunSpec
 
@@ -44,6 +45,38 @@ def warning_records(caught: Iterable[warnings.WarningMessage]) -> list[dict]:
     UserWarning or a RuntimeWarning: not a library's deprecation notice), for metrics.json."""
     return [{"category": w.category.__name__, "message": str(w.message)} for w in caught
             if issubclass(w.category, (UserWarning, RuntimeWarning))]  # fmt: skip
+
+
+class TickClock:
+    """The loop's progress callback, passed on to ``bar``, that times the ticks: the loop
+    reports after its first tick and then every 1 % of the run (:func:`dobac_pin.sim.run_loop`).
+
+    :meth:`cost_us` is the wall time per tick from the first report to the last: the
+    steady loop (controller, plant, log), without what the run does once (the reference's
+    table, the controller's set-up, and on the first run in a process the compiled
+    kernels' loading from numba's cache, which is seconds against microseconds a tick).
+    """
+
+    def __init__(self, bar: Callable[[int, int], None]) -> None:
+        self.bar = bar
+        self.start = time.perf_counter()
+        self.first: tuple[int, float] | None = None
+        self.last: tuple[int, float] | None = None
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.perf_counter()
+        if self.first is None:
+            self.first = (done, now)
+        else:
+            self.last = (done, now)
+        self.bar(done, total)
+
+    def cost_us(self, ticks: int) -> float:
+        """[us] per tick: between the first and the last report, or, for a run that
+        reported once or never (it stopped at once), its whole wall time over ``ticks``."""
+        if self.first is not None and self.last is not None and self.last[0] > self.first[0]:
+            return 1e6 * (self.last[1] - self.first[1]) / (self.last[0] - self.first[0])
+        return 1e6 * (time.perf_counter() - self.start) / max(ticks, 1)
 
 
 @dataclass
@@ -122,13 +155,15 @@ def _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor, save_e
                 bar = lambda done, total: report(done)  # noqa: E731 - the parent draws
             else:
                 bar = ProgressBar(f"{arm.name}: {name}", enabled=progress)
+            clock = TickClock(bar)
             result = simulate(plant, controller, reference, spec.duration,
-                              max_velocity=spec.max_velocity, progress=bar,
+                              max_velocity=spec.max_velocity, progress=clock,
                               record_every=spec.record_every,
                               monitor=monitor(name) if monitor is not None else None,
                               on_divergence="return")  # fmt: skip
+            cost = clock.cost_us(result.meta["ticks"])
             _finish(result, name, spec, arm, reference, meta)
-            record = run_record(result, spec.metric_window)
+            record = with_tick_cost(run_record(result, spec.metric_window), cost)
             record["controller"] = name
             if out_dir is not None:
                 file = f"{prefix}{name}{suffix}.npz"

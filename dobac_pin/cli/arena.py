@@ -1,0 +1,158 @@
+"""``dobac-pin arena``: every controller on four arms under three conditions, one tuning rule.
+
+    dobac-pin arena [--duration S] [--out DIR] [--arms a,b] [--controllers c,d]
+                    [--conditions ideal,realistic,realistic_mismatch] [--workers N]
+                    [--executor process|dask|ADDRESS] [--no-encoder]
+                    [--encoder-controller NAME] [--force] [--quiet] [--no-show]
+
+The cells (:mod:`dobac_pin.studies.arena`: controllers {pd, ctc, mob, adrc, dob, dobac,
+dobac_model, oracle} x arms {two_link_planar, single_link, ur5, panda} x conditions
+{ideal, realistic, realistic_mismatch}, and the encoder study) run as one sweep, streamed to
+DIR/arena.jsonl: the same command again skips the cells already there (after Ctrl-C, or
+to add arms or controllers), ``--force`` starts over. Then DIR gets arena.md (the table
+in Markdown), arena.csv (a row per cell), arena_heatmap.png, encoder.png and report.html.
+
+A cell that diverged is a result (its error is in the table); a cell that failed
+otherwise makes the exit status 1. The folder is not the all-or-nothing one of the other
+commands: arena.jsonl keeps what finished when a run is stopped, so that it resumes;
+only the files written from it at the end are removed if writing them fails.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..control.registry import canonical_name
+from ..exceptions import ConfigError
+from ..io import output_folder, prepare_out_dir, write_atomic
+from ..studies.arena import (
+    ARENA_DURATION,
+    ARMS,
+    CONDITIONS,
+    ENCODER_CONTROLLER,
+    arena_cells,
+    arena_point,
+    arm_spec,
+    assemble,
+    encoder_cells,
+    encoder_series,
+    stamped,
+)
+from ..studies.sweep import cores, sweep
+from .options import names, positive_int
+from .scenario import add_scenario_options, check_scenario_args, show
+from .sweep import WORKERS_PER_CORE, _check_workers, _executor, _executor_kind
+
+PROG = "dobac-pin"
+RECORDS = "arena.jsonl"
+IDENTITY = "dobac-pin arena"  # every record's tag: a sweep file of another kind is refused
+OUTPUTS = ("arena.md", "arena.csv", "arena_heatmap.png", "encoder.png", "report.html")
+
+
+def add_arena_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "arena", help="every controller on four arms, ideal and realistic sensing, a wrong model",
+        description="The controller arena: pd, ctc, mob, adrc, dob, dobac, dobac_model and "
+                    "oracle on the paper's 2-DOF arm, the 1-DOF rig with 1 kg, UR5 and Panda, "
+                    "under ideal sensing, realistic sensing, and realistic sensing with 1 kg at "
+                    "the tool and a 20 % inertial error; and the encoder study. Resumable.",
+    )  # fmt: skip
+    add_scenario_options(p, "out/arena", ARENA_DURATION, html=False)
+    p.add_argument("--arms", type=names, default=None,
+                   help=f"comma-separated, of {', '.join(ARMS)} (default: all)")  # fmt: skip
+    p.add_argument("--controllers", type=names, default=None,
+                   help="comma-separated controller names (default: pd, ctc, mob, adrc, dob, "
+                        "dobac, dobac_model, oracle)")  # fmt: skip
+    p.add_argument("--conditions", type=names, default=None,
+                   help=f"comma-separated, of {', '.join(CONDITIONS)} (default: all)")
+    p.add_argument("--workers", type=positive_int("--workers"), default=None,
+                   help=f"worker processes (default: the cores; at most {WORKERS_PER_CORE} per "
+                        "core)")  # fmt: skip
+    p.add_argument("--executor", type=_executor_kind, default="process",
+                   help="process (default), dask (a local Dask cluster) or a scheduler address")
+    p.add_argument("--no-encoder", action="store_true", help="leave out the encoder study")
+    p.add_argument("--encoder-controller", default=ENCODER_CONTROLLER,
+                   help=f"the encoder study's controller (default {ENCODER_CONTROLLER})")
+    p.set_defaults(func=cmd_arena)
+    return p
+
+
+def _cells(args) -> list[dict]:
+    """Every cell the command line asks for, stamped (each specification built: a cell
+    that cannot run is refused here, before anything runs)."""
+    seen: dict[str, str] = {}  # canonical name -> the spelling given
+    for name in args.controllers or ():
+        canonical = canonical_name(name)
+        if canonical in seen and seen[canonical] != name:
+            raise ConfigError("--controllers", ",".join(args.controllers),
+                              f"names {canonical!r} twice ({seen[canonical]!r} and {name!r})")  # fmt: skip
+        seen[canonical] = name
+    try:
+        cells = arena_cells(args.duration, args.arms, args.controllers, args.conditions)
+    except ConfigError as exc:  # named as the option that gave it
+        if exc.field not in ("arms", "controllers", "conditions"):
+            raise
+        raise ConfigError(f"--{exc.field}", exc.value, exc.requirement) from None
+    if not args.no_encoder:
+        canonical_name(args.encoder_controller)
+        cells += encoder_cells(args.duration, args.encoder_controller)
+    for arm in dict.fromkeys(c["arm"] for c in cells):  # memory and work, per arm
+        spec = arm_spec(arm).with_duration(args.duration)
+        spec.check_size(spec.load_arm())
+    return [stamped(c) for c in cells]
+
+
+def titles() -> dict[str, str]:
+    """What the tables and figures call each arm and condition."""
+    return {**{name: arm.title for name, arm in ARMS.items()}, **CONDITIONS}
+
+
+def cmd_arena(args) -> int:
+    from ..viz import arena as figures  # (matplotlib: imported when drawing)
+
+    check_scenario_args(args)
+    _check_workers(args)
+    cells = _cells(args)
+    out: Path = args.out
+    records_file = out / RECORDS
+    resume = records_file.is_file() and not args.force
+    prepare_out_dir(out, force=resume or args.force)
+    if args.force:
+        records_file.unlink(missing_ok=True)
+    workers = min(args.workers or cores(), len(cells))
+    executor, closers = _executor(args.executor, workers)
+    try:
+        records = sweep(arena_point, cells, executor=executor, out=records_file,
+                        max_workers=workers, progress=not args.quiet, identity=IDENTITY)  # fmt: skip
+    finally:
+        for closer in closers:
+            closer.close()
+    table = assemble(records)
+    series = encoder_series(records)
+    names_of = titles()
+    window = arm_spec(cells[0]["arm"]).with_duration(args.duration).metric_window
+    facts = [f"{len(records)} cells", f"duration {args.duration:g} s",
+             f"metrics over the last {window:g} s",
+             "one tuning rule: each arm's gains from its specification, the same for every "
+             "controller"]  # fmt: skip
+    with output_folder(out, force=True):
+        write_atomic(out / "arena.md", lambda f: f.write(
+            figures.markdown(table, names_of, " · ".join(facts), series)), mode="w")  # fmt: skip
+        write_atomic(out / "arena.csv", lambda f: f.write(figures.csv_text(table)), mode="w")
+        drawn = [figures.plot_heatmap(table, out / "arena_heatmap.png", names_of)]
+        if series:
+            drawn.append(figures.plot_encoder(series, out / "encoder.png"))
+        report = figures.write_arena_report(out, table, names_of, facts, series, drawn)
+    print(figures.markdown(table, names_of, fields=("Mz", "Mz_ratio_pd"), worst=False))
+    failed = [r for r in records if "error" in r and "divergence" not in r]
+    diverged = sum("divergence" in r for r in records)
+    print(f"wrote {records_file}, {out}/arena.md, arena.csv, {len(drawn)} figures, {report}: "
+          f"{len(records)} cells, {diverged} diverged, {len(failed)} failed")  # fmt: skip
+    for rec in failed[:5]:
+        print(f"  failed: {rec['params']['controller']} on {rec['params']['arm']}, "
+              f"{rec['params']['condition']}: {rec['error']}")  # fmt: skip
+    if not args.no_show:
+        show(drawn)
+    return 1 if failed else 0
+

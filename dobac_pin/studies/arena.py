@@ -1,0 +1,383 @@
+"""The controller arena: every controller on every arm under every condition, one rule.
+
+    cells = arena_cells(duration=10.0) + encoder_cells(duration=10.0)
+    records = sweep(arena_point, cells, out="arena.jsonl")
+    table = assemble(records)           # controllers x (arm, condition), ratios to pd
+
+A *cell* is one closed-loop run: a controller of :data:`CONTROLLERS` on an arm of
+:data:`ARMS` under a condition of :data:`CONDITIONS` (docs/arena.md):
+
+- ``ideal``: the arm's own specification (the paper's reproduction for the paper's arms):
+  the controller reads the exact joint angles and velocities, no delay.
+- ``realistic``: the same, seen through ``SensorConfig.realistic()`` (encoder
+  quantisation, noise, velocity from the measured angles, delay, actuator lag).
+- ``realistic_mismatch``: realistic sensing, plus a 1 kg point payload at the arm's tool
+  frame (on the true plant, beside the payloads the arm's specification already has: the
+  rig then carries 2 kg) and a nominal model whose links' masses, centres of mass and
+  inertias are off by up to 20 % (``NominalError(0.2, seed=0)``).
+
+One tuning rule: each arm's gains are those of its specification (the paper's for the
+paper's arms, :func:`~dobac_pin.studies.defaults.defaults_for` for UR5 and Panda), the same
+for every controller and every condition; nothing is tuned per controller or per cell.
+
+Each cell is a parameter set of :func:`~dobac_pin.studies.sweep.sweep` run by the
+module-level :func:`arena_point` (so any executor runs it, a Dask cluster too): its record
+is the run's metrics record (:func:`dobac_pin.sim.run_record`: Mz, the RMS torque, the
+torque's total variation per second, the actor's share, the tick cost), or the error of a
+run that diverged. A cell's parameters carry a fingerprint of the run specification it
+stands for, so that records of an arena defined otherwise (other gains, another sensor
+preset) are never taken for this one's when a sweep file is resumed.
+
+The encoder study (:func:`encoder_cells`) is made of cells too: the paper's arm under the
+realistic condition with one sensor setting changed (the counts per revolution, or the
+delay).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+from ..exceptions import ConfigError
+from .defaults import defaults_for
+from .presets import paper_payload, paper_simulation
+from .spec import ArmSource, RunSpec
+from .sweep import run_point
+
+ARENA_DURATION = 10.0  # [s] each cell's run; the metrics over its second half
+
+# The controllers, in the table's order: no compensation, the model-based baseline, the
+# momentum observer, linear ADRC, DOBAC's observer alone, DOBAC, model-aware DOBAC, and the
+# law fed the true f + d (the best the feedback can do).
+CONTROLLERS = ("pd", "ctc", "mob", "adrc", "dob", "dobac", "dobac_model", "oracle")
+BASELINE = "pd"  # the controller every cell's Mz is compared with
+
+# Panda's two finger joints (the second mimics the first) are locked at home: the arena
+# controls the 7-joint arm, not its gripper.
+PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
+
+
+def _paper_arm() -> RunSpec:
+    return paper_simulation()
+
+
+def _rig_1kg() -> RunSpec:
+    return paper_payload(1.0)
+
+
+def _defaults(source: ArmSource) -> Callable[[], RunSpec]:
+    def spec() -> RunSpec:
+        return defaults_for(source.load(), source)
+
+    return spec
+
+
+@dataclass(frozen=True)
+class ArenaArm:
+    """An arm of the arena: its name, its title in tables and figures, and its run
+    specification (gains, plant, reference) as ``make()`` gives it."""
+
+    name: str
+    title: str
+    make: Callable[[], RunSpec] = field(repr=False, compare=False)
+
+
+ARMS: dict[str, ArenaArm] = {a.name: a for a in (
+    ArenaArm("two_link_planar", "2-DOF arm (paper)", _paper_arm),
+    ArenaArm("single_link", "1-DOF rig, 1 kg", _rig_1kg),
+    ArenaArm("ur5", "UR5", _defaults(ArmSource("ur5"))),
+    ArenaArm("panda", "Panda", _defaults(ArmSource("panda", lock=PANDA_FINGERS))),
+)}  # fmt: skip
+
+# name -> title. The payload [kg] at the tool and the nominal model's relative error of
+# the last condition.
+CONDITIONS = {
+    "ideal": "ideal",
+    "realistic": "realistic sensing",
+    "realistic_mismatch": "realistic + 1 kg + 20 % inertia",
+}
+MISMATCH_PAYLOAD = 1.0  # [kg] at the arm's tool frame
+MISMATCH_RELATIVE = 0.2  # the nominal model's links off by up to 20 %
+MISMATCH_SEED = 0
+
+# The encoder study: the paper's arm, model-aware DOBAC, the realistic sensing with one
+# setting changed at a time.
+ENCODER_ARM = "two_link_planar"
+ENCODER_CONTROLLER = "dobac_model"
+ENCODER_COUNTS = tuple(2**k for k in range(10, 21, 2))  # counts per revolution
+ENCODER_DELAYS = (0, 1, 2, 3, 4)  # [ticks]
+SENSOR_SWEEPS = ("counts", "delay")  # the settings an encoder cell may change
+
+CELL_KEYS = frozenset({"arm", "controller", "condition", "duration", "sensor", "spec"})
+
+
+def _choice(kind: str, value, valid: Iterable[str]) -> str:
+    valid = list(valid)
+    if value not in valid:
+        raise ConfigError(kind, value, f"must be one of {', '.join(valid)}")
+    return value
+
+
+@lru_cache(maxsize=8)
+def arm_spec(name: str) -> RunSpec:
+    """The run specification of the arena's arm ``name`` (loaded once per process)."""
+    return ARMS[_choice("arm", name, ARMS)].make()
+
+
+def sensor_model():
+    """``SensorConfig`` of :mod:`dobac_pin.plant.sensors` (imported when a condition
+    needs it; a ConfigError saying so where this dobac-pin has no sensor model)."""
+    try:
+        from ..plant.sensors import SensorConfig
+    except ImportError as exc:
+        raise ConfigError("condition", "realistic", "needs the sensor model "
+                          f"(dobac_pin.plant.sensors), which this dobac-pin lacks ({exc})") from None  # fmt: skip
+    return SensorConfig
+
+
+def nominal_error():
+    """``NominalError`` of :mod:`dobac_pin.model` (imported when a condition needs it)."""
+    try:
+        from ..model import NominalError
+    except ImportError as exc:
+        raise ConfigError("condition", "realistic_mismatch", "needs the model error "
+                          f"(dobac_pin.model.NominalError), which this dobac-pin lacks ({exc})") from None  # fmt: skip
+    return NominalError
+
+
+def condition_spec(spec: RunSpec, condition: str, sensor: Mapping | None = None) -> tuple[RunSpec, float]:
+    """``spec`` under ``condition``, and the payload [kg] the condition puts at the tool.
+
+    ``sensor``: settings of the realistic ``SensorConfig`` to change (an encoder cell's,
+    e.g. ``{"counts": 1024}``); not for the ideal condition, which has no sensor model."""
+    _choice("condition", condition, CONDITIONS)
+    if condition == "ideal":
+        if sensor:
+            raise ConfigError("sensor", dict(sensor), "changes the sensor model of a realistic "
+                              "condition; the ideal one has none")  # fmt: skip
+        return spec, 0.0
+    config = sensor_model().realistic()
+    if sensor:
+        try:
+            config = dataclasses.replace(config, **dict(sensor))
+        except TypeError as exc:  # a field SensorConfig does not have
+            raise ConfigError("sensor", dict(sensor), f"is not a SensorConfig change ({exc})") from None
+    spec = spec.replace(sensor=config)
+    if condition == "realistic":
+        return spec, 0.0
+    error = nominal_error()(MISMATCH_RELATIVE, seed=MISMATCH_SEED)
+    return spec.replace(model_error=error), MISMATCH_PAYLOAD
+
+
+def cell_run(params: Mapping) -> tuple[RunSpec, dict]:
+    """The run specification and the grid point (:func:`~dobac_pin.studies.sweep.point_spec`)
+    of a cell: what :func:`arena_point` hands to :func:`~dobac_pin.studies.sweep.run_point`."""
+    unknown = set(params) - CELL_KEYS
+    missing = {"arm", "controller", "condition", "duration"} - set(params)
+    if unknown or missing:
+        raise ConfigError("cell", dict(params), f"takes {', '.join(sorted(CELL_KEYS))}"
+                          + (f" (missing {', '.join(sorted(missing))})" if missing else ""))  # fmt: skip
+    spec = arm_spec(params["arm"]).with_duration(float(params["duration"]))
+    spec, payload = condition_spec(spec, params["condition"], params.get("sensor"))
+    return spec, {"controller": params["controller"], "payload": payload}
+
+
+def fingerprint(spec: RunSpec, point: Mapping) -> str:
+    """What a cell runs, hashed: the specification's fields (gains, plant, reference,
+    timing, sensor model, model error) and the grid point."""
+    text = repr(spec) + json.dumps(dict(point), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def stamped(params: Mapping) -> dict:
+    """The cell with its ``spec`` fingerprint (what :func:`arena_point` checks); builds
+    the cell's specification, so a cell that cannot run is refused here, before any runs."""
+    cell = {k: v for k, v in params.items() if k != "spec"}
+    spec, point = cell_run(cell)
+    return {**cell, "spec": fingerprint(spec, point)}
+
+
+def arena_point(params: Mapping) -> dict:
+    """One cell (a sweep worker's job): its run's metrics record, or for a run that
+    diverged the error and its facts (:func:`dobac_pin.sim.run_record`).
+
+    params: ``arm`` (:data:`ARMS`), ``controller``, ``condition`` (:data:`CONDITIONS`),
+    ``duration`` [s], optionally ``sensor`` (changes of the realistic sensor model) and
+    ``spec`` (the fingerprint :func:`stamped` gives: a worker whose arena defines the cell
+    otherwise, another dobac-pin, refuses it)."""
+    spec, point = cell_run(params)
+    if "spec" in params and params["spec"] != fingerprint(spec, point):
+        raise ConfigError("cell", dict(params), "is defined otherwise in this worker's "
+                          "dobac-pin (another version?): its fingerprint differs")  # fmt: skip
+    return run_point(spec, None, point)
+
+
+def _names(kind: str, given: Sequence[str] | None, valid: Iterable[str]) -> list[str]:
+    valid = list(valid)
+    names = list(valid if given is None else given)
+    if not names:
+        raise ConfigError(kind, names, "names none")
+    for name in names:
+        if names.count(name) > 1:
+            raise ConfigError(kind, names, f"names {name!r} twice")
+    return names
+
+
+def arena_cells(
+    duration: float = ARENA_DURATION,
+    arms: Sequence[str] | None = None,
+    controllers: Sequence[str] | None = None,
+    conditions: Sequence[str] | None = None,
+) -> list[dict]:
+    """The arena's cells (parameter sets of :func:`arena_point`), by arm, then condition,
+    then controller; None takes all (:data:`ARMS`, :data:`CONTROLLERS`, :data:`CONDITIONS`).
+    The controllers are not looked up here (the registry says whether it has them when a
+    cell runs)."""
+    arms = [_choice("arms", a, ARMS) for a in _names("arms", arms, ARMS)]
+    conditions = [_choice("conditions", c, CONDITIONS)
+                  for c in _names("conditions", conditions, CONDITIONS)]  # fmt: skip
+    controllers = _names("controllers", controllers, CONTROLLERS)
+    return [{"arm": a, "condition": c, "controller": k, "duration": float(duration)}
+            for a in arms for c in conditions for k in controllers]  # fmt: skip
+
+
+def encoder_cells(
+    duration: float = ARENA_DURATION,
+    controller: str = ENCODER_CONTROLLER,
+    counts: Sequence[int] = ENCODER_COUNTS,
+    delays: Sequence[int] = ENCODER_DELAYS,
+) -> list[dict]:
+    """The encoder study's cells: ``controller`` on the paper's arm under the realistic
+    condition, with the counts per revolution set to each of ``counts``, then the delay
+    [ticks] to each of ``delays`` (the other sensor settings the realistic preset's)."""
+    base = {"arm": ENCODER_ARM, "condition": "realistic", "controller": controller,
+            "duration": float(duration)}  # fmt: skip
+    return ([{**base, "sensor": {"counts": int(c)}} for c in counts]
+            + [{**base, "sensor": {"delay": int(d)}} for d in delays])  # fmt: skip
+
+
+# --------------------------------------------------------------------------- the table
+
+# The figures of a cell, each the worst over the arm's joints (all four arms' joints are
+# revolute: Mz in rad, torques in N m).
+CELL_FIELDS = ("Mz", "torque_rms", "torque_tv", "tick_cost_us", "actor_share",
+               "saturated_fraction")  # fmt: skip
+FIELD_UNITS = {"Mz": "rad", "Mz_ratio_pd": "1", "torque_rms": "N m", "torque_tv": "N m/s",
+               "tick_cost_us": "us", "actor_share": "1", "saturated_fraction": "1"}  # fmt: skip
+
+
+def cell_figures(record: Mapping) -> dict:
+    """A cell's figures from its sweep record: Mz, the RMS torque and the torque's total
+    variation per second, each the largest over the joints, the tick cost [us], the
+    actor's share and the saturated share; NaN for each of them and the ``error`` for a
+    cell that diverged or failed."""
+    if "result" not in record:
+        return {**dict.fromkeys(CELL_FIELDS, math.nan), "error": str(record.get("error", ""))}
+    res = record["result"]
+    worst = lambda key: max(res[key]) if key in res else math.nan  # noqa: E731
+    return {"Mz": worst("Mz"), "torque_rms": worst("torque_rms"),
+            "torque_tv": worst("torque_tv"),
+            "tick_cost_us": float(res.get("tick_cost_us", math.nan)),
+            "actor_share": float(res.get("actor_share", math.nan)),
+            "saturated_fraction": float(res.get("saturated_fraction", math.nan)),
+            "error": ""}  # fmt: skip
+
+
+@dataclass
+class ArenaTable:
+    """The arena's cells as a table: a row per controller, a column per (arm, condition),
+    in the order the cells came. ``cells[(controller, arm, condition)]`` holds the cell's
+    figures (:func:`cell_figures`) and ``Mz_ratio_pd``, its Mz over pd's in the same
+    column (NaN where either is missing or diverged)."""
+
+    controllers: list[str]
+    columns: list[tuple[str, str]]
+    cells: dict[tuple[str, str, str], dict]
+
+    def get(self, field_name: str, controller: str, arm: str, condition: str) -> float:
+        cell = self.cells.get((controller, arm, condition))
+        return math.nan if cell is None else cell[field_name]
+
+    def matrix(self, field_name: str) -> list[list[float]]:
+        """``field_name`` of every cell, a row per controller, a column per (arm, condition)."""
+        return [[self.get(field_name, c, a, k) for a, k in self.columns] for c in self.controllers]
+
+    def errors(self) -> list[list[str]]:
+        """The error of every cell ("" where it ran; "not run" where it is missing)."""
+        return [[self.cells[(c, a, k)]["error"] if (c, a, k) in self.cells else "not run"
+                 for a, k in self.columns] for c in self.controllers]  # fmt: skip
+
+    def rows(self) -> list[dict]:
+        """One flat row per cell (controller, arm, condition, then the figures, the ratio
+        to pd and the error): the table in long form, as arena.csv holds it."""
+        return [{"controller": c, "arm": a, "condition": k, **self.cells[(c, a, k)]}
+                for a, k in self.columns for c in self.controllers
+                if (c, a, k) in self.cells]  # fmt: skip
+
+    def worst(self) -> dict[str, dict]:
+        """For each controller its worst cell: one that diverged or failed if there is
+        one, else the one with the highest Mz over pd's (else the highest Mz)."""
+        out = {}
+        for c in self.controllers:
+            mine = [(a, k, self.cells[(c, a, k)]) for a, k in self.columns
+                    if (c, a, k) in self.cells]  # fmt: skip
+            if not mine:
+                continue
+            failed = [m for m in mine if m[2]["error"]]
+
+            def badness(m):
+                ratio, mz = m[2]["Mz_ratio_pd"], m[2]["Mz"]
+                return (0 if math.isnan(ratio) else 1, -math.inf if math.isnan(ratio) else ratio,
+                        -math.inf if math.isnan(mz) else mz)  # fmt: skip
+
+            a, k, cell = failed[0] if failed else max(mine, key=badness)
+            out[c] = {"arm": a, "condition": k, **cell}
+        return out
+
+
+def assemble(records: Iterable[Mapping]) -> ArenaTable:
+    """The arena table of sweep records of :func:`arena_cells`' cells (encoder cells,
+    those with a ``sensor`` change, are left out: see :func:`encoder_series`)."""
+    controllers: dict[str, None] = {}
+    columns: dict[tuple[str, str], None] = {}
+    cells: dict[tuple[str, str, str], dict] = {}
+    for rec in records:
+        p = rec["params"]
+        if p.get("sensor"):
+            continue
+        key = (p["controller"], p["arm"], p["condition"])
+        controllers[key[0]] = None
+        columns[key[1:]] = None
+        cells[key] = cell_figures(rec)
+    for (c, a, k), cell in cells.items():
+        base = cells.get((BASELINE, a, k), {}).get("Mz", math.nan)
+        cell["Mz_ratio_pd"] = cell["Mz"] / base if base > 0 else math.nan
+    return ArenaTable(list(controllers), list(columns), cells)
+
+
+def encoder_series(records: Iterable[Mapping]) -> dict[str, dict]:
+    """The encoder study's results by the sensor setting it changes: ``{"counts": {"x":
+    [...], "Mz": [...], "error": [...]}, "delay": {...}}``, each sorted by x, with the
+    controller's name (``"controller"``); Mz NaN (and the error) for a cell that diverged."""
+    series: dict[str, dict] = {}
+    for rec in records:
+        change = rec["params"].get("sensor") or {}
+        if len(change) != 1:
+            continue
+        (setting, x), = change.items()
+        s = series.setdefault(setting, {"x": [], "Mz": [], "error": [],
+                                        "controller": rec["params"]["controller"]})  # fmt: skip
+        figures = cell_figures(rec)
+        s["x"].append(x)
+        s["Mz"].append(figures["Mz"])
+        s["error"].append(figures["error"])
+    for s in series.values():
+        order = sorted(range(len(s["x"])), key=lambda i: s["x"][i])
+        for key in ("x", "Mz", "error"):
+            s[key] = [s[key][i] for i in order]
+    return series
