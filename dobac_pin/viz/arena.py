@@ -15,6 +15,7 @@ import csv
 import html
 import io
 import math
+import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -23,6 +24,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib import ticker  # noqa: E402
 
 from ..io import write_atomic  # noqa: E402
 from .plots import STYLE, _save  # noqa: E402
@@ -43,6 +45,7 @@ CSV_FIELDS = ("controller", "arm", "condition", "Mz", "Mz_ratio_pd", "torque_rms
               "tick_cost_us", "actor_share", "saturated_fraction", "error")  # fmt: skip
 CSV_UNITS = {"Mz": "rad", "torque_rms": "N m", "torque_tv": "N m/s", "tick_cost_us": "us"}
 DIVERGED = "diverged"
+SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
 MAX_DECADES = 2.0  # the heat map's colour spans at most 10^-2 .. 10^2 times pd's Mz
 
 
@@ -99,8 +102,8 @@ def plot_heatmap(table, path: str | Path, titles: Mapping[str, str] | None = Non
                 ax.text(j, i, shown, ha="center", va="center", fontsize=7,
                         color="white" if dark else "black")  # fmt: skip
         ax.set_yticks(range(rows), table.controllers)
-        ax.set_xticks(range(cols), [_title(titles, k) for _, k in table.columns], rotation=30,
-                      ha="right", rotation_mode="anchor")  # fmt: skip
+        ax.set_xticks(range(cols), [textwrap.fill(_title(titles, k), 16)
+                                    for _, k in table.columns], fontsize=7.5)  # fmt: skip
         # The arms over their groups of columns, split by lines.
         arms = [a for a, _ in table.columns]
         start = 0
@@ -115,8 +118,8 @@ def plot_heatmap(table, path: str | Path, titles: Mapping[str, str] | None = Non
         bar = fig.colorbar(image, ax=ax, fraction=0.035, pad=0.02,
                            extend="both" if span == MAX_DECADES else "neither")  # fmt: skip
         bar.set_label("log10(Mz / Mz of pd)")
-        fig.text(0.01, 0.01, "each cell: Mz [rad] (max over joints, last half of the run) "
-                 "and its ratio to pd's Mz in the same column", fontsize=7, color="#555")  # fmt: skip
+        ax.set_xlabel("each cell: Mz [rad] (max over the joints, last half of the run) and "
+                      "its ratio to pd's Mz in the same column", fontsize=7.5, color="#555")  # fmt: skip
         return _save(fig, path)
 
 
@@ -139,23 +142,26 @@ def plot_encoder(series: Mapping[str, Mapping], path: str | Path,
             x = np.asarray(s["x"], dtype=float)
             y = np.asarray(s["Mz"], dtype=float)
             ok = np.isfinite(y) & (y > 0)
-            ax.plot(x[ok], y[ok], "o-", color="#1f77b4", lw=1.2, ms=4, label=s["controller"])
+            ax.plot(x[ok], y[ok], "o-", color="#1f77b4", lw=1.2, ms=4)
             for xi, yi in zip(x[ok], y[ok], strict=True):
                 ax.annotate(f"{yi:.2g}", (xi, yi), textcoords="offset points", xytext=(0, 5),
                             ha="center", fontsize=6.5, color="#333")  # fmt: skip
             if ok.any():
-                ax.set_yscale("log")
+                ax.set_yscale("log")  # plain labels (the house style parses no mathtext)
+                ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+                ax.yaxis.set_minor_formatter(ticker.NullFormatter())
             for xi in x[~ok]:
                 ax.annotate(DIVERGED, (xi, 1.0), xycoords=("data", "axes fraction"),
                             ha="center", va="top", fontsize=7, color="#b00", rotation=90)  # fmt: skip
             if setting == "counts":
                 ax.set_xscale("log", base=2)
-                ax.set_xticks(x, [f"2^{int(round(math.log2(v)))}" for v in x])
+                ax.set_xticks(x, [f"2{str(round(math.log2(v))).translate(SUPERSCRIPT)}"
+                                  for v in x])  # fmt: skip
+                ax.xaxis.set_minor_formatter(ticker.NullFormatter())
             else:
                 ax.set_xticks(x)
             ax.set_xlabel(xlabel)
             ax.set_ylabel(f"Mz of {s['controller']} [rad]")
-            ax.legend(loc="best")
         return _save(fig, path)
 
 
@@ -167,9 +173,12 @@ def _md(text: str) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
-def _md_table(head: Sequence[str], rows: Sequence[Sequence[str]], left: int = 1) -> list[str]:
-    """A Markdown table, its first ``left`` columns left-aligned, the rest right-aligned."""
-    rule = "|" + "---|" * left + "---:|" * (len(head) - left)
+def _md_table(head: Sequence[str], rows: Sequence[Sequence[str]], left: int = 1,
+              text_last: bool = False) -> list[str]:  # fmt: skip
+    """A Markdown table, its first ``left`` columns (and its last, with ``text_last``)
+    left-aligned, the numbers between right-aligned."""
+    right = len(head) - left - int(text_last)
+    rule = "|" + "---|" * left + "---:|" * right + "---|" * int(text_last)
     return (["| " + " | ".join(_md(h) for h in head) + " |", rule]
             + ["| " + " | ".join(_md(c) for c in row) + " |" for row in rows] + [""])  # fmt: skip
 
@@ -197,7 +206,7 @@ def markdown(table, titles: Mapping[str, str] | None = None, facts: str = "",
                  cell["error"]] for name, cell in table.worst().items()]  # fmt: skip
         out += ["## Each controller's worst cell", "",
                 *_md_table(("controller", "arm", "condition", "Mz [rad]", "Mz / pd", "error"),
-                           rows, left=3)]  # fmt: skip
+                           rows, left=3, text_last=True)]  # fmt: skip
     for setting, s in (series or {}).items():
         rows = [[str(x), _cell_text(mz, err, ".3g")]
                 for x, mz, err in zip(s["x"], s["Mz"], s["error"], strict=True)]  # fmt: skip
