@@ -34,6 +34,7 @@ nav:
   - Home: index.md
   - The method: method.md
   - Reproduction: reproduction.md
+  - The controller arena: arena.md
   - Any arm:
       - Defaults and results: defaults.md
       - Command line and TOML: cli.md

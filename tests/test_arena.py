@@ -142,8 +142,9 @@ def test_a_cell_defined_otherwise_is_refused_by_the_worker():
 
 @needs_sensors
 def test_the_realistic_conditions_add_sensing_payload_and_model_error():
-    from dobac_pin.model import NominalError
     from dobac_pin.plant.sensors import SensorConfig
+
+    from dobac_pin.model import NominalError
 
     base = dp.paper_simulation()
     spec, payload = arena.condition_spec(base, "realistic")
@@ -408,10 +409,12 @@ def test_the_command_runs_the_realistic_conditions_and_the_encoder_study(tmp_pat
     ({"--executor": "mpi"}, ("--executor",)),
     ({"--encoder-controller": "nosuch"}, ("nosuch",)),
 ])  # fmt: skip
-def test_the_command_refuses_bad_input_in_one_line_with_status_2(tmp_path, capsys, extra, fragments):
+def test_the_command_refuses_bad_input_in_one_line_with_status_2(tmp_path, capsys, extra,
+                                                                  fragments):  # fmt: skip
     out = tmp_path / "arena"
     options = {"--out": str(out), "--duration": str(SHORT), "--arms": "single_link",
-               "--controllers": "pd", "--conditions": "ideal", "--workers": "1", **extra}  # fmt: skip
+               "--controllers": "pd", "--conditions": "ideal", "--workers": "1",
+               **extra}  # fmt: skip
     encoder = [] if "--encoder-controller" in extra else ["--no-encoder"]
     argv = ["arena", *itertools.chain(*options.items()), *encoder, "--no-show", "--quiet"]
     code, _, err = run_cli(argv, capsys)

@@ -38,7 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 CLI_DOC = ROOT / "docs" / "cli.md"
 SHORT = "0.3"  # [s] every simulating command's duration here
-SIMULATING = ("simulate", "sweep", "paper")  # dobac-pin subcommands that take --duration
+SIMULATING = ("simulate", "sweep", "paper", "arena")  # dobac-pin subcommands that take --duration
 SKIPPED = {  # a command of the README that does not run here, and why
     "python3 -m venv .venv": "set-up: the tests run in the environment they are given",
     '.venv/bin/pip install -e ".[test]"': "set-up: this checkout is on PYTHONPATH",
@@ -145,7 +145,8 @@ def test_readme_commands_run(block, tmp_path):
         assert "Traceback" not in done.stderr
         if "--out" in argv:
             out = cwd / argv[argv.index("--out") + 1]
-            assert (out / "metrics.json").is_file() or (out / "results.jsonl").is_file(), command
+            assert any((out / f).is_file() for f in ("metrics.json", "results.jsonl",
+                                                     "arena.jsonl")), command  # fmt: skip
         ran += 1
     assert ran > 0 or all(c in SKIPPED for c in commands(BASH[block]))
 

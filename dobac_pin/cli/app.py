@@ -5,7 +5,7 @@
     dobac-pin play RESULT.npz [--html FILE | --meshcat] play a saved run in the browser
     dobac-pin sweep --robot R --grid payload=0,1 ...    a resumable grid of runs
     dobac-pin paper simulation|payload [--out DIR]      the paper's Sec. 4.1 and 4.2 studies
-    dobac-pin arena [--duration S] [--out DIR] ...      every controller, four arms, three conditions
+    dobac-pin arena [--duration S] [--out DIR] ...      the controller arena (docs/arena.md)
 
 Bad input prints one line saying what is wrong and exits with status 2; never a traceback.
 A closed standard output (``dobac-pin ... | head``) does not stop a command: what it

@@ -85,8 +85,8 @@ def _cells(args) -> list[dict]:
     for name in args.controllers or ():
         canonical = canonical_name(name)
         if canonical in seen and seen[canonical] != name:
-            raise ConfigError("--controllers", ",".join(args.controllers),
-                              f"names {canonical!r} twice ({seen[canonical]!r} and {name!r})")  # fmt: skip
+            twice = f"names {canonical!r} twice ({seen[canonical]!r} and {name!r})"
+            raise ConfigError("--controllers", ",".join(args.controllers), twice)
         seen[canonical] = name
     try:
         cells = arena_cells(args.duration, args.arms, args.controllers, args.conditions)
@@ -124,7 +124,8 @@ def cmd_arena(args) -> int:
     executor, closers = _executor(args.executor, workers)
     try:
         records = sweep(arena_point, cells, executor=executor, out=records_file,
-                        max_workers=workers, progress=not args.quiet, identity=IDENTITY)  # fmt: skip
+                        max_workers=workers, progress=not args.quiet,
+                        identity=IDENTITY)  # fmt: skip
     finally:
         for closer in closers:
             closer.close()

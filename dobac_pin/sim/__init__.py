@@ -4,24 +4,30 @@
   :func:`run_loop` (the one loop); :func:`simulate_batch`: many runs advanced together.
 - :class:`SimulationResult`: the typed record of a run (saved and loaded losslessly),
   built in one place (:func:`build_result`).
-- :mod:`.metrics`: the paper's tracking indices and the rest, as plain functions.
+- :mod:`.metrics`: the paper's tracking indices and the rest (the torque's RMS and total
+  variation, the actor's share, the tick cost), as plain functions.
 """
 
 from .batch import simulate_batch
 from .loop import run_loop, simulate
 from .metrics import (
+    actor_share,
     estimate_rel_rms,
     run_record,
     saturated_fraction,
     summary,
     torque_max,
+    torque_rms,
+    torque_tv,
     tracking_indices,
     window_mask,
+    with_tick_cost,
 )
 from .result import ARRAYS, SimulationResult, build_result, log_layout
 
 __all__ = [
-    "simulate_batch", "run_loop", "simulate", "estimate_rel_rms", "run_record",
-    "saturated_fraction", "summary", "torque_max", "tracking_indices", "window_mask", "ARRAYS",
+    "simulate_batch", "run_loop", "simulate", "actor_share", "estimate_rel_rms", "run_record",
+    "saturated_fraction", "summary", "torque_max", "torque_rms", "torque_tv", "tracking_indices",
+    "window_mask", "with_tick_cost", "ARRAYS",
     "SimulationResult", "build_result", "log_layout",
 ]  # fmt: skip

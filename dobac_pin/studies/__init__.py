@@ -8,6 +8,8 @@
 - :func:`run` (and :func:`run_batch`): a specification's runs through the one loop.
 - :func:`sweep`: parameter sets on any executor, streamed and resumable;
   :func:`paper_point`, :func:`run_point`: what one grid point runs.
+- :mod:`.arena`: the controller arena (every controller, four arms, three conditions),
+  its cells as sweep points and their table.
 """
 
 from .defaults import (

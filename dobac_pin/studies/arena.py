@@ -135,8 +135,8 @@ def sensor_model():
     try:
         from ..plant.sensors import SensorConfig
     except ImportError as exc:
-        raise ConfigError("condition", "realistic", "needs the sensor model "
-                          f"(dobac_pin.plant.sensors), which this dobac-pin lacks ({exc})") from None  # fmt: skip
+        raise ConfigError("condition", "realistic", "needs the sensor model (dobac_pin.plant."
+                          f"sensors), which this dobac-pin lacks ({exc})") from None
     return SensorConfig
 
 
@@ -145,12 +145,14 @@ def nominal_error():
     try:
         from ..model import NominalError
     except ImportError as exc:
-        raise ConfigError("condition", "realistic_mismatch", "needs the model error "
-                          f"(dobac_pin.model.NominalError), which this dobac-pin lacks ({exc})") from None  # fmt: skip
+        raise ConfigError("condition", "realistic_mismatch", "needs the model error (dobac_pin."
+                          f"model.NominalError), which this dobac-pin lacks ({exc})") from None
     return NominalError
 
 
-def condition_spec(spec: RunSpec, condition: str, sensor: Mapping | None = None) -> tuple[RunSpec, float]:
+def condition_spec(
+    spec: RunSpec, condition: str, sensor: Mapping | None = None
+) -> tuple[RunSpec, float]:
     """``spec`` under ``condition``, and the payload [kg] the condition puts at the tool.
 
     ``sensor``: settings of the realistic ``SensorConfig`` to change (an encoder cell's,
@@ -166,7 +168,8 @@ def condition_spec(spec: RunSpec, condition: str, sensor: Mapping | None = None)
         try:
             config = dataclasses.replace(config, **dict(sensor))
         except TypeError as exc:  # a field SensorConfig does not have
-            raise ConfigError("sensor", dict(sensor), f"is not a SensorConfig change ({exc})") from None
+            reason = f"is not a SensorConfig change ({exc})"
+            raise ConfigError("sensor", dict(sensor), reason) from None
     spec = spec.replace(sensor=config)
     if condition == "realistic":
         return spec, 0.0
@@ -180,8 +183,8 @@ def cell_run(params: Mapping) -> tuple[RunSpec, dict]:
     unknown = set(params) - CELL_KEYS
     missing = {"arm", "controller", "condition", "duration"} - set(params)
     if unknown or missing:
-        raise ConfigError("cell", dict(params), f"takes {', '.join(sorted(CELL_KEYS))}"
-                          + (f" (missing {', '.join(sorted(missing))})" if missing else ""))  # fmt: skip
+        lacks = f" (missing {', '.join(sorted(missing))})" if missing else ""
+        raise ConfigError("cell", dict(params), f"takes {', '.join(sorted(CELL_KEYS))}{lacks}")
     spec = arm_spec(params["arm"]).with_duration(float(params["duration"]))
     spec, payload = condition_spec(spec, params["condition"], params.get("sensor"))
     return spec, {"controller": params["controller"], "payload": payload}
@@ -354,7 +357,7 @@ def assemble(records: Iterable[Mapping]) -> ArenaTable:
         controllers[key[0]] = None
         columns[key[1:]] = None
         cells[key] = cell_figures(rec)
-    for (c, a, k), cell in cells.items():
+    for (_, a, k), cell in cells.items():
         base = cells.get((BASELINE, a, k), {}).get("Mz", math.nan)
         cell["Mz_ratio_pd"] = cell["Mz"] / base if base > 0 else math.nan
     return ArenaTable(list(controllers), list(columns), cells)

@@ -119,12 +119,16 @@ def plot_heatmap(table, path: str | Path, titles: Mapping[str, str] | None = Non
                            extend="both" if span == MAX_DECADES else "neither")  # fmt: skip
         bar.set_label("log10(Mz / Mz of pd)")
         ax.set_xlabel("each cell: Mz [rad] (max over the joints, last half of the run) and "
-                      "its ratio to pd's Mz in the same column", fontsize=7.5, color="#555")  # fmt: skip
+                      "its ratio to pd's Mz in the same column", fontsize=7.5,
+                      color="#555")  # fmt: skip
         return _save(fig, path)
 
 
+ENCODER_TITLE = "What the encoder costs: the paper's arm, realistic sensing"
+
+
 def plot_encoder(series: Mapping[str, Mapping], path: str | Path,
-                 title: str = "What the encoder costs: the paper's arm, realistic sensing") -> Path:  # fmt: skip
+                 title: str = ENCODER_TITLE) -> Path:  # fmt: skip
     """Two panels: Mz against the encoder's counts per revolution (log2 axis) and against
     the measurement delay [ticks], the other sensor settings the realistic preset's; a
     point that diverged is marked at the panel's top."""
@@ -151,8 +155,8 @@ def plot_encoder(series: Mapping[str, Mapping], path: str | Path,
                 ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
                 ax.yaxis.set_minor_formatter(ticker.NullFormatter())
             for xi in x[~ok]:
-                ax.annotate(DIVERGED, (xi, 1.0), xycoords=("data", "axes fraction"),
-                            ha="center", va="top", fontsize=7, color="#b00", rotation=90)  # fmt: skip
+                ax.annotate(DIVERGED, (xi, 1.0), xycoords=("data", "axes fraction"), ha="center",
+                            va="top", fontsize=7, color="#b00", rotation=90)  # fmt: skip
             if setting == "counts":
                 ax.set_xscale("log", base=2)
                 ax.set_xticks(x, [f"2{str(round(math.log2(v))).translate(SUPERSCRIPT)}"
@@ -294,7 +298,7 @@ def write_arena_report(out_dir: str | Path, table, titles: Mapping[str, str] | N
                     f"{html.escape(setting)}</h2><table><thead><tr><th>{html.escape(setting)}"
                     "</th><th>Mz [rad]</th></tr></thead><tbody>")  # fmt: skip
         for x, mz, err in zip(s["x"], s["Mz"], s["error"], strict=True):
-            shown = (f'<td class="error">{html.escape(err)}</td>' if err else f"<td>{_fmt(mz)}</td>")
+            shown = f'<td class="error">{html.escape(err)}</td>' if err else f"<td>{_fmt(mz)}</td>"
             body.append(f"<tr><td>{_fmt(x)}</td>{shown}</tr>")
         body.append("</tbody></table>")
     failed = [r for r in table.rows() if r["error"]]
@@ -307,7 +311,8 @@ def write_arena_report(out_dir: str | Path, table, titles: Mapping[str, str] | N
     for fig in figures:
         fig = Path(fig)
         if fig.is_file():
-            body.append(f'<figure><img src="{_data_uri(fig)}" alt="{html.escape(fig.stem, quote=True)}">'
+            alt = html.escape(fig.stem, quote=True)
+            body.append(f'<figure><img src="{_data_uri(fig)}" alt="{alt}">'
                         f"<figcaption>{html.escape(fig.name)}</figcaption></figure>")  # fmt: skip
     page = (f'<!DOCTYPE html>\n<html>\n<head>\n<meta charset="utf-8">\n<title>{heading}</title>\n'
             f"<style>{_STYLE}</style>\n</head>\n<body>\n" + "\n".join(body)
