@@ -109,8 +109,9 @@ def plot_heatmap(table, path: str | Path, titles: Mapping[str, str] | None = Non
         start = 0
         for j in range(1, cols + 1):
             if j == cols or arms[j] != arms[start]:
-                ax.text((start + j - 1) / 2, -0.75, _title(titles, arms[start]), ha="center",
-                        va="bottom", fontsize=8.5, fontweight="bold")  # fmt: skip
+                label = textwrap.fill(_title(titles, arms[start]), 16 * (j - start))
+                ax.text((start + j - 1) / 2, -0.75, label, ha="center", va="bottom",
+                        fontsize=8.5, fontweight="bold")  # fmt: skip
                 if j < cols:
                     ax.axvline(j - 0.5, color="white", lw=3)
                 start = j
@@ -269,8 +270,9 @@ def write_arena_report(out_dir: str | Path, table, titles: Mapping[str, str] | N
                        facts: Sequence[str] = (), series: Mapping[str, Mapping] | None = None,
                        figures: Sequence[str | Path] = ()) -> Path:  # fmt: skip
     """``out_dir/report.html``: the full table (a table per figure), each controller's
-    worst cell, the encoder study, the cells that diverged or failed (with their error)
-    and ``figures`` (PNG files, embedded). The page fetches nothing."""
+    worst cell, the encoder study, the cells that diverged or failed (with their error),
+    links to arena.md, arena.csv and arena.jsonl where the folder has them, and ``figures``
+    (PNG files, embedded). The page fetches nothing."""
     titles = titles or {}
     out_dir = Path(out_dir)
     heading = "The controller arena"
@@ -307,6 +309,10 @@ def write_arena_report(out_dir: str | Path, table, titles: Mapping[str, str] | N
             f"<li><b>{html.escape(r['controller'])}</b> on "
             f"{html.escape(_column_title(titles, (r['arm'], r['condition'])))}: "
             f"{html.escape(r['error'])}</li>" for r in failed) + "</ul>")  # fmt: skip
+    files = [f for f in ("arena.md", "arena.csv", "arena.jsonl") if (out_dir / f).is_file()]
+    if files:
+        body.append("<h2>Files</h2><ul class='files'>" + "".join(
+            f'<li><a href="{f}">{f}</a></li>' for f in files) + "</ul>")  # fmt: skip
     body.append("<h2>Figures</h2>")
     for fig in figures:
         fig = Path(fig)
