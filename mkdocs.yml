@@ -35,6 +35,7 @@ nav:
   - The method: method.md
   - Controllers: controllers.md
   - Reproduction: reproduction.md
+  - The controller arena: arena.md
   - Any arm:
       - Defaults and results: defaults.md
       - Command line and TOML: cli.md
