@@ -22,29 +22,14 @@ from dobac_pin.sim.metrics import actor_share, summary, torque_rms, torque_tv, w
 from dobac_pin.sim.result import ARRAYS
 from dobac_pin.studies import arena
 from dobac_pin.studies.runner import TickClock
+from records import timeless
 
-try:
-    import dobac_pin.plant.sensors  # noqa: F401
-
-    HAS_SENSORS = True
-except ImportError:
-    HAS_SENSORS = False
-needs_sensors = pytest.mark.skipif(
-    not HAS_SENSORS, reason="the realistic conditions need dobac_pin.plant.sensors (SensorConfig) "
-    "and RunSpec.sensor / model_error, on another branch of issue 14 until it is merged",
-)  # fmt: skip
 
 SHORT = 0.4  # [s] the cells' runs here
 DT = 1e-3  # [s] the synthetic results' sample spacing
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 
-def timeless(record: dict) -> dict:
-    """A metrics record without its wall time (which no two runs share)."""
-    out = {k: v for k, v in record.items() if k != "tick_cost_us"}
-    if "units" in out:
-        out["units"] = {k: v for k, v in out["units"].items() if k != "tick_cost_us"}
-    return out
 
 
 # --------------------------------------------------------------------------- the grid
@@ -140,7 +125,6 @@ def test_a_cell_defined_otherwise_is_refused_by_the_worker():
         arena.arena_point({**cell, "spec": other["spec"]})
 
 
-@needs_sensors
 def test_the_realistic_conditions_add_sensing_payload_and_model_error():
     from dobac_pin.plant.sensors import SensorConfig
 
@@ -383,7 +367,6 @@ def test_the_command_writes_every_file_and_resumes(tmp_path, capsys):
                for k in first)  # fmt: skip
 
 
-@needs_sensors
 def test_the_command_runs_the_realistic_conditions_and_the_encoder_study(tmp_path, capsys):
     out = tmp_path / "arena"
     code, _, err = run_cli(["arena", "--out", str(out), "--encoder-controller", "dobac",

@@ -35,6 +35,7 @@ from dobac_pin.sim.batch import simulate_batch
 from dobac_pin.studies.defaults import defaults_for
 from dobac_pin.studies.runner import build_run
 from dobac_pin.studies.sweep import run_point, run_points
+from records import timeless
 from dobac_pin.studies.toml import apply_toml
 
 DT = 5e-4  # [s] the paper's control period
@@ -429,7 +430,8 @@ def test_batches_refuse_a_sensor_and_sweeps_run_those_points_alone(two_link):
     with pytest.raises(ConfigError, match="batched rollouts read the true state"):
         simulate_batch([plant], [controller], reference, 0.2, sensor=spec.sensor)
     points = [{"controller": "pd", "payload": 0.0}, {"controller": "pd", "payload": 0.5}]
-    assert run_points(spec, None, points) == [run_point(spec, None, p) for p in points]
+    assert ([timeless(r) for r in run_points(spec, None, points)]
+            == [timeless(run_point(spec, None, p)) for p in points])  # fmt: skip
 
 
 # --------------------------------------------------------------------------- TOML and CLI

@@ -16,6 +16,7 @@ from dobac_pin.studies.sweep import params_key, read_records, sweep
 
 sys.path.insert(0, str(Path(__file__).parent))
 import sweep_functions  # noqa: E402
+from records import timeless  # noqa: E402
 
 
 def test_records_come_in_input_order_with_errors_recorded():
@@ -116,8 +117,7 @@ def test_a_30_run_sweep_on_a_dask_local_cluster_equals_the_serial_sweep(tmp_path
                             out=tmp_path / "dask.jsonl", progress=False)  # fmt: skip
 
     def untimed(records):  # each run's wall time per tick is its own
-        return [{**r, "result": {k: v for k, v in r["result"].items() if k != "tick_cost_us"}}
-                for r in records]  # fmt: skip
+        return [{**r, "result": timeless(r["result"])} for r in records]
 
     assert untimed(on_dask) == untimed(serial)
     assert all("result" in r for r in serial)
