@@ -134,3 +134,29 @@ class SweepFileError(FileFormatError):
     @property
     def problem(self) -> str:
         return self.reason
+
+
+class StateFileError(FileFormatError):
+    """A file is not a controller state (``.npz``) of dobac_pin's, or it is damaged."""
+
+    kind = "dobac_pin controller state"
+
+
+class StateMismatchError(DobacError, ValueError):
+    """A controller state (a state file) does not fit the controller it is loaded into:
+    ``what`` differs, ``saved`` in the state, ``current`` in the controller (another arm,
+    another nominal model, another RBF layout, another controller kind or config)."""
+
+    def __init__(self, source: object, what: str, saved: object, current: object) -> None:
+        self.source = str(source)
+        self.what = what
+        self.saved = saved
+        self.current = current
+        super().__init__(
+            f"the controller state {source} does not fit this run: {what} is {saved!r} in "
+            f"the state and {current!r} here (train a state for this run, or run what the "
+            "state was trained on)"
+        )
+
+    def __reduce__(self):
+        return type(self), (self.source, self.what, self.saved, self.current)

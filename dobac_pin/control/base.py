@@ -31,6 +31,7 @@ from typing import ClassVar
 import numpy as np
 import pinocchio as pin
 
+from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..reference.base import ReferenceSample
 from .config import DobacConfig
@@ -83,6 +84,12 @@ class TrackingController:
     name: ClassVar[str] = "tracking"
     kernel: ClassVar = None  # the compiled step (a module-level numba function)
     terms_rows: ClassVar[int] = 0  # rows of model terms (its "terms" state field) per tick
+    # What the controller learns, kept from one run of a task to the next (restart, the
+    # state file): fields of its own state (weights), and the fields of its own
+    # parameters they are meaningless without (an input normalisation). Its other states
+    # (observers, estimators) follow the plant and start again with each run.
+    learned_state: ClassVar[tuple[str, ...]] = ()
+    learned_params: ClassVar[tuple[str, ...]] = ()
     arm = FixedAttribute()
     config = FixedAttribute()
     dt = FixedAttribute()
@@ -171,6 +178,30 @@ class TrackingController:
     def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """Start a run at (q, v): zero the diagnostics (subclasses reset their states)."""
         self.out[:] = 0.0
+
+    def restart(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Start another run of the task at (q, v) with what was learned kept: the fields
+        of ``learned_state`` as they are, every other state reset (:meth:`reset`)."""
+        kept = [self.own_state(name).copy() for name in self.learned_state]
+        self.reset(t, q, v)
+        for name, value in zip(self.learned_state, kept, strict=True):
+            self.own_state(name)[...] = value
+
+    def set_learned_params(self, values: dict[str, np.ndarray]) -> None:
+        """Write fields of ``learned_params`` into the packed parameters (a learned state
+        brings them: its weights mean nothing under other ones); any other field is
+        fixed at construction and refused."""
+        own = self.P[self._own_params_at :]
+        for name, value in values.items():
+            if name not in self.learned_params:
+                raise ConfigError(name, "a parameter", f"is fixed at construction (only "
+                                  f"{', '.join(self.learned_params) or 'none'} come with a "
+                                  "learned state)")  # fmt: skip
+            self.params_layout.view(own, name)[...] = value
+        self._learned_params_set()
+
+    def _learned_params_set(self) -> None:
+        """After :meth:`set_learned_params`: a subclass refreshes what mirrors them."""
 
     def model_terms(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
         """Write this tick's model terms into the ``terms`` state field the kernel reads,

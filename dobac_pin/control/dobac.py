@@ -183,6 +183,8 @@ class DobacController(TrackingController):
     """
 
     kernel = staticmethod(step)
+    learned_state = ("Wa", "Wc")  # the actor's and the critic's weights
+    learned_params = ("actor_offset", "actor_scale")  # the actor input's normalisation
 
     def __init__(
         self,
@@ -248,6 +250,12 @@ class DobacController(TrackingController):
         rebind(self.estimator, "x2_hat", self.own_state("x2_hat"))
         if self.observer is not None:
             rebind(self.observer, "h", self.own_state("h"))
+
+    def _learned_params_set(self) -> None:
+        """The actor's RBF layer mirrors the normalisation a learned state brought."""
+        actor_rbf = self._rbfs[0]
+        actor_rbf.offset[...] = self.own_params("actor_offset")
+        actor_rbf.scale[...] = self.own_params("actor_scale")
 
     def reset(self, t, q, v):
         super().reset(t, q, v)

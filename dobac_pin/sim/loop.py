@@ -43,12 +43,14 @@ def divergence_error(arm, q: np.ndarray, v: np.ndarray, max_velocity: float,
     return DivergenceError(float(time), model.names[jid], "configuration", float(q[i]))
 
 
-def run_loop(n: int, dt: float, tick: Callable[[int, float], int], progress: Progress | None = None) -> int:
-    """Run ``tick(k, k dt)`` for k = 0 .. n - 1; a tick returns -1, or >= 0 when the run
-    must stop there (a divergence). Returns the index of the tick that stopped it, or -1."""
+def run_loop(n: int, dt: float, tick: Callable[[int, float], int], progress: Progress | None = None,
+             first: int = 0) -> int:  # fmt: skip
+    """Run ``tick(k, (first + k) dt)`` for k = 0 .. n - 1 (``first``: the absolute tick the
+    run starts at); a tick returns -1, or >= 0 when the run must stop there (a
+    divergence). Returns the index of the tick that stopped it, or -1."""
     every = max(1, n // 100)
     for k in range(n):
-        if tick(k, k * dt) >= 0:
+        if tick(k, (first + k) * dt) >= 0:
             return k
         if progress is not None and (k % every == 0 or k == n - 1):
             progress(k + 1, n)
@@ -123,6 +125,20 @@ def check_run(arm, reference: Reference, max_velocity: float) -> None:
         raise ConfigError("reference", reference.nv, f"has {reference.nv} joints, the arm {arm.nv}")
 
 
+KEEP = ("nothing", "learned", "all")  # what of the controller's state a run starts from
+
+
+def start_tick(t0: float, dt: float) -> int:
+    """The absolute tick a run starting at ``t0`` [s] starts at: t0 must be a whole number
+    (>= 0) of control periods, so that its ticks fall on the times a run from 0 visits."""
+    if not (isinstance(t0, int | float) and math.isfinite(t0) and t0 >= 0):
+        raise ConfigError("t0", t0, "must be finite and >= 0 [s]")
+    k0 = int(round(t0 / dt))
+    if abs(k0 * dt - t0) > 1e-6 * dt + 1e-12 * t0:
+        raise ConfigError("t0", t0, f"is not a whole number of control periods (dt = {dt:g} s)")
+    return k0
+
+
 def initial_state(arm, S0, SD0, q0, v0) -> tuple[np.ndarray, np.ndarray]:
     """On the reference at t = 0 unless given."""
     q = arm.configuration(S0) if q0 is None else np.asarray(q0, dtype=float).copy()
@@ -145,6 +161,8 @@ def simulate(
     monitor: Callable[[float, np.ndarray], None] | None = None,
     on_divergence: str = "raise",
     fused: bool = True,
+    t0: float = 0.0,
+    keep: str = "nothing",
 ) -> SimulationResult:
     """Run the closed loop for ``duration`` seconds at the controller's period.
 
@@ -158,6 +176,14 @@ def simulate(
     ``fused``: drive the plant's RK4 stages in the loop's own compiled tick where the
     plant allows it (a Pinocchio plant on R^n, one RK4 step per tick); ``False`` forces
     the plant's stepper, which gives the same numbers, digit for digit, slower.
+
+    ``t0`` [s] (a whole number of control periods): the run covers [t0, t0 + duration],
+    the reference and the plant's disturbance read at absolute time (q0, v0 default to
+    the reference at t0). ``keep``: what of the controller's state the run starts from:
+    ``"nothing"`` (default: every state reset at (q0, v0)), ``"learned"`` (its learned
+    weights kept, its observers and estimators restarted: another run of the task,
+    :meth:`~dobac_pin.control.TrackingController.restart`), ``"all"`` (every state as it
+    is: with t0, q0, v0 where a run stopped, its continuation, bit for bit).
     """
     arm = controller.arm
     dt = controller.dt
@@ -171,16 +197,22 @@ def simulate(
                           f"has (nq, nv) = ({plant.nq}, {plant.nv}), the controller's arm "
                           f"({arm.nq}, {arm.nv})")  # fmt: skip
     controller.check_plant(plant)
+    if keep not in KEEP:
+        raise ConfigError("keep", keep, f"must be one of {', '.join(KEEP)}")
+    k0 = start_tick(t0, dt)
     n, rows = check_run_size("the run", duration, dt, record_every, arm.nq, arm.nv,
                              controller.out.shape[0])  # fmt: skip
     every = record_every
-    t_all = np.arange(n) * dt
+    t_all = (k0 + np.arange(n)) * dt
     S, SD, SDD = sample_table(reference, t_all)
     q, v = initial_state(arm, S[0], SD[0], q0, v0)
     nq, nv = arm.nq, arm.nv
     out = controller.out
     LOG = np.empty((rows, log_width(nq, nv, out.shape[0])))
-    controller.reset(0.0, q, v)
+    if keep == "nothing":
+        controller.reset(t_all[0], q, v)
+    elif keep == "learned":
+        controller.restart(t_all[0], q, v)
     stepper = plant.stepper(dt)
     stepper.load(q, v)
     q, v = stepper.q, stepper.v  # the state lives in the stepper
@@ -191,17 +223,19 @@ def simulate(
     else:
         tick, last = _stepper_tick(controller, stepper, (S, SD, SDD), LOG, every,
                                    max_velocity, monitor)  # fmt: skip
-    stop = run_loop(n, dt, tick, progress)
+    stop = run_loop(n, dt, tick, progress, first=k0)
     if last["M"] is not None:
         controller.M = last["M"]
     meta = {"duration": duration, "record_every": every, "control_dt": dt,
             "ticks": n if stop < 0 else stop + 1}  # fmt: skip
+    if k0:
+        meta["t0"] = float(t_all[0])
     kept = rows if stop < 0 else stop // every + 1
     recorded = (t_all[::every][:kept], (S[::every], SD[::every], SDD[::every]), LOG[:kept])
     if stop < 0:
         return build_result(arm, controller.name, *recorded, dt * every, meta)
     # The stepper's state is the one that failed the check.
-    error = divergence_error(arm, q, v, max_velocity, (stop + 1) * dt)
+    error = divergence_error(arm, q, v, max_velocity, (k0 + stop + 1) * dt)
     result = build_result(arm, controller.name, *recorded, dt * every, meta,
                           divergence=error.record())  # fmt: skip
     if on_divergence == "raise":

@@ -46,7 +46,7 @@ def window_mask(result: SimulationResult, window: float) -> np.ndarray:
         raise ConfigError("window", window, "must be finite and > 0 [s]")
     if window > result.duration + 1e-12:
         raise ConfigError("window", window, f"is longer than the run ({result.duration:g} s)")
-    mask = result.t >= result.duration - window - 1e-9
+    mask = result.t >= result.start + result.duration - window - 1e-9
     if not mask.any():
         raise ConfigError("window", window, f"holds no sample of the run (they are {result.dt:g} s "
                           "apart): take a longer window, or record every tick")  # fmt: skip

@@ -83,6 +83,12 @@ class SimulationResult:
         return float(self.t[-1] + self.dt)
 
     @property
+    def start(self) -> float:
+        """The time the run started at [s]: 0, or ``meta["t0"]`` for a run that continued
+        another (simulate's ``t0``); it ends at ``start + duration``."""
+        return float(self.meta.get("t0", 0.0))
+
+    @property
     def diverged(self) -> bool:
         return self.divergence is not None
 

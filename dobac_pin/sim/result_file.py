@@ -60,7 +60,7 @@ HEADER = {"controller": _STR, "robot": _STR, "dt": _POSITIVE, "joint_names": _ST
 META = {
     "duration": _POSITIVE, "control_dt": _POSITIVE, "ticks": _NATURAL, "record_every": _COUNT,
     "saved_every": _COUNT, "robot": _STR, "robot_source": _STR, "lock": _STRINGS,
-    "package_dirs": _STRINGS, "study": _STR, "reference": _STR,
+    "package_dirs": _STRINGS, "study": _STR, "reference": _STR, "t0": _REAL,
 }  # fmt: skip
 DIVERGENCE = {"time": _REAL, "joint": _STR, "quantity": _STR, "value": _REAL}
 
