@@ -11,6 +11,7 @@ from ..io import output_folder, write_json
 from ..studies.references import check_reference_limits
 from ..studies.runner import DivergenceWarning, run, warning_records
 from ..viz.tables import metrics_table
+from .learning import add_learning_options, learning_from_args, report_learning
 from .options import add_record_option, add_run_options, prepare_run
 from .play import (
     add_playback_options,
@@ -33,6 +34,7 @@ def add_simulate_parser(subparsers) -> None:
     sim.add_argument("--out", type=Path, help="output folder (default out/ROBOT)")
     sim.add_argument("--force", action="store_true", help="write into a non-empty --out folder")
     add_record_option(sim)
+    add_learning_options(sim)
     add_playback_options(sim)
     sim.set_defaults(func=cmd_simulate)
 
@@ -47,6 +49,7 @@ def cmd_simulate(args) -> int:
     out_path = args.out or Path("out") / Path(arm.name).name
     check_writable("--out", out_path, folder=True)
     check_simulate_outputs(args, arm, spec)
+    learning = learning_from_args(args, spec, arm, reference)
     with output_folder(out_path, args.force) as out:  # (removed again if it fails)
         window = spec.metric_window
         # A live viewer follows the runs in this process; without one they run side by side.
@@ -55,7 +58,7 @@ def cmd_simulate(args) -> int:
             warnings.simplefilter("always", UserWarning)  # a Meshcat server with --meshcat
             outcome = run(spec, arm=arm, out_dir=out, progress=not args.quiet, meta=arm_meta(args),
                           monitor=(lambda name: live.monitor(reference)) if watched else None,
-                          save_every=args.record_every)  # fmt: skip
+                          save_every=args.record_every, learning=learning)  # fmt: skip
         runs = outcome.records
         notes = warning_records(caught) + outcome.warnings
         write_json(out / "metrics.json", {"robot": arm.name, "window_s": window,
@@ -65,6 +68,10 @@ def cmd_simulate(args) -> int:
         if good:
             print(f"\n{arm.name}: indices of |z1| over the last {window:g} s")
             print(metrics_table(good, joints=arm.joint_names))
+        if learning is not None:
+            from ..viz.learning import learning_curves
+
+            report_learning(learning_curves(runs), learning, arm, out)
         for w in during:  # the runs' warnings (a divergence is printed as the error below)
             if not issubclass(w.category, DivergenceWarning):
                 print(f"{PROG}: warning: {w.message}", file=sys.stderr)
@@ -77,4 +84,7 @@ def cmd_simulate(args) -> int:
             standard_figures(results, out, window=window, paper_mz=(spec.paper or {}).get("Mz"))
         after_simulate(args, arm, results, out)  # --html playback files and report.html
         print(f"wrote {out}/metrics.json and {len(runs)} .npz files")
+        for rec in runs.values():
+            if rec.get("state_file"):
+                print(f"wrote {rec['state_file']} (the learned state of {rec['controller']})")
         return 1 if outcome.failed else 0

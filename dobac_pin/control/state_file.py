@@ -311,6 +311,9 @@ def _header(z) -> dict:
     except ValueError as exc:
         raise _Bad(f"its header is not valid JSON ({exc})") from None
     if not isinstance(header, dict) or header.get("format") != FORMAT:
+        if isinstance(header, dict) and isinstance(header.get("format"), int):  # a result's
+            raise _Bad("it is a run's result file, not a controller state (write one with "
+                       "--save-state, or ControllerState.save)")  # fmt: skip
         raise _Bad(f"its header does not say format {FORMAT!r}")
     if header.get("version") != VERSION:
         raise _Bad(f"it has version {header.get('version')!r}; this dobac_pin reads "

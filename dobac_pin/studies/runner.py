@@ -17,6 +17,7 @@ import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .._parallel import can_fork, cores, fork_map
 from ..control.registry import make_controller
@@ -29,6 +30,9 @@ from ..sim.loop import simulate, ticks
 from ..sim.metrics import joint_units, run_record
 from ..sim.result import SimulationResult
 from .spec import RunSpec
+
+if TYPE_CHECKING:
+    from .episodes import Learning
 
 
 class SaturationWarning(UserWarning):
@@ -80,6 +84,7 @@ def run(
     monitor: Callable[[str], Callable | None] | None = None,
     save_every: int | None = None,
     workers: int | None = None,
+    learning: Learning | None = None,
 ) -> RunOutcome:
     """Run every controller of ``spec`` on ``arm`` (default: the arm the spec names).
 
@@ -95,11 +100,15 @@ def run(
     ``monitor``) they run side by side in forked processes
     (:func:`dobac_pin._parallel.fork_map`), with one progress bar for them all; the
     results are the same, bit for bit, as one after the other.
+
+    ``learning`` (:class:`dobac_pin.studies.episodes.Learning`): each controller runs its
+    episodes from its initial state and saves its learned state; its result is the last
+    episode's, its record gains the learning curve (``episodes``).
     """
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         outcome = _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor,
-                           save_every, workers)
+                           save_every, workers, learning)
     outcome.warnings = warning_records(caught)
     for w in caught:  # stderr still shows them (under the caller's filters)
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
@@ -107,11 +116,13 @@ def run(
 
 
 def _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor, save_every,
-             workers) -> RunOutcome:
+             workers, learning=None) -> RunOutcome:
     arm = arm if arm is not None else spec.load_arm()
     spec.check_size(arm)
     reference = spec.build_reference(arm)
     names = list(spec.controllers)
+    if learning is not None:
+        learning.check(spec, arm, reference)
 
     def one(name: str, report=None):
         """One run, start to saved file: (result, record, the warnings it raised)."""
@@ -122,14 +133,19 @@ def _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor, save_e
                 bar = lambda done, total: report(done)  # noqa: E731 - the parent draws
             else:
                 bar = ProgressBar(f"{arm.name}: {name}", enabled=progress)
-            result = simulate(plant, controller, reference, spec.duration,
-                              max_velocity=spec.max_velocity, progress=bar,
-                              record_every=spec.record_every,
-                              monitor=monitor(name) if monitor is not None else None,
-                              on_divergence="return")  # fmt: skip
+            watch = monitor(name) if monitor is not None else None
+            extra: dict = {}
+            if learning is None:
+                result = simulate(plant, controller, reference, spec.duration,
+                                  max_velocity=spec.max_velocity, progress=bar,
+                                  record_every=spec.record_every, monitor=watch,
+                                  on_divergence="return")  # fmt: skip
+            else:
+                result, extra = learning.run(plant, controller, reference, spec, bar, watch)
             _finish(result, name, spec, arm, reference, meta)
             record = run_record(result, spec.metric_window)
             record["controller"] = name
+            record.update(extra)
             if out_dir is not None:
                 file = f"{prefix}{name}{suffix}.npz"
                 result.save(Path(out_dir) / file, every=save_every)
@@ -145,6 +161,7 @@ def _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor, save_e
     parallel = min(workers, len(names)) > 1 and can_fork()
     if parallel:
         total = len(names) * ticks(spec.duration, spec.controller.dt, spec.record_every)[0]
+        total *= learning.episodes if learning is not None else 1
         bar = ProgressBar(f"{arm.name}: {len(names)} runs", enabled=progress)
         done = fork_map(one, names, workers, progress=lambda n: bar(n, total))
     else:

@@ -21,6 +21,7 @@ from pathlib import Path
 from ..exceptions import DobacError
 from ..io import write_atomic
 from ..sim import result_file
+from .learning import learning_html
 
 REPORT = "report.html"
 INDICES = (("Mz", "max |z1|"), ("mu", "mean |z1|"), ("sigma", "std |z1|"))
@@ -225,6 +226,7 @@ def write_report(
         for group_title, runs, context in groups:
             body.append(_tables(group_title, runs, context, metrics, out_dir))
 
+    body.append(learning_html(metrics or {}))
     body.append(_warnings(metrics or {}))
 
     links: dict[Path, None] = {}

@@ -1,0 +1,61 @@
+"""``dobac-pin simulate``'s learning options: ``--episodes N``, ``--initial-state FILE``,
+``--save-state FILE`` (:mod:`dobac_pin.studies.episodes`)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .._validation import check_writable
+from ..model.arm import Arm
+from ..reference.base import Reference
+from ..sim.metrics import joint_units
+from ..studies.episodes import Learning, state_paths
+from ..studies.spec import RunSpec
+from .options import positive_int
+
+
+def add_learning_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--episodes", type=positive_int("--episodes"), default=None, metavar="N",
+                   help="run the task N times per controller, each from the learned state the "
+                        "last left (the plant reset, the observers restarted); the metrics, "
+                        "files and figures are the last episode's, the learning curve goes "
+                        "to metrics.json, learning_curve.png and report.html (default 1)")  # fmt: skip
+    p.add_argument("--initial-state", type=Path, action="append", default=[], metavar="FILE",
+                   help="start the controller this state is of (a file --save-state wrote) "
+                        "from its learned weights and actor normalisation; refused if it was "
+                        "trained on another arm, model, config or RBF layout (repeatable: one "
+                        "per controller)")  # fmt: skip
+    p.add_argument("--save-state", type=Path, metavar="FILE",
+                   help="save each controller's learned state at the end (.npz: plain arrays "
+                        "and JSON); with several controllers, FILE with the controller's name "
+                        "before the suffix (learned.controller1.npz, ...)")  # fmt: skip
+
+
+def learning_from_args(args: argparse.Namespace, spec: RunSpec, arm: Arm,
+                       reference: Reference) -> Learning | None:  # fmt: skip
+    """The run's :class:`Learning` from the flags (None without any), its states read and
+    checked against the run and its files checked writable, before anything runs."""
+    episodes = getattr(args, "episodes", None)
+    initial = getattr(args, "initial_state", None) or []
+    save = getattr(args, "save_state", None)
+    if episodes is None and not initial and save is None:
+        return None
+    paths = state_paths(save, list(spec.controllers)) if save is not None else {}
+    for path in paths.values():
+        check_writable("--save-state", path)
+    learning = Learning(episodes or 1, {str(p): p for p in initial}, paths)
+    learning.check(spec, arm, reference)
+    return learning
+
+
+def report_learning(curves: dict, learning: Learning, arm: Arm, out: Path) -> None:
+    """After the runs: the learning table and figure (for more than one episode)."""
+    if learning.episodes > 1 and curves:
+        from ..viz.learning import FIGURE, learning_table, plot_learning_curve
+
+        print(f"\n{arm.name}: learning over {learning.episodes} episodes")
+        print(learning_table(curves))
+        units = sorted(set(joint_units(arm)))
+        plot_learning_curve(curves, out / FIGURE, title=f"{arm.name}: learning over episodes",
+                            unit=" or ".join(units))  # fmt: skip

@@ -1,0 +1,255 @@
+"""Learning that lasts: a task run again and again from what the controller learned, and
+what that buys.
+
+An **episode** is one run of the task from its start (the plant on the reference at
+t = 0); the next episode starts from the learned state the last one left (the actor's and
+the critic's weights: the controller's ``learned_state``), its observers and estimators
+restarted from the plant's state, as a repeated move of a rig starts from rest
+(:func:`dobac_pin.sim.simulate` with ``keep="learned"``). :func:`run_episodes` runs them
+and records, per episode (:func:`episode_record`): Mz, the compound estimate's error, the
+actor's share of the compensation and the weights' norms, so that a learning curve shows
+whether the episodes lower the tracking error.
+
+:func:`transfer` trains on one reference and then runs another from the trained state and
+from zero. :class:`Learning` is what :func:`dobac_pin.studies.run` (and the command line's
+``--episodes``, ``--initial-state``, ``--save-state``) does with a specification's runs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..control.base import TrackingController
+from ..control.registry import canonical_name
+from ..control.state_file import ControllerState
+from ..exceptions import ConfigError
+from ..model.arm import Arm
+from ..reference.base import Reference
+from ..sim.loop import simulate
+from ..sim.metrics import estimate_rel_rms, run_record, window_mask
+from ..sim.result import SimulationResult
+from .spec import RunSpec
+
+Progress = Callable[[int, int], None]
+
+
+def _rms_norm(x: np.ndarray) -> float:
+    """RMS over the samples of the Euclidean norm over the joints."""
+    return float(np.sqrt(np.mean(np.sum(x**2, axis=1)))) if len(x) else 0.0
+
+
+def actor_share(result: SimulationResult, window: float) -> float:
+    """RMS ||f_hat|| / RMS ||f_hat + xi_hat|| over the last ``window`` s: the learned
+    (actor's) part of the controller's compensation, 0 when the observer carries it all,
+    1 when the actor does (Controller 2, which has no observer, is 1 whatever its actor
+    learned: see :func:`actor_of_truth`); 0 for a controller that compensates nothing."""
+    m = window_mask(result, window)
+    total = _rms_norm(result.lumped_hat[m])
+    return _rms_norm(result.f_hat[m]) / total if total > 0 else 0.0
+
+
+def actor_of_truth(result: SimulationResult, window: float) -> float:
+    """RMS ||f_hat|| / RMS ||f + d|| over the last ``window`` s: the size of what the actor
+    learned against the true lumped term it is meant to carry."""
+    m = window_mask(result, window)
+    truth = _rms_norm(result.lumped_true[m])
+    return _rms_norm(result.f_hat[m]) / truth if truth > 0 else 0.0
+
+
+def episode_record(result: SimulationResult, window: float, episode: int) -> dict:
+    """What one episode leaves in a learning curve: ``episode`` (from 1), Mz per joint and
+    its maximum over the joints ``Mz_max`` [rad or m], the compound estimate's relative RMS
+    error per joint (:func:`~dobac_pin.sim.metrics.estimate_rel_rms`) and its maximum,
+    :func:`actor_share`, :func:`actor_of_truth`, over the last ``window`` s, and the norms
+    of the actor's and the critic's weights at the episode's end; for an episode that
+    diverged, the error instead of the indices."""
+    record = run_record(result, window)
+    if "error" in record:
+        return {"episode": episode, "error": record["error"]}
+    rel = estimate_rel_rms(result, window)
+    return {
+        "episode": episode, "Mz": record["Mz"], "Mz_max": float(max(record["Mz"])),
+        "estimate_rel_rms": rel.tolist(), "estimate_rel_rms_max": float(rel.max()),
+        "actor_share": actor_share(result, window), "actor_of_truth": actor_of_truth(result, window),
+        "wa_norm": float(result.wa_norm[-1]), "wc_norm": float(result.wc_norm[-1]),
+    }  # fmt: skip
+
+
+@dataclass
+class Episodes:
+    """The episodes of a task: one record per episode (:func:`episode_record`), the last
+    episode's result, the learned state after it, and every result when they were kept."""
+
+    records: list[dict]
+    result: SimulationResult
+    state: ControllerState
+    results: list[SimulationResult] = field(default_factory=list)
+
+    @property
+    def diverged(self) -> bool:
+        return self.result.diverged
+
+
+def run_episodes(
+    plant,
+    controller: TrackingController,
+    reference: Reference,
+    duration: float,
+    episodes: int,
+    window: float | None = None,
+    q0: np.ndarray | None = None,
+    v0: np.ndarray | None = None,
+    max_velocity: float = 1e3,
+    record_every: int = 1,
+    progress: Progress | None = None,
+    monitor: Callable | None = None,
+    keep_results: bool = False,
+) -> Episodes:
+    """Run the task ``episodes`` times, each from the learned state the last one left,
+    the plant reset to (q0, v0) (default: on the reference at t = 0), the controller's
+    observers and estimators restarted. The first episode starts from the learned state
+    the controller has: zero as built, or one loaded (:meth:`ControllerState.apply`).
+
+    ``window`` [s] of the indices: the second half of an episode by default. A diverged
+    episode ends the series (its record holds the error). ``progress(done, total)``
+    counts ticks over all the episodes; ``keep_results`` keeps every episode's result
+    (memory: one result per episode), else only the last.
+    """
+    if not (isinstance(episodes, int) and episodes >= 1):
+        raise ConfigError("episodes", episodes, "must be an integer >= 1")
+    window = duration / 2 if window is None else window
+    n = round(duration / controller.dt)
+    records: list[dict] = []
+    results: list[SimulationResult] = []
+    result = None
+    for e in range(episodes):
+        bar = None if progress is None else (lambda done, total, e=e: progress(e * n + done, episodes * n))
+        result = simulate(plant, controller, reference, duration, q0=q0, v0=v0,
+                          max_velocity=max_velocity, progress=bar, record_every=record_every,
+                          monitor=monitor, on_divergence="return", keep="learned")  # fmt: skip
+        result.meta["episode"] = e + 1
+        records.append(episode_record(result, window, e + 1))
+        if keep_results:
+            results.append(result)
+        if result.diverged:
+            break
+    assert result is not None
+    end = None if result.diverged else result.start + result.duration
+    state = ControllerState.of(controller, time=end, meta={"episodes": len(records)})
+    return Episodes(records, result, state, results)
+
+
+def state_paths(path: str | Path, names: list[str]) -> dict[str, Path]:
+    """Where each controller's learned state is saved for ``--save-state PATH``: PATH for
+    a single controller, else PATH with the controller's name before its suffix
+    (``learned.npz`` -> ``learned.controller1.npz``, ...), by canonical name."""
+    path = Path(path)
+    canonical = [canonical_name(n) for n in names]
+    if len(canonical) == 1:
+        return {canonical[0]: path}
+    suffix = path.suffix or ".npz"
+    return {n: path.with_name(f"{path.stem if path.suffix else path.name}.{n}{suffix}")
+            for n in canonical}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Learning:
+    """What a specification's runs do beyond one run from zero: ``episodes`` of the task
+    per controller, the learned state each controller starts from (``initial``, by
+    controller name: a :class:`ControllerState` or a path), and where each saves its
+    learned state at the end (``save``, by name; see :func:`state_paths`)."""
+
+    episodes: int = 1
+    initial: Mapping[str, ControllerState | str | Path] = field(default_factory=dict)
+    save: Mapping[str, str | Path] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.episodes, int) and self.episodes >= 1):
+            raise ConfigError("episodes", self.episodes, "must be an integer >= 1")
+        initial = {}
+        for value in self.initial.values():
+            state = value if isinstance(value, ControllerState) else ControllerState.load(value)
+            if state.controller in initial:
+                raise ConfigError("initial state", state.source, f"is a second state for "
+                                  f"{state.controller} (give one per controller)")  # fmt: skip
+            initial[state.controller] = state
+        object.__setattr__(self, "initial", initial)
+        object.__setattr__(self, "save", {canonical_name(k): Path(v) for k, v in self.save.items()})
+
+    def check(self, spec: RunSpec, arm: Arm, reference: Reference | None = None) -> None:
+        """Before anything runs: every initial state is for a controller the
+        specification runs, on this arm, with this config and layout
+        (:meth:`ControllerState.check_fits`), and every state to save is for one of them."""
+        from .runner import build_run
+
+        names = {canonical_name(n) for n in spec.controllers}
+        for what, keys in (("initial state", self.initial), ("--save-state", self.save)):
+            for key in keys:
+                if key not in names:
+                    raise ConfigError(what, key, f"is for a controller the run does not run "
+                                      f"(it runs {', '.join(sorted(names))})")  # fmt: skip
+        for name, state in self.initial.items():
+            _, controller, _ = build_run(spec, name, arm, reference)
+            state.check_fits(controller)
+
+    def run(self, plant, controller: TrackingController, reference: Reference, spec: RunSpec,
+            progress: Progress | None = None,
+            monitor: Callable | None = None) -> tuple[SimulationResult, dict]:  # fmt: skip
+        """One controller's part of a specification's runs: its initial state loaded, its
+        episodes run, its final state saved. Returns the last episode's result and what
+        the run's record adds (``episodes``: the learning curve; ``initial_state`` and
+        ``state_file``: the files read and written)."""
+        extra: dict = {}
+        state = self.initial.get(controller.name)
+        if state is not None:
+            state.apply(controller, part="learned")
+            extra["initial_state"] = state.source
+        done = run_episodes(plant, controller, reference, spec.duration, self.episodes,
+                            window=spec.metric_window, max_velocity=spec.max_velocity,
+                            record_every=spec.record_every, progress=progress,
+                            monitor=monitor)  # fmt: skip
+        extra["episodes"] = done.records
+        done.result.meta["episodes"] = self.episodes
+        target = self.save.get(controller.name)
+        if target is not None and not done.diverged:
+            done.state.save(target)
+            extra["state_file"] = str(target)
+        return done.result, extra
+
+
+def transfer(
+    spec: RunSpec,
+    name: str,
+    arm: Arm,
+    train: Reference,
+    test: Reference,
+    episodes: int,
+    test_episodes: int = 1,
+    train_duration: float | None = None,
+) -> dict:
+    """Train controller ``name`` on ``train`` for ``episodes`` episodes, then run ``test``
+    (another reference) ``test_episodes`` times from the trained state and from zero.
+
+    The trained state keeps its actor normalisation (that of ``train``, see
+    :mod:`dobac_pin.control.state_file`); from zero, the controller normalises on
+    ``test``. Returns the learning curves: ``{"train", "from_trained", "from_zero"}``,
+    each a list of :func:`episode_record`."""
+    from .runner import build_run
+
+    duration = spec.duration if train_duration is None else train_duration
+    plant, controller, _ = build_run(spec.replace(duration=duration), name, arm, train)
+    trained = run_episodes(plant, controller, train, duration, episodes,
+                           max_velocity=spec.max_velocity)  # fmt: skip
+    out = {"train": trained.records}
+    for key, state in (("from_trained", trained.state), ("from_zero", None)):
+        plant, controller, _ = build_run(spec, name, arm, test)
+        if state is not None:
+            state.apply(controller, part="learned")
+        out[key] = run_episodes(plant, controller, test, spec.duration, test_episodes,
+                                window=spec.metric_window,
+                                max_velocity=spec.max_velocity).records  # fmt: skip
+    return out
