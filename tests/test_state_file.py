@@ -41,7 +41,9 @@ def trained(name: str = "controller1", spec: dp.RunSpec | None = None, arm=None)
 
 @pytest.mark.parametrize("fused", [True, False])
 @pytest.mark.parametrize("name", ["controller1", "controller2", "pd", "oracle"])
-def test_a_run_saved_at_t_and_continued_from_the_file_is_the_run_in_one_piece(tmp_path, name, fused):
+def test_a_run_saved_at_t_and_continued_from_the_file_is_the_run_in_one_piece(
+    tmp_path, name, fused
+):
     spec = paper()
     arm = spec.load_arm()
     plant, in_one_go, reference = build_run(spec, name, arm)
@@ -134,7 +136,7 @@ def test_another_controller_kind_is_refused():
     state = ControllerState.of(controller)
     _, other, _ = build_run(paper(), "controller2", paper().load_arm())
     err = mismatch(state, other)
-    assert err.what == "the controller" and (err.saved, err.current) == ("controller1", "controller2")
+    assert (err.what, err.saved, err.current) == ("the controller", "controller1", "controller2")
     _, pd, _ = build_run(paper(), "pd", paper().load_arm())
     assert mismatch(state, pd).what == "the controller"
 

@@ -19,8 +19,9 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--episodes", type=positive_int("--episodes"), default=None, metavar="N",
                    help="run the task N times per controller, each from the learned state the "
                         "last left (the plant reset, the observers restarted); the metrics, "
-                        "files and figures are the last episode's, the learning curve goes "
-                        "to metrics.json, learning_curve.png and report.html (default 1)")  # fmt: skip
+                        "files and figures are the last episode's, the learning curve "
+                        "goes to metrics.json, learning_curve.png and report.html "
+                        "(default 1)")  # fmt: skip
     p.add_argument("--initial-state", type=Path, action="append", default=[], metavar="FILE",
                    help="start the controller this state is of (a file --save-state wrote) "
                         "from its learned weights and actor normalisation; refused if it was "

@@ -272,7 +272,8 @@ class _Bad(Exception):
 
 
 # The header's fields and what each must be.
-_STRINGS = ("a list of strings", lambda x: isinstance(x, list) and all(isinstance(s, str) for s in x))
+_STRINGS = ("a list of strings",
+            lambda x: isinstance(x, list) and all(isinstance(s, str) for s in x))  # fmt: skip
 _HEADER = {
     "controller": ("a string", lambda x: isinstance(x, str)),
     "class": ("a string", lambda x: isinstance(x, str)),

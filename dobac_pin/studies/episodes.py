@@ -10,8 +10,8 @@ and records, per episode (:func:`episode_record`): Mz, the compound estimate's e
 actor's share of the compensation and the weights' norms, so that a learning curve shows
 whether the episodes lower the tracking error.
 
-:func:`transfer` trains on one reference and then runs another from the trained state and
-from zero. :class:`Learning` is what :func:`dobac_pin.studies.run` (and the command line's
+:func:`transfer` runs another reference from a trained state and from zero.
+:class:`Learning` is what :func:`dobac_pin.studies.run` (and the command line's
 ``--episodes``, ``--initial-state``, ``--save-state``) does with a specification's runs.
 """
 
@@ -74,7 +74,8 @@ def episode_record(result: SimulationResult, window: float, episode: int) -> dic
     return {
         "episode": episode, "Mz": record["Mz"], "Mz_max": float(max(record["Mz"])),
         "estimate_rel_rms": rel.tolist(), "estimate_rel_rms_max": float(rel.max()),
-        "actor_share": actor_share(result, window), "actor_of_truth": actor_of_truth(result, window),
+        "actor_share": actor_share(result, window),
+        "actor_of_truth": actor_of_truth(result, window),
         "wa_norm": float(result.wa_norm[-1]), "wc_norm": float(result.wc_norm[-1]),
     }  # fmt: skip
 
@@ -127,7 +128,9 @@ def run_episodes(
     results: list[SimulationResult] = []
     result = None
     for e in range(episodes):
-        bar = None if progress is None else (lambda done, total, e=e: progress(e * n + done, episodes * n))
+        bar = None
+        if progress is not None:  # the ticks over all the episodes
+            bar = lambda done, total, e=e: progress(e * n + done, episodes * n)  # noqa: E731
         result = simulate(plant, controller, reference, duration, q0=q0, v0=v0,
                           max_velocity=max_velocity, progress=bar, record_every=record_every,
                           monitor=monitor, on_divergence="return", keep="learned")  # fmt: skip
@@ -225,31 +228,25 @@ def transfer(
     spec: RunSpec,
     name: str,
     arm: Arm,
-    train: Reference,
     test: Reference,
-    episodes: int,
-    test_episodes: int = 1,
-    train_duration: float | None = None,
-) -> dict:
-    """Train controller ``name`` on ``train`` for ``episodes`` episodes, then run ``test``
-    (another reference) ``test_episodes`` times from the trained state and from zero.
+    state: ControllerState,
+    episodes: int = 1,
+) -> dict[str, list[dict]]:
+    """Run controller ``name`` of ``spec`` on ``test`` (another reference than the one
+    ``state`` was trained on) for ``episodes`` episodes, from the trained ``state`` and
+    from zero: the learning curves ``{"from_trained", "from_zero"}``, each a list of
+    :func:`episode_record`.
 
-    The trained state keeps its actor normalisation (that of ``train``, see
-    :mod:`dobac_pin.control.state_file`); from zero, the controller normalises on
-    ``test``. Returns the learning curves: ``{"train", "from_trained", "from_zero"}``,
-    each a list of :func:`episode_record`."""
+    From the trained state the controller keeps the training's actor normalisation (see
+    :mod:`dobac_pin.control.state_file`); from zero it normalises on ``test``."""
     from .runner import build_run
 
-    duration = spec.duration if train_duration is None else train_duration
-    plant, controller, _ = build_run(spec.replace(duration=duration), name, arm, train)
-    trained = run_episodes(plant, controller, train, duration, episodes,
-                           max_velocity=spec.max_velocity)  # fmt: skip
-    out = {"train": trained.records}
-    for key, state in (("from_trained", trained.state), ("from_zero", None)):
+    out = {}
+    for key, start in (("from_trained", state), ("from_zero", None)):
         plant, controller, _ = build_run(spec, name, arm, test)
-        if state is not None:
-            state.apply(controller, part="learned")
-        out[key] = run_episodes(plant, controller, test, spec.duration, test_episodes,
+        if start is not None:
+            start.apply(controller, part="learned")
+        out[key] = run_episodes(plant, controller, test, spec.duration, episodes,
                                 window=spec.metric_window,
                                 max_velocity=spec.max_velocity).records  # fmt: skip
     return out

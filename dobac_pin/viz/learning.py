@@ -44,37 +44,58 @@ def _value(record: Mapping, key: str) -> float:
     return float(value) if isinstance(value, int | float) else math.nan
 
 
-def plot_learning_curve(curves: Mapping[str, Sequence[Mapping]], path: str | Path,
-                        title: str = "Learning over episodes", unit: str = "rad") -> Path:  # fmt: skip
-    """Four panels against the episode: Mz (max over the joints) [``unit``], the compound
-    estimate's relative error, the actor's share of the compensation (solid) and of the
-    true f + d (dotted), and the actor's weight norm at the episode's end."""
-    from .plots import STYLE, _legend, _line, _save, plt  # (matplotlib: imported when drawing)
+# Per variant of a run (the words after its controller's name: "frozen", "load-carrying"),
+# in order of first appearance: a dash pattern and a marker (the colour is the controller's).
+VARIANTS = (("-", "o"), ((0, (1, 1.2)), "s"), ((0, (5, 2)), "^"), ((0, (3, 1, 1, 1)), "D"))
+# The panels: (record key, axis label, log scale).
+PANELS = (
+    ("Mz_max", "Mz, max over the joints [{unit}]", True),
+    ("estimate_rel_rms_max", "estimate error, RMS relative [-]", False),
+    ("actor_share", "actor share of f̂ + ξ̂ [-]", False),
+    ("actor_of_truth", "actor / (f + d), RMS [-]", False),
+    ("wa_norm", "‖Wa‖ at the episode's end [-]", False),
+    ("wc_norm", "‖Wc‖ at the episode's end [-]", False),
+)
 
+
+def plot_learning_curve(
+    curves: Mapping[str, Sequence[Mapping]], path: str | Path,
+    title: str = "Learning over episodes", unit: str = "rad",
+) -> Path:  # fmt: skip
+    """Six panels against the episode (:data:`PANELS`): Mz (max over the joints)
+    [``unit``], the compound estimate's relative error, the actor's share of the
+    compensation and of the true f + d, and the weights' norms at the episode's end. A
+    run named ``CONTROLLER VARIANT`` (``controller1 frozen``) takes its controller's
+    colour and its variant's dashes and marker."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    from .plots import STYLE, _color, _label, _legend, _save, plt  # (matplotlib: when drawing)
+
+    variants: dict[str, int] = {}
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
+        fig, axes = plt.subplots(2, 3, figsize=(11, 6), sharex=True)
         fig.suptitle(title)
-        (mz, est), (share, wa) = axes
+        flat = axes.ravel()
         for i, (label, records) in enumerate(curves.items()):
-            kw = {**_line(label, i, lw=1.2), "marker": "o", "ms": 3}
+            base, _, variant = label.partition(" ")
+            ls, marker = VARIANTS[variants.setdefault(variant, len(variants)) % len(VARIANTS)]
+            kw = {"color": _color(base, i), "ls": ls, "marker": marker, "ms": 3.5, "lw": 1.2,
+                  "label": _label(base) + (f", {variant}" if variant else "")}  # fmt: skip
             x = [int(r["episode"]) for r in records]
-            mz.plot(x, [_value(r, "Mz_max") for r in records], **kw)
-            est.plot(x, [_value(r, "estimate_rel_rms_max") for r in records], **kw)
-            share.plot(x, [_value(r, "actor_share") for r in records], **kw)
-            share.plot(x, [_value(r, "actor_of_truth") for r in records],
-                       **{**kw, "ls": ":", "label": None})  # fmt: skip
-            wa.plot(x, [_value(r, "wa_norm") for r in records], **kw)
-        mz.set_ylabel(f"Mz, max over joints [{unit}]")
-        est.set_ylabel("estimate error, RMS relative [-]")
-        share.set_ylabel("actor share: of f̂ + ξ̂ (solid), of f + d (dotted)")
-        wa.set_ylabel("‖Wa‖ at the episode's end [-]")
-        for ax in (mz, wa):
-            if all(v > 0 for line in ax.get_lines() for v in line.get_ydata() if v == v):
+            for ax, (key, _, _) in zip(flat, PANELS, strict=True):
+                ax.plot(x, [_value(r, key) for r in records], **kw)
+        for ax, (_, ylabel, log) in zip(flat, PANELS, strict=True):
+            ax.set_ylabel(ylabel.format(unit=unit))
+            values = [v for line in ax.get_lines() for v in line.get_ydata() if v == v]
+            if log and values and min(values) > 0:
                 ax.set_yscale("log")
+                ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+                ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
+                ax.yaxis.set_minor_formatter(NullFormatter())
         for ax in axes[1]:
             ax.set_xlabel("episode")
             ax.xaxis.get_major_locator().set_params(integer=True)
-        _legend(fig, mz)
+        _legend(fig, flat[0])
         return _save(fig, path)
 
 
@@ -103,14 +124,24 @@ def learning_table(curves: Mapping[str, Sequence[Mapping]]) -> str:
     return "\n\n".join(blocks)
 
 
-def learning_html(metrics: Mapping) -> str:
-    """The report's section for the learning curves of ``metrics.json`` (its ``runs``),
-    or "" when no run has episodes."""
-    runs = metrics.get("runs")
-    curves = learning_curves(runs) if isinstance(runs, Mapping) else {}
-    if not curves:
+def learning_html(groups: Sequence[tuple[str, Mapping]]) -> str:
+    """The report's section for the learning curves of the runs of ``groups`` ((title,
+    runs) pairs, as the report reads them from ``metrics.json``), or "" when no run has
+    episodes."""
+    found = [(title, runs, learning_curves(runs)) for title, runs in groups]
+    found = [group for group in found if group[2]]
+    if not found:
         return ""
     parts = ["<h2>Learning over episodes</h2>", f'<p class="caption">{html.escape(CAPTION)}</p>']
+    for title, runs, curves in found:
+        if title:
+            parts.append(f"<h3>{html.escape(title)}</h3>")
+        parts.append(_curve_tables(runs, curves))
+    return "\n".join(parts)
+
+
+def _curve_tables(runs: Mapping, curves: Mapping[str, list[dict]]) -> str:
+    parts = []
     for name, records in curves.items():
         head = '<th class="name">episode</th>' + "".join(f"<th>{html.escape(h)}</th>"
                                                          for _, h, _ in COLUMNS)  # fmt: skip
@@ -121,13 +152,13 @@ def learning_html(metrics: Mapping) -> str:
                 rows.append(f'<tr>{first}<td class="error" colspan="{len(COLUMNS)}">'
                             f"{html.escape(str(r['error']))}</td></tr>")  # fmt: skip
                 continue
-            rows.append("<tr>" + first + "".join(f"<td>{_cell(r, key, spec)}</td>"
-                                                 for key, _, spec in COLUMNS) + "</tr>")  # fmt: skip
+            cells = "".join(f"<td>{_cell(r, key, spec)}</td>" for key, _, spec in COLUMNS)
+            rows.append(f"<tr>{first}{cells}</tr>")
         rec = runs[name]
-        notes = [f"from {html.escape(str(rec['initial_state']))}" if rec.get("initial_state") else "",
-                 f"saved to {html.escape(str(rec['state_file']))}" if rec.get("state_file") else ""]
-        note = "; ".join(n for n in notes if n)
-        parts.append(f"<h3>{html.escape(str(name))}</h3>" + (f'<p class="facts">{note}</p>' if note else "")
-                     + f"<table><thead><tr>{head}</tr></thead><tbody>" + "\n".join(rows)
-                     + "</tbody></table>")  # fmt: skip
+        notes = [f"{what} {html.escape(str(rec[key]))}"
+                 for key, what in (("initial_state", "from"), ("state_file", "saved to"))
+                 if rec.get(key)]  # fmt: skip
+        note = f'<p class="facts">{"; ".join(notes)}</p>' if notes else ""
+        parts.append(f"<p><b>{html.escape(str(name))}</b></p>{note}<table><thead><tr>{head}"
+                     "</tr></thead><tbody>" + "\n".join(rows) + "</tbody></table>")  # fmt: skip
     return "\n".join(parts)

@@ -226,7 +226,7 @@ def write_report(
         for group_title, runs, context in groups:
             body.append(_tables(group_title, runs, context, metrics, out_dir))
 
-    body.append(learning_html(metrics or {}))
+    body.append(learning_html([(title, runs) for title, runs, _ in run_groups(metrics or {})]))
     body.append(_warnings(metrics or {}))
 
     links: dict[Path, None] = {}
