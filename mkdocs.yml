@@ -40,6 +40,7 @@ nav:
   - Architecture: architecture.md
   - Speed: speed.md
   - Sweeps and batches: sweeps.md
+  - Learning that lasts: learning.md
   - Playback: playback.md
   - API reference:
       - Overview: api/index.md

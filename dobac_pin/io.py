@@ -1,4 +1,5 @@
-"""Atomic file writes: a temporary file in the same folder, then a rename."""
+"""Atomic file writes (a temporary file in the same folder, then a rename), and reading a
+file of the library's own with every way it can fail as one error."""
 
 from __future__ import annotations
 
@@ -10,8 +11,36 @@ import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
-from .exceptions import ConfigError
+from .exceptions import ConfigError, FileFormatError
+
+T = TypeVar("T")
+
+
+class FileProblem(Exception):
+    """What is wrong with a file, raised by a reader (:func:`read_checked` turns it into
+    the file kind's :class:`~dobac_pin.exceptions.FileFormatError`, naming the file)."""
+
+
+def read_checked(path: str | Path, read: Callable[[Path], T], error: type[FileFormatError],
+                 missing: str, hint: str) -> T:  # fmt: skip
+    """``read(path)``, every way it can fail raised as one ``error(path, reason)``: no such
+    file (``missing``, then ``hint``: what to give instead), a folder, a
+    :class:`FileProblem` the reader raised, an OS error, or a damaged archive (any other
+    exception: zipfile's, zlib's, EOF and numpy's own errors)."""
+    path = Path(path)
+    if not path.is_file():
+        what = "it is a folder" if path.is_dir() else missing
+        raise error(path, f"{what} ({hint})")
+    try:
+        return read(path)
+    except FileProblem as exc:
+        raise error(path, str(exc)) from None
+    except OSError as exc:
+        raise error(path, f"it cannot be read ({exc.strerror or exc})") from None
+    except Exception as exc:
+        raise error(path, f"it is damaged ({type(exc).__name__}: {exc})") from None
 
 
 def _umask() -> int:

@@ -19,6 +19,7 @@ from dobac_pin.control.state_file import ControllerState, model_fingerprint
 from dobac_pin.exceptions import ConfigError, StateFileError, StateMismatchError
 from dobac_pin.model.loader import builtin_urdf, load_urdf
 from dobac_pin.reference import RampedSine
+from dobac_pin.sim.loop import final_state
 from dobac_pin.sim.result import ARRAYS
 from dobac_pin.studies.runner import build_run
 
@@ -54,10 +55,12 @@ def test_a_run_saved_at_t_and_continued_from_the_file_is_the_run_in_one_piece(
     n = first.n
     for key in ARRAYS:  # the first half is the same run (the same start, the same ticks)
         assert np.array_equal(getattr(first, key), getattr(whole, key)[:n]), key
+    q, v = final_state(plant, first)  # where the plant ended: the whole run's state at T
+    np.testing.assert_array_equal(q, whole.q[n])
+    np.testing.assert_array_equal(v, whole.v[n])
     plant, fresh, reference = build_run(spec, name, arm)  # another controller, from the file
     ControllerState.load(path).apply(fresh)
-    rest = dp.simulate(plant, fresh, reference, T, t0=T, q0=whole.q[n], v0=whole.v[n],
-                       keep="all", fused=fused)  # fmt: skip
+    rest = dp.simulate(plant, fresh, reference, T, t0=T, q0=q, v0=v, keep="all", fused=fused)
     assert rest.n == whole.n - n and rest.start == T and rest.t[0] == whole.t[n]
     for key in ARRAYS:
         assert np.array_equal(getattr(rest, key), getattr(whole, key)[n:]), key
@@ -257,6 +260,18 @@ def test_restart_keeps_the_weights_and_restarts_the_observer_and_estimator():
     np.testing.assert_array_equal(controller.estimator.x2_hat, v0)
     controller.reset(0.0, np.zeros(2), v0)
     assert not np.any(controller.actor.Wa) and not np.any(controller.critic.Wc)
+
+
+def test_the_final_state_needs_every_tick_of_a_run_that_did_not_diverge():
+    plant, controller, reference = build_run(paper(), "pd", paper().load_arm())
+    sparse = dp.simulate(plant, controller, reference, T, record_every=2)
+    with pytest.raises(ConfigError, match="every control tick"):
+        final_state(plant, sparse)
+    with pytest.raises(ConfigError, match="every control tick"):
+        final_state(plant, dp.simulate(plant, controller, reference, T).decimated(2))
+    gone = dp.simulate(plant, controller, reference, T, max_velocity=1e-3, on_divergence="return")
+    with pytest.raises(ConfigError, match="diverged"):
+        final_state(plant, gone)
 
 
 def test_a_start_off_the_tick_grid_and_an_unknown_keep_are_refused():

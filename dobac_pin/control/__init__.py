@@ -5,6 +5,7 @@
   a compiled estimate of the unknown term); :class:`DobacController` (Controllers 1
   and 2), :class:`PdController`, :class:`OracleController`.
 - :func:`make_controller` and :data:`REGISTRY`: every controller by name.
+- :class:`ControllerState`: a controller's learned state, as a file (:mod:`.state_file`).
 - The equations on their own: :mod:`.rbf`, :mod:`.actor`, :mod:`.critic`,
   :mod:`.observer`, :mod:`.estimator`, :mod:`.law`; the named array layouts: :mod:`.layout`.
 """
@@ -23,9 +24,11 @@ from .registry import (
     canonical_name,
     make_controller,
 )
+from .state_file import ControllerState
 
 __all__ = [
     "TrackingController", "DobacConfig", "RbfConfig", "DobacController", "actor_normalisation",
     "Layout", "OutLayout", "OracleController", "TrueDynamics", "PdController", "ALIASES",
     "CONTROLLERS", "REGISTRY", "ControllerEntry", "canonical_name", "make_controller",
+    "ControllerState",
 ]  # fmt: skip

@@ -50,7 +50,7 @@ import pinocchio as pin
 
 from .._validation import is_bool
 from ..exceptions import ConfigError, StateFileError, StateMismatchError
-from ..io import write_atomic
+from ..io import FileProblem, read_checked, write_atomic
 from .base import TrackingController
 from .layout import N_LAW_SCALARS, law_params_size, law_state_size
 
@@ -190,19 +190,9 @@ class ControllerState:
         """The state saved at ``path``, checked whole (its header, every array's dtype and
         shape against the layouts it names, the checksum) before use; a
         :class:`~dobac_pin.exceptions.StateFileError` saying what is wrong otherwise."""
-        path = Path(path)
-        if not path.is_file():
-            what = "it is a folder" if path.is_dir() else "no file at this path"
-            raise StateFileError(path, f"{what} (give a .npz written by --save-state or "
-                                 "ControllerState.save)")  # fmt: skip
-        try:
-            header, arrays = _read(path)
-        except _Bad as exc:
-            raise StateFileError(path, str(exc)) from None
-        except OSError as exc:
-            raise StateFileError(path, f"it cannot be read ({exc.strerror or exc})") from None
-        except Exception as exc:  # a damaged archive: zipfile, zlib, EOF and numpy's own errors
-            raise StateFileError(path, f"it is damaged ({type(exc).__name__}: {exc})") from None
+        header, arrays = read_checked(path, _read, StateFileError, "no file at this path",
+                                      "give a .npz written by --save-state or "
+                                      "ControllerState.save")  # fmt: skip
         params = {n: arrays[f"params.{n}"] for n, _ in header["params_layout"]}
         state = {n: arrays[f"state.{n}"] for n, _ in header["state_layout"]}
         header = {k: v for k, v in header.items() if k != "checksum"}
@@ -267,7 +257,7 @@ def _same(a, b) -> bool:
     return bool(np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True))
 
 
-class _Bad(Exception):
+class _Bad(FileProblem):
     """What is wrong with a file (turned into a StateFileError naming the file)."""
 
 

@@ -314,3 +314,21 @@ def _stepper_tick(controller, stepper, reference, LOG, every, max_velocity, moni
         return bad
 
     return tick, last
+
+
+def final_state(plant, result: SimulationResult) -> tuple[np.ndarray, np.ndarray]:
+    """The plant's state (q, v) where a run ended, at ``result.start + result.duration``:
+    one step of the plant from the run's last tick under the torque logged there, which is
+    what the loop did (the same RK4, digit for digit). With the controller's state
+    (:class:`~dobac_pin.control.state_file.ControllerState`), what continues the run:
+    ``simulate(plant, controller, reference, T, t0=end, q0=q, v0=v, keep="all")``. The run
+    must have recorded every tick and must not have diverged."""
+    if result.diverged:
+        raise ConfigError("result", result.controller, "diverged: its state is not a start")
+    every = result.meta.get("record_every", 1) * result.saved_every
+    if every != 1 or "control_dt" not in result.meta:
+        raise ConfigError("result", result.controller, "must hold every control tick "
+                          "(record_every = 1, saved whole) to give where its plant ended")  # fmt: skip
+    dt = float(result.meta["control_dt"])
+    q, v, _ = plant.step(float(result.t[-1]), result.q[-1], result.v[-1], result.tau[-1], dt)
+    return q, v

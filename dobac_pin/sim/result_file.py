@@ -23,7 +23,7 @@ import numpy as np
 
 from .._validation import is_bool, is_finite, is_real
 from ..exceptions import ResultFileError
-from ..io import write_atomic
+from ..io import FileProblem, read_checked, write_atomic
 
 FORMAT = 2  # of the saved file (1: before 0.2, the tracking error stored as "e")
 FORMATS = (1, 2)  # the formats this version reads
@@ -75,7 +75,7 @@ def _check_fields(where: str, record: Mapping, schema: dict, required: bool) -> 
             raise _Bad(f"its {where}'s {key!r} is {record[key]!r}, not {kind}")
 
 
-class _Bad(Exception):
+class _Bad(FileProblem):
     """What is wrong with a file (turned into a ResultFileError naming the file)."""
 
 
@@ -201,18 +201,9 @@ def read(path: str | Path, arrays: bool = True) -> tuple[dict, dict[str, np.ndar
     """The checked header and arrays of the result file at ``path`` (``arrays`` False:
     the header alone, and no arrays); a :class:`ResultFileError` saying what is wrong
     with it otherwise."""
-    path = Path(path)
-    if not path.is_file():
-        what = "it is a folder" if path.is_dir() else "no result file at this path"
-        raise ResultFileError(path, f"{what} (give a .npz written by dobac-pin simulate)")
-    try:
-        return _read(path, arrays)
-    except _Bad as exc:
-        raise ResultFileError(path, str(exc)) from None
-    except OSError as exc:
-        raise ResultFileError(path, f"it cannot be read ({exc.strerror or exc})") from None
-    except Exception as exc:  # a damaged archive: zipfile, zlib, EOF and numpy's own errors
-        raise ResultFileError(path, f"it is damaged ({type(exc).__name__}: {exc})") from None
+    return read_checked(path, lambda p: _read(p, arrays), ResultFileError,
+                        "no result file at this path",
+                        "give a .npz written by dobac-pin simulate")  # fmt: skip
 
 
 def write(

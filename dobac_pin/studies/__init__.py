@@ -6,6 +6,8 @@
   :func:`spec_for`: the paper's study when the user asked for the paper's arm by name.
 - :func:`apply_toml`, :func:`load_toml`: a TOML file over a specification.
 - :func:`run` (and :func:`run_batch`): a specification's runs through the one loop.
+- :func:`run_episodes`, :class:`Learning`, :func:`transfer`: a task run again from what
+  the controller learned (episodes), and a trained state on another reference.
 - :func:`sweep`: parameter sets on any executor, streamed and resumable;
   :func:`paper_point`, :func:`run_point`: what one grid point runs.
 """
@@ -19,6 +21,7 @@ from .defaults import (
     spec_for,
     torque_scale,
 )
+from .episodes import Learning, run_episodes, transfer
 from .presets import PAPER_CONTROLLERS, STUDIES, paper_payload, paper_simulation
 from .references import (
     ReferenceLimitWarning,
@@ -49,5 +52,5 @@ __all__ = [
     "check_reference_limits", "joint_swing", "minjerk_for_arm", "sine_for_arm", "RunOutcome",
     "build_run", "run", "run_batch", "ArmSource", "RunSpec", "GRID_NAMES", "paper_point",
     "params_key", "point_spec", "read_records", "run_point", "run_points", "sweep",
-    "apply_toml", "load_toml",
+    "apply_toml", "load_toml", "Learning", "run_episodes", "transfer",
 ]  # fmt: skip
