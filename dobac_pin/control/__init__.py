@@ -8,6 +8,7 @@
   gains: :class:`ComputedTorqueController` (``ctc``), :class:`MomentumObserverController`
   (``mob``), :class:`AdrcController` (``adrc``), :class:`DobController` (``dob``).
 - :func:`make_controller` and :data:`REGISTRY`: every controller by name.
+- :class:`ControllerState`: a controller's learned state, as a file (:mod:`.state_file`).
 - The equations on their own: :mod:`.rbf`, :mod:`.actor`, :mod:`.critic`,
   :mod:`.observer`, :mod:`.estimator`, :mod:`.law`; the named array layouts: :mod:`.layout`.
 """
@@ -30,10 +31,12 @@ from .registry import (
     canonical_name,
     make_controller,
 )
+from .state_file import ControllerState
 
 __all__ = [
     "TrackingController", "DobacConfig", "RbfConfig", "DobacController", "actor_normalisation",
     "Layout", "OutLayout", "OracleController", "TrueDynamics", "PdController", "ALIASES",
     "CONTROLLERS", "REGISTRY", "ControllerEntry", "canonical_name", "make_controller",
     "ComputedTorqueController", "MomentumObserverController", "AdrcController", "DobController",
+    "ControllerState",
 ]  # fmt: skip

@@ -1,0 +1,164 @@
+"""Learning curves: what each episode of a task left (``dobac_pin.studies.episodes``),
+as a figure, a text table and the report's table.
+
+A curve is a list of episode records (``episode``, ``Mz``, ``Mz_max``,
+``estimate_rel_rms_max``, ``actor_share``, ``actor_of_truth``, ``wa_norm``, ``wc_norm``,
+or ``error`` for an episode that diverged), as a run's record in ``metrics.json`` holds it
+under ``episodes``.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+FIGURE = "learning_curve.png"
+# The columns of a learning table: (record key, heading, format).
+COLUMNS = (
+    ("Mz_max", "Mz max", ".4g"),
+    ("estimate_rel_rms_max", "estimate err", ".3g"),
+    ("actor_share", "actor share", ".3g"),
+    ("actor_of_truth", "actor/(f+d)", ".3g"),
+    ("wa_norm", "|Wa|", ".4g"),
+    ("wc_norm", "|Wc|", ".4g"),
+)
+CAPTION = (
+    "per episode, over the metric window: Mz max = max |z1| over the joints; estimate err "
+    "= RMS(f̂ + ξ̂ − (f + d)) / RMS(f + d), the worst joint; actor share = RMS‖f̂‖ / "
+    "RMS‖f̂ + ξ̂‖ (the learned part of the compensation); actor/(f+d) = RMS‖f̂‖ / RMS‖f + d‖; "
+    "|Wa|, |Wc| = the weights' norms at the episode's end"
+)
+
+
+def learning_curves(runs: Mapping[str, Mapping]) -> dict[str, list[dict]]:
+    """The learning curve of each run of a ``metrics.json`` ``runs`` table that has one
+    (its ``episodes``), by run name."""
+    return {name: list(rec["episodes"]) for name, rec in runs.items()
+            if isinstance(rec, Mapping) and isinstance(rec.get("episodes"), list)}  # fmt: skip
+
+
+def _value(record: Mapping, key: str) -> float:
+    value = record.get(key)
+    return float(value) if isinstance(value, int | float) else math.nan
+
+
+# Per variant of a run (the words after its controller's name: "frozen", "load-carrying"),
+# in order of first appearance: a dash pattern and a marker (the colour is the controller's).
+VARIANTS = (("-", "o"), ((0, (1, 1.2)), "s"), ((0, (5, 2)), "^"), ((0, (3, 1, 1, 1)), "D"))
+# The panels: (record key, axis label, log scale).
+PANELS = (
+    ("Mz_max", "Mz, max over the joints [{unit}]", True),
+    ("estimate_rel_rms_max", "estimate error, RMS relative [-]", False),
+    ("actor_share", "actor share of f̂ + ξ̂ [-]", False),
+    ("actor_of_truth", "actor / (f + d), RMS [-]", False),
+    ("wa_norm", "‖Wa‖ at the episode's end [-]", False),
+    ("wc_norm", "‖Wc‖ at the episode's end [-]", False),
+)
+
+
+def plot_learning_curve(
+    curves: Mapping[str, Sequence[Mapping]], path: str | Path,
+    title: str = "Learning over episodes", unit: str = "rad",
+) -> Path:  # fmt: skip
+    """Six panels against the episode (:data:`PANELS`): Mz (max over the joints)
+    [``unit``], the compound estimate's relative error, the actor's share of the
+    compensation and of the true f + d, and the weights' norms at the episode's end. A
+    run named ``CONTROLLER VARIANT`` (``controller1 frozen``) takes its controller's
+    colour and its variant's dashes and marker."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    from .plots import STYLE, _color, _label, _legend, _save, plt  # (matplotlib: when drawing)
+
+    variants: dict[str, int] = {}
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(2, 3, figsize=(11, 6), sharex=True)
+        fig.suptitle(title)
+        flat = axes.ravel()
+        for i, (label, records) in enumerate(curves.items()):
+            base, _, variant = label.partition(" ")
+            ls, marker = VARIANTS[variants.setdefault(variant, len(variants)) % len(VARIANTS)]
+            kw = {"color": _color(base, i), "ls": ls, "marker": marker, "ms": 3.5, "lw": 1.2,
+                  "label": _label(base) + (f", {variant}" if variant else "")}  # fmt: skip
+            x = [int(r["episode"]) for r in records]
+            for ax, (key, _, _) in zip(flat, PANELS, strict=True):
+                ax.plot(x, [_value(r, key) for r in records], **kw)
+        for ax, (_, ylabel, log) in zip(flat, PANELS, strict=True):
+            ax.set_ylabel(ylabel.format(unit=unit))
+            values = [v for line in ax.get_lines() for v in line.get_ydata() if v == v]
+            if log and values and min(values) > 0:
+                ax.set_yscale("log")
+                ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+                ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
+                ax.yaxis.set_minor_formatter(NullFormatter())
+        for ax in axes[1]:
+            ax.set_xlabel("episode")
+            ax.xaxis.get_major_locator().set_params(integer=True)
+        _legend(fig, flat[0])
+        return _save(fig, path)
+
+
+def _cell(record: Mapping, key: str, spec: str) -> str:
+    value = _value(record, key)
+    return format(value, spec) if math.isfinite(value) else "-"
+
+
+def learning_table(curves: Mapping[str, Sequence[Mapping]]) -> str:
+    """The learning curves as text: a block per run, a row per episode."""
+    blocks = []
+    for name, records in curves.items():
+        heads = ["episode"] + [h for _, h, _ in COLUMNS]
+        col = max(12, *(len(h) + 2 for h in heads))
+        lines = [name, "".join(f"{h:>{col}}" for h in heads)]
+        lines.append("-" * len(lines[1]))
+        for r in records:
+            cells = [str(r.get("episode", ""))]
+            if "error" in r:
+                cells.append(f"  diverged: {r['error']}")
+                lines.append(f"{cells[0]:>{col}}{cells[1]}")
+                continue
+            cells += [_cell(r, key, spec) for key, _, spec in COLUMNS]
+            lines.append("".join(f"{c:>{col}}" for c in cells))
+        blocks.append("\n".join(lines))
+    return "\n\n".join(blocks)
+
+
+def learning_html(groups: Sequence[tuple[str, Mapping]]) -> str:
+    """The report's section for the learning curves of the runs of ``groups`` ((title,
+    runs) pairs, as the report reads them from ``metrics.json``), or "" when no run has
+    episodes."""
+    found = [(title, runs, learning_curves(runs)) for title, runs in groups]
+    found = [group for group in found if group[2]]
+    if not found:
+        return ""
+    parts = ["<h2>Learning over episodes</h2>", f'<p class="caption">{html.escape(CAPTION)}</p>']
+    for title, runs, curves in found:
+        if title:
+            parts.append(f"<h3>{html.escape(title)}</h3>")
+        parts.append(_curve_tables(runs, curves))
+    return "\n".join(parts)
+
+
+def _curve_tables(runs: Mapping, curves: Mapping[str, list[dict]]) -> str:
+    parts = []
+    for name, records in curves.items():
+        head = '<th class="name">episode</th>' + "".join(f"<th>{html.escape(h)}</th>"
+                                                         for _, h, _ in COLUMNS)  # fmt: skip
+        rows = []
+        for r in records:
+            first = f'<td class="name">{html.escape(str(r.get("episode", "")))}</td>'
+            if "error" in r:
+                rows.append(f'<tr>{first}<td class="error" colspan="{len(COLUMNS)}">'
+                            f"{html.escape(str(r['error']))}</td></tr>")  # fmt: skip
+                continue
+            cells = "".join(f"<td>{_cell(r, key, spec)}</td>" for key, _, spec in COLUMNS)
+            rows.append(f"<tr>{first}{cells}</tr>")
+        rec = runs[name]
+        notes = [f"{what} {html.escape(str(rec[key]))}"
+                 for key, what in (("initial_state", "from"), ("state_file", "saved to"))
+                 if rec.get(key)]  # fmt: skip
+        note = f'<p class="facts">{"; ".join(notes)}</p>' if notes else ""
+        parts.append(f"<p><b>{html.escape(str(name))}</b></p>{note}<table><thead><tr>{head}"
+                     "</tr></thead><tbody>" + "\n".join(rows) + "</tbody></table>")  # fmt: skip
+    return "\n".join(parts)
