@@ -130,7 +130,8 @@ def test_a_deep_copy_keeps_its_own_buffer_and_continues_identically(rng):
 def test_oracle_tracks_the_paper_reference():
     _, r = run("oracle")
     assert np.abs(r.z1).max() < 1e-4
-    np.testing.assert_allclose(r.lumped_hat, r.f_hat)  # the oracle's estimate is all f_hat
+    np.testing.assert_array_equal(r.lumped_hat, r.xi_hat)  # nothing learned: all in xi_hat
+    assert not r.f_hat.any()
 
 
 @pytest.mark.parametrize("name", ["pd", "controller1", "controller2"])

@@ -46,21 +46,23 @@ class TrueDynamics(Protocol):
 
 @njit(cache=True)
 def estimate(P, X, M):
-    """f_hat = w - M^-1 (M_true w + h_true + F + tau_d), xi_hat = 0, from the terms the
+    """xi_hat = w - M^-1 (M_true w + h_true + F + tau_d), f_hat = 0, from the terms the
     oracle's model_terms left in its state: M_true (upper triangle, nv rows), h_true,
-    F + tau_d."""
+    F + tau_d. The estimate is not learned, so it is all in xi_hat (the out layout's
+    meaning: f_hat is the learned part); the law's g u = (w - 0) - xi_hat is the same
+    number, bit for bit, as with the estimate in f_hat."""
     nv = M.shape[0]
     aux = field2(X, P, law_params_size(nv), 0, nv + 2, nv)
     w = work_block(X, W_GU, nv)
     tau = work_block(X, W_DU, nv)
-    f_hat = out_block(X, F_HAT, nv)
+    xi_hat = out_block(X, XI_HAT, nv)
     upper_matvec(aux[:nv], w, tau)
     for j in range(nv):
         tau[j] += aux[nv, j] + aux[nv + 1, j]
-    solve_nominal(M, tau, X, f_hat)  # NaN for a non-finite true torque: the run stops
+    solve_nominal(M, tau, X, xi_hat)  # NaN for a non-finite true torque: the run stops
     for j in range(nv):
-        f_hat[j] = w[j] - f_hat[j]
-    out_block(X, XI_HAT, nv)[:] = 0.0
+        xi_hat[j] = w[j] - xi_hat[j]
+    out_block(X, F_HAT, nv)[:] = 0.0
 
 
 @njit(cache=True)
