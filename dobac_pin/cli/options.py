@@ -12,6 +12,7 @@ from pathlib import Path
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..plant.config import Payload
+from ..plant.engines import ENGINES, MUJOCO_INTEGRATORS
 from ..reference.base import Reference
 from ..sim.loop import ticks
 from ..studies.defaults import spec_for
@@ -164,6 +165,11 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-torque-limits", action="store_true",
                    help="no torque saturation at the URDF's effort limits: neither the "
                         "plant's actuators nor the controller's own clipping")  # fmt: skip
+    p.add_argument("--engine", choices=ENGINES, default=None,
+                   help="the true plant's physics engine (default pinocchio; mujoco: the same "
+                        "arm in MuJoCo, see docs/engines.md)")  # fmt: skip
+    p.add_argument("--mujoco-integrator", choices=MUJOCO_INTEGRATORS, default=None,
+                   help="MuJoCo's integrator with --engine mujoco (default RK4)")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
@@ -229,11 +235,16 @@ def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
                                 else ReferenceSpec("csv", {"file": kind}))  # fmt: skip
     if args.hold_reference:
         changes["reference"] = held(changes.get("reference", spec.reference))
+    for key in ("engine", "mujoco_integrator"):
+        if getattr(args, key, None) is not None:
+            changes[key] = getattr(args, key)
     spec = spec.replace(**changes)
     for p in spec.plant.payloads:
         arm.frame_id(p.frame)
     spec.check_joint_vectors(arm)
     spec.check_size(arm)  # before the reference's table or anything else is allocated
+    if spec.engine != "pinocchio":
+        spec.build_plant(arm)  # an arm the engine cannot build is refused here
     reference = spec.build_reference(arm)
     check_reference_end(reference, spec.duration)
     check_record_every(getattr(args, "record_every", None), spec)

@@ -273,7 +273,7 @@ def cmd_sweep(args) -> int:
         chunk = -(-len(points) // workers)
         # Batched rollouts pay off from about 8 runs per worker (their compiled kernels
         # take a few seconds to load in each worker process).
-        batch = arm.vector_space and not args.no_batch and chunk >= 8
+        batch = arm.vector_space and not args.no_batch and chunk >= 8 and spec.engine == "pinocchio"
         batch_fn = partial(run_points, spec, args.payload_frame) if batch else None
         # A damaged results.jsonl is refused (SweepFileError) before anything runs.
         records = sweep(partial(run_point, spec, args.payload_frame), points, executor=executor,

@@ -6,13 +6,24 @@
   :class:`Payload`: what the plant adds to the URDF (the controller knows none of it).
 - :mod:`.rk4`: the one RK4 (compiled stages); :mod:`.unknowns`: the friction and
   disturbance law.
+- :class:`MujocoPlant` (:mod:`.mujoco_plant`, imported on first use: MuJoCo is optional):
+  the same plant in MuJoCo; :func:`make_plant` builds either by engine name (:mod:`.engines`).
 """
 
 from .config import Friction, Payload, PlantConfig, SinusoidalDisturbance
+from .engines import ENGINES, MUJOCO_INTEGRATORS, make_plant
 from .pinocchio_plant import Plant, attach_payload
 from .rk4 import EulerStepper, Rk4Stepper
 
 __all__ = [
     "Friction", "Payload", "PlantConfig", "SinusoidalDisturbance", "Plant", "attach_payload",
-    "EulerStepper", "Rk4Stepper",
+    "EulerStepper", "Rk4Stepper", "ENGINES", "MUJOCO_INTEGRATORS", "make_plant", "MujocoPlant",
 ]  # fmt: skip
+
+
+def __getattr__(name: str):
+    if name == "MujocoPlant":  # MuJoCo is imported when the MuJoCo plant is asked for
+        from .mujoco_plant import MujocoPlant
+
+        return MujocoPlant
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

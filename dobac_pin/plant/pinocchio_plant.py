@@ -46,6 +46,8 @@ class Plant:
     config's sinusoid (evaluated at every RK4 stage).
     """
 
+    engine = "pinocchio"  # the physics engine that integrates it (dobac_pin.plant.engines)
+
     def __init__(
         self,
         arm: Arm,
@@ -114,6 +116,11 @@ class Plant:
         subclass with its own :meth:`external`): then RK4 evaluates it in compiled code;
         otherwise it calls :meth:`external` at every stage."""
         return self._disturbance_fn is None and type(self).external is Plant.external
+
+    @property
+    def engine_meta(self) -> dict:
+        """What a result's meta records of the engine."""
+        return {"engine": self.engine}
 
     @property
     def nq(self) -> int:

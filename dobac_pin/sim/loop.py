@@ -195,7 +195,7 @@ def simulate(
     if last["M"] is not None:
         controller.M = last["M"]
     meta = {"duration": duration, "record_every": every, "control_dt": dt,
-            "ticks": n if stop < 0 else stop + 1}  # fmt: skip
+            "ticks": n if stop < 0 else stop + 1, **getattr(plant, "engine_meta", {})}  # fmt: skip
     kept = rows if stop < 0 else stop // every + 1
     recorded = (t_all[::every][:kept], (S[::every], SD[::every], SDD[::every]), LOG[:kept])
     if stop < 0:

@@ -22,7 +22,6 @@ from .._parallel import can_fork, cores, fork_map
 from ..control.registry import make_controller
 from ..exceptions import ConfigError
 from ..model.arm import Arm
-from ..plant.pinocchio_plant import Plant
 from ..progress import ProgressBar
 from ..sim.batch import simulate_batch
 from ..sim.loop import simulate, ticks
@@ -64,7 +63,7 @@ class RunOutcome:
 def build_run(spec: RunSpec, name: str, arm: Arm, reference=None):
     """The plant and controller of one run of ``spec`` (the controller named ``name``)."""
     reference = reference if reference is not None else spec.build_reference(arm)
-    plant = Plant(arm, spec.plant)
+    plant = spec.build_plant(arm)
     controller = make_controller(name, arm, spec.controller, reference, spec.duration, plant=plant)
     return plant, controller, reference
 
@@ -181,6 +180,9 @@ def run_batch(specs: list[RunSpec], name: str, arm: Arm, threads: int | None = N
     """The controller ``name`` of each specification, as one batched rollout
     (:func:`dobac_pin.sim.simulate_batch`): the specifications must share the
     reference, the duration and the controller's sizes."""
+    if any(spec.engine != "pinocchio" for spec in specs):
+        raise ConfigError("engine", specs[0].engine, "batched rollouts run on the Pinocchio "
+                          "plant only: run the points one by one (run)")  # fmt: skip
     specs[0].check_size(arm, runs=len(specs))
     reference = specs[0].build_reference(arm)
     runs = [build_run(spec, name, arm, reference) for spec in specs]

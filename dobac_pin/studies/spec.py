@@ -22,6 +22,7 @@ from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..model.loader import load_arm
 from ..plant.config import PlantConfig
+from ..plant.engines import check_engine, make_plant
 from ..reference.base import Reference
 from ..sim.loop import check_run_size
 from .references import ReferenceSpec, sine_for_arm
@@ -77,6 +78,10 @@ class RunSpec:
     arm: ArmSource | None = None
     study: str | None = None
     paper: dict = field(default_factory=dict)
+    # The true plant's physics engine, "pinocchio" or "mujoco", and MuJoCo's integrator
+    # ("RK4", "Euler", "implicit", "implicitfast"): docs/engines.md.
+    engine: str = "pinocchio"
+    mujoco_integrator: str = "RK4"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "duration", check_positive("duration", self.duration))
@@ -86,6 +91,7 @@ class RunSpec:
             raise ConfigError("controller", self.controller, "must be a DobacConfig")
         if not isinstance(self.plant, PlantConfig):
             raise ConfigError("plant", self.plant, "must be a PlantConfig")
+        check_engine(self.engine, self.mujoco_integrator, self.plant)
         if isinstance(self.controllers, str) or not all(
             isinstance(c, str) for c in self.controllers
         ):
@@ -149,6 +155,11 @@ class RunSpec:
             raise ConfigError("reference", reference.nv,
                               f"has {reference.nv} joints, the arm has {arm.nv}")  # fmt: skip
         return reference
+
+    def build_plant(self, arm: Arm):
+        """The true plant of ``arm`` on this specification's engine (which refuses an arm
+        it cannot build: call it before anything runs)."""
+        return make_plant(arm, self.plant, self.engine, self.mujoco_integrator)
 
     def load_arm(self) -> Arm:
         if self.arm is None:

@@ -1,6 +1,7 @@
 """Run settings without code: a TOML file that overrides a run specification's dataclasses.
 
-    [simulation]            duration, window, controllers, max_velocity, record_every
+    [simulation]            duration, window, controllers, max_velocity, record_every,
+                            engine ("pinocchio" | "mujoco"), mujoco_integrator
     [controller]            any DobacConfig field; [controller.actor_rbf] / [controller.critic_rbf]
     [plant]                 integrator, substeps, torque_limits
     [plant.friction]        viscous, coulomb, smoothing
@@ -165,7 +166,7 @@ def apply_toml(settings: RunSpec, data: dict) -> RunSpec:
     if "simulation" in data:
         sim = data["simulation"]
         check_keys("simulation", sim, ("duration", "window", "controllers", "max_velocity",
-                                       "record_every"))
+                                       "record_every", "engine", "mujoco_integrator"))
         for key, value in sim.items():
             if key == "controllers":
                 names = value if isinstance(value, list) else [value]

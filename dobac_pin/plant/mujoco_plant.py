@@ -1,0 +1,556 @@
+"""The true plant in MuJoCo: the same arm and the same unknowns, another physics engine.
+
+:class:`MujocoPlant` loads the arm's URDF with MuJoCo's own URDF compiler (``MjSpec``) and
+integrates it with MuJoCo's integrators (``mj_forward`` then ``mj_RungeKutta``,
+``mj_Euler`` or ``mj_implicit``, as ``mj_step`` does), behind the interface of
+:class:`~dobac_pin.plant.Plant`: ``stepper(dt)`` returns an object with ``load(q, v)``,
+``q``, ``v``, ``tau`` and ``advance(t, u)`` (the acceleration at the tick start), so the
+simulation loop drives it as any plant. The controller's nominal model stays Pinocchio;
+``model`` is the true arm as Pinocchio sees it (payloads attached), which the oracle reads,
+and the plant refuses to build unless MuJoCo's mass matrix and bias forces equal
+Pinocchio's on it (:data:`SAME_ARM_TOLERANCE`).
+
+What the MuJoCo model is made of, and why (docs/engines.md has the full table):
+
+- the URDF, compiled with ``inertiafromgeom = false`` (the URDF's inertials only, as
+  Pinocchio), ``balanceinertia = false`` (the inertias as given), ``fusestatic = false``
+  (every link a body, so locked joints and payloads are placed by frame), ``armature = 0``,
+  ``damping = 0`` and ``frictionloss = 0`` on every joint before the plant's own are set
+  (MuJoCo reads the URDF's ``<dynamics>``, which Pinocchio's ABA ignores);
+- no geoms: the collision and visual meshes are removed before compiling (contacts are off,
+  as the Pinocchio plant has none; Meshcat draws Pinocchio's visual model);
+- gravity from the Pinocchio model, ``timestep = dt / substeps``, the integrator named by
+  ``integrator`` (RK4 to compare with Pinocchio's RK4, ``implicitfast`` as MuJoCo users
+  run arms);
+- viscous friction as each joint's ``damping`` (integrated implicitly by ``implicitfast``
+  and ``Euler``, explicitly at every stage by RK4); the smoothed Coulomb friction
+  ``coulomb tanh(v / smoothing)`` and the disturbance ``tau_d(t)`` as ``qfrc_applied``,
+  written by MuJoCo's control callback at every evaluation of the dynamics (each RK4
+  stage, at that stage's velocity and time), the same law as the Pinocchio plant's; not
+  ``frictionloss``, which is a dry-friction constraint solved by MuJoCo's solver, another
+  law (its force is not tanh(v / smoothing)), so the two engines could not be compared;
+- the torque on motor actuators (gear 1, one per joint), limited by each joint's
+  ``actuatorfrcrange`` at the plant's effort limits (MuJoCo's own saturation, the same
+  numbers the Pinocchio plant clips at), unlimited with ``torque_limits = False``;
+- joint position limits are MuJoCo's own (``range`` from the URDF, a soft constraint when a
+  joint leaves it). The Pinocchio plant has none (ABA ignores the URDF's limits): the two
+  engines agree while the joints stay within their limits;
+- payloads as bodies welded at the payload's frame (its placement on the joint that carries
+  it, as :func:`~dobac_pin.plant.attach_payload` puts it on Pinocchio's);
+- joints locked at load (``lock=``, Panda's fingers) deleted from the MuJoCo model, their
+  links welded where Pinocchio's reduced model has them; continuous joints (Pinocchio's
+  (cos, sin), nq = 2) are MuJoCo hinges (one angle), mapped both ways.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import weakref
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import ConfigError, ModelError
+from ..model.arm import Arm
+from .config import PlantConfig
+from .engines import MUJOCO_INTEGRATORS, check_engine
+from .pinocchio_plant import Plant
+from .unknowns import E_AMP, E_COULOMB, E_LIMIT, E_OFFSET, E_VISCOUS, external_torque
+
+# MuJoCo's integrators by their MJCF names (engines.MUJOCO_INTEGRATORS).
+INTEGRATORS = {name: getattr(mujoco.mjtIntegrator, f"mjINT_{name.upper()}")
+               for name in MUJOCO_INTEGRATORS}  # fmt: skip
+# The largest relative difference between MuJoCo's and Pinocchio's mass matrix and bias
+# forces on the plant's model (at a test state) for the two to be the same arm: measured
+# ~1e-15 on the shipped arms, UR5 and Panda; a URDF MuJoCo compiles into another arm
+# (inertias from meshes, a joint it reads otherwise) is off by far more.
+SAME_ARM_TOLERANCE = 1e-8
+
+# Pinocchio joints and the MuJoCo joint each one is (CIRCLE: Pinocchio's (cos, sin), nq = 2,
+# a MuJoCo hinge's one angle).
+_HINGE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
+_CIRCLE = ("JointModelRUBX", "JointModelRUBY", "JointModelRUBZ",
+           "JointModelRevoluteUnboundedUnaligned")  # fmt: skip
+_SLIDE = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned")
+
+
+class MujocoModelError(ConfigError, ModelError):
+    """An arm the MuJoCo plant cannot build: a bad setting (ConfigError) about the model
+    (ModelError), naming the joint or the reason."""
+
+
+# --- The control callback: the unknown torques at every evaluation of the dynamics --------
+# MuJoCo has one control callback per process (mjcb_control); it is called by every
+# mj_forward, and by each stage of mj_RungeKutta, with the stage's qvel and time. The
+# callback looks up the MjData it is called for; MjData this module did not make go to the
+# callback that was installed before (if any). It is installed while a plant or stepper
+# that needs it lives, and removed during a compile (MuJoCo's compiler runs the dynamics on
+# an MjData of its own, which a Python callback cannot be handed).
+_HANDLERS: dict[int, Callable[[mujoco.MjData], None]] = {}
+_previous_control: list = [None]
+
+
+def _control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+    handler = _HANDLERS.get(id(d))
+    if handler is not None:
+        handler(d)
+    elif _previous_control[0] is not None:
+        _previous_control[0](m, d)
+
+
+def _install_control() -> None:
+    """Make :func:`_control` MuJoCo's control callback (keeping one set by someone else)."""
+    current = mujoco.get_mjcb_control()
+    if current is not _control:
+        _previous_control[0] = current
+        mujoco.set_mjcb_control(_control)
+
+
+class _Unknowns:
+    """qfrc_applied = -(coulomb tanh(v / smoothing) + tau_d(t)) in MuJoCo's dof order: the
+    Pinocchio plant's law (:func:`~dobac_pin.plant.unknowns.external_torque`) without its
+    viscous term, which is MuJoCo's joint damping."""
+
+    def __init__(self, E: np.ndarray, dofs: np.ndarray, fn) -> None:
+        order = np.argsort(dofs)  # MuJoCo dof i is Pinocchio velocity order[i]
+        self.E = np.ascontiguousarray(E[:, order])
+        self.E[E_VISCOUS] = 0.0
+        self.dofs = dofs
+        self.fn = fn
+        self.out = np.empty(E.shape[1])
+
+    def __call__(self, d: mujoco.MjData) -> None:
+        out = self.out
+        external_torque(d.time, d.qvel, self.E, out)
+        if self.fn is not None:
+            extra = np.empty_like(out)
+            extra[self.dofs] = np.asarray(self.fn(d.time), dtype=float)
+            out += extra
+        np.negative(out, out=d.qfrc_applied)
+
+
+def _register(owner, data: mujoco.MjData, handler: _Unknowns | None) -> None:
+    """Route the control callback for ``data`` to ``handler`` while ``owner`` lives."""
+    if handler is None:
+        return
+    _install_control()
+    key = id(data)
+    _HANDLERS[key] = handler
+    weakref.finalize(owner, _unregister, key)
+
+
+def _unregister(key: int) -> None:
+    """Forget an MjData's handler; the last one gone, give the callback back."""
+    _HANDLERS.pop(key, None)
+    if not _HANDLERS and mujoco.get_mjcb_control() is _control:
+        mujoco.set_mjcb_control(_previous_control[0])
+
+
+@contextlib.contextmanager
+def _without_control():
+    """No control callback for the duration (a compile)."""
+    current = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(None)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_control(current)
+
+
+# --- Building the MuJoCo model ---------------------------------------------------------------
+def _quat(rotation: np.ndarray) -> np.ndarray:
+    """MuJoCo's (w, x, y, z) of a rotation matrix."""
+    x, y, z, w = pin.Quaternion(rotation).coeffs()
+    return np.array([w, x, y, z])
+
+
+def _kind(shortname: str) -> str:
+    for kind, names in (("hinge", _HINGE), ("circle", _CIRCLE), ("slide", _SLIDE)):
+        if shortname in names:
+            return kind
+    return ""
+
+
+def _mujoco_type(kind: str):
+    return mujoco.mjtJoint.mjJNT_SLIDE if kind == "slide" else mujoco.mjtJoint.mjJNT_HINGE
+
+
+def _parse(arm: Arm) -> mujoco.MjSpec:
+    if arm.urdf is None:
+        raise MujocoModelError("engine", "mujoco", f"needs the URDF file of {arm.name} (it "
+                               "was loaded from a string or built in Python): load it from a "
+                               "file")  # fmt: skip
+    try:
+        return mujoco.MjSpec.from_file(str(arm.urdf))
+    except ValueError as exc:
+        raise MujocoModelError("engine", "mujoco", f"MuJoCo cannot parse {arm.urdf}: "
+                               f"{str(exc).splitlines()[0]}") from None  # fmt: skip
+
+
+def _lock(spec: mujoco.MjSpec, arm: Arm) -> None:
+    """Delete the MuJoCo joints the arm does not have (locked at load), welding each one's
+    child link where Pinocchio's reduced model has it, and the equalities (URDF mimic
+    relations) that name them."""
+    model = arm.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, arm.q_home)
+    gone = set()
+    for joint in list(spec.joints):
+        if model.existJointName(joint.name):
+            continue
+        body = joint.parent
+        parent = body.parent
+        for link in (body.name, parent.name):
+            if not model.existFrame(link):
+                raise MujocoModelError(f"joint {joint.name!r}", "locked", f"link {link!r} is not "
+                                       f"a frame of {arm.name}'s Pinocchio model")  # fmt: skip
+        placement = (data.oMf[model.getFrameId(parent.name)].inverse()
+                     * data.oMf[model.getFrameId(body.name)])  # fmt: skip
+        gone.add(joint.name)
+        spec.delete(joint)
+        body.pos = placement.translation
+        body.quat = _quat(placement.rotation)
+    for eq in list(spec.equalities):
+        if eq.name1 in gone or eq.name2 in gone:
+            spec.delete(eq)
+
+
+def _check_joints(spec: mujoco.MjSpec, arm: Arm) -> None:
+    """Every joint of the arm is a MuJoCo joint of the same kind, and no other."""
+    model = arm.model
+    joints = {j.name: j for j in spec.joints}
+    for jid in range(1, model.njoints):
+        name = model.names[jid]
+        kind = _kind(model.joints[jid].shortname())
+        if not kind:
+            raise MujocoModelError(f"joint {name!r}", model.joints[jid].shortname(),
+                                   "has no MuJoCo counterpart in the plant (revolute, "
+                                   "continuous and prismatic joints only)")  # fmt: skip
+        if name not in joints:
+            raise MujocoModelError(f"joint {name!r}", arm.name, "is not a joint of the model "
+                                   "MuJoCo compiles from the URDF")  # fmt: skip
+        if joints[name].type != _mujoco_type(kind):
+            raise MujocoModelError(f"joint {name!r}", str(joints[name].type),
+                                   f"MuJoCo reads a {joints[name].type.name} joint where "
+                                   f"Pinocchio has a {kind} one")  # fmt: skip
+    extra = sorted(set(joints) - set(model.names[1:]))
+    if extra:
+        raise MujocoModelError(f"joint {extra[0]!r}", arm.name, "is a MuJoCo joint the arm "
+                               "does not have (mimic or locked otherwise?): lock it by "
+                               "name")  # fmt: skip
+
+
+def _add_payloads(spec: mujoco.MjSpec, arm: Arm, config: PlantConfig) -> None:
+    """Each payload a body welded to the body of the joint that carries its frame, at the
+    frame's placement on that joint, as attach_payload puts it on Pinocchio's model."""
+    model = arm.model
+    for k, payload in enumerate(config.payloads):
+        frame = model.frames[arm.frame_id(payload.frame)]
+        if frame.parentJoint == 0:
+            parent = spec.worldbody
+        else:
+            parent = spec.joint(model.names[frame.parentJoint]).parent
+        body = parent.add_body(name=f"payload_{k}_{payload.frame}")
+        body.pos = frame.placement.translation
+        body.quat = _quat(frame.placement.rotation)
+        body.mass = payload.mass
+        body.ipos = np.asarray(payload.offset, dtype=float)
+        ixx, iyy, izz, ixy, ixz, iyz = payload.inertia
+        a, b, c = np.linalg.eigvalsh([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        if a + b < c - 1e-12 * max(c, 1e-300):
+            raise MujocoModelError("payload inertia", payload.inertia,
+                                   "MuJoCo takes a physical inertia only: its principal "
+                                   f"moments ({a:.4g}, {b:.4g}, {c:.4g}) must satisfy "
+                                   "A + B >= C")  # fmt: skip
+        body.fullinertia = [ixx, iyy, izz, ixy, ixz, iyz]
+        body.explicitinertial = True
+
+
+def _set_linear(joint, name: str, value: float) -> None:
+    """A joint's linear coefficient (damping, stiffness), its higher orders (MuJoCo 4's
+    polynomial ones, if any) zero."""
+    current = getattr(joint, name)
+    setattr(joint, name, value if np.ndim(current) == 0 else [value] + [0.0] * (len(current) - 1))
+
+
+def mujoco_spec(arm: Arm, config: PlantConfig, E: np.ndarray) -> mujoco.MjSpec:
+    """The MjSpec of the true arm (see the module's docstring for every setting), from
+    the plant's parameters E (:mod:`~dobac_pin.plant.unknowns`: its viscous friction and
+    torque limit per Pinocchio velocity coordinate) and the config's payloads."""
+    spec = _parse(arm)
+    c = spec.compiler
+    c.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    c.balanceinertia = False
+    c.fusestatic = False
+    c.discardvisual = True
+    c.boundmass = 0.0
+    c.boundinertia = 0.0
+    for geom in list(spec.geoms):
+        spec.delete(geom)
+    for mesh in list(spec.meshes):
+        spec.delete(mesh)
+    _lock(spec, arm)
+    _check_joints(spec, arm)
+    viscous, limit = E[E_VISCOUS], E[E_LIMIT]
+    model = arm.model
+    for jid in range(1, model.njoints):
+        j = model.joints[jid]
+        joint = spec.joint(model.names[jid])
+        joint.armature = 0.0
+        joint.frictionloss = 0.0
+        _set_linear(joint, "stiffness", 0.0)
+        _set_linear(joint, "damping", viscous[j.idx_v])
+        finite = bool(np.isfinite(limit[j.idx_v]))
+        joint.actfrclimited = (mujoco.mjtLimited.mjLIMITED_TRUE if finite
+                               else mujoco.mjtLimited.mjLIMITED_FALSE)  # fmt: skip
+        if finite:
+            joint.actfrcrange = [-limit[j.idx_v], limit[j.idx_v]]
+        motor = spec.add_actuator(name=f"motor_{model.names[jid]}", target=model.names[jid],
+                                  trntype=mujoco.mjtTrn.mjTRN_JOINT)  # fmt: skip
+        motor.set_to_motor()
+        motor.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+    _add_payloads(spec, arm, config)
+    spec.option.gravity = np.asarray(model.gravity.linear, dtype=float)
+    spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    # mj_step would silently reset a diverged state to the home pose; the loop must see it.
+    spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    return spec
+
+
+class _Layout:
+    """Where each Pinocchio coordinate lives in MuJoCo's qpos, qvel and ctrl."""
+
+    def __init__(self, arm: Arm, m: mujoco.MjModel) -> None:
+        model = arm.model
+        same_pin, same_mj, circle_pin, circle_mj = [], [], [], []
+        self.dofs = np.empty(model.nv, dtype=int)  # MuJoCo dof of each Pinocchio velocity
+        self.ctrl = np.empty(model.nv, dtype=int)  # the actuator of each Pinocchio velocity
+        for jid in range(1, model.njoints):
+            j = model.joints[jid]
+            k = m.joint(model.names[jid]).id
+            self.dofs[j.idx_v] = m.jnt_dofadr[k]
+            self.ctrl[j.idx_v] = m.actuator(f"motor_{model.names[jid]}").id
+            if _kind(j.shortname()) == "circle":
+                circle_pin.append(j.idx_q)
+                circle_mj.append(m.jnt_qposadr[k])
+            else:
+                same_pin.append(j.idx_q)
+                same_mj.append(m.jnt_qposadr[k])
+        self.same_pin, self.same_mj = np.array(same_pin, int), np.array(same_mj, int)
+        self.circle_pin, self.circle_mj = np.array(circle_pin, int), np.array(circle_mj, int)
+        self.identity = (len(circle_pin) == 0 and np.array_equal(self.same_mj, np.arange(m.nq))
+                         and np.array_equal(self.same_pin, np.arange(m.nq))
+                         and np.array_equal(self.dofs, np.arange(m.nv)))  # fmt: skip
+
+    def to_mujoco(self, q: np.ndarray, v: np.ndarray, d: mujoco.MjData) -> None:
+        if self.identity:
+            d.qpos[:] = q
+            d.qvel[:] = v
+            return
+        qpos = d.qpos
+        qpos[self.same_mj] = q[self.same_pin]
+        qpos[self.circle_mj] = np.arctan2(q[self.circle_pin + 1], q[self.circle_pin])
+        d.qvel[self.dofs] = v
+
+    def from_mujoco(self, d: mujoco.MjData, q: np.ndarray, v: np.ndarray) -> None:
+        if self.identity:
+            q[:] = d.qpos
+            v[:] = d.qvel
+            return
+        qpos = d.qpos
+        q[self.same_pin] = qpos[self.same_mj]
+        q[self.circle_pin] = np.cos(qpos[self.circle_mj])
+        q[self.circle_pin + 1] = np.sin(qpos[self.circle_mj])
+        v[:] = d.qvel[self.dofs]
+
+    def velocity(self, x: np.ndarray) -> np.ndarray:
+        """A MuJoCo dof-ordered vector (qacc, qfrc_*) in Pinocchio's velocity order (a copy)."""
+        return x[self.dofs]
+
+
+class MujocoPlant(Plant):
+    """The true arm in MuJoCo (see the module's docstring): the same unknowns as
+    :class:`~dobac_pin.plant.Plant` (whose ``model``, ``external`` and friction,
+    disturbance and saturation accessors it shares), MuJoCo's dynamics and integrators.
+
+    ``integrator``: MuJoCo's, by its MJCF name (:data:`INTEGRATORS`); the config's
+    ``substeps`` set ``timestep = dt / substeps``; the config's own ``integrator`` (the
+    Pinocchio plant's) must stay "rk4".
+    """
+
+    engine = "mujoco"
+
+    def __init__(
+        self,
+        arm: Arm,
+        config: PlantConfig | None = None,
+        integrator: str = "RK4",
+        disturbance: Callable[[float], np.ndarray] | None = None,
+    ) -> None:
+        check_engine("mujoco", integrator)
+        self.integrator = integrator
+        super().__init__(arm, config, disturbance)
+
+    @property
+    def engine_meta(self) -> dict:
+        """What a result's meta records of the engine."""
+        return {"engine": "mujoco", "mujoco_integrator": self.integrator,
+                "mujoco_version": mujoco.__version__}  # fmt: skip
+
+    @Plant.config.setter
+    def config(self, config: PlantConfig) -> None:
+        if isinstance(config, PlantConfig):
+            check_engine("mujoco", self.integrator, config)
+        Plant.config.fset(self, config)
+        arm = self.arm
+        spec = mujoco_spec(arm, self.config, self.E)
+        try:
+            with _without_control():
+                self.mj_model = spec.compile()
+        except ValueError as exc:
+            raise MujocoModelError("engine", "mujoco", f"MuJoCo cannot compile {arm.name}: "
+                                   f"{str(exc).splitlines()[0]}") from None  # fmt: skip
+        self.mj_model.opt.integrator = INTEGRATORS[self.integrator]
+        self.layout = _Layout(arm, self.mj_model)
+        self._data = mujoco.MjData(self.mj_model)  # for acceleration() and friends
+        _register(self, self._data, self.unknowns_handler())
+        self._check_same_arm()
+
+    def unknowns_handler(self) -> _Unknowns | None:
+        """The control callback's law for one MjData of this plant, or None when there is
+        nothing but viscous friction (all of it MuJoCo's joint damping)."""
+        E = self.E
+        if self._disturbance_fn is None and not np.any(E[[E_COULOMB, E_AMP, E_OFFSET]]):
+            return None
+        return _Unknowns(E, self.layout.dofs, self._disturbance_fn)
+
+    def _forward(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> mujoco.MjData:
+        d, layout = self._data, self.layout
+        layout.to_mujoco(np.asarray(q, dtype=float), np.asarray(v, dtype=float), d)
+        d.time = float(t)
+        d.ctrl[layout.ctrl] = tau
+        mujoco.mj_forward(self.mj_model, d)
+        return d
+
+    def _check_same_arm(self) -> None:
+        """Refuse a MuJoCo model whose M(q) and bias forces differ from Pinocchio's on the
+        plant's model (payloads attached) at a test state: then it is another arm, and
+        neither the comparison nor the oracle would hold."""
+        model, nv = self.model, self.nv
+        rng = np.random.default_rng(0)
+        q = pin.integrate(model, self.arm.q_home, rng.uniform(-0.3, 0.3, nv))
+        v = rng.uniform(-1.0, 1.0, nv)
+        d = self._forward(0.0, q, v, np.zeros(nv))
+        M = np.zeros((self.mj_model.nv, self.mj_model.nv))
+        mujoco.mj_fullM(self.mj_model, d, M)
+        dofs = self.layout.dofs
+        M_mj = M[np.ix_(dofs, dofs)]
+        bias_mj = self.layout.velocity(d.qfrc_bias)
+        M_pin = self.mass_matrix_pinocchio(q)
+        bias_pin = pin.rnea(model, self.data, q, v, np.zeros(nv))
+        for what, a, b in (("mass matrix", M_mj, M_pin), ("bias forces", bias_mj, bias_pin)):
+            scale = max(float(np.abs(b).max()), 1e-300)
+            err = np.abs(a - b) / scale
+            if err.max() > SAME_ARM_TOLERANCE:
+                i = int(np.unravel_index(err.argmax(), err.shape)[0])
+                raise MujocoModelError(
+                    f"joint {self.arm.joint_names[i]!r}", f"{err.max():.3g}",
+                    f"MuJoCo's {what} of {self.arm.name} differs from Pinocchio's by this much "
+                    f"(relative, at most {SAME_ARM_TOLERANCE:g}): its URDF compiler reads "
+                    "another arm")  # fmt: skip
+
+    def mass_matrix_pinocchio(self, q: np.ndarray) -> np.ndarray:
+        """M(q) of the plant's Pinocchio model (``pin.crba``): what MuJoCo's must equal."""
+        return Plant.mass_matrix(self, q)
+
+    # --- Dynamics, from MuJoCo ---------------------------------------------------------------
+    def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """v' from MuJoCo's mj_forward: the torque through the actuators (saturated at
+        their force range), friction and tau_d(t) as in the simulation, joint limits."""
+        return self.layout.velocity(self._forward(t, q, v, tau).qacc).copy()
+
+    def inverse_dynamics(self, t: float, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """The torque that produces v' = a (MuJoCo's mj_inverse, plus the unknown torques
+        the control callback applies), ignoring the actuators' force range."""
+        d = self._forward(t, q, v, np.zeros(self.nv))
+        d.qacc[self.layout.dofs] = a
+        mujoco.mj_inverse(self.mj_model, d)
+        return self.layout.velocity(d.qfrc_inverse - d.qfrc_applied)
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q) from MuJoCo (mj_fullM), in Pinocchio's joint order."""
+        d = self._forward(0.0, q, np.zeros(self.nv), np.zeros(self.nv))
+        M = np.zeros((self.mj_model.nv, self.mj_model.nv))
+        mujoco.mj_fullM(self.mj_model, d, M)
+        return M[np.ix_(self.layout.dofs, self.layout.dofs)]
+
+    def stepper(self, dt: float) -> MujocoStepper:
+        """MuJoCo's integrator over periods of ``dt`` (``config.substeps`` steps of
+        ``dt / substeps``), with its own MjData."""
+        return MujocoStepper(self, dt)
+
+
+class MujocoStepper:
+    """Advances one MuJoCo plant over a control period ``dt`` under a held torque.
+
+    ``q``, ``v`` (Pinocchio's coordinates) and ``tau`` (the torque MuJoCo's actuators
+    applied over the last period, after their force range) are updated in place by
+    :meth:`advance`, which returns MuJoCo's acceleration at the tick start (``qacc`` of
+    its ``mj_forward`` there: the ground truth the loop logs). The loop's fused tick never
+    applies (``fused`` is False): it drives Pinocchio's RK4 stages.
+    """
+
+    fused = False
+
+    def __init__(self, plant: MujocoPlant, dt: float) -> None:
+        self.plant = plant
+        self.substeps = plant.config.substeps
+        self.h = dt / self.substeps
+        self.m = copy.copy(plant.mj_model)
+        self.m.opt.timestep = self.h
+        self.d = mujoco.MjData(self.m)
+        self.layout = plant.layout
+        self.model, self.E = plant.model, plant.E
+        self.vector_space = plant.vector_space
+        self.q = np.zeros(plant.nq)
+        self.v = np.zeros(plant.nv)
+        self.tau = np.zeros(plant.nv)
+        integrator = plant.integrator
+        self._integrate = (
+            (lambda m, d: mujoco.mj_RungeKutta(m, d, 4)) if integrator == "RK4"
+            else mujoco.mj_Euler if integrator == "Euler" else mujoco.mj_implicit
+        )  # fmt: skip
+        self._handler = plant.unknowns_handler()
+        _register(self, self.d, self._handler)
+
+    def load(self, q: np.ndarray, v: np.ndarray) -> None:
+        self.q[:] = q
+        self.v[:] = v
+        self.layout.to_mujoco(self.q, self.v, self.d)
+
+    def advance(self, t: float, u: np.ndarray) -> np.ndarray:
+        """Hold u over [t, t + dt] (MuJoCo's actuators saturate it); returns the
+        acceleration at t. A non-finite u makes the state NaN (the loop sees a
+        divergence), where MuJoCo would zero every control and go on."""
+        m, d, layout = self.m, self.d, self.layout
+        if self._handler is not None:
+            _install_control()  # (unless another library replaced it since)
+        if not np.all(np.isfinite(u)):
+            self.q[:] = np.nan
+            self.v[:] = np.nan
+            self.tau[:] = u
+            return np.full(self.v.shape, np.nan)
+        d.time = float(t)
+        d.ctrl[layout.ctrl] = u
+        a0 = None
+        for _ in range(self.substeps):
+            mujoco.mj_forward(m, d)
+            if a0 is None:
+                a0 = layout.velocity(d.qacc)
+                self.tau[:] = layout.velocity(d.qfrc_actuator)
+            self._integrate(m, d)
+        layout.from_mujoco(d, self.q, self.v)
+        return a0
