@@ -14,9 +14,11 @@ What the MuJoCo model is made of, and why (docs/engines.md has the full table):
 
 - the URDF, compiled with ``inertiafromgeom = false`` (the URDF's inertials only, as
   Pinocchio), ``balanceinertia = false`` (the inertias as given), ``fusestatic = false``
-  (every link a body, so locked joints and payloads are placed by frame), ``armature = 0``,
-  ``damping = 0`` and ``frictionloss = 0`` on every joint before the plant's own are set
-  (MuJoCo reads the URDF's ``<dynamics>``, which Pinocchio's ABA ignores);
+  (every link a body, so locked joints and payloads are placed by frame), each joint's
+  ``armature`` Pinocchio's (0 from a URDF; example-robot-data's Talos sets rotor inertias
+  from its SRDF, which Pinocchio's CRBA and ABA include), ``damping = 0`` and
+  ``frictionloss = 0`` before the plant's own are set (MuJoCo reads the URDF's
+  ``<dynamics>``, which Pinocchio's ABA ignores), no stiffness;
 - no geoms: the collision and visual meshes are removed before compiling (contacts are off,
   as the Pinocchio plant has none; Meshcat draws Pinocchio's visual model);
 - gravity from the Pinocchio model, ``timestep = dt / substeps``, the integrator named by
@@ -55,6 +57,7 @@ import pinocchio as pin
 
 from ..exceptions import ConfigError, ModelError
 from ..model.arm import Arm
+from ..model.loader import _quiet
 from .config import PlantConfig
 from .engines import MUJOCO_INTEGRATORS, check_engine
 from .pinocchio_plant import Plant
@@ -167,6 +170,11 @@ def _quat(rotation: np.ndarray) -> np.ndarray:
     return np.array([w, x, y, z])
 
 
+def _error_text(exc: Exception) -> str:
+    """MuJoCo's error message on one line (its second line names the element)."""
+    return "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+
+
 def _kind(shortname: str) -> str:
     for kind, names in (("hinge", _HINGE), ("circle", _CIRCLE), ("slide", _SLIDE)):
         if shortname in names:
@@ -184,10 +192,11 @@ def _parse(arm: Arm) -> mujoco.MjSpec:
                                "was loaded from a string or built in Python): load it from a "
                                "file")  # fmt: skip
     try:
-        return mujoco.MjSpec.from_file(str(arm.urdf))
+        with _quiet():  # the parser prints its notes (a limit it ignores) to stdout
+            return mujoco.MjSpec.from_file(str(arm.urdf))
     except ValueError as exc:
         raise MujocoModelError("engine", "mujoco", f"MuJoCo cannot parse {arm.urdf}: "
-                               f"{str(exc).splitlines()[0]}") from None  # fmt: skip
+                               f"{_error_text(exc)}") from None  # fmt: skip
 
 
 def _lock(spec: mujoco.MjSpec, arm: Arm) -> None:
@@ -258,14 +267,20 @@ def _add_payloads(spec: mujoco.MjSpec, arm: Arm, config: PlantConfig) -> None:
         body.quat = _quat(frame.placement.rotation)
         body.mass = payload.mass
         body.ipos = np.asarray(payload.offset, dtype=float)
+        # The principal moments and axes (MuJoCo's fullinertia refuses a point mass or a
+        # rod, whose inertia is singular; its diagonal inertia takes them).
         ixx, iyy, izz, ixy, ixz, iyz = payload.inertia
-        a, b, c = np.linalg.eigvalsh([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-        if a + b < c - 1e-12 * max(c, 1e-300):
+        moments, axes = np.linalg.eigh([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        moments = np.maximum(moments, 0.0)
+        if moments[0] + moments[1] < moments[2] * (1 - 1e-12):
             raise MujocoModelError("payload inertia", payload.inertia,
                                    "MuJoCo takes a physical inertia only: its principal "
-                                   f"moments ({a:.4g}, {b:.4g}, {c:.4g}) must satisfy "
-                                   "A + B >= C")  # fmt: skip
-        body.fullinertia = [ixx, iyy, izz, ixy, ixz, iyz]
+                                   f"moments {tuple(round(x, 6) for x in moments)} must "
+                                   "satisfy A + B >= C")  # fmt: skip
+        if np.linalg.det(axes) < 0:
+            axes[:, 0] = -axes[:, 0]
+        body.inertia = moments
+        body.iquat = _quat(axes)
         body.explicitinertial = True
 
 
@@ -299,7 +314,7 @@ def mujoco_spec(arm: Arm, config: PlantConfig, E: np.ndarray) -> mujoco.MjSpec:
     for jid in range(1, model.njoints):
         j = model.joints[jid]
         joint = spec.joint(model.names[jid])
-        joint.armature = 0.0
+        joint.armature = float(model.armature[j.idx_v])  # 0 unless the loader set rotors
         joint.frictionloss = 0.0
         _set_linear(joint, "stiffness", 0.0)
         _set_linear(joint, "damping", viscous[j.idx_v])
@@ -412,7 +427,7 @@ class MujocoPlant(Plant):
                 self.mj_model = spec.compile()
         except ValueError as exc:
             raise MujocoModelError("engine", "mujoco", f"MuJoCo cannot compile {arm.name}: "
-                                   f"{str(exc).splitlines()[0]}") from None  # fmt: skip
+                                   f"{_error_text(exc)}") from None  # fmt: skip
         self.mj_model.opt.integrator = INTEGRATORS[self.integrator]
         self.layout = _Layout(arm, self.mj_model)
         self._data = mujoco.MjData(self.mj_model)  # for acceleration() and friends
@@ -449,7 +464,7 @@ class MujocoPlant(Plant):
         dofs = self.layout.dofs
         M_mj = M[np.ix_(dofs, dofs)]
         bias_mj = self.layout.velocity(d.qfrc_bias)
-        M_pin = self.mass_matrix_pinocchio(q)
+        M_pin = Plant.mass_matrix(self, q)  # crba on the plant's Pinocchio model
         bias_pin = pin.rnea(model, self.data, q, v, np.zeros(nv))
         for what, a, b in (("mass matrix", M_mj, M_pin), ("bias forces", bias_mj, bias_pin)):
             scale = max(float(np.abs(b).max()), 1e-300)
@@ -461,10 +476,6 @@ class MujocoPlant(Plant):
                     f"MuJoCo's {what} of {self.arm.name} differs from Pinocchio's by this much "
                     f"(relative, at most {SAME_ARM_TOLERANCE:g}): its URDF compiler reads "
                     "another arm")  # fmt: skip
-
-    def mass_matrix_pinocchio(self, q: np.ndarray) -> np.ndarray:
-        """M(q) of the plant's Pinocchio model (``pin.crba``): what MuJoCo's must equal."""
-        return Plant.mass_matrix(self, q)
 
     # --- Dynamics, from MuJoCo ---------------------------------------------------------------
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
