@@ -400,3 +400,25 @@ def test_sweep_on_mujoco_runs_point_by_point(tmp_path, capsys):
 
 def test_run_spec_is_the_default_engine():
     assert (RunSpec().engine, RunSpec().mujoco_integrator) == ("pinocchio", "RK4")
+
+
+def test_the_benchmark_writes_its_json(tmp_path):
+    """benchmarks/mujoco_plant.py (quick, costs only) runs and writes what it says; no
+    timing is asserted."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "mujoco_plant.py"
+    out = tmp_path / "bench.json"
+    proc = subprocess.run([sys.executable, str(script), "--quick", "--no-agreement", "--json",
+                           str(out)], capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    assert set(data["plant_step_us"]["us"]) == {"pinocchio_rk4", "mujoco_rk4",
+                                                "mujoco_implicitfast", "mujoco_euler"}  # fmt: skip
+    assert set(data["tick_us"]["us"]) == {"pinocchio_fused", "pinocchio_stepper", "mujoco_rk4",
+                                          "mujoco_implicitfast"}  # fmt: skip
+    assert all(v > 0 for v in data["plant_step_us"]["us"].values())
+    assert data["tick_us"]["ratio"]["pinocchio_fused"] == 1.0
+    assert data["machine"]["mujoco"] == mujoco.__version__
