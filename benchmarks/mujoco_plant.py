@@ -22,7 +22,6 @@ The first calls (numba compilation, caches) are not timed.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 import warnings
@@ -32,16 +31,16 @@ import mujoco
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from run import interleaved_us, machine  # noqa: E402 - the suite's timing and machine record
+from run import emit, interleaved_us, machine  # noqa: E402 - the suite's timing, machine, output
 
 import dobac_pin as dp  # noqa: E402
-from dobac_pin.io import write_json  # noqa: E402
 from dobac_pin.plant.mujoco_plant import MujocoPlant  # noqa: E402
 from dobac_pin.studies import defaults_for, run  # noqa: E402
 
 DT = 5e-4  # [s]
 ENGINES = {"pinocchio": {}, "mujoco_rk4": {"engine": "mujoco"},
-           "mujoco_implicitfast": {"engine": "mujoco", "mujoco_integrator": "implicitfast"}}  # fmt: skip
+           "mujoco_implicitfast": {"engine": "mujoco",
+                                   "mujoco_integrator": "implicitfast"}}  # fmt: skip
 ARMS = {"ur5": (), "panda": ("panda_finger_joint1", "panda_finger_joint2")}
 
 
@@ -140,11 +139,7 @@ def main(argv: list[str] | None = None) -> int:
            "tick_us": ticks(0.2 if args.quick else 5.0, 1 if args.quick else 3)}  # fmt: skip
     if not args.no_agreement:
         out["agreement"] = agreement(args.quick)
-    if args.json:
-        write_json(args.json, out)
-    json.dump(out, sys.stdout, indent=1)
-    print()
-    return 0
+    return emit(out, args.json)
 
 
 if __name__ == "__main__":

@@ -291,8 +291,13 @@ def main(argv: list[str] | None = None) -> int:
     print("targets: " + ", ".join(
         f"{k} {r['value']:.3g} ({'<=' if r['kind'] == 'max' else '>='} {r['target']:g}: "
         f"{'met' if r['met'] else 'MISSED'})" for k, r in out["targets"].items()))  # fmt: skip
-    if args.json:
-        write_json(args.json, out)
+    return emit(out, args.json)
+
+
+def emit(out: dict, path: Path | None) -> int:
+    """Write ``out`` to the JSON file ``path`` (if given) and print it; the exit status."""
+    if path:
+        write_json(path, out)
     json.dump(out, sys.stdout, indent=1)
     print()
     return 0
