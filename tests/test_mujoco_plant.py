@@ -81,14 +81,20 @@ def test_mass_matrix_and_bias_equal_pinocchio(arm, rng):
         np.testing.assert_allclose(plant.mass_matrix(q), M, rtol=0, atol=0)
 
 
-@pytest.mark.parametrize("robot, frame", [("ur5", "tool0"), ("panda", "panda_hand_tcp"),
-                                          ("two_link_planar", "tool")])  # fmt: skip
-def test_payloads_are_where_pinocchio_attaches_them(robot, frame, rng):
-    """A payload with an offset and an inertia of its own, on a frame past fixed (and, on
-    Panda, locked) joints: MuJoCo's M(q) and bias equal the Pinocchio plant's model."""
+BOX = (0.02, 0.03, 0.04, 0.002, -0.001, 0.003)  # [kg m^2] ixx, iyy, izz, ixy, ixz, iyz
+POINT = (0.0,) * 6  # a point mass: a singular inertia
+
+
+@pytest.mark.parametrize("robot, frame, inertia", [
+    ("ur5", "tool0", BOX), ("panda", "panda_hand_tcp", BOX), ("two_link_planar", "tool", BOX),
+    ("single_link", "tip", POINT),
+])  # fmt: skip
+def test_payloads_are_where_pinocchio_attaches_them(robot, frame, inertia, rng):
+    """A payload with an offset and an inertia of its own (or none), on a frame past fixed
+    (and, on Panda, locked) joints: MuJoCo's M(q) and bias equal the Pinocchio plant's."""
     arm = dp.load_arm(robot, lock=ARMS[robot])
-    config = PlantConfig(payloads=(Payload(1.3, frame, offset=(0.02, -0.03, 0.05),
-                                           inertia=(0.02, 0.03, 0.04, 0.002, -0.001, 0.003)),))  # fmt: skip
+    payload = Payload(1.3, frame, offset=(0.02, -0.03, 0.05), inertia=inertia)
+    config = PlantConfig(payloads=(payload,))
     plant, ref = MujocoPlant(arm, config), dp.Plant(arm, config)
     for _ in range(10):
         q, v = random_state(arm, rng)
@@ -206,8 +212,9 @@ def test_continuous_joints_map_to_hinges(rng):
         stepper.load(q, v)
         plant.layout.from_mujoco(stepper.d, stepper.q, stepper.v)
         np.testing.assert_allclose(stepper.q, q, atol=1e-15)
-        np.testing.assert_allclose(plant.acceleration(0.3, q, v, np.ones(2)),
-                                   ref.acceleration(0.3, q, v, np.ones(2)), rtol=1e-9, atol=1e-12)  # fmt: skip
+        a = plant.acceleration(0.3, q, v, np.ones(2))
+        np.testing.assert_allclose(a, ref.acceleration(0.3, q, v, np.ones(2)), rtol=1e-9,
+                                   atol=1e-12)  # fmt: skip
     torques = feedforward(arm, UNKNOWNS)
     q_pin, _ = replay(arm, ref.stepper(DT), torques, arm.q_home, np.ones(2))
     q_mj, _ = replay(arm, plant.stepper(DT), torques, arm.q_home, np.ones(2))
@@ -344,13 +351,19 @@ def test_the_control_callback_is_shared_and_given_back():
 
 
 def test_simulate_on_mujoco(tmp_path, capsys):
+    """`dobac-pin simulate --robot ur5 --engine mujoco`: metrics, results, figures, the
+    report and the Meshcat playback pages, as on the Pinocchio plant."""
     out = tmp_path / "ur5"
     argv = ["simulate", "--robot", "ur5", "--engine", "mujoco", "--duration", "0.5",
-            "--controllers", "dobac,pd", "--quiet", "--out", str(out)]  # fmt: skip
+            "--controllers", "dobac,pd", "--quiet", "--out", str(out), "--html",
+            str(out / "play")]  # fmt: skip
     assert main(argv) == 0
     metrics = json.loads((out / "metrics.json").read_text())
-    for record in metrics["runs"].values():
+    for name, record in metrics["runs"].items():
         assert dp.SimulationResult.load(out / record["file"]).meta["engine"] == "mujoco"
+        assert "animation" in (out / "play" / f"{name}.html").read_text()
+    assert (out / "tracking.png").stat().st_size > 10_000
+    assert "play/dobac.html" in (out / "report.html").read_text()
     assert "ur5" in capsys.readouterr().out
 
 
