@@ -38,6 +38,7 @@ nav:
       - Defaults and results: defaults.md
       - Command line and TOML: cli.md
   - Architecture: architecture.md
+  - Two physics engines: engines.md
   - Speed: speed.md
   - Sweeps and batches: sweeps.md
   - Playback: playback.md

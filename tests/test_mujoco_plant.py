@@ -435,3 +435,21 @@ def test_the_benchmark_writes_its_json(tmp_path):
     assert all(v > 0 for v in data["plant_step_us"]["us"].values())
     assert data["tick_us"]["ratio"]["pinocchio_fused"] == 1.0
     assert data["machine"]["mujoco"] == mujoco.__version__
+
+
+def test_a_new_config_rebuilds_the_mujoco_model():
+    """Assigning a config rebuilds MuJoCo's model too (a payload, new friction), and the
+    old model's callback entry goes with it."""
+    from dobac_pin.plant import mujoco_plant
+
+    arm = dp.load_builtin("single_link")
+    plant = MujocoPlant(arm, UNKNOWNS)
+    old = plant.mj_model
+    entries = len(mujoco_plant._HANDLERS)
+    plant.config = dataclasses.replace(UNKNOWNS, payloads=(Payload(0.5, "tip"),))
+    assert plant.mj_model is not old
+    assert len(mujoco_plant._HANDLERS) == entries
+    q, v = arm.q_home, np.array([0.4])
+    expected = dp.Plant(arm, plant.config).acceleration(0.2, q, v, np.array([1.0]))
+    np.testing.assert_allclose(plant.acceleration(0.2, q, v, np.array([1.0])), expected,
+                               rtol=1e-9)  # fmt: skip

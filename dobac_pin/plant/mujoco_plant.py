@@ -92,14 +92,15 @@ class MujocoModelError(ConfigError, ModelError):
 # callback that was installed before (if any). It is installed while a plant or stepper
 # that needs it lives, and removed during a compile (MuJoCo's compiler runs the dynamics on
 # an MjData of its own, which a Python callback cannot be handed).
-_HANDLERS: dict[int, Callable[[mujoco.MjData], None]] = {}
+# Each entry holds its MjData, so that no other MjData can take its id while it is there.
+_HANDLERS: dict[int, tuple[mujoco.MjData, Callable[[mujoco.MjData], None]]] = {}
 _previous_control: list = [None]
 
 
 def _control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-    handler = _HANDLERS.get(id(d))
-    if handler is not None:
-        handler(d)
+    entry = _HANDLERS.get(id(d))
+    if entry is not None and entry[0] is d:
+        entry[1](d)
     elif _previous_control[0] is not None:
         _previous_control[0](m, d)
 
@@ -141,13 +142,15 @@ def _register(owner, data: mujoco.MjData, handler: _Unknowns | None) -> None:
         return
     _install_control()
     key = id(data)
-    _HANDLERS[key] = handler
-    weakref.finalize(owner, _unregister, key)
+    _HANDLERS[key] = (data, handler)
+    weakref.finalize(owner, _unregister, data)
 
 
-def _unregister(key: int) -> None:
+def _unregister(data: mujoco.MjData) -> None:
     """Forget an MjData's handler; the last one gone, give the callback back."""
-    _HANDLERS.pop(key, None)
+    entry = _HANDLERS.get(id(data))
+    if entry is not None and entry[0] is data:
+        del _HANDLERS[id(data)]
     if not _HANDLERS and mujoco.get_mjcb_control() is _control:
         mujoco.set_mjcb_control(_previous_control[0])
 
@@ -420,6 +423,8 @@ class MujocoPlant(Plant):
         if isinstance(config, PlantConfig):
             check_engine("mujoco", self.integrator, config)
         Plant.config.fset(self, config)
+        if hasattr(self, "_data"):  # a new config: the old MjData's handler goes
+            _unregister(self._data)
         arm = self.arm
         spec = mujoco_spec(arm, self.config, self.E)
         try:
