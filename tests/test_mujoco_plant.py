@@ -453,3 +453,14 @@ def test_a_new_config_rebuilds_the_mujoco_model():
     expected = dp.Plant(arm, plant.config).acceleration(0.2, q, v, np.array([1.0]))
     np.testing.assert_allclose(plant.acceleration(0.2, q, v, np.array([1.0])), expected,
                                rtol=1e-9)  # fmt: skip
+
+
+def test_mujocos_notes_on_the_urdf_are_kept_not_printed(tmp_path, monkeypatch, capfd):
+    """double_pendulum's joints have equal lower and upper limits, which MuJoCo ignores and
+    warns about: the note is kept on the plant, not printed or logged to a file."""
+    monkeypatch.chdir(tmp_path)
+    plant = MujocoPlant(dp.load_arm("double_pendulum"))
+    assert any("equal lower and upper limits" in note for note in plant.mujoco_notes)
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    out, err = capfd.readouterr()
+    assert "limit ignored" not in out + err

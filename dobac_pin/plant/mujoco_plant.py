@@ -57,7 +57,6 @@ import pinocchio as pin
 
 from ..exceptions import ConfigError, ModelError
 from ..model.arm import Arm
-from ..model.loader import _quiet
 from .config import PlantConfig
 from .engines import MUJOCO_INTEGRATORS, check_engine
 from .pinocchio_plant import Plant
@@ -156,14 +155,18 @@ def _unregister(data: mujoco.MjData) -> None:
 
 
 @contextlib.contextmanager
-def _without_control():
-    """No control callback for the duration (a compile)."""
-    current = mujoco.get_mjcb_control()
+def _compiling(notes: list[str]):
+    """No control callback for the duration (a compile), and MuJoCo's warnings into
+    ``notes`` (its default handler prints them and appends them to MUJOCO_LOG.TXT in the
+    working folder)."""
+    control, warning = mujoco.get_mjcb_control(), mujoco.get_mju_user_warning()
     mujoco.set_mjcb_control(None)
+    mujoco.set_mju_user_warning(notes.append)
     try:
         yield
     finally:
-        mujoco.set_mjcb_control(current)
+        mujoco.set_mjcb_control(control)
+        mujoco.set_mju_user_warning(warning)
 
 
 # --- Building the MuJoCo model ---------------------------------------------------------------
@@ -189,13 +192,13 @@ def _mujoco_type(kind: str):
     return mujoco.mjtJoint.mjJNT_SLIDE if kind == "slide" else mujoco.mjtJoint.mjJNT_HINGE
 
 
-def _parse(arm: Arm) -> mujoco.MjSpec:
+def _parse(arm: Arm, notes: list[str]) -> mujoco.MjSpec:
     if arm.urdf is None:
         raise MujocoModelError("engine", "mujoco", f"needs the URDF file of {arm.name} (it "
                                "was loaded from a string or built in Python): load it from a "
                                "file")  # fmt: skip
     try:
-        with _quiet():  # the parser prints its notes (a limit it ignores) to stdout
+        with _compiling(notes):
             return mujoco.MjSpec.from_file(str(arm.urdf))
     except ValueError as exc:
         raise MujocoModelError("engine", "mujoco", f"MuJoCo cannot parse {arm.urdf}: "
@@ -294,11 +297,13 @@ def _set_linear(joint, name: str, value: float) -> None:
     setattr(joint, name, value if np.ndim(current) == 0 else [value] + [0.0] * (len(current) - 1))
 
 
-def mujoco_spec(arm: Arm, config: PlantConfig, E: np.ndarray) -> mujoco.MjSpec:
+def mujoco_spec(arm: Arm, config: PlantConfig, E: np.ndarray,
+                notes: list[str] | None = None) -> mujoco.MjSpec:  # fmt: skip
     """The MjSpec of the true arm (see the module's docstring for every setting), from
     the plant's parameters E (:mod:`~dobac_pin.plant.unknowns`: its viscous friction and
-    torque limit per Pinocchio velocity coordinate) and the config's payloads."""
-    spec = _parse(arm)
+    torque limit per Pinocchio velocity coordinate) and the config's payloads; MuJoCo's
+    warnings while it parses the URDF go to ``notes``."""
+    spec = _parse(arm, notes if notes is not None else [])
     c = spec.compiler
     c.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     c.balanceinertia = False
@@ -426,9 +431,10 @@ class MujocoPlant(Plant):
         if hasattr(self, "_data"):  # a new config: the old MjData's handler goes
             _unregister(self._data)
         arm = self.arm
-        spec = mujoco_spec(arm, self.config, self.E)
+        self.mujoco_notes: list[str] = []  # MuJoCo's warnings on the URDF, parse and compile
+        spec = mujoco_spec(arm, self.config, self.E, self.mujoco_notes)
         try:
-            with _without_control():
+            with _compiling(self.mujoco_notes):
                 self.mj_model = spec.compile()
         except ValueError as exc:
             raise MujocoModelError("engine", "mujoco", f"MuJoCo cannot compile {arm.name}: "
