@@ -292,9 +292,8 @@ def _add_payloads(spec: mujoco.MjSpec, arm: Arm, config: PlantConfig) -> None:
 
 def _set_linear(joint, name: str, value: float) -> None:
     """A joint's linear coefficient (damping, stiffness), its higher orders (MuJoCo 4's
-    polynomial ones, if any) zero."""
-    current = getattr(joint, name)
-    setattr(joint, name, value if np.ndim(current) == 0 else [value] + [0.0] * (len(current) - 1))
+    polynomial terms) zero."""
+    setattr(joint, name, [value] + [0.0] * (len(getattr(joint, name)) - 1))
 
 
 def mujoco_spec(arm: Arm, config: PlantConfig, E: np.ndarray,
