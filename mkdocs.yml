@@ -41,6 +41,7 @@ nav:
       - Command line and TOML: cli.md
       - Sensors and model error: sensors.md
   - Architecture: architecture.md
+  - Two physics engines: engines.md
   - Speed: speed.md
   - Sweeps and batches: sweeps.md
   - Learning that lasts: learning.md

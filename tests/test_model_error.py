@@ -19,6 +19,7 @@ from dobac_pin.model.perturb import NominalError, nominal_arm
 from dobac_pin.studies.runner import build_run, run_batch
 from dobac_pin.studies.sweep import run_point, run_points
 from dobac_pin.studies.toml import apply_toml
+from records import timeless
 
 
 @pytest.fixture(scope="module", params=["two_link_planar", "ur5"])
@@ -153,7 +154,8 @@ def test_batches_refuse_a_model_error_and_sweeps_run_it_point_by_point(two_link)
     with pytest.raises(ConfigError, match="same arm|nominal copy"):
         dp.simulate_batch([plant, plant], controllers, reference, 0.2)
     points = [{"controller": "pd", "payload": 0.0}, {"controller": "pd", "payload": 1.0}]
-    assert run_points(spec, None, points) == [run_point(spec, None, p) for p in points]
+    assert ([timeless(r) for r in run_points(spec, None, points)]
+            == [timeless(run_point(spec, None, p)) for p in points])  # fmt: skip
 
 
 BAD = [("relative", -0.1), ("relative", 0.95), ("relative", math.nan), ("relative", "0.2"),

@@ -8,14 +8,26 @@
   disturbance law.
 - :class:`SensorConfig`, :class:`SensorModel` (:mod:`.sensors`): the encoders, velocity
   filter, delay and actuator lag between the plant and the controller (off by default).
+- :class:`MujocoPlant` (:mod:`.mujoco_plant`, imported on first use: MuJoCo is optional):
+  the same plant in MuJoCo; :func:`make_plant` builds either by engine name (:mod:`.engines`).
 """
 
 from .config import Friction, Payload, PlantConfig, SinusoidalDisturbance
+from .engines import ENGINES, MUJOCO_INTEGRATORS, make_plant
 from .pinocchio_plant import Plant, attach_payload
 from .rk4 import EulerStepper, Rk4Stepper
 from .sensors import SensorConfig, SensorModel
 
 __all__ = [
     "Friction", "Payload", "PlantConfig", "SinusoidalDisturbance", "Plant", "attach_payload",
-    "EulerStepper", "Rk4Stepper", "SensorConfig", "SensorModel",
+    "EulerStepper", "Rk4Stepper", "SensorConfig", "SensorModel", "ENGINES",
+    "MUJOCO_INTEGRATORS", "make_plant", "MujocoPlant",
 ]  # fmt: skip
+
+
+def __getattr__(name: str):
+    if name == "MujocoPlant":  # MuJoCo is imported when the MuJoCo plant is asked for
+        from .mujoco_plant import MujocoPlant
+
+        return MujocoPlant
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

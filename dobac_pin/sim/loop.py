@@ -253,7 +253,7 @@ def simulate(
     if last["M"] is not None:
         controller.M = last["M"]
     meta = {"duration": duration, "record_every": every, "control_dt": dt,
-            "ticks": n if stop < 0 else stop + 1}  # fmt: skip
+            "ticks": n if stop < 0 else stop + 1, **getattr(plant, "engine_meta", {})}  # fmt: skip
     if sensor is not None:
         meta["sensor"] = sensor.record()
     if k0:

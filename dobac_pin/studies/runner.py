@@ -25,7 +25,6 @@ from ..control.registry import make_controller
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..model.perturb import nominal_arm
-from ..plant.pinocchio_plant import Plant
 from ..progress import ProgressBar
 from ..sim.batch import simulate_batch
 from ..sim.loop import simulate, ticks
@@ -105,7 +104,7 @@ def build_run(spec: RunSpec, name: str, arm: Arm, reference=None):
     unless ``spec.model_error``, :func:`dobac_pin.model.perturb.nominal_arm`). An oracle
     still reads the truth of the plant."""
     reference = reference if reference is not None else spec.build_reference(arm)
-    plant = Plant(arm, spec.plant)
+    plant = spec.build_plant(arm)
     nominal = nominal_arm(arm, spec.model_error)
     controller = make_controller(name, nominal, spec.controller, reference, spec.duration,
                                  plant=plant)  # fmt: skip
@@ -242,6 +241,9 @@ def run_batch(specs: list[RunSpec], name: str, arm: Arm, threads: int | None = N
     (:func:`dobac_pin.sim.simulate_batch`): the specifications must share the
     reference, the duration and the controller's sizes, and have neither a sensor model
     nor a model error (batches run neither: refused, ConfigError)."""
+    if any(spec.engine != "pinocchio" for spec in specs):
+        raise ConfigError("engine", specs[0].engine, "batched rollouts run on the Pinocchio "
+                          "plant only: run the points one by one (run)")  # fmt: skip
     specs[0].check_size(arm, runs=len(specs))
     for spec in specs:
         if spec.model_error is not None:

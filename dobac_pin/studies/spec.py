@@ -23,6 +23,7 @@ from ..model.arm import Arm
 from ..model.loader import load_arm
 from ..model.perturb import NominalError
 from ..plant.config import PlantConfig
+from ..plant.engines import check_engine, make_plant
 from ..plant.sensors import SensorConfig
 from ..reference.base import Reference
 from ..sim.loop import check_run_size
@@ -86,6 +87,10 @@ class RunSpec:
     paper: dict = field(default_factory=dict)
     sensor: SensorConfig | None = None
     model_error: NominalError | None = None
+    # The true plant's physics engine, "pinocchio" or "mujoco", and MuJoCo's integrator
+    # ("RK4", "Euler", "implicit", "implicitfast"): docs/engines.md.
+    engine: str = "pinocchio"
+    mujoco_integrator: str = "RK4"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "duration", check_positive("duration", self.duration))
@@ -95,6 +100,7 @@ class RunSpec:
             raise ConfigError("controller", self.controller, "must be a DobacConfig")
         if not isinstance(self.plant, PlantConfig):
             raise ConfigError("plant", self.plant, "must be a PlantConfig")
+        check_engine(self.engine, self.mujoco_integrator, self.plant)
         if isinstance(self.controllers, str) or not all(
             isinstance(c, str) for c in self.controllers
         ):
@@ -164,6 +170,11 @@ class RunSpec:
             raise ConfigError("reference", reference.nv,
                               f"has {reference.nv} joints, the arm has {arm.nv}")  # fmt: skip
         return reference
+
+    def build_plant(self, arm: Arm):
+        """The true plant of ``arm`` on this specification's engine (which refuses an arm
+        it cannot build: call it before anything runs)."""
+        return make_plant(arm, self.plant, self.engine, self.mujoco_integrator)
 
     def load_arm(self) -> Arm:
         if self.arm is None:
