@@ -7,7 +7,8 @@ tick_us     us per closed-loop tick (controller, sensors, plant, log; the fused 
             dobac, pd and oracle on the paper's 2-DOF arm and on UR5, under three
             conditions: ideal (no sensor model, the URDF's model), realistic
             (SensorConfig.realistic()) and realistic + a 20 % model error; the best of
-            ``repeats`` runs, after a first run that compiles and fills the caches.
+            ``repeats`` rounds that run every case in turn, after a first round that
+            compiles and fills the caches.
 against     with ``--against TREE`` (another checkout of dobac_pin, e.g. main before the
             sensor model): the ideal tick of both trees, measured in fresh processes
             taking turns, round after round (the machine's speed drifts; turns share the
@@ -32,8 +33,8 @@ CONTROLLERS = ("dobac", "pd", "oracle")
 CONDITIONS = ("ideal", "realistic", "realistic+error")
 
 
-def tick_us(arm_name: str, controller: str, condition: str, duration: float, repeats: int) -> float:
-    """The best us per tick of ``repeats`` runs (after one untimed run)."""
+def run_case(arm_name: str, controller: str, condition: str):
+    """A function that runs the case once and returns its us per tick."""
     import dobac_pin as dp
     from dobac_pin.studies import defaults_for
     from dobac_pin.studies.runner import build_run
@@ -50,20 +51,29 @@ def tick_us(arm_name: str, controller: str, condition: str, duration: float, rep
             changes["model_error"] = NominalError(0.2)
         spec = spec.replace(**changes)
         extra = {"sensor": spec.sensor}
-    best = float("inf")
-    for i in range(repeats + 1):
+
+    def once(duration: float) -> float:
         plant, ctrl, reference = build_run(spec, controller, arm)
         start = time.perf_counter()
         result = dp.simulate(plant, ctrl, reference, duration, **extra)
-        elapsed = time.perf_counter() - start
-        if i:  # the first run compiles and warms the caches
-            best = min(best, elapsed / result.meta["ticks"] * 1e6)
-    return best
+        return (time.perf_counter() - start) / result.meta["ticks"] * 1e6
+
+    return once
 
 
 def measure(conditions, duration: float, repeats: int) -> dict:
-    return {f"{arm}/{c}/{cond}": tick_us(arm, c, cond, duration, repeats)
-            for arm in ARMS for c in CONTROLLERS for cond in conditions}  # fmt: skip
+    """The best us per tick of each case over ``repeats`` rounds that run every case in
+    turn (the machine's load comes and goes: each case gets its quiet moments), after a
+    first round that compiles and warms the caches."""
+    cases = {f"{arm}/{c}/{cond}": run_case(arm, c, cond)
+             for arm in ARMS for c in CONTROLLERS for cond in conditions}  # fmt: skip
+    for once in cases.values():
+        once(min(duration, 0.2))
+    best = dict.fromkeys(cases, float("inf"))
+    for _ in range(repeats):
+        for key, once in cases.items():
+            best[key] = min(best[key], once(duration))
+    return best
 
 
 def in_tree(tree: Path, duration: float, repeats: int) -> dict:
@@ -87,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeats", type=int, default=None, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     duration = args.duration or (0.5 if args.quick else 4.0)  # [s] simulated per run
-    repeats = args.repeats or (1 if args.quick else 3)
+    repeats = args.repeats or (1 if args.quick else 5)
     conditions = ("ideal",) if args.ideal_only else CONDITIONS
     out: dict = {"duration_s": duration, "repeats": repeats,
                  "tick_us": measure(conditions, duration, repeats)}  # fmt: skip
