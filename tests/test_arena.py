@@ -53,8 +53,8 @@ def test_the_grid_has_every_cell_once_in_order():
 def test_the_encoder_study_is_counts_then_delays_on_the_paper_arm():
     cells = arena.encoder_cells(3.0)
     assert [c["sensor"] for c in cells] == (
-        [{"counts": 2**k} for k in (10, 12, 14, 16, 18, 20)]
-        + [{"delay": d} for d in range(5)])  # fmt: skip
+        [{"counts": 2**k} for k in range(10, 21)]
+        + [{"delay": d} for d in (0, 1, 2, 3, 4, 8, 16, 32, 48, 64)])  # fmt: skip
     assert {(c["arm"], c["condition"], c["controller"], c["duration"]) for c in cells} == {
         ("two_link_planar", "realistic", "dobac_model", 3.0)}
     assert {c["controller"] for c in arena.encoder_cells(controller="dobac")} == {"dobac"}
@@ -217,6 +217,7 @@ def test_the_encoder_series_are_sorted_with_their_errors():
     records.append(record("pd", "ur5", "ideal", [0.1]))  # not an encoder cell
     series = arena.encoder_series(records)
     assert series["counts"]["x"] == [1024, 4096] and series["counts"]["Mz"] == [0.04, 0.02]
+    assert len(series["counts"]["torque_tv"]) == 2
     assert series["delay"]["x"] == [0, 4] and series["delay"]["error"] == ["", "diverged"]
     assert math.isnan(series["delay"]["Mz"][1]) and series["delay"]["controller"] == "dobac_model"
 
@@ -225,10 +226,10 @@ def test_the_figures_draw_diverged_cells_and_points(table, tmp_path):
     from dobac_pin.viz import arena as figures
 
     heat = figures.plot_heatmap(table, tmp_path / "heat.png", {"ur5": "UR5"})
-    series = {"counts": {"x": [1024, 4096], "Mz": [0.04, 0.02], "error": ["", ""],
-                         "controller": "dobac_model"},
-              "delay": {"x": [0, 4], "Mz": [0.01, math.nan], "error": ["", "diverged"],
-                        "controller": "dobac_model"}}  # fmt: skip
+    series = {"counts": {"x": [1024, 4096], "Mz": [0.04, 0.02], "torque_tv": [900.0, 300.0],
+                         "error": ["", ""], "controller": "dobac_model"},
+              "delay": {"x": [0, 4], "Mz": [0.01, math.nan], "torque_tv": [200.0, math.nan],
+                        "error": ["", "diverged"], "controller": "dobac_model"}}  # fmt: skip
     enc = figures.plot_encoder(series, tmp_path / "encoder.png")
     assert heat.stat().st_size > 10_000 and enc.stat().st_size > 10_000
     page = figures.write_arena_report(tmp_path, table, {"ur5": "UR5"}, ["2 cells"], series,
@@ -376,7 +377,8 @@ def test_the_command_runs_the_realistic_conditions_and_the_encoder_study(tmp_pat
                  "report.html"):  # fmt: skip
         assert (out / name).stat().st_size > 0, name
     records = read_jsonl(out / "arena.jsonl")
-    assert len(records) == 2 * 3 * 2 + 6 + 5
+    cells = 2 * 3 * 2 + len(arena.ENCODER_COUNTS) + len(arena.ENCODER_DELAYS)
+    assert len(records) == cells and len(arena.ENCODER_COUNTS) == 11
     assert "Encoder study" in (out / "arena.md").read_text()
 
 
@@ -427,3 +429,24 @@ def test_the_scenario_script_calls_the_command(tmp_path, capsys):
     assert code == 0
     assert (tmp_path / "a" / "report.html").is_file()
     assert "1-DOF rig, 1 kg, ideal" in capsys.readouterr().out
+
+
+def test_the_arena_runs_on_the_mujoco_plant_with_the_same_numbers(tmp_path, capsys):
+    """--engine mujoco: every cell's true plant in MuJoCo (RK4), its Mz equal to the
+    Pinocchio plant's to rounding (the same arm, docs/engines.md), its params saying so."""
+    by_engine = {}
+    for engine in ("pinocchio", "mujoco"):
+        out = tmp_path / engine
+        extra = ["--engine", engine] if engine == "mujoco" else []
+        code, _, err = run_cli(["arena", "--out", str(out), "--no-encoder", "--conditions",
+                                "ideal,realistic", *extra, *TINY], capsys)  # fmt: skip
+        assert code == 0, err
+        by_engine[engine] = {(r["params"]["arm"], r["params"]["condition"],
+                              r["params"]["controller"]): r
+                             for r in read_jsonl(out / "arena.jsonl").values()}  # fmt: skip
+    pin_cells, mj_cells = by_engine["pinocchio"], by_engine["mujoco"]
+    assert set(pin_cells) == set(mj_cells) and len(mj_cells) == 2 * 2 * 2
+    for cell, rec in mj_cells.items():
+        assert rec["params"]["engine"] == "mujoco" and "engine" not in pin_cells[cell]["params"]
+        np.testing.assert_allclose(rec["result"]["Mz"], pin_cells[cell]["result"]["Mz"],
+                                   rtol=1e-9, err_msg=str(cell))  # fmt: skip

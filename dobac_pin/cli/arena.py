@@ -40,7 +40,7 @@ from ..studies.arena import (
     stamped,
 )
 from ..studies.sweep import cores, sweep
-from .options import names, positive_int
+from .options import add_engine_options, engine_changes, names, positive_int
 from .scenario import add_scenario_options, check_scenario_args, show
 from .sweep import WORKERS_PER_CORE, _check_workers, _executor, _executor_kind
 
@@ -74,6 +74,7 @@ def add_arena_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--no-encoder", action="store_true", help="leave out the encoder study")
     p.add_argument("--encoder-controller", default=ENCODER_CONTROLLER,
                    help=f"the encoder study's controller (default {ENCODER_CONTROLLER})")
+    add_engine_options(p)
     p.set_defaults(func=cmd_arena)
     return p
 
@@ -89,18 +90,34 @@ def _cells(args) -> list[dict]:
             raise ConfigError("--controllers", ",".join(args.controllers), twice)
         seen[canonical] = name
     try:
-        cells = arena_cells(args.duration, args.arms, args.controllers, args.conditions)
+        cells = arena_cells(args.duration, args.arms, args.controllers, args.conditions,
+                            _engine(args))
     except ConfigError as exc:  # named as the option that gave it
         if exc.field not in ("arms", "controllers", "conditions"):
             raise
         raise ConfigError(f"--{exc.field}", exc.value, exc.requirement) from None
     if not args.no_encoder:
         canonical_name(args.encoder_controller)
-        cells += encoder_cells(args.duration, args.encoder_controller)
+        cells += encoder_cells(args.duration, args.encoder_controller, engine=_engine(args))
     for arm in dict.fromkeys(c["arm"] for c in cells):  # memory and work, per arm
-        spec = arm_spec(arm).with_duration(args.duration)
-        spec.check_size(spec.load_arm())
+        spec = arm_spec(arm).with_duration(args.duration).replace(**engine_changes(args))
+        loaded = spec.load_arm()
+        spec.check_size(loaded)
+        if spec.engine != "pinocchio":
+            spec.build_plant(loaded)  # an arm the engine cannot build is refused here
     return [stamped(c) for c in cells]
+
+
+def _engine(args) -> dict:
+    """The cells' engine keys (:func:`~dobac_pin.studies.arena.arena_cells`) from
+    --engine and --mujoco-integrator: none for the default Pinocchio plant."""
+    changes = engine_changes(args)
+    if not changes:
+        return {}
+    keys = {"engine": changes.get("engine", "pinocchio")}
+    if "mujoco_integrator" in changes:
+        keys["integrator"] = changes["mujoco_integrator"]
+    return keys
 
 
 def titles() -> dict[str, str]:

@@ -184,13 +184,25 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-torque-limits", action="store_true",
                    help="no torque saturation at the URDF's effort limits: neither the "
                         "plant's actuators nor the controller's own clipping")  # fmt: skip
+    add_engine_options(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_sensor_options(p)
+
+
+def add_engine_options(p: argparse.ArgumentParser) -> None:
+    """--engine and --mujoco-integrator: the true plant's physics engine (simulate, sweep,
+    arena)."""
     p.add_argument("--engine", choices=ENGINES, default=None,
                    help="the true plant's physics engine (default pinocchio; mujoco: the same "
                         "arm in MuJoCo, see docs/engines.md)")  # fmt: skip
     p.add_argument("--mujoco-integrator", choices=MUJOCO_INTEGRATORS, default=None,
                    help="MuJoCo's integrator with --engine mujoco (default RK4)")  # fmt: skip
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
-    add_sensor_options(p)
+
+
+def engine_changes(args) -> dict:
+    """The RunSpec changes --engine and --mujoco-integrator ask for (none when not given)."""
+    return {key: getattr(args, key) for key in ("engine", "mujoco_integrator")
+            if getattr(args, key, None) is not None}  # fmt: skip
 
 
 # The sensor model's flags, by the SensorConfig field each sets.
@@ -338,9 +350,7 @@ def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
                                 else ReferenceSpec("csv", {"file": kind}))  # fmt: skip
     if args.hold_reference:
         changes["reference"] = held(changes.get("reference", spec.reference))
-    for key in ("engine", "mujoco_integrator"):
-        if getattr(args, key, None) is not None:
-            changes[key] = getattr(args, key)
+    changes.update(engine_changes(args))
     spec = spec.replace(**changes)
     for p in spec.plant.payloads:
         arm.frame_id(p.frame)

@@ -44,6 +44,8 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 from ..exceptions import ConfigError
+from ..model.perturb import NominalError
+from ..plant.sensors import SensorConfig
 from .defaults import defaults_for
 from .presets import paper_payload, paper_simulation
 from .spec import ArmSource, RunSpec
@@ -109,11 +111,14 @@ MISMATCH_SEED = 0
 # setting changed at a time.
 ENCODER_ARM = "two_link_planar"
 ENCODER_CONTROLLER = "dobac_model"
-ENCODER_COUNTS = tuple(2**k for k in range(10, 21, 2))  # counts per revolution
-ENCODER_DELAYS = (0, 1, 2, 3, 4)  # [ticks]
+ENCODER_COUNTS = tuple(2**k for k in range(10, 21))  # counts per revolution, 2^10 .. 2^20
+# [ticks] 0 to 4 (a controller's computation delay), then on to 64 (32 ms), where the loops
+# lose the arm: the observer's before the feedback's (docs/arena.md)
+ENCODER_DELAYS = (0, 1, 2, 3, 4, 8, 16, 32, 48, 64)
 SENSOR_SWEEPS = ("counts", "delay")  # the settings an encoder cell may change
 
-CELL_KEYS = frozenset({"arm", "controller", "condition", "duration", "sensor", "spec"})
+CELL_KEYS = frozenset({"arm", "controller", "condition", "duration", "sensor", "spec", "engine",
+                       "integrator"})
 
 
 def _choice(kind: str, value, valid: Iterable[str]) -> str:
@@ -129,27 +134,6 @@ def arm_spec(name: str) -> RunSpec:
     return ARMS[_choice("arm", name, ARMS)].make()
 
 
-def sensor_model():
-    """``SensorConfig`` of :mod:`dobac_pin.plant.sensors` (imported when a condition
-    needs it; a ConfigError saying so where this dobac-pin has no sensor model)."""
-    try:
-        from ..plant.sensors import SensorConfig
-    except ImportError as exc:
-        raise ConfigError("condition", "realistic", "needs the sensor model (dobac_pin.plant."
-                          f"sensors), which this dobac-pin lacks ({exc})") from None
-    return SensorConfig
-
-
-def nominal_error():
-    """``NominalError`` of :mod:`dobac_pin.model` (imported when a condition needs it)."""
-    try:
-        from ..model import NominalError
-    except ImportError as exc:
-        raise ConfigError("condition", "realistic_mismatch", "needs the model error (dobac_pin."
-                          f"model.NominalError), which this dobac-pin lacks ({exc})") from None
-    return NominalError
-
-
 def condition_spec(
     spec: RunSpec, condition: str, sensor: Mapping | None = None
 ) -> tuple[RunSpec, float]:
@@ -163,7 +147,7 @@ def condition_spec(
             raise ConfigError("sensor", dict(sensor), "changes the sensor model of a realistic "
                               "condition; the ideal one has none")  # fmt: skip
         return spec, 0.0
-    config = sensor_model().realistic()
+    config = SensorConfig.realistic()
     if sensor:
         try:
             config = dataclasses.replace(config, **dict(sensor))
@@ -173,7 +157,7 @@ def condition_spec(
     spec = spec.replace(sensor=config)
     if condition == "realistic":
         return spec, 0.0
-    error = nominal_error()(MISMATCH_RELATIVE, seed=MISMATCH_SEED)
+    error = NominalError(MISMATCH_RELATIVE, seed=MISMATCH_SEED)
     return spec.replace(model_error=error), MISMATCH_PAYLOAD
 
 
@@ -186,6 +170,9 @@ def cell_run(params: Mapping) -> tuple[RunSpec, dict]:
         lacks = f" (missing {', '.join(sorted(missing))})" if missing else ""
         raise ConfigError("cell", dict(params), f"takes {', '.join(sorted(CELL_KEYS))}{lacks}")
     spec = arm_spec(params["arm"]).with_duration(float(params["duration"]))
+    if "engine" in params or "integrator" in params:  # the true plant in another engine
+        spec = spec.replace(engine=params.get("engine", spec.engine),
+                            mujoco_integrator=params.get("integrator", spec.mujoco_integrator))
     spec, payload = condition_spec(spec, params["condition"], params.get("sensor"))
     return spec, {"controller": params["controller"], "payload": payload}
 
@@ -236,17 +223,19 @@ def arena_cells(
     arms: Sequence[str] | None = None,
     controllers: Sequence[str] | None = None,
     conditions: Sequence[str] | None = None,
+    engine: Mapping | None = None,
 ) -> list[dict]:
     """The arena's cells (parameter sets of :func:`arena_point`), by arm, then condition,
     then controller; None takes all (:data:`ARMS`, :data:`CONTROLLERS`, :data:`CONDITIONS`).
-    The controllers are not looked up here (the registry says whether it has them when a
-    cell runs)."""
+    ``engine``: the true plant's engine and MuJoCo integrator of every cell (``{"engine":
+    "mujoco", "integrator": "RK4"}``; none: the arms' own, Pinocchio). The controllers are
+    not looked up here (the registry says whether it has them when a cell runs)."""
     arms = [_choice("arms", a, ARMS) for a in _names("arms", arms, ARMS)]
     conditions = [_choice("conditions", c, CONDITIONS)
                   for c in _names("conditions", conditions, CONDITIONS)]  # fmt: skip
     controllers = _names("controllers", controllers, CONTROLLERS)
-    return [{"arm": a, "condition": c, "controller": k, "duration": float(duration)}
-            for a in arms for c in conditions for k in controllers]  # fmt: skip
+    return [{"arm": a, "condition": c, "controller": k, "duration": float(duration),
+             **(engine or {})} for a in arms for c in conditions for k in controllers]  # fmt: skip
 
 
 def encoder_cells(
@@ -254,12 +243,13 @@ def encoder_cells(
     controller: str = ENCODER_CONTROLLER,
     counts: Sequence[int] = ENCODER_COUNTS,
     delays: Sequence[int] = ENCODER_DELAYS,
+    engine: Mapping | None = None,
 ) -> list[dict]:
     """The encoder study's cells: ``controller`` on the paper's arm under the realistic
     condition, with the counts per revolution set to each of ``counts``, then the delay
     [ticks] to each of ``delays`` (the other sensor settings the realistic preset's)."""
     base = {"arm": ENCODER_ARM, "condition": "realistic", "controller": controller,
-            "duration": float(duration)}  # fmt: skip
+            "duration": float(duration), **(engine or {})}  # fmt: skip
     return ([{**base, "sensor": {"counts": int(c)}} for c in counts]
             + [{**base, "sensor": {"delay": int(d)}} for d in delays])  # fmt: skip
 
@@ -373,14 +363,14 @@ def encoder_series(records: Iterable[Mapping]) -> dict[str, dict]:
         if len(change) != 1:
             continue
         (setting, x), = change.items()
-        s = series.setdefault(setting, {"x": [], "Mz": [], "error": [],
+        s = series.setdefault(setting, {"x": [], "Mz": [], "torque_tv": [], "error": [],
                                         "controller": rec["params"]["controller"]})  # fmt: skip
         figures = cell_figures(rec)
         s["x"].append(x)
-        s["Mz"].append(figures["Mz"])
-        s["error"].append(figures["error"])
+        for key in ("Mz", "torque_tv", "error"):
+            s[key].append(figures[key])
     for s in series.values():
         order = sorted(range(len(s["x"])), key=lambda i: s["x"][i])
-        for key in ("x", "Mz", "error"):
+        for key in ("x", "Mz", "torque_tv", "error"):
             s[key] = [s[key][i] for i in order]
     return series

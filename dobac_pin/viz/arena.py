@@ -130,44 +130,52 @@ ENCODER_TITLE = "What the encoder costs: the paper's arm, realistic sensing"
 
 def plot_encoder(series: Mapping[str, Mapping], path: str | Path,
                  title: str = ENCODER_TITLE) -> Path:  # fmt: skip
-    """Two panels: Mz against the encoder's counts per revolution (log2 axis) and against
-    the measurement delay [ticks], the other sensor settings the realistic preset's; a
-    point that diverged is marked at the panel's top."""
+    """Four panels: Mz (top) and the torque's total variation per second (bottom, the
+    noise the sensors put into the command) against the encoder's counts per revolution
+    (log2 axis, left) and against the measurement delay [ticks] (right), the other sensor
+    settings the realistic preset's. Each row shares its (log) y axis, so that the two
+    settings' effects compare at a glance; a point that diverged is marked at the top."""
+    rows = (("Mz", "Mz of {c} [rad]"), ("torque_tv", "torque variation of {c} [N m/s]"))
+    columns = (("counts", "encoder counts per revolution"), ("delay", "measurement delay [ticks]"))
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.6))
+        fig, axes = plt.subplots(2, 2, figsize=(9.0, 6.4), sharey="row")
         fig.suptitle(title)
-        for ax, (setting, xlabel) in zip(axes, (("counts", "encoder counts per revolution"),
-                                                ("delay", "measurement delay [ticks]")),
-                                         strict=True):  # fmt: skip
-            s = series.get(setting)
-            if not s or not s["x"]:
-                ax.text(0.5, 0.5, "not run", transform=ax.transAxes, ha="center")
+        for (field_name, ylabel), row in zip(rows, axes, strict=True):
+            for (setting, xlabel), ax in zip(columns, row, strict=True):
+                _encoder_panel(ax, series.get(setting), setting, field_name)
                 ax.set_xlabel(xlabel)
-                continue
-            x = np.asarray(s["x"], dtype=float)
-            y = np.asarray(s["Mz"], dtype=float)
-            ok = np.isfinite(y) & (y > 0)
-            ax.plot(x[ok], y[ok], "o-", color="#1f77b4", lw=1.2, ms=4)
-            for xi, yi in zip(x[ok], y[ok], strict=True):
-                ax.annotate(f"{yi:.2g}", (xi, yi), textcoords="offset points", xytext=(0, 5),
-                            ha="center", fontsize=6.5, color="#333")  # fmt: skip
-            if ok.any():
-                ax.set_yscale("log")  # plain labels (the house style parses no mathtext)
-                ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
-                ax.yaxis.set_minor_formatter(ticker.NullFormatter())
-            for xi in x[~ok]:
-                ax.annotate(DIVERGED, (xi, 1.0), xycoords=("data", "axes fraction"), ha="center",
-                            va="top", fontsize=7, color="#b00", rotation=90)  # fmt: skip
-            if setting == "counts":
-                ax.set_xscale("log", base=2)
-                ax.set_xticks(x, [f"2{str(round(math.log2(v))).translate(SUPERSCRIPT)}"
-                                  for v in x])  # fmt: skip
-                ax.xaxis.set_minor_formatter(ticker.NullFormatter())
-            else:
-                ax.set_xticks(x)
-            ax.set_xlabel(xlabel)
-            ax.set_ylabel(f"Mz of {s['controller']} [rad]")
+                s = series.get(setting)
+                if ax is row[0] and s:
+                    ax.set_ylabel(ylabel.format(c=s["controller"]))
         return _save(fig, path)
+
+
+def _encoder_panel(ax, s: Mapping | None, setting: str, field_name: str) -> None:
+    """One panel of :func:`plot_encoder`: ``field_name`` of the series ``s`` against its
+    setting's values, each point labelled."""
+    if not s or not s["x"]:
+        ax.text(0.5, 0.5, "not run", transform=ax.transAxes, ha="center")
+        return
+    x = np.asarray(s["x"], dtype=float)
+    y = np.asarray(s[field_name], dtype=float)
+    ok = np.isfinite(y) & (y > 0)
+    ax.plot(x[ok], y[ok], "o-", color="#1f77b4", lw=1.2, ms=4)
+    for xi, yi in zip(x[ok], y[ok], strict=True):
+        ax.annotate(f"{yi:.2g}", (xi, yi), textcoords="offset points", xytext=(0, 5),
+                    ha="center", fontsize=6.5, color="#333")  # fmt: skip
+    if ok.any():
+        ax.set_yscale("log")  # plain labels (the house style parses no mathtext)
+        ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(ticker.NullFormatter())
+    for xi in x[~ok]:
+        ax.annotate(DIVERGED, (xi, 1.0), xycoords=("data", "axes fraction"), ha="center",
+                    va="top", fontsize=7, color="#b00", rotation=90)  # fmt: skip
+    if setting == "counts":
+        ax.set_xscale("log", base=2)
+        ax.set_xticks(x, [f"2{str(round(math.log2(v))).translate(SUPERSCRIPT)}" for v in x])
+        ax.xaxis.set_minor_formatter(ticker.NullFormatter())
+    else:
+        ax.set_xticks(x)
 
 
 # --------------------------------------------------------------------------- text tables
