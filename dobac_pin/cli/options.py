@@ -9,6 +9,7 @@ import weakref
 from dataclasses import replace
 from pathlib import Path
 
+from ..control.registry import REGISTRY
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..model.perturb import NominalError
@@ -157,8 +158,8 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
                    help="run a paper study on its shipped arm (what --robot two_link_planar or "
                         "single_link run by default)")  # fmt: skip
     p.add_argument("--controllers", type=names, default=None,
-                   help="comma-separated: dobac (Controller 1), ac (Controller 2), pd, oracle "
-                        "(default: all four)")  # fmt: skip
+                   help=f"comma-separated, of: {controller_names()} (default: dobac, ac, pd, "
+                        "oracle, the paper's four; docs/controllers.md)")  # fmt: skip
     p.add_argument("--duration", type=positive_float("--duration"),
                    help="[s] (default 20; the paper's studies 40)")  # fmt: skip
     p.add_argument("--dt", type=positive_float("--dt"), help="control period [s] (default 5e-4)")
@@ -187,6 +188,12 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     add_engine_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     add_sensor_options(p)
+
+
+def controller_names() -> str:
+    """Every controller the registry has, each with its aliases: what --controllers takes."""
+    return ", ".join(e.name + (f" ({' or '.join(e.aliases)})" if e.aliases else "")
+                     for e in REGISTRY.values())  # fmt: skip
 
 
 def add_engine_options(p: argparse.ArgumentParser) -> None:

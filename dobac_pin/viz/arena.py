@@ -156,7 +156,9 @@ def _encoder_panel(ax, s: Mapping | None, setting: str, field_name: str) -> None
     if not s or not s["x"]:
         ax.text(0.5, 0.5, "not run", transform=ax.transAxes, ha="center")
         return
-    x = np.asarray(s["x"], dtype=float)
+    values = np.asarray(s["x"], dtype=float)
+    # counts on a log2 axis; delays (0 to 4, then sparser) one step apart, labelled
+    x = values if setting == "counts" else np.arange(len(values), dtype=float)
     y = np.asarray(s[field_name], dtype=float)
     ok = np.isfinite(y) & (y > 0)
     ax.plot(x[ok], y[ok], "o-", color="#1f77b4", lw=1.2, ms=4)
@@ -175,7 +177,7 @@ def _encoder_panel(ax, s: Mapping | None, setting: str, field_name: str) -> None
         ax.set_xticks(x, [f"2{str(round(math.log2(v))).translate(SUPERSCRIPT)}" for v in x])
         ax.xaxis.set_minor_formatter(ticker.NullFormatter())
     else:
-        ax.set_xticks(x)
+        ax.set_xticks(x, [f"{v:g}" for v in values])
 
 
 # --------------------------------------------------------------------------- text tables
