@@ -265,3 +265,17 @@ def test_the_learning_scenario_end_to_end(tmp_path, capsys):
     assert (tmp_path / "learning_curve_paper.png").is_file()
     assert (tmp_path / "report.html").is_file()
     assert "transfer" in capsys.readouterr().out
+
+
+def test_episodes_beyond_the_work_limit_are_refused_before_anything_runs(tmp_path, capsys):
+    """10^8 episodes of a 0.2 s run are 4e10 integrator steps: refused at once (the
+    work limit every run has), in Python and as one line with exit 2, nothing written."""
+    spec = dp.paper_simulation().with_duration(0.2).replace(controllers=("dobac_model",))
+    with pytest.raises(ConfigError, match="episodes.*over the limit"):
+        dp.run(spec, learning=Learning(episodes=10**8), workers=1)
+    out = tmp_path / "out"
+    code = main(["simulate", "--robot", "two_link_planar", "--duration", "0.2", "--quiet",
+                 "--controllers", "dobac_model", "--episodes", "100000000", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "episodes" in err
+    assert not out.exists()

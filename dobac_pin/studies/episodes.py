@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validation import check_work
 from ..control.base import TrackingController
 from ..control.registry import canonical_name
 from ..control.state_file import ControllerState
@@ -188,8 +189,16 @@ class Learning:
     def check(self, spec: RunSpec, arm: Arm, reference: Reference | None = None) -> None:
         """Before anything runs: every initial state is for a controller the
         specification runs, on this arm, with this config and layout
-        (:meth:`ControllerState.check_fits`), and every state to save is for one of them."""
+        (:meth:`ControllerState.check_fits`), every state to save is for one of them, and
+        the episodes of every controller stay under the work limit
+        (:func:`~dobac_pin._validation.check_work`: a run of 10^8 episodes is refused,
+        not started)."""
         from .runner import build_run
+
+        ticks = round(spec.duration / spec.controller.dt) * spec.plant.substeps
+        check_work("the episodes", float(ticks) * self.episodes * len(spec.controllers),
+                   f"{self.episodes} episodes x {len(spec.controllers)} controller(s) x {ticks} "
+                   "steps: fewer episodes, controllers or a shorter run")  # fmt: skip
 
         names = {canonical_name(n) for n in spec.controllers}
         for what, keys in (("initial state", self.initial), ("--save-state", self.save)):
