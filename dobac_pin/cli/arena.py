@@ -24,7 +24,7 @@ import argparse
 from pathlib import Path
 
 from ..control.registry import canonical_name
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, ModelError
 from ..io import output_folder, prepare_out_dir, write_atomic
 from ..studies.arena import (
     ARENA_DURATION,
@@ -40,7 +40,13 @@ from ..studies.arena import (
     stamped,
 )
 from ..studies.sweep import cores, sweep
-from .options import add_engine_options, engine_changes, names, positive_int
+from .options import (
+    add_engine_options,
+    check_engine_plant,
+    engine_changes,
+    names,
+    positive_int,
+)
 from .scenario import add_scenario_options, check_scenario_args, show
 from .sweep import WORKERS_PER_CORE, _check_workers, _executor, _executor_kind
 
@@ -103,8 +109,13 @@ def _cells(args) -> list[dict]:
         spec = arm_spec(arm).with_duration(args.duration).replace(**engine_changes(args))
         loaded = spec.load_arm()
         spec.check_size(loaded)
-        if spec.engine != "pinocchio":
-            spec.build_plant(loaded)  # an arm the engine cannot build is refused here
+        try:
+            check_engine_plant(spec, loaded, {c["controller"] for c in cells if c["arm"] == arm})
+        except ModelError as exc:  # an MJCF of another arm (MujocoModelError)
+            if spec.mujoco_model is None:
+                raise
+            reason = f"cannot be the arena's {arm}: {exc}; choose the arms it models with --arms"
+            raise ConfigError("--mjcf", spec.mujoco_model, reason) from None
     return [stamped(c) for c in cells]
 
 
@@ -117,6 +128,8 @@ def _engine(args) -> dict:
     keys = {"engine": changes.get("engine", "pinocchio")}
     if "mujoco_integrator" in changes:
         keys["integrator"] = changes["mujoco_integrator"]
+    if "mujoco_model" in changes:
+        keys["mjcf"] = changes["mujoco_model"]
     return keys
 
 

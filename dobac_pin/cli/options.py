@@ -9,12 +9,13 @@ import weakref
 from dataclasses import replace
 from pathlib import Path
 
-from ..control.registry import REGISTRY
+from ..control.oracle import check_truth
+from ..control.registry import REGISTRY, canonical_name
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..model.perturb import NominalError
 from ..plant.config import Payload
-from ..plant.engines import ENGINES, MUJOCO_INTEGRATORS
+from ..plant.engines import ENGINES, MUJOCO_INTEGRATORS, check_mujoco_model
 from ..plant.sensors import SensorConfig
 from ..reference.base import Reference
 from ..sim.loop import ticks
@@ -204,12 +205,35 @@ def add_engine_options(p: argparse.ArgumentParser) -> None:
                         "arm in MuJoCo, see docs/engines.md)")  # fmt: skip
     p.add_argument("--mujoco-integrator", choices=MUJOCO_INTEGRATORS, default=None,
                    help="MuJoCo's integrator with --engine mujoco (default RK4)")  # fmt: skip
+    p.add_argument("--mjcf", metavar="FILE", default=None,
+                   help="an MJCF file of the arm to build the MuJoCo plant from instead of "
+                        "its URDF (implies --engine mujoco; docs/engines.md)")  # fmt: skip
 
 
 def engine_changes(args) -> dict:
-    """The RunSpec changes --engine and --mujoco-integrator ask for (none when not given)."""
-    return {key: getattr(args, key) for key in ("engine", "mujoco_integrator")
-            if getattr(args, key, None) is not None}  # fmt: skip
+    """The RunSpec changes --engine, --mujoco-integrator and --mjcf ask for (none when not
+    given; --mjcf implies --engine mujoco and is refused with another engine)."""
+    changes = {key: getattr(args, key) for key in ("engine", "mujoco_integrator")
+               if getattr(args, key, None) is not None}  # fmt: skip
+    mjcf = getattr(args, "mjcf", None)
+    if mjcf is not None:
+        engine = changes.setdefault("engine", "mujoco")
+        try:
+            changes["mujoco_model"] = check_mujoco_model(mjcf, engine)
+        except ConfigError as exc:  # named as the option that gave it
+            raise ConfigError("--mjcf", exc.value, exc.requirement) from None
+    return changes
+
+
+def check_engine_plant(spec: RunSpec, arm: Arm, controllers=None) -> None:
+    """Build the true plant of a run on another engine than Pinocchio, so that an arm the
+    engine cannot build, or an oracle (among ``controllers``, default the spec's) whose
+    truth it is not, is refused before anything runs."""
+    if spec.engine == "pinocchio":
+        return
+    plant = spec.build_plant(arm)
+    if any(canonical_name(c) == "oracle" for c in controllers or spec.controllers):
+        check_truth(plant)
 
 
 # The sensor model's flags, by the SensorConfig field each sets.
@@ -363,8 +387,7 @@ def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
         arm.frame_id(p.frame)
     spec.check_joint_vectors(arm)
     spec.check_size(arm)  # before the reference's table or anything else is allocated
-    if spec.engine != "pinocchio":
-        spec.build_plant(arm)  # an arm the engine cannot build is refused here
+    check_engine_plant(spec, arm)
     reference = spec.build_reference(arm)
     check_reference_end(reference, spec.duration)
     check_record_every(getattr(args, "record_every", None), spec)

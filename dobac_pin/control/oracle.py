@@ -73,6 +73,17 @@ def step(P, X, q, v, s, s_dot, s_ddot, M):
     finish(P, X, M)
 
 
+def check_truth(plant) -> None:
+    """Refuse a plant whose Pinocchio ``model`` (what the oracle reads as the truth) is not
+    the arm it integrates (``plant.model_is_truth``: a MuJoCo plant built from an MJCF file
+    that is another arm, by ``plant.model_gap`` relative in M or the bias forces)."""
+    if not getattr(plant, "model_is_truth", True):
+        raise ConfigError("controller", "oracle", "reads the truth from the plant's Pinocchio "
+                          "model, and this plant integrates another arm (its M(q) or bias "
+                          f"forces differ by {plant.model_gap:.3g} relative: an MJCF model that "
+                          "is not the URDF's): leave the oracle out")  # fmt: skip
+
+
 class OracleController(TrackingController):
     """The law with the true lumped term (computed from the plant's true model)."""
 
@@ -93,6 +104,7 @@ class OracleController(TrackingController):
         if plant is not self.truth:
             raise ConfigError("controller", self.name, "reads the truth of another plant than "
                               "the one simulated: build it with this plant")  # fmt: skip
+        check_truth(plant)
 
     def model_terms(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """M_true(q) (upper triangle), h_true(q, v) = C v + G and F(v) + tau_d(t), of the

@@ -7,8 +7,13 @@ docs/engines.md says what is the same on both engines and what differs.
 
 from __future__ import annotations
 
+import os
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
 from ..exceptions import ConfigError
 from ..model.arm import Arm
+from ..model.validate import MAX_URDF_BYTES
 from .config import PlantConfig
 from .pinocchio_plant import Plant
 
@@ -37,10 +42,42 @@ def check_engine(engine: str, integrator: str = "RK4", config: PlantConfig | Non
                           "MuJoCo's (mujoco_integrator = 'Euler')")  # fmt: skip
 
 
+def check_mujoco_model(path, engine: str = "mujoco") -> str | None:
+    """Refuse an MJCF file (the MuJoCo plant's model instead of the arm's URDF) on another
+    engine than MuJoCo, that is no file, larger than a URDF may be (``MAX_URDF_BYTES``) or
+    not MJCF (its root element is not ``<mujoco>``: MuJoCo would read a URDF given here as
+    one, silently); returns the path as a string (None for None)."""
+    if path is None:
+        return None
+    if not isinstance(path, str | os.PathLike) or not os.fspath(path):
+        raise ConfigError("mujoco_model", path, "must be the path of an MJCF (.xml) file")
+    text = os.fspath(path)
+    if engine != "mujoco":
+        raise ConfigError("mujoco_model", text, f"applies to engine = 'mujoco' only (this "
+                          f"run's engine is {engine!r})")  # fmt: skip
+    file = Path(text)
+    if not file.is_file():
+        what = "is a folder" if file.is_dir() else "does not exist"
+        raise ConfigError("mujoco_model", text, f"{what}: give an MJCF file")
+    if file.stat().st_size > MAX_URDF_BYTES:
+        raise ConfigError("mujoco_model", text, f"is larger than the {MAX_URDF_BYTES >> 20} MiB "
+                          "a robot model may have here")  # fmt: skip
+    try:
+        _, root = next(ET.iterparse(text, events=("start",)))
+    except (ET.ParseError, StopIteration, OSError, UnicodeError) as exc:
+        raise ConfigError("mujoco_model", text, f"is not an XML file ({exc})") from None
+    if root.tag != "mujoco":
+        raise ConfigError("mujoco_model", text, f"is not MJCF: its root element is "
+                          f"<{root.tag}>, MJCF's is <mujoco>")  # fmt: skip
+    return text
+
+
 def make_plant(arm: Arm, config: PlantConfig, engine: str = "pinocchio",
-               integrator: str = "RK4") -> Plant:  # fmt: skip
-    """The true plant of ``arm`` on ``engine`` (``integrator``: MuJoCo's, by name)."""
+               integrator: str = "RK4", mujoco_model: str | None = None) -> Plant:  # fmt: skip
+    """The true plant of ``arm`` on ``engine`` (``integrator``: MuJoCo's, by name;
+    ``mujoco_model``: an MJCF file to build MuJoCo's model from instead of the URDF)."""
     check_engine(engine, integrator, config)
+    check_mujoco_model(mujoco_model, engine)
     if engine == "pinocchio":
         return Plant(arm, config)
     try:
@@ -48,4 +85,4 @@ def make_plant(arm: Arm, config: PlantConfig, engine: str = "pinocchio",
     except ImportError:
         raise ConfigError("engine", engine,
                           "needs MuJoCo: pip install 'dobac-pin[mujoco]'") from None  # fmt: skip
-    return MujocoPlant(arm, config, integrator)
+    return MujocoPlant(arm, config, integrator, mjcf=mujoco_model)

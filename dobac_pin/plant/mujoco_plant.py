@@ -42,12 +42,25 @@ What the MuJoCo model is made of, and why (docs/engines.md has the full table):
 - joints locked at load (``lock=``, Panda's fingers) deleted from the MuJoCo model, their
   links welded where Pinocchio's reduced model has them; continuous joints (Pinocchio's
   (cos, sin), nq = 2) are MuJoCo hinges (one angle), mapped both ways.
+
+Or from an MJCF file the user gives (``mjcf=``, :func:`mjcf_spec`): an independent model of
+the arm, whose joints are matched to the arm's by name. The user's physics is kept
+(compiler settings, inertias, geoms, armature, joint ranges, gravity, solver, equalities)
+except what the comparison needs, the same as on the URDF path: the actuators (one motor
+per joint at the arm's effort limits), the passive forces (the config's viscous friction
+only), the unknown torques, payloads, contacts (off), timestep and integrator. Its M(q) and
+bias forces may differ from the Pinocchio model's: the difference is measured
+(:attr:`MujocoPlant.model_gap`), recorded in the results' meta and warned about
+(:class:`MujocoModelGapWarning`) above :data:`GAP_WARNING`; the oracle, which reads the
+Pinocchio model, refuses a plant whose gap exceeds :data:`SAME_ARM_TOLERANCE`.
 """
 
 from __future__ import annotations
 
 import contextlib
 import copy
+import os
+import warnings
 import weakref
 from collections.abc import Callable
 
@@ -70,6 +83,11 @@ INTEGRATORS = {name: getattr(mujoco.mjtIntegrator, f"mjINT_{name.upper()}")
 # ~1e-15 on the shipped arms, UR5 and Panda; a URDF MuJoCo compiles into another arm
 # (inertias from meshes, a joint it reads otherwise) is off by far more.
 SAME_ARM_TOLERANCE = 1e-8
+# An MJCF model whose M(q) or bias forces differ from the Pinocchio model's by more than this
+# (relative) is warned about: another arm than the controller's nominal one, as intended or
+# not (a MuJoCo file of the same URDF is ~1e-15 off).
+GAP_WARNING = 1e-6
+GAP_STATES = 5  # the random states at which an MJCF model's gap is measured
 
 # Pinocchio joints and the MuJoCo joint each one is (CIRCLE: Pinocchio's (cos, sin), nq = 2,
 # a MuJoCo hinge's one angle).
@@ -82,6 +100,11 @@ _SLIDE = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUn
 class MujocoModelError(ConfigError, ModelError):
     """An arm the MuJoCo plant cannot build: a bad setting (ConfigError) about the model
     (ModelError), naming the joint or the reason."""
+
+
+class MujocoModelGapWarning(UserWarning):
+    """An MJCF plant's mass matrix or bias forces differ from the arm's Pinocchio model
+    (the controller's nominal one) by more than :data:`GAP_WARNING`, relative."""
 
 
 # --- The control callback: the unknown torques at every evaluation of the dynamics --------
@@ -205,8 +228,8 @@ def _parse(arm: Arm, notes: list[str]) -> mujoco.MjSpec:
                                f"{_error_text(exc)}") from None  # fmt: skip
 
 
-def _lock(spec: mujoco.MjSpec, arm: Arm) -> None:
-    """Delete the MuJoCo joints the arm does not have (locked at load), welding each one's
+def _lock(spec: mujoco.MjSpec, arm: Arm, names: set[str]) -> None:
+    """Delete the MuJoCo joints ``names`` (the arm's, locked at load), welding each one's
     child link where Pinocchio's reduced model has it, and the equalities (URDF mimic
     relations) that name them."""
     model = arm.model
@@ -214,9 +237,13 @@ def _lock(spec: mujoco.MjSpec, arm: Arm) -> None:
     pin.framesForwardKinematics(model, data, arm.q_home)
     gone = set()
     for joint in list(spec.joints):
-        if model.existJointName(joint.name):
+        if joint.name not in names:
             continue
         body = joint.parent
+        if body.frame is not None or len(body.joints) > 1:
+            raise MujocoModelError(f"joint {joint.name!r}", "locked", f"its body {body.name!r} "
+                                   "is placed in a <frame> or has other joints: weld it in the "
+                                   "MJCF itself")  # fmt: skip
         parent = body.parent
         for link in (body.name, parent.name):
             if not model.existFrame(link):
@@ -226,17 +253,27 @@ def _lock(spec: mujoco.MjSpec, arm: Arm) -> None:
                      * data.oMf[model.getFrameId(body.name)])  # fmt: skip
         gone.add(joint.name)
         spec.delete(joint)
-        body.pos = placement.translation
-        body.quat = _quat(placement.rotation)
+        _place(body, placement.translation, _quat(placement.rotation))
     for eq in list(spec.equalities):
         if eq.name1 in gone or eq.name2 in gone:
             spec.delete(eq)
 
 
-def _check_joints(spec: mujoco.MjSpec, arm: Arm) -> None:
-    """Every joint of the arm is a MuJoCo joint of the same kind, and no other."""
+def _joints(names: list[str]) -> str:
+    return ("joint " if len(names) == 1 else "joints ") + ", ".join(map(repr, names))
+
+
+def _check_joints(spec: mujoco.MjSpec, arm: Arm, source: str) -> None:
+    """Every joint of the arm is a MuJoCo joint of the same kind in ``source`` (what the
+    model was compiled from, for the message), and no other."""
     model = arm.model
     joints = {j.name: j for j in spec.joints}
+    missing = [model.names[jid] for jid in range(1, model.njoints)
+               if model.names[jid] not in joints]  # fmt: skip
+    if missing:
+        are = "is not a joint" if len(missing) == 1 else "are not joints"
+        raise MujocoModelError(_joints(missing), arm.name, f"{are} of {source} (its joints: "
+                               f"{', '.join(joints) or 'none'})")  # fmt: skip
     for jid in range(1, model.njoints):
         name = model.names[jid]
         kind = _kind(model.joints[jid].shortname())
@@ -244,18 +281,23 @@ def _check_joints(spec: mujoco.MjSpec, arm: Arm) -> None:
             raise MujocoModelError(f"joint {name!r}", model.joints[jid].shortname(),
                                    "has no MuJoCo counterpart in the plant (revolute, "
                                    "continuous and prismatic joints only)")  # fmt: skip
-        if name not in joints:
-            raise MujocoModelError(f"joint {name!r}", arm.name, "is not a joint of the model "
-                                   "MuJoCo compiles from the URDF")  # fmt: skip
         if joints[name].type != _mujoco_type(kind):
             raise MujocoModelError(f"joint {name!r}", str(joints[name].type),
                                    f"MuJoCo reads a {joints[name].type.name} joint where "
                                    f"Pinocchio has a {kind} one")  # fmt: skip
     extra = sorted(set(joints) - set(model.names[1:]))
     if extra:
-        raise MujocoModelError(f"joint {extra[0]!r}", arm.name, "is a MuJoCo joint the arm "
-                               "does not have (mimic or locked otherwise?): lock it by "
+        raise MujocoModelError(_joints(extra), arm.name, f"{source} has MuJoCo joints the arm "
+                               "does not have (mimic or locked otherwise?): lock them by "
                                "name")  # fmt: skip
+
+
+def _place(body, pos, quat) -> None:
+    """A body's placement on its parent, as a quaternion (whatever orientation the file
+    gave it: MuJoCo's compiler would otherwise prefer that one)."""
+    body.pos = pos
+    body.quat = quat
+    body.alt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT
 
 
 def _add_payloads(spec: mujoco.MjSpec, arm: Arm, config: PlantConfig) -> None:
@@ -268,26 +310,51 @@ def _add_payloads(spec: mujoco.MjSpec, arm: Arm, config: PlantConfig) -> None:
             parent = spec.worldbody
         else:
             parent = spec.joint(model.names[frame.parentJoint]).parent
-        body = parent.add_body(name=f"payload_{k}_{payload.frame}")
-        body.pos = frame.placement.translation
-        body.quat = _quat(frame.placement.rotation)
-        body.mass = payload.mass
-        body.ipos = np.asarray(payload.offset, dtype=float)
-        # The principal moments and axes (MuJoCo's fullinertia refuses a point mass or a
-        # rod, whose inertia is singular; its diagonal inertia takes them).
-        ixx, iyy, izz, ixy, ixz, iyz = payload.inertia
-        moments, axes = np.linalg.eigh([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-        moments = np.maximum(moments, 0.0)
-        if moments[0] + moments[1] < moments[2] * (1 - 1e-12):
-            raise MujocoModelError("payload inertia", payload.inertia,
-                                   "MuJoCo takes a physical inertia only: its principal "
-                                   f"moments {tuple(round(x, 6) for x in moments)} must "
-                                   "satisfy A + B >= C")  # fmt: skip
-        if np.linalg.det(axes) < 0:
-            axes[:, 0] = -axes[:, 0]
-        body.inertia = moments
-        body.iquat = _quat(axes)
-        body.explicitinertial = True
+        _payload_body(parent, k, payload, frame.placement.translation,
+                      _quat(frame.placement.rotation))  # fmt: skip
+
+
+def _add_mjcf_payloads(spec: mujoco.MjSpec, config: PlantConfig, path: str) -> None:
+    """Each payload a body welded to the MJCF's body named as its frame (at the body's
+    origin), or to the parent body of the site named so (at the site's placement): the
+    MJCF's own geometry, not the Pinocchio frame's."""
+    for k, payload in enumerate(config.payloads):
+        body, site = spec.body(payload.frame), spec.site(payload.frame)
+        if body is not None:
+            _payload_body(body, k, payload, np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
+        elif site is not None and site.frame is None:
+            quat = spec.resolve_orientation(spec.compiler.degree, spec.compiler.eulerseq,
+                                            site.alt) if site.alt.type != \
+                mujoco.mjtOrientation.mjORIENTATION_QUAT else site.quat  # fmt: skip
+            _payload_body(site.parent, k, payload, site.pos, np.asarray(quat, dtype=float))
+        else:
+            raise MujocoModelError("payload frame", payload.frame,
+                                   f"is neither a body nor a site of {path} (outside a "
+                                   "<frame>): name the body or site that carries the payload "
+                                   "as its Pinocchio frame")  # fmt: skip
+
+
+def _payload_body(parent, k: int, payload, pos: np.ndarray, quat: np.ndarray) -> None:
+    """The payload's body on ``parent`` at (pos, quat), its mass at ``offset`` in its frame."""
+    body = parent.add_body(name=f"payload_{k}_{payload.frame}")
+    _place(body, pos, quat)
+    body.mass = payload.mass
+    body.ipos = np.asarray(payload.offset, dtype=float)
+    # The principal moments and axes (MuJoCo's fullinertia refuses a point mass or a
+    # rod, whose inertia is singular; its diagonal inertia takes them).
+    ixx, iyy, izz, ixy, ixz, iyz = payload.inertia
+    moments, axes = np.linalg.eigh([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    moments = np.maximum(moments, 0.0)
+    if moments[0] + moments[1] < moments[2] * (1 - 1e-12):
+        raise MujocoModelError("payload inertia", payload.inertia,
+                               "MuJoCo takes a physical inertia only: its principal "
+                               f"moments {tuple(round(x, 6) for x in moments)} must "
+                               "satisfy A + B >= C")  # fmt: skip
+    if np.linalg.det(axes) < 0:
+        axes[:, 0] = -axes[:, 0]
+    body.inertia = moments
+    body.iquat = _quat(axes)
+    body.explicitinertial = True
 
 
 def _set_linear(joint, name: str, value: float) -> None:
@@ -296,13 +363,10 @@ def _set_linear(joint, name: str, value: float) -> None:
     setattr(joint, name, [value] + [0.0] * (len(getattr(joint, name)) - 1))
 
 
-def mujoco_spec(arm: Arm, config: PlantConfig, E: np.ndarray,
-                notes: list[str] | None = None) -> mujoco.MjSpec:  # fmt: skip
-    """The MjSpec of the true arm (see the module's docstring for every setting), from
-    the plant's parameters E (:mod:`~dobac_pin.plant.unknowns`: its viscous friction and
-    torque limit per Pinocchio velocity coordinate) and the config's payloads; MuJoCo's
-    warnings while it parses the URDF go to ``notes``."""
-    spec = _parse(arm, notes if notes is not None else [])
+def _urdf_spec(arm: Arm, notes: list[str]) -> mujoco.MjSpec:
+    """The arm's URDF in MuJoCo, compiled as Pinocchio reads it, without geoms, its locked
+    joints welded (the module's docstring)."""
+    spec = _parse(arm, notes)
     c = spec.compiler
     c.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     c.balanceinertia = False
@@ -314,14 +378,74 @@ def mujoco_spec(arm: Arm, config: PlantConfig, E: np.ndarray,
         spec.delete(geom)
     for mesh in list(spec.meshes):
         spec.delete(mesh)
-    _lock(spec, arm)
-    _check_joints(spec, arm)
+    model = arm.model
+    _lock(spec, arm, {j.name for j in spec.joints if not model.existJointName(j.name)})
+    _check_joints(spec, arm, "the model MuJoCo compiles from the URDF")
+    for jid in range(1, model.njoints):  # 0 unless the loader set rotor inertias
+        spec.joint(model.names[jid]).armature = float(model.armature[model.joints[jid].idx_v])
+    return spec
+
+
+def _parse_mjcf(path: str, notes: list[str]) -> mujoco.MjSpec:
+    try:
+        with _compiling(notes):
+            return mujoco.MjSpec.from_file(path)
+    except ValueError as exc:
+        raise MujocoModelError("mujoco_model", path, f"MuJoCo cannot parse it: "
+                               f"{_error_text(exc)}") from None  # fmt: skip
+
+
+def mjcf_spec(path: str | os.PathLike, arm: Arm, notes: list[str] | None = None) -> mujoco.MjSpec:
+    """The MjSpec of an MJCF model of ``arm`` (docs/engines.md, "An MJCF model"), before
+    the plant's motors, unknowns and payloads: the user's physics, but
+
+    - every actuator deleted (the plant's motors replace them), and the sensors and
+      keyframes (sensors do not act; a keyframe's sizes would no longer fit);
+    - the joints the arm locked at load (its fixed frames of the same name) welded as on
+      the URDF path; any other joint the arm does not have, or an arm joint the MJCF lacks
+      or has as another kind, refused (:class:`MujocoModelError` naming them all);
+    - no passive force but the config's viscous friction (set with the motors): body
+      ``gravcomp``, tendon stiffness, damping and frictionloss, and the medium's density,
+      viscosity and wind zeroed, and the ``actuation`` and ``damper`` disable flags
+      cleared (the plant's torques and damping must act).
+    """
+    path = os.fspath(path)
+    spec = _parse_mjcf(path, notes if notes is not None else [])
+    for element in (*spec.actuators, *spec.sensors, *spec.keys):
+        spec.delete(element)
+    model = arm.model
+    locked = {j.name for j in spec.joints if not model.existJointName(j.name)
+              and model.existFrame(j.name)
+              and model.frames[model.getFrameId(j.name)].type == pin.FrameType.FIXED_JOINT}
+    _lock(spec, arm, locked)
+    _check_joints(spec, arm, path)
+    for body in spec.bodies:
+        body.gravcomp = 0.0
+    for tendon in spec.tendons:
+        for name in ("stiffness", "damping"):
+            setattr(tendon, name, np.zeros_like(getattr(tendon, name)))
+        tendon.frictionloss = 0.0
+    o = spec.option
+    o.density, o.viscosity, o.wind = 0.0, 0.0, np.zeros(3)
+    bits = mujoco.mjtDisableBit
+    o.disableflags &= ~int(bits.mjDSBL_ACTUATION | bits.mjDSBL_DAMPER)
+    return spec
+
+
+def mujoco_spec(arm: Arm, config: PlantConfig, E: np.ndarray, notes: list[str] | None = None,
+                mjcf: str | None = None) -> mujoco.MjSpec:  # fmt: skip
+    """The MjSpec of the true arm (see the module's docstring for every setting), from
+    the arm's URDF or the MJCF file ``mjcf`` (:func:`mjcf_spec`), the plant's parameters E
+    (:mod:`~dobac_pin.plant.unknowns`: its viscous friction and torque limit per Pinocchio
+    velocity coordinate) and the config's payloads; MuJoCo's warnings while it parses the
+    file go to ``notes``."""
+    notes = notes if notes is not None else []
+    spec = _urdf_spec(arm, notes) if mjcf is None else mjcf_spec(mjcf, arm, notes)
     viscous, limit = E[E_VISCOUS], E[E_LIMIT]
     model = arm.model
     for jid in range(1, model.njoints):
         j = model.joints[jid]
         joint = spec.joint(model.names[jid])
-        joint.armature = float(model.armature[j.idx_v])  # 0 unless the loader set rotors
         joint.frictionloss = 0.0
         _set_linear(joint, "stiffness", 0.0)
         _set_linear(joint, "damping", viscous[j.idx_v])
@@ -334,8 +458,11 @@ def mujoco_spec(arm: Arm, config: PlantConfig, E: np.ndarray,
                                   trntype=mujoco.mjtTrn.mjTRN_JOINT)  # fmt: skip
         motor.set_to_motor()
         motor.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
-    _add_payloads(spec, arm, config)
-    spec.option.gravity = np.asarray(model.gravity.linear, dtype=float)
+    if mjcf is None:
+        _add_payloads(spec, arm, config)
+        spec.option.gravity = np.asarray(model.gravity.linear, dtype=float)
+    else:  # the MJCF's own gravity: part of its model, measured in the gap
+        _add_mjcf_payloads(spec, config, os.fspath(mjcf))
     spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     # mj_step would silently reset a diverged state to the home pose; the loop must see it.
     spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
@@ -400,7 +527,10 @@ class MujocoPlant(Plant):
 
     ``integrator``: MuJoCo's, by its MJCF name (:data:`INTEGRATORS`); the config's
     ``substeps`` set ``timestep = dt / substeps``; the config's own ``integrator`` (the
-    Pinocchio plant's) must stay "rk4".
+    Pinocchio plant's) must stay "rk4". ``mjcf``: an MJCF file of the arm to build from
+    instead of its URDF (:func:`mjcf_spec`); ``model_gap`` says how far its M(q) and bias
+    forces are from ``model``'s (relative, the largest over :data:`GAP_STATES` random
+    states; on the URDF path at most :data:`SAME_ARM_TOLERANCE`, or the plant is refused).
     """
 
     engine = "mujoco"
@@ -411,16 +541,27 @@ class MujocoPlant(Plant):
         config: PlantConfig | None = None,
         integrator: str = "RK4",
         disturbance: Callable[[float], np.ndarray] | None = None,
+        mjcf: str | os.PathLike | None = None,
     ) -> None:
         check_engine("mujoco", integrator)
         self.integrator = integrator
+        self.mujoco_model = None if mjcf is None else os.fspath(mjcf)
         super().__init__(arm, config, disturbance)
 
     @property
     def engine_meta(self) -> dict:
-        """What a result's meta records of the engine."""
-        return {"engine": "mujoco", "mujoco_integrator": self.integrator,
+        """What a result's meta records of the engine (and of the MJCF file, if any)."""
+        meta = {"engine": "mujoco", "mujoco_integrator": self.integrator,
                 "mujoco_version": mujoco.__version__}  # fmt: skip
+        if self.mujoco_model is not None:
+            meta.update(mujoco_model=self.mujoco_model, mujoco_model_gap=self.model_gap)
+        return meta
+
+    @property
+    def model_is_truth(self) -> bool:
+        """Whether ``model`` (Pinocchio's, what the oracle reads) is the arm MuJoCo
+        integrates, to :data:`SAME_ARM_TOLERANCE`."""
+        return self.model_gap <= SAME_ARM_TOLERANCE
 
     @Plant.config.setter
     def config(self, config: PlantConfig) -> None:
@@ -431,7 +572,7 @@ class MujocoPlant(Plant):
             _unregister(self._data)
         arm = self.arm
         self.mujoco_notes: list[str] = []  # MuJoCo's warnings on the URDF, parse and compile
-        spec = mujoco_spec(arm, self.config, self.E, self.mujoco_notes)
+        spec = mujoco_spec(arm, self.config, self.E, self.mujoco_notes, self.mujoco_model)
         try:
             with _compiling(self.mujoco_notes):
                 self.mj_model = spec.compile()
@@ -442,7 +583,10 @@ class MujocoPlant(Plant):
         self.layout = _Layout(arm, self.mj_model)
         self._data = mujoco.MjData(self.mj_model)  # for acceleration() and friends
         _register(self, self._data, self.unknowns_handler())
-        self._check_same_arm()
+        if self.mujoco_model is None:
+            self._check_same_arm()
+        else:
+            self._measure_gap()
 
     def unknowns_handler(self) -> _Unknowns | None:
         """The control callback's law for one MjData of this plant, or None when there is
@@ -460,32 +604,54 @@ class MujocoPlant(Plant):
         mujoco.mj_forward(self.mj_model, d)
         return d
 
+    def gap(self, states: int = 1) -> tuple[float, str, str]:
+        """The largest relative difference (to the largest entry) between MuJoCo's mass
+        matrix and bias forces and Pinocchio's on the plant's model (payloads attached),
+        over ``states`` seeded random states about home, with the joint and the quantity
+        ("mass matrix" or "bias forces") where it is largest."""
+        model, nv = self.model, self.nv
+        rng = np.random.default_rng(0)
+        worst = (0.0, self.arm.joint_names[0], "mass matrix")
+        for _ in range(states):
+            q = pin.integrate(model, self.arm.q_home, rng.uniform(-0.3, 0.3, nv))
+            v = rng.uniform(-1.0, 1.0, nv)
+            d = self._forward(0.0, q, v, np.zeros(nv))
+            M = np.zeros((self.mj_model.nv, self.mj_model.nv))
+            mujoco.mj_fullM(self.mj_model, d, M)
+            dofs = self.layout.dofs
+            bias_mj = self.layout.velocity(d.qfrc_bias)
+            M_pin = Plant.mass_matrix(self, q)  # crba on the plant's Pinocchio model
+            bias_pin = pin.rnea(model, self.data, q, v, np.zeros(nv))
+            for what, a, b in (("mass matrix", M[np.ix_(dofs, dofs)], M_pin),
+                               ("bias forces", bias_mj, bias_pin)):  # fmt: skip
+                err = np.abs(a - b) / max(float(np.abs(b).max()), 1e-300)
+                if err.max() > worst[0]:
+                    i = int(np.unravel_index(err.argmax(), err.shape)[0])
+                    worst = (float(err.max()), self.arm.joint_names[i], what)
+        return worst
+
     def _check_same_arm(self) -> None:
         """Refuse a MuJoCo model whose M(q) and bias forces differ from Pinocchio's on the
         plant's model (payloads attached) at a test state: then it is another arm, and
         neither the comparison nor the oracle would hold."""
-        model, nv = self.model, self.nv
-        rng = np.random.default_rng(0)
-        q = pin.integrate(model, self.arm.q_home, rng.uniform(-0.3, 0.3, nv))
-        v = rng.uniform(-1.0, 1.0, nv)
-        d = self._forward(0.0, q, v, np.zeros(nv))
-        M = np.zeros((self.mj_model.nv, self.mj_model.nv))
-        mujoco.mj_fullM(self.mj_model, d, M)
-        dofs = self.layout.dofs
-        M_mj = M[np.ix_(dofs, dofs)]
-        bias_mj = self.layout.velocity(d.qfrc_bias)
-        M_pin = Plant.mass_matrix(self, q)  # crba on the plant's Pinocchio model
-        bias_pin = pin.rnea(model, self.data, q, v, np.zeros(nv))
-        for what, a, b in (("mass matrix", M_mj, M_pin), ("bias forces", bias_mj, bias_pin)):
-            scale = max(float(np.abs(b).max()), 1e-300)
-            err = np.abs(a - b) / scale
-            if err.max() > SAME_ARM_TOLERANCE:
-                i = int(np.unravel_index(err.argmax(), err.shape)[0])
-                raise MujocoModelError(
-                    f"joint {self.arm.joint_names[i]!r}", f"{err.max():.3g}",
-                    f"MuJoCo's {what} of {self.arm.name} differs from Pinocchio's by this much "
-                    f"(relative, at most {SAME_ARM_TOLERANCE:g}): its URDF compiler reads "
-                    "another arm")  # fmt: skip
+        self.model_gap, joint, what = self.gap()
+        if self.model_gap > SAME_ARM_TOLERANCE:
+            raise MujocoModelError(
+                f"joint {joint!r}", f"{self.model_gap:.3g}",
+                f"MuJoCo's {what} of {self.arm.name} differs from Pinocchio's by this much "
+                f"(relative, at most {SAME_ARM_TOLERANCE:g}): its URDF compiler reads "
+                "another arm")  # fmt: skip
+
+    def _measure_gap(self) -> None:
+        """An MJCF model may be another arm than the controller's: measure by how much,
+        and warn above :data:`GAP_WARNING`."""
+        self.model_gap, joint, what = self.gap(GAP_STATES)
+        if self.model_gap > GAP_WARNING:
+            warnings.warn(
+                f"the MJCF model {self.mujoco_model} is not {self.arm.name}'s Pinocchio model: "
+                f"their {what} differ by {self.model_gap:.3g} relative (largest at joint "
+                f"{joint!r}); the controller's nominal model and the oracle's truth are "
+                "Pinocchio's", MujocoModelGapWarning, stacklevel=4)  # fmt: skip
 
     # --- Dynamics, from MuJoCo ---------------------------------------------------------------
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:

@@ -47,6 +47,11 @@ class Plant:
     """
 
     engine = "pinocchio"  # the physics engine that integrates it (dobac_pin.plant.engines)
+    # How far the dynamics integrated are from ``model``'s (the largest relative difference
+    # of M and the bias forces; 0: integrated from it), and whether ``model`` is their truth
+    # (what the oracle reads; an MJCF MuJoCo plant may be another arm).
+    model_gap = 0.0
+    model_is_truth = True
 
     def __init__(
         self,

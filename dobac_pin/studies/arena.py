@@ -118,7 +118,7 @@ ENCODER_DELAYS = (0, 1, 2, 3, 4, 8, 16, 32, 48, 64)
 SENSOR_SWEEPS = ("counts", "delay")  # the settings an encoder cell may change
 
 CELL_KEYS = frozenset({"arm", "controller", "condition", "duration", "sensor", "spec", "engine",
-                       "integrator"})
+                       "integrator", "mjcf"})
 
 
 def _choice(kind: str, value, valid: Iterable[str]) -> str:
@@ -170,9 +170,10 @@ def cell_run(params: Mapping) -> tuple[RunSpec, dict]:
         lacks = f" (missing {', '.join(sorted(missing))})" if missing else ""
         raise ConfigError("cell", dict(params), f"takes {', '.join(sorted(CELL_KEYS))}{lacks}")
     spec = arm_spec(params["arm"]).with_duration(float(params["duration"]))
-    if "engine" in params or "integrator" in params:  # the true plant in another engine
+    if {"engine", "integrator", "mjcf"} & set(params):  # the true plant in another engine
         spec = spec.replace(engine=params.get("engine", spec.engine),
-                            mujoco_integrator=params.get("integrator", spec.mujoco_integrator))
+                            mujoco_integrator=params.get("integrator", spec.mujoco_integrator),
+                            mujoco_model=params.get("mjcf", spec.mujoco_model))
     spec, payload = condition_spec(spec, params["condition"], params.get("sensor"))
     return spec, {"controller": params["controller"], "payload": payload}
 
@@ -227,8 +228,9 @@ def arena_cells(
 ) -> list[dict]:
     """The arena's cells (parameter sets of :func:`arena_point`), by arm, then condition,
     then controller; None takes all (:data:`ARMS`, :data:`CONTROLLERS`, :data:`CONDITIONS`).
-    ``engine``: the true plant's engine and MuJoCo integrator of every cell (``{"engine":
-    "mujoco", "integrator": "RK4"}``; none: the arms' own, Pinocchio). The controllers are
+    ``engine``: the true plant's engine, MuJoCo integrator and MJCF file of every cell
+    (``{"engine": "mujoco", "integrator": "RK4", "mjcf": "arm.xml"}``; none: the arms'
+    own, Pinocchio). The controllers are
     not looked up here (the registry says whether it has them when a cell runs)."""
     arms = [_choice("arms", a, ARMS) for a in _names("arms", arms, ARMS)]
     conditions = [_choice("conditions", c, CONDITIONS)

@@ -23,7 +23,7 @@ from ..model.arm import Arm
 from ..model.loader import load_arm
 from ..model.perturb import NominalError
 from ..plant.config import PlantConfig
-from ..plant.engines import check_engine, make_plant
+from ..plant.engines import check_engine, check_mujoco_model, make_plant
 from ..plant.sensors import SensorConfig
 from ..reference.base import Reference
 from ..sim.loop import check_run_size
@@ -91,6 +91,8 @@ class RunSpec:
     # ("RK4", "Euler", "implicit", "implicitfast"): docs/engines.md.
     engine: str = "pinocchio"
     mujoco_integrator: str = "RK4"
+    # An MJCF file to build the MuJoCo plant from instead of the arm's URDF (engine "mujoco").
+    mujoco_model: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "duration", check_positive("duration", self.duration))
@@ -101,6 +103,7 @@ class RunSpec:
         if not isinstance(self.plant, PlantConfig):
             raise ConfigError("plant", self.plant, "must be a PlantConfig")
         check_engine(self.engine, self.mujoco_integrator, self.plant)
+        object.__setattr__(self, "mujoco_model", check_mujoco_model(self.mujoco_model, self.engine))
         if isinstance(self.controllers, str) or not all(
             isinstance(c, str) for c in self.controllers
         ):
@@ -174,7 +177,7 @@ class RunSpec:
     def build_plant(self, arm: Arm):
         """The true plant of ``arm`` on this specification's engine (which refuses an arm
         it cannot build: call it before anything runs)."""
-        return make_plant(arm, self.plant, self.engine, self.mujoco_integrator)
+        return make_plant(arm, self.plant, self.engine, self.mujoco_integrator, self.mujoco_model)
 
     def load_arm(self) -> Arm:
         if self.arm is None:

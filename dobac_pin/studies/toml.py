@@ -1,7 +1,8 @@
 """Run settings without code: a TOML file that overrides a run specification's dataclasses.
 
     [simulation]            duration, window, controllers, max_velocity, record_every,
-                            engine ("pinocchio" | "mujoco"), mujoco_integrator
+                            engine ("pinocchio" | "mujoco"), mujoco_integrator,
+                            mujoco_model (an MJCF file; implies engine = "mujoco")
     [controller]            any DobacConfig field; [controller.actor_rbf] / [controller.critic_rbf]
     [plant]                 integrator, substeps, torque_limits
     [plant.friction]        viscous, coulomb, smoothing
@@ -208,7 +209,10 @@ def apply_toml(settings: RunSpec, data: dict) -> RunSpec:
     if "simulation" in data:
         sim = data["simulation"]
         check_keys("simulation", sim, ("duration", "window", "controllers", "max_velocity",
-                                       "record_every", "engine", "mujoco_integrator"))
+                                       "record_every", "engine", "mujoco_integrator",
+                                       "mujoco_model"))
+        if "mujoco_model" in sim and "engine" not in sim:
+            changes["engine"] = "mujoco"
         for key, value in sim.items():
             if key == "controllers":
                 names = value if isinstance(value, list) else [value]
