@@ -312,3 +312,20 @@ def test_the_arena_runs_on_an_mjcf_and_refuses_arms_it_does_not_model(tmp_path, 
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert "cannot be the arena's single_link" in err and "--arms" in err
     assert not out.exists()
+
+
+def test_sweep_takes_mjcf(tmp_path, capsys):
+    """`dobac-pin sweep --mjcf FILE`: every point's plant from the file (point by point, as
+    any MuJoCo sweep): the heavier link's Mz, not the URDF's."""
+    mz = {}
+    for name, extra in (("urdf", ["--engine", "mujoco"]), ("heavy", ["--mjcf", heavier(tmp_path)])):
+        out = tmp_path / name
+        code, err = cli(["sweep", "--robot", "two_link_planar", *extra, "--grid",
+                         "disturbance=0.5,1", "--duration", "0.2", "--controllers", "pd",
+                         "--quiet", "--workers", "1", "--out", str(out)], capsys)  # fmt: skip
+        assert code == 0, err
+        lines = map(json.loads, (out / "results.jsonl").read_text().splitlines())
+        mz[name] = {line["params"]["disturbance"]: line["result"]["Mz"] for line in lines}
+    assert set(mz["heavy"]) == set(mz["urdf"]) == {0.5, 1.0}
+    for point, value in mz["heavy"].items():
+        assert np.abs(np.subtract(value, mz["urdf"][point])).max() > 1e-3 * np.max(value)
