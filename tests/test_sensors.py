@@ -564,3 +564,22 @@ def test_the_sensor_benchmark_writes_valid_json(tmp_path):
     assert proc.returncode == 0, proc.stderr
     ticks = json.loads(out.read_text())["tick_us"]
     assert len(ticks) == 2 * 3 * 3 and all(v > 0 for v in ticks.values())
+
+
+def test_a_sensed_run_reports_the_arms_true_error_not_the_measured_one(two_link):
+    """The indices are of where the arm was: with a 32-tick delay the controller tracks a
+    measurement 16 ms old, and the true error q - q_ref (not the error it measured) is
+    what result.z1, Mz and the arena report; the measured one differs by about the
+    delay times the reference's rate."""
+    spec = dp.paper_simulation().with_duration(2.0)
+    sensor = SensorConfig(delay=32)
+    plant, controller, reference = build_run(spec, "dobac_model", two_link)
+    r = dp.simulate(plant, controller, reference, spec.duration, sensor=sensor)
+    np.testing.assert_array_equal(r.z1, (r.q - two_link.q_home) - r.s_ref)
+    measured = r.z1 - (r.q - r.q_ref)  # the true error, so this is zero
+    assert not measured.any()
+    # the controller's own (measured) error lags the true one by the delay
+    plant, controller, reference = build_run(spec, "dobac_model", two_link)
+    ideal = dp.simulate(plant, controller, reference, spec.duration)
+    late = r.t >= 1.0
+    assert np.abs(r.z1[late]).max() > 2 * np.abs(ideal.z1[late]).max()

@@ -261,12 +261,13 @@ def simulate(
     kept = rows if stop < 0 else stop // every + 1
     recorded = (t_all[::every][:kept], (S[::every], SD[::every], SDD[::every]), LOG[:kept])
     if stop < 0:
-        result = build_result(arm, controller.name, *recorded, dt * every, meta)
+        result = build_result(arm, controller.name, *recorded, dt * every, meta,
+                              sensed=sensing is not None)  # fmt: skip
         error = None
     else:  # the stepper's state is the one that failed the check
         error = divergence_error(arm, q, v, max_velocity, (k0 + stop + 1) * dt)
         result = build_result(arm, controller.name, *recorded, dt * every, meta,
-                              divergence=error.record())  # fmt: skip
+                              divergence=error.record(), sensed=sensing is not None)  # fmt: skip
     if sensing is not None and sensing.beta < 1.0:
         result.saturated = clipped_under_lag(LOG[:kept], arm, stepper.E[E_LIMIT])
     if error is None:

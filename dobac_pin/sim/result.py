@@ -186,9 +186,16 @@ def build_result(
     dt: float,
     meta: dict,
     divergence: dict | None = None,
+    sensed: bool = False,
 ) -> SimulationResult:
     """The one result builder: a run's recorded log rows (see :func:`log_layout`) and the
-    reference at the same ticks (s, s', s'') into a :class:`SimulationResult`."""
+    reference at the same ticks (s, s', s'') into a :class:`SimulationResult`.
+
+    ``z1`` is the arm's true tracking error. Without a sensor model it is the error the
+    controller computed (its out, the same number); with one (``sensed``) the controller
+    saw a delayed, quantised, noisy error, so the true one is computed here from the
+    logged true q, with the controller's own arithmetic: (q - q_home) - s on R^n,
+    Pinocchio's difference from the reference's configuration otherwise."""
     nq, nv, k = arm.nq, arm.nv, len(t)
     out_layout = OutLayout(nv)
     cols = log_layout(nq, nv, out_layout.size)
@@ -200,10 +207,17 @@ def build_result(
         q_ref = np.array([arm.configuration(s) for s in S]).reshape(k, nq)
     tau = log[:k, cols["tau"]].copy()
     f_hat, xi_hat = out["f_hat"].copy(), out["xi_hat"].copy()
+    q = log[:k, cols["q"]]
+    if not sensed:
+        z1 = out["z1"].copy()
+    elif arm.vector_space:
+        z1 = (q - arm.q_home) - S
+    else:
+        z1 = np.array([arm.difference(r, x) for r, x in zip(q_ref, q, strict=True)]).reshape(k, nv)
     return SimulationResult(
         t=np.asarray(t, dtype=float).copy(), q=log[:k, cols["q"]].copy(),
         v=log[:k, cols["v"]].copy(), tau=tau, q_ref=q_ref, s_ref=S.copy(), v_ref=SD.copy(),
-        a_ref=SDD.copy(), z1=out["z1"].copy(), lumped_true=log[:k, cols["lumped_true"]].copy(),
+        a_ref=SDD.copy(), z1=z1, lumped_true=log[:k, cols["lumped_true"]].copy(),
         lumped_hat=f_hat + xi_hat, f_hat=f_hat, xi_hat=xi_hat, value=out["value"].copy(),
         wa_norm=out["wa_norm"].copy(), wc_norm=out["wc_norm"].copy(),
         saturated=np.any(tau != out["u_demand"], axis=1),
