@@ -450,3 +450,18 @@ def test_the_arena_runs_on_the_mujoco_plant_with_the_same_numbers(tmp_path, caps
         assert rec["params"]["engine"] == "mujoco" and "engine" not in pin_cells[cell]["params"]
         np.testing.assert_allclose(rec["result"]["Mz"], pin_cells[cell]["result"]["Mz"],
                                    rtol=1e-9, err_msg=str(cell))  # fmt: skip
+
+
+def test_a_heat_map_of_no_arena_cells_is_refused(tmp_path):
+    from dobac_pin.viz import arena as figures
+
+    empty = arena.assemble([])
+    with pytest.raises(ConfigError, match="no arena cells"):
+        figures.plot_heatmap(empty, tmp_path / "heat.png")
+
+
+def test_an_encoder_controller_is_checked_even_without_the_encoder_study(tmp_path, capsys):
+    code, _, err = run_cli(["arena", "--out", str(tmp_path / "a"), "--no-encoder",
+                            "--encoder-controller", "nosuch", *TINY], capsys)  # fmt: skip
+    assert code == 2 and "nosuch" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "a").exists()

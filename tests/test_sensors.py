@@ -466,9 +466,8 @@ SIMULATE = ["simulate", "--robot", "two_link_planar", "--quiet"]
     (["--sensor", "realistic", "--delay", "2", "--sensor-seed", "5"],
      SensorConfig.realistic().replace(delay=2, seed=5)),
     (["--encoder-counts", "4096"], SensorConfig(counts=4096)),
-    (["--sensor", "ideal", "--sensor-noise", "1e-4", "--velocity-cutoff", "100",
-      "--actuator-lag", "0.002"], SensorConfig(noise=1e-4, velocity_cutoff=100.0,
-                                               actuator_lag=0.002)),
+    (["--sensor-noise", "1e-4", "--velocity-cutoff", "100", "--actuator-lag", "0.002"],
+     SensorConfig(noise=1e-4, velocity_cutoff=100.0, actuator_lag=0.002)),
 ])  # fmt: skip
 def test_the_command_line_sets_the_sensor_model(flags, expected):
     _, spec, _ = prepare_run(build_parser().parse_args([*SIMULATE, *flags]))
@@ -490,10 +489,10 @@ def test_flags_override_a_toml_sensor_table(tmp_path):
     (["--delay", "x"], ("--delay", "an integer")),
     (["--encoder-counts", "1"], ("--encoder-counts", "2 to")),
     (["--sensor-noise", "nan"], ("--sensor-noise", "finite")),
-    (["--sensor-noise", "-1"], ("--sensor-noise", ">= 0")),
+    (["--sensor-noise", "-1"], ("--sensor-noise", "0 to 1")),
     (["--velocity-cutoff", "1000"], ("--velocity-cutoff", "Nyquist")),
     (["--velocity-cutoff", "400", "--dt", "0.002"], ("--velocity-cutoff", "250 Hz")),
-    (["--actuator-lag", "-1"], ("--actuator-lag", ">= 0")),
+    (["--actuator-lag", "-1"], ("--actuator-lag", "0 to 60")),
     (["--sensor-seed", "-3"], ("--sensor-seed", "0 to")),
     (["--sensor", "perfect"], ("--sensor", "invalid choice")),
     (["--model-error", "0.95"], ("--model-error", "0 to 0.9")),
@@ -583,3 +582,27 @@ def test_a_sensed_run_reports_the_arms_true_error_not_the_measured_one(two_link)
     ideal = dp.simulate(plant, controller, reference, spec.duration)
     late = r.t >= 1.0
     assert np.abs(r.z1[late]).max() > 2 * np.abs(ideal.z1[late]).max()
+
+
+@pytest.mark.parametrize("field, value", [("noise", 1e300), ("noise", 2.0),
+                                          ("actuator_lag", 1e300), ("actuator_lag", 61.0)])
+def test_absurd_noise_and_lag_are_refused(field, value):
+    with pytest.raises(ConfigError, match=field):
+        SensorConfig(**{field: value})
+
+
+def test_sensor_ideal_with_a_sensor_flag_is_refused(tmp_path, capsys):
+    from dobac_pin.cli.app import main
+
+    code = main(["simulate", "--robot", "two_link_planar", "--duration", "0.2", "--quiet",
+                 "--sensor", "ideal", "--delay", "3", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and "--delay" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_start_time_beyond_whole_ticks_is_refused(two_link):
+    spec = dp.paper_simulation().with_duration(0.2)
+    plant, controller, reference = build_run(spec, "pd", two_link)
+    with pytest.raises(ConfigError, match="t0"):
+        dp.simulate(plant, controller, reference, 0.2, t0=1e300)

@@ -102,8 +102,8 @@ def _cells(args) -> list[dict]:
         if exc.field not in ("arms", "controllers", "conditions"):
             raise
         raise ConfigError(f"--{exc.field}", exc.value, exc.requirement) from None
+    canonical_name(args.encoder_controller)  # a name given is checked, run or not
     if not args.no_encoder:
-        canonical_name(args.encoder_controller)
         cells += encoder_cells(args.duration, args.encoder_controller, engine=_engine(args))
     for arm in dict.fromkeys(c["arm"] for c in cells):  # memory and work, per arm
         spec = arm_spec(arm).with_duration(args.duration).replace(**engine_changes(args))

@@ -292,6 +292,11 @@ def sensor_setting(args: argparse.Namespace, current: SensorConfig | None,
     given = {f: getattr(args, f"sensor_{f}", None) for f in SENSOR_FLAGS}
     given = {f: value for f, value in given.items() if value is not None}
     kind = getattr(args, "sensor", None)
+    if kind == "ideal" and given:
+        flags = ", ".join(SENSOR_FLAGS[f] for f in given)
+        raise ConfigError("--sensor", "ideal", f"means no sensor model, so {flags} has "
+                          "nothing to set: leave out --sensor ideal, or give --sensor "
+                          "realistic to start from the preset")  # fmt: skip
     if kind == "ideal":
         current = None
     elif kind == "realistic":

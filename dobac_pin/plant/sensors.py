@@ -59,6 +59,10 @@ from ..exceptions import ConfigError
 MAX_DELAY = 1000  # [ticks] the longest computation delay a run may model
 MAX_COUNTS = 2**53  # counts per revolution, at most (an exact float; 2 pi / 2^53 ~ 7e-16 rad)
 MAX_SEED = 2**64 - 1  # the noise generator's seed is a 64-bit word
+# The largest noise and lag a run may model: far beyond any sensor or drive (a noise of a
+# whole radian, a lag of a minute), small enough that nothing in the chain overflows.
+MAX_NOISE = 1.0  # [rad or m] standard deviation
+MAX_LAG = 60.0  # [s] time constant
 TWO_PI = 2.0 * math.pi
 
 # P (the compiled parameters, 1-D): scalars, then rows of nv.
@@ -113,10 +117,10 @@ class SensorConfig:
                 raise ConfigError("counts_per_metre", cpm, "must be a number > 0 (at most 1e15 "
                                   "[1/m]: a femtometre step), or None for no rounding")  # fmt: skip
             object.__setattr__(self, "counts_per_metre", float(cpm))
-        for name in ("noise", "actuator_lag"):
+        for name, cap, unit in (("noise", MAX_NOISE, "rad or m"), ("actuator_lag", MAX_LAG, "s")):
             value = getattr(self, name)
-            if not (is_real(value) and is_finite(value) and value >= 0):
-                raise ConfigError(name, value, "must be a finite number >= 0")
+            if not (is_real(value) and is_finite(value) and 0 <= value <= cap):
+                raise ConfigError(name, value, f"must be a number from 0 to {cap:g} [{unit}]")
             object.__setattr__(self, name, float(value))
         fc = self.velocity_cutoff
         if fc is not None:

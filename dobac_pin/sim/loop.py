@@ -143,6 +143,8 @@ def start_tick(t0: float, dt: float) -> int:
     (>= 0) of control periods, so that its ticks fall on the times a run from 0 visits."""
     if not (isinstance(t0, int | float) and math.isfinite(t0) and t0 >= 0):
         raise ConfigError("t0", t0, "must be finite and >= 0 [s]")
+    if t0 / dt > 2.0**53:  # beyond whole ticks a float counts exactly
+        raise ConfigError("t0", t0, f"is beyond 2^53 control periods of {dt:g} s")
     k0 = int(round(t0 / dt))
     if abs(k0 * dt - t0) > 1e-6 * dt + 1e-12 * t0:
         raise ConfigError("t0", t0, f"is not a whole number of control periods (dt = {dt:g} s)")

@@ -26,6 +26,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib import ticker  # noqa: E402
 
+from ..exceptions import ConfigError  # noqa: E402
 from ..io import write_atomic  # noqa: E402
 from .plots import STYLE, _save  # noqa: E402
 from .report import _STYLE, _data_uri, _fmt  # noqa: E402
@@ -72,6 +73,9 @@ def plot_heatmap(table, path: str | Path, titles: Mapping[str, str] | None = Non
     """A heat map: a row per controller, a column per (arm, condition) grouped by arm,
     coloured by log10(Mz / Mz_pd) (green: better than pd, red: worse), each cell showing
     its Mz [rad] and the ratio; a cell that diverged or failed is grey and says so."""
+    if not table.controllers or not table.columns:
+        raise ConfigError("table", "empty", "has no arena cells to draw (encoder cells are "
+                          "drawn by plot_encoder)")  # fmt: skip
     titles = titles or {}
     mz = np.array(table.matrix("Mz"), dtype=float).reshape(len(table.controllers), -1)
     ratio = np.array(table.matrix("Mz_ratio_pd"), dtype=float).reshape(mz.shape)
