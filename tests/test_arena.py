@@ -465,3 +465,16 @@ def test_an_encoder_controller_is_checked_even_without_the_encoder_study(tmp_pat
                             "--encoder-controller", "nosuch", *TINY], capsys)  # fmt: skip
     assert code == 2 and "nosuch" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "a").exists()
+
+
+def test_an_arena_stopped_before_its_first_cell_leaves_no_folder(tmp_path, capsys, monkeypatch):
+    import dobac_pin.cli.arena as command
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(command, "sweep", interrupted)
+    out = tmp_path / "arena"
+    code, _, err = run_cli(["arena", "--out", str(out), "--no-encoder", *TINY], capsys)
+    assert code == 130 and err.strip() == "dobac-pin: interrupted"
+    assert not out.exists()

@@ -127,6 +127,29 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     print(f"{PROG}: warning: {message}", file=sys.stderr)
 
 
+def _quiet_teardown_hook(previous):
+    def hook(args) -> None:
+        """An executor's management thread that fails as an interrupted sweep's futures
+        are cancelled (concurrent.futures raises InvalidStateError or BrokenProcessPool
+        there, a CPython teardown race) says nothing: the command already said
+        "interrupted". Any other thread's error is reported as before."""
+        from concurrent.futures import InvalidStateError
+        from concurrent.futures.process import BrokenProcessPool
+
+        if not issubclass(args.exc_type, InvalidStateError | BrokenProcessPool):
+            previous(args)
+
+    hook.quiet_teardown = True
+    return hook
+
+
+def quiet_teardown() -> None:
+    """The teardown races of concurrent.futures print no traceback when a command's
+    sweep is interrupted (installed once, for the process)."""
+    if not getattr(threading.excepthook, "quiet_teardown", False):
+        threading.excepthook = _quiet_teardown_hook(threading.excepthook)
+
+
 def main(argv: list[str] | None = None) -> int:
     with _guarded_output():
         return _main(argv)
@@ -134,6 +157,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None) -> int:
     parser = build_parser()
+    quiet_teardown()  # before any pool exists: the race can come before the interrupt's line
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _terminate)
     else:  # pragma: no cover - main() called from a thread (a test harness)
@@ -149,6 +173,11 @@ def _main(argv: list[str] | None) -> int:
         return 2
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
+        if argv is None and threading.current_thread() is threading.main_thread():
+            # the command line itself (not a caller's main([...])): a second Ctrl-C while
+            # the interpreter joins the pools' threads on its way out ends it at once,
+            # quietly, instead of printing threading's "Exception ignored" traceback
+            signal.signal(signal.SIGINT, lambda signum, frame: os._exit(130))
         return 130
     finally:
         if previous is not None:

@@ -147,18 +147,24 @@ def cmd_arena(args) -> int:
     out: Path = args.out
     records_file = out / RECORDS
     resume = records_file.is_file() and not args.force
+    created = not out.exists()
     prepare_out_dir(out, force=resume or args.force)
     if args.force:
         records_file.unlink(missing_ok=True)
     workers = min(args.workers or cores(), len(cells))
-    executor, closers = _executor(args.executor, workers)
     try:
-        records = sweep(arena_point, cells, executor=executor, out=records_file,
-                        max_workers=workers, progress=not args.quiet,
-                        identity=IDENTITY)  # fmt: skip
-    finally:
-        for closer in closers:
-            closer.close()
+        executor, closers = _executor(args.executor, workers)
+        try:
+            records = sweep(arena_point, cells, executor=executor, out=records_file,
+                            max_workers=workers, progress=not args.quiet,
+                            identity=IDENTITY)  # fmt: skip
+        finally:
+            for closer in closers:
+                closer.close()
+    except BaseException:  # stopped before a cell was kept: leave no empty folder behind
+        if created and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()
+        raise
     table = assemble(records)
     series = encoder_series(records)
     names_of = titles()
