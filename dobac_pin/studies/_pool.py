@@ -21,6 +21,7 @@ import multiprocessing
 import os
 import threading
 import time
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import suppress
 
@@ -65,10 +66,16 @@ def _watch(pid: int, identity: str | None) -> None:
 
 
 def _worker_init(sweep_pid: int, sweep_identity: str | None) -> None:
-    """Each worker's initializer: end with the sweep (see the module's docstring)."""
+    """Each worker's initializer: end with the sweep (see the module's docstring), and say
+    its warnings in one line each, as the command line does (no source line)."""
     die_with_parent()
+    warnings.formatwarning = _one_line
     threading.Thread(target=_watch, args=(sweep_pid, sweep_identity),
                      name="dobac-pin-sweep-watch", daemon=True).start()  # fmt: skip
+
+
+def _one_line(message, category, filename, lineno, line=None) -> str:
+    return f"{category.__name__}: {message}\n"
 
 
 def context():

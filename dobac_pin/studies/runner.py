@@ -221,7 +221,8 @@ def _warn_about(name: str, record: dict) -> None:
         warnings.warn(f"{name}: {record['error']}", DivergenceWarning, stacklevel=4)
     elif record.get("saturated_fraction", 0.0) > 0:
         share = record["saturated_fraction"]
-        warnings.warn(f"{name} saturated the torque on {share:.1%} of the ticks "
+        shown = f"{share:.1%}" if share >= 1e-3 else f"{100 * share:.2g} %"  # never "0.0%"
+        warnings.warn(f"{name} saturated the torque on {shown} of the ticks "
                       "(effort limits of the URDF)", SaturationWarning, stacklevel=4)  # fmt: skip
 
 
