@@ -5,6 +5,7 @@ the file holds plain arrays and JSON, never a pickle."""
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import pickle
@@ -15,9 +16,10 @@ import pytest
 
 import dobac_pin as dp
 from dobac_pin.cli.app import main
+from dobac_pin.control.layout import LAW_LIMIT, N_LAW_SCALARS
 from dobac_pin.control.state_file import ControllerState, model_fingerprint
 from dobac_pin.exceptions import ConfigError, StateFileError, StateMismatchError
-from dobac_pin.model.loader import builtin_urdf, load_urdf
+from dobac_pin.model.loader import builtin_urdf, load_arm, load_urdf
 from dobac_pin.reference import RampedSine
 from dobac_pin.sim.loop import final_state
 from dobac_pin.sim.result import ARRAYS
@@ -122,6 +124,46 @@ def test_a_state_that_is_not_finite_is_not_saved(tmp_path):
     controller.actor.Wa[0, 0] = np.nan
     with pytest.raises(ConfigError, match="not finite"):
         ControllerState.of(controller).save(tmp_path / "s.npz")
+    assert not (tmp_path / "s.npz").exists()
+
+
+def limits_of(state: ControllerState) -> np.ndarray:
+    """The law's effort-limit row of a state's law_params (after the scalars)."""
+    nv = state.header["nv"]
+    return state.law_params[N_LAW_SCALARS + LAW_LIMIT * nv :][:nv]
+
+
+@pytest.mark.parametrize("robot", ["two_link_planar", "double_pendulum"])
+def test_infinite_effort_limits_are_saved_and_loaded(tmp_path, robot):
+    """torque_limits=False (--no-torque-limits), or a URDF without effort limits
+    (double_pendulum): the limits are +inf, a legitimate state that saves and loads."""
+    spec = paper(torque_limits=False) if robot == "two_link_planar" else paper()
+    arm = load_arm(robot)
+    _, controller, _ = trained(spec=spec, arm=arm)
+    state = ControllerState.of(controller, time=T)
+    assert np.all(limits_of(state) == np.inf)
+    loaded = ControllerState.load(state.save(tmp_path / "s.npz"))
+    assert np.all(limits_of(loaded) == np.inf)
+    _, fresh, _ = build_run(spec, "controller1", arm)
+    loaded.apply(fresh)
+    np.testing.assert_array_equal(fresh.X, controller.X)
+
+
+@pytest.mark.parametrize("where, value", [
+    ("weight", np.inf), ("weight", -np.inf), ("weight", 1e300), ("limit", np.nan),
+    ("limit", -np.inf), ("gain", np.inf),
+])  # fmt: skip
+def test_a_nan_or_an_infinity_other_than_a_limit_is_not_saved(tmp_path, where, value):
+    _, controller, _ = trained()
+    state = ControllerState.of(controller)
+    if where == "weight":
+        state.state["Wa"][0, 0] = value
+    elif where == "limit":
+        limits_of(state)[0] = value
+    else:
+        state.law_params[0] = value  # k1
+    with pytest.raises(ConfigError, match="not finite"):
+        state.save(tmp_path / "s.npz")
     assert not (tmp_path / "s.npz").exists()
 
 
@@ -312,6 +354,38 @@ def spoiled_header(good: bytes, change) -> bytes:
     return rewritten(arrays, header=np.array(json.dumps(header)))
 
 
+def resealed(good: bytes, change) -> bytes:
+    """``good`` with ``change(header, arrays)`` applied and its checksum computed again,
+    as the module docstring specifies it (SHA-256 of the header's canonical JSON without
+    the checksum, then each array's name, shape and bytes, by name): an edit that only a
+    check of the values can catch."""
+    arrays = arrays_of(good)
+    header = json.loads(str(arrays.pop("header")))
+    change(header, arrays)
+    plain = {k: v for k, v in header.items() if k != "checksum"}
+    digest = hashlib.sha256(json.dumps(plain, sort_keys=True, separators=(",", ":")).encode())
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name], dtype=float)
+        digest.update(f"{name} {a.shape}".encode())
+        digest.update(a.tobytes())
+    header["checksum"] = digest.hexdigest()
+    return rewritten(arrays, header=np.array(json.dumps(header)))
+
+
+def set_array(name: str, index, value):
+    def change(header, arrays):
+        arrays[name] = arrays[name].copy()
+        arrays[name][index] = value
+
+    return change
+
+
+def test_a_resealed_file_loads_so_the_checks_below_are_of_the_values(tmp_path, good):
+    path = tmp_path / "s.npz"
+    path.write_bytes(resealed(good, lambda h, a: h.update(meta={"edited": True})))
+    assert ControllerState.load(path).meta == {"edited": True}
+
+
 def cases(good: bytes):
     arrays = arrays_of(good)
     wa = arrays["state.Wa"].copy()
@@ -337,6 +411,19 @@ def cases(good: bytes):
         "no robot": (spoiled_header(good, lambda h: h.pop("robot")), "no 'robot'"),
         "a bad layout": (spoiled_header(good, lambda h: h.update(state_layout="Wa")), "layout"),
         "joints for nv": (spoiled_header(good, lambda h: h.update(joint_names=["a"])), "joints"),
+        "an edited header": (spoiled_header(good, lambda h: h.update(time=99.0)), "checksum"),
+        "an edited config": (spoiled_header(good, lambda h: h["config"].update(ka3=50.0)),
+                             "checksum"),
+        "version 1": (spoiled_header(good, lambda h: h.update(version=1)),
+                      "version 1, whose checksum did not cover the header.*save the state"),
+        "a NaN weight": (resealed(good, set_array("state.Wa", (0, 0), np.nan)),
+                         "state.Wa is not finite"),
+        "a huge weight": (resealed(good, set_array("state.Wa", (0, 0), 1e300)),
+                          "state.Wa is not finite"),
+        "an infinite gain": (resealed(good, set_array("law_params", 0, np.inf)),
+                             "law_params is not finite"),
+        "a NaN parameter": (resealed(good, set_array("params.actor_scale", 0, np.nan)),
+                            "params.actor_scale is not finite"),
     }  # fmt: skip
 
 
@@ -344,6 +431,8 @@ def cases(good: bytes):
     "empty", "not an archive", "truncated", "a flipped byte", "an edited weight",
     "a missing array", "another shape", "ints", "a pickled array", "no header", "bad JSON",
     "another format", "a later version", "no robot", "a bad layout", "joints for nv",
+    "an edited header", "an edited config", "version 1", "a NaN weight", "a huge weight",
+    "an infinite gain", "a NaN parameter",
 ])  # fmt: skip
 def test_a_damaged_or_foreign_file_is_refused(tmp_path, good, case):
     data, match = cases(good)[case]

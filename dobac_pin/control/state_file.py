@@ -22,8 +22,14 @@ The file is a NumPy ``.npz`` archive of plain float arrays and ``header``, a JSO
     state.NAME          each field of its own state
 
 No array is an object array (the loader refuses pickles: ``allow_pickle=False``), and
-``checksum`` (SHA-256 of every array's name, shape and bytes) tells a damaged or edited
-file from a good one. A state is loaded into a controller built for the run
+``checksum`` (SHA-256 of the header's canonical JSON without the checksum, then every
+array's name, shape and bytes) tells a damaged or edited file from a good one: an edited
+header as well as an edited array. Every value is finite but the effort limits, which may
+be +inf (a joint without a limit, or ``torque_limits=False``): a NaN anywhere, an infinite
+weight or state, or a state too large to square (above ``sqrt`` of the largest float, so
+that the tick's norms of it overflow) is a diverged run, never saved and refused at load
+(:func:`unsaveable`). Version 1 files (whose checksum did not cover the header) are refused
+with a message saying so. A state is loaded into a controller built for the run
 (:meth:`ControllerState.apply`) after :meth:`~ControllerState.check_fits`: another
 controller, arm, nominal model, config or RBF layout raises
 :class:`~dobac_pin.exceptions.StateMismatchError` naming what differs; a file that is not a
@@ -52,10 +58,10 @@ from .._validation import is_bool
 from ..exceptions import ConfigError, StateFileError, StateMismatchError
 from ..io import FileProblem, read_checked, write_atomic
 from .base import TrackingController
-from .layout import N_LAW_SCALARS, law_params_size, law_state_size
+from .layout import LAW_LIMIT, N_LAW_SCALARS, law_params_size, law_state_size
 
 FORMAT = "dobac-pin controller state"
-VERSION = 1  # of the file's layout
+VERSION = 2  # of the file's layout (2: the checksum covers the header)
 PARTS = ("all", "learned")  # what apply() writes: every state, or the learned fields only
 # The law's parameters (law_params), by entry: its scalars, then its rows of nv.
 LAW_SCALAR_NAMES = ("k1", "k2", "dt", "torque limited")
@@ -95,8 +101,42 @@ def _layout_record(layout) -> list:
     return [[name, list(shape)] for name, shape in zip(layout.names, layout.shapes, strict=True)]
 
 
-def _checksum(arrays: Mapping[str, np.ndarray]) -> str:
-    digest = hashlib.sha256()
+# A state's values above this [-] would overflow the tick's norms (||W||^2): a diverged run.
+STATE_BOUND = float(np.sqrt(np.finfo(float).max))
+
+
+def unsaveable(arrays: Mapping[str, np.ndarray], nv: int) -> str | None:
+    """Why a state's ``arrays`` (by their names in the file) are not a state worth saving
+    or loading, or None: a NaN anywhere, an infinity anywhere but +inf in the law's
+    effort limits (a joint without a limit is legitimate), or a state (``law_state``,
+    ``state.*``) of magnitude over :data:`STATE_BOUND`: all of them a diverged run."""
+    bad = []
+    for name, a in arrays.items():
+        a = np.asarray(a, dtype=float)
+        allowed = np.zeros(a.shape, dtype=bool)  # where +inf is a legitimate value
+        if name == "law_params":
+            o = N_LAW_SCALARS + LAW_LIMIT * nv
+            allowed[o : o + nv] = True
+        ok = np.isfinite(a) | (allowed & (a == np.inf))
+        if name == "law_state" or name.startswith("state."):
+            ok &= np.abs(a) <= STATE_BOUND
+        if not ok.all():
+            bad.append(name)
+    if not bad:
+        return None
+    return (f"{', '.join(bad)} {'is' if len(bad) == 1 else 'are'} not finite (NaN, an "
+            "infinity other than an effort limit of +inf, or a state over "
+            f"{STATE_BOUND:.3g}: the run diverged)")  # fmt: skip
+
+
+def _canonical(header: Mapping) -> bytes:
+    """The header without its checksum as canonical JSON (sorted keys, no spaces)."""
+    plain = {k: v for k, v in header.items() if k != "checksum"}
+    return json.dumps(plain, sort_keys=True, separators=(",", ":")).encode()
+
+
+def _checksum(header: Mapping, arrays: Mapping[str, np.ndarray]) -> str:
+    digest = hashlib.sha256(_canonical(header))
     for name in sorted(arrays):
         a = np.ascontiguousarray(arrays[name], dtype=float)
         digest.update(f"{name} {a.shape}".encode())
@@ -172,17 +212,21 @@ class ControllerState:
         out.update({f"state.{k}": v for k, v in self.state.items()})
         return out
 
+    def problem(self) -> str | None:
+        """Why this state cannot be saved (:func:`unsaveable`: the run diverged), or None."""
+        return unsaveable(self.arrays(), int(self.header["nv"]))
+
     # --- the file --------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
         """Write the state to ``path`` (.npz, compressed), atomically; a state that is not
-        finite (the run diverged) is refused (ConfigError) and nothing is written."""
+        worth saving (:meth:`problem`: the run diverged) is refused (ConfigError) and
+        nothing is written."""
         arrays = self.arrays()
-        bad = [name for name, a in arrays.items() if not np.all(np.isfinite(a))]
-        if bad:
-            raise ConfigError("state", self.controller, f"cannot be saved: {', '.join(bad)} "
-                              "is not finite (the run diverged)")  # fmt: skip
-        header = {**self.header, "checksum": _checksum(arrays)}
-        text = json.dumps(header)
+        problem = self.problem()
+        if problem is not None:
+            raise ConfigError("state", self.controller, f"cannot be saved: {problem}")
+        header = json.loads(json.dumps(self.header))  # as it will be read back
+        text = json.dumps({**header, "checksum": _checksum(header, arrays)})
         return write_atomic(path, lambda f: np.savez_compressed(f, header=text, **arrays))
 
     @classmethod
@@ -306,6 +350,9 @@ def _header(z) -> dict:
             raise _Bad("it is a run's result file, not a controller state (write one with "
                        "--save-state, or ControllerState.save)")  # fmt: skip
         raise _Bad(f"its header does not say format {FORMAT!r}")
+    if header.get("version") == 1:
+        raise _Bad(f"it has version 1, whose checksum did not cover the header; this "
+                   f"dobac_pin reads version {VERSION} only: save the state again")  # fmt: skip
     if header.get("version") != VERSION:
         raise _Bad(f"it has version {header.get('version')!r}; this dobac_pin reads "
                    f"version {VERSION}")  # fmt: skip
@@ -344,6 +391,9 @@ def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
         a = arrays[name]
         if a.dtype != np.float64 or a.shape != shape:
             raise _Bad(f"its {name!r} is {a.dtype} of shape {a.shape}, not float64 of {shape}")
-    if _checksum(arrays) != header["checksum"]:
-        raise _Bad("its arrays do not match its checksum (damaged or edited)")
+    if _checksum(header, arrays) != header["checksum"]:
+        raise _Bad("its header and arrays do not match its checksum (damaged or edited)")
+    problem = unsaveable(arrays, nv)
+    if problem is not None:
+        raise _Bad(f"its {problem}")
     return header, arrays
