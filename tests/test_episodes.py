@@ -21,6 +21,7 @@ from dobac_pin.reference import RampedSine
 from dobac_pin.sim.result import ARRAYS
 from dobac_pin.studies.episodes import (
     Learning,
+    StateNotSavedWarning,
     actor_of_truth,
     actor_share,
     episode_record,
@@ -279,3 +280,83 @@ def test_episodes_beyond_the_work_limit_are_refused_before_anything_runs(tmp_pat
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1 and "episodes" in err
     assert not out.exists()
+
+
+# --- saving the learned state: what is refused before the run, what is said after it ----
+
+
+def test_a_state_with_infinite_effort_limits_is_saved_on_the_command_line(tmp_path):
+    """--no-torque-limits makes every limit +inf: the state is saved and loads back."""
+    state = tmp_path / "s.npz"
+    argv = ["simulate", "--robot", "two_link_planar", "--duration", "0.2", "--quiet",
+            "--no-torque-limits", "--controllers", "dobac,pd", "--save-state", str(state),
+            "--out", str(tmp_path / "out")]  # fmt: skip
+    assert main(argv) == 0
+    for name in ("controller1", "pd"):
+        loaded = ControllerState.load(tmp_path / f"s.{name}.npz")
+        assert np.isinf(loaded.law_params).sum() == 2  # the two joints' limits
+    assert (tmp_path / "out" / "metrics.json").is_file()
+
+
+def test_a_state_path_the_run_writes_is_refused_before_it_runs(tmp_path):
+    spec = paper(0.2).replace(controllers=("dobac",))
+    out = tmp_path / "out"
+    out.mkdir()
+    learning = Learning(save={"dobac": out / "dobac.npz"})
+    with pytest.raises(ConfigError, match="is where the run writes the result of dobac"):
+        dp.run(spec, out_dir=out, learning=learning, workers=1)
+    assert not any(out.iterdir())
+    with pytest.raises(ConfigError, match="is a folder"):  # unwritable: refused before too
+        dp.run(spec, learning=Learning(save={"dobac": out}), workers=1)
+
+
+@pytest.mark.parametrize("file, what", [
+    ("dobac.npz", "the result of dobac"), ("metrics.json", "metrics.json"),
+    ("report.html", "report.html"), ("errors.png", "errors.png"),
+    ("play.html", "the playback of dobac"),
+])  # fmt: skip
+def test_the_command_line_refuses_a_state_path_it_writes_in_one_line(tmp_path, capsys, file,
+                                                                      what):  # fmt: skip
+    out = tmp_path / "out"
+    argv = ["simulate", "--robot", "two_link_planar", "--duration", "0.2", "--quiet",
+            "--controllers", "dobac", "--save-state", str(out / file), "--out", str(out),
+            "--html", str(out / "play.html")]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("dobac-pin: error: --save-state") and "\n" not in err
+    assert f"is where the run writes {what}" in err
+    assert not out.exists()
+
+
+@pytest.mark.filterwarnings("ignore::dobac_pin.studies.runner.DivergenceWarning")
+def test_a_diverged_run_says_its_state_was_not_saved(tmp_path):
+    spec = paper(0.2).replace(controllers=("dobac",), max_velocity=1e-3)
+    target = tmp_path / "s.npz"
+    with pytest.warns(StateNotSavedWarning, match=r"learned state of controller1 was not "
+                      r"saved to .*s\.npz: simulation diverged"):  # fmt: skip
+        outcome = dp.run(spec, learning=Learning(save={"dobac": target}), workers=1)
+    assert not target.exists() and "state_file" not in outcome.records["dobac"]
+    assert "StateNotSavedWarning" in [w["category"] for w in outcome.warnings]
+
+
+def test_the_command_line_warns_in_one_line_that_a_diverged_state_was_not_saved(
+    tmp_path, capsys, monkeypatch
+):
+    from dobac_pin.cli import simulate as cli_simulate
+
+    prepare = cli_simulate.prepare_run
+
+    def diverging(args):  # the run "diverges" as it starts
+        arm, spec, reference = prepare(args)
+        return arm, spec.replace(max_velocity=1e-3), reference
+
+    monkeypatch.setattr(cli_simulate, "prepare_run", diverging)
+    target = tmp_path / "s.npz"
+    argv = ["simulate", "--robot", "two_link_planar", "--duration", "0.2", "--quiet",
+            "--controllers", "dobac", "--save-state", str(target),
+            "--out", str(tmp_path / "o")]  # fmt: skip
+    assert main(argv) == 1  # a failed run
+    lines = [x for x in capsys.readouterr().err.splitlines() if "not saved" in x]
+    assert len(lines) == 1 and lines[0].startswith("dobac-pin: warning: the learned state of "
+                                                   "controller1 was not saved to")  # fmt: skip
+    assert not target.exists() and (tmp_path / "o" / "metrics.json").is_file()

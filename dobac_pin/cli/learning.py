@@ -4,9 +4,9 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Mapping
 from pathlib import Path
 
-from .._validation import check_writable
 from ..model.arm import Arm
 from ..reference.base import Reference
 from ..sim.metrics import joint_units
@@ -33,19 +33,19 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
                         "before the suffix (learned.controller1.npz, ...)")  # fmt: skip
 
 
-def learning_from_args(args: argparse.Namespace, spec: RunSpec, arm: Arm,
-                       reference: Reference) -> Learning | None:  # fmt: skip
+def learning_from_args(args: argparse.Namespace, spec: RunSpec, arm: Arm, reference: Reference,
+                       writes: Mapping[Path, str]) -> Learning | None:  # fmt: skip
     """The run's :class:`Learning` from the flags (None without any), its states read and
-    checked against the run and its files checked writable, before anything runs."""
+    checked against the run and its files checked writable and none of ``writes`` (every
+    other file the command writes, and what it is), before anything runs."""
     episodes = getattr(args, "episodes", None)
     initial = getattr(args, "initial_state", None) or []
     save = getattr(args, "save_state", None)
     if episodes is None and not initial and save is None:
         return None
     paths = state_paths(save, list(spec.controllers)) if save is not None else {}
-    for path in paths.values():
-        check_writable("--save-state", path)
     learning = Learning(episodes or 1, {str(p): p for p in initial}, paths)
+    learning.check_targets(writes)
     learning.check(spec, arm, reference)
     return learning
 

@@ -9,7 +9,7 @@ from pathlib import Path
 from .._validation import check_writable
 from ..io import output_folder, write_json
 from ..studies.references import check_reference_limits
-from ..studies.runner import DivergenceWarning, run, warning_records
+from ..studies.runner import DivergenceWarning, run, run_file, warning_records
 from ..viz.tables import metrics_table
 from .learning import add_learning_options, learning_from_args, report_learning
 from .options import add_record_option, add_run_options, prepare_run
@@ -22,6 +22,7 @@ from .play import (
 )
 
 PROG = "dobac-pin"
+METRICS = "metrics.json"
 
 
 def add_simulate_parser(subparsers) -> None:
@@ -39,6 +40,23 @@ def add_simulate_parser(subparsers) -> None:
     sim.set_defaults(func=cmd_simulate)
 
 
+def simulate_outputs(args, spec, out: Path) -> dict[Path, str]:
+    """Every file ``simulate`` writes, and what it is: into ``out`` the metrics, each run's
+    result, the figures and the report; the ``--html`` playbacks wherever they go."""
+    from ..viz.learning import FIGURE
+    from ..viz.playback import run_paths
+    from ..viz.plots import STANDARD_FIGURES
+    from ..viz.report import REPORT
+
+    names = list(spec.controllers)
+    writes = {out / name: name for name in (METRICS, REPORT, FIGURE, *STANDARD_FIGURES)}
+    writes.update({out / run_file(n): f"the result of {n}" for n in names})
+    html = getattr(args, "html", None)
+    if html is not None:
+        writes.update({p: f"the playback of {n}" for n, p in run_paths(Path(html), names).items()})
+    return writes
+
+
 def cmd_simulate(args) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", UserWarning)
@@ -49,7 +67,8 @@ def cmd_simulate(args) -> int:
     out_path = args.out or Path("out") / Path(arm.name).name
     check_writable("--out", out_path, folder=True)
     check_simulate_outputs(args, arm, spec)
-    learning = learning_from_args(args, spec, arm, reference)
+    learning = learning_from_args(args, spec, arm, reference,
+                                  simulate_outputs(args, spec, out_path))  # fmt: skip
     with output_folder(out_path, args.force) as out:  # (removed again if it fails)
         window = spec.metric_window
         # A live viewer follows the runs in this process; without one they run side by side.
@@ -61,7 +80,7 @@ def cmd_simulate(args) -> int:
                           save_every=args.record_every, learning=learning)  # fmt: skip
         runs = outcome.records
         notes = warning_records(caught) + outcome.warnings
-        write_json(out / "metrics.json", {"robot": arm.name, "window_s": window,
+        write_json(out / METRICS, {"robot": arm.name, "window_s": window,
                                           "duration_s": spec.duration, "dt_s": spec.controller.dt,
                                           "sensor": spec.sensor and spec.sensor.record(),
                                           "model_error": spec.model_error

@@ -17,13 +17,14 @@ whether the episodes lower the tracking error.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .._validation import check_work
+from .._validation import check_work, check_writable
 from ..control.base import TrackingController
 from ..control.registry import canonical_name
 from ..control.state_file import ControllerState
@@ -36,6 +37,11 @@ from ..sim.result import SimulationResult
 from .spec import RunSpec
 
 Progress = Callable[[int, int], None]
+
+
+class StateNotSavedWarning(UserWarning):
+    """A controller's learned state was not saved where ``save`` asked: its run diverged
+    (the rest of the run's output is written)."""
 
 
 def _rms_norm(x: np.ndarray) -> float:
@@ -189,8 +195,10 @@ class Learning:
     def check(self, spec: RunSpec, arm: Arm, reference: Reference | None = None) -> None:
         """Before anything runs: every initial state is for a controller the
         specification runs, on this arm, with this config and layout
-        (:meth:`ControllerState.check_fits`), every state to save is for one of them, and
-        the episodes of every controller stay under the work limit
+        (:meth:`ControllerState.check_fits`), every state to save is for one of them, its
+        file can be written and the controller's fixed parameters can be saved (a NaN or
+        an infinity other than an effort limit of +inf would be refused only after the
+        run), and the episodes of every controller stay under the work limit
         (:func:`~dobac_pin._validation.check_work`: a run of 10^8 episodes is refused,
         not started)."""
         from .runner import build_run
@@ -206,9 +214,27 @@ class Learning:
                 if key not in names:
                     raise ConfigError(what, key, f"is for a controller the run does not run "
                                       f"(it runs {', '.join(sorted(names))})")  # fmt: skip
-        for name, state in self.initial.items():
+        for name in sorted(set(self.initial) | set(self.save)):
             _, controller, _ = build_run(spec, name, arm, reference)
-            state.check_fits(controller)
+            if name in self.initial:
+                self.initial[name].check_fits(controller)
+            if name in self.save:
+                check_writable("--save-state", self.save[name])
+                problem = ControllerState.of(controller).problem()
+                if problem is not None:
+                    raise ConfigError("--save-state", str(self.save[name]), f"cannot hold "
+                                      f"the state of {name} as built: {problem}")  # fmt: skip
+
+    def check_targets(self, writes: Mapping[str | Path, str]) -> None:
+        """Before anything runs: no state is to be saved to a file the run also writes
+        (``writes``: each such path and what it is), which would overwrite it or be
+        overwritten (ConfigError)."""
+        written = {Path(p).resolve(): what for p, what in writes.items()}
+        for name, target in self.save.items():
+            what = written.get(Path(target).resolve())
+            if what is not None:
+                raise ConfigError("--save-state", str(target), f"is where the run writes "
+                                  f"{what}: give the state of {name} another path")  # fmt: skip
 
     def run(self, plant, controller: TrackingController, reference: Reference, spec: RunSpec,
             progress: Progress | None = None,
@@ -229,9 +255,15 @@ class Learning:
         extra["episodes"] = done.records
         done.result.meta["episodes"] = self.episodes
         target = self.save.get(controller.name)
-        if target is not None and not done.diverged:
-            done.state.save(target)
-            extra["state_file"] = str(target)
+        if target is not None:
+            problem = (str(done.result.divergence["message"])
+                       if done.diverged else done.state.problem())  # fmt: skip
+            if problem is None:
+                done.state.save(target)
+                extra["state_file"] = str(target)
+            else:
+                message = f"the learned state of {controller.name} was not saved to {target}"
+                warnings.warn(f"{message}: {problem}", StateNotSavedWarning, stacklevel=2)
         return done.result, extra
 
 

@@ -111,6 +111,11 @@ def build_run(spec: RunSpec, name: str, arm: Arm, reference=None):
     return plant, controller, reference
 
 
+def run_file(name: str, prefix: str = "", suffix: str = "") -> str:
+    """The name of run ``name``'s result file in :func:`run`'s ``out_dir``."""
+    return f"{prefix}{name}{suffix}.npz"
+
+
 def run(
     spec: RunSpec,
     arm: Arm | None = None,
@@ -161,6 +166,9 @@ def _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor, save_e
     names = list(spec.controllers)
     if learning is not None:
         learning.check(spec, arm, reference)
+        if out_dir is not None:  # a state saved over a result would be lost
+            learning.check_targets({Path(out_dir) / run_file(n, prefix, suffix):
+                                    f"the result of {n}" for n in names})  # fmt: skip
 
     def one(name: str, report=None):
         """One run, start to saved file: (result, record, the warnings it raised)."""
@@ -187,7 +195,7 @@ def _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor, save_e
             record["controller"] = name
             record.update(extra)
             if out_dir is not None:
-                file = f"{prefix}{name}{suffix}.npz"
+                file = run_file(name, prefix, suffix)
                 result.save(Path(out_dir) / file, every=save_every)
                 record["file"] = file
         said = [(w.category, str(w.message), w.filename, w.lineno) for w in caught]

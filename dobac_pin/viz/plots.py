@@ -368,6 +368,11 @@ def draw(jobs: Sequence[Callable[[], Path]], workers: int | None = None) -> list
     return fork_map(lambda job: job(), list(jobs), workers)
 
 
+# The files of standard_figures (after its prefix).
+STANDARD_FIGURES = TRACKING, ERRORS, ESTIMATE, INPUTS, LEARNING = (
+    "tracking.png", "errors.png", "estimate.png", "inputs.png", "learning.png")  # fmt: skip
+
+
 def standard_figures(
     results: Mapping[str, SimulationResult], out_dir: str | Path, window: float | None = None,
     prefix: str = "", paper_mz: Mapping[str, Sequence[float]] | None = None,
@@ -382,9 +387,9 @@ def standard_figures(
     learning = {k: r for k, r in results.items() if np.any(r.wa_norm)} or dict(results)
     main = next(iter(learning.values()))
     return [
-        plot_tracking(main, out_dir / f"{prefix}tracking.png"),
-        plot_errors(results, out_dir / f"{prefix}errors.png", window=window, paper_mz=paper_mz),
-        plot_estimates(results, out_dir / f"{prefix}estimate.png"),
-        plot_inputs(results, out_dir / f"{prefix}inputs.png"),
-        plot_learning(learning, out_dir / f"{prefix}learning.png"),
+        plot_tracking(main, out_dir / f"{prefix}{TRACKING}"),
+        plot_errors(results, out_dir / f"{prefix}{ERRORS}", window=window, paper_mz=paper_mz),
+        plot_estimates(results, out_dir / f"{prefix}{ESTIMATE}"),
+        plot_inputs(results, out_dir / f"{prefix}{INPUTS}"),
+        plot_learning(learning, out_dir / f"{prefix}{LEARNING}"),
     ]
