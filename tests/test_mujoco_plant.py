@@ -230,6 +230,56 @@ def test_a_nan_torque_makes_the_state_nan():
     assert np.all(np.isnan(stepper.q)) and np.all(np.isnan(stepper.v))
 
 
+@pytest.mark.parametrize("limits", [True, False])
+def test_a_torque_beyond_mujocos_limit_is_not_zeroed(limits, tmp_path, monkeypatch, capfd):
+    """u = 2e10 (> mjMAXVAL, 1e10): MuJoCo would zero every control, warn on stdout and
+    write MUJOCO_LOG.TXT. Limited, the plant saturates it as the Pinocchio plant does (the
+    same step); unlimited, the state is NaN (the Pinocchio plant's diverges)."""
+    monkeypatch.chdir(tmp_path)
+    arm = dp.load_builtin("two_link_planar")
+    config = PlantConfig(torque_limits=limits)
+    u = np.array([2e10, 0.0])
+    plant = MujocoPlant(arm, config)
+    stepper = plant.stepper(DT)
+    stepper.load(arm.q_home, np.zeros(2))
+    a = stepper.advance(0.0, u)
+    if limits:
+        pin_stepper = dp.Plant(arm, config).stepper(DT)
+        pin_stepper.load(arm.q_home, np.zeros(2))
+        np.testing.assert_allclose(a, pin_stepper.advance(0.0, u), rtol=1e-9)
+        np.testing.assert_allclose(stepper.tau, pin_stepper.tau)
+        np.testing.assert_allclose(stepper.v, pin_stepper.v, rtol=1e-9)
+        np.testing.assert_allclose(plant.acceleration(0.0, arm.q_home, np.zeros(2), u), a)
+    else:
+        assert np.all(np.isnan(a)) and np.all(np.isnan(stepper.q)) and np.all(np.isnan(stepper.v))
+        assert stepper.tau[0] == 2e10
+        assert np.all(np.isnan(plant.acceleration(0.0, arm.q_home, np.zeros(2), u)))
+    out, err = capfd.readouterr()
+    assert "WARNING" not in out + err and not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_mujocos_warnings_while_stepping_are_the_plants_notes(tmp_path, monkeypatch, capfd):
+    """A warning MuJoCo raises inside a step (here a bad control, forced past the plant's
+    own check) is kept in the plant's notes, not printed or logged to a file."""
+    monkeypatch.chdir(tmp_path)
+    arm = dp.load_builtin("two_link_planar")
+    plant = MujocoPlant(arm)
+    stepper = plant.stepper(DT)
+    integrate = stepper._integrate
+
+    def bad_control(m, d):
+        d.ctrl[0] = np.inf
+        mujoco.mj_forward(m, d)
+        integrate(m, d)
+
+    stepper._integrate = bad_control
+    stepper.load(arm.q_home, np.zeros(2))
+    stepper.advance(0.0, np.zeros(2))
+    assert any("CTRL" in note for note in plant.mujoco_notes)
+    out, err = capfd.readouterr()
+    assert "WARNING" not in out + err and not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
 # --- Closed loop ---------------------------------------------------------------------------
 
 

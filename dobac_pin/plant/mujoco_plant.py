@@ -70,6 +70,7 @@ import pinocchio as pin
 
 from ..exceptions import ConfigError, ModelError
 from ..model.arm import Arm
+from ..model.limits import saturate
 from .config import PlantConfig
 from .engines import MUJOCO_INTEGRATORS, check_engine
 from .pinocchio_plant import Plant
@@ -88,6 +89,11 @@ SAME_ARM_TOLERANCE = 1e-8
 # not (a MuJoCo file of the same URDF is ~1e-15 off).
 GAP_WARNING = 1e-6
 GAP_STATES = 5  # the random states at which an MJCF model's gap is measured
+# MuJoCo's sanity limit (mjMAXVAL, 1e10): a control of larger magnitude (or NaN) makes
+# mj_forward warn "Nan, Inf or huge value in CTRL" and zero every control. The plant hands
+# MuJoCo none: a limited joint's torque is saturated first (as the Pinocchio plant does,
+# and as MuJoCo's force range would have), anything still beyond makes the state NaN.
+MAX_CTRL = float(mujoco.mjMAXVAL)
 
 # Pinocchio joints and the MuJoCo joint each one is (CIRCLE: Pinocchio's (cos, sin), nq = 2,
 # a MuJoCo hinge's one angle).
@@ -178,18 +184,39 @@ def _unregister(data: mujoco.MjData) -> None:
 
 
 @contextlib.contextmanager
-def _compiling(notes: list[str]):
-    """No control callback for the duration (a compile), and MuJoCo's warnings into
-    ``notes`` (its default handler prints them and appends them to MUJOCO_LOG.TXT in the
-    working folder)."""
-    control, warning = mujoco.get_mjcb_control(), mujoco.get_mju_user_warning()
-    mujoco.set_mjcb_control(None)
+def _noted(notes: list[str]):
+    """MuJoCo's warnings into ``notes`` for the duration (its default handler prints them
+    and appends them to MUJOCO_LOG.TXT in the working folder)."""
+    warning = mujoco.get_mju_user_warning()
     mujoco.set_mju_user_warning(notes.append)
     try:
         yield
     finally:
-        mujoco.set_mjcb_control(control)
         mujoco.set_mju_user_warning(warning)
+
+
+def _ctrl(u: np.ndarray, limit: np.ndarray, out: np.ndarray) -> bool:
+    """out = the torque MuJoCo's actuators are given for u (Pinocchio's velocity order):
+    u saturated at ``limit`` (inf where none); whether MuJoCo takes it (every entry within
+    :data:`MAX_CTRL`, none NaN). Saturating first changes nothing MuJoCo would have applied
+    (its force range clips at the same limit) but keeps a huge finite torque on a limited
+    joint from being zeroed, as the Pinocchio plant clips it."""
+    saturate(u, limit, out)
+    return bool(np.all(np.abs(out) <= MAX_CTRL))
+
+
+@contextlib.contextmanager
+def _compiling(notes: list[str]):
+    """No control callback for the duration (a compile), and MuJoCo's warnings into
+    ``notes`` (its default handler prints them and appends them to MUJOCO_LOG.TXT in the
+    working folder)."""
+    control = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(None)
+    try:
+        with _noted(notes):
+            yield
+    finally:
+        mujoco.set_mjcb_control(control)
 
 
 # --- Building the MuJoCo model ---------------------------------------------------------------
@@ -571,7 +598,8 @@ class MujocoPlant(Plant):
         if hasattr(self, "_data"):  # a new config: the old MjData's handler goes
             _unregister(self._data)
         arm = self.arm
-        self.mujoco_notes: list[str] = []  # MuJoCo's warnings on the URDF, parse and compile
+        # MuJoCo's warnings on the URDF, parse, compile and dynamics (the steppers' too)
+        self.mujoco_notes: list[str] = []
         spec = mujoco_spec(arm, self.config, self.E, self.mujoco_notes, self.mujoco_model)
         try:
             with _compiling(self.mujoco_notes):
@@ -597,11 +625,18 @@ class MujocoPlant(Plant):
         return _Unknowns(E, self.layout.dofs, self._disturbance_fn)
 
     def _forward(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> mujoco.MjData:
+        """mj_forward at (t, q, v) under ``tau`` (MuJoCo's warnings into the notes); qacc
+        NaN for a torque MuJoCo would zero (:func:`_ctrl`), as Pinocchio's ABA gives."""
         d, layout = self._data, self.layout
         layout.to_mujoco(np.asarray(q, dtype=float), np.asarray(v, dtype=float), d)
         d.time = float(t)
-        d.ctrl[layout.ctrl] = tau
-        mujoco.mj_forward(self.mj_model, d)
+        u = np.empty(self.nv)
+        good = _ctrl(np.asarray(tau, dtype=float), self.E[E_LIMIT], u)
+        d.ctrl[layout.ctrl] = u if good else 0.0
+        with _noted(self.mujoco_notes):
+            mujoco.mj_forward(self.mj_model, d)
+        if not good:
+            d.qacc[:] = np.nan
         return d
 
     def gap(self, states: int = 1) -> tuple[float, str, str]:
@@ -705,6 +740,8 @@ class MujocoStepper:
         self.q = np.zeros(plant.nq)
         self.v = np.zeros(plant.nv)
         self.tau = np.zeros(plant.nv)
+        self._limit = plant.E[E_LIMIT]
+        self._u = np.zeros(plant.nv)
         integrator = plant.integrator
         self._integrate = (
             (lambda m, d: mujoco.mj_RungeKutta(m, d, 4)) if integrator == "RK4"
@@ -719,25 +756,32 @@ class MujocoStepper:
         self.layout.to_mujoco(self.q, self.v, self.d)
 
     def advance(self, t: float, u: np.ndarray) -> np.ndarray:
-        """Hold u over [t, t + dt] (MuJoCo's actuators saturate it); returns the
-        acceleration at t. A non-finite u makes the state NaN (the loop sees a
-        divergence), where MuJoCo would zero every control and go on."""
+        """Hold u over [t, t + dt] (saturated at the effort limits, as MuJoCo's actuators
+        would); returns the acceleration at t. A NaN u, or one beyond MuJoCo's
+        :data:`MAX_CTRL` on an unlimited joint, makes the state NaN (the loop sees a
+        divergence, as on the Pinocchio plant), where MuJoCo would zero every control and go
+        on. MuJoCo's warnings while stepping go to the plant's ``mujoco_notes``."""
         m, d, layout = self.m, self.d, self.layout
         if self._handler is not None:
             _install_control()  # (unless another library replaced it since)
-        if not np.all(np.isfinite(u)):
+        if not _ctrl(u, self._limit, self._u):
             self.q[:] = np.nan
             self.v[:] = np.nan
-            self.tau[:] = u
+            self.tau[:] = self._u
             return np.full(self.v.shape, np.nan)
         d.time = float(t)
-        d.ctrl[layout.ctrl] = u
+        d.ctrl[layout.ctrl] = self._u
         a0 = None
-        for _ in range(self.substeps):
-            mujoco.mj_forward(m, d)
-            if a0 is None:
-                a0 = layout.velocity(d.qacc)
-                self.tau[:] = layout.velocity(d.qfrc_actuator)
-            self._integrate(m, d)
+        warning = mujoco.get_mju_user_warning()  # (_noted, inline: this runs every tick)
+        mujoco.set_mju_user_warning(self.plant.mujoco_notes.append)
+        try:
+            for _ in range(self.substeps):
+                mujoco.mj_forward(m, d)
+                if a0 is None:
+                    a0 = layout.velocity(d.qacc)
+                    self.tau[:] = layout.velocity(d.qfrc_actuator)
+                self._integrate(m, d)
+        finally:
+            mujoco.set_mju_user_warning(warning)
         layout.from_mujoco(d, self.q, self.v)
         return a0
