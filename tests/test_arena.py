@@ -446,6 +446,16 @@ def test_the_arena_runs_on_the_mujoco_plant_with_the_same_numbers(tmp_path, caps
                              for r in read_jsonl(out / "arena.jsonl").values()}  # fmt: skip
     pin_cells, mj_cells = by_engine["pinocchio"], by_engine["mujoco"]
     assert set(pin_cells) == set(mj_cells) and len(mj_cells) == 2 * 2 * 2
+    import mujoco
+    import pinocchio
+
+    for engine, integrator, version in (("mujoco", "RK4", mujoco.__version__),
+                                        ("pinocchio", "rk4", pinocchio.__version__)):  # fmt: skip
+        out, said = tmp_path / engine, f"engine {engine} {version}, integrator {integrator}"
+        assert said in (out / "arena.md").read_text()  # the facts line
+        assert said in (out / "report.html").read_text()  # the page's header
+        rows = list(csv.DictReader((out / "arena.csv").read_text().splitlines()))
+        assert {(r["engine"], r["integrator"]) for r in rows} == {(engine, integrator)}
     for cell, rec in mj_cells.items():
         assert rec["params"]["engine"] == "mujoco" and "engine" not in pin_cells[cell]["params"]
         np.testing.assert_allclose(rec["result"]["Mz"], pin_cells[cell]["result"]["Mz"],

@@ -19,9 +19,14 @@ OLD_KEYS = ("controller", "Mz", "mu", "sigma", "tau_max", "estimate_rel_rms",
 
 
 @pytest.fixture(scope="module")
-def two_link(tmp_path_factory):
-    out = tmp_path_factory.mktemp("metrics") / "two_link"
-    return simulate("two_link_planar", out, "--duration", "1", "--controllers", "dobac,pd")
+def two_link_out(tmp_path_factory):
+    return tmp_path_factory.mktemp("metrics") / "two_link"
+
+
+@pytest.fixture(scope="module")
+def two_link(two_link_out):
+    return simulate("two_link_planar", two_link_out, "--duration", "1", "--controllers",
+                    "dobac,pd")  # fmt: skip
 
 
 def test_runs_name_their_joints_units_and_window(two_link):
@@ -39,6 +44,18 @@ def test_runs_name_their_joints_units_and_window(two_link):
             metrics["window_s"]
         )
     assert metrics["warnings"] == []
+
+
+def test_the_engine_is_recorded_and_reported(two_link, two_link_out):
+    """metrics.json and report.html say which engine and integrator ran the true plant
+    (test_mujoco_plant.py checks a MuJoCo run's)."""
+    import pinocchio
+
+    _, _, _, metrics = two_link
+    assert metrics["engine"] == {"name": "pinocchio", "integrator": "rk4",
+                                 "version": pinocchio.__version__, "substeps": 1}  # fmt: skip
+    page = (two_link_out / "report.html").read_text()
+    assert f"engine pinocchio {pinocchio.__version__}, integrator rk4" in page
 
 
 def test_saturation_is_recorded_printed_and_reported(tmp_path):

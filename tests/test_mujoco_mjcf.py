@@ -206,6 +206,10 @@ def test_the_oracle_is_refused_on_the_command_line_before_anything_runs(tmp_path
     metrics = json.loads((out / "metrics.json").read_text())
     meta = dp.SimulationResult.load(out / metrics["runs"]["pd"]["file"]).meta
     assert meta["engine"] == "mujoco" and meta["mujoco_model_gap"] == pytest.approx(0.1)
+    engine = metrics["engine"]  # what readers of metrics.json and report.html see
+    assert (engine["name"], engine["model"]) == ("mujoco", heavier(tmp_path))
+    assert engine["model_gap"] == meta["mujoco_model_gap"]
+    assert f"model {engine['model']} (gap 0.1)" in (out / "report.html").read_text()
 
 
 # --- Refusals --------------------------------------------------------------------------------

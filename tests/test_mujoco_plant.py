@@ -409,6 +409,9 @@ def test_simulate_on_mujoco(tmp_path, capsys):
             str(out / "play")]  # fmt: skip
     assert main(argv) == 0
     metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["engine"] == {"name": "mujoco", "integrator": "RK4",
+                                 "version": mujoco.__version__, "substeps": 1}  # fmt: skip
+    assert f"engine mujoco {mujoco.__version__}, integrator RK4" in (out / "report.html").read_text()
     for name, record in metrics["runs"].items():
         assert dp.SimulationResult.load(out / record["file"]).meta["engine"] == "mujoco"
         assert "animation" in (out / "play" / f"{name}.html").read_text()

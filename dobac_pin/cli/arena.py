@@ -26,6 +26,7 @@ from pathlib import Path
 from ..control.registry import canonical_name
 from ..exceptions import ConfigError, ModelError
 from ..io import output_folder, prepare_out_dir, write_atomic
+from ..plant.engines import engine_record, engine_text
 from ..studies.arena import (
     ARENA_DURATION,
     ARMS,
@@ -162,15 +163,17 @@ def cmd_arena(args) -> int:
     table = assemble(records)
     series = encoder_series(records)
     names_of = titles()
-    window = arm_spec(cells[0]["arm"]).with_duration(args.duration).metric_window
-    facts = [f"{len(records)} cells", f"duration {args.duration:g} s",
-             f"metrics over the last {window:g} s",
+    first = arm_spec(cells[0]["arm"]).with_duration(args.duration).replace(**engine_changes(args))
+    engine = engine_record(first.engine, first.mujoco_integrator, first.plant, first.mujoco_model)
+    facts = [f"{len(records)} cells", engine_text(engine), f"duration {args.duration:g} s",
+             f"metrics over the last {first.metric_window:g} s",
              "one tuning rule: each arm's gains from its specification, the same for every "
              "controller"]  # fmt: skip
     with output_folder(out, force=True):
         write_atomic(out / "arena.md", lambda f: f.write(
             figures.markdown(table, names_of, " · ".join(facts), series)), mode="w")  # fmt: skip
-        write_atomic(out / "arena.csv", lambda f: f.write(figures.csv_text(table)), mode="w")
+        write_atomic(out / "arena.csv", lambda f: f.write(figures.csv_text(table, engine)),
+                     mode="w")  # fmt: skip
         drawn = [figures.plot_heatmap(table, out / "arena_heatmap.png", names_of)]
         if series:
             drawn.append(figures.plot_encoder(series, out / "encoder.png"))

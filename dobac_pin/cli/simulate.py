@@ -8,6 +8,7 @@ from pathlib import Path
 
 from .._validation import check_writable
 from ..io import output_folder, write_json
+from ..plant.engines import engine_record
 from ..studies.references import check_reference_limits
 from ..studies.runner import DivergenceWarning, run, warning_records
 from ..viz.tables import metrics_table
@@ -66,6 +67,7 @@ def cmd_simulate(args) -> int:
                                           "sensor": spec.sensor and spec.sensor.record(),
                                           "model_error": spec.model_error
                                           and spec.model_error.record(),
+                                          "engine": _engine(spec, outcome.results),
                                           "runs": runs, "warnings": notes})  # fmt: skip
         good = {k: v for k, v in runs.items() if "Mz" in v}
         if good:
@@ -91,3 +93,11 @@ def cmd_simulate(args) -> int:
             if rec.get("state_file"):
                 print(f"wrote {rec['state_file']} (the learned state of {rec['controller']})")
         return 1 if outcome.failed else 0
+
+
+def _engine(spec, results) -> dict:
+    """metrics.json's engine record (which engine, integrator and MuJoCo model integrated
+    the true plant), with an MJCF plant's measured gap from the runs' meta."""
+    gaps = [r.meta["mujoco_model_gap"] for r in results.values() if "mujoco_model_gap" in r.meta]
+    return engine_record(spec.engine, spec.mujoco_integrator, spec.plant, spec.mujoco_model,
+                         gaps[0] if gaps else None)  # fmt: skip

@@ -86,3 +86,41 @@ def make_plant(arm: Arm, config: PlantConfig, engine: str = "pinocchio",
         raise ConfigError("engine", engine,
                           "needs MuJoCo: pip install 'dobac-pin[mujoco]'") from None  # fmt: skip
     return MujocoPlant(arm, config, integrator, mjcf=mujoco_model)
+
+
+def engine_record(engine: str = "pinocchio", integrator: str = "RK4",
+                  config: PlantConfig | None = None, mujoco_model: str | None = None,
+                  model_gap: float | None = None) -> dict:  # fmt: skip
+    """What an output (metrics.json, the arena's files) records of the engine that
+    integrated the true plant, so that a reader can tell a MuJoCo run from a Pinocchio
+    one: ``name``, ``integrator`` (MuJoCo's by its MJCF name, or the Pinocchio plant's
+    ``config.integrator``), ``version`` and ``substeps``; for an MJCF plant its ``model``
+    file and ``model_gap`` (relative, :attr:`MujocoPlant.model_gap`, when measured)."""
+    config = config or PlantConfig()
+    if engine == "mujoco":
+        import mujoco  # (installed: the plant was built on it)
+
+        record = {"name": "mujoco", "integrator": integrator, "version": mujoco.__version__}
+        if mujoco_model is not None:
+            record["model"] = mujoco_model
+            if model_gap is not None:
+                record["model_gap"] = float(model_gap)
+    else:
+        import pinocchio
+
+        record = {"name": "pinocchio", "integrator": config.integrator,
+                  "version": pinocchio.__version__}  # fmt: skip
+    record["substeps"] = config.substeps
+    return record
+
+
+def engine_text(record: dict) -> str:
+    """One line of :func:`engine_record`'s record, for a facts line: "engine mujoco 4.1.0,
+    integrator RK4, model arm.xml (gap 0.012)"."""
+    text = f"engine {record['name']} {record['version']}, integrator {record['integrator']}"
+    if record.get("substeps", 1) != 1:
+        text += f" ({record['substeps']} substeps)"
+    if "model" in record:
+        gap = f" (gap {record['model_gap']:.3g})" if "model_gap" in record else ""
+        text += f", model {record['model']}{gap}"
+    return text

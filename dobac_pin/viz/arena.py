@@ -43,6 +43,7 @@ TABLES = (
 )  # fmt: skip
 CSV_FIELDS = ("controller", "arm", "condition", "Mz", "Mz_ratio_pd", "torque_rms", "torque_tv",
               "tick_cost_us", "actor_share", "saturated_fraction", "error")  # fmt: skip
+CSV_ENGINE = ("engine", "integrator")  # the columns csv_text adds when given the engine
 CSV_UNITS = {"Mz": "rad", "torque_rms": "N m", "torque_tv": "N m/s", "tick_cost_us": "us"}
 DIVERGED = "diverged"
 SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
@@ -230,15 +231,22 @@ def markdown(table, titles: Mapping[str, str] | None = None, facts: str = "",
     return "\n".join(out)
 
 
-def csv_text(table) -> str:
+def csv_text(table, engine: Mapping | None = None) -> str:
     """arena.csv: one row per cell (:meth:`ArenaTable.rows`), the units in the header, an
-    empty field for a figure a diverged cell has not."""
+    empty field for a figure a diverged cell has not; with ``engine`` (the record of
+    :func:`~dobac_pin.plant.engines.engine_record`) each row also names the engine and
+    integrator that integrated its true plant (:data:`CSV_ENGINE`), so that rows of
+    arenas on different engines stay told apart when pooled."""
+    fields = CSV_FIELDS + (CSV_ENGINE if engine is not None else ())
+    stamp = {} if engine is None else {"engine": engine["name"],
+                                       "integrator": engine["integrator"]}  # fmt: skip
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow([f"{k} [{CSV_UNITS[k]}]" if k in CSV_UNITS else k for k in CSV_FIELDS])
+    writer.writerow([f"{k} [{CSV_UNITS[k]}]" if k in CSV_UNITS else k for k in fields])
     for row in table.rows():
+        row = {**row, **stamp}
         values = []
-        for k in CSV_FIELDS:
+        for k in fields:
             v = row.get(k, "")
             values.append("" if isinstance(v, float) and not math.isfinite(v) else
                           (repr(v) if isinstance(v, float) else v))  # fmt: skip

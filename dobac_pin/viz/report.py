@@ -20,6 +20,7 @@ from pathlib import Path
 
 from ..exceptions import DobacError
 from ..io import write_atomic
+from ..plant.engines import engine_text
 from ..sim import result_file
 from .learning import learning_html
 
@@ -170,6 +171,9 @@ def _facts(metrics: Mapping) -> str:
             value = metrics[key]
             shown = _fmt(value) if isinstance(value, (int, float)) else html.escape(str(value))
             facts.append(f"{label} {shown}{unit}")
+    engine = metrics.get("engine")
+    if isinstance(engine, Mapping) and {"name", "version", "integrator"} <= set(engine):
+        facts.append(html.escape(engine_text(engine)))  # (older metrics.json: none)
     return " &middot; ".join(facts)
 
 
