@@ -88,3 +88,51 @@ def test_single_link_payload_study_preset_attaches_at_the_tip():
     g = pin.computeGeneralizedGravity(plant.model, plant.data, q)
     np.testing.assert_allclose(g, [(ml * L / 2 + mp * L) * 9.81])
     assert dp.paper_payload(0.0).plant.payloads == ()
+
+
+# A rod's inertia (C = A + B, the limit) is a rigid body's; (0.001, 0.001, 0.01) is not:
+# A + B = 0.002 < C = 0.01, in any orientation (the same matrix rotated).
+ROD = (0.01, 0.01, 0.0, 0.0, 0.0, 0.0)
+NOT_RIGID = [(0.001, 0.001, 0.01, 0.0, 0.0, 0.0),
+             (0.0055, 0.0055, 0.001, 0.0045, 0.0, 0.0)]  # (0.001, 0.001, 0.01) about x = y  # fmt: skip
+
+
+@pytest.mark.parametrize("inertia", NOT_RIGID)
+def test_a_payload_inertia_no_rigid_body_has_is_refused_naming_its_moments(inertia):
+    """Principal moments violating A + B >= C: MuJoCo refuses them, so the Pinocchio plant
+    must too (the engines take the same payloads); the message shows plain numbers."""
+    with pytest.raises(dp.ConfigError, match=r"payload inertia") as info:
+        dp.Payload(1.0, "tool0", inertia=inertia)
+    message = str(info.value)
+    assert "(A, B, C) = (0.001, 0.001, 0.01) kg m^2" in message and "A + B >= C" in message
+    assert "np.float64" not in message
+    assert dp.Payload(1.0, "tool0", inertia=ROD).inertia == ROD  # the limit is physical
+
+
+def test_a_rod_payload_is_the_same_on_both_engines():
+    """C = A + B exactly (eigh may round C a hair above A + B): MuJoCo takes it, with the
+    Pinocchio plant's mass matrix."""
+    from dobac_pin.plant.mujoco_plant import MujocoPlant
+
+    arm = load_arm("two_link_planar")
+    config = dp.PlantConfig(payloads=(dp.Payload(0.5, "tool", inertia=(0.003, 0.004, 0.007,
+                                                                       0.0, 0.0, 0.0)),))
+    q = arm.q_home + 0.3
+    np.testing.assert_allclose(MujocoPlant(arm, config).mass_matrix(q),
+                               dp.Plant(arm, config).mass_matrix(q), rtol=1e-9)  # fmt: skip
+
+
+@pytest.mark.parametrize("engine", [[], ["--engine", "mujoco"]])
+def test_a_non_rigid_payload_inertia_is_one_line_exit_2(tmp_path, capsys, engine):
+    from dobac_pin.cli import main
+
+    config = tmp_path / "run.toml"
+    config.write_text('[[plant.payloads]]\nmass = 1.0\nframe = "tool"\n'
+                      "inertia = [0.001, 0.001, 0.01, 0.0, 0.0, 0.0]\n")  # fmt: skip
+    out = tmp_path / "out"
+    code = main(["simulate", "--robot", "two_link_planar", "--config", str(config), *engine,
+                 "--duration", "0.1", "--quiet", "--out", str(out)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert "payload" in err and "A + B >= C" in err and "np.float64" not in err
+    assert not out.exists()

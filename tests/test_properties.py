@@ -555,12 +555,15 @@ def triples(n: int, lo: float, hi: float):
 
 @st.composite
 def physical_inertia(draw):
-    """(ixx, iyy, izz, ixy, ixz, iyz), positive semi-definite (diagonally dominant or 0)."""
+    """(ixx, iyy, izz, ixy, ixz, iyz) of a rigid body (or 0): tr(S) 1 - S for a second-moment
+    matrix S positive semi-definite (diagonally dominant), so that the principal moments
+    satisfy A + B >= C."""
     if draw(st.booleans()):
         return (0.0,) * 6
-    d = [draw(st.floats(0.0, 0.05)) for _ in range(3)]
-    bound = 0.45 * min(d)
-    return (*d, *(draw(st.floats(-bound, bound)) for _ in range(3)))
+    s = [draw(st.floats(0.0, 0.025)) for _ in range(3)]
+    bound = 0.45 * min(s)
+    sxy, sxz, syz = (draw(st.floats(-bound, bound)) for _ in range(3))
+    return (s[1] + s[2], s[0] + s[2], s[0] + s[1], -sxy, -sxz, -syz)
 
 
 FRICTION_FIELDS = {

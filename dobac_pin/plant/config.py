@@ -110,17 +110,33 @@ class Payload:
         if inertia is None:
             raise ConfigError("payload inertia", self.inertia, "must be 6 finite numbers")
         _capped("payload inertia", inertia, MAX_INERTIA, "kg m^2")
-        ixx, iyy, izz, ixy, ixz, iyz = inertia
-        rot = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-        if np.linalg.eigvalsh(rot).min() < -1e-12 * max(1.0, np.abs(rot).max()):
-            raise ConfigError("payload inertia", self.inertia, "must be positive semi-definite")
-        object.__setattr__(self, "offset", offset)
         object.__setattr__(self, "inertia", inertia)
+        moments, _ = self.principal_inertia()
+        if moments[0] < -1e-12 * max(1.0, float(np.abs(self.rotational_inertia()).max())):
+            raise ConfigError("payload inertia", inertia, "must be positive semi-definite")
+        # A rigid body's principal moments satisfy A + B >= C (each is a sum of two of
+        # its mass's second moments): MuJoCo refuses any other, and the Pinocchio plant
+        # would integrate a body that cannot exist, so both engines refuse it here alike.
+        a, b, c = (max(float(x), 0.0) for x in moments)
+        if a + b < c * (1 - 1e-12):
+            shown = ", ".join(f"{x:.6g}" for x in (a, b, c))
+            raise ConfigError("payload inertia", inertia, f"is not a rigid body's: its principal "
+                              f"moments (A, B, C) = ({shown}) kg m^2 must satisfy A + B >= C")
+        object.__setattr__(self, "offset", offset)
+
+    def rotational_inertia(self) -> np.ndarray:
+        """The 3 x 3 inertia about the centre of mass [kg m^2], in the frame's axes."""
+        ixx, iyy, izz, ixy, ixz, iyz = self.inertia
+        return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+
+    def principal_inertia(self) -> tuple[np.ndarray, np.ndarray]:
+        """The principal moments (ascending) [kg m^2] and axes (columns, in the frame's
+        axes) of the inertia about the centre of mass."""
+        return np.linalg.eigh(self.rotational_inertia())
 
     def spatial_inertia(self) -> pin.Inertia:
-        ixx, iyy, izz, ixy, ixz, iyz = self.inertia
-        rot = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-        return pin.Inertia(self.mass, np.asarray(self.offset, dtype=float), rot)
+        return pin.Inertia(self.mass, np.asarray(self.offset, dtype=float),
+                           self.rotational_inertia())  # fmt: skip
 
 
 @dataclass(frozen=True)

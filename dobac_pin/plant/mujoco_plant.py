@@ -368,15 +368,11 @@ def _payload_body(parent, k: int, payload, pos: np.ndarray, quat: np.ndarray) ->
     body.mass = payload.mass
     body.ipos = np.asarray(payload.offset, dtype=float)
     # The principal moments and axes (MuJoCo's fullinertia refuses a point mass or a
-    # rod, whose inertia is singular; its diagonal inertia takes them).
-    ixx, iyy, izz, ixy, ixz, iyz = payload.inertia
-    moments, axes = np.linalg.eigh([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    # rod, whose inertia is singular; its diagonal inertia takes them). Payload refused
+    # any but a rigid body's (A + B >= C); C is held to A + B against eigh's rounding.
+    moments, axes = payload.principal_inertia()
     moments = np.maximum(moments, 0.0)
-    if moments[0] + moments[1] < moments[2] * (1 - 1e-12):
-        raise MujocoModelError("payload inertia", payload.inertia,
-                               "MuJoCo takes a physical inertia only: its principal "
-                               f"moments {tuple(round(x, 6) for x in moments)} must "
-                               "satisfy A + B >= C")  # fmt: skip
+    moments[2] = min(moments[2], moments[0] + moments[1])
     if np.linalg.det(axes) < 0:
         axes[:, 0] = -axes[:, 0]
     body.inertia = moments
