@@ -354,10 +354,12 @@ def test_an_arm_mujoco_cannot_build_is_refused_with_the_reason():
     # A link inertia that is not positive definite: Pinocchio takes it, MuJoCo does not.
     with pytest.raises(MujocoModelError, match="finger_lower_link"):
         MujocoPlant(dp.load_arm("finger_edu"))
-    inertia = (0.01, 0.01, 0.03, 0.0, 0.0, 0.0)  # 0.01 + 0.01 < 0.03: no rigid body
-    with pytest.raises(MujocoModelError, match="A \\+ B >= C"):
-        MujocoPlant(dp.load_builtin("single_link"),
-                    PlantConfig(payloads=(Payload(1.0, "tip", inertia=inertia),)))  # fmt: skip
+    # A payload inertia no rigid body has is refused by Payload itself, on either engine
+    # (tests/test_payload.py): not a MuJoCo error.
+    inertia = (0.01, 0.01, 0.03, 0.0, 0.0, 0.0)  # 0.01 + 0.01 < 0.03
+    with pytest.raises(ConfigError, match="A \\+ B >= C") as info:
+        Payload(1.0, "tip", inertia=inertia)
+    assert not isinstance(info.value, MujocoModelError)
 
 
 def test_another_arm_than_the_urdf_is_refused():
