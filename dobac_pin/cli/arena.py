@@ -109,7 +109,7 @@ def _cells(args) -> list[dict]:
     for arm in dict.fromkeys(c["arm"] for c in cells):  # memory and work, per arm
         spec = arm_spec(arm).with_duration(args.duration).replace(**engine_changes(args))
         loaded = spec.load_arm()
-        spec.check_size(loaded)
+        spec.replace(controllers=spec.controllers[:1]).check_size(loaded)  # a cell: one run
         try:
             check_engine_plant(spec, loaded, {c["controller"] for c in cells if c["arm"] == arm})
         except ModelError as exc:  # an MJCF of another arm (MujocoModelError)
