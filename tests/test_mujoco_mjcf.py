@@ -333,3 +333,15 @@ def test_sweep_takes_mjcf(tmp_path, capsys):
     assert set(mz["heavy"]) == set(mz["urdf"]) == {0.5, 1.0}
     for point, value in mz["heavy"].items():
         assert np.abs(np.subtract(value, mz["urdf"][point])).max() > 1e-3 * np.max(value)
+
+
+def test_a_sweep_checks_its_payload_frame_in_the_mjcf_before_running(tmp_path, capsys):
+    """The grid's payload frame must be a body or site of the MJCF: refused in one line
+    before the first point (it used to fail every point at run time, exit 1)."""
+    out = tmp_path / "sweep"
+    code = main(["sweep", "--robot", "two_link_planar", "--duration", "0.3", "--controllers",
+                 "pd", "--grid", "payload=0,5", "--mjcf", saved_mjcf(tmp_path), "--quiet",
+                 "--out", str(out)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "tool" in err
+    assert not out.exists()

@@ -136,3 +136,20 @@ def test_a_non_rigid_payload_inertia_is_one_line_exit_2(tmp_path, capsys, engine
     assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert "payload" in err and "A + B >= C" in err and "np.float64" not in err
     assert not out.exists()
+
+
+def test_a_negative_moment_of_inertia_is_refused_in_one_line(tmp_path, capsys):
+    """Even a -1e-14 kg m^2 moment (within the eigenvalues' round-off) is refused as a
+    ConfigError, not left to Pinocchio's RuntimeError (a traceback, exit 1)."""
+    from dobac_pin.cli.app import main
+    from dobac_pin.exceptions import ConfigError
+
+    with pytest.raises(ConfigError, match="negative moment"):
+        dp.Payload(1.0, "tool", inertia=(-1e-14, 1e-3, 1e-3, 0.0, 0.0, 0.0))
+    config = tmp_path / "neg.toml"
+    config.write_text('[[plant.payloads]]\nmass = 1.0\nframe = "tool"\n'
+                      "inertia = [-1e-14, 1e-3, 1e-3, 0, 0, 0]\n")
+    code = main(["simulate", "--robot", "two_link_planar", "--duration", "0.1", "--quiet",
+                 "--controllers", "pd", "--config", str(config), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "negative moment" in err

@@ -424,6 +424,7 @@ def cases(good: bytes):
                              "law_params is not finite"),
         "a NaN parameter": (resealed(good, set_array("params.actor_scale", 0, np.nan)),
                             "params.actor_scale is not finite"),
+        "a NaN time": (resealed(good, lambda h, a: h.update(time=float("nan"))), "time"),
     }  # fmt: skip
 
 
@@ -432,7 +433,7 @@ def cases(good: bytes):
     "a missing array", "another shape", "ints", "a pickled array", "no header", "bad JSON",
     "another format", "a later version", "no robot", "a bad layout", "joints for nv",
     "an edited header", "an edited config", "version 1", "a NaN weight", "a huge weight",
-    "an infinite gain", "a NaN parameter",
+    "an infinite gain", "a NaN parameter", "a NaN time",
 ])  # fmt: skip
 def test_a_damaged_or_foreign_file_is_refused(tmp_path, good, case):
     data, match = cases(good)[case]
@@ -467,3 +468,4 @@ def test_the_command_line_refuses_a_bad_state_in_one_line(tmp_path, good, capsys
         err = capsys.readouterr().err.strip()
         assert err.startswith("dobac-pin: error:") and "\n" not in err and "Traceback" not in err
         assert not (tmp_path / "out").exists()  # refused before anything ran
+

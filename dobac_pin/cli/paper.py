@@ -24,6 +24,7 @@ from pathlib import Path
 
 from ..io import output_folder, write_json
 from ..model.arm import Arm
+from ..plant.engines import engine_record
 from ..sim.result import SimulationResult
 from ..studies.presets import paper_payload, paper_simulation
 from ..studies.runner import run
@@ -103,7 +104,7 @@ def _paper_simulation(args, study: RunSpec, arm: Arm, window: float) -> int:
     write_json(args.out / "metrics.json", {
         "scenario": "paper_simulation", "window_s": window, "duration_s": args.duration,
         "dt_s": study.controller.dt, "runs": runs, "paper": study.paper,
-        "warnings": outcome.warnings,
+        "engine": engine_record(config=study.plant), "warnings": outcome.warnings,
     })  # fmt: skip
 
     c12 = {k: results[k] for k in ("controller1", "controller2")}
@@ -163,7 +164,8 @@ def _paper_payload(args, study: RunSpec, specs: dict[float, RunSpec], arm: Arm,
     write_json(args.out / "metrics.json", {
         "scenario": "paper_payload", "window_s": window, "duration_s": args.duration,
         "dt_s": study.controller.dt, "reference_unit": "deg (10 [1 - cos(3.14 t)] [1 - exp(-t)])",
-        "runs": runs, "paper": study.paper, "warnings": caught,
+        "runs": runs, "paper": study.paper, "engine": engine_record(config=study.plant),
+        "warnings": caught,
     })  # fmt: skip
 
     figures = [

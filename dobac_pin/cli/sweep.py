@@ -240,7 +240,10 @@ def cmd_sweep(args) -> int:
     ]
     for axis, values in axes:  # each value makes a valid plant (a bounded mass, ...)
         for value in values:
-            point_spec(spec, arm, {"controller": names[0], axis: value}, args.payload_frame)
+            valued = point_spec(spec, arm, {"controller": names[0], axis: value},
+                                args.payload_frame)  # fmt: skip
+            if spec.engine != "pinocchio" and value == values[-1]:
+                valued.build_plant(arm)  # (its payload frame in an MJCF model, ...)
     # What makes this sweep this sweep: a rerun with the same identity resumes it. The
     # run specification as resolved, and the contents of every file it was read from (a
     # TOML file, a CSV reference, a URDF), so that an edited file is another sweep.

@@ -46,6 +46,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -321,8 +322,8 @@ _HEADER = {
     "state_layout": ("a layout", lambda x: _is_layout(x)),
     "learned_state": _STRINGS,
     "learned_params": _STRINGS,
-    "time": ("null or a number", lambda x: x is None or (isinstance(x, int | float)
-                                                         and not is_bool(x))),
+    "time": ("null or a finite number", lambda x: x is None or (
+        isinstance(x, int | float) and not is_bool(x) and math.isfinite(x))),
     "meta": ("a JSON object", lambda x: isinstance(x, dict)),
     "checksum": ("a checksum", lambda x: isinstance(x, str)),
 }  # fmt: skip

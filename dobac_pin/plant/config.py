@@ -111,6 +111,9 @@ class Payload:
             raise ConfigError("payload inertia", self.inertia, "must be 6 finite numbers")
         _capped("payload inertia", inertia, MAX_INERTIA, "kg m^2")
         object.__setattr__(self, "inertia", inertia)
+        if min(inertia[:3]) < 0.0:  # a moment of inertia about an axis is never negative
+            raise ConfigError("payload inertia", inertia, "has a negative moment (ixx, iyy, "
+                              "izz must be >= 0) [kg m^2]")  # fmt: skip
         moments, _ = self.principal_inertia()
         if moments[0] < -1e-12 * max(1.0, float(np.abs(self.rotational_inertia()).max())):
             raise ConfigError("payload inertia", inertia, "must be positive semi-definite")
@@ -119,7 +122,7 @@ class Payload:
         # would integrate a body that cannot exist, so both engines refuse it here alike.
         a, b, c = (max(float(x), 0.0) for x in moments)
         if a + b < c * (1 - 1e-12):
-            shown = ", ".join(f"{x:.6g}" for x in (a, b, c))
+            shown = ", ".join(f"{x:.12g}" for x in (a, b, c))
             raise ConfigError("payload inertia", inertia, f"is not a rigid body's: its principal "
                               f"moments (A, B, C) = ({shown}) kg m^2 must satisfy A + B >= C")
         object.__setattr__(self, "offset", offset)
@@ -135,8 +138,11 @@ class Payload:
         return np.linalg.eigh(self.rotational_inertia())
 
     def spatial_inertia(self) -> pin.Inertia:
-        return pin.Inertia(self.mass, np.asarray(self.offset, dtype=float),
-                           self.rotational_inertia())  # fmt: skip
+        try:
+            return pin.Inertia(self.mass, np.asarray(self.offset, dtype=float),
+                               self.rotational_inertia())  # fmt: skip
+        except RuntimeError as exc:  # Pinocchio's own check, stricter than round-off
+            raise ConfigError("payload inertia", self.inertia, str(exc)) from None
 
 
 @dataclass(frozen=True)
