@@ -96,10 +96,12 @@ def prepare_out_dir(out: str | Path, force: bool = False, name: str = "--out") -
 def output_folder(out: str | Path, force: bool = False, name: str = "--out"):
     """:func:`prepare_out_dir`, for a command that writes into ``out``: if the command
     ends by an exception (an error, Ctrl-C, SIGTERM), what it had added to the folder is
-    removed (and the folder, if it made it), so that no half set of outputs stays."""
+    removed (and the folder, if it made it), so that no half set of outputs stays; what
+    it had overwritten of an earlier run's (``force``) cannot be restored, and it says so."""
     out = Path(out)
     existed = out.exists()
     before = set(out.iterdir()) if out.is_dir() else set()
+    stamps = {p: _stamp(p) for p in before}
     prepare_out_dir(out, force, name)
     try:
         yield out
@@ -114,4 +116,19 @@ def output_folder(out: str | Path, force: bool = False, name: str = "--out"):
         if added:
             print(f"dobac-pin: stopped: removed the {len(added)} files it had written to {out}",
                   file=sys.stderr)  # fmt: skip
+        overwritten = sorted(p.name for p, stamp in stamps.items() if _stamp(p) != stamp)
+        if overwritten:
+            shown = ", ".join(overwritten[:4]) + (", ..." if len(overwritten) > 4 else "")
+            print(f"dobac-pin: stopped: {out} now mixes {len(overwritten)} files of this run "
+                  f"({shown}) with the earlier run's: run again, or clear it",
+                  file=sys.stderr)  # fmt: skip
         raise
+
+
+def _stamp(path: Path) -> tuple[int, int] | None:
+    """A file's (size, mtime in ns), None once it is gone: what tells it was rewritten."""
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return st.st_size, st.st_mtime_ns

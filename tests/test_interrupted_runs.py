@@ -77,3 +77,24 @@ def test_a_sweep_value_that_makes_no_valid_plant_is_refused_before_any_run(tmp_p
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 2 and len(err) == 1 and "e+300" in err[0], err
         assert not out.exists()
+
+
+def test_a_stopped_forced_run_says_which_earlier_files_it_overwrote(tmp_path, capsys):
+    """--force into an earlier run's folder, then stopped: the files it added are removed,
+    and the ones it rewrote (which cannot be restored) are named as mixing two runs."""
+    import time as _time
+
+    from dobac_pin.io import output_folder
+
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "metrics.json").write_text("{}")
+    (out / "report.html").write_text("old")
+    with pytest.raises(KeyboardInterrupt), output_folder(out, force=True):
+        _time.sleep(0.01)
+        (out / "metrics.json").write_text('{"new": 1}')
+        (out / "run.npz").write_bytes(b"x")
+        raise KeyboardInterrupt
+    err = capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "report.html"]
+    assert "removed the 1 files" in err and "mixes 1 files of this run (metrics.json)" in err

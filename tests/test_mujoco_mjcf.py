@@ -345,3 +345,18 @@ def test_a_sweep_checks_its_payload_frame_in_the_mjcf_before_running(tmp_path, c
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1 and "tool" in err
     assert not out.exists()
+
+
+def test_the_gap_warning_is_said_once_for_all_the_runs(tmp_path, capsys):
+    """Each run builds its own plant, and each plant measures the gap; the command says
+    it once (stderr and metrics.json), not once per controller plus the check's."""
+    import json as _json
+
+    out = tmp_path / "o"
+    code = main(["simulate", "--robot", "two_link_planar", "--duration", "0.2", "--quiet",
+                 "--controllers", "pd,dob,ctc", "--mjcf", heavier(tmp_path),
+                 "--out", str(out)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 0 and err.count("is not two_link_planar's Pinocchio model") == 1
+    recorded = _json.loads((out / "metrics.json").read_text())["warnings"]
+    assert sum("Pinocchio model" in w["message"] for w in recorded) == 1

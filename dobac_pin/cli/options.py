@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import warnings
 import weakref
 from dataclasses import replace
 from pathlib import Path
@@ -231,7 +232,9 @@ def check_engine_plant(spec: RunSpec, arm: Arm, controllers=None) -> None:
     truth it is not, is refused before anything runs."""
     if spec.engine == "pinocchio":
         return
-    plant = spec.build_plant(arm)
+    with warnings.catch_warnings():  # a check: the runs say what the plant warns of
+        warnings.simplefilter("ignore")
+        plant = spec.build_plant(arm)
     if any(canonical_name(c) == "oracle" for c in controllers or spec.controllers):
         check_truth(plant)
 

@@ -19,6 +19,7 @@ import json
 import math
 import re
 import sys
+import warnings
 from functools import partial
 from pathlib import Path
 
@@ -243,7 +244,9 @@ def cmd_sweep(args) -> int:
             valued = point_spec(spec, arm, {"controller": names[0], axis: value},
                                 args.payload_frame)  # fmt: skip
             if spec.engine != "pinocchio" and value == values[-1]:
-                valued.build_plant(arm)  # (its payload frame in an MJCF model, ...)
+                with warnings.catch_warnings():  # a check: the runs say what it warns of
+                    warnings.simplefilter("ignore")
+                    valued.build_plant(arm)  # (its payload frame in an MJCF model, ...)
     # What makes this sweep this sweep: a rerun with the same identity resumes it. The
     # run specification as resolved, and the contents of every file it was read from (a
     # TOML file, a CSV reference, a URDF), so that an edited file is another sweep.

@@ -83,6 +83,18 @@ class TickClock:
         return 1e6 * (time.perf_counter() - self.start) / max(ticks, 1)
 
 
+def _distinct(caught: list) -> list:
+    """The caught warnings, each (category, message) once, in order."""
+    seen: set = set()
+    kept = []
+    for w in caught:
+        key = (w.category, str(w.message))
+        if key not in seen:
+            seen.add(key)
+            kept.append(w)
+    return kept
+
+
 @dataclass
 class RunOutcome:
     """The results of a specification's runs, their metrics records, by run name, and the
@@ -152,6 +164,7 @@ def run(
         warnings.simplefilter("always")
         outcome = _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor,
                            save_every, workers, learning)
+    caught = _distinct(caught)  # a plant's warning, once for all the runs that built it
     outcome.warnings = warning_records(caught)
     for w in caught:  # stderr still shows them (under the caller's filters)
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
