@@ -360,3 +360,20 @@ def test_the_command_line_warns_in_one_line_that_a_diverged_state_was_not_saved(
     assert len(lines) == 1 and lines[0].startswith("dobac-pin: warning: the learned state of "
                                                    "controller1 was not saved to")  # fmt: skip
     assert not target.exists() and (tmp_path / "o" / "metrics.json").is_file()
+
+
+def test_a_stopped_run_removes_the_learned_states_it_wrote(tmp_path, capsys, monkeypatch):
+    """The --save-state files are outputs outside --out: stopped after they were written
+    (here, by Ctrl-C while the tables are printed), they go with the rest."""
+    import dobac_pin.cli.simulate as command
+
+    def stopped(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(command, "metrics_table", stopped)
+    out, state = tmp_path / "o", tmp_path / "learned.npz"
+    code = main(["simulate", "--robot", "two_link_planar", "--duration", "0.2", "--quiet",
+                 "--controllers", "dobac", "--save-state", str(state), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 130 and not state.exists() and not out.exists()
+    assert "removed the 1 learned-state file(s)" in err
