@@ -18,12 +18,12 @@ from dobac_pin.cli.app import main
 from dobac_pin.control.state_file import ControllerState
 from dobac_pin.exceptions import ConfigError
 from dobac_pin.reference import RampedSine
+from dobac_pin.sim.metrics import actor_share
 from dobac_pin.sim.result import ARRAYS
 from dobac_pin.studies.episodes import (
     Learning,
     StateNotSavedWarning,
     actor_of_truth,
-    actor_share,
     episode_record,
     run_episodes,
     state_paths,

@@ -32,7 +32,7 @@ from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..reference.base import Reference
 from ..sim.loop import simulate
-from ..sim.metrics import estimate_rel_rms, run_record, window_mask
+from ..sim.metrics import run_record, window_mask
 from ..sim.result import SimulationResult
 from .spec import RunSpec
 
@@ -49,16 +49,6 @@ def _rms_norm(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum(x**2, axis=1)))) if len(x) else 0.0
 
 
-def actor_share(result: SimulationResult, window: float) -> float:
-    """RMS ||f_hat|| / RMS ||f_hat + xi_hat|| over the last ``window`` s: the learned
-    (actor's) part of the controller's compensation, 0 when the observer carries it all,
-    1 when the actor does (Controller 2, which has no observer, is 1 whatever its actor
-    learned: see :func:`actor_of_truth`); 0 for a controller that compensates nothing."""
-    m = window_mask(result, window)
-    total = _rms_norm(result.lumped_hat[m])
-    return _rms_norm(result.f_hat[m]) / total if total > 0 else 0.0
-
-
 def actor_of_truth(result: SimulationResult, window: float) -> float:
     """RMS ||f_hat|| / RMS ||f + d|| over the last ``window`` s: the size of what the actor
     learned against the true lumped term it is meant to carry."""
@@ -71,17 +61,17 @@ def episode_record(result: SimulationResult, window: float, episode: int) -> dic
     """What one episode leaves in a learning curve: ``episode`` (from 1), Mz per joint and
     its maximum over the joints ``Mz_max`` [rad or m], the compound estimate's relative RMS
     error per joint (:func:`~dobac_pin.sim.metrics.estimate_rel_rms`) and its maximum,
-    :func:`actor_share`, :func:`actor_of_truth`, over the last ``window`` s, and the norms
-    of the actor's and the critic's weights at the episode's end; for an episode that
-    diverged, the error instead of the indices."""
+    :func:`~dobac_pin.sim.metrics.actor_share`, :func:`actor_of_truth`, over the last
+    ``window`` s, and the norms of the actor's and the critic's weights at the episode's
+    end; for an episode that diverged, the error instead of the indices."""
     record = run_record(result, window)
     if "error" in record:
         return {"episode": episode, "error": record["error"]}
-    rel = estimate_rel_rms(result, window)
+    rel = record["estimate_rel_rms"]  # the run record's indices, over the same window
     return {
         "episode": episode, "Mz": record["Mz"], "Mz_max": float(max(record["Mz"])),
-        "estimate_rel_rms": rel.tolist(), "estimate_rel_rms_max": float(rel.max()),
-        "actor_share": actor_share(result, window),
+        "estimate_rel_rms": rel, "estimate_rel_rms_max": float(max(rel)),
+        "actor_share": record["actor_share"],
         "actor_of_truth": actor_of_truth(result, window),
         "wa_norm": float(result.wa_norm[-1]), "wc_norm": float(result.wc_norm[-1]),
     }  # fmt: skip
