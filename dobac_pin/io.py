@@ -9,7 +9,7 @@ import os
 import shutil
 import sys
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TypeVar
 
@@ -93,15 +93,19 @@ def prepare_out_dir(out: str | Path, force: bool = False, name: str = "--out") -
 
 
 @contextlib.contextmanager
-def output_folder(out: str | Path, force: bool = False, name: str = "--out"):
+def output_folder(out: str | Path, force: bool = False, name: str = "--out",
+                  files: Iterable[str | Path] = (), label: str = "output"):  # fmt: skip
     """:func:`prepare_out_dir`, for a command that writes into ``out``: if the command
     ends by an exception (an error, Ctrl-C, SIGTERM), what it had added to the folder is
     removed (and the folder, if it made it), so that no half set of outputs stays; what
-    it had overwritten of an earlier run's (``force``) cannot be restored, and it says so."""
+    it had overwritten of an earlier run's (``force``) cannot be restored, and it says so.
+    ``files``: outputs the command writes outside ``out`` (``label`` names them), treated
+    alike: removed if it created them, named if it overwrote them."""
     out = Path(out)
     existed = out.exists()
     before = set(out.iterdir()) if out.is_dir() else set()
     stamps = {p: _stamp(p) for p in before}
+    outside = {Path(p): _stamp(Path(p)) for p in files}
     prepare_out_dir(out, force, name)
     try:
         yield out
@@ -122,6 +126,18 @@ def output_folder(out: str | Path, force: bool = False, name: str = "--out"):
             print(f"dobac-pin: stopped: {out} now mixes {len(overwritten)} files of this run "
                   f"({shown}) with the earlier run's: run again, or clear it",
                   file=sys.stderr)  # fmt: skip
+        created = [p for p, stamp in outside.items() if stamp is None and _stamp(p) is not None]
+        for p in created:
+            with contextlib.suppress(OSError):
+                p.unlink()
+        if created:
+            print(f"dobac-pin: stopped: removed the {len(created)} {label} file(s) it had "
+                  "written", file=sys.stderr)  # fmt: skip
+        rewritten = [str(p) for p, stamp in outside.items()
+                     if stamp is not None and _stamp(p) != stamp]  # fmt: skip
+        if rewritten:
+            print(f"dobac-pin: stopped: {', '.join(rewritten)} now hold(s) this stopped run's "
+                  f"{label} file(s), not the earlier one's", file=sys.stderr)  # fmt: skip
         raise
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import sys
 import warnings
 from pathlib import Path
@@ -71,7 +70,8 @@ def cmd_simulate(args) -> int:
     check_simulate_outputs(args, arm, spec)
     learning = learning_from_args(args, spec, arm, reference,
                                   simulate_outputs(args, spec, out_path))  # fmt: skip
-    with output_folder(out_path, args.force) as out, states_kept_whole(learning):
+    states = learning.save.values() if learning is not None else ()  # outputs outside --out
+    with output_folder(out_path, args.force, files=states, label="learned-state") as out:
         window = spec.metric_window
         # A live viewer follows the runs in this process; without one they run side by side.
         watched = bool(getattr(args, "meshcat", False) or getattr(args, "zmq_url", None))
@@ -113,31 +113,6 @@ def cmd_simulate(args) -> int:
             if rec.get("state_file"):
                 print(f"wrote {rec['state_file']} (the learned state of {rec['controller']})")
         return 1 if outcome.failed else 0
-
-
-@contextlib.contextmanager
-def states_kept_whole(learning):
-    """The --save-state files are outputs too, outside --out: if the command ends by an
-    exception (an error, Ctrl-C, SIGTERM), those it created are removed with the rest,
-    and those of an earlier run it overwrote are named (they cannot be restored)."""
-    paths = [Path(p) for p in (learning.save.values() if learning is not None else ())]
-    existed = {p: p.exists() for p in paths}
-    try:
-        yield
-    except BaseException:
-        written = [p for p in paths if p.exists()]
-        for p in written:
-            if not existed[p]:
-                with contextlib.suppress(OSError):
-                    p.unlink()
-        overwritten = [str(p) for p in written if existed[p]]
-        if len(written) > len(overwritten):
-            print(f"{PROG}: stopped: removed the {len(written) - len(overwritten)} learned-state "
-                  "file(s) it had written", file=sys.stderr)  # fmt: skip
-        if overwritten:
-            print(f"{PROG}: stopped: {', '.join(overwritten)} now hold(s) this stopped run's "
-                  "learned state, not the earlier one's", file=sys.stderr)  # fmt: skip
-        raise
 
 
 def _engine(spec, results) -> dict:
