@@ -47,10 +47,11 @@ from run import machine  # noqa: E402  (the house's machine record, benchmarks/r
 NEW = ("ctc", "mob", "adrc", "dob", "dobac_model")  # the arena's new controllers (issue 14)
 TARGET = 2.0  # a new controller's whole tick over one pin.aba on the same arm, at most
 TERMS_CALLS = {  # what each controller's model_terms calls on its nominal model
-    "ctc": ["nonLinearEffects"], "dobac_model": ["nonLinearEffects"],
+    "ctc": ["nonLinearEffects"],
+    "dobac_model": ["nonLinearEffects"],
     "mob": ["computeCoriolisMatrix", "computeGeneralizedGravity"],
     "oracle": ["crba", "nonLinearEffects (true model)", "external (Python)"],
-}  # fmt: skip
+}
 
 
 def recorded(name: str, arm, settings, reference, duration: float):
@@ -131,17 +132,31 @@ def main(argv: list[str] | None = None) -> int:
         runs[name] = passes(ctl, plant, rows, torques)
         ticks[name] = len(rows)
     samples = measure(runs, rounds)
-    out: dict = {"machine": machine(), "quick": args.quick, "arm": "ur5", "nv": arm.nv,
-                 "trajectory_s": duration, "rounds": rounds, "target_tick_over_aba": TARGET,
-                 "controllers": {}, "notes": []}  # fmt: skip
+    out: dict = {
+        "machine": machine(),
+        "quick": args.quick,
+        "arm": "ur5",
+        "nv": arm.nv,
+        "trajectory_s": duration,
+        "rounds": rounds,
+        "target_tick_over_aba": TARGET,
+        "controllers": {},
+        "notes": [],
+    }
     abas = []
     for name, s in samples.items():
         us = 1e6 * s / ticks[name]  # (rounds, 4): tick, crba, terms, aba [us per tick]
         tick, crba, terms, aba = np.median(us, axis=0)
         abas.append(us[:, 3])
-        row = {"tick_us": tick, "ratio_to_aba": float(np.median(us[:, 0] / us[:, 3])),
-               "crba_us": crba, "model_terms_us": terms, "kernel_us": tick - crba - terms,
-               "model_terms_calls": TERMS_CALLS.get(name, []), "aba_us": aba}  # fmt: skip
+        row = {
+            "tick_us": tick,
+            "ratio_to_aba": float(np.median(us[:, 0] / us[:, 3])),
+            "crba_us": crba,
+            "model_terms_us": terms,
+            "kernel_us": tick - crba - terms,
+            "model_terms_calls": TERMS_CALLS.get(name, []),
+            "aba_us": aba,
+        }
         if name in NEW:
             row["target"] = TARGET
             row["met"] = bool(row["ratio_to_aba"] <= TARGET)
@@ -151,16 +166,19 @@ def main(argv: list[str] | None = None) -> int:
                     f"{name}: tick {tick:.2f} us = {row['ratio_to_aba']:.2f} aba, over the "
                     f"target {TARGET:g}: crba {crba:.2f} us, model terms ({calls}) "
                     f"{terms:.2f} us, kernel {row['kernel_us']:.2f} us"
-                )  # fmt: skip
-        out["controllers"][name] = {k: float(v) if isinstance(v, np.floating) else v
-                                    for k, v in row.items()}  # fmt: skip
+                )
+        out["controllers"][name] = {
+            k: float(v) if isinstance(v, np.floating) else v for k, v in row.items()
+        }
     out["aba_us"] = float(np.median(np.concatenate(abas)))
     print(f"UR5, {duration:g} s trajectories, {rounds} rounds; one pin.aba {out['aba_us']:.2f} us")
     print(f"{'controller':<13}{'tick [us]':>10}{'/ aba':>7}{'crba':>7}{'terms':>7}{'kernel':>8}")
     for name, row in out["controllers"].items():
         flag = "" if "met" not in row else ("  met" if row["met"] else "  MISSED")
-        print(f"{name:<13}{row['tick_us']:>10.2f}{row['ratio_to_aba']:>7.2f}{row['crba_us']:>7.2f}"
-              f"{row['model_terms_us']:>7.2f}{row['kernel_us']:>8.2f}{flag}")  # fmt: skip
+        print(
+            f"{name:<13}{row['tick_us']:>10.2f}{row['ratio_to_aba']:>7.2f}{row['crba_us']:>7.2f}"
+            f"{row['model_terms_us']:>7.2f}{row['kernel_us']:>8.2f}{flag}"
+        )
     for note in out["notes"]:
         print("note: " + note)
     if args.json:

@@ -41,29 +41,48 @@ def timed(argv: list[str]) -> float:
 
 
 def folder_size(folder: Path) -> dict[str, int]:
-    return {str(p.relative_to(folder)): p.stat().st_size
-            for p in sorted(folder.rglob("*")) if p.is_file()}  # fmt: skip
+    return {
+        str(p.relative_to(folder)): p.stat().st_size
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--duration", type=float, default=40.0)
-    parser.add_argument("--command", default=f"{sys.executable} scenarios/paper_simulation.py",
-                        help="the main job's command (its --out, --duration, --quiet are added)")
+    parser.add_argument(
+        "--command",
+        default=f"{sys.executable} scenarios/paper_simulation.py",
+        help="the main job's command (its --out, --duration, --quiet are added)",
+    )
     parser.add_argument("--json", help="write the JSON here too")
     args = parser.parse_args(argv)
     if args.rounds < 1 or not args.duration > 0:
         parser.error("--rounds must be >= 1 and --duration > 0")
     work = Path(tempfile.mkdtemp(prefix="dobac_main_job_"))
     numpy_json = work / "numpy.json"
-    numpy_cmd = [sys.executable, str(ROOT / "benchmarks" / "numpy_controller1.py"),
-                 "--duration", str(args.duration), "--json", str(numpy_json)]  # fmt: skip
+    numpy_cmd = [
+        sys.executable,
+        str(ROOT / "benchmarks" / "numpy_controller1.py"),
+        "--duration",
+        str(args.duration),
+        "--json",
+        str(numpy_json),
+    ]
     walls: dict[str, list[float]] = {"main_job": [], "numpy_controller1": []}
     out = work / "out"
     for k in range(args.rounds):
-        main_cmd = [*shlex.split(args.command), "--out", str(out), "--duration",
-                    str(args.duration), "--quiet", *(["--force"] if k else [])]  # fmt: skip
+        main_cmd = [
+            *shlex.split(args.command),
+            "--out",
+            str(out),
+            "--duration",
+            str(args.duration),
+            "--quiet",
+            *(["--force"] if k else []),
+        ]
         walls["main_job"].append(timed(main_cmd))
         walls["numpy_controller1"].append(timed(numpy_cmd))
     median = {k: statistics.median(v) for k, v in walls.items()}
@@ -73,13 +92,16 @@ def main(argv: list[str] | None = None) -> int:
     metrics = json.loads((out / "metrics.json").read_text())
     c1 = metrics["runs"]["controller1"]["Mz"]
     result = {
-        "rounds": args.rounds, "duration_s": args.duration, "wall_s": walls,
+        "rounds": args.rounds,
+        "duration_s": args.duration,
+        "wall_s": walls,
         "median_wall_s": median,
         "target": {"value": ratio, "max": TARGET, "met": ratio <= TARGET},
         "output_bytes": {"total": sum(sizes.values()), "files": sizes},
-        "numpy_controller1_Mz": numpy_mz, "controller1_Mz": c1,
+        "numpy_controller1_Mz": numpy_mz,
+        "controller1_Mz": c1,
         "Mz_max_abs_difference": max(abs(a - b) for a, b in zip(numpy_mz, c1, strict=True)),
-    }  # fmt: skip
+    }
     text = json.dumps(result, indent=1)
     print(text)
     if args.json:

@@ -38,9 +38,11 @@ from dobac_pin.plant.mujoco_plant import MujocoPlant  # noqa: E402
 from dobac_pin.studies import defaults_for, run  # noqa: E402
 
 DT = 5e-4  # [s]
-ENGINES = {"pinocchio": {}, "mujoco_rk4": {"engine": "mujoco"},
-           "mujoco_implicitfast": {"engine": "mujoco",
-                                   "mujoco_integrator": "implicitfast"}}  # fmt: skip
+ENGINES = {
+    "pinocchio": {},
+    "mujoco_rk4": {"engine": "mujoco"},
+    "mujoco_implicitfast": {"engine": "mujoco", "mujoco_integrator": "implicitfast"},
+}
 ARMS = {"ur5": (), "panda": ("panda_finger_joint1", "panda_finger_joint2")}
 
 
@@ -79,22 +81,29 @@ def ticks(duration: float, repeats: int) -> dict:
     """us per closed-loop tick of DOBAC on UR5, by plant (see the module's docstring)."""
     arm, settings = ur5()
     reference = settings.build_reference(arm)
-    runs = {"pinocchio_fused": (dp.Plant, {}, True), "pinocchio_stepper": (dp.Plant, {}, False),
-            "mujoco_rk4": (MujocoPlant, {}, True),
-            "mujoco_implicitfast": (MujocoPlant, {"integrator": "implicitfast"}, True)}  # fmt: skip
+    runs = {
+        "pinocchio_fused": (dp.Plant, {}, True),
+        "pinocchio_stepper": (dp.Plant, {}, False),
+        "mujoco_rk4": (MujocoPlant, {}, True),
+        "mujoco_implicitfast": (MujocoPlant, {"integrator": "implicitfast"}, True),
+    }
     rates: dict[str, list[float]] = {k: [] for k in runs}
     for _ in range(repeats):  # interleaved: a drifting machine slows every kind alike
         for name, (cls, kwargs, fused) in runs.items():
             plant = cls(arm, settings.plant, **kwargs)
-            ctrl = dp.make_controller("dobac", arm, settings.controller, reference, duration,
-                                      plant=plant)  # fmt: skip
+            ctrl = dp.make_controller(
+                "dobac", arm, settings.controller, reference, duration, plant=plant
+            )
             dp.simulate(plant, ctrl, reference, 0.01, fused=fused)  # compile, warm up
             t0 = time.perf_counter()
             dp.simulate(plant, ctrl, reference, duration, fused=fused)
             rates[name].append((time.perf_counter() - t0) / round(duration / DT) * 1e6)
     us = {k: float(np.median(v)) for k, v in rates.items()}
-    return {"us": us, "ratio": {k: v / us["pinocchio_fused"] for k, v in us.items()},
-            "duration_s": duration}  # fmt: skip
+    return {
+        "us": us,
+        "ratio": {k: v / us["pinocchio_fused"] for k, v in us.items()},
+        "duration_s": duration,
+    }
 
 
 def compare(spec, arm) -> dict:
@@ -104,8 +113,12 @@ def compare(spec, arm) -> dict:
     for engine, changes in ENGINES.items():
         outcome = run(spec.replace(**changes), arm=arm, workers=1)
         mz[engine] = {name: record["Mz"] for name, record in outcome.records.items()}
-    out = {"duration_s": spec.duration, "window_s": spec.metric_window, "Mz": mz,
-           "max_relative_difference": {}}  # fmt: skip
+    out = {
+        "duration_s": spec.duration,
+        "window_s": spec.metric_window,
+        "Mz": mz,
+        "max_relative_difference": {},
+    }
     for engine in list(ENGINES)[1:]:
         out["max_relative_difference"][engine] = {
             name: float(np.max(np.abs(np.divide(mz[engine][name], mz["pinocchio"][name]) - 1)))
@@ -134,9 +147,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, help="also write the results to this JSON file")
     parser.add_argument("--no-agreement", action="store_true", help="the costs only")
     args = parser.parse_args(argv)
-    out = {"machine": {**machine(), "mujoco": mujoco.__version__}, "quick": args.quick,
-           "plant_step_us": plant_steps(200 if args.quick else 3000),
-           "tick_us": ticks(0.2 if args.quick else 5.0, 1 if args.quick else 3)}  # fmt: skip
+    out = {
+        "machine": {**machine(), "mujoco": mujoco.__version__},
+        "quick": args.quick,
+        "plant_step_us": plant_steps(200 if args.quick else 3000),
+        "tick_us": ticks(0.2 if args.quick else 5.0, 1 if args.quick else 3),
+    }
     if not args.no_agreement:
         out["agreement"] = agreement(args.quick)
     return emit(out, args.json)

@@ -34,14 +34,19 @@ def setup(duration: float = 40.0) -> dict:
     c, plant, ref = spec.controller, spec.plant, spec.reference
     offset, scale = actor_normalisation(c, ref, spec.duration)
     return {
-        "model": model, "c": c, "ref": ref, "duration": spec.duration, "window": spec.metric_window,
+        "model": model,
+        "c": c,
+        "ref": ref,
+        "duration": spec.duration,
+        "window": spec.metric_window,
         "viscous": np.array(plant.friction.viscous),
         "dist_amp": np.array(plant.disturbance.amplitude),
         "dist_omega": float(plant.disturbance.omega[0]),
         "actor_centers": rbf_centers(c.actor_rbf.n_nodes, 4, c.actor_rbf.layout, c.actor_rbf.seed),
-        "actor_offset": offset, "actor_scale": scale,
+        "actor_offset": offset,
+        "actor_scale": scale,
         "critic_centers": rbf_centers(c.critic_rbf.n_nodes, 2, c.critic_rbf.layout),
-    }  # fmt: skip
+    }
 
 
 def reference(ref, t: float):

@@ -54,8 +54,12 @@ from dobac_pin.reference import ReferenceSample
 from dobac_pin.sim import simulate_batch
 from dobac_pin.studies import defaults_for
 
-ARMS = {"single_link": (), "two_link_planar": (), "ur5": (),
-        "panda": ("panda_finger_joint1", "panda_finger_joint2")}  # fmt: skip
+ARMS = {
+    "single_link": (),
+    "two_link_planar": (),
+    "ur5": (),
+    "panda": ("panda_finger_joint1", "panda_finger_joint2"),
+}
 
 
 def interleaved_us(fns, calls: int, blocks: int = 9) -> np.ndarray:
@@ -83,7 +87,8 @@ def chain_urdf(n: int) -> str:
         axis = "0 0 1" if i % 2 else "0 1 0"
         links.append(
             f'<link name="l{i}"><inertial><origin xyz="0.1 0 0"/><mass value="1.0"/>'
-            '<inertia ixx="0.001" iyy="0.004" izz="0.004" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+            '<inertia ixx="0.001" iyy="0.004" izz="0.004" ixy="0" ixz="0" iyz="0"/>'
+            "</inertial></link>"
         )
         joints.append(
             f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
@@ -97,8 +102,10 @@ def controller_and_plant(arm, settings=None, n_nodes=None):
     settings = settings or defaults_for(arm)
     cfg = settings.controller
     if n_nodes is not None:
-        cfg = cfg.replace(actor_rbf=cfg.actor_rbf.__class__(n_nodes, 1.0, "random"),
-                          critic_rbf=cfg.critic_rbf.__class__(n_nodes, 1.0, "diagonal"))  # fmt: skip
+        cfg = cfg.replace(
+            actor_rbf=cfg.actor_rbf.__class__(n_nodes, 1.0, "random"),
+            critic_rbf=cfg.critic_rbf.__class__(n_nodes, 1.0, "diagonal"),
+        )
     reference = settings.build_reference(arm)
     plant = dp.Plant(arm, settings.plant)
     ctrl = dp.make_controller("dobac", arm, cfg, reference, 10.0, plant=plant)
@@ -126,9 +133,14 @@ def step_costs(arm, calls, n_nodes=None):
         stepper.advance(0.7, tau)
 
     samples = interleaved_us(
-        [lambda: ctrl.compute(0.7, q, v, ref), lambda: pin.aba(m, d, q, v, tau),
-         lambda: pin.computeMinverse(m, d, q), rk4_step], calls,
-    )  # fmt: skip
+        [
+            lambda: ctrl.compute(0.7, q, v, ref),
+            lambda: pin.aba(m, d, q, v, tau),
+            lambda: pin.computeMinverse(m, d, q),
+            rk4_step,
+        ],
+        calls,
+    )
     step, aba, minv, rk4 = np.median(samples, axis=0)
     return step, aba, minv, rk4, float(np.median(samples[:, 0] / samples[:, 1]))
 
@@ -155,8 +167,9 @@ def paper_rtf(duration: float, repeats: int, controller: str = "controller1") ->
     study = dp.paper_simulation()
     arm = study.load_arm()
     plant = dp.Plant(arm, study.plant)
-    ctrl = dp.make_controller(controller, arm, study.controller, study.reference, duration,
-                              plant=plant)  # fmt: skip
+    ctrl = dp.make_controller(
+        controller, arm, study.controller, study.reference, duration, plant=plant
+    )
     return timed_rtf(plant, ctrl, study.reference, duration, repeats)
 
 
@@ -171,24 +184,35 @@ def reference_costs(calls: int) -> dict:
     sine = dp.paper_simulation().reference
     jerk = dp.MinimumJerk(waypoints=((0.0, 0.0), (0.5, -0.5), (1.0, 0.2)), segment_time=1.0)
     samples = interleaved_us([lambda: sine.sample(0.7), lambda: jerk.sample(0.7)], calls)
-    return dict(zip(("ramped_sine", "minimum_jerk"), np.median(samples, axis=0).tolist()))
+    return dict(
+        zip(("ramped_sine", "minimum_jerk"), np.median(samples, axis=0).tolist(), strict=True)
+    )
 
 
 def batch_throughput(n_runs: int, duration: float) -> dict:
     study = dp.paper_simulation()
     arm = study.load_arm()
     scales = np.random.default_rng(0).uniform(0.5, 2.0, n_runs)
-    plants = [dp.Plant(arm, replace(study.plant, disturbance=study.plant.disturbance.scaled(x)))
-              for x in scales]  # fmt: skip
-    controllers = [dp.make_controller("controller1", arm, study.controller, study.reference,
-                                      duration) for _ in plants]  # fmt: skip
+    plants = [
+        dp.Plant(arm, replace(study.plant, disturbance=study.plant.disturbance.scaled(x)))
+        for x in scales
+    ]
+    controllers = [
+        dp.make_controller("controller1", arm, study.controller, study.reference, duration)
+        for _ in plants
+    ]
     simulate_batch(plants[:1], controllers[:1], study.reference, 0.01)  # compile, warm up
     t0 = time.perf_counter()
     simulate_batch(plants, controllers, study.reference, duration, record_every=20)
     wall = time.perf_counter() - t0
     rate = n_runs * duration / wall
-    return {"runs": n_runs, "duration_s": duration, "wall_s": wall, "run_seconds_per_s": rate,
-            "projected_1024x40s_s": 1024 * 40.0 / rate}  # fmt: skip
+    return {
+        "runs": n_runs,
+        "duration_s": duration,
+        "wall_s": wall,
+        "run_seconds_per_s": rate,
+        "projected_1024x40s_s": 1024 * 40.0 / rate,
+    }
 
 
 def targets(out: dict) -> dict:
@@ -200,9 +224,16 @@ def targets(out: dict) -> dict:
         "paper_simulation_rtf": (out["rtf"]["paper_simulation"], 50.0, "min"),
         "batch_1024x40s_wall_s": (out["batch"][-1]["projected_1024x40s_s"], 300.0, "max"),
     }
-    return {name: {"value": v, "target": t, "kind": kind, "ratio": v / t,
-                   "met": v <= t if kind == "max" else v >= t}
-            for name, (v, t, kind) in rows.items()}  # fmt: skip
+    return {
+        name: {
+            "value": v,
+            "target": t,
+            "kind": kind,
+            "ratio": v / t,
+            "met": v <= t if kind == "max" else v >= t,
+        }
+        for name, (v, t, kind) in rows.items()
+    }
 
 
 def machine() -> dict:
@@ -214,8 +245,14 @@ def machine() -> dict:
                 break
     except OSError:
         pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
-            "numpy": np.__version__, "pin": pin.__version__, "numba": numba.__version__}  # fmt: skip
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "pin": pin.__version__,
+        "numba": numba.__version__,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -228,9 +265,17 @@ def main(argv: list[str] | None = None) -> int:
     calls = 200 if args.quick else 3000
     duration = 0.5 if args.quick else 10.0
     repeats = 1 if args.quick else 3
-    out: dict = {"machine": machine(), "quick": args.quick, "controller_step_us": {},
-                 "reference_us": {}, "plant_step_us": {}, "ratio_to_aba": {}, "rtf": {},
-                 "scaling": {"joints": [], "robots": [], "rbf_nodes": []}, "batch": []}  # fmt: skip
+    out: dict = {
+        "machine": machine(),
+        "quick": args.quick,
+        "controller_step_us": {},
+        "reference_us": {},
+        "plant_step_us": {},
+        "ratio_to_aba": {},
+        "rtf": {},
+        "scaling": {"joints": [], "robots": [], "rbf_nodes": []},
+        "batch": [],
+    }
     for name, lock in ARMS.items():
         arm = load_arm(name, lock=lock)
         step, aba, minv, rk4, ratio = step_costs(arm, calls)
@@ -245,14 +290,21 @@ def main(argv: list[str] | None = None) -> int:
     for n in (1, 2, 6, 12) if args.quick else (1, 2, 4, 7, 12, 20, 30):
         arm = load_arm(chain_urdf(n), name=f"chain{n}")
         step, aba, _, rk4, _ = step_costs(arm, calls // 2)
-        out["scaling"]["joints"].append({"nv": n, "controller_step_us": step, "aba_us": aba,
-                                         "plant_step_us": rk4})  # fmt: skip
+        out["scaling"]["joints"].append(
+            {"nv": n, "controller_step_us": step, "aba_us": aba, "plant_step_us": rk4}
+        )
     # A real tree of 29 joints: Unitree G1 with its floating base locked.
     arm = load_arm("g1", lock=("root_joint",))
     step, aba, _, rk4, _ = step_costs(arm, calls // 2)
-    out["scaling"]["robots"] = [{"robot": "g1 (root_joint locked)", "nv": arm.nv,
-                                 "controller_step_us": step, "aba_us": aba,
-                                 "plant_step_us": rk4}]  # fmt: skip
+    out["scaling"]["robots"] = [
+        {
+            "robot": "g1 (root_joint locked)",
+            "nv": arm.nv,
+            "controller_step_us": step,
+            "aba_us": aba,
+            "plant_step_us": rk4,
+        }
+    ]
     arm = load_arm("ur5")
     for nodes in (10, 50) if args.quick else (10, 25, 50, 100, 200):
         step, aba, _, _, _ = step_costs(arm, calls // 2, n_nodes=nodes)
@@ -264,33 +316,58 @@ def main(argv: list[str] | None = None) -> int:
         out["batch"].append(batch_throughput(n_runs, 0.05 if args.quick else 1.0))
     out["targets"] = targets(out)
 
-    print(f"{'arm':<18}{'step [us]':>11}{'aba [us]':>10}{'Minv [us]':>11}{'step/aba':>10}"
-          f"{'RK4 [us]':>10}{'RTF':>8}")  # fmt: skip
+    print(
+        f"{'arm':<18}{'step [us]':>11}{'aba [us]':>10}{'Minv [us]':>11}{'step/aba':>10}"
+        f"{'RK4 [us]':>10}{'RTF':>8}"
+    )
     for name in ARMS:
         r = out["reference_us"][name]
-        print(f"{name:<18}{out['controller_step_us'][name]:>11.2f}{r['aba']:>10.2f}"
-              f"{r['computeMinverse']:>11.2f}{out['ratio_to_aba'][name]:>10.2f}"
-              f"{out['plant_step_us'][name]:>10.2f}{out['rtf'][name]:>8.1f}")  # fmt: skip
+        print(
+            f"{name:<18}{out['controller_step_us'][name]:>11.2f}{r['aba']:>10.2f}"
+            f"{r['computeMinverse']:>11.2f}{out['ratio_to_aba'][name]:>10.2f}"
+            f"{out['plant_step_us'][name]:>10.2f}{out['rtf'][name]:>8.1f}"
+        )
+    paper = out["rtf"]["paper_simulation"]
+    print(f"paper simulation (2-DOF, RK4 at 0.5 ms, Controller 1): RTF {paper:.1f}")
     print(
-        f"paper simulation (2-DOF, RK4 at 0.5 ms, Controller 1): RTF {out['rtf']['paper_simulation']:.1f}"
+        "one closed-loop tick, 2-DOF arm: "
+        + ", ".join(f"{k} {v:.2f} us" for k, v in out["tick_us"].items())
     )
-    print("one closed-loop tick, 2-DOF arm: " + ", ".join(f"{k} {v:.2f} us"
-                                                       for k, v in out["tick_us"].items()))  # fmt: skip
-    print("reference.sample(t): " + ", ".join(f"{k} {v:.2f} us"
-                                             for k, v in out["reference_sample_us"].items()))  # fmt: skip
-    print("joints: " + ", ".join(f"{r['nv']}: {r['controller_step_us']:.1f}/{r['plant_step_us']:.1f} us"
-                                 for r in out["scaling"]["joints"]))  # fmt: skip
+    print(
+        "reference.sample(t): "
+        + ", ".join(f"{k} {v:.2f} us" for k, v in out["reference_sample_us"].items())
+    )
+    print(
+        "joints: "
+        + ", ".join(
+            f"{r['nv']}: {r['controller_step_us']:.1f}/{r['plant_step_us']:.1f} us"
+            for r in out["scaling"]["joints"]
+        )
+    )
     for r in out["scaling"]["robots"]:
-        print(f"{r['robot']}, {r['nv']} joints: step {r['controller_step_us']:.1f} us, "
-              f"RK4 {r['plant_step_us']:.1f} us")  # fmt: skip
-    print("RBF nodes (ur5): " + ", ".join(f"{r['nodes']}: {r['controller_step_us']:.1f} us"
-                                          for r in out["scaling"]["rbf_nodes"]))  # fmt: skip
-    print("batch (paper simulation): " + ", ".join(
-        f"{b['runs']} runs: {b['run_seconds_per_s']:.0f} run-s/s" for b in out["batch"])
-        + f"; 1024 x 40 s projected {out['batch'][-1]['projected_1024x40s_s']:.0f} s")  # fmt: skip
-    print("targets: " + ", ".join(
-        f"{k} {r['value']:.3g} ({'<=' if r['kind'] == 'max' else '>='} {r['target']:g}: "
-        f"{'met' if r['met'] else 'MISSED'})" for k, r in out["targets"].items()))  # fmt: skip
+        print(
+            f"{r['robot']}, {r['nv']} joints: step {r['controller_step_us']:.1f} us, "
+            f"RK4 {r['plant_step_us']:.1f} us"
+        )
+    print(
+        "RBF nodes (ur5): "
+        + ", ".join(
+            f"{r['nodes']}: {r['controller_step_us']:.1f} us" for r in out["scaling"]["rbf_nodes"]
+        )
+    )
+    print(
+        "batch (paper simulation): "
+        + ", ".join(f"{b['runs']} runs: {b['run_seconds_per_s']:.0f} run-s/s" for b in out["batch"])
+        + f"; 1024 x 40 s projected {out['batch'][-1]['projected_1024x40s_s']:.0f} s"
+    )
+    print(
+        "targets: "
+        + ", ".join(
+            f"{k} {r['value']:.3g} ({'<=' if r['kind'] == 'max' else '>='} {r['target']:g}: "
+            f"{'met' if r['met'] else 'MISSED'})"
+            for k, r in out["targets"].items()
+        )
+    )
     return emit(out, args.json)
 
 

@@ -65,8 +65,12 @@ def measure(conditions, duration: float, repeats: int) -> dict:
     """The best us per tick of each case over ``repeats`` rounds that run every case in
     turn (the machine's load comes and goes: each case gets its quiet moments), after a
     first round that compiles and warms the caches."""
-    cases = {f"{arm}/{c}/{cond}": run_case(arm, c, cond)
-             for arm in ARMS for c in CONTROLLERS for cond in conditions}  # fmt: skip
+    cases = {
+        f"{arm}/{c}/{cond}": run_case(arm, c, cond)
+        for arm in ARMS
+        for c in CONTROLLERS
+        for cond in conditions
+    }
     for once in cases.values():
         once(min(duration, 0.2))
     best = dict.fromkeys(cases, float("inf"))
@@ -79,8 +83,15 @@ def measure(conditions, duration: float, repeats: int) -> dict:
 def in_tree(tree: Path, duration: float, repeats: int) -> dict:
     """The ideal ticks measured by a fresh process importing dobac_pin from ``tree``."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
-    cmd = [sys.executable, str(HERE), "--ideal-only", "--duration", str(duration),
-           "--repeats", str(repeats)]  # fmt: skip
+    cmd = [
+        sys.executable,
+        str(HERE),
+        "--ideal-only",
+        "--duration",
+        str(duration),
+        "--repeats",
+        str(repeats),
+    ]
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     return json.loads(proc.stdout)["tick_us"]
 
@@ -89,8 +100,9 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="short runs, few repeats")
     p.add_argument("--json", type=Path, help="also write the JSON here")
-    p.add_argument("--against", type=Path,
-                   help="another dobac_pin tree to compare the ideal tick with")
+    p.add_argument(
+        "--against", type=Path, help="another dobac_pin tree to compare the ideal tick with"
+    )
     p.add_argument("--rounds", type=int, default=5, help="turns of each tree with --against")
     p.add_argument("--ideal-only", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--duration", type=float, default=None, help=argparse.SUPPRESS)
@@ -99,8 +111,11 @@ def main(argv: list[str] | None = None) -> int:
     duration = args.duration or (0.5 if args.quick else 4.0)  # [s] simulated per run
     repeats = args.repeats or (1 if args.quick else 5)
     conditions = ("ideal",) if args.ideal_only else CONDITIONS
-    out: dict = {"duration_s": duration, "repeats": repeats,
-                 "tick_us": measure(conditions, duration, repeats)}  # fmt: skip
+    out: dict = {
+        "duration_s": duration,
+        "repeats": repeats,
+        "tick_us": measure(conditions, duration, repeats),
+    }
     if args.against is not None:
         rounds = {"this": [], "against": []}
         for _ in range(max(1, args.rounds)):
@@ -108,13 +123,17 @@ def main(argv: list[str] | None = None) -> int:
             rounds["this"].append(in_tree(ROOT, duration, repeats))
         keys = rounds["this"][0]
         out["against"] = {
-            "tree": str(args.against.resolve()), "rounds": len(rounds["this"]),
+            "tree": str(args.against.resolve()),
+            "rounds": len(rounds["this"]),
             "this_us": {k: statistics.median(r[k] for r in rounds["this"]) for k in keys},
             "against_us": {k: statistics.median(r[k] for r in rounds["against"]) for k in keys},
-            "ratio": {k: statistics.median(a[k] / b[k] for a, b in
-                                           zip(rounds["this"], rounds["against"], strict=True))
-                      for k in keys},
-        }  # fmt: skip
+            "ratio": {
+                k: statistics.median(
+                    a[k] / b[k] for a, b in zip(rounds["this"], rounds["against"], strict=True)
+                )
+                for k in keys
+            },
+        }
     text = json.dumps(out, indent=2)
     if args.json is not None:
         args.json.write_text(text + "\n")

@@ -63,9 +63,12 @@ _BASELINE = threads_running()
 def can_fork() -> bool:
     """Whether forking this process now is safe: a fork start method, no Python thread
     but the main one, and no native thread beyond those of the baseline (numpy's BLAS)."""
-    return ("fork" in multiprocessing.get_all_start_methods()
-            and not multiprocessing.current_process().daemon  # a pool's worker: no children
-            and threading.active_count() == 1 and threads_running() <= _BASELINE)  # fmt: skip
+    return (
+        "fork" in multiprocessing.get_all_start_methods()
+        and not multiprocessing.current_process().daemon  # a pool's worker: no children
+        and threading.active_count() == 1
+        and threads_running() <= _BASELINE
+    )
 
 
 def die_with_parent() -> None:
@@ -142,9 +145,11 @@ def fork_map(
         done = [0] * len(items)
         out = []
         for i, x in enumerate(items):
+
             def report(count, i=i):
                 done[i] = count
                 progress(sum(done))
+
             out.append(fn(x, report))
         return out
     ctx = multiprocessing.get_context("fork")

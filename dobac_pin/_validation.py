@@ -138,9 +138,12 @@ class SizeLimitError(ConfigError):
         self.nbytes = float(nbytes)
         self.budget = int(budget)
         self.remedy = remedy
-        ConfigError.__init__(self, what, f"{format_bytes(nbytes)} of memory",
-                             f"over the budget of {format_bytes(budget)} ({MEMORY_ENV}); "
-                             f"{remedy}")  # fmt: skip
+        ConfigError.__init__(
+            self,
+            what,
+            f"{format_bytes(nbytes)} of memory",
+            f"over the budget of {format_bytes(budget)} ({MEMORY_ENV}); {remedy}",
+        )
         self.args = (
             f"{what} would need {format_bytes(nbytes)} of memory, over the budget of "
             f"{format_bytes(budget)} (set {MEMORY_ENV} to change it): {remedy}",
@@ -180,8 +183,11 @@ def check_work(what: str, steps: float, remedy: str) -> None:
     if not (math.isfinite(limit) and limit >= 1):
         raise ConfigError(STEPS_ENV, text, "must be a number of steps >= 1 (e.g. 1e9)")
     if not steps <= limit:
-        raise ConfigError(what, f"{steps:.4g} integrator steps", f"over the limit of {limit:.4g} "
-                          f"({STEPS_ENV}); {remedy}")  # fmt: skip
+        raise ConfigError(
+            what,
+            f"{steps:.4g} integrator steps",
+            f"over the limit of {limit:.4g} ({STEPS_ENV}); {remedy}",
+        )
 
 
 # --------------------------------------------------------------------------- output paths

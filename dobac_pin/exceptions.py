@@ -97,8 +97,13 @@ class DivergenceError(DobacError):
 
     def record(self) -> dict:
         """The facts as plain data: what a result, a batch and a sweep record."""
-        return {"time": self.time, "joint": self.joint, "quantity": self.quantity,
-                "value": self.value, "message": str(self)}  # fmt: skip
+        return {
+            "time": self.time,
+            "joint": self.joint,
+            "quantity": self.quantity,
+            "value": self.value,
+            "message": str(self),
+        }
 
     @classmethod
     def from_record(cls, record: dict, result=None) -> DivergenceError:

@@ -23,8 +23,13 @@ class FileProblem(Exception):
     the file kind's :class:`~dobac_pin.exceptions.FileFormatError`, naming the file)."""
 
 
-def read_checked(path: str | Path, read: Callable[[Path], T], error: type[FileFormatError],
-                 missing: str, hint: str) -> T:  # fmt: skip
+def read_checked(
+    path: str | Path,
+    read: Callable[[Path], T],
+    error: type[FileFormatError],
+    missing: str,
+    hint: str,
+) -> T:
     """``read(path)``, every way it can fail raised as one ``error(path, reason)``: no such
     file (``missing``, then ``hint``: what to give instead), a folder, a
     :class:`FileProblem` the reader raised, an OS error, or a damaged archive (any other
@@ -93,8 +98,13 @@ def prepare_out_dir(out: str | Path, force: bool = False, name: str = "--out") -
 
 
 @contextlib.contextmanager
-def output_folder(out: str | Path, force: bool = False, name: str = "--out",
-                  files: Iterable[str | Path] = (), label: str = "output"):  # fmt: skip
+def output_folder(
+    out: str | Path,
+    force: bool = False,
+    name: str = "--out",
+    files: Iterable[str | Path] = (),
+    label: str = "output",
+):
     """:func:`prepare_out_dir`, for a command that writes into ``out``: if the command
     ends by an exception (an error, Ctrl-C, SIGTERM), what it had added to the folder is
     removed (and the folder, if it made it), so that no half set of outputs stays; what
@@ -118,26 +128,36 @@ def output_folder(out: str | Path, force: bool = False, name: str = "--out",
             with contextlib.suppress(OSError):
                 out.rmdir()
         if added:
-            print(f"dobac-pin: stopped: removed the {len(added)} files it had written to {out}",
-                  file=sys.stderr)  # fmt: skip
+            print(
+                f"dobac-pin: stopped: removed the {len(added)} files it had written to {out}",
+                file=sys.stderr,
+            )
         overwritten = sorted(p.name for p, stamp in stamps.items() if _stamp(p) != stamp)
         if overwritten:
             shown = ", ".join(overwritten[:4]) + (", ..." if len(overwritten) > 4 else "")
-            print(f"dobac-pin: stopped: {out} now mixes {len(overwritten)} files of this run "
-                  f"({shown}) with the earlier run's: run again, or clear it",
-                  file=sys.stderr)  # fmt: skip
+            print(
+                f"dobac-pin: stopped: {out} now mixes {len(overwritten)} files of this run "
+                f"({shown}) with the earlier run's: run again, or clear it",
+                file=sys.stderr,
+            )
         created = [p for p, stamp in outside.items() if stamp is None and _stamp(p) is not None]
         for p in created:
             with contextlib.suppress(OSError):
                 p.unlink()
         if created:
-            print(f"dobac-pin: stopped: removed the {len(created)} {label} file(s) it had "
-                  "written", file=sys.stderr)  # fmt: skip
-        rewritten = [str(p) for p, stamp in outside.items()
-                     if stamp is not None and _stamp(p) != stamp]  # fmt: skip
+            print(
+                f"dobac-pin: stopped: removed the {len(created)} {label} file(s) it had written",
+                file=sys.stderr,
+            )
+        rewritten = [
+            str(p) for p, stamp in outside.items() if stamp is not None and _stamp(p) != stamp
+        ]
         if rewritten:
-            print(f"dobac-pin: stopped: {', '.join(rewritten)} now hold(s) this stopped run's "
-                  f"{label} file(s), not the earlier one's", file=sys.stderr)  # fmt: skip
+            print(
+                f"dobac-pin: stopped: {', '.join(rewritten)} now hold(s) this stopped run's "
+                f"{label} file(s), not the earlier one's",
+                file=sys.stderr,
+            )
         raise
 
 

@@ -48,9 +48,15 @@ class ProgressBar:
                 # the bar shrinks (to 10) before the counts and the rate do on a narrow terminal
                 bar = max(10, min(self.width, size["ncols"] - len(self.label) - 55))
                 self._bar = _Bar(
-                    total=total, initial=done, desc=self.label, file=self.stream, leave=True,
-                    bar_format=f"{{l_bar}}{{bar:{bar}}}{{r_bar}}", mininterval=0.1, **size,
-                )  # fmt: skip
+                    total=total,
+                    initial=done,
+                    desc=self.label,
+                    file=self.stream,
+                    leave=True,
+                    bar_format=f"{{l_bar}}{{bar:{bar}}}{{r_bar}}",
+                    mininterval=0.1,
+                    **size,
+                )
             self._bar.total = total
             self._bar.update(done - self._bar.n)
         if done >= total:

@@ -3,8 +3,9 @@
 Each arm is loaded from example-robot-data, given the library's defaults (the paper's
 Sec. 4.1 gains with the input weight normalised by the arm's inertia, a generalised sine
 reference inside the joint limits, friction and a disturbance torque scaled from the
-arm's inertia and gravity, torques saturated at the URDF's effort limits) and run under DOBAC (Controller 1) and
-`pd`. Gravity is unknown to both controllers, as the friction and the disturbance are.
+arm's inertia and gravity, torques saturated at the URDF's effort limits) and run under
+DOBAC (Controller 1) and `pd`. Gravity is unknown to both controllers, as the friction and
+the disturbance are.
 Prints Mz per joint over the second half of the run and the ratio DOBAC / pd, and writes
 metrics.json and the .npz files into --out.
 
@@ -30,7 +31,9 @@ CONTROLLERS = ("dobac", "pd")
 def run_arm(robot: str, lock: tuple[str, ...], duration: float, out: Path, progress: bool) -> dict:
     arm = dp.load_arm(robot, lock=lock)  # 1. the arm, reduced if joints are locked
     spec = defaults_for(arm).replace(  # 2. defaults derived from the model, among them
-        duration=duration, window=None, controllers=CONTROLLERS  # a sine inside the limits
+        duration=duration,
+        window=None,
+        controllers=CONTROLLERS,  # a sine inside the limits
     )
     runs = dp.run(spec, arm=arm, out_dir=out, prefix=f"{robot}_", progress=progress).records
     return {"robot": robot, "locked": list(lock), "joints": arm.joint_names, "runs": runs}
@@ -51,8 +54,10 @@ def main(argv: list[str] | None = None) -> int:
         rec["ratio"] = (d / p).tolist()
         sat = max(r["saturated_fraction"] for r in rec["runs"].values())
         print(f"worst ratio {max(rec['ratio']):.3f}; saturated ticks {sat:.2%}")
-    write_json(args.out / "metrics.json", {"scenario": "any_arm", "window_s": args.duration / 2,
-                                           "arms": report})  # fmt: skip
+    write_json(
+        args.out / "metrics.json",
+        {"scenario": "any_arm", "window_s": args.duration / 2, "arms": report},
+    )
     return 0
 
 

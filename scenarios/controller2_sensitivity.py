@@ -1,8 +1,8 @@
 """Sensitivity of Controllers 1 and 2 (Sec. 4.1 study) to the paper's unstated choices.
 
 Every printed gain of Liang et al. (2023), Sec. 4.1 (k1, k2, a, beta, kc1, kc2, ka1, ka2,
-ka3, gamma, Q, R) is kept; only the choices the paper leaves open (docs/method.md, "Open choices") are
-varied, one at a time from the package defaults:
+ka3, gamma, Q, R) is kept; only the choices the paper leaves open (docs/method.md, "Open
+choices") are varied, one at a time from the package defaults:
 
 * actor RBF centre layout (diagonal / random) and width b;
 * actor input normalisation (actor_margin, raw unscaled inputs: offset 0, scale 1);
@@ -115,35 +115,33 @@ def grid(quick: bool) -> list[Reading]:
         # critic shape
         Reading("per-joint critic Wc(10,2)", per_joint_critic=True),
         Reading("per-joint critic, K_V=1e-2", per_joint_critic=True, changes={"K_V": (1e-2,)}),
-        Reading(
-            "per-joint critic, K_V=-1e-2", per_joint_critic=True, changes={"K_V": (-1e-2,)}
-        ),  # fmt: skip
+        Reading("per-joint critic, K_V=-1e-2", per_joint_critic=True, changes={"K_V": (-1e-2,)}),
         # diagnostics: printed gains changed, NOT readings of the paper
         Reading(
             "DIAG ka1=0",
             changes={"ka1": 0.0},
             kind="diagnostic",
             note="removes the leakage-like critic term",
-        ),  # fmt: skip
+        ),
         Reading(
             "DIAG ka3*beta (x2_tilde read as beta*x2_tilde)",
             changes={"ka3": 500.0},
             kind="diagnostic",
             note="alpha = 5/25 = 0.2",
-        ),  # fmt: skip
+        ),
         Reading(
             "DIAG ka1=0, ka3*beta",
             changes={"ka1": 0.0, "ka3": 500.0},
             kind="diagnostic",
             note="what a strong actor would give",
-        ),  # fmt: skip
+        ),
         Reading(
             "DIAG ka1=0, ka3*beta, random layout",
             changes={"ka1": 0.0, "ka3": 500.0},
             actor={"layout": "random", "seed": 0},
             kind="diagnostic",
             note="a strong actor on a layout that can represent f + d",
-        ),  # fmt: skip
+        ),
     ]
     if quick:
         keep = {
@@ -194,8 +192,12 @@ def measure(plant, controller, study, duration, window, keep=None) -> dict:
     try:
         r = dp.simulate(plant, controller, study.reference, duration)
     except dp.DivergenceError as err:
-        return {"diverged": True, "time": err.time, "message": str(err),
-                "cpu_s": time.process_time() - t0}  # fmt: skip
+        return {
+            "diverged": True,
+            "time": err.time,
+            "message": str(err),
+            "cpu_s": time.process_time() - t0,
+        }
     if keep is not None:
         keep.append(r)
     idx = dp.tracking_indices(r, window)
@@ -263,29 +265,49 @@ def main(argv=None) -> int:
     alpha_pred = (ka3 / beta) / (ka1 + ka3 / beta)
 
     out = {
-        "study": study.study, "duration": duration, "window": window,
-        "paper": study.paper["Mz"], "alpha_predicted": alpha_pred, "rows": [],
-    }  # fmt: skip
+        "study": study.study,
+        "duration": duration,
+        "window": window,
+        "paper": study.paper["Mz"],
+        "alpha_predicted": alpha_pred,
+        "rows": [],
+    }
     pd_runs: list = []
-    pd_rec = measure(plant, build("pd", arm, base, Reading("pd"), study, duration, plant),
-                     study, duration, window, keep=pd_runs)  # fmt: skip
+    pd_rec = measure(
+        plant,
+        build("pd", arm, base, Reading("pd"), study, duration, plant),
+        study,
+        duration,
+        window,
+        keep=pd_runs,
+    )
     out["pd"] = pd_rec
     print(f"Sec. 4.1, {duration:g} s, window {window:g} s; pd baseline Mz = {fmt_mz(pd_rec)}")
-    print(f"paper: C1 {tuple(study.paper['Mz']['controller1'])}, "
-          f"C2 {tuple(study.paper['Mz']['controller2'])}; predicted actor share "
-          f"alpha = (ka3/beta)/(ka1+ka3/beta) = {alpha_pred:.4f}")  # fmt: skip
-    head = (f"{'reading':46s} {'kind':10s} {'C1 Mz [rad]':>20s} {'C2 Mz [rad]':>20s} "
-            f"{'C2/C1':>13s} {'C2 share':>15s} {'C2 relRMS':>13s} {'LS ceiling':>13s} "
-            f"{'C1 in 35%':>9s}")  # fmt: skip
+    print(
+        f"paper: C1 {tuple(study.paper['Mz']['controller1'])}, "
+        f"C2 {tuple(study.paper['Mz']['controller2'])}; predicted actor share "
+        f"alpha = (ka3/beta)/(ka1+ka3/beta) = {alpha_pred:.4f}"
+    )
+    head = (
+        f"{'reading':46s} {'kind':10s} {'C1 Mz [rad]':>20s} {'C2 Mz [rad]':>20s} "
+        f"{'C2/C1':>13s} {'C2 share':>15s} {'C2 relRMS':>13s} {'LS ceiling':>13s} "
+        f"{'C1 in 35%':>9s}"
+    )
     print(head)
     print("-" * len(head))
     paper_c1 = np.array(study.paper["Mz"]["controller1"])
     for reading in grid(args.quick):
         cfg = config_for(base, reading)
-        rec = {"reading": reading.name, "kind": reading.kind, "note": reading.note,
-               "changes": {k: v for k, v in reading.changes.items()},
-               "actor_rbf": reading.actor, "critic_rbf": reading.critic,
-               "raw_inputs": reading.raw_inputs, "per_joint_critic": reading.per_joint_critic}  # fmt: skip
+        rec = {
+            "reading": reading.name,
+            "kind": reading.kind,
+            "note": reading.note,
+            "changes": {k: v for k, v in reading.changes.items()},
+            "actor_rbf": reading.actor,
+            "critic_rbf": reading.critic,
+            "raw_inputs": reading.raw_inputs,
+            "per_joint_critic": reading.per_joint_critic,
+        }
         for name in ("controller1", "controller2"):
             c = build(name, arm, cfg, reading, study, duration, plant)
             rec[name] = measure(plant, c, study, duration, window)
@@ -298,10 +320,12 @@ def main(argv=None) -> int:
         rec["c1_within_35pct"] = ok
         share = "-" if c2["diverged"] else "({:.3f}, {:.3f})".format(*c2["actor_share"])
         rel = "-" if c2["diverged"] else "({:.2f}, {:.2f})".format(*c2["estimate_rel_rms"])
-        print(f"{reading.name:46s} {reading.kind:10s} {fmt_mz(c1):>20s} {fmt_mz(c2):>20s} "
-              f"{ratio(c1, c2):>13s} {share:>15s} {rel:>13s} "
-              f"{'({:.2f}, {:.2f})'.format(*ceiling):>13s} {'yes' if ok else 'NO':>9s}",
-              flush=True)  # fmt: skip
+        print(
+            f"{reading.name:46s} {reading.kind:10s} {fmt_mz(c1):>20s} {fmt_mz(c2):>20s} "
+            f"{ratio(c1, c2):>13s} {share:>15s} {rel:>13s} "
+            f"{'({:.2f}, {:.2f})'.format(*ceiling):>13s} {'yes' if ok else 'NO':>9s}",
+            flush=True,
+        )
         out["rows"].append(rec)
     path = write_json(Path(args.out) / "sensitivity.json", out)
     print(f"wrote {path}")

@@ -48,8 +48,12 @@ FROZEN = {"ka1": 0.0, "ka2": 0.0, "ka3": 0.0}
 
 
 def load_carrying(width: float) -> dict:
-    return {"ka1": 0.1, "ka2": 0.01, "ka3": 5000.0,
-            "actor_rbf": dp.RbfConfig(50, width, "random", seed=0)}  # fmt: skip
+    return {
+        "ka1": 0.1,
+        "ka2": 0.01,
+        "ka3": 5000.0,
+        "actor_rbf": dp.RbfConfig(50, width, "random", seed=0),
+    }
 
 
 def arms(duration: float) -> dict:
@@ -57,16 +61,25 @@ def arms(duration: float) -> dict:
     paper = dp.paper_simulation().with_duration(duration)
     ur5 = dp.load_arm("ur5")
     return {
-        "paper": (paper, paper.load_arm(), load_carrying(1.0), {
-            "slower, smaller (0.4, 0.5) rad at 2 rad/s": RampedSine((0.4, 0.5), (2.0,)),
-            "faster, larger (0.7, 0.9) rad at 4 rad/s": RampedSine((0.7, 0.9), (4.0,)),
-        }),
-        "ur5": (dp.spec_for(dp.ArmSource("ur5"), ur5, None).with_duration(duration), ur5,
-                load_carrying(3.0), {
-            "slower, smaller 0.2 rad at 2 rad/s": sine_for_arm(ur5, amplitude=0.2, omega=2.0),
-            "faster, larger 0.4 rad at 4 rad/s": sine_for_arm(ur5, amplitude=0.4, omega=4.0),
-        }),
-    }  # fmt: skip
+        "paper": (
+            paper,
+            paper.load_arm(),
+            load_carrying(1.0),
+            {
+                "slower, smaller (0.4, 0.5) rad at 2 rad/s": RampedSine((0.4, 0.5), (2.0,)),
+                "faster, larger (0.7, 0.9) rad at 4 rad/s": RampedSine((0.7, 0.9), (4.0,)),
+            },
+        ),
+        "ur5": (
+            dp.spec_for(dp.ArmSource("ur5"), ur5, None).with_duration(duration),
+            ur5,
+            load_carrying(3.0),
+            {
+                "slower, smaller 0.2 rad at 2 rad/s": sine_for_arm(ur5, amplitude=0.2, omega=2.0),
+                "faster, larger 0.4 rad at 4 rad/s": sine_for_arm(ur5, amplitude=0.4, omega=4.0),
+            },
+        ),
+    }
 
 
 def study_arm(spec, arm, carrying: dict, tests: dict, episodes: int, progress: bool) -> dict:
@@ -78,20 +91,35 @@ def study_arm(spec, arm, carrying: dict, tests: dict, episodes: int, progress: b
             label = name if setting == "paper gains" else f"{name} {setting}"
             plant, controller, reference = build_run(s, name, arm)
             bar = ProgressBar(f"{arm.name}: {label}", enabled=progress)
-            done = run_episodes(plant, controller, reference, s.duration, episodes,
-                                window=s.metric_window, progress=bar)  # fmt: skip
+            done = run_episodes(
+                plant,
+                controller,
+                reference,
+                s.duration,
+                episodes,
+                window=s.metric_window,
+                progress=bar,
+            )
             curves[label] = done.records
             runs[label] = {**dp.summary(done.result, s.metric_window), "episodes": done.records}
             if setting != "frozen" and not done.diverged:
                 transfers.setdefault(setting, {})[name] = {
                     test: {k: v[-1] for k, v in transfer(s, name, arm, ref, done.state).items()}
                     for test, ref in tests.items()
-                }  # fmt: skip
-    return {"robot": arm.name, "joints": arm.joint_names, "duration_s": spec.duration,
-            "window_s": spec.metric_window,
-            "settings": {"frozen": FROZEN, "load-carrying": {**carrying,
-                         "actor_rbf": dataclasses.asdict(carrying["actor_rbf"])}},
-            "curves": curves, "runs": runs, "transfer": transfers}  # fmt: skip
+                }
+    return {
+        "robot": arm.name,
+        "joints": arm.joint_names,
+        "duration_s": spec.duration,
+        "window_s": spec.metric_window,
+        "settings": {
+            "frozen": FROZEN,
+            "load-carrying": {**carrying, "actor_rbf": dataclasses.asdict(carrying["actor_rbf"])},
+        },
+        "curves": curves,
+        "runs": runs,
+        "transfer": transfers,
+    }
 
 
 def print_transfer(key: str, record: dict) -> None:
@@ -119,16 +147,24 @@ def main(argv: list[str] | None = None) -> int:
     for key in chosen:
         spec, arm, carrying, tests = available[key]
         record = report[key] = study_arm(spec, arm, carrying, tests, args.episodes, not args.quiet)
-        print(f"\n{key} ({arm.name}): {args.episodes} episodes of {spec.duration:g} s, indices "
-              f"over the last {spec.metric_window:g} s")  # fmt: skip
+        print(
+            f"\n{key} ({arm.name}): {args.episodes} episodes of {spec.duration:g} s, indices "
+            f"over the last {spec.metric_window:g} s"
+        )
         print(learning_table(record["curves"]))
         print_transfer(key, record)
         path = args.out / f"learning_curve_{key}.png"
         title = f"{arm.name}: learning over episodes"
         figures.append(plot_learning_curve(record["curves"], path, title=title))
-    write_json(args.out / "metrics.json", {"scenario": "learning", "episodes": args.episodes,
-                                           "duration_s": args.duration,
-                                           "arms": report})  # fmt: skip
+    write_json(
+        args.out / "metrics.json",
+        {
+            "scenario": "learning",
+            "episodes": args.episodes,
+            "duration_s": args.duration,
+            "arms": report,
+        },
+    )
     print(f"wrote {write_report(args.out, title='What learning buys')}")
     if not args.no_show:
         show(figures)

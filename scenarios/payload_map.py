@@ -41,13 +41,25 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--duration must be > 0, got {args.duration}")
     window = min(20.0, args.duration / 2)
     grid = [
-        {"controller": c, "payload": p, "disturbance": d, "duration": args.duration,
-         "window": window}
-        for c in CONTROLLERS for p in PAYLOADS for d in DISTURBANCES
-    ]  # fmt: skip
+        {
+            "controller": c,
+            "payload": p,
+            "disturbance": d,
+            "duration": args.duration,
+            "window": window,
+        }
+        for c in CONTROLLERS
+        for p in PAYLOADS
+        for d in DISTURBANCES
+    ]
     args.out.mkdir(parents=True, exist_ok=True)
-    records = sweep(paper_point, grid, out=args.out / "results.jsonl", max_workers=args.workers,
-                    progress=not args.quiet)  # fmt: skip
+    records = sweep(
+        paper_point,
+        grid,
+        out=args.out / "results.jsonl",
+        max_workers=args.workers,
+        progress=not args.quiet,
+    )
     failed = [r for r in records if "error" in r]
     if failed:
         print(f"{len(failed)} runs failed, e.g. {failed[0]['error']}", file=sys.stderr)
@@ -72,19 +84,36 @@ def main(argv: list[str] | None = None) -> int:
             ax.grid(False)
             for i in range(len(PAYLOADS)):
                 for j in range(len(DISTURBANCES)):
-                    ax.text(j, i, f"{mz[c][i, j]:.2g}", ha="center", va="center", fontsize=8,
-                            color="w" if mz[c][i, j] < 0.3 * vmax else "k")  # fmt: skip
+                    ax.text(
+                        j,
+                        i,
+                        f"{mz[c][i, j]:.2g}",
+                        ha="center",
+                        va="center",
+                        fontsize=8,
+                        color="w" if mz[c][i, j] < 0.3 * vmax else "k",
+                    )
         fig.colorbar(im, ax=axes, label=f"max over joints of Mz, last {window:g} s [rad, log]")
         fig.suptitle("Mz over payload x disturbance, 2-DOF arm (Sec. 4.1 study)")
         write_atomic(args.out / "payload_map.png", lambda f: fig.savefig(f, format="png"))
         plt.close(fig)
-    write_json(args.out / "metrics.json", {
-        "scenario": "payload_map", "window_s": window, "duration_s": args.duration,
-        "payloads_kg": list(PAYLOADS), "disturbance_scales": list(DISTURBANCES),
-        "max_Mz": {c: mz[c].tolist() for c in CONTROLLERS},
-    })  # fmt: skip
-    print("max Mz [rad], rows payload " + ", ".join(f"{p:g}" for p in PAYLOADS)
-          + " kg; columns disturbance x" + ", ".join(f"{d:g}" for d in DISTURBANCES))  # fmt: skip
+    write_json(
+        args.out / "metrics.json",
+        {
+            "scenario": "payload_map",
+            "window_s": window,
+            "duration_s": args.duration,
+            "payloads_kg": list(PAYLOADS),
+            "disturbance_scales": list(DISTURBANCES),
+            "max_Mz": {c: mz[c].tolist() for c in CONTROLLERS},
+        },
+    )
+    print(
+        "max Mz [rad], rows payload "
+        + ", ".join(f"{p:g}" for p in PAYLOADS)
+        + " kg; columns disturbance x"
+        + ", ".join(f"{d:g}" for d in DISTURBANCES)
+    )
     for c in CONTROLLERS:
         print(f"{c}:\n" + "\n".join("  " + "  ".join(f"{x:9.3g}" for x in row) for row in mz[c]))
     print(f"wrote {args.out}/results.jsonl, metrics.json, payload_map.png")

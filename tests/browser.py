@@ -15,10 +15,16 @@ import dobac_pin as dp
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = [
-    "--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-    "--disable-dev-shm-usage", "--no-first-run", "--disable-background-networking",
-    "--disable-component-update", "--disable-sync",
-]  # fmt: skip
+    "--headless",
+    "--no-sandbox",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-dev-shm-usage",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 VIEWPORT = {"width": 800, "height": 600}
 
 
@@ -109,9 +115,26 @@ def synthetic_result(
     n, nv = len(t), arm.nv
     zeros = np.zeros((n, nv))
     return dp.SimulationResult(
-        t=t, q=q, v=zeros, tau=zeros, q_ref=q_ref, s_ref=s_ref, v_ref=zeros, a_ref=zeros,
-        z1=s - s_ref, lumped_true=zeros, lumped_hat=zeros, f_hat=zeros, xi_hat=zeros,
-        value=np.zeros(n), wa_norm=np.zeros(n), wc_norm=np.zeros(n),
-        saturated=np.zeros(n, bool), controller=controller, robot=arm.name, dt=dt,
-        joint_names=tuple(arm.joint_names), meta={"robot": arm.name},
-    )  # fmt: skip
+        t=t,
+        q=q,
+        v=zeros,
+        tau=zeros,
+        q_ref=q_ref,
+        s_ref=s_ref,
+        v_ref=zeros,
+        a_ref=zeros,
+        z1=s - s_ref,
+        lumped_true=zeros,
+        lumped_hat=zeros,
+        f_hat=zeros,
+        xi_hat=zeros,
+        value=np.zeros(n),
+        wa_norm=np.zeros(n),
+        wc_norm=np.zeros(n),
+        saturated=np.zeros(n, bool),
+        controller=controller,
+        robot=arm.name,
+        dt=dt,
+        joint_names=tuple(arm.joint_names),
+        meta={"robot": arm.name},
+    )

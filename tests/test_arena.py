@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from records import timeless
 
 import dobac_pin as dp
 from dobac_pin.cli import main
@@ -22,14 +23,10 @@ from dobac_pin.sim.metrics import actor_share, summary, torque_rms, torque_tv, w
 from dobac_pin.sim.result import ARRAYS
 from dobac_pin.studies import arena
 from dobac_pin.studies.runner import TickClock
-from records import timeless
-
 
 SHORT = 0.4  # [s] the cells' runs here
 DT = 1e-3  # [s] the synthetic results' sample spacing
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
-
-
 
 
 # --------------------------------------------------------------------------- the grid
@@ -40,30 +37,47 @@ def test_the_grid_has_every_cell_once_in_order():
     assert len(cells) == 8 * 4 * 3
     keys = [(c["arm"], c["condition"], c["controller"]) for c in cells]
     assert keys == list(itertools.product(arena.ARMS, arena.CONDITIONS, arena.CONTROLLERS))
-    assert arena.CONTROLLERS == ("pd", "ctc", "mob", "adrc", "dob", "dobac", "dobac_model",
-                                 "oracle")  # fmt: skip
+    assert arena.CONTROLLERS == (
+        "pd",
+        "ctc",
+        "mob",
+        "adrc",
+        "dob",
+        "dobac",
+        "dobac_model",
+        "oracle",
+    )
     assert set(arena.ARMS) == {"two_link_planar", "single_link", "ur5", "panda"}
     assert set(arena.CONDITIONS) == {"ideal", "realistic", "realistic_mismatch"}
     assert all(c["duration"] == 10.0 for c in cells)
     some = arena.arena_cells(2.0, ["ur5"], ["pd", "dobac"], ["ideal"])
-    assert some == [{"arm": "ur5", "condition": "ideal", "controller": "pd", "duration": 2.0},
-                    {"arm": "ur5", "condition": "ideal", "controller": "dobac", "duration": 2.0}]
+    assert some == [
+        {"arm": "ur5", "condition": "ideal", "controller": "pd", "duration": 2.0},
+        {"arm": "ur5", "condition": "ideal", "controller": "dobac", "duration": 2.0},
+    ]
 
 
 def test_the_encoder_study_is_counts_then_delays_on_the_paper_arm():
     cells = arena.encoder_cells(3.0)
     assert [c["sensor"] for c in cells] == (
         [{"counts": 2**k} for k in range(10, 21)]
-        + [{"delay": d} for d in (0, 1, 2, 3, 4, 8, 16, 32, 48, 64)])  # fmt: skip
+        + [{"delay": d} for d in (0, 1, 2, 3, 4, 8, 16, 32, 48, 64)]
+    )
     assert {(c["arm"], c["condition"], c["controller"], c["duration"]) for c in cells} == {
-        ("two_link_planar", "realistic", "dobac_model", 3.0)}
+        ("two_link_planar", "realistic", "dobac_model", 3.0)
+    }
     assert {c["controller"] for c in arena.encoder_cells(controller="dobac")} == {"dobac"}
 
 
-@pytest.mark.parametrize("kwargs, fragment", [
-    ({"arms": ["ur6"]}, "arms"), ({"conditions": ["noisy"]}, "conditions"),
-    ({"controllers": ["pd", "pd"]}, "twice"), ({"arms": []}, "names none"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "kwargs, fragment",
+    [
+        ({"arms": ["ur6"]}, "arms"),
+        ({"conditions": ["noisy"]}, "conditions"),
+        ({"controllers": ["pd", "pd"]}, "twice"),
+        ({"arms": []}, "names none"),
+    ],
+)
 def test_bad_grids_are_refused(kwargs, fragment):
     with pytest.raises(ConfigError, match=fragment):
         arena.arena_cells(**kwargs)
@@ -82,31 +96,41 @@ def test_each_arm_runs_its_own_specification():
 def test_one_tuning_rule_every_controller_of_a_column_runs_the_same_specification():
     """A cell's specification depends on its arm and condition, never on its controller."""
     for arm_name in ("two_link_planar", "ur5"):
-        runs = [arena.cell_run({"arm": arm_name, "condition": "ideal", "controller": c,
-                                "duration": 1.0}) for c in arena.CONTROLLERS]  # fmt: skip
+        runs = [
+            arena.cell_run(
+                {"arm": arm_name, "condition": "ideal", "controller": c, "duration": 1.0}
+            )
+            for c in arena.CONTROLLERS
+        ]
         assert all(spec == runs[0][0] for spec, _ in runs)
-        assert [point for _, point in runs] == [{"controller": c, "payload": 0.0}
-                                                for c in arena.CONTROLLERS]  # fmt: skip
+        assert [point for _, point in runs] == [
+            {"controller": c, "payload": 0.0} for c in arena.CONTROLLERS
+        ]
 
 
 def test_a_cell_with_a_sensor_change_under_ideal_sensing_is_refused():
     with pytest.raises(ConfigError, match="ideal one has none"):
         arena.condition_spec(dp.paper_simulation(), "ideal", {"counts": 1024})
     with pytest.raises(ConfigError, match="takes"):
-        arena.cell_run({"arm": "ur5", "controller": "pd", "condition": "ideal", "duration": 1,
-                        "payload": 2.0})  # fmt: skip
+        arena.cell_run(
+            {"arm": "ur5", "controller": "pd", "condition": "ideal", "duration": 1, "payload": 2.0}
+        )
 
 
 # --------------------------------------------------------------------------- the cells
 
 
-@pytest.mark.parametrize("arm_name, controller, spec", [
-    ("two_link_planar", "pd", lambda: dp.paper_simulation()),
-    ("single_link", "dobac", lambda: dp.paper_payload(1.0)),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "arm_name, controller, spec",
+    [
+        ("two_link_planar", "pd", lambda: dp.paper_simulation()),
+        ("single_link", "dobac", lambda: dp.paper_payload(1.0)),
+    ],
+)
 def test_a_cell_record_equals_a_direct_run_of_the_same_spec(arm_name, controller, spec):
-    cell = arena.stamped({"arm": arm_name, "condition": "ideal", "controller": controller,
-                          "duration": SHORT})  # fmt: skip
+    cell = arena.stamped(
+        {"arm": arm_name, "condition": "ideal", "controller": controller, "duration": SHORT}
+    )
     got = arena.arena_point(cell)
     direct = dp.run(spec().with_duration(SHORT).replace(controllers=(controller,)), workers=1)
     want = direct.records[controller]
@@ -116,8 +140,9 @@ def test_a_cell_record_equals_a_direct_run_of_the_same_spec(arm_name, controller
 
 
 def test_a_cell_defined_otherwise_is_refused_by_the_worker():
-    cell = arena.stamped({"arm": "two_link_planar", "condition": "ideal", "controller": "pd",
-                          "duration": SHORT})  # fmt: skip
+    cell = arena.stamped(
+        {"arm": "two_link_planar", "condition": "ideal", "controller": "pd", "duration": SHORT}
+    )
     assert len(cell["spec"]) == 16
     other = arena.stamped({**cell, "duration": 2 * SHORT})
     assert other["spec"] != cell["spec"]
@@ -126,9 +151,8 @@ def test_a_cell_defined_otherwise_is_refused_by_the_worker():
 
 
 def test_the_realistic_conditions_add_sensing_payload_and_model_error():
-    from dobac_pin.plant.sensors import SensorConfig
-
     from dobac_pin.model import NominalError
+    from dobac_pin.plant.sensors import SensorConfig
 
     base = dp.paper_simulation()
     spec, payload = arena.condition_spec(base, "realistic")
@@ -140,8 +164,16 @@ def test_the_realistic_conditions_add_sensing_payload_and_model_error():
     assert spec.sensor.delay == 3 and spec.sensor.counts == SensorConfig.realistic().counts
     with pytest.raises(ConfigError, match="SensorConfig"):
         arena.condition_spec(base, "realistic", {"nosuch": 1})
-    rec = arena.arena_point(arena.stamped({"arm": "single_link", "condition": "realistic_mismatch",
-                                           "controller": "pd", "duration": SHORT}))  # fmt: skip
+    rec = arena.arena_point(
+        arena.stamped(
+            {
+                "arm": "single_link",
+                "condition": "realistic_mismatch",
+                "controller": "pd",
+                "duration": SHORT,
+            }
+        )
+    )
     assert "Mz" in rec or "error" in rec
 
 
@@ -150,13 +182,26 @@ def test_the_realistic_conditions_add_sensing_payload_and_model_error():
 
 def record(controller, arm_name, condition, mz=None, error=None, **extra):
     """A sweep record of a cell: its result (Mz per joint, ...) or its error."""
-    params = {"arm": arm_name, "condition": condition, "controller": controller, "duration": 1.0,
-              **extra}  # fmt: skip
+    params = {
+        "arm": arm_name,
+        "condition": condition,
+        "controller": controller,
+        "duration": 1.0,
+        **extra,
+    }
     if error is not None:
         return {"params": params, "error": error, "divergence": {"quantity": "velocity"}}
-    return {"params": params, "result": {
-        "Mz": mz, "torque_rms": [3.0, 4.0], "torque_tv": [10.0, 20.0], "tick_cost_us": 12.5,
-        "actor_share": 0.25, "saturated_fraction": 0.0}}  # fmt: skip
+    return {
+        "params": params,
+        "result": {
+            "Mz": mz,
+            "torque_rms": [3.0, 4.0],
+            "torque_tv": [10.0, 20.0],
+            "tick_cost_us": 12.5,
+            "actor_share": 0.25,
+            "saturated_fraction": 0.0,
+        },
+    }
 
 
 @pytest.fixture
@@ -202,18 +247,25 @@ def test_the_table_renders_diverged_cells_in_markdown_and_csv(table):
     rows = list(csv.DictReader(figures.csv_text(table).splitlines()))
     failed = next(r for r in rows if r["controller"] == "dobac" and r["condition"] == "realistic")
     assert failed["Mz [rad]"] == "" and failed["error"].startswith("DivergenceError")
-    ok = next(r for r in rows if r["controller"] == "dobac" and r["arm"] == "ur5"
-              and r["condition"] == "ideal")  # fmt: skip
+    ok = next(
+        r
+        for r in rows
+        if r["controller"] == "dobac" and r["arm"] == "ur5" and r["condition"] == "ideal"
+    )
     assert float(ok["Mz [rad]"]) == 0.05 and float(ok["Mz_ratio_pd"]) == pytest.approx(0.25)
 
 
 def test_the_encoder_series_are_sorted_with_their_errors():
-    records = [record("dobac_model", "two_link_planar", "realistic", [m], sensor={"counts": c})
-               for c, m in ((4096, 0.02), (1024, 0.04))]  # fmt: skip
-    records.append(record("dobac_model", "two_link_planar", "realistic", error="diverged",
-                          sensor={"delay": 4}))  # fmt: skip
-    records.append(record("dobac_model", "two_link_planar", "realistic", [0.01],
-                          sensor={"delay": 0}))  # fmt: skip
+    records = [
+        record("dobac_model", "two_link_planar", "realistic", [m], sensor={"counts": c})
+        for c, m in ((4096, 0.02), (1024, 0.04))
+    ]
+    records.append(
+        record("dobac_model", "two_link_planar", "realistic", error="diverged", sensor={"delay": 4})
+    )
+    records.append(
+        record("dobac_model", "two_link_planar", "realistic", [0.01], sensor={"delay": 0})
+    )
     records.append(record("pd", "ur5", "ideal", [0.1]))  # not an encoder cell
     series = arena.encoder_series(records)
     assert series["counts"]["x"] == [1024, 4096] and series["counts"]["Mz"] == [0.04, 0.02]
@@ -226,14 +278,27 @@ def test_the_figures_draw_diverged_cells_and_points(table, tmp_path):
     from dobac_pin.viz import arena as figures
 
     heat = figures.plot_heatmap(table, tmp_path / "heat.png", {"ur5": "UR5"})
-    series = {"counts": {"x": [1024, 4096], "Mz": [0.04, 0.02], "torque_tv": [900.0, 300.0],
-                         "error": ["", ""], "controller": "dobac_model"},
-              "delay": {"x": [0, 4], "Mz": [0.01, math.nan], "torque_tv": [200.0, math.nan],
-                        "error": ["", "diverged"], "controller": "dobac_model"}}  # fmt: skip
+    series = {
+        "counts": {
+            "x": [1024, 4096],
+            "Mz": [0.04, 0.02],
+            "torque_tv": [900.0, 300.0],
+            "error": ["", ""],
+            "controller": "dobac_model",
+        },
+        "delay": {
+            "x": [0, 4],
+            "Mz": [0.01, math.nan],
+            "torque_tv": [200.0, math.nan],
+            "error": ["", "diverged"],
+            "controller": "dobac_model",
+        },
+    }
     enc = figures.plot_encoder(series, tmp_path / "encoder.png")
     assert heat.stat().st_size > 10_000 and enc.stat().st_size > 10_000
-    page = figures.write_arena_report(tmp_path, table, {"ur5": "UR5"}, ["2 cells"], series,
-                                      [heat, enc]).read_text()  # fmt: skip
+    page = figures.write_arena_report(
+        tmp_path, table, {"ur5": "UR5"}, ["2 cells"], series, [heat, enc]
+    ).read_text()
     assert page.count("data:image/png;base64,") == 2
     assert "DivergenceError: diverged at t = 0.2 s" in page and "<h2>Warnings</h2>" in page
 
@@ -243,26 +308,35 @@ def test_the_figures_draw_diverged_cells_and_points(table, tmp_path):
 
 def synthetic(tau=None, f_hat=None, xi_hat=None, n=1000, nv=2):
     """A result of n samples DT apart, every array zero unless given."""
-    kw = {name: np.zeros((n,) if name in ("t", "value", "wa_norm", "wc_norm") else (n, nv))
-          for name in ARRAYS}  # fmt: skip
+    kw = {
+        name: np.zeros((n,) if name in ("t", "value", "wa_norm", "wc_norm") else (n, nv))
+        for name in ARRAYS
+    }
     kw["saturated"] = np.zeros(n, dtype=bool)
     kw["t"] = np.arange(n) * DT
     for name, value in (("tau", tau), ("f_hat", f_hat), ("xi_hat", xi_hat)):
         if value is not None:
             kw[name] = np.asarray(value, dtype=float)
     kw["lumped_hat"] = kw["f_hat"] + kw["xi_hat"]
-    return dp.SimulationResult(**kw, dt=DT, joint_names=("a", "b")[:nv],
-                               meta={"ticks": n, "control_dt": DT})  # fmt: skip
+    return dp.SimulationResult(
+        **kw, dt=DT, joint_names=("a", "b")[:nv], meta={"ticks": n, "control_dt": DT}
+    )
 
 
 def test_torque_rms_and_total_variation_of_known_sequences():
     n = 1000  # 1 s; the window is the last 0.5 s: samples 500..999
     k = np.arange(n)
-    tau = np.stack([np.where(k % 2 == 0, 1.0, -1.0),  # +-1 every sample: |du| = 2
-                    0.01 * k], axis=1)  # a ramp: |du| = 0.01
+    tau = np.stack(
+        [
+            np.where(k % 2 == 0, 1.0, -1.0),  # +-1 every sample: |du| = 2
+            0.01 * k,
+        ],
+        axis=1,
+    )  # a ramp: |du| = 0.01
     result = synthetic(tau)
-    np.testing.assert_allclose(torque_rms(result, 0.5),
-                               [1.0, np.sqrt(np.mean((0.01 * k[500:]) ** 2))])  # fmt: skip
+    np.testing.assert_allclose(
+        torque_rms(result, 0.5), [1.0, np.sqrt(np.mean((0.01 * k[500:]) ** 2))]
+    )
     # 500 samples in the window, 499 differences, over a window of 0.5 s
     np.testing.assert_allclose(torque_tv(result, 0.5), [2.0 * 499 / 0.5, 0.01 * 499 / 0.5])
     smooth = synthetic(np.stack([np.sin(2 * np.pi * k * DT)] * 2, axis=1))
@@ -324,8 +398,18 @@ def run_cli(argv, capsys):
     return code, out, err
 
 
-TINY = ["--duration", str(SHORT), "--arms", "two_link_planar,single_link",
-        "--controllers", "pd,dobac", "--workers", "1", "--no-show", "--quiet"]  # fmt: skip
+TINY = [
+    "--duration",
+    str(SHORT),
+    "--arms",
+    "two_link_planar,single_link",
+    "--controllers",
+    "pd,dobac",
+    "--workers",
+    "1",
+    "--no-show",
+    "--quiet",
+]
 
 
 def read_jsonl(path: Path) -> dict[str, dict]:
@@ -334,8 +418,9 @@ def read_jsonl(path: Path) -> dict[str, dict]:
 
 def test_the_command_writes_every_file_and_resumes(tmp_path, capsys):
     out = tmp_path / "arena"
-    code, stdout, err = run_cli(["arena", "--out", str(out), "--conditions", "ideal",
-                                 "--no-encoder", *TINY], capsys)  # fmt: skip
+    code, stdout, err = run_cli(
+        ["arena", "--out", str(out), "--conditions", "ideal", "--no-encoder", *TINY], capsys
+    )
     assert code == 0, err
     for name in ("arena.jsonl", "arena.md", "arena.csv", "arena_heatmap.png", "report.html"):
         assert (out / name).stat().st_size > 0, name
@@ -350,31 +435,53 @@ def test_the_command_writes_every_file_and_resumes(tmp_path, capsys):
 
     # Again with one more controller: the four cells done are not run again (their
     # records, wall times included, are the same), the two new ones are.
-    code, stdout, err = run_cli(["arena", "--out", str(out), "--conditions", "ideal",
-                                 "--no-encoder", *TINY[:4], "--controllers", "pd,dobac,oracle",
-                                 *TINY[6:]], capsys)  # fmt: skip
+    code, stdout, err = run_cli(
+        [
+            "arena",
+            "--out",
+            str(out),
+            "--conditions",
+            "ideal",
+            "--no-encoder",
+            *TINY[:4],
+            "--controllers",
+            "pd,dobac,oracle",
+            *TINY[6:],
+        ],
+        capsys,
+    )
     assert code == 0, err
     second = read_jsonl(out / "arena.jsonl")
     assert len(second) == 6 and all(second[k] == first[k] for k in first)
     assert "6 cells" in stdout
 
     # --force starts over: every cell runs again.
-    code, _, err = run_cli(["arena", "--out", str(out), "--conditions", "ideal", "--no-encoder",
-                            "--force", *TINY], capsys)  # fmt: skip
+    code, _, err = run_cli(
+        ["arena", "--out", str(out), "--conditions", "ideal", "--no-encoder", "--force", *TINY],
+        capsys,
+    )
     assert code == 0, err
     third = read_jsonl(out / "arena.jsonl")
     assert set(third) == set(first)
-    assert all(third[k]["result"]["tick_cost_us"] != first[k]["result"]["tick_cost_us"]
-               for k in first)  # fmt: skip
+    assert all(
+        third[k]["result"]["tick_cost_us"] != first[k]["result"]["tick_cost_us"] for k in first
+    )
 
 
 def test_the_command_runs_the_realistic_conditions_and_the_encoder_study(tmp_path, capsys):
     out = tmp_path / "arena"
-    code, _, err = run_cli(["arena", "--out", str(out), "--encoder-controller", "dobac",
-                            *TINY], capsys)  # fmt: skip
+    code, _, err = run_cli(
+        ["arena", "--out", str(out), "--encoder-controller", "dobac", *TINY], capsys
+    )
     assert code == 0, err
-    for name in ("arena.jsonl", "arena.md", "arena.csv", "arena_heatmap.png", "encoder.png",
-                 "report.html"):  # fmt: skip
+    for name in (
+        "arena.jsonl",
+        "arena.md",
+        "arena.csv",
+        "arena_heatmap.png",
+        "encoder.png",
+        "report.html",
+    ):
         assert (out / name).stat().st_size > 0, name
     records = read_jsonl(out / "arena.jsonl")
     cells = 2 * 3 * 2 + len(arena.ENCODER_COUNTS) + len(arena.ENCODER_DELAYS)
@@ -382,24 +489,34 @@ def test_the_command_runs_the_realistic_conditions_and_the_encoder_study(tmp_pat
     assert "Encoder study" in (out / "arena.md").read_text()
 
 
-@pytest.mark.parametrize("extra, fragments", [
-    ({"--arms": "ur6"}, ("--arms", "ur6", "two_link_planar")),
-    ({"--controllers": "pd,nosuch"}, ("nosuch",)),
-    ({"--controllers": "dobac,controller1"}, ("--controllers", "'controller1' twice")),
-    ({"--conditions": "ideal,ideal"}, ("conditions", "'ideal' twice")),
-    ({"--conditions": "sunny"}, ("sunny", "realistic_mismatch")),
-    ({"--duration": "0.40001"}, ("duration", "multiple of dt")),
-    ({"--duration": "-1"}, ("--duration",)),
-    ({"--workers": "0"}, ("--workers",)),
-    ({"--executor": "mpi"}, ("--executor",)),
-    ({"--encoder-controller": "nosuch"}, ("nosuch",)),
-])  # fmt: skip
-def test_the_command_refuses_bad_input_in_one_line_with_status_2(tmp_path, capsys, extra,
-                                                                  fragments):  # fmt: skip
+@pytest.mark.parametrize(
+    "extra, fragments",
+    [
+        ({"--arms": "ur6"}, ("--arms", "ur6", "two_link_planar")),
+        ({"--controllers": "pd,nosuch"}, ("nosuch",)),
+        ({"--controllers": "dobac,controller1"}, ("--controllers", "'controller1' twice")),
+        ({"--conditions": "ideal,ideal"}, ("conditions", "'ideal' twice")),
+        ({"--conditions": "sunny"}, ("sunny", "realistic_mismatch")),
+        ({"--duration": "0.40001"}, ("duration", "multiple of dt")),
+        ({"--duration": "-1"}, ("--duration",)),
+        ({"--workers": "0"}, ("--workers",)),
+        ({"--executor": "mpi"}, ("--executor",)),
+        ({"--encoder-controller": "nosuch"}, ("nosuch",)),
+    ],
+)
+def test_the_command_refuses_bad_input_in_one_line_with_status_2(
+    tmp_path, capsys, extra, fragments
+):
     out = tmp_path / "arena"
-    options = {"--out": str(out), "--duration": str(SHORT), "--arms": "single_link",
-               "--controllers": "pd", "--conditions": "ideal", "--workers": "1",
-               **extra}  # fmt: skip
+    options = {
+        "--out": str(out),
+        "--duration": str(SHORT),
+        "--arms": "single_link",
+        "--controllers": "pd",
+        "--conditions": "ideal",
+        "--workers": "1",
+        **extra,
+    }
     encoder = [] if "--encoder-controller" in extra else ["--no-encoder"]
     argv = ["arena", *itertools.chain(*options.items()), *encoder, "--no-show", "--quiet"]
     code, _, err = run_cli(argv, capsys)
@@ -413,8 +530,9 @@ def test_the_command_refuses_bad_input_in_one_line_with_status_2(tmp_path, capsy
 
 def test_the_command_refuses_a_folder_of_other_results(tmp_path, capsys):
     (tmp_path / "old.txt").write_text("earlier results")
-    code, _, err = run_cli(["arena", "--out", str(tmp_path), "--conditions", "ideal",
-                            "--no-encoder", *TINY], capsys)  # fmt: skip
+    code, _, err = run_cli(
+        ["arena", "--out", str(tmp_path), "--conditions", "ideal", "--no-encoder", *TINY], capsys
+    )
     assert code == 2 and "not empty" in err and not (tmp_path / "arena.jsonl").exists()
 
 
@@ -423,9 +541,25 @@ def test_the_scenario_script_calls_the_command(tmp_path, capsys):
     module = importlib.util.module_from_spec(spec)
     sys.modules["arena_scenario"] = module
     spec.loader.exec_module(module)
-    code = module.main(["--out", str(tmp_path / "a"), "--arms", "single_link", "--controllers",
-                        "pd", "--conditions", "ideal", "--no-encoder", "--duration", str(SHORT),
-                        "--workers", "1", "--no-show", "--quiet"])  # fmt: skip
+    code = module.main(
+        [
+            "--out",
+            str(tmp_path / "a"),
+            "--arms",
+            "single_link",
+            "--controllers",
+            "pd",
+            "--conditions",
+            "ideal",
+            "--no-encoder",
+            "--duration",
+            str(SHORT),
+            "--workers",
+            "1",
+            "--no-show",
+            "--quiet",
+        ]
+    )
     assert code == 0
     assert (tmp_path / "a" / "report.html").is_file()
     assert "1-DOF rig, 1 kg, ideal" in capsys.readouterr().out
@@ -438,19 +572,33 @@ def test_the_arena_runs_on_the_mujoco_plant_with_the_same_numbers(tmp_path, caps
     for engine in ("pinocchio", "mujoco"):
         out = tmp_path / engine
         extra = ["--engine", engine] if engine == "mujoco" else []
-        code, _, err = run_cli(["arena", "--out", str(out), "--no-encoder", "--conditions",
-                                "ideal,realistic", *extra, *TINY], capsys)  # fmt: skip
+        code, _, err = run_cli(
+            [
+                "arena",
+                "--out",
+                str(out),
+                "--no-encoder",
+                "--conditions",
+                "ideal,realistic",
+                *extra,
+                *TINY,
+            ],
+            capsys,
+        )
         assert code == 0, err
-        by_engine[engine] = {(r["params"]["arm"], r["params"]["condition"],
-                              r["params"]["controller"]): r
-                             for r in read_jsonl(out / "arena.jsonl").values()}  # fmt: skip
+        by_engine[engine] = {
+            (r["params"]["arm"], r["params"]["condition"], r["params"]["controller"]): r
+            for r in read_jsonl(out / "arena.jsonl").values()
+        }
     pin_cells, mj_cells = by_engine["pinocchio"], by_engine["mujoco"]
     assert set(pin_cells) == set(mj_cells) and len(mj_cells) == 2 * 2 * 2
     import mujoco
     import pinocchio
 
-    for engine, integrator, version in (("mujoco", "RK4", mujoco.__version__),
-                                        ("pinocchio", "rk4", pinocchio.__version__)):  # fmt: skip
+    for engine, integrator, version in (
+        ("mujoco", "RK4", mujoco.__version__),
+        ("pinocchio", "rk4", pinocchio.__version__),
+    ):
         out, said = tmp_path / engine, f"engine {engine} {version}, integrator {integrator}"
         assert said in (out / "arena.md").read_text()  # the facts line
         assert said in (out / "report.html").read_text()  # the page's header
@@ -458,8 +606,9 @@ def test_the_arena_runs_on_the_mujoco_plant_with_the_same_numbers(tmp_path, caps
         assert {(r["engine"], r["integrator"]) for r in rows} == {(engine, integrator)}
     for cell, rec in mj_cells.items():
         assert rec["params"]["engine"] == "mujoco" and "engine" not in pin_cells[cell]["params"]
-        np.testing.assert_allclose(rec["result"]["Mz"], pin_cells[cell]["result"]["Mz"],
-                                   rtol=1e-9, err_msg=str(cell))  # fmt: skip
+        np.testing.assert_allclose(
+            rec["result"]["Mz"], pin_cells[cell]["result"]["Mz"], rtol=1e-9, err_msg=str(cell)
+        )
 
 
 def test_a_heat_map_of_no_arena_cells_is_refused(tmp_path):
@@ -471,8 +620,18 @@ def test_a_heat_map_of_no_arena_cells_is_refused(tmp_path):
 
 
 def test_an_encoder_controller_is_checked_even_without_the_encoder_study(tmp_path, capsys):
-    code, _, err = run_cli(["arena", "--out", str(tmp_path / "a"), "--no-encoder",
-                            "--encoder-controller", "nosuch", *TINY], capsys)  # fmt: skip
+    code, _, err = run_cli(
+        [
+            "arena",
+            "--out",
+            str(tmp_path / "a"),
+            "--no-encoder",
+            "--encoder-controller",
+            "nosuch",
+            *TINY,
+        ],
+        capsys,
+    )
     assert code == 2 and "nosuch" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "a").exists()
 

@@ -20,8 +20,19 @@ from dobac_pin.studies import defaults_for
 NEW = ("ctc", "mob", "adrc", "dob", "dobac_model")
 ROBOTS = ("two_link_planar", "ur5")
 EXACT = dp.PlantConfig()  # the plant is the nominal arm: no friction, disturbance, payload
-FIELDS = ("q", "v", "tau", "z1", "lumped_true", "lumped_hat", "f_hat", "xi_hat", "value",
-          "wa_norm", "wc_norm")  # fmt: skip
+FIELDS = (
+    "q",
+    "v",
+    "tau",
+    "z1",
+    "lumped_true",
+    "lumped_hat",
+    "f_hat",
+    "xi_hat",
+    "value",
+    "wa_norm",
+    "wc_norm",
+)
 
 
 def setting(robot: str, dt: float | None = None):
@@ -46,15 +57,15 @@ def closed_loop(name, robot, plant_config, duration, dt=None, config=None, **kwa
 
 def nominal_bias(arm, q, v) -> np.ndarray:
     """h(q, v) = C v + G of the nominal arm, for every row of a log."""
-    return np.array([pin.nonLinearEffects(arm.model, arm.data, qk, vk)
-                     for qk, vk in zip(q, v, strict=True)])  # fmt: skip
+    return np.array(
+        [pin.nonLinearEffects(arm.model, arm.data, qk, vk) for qk, vk in zip(q, v, strict=True)]
+    )
 
 
 def minv_bias(arm, q, v) -> np.ndarray:
     """M^-1 h of the nominal arm for every row of a log [rad/s^2]."""
     h = nominal_bias(arm, q, v)
-    return np.array([np.linalg.solve(arm.mass_matrix(qk), hk)
-                     for qk, hk in zip(q, h, strict=True)])  # fmt: skip
+    return np.array([np.linalg.solve(arm.mass_matrix(qk), hk) for qk, hk in zip(q, h, strict=True)])
 
 
 # --- The registry ----------------------------------------------------------------------
@@ -118,8 +129,9 @@ def test_ctc_is_pd_plus_the_nominal_h(rng):
 
 
 # --- mob -------------------------------------------------------------------------------
-@pytest.mark.parametrize("robot, offset", [("two_link_planar", (2.0, 0.5)),
-                                           ("ur5", (8.0, 6.0, 4.0, 1.0, 1.0, 0.5))])  # fmt: skip
+@pytest.mark.parametrize(
+    "robot, offset", [("two_link_planar", (2.0, 0.5)), ("ur5", (8.0, 6.0, 4.0, 1.0, 1.0, 0.5))]
+)
 def test_the_momentum_residual_converges_to_a_constant_torque_at_rate_k_o(robot, offset):
     """A constant disturbance tau_d on the plant is the external torque tau_ext = -tau_d;
     the residual r = M xi_hat + h (from the log) follows tau_ext (1 - exp(-K_O t)) with
@@ -219,8 +231,9 @@ def test_dob_is_controller1_with_a_frozen_actor(robot):
     then its torque, observer and trajectory are dob's to the last bit."""
     arm, config, reference = setting(robot)
     frozen = config.replace(ka1=0.0, ka2=0.0, ka3=0.0)
-    plant_config = dp.paper_simulation().plant if robot == "two_link_planar" else (
-        defaults_for(arm).plant)  # fmt: skip
+    plant_config = (
+        dp.paper_simulation().plant if robot == "two_link_planar" else (defaults_for(arm).plant)
+    )
     _, r1 = closed_loop("controller1", robot, plant_config, 1.0, config=frozen)
     _, rd = closed_loop("dob", robot, plant_config, 1.0)
     np.testing.assert_array_equal(r1.f_hat, 0.0)
@@ -321,8 +334,9 @@ def test_a_batch_equals_its_single_runs(name):
         _, rs = closed_loop(name, "ur5", pc, 0.4)
         assert rb.controller == rs.controller == name
         for field in FIELDS:
-            np.testing.assert_allclose(getattr(rb, field), getattr(rs, field), rtol=0,
-                                       atol=1e-9, err_msg=field)  # fmt: skip
+            np.testing.assert_allclose(
+                getattr(rb, field), getattr(rs, field), rtol=0, atol=1e-9, err_msg=field
+            )
     assert np.abs(batch[0].z1 - batch[1].z1).max() > 1e-7
 
 

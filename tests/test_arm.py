@@ -114,10 +114,18 @@ def test_spd_solve_on_the_mass_matrix_of_any_arm(any_arm, rng):
     tau = rng.normal(size=any_arm.nv)
     x = np.empty(any_arm.nv)
     assert spd_solve(upper, tau, np.empty((any_arm.nv, any_arm.nv)), x) == SOLVED
-    np.testing.assert_allclose(x, pin.aba(any_arm.model, any_arm.data, q, np.zeros(any_arm.nv),
-                                          tau + pin.computeGeneralizedGravity(
-                                              any_arm.model, any_arm.data, q)),
-                               rtol=1e-9, atol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(
+        x,
+        pin.aba(
+            any_arm.model,
+            any_arm.data,
+            q,
+            np.zeros(any_arm.nv),
+            tau + pin.computeGeneralizedGravity(any_arm.model, any_arm.data, q),
+        ),
+        rtol=1e-9,
+        atol=1e-9,
+    )
 
 
 def test_configuration_and_coordinates_roundtrip(two_link, rng):

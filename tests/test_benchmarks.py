@@ -30,8 +30,12 @@ def test_benchmarks_quick_writes_valid_json(tmp_path):
     assert data["machine"]["pin"]
     assert [b["runs"] for b in data["batch"]] == [1, 16, 256, 1024]
     assert all(b["run_seconds_per_s"] > 0 for b in data["batch"])
-    assert set(data["targets"]) == {"ur5_step_over_aba", "panda_step_over_aba",
-                                    "paper_simulation_rtf", "batch_1024x40s_wall_s"}  # fmt: skip
+    assert set(data["targets"]) == {
+        "ur5_step_over_aba",
+        "panda_step_over_aba",
+        "paper_simulation_rtf",
+        "batch_1024x40s_wall_s",
+    }
     for row in data["targets"].values():  # consistent, whatever this machine measured
         assert row["ratio"] == row["value"] / row["target"]
         assert row["met"] == (row["ratio"] <= 1 if row["kind"] == "max" else row["ratio"] >= 1)

@@ -22,8 +22,13 @@ SIMULATE = ["simulate", "--robot", "two_link_planar", "--duration", "0.5", "--qu
 def _closed_stdout(argv: list[str], cwd: Path, stderr_too: bool = False):
     """Run the command with its standard output (and error) a pipe closed at once."""
     stderr = subprocess.STDOUT if stderr_too else subprocess.PIPE
-    proc = subprocess.Popen([sys.executable, "-m", "dobac_pin.cli", *argv], cwd=cwd, env=ENV,
-                            stdout=subprocess.PIPE, stderr=stderr)  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "dobac_pin.cli", *argv],
+        cwd=cwd,
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=stderr,
+    )
     proc.stdout.close()  # the reader is gone before the first line
     err = "" if stderr_too else proc.stderr.read().decode()
     code = proc.wait(timeout=600)
@@ -40,8 +45,13 @@ def test_simulate_with_a_closed_stdout_writes_every_file(tmp_path):
     code, err = _closed_stdout([*SIMULATE, "--out", "closed"], tmp_path)
     assert code == 0, err
     assert "Traceback" not in err and "Exception ignored" not in err and "Broken" not in err
-    done = subprocess.run([sys.executable, "-m", "dobac_pin.cli", *SIMULATE, "--out", "open"],
-                          cwd=tmp_path, env=ENV, capture_output=True, timeout=600)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, "-m", "dobac_pin.cli", *SIMULATE, "--out", "open"],
+        cwd=tmp_path,
+        env=ENV,
+        capture_output=True,
+        timeout=600,
+    )
     assert done.returncode == 0
     assert _files(tmp_path / "closed") == _files(tmp_path / "open")  # the same files
     assert {"metrics.json", "report.html", "tracking.png", "pd.npz"} <= _files(tmp_path / "closed")
@@ -56,8 +66,21 @@ def test_robots_with_a_closed_stdout(tmp_path):
 
 @pytest.mark.parametrize("stderr_too", [False, True], ids=["stdout", "stdout-and-stderr"])
 def test_sweep_with_a_closed_stdout_records_every_run(tmp_path, stderr_too):
-    argv = ["sweep", "--robot", "two_link_planar", "--grid", "payload=0,0.5", "--controllers",
-            "pd", "--duration", "0.2", "--workers", "1", "--out", "sw"]  # fmt: skip
+    argv = [
+        "sweep",
+        "--robot",
+        "two_link_planar",
+        "--grid",
+        "payload=0,0.5",
+        "--controllers",
+        "pd",
+        "--duration",
+        "0.2",
+        "--workers",
+        "1",
+        "--out",
+        "sw",
+    ]
     code, err = _closed_stdout(argv, tmp_path, stderr_too)
     assert code == 0, err
     assert "Traceback" not in err and "Exception ignored" not in err
@@ -67,8 +90,9 @@ def test_sweep_with_a_closed_stdout_records_every_run(tmp_path, stderr_too):
 
 
 def test_a_usage_error_with_a_closed_stdout_still_exits_2(tmp_path):
-    code, err = _closed_stdout(["simulate", "--robot", "two_link_planar", "--duration", "-1"],
-                               tmp_path)  # fmt: skip
+    code, err = _closed_stdout(
+        ["simulate", "--robot", "two_link_planar", "--duration", "-1"], tmp_path
+    )
     assert code == 2 and err.startswith("dobac-pin: ") and len(err.splitlines()) == 1
 
 

@@ -34,8 +34,9 @@ def run_cli(argv: list[str], capsys) -> tuple[int, str, str]:
 
 def run_exe(argv: list[str], cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:
     assert DOBAC_PIN, "the dobac-pin command is not installed"
-    return subprocess.run([DOBAC_PIN, *argv], cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout)  # fmt: skip
+    return subprocess.run(
+        [DOBAC_PIN, *argv], cwd=cwd, capture_output=True, text=True, timeout=timeout
+    )
 
 
 def assert_one_line_error(code: int, err: str, *fragments: str) -> None:
@@ -87,7 +88,7 @@ BAD_INPUTS = {
     "window_longer_than_duration": (
         simulate("--duration", "1", "--window", "2"),
         ["window", "longer than the run"],
-    ),  # fmt: skip
+    ),
     "config_unknown_key": (simulate("--config", "unknown_key.toml"), ["controller.nosuch_gain"]),
     "config_invalid_toml": (simulate("--config", "invalid.toml"), ["not valid TOML"]),
     "config_missing": (simulate("--config", "none.toml"), ["none.toml", "no such file"]),
@@ -108,8 +109,16 @@ def test_bad_input_exits_2_with_one_line(workdir, capsys, name):
     assert_one_line_error(code, err, *fragments)
 
 
-@pytest.mark.parametrize("name", ["no_such_file", "unknown_robot", "unknown_controller",
-                                  "window_longer_than_duration", "out_is_a_file"])  # fmt: skip
+@pytest.mark.parametrize(
+    "name",
+    [
+        "no_such_file",
+        "unknown_robot",
+        "unknown_controller",
+        "window_longer_than_duration",
+        "out_is_a_file",
+    ],
+)
 def test_bad_input_writes_no_results(workdir, capsys, name):
     argv, _ = BAD_INPUTS[name]
     assert main(argv) == 2
@@ -158,8 +167,9 @@ def test_malformed_urdf_through_the_command(workdir):
 def good_run(tmp_path_factory):
     """`simulate --robot two_link_planar --duration 1 --controllers dobac,pd`: (code, out, dir)."""
     out_dir = tmp_path_factory.mktemp("cli") / "two_link"
-    argv = simulate("--duration", "1", "--controllers", "dobac,pd", "--record-every", "1",
-                    out=str(out_dir))  # fmt: skip
+    argv = simulate(
+        "--duration", "1", "--controllers", "dobac,pd", "--record-every", "1", out=str(out_dir)
+    )
     stdout, stderr = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
         code = main(argv)
@@ -171,9 +181,16 @@ def test_good_run_succeeds(good_run):
     assert code == 0
     assert "Traceback" not in err
     assert sorted(p.name for p in out_dir.iterdir()) == [
-        "dobac.npz", "errors.png", "estimate.png", "inputs.png", "learning.png",
-        "metrics.json", "pd.npz", "report.html", "tracking.png",
-    ]  # fmt: skip
+        "dobac.npz",
+        "errors.png",
+        "estimate.png",
+        "inputs.png",
+        "learning.png",
+        "metrics.json",
+        "pd.npz",
+        "report.html",
+        "tracking.png",
+    ]
     assert "wrote" in out and "metrics.json" in out
 
 
@@ -236,8 +253,18 @@ def test_force_writes_into_a_non_empty_folder(workdir, capsys):
 
 
 def test_default_out_folder_and_window(workdir, capsys):
-    argv = ["simulate", "--robot", "two_link_planar", "--duration", "0.1", "--window", "0.02",
-            "--controllers", "ac", "--quiet"]  # fmt: skip
+    argv = [
+        "simulate",
+        "--robot",
+        "two_link_planar",
+        "--duration",
+        "0.1",
+        "--window",
+        "0.02",
+        "--controllers",
+        "ac",
+        "--quiet",
+    ]
     code, _, err = run_cli(argv, capsys)
     assert code == 0, err
     metrics = json.loads((workdir / "out" / "two_link_planar" / "metrics.json").read_text())
@@ -269,8 +296,11 @@ def test_every_subcommand_is_known():
     assert {"simulate", "robots"} <= set(subcommands())
 
 
-@pytest.mark.parametrize("argv", [["--help"], *[[name, "--help"] for name in subcommands()]],
-                         ids=lambda argv: " ".join(argv))  # fmt: skip
+@pytest.mark.parametrize(
+    "argv",
+    [["--help"], *[[name, "--help"] for name in subcommands()]],
+    ids=lambda argv: " ".join(argv),
+)
 def test_help(argv, capsys):
     with pytest.raises(SystemExit) as info:
         main(argv)
@@ -284,8 +314,19 @@ def test_simulate_help_lists_every_option(capsys):
     with pytest.raises(SystemExit):
         main(["simulate", "--help"])
     out = capsys.readouterr().out
-    for option in ("--robot", "--controllers", "--duration", "--dt", "--window", "--reference",
-                   "--payload", "--lock", "--config", "--out", "--force"):  # fmt: skip
+    for option in (
+        "--robot",
+        "--controllers",
+        "--duration",
+        "--dt",
+        "--window",
+        "--reference",
+        "--payload",
+        "--lock",
+        "--config",
+        "--out",
+        "--force",
+    ):
         assert option in out
 
 
@@ -319,16 +360,32 @@ def test_robots_lists_fixed_base_arms_with_joint_counts(capsys):
 # --- dobac-pin sweep -----------------------------------------------------------------------
 def test_sweep_runs_the_grid_writes_jsonl_and_resumes(tmp_path, capsys):
     out = tmp_path / "sweep"
-    argv = ["sweep", "--robot", "two_link_planar", "--grid", "payload=0,0.5",
-            "--grid", "disturbance=1,2", "--controllers", "dobac,ac", "--duration", "0.2",
-            "--workers", "2", "--out", str(out), "--quiet"]  # fmt: skip
+    argv = [
+        "sweep",
+        "--robot",
+        "two_link_planar",
+        "--grid",
+        "payload=0,0.5",
+        "--grid",
+        "disturbance=1,2",
+        "--controllers",
+        "dobac,ac",
+        "--duration",
+        "0.2",
+        "--workers",
+        "2",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     code, stdout, err = run_cli(argv, capsys)
     assert code == 0, err
     records = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
     assert len(records) == 8 and all("result" in r for r in records)
-    assert {(r["params"]["controller"], r["params"]["payload"], r["params"]["disturbance"])
-            for r in records} == {(c, p, d) for c in ("controller1", "controller2")
-                                  for p in (0.0, 0.5) for d in (1.0, 2.0)}  # fmt: skip
+    assert {
+        (r["params"]["controller"], r["params"]["payload"], r["params"]["disturbance"])
+        for r in records
+    } == {(c, p, d) for c in ("controller1", "controller2") for p in (0.0, 0.5) for d in (1.0, 2.0)}
     assert "max Mz" in stdout
     before = (out / "results.jsonl").read_text()
     code, _, _ = run_cli(argv, capsys)  # resumes: nothing to run, nothing duplicated
@@ -339,14 +396,19 @@ def test_sweep_runs_the_grid_writes_jsonl_and_resumes(tmp_path, capsys):
     assert code == 2 and "another sweep" in err
 
 
-@pytest.mark.parametrize("grid, fragment", [
-    ("mass=1,2", "NAME one of payload, disturbance"),
-    ("payload=a,b", "values must be numbers"),
-    ("disturbance=-1", "finite and >= 0"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "grid, fragment",
+    [
+        ("mass=1,2", "NAME one of payload, disturbance"),
+        ("payload=a,b", "values must be numbers"),
+        ("disturbance=-1", "finite and >= 0"),
+    ],
+)
 def test_sweep_bad_grid_is_one_line_exit_2(tmp_path, capsys, grid, fragment):
-    code, _, err = run_cli(["sweep", "--robot", "two_link_planar", "--grid", grid,
-                            "--out", str(tmp_path / "s")], capsys)  # fmt: skip
+    code, _, err = run_cli(
+        ["sweep", "--robot", "two_link_planar", "--grid", grid, "--out", str(tmp_path / "s")],
+        capsys,
+    )
     assert code == 2 and fragment in err and len(err.strip().splitlines()) == 1
 
 
@@ -364,19 +426,46 @@ def test_the_paper_arm_by_name_runs_the_study_and_a_copy_by_path_does_not(workdi
     code, _, err = run_cli([*argv, "--robot", "two_link_planar", "--out", "study"], capsys)
     assert code == 0, err
     assert _metrics(workdir / "study")["duration_s"] == 40.0  # the paper's study
-    code, _, err = run_cli([*argv, "--robot", str(copy), "--duration", "0.1", "--out", "copy"],
-                           capsys)  # fmt: skip
+    code, _, err = run_cli(
+        [*argv, "--robot", str(copy), "--duration", "0.1", "--out", "copy"], capsys
+    )
     assert code == 0, err
     copied = dp.SimulationResult.load(workdir / "copy" / "pd.npz")
     assert "study" not in copied.meta  # defaults derived from the model, not the study
-    code, _, err = run_cli(["simulate", "--robot", "two_link_planar", "--lock", "joint1",
-                            "--duration", "0.1", "--controllers", "dobac,pd", "--quiet",
-                            "--out", "locked"], capsys)  # fmt: skip
+    code, _, err = run_cli(
+        [
+            "simulate",
+            "--robot",
+            "two_link_planar",
+            "--lock",
+            "joint1",
+            "--duration",
+            "0.1",
+            "--controllers",
+            "dobac,pd",
+            "--quiet",
+            "--out",
+            "locked",
+        ],
+        capsys,
+    )
     assert code == 0, err
     locked = _metrics(workdir / "locked")["runs"]
     assert len(locked["dobac"]["Mz"]) == 1  # one joint left, and it runs
-    code, _, err = run_cli(["simulate", "--robot", "two_link_planar", "--lock", "joint1",
-                            "--study", "paper_simulation", "--out", "bad"], capsys)  # fmt: skip
+    code, _, err = run_cli(
+        [
+            "simulate",
+            "--robot",
+            "two_link_planar",
+            "--lock",
+            "joint1",
+            "--study",
+            "paper_simulation",
+            "--out",
+            "bad",
+        ],
+        capsys,
+    )
     assert_one_line_error(code, err, "paper_simulation", "no joint locked")
 
 
@@ -400,9 +489,24 @@ def test_a_sweep_over_an_edited_toml_file_is_another_sweep(workdir, capsys):
     """The sweep's identity holds the resolved specification and the files it read: an
     edited TOML file does not resume (and silently reuse) the old results."""
     (workdir / "gains.toml").write_text("[controller]\nk1 = 30.0\n")
-    argv = ["sweep", "--robot", "two_link_planar", "--grid", "payload=0", "--controllers",
-            "pd", "--duration", "0.1", "--workers", "1", "--config", "gains.toml", "--out",
-            "sw", "--quiet"]  # fmt: skip
+    argv = [
+        "sweep",
+        "--robot",
+        "two_link_planar",
+        "--grid",
+        "payload=0",
+        "--controllers",
+        "pd",
+        "--duration",
+        "0.1",
+        "--workers",
+        "1",
+        "--config",
+        "gains.toml",
+        "--out",
+        "sw",
+        "--quiet",
+    ]
     code, _, err = run_cli(argv, capsys)
     assert code == 0, err
     (workdir / "gains.toml").write_text("[controller]\nk1 = 2.0\nk2 = 1.0\n")

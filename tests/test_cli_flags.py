@@ -86,12 +86,18 @@ REPEATS = [
 ]
 
 
-@pytest.mark.parametrize("base, flag, first, second", REPEATS,
-                         ids=[f"{b[0]}{f}" for b, f, _, _ in REPEATS])  # fmt: skip
-def test_a_single_value_option_given_twice_is_refused(workdir, capsys, base, flag, first,
-                                                      second):  # fmt: skip
-    line = refused([*base, flag, first, flag, second], capsys, f"{flag} is given twice",
-                   first, second, "give it once")  # fmt: skip
+@pytest.mark.parametrize(
+    "base, flag, first, second", REPEATS, ids=[f"{b[0]}{f}" for b, f, _, _ in REPEATS]
+)
+def test_a_single_value_option_given_twice_is_refused(workdir, capsys, base, flag, first, second):
+    line = refused(
+        [*base, flag, first, flag, second],
+        capsys,
+        f"{flag} is given twice",
+        first,
+        second,
+        "give it once",
+    )
     assert f"dobac-pin {base[0]}" in line
     nothing_written(workdir)
 
@@ -114,7 +120,11 @@ def test_defaults_are_untouched():
     assert (sim.lock, sim.package_dir, sim.payload, sim.fps, sim.speed) == ([], [], [], 30.0, 1.0)
     paper = parser.parse_args(PAPER)
     assert (paper.duration, paper.out, paper.html, paper.record_every) == (
-        40.0, Path("out/paper_simulation"), None, None)  # fmt: skip
+        40.0,
+        Path("out/paper_simulation"),
+        None,
+        None,
+    )
     play = parser.parse_args(PLAY)
     assert (play.lock, play.package_dir, play.fps, play.html) == (None, None, 30.0, None)
     sweep = parser.parse_args(SWEEP)
@@ -135,24 +145,43 @@ def test_lock_accumulates(base):
 
 def test_lock_given_twice_reaches_the_arm(workdir, capsys):
     """Both --lock flags reach the loader: the same joint twice is refused there."""
-    refused([*SIMULATE, "--lock", "joint1", "--lock", "joint1", "--duration", "0.1"], capsys,
-            "joint1", "twice")  # fmt: skip
+    refused(
+        [*SIMULATE, "--lock", "joint1", "--lock", "joint1", "--duration", "0.1"],
+        capsys,
+        "joint1",
+        "twice",
+    )
     nothing_written(workdir)
 
 
 def test_repeatable_options_stay_repeatable(tmp_path):
     (tmp_path / "m1").mkdir()
     (tmp_path / "m2").mkdir()
-    args = build_parser().parse_args([*SIMULATE, "--payload", "1@tool", "--payload", "2@link2",
-                                      "--package-dir", str(tmp_path / "m1"),
-                                      "--package-dir", str(tmp_path / "m2")])  # fmt: skip
+    args = build_parser().parse_args(
+        [
+            *SIMULATE,
+            "--payload",
+            "1@tool",
+            "--payload",
+            "2@link2",
+            "--package-dir",
+            str(tmp_path / "m1"),
+            "--package-dir",
+            str(tmp_path / "m2"),
+        ]
+    )
     assert [(p.mass, p.frame) for p in args.payload] == [(1.0, "tool"), (2.0, "link2")]
     assert args.package_dir == [str(tmp_path / "m1"), str(tmp_path / "m2")]
 
 
 def test_a_grid_axis_given_twice_keeps_the_sweeps_message(workdir, capsys):
-    refused([*SWEEP, "--grid", "payload=1"], capsys, "--grid", "given twice",
-            "put all its values in one --grid payload=")  # fmt: skip
+    refused(
+        [*SWEEP, "--grid", "payload=1"],
+        capsys,
+        "--grid",
+        "given twice",
+        "put all its values in one --grid payload=",
+    )
     nothing_written(workdir)
 
 
@@ -169,11 +198,18 @@ def test_a_scenario_script_refuses_a_repeat_too(workdir, capsys):
 
 
 @pytest.mark.parametrize("base", [SIMULATE, SWEEP, PLAY], ids=lambda b: b[0])
-@pytest.mark.parametrize("where, what", [("nonexistent", "does not exist"),
-                                         ("../a_file", "is a file")])  # fmt: skip
+@pytest.mark.parametrize(
+    "where, what", [("nonexistent", "does not exist"), ("../a_file", "is a file")]
+)
 def test_package_dir_must_be_a_folder(workdir, capsys, base, where, what):
-    refused([*base, "--package-dir", where], capsys, "--package-dir", where, what,
-            "existing mesh folder")  # fmt: skip
+    refused(
+        [*base, "--package-dir", where],
+        capsys,
+        "--package-dir",
+        where,
+        what,
+        "existing mesh folder",
+    )
     nothing_written(workdir)
 
 
@@ -183,15 +219,32 @@ def test_package_dir_must_be_a_folder(workdir, capsys, base, where, what):
 def test_record_every_beyond_the_run_is_refused(workdir, capsys):
     """0.1 s at dt = 5e-4 s: 200 ticks."""
     argv = [*SIMULATE, "--controllers", "pd", "--duration", "0.1", "--out", "o"]
-    refused([*argv, "--record-every", "201"], capsys, "--record-every", "201", "200 control ticks",
-            "N <= 200")  # fmt: skip
+    refused(
+        [*argv, "--record-every", "201"],
+        capsys,
+        "--record-every",
+        "201",
+        "200 control ticks",
+        "N <= 200",
+    )
     refused([*argv, "--record-every", "1" + "0" * 23], capsys, "--record-every", "N <= 200")
     nothing_written(workdir)
 
 
 def test_record_every_at_the_bound_is_accepted(workdir, capsys):
-    code = main([*SIMULATE, "--controllers", "pd", "--duration", "0.1", "--out", "o",
-                 "--record-every", "200"])  # fmt: skip
+    code = main(
+        [
+            *SIMULATE,
+            "--controllers",
+            "pd",
+            "--duration",
+            "0.1",
+            "--out",
+            "o",
+            "--record-every",
+            "200",
+        ]
+    )
     assert code == 0, capsys.readouterr().err
     result = SimulationResult.load(workdir / "o" / "pd.npz")
     assert result.meta["saved_every"] == 200
@@ -212,8 +265,12 @@ def test_paper_takes_record_every(workdir, capsys):
         result = SimulationResult.load(workdir / "p" / f"{name}.npz")
         assert result.meta["saved_every"] == 4
         assert np.allclose(np.diff(result.t), 4 * 5e-4)
-    refused([*PAPER, "--duration", "0.2", "--out", "q", "--record-every", "401"], capsys,
-            "--record-every", "N <= 400")  # fmt: skip
+    refused(
+        [*PAPER, "--duration", "0.2", "--out", "q", "--record-every", "401"],
+        capsys,
+        "--record-every",
+        "N <= 400",
+    )
     assert not (workdir / "q").exists()
 
 
@@ -223,19 +280,33 @@ def test_paper_takes_record_every(workdir, capsys):
 @pytest.mark.parametrize("study", ["simulation", "payload"])
 @pytest.mark.parametrize("html", ["/proc/nope", "../a_file/play"])
 def test_paper_refuses_a_bad_html_before_running(workdir, capsys, study, html):
-    refused(["paper", study, "--no-show", "--quiet", "--duration", "0.2", "--out", "p",
-             "--html", html], capsys, "--html", "cannot be written")  # fmt: skip
+    refused(
+        ["paper", study, "--no-show", "--quiet", "--duration", "0.2", "--out", "p", "--html", html],
+        capsys,
+        "--html",
+        "cannot be written",
+    )
     nothing_written(workdir)  # no --out folder: nothing ran
 
 
 @pytest.mark.parametrize("study", ["simulation", "payload"])
 def test_a_refused_paper_run_leaves_no_folder(workdir, capsys, study):
-    refused(["paper", study, "--no-show", "--quiet", "--duration", "1e12", "--out", "p"],
-            capsys, "memory")  # fmt: skip
-    refused(["paper", study, "--no-show", "--quiet", "--duration", "0.2", "--out",
-             "../a_file/p"], capsys, "--out", "a_file")  # fmt: skip
-    refused(["paper", study, "--no-show", "--quiet", "--duration", "nan", "--out", "p"],
-            capsys, "--duration")  # fmt: skip
+    refused(
+        ["paper", study, "--no-show", "--quiet", "--duration", "1e12", "--out", "p"],
+        capsys,
+        "memory",
+    )
+    refused(
+        ["paper", study, "--no-show", "--quiet", "--duration", "0.2", "--out", "../a_file/p"],
+        capsys,
+        "--out",
+        "a_file",
+    )
+    refused(
+        ["paper", study, "--no-show", "--quiet", "--duration", "nan", "--out", "p"],
+        capsys,
+        "--duration",
+    )
     nothing_written(workdir)
 
 
@@ -257,8 +328,24 @@ def test_max_by_unit_keeps_rad_and_metres_apart():
 
 def test_sweep_table_on_a_mixed_arm_gives_mz_per_unit(workdir, capsys):
     urdf = slider_urdf(workdir.parent)
-    code = main(["sweep", "--robot", str(urdf), "--grid", "disturbance=1,2", "--controllers",
-                 "pd", "--duration", "0.2", "--workers", "1", "--out", "s", "--quiet"])  # fmt: skip
+    code = main(
+        [
+            "sweep",
+            "--robot",
+            str(urdf),
+            "--grid",
+            "disturbance=1,2",
+            "--controllers",
+            "pd",
+            "--duration",
+            "0.2",
+            "--workers",
+            "1",
+            "--out",
+            "s",
+            "--quiet",
+        ]
+    )
     out, err = capsys.readouterr()
     assert code == 0, err
     lines = out.splitlines()
@@ -273,8 +360,20 @@ def test_sweep_table_on_a_mixed_arm_gives_mz_per_unit(workdir, capsys):
 
 
 def test_sweep_table_on_a_revolute_arm_says_rad(workdir, capsys):
-    code = main([*SWEEP[:-3], "--controllers", "pd", "--duration", "0.1", "--workers", "1",
-                 "--out", "s", "--quiet"])  # fmt: skip
+    code = main(
+        [
+            *SWEEP[:-3],
+            "--controllers",
+            "pd",
+            "--duration",
+            "0.1",
+            "--workers",
+            "1",
+            "--out",
+            "s",
+            "--quiet",
+        ]
+    )
     out, err = capsys.readouterr()
     assert code == 0, err
     head = next(x for x in out.splitlines() if x.startswith("controller"))

@@ -11,8 +11,16 @@ import dobac_pin as dp
 from dobac_pin import ConfigError, DobacConfig, RbfConfig
 
 POSITIVE = (
-    "k1", "k2", "a", "beta", "gamma", "dt", "critic_scale", "min_angle_scale", "min_rate_scale",
-)  # fmt: skip
+    "k1",
+    "k2",
+    "a",
+    "beta",
+    "gamma",
+    "dt",
+    "critic_scale",
+    "min_angle_scale",
+    "min_rate_scale",
+)
 NON_NEGATIVE = ("kc1", "kc2", "ka1", "ka2", "ka3", "actor_margin")
 NON_FINITE = (math.nan, math.inf, -math.inf)
 
@@ -41,11 +49,17 @@ def test_rates_may_be_zero(name):
 @pytest.mark.parametrize(
     "name, value",
     [
-        ("Q", (50.0, -1.0)), ("Q", (math.nan,)), ("Q", ()),
-        ("R", (0.0,)), ("R", (0.1, -0.1)), ("R", (math.inf,)),
-        ("K_V", (math.nan,)), ("K_V", ()), ("K_V", ("a",)),
+        ("Q", (50.0, -1.0)),
+        ("Q", (math.nan,)),
+        ("Q", ()),
+        ("R", (0.0,)),
+        ("R", (0.1, -0.1)),
+        ("R", (math.inf,)),
+        ("K_V", (math.nan,)),
+        ("K_V", ()),
+        ("K_V", ("a",)),
     ],
-)  # fmt: skip
+)
 def test_vector_fields_reject_bad_values(name, value):
     with pytest.raises(ConfigError) as info:
         DobacConfig(**{name: value})
@@ -60,9 +74,15 @@ def test_vector_fields_accept_scalars_and_arrays():
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{"n_nodes": 0}, {"n_nodes": 2.5}, {"n_nodes": True}, {"width": 0.0}, {"width": math.nan},
-     {"layout": "grid"}],
-)  # fmt: skip
+    [
+        {"n_nodes": 0},
+        {"n_nodes": 2.5},
+        {"n_nodes": True},
+        {"width": 0.0},
+        {"width": math.nan},
+        {"layout": "grid"},
+    ],
+)
 def test_rbf_config_validation(kwargs):
     with pytest.raises(ConfigError):
         RbfConfig(**kwargs)

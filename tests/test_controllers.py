@@ -25,9 +25,15 @@ def run(name: str, duration: float = SHORT, study=None):
 # --- Names -------------------------------------------------------------------------------
 @pytest.mark.parametrize(
     "name, canonical",
-    [("controller1", "controller1"), ("dobac", "controller1"), ("controller2", "controller2"),
-     ("ac", "controller2"), ("pd", "pd"), ("oracle", "oracle")],
-)  # fmt: skip
+    [
+        ("controller1", "controller1"),
+        ("dobac", "controller1"),
+        ("controller2", "controller2"),
+        ("ac", "controller2"),
+        ("pd", "pd"),
+        ("oracle", "oracle"),
+    ],
+)
 def test_names_and_aliases_resolve(name, canonical):
     assert canonical_name(name) == canonical
     study = dp.paper_simulation()
@@ -38,8 +44,17 @@ def test_names_and_aliases_resolve(name, canonical):
 
 def test_aliases_table():
     assert ALIASES == {"dobac": "controller1", "ac": "controller2"}
-    assert set(CONTROLLERS) == {"controller1", "dobac_model", "controller2", "dob", "pd", "ctc",
-                                "mob", "adrc", "oracle"}  # fmt: skip
+    assert set(CONTROLLERS) == {
+        "controller1",
+        "dobac_model",
+        "controller2",
+        "dob",
+        "pd",
+        "ctc",
+        "mob",
+        "adrc",
+        "oracle",
+    }
 
 
 @pytest.mark.parametrize("name", ["controller3", "DOBAC", "", "pid"])
@@ -73,7 +88,9 @@ def test_component_states_are_views_of_one_buffer(rng):
     """The step takes the controller's state as one buffer; the components' arrays are
     views of it, and assigning to one copies into it (a new array would be lost)."""
     study = dp.paper_simulation()
-    ctl = dp.make_controller("controller1", study.load_arm(), study.controller, study.reference, 1.0)
+    ctl = dp.make_controller(
+        "controller1", study.load_arm(), study.controller, study.reference, 1.0
+    )
     parts = (ctl.actor.Wa, ctl.critic.Wc, ctl.observer.h, ctl.estimator.x2_hat, ctl.out)
     assert all(np.shares_memory(x, ctl._X) for x in parts)
     assert not any(np.shares_memory(a, b) for i, a in enumerate(parts) for b in parts[i + 1 :])
@@ -94,8 +111,12 @@ def test_component_states_are_views_of_one_buffer(rng):
 def test_what_the_step_packs_cannot_be_rebound(name):
     study = dp.paper_simulation()
     ctl = dp.make_controller(name, study.load_arm(), study.controller, study.reference, 1.0)
-    for attr, value in (("config", study.controller.replace(k1=1.0)), ("dt", 1e-3),
-                        ("effort_limit", np.ones(2)), ("limited", False)):  # fmt: skip
+    for attr, value in (
+        ("config", study.controller.replace(k1=1.0)),
+        ("dt", 1e-3),
+        ("effort_limit", np.ones(2)),
+        ("limited", False),
+    ):
         with pytest.raises(AttributeError, match=f"{attr} is fixed at construction"):
             setattr(ctl, attr, value)
     with pytest.raises(ValueError, match="read-only"):
@@ -108,7 +129,9 @@ def test_a_deep_copy_keeps_its_own_buffer_and_continues_identically(rng):
     from operator import attrgetter
 
     study = dp.paper_simulation()
-    ctl = dp.make_controller("controller1", study.load_arm(), study.controller, study.reference, 1.0)
+    ctl = dp.make_controller(
+        "controller1", study.load_arm(), study.controller, study.reference, 1.0
+    )
     ctl.reset(0.0, np.zeros(2), np.zeros(2))
     ref = study.reference
     q, v = np.array([0.1, -0.2]), np.array([0.3, 0.1])
@@ -120,8 +143,10 @@ def test_a_deep_copy_keeps_its_own_buffer_and_continues_identically(rng):
         assert np.shares_memory(b, twin._X) and not np.shares_memory(b, ctl._X), part
         np.testing.assert_array_equal(a, b)
     for k in range(5, 10):
-        np.testing.assert_array_equal(ctl.compute(k * 5e-4, q, v, ref.sample(k * 5e-4)),
-                                      twin.compute(k * 5e-4, q, v, ref.sample(k * 5e-4)))  # fmt: skip
+        np.testing.assert_array_equal(
+            ctl.compute(k * 5e-4, q, v, ref.sample(k * 5e-4)),
+            twin.compute(k * 5e-4, q, v, ref.sample(k * 5e-4)),
+        )
     np.testing.assert_array_equal(ctl.actor.Wa, twin.actor.Wa)
     assert ctl.actor.Wa.any()
 
@@ -139,7 +164,17 @@ def test_runs_with_finite_outputs(name):
     _, r = run(name)
     assert r.n == int(round(SHORT / 5e-4)) and r.controller == name
     assert r.q.shape == (r.n, 2) and r.tau.shape == (r.n, 2)
-    for field in ("q", "v", "tau", "z1", "lumped_true", "lumped_hat", "value", "wa_norm", "wc_norm"):
+    for field in (
+        "q",
+        "v",
+        "tau",
+        "z1",
+        "lumped_true",
+        "lumped_hat",
+        "value",
+        "wa_norm",
+        "wc_norm",
+    ):
         assert np.all(np.isfinite(getattr(r, field))), field
     assert np.abs(r.z1).max() < 0.1  # it tracks, roughly: the reference swings 0.6-0.8 rad
     if name == "pd":
@@ -243,7 +278,9 @@ def test_controller1_tick_by_hand(paper_model, rng):
 
 def test_reset_clears_learned_state(rng):
     study = dp.paper_simulation()
-    ctl = dp.make_controller("controller1", study.load_arm(), study.controller, study.reference, 1.0)
+    ctl = dp.make_controller(
+        "controller1", study.load_arm(), study.controller, study.reference, 1.0
+    )
     ctl.actor.Wa = rng.normal(size=(10, 2))
     ctl.critic.Wc = rng.normal(size=10)
     v0 = np.array([0.1, -0.2])
@@ -299,8 +336,14 @@ def test_simulate_stops_beyond_max_velocity():
     arm = study.load_arm()
     ctl = dp.make_controller("pd", arm, study.controller, study.reference, 1.0)
     with pytest.raises(dp.DivergenceError) as info:
-        dp.simulate(dp.Plant(arm, study.plant), ctl, study.reference, 1.0, v0=np.array([5.0, 0.0]),
-                    max_velocity=2.0)  # fmt: skip
+        dp.simulate(
+            dp.Plant(arm, study.plant),
+            ctl,
+            study.reference,
+            1.0,
+            v0=np.array([5.0, 0.0]),
+            max_velocity=2.0,
+        )
     err = info.value
     assert err.quantity == "velocity" and err.joint in ("joint1", "joint2")
     assert err.result is not None and 0 < err.result.n < 2000
@@ -379,8 +422,18 @@ def test_fused_loop_gives_the_generic_loops_numbers(name, robot):
         plant = dp.Plant(arm, settings.plant)
         ctrl = dp.make_controller(name, arm, settings.controller, reference, 1.0, plant=plant)
         runs.append(dp.simulate(plant, ctrl, reference, 1.0, fused=fused))
-    for field in ("q", "v", "tau", "z1", "lumped_true", "lumped_hat", "value", "wa_norm",
-                  "wc_norm", "saturated"):  # fmt: skip
+    for field in (
+        "q",
+        "v",
+        "tau",
+        "z1",
+        "lumped_true",
+        "lumped_hat",
+        "value",
+        "wa_norm",
+        "wc_norm",
+        "saturated",
+    ):
         np.testing.assert_array_equal(getattr(runs[0], field), getattr(runs[1], field))
 
 

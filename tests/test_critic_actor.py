@@ -97,7 +97,7 @@ def test_critic_update_descends_the_squared_td_error(critic, rng):
         r = float(rng.uniform(0.0, 10.0))
         W0, dt = critic.Wc.copy(), 1e-5
 
-        def loss(W):
+        def loss(W, r=r, K=K):
             critic.Wc = W
             return 0.5 * critic.td_error(r, K) ** 2
 

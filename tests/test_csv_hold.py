@@ -97,14 +97,30 @@ def test_toml_hold_is_read_and_checked(arm, tmp_path):
 
 def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, "-m", "dobac_pin.cli", *args], capture_output=True,
-                          text=True, env=env, cwd=cwd, timeout=600)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "dobac_pin.cli", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=cwd,
+        timeout=600,
+    )
 
 
 def test_cli_refuses_then_holds_on_request(tmp_path):
     csv = write_csv(tmp_path / "short.csv")
-    common = ["simulate", "--robot", "two_link_planar", "--controllers", "pd", "--quiet",
-              "--reference", str(csv), "--duration", str(DURATION)]  # fmt: skip
+    common = [
+        "simulate",
+        "--robot",
+        "two_link_planar",
+        "--controllers",
+        "pd",
+        "--quiet",
+        "--reference",
+        str(csv),
+        "--duration",
+        str(DURATION),
+    ]
     refused = cli(*common, "--out", "refused", cwd=tmp_path)
     assert refused.returncode == 2
     lines = refused.stderr.splitlines()
@@ -119,6 +135,7 @@ def test_cli_refuses_then_holds_on_request(tmp_path):
     assert "Warning:" not in held.stderr  # no raw Python warning line
     assert (tmp_path / "held" / "pd.npz").is_file()
 
-    other = cli("simulate", "--robot", "two_link_planar", "--hold-reference", "--out", "x",
-                cwd=tmp_path)  # fmt: skip
+    other = cli(
+        "simulate", "--robot", "two_link_planar", "--hold-reference", "--out", "x", cwd=tmp_path
+    )
     assert other.returncode == 2 and "holds a CSV reference only" in other.stderr

@@ -81,8 +81,9 @@ def test_the_next_episode_starts_from_the_learned_weights_with_the_plant_reset(t
 def test_a_frozen_actor_learns_nothing_so_every_episode_is_the_same_run():
     """ka1 = ka2 = ka3 = 0: Wa stays zero for all time, f_hat = 0, and since the critic
     acts on the plant only through the actor, each episode repeats the first."""
-    done, controller = episodes_of("controller1", 3, paper(ka1=0.0, ka2=0.0, ka3=0.0),
-                                   keep_results=True)  # fmt: skip
+    done, controller = episodes_of(
+        "controller1", 3, paper(ka1=0.0, ka2=0.0, ka3=0.0), keep_results=True
+    )
     assert not np.any(controller.actor.Wa)
     first = done.results[0]
     for r in done.results[1:]:
@@ -148,8 +149,9 @@ def test_bad_episode_counts_and_states_are_refused(tmp_path):
     with pytest.raises(ConfigError, match="does not run"):
         learning.check(spec.replace(controllers=("ac", "pd")), spec.load_arm())
     with pytest.raises(ConfigError, match="does not run"):
-        Learning(save={"ac": tmp_path / "x.npz"}).check(spec.replace(controllers=("pd",)),
-                                                         spec.load_arm())  # fmt: skip
+        Learning(save={"ac": tmp_path / "x.npz"}).check(
+            spec.replace(controllers=("pd",)), spec.load_arm()
+        )
 
 
 def test_state_paths_name_each_controller_by_its_registry_name(tmp_path):
@@ -207,8 +209,11 @@ def test_the_learning_figure_and_tables(tmp_path):
     text = learning_table(curves)
     assert "controller1" in text and "diverged" in text
     assert f"{done.records[1]['Mz_max']:.4g}" in text
-    runs = {"controller1": {"episodes": done.records, "state_file": "s.npz"},
-            "broken": {"episodes": diverged}, "pd": {"Mz": [0.1]}}  # fmt: skip
+    runs = {
+        "controller1": {"episodes": done.records, "state_file": "s.npz"},
+        "broken": {"episodes": diverged},
+        "pd": {"Mz": [0.1]},
+    }
     page = learning_html([("ur5", runs)])
     assert "Learning over episodes" in page and "saved to s.npz" in page and "diverged" in page
     assert "<h3>ur5</h3>" in page and "<b>controller1</b>" in page and "<b>pd</b>" not in page
@@ -217,9 +222,22 @@ def test_the_learning_figure_and_tables(tmp_path):
 
 def test_simulate_episodes_on_the_command_line(tmp_path, capsys):
     out = tmp_path / "out"
-    argv = ["simulate", "--robot", "two_link_planar", "--duration", str(D), "--quiet",
-            "--controllers", "dobac,pd", "--episodes", "2", "--save-state",
-            str(tmp_path / "learned.npz"), "--out", str(out)]  # fmt: skip
+    argv = [
+        "simulate",
+        "--robot",
+        "two_link_planar",
+        "--duration",
+        str(D),
+        "--quiet",
+        "--controllers",
+        "dobac,pd",
+        "--episodes",
+        "2",
+        "--save-state",
+        str(tmp_path / "learned.npz"),
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     printed = capsys.readouterr().out
     assert "learning over 2 episodes" in printed and "learned.controller1.npz" in printed
@@ -228,8 +246,20 @@ def test_simulate_episodes_on_the_command_line(tmp_path, capsys):
     assert (out / "learning_curve.png").stat().st_size > 10_000
     assert "Learning over episodes" in (out / "report.html").read_text()
     state = tmp_path / "learned.controller1.npz"
-    argv = ["simulate", "--robot", "two_link_planar", "--duration", str(D), "--quiet",
-            "--controllers", "dobac", "--initial-state", str(state), "--out", str(tmp_path / "o2")]
+    argv = [
+        "simulate",
+        "--robot",
+        "two_link_planar",
+        "--duration",
+        str(D),
+        "--quiet",
+        "--controllers",
+        "dobac",
+        "--initial-state",
+        str(state),
+        "--out",
+        str(tmp_path / "o2"),
+    ]
     assert main(argv) == 0
     rec = json.loads((tmp_path / "o2" / "metrics.json").read_text())["runs"]["dobac"]
     assert rec["initial_state"] == str(state) and len(rec["episodes"]) == 1
@@ -237,8 +267,18 @@ def test_simulate_episodes_on_the_command_line(tmp_path, capsys):
 
 
 def test_a_default_simulate_has_no_learning_records(tmp_path):
-    argv = ["simulate", "--robot", "two_link_planar", "--duration", str(D), "--quiet",
-            "--controllers", "dobac", "--out", str(tmp_path)]  # fmt: skip
+    argv = [
+        "simulate",
+        "--robot",
+        "two_link_planar",
+        "--duration",
+        str(D),
+        "--quiet",
+        "--controllers",
+        "dobac",
+        "--out",
+        str(tmp_path),
+    ]
     assert main(argv) == 0
     rec = json.loads((tmp_path / "metrics.json").read_text())["runs"]["dobac"]
     assert "episodes" not in rec and "state_file" not in rec
@@ -253,14 +293,30 @@ def load_scenario(name):
 
 
 def test_the_learning_scenario_end_to_end(tmp_path, capsys):
-    argv = ["--out", str(tmp_path), "--duration", "0.5", "--episodes", "2", "--no-show",
-            "--quiet", "--arms", "paper"]  # fmt: skip
+    argv = [
+        "--out",
+        str(tmp_path),
+        "--duration",
+        "0.5",
+        "--episodes",
+        "2",
+        "--no-show",
+        "--quiet",
+        "--arms",
+        "paper",
+    ]
     assert load_scenario("learning").main(argv) == 0
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["scenario"] == "learning"
     curves = metrics["arms"]["paper"]["curves"]
-    assert {"controller1", "controller2", "controller1 frozen", "controller2 frozen",
-            "controller1 load-carrying", "controller2 load-carrying"} <= set(curves)  # fmt: skip
+    assert {
+        "controller1",
+        "controller2",
+        "controller1 frozen",
+        "controller2 frozen",
+        "controller1 load-carrying",
+        "controller2 load-carrying",
+    } <= set(curves)
     assert all(len(c) == 2 for c in curves.values())
     assert set(metrics["arms"]["paper"]["transfer"]) >= {"paper gains", "load-carrying"}
     assert (tmp_path / "learning_curve_paper.png").is_file()
@@ -275,8 +331,22 @@ def test_episodes_beyond_the_work_limit_are_refused_before_anything_runs(tmp_pat
     with pytest.raises(ConfigError, match="episodes.*over the limit"):
         dp.run(spec, learning=Learning(episodes=10**8), workers=1)
     out = tmp_path / "out"
-    code = main(["simulate", "--robot", "two_link_planar", "--duration", "0.2", "--quiet",
-                 "--controllers", "dobac_model", "--episodes", "100000000", "--out", str(out)])
+    code = main(
+        [
+            "simulate",
+            "--robot",
+            "two_link_planar",
+            "--duration",
+            "0.2",
+            "--quiet",
+            "--controllers",
+            "dobac_model",
+            "--episodes",
+            "100000000",
+            "--out",
+            str(out),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1 and "episodes" in err
     assert not out.exists()
@@ -288,9 +358,21 @@ def test_episodes_beyond_the_work_limit_are_refused_before_anything_runs(tmp_pat
 def test_a_state_with_infinite_effort_limits_is_saved_on_the_command_line(tmp_path):
     """--no-torque-limits makes every limit +inf: the state is saved and loads back."""
     state = tmp_path / "s.npz"
-    argv = ["simulate", "--robot", "two_link_planar", "--duration", "0.2", "--quiet",
-            "--no-torque-limits", "--controllers", "dobac,pd", "--save-state", str(state),
-            "--out", str(tmp_path / "out")]  # fmt: skip
+    argv = [
+        "simulate",
+        "--robot",
+        "two_link_planar",
+        "--duration",
+        "0.2",
+        "--quiet",
+        "--no-torque-limits",
+        "--controllers",
+        "dobac,pd",
+        "--save-state",
+        str(state),
+        "--out",
+        str(tmp_path / "out"),
+    ]
     assert main(argv) == 0
     for name in ("controller1", "pd"):
         loaded = ControllerState.load(tmp_path / f"s.{name}.npz")
@@ -310,17 +392,34 @@ def test_a_state_path_the_run_writes_is_refused_before_it_runs(tmp_path):
         dp.run(spec, learning=Learning(save={"dobac": out}), workers=1)
 
 
-@pytest.mark.parametrize("file, what", [
-    ("dobac.npz", "the result of dobac"), ("metrics.json", "metrics.json"),
-    ("report.html", "report.html"), ("errors.png", "errors.png"),
-    ("play.html", "the playback of dobac"),
-])  # fmt: skip
-def test_the_command_line_refuses_a_state_path_it_writes_in_one_line(tmp_path, capsys, file,
-                                                                      what):  # fmt: skip
+@pytest.mark.parametrize(
+    "file, what",
+    [
+        ("dobac.npz", "the result of dobac"),
+        ("metrics.json", "metrics.json"),
+        ("report.html", "report.html"),
+        ("errors.png", "errors.png"),
+        ("play.html", "the playback of dobac"),
+    ],
+)
+def test_the_command_line_refuses_a_state_path_it_writes_in_one_line(tmp_path, capsys, file, what):
     out = tmp_path / "out"
-    argv = ["simulate", "--robot", "two_link_planar", "--duration", "0.2", "--quiet",
-            "--controllers", "dobac", "--save-state", str(out / file), "--out", str(out),
-            "--html", str(out / "play.html")]  # fmt: skip
+    argv = [
+        "simulate",
+        "--robot",
+        "two_link_planar",
+        "--duration",
+        "0.2",
+        "--quiet",
+        "--controllers",
+        "dobac",
+        "--save-state",
+        str(out / file),
+        "--out",
+        str(out),
+        "--html",
+        str(out / "play.html"),
+    ]
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("dobac-pin: error: --save-state") and "\n" not in err
@@ -332,8 +431,11 @@ def test_the_command_line_refuses_a_state_path_it_writes_in_one_line(tmp_path, c
 def test_a_diverged_run_says_its_state_was_not_saved(tmp_path):
     spec = paper(0.2).replace(controllers=("dobac",), max_velocity=1e-3)
     target = tmp_path / "s.npz"
-    with pytest.warns(StateNotSavedWarning, match=r"learned state of controller1 was not "
-                      r"saved to .*s\.npz: simulation diverged"):  # fmt: skip
+    with pytest.warns(
+        StateNotSavedWarning,
+        match=r"learned state of controller1 was not "
+        r"saved to .*s\.npz: simulation diverged",
+    ):
         outcome = dp.run(spec, learning=Learning(save={"dobac": target}), workers=1)
     assert not target.exists() and "state_file" not in outcome.records["dobac"]
     assert "StateNotSavedWarning" in [w["category"] for w in outcome.warnings]
@@ -352,13 +454,25 @@ def test_the_command_line_warns_in_one_line_that_a_diverged_state_was_not_saved(
 
     monkeypatch.setattr(cli_simulate, "prepare_run", diverging)
     target = tmp_path / "s.npz"
-    argv = ["simulate", "--robot", "two_link_planar", "--duration", "0.2", "--quiet",
-            "--controllers", "dobac", "--save-state", str(target),
-            "--out", str(tmp_path / "o")]  # fmt: skip
+    argv = [
+        "simulate",
+        "--robot",
+        "two_link_planar",
+        "--duration",
+        "0.2",
+        "--quiet",
+        "--controllers",
+        "dobac",
+        "--save-state",
+        str(target),
+        "--out",
+        str(tmp_path / "o"),
+    ]
     assert main(argv) == 1  # a failed run
     lines = [x for x in capsys.readouterr().err.splitlines() if "not saved" in x]
-    assert len(lines) == 1 and lines[0].startswith("dobac-pin: warning: the learned state of "
-                                                   "controller1 was not saved to")  # fmt: skip
+    assert len(lines) == 1 and lines[0].startswith(
+        "dobac-pin: warning: the learned state of controller1 was not saved to"
+    )
     assert not target.exists() and (tmp_path / "o" / "metrics.json").is_file()
 
 
@@ -372,8 +486,22 @@ def test_a_stopped_run_removes_the_learned_states_it_wrote(tmp_path, capsys, mon
 
     monkeypatch.setattr(command, "metrics_table", stopped)
     out, state = tmp_path / "o", tmp_path / "learned.npz"
-    code = main(["simulate", "--robot", "two_link_planar", "--duration", "0.2", "--quiet",
-                 "--controllers", "dobac", "--save-state", str(state), "--out", str(out)])
+    code = main(
+        [
+            "simulate",
+            "--robot",
+            "two_link_planar",
+            "--duration",
+            "0.2",
+            "--quiet",
+            "--controllers",
+            "dobac",
+            "--save-state",
+            str(state),
+            "--out",
+            str(out),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 130 and not state.exists() and not out.exists()
     assert "removed the 1 learned-state file(s)" in err

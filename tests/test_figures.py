@@ -49,12 +49,18 @@ def inside(fig, artist) -> bool:
 
 
 def test_the_standard_set_is_drawn(four_controllers):
-    assert sorted(four_controllers) == ["errors.png", "estimate.png", "inputs.png",
-                                        "learning.png", "tracking.png"]  # fmt: skip
+    assert sorted(four_controllers) == [
+        "errors.png",
+        "estimate.png",
+        "inputs.png",
+        "learning.png",
+        "tracking.png",
+    ]
 
 
-@pytest.mark.parametrize("name", ["errors.png", "estimate.png", "inputs.png", "learning.png",
-                                  "tracking.png"])  # fmt: skip
+@pytest.mark.parametrize(
+    "name", ["errors.png", "estimate.png", "inputs.png", "learning.png", "tracking.png"]
+)
 def test_legends_titles_and_notes_lie_inside_the_figure(four_controllers, name):
     fig = four_controllers[name]
     assert fig.legends, "one figure legend"
@@ -70,9 +76,12 @@ def test_pd_draws_no_estimate(four_controllers):
     fig = four_controllers["estimate.png"]
     for ax in fig.axes:
         labels = [line.get_label() for line in ax.get_lines()]
-        assert labels == ["true f + d", "estimate, Controller 1 (DOBAC)",
-                          "estimate, Controller 2 (AC, no observer)",
-                          "estimate, oracle (true f + d)"]  # fmt: skip
+        assert labels == [
+            "true f + d",
+            "estimate, Controller 1 (DOBAC)",
+            "estimate, Controller 2 (AC, no observer)",
+            "estimate, oracle (true f + d)",
+        ]
     legend = [t.get_text() for t in fig.legends[0].get_texts()]
     assert not any("PD" in t for t in legend)
 
@@ -90,8 +99,10 @@ def paper_lines(fig) -> dict[str, list[float]]:
 
 
 def expected_paper_lines() -> dict[str, list[float]]:
-    return {f"± paper Mz, {plots.LABELS[k]}": sorted(s * m for m in mz for s in (1, -1))
-            for k, mz in PAPER_MZ.items()}  # fmt: skip
+    return {
+        f"± paper Mz, {plots.LABELS[k]}": sorted(s * m for m in mz for s in (1, -1))
+        for k, mz in PAPER_MZ.items()
+    }
 
 
 def test_the_paper_study_figure_draws_the_papers_mz(four_controllers):
@@ -129,8 +140,9 @@ def fake(controller: str, n: int, nv: int, wave, seed: int = 0) -> dp.Simulation
     for name in ("t", "value", "wa_norm", "wc_norm"):
         arrays[name] = t if name == "t" else col.copy()
     arrays["saturated"] = np.zeros(n, dtype=bool)
-    return dp.SimulationResult(**arrays, controller=controller, dt=10.0 / n,
-                               joint_names=tuple(f"j{k}" for k in range(nv)))  # fmt: skip
+    return dp.SimulationResult(
+        **arrays, controller=controller, dt=10.0 / n, joint_names=tuple(f"j{k}" for k in range(nv))
+    )
 
 
 def test_decimate_keeps_every_peak_and_the_time_order():
@@ -179,8 +191,10 @@ def test_coinciding_runs_get_distinct_styles_and_a_note(tmp_path):
 def test_distinct_runs_get_no_note(tmp_path):
     with pytest.MonkeyPatch.context() as mp:
         figures = Captured.install(mp)
-        plots.plot_errors({"ac": fake("ac", 500, 1, np.sin), "pd": fake("pd", 500, 1, np.cos)},
-                          tmp_path / "errors.png")  # fmt: skip
+        plots.plot_errors(
+            {"ac": fake("ac", 500, 1, np.sin), "pd": fake("pd", 500, 1, np.cos)},
+            tmp_path / "errors.png",
+        )
     assert notes(figures["errors.png"]) == []
 
 

@@ -19,7 +19,7 @@ from dobac_pin._validation import (
     SizeLimitError,
     check_allocation,
     check_writable,
-    memory_budget,  # fmt: skip
+    memory_budget,
 )
 from dobac_pin.cli import main
 from dobac_pin.exceptions import ConfigError
@@ -73,25 +73,36 @@ def test_run_over_budget_is_refused_with_a_remedy(here, capsys, flags):
     assert not (here / "out").exists()
 
 
-@pytest.mark.parametrize("table", [
-    "[controller]\ndt = 1e-10\n",
-    "[controller.actor_rbf]\nn_nodes = 100000000\n",
-    "[controller.critic_rbf]\nn_nodes = 100000000\n",
-    "[simulation]\nduration = 1e9\n",
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "table",
+    [
+        "[controller]\ndt = 1e-10\n",
+        "[controller.actor_rbf]\nn_nodes = 100000000\n",
+        "[controller.critic_rbf]\nn_nodes = 100000000\n",
+        "[simulation]\nduration = 1e9\n",
+    ],
+)
 def test_toml_sizes_over_budget_are_refused(here, capsys, table):
     path = toml(here / "big.toml", table)
-    code, _, err = cli(["simulate", "--robot", "two_link_planar", "--config", path, "--quiet"],
-                       capsys)  # fmt: skip
+    code, _, err = cli(
+        ["simulate", "--robot", "two_link_planar", "--config", path, "--quiet"], capsys
+    )
     assert_refused(code, err, "of memory", "budget")
 
 
 def test_record_every_is_the_remedy_when_only_the_log_is_too_large(here, capsys, monkeypatch):
     monkeypatch.setenv(MEMORY_ENV, "256M")
-    code, _, err = cli(["simulate", "--robot", "two_link_planar", "--duration", "400", "--quiet"],
-                       capsys)  # fmt: skip
-    assert_refused(code, err, "[simulation] record_every = ", "in the TOML file",
-                   "metrics then being over the kept ticks", "268 MB")
+    code, _, err = cli(
+        ["simulate", "--robot", "two_link_planar", "--duration", "400", "--quiet"], capsys
+    )
+    assert_refused(
+        code,
+        err,
+        "[simulation] record_every = ",
+        "in the TOML file",
+        "metrics then being over the kept ticks",
+        "268 MB",
+    )
     every = int(err.split("[simulation] record_every = ")[1].split()[0])
     path = toml(here / "e.toml", f"[simulation]\nrecord_every = {every}\n")
     spec = apply_toml(dp.paper_simulation().with_duration(400.0), dp.load_toml(path))
@@ -145,38 +156,73 @@ def test_the_budget_is_one_documented_setting(monkeypatch):
 @pytest.mark.parametrize("fps", ["1e9", "1e7", "2001"])
 def test_playback_frames_beyond_the_samples_are_refused(here, capsys, fps):
     # every tick kept in the file: 2000 samples/s (the default keeps 200)
-    code, _, _ = cli(["simulate", "--robot", "two_link_planar", *SHORT, "--out", "o",
-                      "--record-every", "1"], capsys)  # fmt: skip
+    code, _, _ = cli(
+        ["simulate", "--robot", "two_link_planar", *SHORT, "--out", "o", "--record-every", "1"],
+        capsys,
+    )
     assert code == 0
     code, _, err = cli(["play", "o/pd.npz", "--fps", fps, "--html", "x.html"], capsys)
     assert_refused(code, err, "--fps", "2000 samples/s")
     assert not (here / "x.html").exists()
-    argv = ["simulate", "--robot", "two_link_planar", "--duration", "20", "--controllers", "pd",
-            "--quiet", "--out", "p", "--html", "p.html", "--fps", fps]  # fmt: skip
+    argv = [
+        "simulate",
+        "--robot",
+        "two_link_planar",
+        "--duration",
+        "20",
+        "--controllers",
+        "pd",
+        "--quiet",
+        "--out",
+        "p",
+        "--html",
+        "p.html",
+        "--fps",
+        fps,
+    ]
     code, _, err = cli(argv, capsys)
     assert_refused(code, err, "--fps", "samples/s")
     assert not (here / "p").exists()
 
 
 def test_playback_frames_over_budget_are_refused(here, capsys, monkeypatch):
-    code, _, _ = cli(["simulate", "--robot", "two_link_planar", *SHORT, "--out", "o",
-                      "--record-every", "1"], capsys)  # fmt: skip
+    code, _, _ = cli(
+        ["simulate", "--robot", "two_link_planar", *SHORT, "--out", "o", "--record-every", "1"],
+        capsys,
+    )
     assert code == 0
     monkeypatch.setenv(MEMORY_ENV, "1M")
     code, _, err = cli(["play", "o/pd.npz", "--fps", "1000", "--html", "x.html"], capsys)
     assert_refused(code, err, "playback", "frames", "a lower --fps (at most")
     assert not (here / "x.html").exists()
     monkeypatch.setenv(MEMORY_ENV, "256M")
-    argv = ["simulate", "--robot", "two_link_planar", "--duration", "100", "--controllers", "pd",
-            "--quiet", "--out", "p", "--html", "p.html", "--fps", "1000"]  # fmt: skip
+    argv = [
+        "simulate",
+        "--robot",
+        "two_link_planar",
+        "--duration",
+        "100",
+        "--controllers",
+        "pd",
+        "--quiet",
+        "--out",
+        "p",
+        "--html",
+        "p.html",
+        "--fps",
+        "1000",
+    ]
     code, _, err = cli(argv, capsys)
     assert_refused(code, err, "a playback of 100 s", "budget")
     assert not (here / "p").exists()
 
 
 WORST = [
-    ["--dt", "1e-9"], ["--duration", "1e12"], ["--config", "big.toml"], ["--config", "dt.toml"],
-]  # fmt: skip
+    ["--dt", "1e-9"],
+    ["--duration", "1e12"],
+    ["--config", "big.toml"],
+    ["--config", "dt.toml"],
+]
 
 
 def test_worst_cases_peak_below_500_mb(here):
@@ -191,8 +237,14 @@ def test_worst_cases_peak_below_500_mb(here):
                                 capture_output=True).returncode for argv in {cases!r}]
         print(codes, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
     """)
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                         cwd=here, timeout=600, check=True).stdout.split("]")  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        cwd=here,
+        timeout=600,
+        check=True,
+    ).stdout.split("]")
     assert out[0] == "[2, 2, 2, 2"
     assert int(out[1]) < 500 * 1024  # [kB]
 
@@ -292,8 +344,20 @@ def test_no_torque_limits_turns_off_plant_and_controller(here, capsys):
     """k1 = 1e9 asks for torques far beyond the effort limits: with --no-torque-limits no
     tick is saturated and the torque exceeds the limits; without it, both clip."""
     path = toml(here / "k.toml", "[controller]\nk1 = 1e9\n")
-    base = ["simulate", "--robot", "single_link", "--config", path, "--duration", "0.01",
-            "--controllers", "dobac,pd", "--quiet", "--record-every", "1"]  # fmt: skip
+    base = [
+        "simulate",
+        "--robot",
+        "single_link",
+        "--config",
+        path,
+        "--duration",
+        "0.01",
+        "--controllers",
+        "dobac,pd",
+        "--quiet",
+        "--record-every",
+        "1",
+    ]
     assert cli([*base, "--out", "free", "--no-torque-limits"], capsys)[0] in (0, 1)
     assert cli([*base, "--out", "clipped"], capsys)[0] in (0, 1)
     limit = dp.load_arm("single_link").effort_limits()
@@ -323,13 +387,25 @@ def test_unwritable_outputs_are_refused_before_the_first_tick(here, capsys, flag
     (here / "a_file").write_text("x")
     (here / "folder").mkdir()
     (here / "folder" / "pd.html").mkdir()  # what folder/ resolves to for the run pd
-    argv = ["simulate", "--robot", "two_link_planar", "--duration", "20", "--controllers", "pd",
-            "--quiet", *flags]  # fmt: skip
+    argv = [
+        "simulate",
+        "--robot",
+        "two_link_planar",
+        "--duration",
+        "20",
+        "--controllers",
+        "pd",
+        "--quiet",
+        *flags,
+    ]
     if "--out" not in flags:
         argv += ["--out", "o"]
     code, out, err = cli(argv, capsys)
-    assert_refused(code, err, "cannot be written" if "proc" in str(flags) or "a_file" in str(flags)
-                   else "folder")  # fmt: skip
+    assert_refused(
+        code,
+        err,
+        "cannot be written" if "proc" in str(flags) or "a_file" in str(flags) else "folder",
+    )
     assert out == ""  # nothing ran
     assert sorted(p.name for p in here.iterdir()) == ["a_file", "folder"]
 
@@ -350,15 +426,30 @@ def test_check_writable_leaves_nothing_behind(tmp_path):
         check_writable("--out", tmp_path / "f", folder=True)
 
 
-@pytest.mark.parametrize("flags, fragment", [
-    (["--dt", "1", "--duration", "1", "--window", "1"], ">= 2 ticks"),
-    (["--dt", "0.6", "--duration", "1.2", "--window", "1"], None),
-    (["--dt", "0.6", "--duration", "1", "--window", "1"], "would last 1.2 s"),
-    (["--dt", "3e-4", "--duration", "20"], "whole number of control periods"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "flags, fragment",
+    [
+        (["--dt", "1", "--duration", "1", "--window", "1"], ">= 2 ticks"),
+        (["--dt", "0.6", "--duration", "1.2", "--window", "1"], None),
+        (["--dt", "0.6", "--duration", "1", "--window", "1"], "would last 1.2 s"),
+        (["--dt", "3e-4", "--duration", "20"], "whole number of control periods"),
+    ],
+)
 def test_a_run_of_one_tick_or_a_fraction_is_refused(here, capsys, flags, fragment):
-    code, _, err = cli(["simulate", "--robot", "two_link_planar", "--quiet", "--controllers", "pd",
-                        "--out", "o", *flags], capsys)  # fmt: skip
+    code, _, err = cli(
+        [
+            "simulate",
+            "--robot",
+            "two_link_planar",
+            "--quiet",
+            "--controllers",
+            "pd",
+            "--out",
+            "o",
+            *flags,
+        ],
+        capsys,
+    )
     if fragment is None:  # two ticks of 0.6 s, exactly the run asked for
         assert code == 0, err
         assert dp.SimulationResult.load(here / "o" / "pd.npz").duration == pytest.approx(1.2)
@@ -369,8 +460,9 @@ def test_a_run_of_one_tick_or_a_fraction_is_refused(here, capsys, flags, fragmen
 @pytest.mark.parametrize("substeps", [10**8, 10**6])
 def test_integrator_steps_over_the_limit_are_refused(here, capsys, substeps):
     path = toml(here / "s.toml", f"[plant]\nsubsteps = {substeps}\n")
-    code, out, err = cli(["simulate", "--robot", "two_link_planar", "--config", path, "--quiet"],
-                         capsys)  # fmt: skip
+    code, out, err = cli(
+        ["simulate", "--robot", "two_link_planar", "--config", path, "--quiet"], capsys
+    )
     assert_refused(code, err, "integrator steps", "fewer substeps")
     assert out == ""
 

@@ -14,16 +14,19 @@ import pytest
 from procs import children, gone
 
 EXE = Path(sys.executable).with_name("dobac-pin")
-COMMAND = ["simulate", "--robot", "ur5", "--duration", "30", "--controllers", "dobac,pd",
-           "--quiet"]  # fmt: skip
+COMMAND = ["simulate", "--robot", "ur5", "--duration", "30", "--controllers", "dobac,pd", "--quiet"]
 
 
 def start_and_wait_for_workers(out: Path) -> tuple[subprocess.Popen, list[int]]:
     # SIGINT as a terminal's Ctrl-C sends it (a shell's background job starts with it
     # ignored, and Python keeps it so)
-    proc = subprocess.Popen([str(EXE), *COMMAND, "--out", str(out)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    proc = subprocess.Popen(
+        [str(EXE), *COMMAND, "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline:
         workers = children(proc.pid)
@@ -72,8 +75,22 @@ def test_a_sweep_value_that_makes_no_valid_plant_is_refused_before_any_run(tmp_p
 
     out = tmp_path / "sweep"
     for grid in ("payload=0,1e300", "disturbance=1,1e300"):
-        code = main(["sweep", "--robot", "two_link_planar", "--grid", grid, "--controllers",
-                     "pd", "--duration", "0.2", "--quiet", "--out", str(out)])  # fmt: skip
+        code = main(
+            [
+                "sweep",
+                "--robot",
+                "two_link_planar",
+                "--grid",
+                grid,
+                "--controllers",
+                "pd",
+                "--duration",
+                "0.2",
+                "--quiet",
+                "--out",
+                str(out),
+            ]
+        )
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 2 and len(err) == 1 and "e+300" in err[0], err
         assert not out.exists()

@@ -69,8 +69,9 @@ def test_capped_friction_keeps_the_light_joints_and_damps_every_mode(chain30):
 PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
 
 
-@pytest.mark.parametrize("robot, lock", [("ur5", ()), ("z1", ()), ("double_pendulum", ()),
-                                         ("panda", PANDA_FINGERS)])  # fmt: skip
+@pytest.mark.parametrize(
+    "robot, lock", [("ur5", ()), ("z1", ()), ("double_pendulum", ()), ("panda", PANDA_FINGERS)]
+)
 def test_arms_within_the_bound_keep_their_friction_and_reference(robot, lock):
     arm = load_arm(robot, lock=lock)
     m_diag = np.diag(arm.mass_matrix(arm.q_home))
@@ -125,9 +126,21 @@ def test_chain30_runs_2s_with_the_defaults_under_dobac_and_pd(tmp_path, capsys):
     path = tmp_path / "chain30.urdf"
     path.write_text(chain_urdf(30))
     out = tmp_path / "out"
-    code, _, err = run_cli(["simulate", "--robot", str(path), "--duration", "2",
-                            "--controllers", "dobac,pd", "--quiet", "--out", str(out)],
-                           capsys)  # fmt: skip
+    code, _, err = run_cli(
+        [
+            "simulate",
+            "--robot",
+            str(path),
+            "--duration",
+            "2",
+            "--controllers",
+            "dobac,pd",
+            "--quiet",
+            "--out",
+            str(out),
+        ],
+        capsys,
+    )
     assert code == 0, err  # 1 if a run diverged
     runs = json.loads((out / "metrics.json").read_text())["runs"]
     for name in ("dobac", "pd"):

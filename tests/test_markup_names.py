@@ -74,12 +74,28 @@ def written(tmp_path_factory):
     """``simulate --html`` of the arm: (urdf, out folder, stdout+stderr)."""
     folder = tmp_path_factory.mktemp("markup")
     urdf = folder / FILE
-    urdf.write_text(URDF.format(robot=attribute(NAMES["j1"] + NAMES["j2"]),
-                                **{k: attribute(v) for k, v in NAMES.items()}),
-                    encoding="utf-8")  # fmt: skip
+    urdf.write_text(
+        URDF.format(
+            robot=attribute(NAMES["j1"] + NAMES["j2"]),
+            **{k: attribute(v) for k, v in NAMES.items()},
+        ),
+        encoding="utf-8",
+    )
     out = folder / "out"
-    argv = ["simulate", "--robot", str(urdf), "--controllers", "pd,dobac", "--duration", "0.3",
-            "--quiet", "--out", str(out), "--html", str(out)]  # fmt: skip
+    argv = [
+        "simulate",
+        "--robot",
+        str(urdf),
+        "--controllers",
+        "pd,dobac",
+        "--duration",
+        "0.3",
+        "--quiet",
+        "--out",
+        str(out),
+        "--html",
+        str(out),
+    ]
     code = main(argv)
     assert code == 0
     return urdf, out
@@ -99,8 +115,9 @@ def test_the_page_escapes_every_name_in_its_scripts(written, run):
     _, out = written
     text = (out / f"{run}.html").read_text(encoding="utf-8")
     assert text.count("</script>") == 4 and text.count("<script") == 4  # the page's own
-    for block in re.findall(r'<script id="[^"]+" type="application/json">(.*?)</script>',
-                            text, flags=re.S):  # fmt: skip
+    for block in re.findall(
+        r'<script id="[^"]+" type="application/json">(.*?)</script>', text, flags=re.S
+    ):
         assert not any(c in block for c in "<>&\u2028\u2029")
     assert "<!--" not in text.split("<body>", 1)[1]
 
@@ -132,8 +149,9 @@ def test_the_report_shows_the_names_as_text(written, chromium):  # noqa: F811
     loaded = LoadedPage(chromium, (out / "report.html").resolve().as_uri(), ready="")
     try:
         assert loaded.errors == [] and loaded.evaluate("window.pwned") is None
-        heads = loaded.evaluate("Array.from(document.querySelectorAll('th')).map((h) => "
-                                "h.textContent)")  # fmt: skip
+        heads = loaded.evaluate(
+            "Array.from(document.querySelectorAll('th')).map((h) => h.textContent)"
+        )
         assert heads.count(NAMES["j1"]) == 3 and heads.count(NAMES["j2"]) == 3  # Mz, mu, sigma
         assert Path(FILE).stem in loaded.evaluate("document.querySelector('h1').textContent")
     finally:

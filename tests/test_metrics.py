@@ -19,9 +19,14 @@ def make_result(n: int, nv: int = 2, rng=None, **arrays) -> SimulationResult:
     """A result of n ticks with every array zero (or random) unless given."""
     rng = rng or np.random.default_rng(0)
     shapes = {
-        "t": (n,), "value": (n,), "wa_norm": (n,), "wc_norm": (n,), "saturated": (n,),
-        "q": (n, nv), "q_ref": (n, nv),
-    }  # fmt: skip
+        "t": (n,),
+        "value": (n,),
+        "wa_norm": (n,),
+        "wc_norm": (n,),
+        "saturated": (n,),
+        "q": (n, nv),
+        "q_ref": (n, nv),
+    }
     kw = {}
     for name in ARRAYS:
         shape = shapes.get(name, (n, nv))
@@ -30,10 +35,13 @@ def make_result(n: int, nv: int = 2, rng=None, **arrays) -> SimulationResult:
     kw["saturated"] = rng.uniform(size=n) < 0.3
     kw.update(arrays)
     return SimulationResult(
-        **kw, controller="controller1", robot="two_link_planar", dt=DT,
+        **kw,
+        controller="controller1",
+        robot="two_link_planar",
+        dt=DT,
         joint_names=("joint1", "joint2")[:nv],
         meta={"duration": n * DT, "nested": {"list": [1, 2.5, "x"], "flag": True}},
-    )  # fmt: skip
+    )
 
 
 @pytest.fixture
@@ -180,12 +188,15 @@ def test_a_window_shorter_than_one_recorded_sample_is_refused():
         tracking_indices(result, 0.01)
 
 
-@pytest.mark.parametrize("error", [
-    dp.ConfigError("k1", -1.0, "must be > 0"),
-    dp.RobotNotFound("ur55", ["ur5", "panda"]),
-    dp.FloatingBaseError("solo8", "root_joint"),
-    dp.DivergenceError(0.5, "joint1", "velocity", 1e4),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "error",
+    [
+        dp.ConfigError("k1", -1.0, "must be > 0"),
+        dp.RobotNotFound("ur55", ["ur5", "panda"]),
+        dp.FloatingBaseError("solo8", "root_joint"),
+        dp.DivergenceError(0.5, "joint1", "velocity", 1e4),
+    ],
+)
 def test_errors_keep_their_facts_through_pickling(error):
     """A process pool returns a worker's exception pickled: its facts must survive."""
     import pickle

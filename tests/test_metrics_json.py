@@ -14,8 +14,16 @@ import dobac_pin as dp
 from dobac_pin.studies.runner import DivergenceWarning, SaturationWarning
 from dobac_pin.viz.report import write_report
 
-OLD_KEYS = ("controller", "Mz", "mu", "sigma", "tau_max", "estimate_rel_rms",
-            "saturated_fraction", "file")  # fmt: skip
+OLD_KEYS = (
+    "controller",
+    "Mz",
+    "mu",
+    "sigma",
+    "tau_max",
+    "estimate_rel_rms",
+    "saturated_fraction",
+    "file",
+)
 
 
 @pytest.fixture(scope="module")
@@ -25,8 +33,7 @@ def two_link_out(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def two_link(two_link_out):
-    return simulate("two_link_planar", two_link_out, "--duration", "1", "--controllers",
-                    "dobac,pd")  # fmt: skip
+    return simulate("two_link_planar", two_link_out, "--duration", "1", "--controllers", "dobac,pd")
 
 
 def test_runs_name_their_joints_units_and_window(two_link):
@@ -52,16 +59,21 @@ def test_the_engine_is_recorded_and_reported(two_link, two_link_out):
     import pinocchio
 
     _, _, _, metrics = two_link
-    assert metrics["engine"] == {"name": "pinocchio", "integrator": "rk4",
-                                 "version": pinocchio.__version__, "substeps": 1}  # fmt: skip
+    assert metrics["engine"] == {
+        "name": "pinocchio",
+        "integrator": "rk4",
+        "version": pinocchio.__version__,
+        "substeps": 1,
+    }
     page = (two_link_out / "report.html").read_text()
     assert f"engine pinocchio {pinocchio.__version__}, integrator rk4" in page
 
 
 def test_saturation_is_recorded_printed_and_reported(tmp_path):
     urdf = slider_urdf(tmp_path, effort=0.05)  # far below what the motion needs
-    code, _, err, metrics = simulate(urdf, tmp_path / "out", "--duration", "0.5",
-                                     "--controllers", "dobac,pd")  # fmt: skip
+    code, _, err, metrics = simulate(
+        urdf, tmp_path / "out", "--duration", "0.5", "--controllers", "dobac,pd"
+    )
     assert code == 0
     saturation = [w for w in metrics["warnings"] if w["category"] == "SaturationWarning"]
     assert [w["message"].split()[0] for w in saturation] == ["dobac", "pd"]
@@ -73,8 +85,7 @@ def test_saturation_is_recorded_printed_and_reported(tmp_path):
 
 
 def test_a_divergence_is_a_recorded_warning_and_reaches_the_caller():
-    study = dp.paper_simulation().with_duration(0.5).replace(max_velocity=1e-3,
-                                                              controllers=("pd",))  # fmt: skip
+    study = dp.paper_simulation().with_duration(0.5).replace(max_velocity=1e-3, controllers=("pd",))
     with pytest.warns(DivergenceWarning, match="pd: "):
         outcome = dp.run(study)
     assert "pd" in outcome.failed
@@ -107,8 +118,16 @@ def test_the_report_escapes_warning_messages(tmp_path):
 def test_a_warning_before_the_runs_is_recorded_too(tmp_path):
     csv = tmp_path / "far.csv"
     csv.write_text("t, yaw, slide\n0, 0, 0\n0.5, 0.1, 0.5\n")  # slide's range is +-0.2 m
-    code, _, err, metrics = simulate(slider_urdf(tmp_path), tmp_path / "out", "--duration", "0.5",
-                                     "--controllers", "pd", "--reference", str(csv))  # fmt: skip
+    code, _, err, metrics = simulate(
+        slider_urdf(tmp_path),
+        tmp_path / "out",
+        "--duration",
+        "0.5",
+        "--controllers",
+        "pd",
+        "--reference",
+        str(csv),
+    )
     assert code == 0
     limits = [w for w in metrics["warnings"] if w["category"] == "ReferenceLimitWarning"]
     assert len(limits) == 1 and "'slide'" in limits[0]["message"]

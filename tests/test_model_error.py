@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from records import timeless
 
 import dobac_pin as dp
 from dobac_pin.cli import build_parser
@@ -19,7 +20,6 @@ from dobac_pin.model.perturb import NominalError, nominal_arm
 from dobac_pin.studies.runner import build_run, run_batch
 from dobac_pin.studies.sweep import run_point, run_points
 from dobac_pin.studies.toml import apply_toml
-from records import timeless
 
 
 @pytest.fixture(scope="module", params=["two_link_planar", "ur5"])
@@ -62,8 +62,17 @@ def test_the_mass_matrix_differs_and_the_true_arm_is_untouched(arm):
 def test_the_copy_keeps_everything_but_the_inertias(arm):
     nominal = nominal_arm(arm, NominalError(0.3, seed=1))
     assert nominal is not arm and nominal.model is not arm.model and nominal.data is not arm.data
-    for name in ("name", "tool_frame", "urdf", "visual_model", "package_dirs", "joint_names",
-                 "nq", "nv", "vector_space"):  # fmt: skip
+    for name in (
+        "name",
+        "tool_frame",
+        "urdf",
+        "visual_model",
+        "package_dirs",
+        "joint_names",
+        "nq",
+        "nv",
+        "vector_space",
+    ):
         assert getattr(nominal, name) == getattr(arm, name), name
     assert np.array_equal(nominal.q_home, arm.q_home) and nominal.q_home is not arm.q_home
     for a, b in zip(nominal.position_limits(), arm.position_limits(), strict=True):
@@ -154,12 +163,21 @@ def test_batches_refuse_a_model_error_and_sweeps_run_it_point_by_point(two_link)
     with pytest.raises(ConfigError, match="same arm|nominal copy"):
         dp.simulate_batch([plant, plant], controllers, reference, 0.2)
     points = [{"controller": "pd", "payload": 0.0}, {"controller": "pd", "payload": 1.0}]
-    assert ([timeless(r) for r in run_points(spec, None, points)]
-            == [timeless(run_point(spec, None, p)) for p in points])  # fmt: skip
+    assert [timeless(r) for r in run_points(spec, None, points)] == [
+        timeless(run_point(spec, None, p)) for p in points
+    ]
 
 
-BAD = [("relative", -0.1), ("relative", 0.95), ("relative", math.nan), ("relative", "0.2"),
-       ("relative", True), ("seed", -1), ("seed", 1.5), ("seed", True)]  # fmt: skip
+BAD = [
+    ("relative", -0.1),
+    ("relative", 0.95),
+    ("relative", math.nan),
+    ("relative", "0.2"),
+    ("relative", True),
+    ("seed", -1),
+    ("seed", 1.5),
+    ("seed", True),
+]
 
 
 @pytest.mark.parametrize("field, value", BAD, ids=[f"{f}={v!r}" for f, v in BAD])
@@ -178,11 +196,15 @@ def test_a_run_spec_takes_only_a_nominal_error():
 
 def test_toml_model_error_table():
     spec = dp.paper_simulation()
-    assert apply_toml(spec, {"model_error": {"relative": 0.1, "seed": 4}}).model_error == \
-        NominalError(0.1, 4)  # fmt: skip
+    assert apply_toml(
+        spec, {"model_error": {"relative": 0.1, "seed": 4}}
+    ).model_error == NominalError(0.1, 4)
     assert apply_toml(spec, {"model_error": {}}).model_error == NominalError()
-    bad = (({"relative": 2.0}, "model_error.relative"), ({"seed": 1.5}, "model_error.seed"),
-           ({"sigma": 1}, "sigma"))
+    bad = (
+        ({"relative": 2.0}, "model_error.relative"),
+        ({"seed": 1.5}, "model_error.seed"),
+        ({"sigma": 1}, "sigma"),
+    )
     for table, fragment in bad:
         with pytest.raises(ConfigError, match=fragment):
             apply_toml(spec, {"model_error": table})
@@ -191,11 +213,15 @@ def test_toml_model_error_table():
 SIMULATE = ["simulate", "--robot", "two_link_planar", "--quiet"]
 
 
-@pytest.mark.parametrize("flags, expected", [
-    ([], None), (["--model-error", "0.1"], NominalError(0.1)),
-    (["--model-error-seed", "7"], NominalError(0.2, 7)),
-    (["--model-error", "0.05", "--model-error-seed", "2"], NominalError(0.05, 2)),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "flags, expected",
+    [
+        ([], None),
+        (["--model-error", "0.1"], NominalError(0.1)),
+        (["--model-error-seed", "7"], NominalError(0.2, 7)),
+        (["--model-error", "0.05", "--model-error-seed", "2"], NominalError(0.05, 2)),
+    ],
+)
 def test_the_command_line_sets_the_model_error(flags, expected):
     _, spec, _ = prepare_run(build_parser().parse_args([*SIMULATE, *flags]))
     assert spec.model_error == expected

@@ -41,32 +41,59 @@ def broken(old: str, new: str) -> str:
 CASES = [
     ("mass nan", broken(MASS, '<mass value="nan"/>'), ("link 'link0'", 'value="nan"', "massless")),
     ("mass inf", broken(MASS, '<mass value="inf"/>'), ("link 'link0'", 'value="inf"')),
-    ("mass negative", broken(MASS, '<mass value="-0.1"/>'),
-     ("link 'link0'", 'value="-0.1"', ">= 0")),
+    (
+        "mass negative",
+        broken(MASS, '<mass value="-0.1"/>'),
+        ("link 'link0'", 'value="-0.1"', ">= 0"),
+    ),
     ("mass not a number", broken(MASS, '<mass value="heavy"/>'), ("link 'link0'", "heavy")),
     ("inertia nan", broken('ixx="', 'ixx="nan" ixx_="'), ("link 'link0'", 'ixx="nan"')),
-    ("inertia negative moment", broken('ixx="', 'ixx="-1" ixx_="'),
-     ("link 'link0'", "not positive semi-definite", "-1")),
+    (
+        "inertia negative moment",
+        broken('ixx="', 'ixx="-1" ixx_="'),
+        ("link 'link0'", "not positive semi-definite", "-1"),
+    ),
     ("inertia indefinite", broken('ixy="0"', 'ixy="0.01"'), ("link 'link0'", "principal moments")),
-    ("inertial origin nan", broken(INERTIAL_ORIGIN, '<origin xyz="0 0 nan"/>'),
-     ("link 'link0'", "inertial", 'xyz="0 0 nan"')),
-    ("joint origin nan", broken(ORIGIN, '<origin xyz="nan 0 -0.05"/>'),
-     ("joint 'joint1'", 'xyz="nan 0 -0.05"')),
-    ("joint rpy inf", broken(ORIGIN, '<origin xyz="0 0 -0.05" rpy="0 inf 0"/>'),
-     ("joint 'joint1'", 'rpy="0 inf 0"')),
+    (
+        "inertial origin nan",
+        broken(INERTIAL_ORIGIN, '<origin xyz="0 0 nan"/>'),
+        ("link 'link0'", "inertial", 'xyz="0 0 nan"'),
+    ),
+    (
+        "joint origin nan",
+        broken(ORIGIN, '<origin xyz="nan 0 -0.05"/>'),
+        ("joint 'joint1'", 'xyz="nan 0 -0.05"'),
+    ),
+    (
+        "joint rpy inf",
+        broken(ORIGIN, '<origin xyz="0 0 -0.05" rpy="0 inf 0"/>'),
+        ("joint 'joint1'", 'rpy="0 inf 0"'),
+    ),
     ("axis zero", broken(AXIS, '<axis xyz="0 0 0"/>'), ("joint 'joint0'", "zero length")),
     ("axis nan", broken(AXIS, '<axis xyz="0 nan 0"/>'), ("joint 'joint0'", 'xyz="0 nan 0"')),
-    ("lower > upper", broken(LIMIT, 'lower="2.5" upper="-2.5"'),
-     ("joint 'joint0'", "lower > upper", "lower=2.5", "upper=-2.5")),
+    (
+        "lower > upper",
+        broken(LIMIT, 'lower="2.5" upper="-2.5"'),
+        ("joint 'joint0'", "lower > upper", "lower=2.5", "upper=-2.5"),
+    ),
     ("lower nan", broken(LIMIT, 'lower="nan" upper="2.5"'), ("joint 'joint0'", 'lower="nan"')),
-    ("effort negative", broken('effort="', 'effort="-1" effort_="'),
-     ("joint 'joint0'", "negative effort", 'effort="-1"')),
+    (
+        "effort negative",
+        broken('effort="', 'effort="-1" effort_="'),
+        ("joint 'joint0'", "negative effort", 'effort="-1"'),
+    ),
     ("inertial without mass", broken(MASS, ""), ("urdfdom dropped", "must have a mass")),
-    ("inertia attribute missing", broken("<inertia ixx=", "<inertia ixxx="),
-     ("urdfdom dropped", "ixx")),
-    ("velocity negative", broken('velocity="10"', 'velocity="-10"'),
-     ("joint 'joint0'", "negative velocity", 'velocity="-10"')),
-]  # fmt: skip
+    (
+        "inertia attribute missing",
+        broken("<inertia ixx=", "<inertia ixxx="),
+        ("urdfdom dropped", "ixx"),
+    ),
+    (
+        "velocity negative",
+        broken('velocity="10"', 'velocity="-10"'),
+        ("joint 'joint0'", "negative velocity", 'velocity="-10"'),
+    ),
+]
 IDS = [c[0] for c in CASES]
 
 
@@ -93,9 +120,21 @@ def test_malformed_urdf_on_the_command_line(tmp_path, capsys, name, urdf, fragme
     path = tmp_path / "arm.urdf"
     path.write_text(urdf)
     out = tmp_path / "out"
-    code, _, err = run_cli(["simulate", "--robot", str(path), "--duration", "0.01",
-                            "--controllers", "pd", "--quiet", "--out", str(out)],
-                           capsys)  # fmt: skip
+    code, _, err = run_cli(
+        [
+            "simulate",
+            "--robot",
+            str(path),
+            "--duration",
+            "0.01",
+            "--controllers",
+            "pd",
+            "--quiet",
+            "--out",
+            str(out),
+        ],
+        capsys,
+    )
     assert_one_line_error(code, err, *fragments)
     assert not out.exists()  # nothing written
 
@@ -115,10 +154,12 @@ def test_equal_limits_and_zero_effort_are_accepted():
 
 def test_indefinite_inertia_of_a_link_welded_to_the_base_is_accepted():
     """It never enters M (Tiago's antennas have one); on a moving link it is refused."""
-    welded = ('<link name="antenna"><inertial><mass value="0.01"/><inertia ixx="-1e-8" '
-              'iyy="1e-8" izz="1e-8" ixy="0" ixz="0" iyz="0"/></inertial></link>'
-              '<joint name="antenna_joint" type="fixed"><parent link="base"/>'
-              '<child link="antenna"/></joint></robot>')  # fmt: skip
+    welded = (
+        '<link name="antenna"><inertial><mass value="0.01"/><inertia ixx="-1e-8" '
+        'iyy="1e-8" izz="1e-8" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        '<joint name="antenna_joint" type="fixed"><parent link="base"/>'
+        '<child link="antenna"/></joint></robot>'
+    )
     assert load_arm(VALID.replace("</robot>", welded)).nv == 2
     moving = welded.replace('parent link="base"', 'parent link="link1"')
     with pytest.raises(ModelError, match="link 'antenna'.*not positive semi-definite"):
@@ -156,9 +197,21 @@ def test_locked_mimic_joint_loads_without_it():
 def test_mimic_joint_on_the_command_line(tmp_path, capsys):
     path = tmp_path / "mimic.urdf"
     path.write_text(MIMIC)
-    code, _, err = run_cli(["simulate", "--robot", str(path), "--duration", "0.01",
-                            "--controllers", "pd", "--quiet", "--out", str(tmp_path / "o")],
-                           capsys)  # fmt: skip
+    code, _, err = run_cli(
+        [
+            "simulate",
+            "--robot",
+            str(path),
+            "--duration",
+            "0.01",
+            "--controllers",
+            "pd",
+            "--quiet",
+            "--out",
+            str(tmp_path / "o"),
+        ],
+        capsys,
+    )
     assert_one_line_error(code, err, "mimics 'joint0'", "--lock joint1")
 
 
@@ -186,8 +239,18 @@ def test_check_model_accepts_the_valid_chain():
     check_model(valid_model(), "chain2")
 
 
-@pytest.mark.parametrize("what", ["mass nan", "mass negative", "lever nan", "rotational inertia",
-                                  "placement", "limits crossed", "effort negative"])  # fmt: skip
+@pytest.mark.parametrize(
+    "what",
+    [
+        "mass nan",
+        "mass negative",
+        "lever nan",
+        "rotational inertia",
+        "placement",
+        "limits crossed",
+        "effort negative",
+    ],
+)
 def test_check_model_refuses_a_broken_model(what):
     model = valid_model()
     if what == "mass nan":
@@ -220,11 +283,18 @@ def test_check_urdf_leaves_names_and_missing_files_to_the_loader(tmp_path):
 # --- what must still load ------------------------------------------------------------------
 
 ACCEPTED = [
-    ("two_link_planar", ()), ("single_link", ()), ("ur5", ()), ("ur3", ()), ("z1", ()),
-    ("double_pendulum", ()), ("kinova", ()), ("talos_arm", ()), ("bravo7_no_ee", ()),
+    ("two_link_planar", ()),
+    ("single_link", ()),
+    ("ur5", ()),
+    ("ur3", ()),
+    ("z1", ()),
+    ("double_pendulum", ()),
+    ("kinova", ()),
+    ("talos_arm", ()),
+    ("bravo7_no_ee", ()),
     ("tiago_no_hand", ()),  # an indefinite inertia on its base's antenna, which never moves
     ("panda", ("panda_finger_joint1", "panda_finger_joint2")),
-]  # fmt: skip
+]
 
 
 @pytest.mark.parametrize("robot, lock", ACCEPTED, ids=[r for r, _ in ACCEPTED])

@@ -57,8 +57,13 @@ def urdf_inertia_eigenvalues(urdf: str, link: str) -> np.ndarray:
     """The eigenvalues of a link's rotational inertia, read from the URDF file itself."""
     element = ElementTree.parse(urdf).getroot().find(f"link[@name='{link}']/inertial/inertia")
     i = {k: float(element.get(k, 0.0)) for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")}
-    return np.linalg.eigvalsh([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]],
-                               [i["ixz"], i["iyz"], i["izz"]]])  # fmt: skip
+    return np.linalg.eigvalsh(
+        [
+            [i["ixx"], i["ixy"], i["ixz"]],
+            [i["ixy"], i["iyy"], i["iyz"]],
+            [i["ixz"], i["iyz"], i["izz"]],
+        ]
+    )
 
 
 @pytest.mark.parametrize("robot", fixed_base_candidates())
@@ -73,8 +78,9 @@ def test_dobac_tracks_better_than_pd_on_mujoco_on_every_listed_arm(robot):
     try:
         MujocoPlant(arm, settings.plant)
     except MujocoModelError as exc:  # the reason, checked on the URDF itself
-        found = re.search(r"'inertia must have positive eigenvalues'.*Element name '([^']+)'",
-                          str(exc))  # fmt: skip
+        found = re.search(
+            r"'inertia must have positive eigenvalues'.*Element name '([^']+)'", str(exc)
+        )
         assert found, (robot, str(exc))
         assert urdf_inertia_eigenvalues(arm.urdf, found.group(1)).min() <= 0, str(exc)
         return

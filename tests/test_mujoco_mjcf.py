@@ -83,17 +83,21 @@ def cli(argv, capsys) -> tuple[int, str]:
 def test_mujocos_own_mjcf_of_the_urdf_gives_the_urdf_paths_mz(tmp_path):
     """The paper's simulation (1 s) on the MJCF MuJoCo saves from the URDF: dobac and pd
     give the URDF path's Mz to 1e-9 relative; the gap is rounding, and recorded."""
-    study = dp.paper_simulation().with_duration(SHORT).replace(
-        engine="mujoco", controllers=("dobac", "pd"))  # fmt: skip
+    study = (
+        dp.paper_simulation()
+        .with_duration(SHORT)
+        .replace(engine="mujoco", controllers=("dobac", "pd"))
+    )
     arm = study.load_arm()
     path = saved_mjcf(tmp_path)
     with warnings.catch_warnings():
         warnings.simplefilter("error", MujocoModelGapWarning)  # none for the same arm
-        urdf, mjcf = run(study, arm=arm, workers=1), run(
-            study.replace(mujoco_model=path), arm=arm, workers=1)  # fmt: skip
+        urdf, mjcf = (
+            run(study, arm=arm, workers=1),
+            run(study.replace(mujoco_model=path), arm=arm, workers=1),
+        )
     for name in study.controllers:
-        np.testing.assert_allclose(mjcf.records[name]["Mz"], urdf.records[name]["Mz"],
-                                   rtol=1e-9)  # fmt: skip
+        np.testing.assert_allclose(mjcf.records[name]["Mz"], urdf.records[name]["Mz"], rtol=1e-9)
         meta = mjcf.results[name].meta
         assert meta["mujoco_model"] == path and meta["mujoco_model_gap"] < 1e-12
         assert "mujoco_model" not in urdf.results[name].meta
@@ -105,8 +109,9 @@ def test_locked_joints_of_the_mjcf_are_welded_as_on_the_urdf_path(tmp_path, rng)
     writes 6 significant digits (quat="0.707107 0.707107 0 0"): its file of Panda is
     ~2e-6 off the URDF, and warned about."""
     arm = dp.load_arm("panda", lock=PANDA_FINGERS)
-    path = spec_mjcf(tmp_path, arm,
-                     inertiafromgeom=mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE)  # fmt: skip
+    path = spec_mjcf(
+        tmp_path, arm, inertiafromgeom=mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    )
     with pytest.warns(MujocoModelGapWarning, match="differ by"):
         plant = MujocoPlant(arm, mjcf=path)
     assert 1e-6 < plant.model_gap < 1e-5 and not plant.model_is_truth
@@ -121,8 +126,9 @@ def test_locked_joints_of_the_mjcf_are_welded_as_on_the_urdf_path(tmp_path, rng)
         for finger in ("panda_leftfinger", "panda_rightfinger"):
             placement = data.oMf[arm.model.getFrameId(finger)]
             np.testing.assert_allclose(d.body(finger).xpos, placement.translation, atol=1e-5)
-            np.testing.assert_allclose(d.body(finger).xmat.reshape(3, 3), placement.rotation,
-                                       atol=1e-5)  # fmt: skip
+            np.testing.assert_allclose(
+                d.body(finger).xmat.reshape(3, 3), placement.rotation, atol=1e-5
+            )
 
 
 def test_the_plant_replaces_the_mjcfs_actuators_and_passive_forces(tmp_path, rng):
@@ -131,12 +137,14 @@ def test_the_plant_replaces_the_mjcfs_actuators_and_passive_forces(tmp_path, rng
     the plant's motors and the config's unknowns replace them."""
     plain = saved_mjcf(tmp_path)
     text = open(plain).read()
-    text = text.replace('<joint name="joint2"', '<joint name="joint2" damping="5" stiffness="3" '
-                        'frictionloss="1"').replace('<body name="link2"',
-                                                    '<body name="link2" gravcomp="1"')  # fmt: skip
-    extras = ('<actuator><position name="servo" joint="joint1" kp="100"/></actuator>'
-              '<sensor><actuatorfrc actuator="servo"/></sensor>'
-              '<keyframe><key name="home" qpos="0.1 0.2" ctrl="0.3"/></keyframe></mujoco>')
+    text = text.replace(
+        '<joint name="joint2"', '<joint name="joint2" damping="5" stiffness="3" frictionloss="1"'
+    ).replace('<body name="link2"', '<body name="link2" gravcomp="1"')
+    extras = (
+        '<actuator><position name="servo" joint="joint1" kp="100"/></actuator>'
+        '<sensor><actuatorfrc actuator="servo"/></sensor>'
+        '<keyframe><key name="home" qpos="0.1 0.2" ctrl="0.3"/></keyframe></mujoco>'
+    )
     busy = tmp_path / "busy.xml"
     busy.write_text(text.replace("</mujoco>", extras))
     config = dp.paper_simulation().plant
@@ -144,8 +152,9 @@ def test_the_plant_replaces_the_mjcfs_actuators_and_passive_forces(tmp_path, rng
     a, b = MujocoPlant(arm, config, mjcf=plain), MujocoPlant(arm, config, mjcf=str(busy))
     for _ in range(5):
         q, v, tau = rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2), rng.uniform(-10, 10, 2)
-        np.testing.assert_allclose(b.acceleration(0.3, q, v, tau),
-                                   a.acceleration(0.3, q, v, tau), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            b.acceleration(0.3, q, v, tau), a.acceleration(0.3, q, v, tau), rtol=1e-12, atol=1e-12
+        )
     assert b.mj_model.nu == 2 and b.mj_model.nkey == 0 and b.mj_model.nsensor == 0
 
 
@@ -157,12 +166,20 @@ def test_payloads_sit_at_the_mjcfs_body_or_site_of_the_frame(tmp_path):
     fused the tool link away), the plant is Pinocchio's with the payload attached; with
     neither it is refused."""
     arm = dp.load_arm("two_link_planar")
-    config = PlantConfig(payloads=(Payload(1.5, "tool", offset=(0.1, 0.0, 0.0),
-                                           inertia=(0.01, 0.02, 0.02, 0.0, 0.0, 0.0)),))  # fmt: skip
+    config = PlantConfig(
+        payloads=(
+            Payload(1.5, "tool", offset=(0.1, 0.0, 0.0), inertia=(0.01, 0.02, 0.02, 0.0, 0.0, 0.0)),
+        )
+    )
     body = spec_mjcf(tmp_path, arm)
     saved = saved_mjcf(tmp_path)
-    site = edited(tmp_path, saved, "site.xml", '<frame pos="1 0 0"/>',
-                  '<site name="tool" pos="1 0 0" euler="0 0 0"/>')  # fmt: skip
+    site = edited(
+        tmp_path,
+        saved,
+        "site.xml",
+        '<frame pos="1 0 0"/>',
+        '<site name="tool" pos="1 0 0" euler="0 0 0"/>',
+    )
     for path in (body, site):
         plant = MujocoPlant(arm, config, mjcf=path)
         assert plant.model_gap < 1e-12, path
@@ -178,15 +195,17 @@ def test_a_heavier_link_runs_warns_records_the_gap_and_refuses_the_oracle(tmp_pa
     with the gap (0.1 relative, in the bias forces), the results' meta records it, and the
     oracle, whose truth is the Pinocchio model, is refused."""
     path = heavier(tmp_path)
-    study = dp.paper_simulation().with_duration(SHORT).replace(
-        engine="mujoco", mujoco_model=path, controllers=("dobac", "pd"))  # fmt: skip
+    study = (
+        dp.paper_simulation()
+        .with_duration(SHORT)
+        .replace(engine="mujoco", mujoco_model=path, controllers=("dobac", "pd"))
+    )
     arm = study.load_arm()
     with pytest.warns(MujocoModelGapWarning, match=r"heavy\.xml .*differ by 0\.1 relative"):
         outcome = run(study, arm=arm, workers=1)
     for name in study.controllers:
         assert outcome.records[name]["Mz"][0] > 0 and "error" not in outcome.records[name]
-        np.testing.assert_allclose(outcome.results[name].meta["mujoco_model_gap"], 0.1,
-                                   rtol=1e-6)  # fmt: skip
+        np.testing.assert_allclose(outcome.results[name].meta["mujoco_model_gap"], 0.1, rtol=1e-6)
     with pytest.warns(MujocoModelGapWarning):
         plant, oracle, reference = build_run(study, "oracle", arm)
     assert plant.model_gap > SAME_ARM_TOLERANCE and not plant.model_is_truth
@@ -196,8 +215,18 @@ def test_a_heavier_link_runs_warns_records_the_gap_and_refuses_the_oracle(tmp_pa
 
 def test_the_oracle_is_refused_on_the_command_line_before_anything_runs(tmp_path, capsys):
     out = tmp_path / "out"
-    argv = ["simulate", "--robot", "two_link_planar", "--mjcf", heavier(tmp_path),
-            "--duration", "0.1", "--quiet", "--out", str(out)]  # fmt: skip
+    argv = [
+        "simulate",
+        "--robot",
+        "two_link_planar",
+        "--mjcf",
+        heavier(tmp_path),
+        "--duration",
+        "0.1",
+        "--quiet",
+        "--out",
+        str(out),
+    ]
     code, err = cli(argv, capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1 and "leave the oracle out" in err
     assert not out.exists()
@@ -219,27 +248,48 @@ def test_joint_names_that_do_not_match_are_refused_naming_them(tmp_path):
     arm = dp.load_arm("two_link_planar")
     saved = saved_mjcf(tmp_path)
     renamed = edited(tmp_path, saved, "renamed.xml", 'name="joint2"', 'name="elbow"')
-    with pytest.raises(MujocoModelError, match="joint 'joint2'.*not a joint of .*renamed.xml"
-                                               ".*its joints: joint1, elbow"):  # fmt: skip
+    with pytest.raises(
+        MujocoModelError,
+        match="joint 'joint2'.*not a joint of .*renamed.xml.*its joints: joint1, elbow",
+    ):
         MujocoPlant(arm, mjcf=renamed)
-    extra = edited(tmp_path, saved, "extra.xml", '<frame pos="1 0 0"/>',
-                   '<body name="slider" pos="1 0 0"><joint name="slide" type="slide"/>'
-                   '<inertial pos="0 0 0" mass="0.1" diaginertia="1e-3 1e-3 1e-3"/></body>')
-    with pytest.raises(MujocoModelError, match="joint 'slide'.*has MuJoCo joints the arm does "
-                                               "not have"):  # fmt: skip
+    extra = edited(
+        tmp_path,
+        saved,
+        "extra.xml",
+        '<frame pos="1 0 0"/>',
+        '<body name="slider" pos="1 0 0"><joint name="slide" type="slide"/>'
+        '<inertial pos="0 0 0" mass="0.1" diaginertia="1e-3 1e-3 1e-3"/></body>',
+    )
+    with pytest.raises(
+        MujocoModelError, match="joint 'slide'.*has MuJoCo joints the arm does not have"
+    ):
         MujocoPlant(arm, mjcf=extra)
-    slide = edited(tmp_path, saved, "kind.xml", '<joint name="joint2"',
-                   '<joint name="joint2" type="slide"')
+    slide = edited(
+        tmp_path, saved, "kind.xml", '<joint name="joint2"', '<joint name="joint2" type="slide"'
+    )
     with pytest.raises(MujocoModelError, match="joint 'joint2'.*Pinocchio has a hinge"):
         MujocoPlant(arm, mjcf=slide)
 
 
 def test_joint_names_that_do_not_match_are_one_line_exit_2(tmp_path, capsys):
-    renamed = edited(tmp_path, saved_mjcf(tmp_path), "renamed.xml", 'name="joint2"',
-                     'name="elbow"')  # fmt: skip
+    renamed = edited(tmp_path, saved_mjcf(tmp_path), "renamed.xml", 'name="joint2"', 'name="elbow"')
     out = tmp_path / "out"
-    code, err = cli(["simulate", "--robot", "two_link_planar", "--mjcf", renamed, "--duration",
-                     "0.1", "--quiet", "--out", str(out)], capsys)  # fmt: skip
+    code, err = cli(
+        [
+            "simulate",
+            "--robot",
+            "two_link_planar",
+            "--mjcf",
+            renamed,
+            "--duration",
+            "0.1",
+            "--quiet",
+            "--out",
+            str(out),
+        ],
+        capsys,
+    )
     assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert "joint 'joint2'" in err and "elbow" in err
     assert not out.exists()
@@ -267,20 +317,35 @@ def test_bad_mjcf_files_are_refused_in_python_and_toml(tmp_path):
         apply_toml(spec, load_toml(toml))
 
 
-@pytest.mark.parametrize("extra, fragment", [
-    (["--mjcf"], "--mjcf"),  # no file given
-    (["--mjcf", "MISSING"], "does not exist"),
-    (["--mjcf", "SAVED", "--engine", "pinocchio"], "engine = 'mujoco' only"),
-    (["--mjcf", "TEXT"], "is not an XML file"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "extra, fragment",
+    [
+        (["--mjcf"], "--mjcf"),  # no file given
+        (["--mjcf", "MISSING"], "does not exist"),
+        (["--mjcf", "SAVED", "--engine", "pinocchio"], "engine = 'mujoco' only"),
+        (["--mjcf", "TEXT"], "is not an XML file"),
+    ],
+)
 def test_bad_mjcf_options_are_one_line_exit_2(tmp_path, capsys, extra, fragment):
     text = tmp_path / "notes.xml"
     text.write_text("these are not XML\n")
-    files = {"MISSING": str(tmp_path / "none.xml"), "SAVED": saved_mjcf(tmp_path),
-             "TEXT": str(text)}  # fmt: skip
+    files = {
+        "MISSING": str(tmp_path / "none.xml"),
+        "SAVED": saved_mjcf(tmp_path),
+        "TEXT": str(text),
+    }
     out = tmp_path / "out"
-    argv = ["simulate", "--robot", "two_link_planar", *[files.get(x, x) for x in extra],
-            "--duration", "0.1", "--quiet", "--out", str(out)]  # fmt: skip
+    argv = [
+        "simulate",
+        "--robot",
+        "two_link_planar",
+        *[files.get(x, x) for x in extra],
+        "--duration",
+        "0.1",
+        "--quiet",
+        "--out",
+        str(out),
+    ]
     code, err = cli(argv, capsys)
     assert code == 2 and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1 and fragment in err
@@ -289,8 +354,19 @@ def test_bad_mjcf_options_are_one_line_exit_2(tmp_path, capsys, extra, fragment)
 
 # --- The arena -------------------------------------------------------------------------------
 
-TINY = ["--duration", "0.4", "--controllers", "pd,dobac", "--conditions",
-        "ideal,realistic_mismatch", "--no-encoder", "--workers", "1", "--no-show", "--quiet"]  # fmt: skip
+TINY = [
+    "--duration",
+    "0.4",
+    "--controllers",
+    "pd,dobac",
+    "--conditions",
+    "ideal,realistic_mismatch",
+    "--no-encoder",
+    "--workers",
+    "1",
+    "--no-show",
+    "--quiet",
+]
 
 
 def test_the_arena_runs_on_an_mjcf_and_refuses_arms_it_does_not_model(tmp_path, capsys):
@@ -301,16 +377,21 @@ def test_the_arena_runs_on_an_mjcf_and_refuses_arms_it_does_not_model(tmp_path, 
     cells = {}
     for name, extra in (("urdf", ["--engine", "mujoco"]), ("mjcf", ["--mjcf", path])):
         out = tmp_path / name
-        code, err = cli(["arena", "--out", str(out), "--arms", "two_link_planar", *extra,
-                         *TINY], capsys)  # fmt: skip
+        code, err = cli(
+            ["arena", "--out", str(out), "--arms", "two_link_planar", *extra, *TINY], capsys
+        )
         assert code == 0, err
         records = map(json.loads, (out / "arena.jsonl").read_text().splitlines())
         cells[name] = {(r["params"]["condition"], r["params"]["controller"]): r for r in records}
     assert set(cells["mjcf"]) == set(cells["urdf"]) and len(cells["mjcf"]) == 4
     for cell, record in cells["mjcf"].items():
         assert record["params"]["mjcf"] == path and record["params"]["engine"] == "mujoco"
-        np.testing.assert_allclose(record["result"]["Mz"], cells["urdf"][cell]["result"]["Mz"],
-                                   rtol=1e-9, err_msg=str(cell))  # fmt: skip
+        np.testing.assert_allclose(
+            record["result"]["Mz"],
+            cells["urdf"][cell]["result"]["Mz"],
+            rtol=1e-9,
+            err_msg=str(cell),
+        )
     out = tmp_path / "all"
     code, err = cli(["arena", "--out", str(out), "--mjcf", path, *TINY], capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1
@@ -324,9 +405,26 @@ def test_sweep_takes_mjcf(tmp_path, capsys):
     mz = {}
     for name, extra in (("urdf", ["--engine", "mujoco"]), ("heavy", ["--mjcf", heavier(tmp_path)])):
         out = tmp_path / name
-        code, err = cli(["sweep", "--robot", "two_link_planar", *extra, "--grid",
-                         "disturbance=0.5,1", "--duration", "0.2", "--controllers", "pd",
-                         "--quiet", "--workers", "1", "--out", str(out)], capsys)  # fmt: skip
+        code, err = cli(
+            [
+                "sweep",
+                "--robot",
+                "two_link_planar",
+                *extra,
+                "--grid",
+                "disturbance=0.5,1",
+                "--duration",
+                "0.2",
+                "--controllers",
+                "pd",
+                "--quiet",
+                "--workers",
+                "1",
+                "--out",
+                str(out),
+            ],
+            capsys,
+        )
         assert code == 0, err
         lines = map(json.loads, (out / "results.jsonl").read_text().splitlines())
         mz[name] = {line["params"]["disturbance"]: line["result"]["Mz"] for line in lines}
@@ -339,9 +437,24 @@ def test_a_sweep_checks_its_payload_frame_in_the_mjcf_before_running(tmp_path, c
     """The grid's payload frame must be a body or site of the MJCF: refused in one line
     before the first point (it used to fail every point at run time, exit 1)."""
     out = tmp_path / "sweep"
-    code = main(["sweep", "--robot", "two_link_planar", "--duration", "0.3", "--controllers",
-                 "pd", "--grid", "payload=0,5", "--mjcf", saved_mjcf(tmp_path), "--quiet",
-                 "--out", str(out)])  # fmt: skip
+    code = main(
+        [
+            "sweep",
+            "--robot",
+            "two_link_planar",
+            "--duration",
+            "0.3",
+            "--controllers",
+            "pd",
+            "--grid",
+            "payload=0,5",
+            "--mjcf",
+            saved_mjcf(tmp_path),
+            "--quiet",
+            "--out",
+            str(out),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1 and "tool" in err
     assert not out.exists()
@@ -353,9 +466,22 @@ def test_the_gap_warning_is_said_once_for_all_the_runs(tmp_path, capsys):
     import json as _json
 
     out = tmp_path / "o"
-    code = main(["simulate", "--robot", "two_link_planar", "--duration", "0.2", "--quiet",
-                 "--controllers", "pd,dob,ctc", "--mjcf", heavier(tmp_path),
-                 "--out", str(out)])  # fmt: skip
+    code = main(
+        [
+            "simulate",
+            "--robot",
+            "two_link_planar",
+            "--duration",
+            "0.2",
+            "--quiet",
+            "--controllers",
+            "pd,dob,ctc",
+            "--mjcf",
+            heavier(tmp_path),
+            "--out",
+            str(out),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 0 and err.count("is not two_link_planar's Pinocchio model") == 1
     recorded = _json.loads((out / "metrics.json").read_text())["warnings"]

@@ -35,8 +35,7 @@ def arm(request) -> dp.Arm:
 # Viscous and smoothed Coulomb friction, a disturbance with phase and offset, every joint.
 UNKNOWNS = PlantConfig(
     friction=Friction(viscous=(0.8,), coulomb=(0.3,), smoothing=0.05),
-    disturbance=SinusoidalDisturbance(amplitude=(1.5,), omega=(2.0,), phase=(0.3,),
-                                      offset=(0.1,)),  # fmt: skip
+    disturbance=SinusoidalDisturbance(amplitude=(1.5,), omega=(2.0,), phase=(0.3,), offset=(0.1,)),
 )
 
 
@@ -85,10 +84,15 @@ BOX = (0.02, 0.03, 0.04, 0.002, -0.001, 0.003)  # [kg m^2] ixx, iyy, izz, ixy, i
 POINT = (0.0,) * 6  # a point mass: a singular inertia
 
 
-@pytest.mark.parametrize("robot, frame, inertia", [
-    ("ur5", "tool0", BOX), ("panda", "panda_hand_tcp", BOX), ("two_link_planar", "tool", BOX),
-    ("single_link", "tip", POINT),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "robot, frame, inertia",
+    [
+        ("ur5", "tool0", BOX),
+        ("panda", "panda_hand_tcp", BOX),
+        ("two_link_planar", "tool", BOX),
+        ("single_link", "tip", POINT),
+    ],
+)
 def test_payloads_are_where_pinocchio_attaches_them(robot, frame, inertia, rng):
     """A payload with an offset and an inertia of its own (or none), on a frame past fixed
     (and, on Panda, locked) joints: MuJoCo's M(q) and bias equal the Pinocchio plant's."""
@@ -116,10 +120,12 @@ def test_acceleration_is_aba_with_the_same_unknowns(arm, rng):
         q, v = random_state(arm, rng)
         tau = rng.uniform(-0.5, 0.5, arm.nv) * np.where(np.isfinite(limit), limit, 10.0)
         a = plant.acceleration(t, q, v, tau)
-        np.testing.assert_allclose(a, ref.acceleration(t, q, v, tau), rtol=1e-9,
-                                   atol=1e-9 * np.abs(a).max())  # fmt: skip
-        np.testing.assert_allclose(plant.inverse_dynamics(t, q, v, a), tau, rtol=1e-9,
-                                   atol=1e-9 * np.abs(tau).max())  # fmt: skip
+        np.testing.assert_allclose(
+            a, ref.acceleration(t, q, v, tau), rtol=1e-9, atol=1e-9 * np.abs(a).max()
+        )
+        np.testing.assert_allclose(
+            plant.inverse_dynamics(t, q, v, a), tau, rtol=1e-9, atol=1e-9 * np.abs(tau).max()
+        )
 
 
 def test_actuators_saturate_at_the_effort_limits():
@@ -213,8 +219,9 @@ def test_continuous_joints_map_to_hinges(rng):
         plant.layout.from_mujoco(stepper.d, stepper.q, stepper.v)
         np.testing.assert_allclose(stepper.q, q, atol=1e-15)
         a = plant.acceleration(0.3, q, v, np.ones(2))
-        np.testing.assert_allclose(a, ref.acceleration(0.3, q, v, np.ones(2)), rtol=1e-9,
-                                   atol=1e-12)  # fmt: skip
+        np.testing.assert_allclose(
+            a, ref.acceleration(0.3, q, v, np.ones(2)), rtol=1e-9, atol=1e-12
+        )
     torques = feedforward(arm, UNKNOWNS)
     q_pin, _ = replay(arm, ref.stepper(DT), torques, arm.q_home, np.ones(2))
     q_mj, _ = replay(arm, plant.stepper(DT), torques, arm.q_home, np.ones(2))
@@ -406,14 +413,33 @@ def test_simulate_on_mujoco(tmp_path, capsys):
     """`dobac-pin simulate --robot ur5 --engine mujoco`: metrics, results, figures, the
     report and the Meshcat playback pages, as on the Pinocchio plant."""
     out = tmp_path / "ur5"
-    argv = ["simulate", "--robot", "ur5", "--engine", "mujoco", "--duration", "0.5",
-            "--controllers", "dobac,pd", "--quiet", "--out", str(out), "--html",
-            str(out / "play")]  # fmt: skip
+    argv = [
+        "simulate",
+        "--robot",
+        "ur5",
+        "--engine",
+        "mujoco",
+        "--duration",
+        "0.5",
+        "--controllers",
+        "dobac,pd",
+        "--quiet",
+        "--out",
+        str(out),
+        "--html",
+        str(out / "play"),
+    ]
     assert main(argv) == 0
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["engine"] == {"name": "mujoco", "integrator": "RK4",
-                                 "version": mujoco.__version__, "substeps": 1}  # fmt: skip
-    assert f"engine mujoco {mujoco.__version__}, integrator RK4" in (out / "report.html").read_text()
+    assert metrics["engine"] == {
+        "name": "mujoco",
+        "integrator": "RK4",
+        "version": mujoco.__version__,
+        "substeps": 1,
+    }
+    assert (
+        f"engine mujoco {mujoco.__version__}, integrator RK4" in (out / "report.html").read_text()
+    )
     for name, record in metrics["runs"].items():
         assert dp.SimulationResult.load(out / record["file"]).meta["engine"] == "mujoco"
         assert "animation" in (out / "play" / f"{name}.html").read_text()
@@ -434,16 +460,27 @@ def test_toml_selects_the_engine(tmp_path):
         apply_toml(dp.paper_simulation(), load_toml(path))
 
 
-@pytest.mark.parametrize("extra, fragment", [
-    (["--mujoco-integrator", "implicitfast"], "engine = 'mujoco' only"),
-    (["--engine", "mujoco", "--robot", "finger_edu"], "finger_lower_link"),
-    (["--engine", "bullet"], "--engine"),
-    (["--engine", "mujoco", "--mujoco-integrator", "rk45"], "--mujoco-integrator"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "extra, fragment",
+    [
+        (["--mujoco-integrator", "implicitfast"], "engine = 'mujoco' only"),
+        (["--engine", "mujoco", "--robot", "finger_edu"], "finger_lower_link"),
+        (["--engine", "bullet"], "--engine"),
+        (["--engine", "mujoco", "--mujoco-integrator", "rk45"], "--mujoco-integrator"),
+    ],
+)
 def test_bad_engine_options_are_one_line_exit_2(tmp_path, capsys, extra, fragment):
     robot = [] if "--robot" in extra else ["--robot", "two_link_planar"]
-    argv = ["simulate", *robot, *extra, "--duration", "0.1", "--quiet", "--out",
-            str(tmp_path / "out")]  # fmt: skip
+    argv = [
+        "simulate",
+        *robot,
+        *extra,
+        "--duration",
+        "0.1",
+        "--quiet",
+        "--out",
+        str(tmp_path / "out"),
+    ]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
@@ -457,9 +494,24 @@ def test_bad_engine_options_are_one_line_exit_2(tmp_path, capsys, extra, fragmen
 
 
 def test_sweep_on_mujoco_runs_point_by_point(tmp_path, capsys):
-    argv = ["sweep", "--robot", "single_link", "--engine", "mujoco", "--grid",
-            "payload=0,0.5", "--duration", "0.5", "--controllers", "pd", "--quiet",
-            "--workers", "1", "--out", str(tmp_path / "sweep")]  # fmt: skip
+    argv = [
+        "sweep",
+        "--robot",
+        "single_link",
+        "--engine",
+        "mujoco",
+        "--grid",
+        "payload=0,0.5",
+        "--duration",
+        "0.5",
+        "--controllers",
+        "pd",
+        "--quiet",
+        "--workers",
+        "1",
+        "--out",
+        str(tmp_path / "sweep"),
+    ]
     assert main(argv) == 0
     lines = (tmp_path / "sweep" / "results.jsonl").read_text().splitlines()
     assert len(lines) == 2 and all("Mz" in json.loads(line)["result"] for line in lines)
@@ -479,14 +531,26 @@ def test_the_benchmark_writes_its_json(tmp_path):
 
     script = Path(__file__).resolve().parents[1] / "benchmarks" / "mujoco_plant.py"
     out = tmp_path / "bench.json"
-    proc = subprocess.run([sys.executable, str(script), "--quick", "--no-agreement", "--json",
-                           str(out)], capture_output=True, text=True, timeout=600)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, str(script), "--quick", "--no-agreement", "--json", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
-    assert set(data["plant_step_us"]["us"]) == {"pinocchio_rk4", "mujoco_rk4",
-                                                "mujoco_implicitfast", "mujoco_euler"}  # fmt: skip
-    assert set(data["tick_us"]["us"]) == {"pinocchio_fused", "pinocchio_stepper", "mujoco_rk4",
-                                          "mujoco_implicitfast"}  # fmt: skip
+    assert set(data["plant_step_us"]["us"]) == {
+        "pinocchio_rk4",
+        "mujoco_rk4",
+        "mujoco_implicitfast",
+        "mujoco_euler",
+    }
+    assert set(data["tick_us"]["us"]) == {
+        "pinocchio_fused",
+        "pinocchio_stepper",
+        "mujoco_rk4",
+        "mujoco_implicitfast",
+    }
     assert all(v > 0 for v in data["plant_step_us"]["us"].values())
     assert data["tick_us"]["ratio"]["pinocchio_fused"] == 1.0
     assert data["machine"]["mujoco"] == mujoco.__version__
@@ -506,8 +570,7 @@ def test_a_new_config_rebuilds_the_mujoco_model():
     assert len(mujoco_plant._HANDLERS) == entries
     q, v = arm.q_home, np.array([0.4])
     expected = dp.Plant(arm, plant.config).acceleration(0.2, q, v, np.array([1.0]))
-    np.testing.assert_allclose(plant.acceleration(0.2, q, v, np.array([1.0])), expected,
-                               rtol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(plant.acceleration(0.2, q, v, np.array([1.0])), expected, rtol=1e-9)
 
 
 def test_mujocos_notes_on_the_urdf_are_kept_not_printed(tmp_path, monkeypatch, capfd):

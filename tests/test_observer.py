@@ -22,11 +22,12 @@ def u_of(t: float) -> np.ndarray:
     return np.array([2.0 * np.sin(5.0 * t) + 1.0, np.cos(3.0 * t)])
 
 
-def run_observer(a, d_integral, duration, dt, f_hat=np.zeros(2)):
+def run_observer(a, d_integral, duration, dt, f_hat=None):
     """Feed the observer for ``duration`` s; return times and xi_hat at every tick.
 
     ``d_integral(t0, t1)`` is the exact integral of the unknown acceleration over [t0, t1].
     """
+    f_hat = np.zeros(2) if f_hat is None else f_hat
     obs = DisturbanceObserver(a, 2)
     v = V0.copy()
     obs.reset(v)

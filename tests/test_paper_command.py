@@ -18,8 +18,9 @@ ROOT = Path(__file__).resolve().parents[1]
 def run(*argv: str, cwd: Path) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     env["PYTHONPATH"] = str(ROOT)
-    return subprocess.run([sys.executable, *argv], capture_output=True, text=True, env=env,
-                          cwd=cwd, timeout=600)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, *argv], capture_output=True, text=True, env=env, cwd=cwd, timeout=600
+    )
 
 
 def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -80,13 +81,16 @@ def test_listed_in_the_help(capsys):
             assert option in out, (study, option)
 
 
-@pytest.mark.parametrize("args, fragments", [
-    (["paper"], ["STUDY", "dobac-pin paper --help"]),
-    (["paper", "figures"], ["invalid choice: 'figures'"]),
-    (["paper", "simulation", "--duration", "0"], ["--duration = 0.0", "> 0"]),
-    (["paper", "payload", "--duration", "nan"], ["--duration = nan", "finite"]),
-    (["paper", "payload", "--duration", "abc"], ["invalid float value: 'abc'"]),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "args, fragments",
+    [
+        (["paper"], ["STUDY", "dobac-pin paper --help"]),
+        (["paper", "figures"], ["invalid choice: 'figures'"]),
+        (["paper", "simulation", "--duration", "0"], ["--duration = 0.0", "> 0"]),
+        (["paper", "payload", "--duration", "nan"], ["--duration = nan", "finite"]),
+        (["paper", "payload", "--duration", "abc"], ["invalid float value: 'abc'"]),
+    ],
+)
 def test_bad_input_is_one_line(args, fragments, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     code, _, err = in_process(args, capsys)

@@ -24,8 +24,12 @@ import pytest
 import dobac_pin as dp
 
 GOLDEN = json.loads((Path(__file__).parent / "data" / "paper_numbers.json").read_text())["runs"]
-STUDIES = {"sim": dp.paper_simulation, "pay0": lambda: dp.paper_payload(0.0),
-           "pay0.5": lambda: dp.paper_payload(0.5), "pay1": lambda: dp.paper_payload(1.0)}  # fmt: skip
+STUDIES = {
+    "sim": dp.paper_simulation,
+    "pay0": lambda: dp.paper_payload(0.0),
+    "pay0.5": lambda: dp.paper_payload(0.5),
+    "pay1": lambda: dp.paper_payload(1.0),
+}
 
 
 @pytest.mark.parametrize("tag", list(STUDIES))
@@ -40,8 +44,9 @@ def test_paper_numbers_unchanged(tag):
         for key in ("Mz", "mu", "sigma"):
             if name in ("controller1", "controller2"):  # the same computation: bit for bit
                 np.testing.assert_array_equal(indices[key], golden[key], err_msg=f"{tag}/{name}")
-            np.testing.assert_allclose(indices[key], golden[key], rtol=1e-12, atol=atol,
-                                       err_msg=f"{tag}/{name} {key}")  # fmt: skip
+            np.testing.assert_allclose(
+                indices[key], golden[key], rtol=1e-12, atol=atol, err_msg=f"{tag}/{name} {key}"
+            )
         rel = dp.estimate_rel_rms(result, spec.window)
         if name == "oracle":
             assert np.all(rel < 1e-14), rel  # the truth, to rounding (was ~2e-16, and is)

@@ -55,8 +55,9 @@ def test_forked_results_in_order_closures_arrays_and_progress():
     """In a fresh interpreter (the test process may hold other tests' threads, and then
     forks nothing): results in order from other processes, closures inherited, arrays
     back bit for bit, the progress counts summed."""
-    proc = subprocess.run([sys.executable, "-c", FORKED_CHECKS], capture_output=True,
-                          text=True, timeout=120)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-c", FORKED_CHECKS], capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
 
 
@@ -137,8 +138,9 @@ print("ok")
 
 def test_a_study_run_side_by_side_equals_one_after_the_other():
     """dp.run with two workers (forked) gives the paper study's results bit for bit."""
-    proc = subprocess.run([sys.executable, "-c", STUDY_CHECK], capture_output=True,
-                          text=True, timeout=300)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-c", STUDY_CHECK], capture_output=True, text=True, timeout=300
+    )
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
 
 
@@ -159,6 +161,7 @@ def test_pools_end_their_idle_workers_without_hanging():
     """A pool's end terminates its workers, some idle between tasks: an idle worker ends
     at once (unwinding it through multiprocessing's exit could wait on its queue's lock:
     one main job in two hung that way)."""
-    proc = subprocess.run([sys.executable, "-c", REPEATED], capture_output=True, text=True,
-                          timeout=120)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-c", REPEATED], capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr

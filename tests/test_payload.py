@@ -93,8 +93,10 @@ def test_single_link_payload_study_preset_attaches_at_the_tip():
 # A rod's inertia (C = A + B, the limit) is a rigid body's; (0.001, 0.001, 0.01) is not:
 # A + B = 0.002 < C = 0.01, in any orientation (the same matrix rotated).
 ROD = (0.01, 0.01, 0.0, 0.0, 0.0, 0.0)
-NOT_RIGID = [(0.001, 0.001, 0.01, 0.0, 0.0, 0.0),
-             (0.0055, 0.0055, 0.001, 0.0045, 0.0, 0.0)]  # (0.001, 0.001, 0.01) about x = y  # fmt: skip
+NOT_RIGID = [
+    (0.001, 0.001, 0.01, 0.0, 0.0, 0.0),
+    (0.0055, 0.0055, 0.001, 0.0045, 0.0, 0.0),
+]  # (0.001, 0.001, 0.01) about x = y
 
 
 @pytest.mark.parametrize("inertia", NOT_RIGID)
@@ -115,11 +117,13 @@ def test_a_rod_payload_is_the_same_on_both_engines():
     from dobac_pin.plant.mujoco_plant import MujocoPlant
 
     arm = load_arm("two_link_planar")
-    config = dp.PlantConfig(payloads=(dp.Payload(0.5, "tool", inertia=(0.003, 0.004, 0.007,
-                                                                       0.0, 0.0, 0.0)),))
+    config = dp.PlantConfig(
+        payloads=(dp.Payload(0.5, "tool", inertia=(0.003, 0.004, 0.007, 0.0, 0.0, 0.0)),)
+    )
     q = arm.q_home + 0.3
-    np.testing.assert_allclose(MujocoPlant(arm, config).mass_matrix(q),
-                               dp.Plant(arm, config).mass_matrix(q), rtol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(
+        MujocoPlant(arm, config).mass_matrix(q), dp.Plant(arm, config).mass_matrix(q), rtol=1e-9
+    )
 
 
 @pytest.mark.parametrize("engine", [[], ["--engine", "mujoco"]])
@@ -127,11 +131,26 @@ def test_a_non_rigid_payload_inertia_is_one_line_exit_2(tmp_path, capsys, engine
     from dobac_pin.cli import main
 
     config = tmp_path / "run.toml"
-    config.write_text('[[plant.payloads]]\nmass = 1.0\nframe = "tool"\n'
-                      "inertia = [0.001, 0.001, 0.01, 0.0, 0.0, 0.0]\n")  # fmt: skip
+    config.write_text(
+        '[[plant.payloads]]\nmass = 1.0\nframe = "tool"\n'
+        "inertia = [0.001, 0.001, 0.01, 0.0, 0.0, 0.0]\n"
+    )
     out = tmp_path / "out"
-    code = main(["simulate", "--robot", "two_link_planar", "--config", str(config), *engine,
-                 "--duration", "0.1", "--quiet", "--out", str(out)])  # fmt: skip
+    code = main(
+        [
+            "simulate",
+            "--robot",
+            "two_link_planar",
+            "--config",
+            str(config),
+            *engine,
+            "--duration",
+            "0.1",
+            "--quiet",
+            "--out",
+            str(out),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert "payload" in err and "A + B >= C" in err and "np.float64" not in err
@@ -147,9 +166,24 @@ def test_a_negative_moment_of_inertia_is_refused_in_one_line(tmp_path, capsys):
     with pytest.raises(ConfigError, match="negative moment"):
         dp.Payload(1.0, "tool", inertia=(-1e-14, 1e-3, 1e-3, 0.0, 0.0, 0.0))
     config = tmp_path / "neg.toml"
-    config.write_text('[[plant.payloads]]\nmass = 1.0\nframe = "tool"\n'
-                      "inertia = [-1e-14, 1e-3, 1e-3, 0, 0, 0]\n")
-    code = main(["simulate", "--robot", "two_link_planar", "--duration", "0.1", "--quiet",
-                 "--controllers", "pd", "--config", str(config), "--out", str(tmp_path / "o")])
+    config.write_text(
+        '[[plant.payloads]]\nmass = 1.0\nframe = "tool"\ninertia = [-1e-14, 1e-3, 1e-3, 0, 0, 0]\n'
+    )
+    code = main(
+        [
+            "simulate",
+            "--robot",
+            "two_link_planar",
+            "--duration",
+            "0.1",
+            "--quiet",
+            "--controllers",
+            "pd",
+            "--config",
+            str(config),
+            "--out",
+            str(tmp_path / "o"),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1 and "negative moment" in err

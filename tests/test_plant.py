@@ -125,8 +125,13 @@ def test_plant_parameters_change_only_through_a_new_config(two_link):
     from dataclasses import replace
 
     plant = Plant(two_link, rich_config(2))
-    for name, value in (("smoothing", 1.0), ("saturate", True), ("viscous", 0.0),
-                        ("coulomb", 0.0), ("effort_limit", 1.0)):  # fmt: skip
+    for name, value in (
+        ("smoothing", 1.0),
+        ("saturate", True),
+        ("viscous", 0.0),
+        ("coulomb", 0.0),
+        ("effort_limit", 1.0),
+    ):
         with pytest.raises(AttributeError):
             setattr(plant, name, value)
     plant.viscous[:] = 0.0  # a copy: no effect
@@ -138,8 +143,10 @@ def test_plant_parameters_change_only_through_a_new_config(two_link):
     assert not np.array_equal(before, plant.external(0.3, v))
     plant.config = replace(plant.config, torque_limits=True)
     assert plant.saturate
-    np.testing.assert_array_equal(plant.applied_torque(np.array([1e6, -1e6])),
-                                  [two_link.model.effortLimit[0], -two_link.model.effortLimit[1]])  # fmt: skip
+    np.testing.assert_array_equal(
+        plant.applied_torque(np.array([1e6, -1e6])),
+        [two_link.model.effortLimit[0], -two_link.model.effortLimit[1]],
+    )
     with pytest.raises(ConfigError):
         plant.config = "rk4"
 
@@ -242,11 +249,22 @@ def test_torque_limits(single_link):
         lambda: Payload(1.0, "tip", inertia=(0.0,) * 5),
     ],
     ids=[
-        "integrator", "substeps-0", "substeps-float", "substeps-bool", "viscous-negative",
-        "coulomb-nan", "viscous-empty", "smoothing-0", "disturbance-inf", "payload-negative",
-        "payload-nan", "offset-length", "offset-nan", "inertia-length",
+        "integrator",
+        "substeps-0",
+        "substeps-float",
+        "substeps-bool",
+        "viscous-negative",
+        "coulomb-nan",
+        "viscous-empty",
+        "smoothing-0",
+        "disturbance-inf",
+        "payload-negative",
+        "payload-nan",
+        "offset-length",
+        "offset-nan",
+        "inertia-length",
     ],
-)  # fmt: skip
+)
 def test_plant_config_validation(make):
     with pytest.raises(ConfigError):
         make()
@@ -273,12 +291,17 @@ def test_rk4_sees_the_unknowns_of_a_plant_subclass_and_of_a_python_disturbance(t
     for name, plant in {
         "config": Plant(two_link, base),
         "subclass": Stiction(two_link, base),
-        "function": Plant(two_link, base, disturbance=lambda t: np.array([1.0, 0.5]) * np.sin(2 * t)),
+        "function": Plant(
+            two_link, base, disturbance=lambda t: np.array([1.0, 0.5]) * np.sin(2 * t)
+        ),
     }.items():
-        ctrl = dp.make_controller("pd", two_link, study.controller, study.reference, 0.5, plant=plant)
+        ctrl = dp.make_controller(
+            "pd", two_link, study.controller, study.reference, 0.5, plant=plant
+        )
         runs[name] = dp.simulate(plant, ctrl, study.reference, 0.5)
         assert plant.unknowns_compiled is (name == "config")
     assert np.abs(runs["config"].q - runs["subclass"].q).max() > 1e-4
     np.testing.assert_allclose(runs["subclass"].q, runs["function"].q, atol=1e-13)
-    np.testing.assert_allclose(runs["subclass"].lumped_true, runs["function"].lumped_true,
-                               atol=1e-10)  # fmt: skip
+    np.testing.assert_allclose(
+        runs["subclass"].lumped_true, runs["function"].lumped_true, atol=1e-10
+    )

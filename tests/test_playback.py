@@ -362,11 +362,15 @@ def test_ghost_is_translucent_green_and_shares_the_meshes(played):
             assert opacity == pytest.approx(scene.GHOST_OPACITY)
             assert color == scene.GHOST_COLOR
     shown = capture(loaded)
-    loaded.evaluate("() => { viewer.scene_tree.find(['meshcat', 'ghost']).object.visible = false;"
-                    " viewer.set_dirty(); }")  # fmt: skip
+    loaded.evaluate(
+        "() => { viewer.scene_tree.find(['meshcat', 'ghost']).object.visible = false;"
+        " viewer.set_dirty(); }"
+    )
     hidden = capture(loaded)
-    loaded.evaluate("() => { viewer.scene_tree.find(['meshcat', 'ghost']).object.visible = true;"
-                    " viewer.set_dirty(); }")  # fmt: skip
+    loaded.evaluate(
+        "() => { viewer.scene_tree.find(['meshcat', 'ghost']).object.visible = true;"
+        " viewer.set_dirty(); }"
+    )
     assert changed_share(shown, hidden) > 0.002  # the ghost is drawn
 
 
@@ -452,8 +456,9 @@ def test_markup_in_names_cannot_escape_the_page(chromium, tmp_path):  # noqa: F8
     """Names with ``</script>`` (the arm's, a link's, the tool frame's, the controller's)
     neither break the page nor run: they come back as text."""
     link = "l1</script><b>x"
-    urdf = stl_urdf(tmp_path, l1=link.replace("<", "&lt;").replace(">", "&gt;"),
-                    tool="tool&lt;/script&gt;")  # fmt: skip
+    urdf = stl_urdf(
+        tmp_path, l1=link.replace("<", "&lt;").replace(">", "&gt;"), tool="tool&lt;/script&gt;"
+    )
     arm = load_arm(urdf, name=MARKUP)
     result = synthetic_result(arm, duration=0.5, controller=MARKUP)
     path = playback.write_html(result, arm, tmp_path / "markup.html")
@@ -585,8 +590,9 @@ def test_meshes_are_embedded_once(stl_arm, tmp_path):
 
 
 def test_without_ghost_or_paths(two_link):
-    text = playback.build_page(synthetic_result(two_link, duration=0.3), two_link,
-                               ghost=False, paths=False)  # fmt: skip
+    text = playback.build_page(
+        synthetic_result(two_link, duration=0.3), two_link, ghost=False, paths=False
+    )
     blobs, meta = page_blobs(text), page_meta(text)
     assert meta["roots"] == {"robot": "/meshcat/robot", "ghost": None, "paths": None}
     assert meta["ghost"]["pairs"] == []

@@ -73,15 +73,28 @@ def test_resumed_count_starts_where_it_is():
 
 def cli(*args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, "-m", "dobac_pin.cli", *args], capture_output=True,
-                          text=True, env=env, cwd=ROOT, timeout=600)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "dobac_pin.cli", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+        timeout=600,
+    )
 
 
 def test_cli_progress_in_a_log_and_quiet(tmp_path):
     """stderr is a pipe here, as in a log: one line per run, or one for the runs that go
     side by side (on a machine of two cores or more); --quiet: nothing at all."""
-    common = ["simulate", "--robot", "two_link_planar", "--controllers", "dobac,pd",
-              "--duration", "0.5"]  # fmt: skip
+    common = [
+        "simulate",
+        "--robot",
+        "two_link_planar",
+        "--controllers",
+        "dobac,pd",
+        "--duration",
+        "0.5",
+    ]
     loud = cli(*common, "--out", str(tmp_path / "loud"))
     assert loud.returncode == 0, loud.stderr
     lines = loud.stderr.splitlines()
@@ -102,12 +115,15 @@ def test_a_terminal_of_no_size_still_gets_its_bar():
     draws nothing there)."""
     master, slave = pty.openpty()
     assert os.get_terminal_size(slave) == (0, 0)
-    code = ("from dobac_pin.progress import ProgressBar\n"
-            "bar = ProgressBar('ur5: dobac')\n"
-            "for k in range(0, 1001, 10):\n    bar(k, 1000)\n")  # fmt: skip
+    code = (
+        "from dobac_pin.progress import ProgressBar\n"
+        "bar = ProgressBar('ur5: dobac')\n"
+        "for k in range(0, 1001, 10):\n    bar(k, 1000)\n"
+    )
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.run([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=slave,
-                          env=env, timeout=120)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=slave, env=env, timeout=120
+    )
     os.close(slave)
     text = os.read(master, 65536).decode()
     os.close(master)

@@ -213,9 +213,12 @@ def physics_checks(arm: dp.Arm, plant: dp.Plant, t, s, v, tau) -> None:
     note(f"cond(M) = {cond:.3g}")
     Minv = symmetric_from_upper(pin.computeMinverse(plant.model, plant.data, q))
     np.testing.assert_allclose(
-        np.linalg.inv(Minv), M, rtol=0, atol=1e-8 * np.abs(M).max(),
+        np.linalg.inv(Minv),
+        M,
+        rtol=0,
+        atol=1e-8 * np.abs(M).max(),
         err_msg="plant.mass_matrix(q) != inv(pin.computeMinverse)",
-    )  # fmt: skip
+    )
     # The same against pin.crba's own upper triangle (mass_matrix mirrors it, nothing else).
     np.testing.assert_array_equal(np.triu(M), np.triu(pin.crba(plant.model, plant.data, q)))
 
@@ -223,9 +226,12 @@ def physics_checks(arm: dp.Arm, plant: dp.Plant, t, s, v, tau) -> None:
     Ma, Mi = arm.mass_matrix(q), arm.minverse(q)
     np.testing.assert_array_equal(Mi, Mi.T)
     np.testing.assert_allclose(
-        Mi @ Ma, np.eye(nv), rtol=0, atol=1e-8 * max(1.0, cond / 1e4),
+        Mi @ Ma,
+        np.eye(nv),
+        rtol=0,
+        atol=1e-8 * max(1.0, cond / 1e4),
         err_msg="arm.minverse(q) @ arm.mass_matrix(q) != I",
-    )  # fmt: skip
+    )
     # No payload in the defaults: the nominal and the true mass matrices coincide.
     np.testing.assert_allclose(Ma, M, rtol=1e-12, atol=1e-12 * np.abs(M).max())
 
@@ -303,9 +309,22 @@ def numeric_types(strategy):
 
 
 NOT_A_NUMBER = st.sampled_from(
-    ["30", "", None, True, False, np.bool_(True), [1.0], (1.0,), {"x": 1.0}, 1j, Decimal("1"),
-     10**400, object()]
-)  # fmt: skip
+    [
+        "30",
+        "",
+        None,
+        True,
+        False,
+        np.bool_(True),
+        [1.0],
+        (1.0,),
+        {"x": 1.0},
+        1j,
+        Decimal("1"),
+        10**400,
+        object(),
+    ]
+)
 
 
 EXTREME = (1e12, 1e300, 1e-300)
@@ -388,8 +407,11 @@ class Picker:
         return self.draw(pools[tag])
 
     def fields(self, prefix: str, spec: dict) -> dict:
-        return {k: self.value(prefix + k, pools) for k, pools in spec.items()
-                if self.include(prefix + k)}  # fmt: skip
+        return {
+            k: self.value(prefix + k, pools)
+            for k, pools in spec.items()
+            if self.include(prefix + k)
+        }
 
 
 def target_names(spec: dict, prefix: str = "") -> list[str]:
@@ -589,11 +611,26 @@ PAYLOAD_REQUIRED = {
         "bad": st.sampled_from([None, 3, b"link2", ("link2",)]),
     },
 }
-BAD_OFFSETS = [(0.0, 0.0), (0.0,) * 4, (NAN, 0.0, 0.0), (0.0, INF, 0.0), None, 5, "abc",
-               ("a", "b", "c"), (10**400, 0, 0)]  # fmt: skip
-BAD_INERTIAS = [(0.0,) * 5, (NAN,) + (0.0,) * 5, None, 0.1, "abcdef",
-                (-1.0, 0.1, 0.1, 0, 0, 0),  # a negative moment
-                (0.1, 0.1, 0.1, 1.0, 0, 0)]  # indefinite  # fmt: skip
+BAD_OFFSETS = [
+    (0.0, 0.0),
+    (0.0,) * 4,
+    (NAN, 0.0, 0.0),
+    (0.0, INF, 0.0),
+    None,
+    5,
+    "abc",
+    ("a", "b", "c"),
+    (10**400, 0, 0),
+]
+BAD_INERTIAS = [
+    (0.0,) * 5,
+    (NAN,) + (0.0,) * 5,
+    None,
+    0.1,
+    "abcdef",
+    (-1.0, 0.1, 0.1, 0, 0, 0),  # a negative moment
+    (0.1, 0.1, 0.1, 1.0, 0, 0),
+]  # indefinite
 PAYLOAD_OPTIONAL = {
     "offset": {"ok": triples(3, -0.5, 0.5), "bad": st.sampled_from(BAD_OFFSETS)},
     "inertia": {"ok": physical_inertia(), "bad": st.sampled_from(BAD_INERTIAS)},
@@ -646,8 +683,9 @@ def plant_config(draw):
             for i in range(n):
                 if i > 0 and pick.mode == "one":  # the fault, if any, is in the first one
                     saved, pick.target = pick.target, None
-                payload = {k: pick.value(f"payloads.{k}", pools)
-                           for k, pools in PAYLOAD_REQUIRED.items()}  # fmt: skip
+                payload = {
+                    k: pick.value(f"payloads.{k}", pools) for k, pools in PAYLOAD_REQUIRED.items()
+                }
                 payload.update(pick.fields("payloads.", PAYLOAD_OPTIONAL))
                 if i > 0 and pick.mode == "one":
                     pick.target = saved

@@ -49,21 +49,34 @@ def test_paper_arms_keep_their_home():
         np.testing.assert_array_equal(dp.load_arm(name).q_home, np.zeros(nv))
 
 
-@pytest.mark.parametrize("value, expected", [
-    ("mid", [0.0, 1.0]), ([0.5, 0.7], [0.5, 0.7]), ((-1.0, 1.5), [-1.0, 1.5]),
-    (np.array([0.1, 0.6]), [0.1, 0.6]),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "value, expected",
+    [
+        ("mid", [0.0, 1.0]),
+        ([0.5, 0.7], [0.5, 0.7]),
+        ((-1.0, 1.5), [-1.0, 1.5]),
+        (np.array([0.1, 0.6]), [0.1, 0.6]),
+    ],
+)
 def test_python_q_home(urdf, value, expected):
     np.testing.assert_allclose(dp.load_arm(str(urdf), q_home=value).q_home, expected)
     np.testing.assert_allclose(ArmSource(str(urdf), q_home=value).load().q_home, expected)
 
 
-@pytest.mark.parametrize("value, fragment", [
-    ([0.0, 0.0], "outside its limits"), ([2.0, 1.0], "outside its limits"),
-    ([0.0], "needs 2 values"), ([0.0, 1.0, 0.0], "needs 2 values"),
-    ([math.nan, 1.0], "finite"), ([0.0, math.inf], "finite"), ("middle", "mid"),
-    ([True, 1.0], "finite"), ([], "at least one"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "value, fragment",
+    [
+        ([0.0, 0.0], "outside its limits"),
+        ([2.0, 1.0], "outside its limits"),
+        ([0.0], "needs 2 values"),
+        ([0.0, 1.0, 0.0], "needs 2 values"),
+        ([math.nan, 1.0], "finite"),
+        ([0.0, math.inf], "finite"),
+        ("middle", "mid"),
+        ([True, 1.0], "finite"),
+        ([], "at least one"),
+    ],
+)
 def test_bad_q_home_is_refused(urdf, value, fragment):
     with pytest.raises(ConfigError, match=fragment) as info:
         dp.load_arm(str(urdf), q_home=value)
@@ -97,8 +110,18 @@ def home_of(out_dir, name="pd"):
 
 
 def test_cli_and_toml_q_home(urdf, tmp_path, capsys):
-    base = ["simulate", "--robot", str(urdf), "--duration", "0.02", "--controllers", "pd",
-            "--quiet", "--reference", "minjerk"]  # fmt: skip
+    base = [
+        "simulate",
+        "--robot",
+        str(urdf),
+        "--duration",
+        "0.02",
+        "--controllers",
+        "pd",
+        "--quiet",
+        "--reference",
+        "minjerk",
+    ]
     assert run([*base, "--out", "flag", "--q-home", "0.3,0.8"], capsys)[0] == 0
     np.testing.assert_allclose(home_of(tmp_path / "flag"), [0.3, 0.8])
     (tmp_path / "h.toml").write_text("[arm]\nq_home = [-0.2, 1.2]\n")
@@ -112,21 +135,30 @@ def test_cli_and_toml_q_home(urdf, tmp_path, capsys):
     assert json.loads((tmp_path / "mid" / "metrics.json").read_text())["runs"]["pd"]
 
 
-@pytest.mark.parametrize("flags, fragment", [
-    (["--q-home", "0,0"], "outside its limits"), (["--q-home", "0.1"], "needs 2 values"),
-    (["--q-home", "a,b"], "--q-home"), (["--q-home", "nan,1"], "--q-home"),
-    (["--q-home", ""], "--q-home"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "flags, fragment",
+    [
+        (["--q-home", "0,0"], "outside its limits"),
+        (["--q-home", "0.1"], "needs 2 values"),
+        (["--q-home", "a,b"], "--q-home"),
+        (["--q-home", "nan,1"], "--q-home"),
+        (["--q-home", ""], "--q-home"),
+    ],
+)
 def test_cli_bad_q_home(urdf, capsys, flags, fragment):
     code, _, err = run(["simulate", "--robot", str(urdf), "--quiet", *flags], capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1 and fragment in err
 
 
-@pytest.mark.parametrize("text, fragment", [
-    ("[arm]\nq_home = [0.0, 0.0]\n", "outside its limits"),
-    ("[arm]\nq_home = 'zero'\n", "mid"), ("[arm]\nq_home = [0.0, '1']\n", "one number per joint"),
-    ("[arm]\nq_home = [0.0, nan]\n", "finite"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "text, fragment",
+    [
+        ("[arm]\nq_home = [0.0, 0.0]\n", "outside its limits"),
+        ("[arm]\nq_home = 'zero'\n", "mid"),
+        ("[arm]\nq_home = [0.0, '1']\n", "one number per joint"),
+        ("[arm]\nq_home = [0.0, nan]\n", "finite"),
+    ],
+)
 def test_toml_bad_q_home(urdf, tmp_path, capsys, text, fragment):
     (tmp_path / "h.toml").write_text(text)
     code, _, err = run(["simulate", "--robot", str(urdf), "--config", "h.toml", "--quiet"], capsys)

@@ -139,14 +139,16 @@ def test_readme_commands_run(block, tmp_path):
         if command in SKIPPED:
             continue
         argv = argv_of(command)
-        done = subprocess.run(argv, cwd=cwd, env=environment(), capture_output=True, text=True,
-                              timeout=900)  # fmt: skip
+        done = subprocess.run(
+            argv, cwd=cwd, env=environment(), capture_output=True, text=True, timeout=900
+        )
         assert done.returncode == 0, f"{command}\n{done.stdout[-2000:]}\n{done.stderr[-2000:]}"
         assert "Traceback" not in done.stderr
         if "--out" in argv:
             out = cwd / argv[argv.index("--out") + 1]
-            assert any((out / f).is_file() for f in ("metrics.json", "results.jsonl",
-                                                     "arena.jsonl")), command  # fmt: skip
+            assert any(
+                (out / f).is_file() for f in ("metrics.json", "results.jsonl", "arena.jsonl")
+            ), command
         ran += 1
     assert ran > 0 or all(c in SKIPPED for c in commands(BASH[block]))
 

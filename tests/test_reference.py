@@ -15,10 +15,13 @@ REFERENCES = {
     "paper_simulation": dp.paper_simulation().reference,
     "paper_payload": dp.paper_payload().reference,
     "general": RampedSine(
-        amplitude=(0.6, -1.2, 0.3), omega=(3.14, 1.0, 7.0), phase=(0.4,), bias=(0.1, 0.0, -0.2),
+        amplitude=(0.6, -1.2, 0.3),
+        omega=(3.14, 1.0, 7.0),
+        phase=(0.4,),
+        bias=(0.1, 0.0, -0.2),
         ramp_time=0.4,
     ),
-}  # fmt: skip
+}
 
 
 @pytest.mark.parametrize("name", REFERENCES)

@@ -230,8 +230,11 @@ def test_bad_row_is_located(tmp_path):
 
 def test_callable_reference_passes_values_through():
     def circle(t):
-        return (np.array([np.cos(t), np.sin(t)]), np.array([-np.sin(t), np.cos(t)]),
-                np.array([-np.cos(t), -np.sin(t)]))  # fmt: skip
+        return (
+            np.array([np.cos(t), np.sin(t)]),
+            np.array([-np.sin(t), np.cos(t)]),
+            np.array([-np.cos(t), -np.sin(t)]),
+        )
 
     ref = CallableReference(circle, 2)
     assert ref.nv == 2
@@ -328,8 +331,11 @@ def test_large_amplitude_warns_for_the_joints_it_takes_outside(arm_key):
     ref = RampedSine(amplitude=(3.5,), omega=(1.0,), nv=arm.nv)
     lo, hi = arm.position_limits()
     home = arm.angles(arm.q_home)
-    expected = [name for j, name in enumerate(arm.joint_names)
-                if home[j] - 3.4 < lo[j] or home[j] + 3.4 > hi[j]]  # fmt: skip
+    expected = [
+        name
+        for j, name in enumerate(arm.joint_names)
+        if home[j] - 3.4 < lo[j] or home[j] + 3.4 > hi[j]
+    ]
     assert expected  # every test arm has a joint this swing breaks
     with pytest.warns(ReferenceLimitWarning) as record:
         messages = check_reference_limits(arm, ref, DURATION)

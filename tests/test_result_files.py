@@ -31,12 +31,22 @@ def make_result(n: int = N, nv: int = NV, divergence: dict | None = None) -> Sim
         series[name] = rng.normal(size=n)
     series["saturated"] = rng.random(n) < 0.2
     return SimulationResult(
-        t=t, **series, controller="controller1", robot="two_link_planar", dt=DT,
+        t=t,
+        **series,
+        controller="controller1",
+        robot="two_link_planar",
+        dt=DT,
         joint_names=("joint1", "joint2")[:nv] if nv <= 2 else tuple(f"j{i}" for i in range(nv)),
-        meta={"robot": "two_link_planar", "ticks": n, "control_dt": DT, "record_every": 1,
-              "lock": [], "package_dirs": []},
+        meta={
+            "robot": "two_link_planar",
+            "ticks": n,
+            "control_dt": DT,
+            "record_every": 1,
+            "lock": [],
+            "package_dirs": [],
+        },
         divergence=divergence,
-    )  # fmt: skip
+    )
 
 
 def good_bytes() -> bytes:
@@ -177,78 +187,146 @@ CASES = [
     ("npz without header", lambda: _no_header(), "no header (it holds: x)"),
     ("pickled header", object_header, "'header' is an object array (pickled)"),
     ("pickled array", object_array, "'q' is an object array (pickled)"),
-    ("header of numbers", lambda: npz(np.array(3.0), contents()[1], dumps=False),
-     "header is not a JSON text"),
-    ("header not JSON", lambda: npz("{not json", contents()[1], dumps=False),
-     "header is not valid JSON"),
+    (
+        "header of numbers",
+        lambda: npz(np.array(3.0), contents()[1], dumps=False),
+        "header is not a JSON text",
+    ),
+    (
+        "header not JSON",
+        lambda: npz("{not json", contents()[1], dumps=False),
+        "header is not valid JSON",
+    ),
     ("header {}", spoil_header(lambda h: {}), "'format' is None, not a format number"),
     ("header a list", spoil_header(lambda h: [h]), "header is a JSON list, not an object"),
     ("header a string", spoil_header(lambda h: "x"), "header is a JSON str, not an object"),
-    ("format newer", spoil_header(setitem("format", 99)), "format 99; this dobac_pin reads "
-     "formats 1 to 2 (upgrade dobac-pin)"),
+    (
+        "format newer",
+        spoil_header(setitem("format", 99)),
+        "format 99; this dobac_pin reads formats 1 to 2 (upgrade dobac-pin)",
+    ),
     ("format a string", spoil_header(setitem("format", "2")), "'format' is '2'"),
     ("format a bool", spoil_header(setitem("format", True)), "'format' is True"),
     ("format 0", spoil_header(setitem("format", 0)), "format 0; this dobac_pin reads"),
     ("no robot", spoil_header(without("robot")), "its header has no 'robot'"),
-    ("controller a number", spoil_header(setitem("controller", 3)),
-     "its header's 'controller' is 3, not a string"),
+    (
+        "controller a number",
+        spoil_header(setitem("controller", 3)),
+        "its header's 'controller' is 3, not a string",
+    ),
     ("dt a string", spoil_header(setitem("dt", "0.005")), "'dt' is '0.005', not a finite number"),
     ("dt NaN", spoil_header(setitem("dt", float("nan"))), "'dt' is nan, not a finite number > 0"),
     ("dt zero", spoil_header(setitem("dt", 0)), "'dt' is 0, not a finite number > 0"),
     ("dt negative", spoil_header(setitem("dt", -DT)), "not a finite number > 0"),
     ("dt of other samples", spoil_header(setitem("dt", 2 * DT)), "not spaced by its dt = 0.01"),
-    ("joint_names a string", spoil_header(setitem("joint_names", "j1,j2")), "'joint_names' is "
-     "'j1,j2', not a list of strings"),
+    (
+        "joint_names a string",
+        spoil_header(setitem("joint_names", "j1,j2")),
+        "'joint_names' is 'j1,j2', not a list of strings",
+    ),
     ("joint_names numbers", spoil_header(setitem("joint_names", [1, 2])), "not a list of strings"),
-    ("joint_names too many", spoil_header(setitem("joint_names", ["a", "b", "c"])),
-     "names 3 joints for nv = 2"),
+    (
+        "joint_names too many",
+        spoil_header(setitem("joint_names", ["a", "b", "c"])),
+        "names 3 joints for nv = 2",
+    ),
     ("meta a list", spoil_header(setitem("meta", [])), "'meta' is [], not a JSON object"),
     ("meta ticks a string", spoil_header(meta_item("ticks", "20")), "meta's 'ticks' is '20'"),
     ("meta ticks negative", spoil_header(meta_item("ticks", -1)), "not an integer >= 0"),
     ("meta control_dt null", spoil_header(meta_item("control_dt", None)), "'control_dt' is None"),
-    ("meta saved_every 0", spoil_header(meta_item("saved_every", 0)), "'saved_every' is 0, not "
-     "an integer >= 1"),
-    ("meta lock a string", spoil_header(meta_item("lock", "joint1")), "'lock' is 'joint1', not "
-     "a list of strings"),
+    (
+        "meta saved_every 0",
+        spoil_header(meta_item("saved_every", 0)),
+        "'saved_every' is 0, not an integer >= 1",
+    ),
+    (
+        "meta lock a string",
+        spoil_header(meta_item("lock", "joint1")),
+        "'lock' is 'joint1', not a list of strings",
+    ),
     ("meta robot_source", spoil_header(meta_item("robot_source", ["ur5"])), "'robot_source'"),
-    ("divergence a string", spoil_header(setitem("divergence", "yes")), "'divergence' is 'yes', "
-     "not null or an object"),
-    ("divergence empty", spoil_header(setitem("divergence", {})),
-     "divergence record has no 'time'"),
-    ("divergence time text", spoil_header(setitem("divergence", {"time": "1", "joint": "j",
-     "quantity": "velocity", "value": 1.0})), "divergence record's 'time' is '1', not a number"),
+    (
+        "divergence a string",
+        spoil_header(setitem("divergence", "yes")),
+        "'divergence' is 'yes', not null or an object",
+    ),
+    (
+        "divergence empty",
+        spoil_header(setitem("divergence", {})),
+        "divergence record has no 'time'",
+    ),
+    (
+        "divergence time text",
+        spoil_header(
+            setitem("divergence", {"time": "1", "joint": "j", "quantity": "velocity", "value": 1.0})
+        ),
+        "divergence record's 'time' is '1', not a number",
+    ),
     ("missing q", spoil_arrays(without("q")), "misses the arrays q"),
-    ("missing several", spoil_arrays(lambda a: [a.pop(k) for k in ("tau", "wa_norm")]),
-     "misses the arrays tau, wa_norm"),
+    (
+        "missing several",
+        spoil_arrays(lambda a: [a.pop(k) for k in ("tau", "wa_norm")]),
+        "misses the arrays tau, wa_norm",
+    ),
     ("q 1-D", spoil_arrays(reshaped("q", lambda a: (N,))), "'q' has shape (20,), not (n, nq)"),
     ("q no columns", spoil_arrays(reshaped("q", lambda a: (N, 0))), "'q' has shape (20, 0)"),
-    ("v of other samples", spoil_arrays(reshaped("v", lambda a: (N + 1, NV))),
-     "'v' has shape (21, 2), not (n, nv) with n = 20"),
-    ("tau of 3 joints", spoil_arrays(reshaped("tau", lambda a: (N, 3))),
-     "'tau' has shape (20, 3), not (20, 2) (n, nv)"),
-    ("q_ref of nv columns", spoil_arrays(lambda a: a.update(q=np.zeros((N, 3)),
-     q_ref=np.zeros((N, 2)))), "'q_ref' has shape (20, 2), not (20, 3) (n, nq)"),
-    ("nq below nv", spoil_arrays(reshaped("q", lambda a: (N, 1))), "q has 1 columns, fewer "
-     "than the 2 of v"),
+    (
+        "v of other samples",
+        spoil_arrays(reshaped("v", lambda a: (N + 1, NV))),
+        "'v' has shape (21, 2), not (n, nv) with n = 20",
+    ),
+    (
+        "tau of 3 joints",
+        spoil_arrays(reshaped("tau", lambda a: (N, 3))),
+        "'tau' has shape (20, 3), not (20, 2) (n, nv)",
+    ),
+    (
+        "q_ref of nv columns",
+        spoil_arrays(lambda a: a.update(q=np.zeros((N, 3)), q_ref=np.zeros((N, 2)))),
+        "'q_ref' has shape (20, 2), not (20, 3) (n, nq)",
+    ),
+    (
+        "nq below nv",
+        spoil_arrays(reshaped("q", lambda a: (N, 1))),
+        "q has 1 columns, fewer than the 2 of v",
+    ),
     ("value 2-D", spoil_arrays(reshaped("value", lambda a: (N, 1))), "'value' has shape (20, 1)"),
     ("t 2-D", spoil_arrays(reshaped("t", lambda a: (N, 1))), "'t' has shape (20, 1), not (n,)"),
-    ("t empty", spoil_arrays(lambda a: a.update({k: v[:0] for k, v in a.items()})),
-     "'t' has shape (0,), not (n,) with n >= 1"),
-    ("q of integers", spoil_arrays(lambda a: a.update(q=a["q"].astype(int))),
-     "'q' has dtype int64, not float"),
-    ("t complex", spoil_arrays(lambda a: a.update(t=a["t"].astype(complex))),
-     "'t' has dtype complex128, not float"),
-    ("saturated float", spoil_arrays(lambda a: a.update(saturated=a["saturated"].astype(float))),
-     "'saturated' has dtype float64, not bool"),
+    (
+        "t empty",
+        spoil_arrays(lambda a: a.update({k: v[:0] for k, v in a.items()})),
+        "'t' has shape (0,), not (n,) with n >= 1",
+    ),
+    (
+        "q of integers",
+        spoil_arrays(lambda a: a.update(q=a["q"].astype(int))),
+        "'q' has dtype int64, not float",
+    ),
+    (
+        "t complex",
+        spoil_arrays(lambda a: a.update(t=a["t"].astype(complex))),
+        "'t' has dtype complex128, not float",
+    ),
+    (
+        "saturated float",
+        spoil_arrays(lambda a: a.update(saturated=a["saturated"].astype(float))),
+        "'saturated' has dtype float64, not bool",
+    ),
     ("t NaN", spoil_arrays(at("t", 4, np.nan)), "times 't' are not all finite"),
-    ("t out of order", spoil_arrays(lambda a: a.update(t=a["t"][::-1].copy())),
-     "not spaced by its dt"),
+    (
+        "t out of order",
+        spoil_arrays(lambda a: a.update(t=a["t"][::-1].copy())),
+        "not spaced by its dt",
+    ),
     ("q NaN", spoil_arrays(at("q", (5, 1), np.nan)), "'q' is not finite at t = 0.025 s (sample 5)"),
     ("q_ref inf", spoil_arrays(at("q_ref", (0, 0), np.inf)), "'q_ref' is not finite at t = 0 s"),
     ("value NaN", spoil_arrays(at("value", 7, np.nan)), "'value' is not finite"),
-    ("last sample NaN, run not diverged", spoil_arrays(at("v", (N - 1, 0), np.nan)),
-     "'v' is not finite at t = 0.095 s (sample 19)"),
-]  # fmt: skip
+    (
+        "last sample NaN, run not diverged",
+        spoil_arrays(at("v", (N - 1, 0), np.nan)),
+        "'v' is not finite at t = 0.095 s (sample 19)",
+    ),
+]
 
 
 @pytest.fixture(params=CASES, ids=[c[0] for c in CASES])
@@ -287,10 +365,13 @@ def test_the_error_keeps_its_facts_through_pickling(tmp_path):
     assert str(back) == str(error)
 
 
-@pytest.mark.parametrize("make, reason", [
-    (lambda p: p, "no result file at this path"),
-    (lambda p: p.parent, "it is a folder"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "make, reason",
+    [
+        (lambda p: p, "no result file at this path"),
+        (lambda p: p.parent, "it is a folder"),
+    ],
+)
 def test_no_file_there(tmp_path, make, reason):
     with pytest.raises(ResultFileError, match=reason):
         SimulationResult.load(make(tmp_path / "missing.npz"))
@@ -312,8 +393,13 @@ def test_an_unreadable_file_says_so(tmp_path):
 
 def test_a_diverged_run_may_end_on_a_non_finite_sample(tmp_path):
     """The run stops at the tick its state went non-finite: that last sample is the fact."""
-    record = {"time": 0.1, "joint": "joint1", "quantity": "velocity", "value": float("nan"),
-              "message": "simulation diverged"}  # fmt: skip
+    record = {
+        "time": 0.1,
+        "joint": "joint1",
+        "quantity": "velocity",
+        "value": float("nan"),
+        "message": "simulation diverged",
+    }
     result = make_result(divergence=record)
     result.v[-1, 0] = np.nan
     result.lumped_true[-1] = np.inf
@@ -336,16 +422,19 @@ def test_unknown_meta_and_extra_arrays_are_kept_and_ignored(tmp_path):
     np.testing.assert_array_equal(loaded.q, arrays["q"])
 
 
-@pytest.mark.parametrize("spoil, reason", [
-    (lambda r: setattr(r, "dt", 0.0), "'dt' is 0.0, not a finite number > 0"),
-    (lambda r: r.q.__setitem__((3, 0), np.nan), "'q' is not finite at t = 0.015 s"),
-    (lambda r: setattr(r, "joint_names", ("j1",)), "names 1 joints for nv = 2"),
-    (lambda r: setattr(r, "tau", r.tau[:, :1]), "'tau' has shape (20, 1), not (20, 2)"),
-    (lambda r: setattr(r, "saturated", r.saturated.astype(int)), "'saturated' has dtype int64"),
-    (lambda r: r.meta.update(ticks="20"), "meta's 'ticks' is '20'"),
-    (lambda r: r.meta.update(gains=np.ones(2)), "header cannot be written as JSON"),
-    (lambda r: setattr(r, "t", r.t[:0]), "'t' has shape (0,)"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "spoil, reason",
+    [
+        (lambda r: setattr(r, "dt", 0.0), "'dt' is 0.0, not a finite number > 0"),
+        (lambda r: r.q.__setitem__((3, 0), np.nan), "'q' is not finite at t = 0.015 s"),
+        (lambda r: setattr(r, "joint_names", ("j1",)), "names 1 joints for nv = 2"),
+        (lambda r: setattr(r, "tau", r.tau[:, :1]), "'tau' has shape (20, 1), not (20, 2)"),
+        (lambda r: setattr(r, "saturated", r.saturated.astype(int)), "'saturated' has dtype int64"),
+        (lambda r: r.meta.update(ticks="20"), "meta's 'ticks' is '20'"),
+        (lambda r: r.meta.update(gains=np.ones(2)), "header cannot be written as JSON"),
+        (lambda r: setattr(r, "t", r.t[:0]), "'t' has shape (0,)"),
+    ],
+)
 def test_a_result_that_would_not_load_is_not_saved(tmp_path, spoil, reason):
     result = make_result()
     spoil(result)
@@ -376,8 +465,13 @@ def test_the_report_of_a_folder_with_a_bad_file_still_builds(tmp_path, case):
 
     build = {c[0]: c[1] for c in CASES}[case]
     (tmp_path / "pd.npz").write_bytes(build())
-    run = {"controller": "pd", "file": "pd.npz", "Mz": [0.1, 0.2], "mu": [0.1, 0.1],
-           "sigma": [0.0, 0.0]}  # fmt: skip
+    run = {
+        "controller": "pd",
+        "file": "pd.npz",
+        "Mz": [0.1, 0.2],
+        "mu": [0.1, 0.1],
+        "sigma": [0.0, 0.0],
+    }
     (tmp_path / "metrics.json").write_text(json.dumps({"robot": "arm", "runs": {"pd": run}}))
     text = write_report(tmp_path).read_text()
     assert "<th>joint 1</th>" in text and "<th>joint 2</th>" in text

@@ -28,14 +28,22 @@ from dobac_pin.plant.config import (
     MAX_VISCOUS,
     Friction,
     Payload,
-    SinusoidalDisturbance,  # fmt: skip
+    SinusoidalDisturbance,
 )
 from dobac_pin.reference.sampled import MAX_POSITION, MIN_SPACING, SampledReference
 from dobac_pin.studies.sweep import point_spec
 
 HUGE = (1e300, float("inf"), float("nan"))
-SIMULATE = ["simulate", "--robot", "two_link_planar", "--controllers", "pd", "--duration",
-            "0.01", "--quiet"]  # fmt: skip
+SIMULATE = [
+    "simulate",
+    "--robot",
+    "two_link_planar",
+    "--controllers",
+    "pd",
+    "--duration",
+    "0.01",
+    "--quiet",
+]
 
 
 def csv(tmp_path, text: str, name: str = "ref.csv"):
@@ -47,17 +55,22 @@ def csv(tmp_path, text: str, name: str = "ref.csv"):
 # --- CSV references --------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("text, fragments", [
-    ("0, 0, 0\n1e-300, 1, 1\n2, 0, 0\n", ("1e-06 s apart", "t = 0 s, 1e-300 s",
-                                          "divide by the spacing")),
-    ("0, 0, 0\n5e-7, 1, 1\n2, 0, 0\n", ("1e-06 s apart", "samples 1 and 2")),
-    ("0, 0, 0\n1, 1, 1\n1, 0, 0\n", ("increase strictly", "samples 2 and 3")),
-    ("0, 0, 0\n2, 1, 1\n1, 0, 0\n", ("increase strictly", "samples 2 and 3")),
-    ("0, 0, 0\ninf, 1, 1\n", ("must be finite",)),
-    ("0, 0, 0\n1, 1e300, 1\n", ("1e+300", f"+-{MAX_POSITION:g}")),
-    ("1, 0, 0\n2, 1, 1\n", ("starts at t = 1 s", "subtract 1 s")),
-    ("-0.5, 0, 0\n2, 1, 1\n", ("starts at t = -0.5 s",)),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "text, fragments",
+    [
+        (
+            "0, 0, 0\n1e-300, 1, 1\n2, 0, 0\n",
+            ("1e-06 s apart", "t = 0 s, 1e-300 s", "divide by the spacing"),
+        ),
+        ("0, 0, 0\n5e-7, 1, 1\n2, 0, 0\n", ("1e-06 s apart", "samples 1 and 2")),
+        ("0, 0, 0\n1, 1, 1\n1, 0, 0\n", ("increase strictly", "samples 2 and 3")),
+        ("0, 0, 0\n2, 1, 1\n1, 0, 0\n", ("increase strictly", "samples 2 and 3")),
+        ("0, 0, 0\ninf, 1, 1\n", ("must be finite",)),
+        ("0, 0, 0\n1, 1e300, 1\n", ("1e+300", f"+-{MAX_POSITION:g}")),
+        ("1, 0, 0\n2, 1, 1\n", ("starts at t = 1 s", "subtract 1 s")),
+        ("-0.5, 0, 0\n2, 1, 1\n", ("starts at t = -0.5 s",)),
+    ],
+)
 def test_bad_csv_times_are_refused_naming_the_file(tmp_path, text, fragments):
     path = csv(tmp_path, "t, q1, q2\n" + text)
     with warnings.catch_warnings():
@@ -80,16 +93,18 @@ def test_samples_closer_than_the_minimum_are_refused_in_python():
 
 def test_close_csv_samples_on_the_command_line(tmp_path, capsys):
     path = csv(tmp_path, "0, 0, 0\n1e-300, 1, 1\n2, 0, 0\n")
-    code, _, err = run_cli([*SIMULATE, "--reference", str(path), "--out", str(tmp_path / "o")],
-                           capsys)  # fmt: skip
+    code, _, err = run_cli(
+        [*SIMULATE, "--reference", str(path), "--out", str(tmp_path / "o")], capsys
+    )
     assert_one_line_error(code, err, "ref.csv", "1e-06 s apart")
     assert not (tmp_path / "o").exists()
 
 
 def test_csv_not_starting_at_zero_on_the_command_line(tmp_path, capsys):
     path = csv(tmp_path, "t, q1, q2\n0.25, 0, 0\n2, 1, 1\n")
-    code, _, err = run_cli([*SIMULATE, "--reference", str(path), "--out", str(tmp_path / "o")],
-                           capsys)  # fmt: skip
+    code, _, err = run_cli(
+        [*SIMULATE, "--reference", str(path), "--out", str(tmp_path / "o")], capsys
+    )
     assert_one_line_error(code, err, "ref.csv", "starts at t = 0.25 s")
 
 
@@ -116,8 +131,9 @@ def test_csv_over_the_memory_budget_on_the_command_line(tmp_path, capsys, monkey
     rows = "".join(f"{i * 1e-3}, 0.1, 0.2\n" for i in range(2000))
     path = csv(tmp_path, rows)
     monkeypatch.setenv(MEMORY_ENV, "64K")
-    code, _, err = run_cli([*SIMULATE, "--reference", str(path), "--out", str(tmp_path / "o")],
-                           capsys)  # fmt: skip
+    code, _, err = run_cli(
+        [*SIMULATE, "--reference", str(path), "--out", str(tmp_path / "o")], capsys
+    )
     assert_one_line_error(code, err, "ref.csv", "of memory", MEMORY_ENV)
 
 
@@ -137,13 +153,23 @@ def test_a_csv_read_by_numpy_equals_its_rows(tmp_path):
 VALID = chain_urdf(2, name="chain2")
 
 
-@pytest.mark.parametrize("old, new, fragments", [
-    ('<mass value="0.1"/>', '<mass value="1e300"/>', ('mass value="1e300"', f"<= {MAX_MASS:g}")),
-    ('<mass value="0.1"/>', f'<mass value="{2 * MAX_MASS:g}"/>', ("mass", "kg")),
-    ('ixx="', 'ixx="1e300" a="', ('ixx="1e300"', f"+-{MAX_INERTIA:g} kg m^2")),
-    ('<origin xyz="0 0 -0.05"/>', '<origin xyz="0 0 1e300"/>',
-     ('xyz="0 0 1e300"', f"+-{MAX_LENGTH:g} m")),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "old, new, fragments",
+    [
+        (
+            '<mass value="0.1"/>',
+            '<mass value="1e300"/>',
+            ('mass value="1e300"', f"<= {MAX_MASS:g}"),
+        ),
+        ('<mass value="0.1"/>', f'<mass value="{2 * MAX_MASS:g}"/>', ("mass", "kg")),
+        ('ixx="', 'ixx="1e300" a="', ('ixx="1e300"', f"+-{MAX_INERTIA:g} kg m^2")),
+        (
+            '<origin xyz="0 0 -0.05"/>',
+            '<origin xyz="0 0 1e300"/>',
+            ('xyz="0 0 1e300"', f"+-{MAX_LENGTH:g} m"),
+        ),
+    ],
+)
 def test_huge_urdf_values_are_refused_naming_the_link(tmp_path, capsys, old, new, fragments):
     assert old in VALID
     urdf = VALID.replace(old, new, 1)
@@ -154,8 +180,9 @@ def test_huge_urdf_values_are_refused_naming_the_link(tmp_path, capsys, old, new
         assert fragment in str(info.value), str(info.value)
     path = tmp_path / "arm.urdf"
     path.write_text(urdf)
-    code, _, err = run_cli(["simulate", "--robot", str(path), "--quiet", "--out",
-                            str(tmp_path / "o")], capsys)  # fmt: skip
+    code, _, err = run_cli(
+        ["simulate", "--robot", str(path), "--quiet", "--out", str(tmp_path / "o")], capsys
+    )
     assert_one_line_error(code, err, fragments[0])
 
 
@@ -182,12 +209,16 @@ def test_payload_offset_and_inertia_are_bounded():
 
 
 @pytest.mark.parametrize("value", HUGE)
-@pytest.mark.parametrize("make", [
-    lambda v: Friction(viscous=(0.1, v)),
-    lambda v: Friction(coulomb=v),
-    lambda v: SinusoidalDisturbance(amplitude=(v, 0.0)),
-    lambda v: SinusoidalDisturbance(offset=v),
-], ids=["viscous", "coulomb", "amplitude", "offset"])  # fmt: skip
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda v: Friction(viscous=(0.1, v)),
+        lambda v: Friction(coulomb=v),
+        lambda v: SinusoidalDisturbance(amplitude=(v, 0.0)),
+        lambda v: SinusoidalDisturbance(offset=v),
+    ],
+    ids=["viscous", "coulomb", "amplitude", "offset"],
+)
 def test_friction_and_disturbance_are_bounded(make, value):
     with pytest.raises(ConfigError):
         make(value)
@@ -201,18 +232,20 @@ def test_the_torque_caps_are_the_bounds():
         SinusoidalDisturbance(amplitude=1.0).scaled(2 * MAX_TORQUE)
 
 
-@pytest.mark.parametrize("table, fragment", [
-    ("[[plant.payloads]]\nmass = 1e300\nframe = 'tool'\n", "payload mass"),
-    ("[[plant.payloads]]\nmass = inf\nframe = 'tool'\n", "payload mass"),
-    ("[[plant.payloads]]\nmass = nan\nframe = 'tool'\n", "payload mass"),
-    ("[plant.friction]\ncoulomb = 1e300\n", "coulomb"),
-    ("[plant.disturbance]\namplitude = 1e300\n", "amplitude"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "table, fragment",
+    [
+        ("[[plant.payloads]]\nmass = 1e300\nframe = 'tool'\n", "payload mass"),
+        ("[[plant.payloads]]\nmass = inf\nframe = 'tool'\n", "payload mass"),
+        ("[[plant.payloads]]\nmass = nan\nframe = 'tool'\n", "payload mass"),
+        ("[plant.friction]\ncoulomb = 1e300\n", "coulomb"),
+        ("[plant.disturbance]\namplitude = 1e300\n", "amplitude"),
+    ],
+)
 def test_huge_toml_plant_values_are_refused(tmp_path, capsys, table, fragment):
     path = tmp_path / "run.toml"
     path.write_text(table)
-    code, _, err = run_cli([*SIMULATE, "--config", str(path), "--out", str(tmp_path / "o")],
-                           capsys)  # fmt: skip
+    code, _, err = run_cli([*SIMULATE, "--config", str(path), "--out", str(tmp_path / "o")], capsys)
     assert_one_line_error(code, err, fragment)
     assert not (tmp_path / "o").exists()
 
@@ -222,8 +255,22 @@ def test_a_huge_grid_payload_is_refused(tmp_path, capsys):
     arm = dp.load_arm("two_link_planar")
     with pytest.raises(ConfigError, match=re.escape(f"must be <= {MAX_MASS:g} kg")):
         point_spec(dp.paper_simulation(), arm, {"controller": "pd", "payload": 1e300})
-    code = main(["sweep", "--robot", "two_link_planar", "--controllers", "pd", "--duration",
-                 "0.01", "--quiet", "--grid", "payload=1e300", "--out", str(tmp_path / "s")])
+    code = main(
+        [
+            "sweep",
+            "--robot",
+            "two_link_planar",
+            "--controllers",
+            "pd",
+            "--duration",
+            "0.01",
+            "--quiet",
+            "--grid",
+            "payload=1e300",
+            "--out",
+            str(tmp_path / "s"),
+        ]
+    )
     out, err = capsys.readouterr()  # refused before any run: one line, exit status 2
     assert code == 2 and f"payload mass = 1e+300 is invalid: must be <= {MAX_MASS:g} kg" in err
     assert "diverged" not in out + err and "nan" not in (out + err).lower()
@@ -232,19 +279,32 @@ def test_a_huge_grid_payload_is_refused(tmp_path, capsys):
 # --- Controller aliases ----------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("names, fragment", [
-    (("dobac", "controller1"), "'dobac' and 'controller1', both 'controller1'"),
-    (("pd", "pd"), "'pd' twice"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "names, fragment",
+    [
+        (("dobac", "controller1"), "'dobac' and 'controller1', both 'controller1'"),
+        (("pd", "pd"), "'pd' twice"),
+    ],
+)
 def test_a_controller_given_twice_under_any_name_is_refused(names, fragment):
     with pytest.raises(ConfigError, match=fragment):
         dp.RunSpec(controllers=names)
 
 
 def test_an_alias_given_twice_on_the_command_line(tmp_path, capsys):
-    code, _, err = run_cli(["simulate", "--robot", "two_link_planar", "--controllers",
-                            "dobac,controller1", "--quiet", "--out", str(tmp_path / "o")],
-                           capsys)  # fmt: skip
+    code, _, err = run_cli(
+        [
+            "simulate",
+            "--robot",
+            "two_link_planar",
+            "--controllers",
+            "dobac,controller1",
+            "--quiet",
+            "--out",
+            str(tmp_path / "o"),
+        ],
+        capsys,
+    )
     assert_one_line_error(code, err, "'dobac' and 'controller1'")
 
 
@@ -253,10 +313,17 @@ def test_an_alias_given_twice_on_the_command_line(tmp_path, capsys):
 
 def test_the_size_refusal_names_the_setting_that_thins_the_run(capsys, monkeypatch):
     monkeypatch.setenv(MEMORY_ENV, "256M")
-    code, _, err = run_cli(["simulate", "--robot", "two_link_planar", "--duration", "400",
-                            "--quiet"], capsys)  # fmt: skip
-    assert_one_line_error(code, err, "[simulation] record_every = ", "in the TOML file",
-                          "simulate(record_every=", "metrics then being over the kept ticks",
-                          "--record-every thins the saved files only")
+    code, _, err = run_cli(
+        ["simulate", "--robot", "two_link_planar", "--duration", "400", "--quiet"], capsys
+    )
+    assert_one_line_error(
+        code,
+        err,
+        "[simulation] record_every = ",
+        "in the TOML file",
+        "simulate(record_every=",
+        "metrics then being over the kept ticks",
+        "--record-every thins the saved files only",
+    )
     with pytest.raises(SizeLimitError, match="RunSpec.record_every"):
         dp.paper_simulation().with_duration(400.0).check_size(dp.load_arm("two_link_planar"))

@@ -90,8 +90,10 @@ def test_list_is_built_with_progress_and_then_read_from_the_cache(few_candidates
         progress=lambda done, total: calls.append((done, total))
     )
     assert [(m["name"], m["kind"], m["joints"]) for m in models] == [
-        ("ur5", "arm", 6), ("panda", "arm", 8), ("allegro_right_hand", "other", 16),
-    ]  # fmt: skip (panda: its mimic finger locked, which the entry names)
+        ("ur5", "arm", 6),
+        ("panda", "arm", 8),
+        ("allegro_right_hand", "other", 16),
+    ]  # (panda: its mimic finger locked, which the entry names)
     assert models[1]["lock"] == ["panda_finger_joint2"] and "lock" not in models[0]
     assert calls[0] == (0, 3) and calls[-1] == (3, 3)
     assert json.loads(catalog._cache_file().read_text()) == models

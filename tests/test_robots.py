@@ -193,8 +193,9 @@ def test_erd_arm_mass_matrix_is_positive_definite(ur5, panda_arm, rng):
     for arm in (ur5, panda_arm):
         for q in random_configurations(arm, rng):
             assert np.linalg.eigvalsh(arm.mass_matrix(q)).min() > 0
-            np.testing.assert_allclose(arm.mass_matrix(q) @ arm.minverse(q), np.eye(arm.nv),
-                                       atol=1e-8)  # fmt: skip
+            np.testing.assert_allclose(
+                arm.mass_matrix(q) @ arm.minverse(q), np.eye(arm.nv), atol=1e-8
+            )
 
 
 # --- Meshes --------------------------------------------------------------------------------
@@ -250,8 +251,9 @@ def test_locked_fingers_ride_along_as_rigid_mass(panda, panda_arm, rng):
     fingers = panda.q_home[7:]
     for q7 in random_configurations(panda_arm, rng):
         q9 = np.concatenate((q7, fingers))
-        np.testing.assert_allclose(panda_arm.mass_matrix(q7), panda.mass_matrix(q9)[:7, :7],
-                                   atol=1e-10)  # fmt: skip
+        np.testing.assert_allclose(
+            panda_arm.mass_matrix(q7), panda.mass_matrix(q9)[:7, :7], atol=1e-10
+        )
         g7 = pin.computeGeneralizedGravity(panda_arm.model, panda_arm.data, q7)
         g9 = pin.computeGeneralizedGravity(panda.model, panda.data, q9)
         np.testing.assert_allclose(g7, g9[:7], atol=1e-10)

@@ -97,8 +97,10 @@ def test_save_every_none_is_the_default_interval(tmp_path):
     np.testing.assert_array_equal(loaded.v, result.v[::10])
 
 
-@pytest.mark.parametrize("dt, every", [(5e-4, 10), (1e-3, 5), (2e-3, 2), (3e-3, 1), (1e-2, 1),
-                                       (1e-4, 50), (SAVE_INTERVAL, 1)])  # fmt: skip
+@pytest.mark.parametrize(
+    "dt, every",
+    [(5e-4, 10), (1e-3, 5), (2e-3, 2), (3e-3, 1), (1e-2, 1), (1e-4, 50), (SAVE_INTERVAL, 1)],
+)
 def test_default_save_every(dt, every):
     assert default_save_every(dt) == every
     assert every == 1 or every * dt <= SAVE_INTERVAL + 1e-12
@@ -108,18 +110,38 @@ def make(n: int) -> SimulationResult:
     rng = np.random.default_rng(5)
     t = np.arange(n) * 5e-4
     series = {k: rng.normal(size=(n, 2)) for k in ARRAYS if k != "t"}
-    series.update(value=rng.normal(size=n), wa_norm=rng.random(n), wc_norm=rng.random(n),
-                  saturated=rng.random(n) < 0.5)  # fmt: skip
-    return SimulationResult(t=t, **series, controller="pd", robot="two_link_planar", dt=5e-4,
-                            joint_names=("joint1", "joint2"),
-                            meta={"ticks": n, "control_dt": 5e-4, "record_every": 1})  # fmt: skip
+    series.update(
+        value=rng.normal(size=n),
+        wa_norm=rng.random(n),
+        wc_norm=rng.random(n),
+        saturated=rng.random(n) < 0.5,
+    )
+    return SimulationResult(
+        t=t,
+        **series,
+        controller="pd",
+        robot="two_link_planar",
+        dt=5e-4,
+        joint_names=("joint1", "joint2"),
+        meta={"ticks": n, "control_dt": 5e-4, "record_every": 1},
+    )
 
 
 @pytest.mark.parametrize("every, n", [("1", 400), ("3", 134), (None, 40)])
 def test_simulate_record_every(tmp_path, capsys, every, n):
     """0.2 s at 0.5 ms is 400 ticks: every tick, every third, or the default tenth."""
-    argv = ["simulate", "--robot", "two_link_planar", "--controllers", "pd", "--duration", "0.2",
-            "--quiet", "--out", str(tmp_path / "out")]  # fmt: skip
+    argv = [
+        "simulate",
+        "--robot",
+        "two_link_planar",
+        "--controllers",
+        "pd",
+        "--duration",
+        "0.2",
+        "--quiet",
+        "--out",
+        str(tmp_path / "out"),
+    ]
     assert main(argv + (["--record-every", every] if every else [])) == 0, capsys.readouterr().err
     loaded = SimulationResult.load(tmp_path / "out" / "pd.npz")
     assert loaded.n == n and loaded.saved_every == (int(every) if every else 10)
@@ -129,8 +151,20 @@ def test_simulate_record_every(tmp_path, capsys, every, n):
 
 @pytest.mark.parametrize("value", ["0", "-2", "1.5", "x"])
 def test_simulate_refuses_a_bad_record_every(tmp_path, capsys, value):
-    argv = ["simulate", "--robot", "two_link_planar", "--controllers", "pd", "--duration", "0.2",
-            "--quiet", "--out", str(tmp_path / "out"), "--record-every", value]  # fmt: skip
+    argv = [
+        "simulate",
+        "--robot",
+        "two_link_planar",
+        "--controllers",
+        "pd",
+        "--duration",
+        "0.2",
+        "--quiet",
+        "--out",
+        str(tmp_path / "out"),
+        "--record-every",
+        value,
+    ]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--record-every must be an integer >= 1" in err

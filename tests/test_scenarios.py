@@ -21,8 +21,16 @@ def load(name):
 
 
 def test_paper_simulation_end_to_end(tmp_path, capsys):
-    argv = ["--out", str(tmp_path), "--duration", "2", "--no-show", "--quiet",
-            "--html", str(tmp_path / "play")]  # fmt: skip
+    argv = [
+        "--out",
+        str(tmp_path),
+        "--duration",
+        "2",
+        "--no-show",
+        "--quiet",
+        "--html",
+        str(tmp_path / "play"),
+    ]
     assert load("paper_simulation").main(argv) == 0
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["scenario"] == "paper_simulation"

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from figure_capture import slider_urdf
 from numba import njit
+from records import timeless
 from test_cli_flags import refused
 
 import dobac_pin as dp
@@ -35,7 +36,6 @@ from dobac_pin.sim.batch import simulate_batch
 from dobac_pin.studies.defaults import defaults_for
 from dobac_pin.studies.runner import build_run
 from dobac_pin.studies.sweep import run_point, run_points
-from records import timeless
 from dobac_pin.studies.toml import apply_toml
 
 DT = 5e-4  # [s] the paper's control period
@@ -122,8 +122,9 @@ def test_prismatic_steps_are_one_over_counts_per_metre(slider):
     counts, per_metre = 2**12, 1e4
     model = SensorModel(SensorConfig(counts=counts, counts_per_metre=per_metre), arm, DT)
     np.testing.assert_array_equal(model.steps, [2 * np.pi / counts, 1 / per_metre])
-    result = probe_run(arm, SensorConfig(counts=counts, counts_per_metre=per_metre), spec=spec,
-                       duration=1.0)  # fmt: skip
+    result = probe_run(
+        arm, SensorConfig(counts=counts, counts_per_metre=per_metre), spec=spec, duration=1.0
+    )
     for j, step in enumerate((2 * np.pi / counts, 1 / per_metre)):
         assert np.array_equal(result.f_hat[:, j], rounded(result.q[:, j], step))
         levels = np.unique(result.f_hat[:, j])
@@ -193,8 +194,9 @@ def test_the_velocity_filter_has_its_transfer_functions_gain(two_link, f):
     w = 2 * math.pi * f
     model = SensorModel(SensorConfig(velocity_cutoff=fc), two_link, DT)
     t = np.arange(6000) * DT
-    v = np.array([model.measure(k, [A * np.sin(w * tk), 0.0], [A * w, 0.0])[1][0]
-                  for k, tk in enumerate(t)])  # fmt: skip
+    v = np.array(
+        [model.measure(k, [A * np.sin(w * tk), 0.0], [A * w, 0.0])[1][0] for k, tk in enumerate(t)]
+    )
     keep = t >= 1.0  # 2000 ticks: the start's transient ((1 - alpha)^2000) long gone
     basis = np.stack([np.sin(w * t[keep]), np.cos(w * t[keep])], axis=1)
     (a, b), *_ = np.linalg.lstsq(basis, v[keep], rcond=None)
@@ -291,8 +293,11 @@ def test_the_noise_in_a_run_is_that_of_its_seed_tick_and_joint(two_link):
 
 
 def test_the_same_seed_gives_the_same_run_and_another_seed_another():
-    spec = dp.paper_simulation().with_duration(0.5).replace(
-        controllers=("dobac",), sensor=SensorConfig.realistic())  # fmt: skip
+    spec = (
+        dp.paper_simulation()
+        .with_duration(0.5)
+        .replace(controllers=("dobac",), sensor=SensorConfig.realistic())
+    )
     a = dp.run(spec, workers=1).results["dobac"]
     b = dp.run(spec, workers=1).results["dobac"]
     c = dp.run(spec.replace(sensor=spec.sensor.replace(seed=1)), workers=1).results["dobac"]
@@ -315,8 +320,9 @@ def test_the_actuator_lags_a_step_by_the_discrete_first_order_law(two_link):
     assert np.array_equal(taus[:m], np.repeat(u0[None], m, axis=0))  # it starts at the command
     j = np.arange(60 - m)[:, None]
     # After the step, the held torque is the continuous lag's value at the tick's end.
-    np.testing.assert_allclose(taus[m:], u1 + (u0 - u1) * np.exp(-(j + 1) * DT / T),
-                               rtol=1e-12, atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(
+        taus[m:], u1 + (u0 - u1) * np.exp(-(j + 1) * DT / T), rtol=1e-12, atol=1e-12
+    )
 
 
 def test_the_loop_applies_the_lagged_command(two_link):
@@ -355,8 +361,11 @@ def sensed_runs():
         pair = []
         for fused in (True, False):
             plant, controller, reference = build_run(spec, name, arm)
-            pair.append(dp.simulate(plant, controller, reference, 0.5, fused=fused,
-                                    sensor=SensorConfig.realistic()))  # fmt: skip
+            pair.append(
+                dp.simulate(
+                    plant, controller, reference, 0.5, fused=fused, sensor=SensorConfig.realistic()
+                )
+            )
         runs[name] = (*pair, plant)
     return runs
 
@@ -397,13 +406,29 @@ def test_sensing_is_off_by_default_and_recorded_when_on(sensed_runs):
 # --------------------------------------------------------------------------- refusals
 
 BAD = [
-    ("counts", 1), ("counts", 1.5), ("counts", True), ("counts", 2**54),
-    ("counts_per_metre", 0), ("counts_per_metre", -1.0), ("counts_per_metre", math.nan),
-    ("counts_per_metre", "1e6"), ("noise", -1e-5), ("noise", math.inf), ("noise", math.nan),
-    ("velocity_cutoff", 0.0), ("velocity_cutoff", -5.0), ("velocity_cutoff", math.inf),
-    ("delay", -1), ("delay", 1001), ("delay", 1.0), ("actuator_lag", -1e-3),
-    ("actuator_lag", math.nan), ("seed", -1), ("seed", 2**64), ("seed", 0.5),
-]  # fmt: skip
+    ("counts", 1),
+    ("counts", 1.5),
+    ("counts", True),
+    ("counts", 2**54),
+    ("counts_per_metre", 0),
+    ("counts_per_metre", -1.0),
+    ("counts_per_metre", math.nan),
+    ("counts_per_metre", "1e6"),
+    ("noise", -1e-5),
+    ("noise", math.inf),
+    ("noise", math.nan),
+    ("velocity_cutoff", 0.0),
+    ("velocity_cutoff", -5.0),
+    ("velocity_cutoff", math.inf),
+    ("delay", -1),
+    ("delay", 1001),
+    ("delay", 1.0),
+    ("actuator_lag", -1e-3),
+    ("actuator_lag", math.nan),
+    ("seed", -1),
+    ("seed", 2**64),
+    ("seed", 0.5),
+]
 
 
 @pytest.mark.parametrize("field, value", BAD, ids=[f"{f}={v!r}" for f, v in BAD])
@@ -430,8 +455,9 @@ def test_batches_refuse_a_sensor_and_sweeps_run_those_points_alone(two_link):
     with pytest.raises(ConfigError, match="batched rollouts read the true state"):
         simulate_batch([plant], [controller], reference, 0.2, sensor=spec.sensor)
     points = [{"controller": "pd", "payload": 0.0}, {"controller": "pd", "payload": 0.5}]
-    assert ([timeless(r) for r in run_points(spec, None, points)]
-            == [timeless(run_point(spec, None, p)) for p in points])  # fmt: skip
+    assert [timeless(r) for r in run_points(spec, None, points)] == [
+        timeless(run_point(spec, None, p)) for p in points
+    ]
 
 
 # --------------------------------------------------------------------------- TOML and CLI
@@ -446,11 +472,17 @@ def test_toml_sensor_table_takes_a_preset_and_fields():
     assert apply_toml(spec, {}).sensor is None
 
 
-@pytest.mark.parametrize("table, fragment", [
-    ({"delay": -1}, "sensor.delay"), ({"counts": 1.5}, "sensor.counts"),
-    ({"preset": "cheap"}, "sensor.preset"), ({"bogus": 1}, "bogus"),
-    ({"delay": 1.0}, "sensor.delay"), ({"velocity_cutoff": 1500.0}, "Nyquist"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "table, fragment",
+    [
+        ({"delay": -1}, "sensor.delay"),
+        ({"counts": 1.5}, "sensor.counts"),
+        ({"preset": "cheap"}, "sensor.preset"),
+        ({"bogus": 1}, "bogus"),
+        ({"delay": 1.0}, "sensor.delay"),
+        ({"velocity_cutoff": 1500.0}, "Nyquist"),
+    ],
+)
 def test_toml_refuses_a_bad_sensor_table(table, fragment):
     with pytest.raises(ConfigError, match=fragment):
         apply_toml(dp.paper_simulation(), {"sensor": table})
@@ -459,16 +491,23 @@ def test_toml_refuses_a_bad_sensor_table(table, fragment):
 SIMULATE = ["simulate", "--robot", "two_link_planar", "--quiet"]
 
 
-@pytest.mark.parametrize("flags, expected", [
-    ([], None),
-    (["--sensor", "ideal"], None),
-    (["--sensor", "realistic"], SensorConfig.realistic()),
-    (["--sensor", "realistic", "--delay", "2", "--sensor-seed", "5"],
-     SensorConfig.realistic().replace(delay=2, seed=5)),
-    (["--encoder-counts", "4096"], SensorConfig(counts=4096)),
-    (["--sensor-noise", "1e-4", "--velocity-cutoff", "100", "--actuator-lag", "0.002"],
-     SensorConfig(noise=1e-4, velocity_cutoff=100.0, actuator_lag=0.002)),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "flags, expected",
+    [
+        ([], None),
+        (["--sensor", "ideal"], None),
+        (["--sensor", "realistic"], SensorConfig.realistic()),
+        (
+            ["--sensor", "realistic", "--delay", "2", "--sensor-seed", "5"],
+            SensorConfig.realistic().replace(delay=2, seed=5),
+        ),
+        (["--encoder-counts", "4096"], SensorConfig(counts=4096)),
+        (
+            ["--sensor-noise", "1e-4", "--velocity-cutoff", "100", "--actuator-lag", "0.002"],
+            SensorConfig(noise=1e-4, velocity_cutoff=100.0, actuator_lag=0.002),
+        ),
+    ],
+)
 def test_the_command_line_sets_the_sensor_model(flags, expected):
     _, spec, _ = prepare_run(build_parser().parse_args([*SIMULATE, *flags]))
     assert spec.sensor == expected
@@ -484,39 +523,49 @@ def test_flags_override_a_toml_sensor_table(tmp_path):
     assert prepare_run(args)[1].sensor is None
 
 
-@pytest.mark.parametrize("flags, fragments", [
-    (["--delay", "-1"], ("--delay", "0 to 1000")),
-    (["--delay", "x"], ("--delay", "an integer")),
-    (["--encoder-counts", "1"], ("--encoder-counts", "2 to")),
-    (["--sensor-noise", "nan"], ("--sensor-noise", "finite")),
-    (["--sensor-noise", "-1"], ("--sensor-noise", "0 to 1")),
-    (["--velocity-cutoff", "1000"], ("--velocity-cutoff", "Nyquist")),
-    (["--velocity-cutoff", "400", "--dt", "0.002"], ("--velocity-cutoff", "250 Hz")),
-    (["--actuator-lag", "-1"], ("--actuator-lag", "0 to 60")),
-    (["--sensor-seed", "-3"], ("--sensor-seed", "0 to")),
-    (["--sensor", "perfect"], ("--sensor", "invalid choice")),
-    (["--model-error", "0.95"], ("--model-error", "0 to 0.9")),
-    (["--model-error", "x"], ("--model-error", "a number")),
-    (["--model-error-seed", "-1"], ("--model-error-seed", ">= 0")),
-    (["--model-error-seed", "1.5"], ("--model-error-seed", "an integer")),
-])  # fmt: skip
-def test_the_command_line_refuses_bad_sensor_and_model_error_values(tmp_path, monkeypatch,
-                                                                    capsys, flags, fragments):
+@pytest.mark.parametrize(
+    "flags, fragments",
+    [
+        (["--delay", "-1"], ("--delay", "0 to 1000")),
+        (["--delay", "x"], ("--delay", "an integer")),
+        (["--encoder-counts", "1"], ("--encoder-counts", "2 to")),
+        (["--sensor-noise", "nan"], ("--sensor-noise", "finite")),
+        (["--sensor-noise", "-1"], ("--sensor-noise", "0 to 1")),
+        (["--velocity-cutoff", "1000"], ("--velocity-cutoff", "Nyquist")),
+        (["--velocity-cutoff", "400", "--dt", "0.002"], ("--velocity-cutoff", "250 Hz")),
+        (["--actuator-lag", "-1"], ("--actuator-lag", "0 to 60")),
+        (["--sensor-seed", "-3"], ("--sensor-seed", "0 to")),
+        (["--sensor", "perfect"], ("--sensor", "invalid choice")),
+        (["--model-error", "0.95"], ("--model-error", "0 to 0.9")),
+        (["--model-error", "x"], ("--model-error", "a number")),
+        (["--model-error-seed", "-1"], ("--model-error-seed", ">= 0")),
+        (["--model-error-seed", "1.5"], ("--model-error-seed", "an integer")),
+    ],
+)
+def test_the_command_line_refuses_bad_sensor_and_model_error_values(
+    tmp_path, monkeypatch, capsys, flags, fragments
+):
     monkeypatch.chdir(tmp_path)
     refused([*SIMULATE, "--duration", "0.1", "--out", "o", *flags], capsys, *fragments)
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("flags, sensor, model_error", [
-    (["--sensor", "realistic", "--delay", "2"], SensorConfig.realistic().replace(delay=2).record(),
-     None),
-    (["--model-error", "0.25", "--model-error-seed", "3"], None, {"relative": 0.25, "seed": 3}),
-])  # fmt: skip
-def test_simulate_records_sensor_and_model_error_in_metrics_and_results(tmp_path, capsys, flags,
-                                                                        sensor, model_error):
+@pytest.mark.parametrize(
+    "flags, sensor, model_error",
+    [
+        (
+            ["--sensor", "realistic", "--delay", "2"],
+            SensorConfig.realistic().replace(delay=2).record(),
+            None,
+        ),
+        (["--model-error", "0.25", "--model-error-seed", "3"], None, {"relative": 0.25, "seed": 3}),
+    ],
+)
+def test_simulate_records_sensor_and_model_error_in_metrics_and_results(
+    tmp_path, capsys, flags, sensor, model_error
+):
     out = tmp_path / "o"
-    code = main([*SIMULATE, "--controllers", "pd", "--duration", "0.2", "--out", str(out),
-                 *flags])  # fmt: skip
+    code = main([*SIMULATE, "--controllers", "pd", "--duration", "0.2", "--out", str(out), *flags])
     assert code == 0, capsys.readouterr().err
     metrics = json.loads((out / "metrics.json").read_text())
     assert (metrics["sensor"], metrics["model_error"]) == (sensor, model_error)
@@ -526,9 +575,26 @@ def test_simulate_records_sensor_and_model_error_in_metrics_and_results(tmp_path
 
 def test_sweep_takes_the_sensor_flags(tmp_path, capsys):
     out = tmp_path / "s"
-    code = main(["sweep", "--robot", "two_link_planar", "--grid", "payload=0,0.5",
-                 "--controllers", "pd", "--duration", "0.2", "--workers", "1", "--out", str(out),
-                 "--quiet", "--sensor", "realistic"])  # fmt: skip
+    code = main(
+        [
+            "sweep",
+            "--robot",
+            "two_link_planar",
+            "--grid",
+            "payload=0,0.5",
+            "--controllers",
+            "pd",
+            "--duration",
+            "0.2",
+            "--workers",
+            "1",
+            "--out",
+            str(out),
+            "--quiet",
+            "--sensor",
+            "realistic",
+        ]
+    )
     assert code == 0, capsys.readouterr().err
     records = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
     assert len(records) == 2 and all("result" in r for r in records)
@@ -558,8 +624,12 @@ def test_the_sensor_benchmark_writes_valid_json(tmp_path):
 
     root = Path(__file__).resolve().parents[1]
     out = tmp_path / "bench.json"
-    proc = subprocess.run([sys.executable, str(root / "benchmarks" / "sensors.py"), "--quick",
-                           "--json", str(out)], capture_output=True, text=True, timeout=600)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, str(root / "benchmarks" / "sensors.py"), "--quick", "--json", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr
     ticks = json.loads(out.read_text())["tick_us"]
     assert len(ticks) == 2 * 3 * 3 and all(v > 0 for v in ticks.values())
@@ -584,8 +654,10 @@ def test_a_sensed_run_reports_the_arms_true_error_not_the_measured_one(two_link)
     assert np.abs(r.z1[late]).max() > 2 * np.abs(ideal.z1[late]).max()
 
 
-@pytest.mark.parametrize("field, value", [("noise", 1e300), ("noise", 2.0),
-                                          ("actuator_lag", 1e300), ("actuator_lag", 61.0)])
+@pytest.mark.parametrize(
+    "field, value",
+    [("noise", 1e300), ("noise", 2.0), ("actuator_lag", 1e300), ("actuator_lag", 61.0)],
+)
 def test_absurd_noise_and_lag_are_refused(field, value):
     with pytest.raises(ConfigError, match=field):
         SensorConfig(**{field: value})
@@ -594,8 +666,22 @@ def test_absurd_noise_and_lag_are_refused(field, value):
 def test_sensor_ideal_with_a_sensor_flag_is_refused(tmp_path, capsys):
     from dobac_pin.cli.app import main
 
-    code = main(["simulate", "--robot", "two_link_planar", "--duration", "0.2", "--quiet",
-                 "--sensor", "ideal", "--delay", "3", "--out", str(tmp_path / "o")])
+    code = main(
+        [
+            "simulate",
+            "--robot",
+            "two_link_planar",
+            "--duration",
+            "0.2",
+            "--quiet",
+            "--sensor",
+            "ideal",
+            "--delay",
+            "3",
+            "--out",
+            str(tmp_path / "o"),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and "--delay" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()

@@ -122,8 +122,10 @@ def test_nested_rbf_tables(full, base):
     assert full.controller.actor_rbf == dp.RbfConfig(n_nodes=7, width=0.8, layout="random", seed=3)
     critic = full.controller.critic_rbf
     assert critic.n_nodes == 5
-    assert (critic.width, critic.layout) == (base.controller.critic_rbf.width,
-                                             base.controller.critic_rbf.layout)  # fmt: skip
+    assert (critic.width, critic.layout) == (
+        base.controller.critic_rbf.width,
+        base.controller.critic_rbf.layout,
+    )
 
 
 def test_plant_fields_friction_and_disturbance(full):
@@ -178,13 +180,20 @@ def test_toml_equals_the_python_api(tmp_path, base):
     from_file = apply_toml(base, load_toml(write(tmp_path, text)))
     cfg = base.controller
     by_hand = base.replace(
-        controller=cfg.replace(k1=40.0, actor_rbf=dp.RbfConfig(cfg.actor_rbf.n_nodes, 0.5,
-                                                               cfg.actor_rbf.layout)),
-        plant=base.plant.__class__(**{**base.plant.__dict__, "friction": dp.Friction(
-            (1.0, 0.5), base.plant.friction.coulomb, base.plant.friction.smoothing)}),
+        controller=cfg.replace(
+            k1=40.0, actor_rbf=dp.RbfConfig(cfg.actor_rbf.n_nodes, 0.5, cfg.actor_rbf.layout)
+        ),
+        plant=base.plant.__class__(
+            **{
+                **base.plant.__dict__,
+                "friction": dp.Friction(
+                    (1.0, 0.5), base.plant.friction.coulomb, base.plant.friction.smoothing
+                ),
+            }
+        ),
         duration=4.0,
         window=2.0,
-    )  # fmt: skip
+    )
     assert from_file == by_hand
 
 
@@ -215,7 +224,7 @@ def test_disturbance_table_on_a_plant_without_one(arm):
             '[reference]\nkind = "minjerk"\nwaypoints = [[0, 0], [0.2, -0.1]]\n',
             "minjerk",
             MinimumJerk,
-        ),  # fmt: skip
+        ),
     ],
     ids=["sine", "default_kind", "minjerk_waypoints"],
 )
@@ -314,18 +323,18 @@ UNKNOWN = {
     "controller.critic_rbf": (
         "[controller.critic_rbf]\nwidht = 3\n",
         "controller.critic_rbf.widht",
-    ),  # fmt: skip
+    ),
     "plant": ("[plant]\nintegrater = 'rk4'\n", "plant.integrater"),
     "plant.friction": ("[plant.friction]\nstiction = 1.0\n", "plant.friction.stiction"),
     "plant.disturbance": ("[plant.disturbance]\nbias = 1.0\n", "plant.disturbance.bias"),
     "plant.payloads": (
         "[[plant.payloads]]\nmass = 1.0\nframe = 'tool'\nlink = 'x'\n",
         "plant.payloads.link",
-    ),  # fmt: skip
+    ),
     "reference.sine": (
         "[reference]\nkind = 'sine'\nsegment_time = 1.0\n",
         "reference.segment_time",
-    ),  # fmt: skip
+    ),
     "reference.minjerk": ("[reference]\nkind = 'minjerk'\nomega = 1.0\n", "reference.omega"),
     "reference.csv": ("[reference]\nkind = 'csv'\npath = 'a.csv'\n", "reference.path"),
 }

@@ -68,8 +68,9 @@ def test_a_run_saved_at_t_and_continued_from_the_file_is_the_run_in_one_piece(
         assert np.array_equal(getattr(rest, key), getattr(whole, key)[n:]), key
     np.testing.assert_array_equal(fresh.X, in_one_go.X)  # and the controllers end alike
     # and the indices over the continued half are the whole run's over that half
-    np.testing.assert_array_equal(dp.tracking_indices(rest, T)["Mz"],
-                                  dp.tracking_indices(whole, T)["Mz"])  # fmt: skip
+    np.testing.assert_array_equal(
+        dp.tracking_indices(rest, T)["Mz"], dp.tracking_indices(whole, T)["Mz"]
+    )
 
 
 def test_a_continued_run_without_the_state_is_not_the_same_run():
@@ -102,8 +103,15 @@ def test_the_file_is_plain_arrays_and_json(tmp_path):
     assert header["model"] == model_fingerprint(controller.model)
     assert header["config"]["actor_rbf"]["n_nodes"] == 10 and header["meta"] == {"note": "x"}
     assert ["Wa", [10, 2]] in header["state_layout"]
-    assert {"state.Wa", "state.Wc", "state.h", "state.x2_hat", "params.actor_offset",
-            "params.actor_scale", "params.actor_centers"} <= set(arrays)  # fmt: skip
+    assert {
+        "state.Wa",
+        "state.Wc",
+        "state.h",
+        "state.x2_hat",
+        "params.actor_offset",
+        "params.actor_scale",
+        "params.actor_centers",
+    } <= set(arrays)
     np.testing.assert_array_equal(arrays["state.Wa"], controller.actor.Wa)
     np.testing.assert_array_equal(arrays["state.h"], controller.observer.h)
     np.testing.assert_array_equal(arrays["state.x2_hat"], controller.estimator.x2_hat)
@@ -149,10 +157,17 @@ def test_infinite_effort_limits_are_saved_and_loaded(tmp_path, robot):
     np.testing.assert_array_equal(fresh.X, controller.X)
 
 
-@pytest.mark.parametrize("where, value", [
-    ("weight", np.inf), ("weight", -np.inf), ("weight", 1e300), ("limit", np.nan),
-    ("limit", -np.inf), ("gain", np.inf),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "where, value",
+    [
+        ("weight", np.inf),
+        ("weight", -np.inf),
+        ("weight", 1e300),
+        ("limit", np.nan),
+        ("limit", -np.inf),
+        ("gain", np.inf),
+    ],
+)
 def test_a_nan_or_an_infinity_other_than_a_limit_is_not_saved(tmp_path, where, value):
     _, controller, _ = trained()
     state = ControllerState.of(controller)
@@ -211,12 +226,15 @@ def test_another_nominal_model_is_refused(tmp_path):
     assert err.what.startswith("the nominal model's fingerprint")
 
 
-@pytest.mark.parametrize("rbf, what", [
-    (dp.RbfConfig(20, 1.0, "random", 0), "the config's actor_rbf.n_nodes"),
-    (dp.RbfConfig(10, 1.0, "random", 1), "the config's actor_rbf.seed"),
-    (dp.RbfConfig(10, 1.0, "diagonal", 0), "the config's actor_rbf.layout"),
-    (dp.RbfConfig(10, 2.0, "random", 0), "the config's actor_rbf.width"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "rbf, what",
+    [
+        (dp.RbfConfig(20, 1.0, "random", 0), "the config's actor_rbf.n_nodes"),
+        (dp.RbfConfig(10, 1.0, "random", 1), "the config's actor_rbf.seed"),
+        (dp.RbfConfig(10, 1.0, "diagonal", 0), "the config's actor_rbf.layout"),
+        (dp.RbfConfig(10, 2.0, "random", 0), "the config's actor_rbf.width"),
+    ],
+)
 def test_another_rbf_layout_is_refused(rbf, what):
     _, controller, _ = trained()
     spec = paper(actor_rbf=rbf)
@@ -237,12 +255,22 @@ def test_a_changed_layout_or_parameter_is_refused_even_with_the_config_the_same(
     _, controller, _ = trained()
     state = ControllerState.of(controller)
     _, other, _ = build_run(paper(), "controller1", paper().load_arm())
-    bad = ControllerState({**state.header, "state_layout": [["Wa", [11, 2]]]}, state.law_params,
-                          state.law_state, state.params, state.state)  # fmt: skip
+    bad = ControllerState(
+        {**state.header, "state_layout": [["Wa", [11, 2]]]},
+        state.law_params,
+        state.law_state,
+        state.params,
+        state.state,
+    )
     assert mismatch(bad, other).what == "the state layout"
     centres = state.params["actor_centers"] + 0.1
-    bad = ControllerState(state.header, state.law_params, state.law_state,
-                          {**state.params, "actor_centers": centres}, state.state)  # fmt: skip
+    bad = ControllerState(
+        state.header,
+        state.law_params,
+        state.law_state,
+        {**state.params, "actor_centers": centres},
+        state.state,
+    )
     assert mismatch(bad, other).what == "the parameter actor_centers"
     law = state.law_params.copy()
     law[-1] += 0.1  # the home configuration of the last joint
@@ -402,8 +430,10 @@ def cases(good: bytes):
         "a missing array": (rewritten(without), "misses the arrays state.Wa"),
         "another shape": (rewritten(arrays, **{"state.Wa": wa[:5]}), "state.Wa"),
         "ints": (rewritten(arrays, **{"state.Wa": wa.astype(int)}), "state.Wa"),
-        "a pickled array": (rewritten(arrays, **{"state.Wa": np.array([{"a": 1}], dtype=object)}),
-                            "pickled"),
+        "a pickled array": (
+            rewritten(arrays, **{"state.Wa": np.array([{"a": 1}], dtype=object)}),
+            "pickled",
+        ),
         "no header": (rewritten({k: v for k, v in arrays.items() if k != "header"}), "no header"),
         "bad JSON": (rewritten(arrays, header=np.array("{not json")), "not valid JSON"),
         "another format": (spoiled_header(good, lambda h: h.update(format="x")), "format"),
@@ -412,29 +442,63 @@ def cases(good: bytes):
         "a bad layout": (spoiled_header(good, lambda h: h.update(state_layout="Wa")), "layout"),
         "joints for nv": (spoiled_header(good, lambda h: h.update(joint_names=["a"])), "joints"),
         "an edited header": (spoiled_header(good, lambda h: h.update(time=99.0)), "checksum"),
-        "an edited config": (spoiled_header(good, lambda h: h["config"].update(ka3=50.0)),
-                             "checksum"),
-        "version 1": (spoiled_header(good, lambda h: h.update(version=1)),
-                      "version 1, whose checksum did not cover the header.*save the state"),
-        "a NaN weight": (resealed(good, set_array("state.Wa", (0, 0), np.nan)),
-                         "state.Wa is not finite"),
-        "a huge weight": (resealed(good, set_array("state.Wa", (0, 0), 1e300)),
-                          "state.Wa is not finite"),
-        "an infinite gain": (resealed(good, set_array("law_params", 0, np.inf)),
-                             "law_params is not finite"),
-        "a NaN parameter": (resealed(good, set_array("params.actor_scale", 0, np.nan)),
-                            "params.actor_scale is not finite"),
+        "an edited config": (
+            spoiled_header(good, lambda h: h["config"].update(ka3=50.0)),
+            "checksum",
+        ),
+        "version 1": (
+            spoiled_header(good, lambda h: h.update(version=1)),
+            "version 1, whose checksum did not cover the header.*save the state",
+        ),
+        "a NaN weight": (
+            resealed(good, set_array("state.Wa", (0, 0), np.nan)),
+            "state.Wa is not finite",
+        ),
+        "a huge weight": (
+            resealed(good, set_array("state.Wa", (0, 0), 1e300)),
+            "state.Wa is not finite",
+        ),
+        "an infinite gain": (
+            resealed(good, set_array("law_params", 0, np.inf)),
+            "law_params is not finite",
+        ),
+        "a NaN parameter": (
+            resealed(good, set_array("params.actor_scale", 0, np.nan)),
+            "params.actor_scale is not finite",
+        ),
         "a NaN time": (resealed(good, lambda h, a: h.update(time=float("nan"))), "time"),
-    }  # fmt: skip
+    }
 
 
-@pytest.mark.parametrize("case", [
-    "empty", "not an archive", "truncated", "a flipped byte", "an edited weight",
-    "a missing array", "another shape", "ints", "a pickled array", "no header", "bad JSON",
-    "another format", "a later version", "no robot", "a bad layout", "joints for nv",
-    "an edited header", "an edited config", "version 1", "a NaN weight", "a huge weight",
-    "an infinite gain", "a NaN parameter", "a NaN time",
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "case",
+    [
+        "empty",
+        "not an archive",
+        "truncated",
+        "a flipped byte",
+        "an edited weight",
+        "a missing array",
+        "another shape",
+        "ints",
+        "a pickled array",
+        "no header",
+        "bad JSON",
+        "another format",
+        "a later version",
+        "no robot",
+        "a bad layout",
+        "joints for nv",
+        "an edited header",
+        "an edited config",
+        "version 1",
+        "a NaN weight",
+        "a huge weight",
+        "an infinite gain",
+        "a NaN parameter",
+        "a NaN time",
+    ],
+)
 def test_a_damaged_or_foreign_file_is_refused(tmp_path, good, case):
     data, match = cases(good)[case]
     path = tmp_path / "state.npz"
@@ -460,12 +524,19 @@ def test_the_command_line_refuses_a_bad_state_in_one_line(tmp_path, good, capsys
     (tmp_path / "bad.npz").write_bytes(good[:100])
     (tmp_path / "good.npz").write_bytes(good)
     base = ["simulate", "--duration", "0.5", "--quiet", "--controllers", "dobac"]
-    for extra in (["--robot", "two_link_planar", "--initial-state", str(tmp_path / "bad.npz")],
-                  ["--robot", "single_link", "--initial-state", str(tmp_path / "good.npz")],
-                  ["--robot", "two_link_planar", "--dt", "1e-3",
-                   "--initial-state", str(tmp_path / "good.npz")]):  # fmt: skip
+    for extra in (
+        ["--robot", "two_link_planar", "--initial-state", str(tmp_path / "bad.npz")],
+        ["--robot", "single_link", "--initial-state", str(tmp_path / "good.npz")],
+        [
+            "--robot",
+            "two_link_planar",
+            "--dt",
+            "1e-3",
+            "--initial-state",
+            str(tmp_path / "good.npz"),
+        ],
+    ):
         assert main([*base, *extra, "--out", str(tmp_path / "out")]) == 2
         err = capsys.readouterr().err.strip()
         assert err.startswith("dobac-pin: error:") and "\n" not in err and "Traceback" not in err
         assert not (tmp_path / "out").exists()  # refused before anything ran
-

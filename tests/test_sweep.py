@@ -110,11 +110,17 @@ def test_a_30_run_sweep_on_a_dask_local_cluster_equals_the_serial_sweep(tmp_path
     ]
     assert len(params) == 30
     serial = sweep(paper_point, params, max_workers=1, progress=False)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:  # fmt: skip
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
         with distributed.Client(cluster) as client:
-            on_dask = sweep(paper_point, params, executor=client.get_executor(),
-                            out=tmp_path / "dask.jsonl", progress=False)  # fmt: skip
+            on_dask = sweep(
+                paper_point,
+                params,
+                executor=client.get_executor(),
+                out=tmp_path / "dask.jsonl",
+                progress=False,
+            )
 
     def untimed(records):  # each run's wall time per tick is its own
         return [{**r, "result": timeless(r["result"])} for r in records]
@@ -134,8 +140,14 @@ def test_paper_point_rejects_unknown_keys():
 
 def test_batched_chunks_fall_back_to_single_runs_when_a_batch_fails():
     params = [{"x": x} for x in (1, 2, 3, 4, -1, 6)]
-    records = sweep(sweep_functions.square, params, max_workers=2, progress=False,
-                    batch_fn=sweep_functions.square_batch, chunk_size=3)  # fmt: skip
+    records = sweep(
+        sweep_functions.square,
+        params,
+        max_workers=2,
+        progress=False,
+        batch_fn=sweep_functions.square_batch,
+        chunk_size=3,
+    )
     assert [r["params"] for r in records] == params
     assert all(r["result"].get("batched") for r in records[:3])  # first chunk: one batch
     assert "error" in records[4] and records[3]["result"]["y"] == 16  # second: one by one
@@ -151,10 +163,12 @@ def test_sweep_points_batched_equals_single_points():
 
     spec = paper_simulation().replace(duration=0.3, window=None)
     assert pickle.loads(pickle.dumps(spec)) == spec  # it travels to workers as it is
-    points = [{"controller": "controller1", "payload": 0.0, "disturbance": 1.0},
-              {"controller": "controller2", "payload": 0.5, "disturbance": 2.0},
-              {"controller": "pd", "payload": 0.5, "disturbance": 1.0},
-              {"controller": "controller1", "payload": 0.5, "disturbance": 3.0}]  # fmt: skip
+    points = [
+        {"controller": "controller1", "payload": 0.0, "disturbance": 1.0},
+        {"controller": "controller2", "payload": 0.5, "disturbance": 2.0},
+        {"controller": "pd", "payload": 0.5, "disturbance": 1.0},
+        {"controller": "controller1", "payload": 0.5, "disturbance": 3.0},
+    ]
     batched = run_points(spec, None, points)
     for point, b in zip(points, batched, strict=True):
         one = run_point(spec, None, point)
@@ -170,9 +184,14 @@ def test_a_diverged_point_is_recorded_as_an_error_with_its_facts(tmp_path):
     spec = paper_simulation().replace(duration=0.3, window=None, max_velocity=1e-3)
     point = {"controller": "controller1", "payload": 0.0, "disturbance": 1.0}
     one = sweep(partial(run_point, spec, None), [point], max_workers=1, progress=False)[0]
-    many = sweep(partial(run_point, spec, None), [point, {**point, "payload": 0.5}],
-                 max_workers=1, progress=False, chunk_size=2,
-                 batch_fn=partial(run_points, spec, None))  # fmt: skip
+    many = sweep(
+        partial(run_point, spec, None),
+        [point, {**point, "payload": 0.5}],
+        max_workers=1,
+        progress=False,
+        chunk_size=2,
+        batch_fn=partial(run_points, spec, None),
+    )
     for rec in (one, many[0]):
         assert "result" not in rec and "diverged" in rec["error"]
         assert rec["divergence"]["quantity"] == "velocity"

@@ -24,8 +24,16 @@ sys.path.insert(0, str(Path(__file__).parent))
 import sweep_functions  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-BASE = ["sweep", "--robot", "two_link_planar", "--controllers", "pd", "--duration", "0.1",
-        "--quiet"]  # fmt: skip
+BASE = [
+    "sweep",
+    "--robot",
+    "two_link_planar",
+    "--controllers",
+    "pd",
+    "--duration",
+    "0.1",
+    "--quiet",
+]
 GRID = ["--grid", "payload=0,0.5"]
 
 
@@ -44,23 +52,42 @@ def one_line_error(argv, capsys, *fragments) -> str:
 # --- the command line ---------------------------------------------------------------------
 @pytest.mark.parametrize("workers", ["0", "-3", "two", "1.5"])
 def test_workers_below_one_or_not_a_number_is_refused(tmp_path, capsys, workers):
-    one_line_error([*BASE, *GRID, "--workers", workers, "--out", str(tmp_path / "s")], capsys,
-                   "--workers must be an integer >= 1")  # fmt: skip
+    one_line_error(
+        [*BASE, *GRID, "--workers", workers, "--out", str(tmp_path / "s")],
+        capsys,
+        "--workers must be an integer >= 1",
+    )
     assert not (tmp_path / "s").exists()
 
 
 def test_workers_beyond_the_machine_are_refused_before_anything_starts(tmp_path, capsys):
     limit = max_workers_limit()
-    line = one_line_error([*BASE, *GRID, "--workers", "100000", "--out", str(tmp_path / "s")],
-                          capsys, "--workers = 100000", f"at most {limit}")  # fmt: skip
+    line = one_line_error(
+        [*BASE, *GRID, "--workers", "100000", "--out", str(tmp_path / "s")],
+        capsys,
+        "--workers = 100000",
+        f"at most {limit}",
+    )
     assert "per core" in line
     assert not (tmp_path / "s").exists()
 
 
 def test_more_workers_than_runs_start_one_per_run_and_say_so(tmp_path, capsys):
     workers = min(4, max_workers_limit())
-    argv = ["sweep", "--robot", "two_link_planar", "--controllers", "pd", "--duration", "0.1",
-            *GRID, "--workers", str(workers), "--out", str(tmp_path / "s")]  # fmt: skip
+    argv = [
+        "sweep",
+        "--robot",
+        "two_link_planar",
+        "--controllers",
+        "pd",
+        "--duration",
+        "0.1",
+        *GRID,
+        "--workers",
+        str(workers),
+        "--out",
+        str(tmp_path / "s"),
+    ]
     assert main(argv) == 0
     err = capsys.readouterr().err
     assert f"note: 2 runs: 2 worker processes, not {workers}" in err
@@ -68,44 +95,75 @@ def test_more_workers_than_runs_start_one_per_run_and_say_so(tmp_path, capsys):
 
 @pytest.mark.parametrize("executor", ["nonsense", "dask2", "tcp//host:1", "host:port", ""])
 def test_an_unknown_executor_is_refused_listing_the_valid_ones(tmp_path, capsys, executor):
-    one_line_error([*BASE, *GRID, "--executor", executor, "--out", str(tmp_path / "s")], capsys,
-                   "--executor must be process or dask or a Dask scheduler's address")  # fmt: skip
+    one_line_error(
+        [*BASE, *GRID, "--executor", executor, "--out", str(tmp_path / "s")],
+        capsys,
+        "--executor must be process or dask or a Dask scheduler's address",
+    )
     assert not (tmp_path / "s").exists()
 
 
-@pytest.mark.parametrize("executor", ["process", "dask", "tcp://10.0.0.5:8786", "localhost:8786",
-                                      "tls://scheduler.example.org:8786"])  # fmt: skip
+@pytest.mark.parametrize(
+    "executor",
+    [
+        "process",
+        "dask",
+        "tcp://10.0.0.5:8786",
+        "localhost:8786",
+        "tls://scheduler.example.org:8786",
+    ],
+)
 def test_the_valid_executors_are_accepted(executor):
     assert _executor_kind(executor) == executor
 
 
-@pytest.mark.parametrize("grids, fragment", [
-    (["payload="], "--grid payload= has no values"),
-    (["payload=0,,1"], "an empty value"),
-    (["payload=0,1,"], "an empty value"),
-    (["payload=1,x"], "values must be numbers, got 'x'"),
-    (["payload=nan"], "values must be finite and >= 0, got 'nan'"),
-    (["disturbance=inf"], "values must be finite and >= 0"),
-    (["payload=1e400"], "values must be finite and >= 0"),
-    (["disturbance=-0.5"], "values must be finite and >= 0"),
-    (["payload=0,0.0"], "--grid payload: 0.0 is given twice"),
-    (["mass=1"], "NAME one of payload, disturbance"),
-    (["payload=0", "payload=1"], "--grid = 'payload' is invalid: is given twice"),
-    ([], "a sweep needs at least one --grid"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "grids, fragment",
+    [
+        (["payload="], "--grid payload= has no values"),
+        (["payload=0,,1"], "an empty value"),
+        (["payload=0,1,"], "an empty value"),
+        (["payload=1,x"], "values must be numbers, got 'x'"),
+        (["payload=nan"], "values must be finite and >= 0, got 'nan'"),
+        (["disturbance=inf"], "values must be finite and >= 0"),
+        (["payload=1e400"], "values must be finite and >= 0"),
+        (["disturbance=-0.5"], "values must be finite and >= 0"),
+        (["payload=0,0.0"], "--grid payload: 0.0 is given twice"),
+        (["mass=1"], "NAME one of payload, disturbance"),
+        (["payload=0", "payload=1"], "--grid = 'payload' is invalid: is given twice"),
+        ([], "a sweep needs at least one --grid"),
+    ],
+)
 def test_bad_grids_are_refused(tmp_path, capsys, grids, fragment):
-    argv = [*BASE, *itertools.chain.from_iterable(("--grid", g) for g in grids),
-            "--out", str(tmp_path / "s")]  # fmt: skip
+    argv = [
+        *BASE,
+        *itertools.chain.from_iterable(("--grid", g) for g in grids),
+        "--out",
+        str(tmp_path / "s"),
+    ]
     one_line_error(argv, capsys, fragment)
     assert not (tmp_path / "s").exists()
 
 
 def test_a_huge_grid_is_refused_with_its_size_before_any_point_is_made(tmp_path, capsys):
     values = ",".join(str(i) for i in range(2000))
-    line = one_line_error(["sweep", "--robot", "two_link_planar", "--grid", f"payload={values}",
-                           "--grid", f"disturbance={values}", "--out", str(tmp_path / "s")],
-                          capsys, "4 controllers x 2000 payload x 2000 disturbance",
-                          "= 16,000,000 runs", f"at most {MAX_SETS:,}")  # fmt: skip
+    line = one_line_error(
+        [
+            "sweep",
+            "--robot",
+            "two_link_planar",
+            "--grid",
+            f"payload={values}",
+            "--grid",
+            f"disturbance={values}",
+            "--out",
+            str(tmp_path / "s"),
+        ],
+        capsys,
+        "4 controllers x 2000 payload x 2000 disturbance",
+        "= 16,000,000 runs",
+        f"at most {MAX_SETS:,}",
+    )
     assert "split it" in line
     assert not (tmp_path / "s").exists()
 
@@ -120,9 +178,14 @@ def _unprivileged() -> list[str]:
 
 
 def _cli(argv, cwd):
-    return subprocess.run([*_unprivileged(), sys.executable, "-m", "dobac_pin.cli", *argv],
-                          cwd=cwd, capture_output=True, text=True, timeout=300,
-                          env={**os.environ, "PYTHONPATH": str(ROOT)})  # fmt: skip
+    return subprocess.run(
+        [*_unprivileged(), sys.executable, "-m", "dobac_pin.cli", *argv],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
 
 
 def test_a_read_only_output_folder_is_refused_before_any_run(tmp_path):
@@ -160,17 +223,24 @@ def _lines(path: Path) -> list[str]:
     return path.read_text().splitlines()
 
 
-@pytest.mark.parametrize("text, problem", [
-    ('{"robot": "two_link_planar", "opt', "not JSON"),
-    ("[1, 2]", "a sweep.json holds ['robot', 'options', 'grid', 'spec', 'files'], got list"),
-    ('{"robot": "two_link_planar"}', "got ['robot']"),
-    ("", "not JSON"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "text, problem",
+    [
+        ('{"robot": "two_link_planar", "opt', "not JSON"),
+        ("[1, 2]", "a sweep.json holds ['robot', 'options', 'grid', 'spec', 'files'], got list"),
+        ('{"robot": "two_link_planar"}', "got ['robot']"),
+        ("", "not JSON"),
+    ],
+)
 def test_a_damaged_sweep_json_is_refused(copy, capsys, text, problem):
     (copy / "sweep.json").write_text(text)
     before = (copy / "results.jsonl").read_text()
-    one_line_error([*BASE, *GRID, "--out", str(copy)], capsys,
-                   f"{copy / 'sweep.json'} is not a dobac_pin sweep file: ", problem)  # fmt: skip
+    one_line_error(
+        [*BASE, *GRID, "--out", str(copy)],
+        capsys,
+        f"{copy / 'sweep.json'} is not a dobac_pin sweep file: ",
+        problem,
+    )
     assert (copy / "results.jsonl").read_text() == before
     assert main([*BASE, *GRID, "--out", str(copy), "--force"]) == 0  # --force starts over
     capsys.readouterr()
@@ -200,23 +270,30 @@ def _damage(kind: str, lines: list[str]) -> str:
     raise AssertionError(kind)
 
 
-@pytest.mark.parametrize("kind, problem", [
-    ("not JSON", "line 1 is not JSON"),
-    ("cut short inside", "line 1 is not JSON"),
-    ("a list", "line 1: a JSON list, not a record"),
-    ("no key", "line 1: a record needs a string 'key'"),
-    ("both", "line 1: a record has exactly one of 'result' and 'error'"),
-    ("edited params", "is not that of its params"),
-    ("twice", "line 3 repeats the set"),
-    ("another sweep", "line 1: a record of another sweep (0123456789abcdef"),
-    ("unknown field", "line 1: unknown fields ['note']"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "kind, problem",
+    [
+        ("not JSON", "line 1 is not JSON"),
+        ("cut short inside", "line 1 is not JSON"),
+        ("a list", "line 1: a JSON list, not a record"),
+        ("no key", "line 1: a record needs a string 'key'"),
+        ("both", "line 1: a record has exactly one of 'result' and 'error'"),
+        ("edited params", "is not that of its params"),
+        ("twice", "line 3 repeats the set"),
+        ("another sweep", "line 1: a record of another sweep (0123456789abcdef"),
+        ("unknown field", "line 1: unknown fields ['note']"),
+    ],
+)
 def test_a_damaged_results_file_is_refused_and_left_as_it_is(copy, capsys, kind, problem):
     results = copy / "results.jsonl"
     results.write_text(_damage(kind, _lines(results)))
     before = results.read_text()
-    one_line_error([*BASE, *GRID, "--out", str(copy)], capsys,
-                   f"{results} is not a dobac_pin sweep file: ", problem)  # fmt: skip
+    one_line_error(
+        [*BASE, *GRID, "--out", str(copy)],
+        capsys,
+        f"{results} is not a dobac_pin sweep file: ",
+        problem,
+    )
     assert results.read_text() == before
 
 
@@ -268,13 +345,20 @@ def test_read_records_errors_are_specific_and_survive_pickling(tmp_path):
         read_records(path)
     assert isinstance(info.value, DobacError)
     again = pickle.loads(pickle.dumps(info.value))
-    assert (again.path, again.problem, str(again)) == (str(path), info.value.problem,
-                                                      str(info.value))  # fmt: skip
+    assert (again.path, again.problem, str(again)) == (
+        str(path),
+        info.value.problem,
+        str(info.value),
+    )
 
 
 def test_read_records_takes_blank_lines_and_a_last_line_without_newline(tmp_path):
     path = tmp_path / "r.jsonl"
     rec = {"key": params_key({"x": 1}), "params": {"x": 1}, "result": 1}
-    path.write_text("\n" + json.dumps(rec) + "\n\n" + json.dumps(rec | {
-        "key": params_key({"x": 2}), "params": {"x": 2}}))  # fmt: skip
+    path.write_text(
+        "\n"
+        + json.dumps(rec)
+        + "\n\n"
+        + json.dumps(rec | {"key": params_key({"x": 2}), "params": {"x": 2}})
+    )
     assert sorted(r["params"]["x"] for r in read_records(path).values()) == [1, 2]

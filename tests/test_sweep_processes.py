@@ -57,8 +57,9 @@ def _imported(pid: int) -> bool:
 def _running_sweep(argv: list[str], workers: int, cwd: Path):
     """Start a sweep, wait until its forkserver has ``workers`` workers past their imports
     (the kill then tests the workers' end, not an import's length); its descendants."""
-    proc = subprocess.Popen(argv, cwd=cwd, env=ENV, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    proc = subprocess.Popen(
+        argv, cwd=cwd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
     def enough():
         if proc.poll() is not None:
@@ -82,9 +83,26 @@ def _seconds_until_gone(processes: dict[int, str | None], t0: float) -> float:
 
 def _cli_sweep(out: Path) -> list[str]:
     """Long runs (100 s of simulated time each), two workers, one run per worker."""
-    return [sys.executable, "-m", "dobac_pin.cli", "sweep", "--robot", "two_link_planar",
-            "--grid", "payload=0,0.5", "--controllers", "pd", "--duration", "100",
-            "--workers", "2", "--no-batch", "--quiet", "--out", str(out)]  # fmt: skip
+    return [
+        sys.executable,
+        "-m",
+        "dobac_pin.cli",
+        "sweep",
+        "--robot",
+        "two_link_planar",
+        "--grid",
+        "payload=0,0.5",
+        "--controllers",
+        "pd",
+        "--duration",
+        "100",
+        "--workers",
+        "2",
+        "--no-batch",
+        "--quiet",
+        "--out",
+        str(out),
+    ]
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
@@ -122,11 +140,20 @@ sweep(sweep_functions.slow_logged, params, max_workers=3, progress=False)
 def test_a_worker_ends_when_the_sweep_process_is_gone_even_if_its_parent_lives(tmp_path):
     """The watch thread alone (its parent here is alive; only the 'sweep' dies)."""
     sweep_proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
-    worker = subprocess.Popen([sys.executable, "-c", (
-        "import sys, time; from dobac_pin.studies import _pool; "
-        f"_pool._worker_init({sweep_proc.pid}, _pool._identity({sweep_proc.pid})); "
-        "print('ready', flush=True); time.sleep(60)")], env=ENV, stdout=subprocess.PIPE,
-        text=True)  # fmt: skip
+    worker = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            (
+                "import sys, time; from dobac_pin.studies import _pool; "
+                f"_pool._worker_init({sweep_proc.pid}, _pool._identity({sweep_proc.pid})); "
+                "print('ready', flush=True); time.sleep(60)"
+            ),
+        ],
+        env=ENV,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert worker.stdout.readline().strip() == "ready"
         time.sleep(2 * _pool.POLL)
@@ -159,13 +186,20 @@ def test_resume_removes_our_stale_temporaries_only(tmp_path):
     sweep(sweep_functions.square, [{"x": 1}], out=out, max_workers=1, progress=False)
     stale = tmp_path / ".results.jsonl.k3_ab9xz.tmp"
     stale.write_text('{"key": "half a rec')
-    kept = [tmp_path / name for name in (".results.jsonl.notours", ".other.jsonl.k3_ab9xz.tmp",
-                                         ".results.jsonl.k3_ab9xz.tmp.bak",
-                                         "results.jsonl.k3ab9xzz.tmp")]  # fmt: skip
+    kept = [
+        tmp_path / name
+        for name in (
+            ".results.jsonl.notours",
+            ".other.jsonl.k3_ab9xz.tmp",
+            ".results.jsonl.k3_ab9xz.tmp.bak",
+            "results.jsonl.k3ab9xzz.tmp",
+        )
+    ]
     for path in kept:
         path.write_text("a user's file")
-    records = sweep(sweep_functions.square, [{"x": 1}, {"x": 2}], out=out, max_workers=1,
-                    progress=False)  # fmt: skip
+    records = sweep(
+        sweep_functions.square, [{"x": 1}, {"x": 2}], out=out, max_workers=1, progress=False
+    )
     assert [r["result"]["y"] for r in records] == [1, 4]
     assert not stale.exists()
     assert all(p.read_text() == "a user's file" for p in kept)

@@ -8,21 +8,33 @@ import pytest
 from dobac_pin.viz.tables import WIDTH, metrics_table
 
 PANDA = [f"panda_joint{j}" for j in range(1, 8)]
-UR5 = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
-       "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]  # fmt: skip
+UR5 = [
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+]
 
 
 def record(controller: str, nv: int, units: list[str] | None = None, scale: float = 1.0) -> dict:
     units = units or ["rad"] * nv
     values = [scale * (j + 1) * 1e-3 for j in range(nv)]
-    return {"controller": controller, "Mz": values, "mu": [v / 2 for v in values],
-            "sigma": [v / 4 for v in values],
-            "units": {k: units for k in ("Mz", "mu", "sigma")}}  # fmt: skip
+    return {
+        "controller": controller,
+        "Mz": values,
+        "mu": [v / 2 for v in values],
+        "sigma": [v / 4 for v in values],
+        "units": {k: units for k in ("Mz", "mu", "sigma")},
+    }
 
 
 def four_runs(nv: int, units: list[str] | None = None) -> dict:
-    return {name: record(name, nv, units, scale=i + 1)
-            for i, name in enumerate(("dobac", "ac", "pd", "oracle"))}  # fmt: skip
+    return {
+        name: record(name, nv, units, scale=i + 1)
+        for i, name in enumerate(("dobac", "ac", "pd", "oracle"))
+    }
 
 
 @pytest.mark.parametrize("names", [PANDA, UR5], ids=["panda", "ur5"])
@@ -47,8 +59,9 @@ def test_a_row_per_joint_holds_each_runs_value():
 
 def test_few_short_names_get_a_column_each_with_the_paper_beside():
     runs = {"controller1": record("controller1", 2), "pd": record("pd", 2)}
-    table = metrics_table(runs, paper={"controller1": [0.0009, 0.0058]},
-                          joints=["joint1", "joint2"])  # fmt: skip
+    table = metrics_table(
+        runs, paper={"controller1": [0.0009, 0.0058]}, joints=["joint1", "joint2"]
+    )
     lines = table.splitlines()
     assert lines[0].split() == ["Mz", "[rad]", "joint1", "joint2"]
     c1 = next(line for line in lines if line.startswith("controller1"))
@@ -71,8 +84,9 @@ def test_names_sharing_their_first_eleven_characters_stay_apart():
     assert "shoulder_p." not in table
 
 
-@pytest.mark.parametrize("names", [["yaw", "slide"], PANDA[:6] + ["finger_joint"]],
-                         ids=["columns", "rows"])  # fmt: skip
+@pytest.mark.parametrize(
+    "names", [["yaw", "slide"], PANDA[:6] + ["finger_joint"]], ids=["columns", "rows"]
+)
 def test_a_prismatic_joint_is_shown_in_metres(names):
     units = ["rad"] * (len(names) - 1) + ["m"]
     table = metrics_table(four_runs(len(names), units), joints=names)

@@ -16,8 +16,9 @@ def slider_run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("units")
     with pytest.MonkeyPatch.context() as mp:
         figures = Captured.install(mp)
-        code, out, _, metrics = simulate(slider_urdf(folder), folder / "out", "--duration", "1",
-                                         "--controllers", "dobac,pd")  # fmt: skip
+        code, out, _, metrics = simulate(
+            slider_urdf(folder), folder / "out", "--duration", "1", "--controllers", "dobac,pd"
+        )
     return code, out, metrics, figures, folder / "out"
 
 

@@ -59,28 +59,51 @@ OUTPUTS = ("arena.md", "arena.csv", "arena_heatmap.png", "encoder.png", "report.
 
 def add_arena_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
-        "arena", help="every controller on four arms, ideal and realistic sensing, a wrong model",
+        "arena",
+        help="every controller on four arms, ideal and realistic sensing, a wrong model",
         description="The controller arena: pd, ctc, mob, adrc, dob, dobac, dobac_model and "
-                    "oracle on the paper's 2-DOF arm, the 1-DOF rig with 1 kg, UR5 and Panda, "
-                    "under ideal sensing, realistic sensing, and realistic sensing with 1 kg at "
-                    "the tool and a 20 % inertial error; and the encoder study. Resumable.",
-    )  # fmt: skip
+        "oracle on the paper's 2-DOF arm, the 1-DOF rig with 1 kg, UR5 and Panda, "
+        "under ideal sensing, realistic sensing, and realistic sensing with 1 kg at "
+        "the tool and a 20 % inertial error; and the encoder study. Resumable.",
+    )
     add_scenario_options(p, "out/arena", ARENA_DURATION, html=False)
-    p.add_argument("--arms", type=names, default=None,
-                   help=f"comma-separated, of {', '.join(ARMS)} (default: all)")  # fmt: skip
-    p.add_argument("--controllers", type=names, default=None,
-                   help="comma-separated controller names (default: pd, ctc, mob, adrc, dob, "
-                        "dobac, dobac_model, oracle)")  # fmt: skip
-    p.add_argument("--conditions", type=names, default=None,
-                   help=f"comma-separated, of {', '.join(CONDITIONS)} (default: all)")
-    p.add_argument("--workers", type=positive_int("--workers"), default=None,
-                   help=f"worker processes (default: the cores; at most {WORKERS_PER_CORE} per "
-                        "core)")  # fmt: skip
-    p.add_argument("--executor", type=_executor_kind, default="process",
-                   help="process (default), dask (a local Dask cluster) or a scheduler address")
+    p.add_argument(
+        "--arms",
+        type=names,
+        default=None,
+        help=f"comma-separated, of {', '.join(ARMS)} (default: all)",
+    )
+    p.add_argument(
+        "--controllers",
+        type=names,
+        default=None,
+        help="comma-separated controller names (default: pd, ctc, mob, adrc, dob, "
+        "dobac, dobac_model, oracle)",
+    )
+    p.add_argument(
+        "--conditions",
+        type=names,
+        default=None,
+        help=f"comma-separated, of {', '.join(CONDITIONS)} (default: all)",
+    )
+    p.add_argument(
+        "--workers",
+        type=positive_int("--workers"),
+        default=None,
+        help=f"worker processes (default: the cores; at most {WORKERS_PER_CORE} per core)",
+    )
+    p.add_argument(
+        "--executor",
+        type=_executor_kind,
+        default="process",
+        help="process (default), dask (a local Dask cluster) or a scheduler address",
+    )
     p.add_argument("--no-encoder", action="store_true", help="leave out the encoder study")
-    p.add_argument("--encoder-controller", default=ENCODER_CONTROLLER,
-                   help=f"the encoder study's controller (default {ENCODER_CONTROLLER})")
+    p.add_argument(
+        "--encoder-controller",
+        default=ENCODER_CONTROLLER,
+        help=f"the encoder study's controller (default {ENCODER_CONTROLLER})",
+    )
     add_engine_options(p)
     p.set_defaults(func=cmd_arena)
     return p
@@ -97,8 +120,9 @@ def _cells(args) -> list[dict]:
             raise ConfigError("--controllers", ",".join(args.controllers), twice)
         seen[canonical] = name
     try:
-        cells = arena_cells(args.duration, args.arms, args.controllers, args.conditions,
-                            _engine(args))
+        cells = arena_cells(
+            args.duration, args.arms, args.controllers, args.conditions, _engine(args)
+        )
     except ConfigError as exc:  # named as the option that gave it
         if exc.field not in ("arms", "controllers", "conditions"):
             raise
@@ -156,9 +180,15 @@ def cmd_arena(args) -> int:
     try:
         executor, closers = _executor(args.executor, workers)
         try:
-            records = sweep(arena_point, cells, executor=executor, out=records_file,
-                            max_workers=workers, progress=not args.quiet,
-                            identity=IDENTITY)  # fmt: skip
+            records = sweep(
+                arena_point,
+                cells,
+                executor=executor,
+                out=records_file,
+                max_workers=workers,
+                progress=not args.quiet,
+                identity=IDENTITY,
+            )
         finally:
             for closer in closers:
                 closer.close()
@@ -171,15 +201,22 @@ def cmd_arena(args) -> int:
     names_of = titles()
     first = arm_spec(cells[0]["arm"]).with_duration(args.duration).replace(**engine_changes(args))
     engine = engine_record(first.engine, first.mujoco_integrator, first.plant, first.mujoco_model)
-    facts = [f"{len(records)} cells", engine_text(engine), f"duration {args.duration:g} s",
-             f"metrics over the last {first.metric_window:g} s",
-             "one tuning rule: each arm's gains from its specification, the same for every "
-             "controller"]  # fmt: skip
+    facts = [
+        f"{len(records)} cells",
+        engine_text(engine),
+        f"duration {args.duration:g} s",
+        f"metrics over the last {first.metric_window:g} s",
+        "one tuning rule: each arm's gains from its specification, the same for every controller",
+    ]
     with output_folder(out, force=True):
-        write_atomic(out / "arena.md", lambda f: f.write(
-            figures.markdown(table, names_of, " · ".join(facts), series)), mode="w")  # fmt: skip
-        write_atomic(out / "arena.csv", lambda f: f.write(figures.csv_text(table, engine)),
-                     mode="w")  # fmt: skip
+        write_atomic(
+            out / "arena.md",
+            lambda f: f.write(figures.markdown(table, names_of, " · ".join(facts), series)),
+            mode="w",
+        )
+        write_atomic(
+            out / "arena.csv", lambda f: f.write(figures.csv_text(table, engine)), mode="w"
+        )
         drawn = [figures.plot_heatmap(table, out / "arena_heatmap.png", names_of)]
         if series:
             drawn.append(figures.plot_encoder(series, out / "encoder.png"))
@@ -187,12 +224,15 @@ def cmd_arena(args) -> int:
     print(figures.markdown(table, names_of, fields=("Mz", "Mz_ratio_pd"), worst=False))
     failed = [r for r in records if "error" in r and "divergence" not in r]
     diverged = sum("divergence" in r for r in records)
-    print(f"wrote {records_file}, {out}/arena.md, arena.csv, {len(drawn)} figures, {report}: "
-          f"{len(records)} cells, {diverged} diverged, {len(failed)} failed")  # fmt: skip
+    print(
+        f"wrote {records_file}, {out}/arena.md, arena.csv, {len(drawn)} figures, {report}: "
+        f"{len(records)} cells, {diverged} diverged, {len(failed)} failed"
+    )
     for rec in failed[:5]:
-        print(f"  failed: {rec['params']['controller']} on {rec['params']['arm']}, "
-              f"{rec['params']['condition']}: {rec['error']}")  # fmt: skip
+        print(
+            f"  failed: {rec['params']['controller']} on {rec['params']['arm']}, "
+            f"{rec['params']['condition']}: {rec['error']}"
+        )
     if not args.no_show:
         show(drawn)
     return 1 if failed else 0
-

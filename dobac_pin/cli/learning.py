@@ -16,25 +16,45 @@ from .options import positive_int
 
 
 def add_learning_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--episodes", type=positive_int("--episodes"), default=None, metavar="N",
-                   help="run the task N times per controller, each from the learned state the "
-                        "last left (the plant reset, the observers restarted); the metrics, "
-                        "files and figures are the last episode's, the learning curve "
-                        "goes to metrics.json, learning_curve.png and report.html "
-                        "(default 1)")  # fmt: skip
-    p.add_argument("--initial-state", type=Path, action="append", default=[], metavar="FILE",
-                   help="start the controller this state is of (a file --save-state wrote) "
-                        "from its learned weights and actor normalisation; refused if it was "
-                        "trained on another arm, model, config or RBF layout (repeatable: one "
-                        "per controller)")  # fmt: skip
-    p.add_argument("--save-state", type=Path, metavar="FILE",
-                   help="save each controller's learned state at the end (.npz: plain arrays "
-                        "and JSON); with several controllers, FILE with the controller's name "
-                        "before the suffix (learned.controller1.npz, ...)")  # fmt: skip
+    p.add_argument(
+        "--episodes",
+        type=positive_int("--episodes"),
+        default=None,
+        metavar="N",
+        help="run the task N times per controller, each from the learned state the "
+        "last left (the plant reset, the observers restarted); the metrics, "
+        "files and figures are the last episode's, the learning curve "
+        "goes to metrics.json, learning_curve.png and report.html "
+        "(default 1)",
+    )
+    p.add_argument(
+        "--initial-state",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="start the controller this state is of (a file --save-state wrote) "
+        "from its learned weights and actor normalisation; refused if it was "
+        "trained on another arm, model, config or RBF layout (repeatable: one "
+        "per controller)",
+    )
+    p.add_argument(
+        "--save-state",
+        type=Path,
+        metavar="FILE",
+        help="save each controller's learned state at the end (.npz: plain arrays "
+        "and JSON); with several controllers, FILE with the controller's name "
+        "before the suffix (learned.controller1.npz, ...)",
+    )
 
 
-def learning_from_args(args: argparse.Namespace, spec: RunSpec, arm: Arm, reference: Reference,
-                       writes: Mapping[Path, str]) -> Learning | None:  # fmt: skip
+def learning_from_args(
+    args: argparse.Namespace,
+    spec: RunSpec,
+    arm: Arm,
+    reference: Reference,
+    writes: Mapping[Path, str],
+) -> Learning | None:
     """The run's :class:`Learning` from the flags (None without any), its states read and
     checked against the run and its files checked writable and none of ``writes`` (every
     other file the command writes, and what it is), before anything runs."""
@@ -58,5 +78,9 @@ def report_learning(curves: dict, learning: Learning, arm: Arm, out: Path) -> No
         print(f"\n{arm.name}: learning over {learning.episodes} episodes")
         print(learning_table(curves))
         units = sorted(set(joint_units(arm)))
-        plot_learning_curve(curves, out / FIGURE, title=f"{arm.name}: learning over episodes",
-                            unit=" or ".join(units))  # fmt: skip
+        plot_learning_curve(
+            curves,
+            out / FIGURE,
+            title=f"{arm.name}: learning over episodes",
+            unit=" or ".join(units),
+        )

@@ -39,8 +39,10 @@ class StoreOnce(argparse.Action):
     def __call__(self, parser, namespace, values, option_string=None) -> None:
         if self._given.get(id(namespace)) is namespace:
             name = option_string or self.dest
-            parser.error(f"{name} is given twice ({_shown(getattr(namespace, self.dest))}, "
-                         f"then {_shown(values)}): give it once")  # fmt: skip
+            parser.error(
+                f"{name} is given twice ({_shown(getattr(namespace, self.dest))}, "
+                f"then {_shown(values)}): give it once"
+            )
         self._given[id(namespace)] = namespace
         setattr(namespace, self.dest, values)
 
@@ -153,40 +155,81 @@ def payload(text: str) -> Payload:
 
 def add_run_options(p: argparse.ArgumentParser) -> None:
     """The options shared by every command that simulates (simulate, sweep)."""
-    p.add_argument("--robot", required=True,
-                   help="a URDF file, a shipped arm (two_link_planar, single_link: the paper's "
-                        "studies) or an example-robot-data name (see `dobac-pin robots`)")  # fmt: skip
-    p.add_argument("--study", choices=sorted(STUDIES),
-                   help="run a paper study on its shipped arm (what --robot two_link_planar or "
-                        "single_link run by default)")  # fmt: skip
-    p.add_argument("--controllers", type=names, default=None,
-                   help=f"comma-separated, of: {controller_names()} (default: dobac, ac, pd, "
-                        "oracle, the paper's four; docs/controllers.md)")  # fmt: skip
-    p.add_argument("--duration", type=positive_float("--duration"),
-                   help="[s] (default 20; the paper's studies 40)")  # fmt: skip
+    p.add_argument(
+        "--robot",
+        required=True,
+        help="a URDF file, a shipped arm (two_link_planar, single_link: the paper's "
+        "studies) or an example-robot-data name (see `dobac-pin robots`)",
+    )
+    p.add_argument(
+        "--study",
+        choices=sorted(STUDIES),
+        help="run a paper study on its shipped arm (what --robot two_link_planar or "
+        "single_link run by default)",
+    )
+    p.add_argument(
+        "--controllers",
+        type=names,
+        default=None,
+        help=f"comma-separated, of: {controller_names()} (default: dobac, ac, pd, "
+        "oracle, the paper's four; docs/controllers.md)",
+    )
+    p.add_argument(
+        "--duration",
+        type=positive_float("--duration"),
+        help="[s] (default 20; the paper's studies 40)",
+    )
     p.add_argument("--dt", type=positive_float("--dt"), help="control period [s] (default 5e-4)")
-    p.add_argument("--window", type=positive_float("--window"),
-                   help="metrics over the last WINDOW s (default: second half of the run)")  # fmt: skip
+    p.add_argument(
+        "--window",
+        type=positive_float("--window"),
+        help="metrics over the last WINDOW s (default: second half of the run)",
+    )
     p.add_argument("--reference", help="sine (default), minjerk, or a CSV file of t, q_1..q_n rows")
-    p.add_argument("--hold-reference", action="store_true",
-                   help="a CSV reference shorter than the run holds its last row (with a warning) "
-                        "instead of being refused")  # fmt: skip
-    p.add_argument("--payload", type=payload, action="append", default=[],
-                   help="KG@FRAME: a point payload on the true plant (repeatable)")  # fmt: skip
-    p.add_argument("--lock", type=names, action="extend", default=[],
-                   help="JOINT,...: joints locked at home (repeatable: --lock a --lock b is "
-                        "--lock a,b)")  # fmt: skip
-    p.add_argument("--q-home", type=q_home, default=None, metavar="VALUES|mid",
-                   help="home pose: one value per joint in tangent order, comma-separated "
-                        "(an angle for a continuous joint), or mid for the middle of the "
-                        "joint limits (default: the model's; zero, or mid where zero is "
-                        "outside a joint's limits)")  # fmt: skip
-    p.add_argument("--package-dir", type=folder("mesh"), action="append", default=[],
-                   help="extra folder to resolve package:// mesh paths (repeatable)")  # fmt: skip
+    p.add_argument(
+        "--hold-reference",
+        action="store_true",
+        help="a CSV reference shorter than the run holds its last row (with a warning) "
+        "instead of being refused",
+    )
+    p.add_argument(
+        "--payload",
+        type=payload,
+        action="append",
+        default=[],
+        help="KG@FRAME: a point payload on the true plant (repeatable)",
+    )
+    p.add_argument(
+        "--lock",
+        type=names,
+        action="extend",
+        default=[],
+        help="JOINT,...: joints locked at home (repeatable: --lock a --lock b is --lock a,b)",
+    )
+    p.add_argument(
+        "--q-home",
+        type=q_home,
+        default=None,
+        metavar="VALUES|mid",
+        help="home pose: one value per joint in tangent order, comma-separated "
+        "(an angle for a continuous joint), or mid for the middle of the "
+        "joint limits (default: the model's; zero, or mid where zero is "
+        "outside a joint's limits)",
+    )
+    p.add_argument(
+        "--package-dir",
+        type=folder("mesh"),
+        action="append",
+        default=[],
+        help="extra folder to resolve package:// mesh paths (repeatable)",
+    )
     p.add_argument("--config", type=Path, help="a TOML file overriding the defaults")
-    p.add_argument("--no-torque-limits", action="store_true",
-                   help="no torque saturation at the URDF's effort limits: neither the "
-                        "plant's actuators nor the controller's own clipping")  # fmt: skip
+    p.add_argument(
+        "--no-torque-limits",
+        action="store_true",
+        help="no torque saturation at the URDF's effort limits: neither the "
+        "plant's actuators nor the controller's own clipping",
+    )
     add_engine_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     add_sensor_options(p)
@@ -194,28 +237,44 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
 
 def controller_names() -> str:
     """Every controller the registry has, each with its aliases: what --controllers takes."""
-    return ", ".join(e.name + (f" ({' or '.join(e.aliases)})" if e.aliases else "")
-                     for e in REGISTRY.values())  # fmt: skip
+    return ", ".join(
+        e.name + (f" ({' or '.join(e.aliases)})" if e.aliases else "") for e in REGISTRY.values()
+    )
 
 
 def add_engine_options(p: argparse.ArgumentParser) -> None:
     """--engine and --mujoco-integrator: the true plant's physics engine (simulate, sweep,
     arena)."""
-    p.add_argument("--engine", choices=ENGINES, default=None,
-                   help="the true plant's physics engine (default pinocchio; mujoco: the same "
-                        "arm in MuJoCo, see docs/engines.md)")  # fmt: skip
-    p.add_argument("--mujoco-integrator", choices=MUJOCO_INTEGRATORS, default=None,
-                   help="MuJoCo's integrator with --engine mujoco (default RK4)")  # fmt: skip
-    p.add_argument("--mjcf", metavar="FILE", default=None,
-                   help="an MJCF file of the arm to build the MuJoCo plant from instead of "
-                        "its URDF (implies --engine mujoco; docs/engines.md)")  # fmt: skip
+    p.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default=None,
+        help="the true plant's physics engine (default pinocchio; mujoco: the same "
+        "arm in MuJoCo, see docs/engines.md)",
+    )
+    p.add_argument(
+        "--mujoco-integrator",
+        choices=MUJOCO_INTEGRATORS,
+        default=None,
+        help="MuJoCo's integrator with --engine mujoco (default RK4)",
+    )
+    p.add_argument(
+        "--mjcf",
+        metavar="FILE",
+        default=None,
+        help="an MJCF file of the arm to build the MuJoCo plant from instead of "
+        "its URDF (implies --engine mujoco; docs/engines.md)",
+    )
 
 
 def engine_changes(args) -> dict:
     """The RunSpec changes --engine, --mujoco-integrator and --mjcf ask for (none when not
     given; --mjcf implies --engine mujoco and is refused with another engine)."""
-    changes = {key: getattr(args, key) for key in ("engine", "mujoco_integrator")
-               if getattr(args, key, None) is not None}  # fmt: skip
+    changes = {
+        key: getattr(args, key)
+        for key in ("engine", "mujoco_integrator")
+        if getattr(args, key, None) is not None
+    }
     mjcf = getattr(args, "mjcf", None)
     if mjcf is not None:
         engine = changes.setdefault("engine", "mujoco")
@@ -240,40 +299,73 @@ def check_engine_plant(spec: RunSpec, arm: Arm, controllers=None) -> None:
 
 
 # The sensor model's flags, by the SensorConfig field each sets.
-SENSOR_FLAGS = {"counts": "--encoder-counts", "noise": "--sensor-noise",
-                "velocity_cutoff": "--velocity-cutoff", "delay": "--delay",
-                "actuator_lag": "--actuator-lag", "seed": "--sensor-seed"}  # fmt: skip
+SENSOR_FLAGS = {
+    "counts": "--encoder-counts",
+    "noise": "--sensor-noise",
+    "velocity_cutoff": "--velocity-cutoff",
+    "delay": "--delay",
+    "actuator_lag": "--actuator-lag",
+    "seed": "--sensor-seed",
+}
 MODEL_ERROR_FLAGS = {"relative": "--model-error", "seed": "--model-error-seed"}
 
 
 def add_sensor_options(p: argparse.ArgumentParser) -> None:
     """The sensor model's and the model error's flags (docs/sensors.md)."""
-    g = p.add_argument_group("sensors and model error", "what the controller reads and "
-                             "believes (default: the true state and the URDF's model)")  # fmt: skip
-    g.add_argument("--sensor", choices=("ideal", "realistic"),
-                   help="ideal: the true state (the default); realistic: "
-                        "SensorConfig.realistic(), a mid-range servo drive (the flags below "
-                        "override its fields)")  # fmt: skip
+    g = p.add_argument_group(
+        "sensors and model error",
+        "what the controller reads and believes (default: the true state and the URDF's model)",
+    )
+    g.add_argument(
+        "--sensor",
+        choices=("ideal", "realistic"),
+        help="ideal: the true state (the default); realistic: "
+        "SensorConfig.realistic(), a mid-range servo drive (the flags below "
+        "override its fields)",
+    )
     for dest, flag, integer, text in (
         ("counts", "--encoder-counts", True, "N: encoder counts per revolution (>= 2)"),
-        ("noise", "--sensor-noise", False, "STD: Gaussian noise on each joint coordinate "
-         "[rad or m]"),
-        ("velocity_cutoff", "--velocity-cutoff", False, "HZ: the velocity filter's "
-         "cut-off (below 1 / (2 dt))"),
+        (
+            "noise",
+            "--sensor-noise",
+            False,
+            "STD: Gaussian noise on each joint coordinate [rad or m]",
+        ),
+        (
+            "velocity_cutoff",
+            "--velocity-cutoff",
+            False,
+            "HZ: the velocity filter's cut-off (below 1 / (2 dt))",
+        ),
         ("delay", "--delay", True, "TICKS: computation delay of the measurement (0-1000)"),
         ("actuator_lag", "--actuator-lag", False, "S: the drives' first-order torque lag"),
         ("seed", "--sensor-seed", True, "N: the sensor noise's seed"),
     ):
-        g.add_argument(flag, dest=f"sensor_{dest}", type=number(flag, integer), default=None,
-                       help=f"{text}; any of these implies a sensor model (on "
-                            "SensorConfig() unless --sensor realistic or a TOML [sensor])")
-    g.add_argument("--model-error", dest="model_error_relative", type=number("--model-error"),
-                   default=None, metavar="REL",
-                   help="the controller's nominal masses, centres of mass and inertias off "
-                        "by up to REL (0 to 0.9; 0.2 is +-20 %%), seeded")  # fmt: skip
-    g.add_argument("--model-error-seed", dest="model_error_seed",
-                   type=number("--model-error-seed", integer=True), default=None, metavar="N",
-                   help="the model error's draw (implies --model-error 0.2 unless given)")
+        g.add_argument(
+            flag,
+            dest=f"sensor_{dest}",
+            type=number(flag, integer),
+            default=None,
+            help=f"{text}; any of these implies a sensor model (on "
+            "SensorConfig() unless --sensor realistic or a TOML [sensor])",
+        )
+    g.add_argument(
+        "--model-error",
+        dest="model_error_relative",
+        type=number("--model-error"),
+        default=None,
+        metavar="REL",
+        help="the controller's nominal masses, centres of mass and inertias off "
+        "by up to REL (0 to 0.9; 0.2 is +-20 %%), seeded",
+    )
+    g.add_argument(
+        "--model-error-seed",
+        dest="model_error_seed",
+        type=number("--model-error-seed", integer=True),
+        default=None,
+        metavar="N",
+        help="the model error's draw (implies --model-error 0.2 unless given)",
+    )
 
 
 def flagged(build, flags: dict[str, str]):
@@ -287,8 +379,9 @@ def flagged(build, flags: dict[str, str]):
         raise ConfigError(flags[field], exc.value, exc.requirement) from None
 
 
-def sensor_setting(args: argparse.Namespace, current: SensorConfig | None,
-                   dt: float) -> SensorConfig | None:  # fmt: skip
+def sensor_setting(
+    args: argparse.Namespace, current: SensorConfig | None, dt: float
+) -> SensorConfig | None:
     """The sensor model from the flags over ``current`` (the study's or the TOML file's):
     ``--sensor ideal`` none, ``--sensor realistic`` the preset; each field flag sets
     its field (on SensorConfig() where there is no sensor model yet); checked at ``dt``."""
@@ -297,9 +390,13 @@ def sensor_setting(args: argparse.Namespace, current: SensorConfig | None,
     kind = getattr(args, "sensor", None)
     if kind == "ideal" and given:
         flags = ", ".join(SENSOR_FLAGS[f] for f in given)
-        raise ConfigError("--sensor", "ideal", f"means no sensor model, so {flags} has "
-                          "nothing to set: leave out --sensor ideal, or give --sensor "
-                          "realistic to start from the preset")  # fmt: skip
+        raise ConfigError(
+            "--sensor",
+            "ideal",
+            f"means no sensor model, so {flags} has "
+            "nothing to set: leave out --sensor ideal, or give --sensor "
+            "realistic to start from the preset",
+        )
     if kind == "ideal":
         current = None
     elif kind == "realistic":
@@ -313,8 +410,9 @@ def sensor_setting(args: argparse.Namespace, current: SensorConfig | None,
     return current
 
 
-def model_error_setting(args: argparse.Namespace,
-                        current: NominalError | None) -> NominalError | None:  # fmt: skip
+def model_error_setting(
+    args: argparse.Namespace, current: NominalError | None
+) -> NominalError | None:
     """The model error from the flags over ``current``: ``--model-error REL``,
     ``--model-error-seed N`` (either implies one)."""
     given = {f: getattr(args, f"model_error_{f}", None) for f in MODEL_ERROR_FLAGS}
@@ -327,11 +425,16 @@ def model_error_setting(args: argparse.Namespace,
 
 def add_record_option(p: argparse.ArgumentParser) -> None:
     """``--record-every N``: the samples a run's .npz file keeps (the metrics use all)."""
-    p.add_argument("--record-every", type=positive_int("--record-every"), default=None,
-                   metavar="N", help="keep every N-th control tick in the .npz files (1: every "
-                   "tick, full resolution; default: the most that keeps samples <= 5 ms apart, "
-                   "10 at dt = 5e-4; at most the run's ticks); the metrics always use every "
-                   "tick")  # fmt: skip
+    p.add_argument(
+        "--record-every",
+        type=positive_int("--record-every"),
+        default=None,
+        metavar="N",
+        help="keep every N-th control tick in the .npz files (1: every "
+        "tick, full resolution; default: the most that keeps samples <= 5 ms apart, "
+        "10 at dt = 5e-4; at most the run's ticks); the metrics always use every "
+        "tick",
+    )
 
 
 def check_record_every(every: int | None, spec: RunSpec) -> None:
@@ -340,17 +443,25 @@ def check_record_every(every: int | None, spec: RunSpec) -> None:
     n, rows = ticks(spec.duration, spec.controller.dt, spec.record_every)
     if every is not None and every > rows:
         what = f"{n} control ticks" + ("" if rows == n else f", {rows} of them recorded")
-        raise ConfigError("--record-every", every, f"is more than the run has ({what}: "
-                          f"{spec.duration:g} s at dt = {spec.controller.dt:g} s); give "
-                          f"N <= {rows} (1: every tick)")  # fmt: skip
+        raise ConfigError(
+            "--record-every",
+            every,
+            f"is more than the run has ({what}: "
+            f"{spec.duration:g} s at dt = {spec.controller.dt:g} s); give "
+            f"N <= {rows} (1: every tick)",
+        )
 
 
 def arm_source(args: argparse.Namespace, toml: dict | None = None) -> ArmSource:
     """How to load the arm: the flags, over a TOML file's ``[arm]`` table."""
     table = dict((toml or {}).get("arm", {}))
     q = getattr(args, "q_home", None)
-    return ArmSource(str(args.robot), tuple(args.lock), tuple(args.package_dir),
-                     q_home=q if q is not None else table.get("q_home"))  # fmt: skip
+    return ArmSource(
+        str(args.robot),
+        tuple(args.lock),
+        tuple(args.package_dir),
+        q_home=q if q is not None else table.get("q_home"),
+    )
 
 
 def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
@@ -385,8 +496,11 @@ def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
     changes["model_error"] = model_error_setting(args, spec.model_error)
     if args.reference is not None:
         kind = args.reference
-        changes["reference"] = (ReferenceSpec(kind) if kind in ("sine", "minjerk")
-                                else ReferenceSpec("csv", {"file": kind}))  # fmt: skip
+        changes["reference"] = (
+            ReferenceSpec(kind)
+            if kind in ("sine", "minjerk")
+            else ReferenceSpec("csv", {"file": kind})
+        )
     if args.hold_reference:
         changes["reference"] = held(changes.get("reference", spec.reference))
     changes.update(engine_changes(args))

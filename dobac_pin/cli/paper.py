@@ -41,16 +41,20 @@ PAPER_DURATION = 40.0  # [s]
 
 def add_paper_parser(subparsers) -> None:
     paper = subparsers.add_parser(
-        "paper", help="reproduce the paper's studies (Sec. 4.1 simulation, Sec. 4.2 payload)",
+        "paper",
+        help="reproduce the paper's studies (Sec. 4.1 simulation, Sec. 4.2 payload)",
         description="Reproduce a study of Liang et al. (2023): print its indices beside the "
-                    "paper's and write metrics.json, one .npz per run, figures and report.html.",
-    )  # fmt: skip
+        "paper's and write metrics.json, one .npz per run, figures and report.html.",
+    )
     studies = paper.add_subparsers(dest="study", metavar="STUDY", required=True)
     for name, help_, func in (
         ("simulation", "Sec. 4.1: the 2-DOF arm, Figs. 2-6", cmd_paper_simulation),
-        ("payload", "Sec. 4.2: the single-link rig with 0, 0.5, 1 kg payloads, Figs. 8-14",
-         cmd_paper_payload),
-    ):  # fmt: skip
+        (
+            "payload",
+            "Sec. 4.2: the single-link rig with 0, 0.5, 1 kg payloads, Figs. 8-14",
+            cmd_paper_payload,
+        ),
+    ):
         study = studies.add_parser(name, help=help_, description=help_)
         add_scenario_options(study, f"out/paper_{name}", PAPER_DURATION, html=True)
         add_record_option(study)
@@ -69,8 +73,9 @@ def _prepare(args, arm: Arm, specs: list[RunSpec], runs: list[str]) -> None:
     check_playback_files(args.html, runs, arm, specs[0])
 
 
-def _finish(args, arm, results: dict[str, SimulationResult], figures: list[Path],
-            n_runs: int) -> None:  # fmt: skip
+def _finish(
+    args, arm, results: dict[str, SimulationResult], figures: list[Path], n_runs: int
+) -> None:
     """Playbacks, the report, the summary line and the figures on screen."""
     playbacks = {}
     if args.html:
@@ -78,8 +83,10 @@ def _finish(args, arm, results: dict[str, SimulationResult], figures: list[Path]
 
         playbacks = write_html_runs(results, arm, args.html)
     report = write_report(args.out, playbacks=playbacks.values())
-    print(f"\nwrote {args.out}/metrics.json, {n_runs} .npz files, {len(figures)} figures, "
-          f"{len(playbacks)} playbacks, {report}")  # fmt: skip
+    print(
+        f"\nwrote {args.out}/metrics.json, {n_runs} .npz files, {len(figures)} figures, "
+        f"{len(playbacks)} playbacks, {report}"
+    )
     if not args.no_show:
         show(figures)
 
@@ -98,27 +105,53 @@ def cmd_paper_simulation(args) -> int:
 def _paper_simulation(args, study: RunSpec, arm: Arm, window: float) -> int:
     from ..viz import plots  # (matplotlib: imported when drawing)
 
-    outcome = run(study, arm=arm, out_dir=args.out, progress=not args.quiet,
-                  save_every=args.record_every)  # fmt: skip
+    outcome = run(
+        study, arm=arm, out_dir=args.out, progress=not args.quiet, save_every=args.record_every
+    )
     results, runs = outcome.results, outcome.records
-    write_json(args.out / "metrics.json", {
-        "scenario": "paper_simulation", "window_s": window, "duration_s": args.duration,
-        "dt_s": study.controller.dt, "runs": runs, "paper": study.paper,
-        "engine": engine_record(config=study.plant), "warnings": outcome.warnings,
-    })  # fmt: skip
+    write_json(
+        args.out / "metrics.json",
+        {
+            "scenario": "paper_simulation",
+            "window_s": window,
+            "duration_s": args.duration,
+            "dt_s": study.controller.dt,
+            "runs": runs,
+            "paper": study.paper,
+            "engine": engine_record(config=study.plant),
+            "warnings": outcome.warnings,
+        },
+    )
 
     c12 = {k: results[k] for k in ("controller1", "controller2")}
-    figures = plots.draw([
-        partial(plots.plot_tracking, results["controller1"], args.out / "tracking.png",
-                "Tracking under Controller 1 (cf. paper Fig. 2)"),
-        partial(plots.plot_errors, c12, args.out / "errors.png",
-                "Tracking errors (cf. paper Fig. 3)", window=window, paper_mz=study.paper["Mz"]),
-        partial(plots.plot_estimates, c12, args.out / "estimate.png",
-                "Compound estimate against the true f + d (cf. paper Figs. 4-5)"),
-        partial(plots.plot_inputs, c12, args.out / "inputs.png",
-                "Control inputs (cf. paper Fig. 6)"),
-        partial(plots.plot_learning, c12, args.out / "learning.png"),
-    ])  # fmt: skip
+    figures = plots.draw(
+        [
+            partial(
+                plots.plot_tracking,
+                results["controller1"],
+                args.out / "tracking.png",
+                "Tracking under Controller 1 (cf. paper Fig. 2)",
+            ),
+            partial(
+                plots.plot_errors,
+                c12,
+                args.out / "errors.png",
+                "Tracking errors (cf. paper Fig. 3)",
+                window=window,
+                paper_mz=study.paper["Mz"],
+            ),
+            partial(
+                plots.plot_estimates,
+                c12,
+                args.out / "estimate.png",
+                "Compound estimate against the true f + d (cf. paper Figs. 4-5)",
+            ),
+            partial(
+                plots.plot_inputs, c12, args.out / "inputs.png", "Control inputs (cf. paper Fig. 6)"
+            ),
+            partial(plots.plot_learning, c12, args.out / "learning.png"),
+        ]
+    )
     print(f"\nPaper simulation, Sec. 4.1: indices of |z1| over the last {window:g} s")
     print(metrics_table(runs, paper=study.paper["Mz"]))
     print("\ncompound estimate, relative RMS error over the window:")
@@ -140,55 +173,83 @@ def cmd_paper_payload(args) -> int:
     window = study.with_duration(args.duration).metric_window
     arm = study.load_arm()
     specs = {mp: paper_payload(mp).with_duration(args.duration) for mp in PAYLOADS}
-    _prepare(args, arm, list(specs.values()),
-             [run_name(n, mp) for mp in PAYLOADS for n in study.controllers])  # fmt: skip
+    _prepare(
+        args,
+        arm,
+        list(specs.values()),
+        [run_name(n, mp) for mp in PAYLOADS for n in study.controllers],
+    )
     with output_folder(args.out, args.force):
         return _paper_payload(args, study, specs, arm, window)
 
 
-def _paper_payload(args, study: RunSpec, specs: dict[float, RunSpec], arm: Arm,
-                   window: float) -> int:  # fmt: skip
+def _paper_payload(
+    args, study: RunSpec, specs: dict[float, RunSpec], arm: Arm, window: float
+) -> int:
     from ..viz import plots  # (matplotlib: imported when drawing)
 
     results: dict[str, SimulationResult] = {}
     runs: dict[str, dict] = {}
     caught: list[dict] = []
     for mp, spec in specs.items():
-        outcome = run(spec, arm=arm, out_dir=args.out, suffix=f"_mp{mp:g}",
-                      progress=not args.quiet, save_every=args.record_every)  # fmt: skip
+        outcome = run(
+            spec,
+            arm=arm,
+            out_dir=args.out,
+            suffix=f"_mp{mp:g}",
+            progress=not args.quiet,
+            save_every=args.record_every,
+        )
         caught += outcome.warnings
         for name, result in outcome.results.items():
             results[run_name(name, mp)] = result
-            runs[run_name(name, mp)] = {**outcome.records[name], "controller": name,
-                                        "payload_kg": mp}  # fmt: skip
-    write_json(args.out / "metrics.json", {
-        "scenario": "paper_payload", "window_s": window, "duration_s": args.duration,
-        "dt_s": study.controller.dt, "reference_unit": "deg (10 [1 - cos(3.14 t)] [1 - exp(-t)])",
-        "runs": runs, "paper": study.paper, "engine": engine_record(config=study.plant),
-        "warnings": caught,
-    })  # fmt: skip
+            runs[run_name(name, mp)] = {
+                **outcome.records[name],
+                "controller": name,
+                "payload_kg": mp,
+            }
+    write_json(
+        args.out / "metrics.json",
+        {
+            "scenario": "paper_payload",
+            "window_s": window,
+            "duration_s": args.duration,
+            "dt_s": study.controller.dt,
+            "reference_unit": "deg (10 [1 - cos(3.14 t)] [1 - exp(-t)])",
+            "runs": runs,
+            "paper": study.paper,
+            "engine": engine_record(config=study.plant),
+            "warnings": caught,
+        },
+    )
 
     figures = [
         plots.plot_errors(
             {n: results[run_name(n, mp)] for n in ("controller1", "controller2")},
             args.out / f"errors_mp{mp:g}.png",
-            f"Tracking errors, payload {mp:g} kg (cf. paper Figs. 8, 10, 12)", window=window,
+            f"Tracking errors, payload {mp:g} kg (cf. paper Figs. 8, 10, 12)",
+            window=window,
         )
         for mp in PAYLOADS
-    ]  # fmt: skip
-    figures.append(plots.plot_estimates(
-        {f"payload {mp:g} kg": results[run_name("controller1", mp)] for mp in PAYLOADS},
-        args.out / "estimate.png",
-        "Controller 1: compound estimate against the true f + d (cf. Figs. 9, 11, 13)",
-        window=min(5.0, window), truth_per_run=True,
-    ))  # fmt: skip
+    ]
+    figures.append(
+        plots.plot_estimates(
+            {f"payload {mp:g} kg": results[run_name("controller1", mp)] for mp in PAYLOADS},
+            args.out / "estimate.png",
+            "Controller 1: compound estimate against the true f + d (cf. Figs. 9, 11, 13)",
+            window=min(5.0, window),
+            truth_per_run=True,
+        )
+    )
     mz = {
         n: [runs[run_name(n, mp)]["Mz"][0] for mp in PAYLOADS]
         for n in ("controller1", "controller2", "pd")
     }
-    figures.append(plots.plot_index_vs_payload(
-        PAYLOADS, mz, args.out / "mz_vs_payload.png", "Mz against payload (cf. paper Fig. 14)"
-    ))  # fmt: skip
+    figures.append(
+        plots.plot_index_vs_payload(
+            PAYLOADS, mz, args.out / "mz_vs_payload.png", "Mz against payload (cf. paper Fig. 14)"
+        )
+    )
     print(f"\nPayload study, Sec. 4.2: indices of |z1| over the last {window:g} s [rad]")
     print(metrics_table(runs))
     print("\nMz growth from 0 kg (ours | paper):")

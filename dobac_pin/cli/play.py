@@ -66,8 +66,13 @@ def add_play_parser(subparsers) -> argparse.ArgumentParser:
         help="the arm the run used, if the result does not say or it moved: "
         "a URDF file, a shipped arm or an example-robot-data name",
     )
-    p.add_argument("--lock", type=names, action="extend", default=None,
-                   help="JOINT,...: joints the run locked (repeatable)")  # fmt: skip
+    p.add_argument(
+        "--lock",
+        type=names,
+        action="extend",
+        default=None,
+        help="JOINT,...: joints the run locked (repeatable)",
+    )
     p.add_argument(
         "--package-dir",
         type=folder("mesh"),
@@ -219,8 +224,9 @@ def live_session(args, arm):
 def check_simulate_outputs(args, arm, spec) -> None:
     """Before ``simulate`` runs anything: every ``--html`` file it will write can be
     written, and the playbacks fit the run's sample rate and the memory budget."""
-    check_playback_files(getattr(args, "html", None), list(spec.controllers), arm, spec,
-                         getattr(args, "fps", 30.0))  # fmt: skip
+    check_playback_files(
+        getattr(args, "html", None), list(spec.controllers), arm, spec, getattr(args, "fps", 30.0)
+    )
 
 
 def check_playback_files(target, runs: list[str], arm, spec, fps: float = 30.0) -> None:

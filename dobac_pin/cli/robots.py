@@ -13,12 +13,13 @@ _ROW = "  {:<28} {:>6} {:>4} {:>4}  {}"
 
 def add_robots_parser(subparsers) -> None:
     rob = subparsers.add_parser(
-        "robots", help="list the example-robot-data arms that load as fixed-base arms",
+        "robots",
+        help="list the example-robot-data arms that load as fixed-base arms",
         description="List the example-robot-data models that load as fixed-base models, with "
-                    "their joint counts: the arms (a serial chain ending in one end effector), "
-                    "then the other fixed-base models (hands, upper bodies, ...). The first "
-                    "call loads every model (tens of seconds); the list is then cached.",
-    )  # fmt: skip
+        "their joint counts: the arms (a serial chain ending in one end effector), "
+        "then the other fixed-base models (hands, upper bodies, ...). The first "
+        "call loads every model (tens of seconds); the list is then cached.",
+    )
     rob.add_argument("--refresh", action="store_true", help="rebuild the cached list")
     rob.set_defaults(func=cmd_robots)
 

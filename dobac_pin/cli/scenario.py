@@ -37,23 +37,35 @@ def show(paths: Iterable[Path]) -> None:
         webbrowser.open(Path(p).resolve().as_uri())
 
 
-def add_scenario_options(parser: argparse.ArgumentParser, out: str, duration: float,
-                         html: bool = True) -> None:  # fmt: skip
+def add_scenario_options(
+    parser: argparse.ArgumentParser, out: str, duration: float, html: bool = True
+) -> None:
     """The options every scenario and ``dobac-pin paper`` study shares: --out, --duration,
     --no-show, --quiet, --force (and --html DIR)."""
-    parser.add_argument("--out", type=Path, default=Path(out),
-                        help=f"the output folder (default {out})")  # fmt: skip
-    parser.add_argument("--duration", type=float, default=duration,
-                        help=f"length of each run [s] (default {duration:g})")  # fmt: skip
+    parser.add_argument(
+        "--out", type=Path, default=Path(out), help=f"the output folder (default {out})"
+    )
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=duration,
+        help=f"length of each run [s] (default {duration:g})",
+    )
     parser.add_argument("--no-show", action="store_true", help="do not open the figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.add_argument("--force", action="store_true", help="write into a non-empty --out")
     if html:
-        parser.add_argument("--html", type=Path, metavar="DIR",
-                            help="also write one self-contained Meshcat playback per run into DIR")  # fmt: skip
+        parser.add_argument(
+            "--html",
+            type=Path,
+            metavar="DIR",
+            help="also write one self-contained Meshcat playback per run into DIR",
+        )
 
 
-def scenario_parser(doc: str, out: str, duration: float, html: bool = True) -> argparse.ArgumentParser:
+def scenario_parser(
+    doc: str, out: str, duration: float, html: bool = True
+) -> argparse.ArgumentParser:
     """A scenario script's parser: its docstring's first line and the shared options."""
     parser = refuse_repeats(argparse.ArgumentParser(description=doc.splitlines()[0]))
     add_scenario_options(parser, out, duration, html)

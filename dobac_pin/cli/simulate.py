@@ -28,10 +28,11 @@ METRICS = "metrics.json"
 
 def add_simulate_parser(subparsers) -> None:
     sim = subparsers.add_parser(
-        "simulate", help="run controllers on an arm and write metrics and results",
+        "simulate",
+        help="run controllers on an arm and write metrics and results",
         description="Run each controller on the arm, print Mz/mu/sigma per joint, write "
-                    "DIR/metrics.json and one .npz per run.",
-    )  # fmt: skip
+        "DIR/metrics.json and one .npz per run.",
+    )
     add_run_options(sim)
     sim.add_argument("--out", type=Path, help="output folder (default out/ROBOT)")
     sim.add_argument("--force", action="store_true", help="write into a non-empty --out folder")
@@ -68,8 +69,9 @@ def cmd_simulate(args) -> int:
     out_path = args.out or Path("out") / Path(arm.name).name
     check_writable("--out", out_path, folder=True)
     check_simulate_outputs(args, arm, spec)
-    learning = learning_from_args(args, spec, arm, reference,
-                                  simulate_outputs(args, spec, out_path))  # fmt: skip
+    learning = learning_from_args(
+        args, spec, arm, reference, simulate_outputs(args, spec, out_path)
+    )
     states = learning.save.values() if learning is not None else ()  # outputs outside --out
     with output_folder(out_path, args.force, files=states, label="learned-state") as out:
         window = spec.metric_window
@@ -77,18 +79,32 @@ def cmd_simulate(args) -> int:
         watched = bool(getattr(args, "meshcat", False) or getattr(args, "zmq_url", None))
         with live_session(args, arm) as live, warnings.catch_warnings(record=True) as during:
             warnings.simplefilter("always", UserWarning)  # a Meshcat server with --meshcat
-            outcome = run(spec, arm=arm, out_dir=out, progress=not args.quiet, meta=arm_meta(args),
-                          monitor=(lambda name: live.monitor(reference)) if watched else None,
-                          save_every=args.record_every, learning=learning)  # fmt: skip
+            outcome = run(
+                spec,
+                arm=arm,
+                out_dir=out,
+                progress=not args.quiet,
+                meta=arm_meta(args),
+                monitor=(lambda name: live.monitor(reference)) if watched else None,
+                save_every=args.record_every,
+                learning=learning,
+            )
         runs = outcome.records
         notes = warning_records(caught) + outcome.warnings
-        write_json(out / METRICS, {"robot": arm.name, "window_s": window,
-                                          "duration_s": spec.duration, "dt_s": spec.controller.dt,
-                                          "sensor": spec.sensor and spec.sensor.record(),
-                                          "model_error": spec.model_error
-                                          and spec.model_error.record(),
-                                          "engine": _engine(spec, outcome.results),
-                                          "runs": runs, "warnings": notes})  # fmt: skip
+        write_json(
+            out / METRICS,
+            {
+                "robot": arm.name,
+                "window_s": window,
+                "duration_s": spec.duration,
+                "dt_s": spec.controller.dt,
+                "sensor": spec.sensor and spec.sensor.record(),
+                "model_error": spec.model_error and spec.model_error.record(),
+                "engine": _engine(spec, outcome.results),
+                "runs": runs,
+                "warnings": notes,
+            },
+        )
         good = {k: v for k, v in runs.items() if "Mz" in v}
         if good:
             print(f"\n{arm.name}: indices of |z1| over the last {window:g} s")
@@ -119,5 +135,10 @@ def _engine(spec, results) -> dict:
     """metrics.json's engine record (which engine, integrator and MuJoCo model integrated
     the true plant), with an MJCF plant's measured gap from the runs' meta."""
     gaps = [r.meta["mujoco_model_gap"] for r in results.values() if "mujoco_model_gap" in r.meta]
-    return engine_record(spec.engine, spec.mujoco_integrator, spec.plant, spec.mujoco_model,
-                         gaps[0] if gaps else None)  # fmt: skip
+    return engine_record(
+        spec.engine,
+        spec.mujoco_integrator,
+        spec.plant,
+        spec.mujoco_model,
+        gaps[0] if gaps else None,
+    )

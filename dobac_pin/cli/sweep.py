@@ -55,18 +55,21 @@ def _grid(text: str) -> tuple[str, list[float]]:
     if items == [""]:
         raise argparse.ArgumentTypeError(f"--grid {name}= has no values: give {name}=v1,v2,...")
     if "" in items:
-        raise argparse.ArgumentTypeError(f"--grid {name}: an empty value in {values!r} "
-                                         "(a comma too many?)")  # fmt: skip
+        raise argparse.ArgumentTypeError(
+            f"--grid {name}: an empty value in {values!r} (a comma too many?)"
+        )
     numbers = []
     for item in items:
         try:
             x = float(item)
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"--grid {name}: values must be numbers, got {item!r}") from None  # fmt: skip
+                f"--grid {name}: values must be numbers, got {item!r}"
+            ) from None
         if not (x >= 0 and x < float("inf")):
-            raise argparse.ArgumentTypeError(f"--grid {name}: values must be finite and >= 0, "
-                                             f"got {item!r}")  # fmt: skip
+            raise argparse.ArgumentTypeError(
+                f"--grid {name}: values must be finite and >= 0, got {item!r}"
+            )
         if x in numbers:
             raise argparse.ArgumentTypeError(f"--grid {name}: {item} is given twice")
         numbers.append(x)
@@ -89,10 +92,11 @@ def _executor_kind(text: str) -> str:
 
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
-        "sweep", help="a grid of payloads and disturbance scales, streamed and resumable",
+        "sweep",
+        help="a grid of payloads and disturbance scales, streamed and resumable",
         description="A grid of payloads and disturbance scales on any arm: one run per "
-                    "controller and grid point, streamed to DIR/results.jsonl, resumable.",
-    )  # fmt: skip
+        "controller and grid point, streamed to DIR/results.jsonl, resumable.",
+    )
     add_run_options(p)
     p.add_argument(
         "--grid",
@@ -108,9 +112,13 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
         default="process",
         help="process (default), dask (a local Dask cluster) or a scheduler address",
     )
-    p.add_argument("--workers", type=positive_int("--workers"), default=None,
-                   help=f"worker processes (default: the cores; at most {WORKERS_PER_CORE} per "
-                        "core, and never more than there are runs)")  # fmt: skip
+    p.add_argument(
+        "--workers",
+        type=positive_int("--workers"),
+        default=None,
+        help=f"worker processes (default: the cores; at most {WORKERS_PER_CORE} per "
+        "core, and never more than there are runs)",
+    )
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="start over in a folder of another sweep")
     p.add_argument(
@@ -131,8 +139,9 @@ def _executor(kind: str, workers: int | None):
     except ImportError:
         raise ConfigError("--executor", kind, "needs Dask: pip install 'dobac-pin[dask]'") from None
     if kind == "dask":
-        cluster = distributed.LocalCluster(n_workers=workers or None, threads_per_worker=1,
-                                           dashboard_address=None)  # fmt: skip
+        cluster = distributed.LocalCluster(
+            n_workers=workers or None, threads_per_worker=1, dashboard_address=None
+        )
         client = distributed.Client(cluster)
         return client.get_executor(), [client, cluster]
     try:
@@ -155,28 +164,39 @@ def _axes(args, controllers: int) -> list[tuple[str, list[float]]]:
     """The grid's axes, each given once, of at most MAX_SETS runs in all (checked before
     any point is made)."""
     if not args.grid:
-        raise ConfigError("--grid", None, "a sweep needs at least one --grid NAME=v1,v2,... "
-                          "(one run of each controller: dobac-pin simulate)")  # fmt: skip
+        raise ConfigError(
+            "--grid",
+            None,
+            "a sweep needs at least one --grid NAME=v1,v2,... "
+            "(one run of each controller: dobac-pin simulate)",
+        )
     seen = [name for name, _ in args.grid]
     for name in GRID_NAMES:
         if seen.count(name) > 1:
-            raise ConfigError("--grid", name, "is given twice: put all its values in one "
-                              f"--grid {name}=v1,v2,...")  # fmt: skip
+            raise ConfigError(
+                "--grid", name, f"is given twice: put all its values in one --grid {name}=v1,v2,..."
+            )
     grid = dict(args.grid)
     axes = [(n, grid[n]) for n in GRID_NAMES if n in grid]
     runs = math.prod([controllers, *(len(v) for _, v in axes)])
     if runs > MAX_SETS:
         sizes = " x ".join([f"{controllers} controllers", *(f"{len(v)} {n}" for n, v in axes)])
-        raise ConfigError("--grid", f"{sizes} = {runs:,} runs",
-                          f"a sweep takes at most {MAX_SETS:,}: split it into several")  # fmt: skip
+        raise ConfigError(
+            "--grid",
+            f"{sizes} = {runs:,} runs",
+            f"a sweep takes at most {MAX_SETS:,}: split it into several",
+        )
     return axes
 
 
 def _check_workers(args) -> None:
     limit = max_workers_limit()
     if args.workers is not None and args.workers > limit:
-        raise ConfigError("--workers", args.workers, f"at most {limit} ({WORKERS_PER_CORE} per "
-                          f"core; this machine has {cores()})")  # fmt: skip
+        raise ConfigError(
+            "--workers",
+            args.workers,
+            f"at most {limit} ({WORKERS_PER_CORE} per core; this machine has {cores()})",
+        )
 
 
 IDENTITY_KEYS = ("robot", "options", "grid", "spec", "files")
@@ -209,8 +229,11 @@ def print_table(records: list[dict], axes, units: list[str]) -> None:
     """One row per run: its controller, grid point and largest Mz, one column per unit
     of the arm's joints (a revolute and a prismatic joint's Mz do not compare)."""
     columns = list(dict.fromkeys(units))
-    head = (f"{'controller':<14}" + "".join(f"{a:>13}" for a, _ in axes)
-            + "".join(f"{f'max Mz [{u}]':>15}" for u in columns))  # fmt: skip
+    head = (
+        f"{'controller':<14}"
+        + "".join(f"{a:>13}" for a, _ in axes)
+        + "".join(f"{f'max Mz [{u}]':>15}" for u in columns)
+    )
     print(head)
     print("-" * len(head))
     for rec in records:
@@ -232,8 +255,7 @@ def cmd_sweep(args) -> int:
     names = [canonical_name(c) for c in spec.controllers]
     axes = _axes(args, len(names))
     # (Not the folder itself: a sweep folder moved elsewhere resumes there.)
-    options = {k: v for k, v in vars(args).items()
-               if k not in ("func", "command", "grid", "out")}  # fmt: skip
+    options = {k: v for k, v in vars(args).items() if k not in ("func", "command", "grid", "out")}
     points = [
         {"controller": c, **dict(zip([a for a, _ in axes], combo, strict=True))}
         for c in names
@@ -241,8 +263,9 @@ def cmd_sweep(args) -> int:
     ]
     for axis, values in axes:  # each value makes a valid plant (a bounded mass, ...)
         for value in values:
-            valued = point_spec(spec, arm, {"controller": names[0], axis: value},
-                                args.payload_frame)  # fmt: skip
+            valued = point_spec(
+                spec, arm, {"controller": names[0], axis: value}, args.payload_frame
+            )
             if spec.engine != "pinocchio" and value == values[-1]:
                 with warnings.catch_warnings():  # a check: the runs say what it warns of
                     warnings.simplefilter("ignore")
@@ -250,11 +273,17 @@ def cmd_sweep(args) -> int:
     # What makes this sweep this sweep: a rerun with the same identity resumes it. The
     # run specification as resolved, and the contents of every file it was read from (a
     # TOML file, a CSV reference, a URDF), so that an edited file is another sweep.
-    identity = {"robot": args.robot, "options": {k: v for k, v in options.items()
-                                                 if k not in ("quiet", "force", "executor",
-                                                              "workers", "no_batch")},
-                "grid": dict(axes), "spec": repr(spec),
-                "files": _file_hashes(args.config, args.reference, args.robot)}  # fmt: skip
+    identity = {
+        "robot": args.robot,
+        "options": {
+            k: v
+            for k, v in options.items()
+            if k not in ("quiet", "force", "executor", "workers", "no_batch")
+        },
+        "grid": dict(axes),
+        "spec": repr(spec),
+        "files": _file_hashes(args.config, args.reference, args.robot),
+    }
     identity = json.loads(json.dumps(identity, default=str))
     tag = hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
     spec_file, results = args.out / "sweep.json", args.out / "results.jsonl"
@@ -262,12 +291,15 @@ def cmd_sweep(args) -> int:
         raise ConfigError("--out", str(args.out), "is a file, not a folder")
     resume = spec_file.is_file() and not args.force
     if resume and _previous(spec_file) != identity:
-        raise ConfigError("--out", str(args.out),
-                          "holds another sweep (other options or grid); pass --force")  # fmt: skip
+        raise ConfigError(
+            "--out", str(args.out), "holds another sweep (other options or grid); pass --force"
+        )
     workers = min(args.workers or cores(), len(points))
     if args.workers is not None and args.workers > workers and not args.quiet:
-        print(f"{PROG}: note: {len(points)} runs: {workers} worker processes, not "
-              f"{args.workers}", file=sys.stderr)  # fmt: skip
+        print(
+            f"{PROG}: note: {len(points)} runs: {workers} worker processes, not {args.workers}",
+            file=sys.stderr,
+        )
     executor, closers = _executor(args.executor, workers)
     try:
         # A writable folder (checked before anything runs), of no other results unless
@@ -284,9 +316,17 @@ def cmd_sweep(args) -> int:
         batch = arm.vector_space and not args.no_batch and chunk >= 8 and batchable
         batch_fn = partial(run_points, spec, args.payload_frame) if batch else None
         # A damaged results.jsonl is refused (SweepFileError) before anything runs.
-        records = sweep(partial(run_point, spec, args.payload_frame), points, executor=executor,
-                        out=results, max_workers=workers, progress=not args.quiet,
-                        chunk_size=chunk, identity=tag, batch_fn=batch_fn)  # fmt: skip
+        records = sweep(
+            partial(run_point, spec, args.payload_frame),
+            points,
+            executor=executor,
+            out=results,
+            max_workers=workers,
+            progress=not args.quiet,
+            chunk_size=chunk,
+            identity=tag,
+            batch_fn=batch_fn,
+        )
     finally:
         for closer in closers:
             closer.close()

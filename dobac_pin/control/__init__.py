@@ -34,9 +34,25 @@ from .registry import (
 from .state_file import ControllerState
 
 __all__ = [
-    "TrackingController", "DobacConfig", "RbfConfig", "DobacController", "actor_normalisation",
-    "Layout", "OutLayout", "OracleController", "TrueDynamics", "PdController", "ALIASES",
-    "CONTROLLERS", "REGISTRY", "ControllerEntry", "canonical_name", "make_controller",
-    "ComputedTorqueController", "MomentumObserverController", "AdrcController", "DobController",
+    "TrackingController",
+    "DobacConfig",
+    "RbfConfig",
+    "DobacController",
+    "actor_normalisation",
+    "Layout",
+    "OutLayout",
+    "OracleController",
+    "TrueDynamics",
+    "PdController",
+    "ALIASES",
+    "CONTROLLERS",
+    "REGISTRY",
+    "ControllerEntry",
+    "canonical_name",
+    "make_controller",
+    "ComputedTorqueController",
+    "MomentumObserverController",
+    "AdrcController",
+    "DobController",
     "ControllerState",
-]  # fmt: skip
+]

@@ -77,5 +77,14 @@ class Actor:
 
     def update(self, phi: np.ndarray, value: float, x2_tilde: np.ndarray, dt: float) -> None:
         """Advance Wa over one control period (explicit Euler), Eq. (22)."""
-        actor_update(self.Wa, np.asarray(phi, float), float(value), np.asarray(x2_tilde, float),
-                     self.K_V, self.ka1, self.ka2, self.ka3, dt)  # fmt: skip
+        actor_update(
+            self.Wa,
+            np.asarray(phi, float),
+            float(value),
+            np.asarray(x2_tilde, float),
+            self.K_V,
+            self.ka1,
+            self.ka2,
+            self.ka3,
+            dt,
+        )

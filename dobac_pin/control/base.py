@@ -165,8 +165,16 @@ class TrackingController:
         self.terms = self.own_state("terms") if self.terms_rows else None
         # What compute() reads every tick, in one plain attribute: each FixedAttribute
         # read is a Python call, a tenth of a microsecond of a 3 us step.
-        self._tick = (type(self).kernel, self.P, self.X, self.model, self.data,
-                      self.out[: self.nv], bool(self.terms_rows), self.vector_space)  # fmt: skip
+        self._tick = (
+            type(self).kernel,
+            self.P,
+            self.X,
+            self.model,
+            self.data,
+            self.out[: self.nv],
+            bool(self.terms_rows),
+            self.vector_space,
+        )
 
     def __setstate__(self, state: dict) -> None:
         """After a deep copy or unpickling, point the views at the new buffer (their own
@@ -194,9 +202,13 @@ class TrackingController:
         own = self.P[self._own_params_at :]
         for name, value in values.items():
             if name not in self.learned_params:
-                raise ConfigError(name, "a parameter", f"is fixed at construction (only "
-                                  f"{', '.join(self.learned_params) or 'none'} come with a "
-                                  "learned state)")  # fmt: skip
+                raise ConfigError(
+                    name,
+                    "a parameter",
+                    f"is fixed at construction (only "
+                    f"{', '.join(self.learned_params) or 'none'} come with a "
+                    "learned state)",
+                )
             self.params_layout.view(own, name)[...] = value
         self._learned_params_set()
 

@@ -120,9 +120,10 @@ class DobacConfig:
         nbytes = runs * self.memory_bytes(nv)
         check_allocation(
             f"{runs} controller(s) of {self.actor_rbf.n_nodes} actor and "
-            f"{self.critic_rbf.n_nodes} critic RBF nodes on {nv} joints", nbytes,
+            f"{self.critic_rbf.n_nodes} critic RBF nodes on {nv} joints",
+            nbytes,
             "fewer nodes ([controller.actor_rbf] / [controller.critic_rbf] n_nodes)",
-        )  # fmt: skip
+        )
         return nbytes
 
     def replace(self, **changes) -> DobacConfig:
@@ -133,16 +134,36 @@ class DobacConfig:
     def paper_simulation(cls) -> DobacConfig:
         """Every number of Sec. 4.1 (2-DOF arm), Controller 1 and 2 alike."""
         return cls(
-            k1=30.0, k2=10.0, a=20.0, beta=100.0,
-            kc1=2.0, kc2=0.1, ka1=20.0, ka2=1.0, ka3=5.0, gamma=0.1,
-            Q=(50.0, 200.0), R=(0.1, 0.1), dt=5e-4,
-        )  # fmt: skip
+            k1=30.0,
+            k2=10.0,
+            a=20.0,
+            beta=100.0,
+            kc1=2.0,
+            kc2=0.1,
+            ka1=20.0,
+            ka2=1.0,
+            ka3=5.0,
+            gamma=0.1,
+            Q=(50.0, 200.0),
+            R=(0.1, 0.1),
+            dt=5e-4,
+        )
 
     @classmethod
     def paper_payload(cls) -> DobacConfig:
         """Every number of Sec. 4.2 (single-link rig), Controller 1 and 2 alike."""
         return cls(
-            k1=150.0, k2=50.0, a=10.0, beta=50.0,
-            kc1=2.0, kc2=0.5, ka1=20.0, ka2=2.0, ka3=5.0, gamma=0.1,
-            Q=(50.0,), R=(1.0,), dt=5e-4,
-        )  # fmt: skip
+            k1=150.0,
+            k2=50.0,
+            a=10.0,
+            beta=50.0,
+            kc1=2.0,
+            kc2=0.5,
+            ka1=20.0,
+            ka2=2.0,
+            ka3=5.0,
+            gamma=0.1,
+            Q=(50.0,),
+            R=(1.0,),
+            dt=5e-4,
+        )

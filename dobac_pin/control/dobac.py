@@ -79,29 +79,51 @@ G_INV_B2_ACTOR, G_INV_B2_CRITIC, G_OBSERVER, G_NA, G_NC, G_PER_JOINT = range(8, 
 G_FEEDFORWARD, N_GAINS = range(14, 16)
 # Field indices of the own parameters and state (see dobac_layouts).
 P_GAINS, P_Q, P_R, P_KV, P_CA, P_OA, P_SA, P_CC, P_OC, P_SC, N_P = range(11)
-X_WA, X_WC, X_H, X_X2HAT, X_XA, X_X2T, X_LUMPED, X_PHIA, X_PHIC, X_K, X_JACC, X_V, X_PULL = (
-    range(13)
+X_WA, X_WC, X_H, X_X2HAT, X_XA, X_X2T, X_LUMPED, X_PHIA, X_PHIC, X_K, X_JACC, X_V, X_PULL = range(
+    13
 )
 X_TERMS, X_MINV_H, X_GU_OBS = range(13, 16)  # model-aware DOBAC only (feedforward=True)
 
 
-def dobac_layouts(n_a: int, n_c: int, nv: int, per_joint: bool = False,
-                  feedforward: bool = False) -> tuple[Layout, Layout]:  # fmt: skip
+def dobac_layouts(
+    n_a: int, n_c: int, nv: int, per_joint: bool = False, feedforward: bool = False
+) -> tuple[Layout, Layout]:
     """The own parameters and the own state of Controllers 1 and 2 (in the order of the
     P_* and X_* field indices), and of model-aware DOBAC (``feedforward``: three more
     state fields, the nominal h the model terms write, M^-1 h and the observer's input)."""
-    params = Layout((
-        ("gains", N_GAINS), ("Q", nv), ("R", nv), ("K_V", nv),
-        ("actor_centers", (n_a, 2 * nv)), ("actor_offset", 2 * nv), ("actor_scale", 2 * nv),
-        ("critic_centers", (n_c, nv)), ("critic_offset", nv), ("critic_scale", nv),
-    ))  # fmt: skip
-    state = Layout((
-        ("Wa", (n_a, nv)), ("Wc", (n_c, nv) if per_joint else n_c), ("h", nv), ("x2_hat", nv),
-        # scratch of the step
-        ("xa", 2 * nv), ("x2_tilde", nv), ("lumped", nv), ("phi_a", n_a), ("phi_c", n_c),
-        ("K", n_c), ("jac_c", (n_c, nv)), ("V", nv), ("pull", nv),
-        *((("terms", (1, nv)), ("minv_h", nv), ("gu_obs", nv)) if feedforward else ()),
-    ))  # fmt: skip
+    params = Layout(
+        (
+            ("gains", N_GAINS),
+            ("Q", nv),
+            ("R", nv),
+            ("K_V", nv),
+            ("actor_centers", (n_a, 2 * nv)),
+            ("actor_offset", 2 * nv),
+            ("actor_scale", 2 * nv),
+            ("critic_centers", (n_c, nv)),
+            ("critic_offset", nv),
+            ("critic_scale", nv),
+        )
+    )
+    state = Layout(
+        (
+            ("Wa", (n_a, nv)),
+            ("Wc", (n_c, nv) if per_joint else n_c),
+            ("h", nv),
+            ("x2_hat", nv),
+            # scratch of the step
+            ("xa", 2 * nv),
+            ("x2_tilde", nv),
+            ("lumped", nv),
+            ("phi_a", n_a),
+            ("phi_c", n_c),
+            ("K", n_c),
+            ("jac_c", (n_c, nv)),
+            ("V", nv),
+            ("pull", nv),
+            *((("terms", (1, nv)), ("minv_h", nv), ("gu_obs", nv)) if feedforward else ()),
+        )
+    )
     return params, state
 
 
@@ -120,8 +142,14 @@ def estimate(P, X, q, v, M):
         xa[j] = q[j] - q_home[j]
         xa[nv + j] = v[j]
     phi_a = field(X, P, hx, X_PHIA, n_a)
-    rbf_features(xa, field(P, P, hp, P_OA, 2 * nv), field(P, P, hp, P_SA, 2 * nv),
-                 field2(P, P, hp, P_CA, n_a, 2 * nv), g[G_INV_B2_ACTOR], phi_a)  # fmt: skip
+    rbf_features(
+        xa,
+        field(P, P, hp, P_OA, 2 * nv),
+        field(P, P, hp, P_SA, 2 * nv),
+        field2(P, P, hp, P_CA, n_a, 2 * nv),
+        g[G_INV_B2_ACTOR],
+        phi_a,
+    )
     f_hat = out_block(X, F_HAT, nv)
     actor_output(field2(X, P, hx, X_WA, n_a, nv), phi_a, f_hat)
     xi_hat = out_block(X, XI_HAT, nv)
@@ -157,8 +185,15 @@ def learn(P, X, v):
     phi_c, K = field(X, P, hx, X_PHIC, n_c), field(X, P, hx, X_K, n_c)
     # Critic, Eqs. (11)-(15), on xc = z1 (offset and scale of its normalisation).
     jac_c = field2(X, P, hx, X_JACC, n_c, nv)
-    rbf_features_jacobian(z1, field(P, P, hp, P_OC, nv), field(P, P, hp, P_SC, nv),
-                          field2(P, P, hp, P_CC, n_c, nv), g[G_INV_B2_CRITIC], phi_c, jac_c)  # fmt: skip
+    rbf_features_jacobian(
+        z1,
+        field(P, P, hp, P_OC, nv),
+        field(P, P, hp, P_SC, nv),
+        field2(P, P, hp, P_CC, n_c, nv),
+        g[G_INV_B2_CRITIC],
+        phi_c,
+        jac_c,
+    )
     Q, R = field(P, P, hp, P_Q, nv), field(P, P, hp, P_R, nv)
     phi_a = field(X, P, hx, X_PHIA, n_a)
     K_V = field(P, P, hp, P_KV, nv)
@@ -240,17 +275,28 @@ class DobacController(TrackingController):
         c = config
         actor_rbf = GaussianRbf(
             rbf_centers(c.actor_rbf.n_nodes, 2 * nv, c.actor_rbf.layout, c.actor_rbf.seed),
-            c.actor_rbf.width, actor_offset, actor_scale,
-        )  # fmt: skip
+            c.actor_rbf.width,
+            actor_offset,
+            actor_scale,
+        )
         critic_rbf = GaussianRbf(
             rbf_centers(c.critic_rbf.n_nodes, nv, c.critic_rbf.layout, c.critic_rbf.seed),
-            c.critic_rbf.width, np.zeros(nv), np.full(nv, c.critic_scale),
-        )  # fmt: skip
+            c.critic_rbf.width,
+            np.zeros(nv),
+            np.full(nv, c.critic_scale),
+        )
         n_a, n_c = actor_rbf.n_nodes, critic_rbf.n_nodes
         gains = np.zeros(N_GAINS)
         gains[[G_A, G_BETA, G_KC1, G_KC2, G_KA1, G_KA2, G_KA3, G_GAMMA]] = (
-            c.a, c.beta, c.kc1, c.kc2, c.ka1, c.ka2, c.ka3, c.gamma,
-        )  # fmt: skip
+            c.a,
+            c.beta,
+            c.kc1,
+            c.kc2,
+            c.ka1,
+            c.ka2,
+            c.ka3,
+            c.gamma,
+        )
         gains[G_INV_B2_ACTOR], gains[G_INV_B2_CRITIC] = actor_rbf.inv_b2, critic_rbf.inv_b2
         gains[G_OBSERVER] = 1.0 if observer else 0.0
         gains[G_NA], gains[G_NC] = n_a, n_c
@@ -259,12 +305,17 @@ class DobacController(TrackingController):
         gains[G_FEEDFORWARD] = 1.0 if feedforward else 0.0
         params, state = dobac_layouts(n_a, n_c, nv, per_joint, feedforward)
         values = {
-            "gains": gains, "Q": broadcast(c.Q, nv, "Q"), "R": broadcast(c.R, nv, "R"),
-            "K_V": broadcast(c.K_V, nv, "K_V"), "actor_centers": actor_rbf.centers,
-            "actor_offset": actor_rbf.offset, "actor_scale": actor_rbf.scale,
-            "critic_centers": critic_rbf.centers, "critic_offset": critic_rbf.offset,
+            "gains": gains,
+            "Q": broadcast(c.Q, nv, "Q"),
+            "R": broadcast(c.R, nv, "R"),
+            "K_V": broadcast(c.K_V, nv, "K_V"),
+            "actor_centers": actor_rbf.centers,
+            "actor_offset": actor_rbf.offset,
+            "actor_scale": actor_rbf.scale,
+            "critic_centers": critic_rbf.centers,
+            "critic_offset": critic_rbf.offset,
             "critic_scale": critic_rbf.scale,
-        }  # fmt: skip
+        }
         self._rbfs = (actor_rbf, critic_rbf)
         self._observer = observer
         super().__init__(arm, config, params, state, values)
@@ -276,11 +327,25 @@ class DobacController(TrackingController):
         c, nv = self.config, self.nv
         actor_rbf, critic_rbf = self._rbfs
         if "actor" not in self.__dict__:
-            self.actor = Actor(actor_rbf, nv, c.ka1, c.ka2, c.ka3, broadcast(c.K_V, nv, "K_V"),
-                               buffer=self.own_state("Wa"))  # fmt: skip
-            self.critic = Critic(critic_rbf, broadcast(c.Q, nv, "Q"), broadcast(c.R, nv, "R"),
-                                 c.gamma, c.kc1, c.kc2, buffer=self.own_state("Wc"),
-                                 per_joint=c.critic_shape == "per_joint")  # fmt: skip
+            self.actor = Actor(
+                actor_rbf,
+                nv,
+                c.ka1,
+                c.ka2,
+                c.ka3,
+                broadcast(c.K_V, nv, "K_V"),
+                buffer=self.own_state("Wa"),
+            )
+            self.critic = Critic(
+                critic_rbf,
+                broadcast(c.Q, nv, "Q"),
+                broadcast(c.R, nv, "R"),
+                c.gamma,
+                c.kc1,
+                c.kc2,
+                buffer=self.own_state("Wc"),
+                per_joint=c.critic_shape == "per_joint",
+            )
             self.estimator = SerialParallelEstimator(c.beta, nv, buffer=self.own_state("x2_hat"))
             # Controller 2 leaves h in the buffer unused (its step skips the observer).
             self.observer = (

@@ -38,5 +38,6 @@ class SerialParallelEstimator:
 
     def update(self, v: np.ndarray, gu: np.ndarray, lumped_hat: np.ndarray, dt: float) -> None:
         """Advance x2_hat over one control period (explicit Euler), Eq. (20)."""
-        estimator_update(self.x2_hat, *(np.asarray(x, dtype=float) for x in (v, gu, lumped_hat)),
-                         self.beta, dt)  # fmt: skip
+        estimator_update(
+            self.x2_hat, *(np.asarray(x, dtype=float) for x in (v, gu, lumped_hat)), self.beta, dt
+        )

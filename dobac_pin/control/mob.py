@@ -39,11 +39,15 @@ X_TERMS, X_P_INT, X_R, X_H, X_RHS = range(5)  # own state (see mob_layouts)
 def mob_layouts(nv: int) -> tuple[Layout, Layout]:
     """The own parameters and state of the momentum observer (P_* and X_* order)."""
     params = Layout((("K_O", 1),))
-    state = Layout((
-        ("terms", (nv + 1, nv)),  # C(q, v) (nv rows) and G(q), written by model_terms
-        ("p_int", nv),  # p(0) + integral (tau + C^T v - G + r) dt [N m s]
-        ("r", nv), ("h", nv), ("rhs", nv),  # this tick's residual, C v + G, scratch
-    ))  # fmt: skip
+    state = Layout(
+        (
+            ("terms", (nv + 1, nv)),  # C(q, v) (nv rows) and G(q), written by model_terms
+            ("p_int", nv),  # p(0) + integral (tau + C^T v - G + r) dt [N m s]
+            ("r", nv),
+            ("h", nv),
+            ("rhs", nv),  # this tick's residual, C v + G, scratch
+        )
+    )
     return params, state
 
 

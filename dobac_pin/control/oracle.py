@@ -78,10 +78,14 @@ def check_truth(plant) -> None:
     the arm it integrates (``plant.model_is_truth``: a MuJoCo plant built from an MJCF file
     that is another arm, by ``plant.model_gap`` relative in M or the bias forces)."""
     if not getattr(plant, "model_is_truth", True):
-        raise ConfigError("controller", "oracle", "reads the truth from the plant's Pinocchio "
-                          "model, and this plant integrates another arm (its M(q) or bias "
-                          f"forces differ by {plant.model_gap:.3g} relative: an MJCF model that "
-                          "is not the URDF's): leave the oracle out")  # fmt: skip
+        raise ConfigError(
+            "controller",
+            "oracle",
+            "reads the truth from the plant's Pinocchio "
+            "model, and this plant integrates another arm (its M(q) or bias "
+            f"forces differ by {plant.model_gap:.3g} relative: an MJCF model that "
+            "is not the URDF's): leave the oracle out",
+        )
 
 
 class OracleController(TrackingController):
@@ -102,8 +106,11 @@ class OracleController(TrackingController):
 
     def check_plant(self, plant) -> None:
         if plant is not self.truth:
-            raise ConfigError("controller", self.name, "reads the truth of another plant than "
-                              "the one simulated: build it with this plant")  # fmt: skip
+            raise ConfigError(
+                "controller",
+                self.name,
+                "reads the truth of another plant than the one simulated: build it with this plant",
+            )
         check_truth(plant)
 
     def model_terms(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:

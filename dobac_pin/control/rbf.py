@@ -29,8 +29,11 @@ def rbf_centers(n_nodes: int, n_inputs: int, layout: str = "diagonal", seed: int
     if n_nodes < 1:
         raise ConfigError("n_nodes", n_nodes, "must be a positive integer")
     # The centres, the weights and the Jacobian a layer carries are each about this size.
-    check_allocation(f"an RBF layer of {n_nodes} nodes on {n_inputs} inputs",
-                     3 * 8.0 * n_nodes * n_inputs, "fewer nodes (n_nodes)")  # fmt: skip
+    check_allocation(
+        f"an RBF layer of {n_nodes} nodes on {n_inputs} inputs",
+        3 * 8.0 * n_nodes * n_inputs,
+        "fewer nodes (n_nodes)",
+    )
     if layout == "diagonal":
         t = np.linspace(-1.0, 1.0, n_nodes) if n_nodes > 1 else np.zeros(1)
         return np.repeat(t[:, None], n_inputs, axis=1)
@@ -86,14 +89,16 @@ class GaussianRbf:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """phi(x), shape (N,)."""
         phi = np.empty(self.n_nodes)
-        rbf_features(np.asarray(x, dtype=float), self.offset, self.scale, self.centers,
-                     self.inv_b2, phi)  # fmt: skip
+        rbf_features(
+            np.asarray(x, dtype=float), self.offset, self.scale, self.centers, self.inv_b2, phi
+        )
         return phi
 
     def value_and_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """phi(x) (N,) and d phi / d x (N, n)."""
         phi = np.empty(self.n_nodes)
         jac = np.empty((self.n_nodes, self.n_inputs))
-        rbf_features_jacobian(np.asarray(x, dtype=float), self.offset, self.scale, self.centers,
-                              self.inv_b2, phi, jac)  # fmt: skip
+        rbf_features_jacobian(
+            np.asarray(x, dtype=float), self.offset, self.scale, self.centers, self.inv_b2, phi, jac
+        )
         return phi, jac

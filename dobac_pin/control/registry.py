@@ -91,28 +91,76 @@ class ControllerEntry:
 
 
 # In listing order: DOBAC and its variants, then the baselines, the oracle last.
-REGISTRY: dict[str, ControllerEntry] = {e.name: e for e in (
-    ControllerEntry("controller1", DobacController, CODE_DOBAC, _dobac(True),
-                    "DOBAC: actor-critic learning with the disturbance observer", ("dobac",)),
-    ControllerEntry("dobac_model", DobacController, CODE_DOBAC, _dobac(True, True),
-                    "model-aware DOBAC: Controller 1 with the nominal C v + G as feed-forward"),
-    ControllerEntry("controller2", DobacController, CODE_DOBAC, _dobac(False),
-                    "actor-critic learning without the observer", ("ac",)),
-    ControllerEntry("dob", DobController, CODE_DOB, _from_config(DobController),
-                    "DOBAC's disturbance observer alone (no actor, no critic)"),
-    ControllerEntry("pd", PdController, CODE_PD, _from_config(PdController),
-                    "the feedback law alone (no compensation)"),
-    ControllerEntry("ctc", ComputedTorqueController, CODE_CTC,
-                    _from_config(ComputedTorqueController),
-                    "computed torque with the nominal model (M w + C v + G)"),
-    ControllerEntry("mob", MomentumObserverController, CODE_MOB,
-                    _from_config(MomentumObserverController),
-                    "computed torque plus the generalised-momentum observer (K_O = a)"),
-    ControllerEntry("adrc", AdrcController, CODE_ADRC, _from_config(AdrcController),
-                    "linear ADRC: a per-joint extended state observer (bandwidth a)"),
-    ControllerEntry("oracle", OracleController, CODE_ORACLE, _oracle,
-                    "the law fed the true f + d (the best it can do)"),
-)}  # fmt: skip
+REGISTRY: dict[str, ControllerEntry] = {
+    e.name: e
+    for e in (
+        ControllerEntry(
+            "controller1",
+            DobacController,
+            CODE_DOBAC,
+            _dobac(True),
+            "DOBAC: actor-critic learning with the disturbance observer",
+            ("dobac",),
+        ),
+        ControllerEntry(
+            "dobac_model",
+            DobacController,
+            CODE_DOBAC,
+            _dobac(True, True),
+            "model-aware DOBAC: Controller 1 with the nominal C v + G as feed-forward",
+        ),
+        ControllerEntry(
+            "controller2",
+            DobacController,
+            CODE_DOBAC,
+            _dobac(False),
+            "actor-critic learning without the observer",
+            ("ac",),
+        ),
+        ControllerEntry(
+            "dob",
+            DobController,
+            CODE_DOB,
+            _from_config(DobController),
+            "DOBAC's disturbance observer alone (no actor, no critic)",
+        ),
+        ControllerEntry(
+            "pd",
+            PdController,
+            CODE_PD,
+            _from_config(PdController),
+            "the feedback law alone (no compensation)",
+        ),
+        ControllerEntry(
+            "ctc",
+            ComputedTorqueController,
+            CODE_CTC,
+            _from_config(ComputedTorqueController),
+            "computed torque with the nominal model (M w + C v + G)",
+        ),
+        ControllerEntry(
+            "mob",
+            MomentumObserverController,
+            CODE_MOB,
+            _from_config(MomentumObserverController),
+            "computed torque plus the generalised-momentum observer (K_O = a)",
+        ),
+        ControllerEntry(
+            "adrc",
+            AdrcController,
+            CODE_ADRC,
+            _from_config(AdrcController),
+            "linear ADRC: a per-joint extended state observer (bandwidth a)",
+        ),
+        ControllerEntry(
+            "oracle",
+            OracleController,
+            CODE_ORACLE,
+            _oracle,
+            "the law fed the true f + d (the best it can do)",
+        ),
+    )
+}
 _CODES = {e.cls: e.code for e in REGISTRY.values()}
 ALIASES = {alias: e.name for e in REGISTRY.values() for alias in e.aliases}
 CONTROLLERS = tuple(REGISTRY)
@@ -138,8 +186,9 @@ def make_controller(
     oracle only (its true model and unknown torques)."""
     entry = REGISTRY[canonical_name(name)]
     if getattr(reference, "nv", None) != arm.nv:
-        raise ConfigError("reference", getattr(reference, "nv", reference),
-                          f"must have the arm's {arm.nv} joints")  # fmt: skip
+        raise ConfigError(
+            "reference", getattr(reference, "nv", reference), f"must have the arm's {arm.nv} joints"
+        )
     return entry.build(arm, config, reference, duration, plant)
 
 

@@ -77,8 +77,12 @@ def model_fingerprint(model: pin.Model) -> str:
     for j in range(1, model.njoints):
         digest.update(model.joints[j].shortname().encode())
         inertia = model.inertias[j]
-        for a in (model.jointPlacements[j].homogeneous, inertia.mass, inertia.lever,
-                  inertia.inertia):  # fmt: skip
+        for a in (
+            model.jointPlacements[j].homogeneous,
+            inertia.mass,
+            inertia.lever,
+            inertia.inertia,
+        ):
             digest.update(np.ascontiguousarray(a, dtype=float).tobytes())
     return digest.hexdigest()
 
@@ -125,9 +129,11 @@ def unsaveable(arrays: Mapping[str, np.ndarray], nv: int) -> str | None:
             bad.append(name)
     if not bad:
         return None
-    return (f"{', '.join(bad)} {'is' if len(bad) == 1 else 'are'} not finite (NaN, an "
-            "infinity other than an effort limit of +inf, or a state over "
-            f"{STATE_BOUND:.3g}: the run diverged)")  # fmt: skip
+    return (
+        f"{', '.join(bad)} {'is' if len(bad) == 1 else 'are'} not finite (NaN, an "
+        "infinity other than an effort limit of +inf, or a state over "
+        f"{STATE_BOUND:.3g}: the run diverged)"
+    )
 
 
 def _canonical(header: Mapping) -> bytes:
@@ -162,30 +168,46 @@ class ControllerState:
 
     # --- taking one ------------------------------------------------------------------
     @classmethod
-    def of(cls, controller: TrackingController, time: float | None = None,
-           meta: Mapping | None = None) -> ControllerState:  # fmt: skip
+    def of(
+        cls, controller: TrackingController, time: float | None = None, meta: Mapping | None = None
+    ) -> ControllerState:
         """A copy of ``controller``'s state as it is now (``time`` [s]: where its run
         stopped, if known; ``meta``: JSON data to keep with it, e.g. what it was trained on)."""
         nv = controller.nv
         hp, hx = int(law_params_size(nv)), int(law_state_size(nv))
-        params = {name: np.array(controller.own_params(name), dtype=float)
-                  for name in controller.params_layout.names}  # fmt: skip
-        state = {name: np.array(controller.own_state(name), dtype=float)
-                 for name in controller.state_layout.names}  # fmt: skip
+        params = {
+            name: np.array(controller.own_params(name), dtype=float)
+            for name in controller.params_layout.names
+        }
+        state = {
+            name: np.array(controller.own_state(name), dtype=float)
+            for name in controller.state_layout.names
+        }
         header = {
-            "format": FORMAT, "version": VERSION, "controller": controller.name,
-            "class": type(controller).__name__, "robot": controller.arm.name,
-            "joint_names": list(controller.arm.joint_names), "nq": controller.arm.nq, "nv": nv,
+            "format": FORMAT,
+            "version": VERSION,
+            "controller": controller.name,
+            "class": type(controller).__name__,
+            "robot": controller.arm.name,
+            "joint_names": list(controller.arm.joint_names),
+            "nq": controller.arm.nq,
+            "nv": nv,
             "model": model_fingerprint(controller.model),
             "config": config_record(controller.config),
             "params_layout": _layout_record(controller.params_layout),
             "state_layout": _layout_record(controller.state_layout),
             "learned_state": list(controller.learned_state),
             "learned_params": list(controller.learned_params),
-            "time": None if time is None else float(time), "meta": dict(meta or {}),
-        }  # fmt: skip
-        return cls(header, np.array(controller.P[:hp], dtype=float),
-                   np.array(controller.X[:hx], dtype=float), params, state)  # fmt: skip
+            "time": None if time is None else float(time),
+            "meta": dict(meta or {}),
+        }
+        return cls(
+            header,
+            np.array(controller.P[:hp], dtype=float),
+            np.array(controller.X[:hx], dtype=float),
+            params,
+            state,
+        )
 
     # --- what it is ------------------------------------------------------------------
     @property
@@ -235,9 +257,13 @@ class ControllerState:
         """The state saved at ``path``, checked whole (its header, every array's dtype and
         shape against the layouts it names, the checksum) before use; a
         :class:`~dobac_pin.exceptions.StateFileError` saying what is wrong otherwise."""
-        header, arrays = read_checked(path, _read, StateFileError, "no file at this path",
-                                      "give a .npz written by --save-state or "
-                                      "ControllerState.save")  # fmt: skip
+        header, arrays = read_checked(
+            path,
+            _read,
+            StateFileError,
+            "no file at this path",
+            "give a .npz written by --save-state or ControllerState.save",
+        )
         params = {n: arrays[f"params.{n}"] for n, _ in header["params_layout"]}
         state = {n: arrays[f"state.{n}"] for n, _ in header["state_layout"]}
         header = {k: v for k, v in header.items() if k != "checksum"}
@@ -255,10 +281,13 @@ class ControllerState:
         def refuse(what: str, a, b):
             raise StateMismatchError(self.source, what, a, b)
 
-        for key, what in (("controller", "the controller"), ("class", "the controller class"),
-                          ("robot", "the arm"), ("joint_names", "the joints"),
-                          ("model", "the nominal model's fingerprint (kinematics and "
-                           "inertias)")):  # fmt: skip
+        for key, what in (
+            ("controller", "the controller"),
+            ("class", "the controller class"),
+            ("robot", "the arm"),
+            ("joint_names", "the joints"),
+            ("model", "the nominal model's fingerprint (kinematics and inertias)"),
+        ):
             if saved[key] != here[key]:
                 refuse(what, saved[key], here[key])
         old, new = _flat(saved["config"]), _flat(here["config"])
@@ -307,8 +336,10 @@ class _Bad(FileProblem):
 
 
 # The header's fields and what each must be.
-_STRINGS = ("a list of strings",
-            lambda x: isinstance(x, list) and all(isinstance(s, str) for s in x))  # fmt: skip
+_STRINGS = (
+    "a list of strings",
+    lambda x: isinstance(x, list) and all(isinstance(s, str) for s in x),
+)
 _HEADER = {
     "controller": ("a string", lambda x: isinstance(x, str)),
     "class": ("a string", lambda x: isinstance(x, str)),
@@ -322,18 +353,24 @@ _HEADER = {
     "state_layout": ("a layout", lambda x: _is_layout(x)),
     "learned_state": _STRINGS,
     "learned_params": _STRINGS,
-    "time": ("null or a finite number", lambda x: x is None or (
-        isinstance(x, int | float) and not is_bool(x) and math.isfinite(x))),
+    "time": (
+        "null or a finite number",
+        lambda x: x is None or (isinstance(x, int | float) and not is_bool(x) and math.isfinite(x)),
+    ),
     "meta": ("a JSON object", lambda x: isinstance(x, dict)),
     "checksum": ("a checksum", lambda x: isinstance(x, str)),
-}  # fmt: skip
+}
 
 
 def _is_layout(x) -> bool:
     return isinstance(x, list) and all(
-        isinstance(f, list) and len(f) == 2 and isinstance(f[0], str) and isinstance(f[1], list)
-        and all(isinstance(n, int) and not is_bool(n) and n >= 0 for n in f[1]) for f in x
-    )  # fmt: skip
+        isinstance(f, list)
+        and len(f) == 2
+        and isinstance(f[0], str)
+        and isinstance(f[1], list)
+        and all(isinstance(n, int) and not is_bool(n) and n >= 0 for n in f[1])
+        for f in x
+    )
 
 
 def _header(z) -> dict:
@@ -348,15 +385,20 @@ def _header(z) -> dict:
         raise _Bad(f"its header is not valid JSON ({exc})") from None
     if not isinstance(header, dict) or header.get("format") != FORMAT:
         if isinstance(header, dict) and isinstance(header.get("format"), int):  # a result's
-            raise _Bad("it is a run's result file, not a controller state (write one with "
-                       "--save-state, or ControllerState.save)")  # fmt: skip
+            raise _Bad(
+                "it is a run's result file, not a controller state (write one with "
+                "--save-state, or ControllerState.save)"
+            )
         raise _Bad(f"its header does not say format {FORMAT!r}")
     if header.get("version") == 1:
-        raise _Bad(f"it has version 1, whose checksum did not cover the header; this "
-                   f"dobac_pin reads version {VERSION} only: save the state again")  # fmt: skip
+        raise _Bad(
+            f"it has version 1, whose checksum did not cover the header; this "
+            f"dobac_pin reads version {VERSION} only: save the state again"
+        )
     if header.get("version") != VERSION:
-        raise _Bad(f"it has version {header.get('version')!r}; this dobac_pin reads "
-                   f"version {VERSION}")  # fmt: skip
+        raise _Bad(
+            f"it has version {header.get('version')!r}; this dobac_pin reads version {VERSION}"
+        )
     for key, (kind, ok) in _HEADER.items():
         if key not in header:
             raise _Bad(f"its header has no {key!r}")
@@ -376,8 +418,10 @@ def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
         with np.load(path, allow_pickle=False) as z:
             header = _header(z)
             nv = header["nv"]
-            want = {"law_params": (int(law_params_size(nv)),),
-                    "law_state": (int(law_state_size(nv)),)}  # fmt: skip
+            want = {
+                "law_params": (int(law_params_size(nv)),),
+                "law_state": (int(law_state_size(nv)),),
+            }
             for kind in ("params", "state"):
                 want.update({f"{kind}.{n}": tuple(s) for n, s in header[f"{kind}_layout"]})
             missing = [name for name in want if name not in z.files]

@@ -27,8 +27,23 @@ from .loader import (
 from .perturb import NominalError, nominal_arm
 
 __all__ = [
-    "Arm", "list_fixed_base_arms", "effort_limits", "saturate", "NOT_FINITE",
-    "NOT_POSITIVE_DEFINITE", "SOLVED", "spd_solve", "symmetrize", "BUILTIN_URDFS",
-    "builtin_urdf", "check_mass_matrix", "example_robot_names", "fixed_base_candidates",
-    "load_arm", "load_builtin", "load_urdf", "NominalError", "nominal_arm",
-]  # fmt: skip
+    "Arm",
+    "list_fixed_base_arms",
+    "effort_limits",
+    "saturate",
+    "NOT_FINITE",
+    "NOT_POSITIVE_DEFINITE",
+    "SOLVED",
+    "spd_solve",
+    "symmetrize",
+    "BUILTIN_URDFS",
+    "builtin_urdf",
+    "check_mass_matrix",
+    "example_robot_names",
+    "fixed_base_candidates",
+    "load_arm",
+    "load_builtin",
+    "load_urdf",
+    "NominalError",
+    "nominal_arm",
+]

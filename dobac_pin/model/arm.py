@@ -21,10 +21,16 @@ from .linalg import symmetrize
 FLOATING_JOINTS = ("JointModelFreeFlyer", "JointModelPlanar")
 # Joints whose configuration space is R^nv with pin.integrate(q, v) = q + v.
 _ADDITIVE_JOINTS = (
-    "JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
-    "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned",
+    "JointModelRX",
+    "JointModelRY",
+    "JointModelRZ",
+    "JointModelRevoluteUnaligned",
+    "JointModelPX",
+    "JointModelPY",
+    "JointModelPZ",
+    "JointModelPrismaticUnaligned",
     "JointModelTranslation",
-)  # fmt: skip
+)
 
 
 # A position limit beyond this [rad or m] is no limit (URDFs without one get +-1.8e308).
@@ -84,17 +90,29 @@ def home_configuration(model: pin.Model, value, name: str = "q_home") -> np.ndar
         for jid in range(1, model.njoints):  # a continuous joint's (cos, sin) on the circle
             j = model.joints[jid]
             if j.nq == 2 and j.nv == 1 and not np.isclose(np.hypot(*q[j.idx_q : j.idx_q + 2]), 1):
-                raise HomePoseError(name, values, f"joint {model.names[jid]!r} takes (cos, sin) "
-                                  "of unit norm, or give one angle per joint")  # fmt: skip
+                raise HomePoseError(
+                    name,
+                    values,
+                    f"joint {model.names[jid]!r} takes (cos, sin) "
+                    "of unit norm, or give one angle per joint",
+                )
     else:
-        raise HomePoseError(name, values, f"needs {model.nv} values, one per joint in tangent "
-                          "order (an angle for a continuous joint), or 'mid'")  # fmt: skip
+        raise HomePoseError(
+            name,
+            values,
+            f"needs {model.nv} values, one per joint in tangent "
+            "order (an angle for a continuous joint), or 'mid'",
+        )
     coords = pin.difference(model, pin.neutral(model), q)
     names = [model.names[j] for j in range(1, model.njoints) for _ in range(model.joints[j].nv)]
     for k in range(model.nv):
         if not lo[k] - 1e-9 <= coords[k] <= hi[k] + 1e-9:
-            raise HomePoseError(name, values, f"joint {names[k]!r} at {coords[k]:.4g} is outside "
-                              f"its limits [{lo[k]:.4g}, {hi[k]:.4g}]")  # fmt: skip
+            raise HomePoseError(
+                name,
+                values,
+                f"joint {names[k]!r} at {coords[k]:.4g} is outside "
+                f"its limits [{lo[k]:.4g}, {hi[k]:.4g}]",
+            )
     return q
 
 

@@ -113,8 +113,14 @@ def list_fixed_base_models(
         except Exception:  # noqa: BLE001 - a model that does not load is not listed
             continue
         kind, why = classify(arm.model)
-        entry = {"name": robot, "kind": kind, "why": why, "joints": arm.model.njoints - 1,
-                 "nq": arm.nq, "nv": arm.nv}  # fmt: skip
+        entry = {
+            "name": robot,
+            "kind": kind,
+            "why": why,
+            "joints": arm.model.njoints - 1,
+            "nq": arm.nq,
+            "nv": arm.nv,
+        }
         models.append({**entry, "lock": lock} if lock else entry)
     if progress is not None:
         progress(len(candidates), len(candidates))

@@ -183,8 +183,15 @@ def load_arm(
     if kept:  # one value per joint of the reduced arm
         home = home_configuration(model, q_home)
     q_home = home
-    arm = Arm(model, name=label, q_home=q_home, tool_frame=tool_frame, urdf=urdf, visual_model=visual,
-              package_dirs=tuple(map(str, package_dirs)))  # fmt: skip
+    arm = Arm(
+        model,
+        name=label,
+        q_home=q_home,
+        tool_frame=tool_frame,
+        urdf=urdf,
+        visual_model=visual,
+        package_dirs=tuple(map(str, package_dirs)),
+    )
     check_mass_matrix(arm)
     return arm
 

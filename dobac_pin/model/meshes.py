@@ -179,8 +179,11 @@ def _stand_in(visual, link, root, radius: float) -> None:
     """Replace ``visual``'s mesh by a box from ``link``'s origin to its child joints'."""
     name = link.get("name")
     ends = [np.zeros(3)]
-    ends += [_xyz(j) for j in root.iter("joint") if j.find("parent") is not None
-             and j.find("parent").get("link") == name]  # fmt: skip
+    ends += [
+        _xyz(j)
+        for j in root.iter("joint")
+        if j.find("parent") is not None and j.find("parent").get("link") == name
+    ]
     ends = np.array(ends)
     lo, hi = ends.min(axis=0) - radius, ends.max(axis=0) + radius
     for child in list(visual):

@@ -50,8 +50,12 @@ class NominalError:
     def __post_init__(self) -> None:
         r = self.relative
         if not (is_real(r) and is_finite(r) and 0 <= r <= MAX_RELATIVE):
-            raise ConfigError("relative", r, f"must be a number from 0 to {MAX_RELATIVE} (a "
-                              "relative error: 0.2 is up to +-20 %)")  # fmt: skip
+            raise ConfigError(
+                "relative",
+                r,
+                f"must be a number from 0 to {MAX_RELATIVE} (a "
+                "relative error: 0.2 is up to +-20 %)",
+            )
         if not isinstance(self.seed, numbers.Integral) or is_bool(self.seed) or self.seed < 0:
             raise ConfigError("seed", self.seed, "must be an integer >= 0")
         object.__setattr__(self, "relative", float(r))
@@ -76,9 +80,9 @@ def perturbed_model(model: pin.Model, error: NominalError) -> pin.Model:
     nominal = model.copy()
     for jid, e in enumerate(error.factors(model), start=1):
         body = model.inertias[jid]
-        nominal.inertias[jid] = pin.Inertia(body.mass * (1.0 + e[0]),
-                                            body.lever * (1.0 + e[1:4]),
-                                            body.inertia * (1.0 + e[4]))  # fmt: skip
+        nominal.inertias[jid] = pin.Inertia(
+            body.mass * (1.0 + e[0]), body.lever * (1.0 + e[1:4]), body.inertia * (1.0 + e[4])
+        )
     return nominal
 
 

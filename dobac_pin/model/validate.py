@@ -85,11 +85,15 @@ def _origin_problems(parent: ET.Element, owner: str) -> list[str]:
         for attribute in ("xyz", "rpy"):
             values = _numbers(origin, attribute, "0 0 0")
             if len(values) != 3 or not all(map(math.isfinite, values)):
-                problems.append(f"{owner} has origin {_fmt(origin, attribute)}: give 3 finite "
-                                "numbers [m or rad]")  # fmt: skip
+                problems.append(
+                    f"{owner} has origin {_fmt(origin, attribute)}: give 3 finite "
+                    "numbers [m or rad]"
+                )
             elif attribute == "xyz" and max(map(abs, values)) > MAX_LENGTH:
-                problems.append(f"{owner} has origin {_fmt(origin, attribute)}: give "
-                                f"coordinates within +-{MAX_LENGTH:g} m")  # fmt: skip
+                problems.append(
+                    f"{owner} has origin {_fmt(origin, attribute)}: give "
+                    f"coordinates within +-{MAX_LENGTH:g} m"
+                )
     return problems
 
 
@@ -123,13 +127,19 @@ def _inertial_problems(link: ET.Element, moves: bool = True) -> list[str]:
     if mass is not None:
         value = _numbers(mass, "value", "nan")
         if len(value) != 1 or not math.isfinite(value[0]) or value[0] < 0:
-            dropped = (" (urdfdom would drop the inertial and make the link massless)"
-                       if len(value) != 1 or not math.isfinite(value[0]) else "")  # fmt: skip
-            problems.append(f"{owner} has mass {_fmt(mass, 'value')}: give a finite mass >= 0 "
-                            f"[kg]{dropped}")  # fmt: skip
+            dropped = (
+                " (urdfdom would drop the inertial and make the link massless)"
+                if len(value) != 1 or not math.isfinite(value[0])
+                else ""
+            )
+            problems.append(
+                f"{owner} has mass {_fmt(mass, 'value')}: give a finite mass >= 0 [kg]{dropped}"
+            )
         elif value[0] > MAX_MASS:
-            problems.append(f"{owner} has mass {_fmt(mass, 'value')}: give a mass <= "
-                            f"{MAX_MASS:g} kg (a robot link's, in kg)")  # fmt: skip
+            problems.append(
+                f"{owner} has mass {_fmt(mass, 'value')}: give a mass <= "
+                f"{MAX_MASS:g} kg (a robot link's, in kg)"
+            )
     inertia = inertial.find("inertia")
     if inertia is not None:
         names = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
@@ -137,11 +147,14 @@ def _inertial_problems(link: ET.Element, moves: bool = True) -> list[str]:
         bad = [n for n, v in values.items() if len(v) != 1 or not math.isfinite(v[0])]
         huge = [n for n, v in values.items() if n not in bad and abs(v[0]) > MAX_INERTIA]
         if bad:
-            problems.append(f"{owner} has inertia {_fmt(inertia, bad[0])}: give 6 finite "
-                            "numbers [kg m^2]")  # fmt: skip
+            problems.append(
+                f"{owner} has inertia {_fmt(inertia, bad[0])}: give 6 finite numbers [kg m^2]"
+            )
         elif huge:
-            problems.append(f"{owner} has inertia {_fmt(inertia, huge[0])}: give entries "
-                            f"within +-{MAX_INERTIA:g} kg m^2")  # fmt: skip
+            problems.append(
+                f"{owner} has inertia {_fmt(inertia, huge[0])}: give entries "
+                f"within +-{MAX_INERTIA:g} kg m^2"
+            )
         else:
             (xx,), (xy,), (xz,), (yy,), (yz,), (zz,) = (values[n] for n in names)
             moments = np.linalg.eigvalsh(np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))
@@ -164,8 +177,10 @@ def _joint_problems(joint: ET.Element) -> list[str]:
         if len(xyz) != 3 or not all(map(math.isfinite, xyz)):
             problems.append(f"{owner} has axis {_fmt(axis, 'xyz')}: give 3 finite numbers")
         elif math.hypot(*xyz) < 1e-12:
-            problems.append(f"{owner} has axis {_fmt(axis, 'xyz')}, of zero length: give the "
-                            "direction the joint turns or slides about")  # fmt: skip
+            problems.append(
+                f"{owner} has axis {_fmt(axis, 'xyz')}, of zero length: give the "
+                "direction the joint turns or slides about"
+            )
     limit = joint.find("limit")
     if limit is not None and kind in MOVING_TYPES:
         values = {}
@@ -179,14 +194,18 @@ def _joint_problems(joint: ET.Element) -> list[str]:
             values[attribute] = number[0]
         for attribute in ("effort", "velocity"):
             if values.get(attribute, 0.0) < 0:
-                problems.append(f"{owner} has a negative {attribute} limit "
-                                f"({_fmt(limit, attribute)}): give a limit >= 0 "
-                                "(0: none)")  # fmt: skip
+                problems.append(
+                    f"{owner} has a negative {attribute} limit "
+                    f"({_fmt(limit, attribute)}): give a limit >= 0 "
+                    "(0: none)"
+                )
         lower, upper = values.get("lower"), values.get("upper")
         if kind in LIMITED_TYPES and lower is not None and upper is not None and lower > upper:
-            problems.append(f"{owner} has lower > upper limits (lower={lower:g}, "
-                            f"upper={upper:g}): swap them or correct the one that is "
-                            "wrong")  # fmt: skip
+            problems.append(
+                f"{owner} has lower > upper limits (lower={lower:g}, "
+                f"upper={upper:g}): swap them or correct the one that is "
+                "wrong"
+            )
     return problems
 
 
@@ -279,13 +298,19 @@ def check_urdf(
     _refuse(label, problems)
     complaint = urdfdom_complaint(xml)
     if complaint is not None:
-        raise ModelError(f"{label}: urdfdom dropped part of the URDF ({complaint}): correct "
-                         "it, or the model would not be the URDF's")  # fmt: skip
+        raise ModelError(
+            f"{label}: urdfdom dropped part of the URDF ({complaint}): correct "
+            "it, or the model would not be the URDF's"
+        )
     locked = set(lock)
-    mimics = [(j.get("name"), j.find("mimic").get("joint")) for j in joints
-              if j.find("mimic") is not None and j.get("type") != "fixed"
-              and j.get("name") not in locked
-              and (model is None or model.existJointName(j.get("name")))]  # fmt: skip
+    mimics = [
+        (j.get("name"), j.find("mimic").get("joint"))
+        for j in joints
+        if j.find("mimic") is not None
+        and j.get("type") != "fixed"
+        and j.get("name") not in locked
+        and (model is None or model.existJointName(j.get("name")))
+    ]
     if mimics:
         raise MimicJointError(label, mimics)
 
@@ -308,20 +333,25 @@ def check_model(model, name: str, lock=(), urdf: str | os.PathLike | None = None
         elif not (np.all(np.isfinite(inertia.lever)) and np.all(np.isfinite(rotational))):
             problems.append(f"the body of {body} has a non-finite centre of mass or inertia")
         elif np.linalg.eigvalsh(rotational)[0] < -1e-9 * max(1e-12, np.abs(rotational).max()):
-            problems.append(f"the body of {body} has a rotational inertia that is not "
-                            "positive semi-definite")  # fmt: skip
+            problems.append(
+                f"the body of {body} has a rotational inertia that is not positive semi-definite"
+            )
         placement = model.jointPlacements[jid]
-        if not (np.all(np.isfinite(placement.translation))
-                and np.all(np.isfinite(placement.rotation))):  # fmt: skip
+        if not (
+            np.all(np.isfinite(placement.translation)) and np.all(np.isfinite(placement.rotation))
+        ):
             problems.append(f"{body} has a non-finite placement: check its origin")
         q = slice(joint.idx_q, joint.idx_q + joint.nq)
         v = slice(joint.idx_v, joint.idx_v + joint.nv)
         lower, upper = model.lowerPositionLimit[q], model.upperPositionLimit[q]
         if np.any(np.isnan(lower)) or np.any(np.isnan(upper)) or np.any(lower > upper):
-            problems.append(f"{body} has position limits lower={lower} > upper={upper} or NaN: "
-                            "correct them")  # fmt: skip
-        for label, values in (("effort", model.effortLimit[v]),
-                              ("velocity", model.velocityLimit[v])):  # fmt: skip
+            problems.append(
+                f"{body} has position limits lower={lower} > upper={upper} or NaN: correct them"
+            )
+        for label, values in (
+            ("effort", model.effortLimit[v]),
+            ("velocity", model.velocityLimit[v]),
+        ):
             if np.any(np.isnan(values)) or np.any(values < 0):
                 problems.append(f"{body} has {label} limit {values}: give a limit >= 0 (0: none)")
     _refuse(name, problems)

@@ -19,10 +19,21 @@ from .rk4 import EulerStepper, Rk4Stepper
 from .sensors import SensorConfig, SensorModel
 
 __all__ = [
-    "Friction", "Payload", "PlantConfig", "SinusoidalDisturbance", "Plant", "attach_payload",
-    "EulerStepper", "Rk4Stepper", "SensorConfig", "SensorModel", "ENGINES",
-    "MUJOCO_INTEGRATORS", "make_plant", "MujocoPlant",
-]  # fmt: skip
+    "Friction",
+    "Payload",
+    "PlantConfig",
+    "SinusoidalDisturbance",
+    "Plant",
+    "attach_payload",
+    "EulerStepper",
+    "Rk4Stepper",
+    "SensorConfig",
+    "SensorModel",
+    "ENGINES",
+    "MUJOCO_INTEGRATORS",
+    "make_plant",
+    "MujocoPlant",
+]
 
 
 def __getattr__(name: str):

@@ -40,8 +40,10 @@ class Friction:
     smoothing: float = 0.01  # [rad/s]: velocity over which Coulomb friction builds up
 
     def __post_init__(self) -> None:
-        for name, cap, unit in (("viscous", MAX_VISCOUS, "N m s/rad"),
-                                ("coulomb", MAX_TORQUE, "N m")):  # fmt: skip
+        for name, cap, unit in (
+            ("viscous", MAX_VISCOUS, "N m s/rad"),
+            ("coulomb", MAX_TORQUE, "N m"),
+        ):
             values = as_vector(name, getattr(self, name), True, True)
             object.__setattr__(self, name, _capped(name, values, cap, unit))
         object.__setattr__(self, "smoothing", check_positive("smoothing", self.smoothing))
@@ -65,9 +67,11 @@ class SinusoidalDisturbance:
 
     def scaled(self, factor: float) -> SinusoidalDisturbance:
         return SinusoidalDisturbance(
-            tuple(factor * a for a in self.amplitude), self.omega, self.phase,
+            tuple(factor * a for a in self.amplitude),
+            self.omega,
+            self.phase,
             tuple(factor * o for o in self.offset),
-        )  # fmt: skip
+        )
 
 
 def _fixed_vector(value, n):
@@ -112,8 +116,11 @@ class Payload:
         _capped("payload inertia", inertia, MAX_INERTIA, "kg m^2")
         object.__setattr__(self, "inertia", inertia)
         if min(inertia[:3]) < 0.0:  # a moment of inertia about an axis is never negative
-            raise ConfigError("payload inertia", inertia, "has a negative moment (ixx, iyy, "
-                              "izz must be >= 0) [kg m^2]")  # fmt: skip
+            raise ConfigError(
+                "payload inertia",
+                inertia,
+                "has a negative moment (ixx, iyy, izz must be >= 0) [kg m^2]",
+            )
         moments, _ = self.principal_inertia()
         if moments[0] < -1e-12 * max(1.0, float(np.abs(self.rotational_inertia()).max())):
             raise ConfigError("payload inertia", inertia, "must be positive semi-definite")
@@ -123,8 +130,12 @@ class Payload:
         a, b, c = (max(float(x), 0.0) for x in moments)
         if a + b < c * (1 - 1e-12):
             shown = ", ".join(f"{x:.12g}" for x in (a, b, c))
-            raise ConfigError("payload inertia", inertia, f"is not a rigid body's: its principal "
-                              f"moments (A, B, C) = ({shown}) kg m^2 must satisfy A + B >= C")
+            raise ConfigError(
+                "payload inertia",
+                inertia,
+                f"is not a rigid body's: its principal "
+                f"moments (A, B, C) = ({shown}) kg m^2 must satisfy A + B >= C",
+            )
         object.__setattr__(self, "offset", offset)
 
     def rotational_inertia(self) -> np.ndarray:
@@ -139,8 +150,9 @@ class Payload:
 
     def spatial_inertia(self) -> pin.Inertia:
         try:
-            return pin.Inertia(self.mass, np.asarray(self.offset, dtype=float),
-                               self.rotational_inertia())  # fmt: skip
+            return pin.Inertia(
+                self.mass, np.asarray(self.offset, dtype=float), self.rotational_inertia()
+            )
         except RuntimeError as exc:  # Pinocchio's own check, stricter than round-off
             raise ConfigError("payload inertia", self.inertia, str(exc)) from None
 
@@ -170,5 +182,3 @@ class PlantConfig:
         for p in self.payloads:
             if not isinstance(p, Payload):
                 raise ConfigError("payloads", self.payloads, "must be a sequence of Payloads")
-
-

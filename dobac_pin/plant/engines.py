@@ -31,15 +31,22 @@ def check_engine(engine: str, integrator: str = "RK4", config: PlantConfig | Non
     if engine not in ENGINES:
         raise ConfigError("engine", engine, f"must be one of {', '.join(ENGINES)}")
     if integrator not in MUJOCO_INTEGRATORS:
-        raise ConfigError("mujoco_integrator", integrator,
-                          f"must be one of {', '.join(MUJOCO_INTEGRATORS)}")  # fmt: skip
+        raise ConfigError(
+            "mujoco_integrator", integrator, f"must be one of {', '.join(MUJOCO_INTEGRATORS)}"
+        )
     if engine == "pinocchio" and integrator != "RK4":
-        raise ConfigError("mujoco_integrator", integrator, "applies to engine = 'mujoco' only "
-                          "(this run's engine is 'pinocchio')")  # fmt: skip
+        raise ConfigError(
+            "mujoco_integrator",
+            integrator,
+            "applies to engine = 'mujoco' only (this run's engine is 'pinocchio')",
+        )
     if engine == "mujoco" and config is not None and config.integrator != "rk4":
-        raise ConfigError("plant.integrator", config.integrator,
-                          "is the Pinocchio plant's integrator: with engine = 'mujoco' give "
-                          "MuJoCo's (mujoco_integrator = 'Euler')")  # fmt: skip
+        raise ConfigError(
+            "plant.integrator",
+            config.integrator,
+            "is the Pinocchio plant's integrator: with engine = 'mujoco' give "
+            "MuJoCo's (mujoco_integrator = 'Euler')",
+        )
 
 
 def check_mujoco_model(path, engine: str = "mujoco") -> str | None:
@@ -53,27 +60,41 @@ def check_mujoco_model(path, engine: str = "mujoco") -> str | None:
         raise ConfigError("mujoco_model", path, "must be the path of an MJCF (.xml) file")
     text = os.fspath(path)
     if engine != "mujoco":
-        raise ConfigError("mujoco_model", text, f"applies to engine = 'mujoco' only (this "
-                          f"run's engine is {engine!r})")  # fmt: skip
+        raise ConfigError(
+            "mujoco_model",
+            text,
+            f"applies to engine = 'mujoco' only (this run's engine is {engine!r})",
+        )
     file = Path(text)
     if not file.is_file():
         what = "is a folder" if file.is_dir() else "does not exist"
         raise ConfigError("mujoco_model", text, f"{what}: give an MJCF file")
     if file.stat().st_size > MAX_URDF_BYTES:
-        raise ConfigError("mujoco_model", text, f"is larger than the {MAX_URDF_BYTES >> 20} MiB "
-                          "a robot model may have here")  # fmt: skip
+        raise ConfigError(
+            "mujoco_model",
+            text,
+            f"is larger than the {MAX_URDF_BYTES >> 20} MiB a robot model may have here",
+        )
     try:
         _, root = next(ET.iterparse(text, events=("start",)))
     except (ET.ParseError, StopIteration, OSError, UnicodeError) as exc:
         raise ConfigError("mujoco_model", text, f"is not an XML file ({exc})") from None
     if root.tag != "mujoco":
-        raise ConfigError("mujoco_model", text, f"is not MJCF: its root element is "
-                          f"<{root.tag}>, MJCF's is <mujoco>")  # fmt: skip
+        raise ConfigError(
+            "mujoco_model",
+            text,
+            f"is not MJCF: its root element is <{root.tag}>, MJCF's is <mujoco>",
+        )
     return text
 
 
-def make_plant(arm: Arm, config: PlantConfig, engine: str = "pinocchio",
-               integrator: str = "RK4", mujoco_model: str | None = None) -> Plant:  # fmt: skip
+def make_plant(
+    arm: Arm,
+    config: PlantConfig,
+    engine: str = "pinocchio",
+    integrator: str = "RK4",
+    mujoco_model: str | None = None,
+) -> Plant:
     """The true plant of ``arm`` on ``engine`` (``integrator``: MuJoCo's, by name;
     ``mujoco_model``: an MJCF file to build MuJoCo's model from instead of the URDF)."""
     check_engine(engine, integrator, config)
@@ -83,14 +104,19 @@ def make_plant(arm: Arm, config: PlantConfig, engine: str = "pinocchio",
     try:
         from .mujoco_plant import MujocoPlant  # MuJoCo: imported when asked for
     except ImportError:
-        raise ConfigError("engine", engine,
-                          "needs MuJoCo: pip install 'dobac-pin[mujoco]'") from None  # fmt: skip
+        raise ConfigError(
+            "engine", engine, "needs MuJoCo: pip install 'dobac-pin[mujoco]'"
+        ) from None
     return MujocoPlant(arm, config, integrator, mjcf=mujoco_model)
 
 
-def engine_record(engine: str = "pinocchio", integrator: str = "RK4",
-                  config: PlantConfig | None = None, mujoco_model: str | None = None,
-                  model_gap: float | None = None) -> dict:  # fmt: skip
+def engine_record(
+    engine: str = "pinocchio",
+    integrator: str = "RK4",
+    config: PlantConfig | None = None,
+    mujoco_model: str | None = None,
+    model_gap: float | None = None,
+) -> dict:
     """What an output (metrics.json, the arena's files) records of the engine that
     integrated the true plant, so that a reader can tell a MuJoCo run from a Pinocchio
     one: ``name``, ``integrator`` (MuJoCo's by its MJCF name, or the Pinocchio plant's
@@ -108,8 +134,11 @@ def engine_record(engine: str = "pinocchio", integrator: str = "RK4",
     else:
         import pinocchio
 
-        record = {"name": "pinocchio", "integrator": config.integrator,
-                  "version": pinocchio.__version__}  # fmt: skip
+        record = {
+            "name": "pinocchio",
+            "integrator": config.integrator,
+            "version": pinocchio.__version__,
+        }
     record["substeps"] = config.substeps
     return record
 

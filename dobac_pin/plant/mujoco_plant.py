@@ -77,8 +77,9 @@ from .pinocchio_plant import Plant
 from .unknowns import E_AMP, E_COULOMB, E_LIMIT, E_OFFSET, E_VISCOUS, external_torque
 
 # MuJoCo's integrators by their MJCF names (engines.MUJOCO_INTEGRATORS).
-INTEGRATORS = {name: getattr(mujoco.mjtIntegrator, f"mjINT_{name.upper()}")
-               for name in MUJOCO_INTEGRATORS}  # fmt: skip
+INTEGRATORS = {
+    name: getattr(mujoco.mjtIntegrator, f"mjINT_{name.upper()}") for name in MUJOCO_INTEGRATORS
+}
 # The largest relative difference between MuJoCo's and Pinocchio's mass matrix and bias
 # forces on the plant's model (at a test state) for the two to be the same arm: measured
 # ~1e-15 on the shipped arms, UR5 and Panda; a URDF MuJoCo compiles into another arm
@@ -98,8 +99,12 @@ MAX_CTRL = float(mujoco.mjMAXVAL)
 # Pinocchio joints and the MuJoCo joint each one is (CIRCLE: Pinocchio's (cos, sin), nq = 2,
 # a MuJoCo hinge's one angle).
 _HINGE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
-_CIRCLE = ("JointModelRUBX", "JointModelRUBY", "JointModelRUBZ",
-           "JointModelRevoluteUnboundedUnaligned")  # fmt: skip
+_CIRCLE = (
+    "JointModelRUBX",
+    "JointModelRUBY",
+    "JointModelRUBZ",
+    "JointModelRevoluteUnboundedUnaligned",
+)
 _SLIDE = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned")
 
 
@@ -244,15 +249,20 @@ def _mujoco_type(kind: str):
 
 def _parse(arm: Arm, notes: list[str]) -> mujoco.MjSpec:
     if arm.urdf is None:
-        raise MujocoModelError("engine", "mujoco", f"needs the URDF file of {arm.name} (it "
-                               "was loaded from a string or built in Python): load it from a "
-                               "file")  # fmt: skip
+        raise MujocoModelError(
+            "engine",
+            "mujoco",
+            f"needs the URDF file of {arm.name} (it "
+            "was loaded from a string or built in Python): load it from a "
+            "file",
+        )
     try:
         with _compiling(notes):
             return mujoco.MjSpec.from_file(str(arm.urdf))
     except ValueError as exc:
-        raise MujocoModelError("engine", "mujoco", f"MuJoCo cannot parse {arm.urdf}: "
-                               f"{_error_text(exc)}") from None  # fmt: skip
+        raise MujocoModelError(
+            "engine", "mujoco", f"MuJoCo cannot parse {arm.urdf}: {_error_text(exc)}"
+        ) from None
 
 
 def _lock(spec: mujoco.MjSpec, arm: Arm, names: set[str]) -> None:
@@ -268,16 +278,25 @@ def _lock(spec: mujoco.MjSpec, arm: Arm, names: set[str]) -> None:
             continue
         body = joint.parent
         if body.frame is not None or len(body.joints) > 1:
-            raise MujocoModelError(f"joint {joint.name!r}", "locked", f"its body {body.name!r} "
-                                   "is placed in a <frame> or has other joints: weld it in the "
-                                   "MJCF itself")  # fmt: skip
+            raise MujocoModelError(
+                f"joint {joint.name!r}",
+                "locked",
+                f"its body {body.name!r} "
+                "is placed in a <frame> or has other joints: weld it in the "
+                "MJCF itself",
+            )
         parent = body.parent
         for link in (body.name, parent.name):
             if not model.existFrame(link):
-                raise MujocoModelError(f"joint {joint.name!r}", "locked", f"link {link!r} is not "
-                                       f"a frame of {arm.name}'s Pinocchio model")  # fmt: skip
-        placement = (data.oMf[model.getFrameId(parent.name)].inverse()
-                     * data.oMf[model.getFrameId(body.name)])  # fmt: skip
+                raise MujocoModelError(
+                    f"joint {joint.name!r}",
+                    "locked",
+                    f"link {link!r} is not a frame of {arm.name}'s Pinocchio model",
+                )
+        placement = (
+            data.oMf[model.getFrameId(parent.name)].inverse()
+            * data.oMf[model.getFrameId(body.name)]
+        )
         gone.add(joint.name)
         spec.delete(joint)
         _place(body, placement.translation, _quat(placement.rotation))
@@ -295,28 +314,41 @@ def _check_joints(spec: mujoco.MjSpec, arm: Arm, source: str) -> None:
     model was compiled from, for the message), and no other."""
     model = arm.model
     joints = {j.name: j for j in spec.joints}
-    missing = [model.names[jid] for jid in range(1, model.njoints)
-               if model.names[jid] not in joints]  # fmt: skip
+    missing = [
+        model.names[jid] for jid in range(1, model.njoints) if model.names[jid] not in joints
+    ]
     if missing:
         are = "is not a joint" if len(missing) == 1 else "are not joints"
-        raise MujocoModelError(_joints(missing), arm.name, f"{are} of {source} (its joints: "
-                               f"{', '.join(joints) or 'none'})")  # fmt: skip
+        raise MujocoModelError(
+            _joints(missing),
+            arm.name,
+            f"{are} of {source} (its joints: {', '.join(joints) or 'none'})",
+        )
     for jid in range(1, model.njoints):
         name = model.names[jid]
         kind = _kind(model.joints[jid].shortname())
         if not kind:
-            raise MujocoModelError(f"joint {name!r}", model.joints[jid].shortname(),
-                                   "has no MuJoCo counterpart in the plant (revolute, "
-                                   "continuous and prismatic joints only)")  # fmt: skip
+            raise MujocoModelError(
+                f"joint {name!r}",
+                model.joints[jid].shortname(),
+                "has no MuJoCo counterpart in the plant (revolute, "
+                "continuous and prismatic joints only)",
+            )
         if joints[name].type != _mujoco_type(kind):
-            raise MujocoModelError(f"joint {name!r}", str(joints[name].type),
-                                   f"MuJoCo reads a {joints[name].type.name} joint where "
-                                   f"Pinocchio has a {kind} one")  # fmt: skip
+            raise MujocoModelError(
+                f"joint {name!r}",
+                str(joints[name].type),
+                f"MuJoCo reads a {joints[name].type.name} joint where Pinocchio has a {kind} one",
+            )
     extra = sorted(set(joints) - set(model.names[1:]))
     if extra:
-        raise MujocoModelError(_joints(extra), arm.name, f"{source} has MuJoCo joints the arm "
-                               "does not have (mimic or locked otherwise?): lock them by "
-                               "name")  # fmt: skip
+        raise MujocoModelError(
+            _joints(extra),
+            arm.name,
+            f"{source} has MuJoCo joints the arm "
+            "does not have (mimic or locked otherwise?): lock them by "
+            "name",
+        )
 
 
 def _place(body, pos, quat) -> None:
@@ -337,8 +369,9 @@ def _add_payloads(spec: mujoco.MjSpec, arm: Arm, config: PlantConfig) -> None:
             parent = spec.worldbody
         else:
             parent = spec.joint(model.names[frame.parentJoint]).parent
-        _payload_body(parent, k, payload, frame.placement.translation,
-                      _quat(frame.placement.rotation))  # fmt: skip
+        _payload_body(
+            parent, k, payload, frame.placement.translation, _quat(frame.placement.rotation)
+        )
 
 
 def _add_mjcf_payloads(spec: mujoco.MjSpec, config: PlantConfig, path: str) -> None:
@@ -350,15 +383,20 @@ def _add_mjcf_payloads(spec: mujoco.MjSpec, config: PlantConfig, path: str) -> N
         if body is not None:
             _payload_body(body, k, payload, np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
         elif site is not None and site.frame is None:
-            quat = spec.resolve_orientation(spec.compiler.degree, spec.compiler.eulerseq,
-                                            site.alt) if site.alt.type != \
-                mujoco.mjtOrientation.mjORIENTATION_QUAT else site.quat  # fmt: skip
+            quat = (
+                spec.resolve_orientation(spec.compiler.degree, spec.compiler.eulerseq, site.alt)
+                if site.alt.type != mujoco.mjtOrientation.mjORIENTATION_QUAT
+                else site.quat
+            )
             _payload_body(site.parent, k, payload, site.pos, np.asarray(quat, dtype=float))
         else:
-            raise MujocoModelError("payload frame", payload.frame,
-                                   f"is neither a body nor a site of {path} (outside a "
-                                   "<frame>): name the body or site that carries the payload "
-                                   "as its Pinocchio frame")  # fmt: skip
+            raise MujocoModelError(
+                "payload frame",
+                payload.frame,
+                f"is neither a body nor a site of {path} (outside a "
+                "<frame>): name the body or site that carries the payload "
+                "as its Pinocchio frame",
+            )
 
 
 def _payload_body(parent, k: int, payload, pos: np.ndarray, quat: np.ndarray) -> None:
@@ -414,8 +452,9 @@ def _parse_mjcf(path: str, notes: list[str]) -> mujoco.MjSpec:
         with _compiling(notes):
             return mujoco.MjSpec.from_file(path)
     except ValueError as exc:
-        raise MujocoModelError("mujoco_model", path, f"MuJoCo cannot parse it: "
-                               f"{_error_text(exc)}") from None  # fmt: skip
+        raise MujocoModelError(
+            "mujoco_model", path, f"MuJoCo cannot parse it: {_error_text(exc)}"
+        ) from None
 
 
 def mjcf_spec(path: str | os.PathLike, arm: Arm, notes: list[str] | None = None) -> mujoco.MjSpec:
@@ -437,9 +476,13 @@ def mjcf_spec(path: str | os.PathLike, arm: Arm, notes: list[str] | None = None)
     for element in (*spec.actuators, *spec.sensors, *spec.keys):
         spec.delete(element)
     model = arm.model
-    locked = {j.name for j in spec.joints if not model.existJointName(j.name)
-              and model.existFrame(j.name)
-              and model.frames[model.getFrameId(j.name)].type == pin.FrameType.FIXED_JOINT}
+    locked = {
+        j.name
+        for j in spec.joints
+        if not model.existJointName(j.name)
+        and model.existFrame(j.name)
+        and model.frames[model.getFrameId(j.name)].type == pin.FrameType.FIXED_JOINT
+    }
     _lock(spec, arm, locked)
     _check_joints(spec, arm, path)
     for body in spec.bodies:
@@ -455,8 +498,13 @@ def mjcf_spec(path: str | os.PathLike, arm: Arm, notes: list[str] | None = None)
     return spec
 
 
-def mujoco_spec(arm: Arm, config: PlantConfig, E: np.ndarray, notes: list[str] | None = None,
-                mjcf: str | None = None) -> mujoco.MjSpec:  # fmt: skip
+def mujoco_spec(
+    arm: Arm,
+    config: PlantConfig,
+    E: np.ndarray,
+    notes: list[str] | None = None,
+    mjcf: str | None = None,
+) -> mujoco.MjSpec:
     """The MjSpec of the true arm (see the module's docstring for every setting), from
     the arm's URDF or the MJCF file ``mjcf`` (:func:`mjcf_spec`), the plant's parameters E
     (:mod:`~dobac_pin.plant.unknowns`: its viscous friction and torque limit per Pinocchio
@@ -473,12 +521,16 @@ def mujoco_spec(arm: Arm, config: PlantConfig, E: np.ndarray, notes: list[str] |
         _set_linear(joint, "stiffness", 0.0)
         _set_linear(joint, "damping", viscous[j.idx_v])
         finite = bool(np.isfinite(limit[j.idx_v]))
-        joint.actfrclimited = (mujoco.mjtLimited.mjLIMITED_TRUE if finite
-                               else mujoco.mjtLimited.mjLIMITED_FALSE)  # fmt: skip
+        joint.actfrclimited = (
+            mujoco.mjtLimited.mjLIMITED_TRUE if finite else mujoco.mjtLimited.mjLIMITED_FALSE
+        )
         if finite:
             joint.actfrcrange = [-limit[j.idx_v], limit[j.idx_v]]
-        motor = spec.add_actuator(name=f"motor_{model.names[jid]}", target=model.names[jid],
-                                  trntype=mujoco.mjtTrn.mjTRN_JOINT)  # fmt: skip
+        motor = spec.add_actuator(
+            name=f"motor_{model.names[jid]}",
+            target=model.names[jid],
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+        )
         motor.set_to_motor()
         motor.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
     if mjcf is None:
@@ -513,9 +565,12 @@ class _Layout:
                 same_mj.append(m.jnt_qposadr[k])
         self.same_pin, self.same_mj = np.array(same_pin, int), np.array(same_mj, int)
         self.circle_pin, self.circle_mj = np.array(circle_pin, int), np.array(circle_mj, int)
-        self.identity = (len(circle_pin) == 0 and np.array_equal(self.same_mj, np.arange(m.nq))
-                         and np.array_equal(self.same_pin, np.arange(m.nq))
-                         and np.array_equal(self.dofs, np.arange(m.nv)))  # fmt: skip
+        self.identity = (
+            len(circle_pin) == 0
+            and np.array_equal(self.same_mj, np.arange(m.nq))
+            and np.array_equal(self.same_pin, np.arange(m.nq))
+            and np.array_equal(self.dofs, np.arange(m.nv))
+        )
 
     def to_mujoco(self, q: np.ndarray, v: np.ndarray, d: mujoco.MjData) -> None:
         if self.identity:
@@ -574,8 +629,11 @@ class MujocoPlant(Plant):
     @property
     def engine_meta(self) -> dict:
         """What a result's meta records of the engine (and of the MJCF file, if any)."""
-        meta = {"engine": "mujoco", "mujoco_integrator": self.integrator,
-                "mujoco_version": mujoco.__version__}  # fmt: skip
+        meta = {
+            "engine": "mujoco",
+            "mujoco_integrator": self.integrator,
+            "mujoco_version": mujoco.__version__,
+        }
         if self.mujoco_model is not None:
             meta.update(mujoco_model=self.mujoco_model, mujoco_model_gap=self.model_gap)
         return meta
@@ -601,8 +659,9 @@ class MujocoPlant(Plant):
             with _compiling(self.mujoco_notes):
                 self.mj_model = spec.compile()
         except ValueError as exc:
-            raise MujocoModelError("engine", "mujoco", f"MuJoCo cannot compile {arm.name}: "
-                                   f"{_error_text(exc)}") from None  # fmt: skip
+            raise MujocoModelError(
+                "engine", "mujoco", f"MuJoCo cannot compile {arm.name}: {_error_text(exc)}"
+            ) from None
         self.mj_model.opt.integrator = INTEGRATORS[self.integrator]
         self.layout = _Layout(arm, self.mj_model)
         self._data = mujoco.MjData(self.mj_model)  # for acceleration() and friends
@@ -653,8 +712,10 @@ class MujocoPlant(Plant):
             bias_mj = self.layout.velocity(d.qfrc_bias)
             M_pin = Plant.mass_matrix(self, q)  # crba on the plant's Pinocchio model
             bias_pin = pin.rnea(model, self.data, q, v, np.zeros(nv))
-            for what, a, b in (("mass matrix", M[np.ix_(dofs, dofs)], M_pin),
-                               ("bias forces", bias_mj, bias_pin)):  # fmt: skip
+            for what, a, b in (
+                ("mass matrix", M[np.ix_(dofs, dofs)], M_pin),
+                ("bias forces", bias_mj, bias_pin),
+            ):
                 err = np.abs(a - b) / max(float(np.abs(b).max()), 1e-300)
                 if err.max() > worst[0]:
                     i = int(np.unravel_index(err.argmax(), err.shape)[0])
@@ -668,10 +729,12 @@ class MujocoPlant(Plant):
         self.model_gap, joint, what = self.gap()
         if self.model_gap > SAME_ARM_TOLERANCE:
             raise MujocoModelError(
-                f"joint {joint!r}", f"{self.model_gap:.3g}",
+                f"joint {joint!r}",
+                f"{self.model_gap:.3g}",
                 f"MuJoCo's {what} of {self.arm.name} differs from Pinocchio's by this much "
                 f"(relative, at most {SAME_ARM_TOLERANCE:g}): its URDF compiler reads "
-                "another arm")  # fmt: skip
+                "another arm",
+            )
 
     def _measure_gap(self) -> None:
         """An MJCF model may be another arm than the controller's: measure by how much,
@@ -682,7 +745,10 @@ class MujocoPlant(Plant):
                 f"the MJCF model {self.mujoco_model} is not {self.arm.name}'s Pinocchio model: "
                 f"their {what} differ by {self.model_gap:.3g} relative (largest at joint "
                 f"{joint!r}); the controller's nominal model and the oracle's truth are "
-                "Pinocchio's", MujocoModelGapWarning, stacklevel=4)  # fmt: skip
+                "Pinocchio's",
+                MujocoModelGapWarning,
+                stacklevel=4,
+            )
 
     # --- Dynamics, from MuJoCo ---------------------------------------------------------------
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -740,9 +806,12 @@ class MujocoStepper:
         self._u = np.zeros(plant.nv)
         integrator = plant.integrator
         self._integrate = (
-            (lambda m, d: mujoco.mj_RungeKutta(m, d, 4)) if integrator == "RK4"
-            else mujoco.mj_Euler if integrator == "Euler" else mujoco.mj_implicit
-        )  # fmt: skip
+            (lambda m, d: mujoco.mj_RungeKutta(m, d, 4))
+            if integrator == "RK4"
+            else mujoco.mj_Euler
+            if integrator == "Euler"
+            else mujoco.mj_implicit
+        )
         self._handler = plant.unknowns_handler()
         _register(self, self.d, self._handler)
 

@@ -109,13 +109,18 @@ class SensorConfig:
 
     def __post_init__(self) -> None:
         if self.counts is not None:
-            object.__setattr__(self, "counts", _check_integer("counts", self.counts, 2, MAX_COUNTS,
-                                                                "2**53"))
+            object.__setattr__(
+                self, "counts", _check_integer("counts", self.counts, 2, MAX_COUNTS, "2**53")
+            )
         if self.counts_per_metre is not None:
             cpm = self.counts_per_metre
             if not (is_real(cpm) and is_finite(cpm) and 0 < cpm <= 1e15):
-                raise ConfigError("counts_per_metre", cpm, "must be a number > 0 (at most 1e15 "
-                                  "[1/m]: a femtometre step), or None for no rounding")  # fmt: skip
+                raise ConfigError(
+                    "counts_per_metre",
+                    cpm,
+                    "must be a number > 0 (at most 1e15 "
+                    "[1/m]: a femtometre step), or None for no rounding",
+                )
             object.__setattr__(self, "counts_per_metre", float(cpm))
         for name, cap, unit in (("noise", MAX_NOISE, "rad or m"), ("actuator_lag", MAX_LAG, "s")):
             value = getattr(self, name)
@@ -125,12 +130,16 @@ class SensorConfig:
         fc = self.velocity_cutoff
         if fc is not None:
             if not (is_real(fc) and is_finite(fc) and fc > 0):
-                raise ConfigError("velocity_cutoff", fc, "must be a finite number > 0 [Hz], "
-                                  "or None for the raw difference")  # fmt: skip
+                raise ConfigError(
+                    "velocity_cutoff",
+                    fc,
+                    "must be a finite number > 0 [Hz], or None for the raw difference",
+                )
             object.__setattr__(self, "velocity_cutoff", float(fc))
         object.__setattr__(self, "delay", _check_integer("delay", self.delay, 0, MAX_DELAY))
-        object.__setattr__(self, "seed", _check_integer("seed", self.seed, 0, MAX_SEED,
-                                                       "2**64 - 1"))
+        object.__setattr__(
+            self, "seed", _check_integer("seed", self.seed, 0, MAX_SEED, "2**64 - 1")
+        )
 
     @classmethod
     def realistic(cls) -> SensorConfig:
@@ -153,8 +162,15 @@ class SensorConfig:
           (1 / (2 pi T)), what a drive and its motor's electrical time constant give;
         - ``seed = 0``.
         """
-        return cls(counts=2**16, counts_per_metre=1e6, noise=2e-5, velocity_cutoff=200.0,
-                   delay=1, actuator_lag=1e-3, seed=0)  # fmt: skip
+        return cls(
+            counts=2**16,
+            counts_per_metre=1e6,
+            noise=2e-5,
+            velocity_cutoff=200.0,
+            delay=1,
+            actuator_lag=1e-3,
+            seed=0,
+        )
 
     def replace(self, **changes) -> SensorConfig:
         """A copy with some fields changed (validated again)."""
@@ -164,8 +180,11 @@ class SensorConfig:
         """Refuse a cut-off at or above the Nyquist frequency 1 / (2 dt) of period dt [s]."""
         nyquist = 1.0 / (2.0 * dt)
         if self.velocity_cutoff is not None and not self.velocity_cutoff < nyquist:
-            raise ConfigError(name, self.velocity_cutoff, "must be below the Nyquist frequency "
-                              f"1 / (2 dt) = {nyquist:g} Hz at dt = {dt:g} s")  # fmt: skip
+            raise ConfigError(
+                name,
+                self.velocity_cutoff,
+                f"must be below the Nyquist frequency 1 / (2 dt) = {nyquist:g} Hz at dt = {dt:g} s",
+            )
 
     def record(self) -> dict:
         """The settings as plain data (a result's ``meta["sensor"]``, metrics.json)."""
@@ -283,8 +302,12 @@ def encoder_steps(arm, config: SensorConfig) -> tuple[np.ndarray, np.ndarray]:
             step[at] = 0.0 if config.counts is None else TWO_PI / config.counts
             wrap[at] = 1.0 if joint.nq == 2 else 0.0
         else:
-            raise ConfigError("sensor", config, f"reads revolute, continuous and prismatic "
-                              f"joints; {model.names[jid]!r} is a {kind}")  # fmt: skip
+            raise ConfigError(
+                "sensor",
+                config,
+                f"reads revolute, continuous and prismatic "
+                f"joints; {model.names[jid]!r} is a {kind}",
+            )
     return step, wrap
 
 

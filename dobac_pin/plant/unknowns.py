@@ -23,9 +23,11 @@ def external_torque(t, v, E, out):
     """F(v) + tau_d(t) into out: viscous v + coulomb tanh(v / smoothing) + A sin(w t + p) + c."""
     for j in range(v.shape[0]):
         out[j] = (
-            E[E_VISCOUS, j] * v[j] + E[E_COULOMB, j] * np.tanh(v[j] / E[E_SMOOTH, j])
-            + E[E_AMP, j] * np.sin(E[E_OMEGA, j] * t + E[E_PHASE, j]) + E[E_OFFSET, j]
-        )  # fmt: skip
+            E[E_VISCOUS, j] * v[j]
+            + E[E_COULOMB, j] * np.tanh(v[j] / E[E_SMOOTH, j])
+            + E[E_AMP, j] * np.sin(E[E_OMEGA, j] * t + E[E_PHASE, j])
+            + E[E_OFFSET, j]
+        )
 
 
 def unknowns_matrix(config: PlantConfig, nv: int, limit: np.ndarray) -> np.ndarray:
@@ -36,8 +38,12 @@ def unknowns_matrix(config: PlantConfig, nv: int, limit: np.ndarray) -> np.ndarr
     E = np.zeros((E_ROWS, nv))
     E[E_VISCOUS] = broadcast(fr.viscous, nv, "viscous")
     E[E_COULOMB] = broadcast(fr.coulomb, nv, "coulomb")
-    for row, key in ((E_AMP, "amplitude"), (E_OMEGA, "omega"), (E_PHASE, "phase"),
-                     (E_OFFSET, "offset")):  # fmt: skip
+    for row, key in (
+        (E_AMP, "amplitude"),
+        (E_OMEGA, "omega"),
+        (E_PHASE, "phase"),
+        (E_OFFSET, "offset"),
+    ):
         E[row] = broadcast(getattr(dist, key), nv, key)
     E[E_SMOOTH] = fr.smoothing
     E[E_LIMIT] = limit

@@ -15,7 +15,14 @@ from .sampled import CallableReference, ReferenceHoldWarning, SampledReference
 from .sine import RampedSine
 
 __all__ = [
-    "Reference", "ReferenceSample", "reference_range", "sample_table", "MinimumJerk",
-    "minimum_jerk_profile", "CallableReference", "ReferenceHoldWarning", "SampledReference",
+    "Reference",
+    "ReferenceSample",
+    "reference_range",
+    "sample_table",
+    "MinimumJerk",
+    "minimum_jerk_profile",
+    "CallableReference",
+    "ReferenceHoldWarning",
+    "SampledReference",
     "RampedSine",
-]  # fmt: skip
+]

@@ -38,8 +38,6 @@ def reference_range(reference: Reference, duration: float, n: int = 4001):
     return (s.min(0), s.max(0)), (sd.min(0), sd.max(0))
 
 
-
-
 def sample_table(reference: Reference, t: np.ndarray):
     """s, s', s'' at every time of t, shape (n, nv) each (vectorised where the
     reference offers ``sample_many``)."""

@@ -63,5 +63,3 @@ class MinimumJerk:
         p, dp, ddp = minimum_jerk_profile(local / T)
         delta = pts[k + 1] - pts[k]
         return ReferenceSample(pts[k] + p * delta, (dp / T) * delta, (ddp / T**2) * delta)
-
-

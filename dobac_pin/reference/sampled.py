@@ -62,8 +62,9 @@ class SampledReference:
     ``source`` names the samples in those messages (``from_csv`` gives the file).
     """
 
-    def __init__(self, t: np.ndarray, s: np.ndarray, hold: bool = False,
-                 source: str | None = None) -> None:  # fmt: skip
+    def __init__(
+        self, t: np.ndarray, s: np.ndarray, hold: bool = False, source: str | None = None
+    ) -> None:
         from scipy.interpolate import CubicSpline  # 0.5 s to import: only for sampled data
 
         t = np.asarray(t, dtype=float)
@@ -76,9 +77,13 @@ class SampledReference:
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(s))):
             raise ConfigError(field, source or "non-finite", "every sample must be finite")
         if np.abs(s).max() > MAX_POSITION:
-            raise ConfigError(field, source or "positions", f"has a position of "
-                              f"{np.abs(s).max():g}: every position must be within "
-                              f"+-{MAX_POSITION:g} rad or m")  # fmt: skip
+            raise ConfigError(
+                field,
+                source or "positions",
+                f"has a position of "
+                f"{np.abs(s).max():g}: every position must be within "
+                f"+-{MAX_POSITION:g} rad or m",
+            )
         gaps = np.diff(t)
         k = int(np.argmin(gaps))
         where = f"samples {k + 1} and {k + 2}: t = {t[k]:.17g} s, {t[k + 1]:.17g} s"
@@ -86,10 +91,11 @@ class SampledReference:
             raise ConfigError(field, value, f"time must increase strictly ({where})")
         if gaps[k] < MIN_SPACING:
             raise ConfigError(
-                field, value,
+                field,
+                value,
                 f"samples must be >= {MIN_SPACING:g} s apart ({where}): the spline's "
                 "velocity and acceleration divide by the spacing; merge or resample them",
-            )  # fmt: skip
+            )
         if not isinstance(hold, bool):
             raise ConfigError("hold", hold, "must be true or false")
         self.t0, self.t1 = float(t[0]), float(t[-1])
@@ -108,11 +114,12 @@ class SampledReference:
         what = self.source or "the samples"
         if not self.hold:
             raise ConfigError(
-                "reference", what,
+                "reference",
+                what,
                 f"ends at t = {self.t1:g} s, before the run does (t = {t_end:g} s): give samples "
                 "up to the run's end, shorten the run, or hold the last sample (hold = true "
                 "under [reference], --hold-reference, SampledReference(..., hold=True))",
-            )  # fmt: skip
+            )
         key = (what, self.t1)
         if self._warned or (self.source is not None and key in _HELD_FILES):
             return
@@ -122,8 +129,9 @@ class SampledReference:
         warnings.warn(
             f"the reference {what} ends at t = {self.t1:g} s, before the run does "
             f"(t = {t_end:g} s): it holds its last sample, at rest, from t = {self.t1:g} s",
-            ReferenceHoldWarning, stacklevel=3,
-        )  # fmt: skip
+            ReferenceHoldWarning,
+            stacklevel=3,
+        )
 
     def sample(self, t: float) -> ReferenceSample:
         if t >= self.t1:
@@ -139,8 +147,10 @@ class SampledReference:
             self.check_end(float(t.max()))
         after = t >= self.t1
         tc = np.clip(t, self.t0, self.t1)
-        S, SD, SDD = (np.asarray(f(tc), dtype=float).reshape(len(t), self.nv)
-                      for f in (self.spline, self._d1, self._d2))  # fmt: skip
+        S, SD, SDD = (
+            np.asarray(f(tc), dtype=float).reshape(len(t), self.nv)
+            for f in (self.spline, self._d1, self._d2)
+        )
         SD[after] = 0.0
         SDD[after] = 0.0
         return S, SD, SDD
@@ -159,14 +169,18 @@ class SampledReference:
             raise ConfigError("reference", str(path), "needs numeric rows: t, p_1, ..., p_nv")
         if offset is not None and data.shape[1] - 1 != len(offset):
             raise ConfigError(
-                "reference", str(path),
+                "reference",
+                str(path),
                 f"has {data.shape[1] - 1} joint columns, the arm has {len(offset)} joints",
-            )  # fmt: skip
+            )
         t0 = data[0, 0]
         if np.isfinite(t0) and abs(t0) > END_TOLERANCE:
-            raise ConfigError("reference", str(path),
-                              f"starts at t = {t0:g} s: the time column starts at 0 (the "
-                              f"run's start): subtract {t0:g} s from it")  # fmt: skip
+            raise ConfigError(
+                "reference",
+                str(path),
+                f"starts at t = {t0:g} s: the time column starts at 0 (the "
+                f"run's start): subtract {t0:g} s from it",
+            )
         s = data[:, 1:] - (0.0 if offset is None else np.asarray(offset, dtype=float))
         return cls(data[:, 0], s, hold=hold, source=str(path))
 
@@ -219,9 +233,12 @@ def _bad_row(path, skip: int, width: int) -> ConfigError:
             if not (n := _width(line)):
                 return ConfigError("reference", f"{path}:{lineno}", "is not a numeric row")
             if n != width:
-                return ConfigError("reference", f"{path}:{lineno}",
-                                   f"has {n} columns, the rows before it {width}: give rows "
-                                   "of equal length t, p_1, ..., p_nv")  # fmt: skip
+                return ConfigError(
+                    "reference",
+                    f"{path}:{lineno}",
+                    f"has {n} columns, the rows before it {width}: give rows "
+                    "of equal length t, p_1, ..., p_nv",
+                )
     return ConfigError("reference", str(path), "needs numeric rows: t, p_1, ..., p_nv")
 
 
@@ -247,7 +264,7 @@ def _read_csv(path) -> np.ndarray:
             float(rows) * (per_row + per_joint * max(width - 1, 1)),
             "give fewer rows (a cubic spline needs no more than a few per second of motion) "
             "or resample the file",
-        )  # fmt: skip
+        )
     with open(path, errors="replace") as f, warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # "input contained no data": said below
         rows = (line for _, line in _lines(f, skip))

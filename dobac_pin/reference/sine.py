@@ -74,5 +74,3 @@ class RampedSine:
         S, SD, SDD = (np.empty((t.shape[0], self.nv)) for _ in range(3))
         ramped_sine_many(t, self._P, self.ramp_time, S, SD, SDD)  # type: ignore[attr-defined]
         return S, SD, SDD
-
-

@@ -26,8 +26,22 @@ from .metrics import (
 from .result import ARRAYS, SimulationResult, build_result, log_layout
 
 __all__ = [
-    "simulate_batch", "run_loop", "simulate", "actor_share", "estimate_rel_rms", "run_record",
-    "saturated_fraction", "summary", "torque_max", "torque_rms", "torque_tv", "tracking_indices",
-    "window_mask", "with_tick_cost", "ARRAYS",
-    "SimulationResult", "build_result", "log_layout",
-]  # fmt: skip
+    "simulate_batch",
+    "run_loop",
+    "simulate",
+    "actor_share",
+    "estimate_rel_rms",
+    "run_record",
+    "saturated_fraction",
+    "summary",
+    "torque_max",
+    "torque_rms",
+    "torque_tv",
+    "tracking_indices",
+    "window_mask",
+    "with_tick_cost",
+    "ARRAYS",
+    "SimulationResult",
+    "build_result",
+    "log_layout",
+]

@@ -112,8 +112,12 @@ def simulate_batch(
     None: batches run no sensor model (it is taken so that asking for one is refused
     with a ConfigError that says so, as :func:`~dobac_pin.sim.simulate` takes it)."""
     if sensor is not None:
-        raise ConfigError("sensor", sensor, "batched rollouts read the true state: run sensed "
-                          "runs one at a time (simulate(..., sensor=...), or run())")  # fmt: skip
+        raise ConfigError(
+            "sensor",
+            sensor,
+            "batched rollouts read the true state: run sensed "
+            "runs one at a time (simulate(..., sensor=...), or run())",
+        )
     R = len(controllers)
     if R == 0 or len(plants) != R:
         raise ConfigError("runs", (len(plants), R), "needs as many plants as controllers (>= 1)")
@@ -127,23 +131,32 @@ def simulate_batch(
         if c.arm is not arm:
             raise ConfigError("controllers", c.name, "every run of a batch needs the same arm")
         if kernel_code(c) != code or c.P.shape != c0.P.shape or c.X.shape != c0.X.shape:
-            raise ConfigError("controllers", c.name,
-                              "every run of a batch needs one controller kind and RBF size")  # fmt: skip
+            raise ConfigError(
+                "controllers", c.name, "every run of a batch needs one controller kind and RBF size"
+            )
         if c.dt != dt:
             raise ConfigError("dt", c.dt, f"every run of a batch needs the same dt ({dt})")
         c.check_plant(p)
         if p.arm is not arm:
-            raise ConfigError("plant", p.arm.name, "is not of the controllers' arm (a "
-                              "controller on a nominal copy, as a model error makes?): "
-                              "batched rollouts run the controllers on the plants' own arm; "
-                              "run these one at a time (simulate, or run())")  # fmt: skip
+            raise ConfigError(
+                "plant",
+                p.arm.name,
+                "is not of the controllers' arm (a "
+                "controller on a nominal copy, as a model error makes?): "
+                "batched rollouts run the controllers on the plants' own arm; "
+                "run these one at a time (simulate, or run())",
+            )
         if not p.stepper(dt).fused:
-            raise ConfigError("plant", p.config,
-                              "batches integrate the arm with RK4, one step per tick, "
-                              "the disturbance in the config")  # fmt: skip
+            raise ConfigError(
+                "plant",
+                p.config,
+                "batches integrate the arm with RK4, one step per tick, "
+                "the disturbance in the config",
+            )
     check_run(arm, reference, max_velocity)
-    n, rows = check_run_size(f"a batch of {R} runs", duration, dt, record_every, arm.nq,
-                             arm.nv, c0.out.shape[0], runs=R)  # fmt: skip
+    n, rows = check_run_size(
+        f"a batch of {R} runs", duration, dt, record_every, arm.nq, arm.nv, c0.out.shape[0], runs=R
+    )
     every, nv = record_every, arm.nv
     t_all = np.arange(n) * dt
     S, SD, SDD = (np.ascontiguousarray(x) for x in sample_table(reference, t_all))
@@ -168,7 +181,9 @@ def simulate_batch(
     groups: dict[tuple, list[int]] = {}
     for r, p in enumerate(plants):
         groups.setdefault(tuple(p.config.payloads), []).append(r)
-    pools = [(pin.ModelPool(plants[idx[0]].model, threads), np.array(idx)) for idx in groups.values()]
+    pools = [
+        (pin.ModelPool(plants[idx[0]].model, threads), np.array(idx)) for idx in groups.values()
+    ]
     single = len(pools) == 1
     B = np.zeros((8, R, nv))
     A, A1 = np.zeros((R, nv)), np.zeros((R, nv))
@@ -184,8 +199,13 @@ def simulate_batch(
             pin.abaInParallel(threads, pools[0][0], B[2].T, B[3].T, B[7].T, dest.T)
             return
         for pool, idx in pools:
-            a = pin.abaInParallel(threads, pool, B[2][idx].T.copy(order="F"),
-                                  B[3][idx].T.copy(order="F"), B[7][idx].T.copy(order="F"))  # fmt: skip
+            a = pin.abaInParallel(
+                threads,
+                pool,
+                B[2][idx].T.copy(order="F"),
+                B[3][idx].T.copy(order="F"),
+                B[7][idx].T.copy(order="F"),
+            )
             dest[idx] = np.asarray(a).reshape(nv, len(idx)).T  # (a 1-D array when nv = 1)
 
     def tick(k: int, t: float) -> int:
@@ -217,8 +237,19 @@ def simulate_batch(
         meta["ticks"] = n if status[r] < 0 else int(status[r]) + 1
         if status[r] >= 0:
             keep = status[r] // every + 1
-            divergence = divergence_error(arm, *failed[r], max_velocity,
-                                          (status[r] + 1) * dt).record()  # fmt: skip
-        results.append(build_result(arm, c.name, t_all[::every][:keep], ref, LOG[r, :keep],
-                                    dt * every, {**meta, "batch_index": r}, divergence))  # fmt: skip
+            divergence = divergence_error(
+                arm, *failed[r], max_velocity, (status[r] + 1) * dt
+            ).record()
+        results.append(
+            build_result(
+                arm,
+                c.name,
+                t_all[::every][:keep],
+                ref,
+                LOG[r, :keep],
+                dt * every,
+                {**meta, "batch_index": r},
+                divergence,
+            )
+        )
     return results

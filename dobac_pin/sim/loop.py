@@ -39,8 +39,9 @@ from .result import SimulationResult, build_result, log_layout, log_width
 Progress = Callable[[int, int], None]
 
 
-def divergence_error(arm, q: np.ndarray, v: np.ndarray, max_velocity: float,
-                     time: float) -> DivergenceError:  # fmt: skip
+def divergence_error(
+    arm, q: np.ndarray, v: np.ndarray, max_velocity: float, time: float
+) -> DivergenceError:
     """The error of a run whose state (q, v) left the admissible region at ``time``: what
     went bad, as the loop's check saw it (a velocity, else an entry of q)."""
     bad = diverged(q, v, max_velocity)
@@ -48,13 +49,21 @@ def divergence_error(arm, q: np.ndarray, v: np.ndarray, max_velocity: float,
         return DivergenceError(float(time), arm.joint_names[bad], "velocity", float(v[bad]))
     i = bad - arm.nv
     model = arm.model
-    jid = next(j for j in range(1, model.njoints)
-               if model.joints[j].idx_q <= i < model.joints[j].idx_q + model.joints[j].nq)  # fmt: skip
+    jid = next(
+        j
+        for j in range(1, model.njoints)
+        if model.joints[j].idx_q <= i < model.joints[j].idx_q + model.joints[j].nq
+    )
     return DivergenceError(float(time), model.names[jid], "configuration", float(q[i]))
 
 
-def run_loop(n: int, dt: float, tick: Callable[[int, float], int], progress: Progress | None = None,
-             first: int = 0) -> int:  # fmt: skip
+def run_loop(
+    n: int,
+    dt: float,
+    tick: Callable[[int, float], int],
+    progress: Progress | None = None,
+    first: int = 0,
+) -> int:
     """Run ``tick(k, (first + k) dt)`` for k = 0 .. n - 1 (``first``: the absolute tick the
     run starts at); a tick returns -1, or >= 0 when the run must stop there (a
     divergence). Returns the index of the tick that stopped it, or -1."""
@@ -78,8 +87,9 @@ def ticks(duration: float, dt: float, record_every: int = 1) -> tuple[int, int]:
     return n, (n + every - 1) // every
 
 
-def run_bytes(n: int, rows: int, nq: int, nv: int, n_out: int, runs: int = 1,
-              kept: int = 1) -> float:  # fmt: skip
+def run_bytes(
+    n: int, rows: int, nq: int, nv: int, n_out: int, runs: int = 1, kept: int = 1
+) -> float:
     """The memory [bytes] a run (or a batch of ``runs``) allocates for ``n`` ticks of
     which ``rows`` are recorded: the time and reference tables (t, s, s', s'' per tick and
     the compiled tick's copy of the last three), each run's log of ``rows`` x
@@ -92,13 +102,23 @@ def run_bytes(n: int, rows: int, nq: int, nv: int, n_out: int, runs: int = 1,
     return tables + logs + results
 
 
-def check_run_size(what: str, duration: float, dt: float, record_every: int, nq: int, nv: int,
-                   n_out: int, runs: int = 1, kept: int = 1, extra: float = 0.0) -> tuple[int, int]:
+def check_run_size(
+    what: str,
+    duration: float,
+    dt: float,
+    record_every: int,
+    nq: int,
+    nv: int,
+    n_out: int,
+    runs: int = 1,
+    kept: int = 1,
+    extra: float = 0.0,
+) -> tuple[int, int]:
     """The run's (ticks, recorded rows), after refusing (:func:`check_allocation`) a run
     whose tables, logs and results (:func:`run_bytes`) and ``extra`` bytes (its
     controllers) exceed the memory budget, with the way under it: the largest
     ``record_every`` (as the TOML, RunSpec or simulate() setting that thins the run in
-    memory), duration or dt that fits."""  # fmt: skip
+    memory), duration or dt that fits."""
     n, rows = ticks(duration, dt, record_every)
     total = run_bytes(n, rows, nq, nv, n_out, runs, kept) + extra
     budget = memory_budget()
@@ -122,8 +142,11 @@ def check_run_size(what: str, duration: float, dt: float, record_every: int, nq:
         remedies.append(f"a larger dt (>= {duration / fits:.3g} s for {duration:g} s)")
     else:
         remedies.append("fewer RBF nodes or fewer runs at once")
-    check_allocation(f"{what}: {n:.4g} ticks of {dt:g} s, {rows:.4g} recorded rows",
-                     total, "; or ".join(remedies))  # fmt: skip
+    check_allocation(
+        f"{what}: {n:.4g} ticks of {dt:g} s, {rows:.4g} recorded rows",
+        total,
+        "; or ".join(remedies),
+    )
     return n, rows
 
 
@@ -156,7 +179,9 @@ def initial_state(arm, S0, SD0, q0, v0) -> tuple[np.ndarray, np.ndarray]:
     q = arm.configuration(S0) if q0 is None else np.asarray(q0, dtype=float).copy()
     v = SD0.copy() if v0 is None else np.asarray(v0, dtype=float).copy()
     if q.shape != (arm.nq,) or v.shape != (arm.nv,):
-        raise ConfigError("q0, v0", (q.shape, v.shape), f"must have shapes ({arm.nq},), ({arm.nv},)")
+        raise ConfigError(
+            "q0, v0", (q.shape, v.shape), f"must have shapes ({arm.nq},), ({arm.nv},)"
+        )
     return q, v
 
 
@@ -213,16 +238,19 @@ def simulate(
     if controller.kernel is None:
         raise ConfigError("controller", type(controller).__name__, "has no compiled kernel")
     if plant.nq != arm.nq or plant.nv != arm.nv:
-        raise ConfigError("plant", (plant.nq, plant.nv),
-                          f"has (nq, nv) = ({plant.nq}, {plant.nv}), the controller's arm "
-                          f"({arm.nq}, {arm.nv})")  # fmt: skip
+        raise ConfigError(
+            "plant",
+            (plant.nq, plant.nv),
+            f"has (nq, nv) = ({plant.nq}, {plant.nv}), the controller's arm ({arm.nq}, {arm.nv})",
+        )
     controller.check_plant(plant)
     sensing = None if sensor is None else SensorModel(sensor, arm, dt)
     if keep not in KEEP:
         raise ConfigError("keep", keep, f"must be one of {', '.join(KEEP)}")
     k0 = start_tick(t0, dt)
-    n, rows = check_run_size("the run", duration, dt, record_every, arm.nq, arm.nv,
-                             controller.out.shape[0])  # fmt: skip
+    n, rows = check_run_size(
+        "the run", duration, dt, record_every, arm.nq, arm.nv, controller.out.shape[0]
+    )
     every = record_every
     t_all = (k0 + np.arange(n)) * dt
     S, SD, SDD = sample_table(reference, t_all)
@@ -231,8 +259,9 @@ def simulate(
     out = controller.out
     LOG = np.empty((rows, log_width(nq, nv, out.shape[0])))
     if keep != "all":  # the controller starts from what it reads at the first tick
-        q_r, v_r = (q, v) if sensing is None else (
-            m.copy() for m in measurer(arm, sensing)(0, q, v))
+        q_r, v_r = (
+            (q, v) if sensing is None else (m.copy() for m in measurer(arm, sensing)(0, q, v))
+        )
         if keep == "nothing":
             controller.reset(t_all[0], q_r, v_r)
         else:
@@ -243,19 +272,35 @@ def simulate(
     code = kernel_code(controller)
     compiled = fused and code is not None and controller.vector_space and stepper.fused
     if sensing is not None:
-        tick, last = _sensed_tick(controller, stepper, code if compiled else None, (S, SD, SDD),
-                                  LOG, every, max_velocity, monitor, sensing)  # fmt: skip
+        tick, last = _sensed_tick(
+            controller,
+            stepper,
+            code if compiled else None,
+            (S, SD, SDD),
+            LOG,
+            every,
+            max_velocity,
+            monitor,
+            sensing,
+        )
     elif compiled:
-        tick, last = _fused_tick(controller, stepper, code, (S, SD, SDD), LOG, every,
-                                 max_velocity, monitor)  # fmt: skip
+        tick, last = _fused_tick(
+            controller, stepper, code, (S, SD, SDD), LOG, every, max_velocity, monitor
+        )
     else:
-        tick, last = _stepper_tick(controller, stepper, (S, SD, SDD), LOG, every,
-                                   max_velocity, monitor)  # fmt: skip
+        tick, last = _stepper_tick(
+            controller, stepper, (S, SD, SDD), LOG, every, max_velocity, monitor
+        )
     stop = run_loop(n, dt, tick, progress, first=k0)
     if last["M"] is not None:
         controller.M = last["M"]
-    meta = {"duration": duration, "record_every": every, "control_dt": dt,
-            "ticks": n if stop < 0 else stop + 1, **getattr(plant, "engine_meta", {})}  # fmt: skip
+    meta = {
+        "duration": duration,
+        "record_every": every,
+        "control_dt": dt,
+        "ticks": n if stop < 0 else stop + 1,
+        **getattr(plant, "engine_meta", {}),
+    }
     if sensor is not None:
         meta["sensor"] = sensor.record()
     if k0:
@@ -263,13 +308,21 @@ def simulate(
     kept = rows if stop < 0 else stop // every + 1
     recorded = (t_all[::every][:kept], (S[::every], SD[::every], SDD[::every]), LOG[:kept])
     if stop < 0:
-        result = build_result(arm, controller.name, *recorded, dt * every, meta,
-                              sensed=sensing is not None)  # fmt: skip
+        result = build_result(
+            arm, controller.name, *recorded, dt * every, meta, sensed=sensing is not None
+        )
         error = None
     else:  # the stepper's state is the one that failed the check
         error = divergence_error(arm, q, v, max_velocity, (k0 + stop + 1) * dt)
-        result = build_result(arm, controller.name, *recorded, dt * every, meta,
-                              divergence=error.record(), sensed=sensing is not None)  # fmt: skip
+        result = build_result(
+            arm,
+            controller.name,
+            *recorded,
+            dt * every,
+            meta,
+            divergence=error.record(),
+            sensed=sensing is not None,
+        )
     if sensing is not None and sensing.beta < 1.0:
         result.saturated = clipped_under_lag(LOG[:kept], arm, stepper.E[E_LIMIT])
     if error is None:
@@ -380,8 +433,7 @@ def measurer(arm, sensing: SensorModel) -> Callable[[int, np.ndarray, np.ndarray
     return measure
 
 
-def _sensed_tick(controller, stepper, code, reference, LOG, every, max_velocity, monitor,
-                 sensing):  # fmt: skip
+def _sensed_tick(controller, stepper, code, reference, LOG, every, max_velocity, monitor, sensing):
     """A tick through the sensor model: the sensors measure the true state, the
     controller runs on the measurement (its M at the measured q), the drives lag its
     command, the plant integrates, and the log keeps the true state, the applied torque
@@ -396,8 +448,9 @@ def _sensed_tick(controller, stepper, code, reference, LOG, every, max_velocity,
     W = np.empty((controller.nv + 1, controller.nv))  # scratch of the truth's solve
     q, v = stepper.q, stepper.v
     if code is None:
-        tick = _sensed_stepper_tick(controller, stepper, reference, LOG, every, max_velocity,
-                                    sensing, truth, W)  # fmt: skip
+        tick = _sensed_stepper_tick(
+            controller, stepper, reference, LOG, every, max_velocity, sensing, truth, W
+        )
         return _watched(tick, monitor, controller.dt, q), {"M": None}
     REF = np.ascontiguousarray(np.stack(reference, axis=1))  # (n, 3, nv): s, s', s'' by tick
     P, X = controller.P, controller.X
@@ -437,8 +490,9 @@ def _watched(tick, monitor, dt: float, q: np.ndarray):
     return watched
 
 
-def _sensed_stepper_tick(controller, stepper, reference, LOG, every, max_velocity, sensing,
-                         truth, W):  # fmt: skip
+def _sensed_stepper_tick(
+    controller, stepper, reference, LOG, every, max_velocity, sensing, truth, W
+):
     """The sensed tick on any plant (see :func:`_sensed_tick`): the controller's
     ``compute`` on the measurement (which keeps its M), the plant's stepper under the
     lagged torque."""
@@ -456,8 +510,9 @@ def _sensed_stepper_tick(controller, stepper, reference, LOG, every, max_velocit
             q0[:], v0[:] = q, v
         a0 = advance(t, actuate(k, u))
         M_true = crba(model, truth, q0) if record else controller.M
-        return log_tick(LOG[k // every], q0, v0, tau, out, a0, M_true, W, q, v, max_velocity,
-                        record)  # fmt: skip
+        return log_tick(
+            LOG[k // every], q0, v0, tau, out, a0, M_true, W, q, v, max_velocity, record
+        )
 
     return tick
 
@@ -473,8 +528,12 @@ def final_state(plant, result: SimulationResult) -> tuple[np.ndarray, np.ndarray
         raise ConfigError("result", result.controller, "diverged: its state is not a start")
     every = result.meta.get("record_every", 1) * result.saved_every
     if every != 1 or "control_dt" not in result.meta:
-        raise ConfigError("result", result.controller, "must hold every control tick "
-                          "(record_every = 1, saved whole) to give where its plant ended")  # fmt: skip
+        raise ConfigError(
+            "result",
+            result.controller,
+            "must hold every control tick "
+            "(record_every = 1, saved whole) to give where its plant ended",
+        )
     dt = float(result.meta["control_dt"])
     q, v, _ = plant.step(float(result.t[-1]), result.q[-1], result.v[-1], result.tau[-1], dt)
     return q, v

@@ -25,8 +25,13 @@ UNITS = {
     "m": {"position": "m", "velocity": "m/s", "acceleration": "m/s²", "effort": "N"},
 }
 # What each per-joint field of a metrics record is measured in.
-FIELD_QUANTITY = {"Mz": "position", "mu": "position", "sigma": "position", "tau_max": "effort",
-                  "torque_rms": "effort"}  # fmt: skip
+FIELD_QUANTITY = {
+    "Mz": "position",
+    "mu": "position",
+    "sigma": "position",
+    "tau_max": "effort",
+    "torque_rms": "effort",
+}
 
 
 def joint_units(arm: Arm) -> list[str]:
@@ -55,8 +60,12 @@ def window_mask(result: SimulationResult, window: float) -> np.ndarray:
         raise ConfigError("window", window, f"is longer than the run ({result.duration:g} s)")
     mask = result.t >= result.start + result.duration - window - 1e-9
     if not mask.any():
-        raise ConfigError("window", window, f"holds no sample of the run (they are {result.dt:g} s "
-                          "apart): take a longer window, or record every tick")  # fmt: skip
+        raise ConfigError(
+            "window",
+            window,
+            f"holds no sample of the run (they are {result.dt:g} s "
+            "apart): take a longer window, or record every tick",
+        )
     return mask
 
 
@@ -136,8 +145,12 @@ def summary(result: SimulationResult, window: float) -> dict:
         "saturated_fraction": saturated_fraction(result),
         "joints": list(result.joint_names) or [f"joint {j + 1}" for j in range(result.nv)],
         "units": {k: [unit_of(u, q) for u in units] for k, q in FIELD_QUANTITY.items()}
-        | {"torque_tv": [unit_of(u, "effort") + "/s" for u in units],
-           "estimate_rel_rms": "1", "saturated_fraction": "1", "actor_share": "1"},
+        | {
+            "torque_tv": [unit_of(u, "effort") + "/s" for u in units],
+            "estimate_rel_rms": "1",
+            "saturated_fraction": "1",
+            "actor_share": "1",
+        },
         "window": {"start_s": max(result.duration - window, 0.0), "end_s": result.duration},
     }
 
@@ -156,6 +169,9 @@ def run_record(result: SimulationResult, window: float) -> dict:
     """What a run leaves in metrics.json, a batch and a sweep alike: its metrics, or for a
     run that diverged the error and its facts (no indices)."""
     if result.divergence is not None:
-        return {"controller": result.controller, "error": result.divergence["message"],
-                "divergence": dict(result.divergence)}  # fmt: skip
+        return {
+            "controller": result.controller,
+            "error": result.divergence["message"],
+            "divergence": dict(result.divergence),
+        }
     return summary(result, window)

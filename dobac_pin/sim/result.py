@@ -137,10 +137,14 @@ class SimulationResult:
         every = default_save_every(self.dt) if every is None else check_count("every", every)
         kept = self.decimated(every)
         header = {
-            "controller": kept.controller, "robot": kept.robot, "dt": kept.dt,
-            "joint_names": list(kept.joint_names), "meta": kept.meta, "format": FORMAT,
+            "controller": kept.controller,
+            "robot": kept.robot,
+            "dt": kept.dt,
+            "joint_names": list(kept.joint_names),
+            "meta": kept.meta,
+            "format": FORMAT,
             "divergence": kept.divergence,
-        }  # fmt: skip
+        }
         arrays = {name: getattr(kept, name) for name in ARRAYS}
 
         def refuse(reason: str) -> ConfigError:
@@ -155,10 +159,14 @@ class SimulationResult:
         :class:`~dobac_pin.exceptions.ResultFileError` saying what is wrong."""
         header, arrays = result_file.read(path)
         return cls(
-            **arrays, controller=header["controller"], robot=header["robot"],
-            dt=float(header["dt"]), joint_names=tuple(header["joint_names"]), meta=header["meta"],
+            **arrays,
+            controller=header["controller"],
+            robot=header["robot"],
+            dt=float(header["dt"]),
+            joint_names=tuple(header["joint_names"]),
+            meta=header["meta"],
             divergence=header.get("divergence"),
-        )  # fmt: skip
+        )
 
 
 def log_layout(nq: int, nv: int, n_out: int) -> dict[str, slice]:
@@ -215,12 +223,27 @@ def build_result(
     else:
         z1 = np.array([arm.difference(r, x) for r, x in zip(q_ref, q, strict=True)]).reshape(k, nv)
     return SimulationResult(
-        t=np.asarray(t, dtype=float).copy(), q=log[:k, cols["q"]].copy(),
-        v=log[:k, cols["v"]].copy(), tau=tau, q_ref=q_ref, s_ref=S.copy(), v_ref=SD.copy(),
-        a_ref=SDD.copy(), z1=z1, lumped_true=log[:k, cols["lumped_true"]].copy(),
-        lumped_hat=f_hat + xi_hat, f_hat=f_hat, xi_hat=xi_hat, value=out["value"].copy(),
-        wa_norm=out["wa_norm"].copy(), wc_norm=out["wc_norm"].copy(),
+        t=np.asarray(t, dtype=float).copy(),
+        q=log[:k, cols["q"]].copy(),
+        v=log[:k, cols["v"]].copy(),
+        tau=tau,
+        q_ref=q_ref,
+        s_ref=S.copy(),
+        v_ref=SD.copy(),
+        a_ref=SDD.copy(),
+        z1=z1,
+        lumped_true=log[:k, cols["lumped_true"]].copy(),
+        lumped_hat=f_hat + xi_hat,
+        f_hat=f_hat,
+        xi_hat=xi_hat,
+        value=out["value"].copy(),
+        wa_norm=out["wa_norm"].copy(),
+        wc_norm=out["wc_norm"].copy(),
         saturated=np.any(tau != out["u_demand"], axis=1),
-        controller=controller, robot=arm.name, dt=float(dt),
-        joint_names=tuple(arm.joint_names), meta=dict(meta), divergence=divergence,
-    )  # fmt: skip
+        controller=controller,
+        robot=arm.name,
+        dt=float(dt),
+        joint_names=tuple(arm.joint_names),
+        meta=dict(meta),
+        divergence=divergence,
+    )

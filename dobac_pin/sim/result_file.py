@@ -30,10 +30,24 @@ FORMATS = (1, 2)  # the formats this version reads
 
 # Every stored series and its columns: "nq", "nv", or None for a 1-D series.
 COLUMNS = {
-    "t": None, "q": "nq", "v": "nv", "tau": "nv", "q_ref": "nq", "s_ref": "nv", "v_ref": "nv",
-    "a_ref": "nv", "z1": "nv", "lumped_true": "nv", "lumped_hat": "nv", "f_hat": "nv",
-    "xi_hat": "nv", "value": None, "wa_norm": None, "wc_norm": None, "saturated": None,
-}  # fmt: skip
+    "t": None,
+    "q": "nq",
+    "v": "nv",
+    "tau": "nv",
+    "q_ref": "nq",
+    "s_ref": "nv",
+    "v_ref": "nv",
+    "a_ref": "nv",
+    "z1": "nv",
+    "lumped_true": "nv",
+    "lumped_hat": "nv",
+    "f_hat": "nv",
+    "xi_hat": "nv",
+    "value": None,
+    "wa_norm": None,
+    "wc_norm": None,
+    "saturated": None,
+}
 ARRAYS = tuple(COLUMNS)
 BOOLEAN = ("saturated",)
 
@@ -54,14 +68,28 @@ _COUNT = ("an integer >= 1", lambda x: _is_count(x, 1))
 _NATURAL = ("an integer >= 0", lambda x: _is_count(x, 0))
 _STRINGS = ("a list of strings", _is_strings)
 _OBJECT = ("a JSON object", lambda x: isinstance(x, dict))
-HEADER = {"controller": _STR, "robot": _STR, "dt": _POSITIVE, "joint_names": _STRINGS,
-          "meta": _OBJECT}  # fmt: skip
+HEADER = {
+    "controller": _STR,
+    "robot": _STR,
+    "dt": _POSITIVE,
+    "joint_names": _STRINGS,
+    "meta": _OBJECT,
+}
 # The entries of meta that the library reads (others are the user's and kept as they are).
 META = {
-    "duration": _POSITIVE, "control_dt": _POSITIVE, "ticks": _NATURAL, "record_every": _COUNT,
-    "saved_every": _COUNT, "robot": _STR, "robot_source": _STR, "lock": _STRINGS,
-    "package_dirs": _STRINGS, "study": _STR, "reference": _STR, "t0": _REAL,
-}  # fmt: skip
+    "duration": _POSITIVE,
+    "control_dt": _POSITIVE,
+    "ticks": _NATURAL,
+    "record_every": _COUNT,
+    "saved_every": _COUNT,
+    "robot": _STR,
+    "robot_source": _STR,
+    "lock": _STRINGS,
+    "package_dirs": _STRINGS,
+    "study": _STR,
+    "reference": _STR,
+    "t0": _REAL,
+}
 DIVERGENCE = {"time": _REAL, "joint": _STR, "quantity": _STR, "value": _REAL}
 
 
@@ -88,8 +116,10 @@ def check_header(header) -> dict:
         raise _Bad(f"its header's 'format' is {version!r}, not a format number")
     if version not in FORMATS:
         hint = " (upgrade dobac-pin)" if version > FORMAT else ""
-        raise _Bad(f"it has format {version}; this dobac_pin reads formats "
-                   f"{FORMATS[0]} to {FORMATS[-1]}{hint}")  # fmt: skip
+        raise _Bad(
+            f"it has format {version}; this dobac_pin reads formats "
+            f"{FORMATS[0]} to {FORMATS[-1]}{hint}"
+        )
     _check_fields("header", header, HEADER, required=True)
     _check_fields("meta", header["meta"], META, required=False)
     divergence = header.get("divergence")
@@ -124,8 +154,10 @@ def check_arrays(arrays: Mapping[str, np.ndarray], header: dict) -> None:
     for name, cols in COLUMNS.items():
         want = (n,) if cols is None else (n, sizes[cols])
         if arrays[name].shape != want:
-            raise _Bad(f"its {name!r} has shape {arrays[name].shape}, not {want}"
-                       + ("" if cols is None else f" (n, {cols})"))  # fmt: skip
+            raise _Bad(
+                f"its {name!r} has shape {arrays[name].shape}, not {want}"
+                + ("" if cols is None else f" (n, {cols})")
+            )
     if len(header["joint_names"]) != sizes["nv"]:
         raise _Bad(f"it names {len(header['joint_names'])} joints for nv = {sizes['nv']}")
     if not np.all(np.isfinite(t)):
@@ -201,9 +233,13 @@ def read(path: str | Path, arrays: bool = True) -> tuple[dict, dict[str, np.ndar
     """The checked header and arrays of the result file at ``path`` (``arrays`` False:
     the header alone, and no arrays); a :class:`ResultFileError` saying what is wrong
     with it otherwise."""
-    return read_checked(path, lambda p: _read(p, arrays), ResultFileError,
-                        "no result file at this path",
-                        "give a .npz written by dobac-pin simulate")  # fmt: skip
+    return read_checked(
+        path,
+        lambda p: _read(p, arrays),
+        ResultFileError,
+        "no result file at this path",
+        "give a .npz written by dobac-pin simulate",
+    )
 
 
 def write(

@@ -70,8 +70,9 @@ def _worker_init(sweep_pid: int, sweep_identity: str | None) -> None:
     its warnings in one line each, as the command line does (no source line)."""
     die_with_parent()
     warnings.formatwarning = _one_line
-    threading.Thread(target=_watch, args=(sweep_pid, sweep_identity),
-                     name="dobac-pin-sweep-watch", daemon=True).start()  # fmt: skip
+    threading.Thread(
+        target=_watch, args=(sweep_pid, sweep_identity), name="dobac-pin-sweep-watch", daemon=True
+    ).start()
 
 
 def _one_line(message, category, filename, lineno, line=None) -> str:
@@ -91,8 +92,12 @@ def own_pool(max_workers: int) -> ProcessPoolExecutor:
     if os.name != "posix":  # pragma: no cover - os.kill(pid, 0) would end pid on Windows
         return ProcessPoolExecutor(max_workers=max_workers, mp_context=context())
     me = os.getpid()
-    return ProcessPoolExecutor(max_workers=max_workers, mp_context=context(),
-                               initializer=_worker_init, initargs=(me, _identity(me)))  # fmt: skip
+    return ProcessPoolExecutor(
+        max_workers=max_workers,
+        mp_context=context(),
+        initializer=_worker_init,
+        initargs=(me, _identity(me)),
+    )
 
 
 def stop_workers(pool: ProcessPoolExecutor) -> None:

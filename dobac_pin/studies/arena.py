@@ -89,12 +89,15 @@ class ArenaArm:
     make: Callable[[], RunSpec] = field(repr=False, compare=False)
 
 
-ARMS: dict[str, ArenaArm] = {a.name: a for a in (
-    ArenaArm("two_link_planar", "2-DOF arm (paper)", _paper_arm),
-    ArenaArm("single_link", "1-DOF rig, 1 kg", _rig_1kg),
-    ArenaArm("ur5", "UR5", _defaults(ArmSource("ur5"))),
-    ArenaArm("panda", "Panda", _defaults(ArmSource("panda", lock=PANDA_FINGERS))),
-)}  # fmt: skip
+ARMS: dict[str, ArenaArm] = {
+    a.name: a
+    for a in (
+        ArenaArm("two_link_planar", "2-DOF arm (paper)", _paper_arm),
+        ArenaArm("single_link", "1-DOF rig, 1 kg", _rig_1kg),
+        ArenaArm("ur5", "UR5", _defaults(ArmSource("ur5"))),
+        ArenaArm("panda", "Panda", _defaults(ArmSource("panda", lock=PANDA_FINGERS))),
+    )
+}
 
 # name -> title. The payload [kg] at the tool and the nominal model's relative error of
 # the last condition.
@@ -117,8 +120,9 @@ ENCODER_COUNTS = tuple(2**k for k in range(10, 21))  # counts per revolution, 2^
 ENCODER_DELAYS = (0, 1, 2, 3, 4, 8, 16, 32, 48, 64)
 SENSOR_SWEEPS = ("counts", "delay")  # the settings an encoder cell may change
 
-CELL_KEYS = frozenset({"arm", "controller", "condition", "duration", "sensor", "spec", "engine",
-                       "integrator", "mjcf"})
+CELL_KEYS = frozenset(
+    {"arm", "controller", "condition", "duration", "sensor", "spec", "engine", "integrator", "mjcf"}
+)
 
 
 def _choice(kind: str, value, valid: Iterable[str]) -> str:
@@ -144,8 +148,11 @@ def condition_spec(
     _choice("condition", condition, CONDITIONS)
     if condition == "ideal":
         if sensor:
-            raise ConfigError("sensor", dict(sensor), "changes the sensor model of a realistic "
-                              "condition; the ideal one has none")  # fmt: skip
+            raise ConfigError(
+                "sensor",
+                dict(sensor),
+                "changes the sensor model of a realistic condition; the ideal one has none",
+            )
         return spec, 0.0
     config = SensorConfig.realistic()
     if sensor:
@@ -171,9 +178,11 @@ def cell_run(params: Mapping) -> tuple[RunSpec, dict]:
         raise ConfigError("cell", dict(params), f"takes {', '.join(sorted(CELL_KEYS))}{lacks}")
     spec = arm_spec(params["arm"]).with_duration(float(params["duration"]))
     if {"engine", "integrator", "mjcf"} & set(params):  # the true plant in another engine
-        spec = spec.replace(engine=params.get("engine", spec.engine),
-                            mujoco_integrator=params.get("integrator", spec.mujoco_integrator),
-                            mujoco_model=params.get("mjcf", spec.mujoco_model))
+        spec = spec.replace(
+            engine=params.get("engine", spec.engine),
+            mujoco_integrator=params.get("integrator", spec.mujoco_integrator),
+            mujoco_model=params.get("mjcf", spec.mujoco_model),
+        )
     spec, payload = condition_spec(spec, params["condition"], params.get("sensor"))
     return spec, {"controller": params["controller"], "payload": payload}
 
@@ -203,8 +212,12 @@ def arena_point(params: Mapping) -> dict:
     otherwise, another dobac-pin, refuses it)."""
     spec, point = cell_run(params)
     if "spec" in params and params["spec"] != fingerprint(spec, point):
-        raise ConfigError("cell", dict(params), "is defined otherwise in this worker's "
-                          "dobac-pin (another version?): its fingerprint differs")  # fmt: skip
+        raise ConfigError(
+            "cell",
+            dict(params),
+            "is defined otherwise in this worker's "
+            "dobac-pin (another version?): its fingerprint differs",
+        )
     return run_point(spec, None, point)
 
 
@@ -233,11 +246,16 @@ def arena_cells(
     own, Pinocchio). The controllers are
     not looked up here (the registry says whether it has them when a cell runs)."""
     arms = [_choice("arms", a, ARMS) for a in _names("arms", arms, ARMS)]
-    conditions = [_choice("conditions", c, CONDITIONS)
-                  for c in _names("conditions", conditions, CONDITIONS)]  # fmt: skip
+    conditions = [
+        _choice("conditions", c, CONDITIONS) for c in _names("conditions", conditions, CONDITIONS)
+    ]
     controllers = _names("controllers", controllers, CONTROLLERS)
-    return [{"arm": a, "condition": c, "controller": k, "duration": float(duration),
-             **(engine or {})} for a in arms for c in conditions for k in controllers]  # fmt: skip
+    return [
+        {"arm": a, "condition": c, "controller": k, "duration": float(duration), **(engine or {})}
+        for a in arms
+        for c in conditions
+        for k in controllers
+    ]
 
 
 def encoder_cells(
@@ -250,20 +268,32 @@ def encoder_cells(
     """The encoder study's cells: ``controller`` on the paper's arm under the realistic
     condition, with the counts per revolution set to each of ``counts``, then the delay
     [ticks] to each of ``delays`` (the other sensor settings the realistic preset's)."""
-    base = {"arm": ENCODER_ARM, "condition": "realistic", "controller": controller,
-            "duration": float(duration), **(engine or {})}  # fmt: skip
-    return ([{**base, "sensor": {"counts": int(c)}} for c in counts]
-            + [{**base, "sensor": {"delay": int(d)}} for d in delays])  # fmt: skip
+    base = {
+        "arm": ENCODER_ARM,
+        "condition": "realistic",
+        "controller": controller,
+        "duration": float(duration),
+        **(engine or {}),
+    }
+    return [{**base, "sensor": {"counts": int(c)}} for c in counts] + [
+        {**base, "sensor": {"delay": int(d)}} for d in delays
+    ]
 
 
 # --------------------------------------------------------------------------- the table
 
 # The figures of a cell, each the worst over the arm's joints (all four arms' joints are
 # revolute: Mz in rad, torques in N m).
-CELL_FIELDS = ("Mz", "torque_rms", "torque_tv", "tick_cost_us", "actor_share",
-               "saturated_fraction")  # fmt: skip
-FIELD_UNITS = {"Mz": "rad", "Mz_ratio_pd": "1", "torque_rms": "N m", "torque_tv": "N m/s",
-               "tick_cost_us": "us", "actor_share": "1", "saturated_fraction": "1"}  # fmt: skip
+CELL_FIELDS = ("Mz", "torque_rms", "torque_tv", "tick_cost_us", "actor_share", "saturated_fraction")
+FIELD_UNITS = {
+    "Mz": "rad",
+    "Mz_ratio_pd": "1",
+    "torque_rms": "N m",
+    "torque_tv": "N m/s",
+    "tick_cost_us": "us",
+    "actor_share": "1",
+    "saturated_fraction": "1",
+}
 
 
 def cell_figures(record: Mapping) -> dict:
@@ -275,12 +305,15 @@ def cell_figures(record: Mapping) -> dict:
         return {**dict.fromkeys(CELL_FIELDS, math.nan), "error": str(record.get("error", ""))}
     res = record["result"]
     worst = lambda key: max(res[key]) if key in res else math.nan  # noqa: E731
-    return {"Mz": worst("Mz"), "torque_rms": worst("torque_rms"),
-            "torque_tv": worst("torque_tv"),
-            "tick_cost_us": float(res.get("tick_cost_us", math.nan)),
-            "actor_share": float(res.get("actor_share", math.nan)),
-            "saturated_fraction": float(res.get("saturated_fraction", math.nan)),
-            "error": ""}  # fmt: skip
+    return {
+        "Mz": worst("Mz"),
+        "torque_rms": worst("torque_rms"),
+        "torque_tv": worst("torque_tv"),
+        "tick_cost_us": float(res.get("tick_cost_us", math.nan)),
+        "actor_share": float(res.get("actor_share", math.nan)),
+        "saturated_fraction": float(res.get("saturated_fraction", math.nan)),
+        "error": "",
+    }
 
 
 @dataclass
@@ -304,31 +337,43 @@ class ArenaTable:
 
     def errors(self) -> list[list[str]]:
         """The error of every cell ("" where it ran; "not run" where it is missing)."""
-        return [[self.cells[(c, a, k)]["error"] if (c, a, k) in self.cells else "not run"
-                 for a, k in self.columns] for c in self.controllers]  # fmt: skip
+        return [
+            [
+                self.cells[(c, a, k)]["error"] if (c, a, k) in self.cells else "not run"
+                for a, k in self.columns
+            ]
+            for c in self.controllers
+        ]
 
     def rows(self) -> list[dict]:
         """One flat row per cell (controller, arm, condition, then the figures, the ratio
         to pd and the error): the table in long form, as arena.csv holds it."""
-        return [{"controller": c, "arm": a, "condition": k, **self.cells[(c, a, k)]}
-                for a, k in self.columns for c in self.controllers
-                if (c, a, k) in self.cells]  # fmt: skip
+        return [
+            {"controller": c, "arm": a, "condition": k, **self.cells[(c, a, k)]}
+            for a, k in self.columns
+            for c in self.controllers
+            if (c, a, k) in self.cells
+        ]
 
     def worst(self) -> dict[str, dict]:
         """For each controller its worst cell: one that diverged or failed if there is
         one, else the one with the highest Mz over pd's (else the highest Mz)."""
         out = {}
         for c in self.controllers:
-            mine = [(a, k, self.cells[(c, a, k)]) for a, k in self.columns
-                    if (c, a, k) in self.cells]  # fmt: skip
+            mine = [
+                (a, k, self.cells[(c, a, k)]) for a, k in self.columns if (c, a, k) in self.cells
+            ]
             if not mine:
                 continue
             failed = [m for m in mine if m[2]["error"]]
 
             def badness(m):
                 ratio, mz = m[2]["Mz_ratio_pd"], m[2]["Mz"]
-                return (0 if math.isnan(ratio) else 1, -math.inf if math.isnan(ratio) else ratio,
-                        -math.inf if math.isnan(mz) else mz)  # fmt: skip
+                return (
+                    0 if math.isnan(ratio) else 1,
+                    -math.inf if math.isnan(ratio) else ratio,
+                    -math.inf if math.isnan(mz) else mz,
+                )
 
             a, k, cell = failed[0] if failed else max(mine, key=badness)
             out[c] = {"arm": a, "condition": k, **cell}
@@ -364,9 +409,17 @@ def encoder_series(records: Iterable[Mapping]) -> dict[str, dict]:
         change = rec["params"].get("sensor") or {}
         if len(change) != 1:
             continue
-        (setting, x), = change.items()
-        s = series.setdefault(setting, {"x": [], "Mz": [], "torque_tv": [], "error": [],
-                                        "controller": rec["params"]["controller"]})  # fmt: skip
+        ((setting, x),) = change.items()
+        s = series.setdefault(
+            setting,
+            {
+                "x": [],
+                "Mz": [],
+                "torque_tv": [],
+                "error": [],
+                "controller": rec["params"]["controller"],
+            },
+        )
         figures = cell_figures(rec)
         s["x"].append(x)
         for key in ("Mz", "torque_tv", "error"):

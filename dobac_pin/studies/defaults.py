@@ -47,8 +47,11 @@ def joints_over_effort(arm: Arm, fraction: float = 0.9) -> list[tuple[str, float
     g = np.abs(pin.computeGeneralizedGravity(arm.model, arm.data, arm.q_home))
     effort = np.asarray(arm.model.effortLimit, dtype=float)
     names = arm.joint_names
-    return [(names[j], float(g[j]), float(effort[j])) for j in range(arm.nv)
-            if 0 < effort[j] < 1e6 and g[j] > fraction * effort[j]]  # fmt: skip
+    return [
+        (names[j], float(g[j]), float(effort[j]))
+        for j in range(arm.nv)
+        if 0 < effort[j] < 1e6 and g[j] > fraction * effort[j]
+    ]
 
 
 def torque_scale(arm: Arm, acceleration: float = 10.0) -> np.ndarray:
@@ -130,9 +133,12 @@ def default_viscous(
 
 
 def plant_for_arm(
-    arm: Arm, damping: float = 2.0, coulomb: float = 0.05, disturbance: float = 0.05,
+    arm: Arm,
+    damping: float = 2.0,
+    coulomb: float = 0.05,
+    disturbance: float = 0.05,
     **changes,
-) -> PlantConfig:  # fmt: skip
+) -> PlantConfig:
     """Friction and disturbance sized from the arm's own inertia and gravity.
 
     viscous_j = damping * M_jj(q_home) [N m s/rad]: a damping rate of ``damping`` [1/s],
@@ -193,14 +199,18 @@ def defaults_for(arm: Arm, source: ArmSource | None = None) -> RunSpec:
             + (f", and {len(over) - 1} more" if len(over) > 1 else "")
             + "): torque limits are off for this run; give another home pose to keep them "
             "(--q-home VALUES or mid, [arm] q_home in a TOML file, load_arm(q_home=...))",
-            TorqueLimitWarning, stacklevel=2,
-        )  # fmt: skip
+            TorqueLimitWarning,
+            stacklevel=2,
+        )
     limits = not over
     amplitude = default_amplitude(arm)
     reference = None if amplitude == 0.3 else ReferenceSpec("sine", {"amplitude": amplitude})
-    return RunSpec(controller_for_arm(arm, torque_limits=limits),
-                   plant_for_arm(arm, torque_limits=limits), reference=reference,
-                   arm=source)  # fmt: skip
+    return RunSpec(
+        controller_for_arm(arm, torque_limits=limits),
+        plant_for_arm(arm, torque_limits=limits),
+        reference=reference,
+        arm=source,
+    )
 
 
 def spec_for(source: ArmSource, arm: Arm, study: str | None = None) -> RunSpec:
@@ -215,9 +225,15 @@ def spec_for(source: ArmSource, arm: Arm, study: str | None = None) -> RunSpec:
             raise ConfigError("study", study, f"must be one of {', '.join(STUDIES)}")
         spec = STUDIES[study]()
         if source.robot != spec.arm.robot or source.lock or source.q_home is not None:
-            raise ConfigError("study", study, f"is defined on the shipped arm {spec.arm.robot!r} "
-                              "with no joint locked, at its own home pose")  # fmt: skip
+            raise ConfigError(
+                "study",
+                study,
+                f"is defined on the shipped arm {spec.arm.robot!r} "
+                "with no joint locked, at its own home pose",
+            )
         return spec
     if source.robot in BUILTIN_URDFS and not source.lock and source.q_home is None:
-        return STUDIES["paper_simulation" if source.robot == "two_link_planar" else "paper_payload"]()
+        return STUDIES[
+            "paper_simulation" if source.robot == "two_link_planar" else "paper_payload"
+        ]()
     return defaults_for(arm, source)

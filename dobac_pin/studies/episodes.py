@@ -69,12 +69,16 @@ def episode_record(result: SimulationResult, window: float, episode: int) -> dic
         return {"episode": episode, "error": record["error"]}
     rel = record["estimate_rel_rms"]  # the run record's indices, over the same window
     return {
-        "episode": episode, "Mz": record["Mz"], "Mz_max": float(max(record["Mz"])),
-        "estimate_rel_rms": rel, "estimate_rel_rms_max": float(max(rel)),
+        "episode": episode,
+        "Mz": record["Mz"],
+        "Mz_max": float(max(record["Mz"])),
+        "estimate_rel_rms": rel,
+        "estimate_rel_rms_max": float(max(rel)),
         "actor_share": record["actor_share"],
         "actor_of_truth": actor_of_truth(result, window),
-        "wa_norm": float(result.wa_norm[-1]), "wc_norm": float(result.wc_norm[-1]),
-    }  # fmt: skip
+        "wa_norm": float(result.wa_norm[-1]),
+        "wc_norm": float(result.wc_norm[-1]),
+    }
 
 
 @dataclass
@@ -129,10 +133,21 @@ def run_episodes(
         bar = None
         if progress is not None:  # the ticks over all the episodes
             bar = lambda done, total, e=e: progress(e * n + done, episodes * n)  # noqa: E731
-        result = simulate(plant, controller, reference, duration, q0=q0, v0=v0,
-                          max_velocity=max_velocity, progress=bar, record_every=record_every,
-                          monitor=monitor, on_divergence="return", keep="learned",
-                          sensor=sensor)  # fmt: skip
+        result = simulate(
+            plant,
+            controller,
+            reference,
+            duration,
+            q0=q0,
+            v0=v0,
+            max_velocity=max_velocity,
+            progress=bar,
+            record_every=record_every,
+            monitor=monitor,
+            on_divergence="return",
+            keep="learned",
+            sensor=sensor,
+        )
         result.meta["episode"] = e + 1
         records.append(episode_record(result, window, e + 1))
         if keep_results:
@@ -154,8 +169,10 @@ def state_paths(path: str | Path, names: list[str]) -> dict[str, Path]:
     if len(canonical) == 1:
         return {canonical[0]: path}
     suffix = path.suffix or ".npz"
-    return {n: path.with_name(f"{path.stem if path.suffix else path.name}.{n}{suffix}")
-            for n in canonical}  # fmt: skip
+    return {
+        n: path.with_name(f"{path.stem if path.suffix else path.name}.{n}{suffix}")
+        for n in canonical
+    }
 
 
 @dataclass(frozen=True)
@@ -176,8 +193,11 @@ class Learning:
         for value in self.initial.values():
             state = value if isinstance(value, ControllerState) else ControllerState.load(value)
             if state.controller in initial:
-                raise ConfigError("initial state", state.source, f"is a second state for "
-                                  f"{state.controller} (give one per controller)")  # fmt: skip
+                raise ConfigError(
+                    "initial state",
+                    state.source,
+                    f"is a second state for {state.controller} (give one per controller)",
+                )
             initial[state.controller] = state
         object.__setattr__(self, "initial", initial)
         object.__setattr__(self, "save", {canonical_name(k): Path(v) for k, v in self.save.items()})
@@ -194,16 +214,23 @@ class Learning:
         from .runner import build_run
 
         ticks = round(spec.duration / spec.controller.dt) * spec.plant.substeps
-        check_work("the episodes", float(ticks) * self.episodes * len(spec.controllers),
-                   f"{self.episodes} episodes x {len(spec.controllers)} controller(s) x {ticks} "
-                   "steps: fewer episodes, controllers or a shorter run")  # fmt: skip
+        check_work(
+            "the episodes",
+            float(ticks) * self.episodes * len(spec.controllers),
+            f"{self.episodes} episodes x {len(spec.controllers)} controller(s) x {ticks} "
+            "steps: fewer episodes, controllers or a shorter run",
+        )
 
         names = {canonical_name(n) for n in spec.controllers}
         for what, keys in (("initial state", self.initial), ("--save-state", self.save)):
             for key in keys:
                 if key not in names:
-                    raise ConfigError(what, key, f"is for a controller the run does not run "
-                                      f"(it runs {', '.join(sorted(names))})")  # fmt: skip
+                    raise ConfigError(
+                        what,
+                        key,
+                        f"is for a controller the run does not run "
+                        f"(it runs {', '.join(sorted(names))})",
+                    )
         for name in sorted(set(self.initial) | set(self.save)):
             _, controller, _ = build_run(spec, name, arm, reference)
             if name in self.initial:
@@ -212,8 +239,11 @@ class Learning:
                 check_writable("--save-state", self.save[name])
                 problem = ControllerState.of(controller).problem()
                 if problem is not None:
-                    raise ConfigError("--save-state", str(self.save[name]), f"cannot hold "
-                                      f"the state of {name} as built: {problem}")  # fmt: skip
+                    raise ConfigError(
+                        "--save-state",
+                        str(self.save[name]),
+                        f"cannot hold the state of {name} as built: {problem}",
+                    )
 
     def check_targets(self, writes: Mapping[str | Path, str]) -> None:
         """Before anything runs: no state is to be saved to a file the run also writes
@@ -223,12 +253,21 @@ class Learning:
         for name, target in self.save.items():
             what = written.get(Path(target).resolve())
             if what is not None:
-                raise ConfigError("--save-state", str(target), f"is where the run writes "
-                                  f"{what}: give the state of {name} another path")  # fmt: skip
+                raise ConfigError(
+                    "--save-state",
+                    str(target),
+                    f"is where the run writes {what}: give the state of {name} another path",
+                )
 
-    def run(self, plant, controller: TrackingController, reference: Reference, spec: RunSpec,
-            progress: Progress | None = None,
-            monitor: Callable | None = None) -> tuple[SimulationResult, dict]:  # fmt: skip
+    def run(
+        self,
+        plant,
+        controller: TrackingController,
+        reference: Reference,
+        spec: RunSpec,
+        progress: Progress | None = None,
+        monitor: Callable | None = None,
+    ) -> tuple[SimulationResult, dict]:
         """One controller's part of a specification's runs: its initial state loaded, its
         episodes run, its final state saved. Returns the last episode's result and what
         the run's record adds (``episodes``: the learning curve; ``initial_state`` and
@@ -238,16 +277,26 @@ class Learning:
         if state is not None:
             state.apply(controller, part="learned")
             extra["initial_state"] = state.source
-        done = run_episodes(plant, controller, reference, spec.duration, self.episodes,
-                            window=spec.metric_window, max_velocity=spec.max_velocity,
-                            record_every=spec.record_every, progress=progress,
-                            monitor=monitor, sensor=spec.sensor)  # fmt: skip
+        done = run_episodes(
+            plant,
+            controller,
+            reference,
+            spec.duration,
+            self.episodes,
+            window=spec.metric_window,
+            max_velocity=spec.max_velocity,
+            record_every=spec.record_every,
+            progress=progress,
+            monitor=monitor,
+            sensor=spec.sensor,
+        )
         extra["episodes"] = done.records
         done.result.meta["episodes"] = self.episodes
         target = self.save.get(controller.name)
         if target is not None:
-            problem = (str(done.result.divergence["message"])
-                       if done.diverged else done.state.problem())  # fmt: skip
+            problem = (
+                str(done.result.divergence["message"]) if done.diverged else done.state.problem()
+            )
             if problem is None:
                 done.state.save(target)
                 extra["state_file"] = str(target)
@@ -279,7 +328,13 @@ def transfer(
         plant, controller, _ = build_run(spec, name, arm, test)
         if start is not None:
             start.apply(controller, part="learned")
-        out[key] = run_episodes(plant, controller, test, spec.duration, episodes,
-                                window=spec.metric_window,
-                                max_velocity=spec.max_velocity).records  # fmt: skip
+        out[key] = run_episodes(
+            plant,
+            controller,
+            test,
+            spec.duration,
+            episodes,
+            window=spec.metric_window,
+            max_velocity=spec.max_velocity,
+        ).records
     return out

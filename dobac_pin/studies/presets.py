@@ -75,9 +75,13 @@ def paper_payload(payload_kg: float = 0.0) -> RunSpec:
         duration=40.0,
         window=20.0,
         controllers=PAPER_CONTROLLERS,
-        paper={"Mz_growth": {"controller1": {"0.5": 0.016, "1.0": 0.055},
-                             "controller2": {"0.5": 2.0, "1.0": 2.3}}},
-    )  # fmt: skip
+        paper={
+            "Mz_growth": {
+                "controller1": {"0.5": 0.016, "1.0": 0.055},
+                "controller2": {"0.5": 2.0, "1.0": 2.3},
+            }
+        },
+    )
 
 
 STUDIES = {"paper_simulation": paper_simulation, "paper_payload": paper_payload}

@@ -56,9 +56,13 @@ def joint_swing(arm: Arm, amplitude: float = 0.3, margin: float = 0.05):
 
 
 def sine_for_arm(
-    arm: Arm, amplitude: float = 0.3, omega: float = 3.14, spread: float = 0.15,
-    margin: float = 0.05, ramp_time: float = 1.0,
-) -> RampedSine:  # fmt: skip
+    arm: Arm,
+    amplitude: float = 0.3,
+    omega: float = 3.14,
+    spread: float = 0.15,
+    margin: float = 0.05,
+    ramp_time: float = 1.0,
+) -> RampedSine:
     """The paper's ramped sinusoid generalised to every joint, inside the joint limits.
 
     amplitude [rad] (revolute; prismatic joints get 45 % of their range), omega [rad/s]
@@ -146,8 +150,9 @@ class ReferenceSpec:
             if waypoints is not None:
                 return MinimumJerk(tuple(map(tuple, waypoints)), p.get("segment_time", 2.0))
             return minjerk_for_arm(arm, **p)
-        ref = SampledReference.from_csv(p["file"], offset=arm.angles(arm.q_home),
-                                        hold=p.get("hold", False))  # fmt: skip
+        ref = SampledReference.from_csv(
+            p["file"], offset=arm.angles(arm.q_home), hold=p.get("hold", False)
+        )
         if ref.nv != arm.nv:
             raise ConfigError(
                 "reference", p["file"], f"has {ref.nv} joint columns, the arm has {arm.nv}"
@@ -159,7 +164,9 @@ def held(reference) -> ReferenceSpec:
     """The CSV reference ``reference`` (a ReferenceSpec) holding its last row past its end
     (``--hold-reference``); any other reference is refused: it has no end to hold."""
     if not (isinstance(reference, ReferenceSpec) and reference.kind == "csv"):
-        raise ConfigError("--hold-reference", getattr(reference, "kind", type(reference).__name__),
-                          "holds a CSV reference only (--reference FILE.csv, or kind = 'csv' "
-                          "under [reference])")  # fmt: skip
+        raise ConfigError(
+            "--hold-reference",
+            getattr(reference, "kind", type(reference).__name__),
+            "holds a CSV reference only (--reference FILE.csv, or kind = 'csv' under [reference])",
+        )
     return ReferenceSpec("csv", {**reference.params, "hold": True})

@@ -47,8 +47,11 @@ class DivergenceWarning(UserWarning):
 def warning_records(caught: Iterable[warnings.WarningMessage]) -> list[dict]:
     """``{"category", "message"}`` of each caught warning that concerns the user (a
     UserWarning or a RuntimeWarning: not a library's deprecation notice), for metrics.json."""
-    return [{"category": w.category.__name__, "message": str(w.message)} for w in caught
-            if issubclass(w.category, (UserWarning, RuntimeWarning))]  # fmt: skip
+    return [
+        {"category": w.category.__name__, "message": str(w.message)}
+        for w in caught
+        if issubclass(w.category, (UserWarning, RuntimeWarning))
+    ]
 
 
 class TickClock:
@@ -118,8 +121,9 @@ def build_run(spec: RunSpec, name: str, arm: Arm, reference=None):
     reference = reference if reference is not None else spec.build_reference(arm)
     plant = spec.build_plant(arm)
     nominal = nominal_arm(arm, spec.model_error)
-    controller = make_controller(name, nominal, spec.controller, reference, spec.duration,
-                                 plant=plant)  # fmt: skip
+    controller = make_controller(
+        name, nominal, spec.controller, reference, spec.duration, plant=plant
+    )
     return plant, controller, reference
 
 
@@ -162,8 +166,19 @@ def run(
     """
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        outcome = _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor,
-                           save_every, workers, learning)
+        outcome = _run_all(
+            spec,
+            arm,
+            out_dir,
+            prefix,
+            suffix,
+            progress,
+            meta,
+            monitor,
+            save_every,
+            workers,
+            learning,
+        )
     caught = _distinct(caught)  # a plant's warning, once for all the runs that built it
     outcome.warnings = warning_records(caught)
     for w in caught:  # stderr still shows them (under the caller's filters)
@@ -171,8 +186,9 @@ def run(
     return outcome
 
 
-def _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor, save_every,
-             workers, learning=None) -> RunOutcome:
+def _run_all(
+    spec, arm, out_dir, prefix, suffix, progress, meta, monitor, save_every, workers, learning=None
+) -> RunOutcome:
     arm = arm if arm is not None else spec.load_arm()
     spec.check_size(arm)
     reference = spec.build_reference(arm)
@@ -180,8 +196,9 @@ def _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor, save_e
     if learning is not None:
         learning.check(spec, arm, reference)
         if out_dir is not None:  # a state saved over a result would be lost
-            learning.check_targets({Path(out_dir) / run_file(n, prefix, suffix):
-                                    f"the result of {n}" for n in names})  # fmt: skip
+            learning.check_targets(
+                {Path(out_dir) / run_file(n, prefix, suffix): f"the result of {n}" for n in names}
+            )
 
     def one(name: str, report=None):
         """One run, start to saved file: (result, record, the warnings it raised)."""
@@ -196,10 +213,18 @@ def _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor, save_e
             clock = TickClock(bar)
             extra: dict = {}
             if learning is None:
-                result = simulate(plant, controller, reference, spec.duration,
-                                  max_velocity=spec.max_velocity, progress=clock,
-                                  record_every=spec.record_every, monitor=watch,
-                                  on_divergence="return", sensor=spec.sensor)  # fmt: skip
+                result = simulate(
+                    plant,
+                    controller,
+                    reference,
+                    spec.duration,
+                    max_velocity=spec.max_velocity,
+                    progress=clock,
+                    record_every=spec.record_every,
+                    monitor=watch,
+                    on_divergence="return",
+                    sensor=spec.sensor,
+                )
             else:  # the clock counts the ticks of every episode
                 result, extra = learning.run(plant, controller, reference, spec, clock, watch)
             cost = clock.cost_us(result.meta["ticks"])
@@ -217,8 +242,11 @@ def _run_all(spec, arm, out_dir, prefix, suffix, progress, meta, monitor, save_e
     if workers is None:
         workers = 1 if monitor is not None else cores()
     if monitor is not None and workers > 1:
-        raise ConfigError("workers", workers, "must be 1 with a monitor (a live viewer "
-                          "follows the runs in this process)")  # fmt: skip
+        raise ConfigError(
+            "workers",
+            workers,
+            "must be 1 with a monitor (a live viewer follows the runs in this process)",
+        )
     parallel = min(workers, len(names)) > 1 and can_fork()
     if parallel:
         total = len(names) * ticks(spec.duration, spec.controller.dt, spec.record_every)[0]
@@ -243,14 +271,18 @@ def _warn_about(name: str, record: dict) -> None:
     elif record.get("saturated_fraction", 0.0) > 0:
         share = record["saturated_fraction"]
         shown = f"{share:.1%}" if share >= 1e-3 else f"{100 * share:.2g} %"  # never "0.0%"
-        warnings.warn(f"{name} saturated the torque on {shown} of the ticks "
-                      "(effort limits of the URDF)", SaturationWarning, stacklevel=4)  # fmt: skip
+        warnings.warn(
+            f"{name} saturated the torque on {shown} of the ticks (effort limits of the URDF)",
+            SaturationWarning,
+            stacklevel=4,
+        )
 
 
 def _finish(result: SimulationResult, name: str, spec: RunSpec, arm: Arm, reference, meta) -> None:
     result.controller = name
-    result.meta.update({"robot": arm.name, "reference": type(reference).__name__,
-                        "joint_units": joint_units(arm)})  # fmt: skip
+    result.meta.update(
+        {"robot": arm.name, "reference": type(reference).__name__, "joint_units": joint_units(arm)}
+    )
     if spec.study:
         result.meta["study"] = spec.study
     if spec.model_error is not None:
@@ -258,26 +290,42 @@ def _finish(result: SimulationResult, name: str, spec: RunSpec, arm: Arm, refere
     result.meta.update(meta or {})
 
 
-def run_batch(specs: list[RunSpec], name: str, arm: Arm, threads: int | None = None) -> list[SimulationResult]:
+def run_batch(
+    specs: list[RunSpec], name: str, arm: Arm, threads: int | None = None
+) -> list[SimulationResult]:
     """The controller ``name`` of each specification, as one batched rollout
     (:func:`dobac_pin.sim.simulate_batch`): the specifications must share the
     reference, the duration and the controller's sizes, and have neither a sensor model
     nor a model error (batches run neither: refused, ConfigError)."""
     if any(spec.engine != "pinocchio" for spec in specs):
-        raise ConfigError("engine", specs[0].engine, "batched rollouts run on the Pinocchio "
-                          "plant only: run the points one by one (run)")  # fmt: skip
+        raise ConfigError(
+            "engine",
+            specs[0].engine,
+            "batched rollouts run on the Pinocchio plant only: run the points one by one (run)",
+        )
     specs[0].check_size(arm, runs=len(specs))
     for spec in specs:
         if spec.model_error is not None:
-            raise ConfigError("model_error", spec.model_error, "batched rollouts run the "
-                              "controllers on the plants' own arm: run a specification with "
-                              "a model error with run(), one run at a time")  # fmt: skip
+            raise ConfigError(
+                "model_error",
+                spec.model_error,
+                "batched rollouts run the "
+                "controllers on the plants' own arm: run a specification with "
+                "a model error with run(), one run at a time",
+            )
     reference = specs[0].build_reference(arm)
     runs = [build_run(spec, name, arm, reference) for spec in specs]
     sensor = next((spec.sensor for spec in specs if spec.sensor is not None), None)
-    results = simulate_batch([p for p, _, _ in runs], [c for _, c, _ in runs], reference,
-                             specs[0].duration, threads=threads, record_every=specs[0].record_every,
-                             max_velocity=specs[0].max_velocity, sensor=sensor)  # fmt: skip
+    results = simulate_batch(
+        [p for p, _, _ in runs],
+        [c for _, c, _ in runs],
+        reference,
+        specs[0].duration,
+        threads=threads,
+        record_every=specs[0].record_every,
+        max_velocity=specs[0].max_velocity,
+        sensor=sensor,
+    )
     for result, spec in zip(results, specs, strict=True):
         _finish(result, name, spec, arm, reference, None)
     return results

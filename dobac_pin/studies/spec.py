@@ -55,8 +55,9 @@ class ArmSource:
             object.__setattr__(self, "q_home", as_vector("q_home", self.q_home, positive=False))
 
     def load(self) -> Arm:
-        return load_arm(self.robot, lock=self.lock, package_dirs=self.package_dirs,
-                        q_home=self.q_home)  # fmt: skip
+        return load_arm(
+            self.robot, lock=self.lock, package_dirs=self.package_dirs, q_home=self.q_home
+        )
 
 
 @dataclass(frozen=True)
@@ -115,16 +116,29 @@ class RunSpec:
         for name in self.controllers:
             canonical = canonical_name(name)
             if canonical in seen:
-                same = (f"{seen[canonical]!r} twice" if seen[canonical] == name else
-                        f"{seen[canonical]!r} and {name!r}, both {canonical!r}")  # fmt: skip
-                raise ConfigError("controllers", self.controllers,
-                                  f"names a controller twice ({same}): give each once")  # fmt: skip
+                same = (
+                    f"{seen[canonical]!r} twice"
+                    if seen[canonical] == name
+                    else f"{seen[canonical]!r} and {name!r}, both {canonical!r}"
+                )
+                raise ConfigError(
+                    "controllers",
+                    self.controllers,
+                    f"names a controller twice ({same}): give each once",
+                )
             seen[canonical] = name
-        if self.reference is not None and not isinstance(self.reference, ReferenceSpec) and not (
-            hasattr(self.reference, "nv") and callable(getattr(self.reference, "sample", None))
+        if (
+            self.reference is not None
+            and not isinstance(self.reference, ReferenceSpec)
+            and not (
+                hasattr(self.reference, "nv") and callable(getattr(self.reference, "sample", None))
+            )
         ):
-            raise ConfigError("reference", self.reference,
-                              "must be a ReferenceSpec or a reference (nv and sample(t))")  # fmt: skip
+            raise ConfigError(
+                "reference",
+                self.reference,
+                "must be a ReferenceSpec or a reference (nv and sample(t))",
+            )
         if self.sensor is not None:
             if not isinstance(self.sensor, SensorConfig):
                 raise ConfigError("sensor", self.sensor, "must be a SensorConfig (or None)")
@@ -146,16 +160,24 @@ class RunSpec:
         dt = self.controller.dt
         n = round(self.duration / dt)
         if n < 2:
-            raise ConfigError("duration", self.duration, f"is one control period (dt = "
-                              f"{dt:g} s): a closed loop needs >= 2 ticks")  # fmt: skip
+            raise ConfigError(
+                "duration",
+                self.duration,
+                f"is one control period (dt = {dt:g} s): a closed loop needs >= 2 ticks",
+            )
         if abs(n * dt - self.duration) > 1e-6 * dt + 1e-12 * self.duration:
-            raise ConfigError("duration", self.duration, f"is not a whole number of control "
-                              f"periods (dt = {dt:g} s): the run would last {n * dt:.6g} s; "
-                              "give a multiple of dt")  # fmt: skip
+            raise ConfigError(
+                "duration",
+                self.duration,
+                f"is not a whole number of control "
+                f"periods (dt = {dt:g} s): the run would last {n * dt:.6g} s; "
+                "give a multiple of dt",
+            )
         sample = self.controller.dt * self.record_every  # [s] between recorded samples
         if self.metric_window < sample:
-            raise ConfigError("window", self.metric_window,
-                              f"is shorter than one recorded sample ({sample:g} s)")  # fmt: skip
+            raise ConfigError(
+                "window", self.metric_window, f"is shorter than one recorded sample ({sample:g} s)"
+            )
 
     @property
     def metric_window(self) -> float:
@@ -170,8 +192,9 @@ class RunSpec:
         else:
             reference = self.reference
         if reference.nv != arm.nv:
-            raise ConfigError("reference", reference.nv,
-                              f"has {reference.nv} joints, the arm has {arm.nv}")  # fmt: skip
+            raise ConfigError(
+                "reference", reference.nv, f"has {reference.nv} joints, the arm has {arm.nv}"
+            )
         return reference
 
     def build_plant(self, arm: Arm):
@@ -188,10 +211,11 @@ class RunSpec:
         """Refuse a per-joint setting (Q, R, K_V, friction, disturbance) whose length is
         neither 1 (every joint) nor the arm's nv, before anything runs."""
         plant = self.plant
-        groups = (("controller", self.controller, ("Q", "R", "K_V")),
-                  ("plant.friction", plant.friction, ("viscous", "coulomb")),
-                  ("plant.disturbance", plant.disturbance, ("amplitude", "omega", "phase",
-                                                            "offset")))  # fmt: skip
+        groups = (
+            ("controller", self.controller, ("Q", "R", "K_V")),
+            ("plant.friction", plant.friction, ("viscous", "coulomb")),
+            ("plant.disturbance", plant.disturbance, ("amplitude", "omega", "phase", "offset")),
+        )
         for section, obj, names in groups:
             for name in names if obj is not None else ():
                 broadcast(getattr(obj, name), arm.nv, f"{section}.{name}")
@@ -206,13 +230,25 @@ class RunSpec:
         (:func:`dobac_pin._validation.check_work`)."""
         extra = self.controller.check_size(arm.nv, runs)
         kept = len(self.controllers) if runs == 1 else 1  # a spec's results are kept together
-        check_run_size(f"{kept * runs} run(s) of {self.duration:g} s on {arm.name}",
-                       self.duration, self.controller.dt, self.record_every, arm.nq, arm.nv,
-                       OutLayout(arm.nv).size, runs=runs, kept=kept, extra=extra)  # fmt: skip
+        check_run_size(
+            f"{kept * runs} run(s) of {self.duration:g} s on {arm.name}",
+            self.duration,
+            self.controller.dt,
+            self.record_every,
+            arm.nq,
+            arm.nv,
+            OutLayout(arm.nv).size,
+            runs=runs,
+            kept=kept,
+            extra=extra,
+        )
         n = round(self.duration / self.controller.dt)
-        check_work("the run", float(n) * self.plant.substeps * runs,
-                   f"{n:.4g} ticks x {self.plant.substeps} substeps: fewer substeps, a shorter "
-                   "run or a larger dt")  # fmt: skip
+        check_work(
+            "the run",
+            float(n) * self.plant.substeps * runs,
+            f"{n:.4g} ticks x {self.plant.substeps} substeps: fewer substeps, a shorter "
+            "run or a larger dt",
+        )
 
     def replace(self, **changes) -> RunSpec:
         """A copy with some fields changed (validated again)."""

@@ -67,8 +67,10 @@ def _outcome(value) -> dict:
     its facts, as an exception is."""
     value = _jsonable(value)
     if isinstance(value, Mapping) and "error" in value:
-        return {"error": value["error"], **({"divergence": value["divergence"]}
-                                            if "divergence" in value else {})}  # fmt: skip
+        return {
+            "error": value["error"],
+            **({"divergence": value["divergence"]} if "divergence" in value else {}),
+        }
     return {"result": value}
 
 
@@ -116,8 +118,10 @@ def _record_problem(rec, identity: str | None) -> str | None:
         return f"key {rec['key']!r} is not that of its params (edited by hand?)"
     if identity is not None and rec.get("sweep") != identity:
         theirs = rec.get("sweep", "none given")
-        return (f"a record of another sweep ({theirs}, this one is {identity}): copied from "
-                "elsewhere, or written by an older dobac-pin")  # fmt: skip
+        return (
+            f"a record of another sweep ({theirs}, this one is {identity}): copied from "
+            "elsewhere, or written by an older dobac-pin"
+        )
     return None
 
 
@@ -147,8 +151,11 @@ def read_records(path: str | Path, identity: str | None = None) -> dict[str, dic
             rec = json.loads(line)
         except ValueError as exc:
             if number == len(lines):  # no newline after it: cut short by a crash
-                warnings.warn(f"{path}: dropped its last line, cut short (a sweep killed while "
-                              "writing it?); that set runs again", stacklevel=2)  # fmt: skip
+                warnings.warn(
+                    f"{path}: dropped its last line, cut short (a sweep killed while "
+                    "writing it?); that set runs again",
+                    stacklevel=2,
+                )
                 break
             raise SweepFileError(path, f"line {number} is not JSON ({exc})") from None
         if problem := _record_problem(rec, identity):
@@ -188,8 +195,11 @@ def _holding(path: Path):
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             os.close(fd)
-            raise ConfigError("out", str(path), "is being written by another sweep "
-                              "running now: wait for it, or write elsewhere") from None  # fmt: skip
+            raise ConfigError(
+                "out",
+                str(path),
+                "is being written by another sweep running now: wait for it, or write elsewhere",
+            ) from None
         try:
             if os.stat(lock).st_ino == os.fstat(fd).st_ino:
                 break  # (else the lock file was removed by the sweep before: take the new one)
@@ -209,8 +219,12 @@ def _holding(path: Path):
 def _check_workers(max_workers) -> None:
     limit = max_workers_limit()
     if max_workers is not None and not (isinstance(max_workers, int) and 1 <= max_workers <= limit):
-        raise ConfigError("max_workers", max_workers, f"must be an integer from 1 to {limit} "
-                          f"({WORKERS_PER_CORE} per core of this machine's {cores()})")  # fmt: skip
+        raise ConfigError(
+            "max_workers",
+            max_workers,
+            f"must be an integer from 1 to {limit} "
+            f"({WORKERS_PER_CORE} per core of this machine's {cores()})",
+        )
 
 
 def sweep(
@@ -245,8 +259,11 @@ def sweep(
     _check_workers(max_workers)
     sets = [dict(p) for p in itertools.islice(params, MAX_SETS + 1)]
     if len(sets) > MAX_SETS:
-        raise ConfigError("params", f"more than {MAX_SETS:,} sets",
-                          f"a sweep takes at most {MAX_SETS:,}: split it into several")  # fmt: skip
+        raise ConfigError(
+            "params",
+            f"more than {MAX_SETS:,} sets",
+            f"a sweep takes at most {MAX_SETS:,}: split it into several",
+        )
     keys = [params_key(p) for p in sets]
     path = Path(out) if out is not None else None
     if path is not None and path.exists() and not path.is_file():
@@ -315,7 +332,9 @@ def _run(fn, batch_fn, chunks: list, executor, max_workers: int | None, record) 
 GRID_NAMES = ("payload", "disturbance")
 
 
-def point_spec(spec: RunSpec, arm: Arm, point: Mapping, payload_frame: str | None = None) -> RunSpec:
+def point_spec(
+    spec: RunSpec, arm: Arm, point: Mapping, payload_frame: str | None = None
+) -> RunSpec:
     """The specification of a grid point: ``payload`` [kg] at ``payload_frame`` (default:
     the arm's tool frame), ``disturbance`` a scale on the plant's disturbance torque,
     ``controller`` the one controller to run."""
@@ -334,7 +353,9 @@ def point_spec(spec: RunSpec, arm: Arm, point: Mapping, payload_frame: str | Non
         raise ConfigError("disturbance", scale, "must be a scale >= 0")
     if scale != 1.0:
         if plant.disturbance is None:
-            raise ConfigError("disturbance", scale, "scales the plant's disturbance, and it has none")
+            raise ConfigError(
+                "disturbance", scale, "scales the plant's disturbance, and it has none"
+            )
         plant = replace(plant, disturbance=plant.disturbance.scaled(scale))
     return spec.replace(plant=plant, controllers=(point["controller"],))
 
@@ -347,8 +368,12 @@ def _cached_arm(source: ArmSource) -> Arm:
 def _arm(source: ArmSource | None) -> Arm:
     """The arm of a sweep, loaded once per worker process."""
     if source is None:
-        raise ConfigError("spec.arm", None, "a sweep's run specification must name its arm "
-                          "(RunSpec(arm=ArmSource(...)), as defaults_for(arm, source) does)")  # fmt: skip
+        raise ConfigError(
+            "spec.arm",
+            None,
+            "a sweep's run specification must name its arm "
+            "(RunSpec(arm=ArmSource(...)), as defaults_for(arm, source) does)",
+        )
     return _cached_arm(source)
 
 
@@ -395,8 +420,12 @@ def paper_point(params: Mapping) -> dict:
         raise ConfigError("study", name, f"must be one of {', '.join(STUDIES)}")
     spec = STUDIES[name]()
     window = params.get("window")
-    spec = spec.with_duration(float(params.get("duration", spec.duration)),
-                              None if window is None else float(window))  # fmt: skip
-    point = {"controller": params.get("controller", "controller1"),
-             "payload": params.get("payload", 0.0), "disturbance": params.get("disturbance", 1.0)}  # fmt: skip
+    spec = spec.with_duration(
+        float(params.get("duration", spec.duration)), None if window is None else float(window)
+    )
+    point = {
+        "controller": params.get("controller", "controller1"),
+        "payload": params.get("payload", 0.0),
+        "disturbance": params.get("disturbance", 1.0),
+    }
     return run_point(spec, None, point)

@@ -37,8 +37,12 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-NESTED = {"actor_rbf": RbfConfig, "critic_rbf": RbfConfig, "friction": Friction,
-          "disturbance": SinusoidalDisturbance}  # fmt: skip
+NESTED = {
+    "actor_rbf": RbfConfig,
+    "critic_rbf": RbfConfig,
+    "friction": Friction,
+    "disturbance": SinusoidalDisturbance,
+}
 
 
 def _plain(x) -> bool:
@@ -63,8 +67,9 @@ def check_type(key: str, value, current) -> None:
         ok, kind = isinstance(value, str), "a string"
     elif isinstance(current, tuple):
         kind = "an array (or one number for every joint)"
-        ok = _plain(value) or (isinstance(value, list) and all(
-            _plain(x) or isinstance(x, str | dict) for x in value))  # fmt: skip
+        ok = _plain(value) or (
+            isinstance(value, list) and all(_plain(x) or isinstance(x, str | dict) for x in value)
+        )
     elif dataclasses.is_dataclass(current):
         ok, kind = isinstance(value, dict), "a table"
     else:
@@ -118,8 +123,9 @@ def _build(cls, table, section):
     if not isinstance(table, dict):
         raise ConfigError(section, table, "must be a table")
     check_keys(section, table, [f.name for f in dataclasses.fields(cls)])
-    defaults = {f.name: f.default for f in dataclasses.fields(cls)
-                if f.default is not dataclasses.MISSING}  # fmt: skip
+    defaults = {
+        f.name: f.default for f in dataclasses.fields(cls) if f.default is not dataclasses.MISSING
+    }
     for key, value in table.items():
         check_type(f"{section}.{key}", value, defaults.get(key))
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in table.items()}
@@ -142,8 +148,9 @@ def sensor_table(current: SensorConfig | None, table) -> SensorConfig:
     preset = table.pop("preset", None)
     if preset is not None:
         if preset not in SENSOR_PRESETS:
-            raise ConfigError("sensor.preset", preset,
-                              f"must be one of {', '.join(map(repr, SENSOR_PRESETS))}")  # fmt: skip
+            raise ConfigError(
+                "sensor.preset", preset, f"must be one of {', '.join(map(repr, SENSOR_PRESETS))}"
+            )
         current = SENSOR_PRESETS[preset]()
     base = current if current is not None else SensorConfig()
     return within("sensor", lambda: override(base, table, "sensor"))
@@ -175,16 +182,22 @@ def load_toml(path: str | Path) -> dict:
 
 def apply_toml(settings: RunSpec, data: dict) -> RunSpec:
     """Override ``settings`` with a parsed TOML document."""
-    check_keys("config", data, ("simulation", "controller", "plant", "reference", "arm",
-                                "sensor", "model_error"))
+    check_keys(
+        "config",
+        data,
+        ("simulation", "controller", "plant", "reference", "arm", "sensor", "model_error"),
+    )
     for section, table in data.items():
         if not isinstance(table, dict):
             raise ConfigError(section, table, "must be a table ([section])")
     changes: dict = {}
     if "arm" in data and "q_home" in check_arm_table(data["arm"]):
         if settings.arm is None:
-            raise ConfigError("arm.q_home", data["arm"]["q_home"],
-                              "the run specification names no arm to give it to")  # fmt: skip
+            raise ConfigError(
+                "arm.q_home",
+                data["arm"]["q_home"],
+                "the run specification names no arm to give it to",
+            )
         q = data["arm"]["q_home"]
         changes["arm"] = dataclasses.replace(settings.arm, q_home=q if q == "mid" else tuple(q))
     if "controller" in data:
@@ -195,22 +208,40 @@ def apply_toml(settings: RunSpec, data: dict) -> RunSpec:
         changes["sensor"] = sensor_table(settings.sensor, data["sensor"])
     if "model_error" in data:
         base = settings.model_error or NominalError()
-        changes["model_error"] = within("model_error", lambda: override(
-            base, data["model_error"], "model_error"))  # fmt: skip
+        changes["model_error"] = within(
+            "model_error", lambda: override(base, data["model_error"], "model_error")
+        )
     if "reference" in data:
         table = dict(data["reference"])
-        if "kind" not in table and settings.reference is not None and not isinstance(
-            settings.reference, ReferenceSpec
+        if (
+            "kind" not in table
+            and settings.reference is not None
+            and not isinstance(settings.reference, ReferenceSpec)
         ):
-            raise ConfigError("reference", table, "replaces the study's own reference: say which "
-                              "(kind = 'sine', 'minjerk' or 'csv') with all its parameters")  # fmt: skip
+            raise ConfigError(
+                "reference",
+                table,
+                "replaces the study's own reference: say which "
+                "(kind = 'sine', 'minjerk' or 'csv') with all its parameters",
+            )
         kind = table.pop("kind", "sine")
         changes["reference"] = ReferenceSpec(kind, table)
     if "simulation" in data:
         sim = data["simulation"]
-        check_keys("simulation", sim, ("duration", "window", "controllers", "max_velocity",
-                                       "record_every", "engine", "mujoco_integrator",
-                                       "mujoco_model"))
+        check_keys(
+            "simulation",
+            sim,
+            (
+                "duration",
+                "window",
+                "controllers",
+                "max_velocity",
+                "record_every",
+                "engine",
+                "mujoco_integrator",
+                "mujoco_model",
+            ),
+        )
         if "mujoco_model" in sim and "engine" not in sim:
             changes["engine"] = "mujoco"
         for key, value in sim.items():
@@ -218,8 +249,11 @@ def apply_toml(settings: RunSpec, data: dict) -> RunSpec:
                 names = value if isinstance(value, list) else [value]
                 ok = isinstance(value, list | str) and all(isinstance(x, str) and x for x in names)
                 if not ok:
-                    raise ConfigError("simulation.controllers", value,
-                                      "must be a non-empty array of controller names")  # fmt: skip
+                    raise ConfigError(
+                        "simulation.controllers",
+                        value,
+                        "must be a non-empty array of controller names",
+                    )
             elif key == "window" and value is not None:
                 check_type("simulation.window", value, 0.0)
             else:

@@ -36,7 +36,9 @@ def check_playback(arm, duration: float, fps: float, sample_rate: float | None =
         raise ConfigError("fps", fps, "must be finite and > 0 [frames/s]")
     if sample_rate is not None and fps > sample_rate * (1 + 1e-9):
         raise ConfigError(
-            "--fps", fps, f"is above the run's {sample_rate:.6g} samples/s (every frame "
+            "--fps",
+            fps,
+            f"is above the run's {sample_rate:.6g} samples/s (every frame "
             f"beyond would repeat a sample): give --fps <= {sample_rate:.6g}",
         )
     frames = math.floor(duration * fps + 1e-9) + 1

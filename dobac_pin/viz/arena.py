@@ -36,14 +36,33 @@ TABLES = (
     ("Mz", "Mz, max |z1| over the last half, the worst joint", "rad", ".3g"),
     ("Mz_ratio_pd", "Mz over pd's Mz in the same column", "1", ".3g"),
     ("torque_rms", "RMS torque over the last half, the largest joint's", "N m", ".3g"),
-    ("torque_tv", "total variation of the torque per second (noise amplification), the "
-                  "largest joint's", "N m/s", ".3g"),
-    ("actor_share", "the actor's share of the compensation, RMS|f_hat| / RMS|f_hat + xi_hat|",
-     "1", ".2g"),
+    (
+        "torque_tv",
+        "total variation of the torque per second (noise amplification), the largest joint's",
+        "N m/s",
+        ".3g",
+    ),
+    (
+        "actor_share",
+        "the actor's share of the compensation, RMS|f_hat| / RMS|f_hat + xi_hat|",
+        "1",
+        ".2g",
+    ),
     ("tick_cost_us", "wall time per control tick", "us", ".3g"),
-)  # fmt: skip
-CSV_FIELDS = ("controller", "arm", "condition", "Mz", "Mz_ratio_pd", "torque_rms", "torque_tv",
-              "tick_cost_us", "actor_share", "saturated_fraction", "error")  # fmt: skip
+)
+CSV_FIELDS = (
+    "controller",
+    "arm",
+    "condition",
+    "Mz",
+    "Mz_ratio_pd",
+    "torque_rms",
+    "torque_tv",
+    "tick_cost_us",
+    "actor_share",
+    "saturated_fraction",
+    "error",
+)
 CSV_ENGINE = ("engine", "integrator")  # the columns csv_text adds when given the engine
 CSV_UNITS = {"Mz": "rad", "torque_rms": "N m", "torque_tv": "N m/s", "tick_cost_us": "us"}
 DIVERGED = "diverged"
@@ -69,14 +88,19 @@ def _cell_text(value: float, error: str, spec: str) -> str:
 # --------------------------------------------------------------------------- figures
 
 
-def plot_heatmap(table, path: str | Path, titles: Mapping[str, str] | None = None,
-                 title: str = "The controller arena: Mz against pd's") -> Path:  # fmt: skip
+def plot_heatmap(
+    table,
+    path: str | Path,
+    titles: Mapping[str, str] | None = None,
+    title: str = "The controller arena: Mz against pd's",
+) -> Path:
     """A heat map: a row per controller, a column per (arm, condition) grouped by arm,
     coloured by log10(Mz / Mz_pd) (green: better than pd, red: worse), each cell showing
     its Mz [rad] and the ratio; a cell that diverged or failed is grey and says so."""
     if not table.controllers or not table.columns:
-        raise ConfigError("table", "empty", "has no arena cells to draw (encoder cells are "
-                          "drawn by plot_encoder)")  # fmt: skip
+        raise ConfigError(
+            "table", "empty", "has no arena cells to draw (encoder cells are drawn by plot_encoder)"
+        )
     titles = titles or {}
     mz = np.array(table.matrix("Mz"), dtype=float).reshape(len(table.controllers), -1)
     ratio = np.array(table.matrix("Mz_ratio_pd"), dtype=float).reshape(mz.shape)
@@ -92,8 +116,9 @@ def plot_heatmap(table, path: str | Path, titles: Mapping[str, str] | None = Non
         fig, ax = plt.subplots(figsize=(max(6.0, 1.05 * cols + 2.2), 0.52 * rows + 2.4))
         fig.suptitle(title)
         cmap = plt.get_cmap("RdYlGn_r").with_extremes(bad="#d0d0d0")
-        image = ax.imshow(np.ma.masked_invalid(colour), cmap=cmap, vmin=-span, vmax=span,
-                          aspect="auto")  # fmt: skip
+        image = ax.imshow(
+            np.ma.masked_invalid(colour), cmap=cmap, vmin=-span, vmax=span, aspect="auto"
+        )
         for i in range(rows):
             for j in range(cols):
                 if errors[i][j]:
@@ -104,37 +129,63 @@ def plot_heatmap(table, path: str | Path, titles: Mapping[str, str] | None = Non
                 if np.isfinite(ratio[i, j]):
                     shown += f"\n×{ratio[i, j]:.2g}"
                 dark = np.isfinite(colour[i, j]) and abs(colour[i, j]) > 0.7 * span
-                ax.text(j, i, shown, ha="center", va="center", fontsize=7,
-                        color="white" if dark else "black")  # fmt: skip
+                ax.text(
+                    j,
+                    i,
+                    shown,
+                    ha="center",
+                    va="center",
+                    fontsize=7,
+                    color="white" if dark else "black",
+                )
         ax.set_yticks(range(rows), table.controllers)
-        ax.set_xticks(range(cols), [textwrap.fill(_title(titles, k), 16)
-                                    for _, k in table.columns], fontsize=7.5)  # fmt: skip
+        ax.set_xticks(
+            range(cols),
+            [textwrap.fill(_title(titles, k), 16) for _, k in table.columns],
+            fontsize=7.5,
+        )
         # The arms over their groups of columns, split by lines.
         arms = [a for a, _ in table.columns]
         start = 0
         for j in range(1, cols + 1):
             if j == cols or arms[j] != arms[start]:
                 label = textwrap.fill(_title(titles, arms[start]), 16 * (j - start))
-                ax.text((start + j - 1) / 2, -0.75, label, ha="center", va="bottom",
-                        fontsize=8.5, fontweight="bold")  # fmt: skip
+                ax.text(
+                    (start + j - 1) / 2,
+                    -0.75,
+                    label,
+                    ha="center",
+                    va="bottom",
+                    fontsize=8.5,
+                    fontweight="bold",
+                )
                 if j < cols:
                     ax.axvline(j - 0.5, color="white", lw=3)
                 start = j
         ax.set_ylim(rows - 0.5, -0.5)
-        bar = fig.colorbar(image, ax=ax, fraction=0.035, pad=0.02,
-                           extend="both" if span == MAX_DECADES else "neither")  # fmt: skip
+        bar = fig.colorbar(
+            image,
+            ax=ax,
+            fraction=0.035,
+            pad=0.02,
+            extend="both" if span == MAX_DECADES else "neither",
+        )
         bar.set_label("log10(Mz / Mz of pd)")
-        ax.set_xlabel("each cell: Mz [rad] (max over the joints, last half of the run) and "
-                      "its ratio to pd's Mz in the same column", fontsize=7.5,
-                      color="#555")  # fmt: skip
+        ax.set_xlabel(
+            "each cell: Mz [rad] (max over the joints, last half of the run) and "
+            "its ratio to pd's Mz in the same column",
+            fontsize=7.5,
+            color="#555",
+        )
         return _save(fig, path)
 
 
 ENCODER_TITLE = "What the encoder costs: the paper's arm, realistic sensing"
 
 
-def plot_encoder(series: Mapping[str, Mapping], path: str | Path,
-                 title: str = ENCODER_TITLE) -> Path:  # fmt: skip
+def plot_encoder(
+    series: Mapping[str, Mapping], path: str | Path, title: str = ENCODER_TITLE
+) -> Path:
     """Four panels: Mz (top) and the torque's total variation per second (bottom, the
     noise the sensors put into the command) against the encoder's counts per revolution
     (log2 axis, left) and against the measurement delay [ticks] (right), the other sensor
@@ -168,15 +219,30 @@ def _encoder_panel(ax, s: Mapping | None, setting: str, field_name: str) -> None
     ok = np.isfinite(y) & (y > 0)
     ax.plot(x[ok], y[ok], "o-", color="#1f77b4", lw=1.2, ms=4)
     for xi, yi in zip(x[ok], y[ok], strict=True):
-        ax.annotate(f"{yi:.2g}", (xi, yi), textcoords="offset points", xytext=(0, 5),
-                    ha="center", fontsize=6.5, color="#333")  # fmt: skip
+        ax.annotate(
+            f"{yi:.2g}",
+            (xi, yi),
+            textcoords="offset points",
+            xytext=(0, 5),
+            ha="center",
+            fontsize=6.5,
+            color="#333",
+        )
     if ok.any():
         ax.set_yscale("log")  # plain labels (the house style parses no mathtext)
         ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
         ax.yaxis.set_minor_formatter(ticker.NullFormatter())
     for xi in x[~ok]:
-        ax.annotate(DIVERGED, (xi, 1.0), xycoords=("data", "axes fraction"), ha="center",
-                    va="top", fontsize=7, color="#b00", rotation=90)  # fmt: skip
+        ax.annotate(
+            DIVERGED,
+            (xi, 1.0),
+            xycoords=("data", "axes fraction"),
+            ha="center",
+            va="top",
+            fontsize=7,
+            color="#b00",
+            rotation=90,
+        )
     if setting == "counts":
         ax.set_xscale("log", base=2)
         ax.set_xticks(x, [f"2{str(round(math.log2(v))).translate(SUPERSCRIPT)}" for v in x])
@@ -193,19 +259,28 @@ def _md(text: str) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
-def _md_table(head: Sequence[str], rows: Sequence[Sequence[str]], left: int = 1,
-              text_last: bool = False) -> list[str]:  # fmt: skip
+def _md_table(
+    head: Sequence[str], rows: Sequence[Sequence[str]], left: int = 1, text_last: bool = False
+) -> list[str]:
     """A Markdown table, its first ``left`` columns (and its last, with ``text_last``)
     left-aligned, the numbers between right-aligned."""
     right = len(head) - left - int(text_last)
     rule = "|" + "---|" * left + "---:|" * right + "---|" * int(text_last)
-    return (["| " + " | ".join(_md(h) for h in head) + " |", rule]
-            + ["| " + " | ".join(_md(c) for c in row) + " |" for row in rows] + [""])  # fmt: skip
+    return (
+        ["| " + " | ".join(_md(h) for h in head) + " |", rule]
+        + ["| " + " | ".join(_md(c) for c in row) + " |" for row in rows]
+        + [""]
+    )
 
 
-def markdown(table, titles: Mapping[str, str] | None = None, facts: str = "",
-             series: Mapping[str, Mapping] | None = None, fields: Sequence[str] | None = None,
-             worst: bool = True) -> str:  # fmt: skip
+def markdown(
+    table,
+    titles: Mapping[str, str] | None = None,
+    facts: str = "",
+    series: Mapping[str, Mapping] | None = None,
+    fields: Sequence[str] | None = None,
+    worst: bool = True,
+) -> str:
     """arena.md: one Markdown table per figure of :data:`TABLES` (a row per controller, a
     column per (arm, condition); ``fields``: those only), each controller's worst cell
     (unless not ``worst``), and the encoder study (``series``)."""
@@ -216,22 +291,43 @@ def markdown(table, titles: Mapping[str, str] | None = None, facts: str = "",
     for key, what, unit, spec in TABLES:
         if fields is not None and key not in fields:
             continue
-        rows = [[name, *(_cell_text(v, e, spec) for v, e in zip(values, errs, strict=True))]
-                for name, values, errs in zip(table.controllers, table.matrix(key), errors,
-                                              strict=True)]  # fmt: skip
+        rows = [
+            [name, *(_cell_text(v, e, spec) for v, e in zip(values, errs, strict=True))]
+            for name, values, errs in zip(table.controllers, table.matrix(key), errors, strict=True)
+        ]
         out += [f"## {key} [{unit}]: {what}", "", *_md_table(heads, rows)]
     if worst:
-        rows = [[name, _title(titles, cell["arm"]), _title(titles, cell["condition"]),
-                 _cell_text(cell["Mz"], "", ".3g"), _cell_text(cell["Mz_ratio_pd"], "", ".3g"),
-                 cell["error"]] for name, cell in table.worst().items()]  # fmt: skip
-        out += ["## Each controller's worst cell", "",
-                *_md_table(("controller", "arm", "condition", "Mz [rad]", "Mz / pd", "error"),
-                           rows, left=3, text_last=True)]  # fmt: skip
+        rows = [
+            [
+                name,
+                _title(titles, cell["arm"]),
+                _title(titles, cell["condition"]),
+                _cell_text(cell["Mz"], "", ".3g"),
+                _cell_text(cell["Mz_ratio_pd"], "", ".3g"),
+                cell["error"],
+            ]
+            for name, cell in table.worst().items()
+        ]
+        out += [
+            "## Each controller's worst cell",
+            "",
+            *_md_table(
+                ("controller", "arm", "condition", "Mz [rad]", "Mz / pd", "error"),
+                rows,
+                left=3,
+                text_last=True,
+            ),
+        ]
     for setting, s in (series or {}).items():
-        rows = [[str(x), _cell_text(mz, err, ".3g")]
-                for x, mz, err in zip(s["x"], s["Mz"], s["error"], strict=True)]  # fmt: skip
-        out += [f"## Encoder study: Mz of {s['controller']} against {setting}", "",
-                *_md_table((setting, "Mz [rad]"), rows, left=0)]  # fmt: skip
+        rows = [
+            [str(x), _cell_text(mz, err, ".3g")]
+            for x, mz, err in zip(s["x"], s["Mz"], s["error"], strict=True)
+        ]
+        out += [
+            f"## Encoder study: Mz of {s['controller']} against {setting}",
+            "",
+            *_md_table((setting, "Mz [rad]"), rows, left=0),
+        ]
     return "\n".join(out)
 
 
@@ -242,8 +338,7 @@ def csv_text(table, engine: Mapping | None = None) -> str:
     integrator that integrated its true plant (:data:`CSV_ENGINE`), so that rows of
     arenas on different engines stay told apart when pooled."""
     fields = CSV_FIELDS + (CSV_ENGINE if engine is not None else ())
-    stamp = {} if engine is None else {"engine": engine["name"],
-                                       "integrator": engine["integrator"]}  # fmt: skip
+    stamp = {} if engine is None else {"engine": engine["name"], "integrator": engine["integrator"]}
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow([f"{k} [{CSV_UNITS[k]}]" if k in CSV_UNITS else k for k in fields])
@@ -252,8 +347,11 @@ def csv_text(table, engine: Mapping | None = None) -> str:
         values = []
         for k in fields:
             v = row.get(k, "")
-            values.append("" if isinstance(v, float) and not math.isfinite(v) else
-                          (repr(v) if isinstance(v, float) else v))  # fmt: skip
+            values.append(
+                ""
+                if isinstance(v, float) and not math.isfinite(v)
+                else (repr(v) if isinstance(v, float) else v)
+            )
         writer.writerow(values)
     return buffer.getvalue()
 
@@ -270,12 +368,15 @@ def _html_table(table, key: str, spec: str, titles: Mapping[str, str]) -> str:
         else:
             groups.append((a, 1))
     head1 = '<th class="name"></th>' + "".join(
-        f'<th colspan="{n}">{html.escape(_title(titles, a))}</th>' for a, n in groups)
+        f'<th colspan="{n}">{html.escape(_title(titles, a))}</th>' for a, n in groups
+    )
     head2 = '<th class="name">controller</th>' + "".join(
-        f"<th>{html.escape(_title(titles, k))}</th>" for _, k in table.columns)
+        f"<th>{html.escape(_title(titles, k))}</th>" for _, k in table.columns
+    )
     rows = []
-    for name, values, errs in zip(table.controllers, table.matrix(key), table.errors(),
-                                  strict=True):  # fmt: skip
+    for name, values, errs in zip(
+        table.controllers, table.matrix(key), table.errors(), strict=True
+    ):
         cells = []
         for v, e in zip(values, errs, strict=True):
             if e:
@@ -284,13 +385,21 @@ def _html_table(table, key: str, spec: str, titles: Mapping[str, str]) -> str:
             else:
                 cells.append(f"<td>{_cell_text(v, '', spec)}</td>")
         rows.append(f'<tr><td class="name">{html.escape(name)}</td>{"".join(cells)}</tr>')
-    return (f"<table><thead><tr>{head1}</tr><tr>{head2}</tr></thead><tbody>"
-            + "\n".join(rows) + "</tbody></table>")  # fmt: skip
+    return (
+        f"<table><thead><tr>{head1}</tr><tr>{head2}</tr></thead><tbody>"
+        + "\n".join(rows)
+        + "</tbody></table>"
+    )
 
 
-def write_arena_report(out_dir: str | Path, table, titles: Mapping[str, str] | None = None,
-                       facts: Sequence[str] = (), series: Mapping[str, Mapping] | None = None,
-                       figures: Sequence[str | Path] = ()) -> Path:  # fmt: skip
+def write_arena_report(
+    out_dir: str | Path,
+    table,
+    titles: Mapping[str, str] | None = None,
+    facts: Sequence[str] = (),
+    series: Mapping[str, Mapping] | None = None,
+    figures: Sequence[str | Path] = (),
+) -> Path:
     """``out_dir/report.html``: the full table (a table per figure), each controller's
     worst cell, the encoder study, the cells that diverged or failed (with their error),
     links to arena.md, arena.csv and arena.jsonl where the folder has them, and ``figures``
@@ -298,51 +407,73 @@ def write_arena_report(out_dir: str | Path, table, titles: Mapping[str, str] | N
     titles = titles or {}
     out_dir = Path(out_dir)
     heading = "The controller arena"
-    body = [f"<h1>{heading}</h1>",
-            f'<p class="facts">{html.escape(str(out_dir))}'
-            + "".join(f" &middot; {html.escape(f)}" for f in facts) + "</p>"]  # fmt: skip
+    body = [
+        f"<h1>{heading}</h1>",
+        f'<p class="facts">{html.escape(str(out_dir))}'
+        + "".join(f" &middot; {html.escape(f)}" for f in facts)
+        + "</p>",
+    ]
     body.append("<h2>The table</h2>")
     for key, what, unit, spec in TABLES:
-        body.append(f'<p class="caption"><b>{key}</b> [{html.escape(unit)}], '
-                    f"{html.escape(what)}</p>")  # fmt: skip
+        body.append(
+            f'<p class="caption"><b>{key}</b> [{html.escape(unit)}], {html.escape(what)}</p>'
+        )
         body.append(_html_table(table, key, spec, titles))
-    body.append("<h2>Each controller's worst cell</h2><table><thead><tr>"
-                '<th class="name">controller</th><th class="name">arm</th>'
-                '<th class="name">condition</th><th>Mz [rad]</th><th>Mz / pd</th>'
-                '<th class="name">error</th></tr></thead><tbody>')  # fmt: skip
+    body.append(
+        "<h2>Each controller's worst cell</h2><table><thead><tr>"
+        '<th class="name">controller</th><th class="name">arm</th>'
+        '<th class="name">condition</th><th>Mz [rad]</th><th>Mz / pd</th>'
+        '<th class="name">error</th></tr></thead><tbody>'
+    )
     for name, cell in table.worst().items():
-        body.append(f'<tr><td class="name">{html.escape(name)}</td>'
-                    f'<td class="name">{html.escape(_title(titles, cell["arm"]))}</td>'
-                    f'<td class="name">{html.escape(_title(titles, cell["condition"]))}</td>'
-                    f"<td>{_fmt(cell['Mz'])}</td><td>{_fmt(cell['Mz_ratio_pd'])}</td>"
-                    f'<td class="error">{html.escape(cell["error"])}</td></tr>')  # fmt: skip
+        body.append(
+            f'<tr><td class="name">{html.escape(name)}</td>'
+            f'<td class="name">{html.escape(_title(titles, cell["arm"]))}</td>'
+            f'<td class="name">{html.escape(_title(titles, cell["condition"]))}</td>'
+            f"<td>{_fmt(cell['Mz'])}</td><td>{_fmt(cell['Mz_ratio_pd'])}</td>"
+            f'<td class="error">{html.escape(cell["error"])}</td></tr>'
+        )
     body.append("</tbody></table>")
     for setting, s in (series or {}).items():
-        body.append(f"<h2>Encoder study: Mz of {html.escape(s['controller'])} against "
-                    f"{html.escape(setting)}</h2><table><thead><tr><th>{html.escape(setting)}"
-                    "</th><th>Mz [rad]</th></tr></thead><tbody>")  # fmt: skip
+        body.append(
+            f"<h2>Encoder study: Mz of {html.escape(s['controller'])} against "
+            f"{html.escape(setting)}</h2><table><thead><tr><th>{html.escape(setting)}"
+            "</th><th>Mz [rad]</th></tr></thead><tbody>"
+        )
         for x, mz, err in zip(s["x"], s["Mz"], s["error"], strict=True):
             shown = f'<td class="error">{html.escape(err)}</td>' if err else f"<td>{_fmt(mz)}</td>"
             body.append(f"<tr><td>{_fmt(x)}</td>{shown}</tr>")
         body.append("</tbody></table>")
     failed = [r for r in table.rows() if r["error"]]
     if failed:
-        body.append("<h2>Warnings</h2><ul class='warnings'>" + "\n".join(
-            f"<li><b>{html.escape(r['controller'])}</b> on "
-            f"{html.escape(_column_title(titles, (r['arm'], r['condition'])))}: "
-            f"{html.escape(r['error'])}</li>" for r in failed) + "</ul>")  # fmt: skip
+        body.append(
+            "<h2>Warnings</h2><ul class='warnings'>"
+            + "\n".join(
+                f"<li><b>{html.escape(r['controller'])}</b> on "
+                f"{html.escape(_column_title(titles, (r['arm'], r['condition'])))}: "
+                f"{html.escape(r['error'])}</li>"
+                for r in failed
+            )
+            + "</ul>"
+        )
     files = [f for f in ("arena.md", "arena.csv", "arena.jsonl") if (out_dir / f).is_file()]
     if files:
-        body.append("<h2>Files</h2><ul class='files'>" + "".join(
-            f'<li><a href="{f}">{f}</a></li>' for f in files) + "</ul>")  # fmt: skip
+        body.append(
+            "<h2>Files</h2><ul class='files'>"
+            + "".join(f'<li><a href="{f}">{f}</a></li>' for f in files)
+            + "</ul>"
+        )
     body.append("<h2>Figures</h2>")
     for fig in figures:
         fig = Path(fig)
         if fig.is_file():
             alt = html.escape(fig.stem, quote=True)
-            body.append(f'<figure><img src="{_data_uri(fig)}" alt="{alt}">'
-                        f"<figcaption>{html.escape(fig.name)}</figcaption></figure>")  # fmt: skip
-    page = (f'<!DOCTYPE html>\n<html>\n<head>\n<meta charset="utf-8">\n<title>{heading}</title>\n'
-            f"<style>{_STYLE}</style>\n</head>\n<body>\n" + "\n".join(body)
-            + "\n</body>\n</html>\n")  # fmt: skip
+            body.append(
+                f'<figure><img src="{_data_uri(fig)}" alt="{alt}">'
+                f"<figcaption>{html.escape(fig.name)}</figcaption></figure>"
+            )
+    page = (
+        f'<!DOCTYPE html>\n<html>\n<head>\n<meta charset="utf-8">\n<title>{heading}</title>\n'
+        f"<style>{_STYLE}</style>\n</head>\n<body>\n" + "\n".join(body) + "\n</body>\n</html>\n"
+    )
     return write_atomic(out_dir / "report.html", lambda f: f.write(page.encode("utf-8")))

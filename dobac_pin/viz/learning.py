@@ -35,8 +35,11 @@ CAPTION = (
 def learning_curves(runs: Mapping[str, Mapping]) -> dict[str, list[dict]]:
     """The learning curve of each run of a ``metrics.json`` ``runs`` table that has one
     (its ``episodes``), by run name."""
-    return {name: list(rec["episodes"]) for name, rec in runs.items()
-            if isinstance(rec, Mapping) and isinstance(rec.get("episodes"), list)}  # fmt: skip
+    return {
+        name: list(rec["episodes"])
+        for name, rec in runs.items()
+        if isinstance(rec, Mapping) and isinstance(rec.get("episodes"), list)
+    }
 
 
 def _value(record: Mapping, key: str) -> float:
@@ -59,9 +62,11 @@ PANELS = (
 
 
 def plot_learning_curve(
-    curves: Mapping[str, Sequence[Mapping]], path: str | Path,
-    title: str = "Learning over episodes", unit: str = "rad",
-) -> Path:  # fmt: skip
+    curves: Mapping[str, Sequence[Mapping]],
+    path: str | Path,
+    title: str = "Learning over episodes",
+    unit: str = "rad",
+) -> Path:
     """Six panels against the episode (:data:`PANELS`): Mz (max over the joints)
     [``unit``], the compound estimate's relative error, the actor's share of the
     compensation and of the true f + d, and the weights' norms at the episode's end. A
@@ -79,8 +84,14 @@ def plot_learning_curve(
         for i, (label, records) in enumerate(curves.items()):
             base, _, variant = label.partition(" ")
             ls, marker = VARIANTS[variants.setdefault(variant, len(variants)) % len(VARIANTS)]
-            kw = {"color": _color(base, i), "ls": ls, "marker": marker, "ms": 3.5, "lw": 1.2,
-                  "label": _label(base) + (f", {variant}" if variant else "")}  # fmt: skip
+            kw = {
+                "color": _color(base, i),
+                "ls": ls,
+                "marker": marker,
+                "ms": 3.5,
+                "lw": 1.2,
+                "label": _label(base) + (f", {variant}" if variant else ""),
+            }
             x = [int(r["episode"]) for r in records]
             for ax, (key, _, _) in zip(flat, PANELS, strict=True):
                 ax.plot(x, [_value(r, key) for r in records], **kw)
@@ -143,22 +154,29 @@ def learning_html(groups: Sequence[tuple[str, Mapping]]) -> str:
 def _curve_tables(runs: Mapping, curves: Mapping[str, list[dict]]) -> str:
     parts = []
     for name, records in curves.items():
-        head = '<th class="name">episode</th>' + "".join(f"<th>{html.escape(h)}</th>"
-                                                         for _, h, _ in COLUMNS)  # fmt: skip
+        head = '<th class="name">episode</th>' + "".join(
+            f"<th>{html.escape(h)}</th>" for _, h, _ in COLUMNS
+        )
         rows = []
         for r in records:
             first = f'<td class="name">{html.escape(str(r.get("episode", "")))}</td>'
             if "error" in r:
-                rows.append(f'<tr>{first}<td class="error" colspan="{len(COLUMNS)}">'
-                            f"{html.escape(str(r['error']))}</td></tr>")  # fmt: skip
+                rows.append(
+                    f'<tr>{first}<td class="error" colspan="{len(COLUMNS)}">'
+                    f"{html.escape(str(r['error']))}</td></tr>"
+                )
                 continue
             cells = "".join(f"<td>{_cell(r, key, spec)}</td>" for key, _, spec in COLUMNS)
             rows.append(f"<tr>{first}{cells}</tr>")
         rec = runs[name]
-        notes = [f"{what} {html.escape(str(rec[key]))}"
-                 for key, what in (("initial_state", "from"), ("state_file", "saved to"))
-                 if rec.get(key)]  # fmt: skip
+        notes = [
+            f"{what} {html.escape(str(rec[key]))}"
+            for key, what in (("initial_state", "from"), ("state_file", "saved to"))
+            if rec.get(key)
+        ]
         note = f'<p class="facts">{"; ".join(notes)}</p>' if notes else ""
-        parts.append(f"<p><b>{html.escape(str(name))}</b></p>{note}<table><thead><tr>{head}"
-                     "</tr></thead><tbody>" + "\n".join(rows) + "</tbody></table>")  # fmt: skip
+        parts.append(
+            f"<p><b>{html.escape(str(name))}</b></p>{note}<table><thead><tr>{head}"
+            "</tr></thead><tbody>" + "\n".join(rows) + "</tbody></table>"
+        )
     return "\n".join(parts)

@@ -21,28 +21,43 @@ from ..sim.metrics import result_units, unit_of  # noqa: E402
 from ..sim.result import SimulationResult  # noqa: E402
 
 COLORS = {
-    "controller1": "#1f77b4", "controller2": "#d62728", "pd": "#7f7f7f", "oracle": "#2ca02c",
-    "dobac": "#1f77b4", "ac": "#d62728",
-    "reference": "#000000", "truth": "#000000",
-}  # fmt: skip
+    "controller1": "#1f77b4",
+    "controller2": "#d62728",
+    "pd": "#7f7f7f",
+    "oracle": "#2ca02c",
+    "dobac": "#1f77b4",
+    "ac": "#d62728",
+    "reference": "#000000",
+    "truth": "#000000",
+}
 LABELS = {
-    "controller1": "Controller 1 (DOBAC)", "controller2": "Controller 2 (AC, no observer)",
-    "pd": "PD (no compensation)", "oracle": "oracle (true f + d)",
-    "dobac": "DOBAC (Controller 1)", "ac": "AC, no observer (Controller 2)",
-}  # fmt: skip
+    "controller1": "Controller 1 (DOBAC)",
+    "controller2": "Controller 2 (AC, no observer)",
+    "pd": "PD (no compensation)",
+    "oracle": "oracle (true f + d)",
+    "dobac": "DOBAC (Controller 1)",
+    "ac": "AC, no observer (Controller 2)",
+}
 # Line styles that keep runs apart where their curves coincide (``ac`` and ``pd`` differ by
 # about 1e-5 relative on the UR5): pd a wide pale band, the others thin lines on top of it.
 LINES = {
     "pd": {"lw": 2.6, "alpha": 0.45, "zorder": 1},
-    "controller2": {"ls": (0, (4, 2))}, "ac": {"ls": (0, (4, 2))},
+    "controller2": {"ls": (0, (4, 2))},
+    "ac": {"ls": (0, (4, 2))},
     "oracle": {"ls": "-."},
-}  # fmt: skip
+}
 STYLE = {
-    "figure.dpi": 110, "axes.grid": True, "grid.alpha": 0.3, "axes.spines.top": False,
-    "axes.spines.right": False, "font.size": 9, "legend.fontsize": 8, "legend.frameon": False,
+    "figure.dpi": 110,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "font.size": 9,
+    "legend.fontsize": 8,
+    "legend.frameon": False,
     "axes.titlesize": 9,
     "text.parse_math": False,  # a name such as "j$\\frac$" is text, not (broken) mathtext
-}  # fmt: skip
+}
 MAX_POINTS = 4000  # drawn per line at most: a min/max envelope keeps every peak
 PAD = 1.08  # [font sizes] tight_layout's padding (its default)
 MAX_JOINT_AXES = 12  # joints a figure draws at most (the ones with the largest |z1|)
@@ -59,8 +74,13 @@ def _label(label: str) -> str:
 
 def _line(label: str, i: int, lw: float = 0.9) -> dict:
     """Colour, width, dashes and legend label of run ``label`` (the ``i``-th)."""
-    return {"color": _color(label, i), "lw": lw, "zorder": 2, "label": _label(label),
-            **LINES.get(label, {})}  # fmt: skip
+    return {
+        "color": _color(label, i),
+        "lw": lw,
+        "zorder": 2,
+        "label": _label(label),
+        **LINES.get(label, {}),
+    }
 
 
 def decimate(t: np.ndarray, y: np.ndarray, max_points: int | None = None):
@@ -79,8 +99,9 @@ def decimate(t: np.ndarray, y: np.ndarray, max_points: int | None = None):
     yy = np.concatenate([y, np.full(pad, y[-1])]).reshape(buckets, size)
     lo, hi = yy.argmin(axis=1), yy.argmax(axis=1)
     base = np.arange(buckets) * size
-    idx = np.minimum(np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1) + base[:, None],
-                     n - 1).ravel()  # fmt: skip
+    idx = np.minimum(
+        np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1) + base[:, None], n - 1
+    ).ravel()
     return t[idx], y[idx]
 
 
@@ -146,8 +167,14 @@ def _place_legend(fig) -> float:
         ncol = -(-len(labels) // rows)
         if legend is not None:
             legend.remove()
-        legend = fig.legend(handles, labels, loc="upper center", ncol=ncol,
-                            bbox_to_anchor=(0.5, top), bbox_transform=fig.transFigure)  # fmt: skip
+        legend = fig.legend(
+            handles,
+            labels,
+            loc="upper center",
+            ncol=ncol,
+            bbox_to_anchor=(0.5, top),
+            bbox_transform=fig.transFigure,
+        )
         box = legend.get_window_extent(renderer).transformed(fig.transFigure.inverted())
         if box.x0 >= 0.005 and box.x1 <= 0.995:
             break
@@ -198,12 +225,19 @@ def plot_tracking(result: SimulationResult, path: str | Path, title: str = "") -
     units = _units(result, "position")
     with plt.rc_context(STYLE):
         joints = shown_joints(result)
-        fig, axes = _joint_axes(joints, result.nv,
-                                title or f"Tracking, {_label(result.controller)}")  # fmt: skip
+        fig, axes = _joint_axes(
+            joints, result.nv, title or f"Tracking, {_label(result.controller)}"
+        )
         for j, ax in zip(joints, axes, strict=True):
             _plot(ax, result.t, result.s_ref[:, j], color="k", lw=1.0, ls="--", label="reference")
-            _plot(ax, result.t, result.s_ref[:, j] + result.z1[:, j],
-                  color=_color(result.controller, 0), lw=1.0, label="q (measured)")  # fmt: skip
+            _plot(
+                ax,
+                result.t,
+                result.s_ref[:, j] + result.z1[:, j],
+                color=_color(result.controller, 0),
+                lw=1.0,
+                label="q (measured)",
+            )
             _joint_title(ax, result, j)
             ax.set_ylabel(f"q − q_home [{units[j]}]")
         _legend(fig, axes[0])
@@ -246,8 +280,14 @@ def plot_errors(
                 if mz is not None and j < len(mz):
                     ax = axes[row, -1]
                     for sign in (1, -1):
-                        ax.axhline(sign * mz[j], color=_color(label, i), lw=1.0, ls=":",
-                                   zorder=3, label=f"± paper Mz, {_label(label)}")  # fmt: skip
+                        ax.axhline(
+                            sign * mz[j],
+                            color=_color(label, i),
+                            lw=1.0,
+                            ls=":",
+                            zorder=3,
+                            label=f"± paper Mz, {_label(label)}",
+                        )
             _joint_title(axes[row, 0], first, j)
             axes[row, 0].set_ylabel(f"z1 [{units[j]}]")
         if window:
@@ -288,11 +328,24 @@ def plot_estimates(
                 color = _color(label, i)
                 if truth_per_run or i == 0:
                     truth = f"true f + d, {label}" if truth_per_run else "true f + d"
-                    _plot(ax, r.t[m], r.lumped_true[m, j], lw=1.4,
-                          color=color if truth_per_run else "k", label=truth)  # fmt: skip
+                    _plot(
+                        ax,
+                        r.t[m],
+                        r.lumped_true[m, j],
+                        lw=1.4,
+                        color=color if truth_per_run else "k",
+                        label=truth,
+                    )
                 if has_estimate(r):
-                    _plot(ax, r.t[m], r.lumped_hat[m, j], color=color, lw=0.9, ls="--",
-                          label=f"estimate, {_label(label)}")  # fmt: skip
+                    _plot(
+                        ax,
+                        r.t[m],
+                        r.lumped_hat[m, j],
+                        color=color,
+                        lw=0.9,
+                        ls="--",
+                        label=f"estimate, {_label(label)}",
+                    )
             _joint_title(ax, first, j)
             ax.set_ylabel(f"f + d [{units[j]}]")
         shown = {k: r for k, r in results.items() if has_estimate(r)}
@@ -301,8 +354,9 @@ def plot_estimates(
         return _save(fig, path)
 
 
-def plot_inputs(results: Mapping[str, SimulationResult], path: str | Path,
-                title: str = "Control inputs") -> Path:  # fmt: skip
+def plot_inputs(
+    results: Mapping[str, SimulationResult], path: str | Path, title: str = "Control inputs"
+) -> Path:
     """Joint torques (forces, for prismatic joints) of each controller, per joint (Fig. 6)."""
     first = next(iter(results.values()))
     units = _units(first, "effort")
@@ -319,8 +373,11 @@ def plot_inputs(results: Mapping[str, SimulationResult], path: str | Path,
         return _save(fig, path)
 
 
-def plot_learning(results: Mapping[str, SimulationResult], path: str | Path,
-                  title: str = "Learning: weight norms and critic value") -> Path:  # fmt: skip
+def plot_learning(
+    results: Mapping[str, SimulationResult],
+    path: str | Path,
+    title: str = "Learning: weight norms and critic value",
+) -> Path:
     """‖Wa‖, ‖Wc‖ and V_hat over time for the learning controllers."""
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
@@ -352,8 +409,13 @@ def plot_index_vs_payload(
         width = 0.8 / n
         x = np.arange(len(payloads))
         for i, (label, values) in enumerate(mz.items()):
-            ax.bar(x + (i - (n - 1) / 2) * width, values, width, color=_color(label, i),
-                   label=_label(label))  # fmt: skip
+            ax.bar(
+                x + (i - (n - 1) / 2) * width,
+                values,
+                width,
+                color=_color(label, i),
+                label=_label(label),
+            )
         ax.set_xticks(x, [f"{p:g}" for p in payloads])
         ax.set_xlabel("payload mp [kg]")
         ax.set_ylabel("Mz [rad]")
@@ -370,13 +432,21 @@ def draw(jobs: Sequence[Callable[[], Path]], workers: int | None = None) -> list
 
 # The files of standard_figures (after its prefix).
 STANDARD_FIGURES = TRACKING, ERRORS, ESTIMATE, INPUTS, LEARNING = (
-    "tracking.png", "errors.png", "estimate.png", "inputs.png", "learning.png")  # fmt: skip
+    "tracking.png",
+    "errors.png",
+    "estimate.png",
+    "inputs.png",
+    "learning.png",
+)
 
 
 def standard_figures(
-    results: Mapping[str, SimulationResult], out_dir: str | Path, window: float | None = None,
-    prefix: str = "", paper_mz: Mapping[str, Sequence[float]] | None = None,
-) -> list[Path]:  # fmt: skip
+    results: Mapping[str, SimulationResult],
+    out_dir: str | Path,
+    window: float | None = None,
+    prefix: str = "",
+    paper_mz: Mapping[str, Sequence[float]] | None = None,
+) -> list[Path]:
     """The usual set for a folder of runs: tracking (first learning run, else the first),
     errors of every run on one axis (with the paper's Mz, ``paper_mz``, where given),
     compound estimates against the truth, control inputs, and weight norms and critic

@@ -108,8 +108,10 @@ def _tables(title: str, runs: Mapping, context: Mapping, metrics: Mapping, out_d
             if payload:
                 head.append("<th>payload [kg]</th>")
             same = len(set(units)) == 1  # then the unit is in the caption, else by joint
-            head += [f"<th>{html.escape(j if same else f'{j} [{u}]')}</th>"
-                     for j, u in zip(joints, units, strict=True)]  # fmt: skip
+            head += [
+                f"<th>{html.escape(j if same else f'{j} [{u}]')}</th>"
+                for j, u in zip(joints, units, strict=True)
+            ]
             if key == "Mz" and paper:
                 head.append('<th class="name">paper Mz</th>')
             if key == "Mz":
@@ -153,8 +155,11 @@ def _warnings(metrics: Mapping) -> str:
     items = [w for w in items if isinstance(w, Mapping)] if isinstance(items, list) else []
     if not items:
         return ""
-    rows = [f"<li><b>{html.escape(str(w.get('category', 'warning')))}</b>: "
-            f"{html.escape(str(w.get('message', '')))}</li>" for w in items]  # fmt: skip
+    rows = [
+        f"<li><b>{html.escape(str(w.get('category', 'warning')))}</b>: "
+        f"{html.escape(str(w.get('message', '')))}</li>"
+        for w in items
+    ]
     return "<h2>Warnings</h2><ul class='warnings'>" + "\n".join(rows) + "</ul>"
 
 

@@ -252,8 +252,14 @@ class ArmScene:
             obj.geometry.computeLocalAABB()
             box = obj.geometry.aabb_local
             lo, hi = np.asarray(box.min_), np.asarray(box.max_)
-            corners = np.array([[x, y, w, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                                for w in (lo[2], hi[2])])  # fmt: skip
+            corners = np.array(
+                [
+                    [x, y, w, 1.0]
+                    for x in (lo[0], hi[0])
+                    for y in (lo[1], hi[1])
+                    for w in (lo[2], hi[2])
+                ]
+            )
             z = float((corners @ M.T)[:, 2].min())
             arm.append(z)
             if obj.parentJoint == 0:

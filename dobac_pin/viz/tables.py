@@ -28,9 +28,10 @@ def _units(first: Mapping, key: str, nv: int) -> list[str]:
 
 
 def metrics_table(
-    runs: Mapping[str, dict], paper: Mapping[str, Iterable[float]] | None = None,
+    runs: Mapping[str, dict],
+    paper: Mapping[str, Iterable[float]] | None = None,
     joints: Iterable[str] | None = None,
-) -> str:  # fmt: skip
+) -> str:
     """Mz, mu and sigma per joint, one block each; the paper's Mz beside (``paper``: Mz by
     controller). A column per joint when the table fits in :data:`WIDTH` characters, else
     a row per joint and a column per run; names are never cut."""

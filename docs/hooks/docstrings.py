@@ -21,7 +21,8 @@ _AUTOREF = re.compile(r"<autoref (?P<attrs>[^>]*)>(?P<title>.*?)</autoref>", fla
 _IDENTIFIER = re.compile(r'identifier="(?P<id>[^"]*)"')
 _NOT_A_NAME = re.compile(r"[\s()]")
 _BARE_TAG = re.compile(r"<(/?)([A-Za-z][\w-]*)>")
-_HTML = set("""
+_HTML = set(
+    """
 a abbr address area article aside audio b base bdi bdo blockquote body br button canvas
 caption cite code col colgroup data datalist dd del details dfn dialog div dl dt em embed
 fieldset figcaption figure footer form h1 h2 h3 h4 h5 h6 head header hgroup hr html i
@@ -30,7 +31,8 @@ object ol optgroup option output p param picture pre progress q rp rt ruby s sam
 search section select slot small source span strong style sub summary sup table tbody td
 template textarea tfoot th thead time title tr track u ul var video wbr svg path g use
 autoref
-""".split())
+""".split()
+)
 
 
 def _restore(match: re.Match) -> str:
