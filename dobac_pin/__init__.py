@@ -59,6 +59,7 @@ from .reference import (
     SampledReference,
 )
 from .sim import (
+    SimOptions,
     SimulationResult,
     estimate_rel_rms,
     simulate,
@@ -129,6 +130,7 @@ __all__ = [
     "Reference",
     "ReferenceSample",
     "SampledReference",
+    "SimOptions",
     "SimulationResult",
     "estimate_rel_rms",
     "simulate",

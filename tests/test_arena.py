@@ -314,7 +314,7 @@ def synthetic(tau=None, f_hat=None, xi_hat=None, n=1000, nv=2):
     }
     kw["saturated"] = np.zeros(n, dtype=bool)
     kw["t"] = np.arange(n) * DT
-    for name, value in (("tau", tau), ("f_hat", f_hat), ("xi_hat", xi_hat)):
+    for name, value in (("tau", tau), ("u", tau), ("f_hat", f_hat), ("xi_hat", xi_hat)):
         if value is not None:
             kw[name] = np.asarray(value, dtype=float)
     kw["lumped_hat"] = kw["f_hat"] + kw["xi_hat"]

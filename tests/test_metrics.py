@@ -176,6 +176,26 @@ def test_a_result_saved_before_0_2_loads_with_its_tracking_error(tmp_path):
     np.testing.assert_array_equal(old.z1, result.z1)
 
 
+def test_the_command_saves_and_a_file_without_it_loads_with_the_applied_torque(tmp_path):
+    """Format 3 stores the controller's command u beside the applied tau; formats 1 and 2
+    did not, and load with u = tau (what they stored)."""
+    import json
+
+    result = make_result(20, rng=np.random.default_rng(2))
+    result.u = result.tau + 1.0
+    path = result.save(tmp_path / "new.npz")
+    np.testing.assert_array_equal(SimulationResult.load(path).u, result.u)
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    header = json.loads(str(arrays.pop("header")))
+    header["format"] = 2
+    del arrays["u"]
+    np.savez(tmp_path / "old.npz", header=json.dumps(header), **arrays)
+    old = SimulationResult.load(tmp_path / "old.npz")
+    np.testing.assert_array_equal(old.u, result.tau)
+    np.testing.assert_array_equal(old.tau, result.tau)
+
+
 def test_a_window_shorter_than_one_recorded_sample_is_refused():
     """With every 1000th tick recorded (0.5 s apart), a 0.1 s window holds no sample."""
     study = dp.paper_simulation().with_duration(1.0)

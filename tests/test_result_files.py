@@ -203,7 +203,7 @@ CASES = [
     (
         "format newer",
         spoil_header(setitem("format", 99)),
-        "format 99; this dobac_pin reads formats 1 to 2 (upgrade dobac-pin)",
+        "format 99; this dobac_pin reads formats 1 to 3 (upgrade dobac-pin)",
     ),
     ("format a string", spoil_header(setitem("format", "2")), "'format' is '2'"),
     ("format a bool", spoil_header(setitem("format", True)), "'format' is True"),

@@ -334,6 +334,23 @@ def test_the_loop_applies_the_lagged_command(two_link):
     assert not result.saturated.any()  # differing from the command is not clipping
 
 
+def test_the_result_logs_the_command_beside_the_lagged_torque(two_link):
+    """``u`` is what the controller commanded (the probe copies it into f_hat), ``tau``
+    what the drives applied: the lag of u, not u itself; saved and loaded both."""
+    config = SensorConfig(actuator_lag=1e-3)
+    result = probe_run(two_link, config, probe=CommandProbe)
+    beta = SensorModel(config, two_link, DT).beta
+    assert np.array_equal(result.u, result.f_hat)
+    assert np.array_equal(result.tau[1:], result.tau[:-1] + beta * (result.u[1:] - result.tau[:-1]))
+    assert np.abs(result.u - result.tau).max() > 1e-3  # the lag shows
+
+
+def test_without_a_lag_the_command_is_the_applied_torque(two_link):
+    result = probe_run(two_link, None, probe=CommandProbe)
+    assert not result.saturated.any()
+    assert np.array_equal(result.u, result.tau)
+
+
 def test_a_lagged_torque_at_the_limit_is_clipping(tmp_path):
     """With a lag, the saturation flag is the controller's clip or the torque at the
     actuators' limit (not every tick, where it differs from the command). Here the

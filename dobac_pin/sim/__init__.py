@@ -1,7 +1,9 @@
 """The closed loop and what it produces.
 
-- :func:`simulate`: one run of a controller against a plant, tick by tick through
-  :func:`run_loop` (the one loop); :func:`simulate_batch`: many runs advanced together.
+- :func:`simulate`: one run of a controller against a plant (its options one
+  :class:`SimOptions`), tick by tick through :func:`run_loop` (the one loop) and the one
+  tick (:mod:`.tick`, put together from its parts); :func:`simulate_batch`: many runs
+  advanced together.
 - :class:`SimulationResult`: the typed record of a run (saved and loaded losslessly),
   built in one place (:func:`build_result`).
 - :mod:`.metrics`: the paper's tracking indices and the rest (the torque's RMS and total
@@ -9,7 +11,7 @@
 """
 
 from .batch import simulate_batch
-from .loop import run_loop, simulate
+from .loop import SimOptions, run_loop, simulate
 from .metrics import (
     actor_share,
     estimate_rel_rms,
@@ -29,6 +31,7 @@ __all__ = [
     "simulate_batch",
     "run_loop",
     "simulate",
+    "SimOptions",
     "actor_share",
     "estimate_rel_rms",
     "run_record",

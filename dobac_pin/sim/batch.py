@@ -33,8 +33,10 @@ from ..plant.rk4 import rk4_begin, rk4_stage
 from ..plant.sensors import SensorConfig
 from ..reference.base import Reference, sample_table
 from ._kernels import diverged, log_row
-from .loop import Progress, check_run, check_run_size, divergence_error, initial_state, run_loop
+from .checks import check_run, check_run_size, divergence_error, initial_state
+from .loop import Progress, run_loop
 from .result import SimulationResult, build_result, log_width
+from .tick import Parts, assemble
 
 
 @njit(cache=True, parallel=True)
@@ -208,23 +210,30 @@ def simulate_batch(
             )
             dest[idx] = np.asarray(a).reshape(nv, len(idx)).T  # (a 1-D array when nv = 1)
 
-    def tick(k: int, t: float) -> int:
+    def act(k: int, t: float) -> np.ndarray:
         for r in range(R):
             M[r] = pin.crba(model, data, Q[r])
             if terms is not None:
                 X[r, terms] = controllers[r].model_terms(t, Q[r], V[r]).ravel()
         _steps(code, P, X, Q, V, S[k], SD[k], SDD[k], M, status)
         _start(dt, t, B, Q, V, X, E)
+        return M
+
+    def integrate(k: int, t: float) -> np.ndarray:
         aba_all(A1)
         for i in (1, 2, 3):
             _stage(i, dt, t, B, A1 if i == 1 else A, E)
             aba_all(A)
+        return A1
+
+    def log(k: int, a1: np.ndarray, M: np.ndarray) -> int:
         if k % every == 0:
-            _log(k // every, A1, M, B, Q, V, X, LOG, status, W)
-        _stage(4, dt, t, B, A, E)
+            _log(k // every, a1, M, B, Q, V, X, LOG, status, W)
+        _stage(4, dt, 0.0, B, A, E)  # the last step reads no time
         running = _advance(B, Q, V, status, failed, k, max_velocity)
         return -1 if running else 0  # stop when every run has diverged
 
+    tick, _ = assemble(Parts(act, integrate, log), dt)
     run_loop(n, dt, tick, progress)
     for r, c in enumerate(controllers):  # each controller's state as its own run leaves it
         c.X[:] = X[r]

@@ -89,10 +89,11 @@ def torque_max(result: SimulationResult) -> np.ndarray:
 
 
 def torque_rms(result: SimulationResult, window: float) -> np.ndarray:
-    """RMS of the commanded torque u (``result.tau``, after the controller's clipping at the
-    effort limits) per joint over the last ``window`` s [N m, or N for a prismatic joint]."""
-    tau = result.tau[window_mask(result, window)]
-    return np.sqrt((tau**2).mean(axis=0))
+    """RMS of the commanded torque u (``result.u``, after the controller's clipping at the
+    effort limits; with a drive lag not the applied ``tau``) per joint over the last
+    ``window`` s [N m, or N for a prismatic joint]."""
+    u = result.u[window_mask(result, window)]
+    return np.sqrt((u**2).mean(axis=0))
 
 
 def torque_tv(result: SimulationResult, window: float) -> np.ndarray:
@@ -104,8 +105,8 @@ def torque_tv(result: SimulationResult, window: float) -> np.ndarray:
     feedback and the observers amplify makes u jump from tick to tick, and this grows as
     the noise's amplitude times the tick rate. The sum is over consecutive recorded
     samples (every tick unless the run kept every k-th, which can only lower it)."""
-    tau = result.tau[window_mask(result, window)]
-    return np.abs(np.diff(tau, axis=0)).sum(axis=0) / window
+    u = result.u[window_mask(result, window)]
+    return np.abs(np.diff(u, axis=0)).sum(axis=0) / window
 
 
 def actor_share(result: SimulationResult, window: float) -> float:

@@ -30,7 +30,11 @@ class SimulationResult:
     kept every k-th: ``meta["record_every"]``; a file saved with every k-th of those
     samples loads with ``meta["saved_every"]`` = k, see :meth:`save`).
 
-    ``q``, ``v`` are measured at t[k]; ``tau`` is the torque held over the tick;
+    ``q``, ``v`` are the true state at t[k]; ``tau`` is the torque the plant applied
+    over the tick (saturated at its actuators' limits, and lagging the command when the
+    run's drives lag: :class:`~dobac_pin.plant.sensors.SensorConfig`); ``u`` is the
+    controller's command at the tick (saturated at its effort limits: without a lag and
+    with the plant's limits the controller's, ``u`` equals ``tau``);
     ``z1`` = q - q_ref in tangent coordinates (the paper's tracking error);
     ``lumped_true`` = v' - M^-1 tau at t[k]
     (the ground truth of f + d, with M the controller's nominal model); ``lumped_hat`` =
@@ -41,7 +45,7 @@ class SimulationResult:
     t: np.ndarray  # (n,) [s]
     q: np.ndarray  # (n, nq)
     v: np.ndarray  # (n, nv) [rad/s]
-    tau: np.ndarray  # (n, nv) [N m]
+    tau: np.ndarray  # (n, nv) [N m] applied by the plant
     q_ref: np.ndarray  # (n, nq) reference configuration
     s_ref: np.ndarray  # (n, nv) the same as a tangent vector about the home configuration
     v_ref: np.ndarray  # (n, nv)
@@ -55,12 +59,17 @@ class SimulationResult:
     wa_norm: np.ndarray  # (n,) Frobenius norm of the actor weights
     wc_norm: np.ndarray  # (n,) norm of the critic weights
     saturated: np.ndarray  # (n,) bool: the torque was clipped at this tick
+    u: np.ndarray | None = None  # (n, nv) [N m] commanded by the controller (None: tau)
     controller: str = ""
     robot: str = ""
     dt: float = 0.0  # [s] between recorded samples
     joint_names: tuple[str, ...] = ()
     meta: dict = field(default_factory=dict)
     divergence: dict | None = None
+
+    def __post_init__(self) -> None:
+        if self.u is None:  # a result put together without its command: the applied torque
+            self.u = np.array(self.tau, dtype=float, copy=True)
 
     @property
     def n(self) -> int:
@@ -227,6 +236,7 @@ def build_result(
         q=log[:k, cols["q"]].copy(),
         v=log[:k, cols["v"]].copy(),
         tau=tau,
+        u=out["u"].copy(),
         q_ref=q_ref,
         s_ref=S.copy(),
         v_ref=SD.copy(),

@@ -25,8 +25,8 @@ from .._validation import is_bool, is_finite, is_real
 from ..exceptions import ResultFileError
 from ..io import FileProblem, read_checked, write_atomic
 
-FORMAT = 2  # of the saved file (1: before 0.2, the tracking error stored as "e")
-FORMATS = (1, 2)  # the formats this version reads
+FORMAT = 3  # of the saved file (1: before 0.2, the tracking error stored as "e"; 2: no "u")
+FORMATS = (1, 2, 3)  # the formats this version reads
 
 # Every stored series and its columns: "nq", "nv", or None for a 1-D series.
 COLUMNS = {
@@ -34,6 +34,7 @@ COLUMNS = {
     "q": "nq",
     "v": "nv",
     "tau": "nv",
+    "u": "nv",
     "q_ref": "nq",
     "s_ref": "nv",
     "v_ref": "nv",
@@ -173,8 +174,14 @@ def check_arrays(arrays: Mapping[str, np.ndarray], header: dict) -> None:
 
 
 def _stored_names(header: dict) -> dict[str, str]:
-    """The array name in the file of each series (format 1 called the tracking error e)."""
-    return {n: ("e" if n == "z1" and header["format"] == 1 else n) for n in ARRAYS}
+    """The array name in the file of each series it stores (format 1 called the tracking
+    error e; formats 1 and 2 did not store the command u)."""
+    version = header["format"]
+    return {
+        n: ("e" if n == "z1" and version == 1 else n)
+        for n in ARRAYS
+        if not (n == "u" and version < 3)
+    }
 
 
 def _open(path: Path):
@@ -225,6 +232,8 @@ def _read(path: Path, arrays: bool = True) -> tuple[dict, dict]:
         if missing:
             raise _Bad(f"it misses the arrays {', '.join(missing)}")
         arrays = {name: _member(z, stored) for name, stored in names.items()}
+    if "u" not in arrays:  # formats 1 and 2: the command was not stored, the applied torque was
+        arrays["u"] = arrays["tau"].copy()
     check_arrays(arrays, header)
     return header, arrays
 
