@@ -72,7 +72,7 @@ from ..exceptions import ConfigError, ModelError
 from ..model.arm import Arm
 from ..model.limits import saturate
 from .config import PlantConfig
-from .engines import MUJOCO_INTEGRATORS, check_engine
+from .engine_choice import MUJOCO_INTEGRATORS, check_engine
 from .pinocchio_plant import Plant
 from .unknowns import E_AMP, E_COULOMB, E_LIMIT, E_OFFSET, E_VISCOUS, external_torque
 

@@ -34,6 +34,7 @@ from ..reference.base import Reference
 from ..sim.loop import simulate
 from ..sim.metrics import run_record, window_mask
 from ..sim.result import SimulationResult
+from .build import build_run
 from .spec import RunSpec
 
 Progress = Callable[[int, int], None]
@@ -211,8 +212,6 @@ class Learning:
         run), and the episodes of every controller stay under the work limit
         (:func:`~dobac_pin._validation.check_work`: a run of 10^8 episodes is refused,
         not started)."""
-        from .runner import build_run
-
         ticks = round(spec.duration / spec.controller.dt) * spec.plant.substeps
         check_work(
             "the episodes",
@@ -321,8 +320,6 @@ def transfer(
 
     From the trained state the controller keeps the training's actor normalisation (see
     :mod:`dobac_pin.control.state_file`); from zero it normalises on ``test``."""
-    from .runner import build_run
-
     out = {}
     for key, start in (("from_trained", state), ("from_zero", None)):
         plant, controller, _ = build_run(spec, name, arm, test)

@@ -21,15 +21,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .._parallel import can_fork, cores, fork_map
-from ..control.registry import make_controller
 from ..exceptions import ConfigError
 from ..model.arm import Arm
-from ..model.perturb import nominal_arm
 from ..progress import ProgressBar
 from ..sim.batch import simulate_batch
 from ..sim.loop import simulate, ticks
 from ..sim.metrics import joint_units, run_record, with_tick_cost
 from ..sim.result import SimulationResult
+from .build import build_run
 from .spec import RunSpec
 
 if TYPE_CHECKING:
@@ -111,20 +110,6 @@ class RunOutcome:
     def failed(self) -> dict[str, str]:
         """The runs that diverged, with their error."""
         return {k: r["error"] for k, r in self.records.items() if "error" in r}
-
-
-def build_run(spec: RunSpec, name: str, arm: Arm, reference=None):
-    """The plant and controller of one run of ``spec`` (the controller named ``name``):
-    the plant from the true ``arm``, the controller from its nominal copy (``arm`` itself
-    unless ``spec.model_error``, :func:`dobac_pin.model.perturb.nominal_arm`). An oracle
-    still reads the truth of the plant."""
-    reference = reference if reference is not None else spec.build_reference(arm)
-    plant = spec.build_plant(arm)
-    nominal = nominal_arm(arm, spec.model_error)
-    controller = make_controller(
-        name, nominal, spec.controller, reference, spec.duration, plant=plant
-    )
-    return plant, controller, reference
 
 
 def run_file(name: str, prefix: str = "", suffix: str = "") -> str:
