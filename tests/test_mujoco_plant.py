@@ -556,21 +556,28 @@ def test_the_benchmark_writes_its_json(tmp_path):
     assert data["machine"]["mujoco"] == mujoco.__version__
 
 
-def test_a_new_config_rebuilds_the_mujoco_model():
-    """Assigning a config rebuilds MuJoCo's model too (a payload, new friction), and the
-    old model's callback entry goes with it."""
-    from dobac_pin.plant import mujoco_plant
+def test_the_config_is_fixed_and_a_dropped_plant_takes_its_callback_entry_with_it():
+    """A MuJoCo plant's config is fixed at construction, as the Pinocchio plant's (its
+    model is compiled once, from it); another config is another plant, whose model has
+    the payload, and a plant that goes takes its control-callback entry with it."""
+    import gc
+
+    from dobac_pin.plant import mujoco_callback
 
     arm = dp.load_builtin("single_link")
     plant = MujocoPlant(arm, UNKNOWNS)
-    old = plant.mj_model
-    entries = len(mujoco_plant._HANDLERS)
-    plant.config = dataclasses.replace(UNKNOWNS, payloads=(Payload(0.5, "tip"),))
-    assert plant.mj_model is not old
-    assert len(mujoco_plant._HANDLERS) == entries
+    with pytest.raises(AttributeError, match="config is fixed at construction"):
+        plant.config = dataclasses.replace(UNKNOWNS, payloads=(Payload(0.5, "tip"),))
+    entries = len(mujoco_callback.HANDLERS)
+    heavy = MujocoPlant(arm, dataclasses.replace(UNKNOWNS, payloads=(Payload(0.5, "tip"),)))
+    assert heavy.mj_model is not plant.mj_model
+    assert len(mujoco_callback.HANDLERS) == entries + 1
     q, v = arm.q_home, np.array([0.4])
-    expected = dp.Plant(arm, plant.config).acceleration(0.2, q, v, np.array([1.0]))
-    np.testing.assert_allclose(plant.acceleration(0.2, q, v, np.array([1.0])), expected, rtol=1e-9)
+    expected = dp.Plant(arm, heavy.config).acceleration(0.2, q, v, np.array([1.0]))
+    np.testing.assert_allclose(heavy.acceleration(0.2, q, v, np.array([1.0])), expected, rtol=1e-9)
+    del heavy
+    gc.collect()
+    assert len(mujoco_callback.HANDLERS) == entries
 
 
 def test_mujocos_notes_on_the_urdf_are_kept_not_printed(tmp_path, monkeypatch, capfd):

@@ -92,10 +92,9 @@ def test_free_motion_conserves_energy():
 
 
 def test_step_returns_acceleration_at_start(two_link, rng):
-    plant = Plant(two_link, rich_config(2))
     q, v, tau = rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2), rng.uniform(-5, 5, 2)
     for integrator in ("rk4", "euler"):
-        plant.config = PlantConfig(integrator=integrator, substeps=3)
+        plant = Plant(two_link, PlantConfig(integrator=integrator, substeps=3))
         _, _, a0 = plant.step(0.7, q, v, tau, 1e-3)
         np.testing.assert_array_equal(a0, plant.acceleration(0.7, q, v, tau))
 
@@ -118,10 +117,10 @@ def test_a_deep_copy_of_the_plant_steps_identically(two_link, rng):
     np.testing.assert_array_equal(twin.viscous, (5.3, 1.1))
 
 
-def test_plant_parameters_change_only_through_a_new_config(two_link):
+def test_plant_parameters_change_only_through_a_new_plant(two_link):
     """The compiled code reads the plant's parameter matrix: a setter that did not reach
-    it would be a silent no-op, so the attributes are read-only and a new config
-    rebuilds the plant."""
+    it would be a silent no-op, so the attributes and the config are read-only, and
+    another config is another plant."""
     from dataclasses import replace
 
     plant = Plant(two_link, rich_config(2))
@@ -138,17 +137,20 @@ def test_plant_parameters_change_only_through_a_new_config(two_link):
     np.testing.assert_array_equal(plant.viscous, (5.3, 1.1))
     v = np.array([1.0, -1.0])
     before = plant.external(0.3, v)
-    plant.config = replace(rich_config(2), friction=Friction(viscous=(1.0, 2.0)))
-    np.testing.assert_allclose(plant.external(0.3, v) - plant.disturbance(0.3), (1.0, -2.0))
-    assert not np.array_equal(before, plant.external(0.3, v))
-    plant.config = replace(plant.config, torque_limits=True)
-    assert plant.saturate
+    with pytest.raises(AttributeError, match="config is fixed at construction"):
+        plant.config = replace(rich_config(2), friction=Friction(viscous=(1.0, 2.0)))
+    np.testing.assert_array_equal(plant.external(0.3, v), before)
+    other = Plant(two_link, replace(rich_config(2), friction=Friction(viscous=(1.0, 2.0))))
+    np.testing.assert_allclose(other.external(0.3, v) - other.disturbance(0.3), (1.0, -2.0))
+    assert not np.array_equal(before, other.external(0.3, v))
+    limited = Plant(two_link, replace(other.config, torque_limits=True))
+    assert limited.saturate
     np.testing.assert_array_equal(
-        plant.applied_torque(np.array([1e6, -1e6])),
+        limited.applied_torque(np.array([1e6, -1e6])),
         [two_link.model.effortLimit[0], -two_link.model.effortLimit[1]],
     )
     with pytest.raises(ConfigError):
-        plant.config = "rk4"
+        Plant(two_link, "rk4")
 
 
 @pytest.mark.parametrize("mp", [0.5, 1.0])

@@ -24,6 +24,7 @@ __all__ = [
     "make_plant",
 ]
 
+
 def make_plant(
     arm: Arm,
     config: PlantConfig,

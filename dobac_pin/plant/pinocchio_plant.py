@@ -59,21 +59,11 @@ class Plant:
         config: PlantConfig | None = None,
         disturbance: Callable[[float], np.ndarray] | None = None,
     ) -> None:
-        self.arm = arm
-        self._disturbance_fn = disturbance
-        self.config = config or PlantConfig()
-
-    @property
-    def config(self) -> PlantConfig:
-        """What the plant adds to the URDF. Assigning a new config rebuilds the plant
-        (model with payloads, the compiled code's parameters E), so nothing goes stale."""
-        return self._config
-
-    @config.setter
-    def config(self, config: PlantConfig) -> None:
+        config = PlantConfig() if config is None else config
         if not isinstance(config, PlantConfig):
             raise ConfigError("config", config, "must be a PlantConfig")
-        arm = self.arm
+        self.arm = arm
+        self._disturbance_fn = disturbance
         self._config = config
         self.model = arm.model.copy()
         for payload in config.payloads:
@@ -84,7 +74,22 @@ class Plant:
         self.E = unknowns_matrix(config, self.model.nv, limit)  # what the compiled code reads
         self.vector_space = arm.vector_space
 
-    # Read-only views of the config's numbers: to change them, assign a new config.
+    @property
+    def config(self) -> PlantConfig:
+        """What the plant adds to the URDF, fixed at construction (its model with the
+        payloads and the compiled code's parameters E are built from it): for another,
+        build another plant, ``Plant(arm, dataclasses.replace(plant.config, ...))``."""
+        return self._config
+
+    @config.setter
+    def config(self, config: PlantConfig) -> None:
+        raise AttributeError(
+            f"{type(self).__name__}.config is fixed at construction (the plant's model and "
+            "parameters are built from it); build a new plant, e.g. "
+            "Plant(arm, dataclasses.replace(plant.config, ...))"
+        )
+
+    # Read-only views of the config's numbers: to change them, build a plant of another config.
     @property
     def viscous(self) -> np.ndarray:
         """Viscous friction coefficients per joint [N m s/rad or N s/m]."""
