@@ -38,13 +38,13 @@ class Captured(dict):
     @classmethod
     def install(cls, monkeypatch) -> Captured:
         figures = cls()
-        save = plots._save
+        save = plots.save_figure
 
         def keep(fig, path):
             figures[Path(path).name] = fig
             return save(fig, path)
 
-        monkeypatch.setattr(plots, "_save", keep)
+        monkeypatch.setattr(plots, "save_figure", keep)
         # figures drawn here, not in forked processes (plots.draw), to be kept
         monkeypatch.setattr(plots, "fork_map", lambda fn, items, workers=None: list(map(fn, items)))
         return figures

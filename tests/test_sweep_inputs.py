@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from dobac_pin.cli import main
-from dobac_pin.cli.sweep import _executor_kind
+from dobac_pin.cli.common import executor_kind
 from dobac_pin.exceptions import ConfigError, DobacError, SweepFileError
 from dobac_pin.studies.sweep import MAX_SETS, max_workers_limit, params_key, read_records, sweep
 
@@ -114,7 +114,7 @@ def test_an_unknown_executor_is_refused_listing_the_valid_ones(tmp_path, capsys,
     ],
 )
 def test_the_valid_executors_are_accepted(executor):
-    assert _executor_kind(executor) == executor
+    assert executor_kind(executor) == executor
 
 
 @pytest.mark.parametrize(

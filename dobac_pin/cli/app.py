@@ -25,14 +25,13 @@ import warnings
 
 from ..exceptions import DobacError
 from .arena import add_arena_parser
+from .common import PROG
 from .options import refuse_repeats
 from .paper import add_paper_parser
 from .play import add_play_parser
 from .robots import add_robots_parser
 from .simulate import add_simulate_parser
 from .sweep import add_sweep_parser
-
-PROG = "dobac-pin"
 
 
 class UsageError(DobacError):

@@ -40,7 +40,8 @@ from ..studies.arena import (
     encoder_series,
     stamped,
 )
-from ..studies.sweep import cores, sweep
+from ..studies.sweep import WORKERS_PER_CORE, cores, sweep
+from .common import check_workers, executor_kind, make_executor
 from .options import (
     add_engine_options,
     check_engine_plant,
@@ -49,9 +50,7 @@ from .options import (
     positive_int,
 )
 from .scenario import add_scenario_options, check_scenario_args, show
-from .sweep import WORKERS_PER_CORE, _check_workers, _executor, _executor_kind
 
-PROG = "dobac-pin"
 RECORDS = "arena.jsonl"
 IDENTITY = "dobac-pin arena"  # every record's tag: a sweep file of another kind is refused
 OUTPUTS = ("arena.md", "arena.csv", "arena_heatmap.png", "encoder.png", "report.html")
@@ -94,7 +93,7 @@ def add_arena_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--executor",
-        type=_executor_kind,
+        type=executor_kind,
         default="process",
         help="process (default), dask (a local Dask cluster) or a scheduler address",
     )
@@ -167,7 +166,7 @@ def cmd_arena(args) -> int:
     from ..viz import arena as figures  # (matplotlib: imported when drawing)
 
     check_scenario_args(args)
-    _check_workers(args)
+    check_workers(args)
     cells = _cells(args)
     out: Path = args.out
     records_file = out / RECORDS
@@ -178,7 +177,7 @@ def cmd_arena(args) -> int:
         records_file.unlink(missing_ok=True)
     workers = min(args.workers or cores(), len(cells))
     try:
-        executor, closers = _executor(args.executor, workers)
+        executor, closers = make_executor(args.executor, workers)
         try:
             records = sweep(
                 arena_point,

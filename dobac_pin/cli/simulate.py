@@ -12,6 +12,7 @@ from ..plant.engines import engine_record
 from ..studies.references import check_reference_limits
 from ..studies.runner import DivergenceWarning, run, run_file, warning_records
 from ..viz.tables import metrics_table
+from .common import PROG
 from .learning import add_learning_options, learning_from_args, report_learning
 from .options import add_record_option, add_run_options, prepare_run
 from .play import (
@@ -22,7 +23,6 @@ from .play import (
     live_session,
 )
 
-PROG = "dobac-pin"
 METRICS = "metrics.json"
 
 

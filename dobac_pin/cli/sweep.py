@@ -17,7 +17,6 @@ import hashlib
 import itertools
 import json
 import math
-import re
 import sys
 import warnings
 from functools import partial
@@ -32,15 +31,13 @@ from ..studies.sweep import (
     MAX_SETS,
     WORKERS_PER_CORE,
     cores,
-    max_workers_limit,
     point_spec,
     run_point,
     run_points,
     sweep,
 )
+from .common import PROG, check_workers, executor_kind, make_executor
 from .options import add_run_options, positive_int, prepare_run
-
-PROG = "dobac-pin"
 
 
 def _grid(text: str) -> tuple[str, list[float]]:
@@ -76,20 +73,6 @@ def _grid(text: str) -> tuple[str, list[float]]:
     return name, numbers
 
 
-EXECUTORS = ("process", "dask")
-# A Dask scheduler's address: SCHEME://HOST[:PORT] or HOST:PORT.
-ADDRESS = re.compile(r"[A-Za-z][A-Za-z0-9+.-]*://[^\s/]+|[^\s:/]+:\d+")
-
-
-def _executor_kind(text: str) -> str:
-    if text in EXECUTORS or ADDRESS.fullmatch(text):
-        return text
-    raise argparse.ArgumentTypeError(
-        f"--executor must be {' or '.join(EXECUTORS)} or a Dask scheduler's address "
-        f"(tcp://HOST:PORT), got {text!r}"
-    )
-
-
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "sweep",
@@ -108,7 +91,7 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--payload-frame", help="frame for the grid's payload (default: tool frame)")
     p.add_argument(
         "--executor",
-        type=_executor_kind,
+        type=executor_kind,
         default="process",
         help="process (default), dask (a local Dask cluster) or a scheduler address",
     )
@@ -128,27 +111,6 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_sweep)
     return p
-
-
-def _executor(kind: str, workers: int | None):
-    """The executor ``kind`` names and what to close after the sweep (None: our own pool)."""
-    if kind == "process":
-        return None, []
-    try:
-        import distributed
-    except ImportError:
-        raise ConfigError("--executor", kind, "needs Dask: pip install 'dobac-pin[dask]'") from None
-    if kind == "dask":
-        cluster = distributed.LocalCluster(
-            n_workers=workers or None, threads_per_worker=1, dashboard_address=None
-        )
-        client = distributed.Client(cluster)
-        return client.get_executor(), [client, cluster]
-    try:
-        client = distributed.Client(kind, timeout="10s")
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise ConfigError("--executor", kind, f"no Dask scheduler there ({exc})") from None
-    return client.get_executor(), [client]
 
 
 def _file_hashes(*paths) -> dict[str, str]:
@@ -187,16 +149,6 @@ def _axes(args, controllers: int) -> list[tuple[str, list[float]]]:
             f"a sweep takes at most {MAX_SETS:,}: split it into several",
         )
     return axes
-
-
-def _check_workers(args) -> None:
-    limit = max_workers_limit()
-    if args.workers is not None and args.workers > limit:
-        raise ConfigError(
-            "--workers",
-            args.workers,
-            f"at most {limit} ({WORKERS_PER_CORE} per core; this machine has {cores()})",
-        )
 
 
 IDENTITY_KEYS = ("robot", "options", "grid", "spec", "files")
@@ -248,7 +200,7 @@ def print_table(records: list[dict], axes, units: list[str]) -> None:
 
 
 def cmd_sweep(args) -> int:
-    _check_workers(args)
+    check_workers(args)
     arm, spec, _ = prepare_run(args)  # validates every option once, here
     if args.payload_frame is not None:
         arm.frame_id(args.payload_frame)
@@ -300,7 +252,7 @@ def cmd_sweep(args) -> int:
             f"{PROG}: note: {len(points)} runs: {workers} worker processes, not {args.workers}",
             file=sys.stderr,
         )
-    executor, closers = _executor(args.executor, workers)
+    executor, closers = make_executor(args.executor, workers)
     try:
         # A writable folder (checked before anything runs), of no other results unless
         # --force, which starts over.

@@ -28,8 +28,8 @@ from matplotlib import ticker  # noqa: E402
 
 from ..exceptions import ConfigError  # noqa: E402
 from ..io import write_atomic  # noqa: E402
-from .plots import STYLE, _save  # noqa: E402
-from .report import _STYLE, _data_uri, _fmt  # noqa: E402
+from .plots import STYLE, save_figure  # noqa: E402
+from .report import PAGE_STYLE, data_uri, format_number  # noqa: E402
 
 # (field, title, unit, format) of the tables, in their order.
 TABLES = (
@@ -177,7 +177,7 @@ def plot_heatmap(
             fontsize=7.5,
             color="#555",
         )
-        return _save(fig, path)
+        return save_figure(fig, path)
 
 
 ENCODER_TITLE = "What the encoder costs: the paper's arm, realistic sensing"
@@ -203,7 +203,7 @@ def plot_encoder(
                 s = series.get(setting)
                 if ax is row[0] and s:
                     ax.set_ylabel(ylabel.format(c=s["controller"]))
-        return _save(fig, path)
+        return save_figure(fig, path)
 
 
 def _encoder_panel(ax, s: Mapping | None, setting: str, field_name: str) -> None:
@@ -430,7 +430,7 @@ def write_arena_report(
             f'<tr><td class="name">{html.escape(name)}</td>'
             f'<td class="name">{html.escape(_title(titles, cell["arm"]))}</td>'
             f'<td class="name">{html.escape(_title(titles, cell["condition"]))}</td>'
-            f"<td>{_fmt(cell['Mz'])}</td><td>{_fmt(cell['Mz_ratio_pd'])}</td>"
+            f"<td>{format_number(cell['Mz'])}</td><td>{format_number(cell['Mz_ratio_pd'])}</td>"
             f'<td class="error">{html.escape(cell["error"])}</td></tr>'
         )
     body.append("</tbody></table>")
@@ -441,8 +441,12 @@ def write_arena_report(
             "</th><th>Mz [rad]</th></tr></thead><tbody>"
         )
         for x, mz, err in zip(s["x"], s["Mz"], s["error"], strict=True):
-            shown = f'<td class="error">{html.escape(err)}</td>' if err else f"<td>{_fmt(mz)}</td>"
-            body.append(f"<tr><td>{_fmt(x)}</td>{shown}</tr>")
+            shown = (
+                f'<td class="error">{html.escape(err)}</td>'
+                if err
+                else f"<td>{format_number(mz)}</td>"
+            )
+            body.append(f"<tr><td>{format_number(x)}</td>{shown}</tr>")
         body.append("</tbody></table>")
     failed = [r for r in table.rows() if r["error"]]
     if failed:
@@ -469,11 +473,11 @@ def write_arena_report(
         if fig.is_file():
             alt = html.escape(fig.stem, quote=True)
             body.append(
-                f'<figure><img src="{_data_uri(fig)}" alt="{alt}">'
+                f'<figure><img src="{data_uri(fig)}" alt="{alt}">'
                 f"<figcaption>{html.escape(fig.name)}</figcaption></figure>"
             )
     page = (
         f'<!DOCTYPE html>\n<html>\n<head>\n<meta charset="utf-8">\n<title>{heading}</title>\n'
-        f"<style>{_STYLE}</style>\n</head>\n<body>\n" + "\n".join(body) + "\n</body>\n</html>\n"
+        f"<style>{PAGE_STYLE}</style>\n</head>\n<body>\n" + "\n".join(body) + "\n</body>\n</html>\n"
     )
     return write_atomic(out_dir / "report.html", lambda f: f.write(page.encode("utf-8")))

@@ -74,7 +74,14 @@ def plot_learning_curve(
     colour and its variant's dashes and marker."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
-    from .plots import STYLE, _color, _label, _legend, _save, plt  # (matplotlib: when drawing)
+    from .plots import (
+        STYLE,
+        display_label,
+        figure_legend,
+        line_color,
+        plt,
+        save_figure,
+    )  # (matplotlib: when drawing)
 
     variants: dict[str, int] = {}
     with plt.rc_context(STYLE):
@@ -85,12 +92,12 @@ def plot_learning_curve(
             base, _, variant = label.partition(" ")
             ls, marker = VARIANTS[variants.setdefault(variant, len(variants)) % len(VARIANTS)]
             kw = {
-                "color": _color(base, i),
+                "color": line_color(base, i),
                 "ls": ls,
                 "marker": marker,
                 "ms": 3.5,
                 "lw": 1.2,
-                "label": _label(base) + (f", {variant}" if variant else ""),
+                "label": display_label(base) + (f", {variant}" if variant else ""),
             }
             x = [int(r["episode"]) for r in records]
             for ax, (key, _, _) in zip(flat, PANELS, strict=True):
@@ -106,8 +113,8 @@ def plot_learning_curve(
         for ax in axes[1]:
             ax.set_xlabel("episode")
             ax.xaxis.get_major_locator().set_params(integer=True)
-        _legend(fig, flat[0])
-        return _save(fig, path)
+        figure_legend(fig, flat[0])
+        return save_figure(fig, path)
 
 
 def _cell(record: Mapping, key: str, spec: str) -> str:

@@ -6,6 +6,7 @@ Each function takes results keyed by a label and writes one PNG; none shows a wi
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
@@ -64,21 +65,21 @@ MAX_JOINT_AXES = 12  # joints a figure draws at most (the ones with the largest 
 SAME = 1e-3  # two runs whose curves differ by less than this (relative) get a note
 
 
-def _color(label: str, i: int) -> str:
+def line_color(label: str, i: int) -> str:
     return COLORS.get(label, f"C{i % 10}")
 
 
-def _label(label: str) -> str:
+def display_label(label: str) -> str:
     return LABELS.get(label, label)
 
 
 def _line(label: str, i: int, lw: float = 0.9) -> dict:
     """Colour, width, dashes and legend label of run ``label`` (the ``i``-th)."""
     return {
-        "color": _color(label, i),
+        "color": line_color(label, i),
         "lw": lw,
         "zorder": 2,
-        "label": _label(label),
+        "label": display_label(label),
         **LINES.get(label, {}),
     }
 
@@ -143,18 +144,22 @@ def _joint_title(ax, result: SimulationResult, j: int) -> None:
     ax.set_title(_joint_name(result, j), loc="left", fontsize=8.5, pad=3)
 
 
-def _legend(fig, ax, note: str = "") -> None:
+# The legend each figure is to draw when saved (figure_legend, save_figure), by figure.
+LEGENDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def figure_legend(fig, ax, note: str = "") -> None:
     """One legend for the figure, under the title, as many columns as fit in its width;
-    ``note`` a line of text under it. :func:`_save` makes room for both."""
+    ``note`` a line of text under it. :func:`save_figure` makes room for both."""
     handles, labels = ax.get_legend_handles_labels()
     seen = dict(zip(labels, handles, strict=True))  # one entry per label
-    fig._dobac_legend = (list(seen.values()), list(seen), note)
+    LEGENDS[fig] = (list(seen.values()), list(seen), note)
 
 
 def _place_legend(fig) -> float:
-    """Draw the legend (and note) of :func:`_legend` inside the figure, under the title;
+    """Draw the legend (and note) of :func:`figure_legend` inside the figure, under the title;
     the figure fraction left above the axes."""
-    handles, labels, note = fig._dobac_legend
+    handles, labels, note = LEGENDS[fig]
     renderer = fig.canvas.get_renderer()
     title = fig._suptitle
     top = 1.0 - 0.01
@@ -185,8 +190,8 @@ def _place_legend(fig) -> float:
     return top - 0.005
 
 
-def _save(fig, path: str | Path) -> Path:
-    if getattr(fig, "_dobac_legend", None):
+def save_figure(fig, path: str | Path) -> Path:
+    if fig in LEGENDS:
         # tight_layout keeps a pad inside the rectangle: under the legend, give it back
         top = _place_legend(fig) + PAD * plt.rcParams["font.size"] / 72 / fig.get_figheight()
     else:
@@ -226,7 +231,7 @@ def plot_tracking(result: SimulationResult, path: str | Path, title: str = "") -
     with plt.rc_context(STYLE):
         joints = shown_joints(result)
         fig, axes = _joint_axes(
-            joints, result.nv, title or f"Tracking, {_label(result.controller)}"
+            joints, result.nv, title or f"Tracking, {display_label(result.controller)}"
         )
         for j, ax in zip(joints, axes, strict=True):
             _plot(ax, result.t, result.s_ref[:, j], color="k", lw=1.0, ls="--", label="reference")
@@ -234,15 +239,15 @@ def plot_tracking(result: SimulationResult, path: str | Path, title: str = "") -
                 ax,
                 result.t,
                 result.s_ref[:, j] + result.z1[:, j],
-                color=_color(result.controller, 0),
+                color=line_color(result.controller, 0),
                 lw=1.0,
                 label="q (measured)",
             )
             _joint_title(ax, result, j)
             ax.set_ylabel(f"q − q_home [{units[j]}]")
-        _legend(fig, axes[0])
+        figure_legend(fig, axes[0])
         axes[-1].set_xlabel("time [s]")
-        return _save(fig, path)
+        return save_figure(fig, path)
 
 
 def plot_errors(
@@ -282,11 +287,11 @@ def plot_errors(
                     for sign in (1, -1):
                         ax.axhline(
                             sign * mz[j],
-                            color=_color(label, i),
+                            color=line_color(label, i),
                             lw=1.0,
                             ls=":",
                             zorder=3,
-                            label=f"± paper Mz, {_label(label)}",
+                            label=f"± paper Mz, {display_label(label)}",
                         )
             _joint_title(axes[row, 0], first, j)
             axes[row, 0].set_ylabel(f"z1 [{units[j]}]")
@@ -294,8 +299,8 @@ def plot_errors(
             axes[0, 1].set_title(f"last {window:g} s (the metric window)", fontsize=9)
         for ax in axes[-1]:
             ax.set_xlabel("time [s]")
-        _legend(fig, axes[0, -1], _coincide(results, "z1"))
-        return _save(fig, path)
+        figure_legend(fig, axes[0, -1], _coincide(results, "z1"))
+        return save_figure(fig, path)
 
 
 def has_estimate(result: SimulationResult) -> bool:
@@ -325,7 +330,7 @@ def plot_estimates(
         for j, ax in zip(joints, axes, strict=True):
             for i, (label, r) in enumerate(results.items()):
                 m = r.t >= r.duration - window if window else slice(None)
-                color = _color(label, i)
+                color = line_color(label, i)
                 if truth_per_run or i == 0:
                     truth = f"true f + d, {label}" if truth_per_run else "true f + d"
                     _plot(
@@ -344,14 +349,14 @@ def plot_estimates(
                         color=color,
                         lw=0.9,
                         ls="--",
-                        label=f"estimate, {_label(label)}",
+                        label=f"estimate, {display_label(label)}",
                     )
             _joint_title(ax, first, j)
             ax.set_ylabel(f"f + d [{units[j]}]")
         shown = {k: r for k, r in results.items() if has_estimate(r)}
-        _legend(fig, axes[0], _coincide(shown, "lumped_hat"))
+        figure_legend(fig, axes[0], _coincide(shown, "lumped_hat"))
         axes[-1].set_xlabel("time [s]")
-        return _save(fig, path)
+        return save_figure(fig, path)
 
 
 def plot_inputs(
@@ -368,9 +373,9 @@ def plot_inputs(
                 _plot(ax, r.t, r.tau[:, j], **_line(label, i, lw=0.8))
             _joint_title(ax, first, j)
             ax.set_ylabel(f"{'F' if units[j] == 'N' else 'τ'} [{units[j]}]")
-        _legend(fig, axes[0], _coincide(results, "tau"))
+        figure_legend(fig, axes[0], _coincide(results, "tau"))
         axes[-1].set_xlabel("time [s]")
-        return _save(fig, path)
+        return save_figure(fig, path)
 
 
 def plot_learning(
@@ -391,8 +396,8 @@ def plot_learning(
         axes[1].set_ylabel("‖Wc‖ [-]")
         axes[2].set_ylabel("V̂ [-]")
         axes[2].set_xlabel("time [s]")
-        _legend(fig, axes[0])
-        return _save(fig, path)
+        figure_legend(fig, axes[0])
+        return save_figure(fig, path)
 
 
 def plot_index_vs_payload(
@@ -413,14 +418,14 @@ def plot_index_vs_payload(
                 x + (i - (n - 1) / 2) * width,
                 values,
                 width,
-                color=_color(label, i),
-                label=_label(label),
+                color=line_color(label, i),
+                label=display_label(label),
             )
         ax.set_xticks(x, [f"{p:g}" for p in payloads])
         ax.set_xlabel("payload mp [kg]")
         ax.set_ylabel("Mz [rad]")
-        _legend(fig, ax)
-        return _save(fig, path)
+        figure_legend(fig, ax)
+        return save_figure(fig, path)
 
 
 def draw(jobs: Sequence[Callable[[], Path]], workers: int | None = None) -> list[Path]:

@@ -27,7 +27,7 @@ from .learning import learning_html
 REPORT = "report.html"
 INDICES = (("Mz", "max |z1|"), ("mu", "mean |z1|"), ("sigma", "std |z1|"))
 
-_STYLE = """
+PAGE_STYLE = """
 body { font: 14px/1.45 system-ui, -apple-system, "Segoe UI", sans-serif; color: #222;
        margin: 24px auto; max-width: 1180px; padding: 0 16px; }
 h1 { font-size: 22px; margin-bottom: 4px; }
@@ -49,7 +49,7 @@ ul.files li { margin: 3px 0; }
 """
 
 
-def _fmt(x) -> str:
+def format_number(x) -> str:
     try:
         v = float(x)
     except (TypeError, ValueError):
@@ -120,12 +120,12 @@ def _tables(title: str, runs: Mapping, context: Mapping, metrics: Mapping, out_d
             for name, rec in good.items():
                 cells = [f'<td class="name">{html.escape(str(name))}</td>']
                 if payload:
-                    cells.append(f"<td>{_fmt(rec.get('payload_kg', ''))}</td>")
+                    cells.append(f"<td>{format_number(rec.get('payload_kg', ''))}</td>")
                 values = list(rec.get(key, []))[:n]
-                cells += [f"<td>{_fmt(v)}</td>" for v in values + [""] * (n - len(values))]
+                cells += [f"<td>{format_number(v)}</td>" for v in values + [""] * (n - len(values))]
                 if key == "Mz" and paper:
                     ref = _paper_mz(metrics, rec)
-                    shown = ", ".join(_fmt(v) for v in ref) if ref is not None else ""
+                    shown = ", ".join(format_number(v) for v in ref) if ref is not None else ""
                     cells.append(f'<td class="paper name">{shown}</td>')
                 if key == "Mz":
                     sat = rec.get("saturated_fraction")
@@ -174,7 +174,9 @@ def _facts(metrics: Mapping) -> str:
     ):
         if key in metrics:
             value = metrics[key]
-            shown = _fmt(value) if isinstance(value, (int, float)) else html.escape(str(value))
+            shown = (
+                format_number(value) if isinstance(value, (int, float)) else html.escape(str(value))
+            )
             facts.append(f"{label} {shown}{unit}")
     engine = metrics.get("engine")
     if isinstance(engine, Mapping) and {"name", "version", "integrator"} <= set(engine):
@@ -182,7 +184,7 @@ def _facts(metrics: Mapping) -> str:
     return " &middot; ".join(facts)
 
 
-def _data_uri(path: Path) -> str:
+def data_uri(path: Path) -> str:
     return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode("ascii")
 
 
@@ -268,7 +270,7 @@ def write_report(
         body.append("<p>No figures in this folder.</p>")
     for fig in figures:
         body.append(
-            f'<figure><img src="{_data_uri(fig)}" alt="{html.escape(fig.stem, quote=True)}">'
+            f'<figure><img src="{data_uri(fig)}" alt="{html.escape(fig.stem, quote=True)}">'
             f"<figcaption>{html.escape(fig.name)}</figcaption></figure>"
         )
 
@@ -285,7 +287,7 @@ def write_report(
 
     page = (
         f'<!DOCTYPE html>\n<html>\n<head>\n<meta charset="utf-8">\n'
-        f"<title>{html.escape(heading)}</title>\n<style>{_STYLE}</style>\n</head>\n<body>\n"
+        f"<title>{html.escape(heading)}</title>\n<style>{PAGE_STYLE}</style>\n</head>\n<body>\n"
         + "\n".join(body)
         + "\n</body>\n</html>\n"
     )
