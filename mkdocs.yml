@@ -76,7 +76,9 @@ plugins:
         python:
           paths: [.]
           options:
-            docstring_style: null      # the docstrings are plain prose
+            docstring_style: google    # prose, with Args:/Returns:/Raises: sections on the public API
+            docstring_options:
+              warn_missing_types: false  # the signature shows the types
             show_source: false
             members_order: source
             show_root_heading: true

@@ -58,6 +58,21 @@ def reference(ref, t: float):
     return p * e, p1 * e + p * e1, p2 * e + 2.0 * p1 * e1 + p * e2
 
 
+def rk4_step(accel, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, dt: float):
+    """One classical RK4 step over ``dt`` of q' = v, v' = accel(t, q, v, u), u held: the
+    numpy reference of the package's RK4 (the tests replay runs through it too)."""
+    a1 = accel(t, q, v, u)
+    q2, v2 = q + 0.5 * dt * v, v + 0.5 * dt * a1
+    a2 = accel(t + 0.5 * dt, q2, v2, u)
+    q3, v3 = q + 0.5 * dt * v2, v + 0.5 * dt * a2
+    a3 = accel(t + 0.5 * dt, q3, v3, u)
+    q4, v4 = q + dt * v3, v + dt * a3
+    a4 = accel(t + dt, q4, v4, u)
+    q = q + dt / 6.0 * (v + 2 * v2 + 2 * v3 + v4)
+    v = v + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+    return q, v
+
+
 def run(s: dict) -> dict:
     """The closed loop over the set-up's duration; Mz of |z1| over its window."""
     model, c = s["model"], s["c"]
@@ -111,16 +126,7 @@ def run(s: dict) -> dict:
         x2_hat += dt * (gu + f_hat + xi_hat - c.beta * x2_tilde)  # Eq. (20)
         h += dt * (-c.a * (h + c.a * v) - c.a * (f_hat + gu))  # Eq. (7)
         z1_log[k] = z1
-        # The plant over the period, RK4 with u held.
-        a1 = accel(t, q, v, u)
-        q2, v2 = q + 0.5 * dt * v, v + 0.5 * dt * a1
-        a2 = accel(t + 0.5 * dt, q2, v2, u)
-        q3, v3 = q + 0.5 * dt * v2, v + 0.5 * dt * a2
-        a3 = accel(t + 0.5 * dt, q3, v3, u)
-        q4, v4 = q + dt * v3, v + dt * a3
-        a4 = accel(t + dt, q4, v4, u)
-        q = q + dt / 6.0 * (v + 2 * v2 + 2 * v3 + v4)
-        v = v + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+        q, v = rk4_step(accel, t, q, v, u, dt)  # the plant over the period, u held
     tail = np.arange(n) * dt >= duration - s["window"] - 1e-9  # as dobac_pin.sim.metrics
     return {"Mz": np.max(np.abs(z1_log[tail]), axis=0).tolist(), "ticks": n}
 

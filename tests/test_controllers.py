@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from numpy_reference import rk4_step
 
 import dobac_pin as dp
 from dobac_pin.control import ALIASES, CONTROLLERS, canonical_name
@@ -303,16 +304,7 @@ def test_replay_on_the_analytic_model(paper_run_controller1, paper_model):
     q_replay = np.empty_like(r.q)
     for k in range(r.n):
         q_replay[k] = q
-        t, tau = r.t[k], r.tau[k]
-        a1 = f(t, q, v, tau)
-        q2, v2 = q + 0.5 * dt * v, v + 0.5 * dt * a1
-        a2 = f(t + 0.5 * dt, q2, v2, tau)
-        q3, v3 = q + 0.5 * dt * v2, v + 0.5 * dt * a2
-        a3 = f(t + 0.5 * dt, q3, v3, tau)
-        q4, v4 = q + dt * v3, v + dt * a3
-        a4 = f(t + dt, q4, v4, tau)
-        q = q + dt / 6 * (v + 2 * v2 + 2 * v3 + v4)
-        v = v + dt / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        q, v = rk4_step(f, r.t[k], q, v, r.tau[k], dt)
     np.testing.assert_allclose(q_replay, r.q, rtol=0, atol=1e-8)
     # and the logged ground truth is v' - M^-1 tau of that model
     k = r.n // 2
@@ -471,16 +463,18 @@ def test_fused_loop_stops_on_divergence_with_the_trajectory():
     assert err.value.joint == "joint2" and err.value.result.n >= 1
 
 
-def test_the_oracle_reads_the_plant_as_it_is_and_refuses_another():
-    """A new plant config rebuilds the plant's model: the oracle reads the new one (its
-    estimate stays the truth); simulating it against another plant is refused."""
+def test_the_oracle_reads_its_plant_and_refuses_another():
+    """The oracle reads the truth of the plant it was built with (payload attached: its
+    estimate stays the truth); simulating it against another plant is refused. A
+    plant's config is fixed, so its truth cannot change under the oracle."""
     from dataclasses import replace
 
     study = dp.paper_simulation()
     arm = study.load_arm()
-    plant = dp.Plant(arm, study.plant)
+    plant = dp.Plant(arm, replace(study.plant, payloads=(dp.Payload(1.0, "tool"),)))
     oracle = dp.make_controller("oracle", arm, study.controller, study.reference, 0.3, plant=plant)
-    plant.config = replace(study.plant, payloads=(dp.Payload(1.0, "tool"),))
+    with pytest.raises(AttributeError, match="fixed at construction"):
+        plant.config = study.plant
     result = dp.simulate(plant, oracle, study.reference, 0.3)
     assert np.abs(result.lumped_hat - result.lumped_true).max() < 1e-9
     with pytest.raises(dp.ConfigError, match="another plant"):

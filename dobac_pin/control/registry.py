@@ -183,7 +183,24 @@ def make_controller(
     plant=None,
 ) -> TrackingController:
     """Build a controller by name (see :data:`REGISTRY`); ``plant`` is read by the
-    oracle only (its true model and unknown torques)."""
+    oracle only (its true model and unknown torques).
+
+    Args:
+        name: The controller's name or alias (``dobac``, ``controller1``, ``ac``,
+            ``pd``, ``oracle``, ``ctc``, ...: :data:`REGISTRY`).
+        arm: The controller's nominal arm (its model is what the controller knows).
+        config: The gains and the RBF networks (:class:`~dobac_pin.control.DobacConfig`).
+        reference: The reference the controller tracks; its range over ``duration``
+            places and scales the actor's RBF nodes.
+        duration: The run's duration [s], over which the reference's range is taken.
+        plant: The true plant, for the oracle (None for every other controller).
+
+    Returns:
+        The :class:`~dobac_pin.control.TrackingController`, ready for
+        :func:`~dobac_pin.simulate`.
+
+    Raises:
+        ConfigError: an unknown name, or settings the controller refuses."""
     entry = REGISTRY[canonical_name(name)]
     if getattr(reference, "nv", None) != arm.nv:
         raise ConfigError(

@@ -139,6 +139,24 @@ def load_arm(
     ``lock``), or nq configuration entries; finite and inside the limits. By default the
     model's SRDF posture (example-robot-data), else zero, except the joints whose zero is
     outside their limits, at the middle of their limits.
+
+    Args:
+        source: A URDF file's path, a URDF XML string, a shipped model's name or an
+            example-robot-data name.
+        lock: Names of joints to fix at the home configuration (a hand's fingers).
+        package_dirs: Folders that ``package://`` URIs resolve against.
+        name: The arm's name (default: the file's, or the robot's).
+        tool_frame: The frame payloads go to by default (default: the last link's).
+        q_home: The home configuration (see above); None: the default.
+
+    Returns:
+        The :class:`~dobac_pin.model.Arm`: its Pinocchio model, the home configuration,
+        the joints' names and limits.
+
+    Raises:
+        ModelError: a model that is not a fixed-base arm of revolute, continuous and
+            prismatic joints, or one with unphysical inertias.
+        ConfigError: a bad lock, package folder or home configuration.
     """
     text = os.fspath(source)
     check_urdf(text, lock, name)  # before urdfdom, which drops or accepts what is wrong

@@ -44,6 +44,19 @@ class Plant:
 
     ``disturbance``: an extra tau_d(t) as a Python function of time [N m], added to the
     config's sinusoid (evaluated at every RK4 stage).
+
+    Args:
+        arm: The arm (:func:`~dobac_pin.load_arm`); the plant copies its model and
+            attaches the config's payloads to the copy.
+        config: What the plant adds to the URDF (:class:`~dobac_pin.plant.PlantConfig`:
+            friction, disturbance, payloads, torque limits, integrator); None: none of
+            it. Fixed at construction.
+        disturbance: An extra disturbance torque tau_d(t) [N m, or N], a function of
+            time, added to the config's.
+
+    Raises:
+        ConfigError: ``config`` is not a PlantConfig, or a payload's frame is not the
+            arm's.
     """
 
     engine = "pinocchio"  # the physics engine that integrates it (dobac_pin.plant.engines)

@@ -112,7 +112,29 @@ def simulate_batch(
     """Advance the runs ``(plants[r], controllers[r])`` together; one result per run, in
     order (see the module's docstring for what the runs must share). ``sensor`` must be
     None: batches run no sensor model (it is taken so that asking for one is refused
-    with a ConfigError that says so, as :func:`~dobac_pin.sim.simulate` takes it)."""
+    with a ConfigError that says so, as :func:`~dobac_pin.sim.simulate` takes it).
+
+    Args:
+        plants: The true plants, one per run (Pinocchio plants of the controllers' arm).
+        controllers: The controllers, one per run: one kind and size, one arm and dt.
+        reference: The target every run tracks.
+        duration: The simulated time [s].
+        q0: Each run's initial configuration, or None (on the reference).
+        v0: Each run's initial velocity, or None.
+        threads: Threads of the parallel ABA and kernels (None: one per core).
+        record_every: Keep every k-th tick in the results.
+        max_velocity: The speed beyond which a run has diverged [rad/s or m/s].
+        progress: ``progress(done, total)``, every 1 % of the ticks.
+        sensor: Must be None.
+
+    Returns:
+        One :class:`~dobac_pin.sim.SimulationResult` per run, in order; a diverged run's
+        ends at its divergence, its ``divergence`` set.
+
+    Raises:
+        ConfigError: runs that cannot share a batch (another arm, kind, dt, a sensor,
+            a plant that is not integrated by RK4 in one step per tick).
+    """
     if sensor is not None:
         raise ConfigError(
             "sensor",

@@ -70,13 +70,36 @@ def window_mask(result: SimulationResult, window: float) -> np.ndarray:
 
 
 def tracking_indices(result: SimulationResult, window: float) -> dict[str, np.ndarray]:
-    """Mz = max |z1|, mu = mean |z1|, sigma = std |z1| per joint over the last ``window`` s."""
+    """Mz = max |z1|, mu = mean |z1|, sigma = std |z1| per joint over the last ``window`` s.
+
+    Args:
+        result: The run.
+        window: The last seconds of the run the indices are taken over [s].
+
+    Returns:
+        ``{"Mz", "mu", "sigma"}``, each an array of one value per joint [rad or m].
+
+    Raises:
+        ConfigError: a window that is not finite and > 0, longer than the run, or that
+            holds no recorded sample.
+    """
     err = np.abs(result.z1[window_mask(result, window)])
     return {"Mz": err.max(axis=0), "mu": err.mean(axis=0), "sigma": err.std(axis=0)}
 
 
 def estimate_rel_rms(result: SimulationResult, window: float) -> np.ndarray:
-    """RMS(lumped_hat - lumped_true) / RMS(lumped_true) per joint over the window."""
+    """RMS(lumped_hat - lumped_true) / RMS(lumped_true) per joint over the window.
+
+    Args:
+        result: The run.
+        window: The last seconds of the run it is taken over [s].
+
+    Returns:
+        One relative error per joint [1]: 0 for a perfect estimate of f + d, 1 for none.
+
+    Raises:
+        ConfigError: a bad window (as :func:`tracking_indices`).
+    """
     m = window_mask(result, window)
     err = result.lumped_hat[m] - result.lumped_true[m]
     truth = result.lumped_true[m]
@@ -132,7 +155,21 @@ def saturated_fraction(result: SimulationResult) -> float:
 
 
 def summary(result: SimulationResult, window: float) -> dict:
-    """The per-run metrics record written to metrics.json."""
+    """The per-run metrics record written to metrics.json.
+
+    Args:
+        result: The run (one that did not diverge: :func:`run_record` takes either).
+        window: The last seconds of the run the windowed metrics are taken over [s].
+
+    Returns:
+        A JSON-ready dict: the controller, the indices (``Mz``, ``mu``, ``sigma``), the
+        torque's maximum, RMS and total variation, the actor's share, the estimate's
+        relative error, the saturated fraction, per joint where they are per joint, with
+        the joints' names, each field's unit and the window's start and end [s].
+
+    Raises:
+        ConfigError: a bad window (as :func:`tracking_indices`).
+    """
     idx = tracking_indices(result, window)
     units = result_units(result)
     return {

@@ -40,6 +40,32 @@ class SimulationResult:
     (the ground truth of f + d, with M the controller's nominal model); ``lumped_hat`` =
     the controller's estimate (f_hat + xi_hat). ``divergence`` holds the facts of a run
     that left the admissible region (it then ends at that tick), else None.
+
+    Attributes:
+        t: The sample times [s], shape (n,).
+        q: The true configuration at each sample, (n, nq).
+        v: The true velocity [rad/s or m/s], (n, nv).
+        tau: The torque the plant applied over each tick [N m or N], (n, nv).
+        q_ref: The reference configuration, (n, nq).
+        s_ref: The reference as a tangent vector about the home configuration, (n, nv).
+        v_ref: The reference's velocity, (n, nv).
+        a_ref: The reference's acceleration, (n, nv).
+        z1: The tracking error q - q_ref in tangent coordinates [rad or m], (n, nv).
+        lumped_true: The ground truth of f + d, v' - M^-1 tau [rad/s^2], (n, nv).
+        lumped_hat: The controller's estimate of it, f_hat + xi_hat, (n, nv).
+        f_hat: The actor's (learned) part of the estimate, (n, nv).
+        xi_hat: Every other part of the estimate (observer, model), (n, nv).
+        value: The critic's value V_hat, (n,).
+        wa_norm: The Frobenius norm of the actor's weights, (n,).
+        wc_norm: The norm of the critic's weights, (n,).
+        saturated: Whether the torque was clipped at the tick, (n,) bool.
+        u: The controller's command [N m or N], (n, nv); None given: ``tau``.
+        controller: The controller's name.
+        robot: The arm's name.
+        dt: The time between samples [s].
+        joint_names: The joints' names, in velocity order.
+        meta: The run's facts (``ticks``, ``control_dt``, ``duration``, the arm's source).
+        divergence: Where and how the run diverged, or None.
     """
 
     t: np.ndarray  # (n,) [s]

@@ -100,7 +100,13 @@ def _distinct(caught: list) -> list:
 @dataclass
 class RunOutcome:
     """The results of a specification's runs, their metrics records, by run name, and the
-    warnings the runs raised (``{"category", "message"}`` records, in order)."""
+    warnings the runs raised (``{"category", "message"}`` records, in order).
+
+    Attributes:
+        results: Each run's :class:`~dobac_pin.sim.SimulationResult`, by controller name.
+        records: Each run's metrics record (:func:`~dobac_pin.sim.run_record`), by name.
+        warnings: The warnings the runs raised, in order.
+    """
 
     results: dict[str, SimulationResult] = field(default_factory=dict)
     records: dict[str, dict] = field(default_factory=dict)
@@ -148,6 +154,29 @@ def run(
     ``learning`` (:class:`dobac_pin.studies.episodes.Learning`): each controller runs its
     episodes from its initial state and saves its learned state; its result is the last
     episode's, its record gains the learning curve (``episodes``).
+
+    Args:
+        spec: What to run (:class:`~dobac_pin.studies.RunSpec`): gains, plant, reference,
+            timing and the controllers, by name.
+        arm: The true arm; None: the one ``spec.arm`` names.
+        out_dir: A folder to save each run's result in (None: nothing is written).
+        prefix: Put before each result file's name, ``{prefix}{name}{suffix}.npz``.
+        suffix: Put after it.
+        progress: Draw a progress bar on stderr.
+        meta: Added to every result's ``meta``.
+        monitor: ``monitor(name)`` gives a run's per-tick ``monitor(t, q)`` (a live
+            viewer), or None.
+        save_every: Keep every k-th sample in the saved files (1: every one; None:
+            samples about 5 ms apart).
+        workers: Processes to run the controllers in side by side (None: one per core).
+        learning: Episodes of learning, and where to save the learned states.
+
+    Returns:
+        A :class:`RunOutcome`: the results and the metrics records by controller name
+        (a diverged run's record holds its ``error``) and the warnings the runs raised.
+
+    Raises:
+        ConfigError: a specification that does not fit the arm.
     """
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -73,6 +73,24 @@ class RunSpec:
     reads the true state, as in the paper); ``model_error``: the controller's nominal arm
     off the true one (None: the URDF's inertias, as in the paper). Neither is batched: a
     sweep runs such points one by one.
+
+    Attributes:
+        controller: The gains and RBF networks every controller of the run is built from.
+        plant: What the true plant adds to the URDF: friction, disturbance, payloads.
+        reference: The target: a ReferenceSpec, a ready Reference, or None (the sine).
+        duration: The simulated time of each run [s].
+        window: The last seconds the indices are computed over [s]; None: half the run.
+        controllers: The controllers to run, by name or alias, each once.
+        max_velocity: The speed beyond which a run has diverged [rad/s or m/s].
+        record_every: Keep every k-th control tick in the results (and the metrics).
+        arm: The arm the specification is for (None: given to run()).
+        study: The paper study it reproduces, if any.
+        paper: The paper's numbers for that study.
+        sensor: The sensors and drives (None: the true state, the command applied).
+        model_error: The controller's nominal arm off the true one (None: the URDF's).
+        engine: The true plant's physics engine, ``"pinocchio"`` or ``"mujoco"``.
+        mujoco_integrator: MuJoCo's integrator by its MJCF name (engine "mujoco").
+        mujoco_model: An MJCF file to build the MuJoCo plant from instead of the URDF.
     """
 
     controller: DobacConfig = field(default_factory=DobacConfig)

@@ -2,27 +2,14 @@
 plain way, numpy and Pinocchio in a Python loop) implements the same equations as the
 package's compiled Controller 1: the two agree to rounding on the paper's arm."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
+from numpy_reference import numpy_controller1
 
 import dobac_pin as dp
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def load_yardstick():
-    spec = importlib.util.spec_from_file_location(
-        "numpy_controller1", ROOT / "benchmarks" / "numpy_controller1.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
 
 def test_numpy_controller1_equals_the_compiled_one():
-    yardstick = load_yardstick()
+    yardstick = numpy_controller1()
     duration = 3.0
     plain = yardstick.run(yardstick.setup(duration))
     study = dp.paper_simulation().with_duration(duration).replace(controllers=("controller1",))

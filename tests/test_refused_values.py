@@ -1,4 +1,4 @@
-"""Values a review found reaching numpy or the run unchecked (issue 12): CSV references
+"""Values refused before they reach numpy or the run: CSV references
 with samples too close, out of order or not starting at 0, CSV files larger than the
 memory budget, huge URDF masses and inertias, huge payloads, frictions and disturbances,
 controller aliases given twice, and the size refusal's advice on record_every.
