@@ -449,8 +449,8 @@ def test_the_command_line_warns_in_one_line_that_a_diverged_state_was_not_saved(
     prepare = cli_simulate.prepare_run
 
     def diverging(args):  # the run "diverges" as it starts
-        arm, spec, reference = prepare(args)
-        return arm, spec.replace(max_velocity=1e-3), reference
+        arm, spec, _ = prepare(args)
+        return spec.replace(max_velocity=1e-3).bind(arm)
 
     monkeypatch.setattr(cli_simulate, "prepare_run", diverging)
     target = tmp_path / "s.npz"

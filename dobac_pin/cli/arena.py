@@ -40,11 +40,12 @@ from ..studies.arena import (
     encoder_series,
     stamped,
 )
+from ..studies.bound import check_engine_plant
+from ..studies.spec import check_controller_names
 from ..studies.sweep import WORKERS_PER_CORE, cores, sweep
 from .common import check_workers, executor_kind, make_executor
 from .options import (
     add_engine_options,
-    check_engine_plant,
     engine_changes,
     names,
     positive_int,
@@ -111,13 +112,7 @@ def add_arena_parser(subparsers) -> argparse.ArgumentParser:
 def _cells(args) -> list[dict]:
     """Every cell the command line asks for, stamped (each specification built: a cell
     that cannot run is refused here, before anything runs)."""
-    seen: dict[str, str] = {}  # canonical name -> the spelling given
-    for name in args.controllers or ():
-        canonical = canonical_name(name)
-        if canonical in seen and seen[canonical] != name:
-            twice = f"names {canonical!r} twice ({seen[canonical]!r} and {name!r})"
-            raise ConfigError("--controllers", ",".join(args.controllers), twice)
-        seen[canonical] = name
+    check_controller_names("--controllers", args.controllers or ())
     try:
         cells = arena_cells(
             args.duration, args.arms, args.controllers, args.conditions, _engine(args)

@@ -5,24 +5,21 @@ from __future__ import annotations
 
 import argparse
 import math
-import warnings
 import weakref
 from dataclasses import replace
 from pathlib import Path
 
-from ..control.oracle import check_truth
-from ..control.registry import REGISTRY, canonical_name
+from ..control.registry import REGISTRY
 from ..exceptions import ConfigError
-from ..model.arm import Arm
 from ..model.perturb import NominalError
 from ..plant.config import Payload
 from ..plant.engines import ENGINES, MUJOCO_INTEGRATORS, check_mujoco_model
 from ..plant.sensors import SensorConfig
-from ..reference.base import Reference
 from ..sim.loop import ticks
+from ..studies.bound import BoundSpec
 from ..studies.defaults import spec_for
 from ..studies.presets import STUDIES
-from ..studies.references import ReferenceSpec, check_reference_end, held
+from ..studies.references import ReferenceSpec, held
 from ..studies.spec import ArmSource, RunSpec
 from ..studies.toml import apply_toml, check_arm_table, load_toml
 
@@ -285,19 +282,6 @@ def engine_changes(args) -> dict:
     return changes
 
 
-def check_engine_plant(spec: RunSpec, arm: Arm, controllers=None) -> None:
-    """Build the true plant of a run on another engine than Pinocchio, so that an arm the
-    engine cannot build, or an oracle (among ``controllers``, default the spec's) whose
-    truth it is not, is refused before anything runs."""
-    if spec.engine == "pinocchio":
-        return
-    with warnings.catch_warnings():  # a check: the runs say what the plant warns of
-        warnings.simplefilter("ignore")
-        plant = spec.build_plant(arm)
-    if any(canonical_name(c) == "oracle" for c in controllers or spec.controllers):
-        check_truth(plant)
-
-
 # The sensor model's flags, by the SensorConfig field each sets.
 SENSOR_FLAGS = {
     "counts": "--encoder-counts",
@@ -384,7 +368,8 @@ def sensor_setting(
 ) -> SensorConfig | None:
     """The sensor model from the flags over ``current`` (the study's or the TOML file's):
     ``--sensor ideal`` none, ``--sensor realistic`` the preset; each field flag sets
-    its field (on SensorConfig() where there is no sensor model yet); checked at ``dt``."""
+    its field (on SensorConfig() where there is no sensor model yet); its cut-off is
+    checked at dt with the specification (``RunSpec``), named by its flag if given."""
     given = {f: getattr(args, f"sensor_{f}", None) for f in SENSOR_FLAGS}
     given = {f: value for f, value in given.items() if value is not None}
     kind = getattr(args, "sensor", None)
@@ -404,9 +389,6 @@ def sensor_setting(
     if given:
         base = current if current is not None else SensorConfig()
         current = flagged(lambda: base.replace(**given), SENSOR_FLAGS)
-    if current is not None:
-        flag = "velocity_cutoff" in given
-        current.check_period(dt, "--velocity-cutoff" if flag else "sensor.velocity_cutoff")
     return current
 
 
@@ -464,9 +446,12 @@ def arm_source(args: argparse.Namespace, toml: dict | None = None) -> ArmSource:
     )
 
 
-def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
+def prepare_run(args: argparse.Namespace) -> BoundSpec:
     """The arm, its run specification (the study or defaults, the TOML file, then the
-    flags) and the reference, all validated before anything runs."""
+    flags) and the reference, checked once, before anything runs: the specification
+    when it is made and when it is bound to the arm (:meth:`RunSpec.bind`); here the
+    flags are mapped to fields, and the one check of a flag itself (--record-every
+    against the run's ticks)."""
     toml = load_toml(args.config) if args.config is not None else None
     if toml is not None:
         check_arm_table(toml.get("arm", {}))
@@ -504,13 +489,10 @@ def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
     if args.hold_reference:
         changes["reference"] = held(changes.get("reference", spec.reference))
     changes.update(engine_changes(args))
-    spec = spec.replace(**changes)
-    for p in spec.plant.payloads:
-        arm.frame_id(p.frame)
-    spec.check_joint_vectors(arm)
-    spec.check_size(arm)  # before the reference's table or anything else is allocated
-    check_engine_plant(spec, arm)
-    reference = spec.build_reference(arm)
-    check_reference_end(reference, spec.duration)
+    # The cut-off, checked at dt with the specification, is named by its flag if given.
+    cutoff = getattr(args, "sensor_velocity_cutoff", None) is not None
+    flags = {"velocity_cutoff": "--velocity-cutoff"} if cutoff else {}
+    spec = flagged(lambda: spec.replace(**changes), flags)
+    bound = spec.bind(arm)
     check_record_every(getattr(args, "record_every", None), spec)
-    return arm, spec, reference
+    return bound

@@ -62,7 +62,8 @@ def simulate_outputs(args, spec, out: Path) -> dict[Path, str]:
 def cmd_simulate(args) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", UserWarning)
-        arm, spec, reference = prepare_run(args)
+        bound = prepare_run(args)
+        arm, spec, reference = bound
         check_reference_limits(arm, reference, spec.duration)
     for w in caught:
         print(f"{PROG}: warning: {w.message}", file=sys.stderr)
@@ -80,8 +81,7 @@ def cmd_simulate(args) -> int:
         with live_session(args, arm) as live, warnings.catch_warnings(record=True) as during:
             warnings.simplefilter("always", UserWarning)  # a Meshcat server with --meshcat
             outcome = run(
-                spec,
-                arm=arm,
+                bound,
                 out_dir=out,
                 progress=not args.quiet,
                 meta=arm_meta(args),

@@ -3,16 +3,13 @@
 from __future__ import annotations
 
 import copy
-from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from .mujoco_callback import MAX_CTRL, ctrl_torque, install_control, register
+from .pinocchio_plant import Plant
 from .unknowns import E_LIMIT
-
-if TYPE_CHECKING:
-    from .mujoco_plant import MujocoPlant
 
 __all__ = ["MAX_CTRL", "MujocoStepper"]
 
@@ -29,7 +26,7 @@ class MujocoStepper:
 
     fused = False
 
-    def __init__(self, plant: MujocoPlant, dt: float) -> None:
+    def __init__(self, plant: Plant, dt: float) -> None:  # a MujocoPlant
         self.plant = plant
         self.substeps = plant.config.substeps
         self.h = dt / self.substeps

@@ -43,6 +43,30 @@ def ticks(duration: float, dt: float, record_every: int = 1) -> tuple[int, int]:
     return n, (n + every - 1) // every
 
 
+def whole_ticks(duration: float, dt: float) -> int:
+    """The number of control ticks of a run specified to last ``duration`` [s] at ``dt``:
+    at least 2 (a closed loop), and ``duration`` a whole number of periods (a
+    specification does not round its duration as :func:`ticks` does)."""
+    if duration < dt:
+        raise ConfigError("duration", duration, f"is shorter than dt ({dt} s)")
+    n, _ = ticks(duration, dt)
+    if n < 2:
+        raise ConfigError(
+            "duration",
+            duration,
+            f"is one control period (dt = {dt:g} s): a closed loop needs >= 2 ticks",
+        )
+    if abs(n * dt - duration) > 1e-6 * dt + 1e-12 * duration:
+        raise ConfigError(
+            "duration",
+            duration,
+            f"is not a whole number of control "
+            f"periods (dt = {dt:g} s): the run would last {n * dt:.6g} s; "
+            "give a multiple of dt",
+        )
+    return n
+
+
 def run_bytes(
     n: int, rows: int, nq: int, nv: int, n_out: int, runs: int = 1, kept: int = 1
 ) -> float:

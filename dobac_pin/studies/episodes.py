@@ -31,6 +31,7 @@ from ..control.state_file import ControllerState
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..reference.base import Reference
+from ..sim.checks import ticks as run_ticks
 from ..sim.loop import simulate
 from ..sim.metrics import run_record, window_mask
 from ..sim.result import SimulationResult
@@ -126,7 +127,7 @@ def run_episodes(
     if not (isinstance(episodes, int) and episodes >= 1):
         raise ConfigError("episodes", episodes, "must be an integer >= 1")
     window = duration / 2 if window is None else window
-    n = round(duration / controller.dt)
+    n, _ = run_ticks(duration, controller.dt)
     records: list[dict] = []
     results: list[SimulationResult] = []
     result = None
@@ -212,7 +213,7 @@ class Learning:
         run), and the episodes of every controller stay under the work limit
         (:func:`~dobac_pin._validation.check_work`: a run of 10^8 episodes is refused,
         not started)."""
-        ticks = round(spec.duration / spec.controller.dt) * spec.plant.substeps
+        ticks = run_ticks(spec.duration, spec.controller.dt)[0] * spec.plant.substeps
         check_work(
             "the episodes",
             float(ticks) * self.episodes * len(spec.controllers),

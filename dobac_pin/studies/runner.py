@@ -28,6 +28,7 @@ from ..sim.batch import simulate_batch
 from ..sim.loop import simulate, ticks
 from ..sim.metrics import joint_units, run_record, with_tick_cost
 from ..sim.result import SimulationResult
+from .bound import BoundSpec
 from .build import build_run
 from .spec import RunSpec
 
@@ -124,7 +125,7 @@ def run_file(name: str, prefix: str = "", suffix: str = "") -> str:
 
 
 def run(
-    spec: RunSpec,
+    spec: RunSpec | BoundSpec,
     arm: Arm | None = None,
     out_dir: str | Path | None = None,
     prefix: str = "",
@@ -157,8 +158,9 @@ def run(
 
     Args:
         spec: What to run (:class:`~dobac_pin.studies.RunSpec`): gains, plant, reference,
-            timing and the controllers, by name.
-        arm: The true arm; None: the one ``spec.arm`` names.
+            timing and the controllers, by name; or a specification bound to its arm
+            (``RunSpec.bind(arm)``), taken as checked, with its arm and reference.
+        arm: The true arm; None: the one ``spec.arm`` names (or the bound one's).
         out_dir: A folder to save each run's result in (None: nothing is written).
         prefix: Put before each result file's name, ``{prefix}{name}{suffix}.npz``.
         suffix: Put after it.
@@ -203,9 +205,12 @@ def run(
 def _run_all(
     spec, arm, out_dir, prefix, suffix, progress, meta, monitor, save_every, workers, learning=None
 ) -> RunOutcome:
-    arm = arm if arm is not None else spec.load_arm()
-    spec.check_size(arm)
-    reference = spec.build_reference(arm)
+    if isinstance(spec, BoundSpec):  # checked on its arm already (RunSpec.bind)
+        arm, spec, reference = spec
+    else:
+        arm = arm if arm is not None else spec.load_arm()
+        spec.check_size(arm)
+        reference = spec.build_reference(arm)
     names = list(spec.controllers)
     if learning is not None:
         learning.check(spec, arm, reference)

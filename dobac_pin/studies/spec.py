@@ -26,7 +26,8 @@ from ..plant.config import PlantConfig
 from ..plant.engines import check_engine, check_mujoco_model, make_plant
 from ..plant.sensors import SensorConfig
 from ..reference.base import Reference
-from ..sim.loop import check_run_size
+from ..sim.checks import check_run_size, ticks, whole_ticks
+from .bound import BoundSpec, bind
 from .references import ReferenceSpec, sine_for_arm
 
 
@@ -58,6 +59,26 @@ class ArmSource:
         return load_arm(
             self.robot, lock=self.lock, package_dirs=self.package_dirs, q_home=self.q_home
         )
+
+
+def check_controller_names(field: str, names) -> None:
+    """Refuse a controller named twice in ``names``, under one spelling or two (an alias
+    and its name): the one check of it, for a specification and the arena's flag."""
+    seen: dict[str, str] = {}  # canonical name -> the spelling first given
+    for name in names:
+        canonical = canonical_name(name)
+        if canonical in seen:
+            how = (
+                ""
+                if seen[canonical] == name
+                else f" ({seen[canonical]!r} and {name!r}, both {canonical!r})"
+            )
+            raise ConfigError(
+                field,
+                ",".join(names) if field.startswith("--") else tuple(names),
+                f"names {name!r} twice{how}: give each once",
+            )
+        seen[canonical] = name
 
 
 @dataclass(frozen=True)
@@ -130,21 +151,7 @@ class RunSpec:
         object.__setattr__(self, "controllers", tuple(self.controllers))
         if not self.controllers:
             raise ConfigError("controllers", self.controllers, "must name at least one controller")
-        seen: dict[str, str] = {}  # canonical name -> the spelling first given
-        for name in self.controllers:
-            canonical = canonical_name(name)
-            if canonical in seen:
-                same = (
-                    f"{seen[canonical]!r} twice"
-                    if seen[canonical] == name
-                    else f"{seen[canonical]!r} and {name!r}, both {canonical!r}"
-                )
-                raise ConfigError(
-                    "controllers",
-                    self.controllers,
-                    f"names a controller twice ({same}): give each once",
-                )
-            seen[canonical] = name
+        check_controller_names("controllers", self.controllers)
         if (
             self.reference is not None
             and not isinstance(self.reference, ReferenceSpec)
@@ -171,26 +178,7 @@ class RunSpec:
                 raise ConfigError(
                     "window", self.window, f"is longer than the run ({self.duration:g} s)"
                 )
-        if self.duration < self.controller.dt:
-            raise ConfigError(
-                "duration", self.duration, f"is shorter than dt ({self.controller.dt} s)"
-            )
-        dt = self.controller.dt
-        n = round(self.duration / dt)
-        if n < 2:
-            raise ConfigError(
-                "duration",
-                self.duration,
-                f"is one control period (dt = {dt:g} s): a closed loop needs >= 2 ticks",
-            )
-        if abs(n * dt - self.duration) > 1e-6 * dt + 1e-12 * self.duration:
-            raise ConfigError(
-                "duration",
-                self.duration,
-                f"is not a whole number of control "
-                f"periods (dt = {dt:g} s): the run would last {n * dt:.6g} s; "
-                "give a multiple of dt",
-            )
+        whole_ticks(self.duration, self.controller.dt)
         sample = self.controller.dt * self.record_every  # [s] between recorded samples
         if self.metric_window < sample:
             raise ConfigError(
@@ -219,6 +207,11 @@ class RunSpec:
         """The true plant of ``arm`` on this specification's engine (which refuses an arm
         it cannot build: call it before anything runs)."""
         return make_plant(arm, self.plant, self.engine, self.mujoco_integrator, self.mujoco_model)
+
+    def bind(self, arm: Arm) -> BoundSpec:
+        """This specification checked on ``arm``, once: a
+        :class:`~dobac_pin.studies.bound.BoundSpec` (:func:`dobac_pin.studies.bound.bind`)."""
+        return bind(self, arm)
 
     def load_arm(self) -> Arm:
         if self.arm is None:
@@ -260,7 +253,7 @@ class RunSpec:
             kept=kept,
             extra=extra,
         )
-        n = round(self.duration / self.controller.dt)
+        n, _ = ticks(self.duration, self.controller.dt)
         check_work(
             "the run",
             float(n) * self.plant.substeps * runs,
