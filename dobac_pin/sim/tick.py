@@ -80,6 +80,12 @@ def assemble(
             monitor(t + dt, q)
         return bad
 
+    def bare_tick(k: int, t: float) -> int:  # the same tick without the absent parts
+        M = last[0] = act(k, t)
+        return log(k, integrate(k, t), M)
+
+    if measure is None and truth is None and monitor is None:
+        return bare_tick, last
     return tick, last
 
 
