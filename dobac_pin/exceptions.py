@@ -54,7 +54,9 @@ class NameNotFound(DobacError, KeyError):
         close = difflib.get_close_matches(name, self.valid, n=3, cutoff=0.4)
         hint = f"; did you mean {', '.join(close)}?" if close else ""
         shown = ", ".join(self.valid[:12]) + (", ..." if len(self.valid) > 12 else "")
-        super().__init__(f"unknown {self.kind} {name!r}{hint} (valid: {shown})")
+        # Exception's own init (not the next class in a subclass's MRO: GainNotFound is
+        # also a ConfigError, whose init takes the facts)
+        Exception.__init__(self, f"unknown {self.kind} {name!r}{hint} (valid: {shown})")
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0])
@@ -77,6 +79,19 @@ class RobotNotFound(NameNotFound):
 
 class ControllerNotFound(NameNotFound):
     kind = "controller"
+
+
+class GainNotFound(NameNotFound, ConfigError):
+    """A gain name (``adrc.bandwidth``) that the controller's gains class does not have."""
+
+    kind = "gain"
+
+    def __init__(self, name: str, valid: Iterable[str]) -> None:
+        NameNotFound.__init__(self, name, valid)
+        self.field, self.value, self.requirement = name, name, str(self.args[0])
+
+    def __reduce__(self):
+        return type(self), (self.name, self.valid)
 
 
 class DivergenceError(DobacError):

@@ -10,8 +10,9 @@ import weakref
 from dataclasses import replace
 from pathlib import Path
 
+from ..control.gains import parse_gain
 from ..control.oracle import check_truth
-from ..control.registry import REGISTRY, canonical_name
+from ..control.registry import REGISTRY, canonical_name, split_gain_name
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..model.perturb import NominalError
@@ -114,6 +115,31 @@ def names(text: str) -> list[str]:
     return [x.strip() for x in text.split(",") if x.strip()]
 
 
+def gain_setting(text: str) -> tuple[str, str]:
+    """An argparse type: ``CONTROLLER.GAIN=VALUE`` (the name and the value's text, which
+    the gain's own type reads, :func:`gain_changes`)."""
+    name, sep, value = text.partition("=")
+    name, value = name.strip(), value.strip()
+    if not sep or "." not in name or not value:
+        raise argparse.ArgumentTypeError(
+            f"--gain takes CONTROLLER.GAIN=VALUE (e.g. adrc.bandwidth=320), got {text!r}"
+        )
+    return name, value
+
+
+def gain_changes(spec: RunSpec, arm: Arm, settings) -> dict:
+    """``--gain`` settings (name, text) as dotted gain values, each read in its gain's
+    type (an unknown controller or gain: ControllerNotFound / GainNotFound, did-you-mean)."""
+    changes: dict = {}
+    for dotted, text in settings:
+        name, gain = split_gain_name(dotted)
+        key = f"{name}.{gain}"
+        if key in changes:
+            raise ConfigError(f"--gain {dotted}", text, "is given twice: give each gain once")
+        changes[key] = parse_gain(spec.gains_for(name, arm), gain, text, name)
+    return changes
+
+
 def q_home(text: str) -> str | tuple[float, ...]:
     """An argparse type: ``mid`` or comma-separated finite numbers."""
     if text.strip().lower() == "mid":
@@ -180,6 +206,15 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
         help="[s] (default 20; the paper's studies 40)",
     )
     p.add_argument("--dt", type=positive_float("--dt"), help="control period [s] (default 5e-4)")
+    p.add_argument(
+        "--gain",
+        type=gain_setting,
+        action="append",
+        default=[],
+        metavar="CONTROLLER.GAIN=VALUE",
+        help="set one controller's gain, e.g. adrc.bandwidth=320 or dobac.actor_rbf.width=3 "
+        "(repeatable; docs/controllers.md lists every gain)",
+    )
     p.add_argument(
         "--window",
         type=positive_float("--window"),
@@ -440,14 +475,14 @@ def add_record_option(p: argparse.ArgumentParser) -> None:
 def check_record_every(every: int | None, spec: RunSpec) -> None:
     """Refuse a ``--record-every`` beyond the run's recorded ticks (its file would keep
     one sample) before anything runs."""
-    n, rows = ticks(spec.duration, spec.controller.dt, spec.record_every)
+    n, rows = ticks(spec.duration, spec.law.dt, spec.record_every)
     if every is not None and every > rows:
         what = f"{n} control ticks" + ("" if rows == n else f", {rows} of them recorded")
         raise ConfigError(
             "--record-every",
             every,
             f"is more than the run has ({what}: "
-            f"{spec.duration:g} s at dt = {spec.controller.dt:g} s); give "
+            f"{spec.duration:g} s at dt = {spec.law.dt:g} s); give "
             f"N <= {rows} (1: every tick)",
         )
 
@@ -483,16 +518,16 @@ def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
     if args.controllers is not None:
         changes["controllers"] = tuple(args.controllers)
     if args.dt is not None:
-        changes["controller"] = spec.controller.replace(dt=args.dt)
+        changes["law"] = spec.law.replace(dt=args.dt)
     plant = spec.plant
     if args.payload:
         plant = replace(plant, payloads=plant.payloads + tuple(args.payload))
-    controller = changes.get("controller", spec.controller)
+    law = changes.get("law", spec.law)
     if args.no_torque_limits:
         plant = replace(plant, torque_limits=False)
-        controller = controller.replace(torque_limits=False)
-    changes["plant"], changes["controller"] = plant, controller
-    changes["sensor"] = sensor_setting(args, spec.sensor, controller.dt)
+        law = law.replace(torque_limits=False)
+    changes["plant"], changes["law"] = plant, law
+    changes["sensor"] = sensor_setting(args, spec.sensor, law.dt)
     changes["model_error"] = model_error_setting(args, spec.model_error)
     if args.reference is not None:
         kind = args.reference
@@ -505,6 +540,8 @@ def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
         changes["reference"] = held(changes.get("reference", spec.reference))
     changes.update(engine_changes(args))
     spec = spec.replace(**changes)
+    if getattr(args, "gain", None):
+        spec = spec.with_gains(gain_changes(spec, arm, args.gain))
     for p in spec.plant.payloads:
         arm.frame_id(p.frame)
     spec.check_joint_vectors(arm)

@@ -240,7 +240,7 @@ def check_playback_files(target, runs: list[str], arm, spec, fps: float = 30.0) 
 
     for path in run_paths(Path(target), runs).values():
         check_writable("--html", path)
-    rate = 1.0 / (spec.controller.dt * spec.record_every)  # [samples/s]
+    rate = 1.0 / (spec.law.dt * spec.record_every)  # [samples/s]
     check_playback(arm, spec.duration, fps, rate)
 
 

@@ -97,7 +97,7 @@ def cmd_simulate(args) -> int:
                 "robot": arm.name,
                 "window_s": window,
                 "duration_s": spec.duration,
-                "dt_s": spec.controller.dt,
+                "dt_s": spec.law.dt,
                 "sensor": spec.sensor and spec.sensor.record(),
                 "model_error": spec.model_error and spec.model_error.record(),
                 "engine": _engine(spec, outcome.results),

@@ -1,6 +1,10 @@
 """Controllers: the tracking law and what each controller adds to it, all compiled.
 
-- :class:`DobacConfig`, :class:`RbfConfig`: every gain of the paper and every open choice.
+- :class:`LawConfig`: the law's k1, k2, period and torque limits, shared by every controller.
+- Each controller's gains (:mod:`.gains`: :func:`gain_specs` lists them, with units,
+  meanings, default rules, search and stable ranges): :class:`DobacGains` (with
+  :class:`RbfConfig`, every gain of the paper and every open choice), :class:`DobGains`,
+  :class:`MobGains`, :class:`AdrcGains`, and the empty ones of pd, ctc and the oracle.
 - :class:`TrackingController`: the one extension point (the law of Eqs. 3 and 8 around
   a compiled estimate of the unknown term); :class:`DobacController` (Controllers 1
   and 2, and model-aware DOBAC), :class:`PdController`, :class:`OracleController`.
@@ -13,16 +17,17 @@
   :mod:`.observer`, :mod:`.estimator`, :mod:`.law`; the named array layouts: :mod:`.layout`.
 """
 
-from .adrc import AdrcController
+from .adrc import AdrcController, AdrcGains
 from .base import TrackingController
-from .config import DobacConfig, RbfConfig
-from .ctc import ComputedTorqueController
-from .dob import DobController
+from .config import DobacGains, LawConfig, RbfConfig
+from .ctc import ComputedTorqueController, CtcGains
+from .dob import DobController, DobGains
 from .dobac import DobacController, actor_normalisation
+from .gains import Gains, GainSpec, gain, gain_specs, set_gains
 from .layout import Layout, OutLayout
-from .mob import MomentumObserverController
-from .oracle import OracleController, TrueDynamics
-from .pd import PdController
+from .mob import MobGains, MomentumObserverController
+from .oracle import OracleController, OracleGains, TrueDynamics
+from .pd import PdController, PdGains
 from .registry import (
     ALIASES,
     CONTROLLERS,
@@ -30,13 +35,27 @@ from .registry import (
     ControllerEntry,
     canonical_name,
     make_controller,
+    split_gain_name,
 )
 from .state_file import ControllerState
 
 __all__ = [
     "TrackingController",
-    "DobacConfig",
+    "LawConfig",
+    "DobacGains",
     "RbfConfig",
+    "Gains",
+    "GainSpec",
+    "gain",
+    "gain_specs",
+    "set_gains",
+    "split_gain_name",
+    "AdrcGains",
+    "CtcGains",
+    "DobGains",
+    "MobGains",
+    "OracleGains",
+    "PdGains",
     "DobacController",
     "actor_normalisation",
     "Layout",

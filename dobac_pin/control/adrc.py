@@ -9,7 +9,7 @@ v' - M^-1 tau holds, gravity included). The ESO estimates (z1, z1', z3) from y =
     e      = zhat1 - z1
     zhat1' = zhat2 - l1 e
     zhat2' = zhat3 + (g u - s'') - l2 e
-    zhat3' = -l3 e,              (l1, l2, l3) = (3 w, 3 w^2, w^3),   w = a
+    zhat3' = -l3 e,              (l1, l2, l3) = (3 w, 3 w^2, w^3),   w = bandwidth
 
 which places the three poles of its error dynamics at -w (Gao's bandwidth
 parametrisation). It runs on z1 rather than on q because z1 is continuous on every arm,
@@ -26,12 +26,15 @@ taken from the very errors that tick computes.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit
 
 from ..model.arm import Arm
 from .base import TrackingController
-from .config import DobacConfig
+from .config import LawConfig
+from .gains import Gains, gain
 from .law import begin, finish, period
 from .layout import (
     F_HAT,
@@ -46,6 +49,32 @@ from .layout import (
     out_block,
     work_block,
 )
+
+
+@dataclass(frozen=True)
+class AdrcGains(Gains):
+    """The ESO's one gain, its bandwidth w (Gao's parametrisation)."""
+
+    bandwidth: float = gain(
+        400.0,
+        unit="1/s",
+        meaning="ESO bandwidth w: the three poles of its error dynamics at -w",
+        rule="min(10 (k1 + k2), 0.2 / dt) (400 /s at the default law; 320-590 /s "
+        "measured best under realistic sensing)",
+        check="positive",
+        search=(50.0, 1500.0),
+        log=True,
+        stable=(0.0, 2000.0),
+        stable_note="explicit Euler of the ESO: w dt well under 1 (at dt = 0.5 ms, "
+        "w < 2000 /s); higher gains amplify measurement noise as w^3",
+    )
+
+    @classmethod
+    def for_arm(cls, arm, law: LawConfig) -> AdrcGains:
+        """w = 10 (k1 + k2): an ESO ten times as fast as the law, at most 0.2 / dt (its
+        explicit Euler step stays accurate and the noise it passes bounded)."""
+        return cls(bandwidth=min(10.0 * law.bandwidth, 0.2 / law.dt))
+
 
 P_GAINS, N_P = range(2)  # own parameters: the ESO gains (l1, l2, l3)
 X_Z, X_STARTED = range(2)  # own state: (zhat1, zhat2, zhat3) rows, and a started flag
@@ -105,15 +134,19 @@ def step(P, X, q, v, s, s_dot, s_ddot, M):
 
 class AdrcController(TrackingController):
     """Linear ADRC (``adrc``): the law with a per-joint ESO's estimate of f + d, the
-    ESO's bandwidth w = a and its input gain b0 = M(q)^-1 of the nominal model."""
+    ESO's bandwidth w (``AdrcGains.bandwidth``) and its input gain b0 = M(q)^-1 of the
+    nominal model."""
 
     name = "adrc"
     kernel = staticmethod(step)
+    gains_class = AdrcGains
 
-    def __init__(self, arm: Arm, config: DobacConfig) -> None:
+    def __init__(self, arm: Arm, law: LawConfig, gains: AdrcGains | None = None) -> None:
+        gains = AdrcGains() if gains is None else gains
         params = Layout((("l", 3),))
         state = Layout((("z_hat", (3, arm.nv)), ("started", 1)))
-        super().__init__(arm, config, params, state, {"l": np.array(eso_gains(config.a))})
+        values = {"l": np.array(eso_gains(gains.bandwidth))}
+        super().__init__(arm, law, gains, params, state, values)
 
     def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """Clear the ESO: its first tick starts it at (z1, z1', 0)."""

@@ -34,7 +34,8 @@ import pinocchio as pin
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..reference.base import ReferenceSample
-from .config import DobacConfig
+from .config import LawConfig
+from .gains import Gains
 from .layout import (
     LAW_DT,
     LAW_K1,
@@ -66,7 +67,7 @@ class FixedAttribute:
         if self.slot in obj.__dict__:
             raise AttributeError(
                 f"{type(obj).__name__}.{self.name} is fixed at construction (the compiled "
-                "step packs it); build a new controller, e.g. from config.replace(...)"
+                "step packs it); build a new controller, e.g. from gains.replace(...)"
             )
         obj.__dict__[self.slot] = value
 
@@ -77,8 +78,9 @@ class TrackingController:
     Each tick leaves its diagnostics in ``out`` (:class:`dobac_pin.control.layout.OutLayout`:
     u, u_demand, f_hat, xi_hat, z1, V, |Wa|, |Wc|), which the simulation logs.
 
-    The arm, config, period and effort limits are fixed at construction (the compiled
-    step packs them): rebinding one raises; build a new controller instead.
+    The arm, the law's settings (``law``), the controller's gains (``gains``, of its
+    class's ``gains_class``), the period and effort limits are fixed at construction (the
+    compiled step packs them): rebinding one raises; build a new controller instead.
     """
 
     name: ClassVar[str] = "tracking"
@@ -90,8 +92,10 @@ class TrackingController:
     # (observers, estimators) follow the plant and start again with each run.
     learned_state: ClassVar[tuple[str, ...]] = ()
     learned_params: ClassVar[tuple[str, ...]] = ()
+    gains_class: ClassVar[type[Gains]] = Gains  # the class of its gains (its module's)
     arm = FixedAttribute()
-    config = FixedAttribute()
+    law = FixedAttribute()
+    gains = FixedAttribute()
     dt = FixedAttribute()
     nv = FixedAttribute()
     effort_limit = FixedAttribute()
@@ -102,16 +106,27 @@ class TrackingController:
     def __init__(
         self,
         arm: Arm,
-        config: DobacConfig,
+        law: LawConfig,
+        gains: Gains | None = None,
         params: Layout | None = None,
         state: Layout | None = None,
         values: dict[str, np.ndarray | float] | None = None,
     ) -> None:
+        if not isinstance(law, LawConfig):
+            raise ConfigError("law", law, "must be a LawConfig")
+        gains = self.gains_class() if gains is None else gains
+        if type(gains) is not self.gains_class:
+            raise ConfigError(
+                "gains",
+                gains,
+                f"{self.name} takes {self.gains_class.__name__}, not {type(gains).__name__}",
+            )
         self.arm = arm
-        self.config = config
-        self.dt = config.dt
+        self.law = law
+        self.gains = gains
+        self.dt = law.dt
         self.nv = nv = arm.nv
-        self.effort_limit = arm.effort_limits(config.torque_limits)
+        self.effort_limit = arm.effort_limits(law.torque_limits)
         self.limited = bool(np.isfinite(self.effort_limit).any())
         self.model, self.data = arm.model, arm.data  # the nominal model the law uses
         self.params_layout = params or Layout(())
@@ -121,7 +136,7 @@ class TrackingController:
         hp = int(law_params_size(nv))
         n_head = len(self.params_layout.names) + len(self.state_layout.names)
         P = np.zeros(hp + n_head + self.params_layout.size)
-        P[LAW_K1], P[LAW_K2], P[LAW_DT] = config.k1, config.k2, config.dt
+        P[LAW_K1], P[LAW_K2], P[LAW_DT] = law.k1, law.k2, law.dt
         P[LAW_LIMITED] = 1.0 if self.limited else 0.0
         rows = P[N_LAW_SCALARS:hp].reshape(-1, nv)
         rows[LAW_LIMIT] = self.effort_limit

@@ -17,15 +17,24 @@ corrected for anti-windup as every controller is.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pinocchio as pin
 from numba import njit
 
 from ..model.arm import Arm
 from .base import TrackingController
-from .config import DobacConfig
+from .config import LawConfig
+from .gains import Gains
 from .law import begin, finish, solve_nominal
 from .layout import F_HAT, XI_HAT, Layout, field, law_params_size, out_block
+
+
+@dataclass(frozen=True)
+class CtcGains(Gains):
+    """Computed torque has no gains of its own (k1, k2 are the law's)."""
+
 
 X_TERMS = 0  # the one state field: the nominal h(q, v), written by model_terms
 
@@ -57,9 +66,10 @@ class ComputedTorqueController(TrackingController):
     name = "ctc"
     kernel = staticmethod(step)
     terms_rows = 1
+    gains_class = CtcGains
 
-    def __init__(self, arm: Arm, config: DobacConfig) -> None:
-        super().__init__(arm, config, state=Layout((("terms", (1, arm.nv)),)))
+    def __init__(self, arm: Arm, law: LawConfig, gains: CtcGains | None = None) -> None:
+        super().__init__(arm, law, gains, state=Layout((("terms", (1, arm.nv)),)))
 
     def model_terms(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Row 0: the nominal h(q, v) = C(q, v) v + G(q) [N m] (pin.nonLinearEffects)."""

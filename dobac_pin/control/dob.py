@@ -1,7 +1,7 @@
 """The disturbance observer alone: Controller 1 of Liang et al. (2023) with its actor and
 critic switched off, so that what the learning adds on top of the observer shows.
 
-    xi_hat = h + a v,   f_hat = 0                    the observer, Eq. (7)
+    xi_hat = h + a v,   f_hat = 0                    the observer, Eq. (7), a = observer_bandwidth
     g u    = w - xi_hat                              the law, Eq. (8)
     h'     = -a (h + a v) - a g u                    Eq. (7) with f_hat = 0
 
@@ -13,16 +13,43 @@ through the actor. With no critic, estimator or RBF layer to run, its tick is ch
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit
 
 from ..model.arm import Arm
 from ._buffers import rebind
 from .base import TrackingController
-from .config import DobacConfig
+from .config import EULER_BOUND, LawConfig
+from .gains import Gains, gain
 from .law import begin, finish, period
 from .layout import F_HAT, W_GU, XI_HAT, Layout, field, law_params_size, out_block, work_block
 from .observer import DisturbanceObserver, observer_estimate, observer_update
+
+
+@dataclass(frozen=True)
+class DobGains(Gains):
+    """The observer's one gain."""
+
+    observer_bandwidth: float = gain(
+        80.0,
+        unit="1/s",
+        meaning="disturbance-observer gain a, Eq. (7): the bandwidth of its estimate of f + d",
+        rule="2 (k1 + k2) (80 /s at the default law; 73-80 /s measured best under "
+        "realistic sensing)",
+        check="positive",
+        search=(10.0, 400.0),
+        log=True,
+        stable=(0.0, 4000.0),
+        stable_note=EULER_BOUND,
+    )
+
+    @classmethod
+    def for_arm(cls, arm, law: LawConfig) -> DobGains:
+        """a = 2 (k1 + k2): an observer twice as fast as the law it feeds."""
+        return cls(observer_bandwidth=2.0 * law.bandwidth)
+
 
 P_A, N_P = range(2)  # own parameters: the observer gain a [1/s]
 X_H = 0  # own state: the observer's h
@@ -48,16 +75,20 @@ class DobController(TrackingController):
 
     name = "dob"
     kernel = staticmethod(step)
+    gains_class = DobGains
 
-    def __init__(self, arm: Arm, config: DobacConfig) -> None:
+    def __init__(self, arm: Arm, law: LawConfig, gains: DobGains | None = None) -> None:
+        gains = DobGains() if gains is None else gains
         params, state = Layout((("a", 1),)), Layout((("h", arm.nv),))
-        super().__init__(arm, config, params, state, {"a": config.a})
+        super().__init__(arm, law, gains, params, state, {"a": gains.observer_bandwidth})
 
     def _bind(self) -> None:
         """The observer holds a view of the state buffer (see DobacController._bind)."""
         super()._bind()
         if "observer" not in self.__dict__:
-            self.observer = DisturbanceObserver(self.config.a, self.nv, buffer=self.own_state("h"))
+            self.observer = DisturbanceObserver(
+                self.gains.observer_bandwidth, self.nv, buffer=self.own_state("h")
+            )
         else:
             rebind(self.observer, "h", self.own_state("h"))
 

@@ -3,7 +3,8 @@
 the nominal model's h(q, v) as feed-forward.
 
     f_hat  = Wa^T phi_a([q - q_home; v])           the actor, Eqs. (5), (17)
-    xi_hat = h + a v                               the observer, Eq. (7) (Controller 1)
+    xi_hat = h + a v                               the observer, Eq. (7) (Controller 1),
+                                                   a = observer_bandwidth
     g u    = w - f_hat - xi_hat                    the law, Eq. (8) (dobac_pin.control.law)
 
 then, from this tick's values, the critic (Eqs. 11-16), the composite actor update
@@ -39,7 +40,7 @@ from ..reference.base import Reference, reference_range
 from ._buffers import rebind
 from .actor import Actor, actor_output, actor_update
 from .base import TrackingController
-from .config import DobacConfig
+from .config import DobacGains, LawConfig
 from .critic import (
     Critic,
     critic_cost,
@@ -254,25 +255,28 @@ class DobacController(TrackingController):
     """
 
     kernel = staticmethod(step)
+    gains_class = DobacGains
     learned_state = ("Wa", "Wc")  # the actor's and the critic's weights
     learned_params = ("actor_offset", "actor_scale")  # the actor input's normalisation
 
     def __init__(
         self,
         arm: Arm,
-        config: DobacConfig,
+        law: LawConfig,
+        gains: DobacGains | None,
         actor_offset: np.ndarray,
         actor_scale: np.ndarray,
         observer: bool = True,
         feedforward: bool = False,
     ) -> None:
         nv = arm.nv
+        gains = DobacGains() if gains is None else gains
         if feedforward and not observer:
             why = "needs the observer: model-aware DOBAC is Controller 1 with the nominal h"
             raise ConfigError("feedforward", feedforward, why)
         self.name = "dobac_model" if feedforward else "controller1" if observer else "controller2"
         self.terms_rows = 1 if feedforward else 0
-        c = config
+        c = gains
         actor_rbf = GaussianRbf(
             rbf_centers(c.actor_rbf.n_nodes, 2 * nv, c.actor_rbf.layout, c.actor_rbf.seed),
             c.actor_rbf.width,
@@ -286,9 +290,9 @@ class DobacController(TrackingController):
             np.full(nv, c.critic_scale),
         )
         n_a, n_c = actor_rbf.n_nodes, critic_rbf.n_nodes
-        gains = np.zeros(N_GAINS)
-        gains[[G_A, G_BETA, G_KC1, G_KC2, G_KA1, G_KA2, G_KA3, G_GAMMA]] = (
-            c.a,
+        packed = np.zeros(N_GAINS)
+        packed[[G_A, G_BETA, G_KC1, G_KC2, G_KA1, G_KA2, G_KA3, G_GAMMA]] = (
+            c.observer_bandwidth,
             c.beta,
             c.kc1,
             c.kc2,
@@ -297,15 +301,15 @@ class DobacController(TrackingController):
             c.ka3,
             c.gamma,
         )
-        gains[G_INV_B2_ACTOR], gains[G_INV_B2_CRITIC] = actor_rbf.inv_b2, critic_rbf.inv_b2
-        gains[G_OBSERVER] = 1.0 if observer else 0.0
-        gains[G_NA], gains[G_NC] = n_a, n_c
+        packed[G_INV_B2_ACTOR], packed[G_INV_B2_CRITIC] = actor_rbf.inv_b2, critic_rbf.inv_b2
+        packed[G_OBSERVER] = 1.0 if observer else 0.0
+        packed[G_NA], packed[G_NC] = n_a, n_c
         per_joint = c.critic_shape == "per_joint"
-        gains[G_PER_JOINT] = 1.0 if per_joint else 0.0
-        gains[G_FEEDFORWARD] = 1.0 if feedforward else 0.0
+        packed[G_PER_JOINT] = 1.0 if per_joint else 0.0
+        packed[G_FEEDFORWARD] = 1.0 if feedforward else 0.0
         params, state = dobac_layouts(n_a, n_c, nv, per_joint, feedforward)
         values = {
-            "gains": gains,
+            "gains": packed,
             "Q": broadcast(c.Q, nv, "Q"),
             "R": broadcast(c.R, nv, "R"),
             "K_V": broadcast(c.K_V, nv, "K_V"),
@@ -318,13 +322,13 @@ class DobacController(TrackingController):
         }
         self._rbfs = (actor_rbf, critic_rbf)
         self._observer = observer
-        super().__init__(arm, config, params, state, values)
+        super().__init__(arm, law, gains, params, state, values)
 
     def _bind(self) -> None:
         """The components hold views of the state buffer (assigning to ``actor.Wa``
         copies into it), so the compiled step always sees what the user set."""
         super()._bind()
-        c, nv = self.config, self.nv
+        c, nv = self.gains, self.nv
         actor_rbf, critic_rbf = self._rbfs
         if "actor" not in self.__dict__:
             self.actor = Actor(
@@ -349,7 +353,9 @@ class DobacController(TrackingController):
             self.estimator = SerialParallelEstimator(c.beta, nv, buffer=self.own_state("x2_hat"))
             # Controller 2 leaves h in the buffer unused (its step skips the observer).
             self.observer = (
-                DisturbanceObserver(c.a, nv, buffer=self.own_state("h")) if self._observer else None
+                DisturbanceObserver(c.observer_bandwidth, nv, buffer=self.own_state("h"))
+                if self._observer
+                else None
             )
             return
         rebind(self.actor, "Wa", self.own_state("Wa"))
@@ -381,7 +387,7 @@ class DobacController(TrackingController):
 
 
 def actor_normalisation(
-    config: DobacConfig, reference: Reference, duration: float
+    config: DobacGains, reference: Reference, duration: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Offset and scale of the actor input [s; s_dot] from the range the reference visits."""
     (s_lo, s_hi), (sd_lo, sd_hi) = reference_range(reference, duration)

@@ -4,7 +4,7 @@ Mattone, ICRA 2003; Haddadin, De Luca and Albu-Schaeffer, IEEE T-RO 33(6), 2017)
 For M(q) v' + C(q, v) v + G(q) = tau + tau_ext, the generalised momentum p = M v obeys
 p' = tau + C^T v - G + tau_ext (since M' = C + C^T), so the residual
 
-    r = K_O (p - p(0) - integral_0^t (tau + C^T v - G + r) ds),    K_O = a I
+    r = K_O (p - p(0) - integral_0^t (tau + C^T v - G + r) ds),    K_O = k I
 
 obeys r' = K_O (tau_ext - r): a first-order filter of the unknown joint torque, needing
 neither the acceleration nor the inverse of M. Here tau is the torque the controller
@@ -21,6 +21,8 @@ terms f_hat = 0 and xi_hat = M^-1 (r - h) [rad/s^2], the estimate of f + d.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pinocchio as pin
 from numba import njit
@@ -28,9 +30,33 @@ from numba import njit
 from ..model.arm import Arm
 from ..model.linalg import upper_matvec
 from .base import TrackingController
-from .config import DobacConfig
+from .config import EULER_BOUND, LawConfig
+from .gains import Gains, gain
 from .law import begin, finish, period, solve_nominal
 from .layout import F_HAT, XI_HAT, Layout, U, field, field2, law_params_size, out_block
+
+
+@dataclass(frozen=True)
+class MobGains(Gains):
+    """The momentum observer's one gain, K_O = k I."""
+
+    momentum_observer_gain: float = gain(
+        80.0,
+        unit="1/s",
+        meaning="K_O = k I: the bandwidth of the residual r' = K_O (tau_ext - r)",
+        rule="2 (k1 + k2) (80 /s at the default law), as dob's observer",
+        check="positive",
+        search=(10.0, 400.0),
+        log=True,
+        stable=(0.0, 4000.0),
+        stable_note=EULER_BOUND,
+    )
+
+    @classmethod
+    def for_arm(cls, arm, law: LawConfig) -> MobGains:
+        """K_O = 2 (k1 + k2): a residual twice as fast as the law it feeds."""
+        return cls(momentum_observer_gain=2.0 * law.bandwidth)
+
 
 P_KO, N_P = range(2)  # own parameters: the observer gain K_O [1/s]
 X_TERMS, X_P_INT, X_R, X_H, X_RHS = range(5)  # own state (see mob_layouts)
@@ -99,16 +125,20 @@ def step(P, X, q, v, s, s_dot, s_ddot, M):
 
 
 class MomentumObserverController(TrackingController):
-    """Computed torque plus the generalised-momentum observer (``mob``), K_O = a I."""
+    """Computed torque plus the generalised-momentum observer (``mob``),
+    K_O = ``momentum_observer_gain`` I."""
 
     name = "mob"
     kernel = staticmethod(step)
     terms_rows = 0  # set per instance: nv + 1 rows (C and G)
+    gains_class = MobGains
 
-    def __init__(self, arm: Arm, config: DobacConfig) -> None:
+    def __init__(self, arm: Arm, law: LawConfig, gains: MobGains | None = None) -> None:
+        gains = MobGains() if gains is None else gains
         self.terms_rows = arm.nv + 1
         params, state = mob_layouts(arm.nv)
-        super().__init__(arm, config, params, state, {"K_O": config.a})
+        values = {"K_O": gains.momentum_observer_gain}
+        super().__init__(arm, law, gains, params, state, values)
 
     def model_terms(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Rows 0..nv-1: the nominal C(q, v); row nv: the nominal G(q) [N m]."""

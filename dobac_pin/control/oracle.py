@@ -11,6 +11,7 @@ as :class:`dobac_pin.plant.Plant` has.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -21,7 +22,8 @@ from ..exceptions import ConfigError, ModelError
 from ..model.arm import Arm
 from ..model.linalg import upper_matvec
 from .base import TrackingController
-from .config import DobacConfig
+from .config import LawConfig
+from .gains import Gains
 from .law import begin, finish, solve_nominal
 from .layout import (
     F_HAT,
@@ -34,6 +36,11 @@ from .layout import (
     out_block,
     work_block,
 )
+
+
+@dataclass(frozen=True)
+class OracleGains(Gains):
+    """The oracle has no gains of its own: it is handed the truth."""
 
 
 class TrueDynamics(Protocol):
@@ -93,13 +100,16 @@ class OracleController(TrackingController):
 
     name = "oracle"
     kernel = staticmethod(step)
+    gains_class = OracleGains
 
-    def __init__(self, arm: Arm, config: DobacConfig, truth: TrueDynamics) -> None:
+    def __init__(
+        self, arm: Arm, law: LawConfig, truth: TrueDynamics, gains: OracleGains | None = None
+    ) -> None:
         if truth.model.nv != arm.nv:
             raise ModelError(f"the plant has nv = {truth.model.nv}, the arm nv = {arm.nv}")
         self.terms_rows = arm.nv + 2
         # its one state field: the terms of the true model, written each tick
-        super().__init__(arm, config, state=Layout((("terms", (arm.nv + 2, arm.nv)),)))
+        super().__init__(arm, law, gains, state=Layout((("terms", (arm.nv + 2, arm.nv)),)))
         self.truth = truth
         self._true_model = truth.model
         self._true_data = truth.model.createData()

@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from numba import njit
 
 from .base import TrackingController
+from .gains import Gains
 from .law import begin, finish
+
+
+@dataclass(frozen=True)
+class PdGains(Gains):
+    """The feedback law alone has no gains of its own (k1, k2 are the law's)."""
 
 
 @njit(cache=True)
@@ -20,3 +28,4 @@ class PdController(TrackingController):
 
     name = "pd"
     kernel = staticmethod(step)
+    gains_class = PdGains

@@ -1,55 +1,59 @@
 """Every controller by name: what the command line, TOML files and sweeps select from.
 
-A new controller is one module (its class with a compiled ``kernel``) plus its entry in
-:data:`REGISTRY` and its branch in :func:`controller_step`, the compiled dispatch through
-which simulations and batches call every controller's kernel (numba cannot call a
-function chosen at run time; a branch on the entry's code is free).
+An entry carries what every front end needs of a controller: its class, its gains class
+(:mod:`.gains`: what ``--gain NAME.GAIN=VALUE``, ``[gains.NAME]`` and sweep grids reach),
+its label and colour in figures, whether it learns and whether it enters the arena.
+A new controller is one module (its class with a compiled ``kernel`` and its gains class)
+plus its entry in :data:`REGISTRY` and its branch in :func:`controller_step`, the compiled
+dispatch through which simulations and batches call every controller's kernel (numba
+cannot call a function chosen at run time; a branch on the entry's code is free).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 from numba import njit
 
-from ..exceptions import ConfigError, ControllerNotFound
+from ..exceptions import ConfigError, ControllerNotFound, GainNotFound
 from ..model.arm import Arm
 from ..reference.base import Reference
 from . import adrc, ctc, dob, dobac, mob, oracle, pd
-from .adrc import AdrcController
+from .adrc import AdrcController, AdrcGains
 from .base import TrackingController
-from .config import DobacConfig
-from .ctc import ComputedTorqueController
-from .dob import DobController
+from .config import DobacGains, LawConfig
+from .ctc import ComputedTorqueController, CtcGains
+from .dob import DobController, DobGains
 from .dobac import DobacController, actor_normalisation
-from .mob import MomentumObserverController
-from .oracle import OracleController
-from .pd import PdController
+from .gains import Gains, gain_specs, set_gains
+from .mob import MobGains, MomentumObserverController
+from .oracle import OracleController, OracleGains
+from .pd import PdController, PdGains
 
 
 def _dobac(observer: bool, feedforward: bool = False):
-    def build(arm, config, reference, duration, plant):
+    def build(arm, law, gains, reference, duration, plant):
         # The actor's input is [q - q_home; v]; the reference is already about q_home.
-        offset, scale = actor_normalisation(config, reference, duration)
-        return DobacController(arm, config, offset, scale, observer, feedforward)
+        offset, scale = actor_normalisation(gains, reference, duration)
+        return DobacController(arm, law, gains, offset, scale, observer, feedforward)
 
     return build
 
 
-def _from_config(cls: type[TrackingController]):
-    """The build of a controller made from the arm and the config alone."""
+def _from_gains(cls: type[TrackingController]):
+    """The build of a controller made from the arm, the law and its gains alone."""
 
-    def build(arm, config, reference, duration, plant):
-        return cls(arm, config)
+    def build(arm, law, gains, reference, duration, plant):
+        return cls(arm, law, gains)
 
     return build
 
 
-def _oracle(arm, config, reference, duration, plant):
+def _oracle(arm, law, gains, reference, duration, plant):
     if plant is None:
         raise ConfigError("plant", None, "the oracle controller needs the true plant")
-    return OracleController(arm, config, plant)
+    return OracleController(arm, law, plant, gains)
 
 
 # The codes of the compiled dispatch (one per controller class).
@@ -79,15 +83,33 @@ def controller_step(code, P, X, q, v, s, s_dot, s_ddot, M):
 
 @dataclass(frozen=True)
 class ControllerEntry:
-    """A controller the registry builds: ``build(arm, config, reference, duration, plant)``
-    returns an instance of ``cls``, whose kernel :func:`controller_step` runs for ``code``."""
+    """A controller the registry builds: ``build(arm, law, gains, reference, duration,
+    plant)`` returns an instance of ``cls``, whose kernel :func:`controller_step` runs for
+    ``code``. ``gains`` is its gains class (``gains.for_arm(arm, law)`` its defaults),
+    ``label`` and ``color`` how figures show it, ``learns`` whether it keeps learned
+    weights from one run to the next, ``arena`` whether the controller arena runs it
+    (under ``short``, the name the arena's table shows)."""
 
     name: str
     cls: type[TrackingController]
     code: int
-    build: Callable[[Arm, DobacConfig, Reference, float, object], TrackingController]
+    build: Callable[[Arm, LawConfig, Gains, Reference, float, object], TrackingController]
     summary: str
+    gains: type[Gains]
+    label: str
+    color: str  # a matplotlib colour, "#rrggbb"
+    learns: bool = False
+    arena: bool = True
     aliases: tuple[str, ...] = ()
+
+    @property
+    def short(self) -> str:
+        """The name a table shows: the first alias, or the name."""
+        return self.aliases[0] if self.aliases else self.name
+
+    def default_gains(self, arm: Arm, law: LawConfig) -> Gains:
+        """The controller's gains on ``arm`` under ``law`` (its gains class's rule)."""
+        return self.gains.for_arm(arm, law)
 
 
 # In listing order: DOBAC and its variants, then the baselines, the oracle last.
@@ -100,7 +122,11 @@ REGISTRY: dict[str, ControllerEntry] = {
             CODE_DOBAC,
             _dobac(True),
             "DOBAC: actor-critic learning with the disturbance observer",
-            ("dobac",),
+            DobacGains,
+            "Controller 1 (DOBAC)",
+            "#1f77b4",
+            learns=True,
+            aliases=("dobac",),
         ),
         ControllerEntry(
             "dobac_model",
@@ -108,6 +134,10 @@ REGISTRY: dict[str, ControllerEntry] = {
             CODE_DOBAC,
             _dobac(True, True),
             "model-aware DOBAC: Controller 1 with the nominal C v + G as feed-forward",
+            DobacGains,
+            "model-aware DOBAC",
+            "#17becf",
+            learns=True,
         ),
         ControllerEntry(
             "controller2",
@@ -115,42 +145,62 @@ REGISTRY: dict[str, ControllerEntry] = {
             CODE_DOBAC,
             _dobac(False),
             "actor-critic learning without the observer",
-            ("ac",),
+            DobacGains,
+            "Controller 2 (AC, no observer)",
+            "#d62728",
+            learns=True,
+            arena=False,
+            aliases=("ac",),
         ),
         ControllerEntry(
             "dob",
             DobController,
             CODE_DOB,
-            _from_config(DobController),
+            _from_gains(DobController),
             "DOBAC's disturbance observer alone (no actor, no critic)",
+            DobGains,
+            "DOB (observer alone)",
+            "#9467bd",
         ),
         ControllerEntry(
             "pd",
             PdController,
             CODE_PD,
-            _from_config(PdController),
+            _from_gains(PdController),
             "the feedback law alone (no compensation)",
+            PdGains,
+            "PD (no compensation)",
+            "#7f7f7f",
         ),
         ControllerEntry(
             "ctc",
             ComputedTorqueController,
             CODE_CTC,
-            _from_config(ComputedTorqueController),
+            _from_gains(ComputedTorqueController),
             "computed torque with the nominal model (M w + C v + G)",
+            CtcGains,
+            "computed torque",
+            "#8c564b",
         ),
         ControllerEntry(
             "mob",
             MomentumObserverController,
             CODE_MOB,
-            _from_config(MomentumObserverController),
-            "computed torque plus the generalised-momentum observer (K_O = a)",
+            _from_gains(MomentumObserverController),
+            "computed torque plus the generalised-momentum observer (K_O)",
+            MobGains,
+            "momentum observer",
+            "#e377c2",
         ),
         ControllerEntry(
             "adrc",
             AdrcController,
             CODE_ADRC,
-            _from_config(AdrcController),
-            "linear ADRC: a per-joint extended state observer (bandwidth a)",
+            _from_gains(AdrcController),
+            "linear ADRC: a per-joint extended state observer (its bandwidth)",
+            AdrcGains,
+            "linear ADRC (ESO)",
+            "#ff7f0e",
         ),
         ControllerEntry(
             "oracle",
@@ -158,6 +208,9 @@ REGISTRY: dict[str, ControllerEntry] = {
             CODE_ORACLE,
             _oracle,
             "the law fed the true f + d (the best it can do)",
+            OracleGains,
+            "oracle (true f + d)",
+            "#2ca02c",
         ),
     )
 }
@@ -177,19 +230,72 @@ def canonical_name(name: str) -> str:
 def make_controller(
     name: str,
     arm: Arm,
-    config: DobacConfig,
+    law: LawConfig,
     reference: Reference,
     duration: float,
     plant=None,
+    gains: Gains | Mapping[str, Gains] | None = None,
 ) -> TrackingController:
-    """Build a controller by name (see :data:`REGISTRY`); ``plant`` is read by the
-    oracle only (its true model and unknown torques)."""
-    entry = REGISTRY[canonical_name(name)]
+    """Build a controller by name (see :data:`REGISTRY`) under the law ``law``; ``plant``
+    is read by the oracle only (its true model and unknown torques). ``gains``: the
+    controller's gains (an instance of its entry's ``gains`` class), a mapping of
+    controller names to gains (a run specification's ``gains``: the controller's own
+    entry, if it has one), or None; without them, its defaults on ``arm``."""
+    canonical = canonical_name(name)
+    entry = REGISTRY[canonical]
     if getattr(reference, "nv", None) != arm.nv:
         raise ConfigError(
             "reference", getattr(reference, "nv", reference), f"must have the arm's {arm.nv} joints"
         )
-    return entry.build(arm, config, reference, duration, plant)
+    if isinstance(gains, Mapping):
+        gains = gains.get(canonical)
+    if gains is None:
+        gains = entry.default_gains(arm, law)
+    check_gains(canonical, gains)
+    return entry.build(arm, law, gains, reference, duration, plant)
+
+
+def check_gains(name: str, gains) -> Gains:
+    """Refuse gains that are not an instance of controller ``name``'s gains class."""
+    cls = REGISTRY[canonical_name(name)].gains
+    if type(gains) is not cls:
+        raise ConfigError(
+            f"gains.{name}", gains, f"must be a {cls.__name__} ({name}'s gains class)"
+        )
+    return gains
+
+
+def split_gain_name(dotted: str) -> tuple[str, str]:
+    """``"adrc.bandwidth"`` -> ("adrc", "bandwidth"), the controller's canonical name
+    (an alias resolves; an unknown one raises ControllerNotFound, did-you-mean) and the
+    gain's (dotted) name; a name without a controller raises GainNotFound."""
+    head, sep, rest = dotted.partition(".")
+    if not sep or not head or not rest:
+        every = [f"{n}.{g}" for n, e in REGISTRY.items() for g in _names(e.gains)]
+        raise GainNotFound(dotted, every)
+    return canonical_name(head), rest
+
+
+def _names(cls: type[Gains]) -> tuple[str, ...]:
+    return tuple(s.name for s in gain_specs(cls))
+
+
+def with_gain_changes(
+    gains: Mapping[str, Gains], changes: Mapping[str, object], default
+) -> dict[str, Gains]:
+    """``gains`` (controller name -> gains) with the dotted ``changes``
+    (``{"adrc.bandwidth": 320.0}``) applied; ``default(name)`` gives the gains of a
+    controller ``gains`` has no entry for. Unknown names raise ControllerNotFound or
+    GainNotFound (did-you-mean), bad values ConfigError naming ``gains.NAME.GAIN``."""
+    out = dict(gains)
+    grouped: dict[str, dict[str, object]] = {}
+    for dotted, value in changes.items():
+        name, gain = split_gain_name(dotted)
+        grouped.setdefault(name, {})[gain] = value
+    for name, sub in grouped.items():
+        base = out[name] if name in out else default(name)
+        out[name] = set_gains(base, sub, name)
+    return out
 
 
 def kernel_code(controller: TrackingController) -> int | None:

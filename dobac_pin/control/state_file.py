@@ -193,7 +193,10 @@ class ControllerState:
             "nq": controller.arm.nq,
             "nv": nv,
             "model": model_fingerprint(controller.model),
-            "config": config_record(controller.config),
+            "config": {
+                "law": config_record(controller.law),
+                "gains": config_record(controller.gains),
+            },
             "params_layout": _layout_record(controller.params_layout),
             "state_layout": _layout_record(controller.state_layout),
             "learned_state": list(controller.learned_state),

@@ -4,7 +4,8 @@
 - :func:`paper_simulation`, :func:`paper_payload`: the paper's two studies.
 - :func:`defaults_for`: a specification derived from any arm's model;
   :func:`spec_for`: the paper's study when the user asked for the paper's arm by name.
-- :func:`apply_toml`, :func:`load_toml`: a TOML file over a specification.
+- :func:`apply_toml`, :func:`load_toml`: a TOML file over a specification; :func:`gains_toml`
+  writes gains as the `[gains.NAME]` tables it reads back.
 - :func:`run` (and :func:`run_batch`): a specification's runs through the one loop.
 - :func:`run_episodes`, :class:`Learning`, :func:`transfer`: a task run again from what
   the controller learned (episodes), and a trained state on another reference.
@@ -16,9 +17,10 @@
 
 from .defaults import (
     TorqueLimitWarning,
-    controller_for_arm,
     defaults_for,
+    gains_for_arm,
     joints_over_effort,
+    law_for_arm,
     plant_for_arm,
     spec_for,
     torque_scale,
@@ -45,11 +47,12 @@ from .sweep import (
     run_points,
     sweep,
 )
-from .toml import apply_toml, load_toml
+from .toml import apply_toml, gains_toml, load_toml
 
 __all__ = [
     "TorqueLimitWarning",
-    "controller_for_arm",
+    "gains_for_arm",
+    "law_for_arm",
     "defaults_for",
     "joints_over_effort",
     "plant_for_arm",
@@ -80,6 +83,7 @@ __all__ = [
     "run_points",
     "sweep",
     "apply_toml",
+    "gains_toml",
     "load_toml",
     "Learning",
     "run_episodes",

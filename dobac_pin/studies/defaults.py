@@ -6,13 +6,15 @@ How each default is derived (docs/defaults.md):
   amplitude ``min(amplitude, 45 % of the joint's range)`` (for prismatic joints the same
   fraction of the range only), centred so the whole swing stays ``margin`` inside the
   limits, at frequencies ``omega / (1 + spread j)`` so the joints do not move in lockstep.
-* Controller: the paper's Sec. 4.1 gains. They are already scale-free: the law is
-  u = M(q) (acceleration command), so k1, k2, a and beta are bandwidths [1/s] and the
-  actor and observer work in acceleration units whatever the arm's size. What does
-  depend on the arm is the cost r = z1' Q z1 + u' R u: R is normalised by the inertia,
-  R_j = r_scale / M_jj(q_home)^2, so that u' R u weighs the commanded acceleration alike on
-  a 1 kg and a 100 kg arm. The RBF centres and widths follow the reference's range (the
-  actor normalisation of dobac_pin.control.dobac).
+* Controllers: the law of Sec. 4.1 (k1 = 30, k2 = 10 /s, dt = 0.5 ms) for every
+  controller, and each controller's gains by its gains class's rule
+  (``REGISTRY[name].gains.for_arm(arm, law)``, stated field by field in their ``rule``
+  and in docs/defaults.md). The law is u = M(q) (acceleration command), so the gains are
+  bandwidths [1/s] and rates in acceleration units whatever the arm's size: the observers
+  scale with the law's bandwidth k1 + k2, DOBAC's actor gains give the actor most of the
+  lumped term (the composite update's share (ka3 / beta) / (ka1 + ka3 / beta)), and what
+  depends on the arm is DOBAC's cost r = z1' Q z1 + u' R u: R_j = r_scale / M_jj(q_home)^2,
+  so that u' R u weighs the commanded acceleration alike on a 1 kg and a 100 kg arm.
 * Plant (the unknowns a real arm has): viscous friction from the joint's inertia, and
   smoothed Coulomb friction and a sinusoidal disturbance, each a stated fraction of the
   joint's torque scale, its gravity and inertia torques at home (:func:`torque_scale`;
@@ -27,7 +29,9 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from ..control.config import DobacConfig
+from ..control.config import LawConfig
+from ..control.gains import Gains
+from ..control.registry import REGISTRY
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..model.loader import BUILTIN_URDFS
@@ -66,12 +70,19 @@ def torque_scale(arm: Arm, acceleration: float = 10.0) -> np.ndarray:
     return g + acceleration * np.diag(arm.mass_matrix(arm.q_home))
 
 
-def controller_for_arm(arm: Arm, r_scale: float = 1.0, **changes) -> DobacConfig:
-    """The paper's Sec. 4.1 gains with the input weight R normalised by the arm's inertia."""
-    m_diag = np.diag(arm.mass_matrix(arm.q_home))
-    R = tuple(float(r_scale / m**2) for m in m_diag)
-    base = DobacConfig.paper_simulation()
-    return base.replace(Q=(50.0,), R=R, **changes)
+def law_for_arm(arm: Arm, **changes) -> LawConfig:
+    """The law of Sec. 4.1 (k1 = 30, k2 = 10 /s, dt = 0.5 ms): scale-free, any arm's."""
+    return LawConfig.paper_simulation().replace(**changes)
+
+
+def gains_for_arm(arm: Arm, law: LawConfig, r_scale: float = 1.0) -> dict[str, Gains]:
+    """Every registered controller's gains on ``arm`` under ``law``, by its gains class's
+    rule; DOBAC's input weight R scaled by ``r_scale``."""
+    gains = {name: entry.default_gains(arm, law) for name, entry in REGISTRY.items()}
+    for name, value in gains.items():
+        if hasattr(value, "R"):
+            gains[name] = value.replace(R=tuple(r_scale * r for r in value.R))
+    return gains
 
 
 # The fastest damping mode the default viscous friction may give the plant [1/s]: 0.2 / dt
@@ -205,9 +216,11 @@ def defaults_for(arm: Arm, source: ArmSource | None = None) -> RunSpec:
     limits = not over
     amplitude = default_amplitude(arm)
     reference = None if amplitude == 0.3 else ReferenceSpec("sine", {"amplitude": amplitude})
+    law = law_for_arm(arm, torque_limits=limits)
     return RunSpec(
-        controller_for_arm(arm, torque_limits=limits),
-        plant_for_arm(arm, torque_limits=limits),
+        law=law,
+        gains=gains_for_arm(arm, law),
+        plant=plant_for_arm(arm, torque_limits=limits),
         reference=reference,
         arm=source,
     )

@@ -213,7 +213,7 @@ class Learning:
         not started)."""
         from .runner import build_run
 
-        ticks = round(spec.duration / spec.controller.dt) * spec.plant.substeps
+        ticks = round(spec.duration / spec.law.dt) * spec.plant.substeps
         check_work(
             "the episodes",
             float(ticks) * self.episodes * len(spec.controllers),

@@ -2,7 +2,9 @@
 
 ``paper_simulation()`` is Sec. 4.1 (2-DOF horizontal arm); ``paper_payload(mp)`` is
 Sec. 4.2 (single-link rig with a payload of mp kg at the tip). Every number the paper
-prints is here or in :class:`dobac_pin.control.DobacConfig`'s presets; what it does not
+prints is here or in the presets of :class:`dobac_pin.control.LawConfig` and
+:class:`dobac_pin.control.DobacGains` (Controllers 1 and 2, model-aware DOBAC, and dob,
+DOBAC's observer alone, at the paper's observer gain); what it does not
 print is marked as our choice. The duration (40 s) is not printed in the paper either;
 the indices are over its "last 20 s".
 """
@@ -11,7 +13,8 @@ from __future__ import annotations
 
 import math
 
-from ..control.config import DobacConfig
+from ..control.config import DobacGains, LawConfig
+from ..control.dob import DobGains
 from ..plant.config import Friction, Payload, PlantConfig, SinusoidalDisturbance
 from ..reference.sine import RampedSine
 from .spec import ArmSource, RunSpec
@@ -19,12 +22,24 @@ from .spec import ArmSource, RunSpec
 PAPER_CONTROLLERS = ("controller1", "controller2", "pd", "oracle")
 
 
+def paper_gains(dobac: DobacGains) -> dict:
+    """The paper's gains for DOBAC's controllers, each its own instance, and for dob (its
+    observer alone, at the paper's a); the other controllers run at their defaults."""
+    return {
+        "controller1": dobac,
+        "controller2": dobac.replace(),
+        "dobac_model": dobac.replace(),
+        "dob": DobGains(observer_bandwidth=dobac.observer_bandwidth),
+    }
+
+
 def paper_simulation() -> RunSpec:
     """Sec. 4.1: the 2-DOF arm, F(v) = diag(5.3, 1.1) v, tau_d = [3 sin t, 0.2 sin t]."""
     return RunSpec(
         study="paper_simulation",
         arm=ArmSource("two_link_planar"),
-        controller=DobacConfig.paper_simulation(),
+        law=LawConfig.paper_simulation(),
+        gains=paper_gains(DobacGains.paper_simulation()),
         plant=PlantConfig(
             friction=Friction(viscous=(5.3, 1.1)),  # fd1, fd2 [N m s]
             disturbance=SinusoidalDisturbance(amplitude=(3.0, 0.2), omega=(1.0,)),  # [N m]
@@ -67,7 +82,8 @@ def paper_payload(payload_kg: float = 0.0) -> RunSpec:
     return RunSpec(
         study="paper_payload",
         arm=ArmSource("single_link"),
-        controller=DobacConfig.paper_payload(),
+        law=LawConfig.paper_payload(),
+        gains=paper_gains(DobacGains.paper_payload()),
         plant=PlantConfig(
             friction=SINGLE_LINK_FRICTION, disturbance=SINGLE_LINK_DISTURBANCE, payloads=payloads
         ),

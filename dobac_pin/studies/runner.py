@@ -122,7 +122,13 @@ def build_run(spec: RunSpec, name: str, arm: Arm, reference=None):
     plant = spec.build_plant(arm)
     nominal = nominal_arm(arm, spec.model_error)
     controller = make_controller(
-        name, nominal, spec.controller, reference, spec.duration, plant=plant
+        name,
+        nominal,
+        spec.law,
+        reference,
+        spec.duration,
+        plant=plant,
+        gains=spec.gains_for(name, nominal),
     )
     return plant, controller, reference
 
@@ -249,7 +255,7 @@ def _run_all(
         )
     parallel = min(workers, len(names)) > 1 and can_fork()
     if parallel:
-        total = len(names) * ticks(spec.duration, spec.controller.dt, spec.record_every)[0]
+        total = len(names) * ticks(spec.duration, spec.law.dt, spec.record_every)[0]
         total *= learning.episodes if learning is not None else 1
         bar = ProgressBar(f"{arm.name}: {len(names)} runs", enabled=progress)
         done = fork_map(one, names, workers, progress=lambda n: bar(n, total))

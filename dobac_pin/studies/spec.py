@@ -1,7 +1,7 @@
 """What to run, as one type: :class:`RunSpec` (and :class:`ArmSource`, how to load the arm).
 
-A run specification holds everything a run needs besides the arm itself: the
-controllers' settings, the plant's unknowns, the reference, the timing and which
+A run specification holds everything a run needs besides the arm itself: the law's
+settings and each controller's gains, the plant's unknowns, the reference, the timing and which
 controllers to run. The paper's studies are named specifications
 (:mod:`dobac_pin.studies.presets`); any arm gets one derived from its model
 (:func:`dobac_pin.studies.defaults.defaults_for`); a TOML file overrides any field
@@ -12,12 +12,14 @@ travel to sweep workers as they are.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from .._validation import as_vector, broadcast, check_count, check_positive, check_work
-from ..control.config import DobacConfig
+from ..control.config import LawConfig
+from ..control.gains import Gains, gain_specs
 from ..control.layout import OutLayout
-from ..control.registry import canonical_name
+from ..control.registry import REGISTRY, canonical_name, check_gains, with_gain_changes
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..model.loader import load_arm
@@ -62,7 +64,15 @@ class ArmSource:
 
 @dataclass(frozen=True)
 class RunSpec:
-    """Everything a run needs besides the arm: gains, plant, reference, timing, controllers.
+    """Everything a run needs besides the arm: law, gains, plant, reference, timing,
+    controllers.
+
+    ``law``: the tracking law's k1, k2, dt and torque limits, shared by every controller.
+    ``gains``: controller name -> its gains (an instance of its registry entry's
+    ``gains`` class, each controller its own); a controller absent from it runs at its
+    defaults on the arm (``REGISTRY[name].gains.for_arm(arm, law)``). Aliases are
+    accepted and stored under the canonical name; :meth:`with_gains` sets gains by
+    dotted names (``{"adrc.bandwidth": 320.0}``).
 
     ``reference`` is a :class:`ReferenceSpec` (built for the arm) or a ready reference;
     None means the library's sine for the arm. ``window`` None means the second half of
@@ -75,7 +85,8 @@ class RunSpec:
     sweep runs such points one by one.
     """
 
-    controller: DobacConfig = field(default_factory=DobacConfig)
+    law: LawConfig = field(default_factory=LawConfig)
+    gains: Mapping[str, Gains] = field(default_factory=dict)
     plant: PlantConfig = field(default_factory=PlantConfig)
     reference: ReferenceSpec | Reference | None = None
     duration: float = 20.0  # [s]
@@ -99,8 +110,17 @@ class RunSpec:
         object.__setattr__(self, "duration", check_positive("duration", self.duration))
         check_positive("max_velocity", self.max_velocity)
         object.__setattr__(self, "record_every", check_count("record_every", self.record_every))
-        if not isinstance(self.controller, DobacConfig):
-            raise ConfigError("controller", self.controller, "must be a DobacConfig")
+        if not isinstance(self.law, LawConfig):
+            raise ConfigError("law", self.law, "must be a LawConfig")
+        if not isinstance(self.gains, Mapping):
+            raise ConfigError("gains", self.gains, "must map controller names to their gains")
+        gains: dict[str, Gains] = {}
+        for name, value in self.gains.items():
+            canonical = canonical_name(name)
+            if canonical in gains:
+                raise ConfigError("gains", name, f"gives {canonical!r}'s gains twice")
+            gains[canonical] = check_gains(canonical, value)
+        object.__setattr__(self, "gains", gains)
         if not isinstance(self.plant, PlantConfig):
             raise ConfigError("plant", self.plant, "must be a PlantConfig")
         check_engine(self.engine, self.mujoco_integrator, self.plant)
@@ -142,7 +162,7 @@ class RunSpec:
         if self.sensor is not None:
             if not isinstance(self.sensor, SensorConfig):
                 raise ConfigError("sensor", self.sensor, "must be a SensorConfig (or None)")
-            self.sensor.check_period(self.controller.dt, "sensor.velocity_cutoff")
+            self.sensor.check_period(self.law.dt, "sensor.velocity_cutoff")
         if self.model_error is not None and not isinstance(self.model_error, NominalError):
             raise ConfigError("model_error", self.model_error, "must be a NominalError (or None)")
         if self.arm is not None and not isinstance(self.arm, ArmSource):
@@ -153,11 +173,9 @@ class RunSpec:
                 raise ConfigError(
                     "window", self.window, f"is longer than the run ({self.duration:g} s)"
                 )
-        if self.duration < self.controller.dt:
-            raise ConfigError(
-                "duration", self.duration, f"is shorter than dt ({self.controller.dt} s)"
-            )
-        dt = self.controller.dt
+        if self.duration < self.law.dt:
+            raise ConfigError("duration", self.duration, f"is shorter than dt ({self.law.dt} s)")
+        dt = self.law.dt
         n = round(self.duration / dt)
         if n < 2:
             raise ConfigError(
@@ -173,7 +191,7 @@ class RunSpec:
                 f"periods (dt = {dt:g} s): the run would last {n * dt:.6g} s; "
                 "give a multiple of dt",
             )
-        sample = self.controller.dt * self.record_every  # [s] between recorded samples
+        sample = self.law.dt * self.record_every  # [s] between recorded samples
         if self.metric_window < sample:
             raise ConfigError(
                 "window", self.metric_window, f"is shorter than one recorded sample ({sample:g} s)"
@@ -211,8 +229,12 @@ class RunSpec:
         """Refuse a per-joint setting (Q, R, K_V, friction, disturbance) whose length is
         neither 1 (every joint) nor the arm's nv, before anything runs."""
         plant = self.plant
+        for name in self.controllers:
+            gains = self.gains.get(canonical_name(name))
+            for spec in gain_specs(gains) if gains is not None else ():
+                if spec.per_joint:
+                    broadcast(getattr(gains, spec.name), arm.nv, f"gains.{name}.{spec.name}")
         groups = (
-            ("controller", self.controller, ("Q", "R", "K_V")),
             ("plant.friction", plant.friction, ("viscous", "coulomb")),
             ("plant.disturbance", plant.disturbance, ("amplitude", "omega", "phase", "offset")),
         )
@@ -228,12 +250,12 @@ class RunSpec:
         it (``record_every``, a shorter run, a larger dt, fewer RBF nodes). Then refuse
         more integrator steps (ticks x substeps) than the work limit
         (:func:`dobac_pin._validation.check_work`)."""
-        extra = self.controller.check_size(arm.nv, runs)
+        extra = max(self.gains_for(name, arm).check_size(arm.nv, runs) for name in self.controllers)
         kept = len(self.controllers) if runs == 1 else 1  # a spec's results are kept together
         check_run_size(
             f"{kept * runs} run(s) of {self.duration:g} s on {arm.name}",
             self.duration,
-            self.controller.dt,
+            self.law.dt,
             self.record_every,
             arm.nq,
             arm.nv,
@@ -242,7 +264,7 @@ class RunSpec:
             kept=kept,
             extra=extra,
         )
-        n = round(self.duration / self.controller.dt)
+        n = round(self.duration / self.law.dt)
         check_work(
             "the run",
             float(n) * self.plant.substeps * runs,
@@ -253,6 +275,31 @@ class RunSpec:
     def replace(self, **changes) -> RunSpec:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
+
+    def gains_for(self, name: str, arm: Arm) -> Gains:
+        """Controller ``name``'s gains: its entry in ``gains``, else its defaults on
+        ``arm`` under this specification's law."""
+        canonical = canonical_name(name)
+        given = self.gains.get(canonical)
+        return given if given is not None else REGISTRY[canonical].default_gains(arm, self.law)
+
+    def with_gains(self, changes: Mapping[str, object]) -> RunSpec:
+        """A copy with gains set by dotted names, ``{"adrc.bandwidth": 320.0,
+        "dobac.ka3": 500.0, "dobac.actor_rbf.width": 3.0}`` (canonical or alias controller
+        names), validated: an unknown controller raises ControllerNotFound, an unknown
+        gain GainNotFound (both with did-you-mean), a bad value ConfigError. A controller
+        without gains here starts from its defaults on the specification's arm (loaded
+        for it), or its class defaults if the specification names no arm."""
+        arm: list[Arm] = []
+
+        def default(name: str) -> Gains:
+            if self.arm is None:
+                return REGISTRY[name].gains()
+            if not arm:
+                arm.append(self.load_arm())
+            return REGISTRY[name].default_gains(arm[0], self.law)
+
+        return self.replace(gains=with_gain_changes(self.gains, changes, default))
 
     def with_duration(self, duration: float, window: float | None = None) -> RunSpec:
         """The run made ``duration`` long. The metric window is ``window`` if given; else

@@ -3,7 +3,9 @@
     [simulation]            duration, window, controllers, max_velocity, record_every,
                             engine ("pinocchio" | "mujoco"), mujoco_integrator,
                             mujoco_model (an MJCF file; implies engine = "mujoco")
-    [controller]            any DobacConfig field; [controller.actor_rbf] / [controller.critic_rbf]
+    [law]                   k1, k2, dt, torque_limits (the law every controller runs)
+    [gains.NAME]            controller NAME's gains (docs/controllers.md), e.g.
+                            [gains.adrc] bandwidth = 320; [gains.dobac.actor_rbf] n_nodes = 50
     [plant]                 integrator, substeps, torque_limits
     [plant.friction]        viscous, coulomb, smoothing
     [plant.disturbance]     amplitude, omega, phase, offset
@@ -13,8 +15,11 @@
     [sensor]                preset = "realistic", and/or any SensorConfig field
     [model_error]           relative, seed (NominalError)
 
-Every key is checked: an unknown one raises ConfigError naming the valid keys, and every
-value's type is the field's (a boolean is true/false, never "no"; an integer is not 1.5).
+Every key is checked: an unknown one raises ConfigError naming the valid keys (an
+unknown controller or gain under ``[gains]``: ControllerNotFound or GainNotFound, with
+did-you-mean), and every value's type is the field's (a boolean is true/false, never
+"no"; an integer is not 1.5). :func:`gains_toml` writes gains as ``[gains.NAME]``
+tables this reads back.
 """
 
 from __future__ import annotations
@@ -22,9 +27,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 
-from ..control.config import RbfConfig
+from ..control.gains import Gains, flatten, gain_values
+from ..control.registry import canonical_name
 from ..exceptions import ConfigError
 from ..model.perturb import NominalError
 from ..plant.config import Friction, Payload, SinusoidalDisturbance
@@ -38,8 +45,6 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 NESTED = {
-    "actor_rbf": RbfConfig,
-    "critic_rbf": RbfConfig,
     "friction": Friction,
     "disturbance": SinusoidalDisturbance,
 }
@@ -180,12 +185,78 @@ def load_toml(path: str | Path) -> dict:
         raise ConfigError("config", str(path), f"cannot be read: {exc.strerror}") from exc
 
 
+def gains_table(settings: RunSpec, table) -> RunSpec:
+    """The ``[gains]`` table over the specification's gains: ``[gains.NAME]`` per
+    controller (canonical or alias), every key a gain of its class (nested tables for an
+    RBF layer), each value of the gain's type."""
+    if not isinstance(table, dict):
+        raise ConfigError("gains", table, "must be a table of controllers ([gains.NAME])")
+    changes: dict = {}
+    for name, sub in table.items():
+        canonical = canonical_name(name)
+        if not isinstance(sub, dict):
+            raise ConfigError(f"gains.{name}", sub, "must be a table ([gains.NAME])")
+        given = settings.gains.get(canonical)
+        current = gain_values(given) if given is not None else {}
+        for key, value in flatten(sub).items():
+            check_type(f"gains.{name}.{key}", value, current.get(key))
+            changes[f"{canonical}.{key}"] = tuple(value) if isinstance(value, list) else value
+    return settings.with_gains(changes)
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, tuple | list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise ConfigError("gains", value, "has no TOML form")
+
+
+def gains_toml(gains: RunSpec | Mapping[str, Gains], names=None) -> str:
+    """Gains as the ``[gains.NAME]`` tables :func:`apply_toml` (``simulate --config``)
+    reads back: a specification's ``gains`` (or a mapping of controller names to gains),
+    every gain of each controller written out (an RBF layer as its own sub-table);
+    ``names`` limits it to those controllers."""
+    mapping = gains.gains if isinstance(gains, RunSpec) else gains
+    lines: list[str] = []
+    for name, value in mapping.items():
+        canonical = canonical_name(name)
+        if names is not None and canonical not in {canonical_name(n) for n in names}:
+            continue
+        if not isinstance(value, Gains):
+            raise ConfigError(f"gains.{name}", value, "must be a controller's gains")
+        tables: dict[str, list[str]] = {"": []}
+        for dotted, v in gain_values(value).items():
+            head, _, key = dotted.rpartition(".")
+            tables.setdefault(head, []).append(f"{key} = {_toml_value(v)}")
+        for head, rows in tables.items():
+            if head == "" and not rows and len(tables) > 1:
+                continue
+            lines.append(f"[gains.{canonical}{'.' + head if head else ''}]")
+            lines.extend(rows)
+            lines.append("")
+    return "\n".join(lines)
+
+
 def apply_toml(settings: RunSpec, data: dict) -> RunSpec:
     """Override ``settings`` with a parsed TOML document."""
+    if "controller" in data:
+        raise ConfigError(
+            "config.controller",
+            data["controller"],
+            "is no longer a section: the law's k1, k2, dt and torque_limits are under "
+            "[law], each controller's gains under [gains.NAME] (docs/cli.md)",
+        )
     check_keys(
         "config",
         data,
-        ("simulation", "controller", "plant", "reference", "arm", "sensor", "model_error"),
+        ("simulation", "law", "gains", "plant", "reference", "arm", "sensor", "model_error"),
     )
     for section, table in data.items():
         if not isinstance(table, dict):
@@ -200,8 +271,8 @@ def apply_toml(settings: RunSpec, data: dict) -> RunSpec:
             )
         q = data["arm"]["q_home"]
         changes["arm"] = dataclasses.replace(settings.arm, q_home=q if q == "mid" else tuple(q))
-    if "controller" in data:
-        changes["controller"] = override(settings.controller, data["controller"], "controller")
+    if "law" in data:
+        changes["law"] = override(settings.law, data["law"], "law")
     if "plant" in data:
         changes["plant"] = override(settings.plant, data["plant"], "plant")
     if "sensor" in data:
@@ -269,6 +340,7 @@ def apply_toml(settings: RunSpec, data: dict) -> RunSpec:
             except TypeError as exc:
                 raise ConfigError("simulation.duration", duration, str(exc)) from None
     try:
-        return settings.replace(**changes)
+        settings = settings.replace(**changes)
     except TypeError as exc:
         raise ConfigError("config", data, str(exc)) from None
+    return gains_table(settings, data["gains"]) if "gains" in data else settings
