@@ -58,7 +58,9 @@ def recorded(name: str, arm, settings, reference, duration: float):
     """A controller and the trajectory of its closed-loop run: per tick (t, q, v, s, s',
     s'') and the applied torque, as lists of rows (iteration then costs ~30 ns a tick)."""
     plant = dp.Plant(arm, settings.plant)
-    ctl = dp.make_controller(name, arm, settings.controller, reference, duration, plant=plant)
+    ctl = dp.make_controller(
+        name, arm, settings.law, reference, duration, plant=plant, gains=settings.gains
+    )
     r = dp.simulate(plant, ctl, reference, duration)
     columns = (r.q, r.v, r.s_ref, r.v_ref, r.a_ref)  # (n, nv) each, C-ordered: rows are too
     rows = list(zip(r.t.tolist(), *columns, strict=True))

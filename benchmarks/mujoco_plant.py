@@ -92,7 +92,7 @@ def ticks(duration: float, repeats: int) -> dict:
         for name, (cls, kwargs, fused) in runs.items():
             plant = cls(arm, settings.plant, **kwargs)
             ctrl = dp.make_controller(
-                "dobac", arm, settings.controller, reference, duration, plant=plant
+                "dobac", arm, settings.law, reference, duration, plant=plant, gains=settings.gains
             )
             dp.simulate(plant, ctrl, reference, 0.01, fused=fused)  # compile, warm up
             t0 = time.perf_counter()

@@ -31,11 +31,12 @@ def setup(duration: float = 40.0) -> dict:
 
     spec = paper_simulation().with_duration(duration)
     model = pin.buildModelFromUrdf(str(builtin_urdf("two_link_planar")))
-    c, plant, ref = spec.controller, spec.plant, spec.reference
+    c, law, plant, ref = spec.gains["controller1"], spec.law, spec.plant, spec.reference
     offset, scale = actor_normalisation(c, ref, spec.duration)
     return {
         "model": model,
         "c": c,
+        "law": law,
         "ref": ref,
         "duration": spec.duration,
         "window": spec.metric_window,
@@ -60,9 +61,9 @@ def reference(ref, t: float):
 
 def run(s: dict) -> dict:
     """The closed loop over the set-up's duration; Mz of |z1| over its window."""
-    model, c = s["model"], s["c"]
+    model, c, law = s["model"], s["c"], s["law"]
     data = model.createData()
-    dt, nv = c.dt, model.nv
+    dt, nv = law.dt, model.nv
     tau_max = model.effortLimit.copy()
     Ca, oa, sa = s["actor_centers"], s["actor_offset"], s["actor_scale"]
     Cc, sc = s["critic_centers"], c.critic_scale
@@ -71,7 +72,7 @@ def run(s: dict) -> dict:
     Wa = np.zeros((len(Ca), nv))
     Wc = np.zeros(len(Cc))
     q, v = np.zeros(nv), np.zeros(nv)
-    h, x2_hat = -c.a * v, v.copy()
+    h, x2_hat = -c.observer_bandwidth * v, v.copy()
     duration = s["duration"]
     n = int(round(duration / dt))
     z1_log = np.empty((n, nv))
@@ -84,11 +85,11 @@ def run(s: dict) -> dict:
         t = k * dt
         yr, yr1, yr2 = reference(s["ref"], t)
         z1, z1d = q - yr, v - yr1
-        w = yr2 - c.k1 * z1d - c.k2 * (z1d + c.k1 * z1)  # Eqs. (3), (8)
+        w = yr2 - law.k1 * z1d - law.k2 * (z1d + law.k1 * z1)  # Eqs. (3), (8)
         xa = np.concatenate((q, v))
         phi_a = np.exp(-ib2a * np.sum(((xa - oa) / sa - Ca) ** 2, axis=1))  # Eq. (5)
         f_hat = Wa.T @ phi_a
-        xi_hat = h + c.a * v  # Eq. (7)
+        xi_hat = h + c.observer_bandwidth * v  # Eq. (7)
         gu = w - f_hat - xi_hat
         M = pin.crba(model, data, q)
         M = np.triu(M) + np.triu(M, 1).T
@@ -109,7 +110,10 @@ def run(s: dict) -> dict:
         e_c = r + Wc @ K
         Wc += dt * (-c.kc1 * e_c * K - c.kc2 * Wc)  # Eq. (16)
         x2_hat += dt * (gu + f_hat + xi_hat - c.beta * x2_tilde)  # Eq. (20)
-        h += dt * (-c.a * (h + c.a * v) - c.a * (f_hat + gu))  # Eq. (7)
+        h += dt * (
+            -c.observer_bandwidth * (h + c.observer_bandwidth * v)
+            - c.observer_bandwidth * (f_hat + gu)
+        )  # Eq. (7)
         z1_log[k] = z1
         # The plant over the period, RK4 with u held.
         a1 = accel(t, q, v, u)

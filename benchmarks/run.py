@@ -100,7 +100,7 @@ def chain_urdf(n: int) -> str:
 
 def controller_and_plant(arm, settings=None, n_nodes=None):
     settings = settings or defaults_for(arm)
-    cfg = settings.controller
+    cfg = settings.gains["controller1"]
     if n_nodes is not None:
         cfg = cfg.replace(
             actor_rbf=cfg.actor_rbf.__class__(n_nodes, 1.0, "random"),
@@ -108,7 +108,7 @@ def controller_and_plant(arm, settings=None, n_nodes=None):
         )
     reference = settings.build_reference(arm)
     plant = dp.Plant(arm, settings.plant)
-    ctrl = dp.make_controller("dobac", arm, cfg, reference, 10.0, plant=plant)
+    ctrl = dp.make_controller("dobac", arm, settings.law, reference, 10.0, plant=plant, gains=cfg)
     return ctrl, plant, reference
 
 
@@ -168,14 +168,14 @@ def paper_rtf(duration: float, repeats: int, controller: str = "controller1") ->
     arm = study.load_arm()
     plant = dp.Plant(arm, study.plant)
     ctrl = dp.make_controller(
-        controller, arm, study.controller, study.reference, duration, plant=plant
+        controller, arm, study.law, study.reference, duration, plant=plant, gains=study.gains
     )
     return timed_rtf(plant, ctrl, study.reference, duration, repeats)
 
 
 def tick_costs(duration: float, repeats: int) -> dict:
     """us per closed-loop tick (controller, plant, log) of each controller, 2-DOF arm."""
-    dt = dp.paper_simulation().controller.dt
+    dt = dp.paper_simulation().law.dt
     return {name: 1e6 * dt / paper_rtf(duration, repeats, name) for name in dp.CONTROLLERS}
 
 
@@ -198,7 +198,9 @@ def batch_throughput(n_runs: int, duration: float) -> dict:
         for x in scales
     ]
     controllers = [
-        dp.make_controller("controller1", arm, study.controller, study.reference, duration)
+        dp.make_controller(
+            "controller1", arm, study.law, study.reference, duration, gains=study.gains
+        )
         for _ in plants
     ]
     simulate_batch(plants[:1], controllers[:1], study.reference, 0.01)  # compile, warm up

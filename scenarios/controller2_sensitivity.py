@@ -10,7 +10,7 @@ choices") are varied, one at a time from the package defaults:
 * K_V (zero, small, large, negative);
 * the critic's shape: the package's scalar V_hat = Wc^T phi_c (Wc in R^N) against the
   paper's literal Wc = zeros(N, m), one critic per joint, V_hat_j = Wc[:, j]^T phi_c(z1)
-  trained on r_j = Q_j z1_j^2 + R_j u_j^2 (DobacConfig(critic_shape="per_joint")).
+  trained on r_j = Q_j z1_j^2 + R_j u_j^2 (DobacGains(critic_shape="per_joint")).
 
 A few rows marked ``diagnostic`` DO change a printed gain (ka1 = 0, ka3 * beta); they are
 not readings of the paper, only a check of the analysis below.
@@ -71,7 +71,7 @@ from dobac_pin.io import write_json
 @dataclass(frozen=True)
 class Reading:
     name: str
-    changes: dict = field(default_factory=dict)  # DobacConfig fields
+    changes: dict = field(default_factory=dict)  # DobacGains fields
     actor: dict = field(default_factory=dict)  # RbfConfig fields of the actor layer
     critic: dict = field(default_factory=dict)  # RbfConfig fields of the critic layer
     raw_inputs: bool = False  # actor input unscaled: offset 0, scale 1 (rad, rad/s)
@@ -165,7 +165,7 @@ def grid(quick: bool) -> list[Reading]:
     return rows
 
 
-def config_for(base: dp.DobacConfig, reading: Reading) -> dp.DobacConfig:
+def config_for(base: dp.DobacGains, reading: Reading) -> dp.DobacGains:
     changes = dict(reading.changes)
     if reading.per_joint_critic:
         changes["critic_shape"] = "per_joint"
@@ -178,13 +178,13 @@ def config_for(base: dp.DobacConfig, reading: Reading) -> dp.DobacConfig:
 
 def build(name, arm, cfg, reading, study, duration, plant):
     if name == "pd":
-        return dp.make_controller("pd", arm, cfg, study.reference, duration, plant=plant)
+        return dp.make_controller("pd", arm, study.law, study.reference, duration, plant=plant)
     observer = name == "controller1"
     if reading.raw_inputs:
         offset, scale = np.zeros(2 * arm.nv), np.ones(2 * arm.nv)
     else:
         offset, scale = actor_normalisation(cfg, study.reference, duration)
-    return dp.DobacController(arm, cfg, offset, scale, observer=observer)
+    return dp.DobacController(arm, study.law, cfg, offset, scale, observer=observer)
 
 
 def measure(plant, controller, study, duration, window, keep=None) -> dict:
@@ -260,7 +260,7 @@ def main(argv=None) -> int:
     study = dp.paper_simulation()
     arm = study.load_arm()
     plant = dp.Plant(arm, study.plant)
-    base = study.controller
+    base = study.gains["controller1"]
     ka1, ka3, beta = base.ka1, base.ka3, base.beta
     alpha_pred = (ka3 / beta) / (ka1 + ka3 / beta)
 

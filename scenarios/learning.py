@@ -45,6 +45,12 @@ from dobac_pin.viz.report import write_report
 
 CONTROLLERS = ("controller1", "controller2")
 FROZEN = {"ka1": 0.0, "ka2": 0.0, "ka3": 0.0}
+# The paper's Sec. 4.1 gains (the arm's own Q and R kept): what "paper gains" runs.
+_PAPER = dp.DobacGains.paper_simulation()
+PAPER = {
+    k: getattr(_PAPER, k)
+    for k in ("observer_bandwidth", "beta", "kc1", "kc2", "ka1", "ka2", "ka3", "gamma", "actor_rbf")
+}
 
 
 def load_carrying(width: float) -> dict:
@@ -83,10 +89,15 @@ def arms(duration: float) -> dict:
 
 
 def study_arm(spec, arm, carrying: dict, tests: dict, episodes: int, progress: bool) -> dict:
-    settings = {"paper gains": {}, "frozen": FROZEN, "load-carrying": carrying}
+    settings = {
+        "paper gains": PAPER,
+        "frozen": {**PAPER, **FROZEN},
+        "load-carrying": {**PAPER, **carrying},
+    }
     curves, runs, transfers = {}, {}, {}
     for setting, changes in settings.items():
-        s = spec.replace(controller=spec.controller.replace(**changes))
+        gains = {n: spec.gains_for(n, arm).replace(**changes) for n in CONTROLLERS}
+        s = spec.replace(gains={**spec.gains, **gains})
         for name in CONTROLLERS:
             label = name if setting == "paper gains" else f"{name} {setting}"
             plant, controller, reference = build_run(s, name, arm)

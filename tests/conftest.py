@@ -81,5 +81,7 @@ def paper_run_controller1():
     study = dp.paper_simulation()
     arm = study.load_arm()
     plant = dp.Plant(arm, study.plant)
-    ctl = dp.make_controller("controller1", arm, study.controller, study.reference, SHORT)
+    ctl = dp.make_controller(
+        "controller1", arm, study.law, study.reference, SHORT, gains=study.gains
+    )
     return study, dp.simulate(plant, ctl, study.reference, SHORT)

@@ -33,7 +33,9 @@ def test_dobac_tracks_better_than_pd_on_every_listed_arm(robot):
     mz = {}
     for name in ("dobac", "pd"):
         plant = dp.Plant(arm, settings.plant)
-        ctrl = dp.make_controller(name, arm, settings.controller, reference, DURATION, plant=plant)
+        ctrl = dp.make_controller(
+            name, arm, settings.law, reference, DURATION, plant=plant, gains=settings.gains
+        )
         result = dp.simulate(plant, ctrl, reference, DURATION)  # raises if it diverges
         assert np.all(np.isfinite(result.q)) and np.all(np.isfinite(result.tau))
         mz[name] = dp.tracking_indices(result, DURATION / 2)["Mz"]

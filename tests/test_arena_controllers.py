@@ -35,23 +35,30 @@ FIELDS = (
 )
 
 
-def setting(robot: str, dt: float | None = None):
-    """(arm, config, reference): the paper's Sec. 4.1 study on its arm, the defaults on
-    any other; ``dt`` changes the control period."""
+def setting(robot: str, dt: float | None = None, limits: bool = True):
+    """(arm, spec, reference): the paper's Sec. 4.1 study on its arm, the defaults on
+    any other; ``dt`` changes the control period, ``limits`` False the torque limits off."""
     arm = load_arm(robot)
     if robot == "two_link_planar":
-        study = dp.paper_simulation()
-        config, reference = study.controller, study.reference
+        spec = dp.paper_simulation()
+        reference = spec.reference
     else:
-        settings = defaults_for(arm)
-        config, reference = settings.controller, settings.build_reference(arm)
-    return arm, (config if dt is None else config.replace(dt=dt)), reference
+        spec = defaults_for(arm)
+        reference = spec.build_reference(arm)
+    law = spec.law if dt is None else spec.law.replace(dt=dt)
+    return arm, spec.replace(law=law.replace(torque_limits=limits and law.torque_limits)), reference
 
 
-def closed_loop(name, robot, plant_config, duration, dt=None, config=None, **kwargs):
-    arm, cfg, reference = setting(robot, dt)
+def make(name, arm, spec, reference, duration, plant=None, gains=None):
+    """Controller ``name`` of ``spec`` (its law and its gains, or ``gains``)."""
+    gains = spec.gains if gains is None else gains
+    return dp.make_controller(name, arm, spec.law, reference, duration, plant=plant, gains=gains)
+
+
+def closed_loop(name, robot, plant_config, duration, dt=None, gains=None, **kwargs):
+    arm, spec, reference = setting(robot, dt)
     plant = dp.Plant(arm, plant_config)
-    ctl = dp.make_controller(name, arm, config or cfg, reference, duration, plant=plant)
+    ctl = make(name, arm, spec, reference, duration, plant=plant, gains=gains)
     return ctl, simulate(plant, ctl, reference, duration, **kwargs)
 
 
@@ -76,13 +83,15 @@ def test_the_registry_lists_the_arena_with_dobac_model_next_to_dobac():
         entry = REGISTRY[name]
         assert entry.summary and "\n" not in entry.summary and len(entry.summary) < 80
         assert dp.canonical_name(name) == name
+        assert entry.arena and entry.learns == (name == "dobac_model")
 
 
 def test_model_aware_dobac_needs_the_observer():
-    arm, config, reference = setting("two_link_planar")
-    offset, scale = actor_normalisation(config, reference, 1.0)
+    arm, spec, reference = setting("two_link_planar")
+    gains = spec.gains["controller1"]
+    offset, scale = actor_normalisation(gains, reference, 1.0)
     with pytest.raises(dp.ConfigError, match="needs the observer"):
-        dp.DobacController(arm, config, offset, scale, observer=False, feedforward=True)
+        dp.DobacController(arm, spec.law, gains, offset, scale, observer=False, feedforward=True)
 
 
 # --- ctc -------------------------------------------------------------------------------
@@ -113,10 +122,9 @@ def test_ctc_on_an_exact_model_is_the_oracle_and_its_error_is_the_hold(robot):
 
 def test_ctc_is_pd_plus_the_nominal_h(rng):
     """u_ctc = u_pd + h(q, v) at any state (saturation off: the state is far off)."""
-    arm, config, reference = setting("ur5")
-    config = config.replace(torque_limits=False)
-    ctc = dp.make_controller("ctc", arm, config, reference, 1.0)
-    pd = dp.make_controller("pd", arm, config, reference, 1.0)
+    arm, spec, reference = setting("ur5", limits=False)
+    ctc = make("ctc", arm, spec, reference, 1.0)
+    pd = make("pd", arm, spec, reference, 1.0)
     for _ in range(3):
         q, v = rng.uniform(-1.5, 1.5, arm.nv), rng.normal(size=arm.nv)
         t = float(rng.uniform(0.0, 1.0))
@@ -135,10 +143,11 @@ def test_ctc_is_pd_plus_the_nominal_h(rng):
 def test_the_momentum_residual_converges_to_a_constant_torque_at_rate_k_o(robot, offset):
     """A constant disturbance tau_d on the plant is the external torque tau_ext = -tau_d;
     the residual r = M xi_hat + h (from the log) follows tau_ext (1 - exp(-K_O t)) with
-    K_O = a, to within Euler's a dt = 1 % (a rate 10 % off misses by 3 %)."""
+    K_O = a = 20 /s, to within Euler's a dt = 1 % (a rate 10 % off misses by 3 %)."""
     disturbance = dp.SinusoidalDisturbance(amplitude=(0.0,), offset=offset)
-    ctl, r = closed_loop("mob", robot, dp.PlantConfig(disturbance=disturbance), 0.3)
-    arm, a = ctl.arm, ctl.config.a
+    gains = {"mob": dp.MobGains(momentum_observer_gain=20.0)}
+    ctl, r = closed_loop("mob", robot, dp.PlantConfig(disturbance=disturbance), 0.3, gains=gains)
+    arm, a = ctl.arm, ctl.gains.momentum_observer_gain
     M = np.array([arm.mass_matrix(q) for q in r.q])
     residual = np.einsum("kij,kj->ki", M, r.xi_hat) + nominal_bias(arm, r.q, r.v)
     np.testing.assert_allclose(residual[-1], ctl.residual, rtol=0, atol=1e-12)
@@ -156,9 +165,8 @@ def test_the_momentum_residual_converges_to_a_constant_torque_at_rate_k_o(robot,
 
 def test_mob_tick_by_hand(rng):
     """r = K_O (M v - p_int), xi_hat = M^-1 (r - C v - G), p_int += dt (tau + C^T v - G + r)."""
-    arm, config, reference = setting("ur5")
-    config = config.replace(torque_limits=False)
-    ctl = dp.make_controller("mob", arm, config, reference, 1.0)
+    arm, spec, reference = setting("ur5", limits=False)
+    ctl = make("mob", arm, spec, reference, 1.0)
     q, v = rng.uniform(-1.5, 1.5, arm.nv), rng.normal(size=arm.nv)
     ctl.reset(0.0, q, v)
     p_int = rng.normal(size=arm.nv)
@@ -167,12 +175,12 @@ def test_mob_tick_by_hand(rng):
     m, d = arm.model, arm.data
     M, C = arm.mass_matrix(q), pin.computeCoriolisMatrix(m, d, q, v)
     G = pin.computeGeneralizedGravity(m, d, q)
-    r = config.a * (M @ v - p_int)
+    r = ctl.gains.momentum_observer_gain * (M @ v - p_int)
     np.testing.assert_allclose(ctl.residual, r, rtol=1e-12, atol=1e-12)
     xi_hat = np.linalg.solve(M, r - C @ v - G)
     np.testing.assert_allclose(ctl.xi_hat, xi_hat, rtol=1e-10, atol=1e-12)
     np.testing.assert_array_equal(ctl.f_hat, 0.0)
-    expected = p_int + config.dt * (u + C.T @ v - G + r)
+    expected = p_int + spec.law.dt * (u + C.T @ v - G + r)
     np.testing.assert_allclose(ctl.own_state("p_int"), expected, rtol=1e-12, atol=1e-12)
 
 
@@ -180,14 +188,13 @@ def test_mob_tick_by_hand(rng):
 def test_the_eso_converges_at_its_bandwidth():
     """Fed a plant that is exactly z1'' = (g u - s'') + d with d constant (integrated
     exactly over each period), the ESO's zhat3 follows the triple-pole response
-    d (1 - (1 + w t + (w t)^2 / 2) exp(-w t)), w = a, to within Euler's w dt = 1 % of d
-    (a bandwidth 10 % off misses by 6 %)."""
-    arm, config, reference = setting("two_link_planar")
-    config = config.replace(torque_limits=False)
-    ctl = dp.make_controller("adrc", arm, config, reference, 1.0)
+    d (1 - (1 + w t + (w t)^2 / 2) exp(-w t)), w = 20 /s, to within Euler's w dt = 1 % of
+    d (a bandwidth 10 % off misses by 6 %)."""
+    arm, spec, reference = setting("two_link_planar", limits=False)
+    ctl = make("adrc", arm, spec, reference, 1.0, gains=dp.AdrcGains(bandwidth=20.0))
     d, M = np.array([3.0, -1.5]), np.eye(2)  # [rad/s^2]; M = I: g u = u
     q, v = np.zeros(2), np.zeros(2)
-    dt, w, n = config.dt, config.a, 800
+    dt, w, n = spec.law.dt, ctl.gains.bandwidth, 800
     t = np.arange(n) * dt
     z3 = np.empty((n, 2))
     ctl.reset(0.0, q, v)
@@ -216,8 +223,8 @@ def test_adrc_estimates_the_lumped_term_and_keeps_the_measured_feedback():
     # 0.3 and 0.5: a triple pole at -a lags a sinusoid more than one pole does (docs)
     assert np.all(dp.estimate_rel_rms(r, 1.0) < 0.6)
     np.testing.assert_array_equal(r.f_hat, 0.0)
-    arm, config, reference = setting("two_link_planar")
-    twin = dp.make_controller("pd", arm, config, reference, 2.0)
+    arm, spec, reference = setting("two_link_planar")
+    twin = make("pd", arm, spec, reference, 2.0)
     k = r.n // 2
     twin.reset(0.0, r.q[k], r.v[k])
     u_pd = twin.compute(r.t[k], r.q[k], r.v[k], reference.sample(r.t[k]))
@@ -228,14 +235,16 @@ def test_adrc_estimates_the_lumped_term_and_keeps_the_measured_feedback():
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_dob_is_controller1_with_a_frozen_actor(robot):
     """Controller 1 with ka1 = ka2 = ka3 = 0 (zero initial weights) keeps f_hat = 0, and
-    then its torque, observer and trajectory are dob's to the last bit."""
-    arm, config, reference = setting(robot)
-    frozen = config.replace(ka1=0.0, ka2=0.0, ka3=0.0)
+    then its torque, observer and trajectory are dob's (at the same observer gain) to the
+    last bit."""
+    arm, spec, reference = setting(robot)
+    frozen = spec.gains_for("controller1", arm).replace(ka1=0.0, ka2=0.0, ka3=0.0)
+    dob = dp.DobGains(observer_bandwidth=frozen.observer_bandwidth)
     plant_config = (
         dp.paper_simulation().plant if robot == "two_link_planar" else (defaults_for(arm).plant)
     )
-    _, r1 = closed_loop("controller1", robot, plant_config, 1.0, config=frozen)
-    _, rd = closed_loop("dob", robot, plant_config, 1.0)
+    _, r1 = closed_loop("controller1", robot, plant_config, 1.0, gains=frozen)
+    _, rd = closed_loop("dob", robot, plant_config, 1.0, gains=dob)
     np.testing.assert_array_equal(r1.f_hat, 0.0)
     for field in ("q", "v", "tau", "z1", "xi_hat", "lumped_hat", "lumped_true"):
         np.testing.assert_array_equal(getattr(rd, field), getattr(r1, field), err_msg=field)
@@ -263,9 +272,8 @@ def test_dobac_model_on_an_exact_model_leaves_its_observer_near_zero(robot):
 def test_dobac_model_tick_by_hand(rng):
     """u = M (w - f_hat - xi_obs) + h; xi_hat = xi_obs - M^-1 h; the observer's Eq. (7)
     takes g u - M^-1 h, the estimator's Eq. (20) g u + f_hat + xi_hat."""
-    arm, config, reference = setting("two_link_planar")
-    config = config.replace(torque_limits=False)
-    ctl = dp.make_controller("dobac_model", arm, config, reference, 5.0)
+    arm, spec, reference = setting("two_link_planar", limits=False)
+    ctl = make("dobac_model", arm, spec, reference, 5.0)
     ctl.reset(0.0, np.zeros(2), np.zeros(2))
     ctl.actor.Wa = rng.normal(size=ctl.actor.Wa.shape)
     ctl.observer.h = rng.normal(size=2)
@@ -274,18 +282,19 @@ def test_dobac_model_tick_by_hand(rng):
     t, q, v = 1.3, np.array([0.45, -0.3]), np.array([0.8, -1.1])
     ref = reference.sample(t)
     u = ctl.compute(t, q, v, ref)
-    c, M = config, arm.mass_matrix(q)
+    c, law, M = ctl.gains, spec.law, arm.mass_matrix(q)
     h = pin.nonLinearEffects(arm.model, arm.data, q, v)
     z1, z1_dot = q - ref.s, v - ref.s_dot
-    w = ref.s_ddot - c.k1 * z1_dot - c.k2 * (z1_dot + c.k1 * z1)
-    f_hat, xi_obs = ctl.f_hat, h0 + c.a * v
+    w = ref.s_ddot - law.k1 * z1_dot - law.k2 * (z1_dot + law.k1 * z1)
+    a = c.observer_bandwidth
+    f_hat, xi_obs = ctl.f_hat, h0 + a * v
     np.testing.assert_allclose(u, M @ (w - f_hat - xi_obs) + h, rtol=1e-10, atol=1e-10)
     np.testing.assert_allclose(ctl.xi_hat, xi_obs - np.linalg.solve(M, h), rtol=1e-12)
     gu, minv_h = np.linalg.solve(M, u), np.linalg.solve(M, h)
-    h_dot = -c.a * (h0 + c.a * v) - c.a * (f_hat + gu - minv_h)
-    np.testing.assert_allclose(ctl.observer.h, h0 + c.dt * h_dot, rtol=1e-10)
+    h_dot = -a * (h0 + a * v) - a * (f_hat + gu - minv_h)
+    np.testing.assert_allclose(ctl.observer.h, h0 + law.dt * h_dot, rtol=1e-10)
     x2_dot = gu + f_hat + ctl.xi_hat - c.beta * (x2_hat0 - v)
-    np.testing.assert_allclose(ctl.estimator.x2_hat, x2_hat0 + c.dt * x2_dot, rtol=1e-10)
+    np.testing.assert_allclose(ctl.estimator.x2_hat, x2_hat0 + law.dt * x2_dot, rtol=1e-10)
 
 
 # --- Continuous joints ----------------------------------------------------------------
@@ -300,7 +309,9 @@ def test_continuous_joints_cross_pi_without_a_jump(name):
     runs = {}
     for controller in (name, "pd"):
         plant = dp.Plant(arm, settings.plant)
-        ctl = dp.make_controller(controller, arm, settings.controller, reference, 5.0, plant=plant)
+        ctl = dp.make_controller(
+            controller, arm, settings.law, reference, 5.0, plant=plant, gains=settings.gains
+        )
         runs[controller] = simulate(plant, ctl, reference, 5.0)
     r = runs[name]
     assert np.abs(r.s_ref).max() > np.pi  # the wrap happens inside the run
@@ -322,13 +333,13 @@ def test_fused_and_stepper_ticks_give_the_same_numbers(name, robot):
 
 @pytest.mark.parametrize("name", NEW)
 def test_a_batch_equals_its_single_runs(name):
-    arm, config, reference = setting("ur5")
+    arm, spec, reference = setting("ur5")
     base = defaults_for(arm).plant
     plants = [base, replace(base, disturbance=base.disturbance.scaled(3.0))]
     runs = []
     for pc in plants:
         p = dp.Plant(arm, pc)
-        runs.append((p, dp.make_controller(name, arm, config, reference, 0.4, plant=p)))
+        runs.append((p, make(name, arm, spec, reference, 0.4, plant=p)))
     batch = simulate_batch([p for p, _ in runs], [c for _, c in runs], reference, 0.4)
     for pc, rb in zip(plants, batch, strict=True):
         _, rs = closed_loop(name, "ur5", pc, 0.4)
@@ -345,8 +356,8 @@ def test_compute_gives_the_loops_torques(name):
     """A control loop of one's own (reset, then compute at each logged state) gives the
     torques the simulation applied."""
     ctl, r = closed_loop(name, "ur5", defaults_for(load_arm("ur5")).plant, 0.2)
-    arm, config, reference = setting("ur5")
-    twin = dp.make_controller(name, arm, config, reference, 0.2, plant=dp.Plant(arm))
+    arm, spec, reference = setting("ur5")
+    twin = make(name, arm, spec, reference, 0.2, plant=dp.Plant(arm))
     twin.reset(0.0, r.q[0], r.v[0])
     for k in range(r.n):
         u = twin.compute(r.t[k], r.q[k], r.v[k], reference.sample(r.t[k]))

@@ -28,10 +28,10 @@ def study():
     return dp.paper_simulation()
 
 
-def build(arm, study, name="controller1", config=None, plant=None, duration=1.0):
+def build(arm, study, name="controller1", law=None, plant=None, duration=1.0, gains=None):
     p = dp.Plant(arm, plant or study.plant)
     c = dp.make_controller(
-        name, arm, config or study.controller, study.reference, duration, plant=p
+        name, arm, law or study.law, study.reference, duration, plant=p, gains=gains or study.gains
     )
     return p, c
 
@@ -43,14 +43,26 @@ def test_a_batch_equals_the_same_runs_one_by_one(study):
     payload = replace(study.plant, payloads=(dp.Payload(0.5, "tool"),))
     cases = [
         dict(name="controller1"),
-        dict(name="controller2", config=study.controller.replace(k1=25.0, ka3=8.0)),
+        dict(
+            name="controller2",
+            law=study.law.replace(k1=25.0),
+            gains=study.gains["controller2"].replace(ka3=8.0),
+        ),
         dict(plant=replace(study.plant, disturbance=study.plant.disturbance.scaled(2.0))),
         dict(start=((0.05, -0.05), (0.1, 0.0))),
         dict(plant=payload),
         dict(name="controller2", plant=payload),
     ]
     runs = [
-        build(arm, study, c.get("name", "controller1"), c.get("config"), c.get("plant"), duration)
+        build(
+            arm,
+            study,
+            c.get("name", "controller1"),
+            c.get("law"),
+            c.get("plant"),
+            duration,
+            c.get("gains"),
+        )
         for c in cases
     ]
     starts = [c.get("start", (None, None)) for c in cases]
@@ -68,9 +80,10 @@ def test_a_batch_equals_the_same_runs_one_by_one(study):
             arm,
             study,
             case.get("name", "controller1"),
-            case.get("config"),
+            case.get("law"),
             case.get("plant"),
             duration,
+            case.get("gains"),
         )
         q0 = None if start[0] is None else np.array(start[0])
         v0 = None if start[1] is None else np.array(start[1])
@@ -156,11 +169,14 @@ def test_bad_batches_raise_config_error(study):
         simulate_batch([], [], study.reference, 0.1)
     with pytest.raises(dp.ConfigError, match="one controller kind"):
         simulate_batch([p, p], [c, build(arm, study, "pd", duration=0.1)[1]], study.reference, 0.1)
-    slow = build(arm, study, config=study.controller.replace(dt=1e-3), duration=0.1)[1]
+    slow = build(arm, study, law=study.law.replace(dt=1e-3), duration=0.1)[1]
     with pytest.raises(dp.ConfigError, match="same dt"):
         simulate_batch([p, p], [c, slow], study.reference, 0.1)
     big = build(
-        arm, study, config=study.controller.replace(actor_rbf=dp.RbfConfig(20)), duration=0.1
+        arm,
+        study,
+        gains=study.gains["controller1"].replace(actor_rbf=dp.RbfConfig(20)),
+        duration=0.1,
     )[1]
     with pytest.raises(dp.ConfigError, match="RBF size"):
         simulate_batch([p, p], [c, big], study.reference, 0.1)
@@ -176,12 +192,14 @@ def test_a_one_joint_arm_batches_with_several_runs_per_payload():
         for m in (0.0, 0.5, 0.5, 1.0)
     ]
     ctrls = [
-        dp.make_controller("controller1", arm, study.controller, study.reference, 0.3)
+        dp.make_controller("controller1", arm, study.law, study.reference, 0.3, gains=study.gains)
         for _ in plants
     ]
     batch = simulate_batch(plants, ctrls, study.reference, 0.3)
     for plant, rb in zip(plants, batch, strict=True):
-        c = dp.make_controller("controller1", arm, study.controller, study.reference, 0.3)
+        c = dp.make_controller(
+            "controller1", arm, study.law, study.reference, 0.3, gains=study.gains
+        )
         rs = dp.simulate(dp.Plant(arm, plant.config), c, study.reference, 0.3)
         np.testing.assert_allclose(rb.q, rs.q, atol=1e-12)
         np.testing.assert_allclose(rb.lumped_true, rs.lumped_true, atol=1e-9)

@@ -22,7 +22,7 @@ EXE = Path(sys.executable).with_name("dobac-pin")
 DOBAC_PIN = str(EXE) if EXE.is_file() else shutil.which("dobac-pin")
 
 MALFORMED_URDF = '<robot name="broken"><link name="a"><joint'
-BAD_TOML = "[controller]\nnosuch_gain = 1.0\n"
+BAD_TOML = "[gains.dobac]\nnosuch_gain = 1.0\n"
 RUN_KEYS = ("controller", "Mz", "mu", "sigma", "tau_max", "saturated_fraction", "file")
 
 
@@ -89,7 +89,7 @@ BAD_INPUTS = {
         simulate("--duration", "1", "--window", "2"),
         ["window", "longer than the run"],
     ),
-    "config_unknown_key": (simulate("--config", "unknown_key.toml"), ["controller.nosuch_gain"]),
+    "config_unknown_key": (simulate("--config", "unknown_key.toml"), ["gains.dobac.nosuch_gain"]),
     "config_invalid_toml": (simulate("--config", "invalid.toml"), ["not valid TOML"]),
     "config_missing": (simulate("--config", "none.toml"), ["none.toml", "no such file"]),
     "reference_missing_csv": (simulate("--reference", "none.csv"), ["none.csv"]),
@@ -273,7 +273,7 @@ def test_default_out_folder_and_window(workdir, capsys):
 
 
 def test_payload_and_config_reach_the_run(workdir, capsys):
-    toml = "[controller]\nk1 = 25.0\n[simulation]\ncontrollers = ['pd']\n"
+    toml = "[law]\nk1 = 25.0\n[simulation]\ncontrollers = ['pd']\n"
     (workdir / "run.toml").write_text(toml)
     argv = simulate("--duration", "0.05", "--payload", "0.5@tool", "--config", "run.toml", out="p")
     code, _, err = run_cli(argv, capsys)
@@ -478,7 +478,7 @@ def test_no_torque_limits_turns_off_both_the_plant_and_the_controller(workdir):
     for flags, limited in (([], True), (["--no-torque-limits"], False)):
         args = build_parser().parse_args([*base, *flags])
         arm, spec, reference = prepare_run(args)
-        assert spec.plant.torque_limits is limited and spec.controller.torque_limits is limited
+        assert spec.plant.torque_limits is limited and spec.law.torque_limits is limited
         outcome = dp.run(spec.replace(controllers=("pd",)), arm=arm)
         result = outcome.results["pd"]
         assert bool(np.abs(result.tau).max() <= 30.0 + 1e-12) is limited
@@ -488,7 +488,7 @@ def test_no_torque_limits_turns_off_both_the_plant_and_the_controller(workdir):
 def test_a_sweep_over_an_edited_toml_file_is_another_sweep(workdir, capsys):
     """The sweep's identity holds the resolved specification and the files it read: an
     edited TOML file does not resume (and silently reuse) the old results."""
-    (workdir / "gains.toml").write_text("[controller]\nk1 = 30.0\n")
+    (workdir / "gains.toml").write_text("[law]\nk1 = 30.0\n")
     argv = [
         "sweep",
         "--robot",
@@ -509,6 +509,6 @@ def test_a_sweep_over_an_edited_toml_file_is_another_sweep(workdir, capsys):
     ]
     code, _, err = run_cli(argv, capsys)
     assert code == 0, err
-    (workdir / "gains.toml").write_text("[controller]\nk1 = 2.0\nk2 = 1.0\n")
+    (workdir / "gains.toml").write_text("[law]\nk1 = 2.0\nk2 = 1.0\n")
     code, _, err = run_cli(argv, capsys)
     assert_one_line_error(code, err, "another sweep")

@@ -33,8 +33,9 @@ def arm() -> dp.Arm:
 def run(arm, controller: str) -> dp.SimulationResult:
     settings = defaults_for(arm)
     plant = dp.Plant(arm, settings.plant)
-    cfg = settings.controller
-    ctrl = dp.make_controller(controller, arm, cfg, REFERENCE, DURATION, plant=plant)
+    ctrl = dp.make_controller(
+        controller, arm, settings.law, REFERENCE, DURATION, plant=plant, gains=settings.gains
+    )
     return dp.simulate(plant, ctrl, REFERENCE, DURATION)
 
 
@@ -123,7 +124,9 @@ def test_home_near_pi(arm):
     duration = 1.5
     settings = defaults_for(near_pi)
     plant = dp.Plant(near_pi, settings.plant)
-    ctrl = dp.make_controller("dobac", near_pi, settings.controller, ref, duration, plant=plant)
+    ctrl = dp.make_controller(
+        "dobac", near_pi, settings.law, ref, duration, plant=plant, gains=settings.gains
+    )
     result = dp.simulate(plant, ctrl, ref, duration)
     angles = measured_angles(result.q)
     assert np.abs(np.diff(angles[:, 0])).max() > 6.0  # joint 1 wraps

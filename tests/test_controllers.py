@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -18,7 +20,9 @@ def run(name: str, duration: float = SHORT, study=None):
     study = study or dp.paper_simulation()
     arm = study.load_arm()
     plant = dp.Plant(arm, study.plant)
-    ctl = dp.make_controller(name, arm, study.controller, study.reference, duration, plant=plant)
+    ctl = dp.make_controller(
+        name, arm, study.law, study.reference, duration, plant=plant, gains=study.gains
+    )
     return ctl, dp.simulate(plant, ctl, study.reference, duration)
 
 
@@ -38,7 +42,9 @@ def test_names_and_aliases_resolve(name, canonical):
     assert canonical_name(name) == canonical
     study = dp.paper_simulation()
     arm = study.load_arm()
-    ctl = dp.make_controller(name, arm, study.controller, study.reference, 1.0, plant=dp.Plant(arm))
+    ctl = dp.make_controller(
+        name, arm, study.law, study.reference, 1.0, plant=dp.Plant(arm), gains=study.gains
+    )
     assert ctl.name == canonical
 
 
@@ -61,7 +67,9 @@ def test_aliases_table():
 def test_unknown_name_raises(name):
     study = dp.paper_simulation()
     with pytest.raises(dp.ControllerNotFound) as info:
-        dp.make_controller(name, study.load_arm(), study.controller, study.reference, 1.0)
+        dp.make_controller(
+            name, study.load_arm(), study.law, study.reference, 1.0, gains=study.gains
+        )
     assert info.value.name == name
     assert {"controller1", "controller2", "pd", "oracle", "dobac", "ac"} <= set(info.value.valid)
     assert "controller1" in str(info.value)
@@ -70,14 +78,16 @@ def test_unknown_name_raises(name):
 def test_oracle_needs_the_plant():
     study = dp.paper_simulation()
     with pytest.raises(ValueError, match="plant"):
-        dp.make_controller("oracle", study.load_arm(), study.controller, study.reference, 1.0)
+        dp.make_controller(
+            "oracle", study.load_arm(), study.law, study.reference, 1.0, gains=study.gains
+        )
 
 
 def test_controller2_has_no_observer():
     study = dp.paper_simulation()
     arm = study.load_arm()
-    c1 = dp.make_controller("controller1", arm, study.controller, study.reference, 1.0)
-    c2 = dp.make_controller("controller2", arm, study.controller, study.reference, 1.0)
+    c1 = dp.make_controller("controller1", arm, study.law, study.reference, 1.0, gains=study.gains)
+    c2 = dp.make_controller("controller2", arm, study.law, study.reference, 1.0, gains=study.gains)
     assert c1.observer is not None and c1.observer.a == 20.0
     assert c2.observer is None
     assert c1.estimator.beta == c2.estimator.beta == 100.0
@@ -89,7 +99,7 @@ def test_component_states_are_views_of_one_buffer(rng):
     views of it, and assigning to one copies into it (a new array would be lost)."""
     study = dp.paper_simulation()
     ctl = dp.make_controller(
-        "controller1", study.load_arm(), study.controller, study.reference, 1.0
+        "controller1", study.load_arm(), study.law, study.reference, 1.0, gains=study.gains
     )
     parts = (ctl.actor.Wa, ctl.critic.Wc, ctl.observer.h, ctl.estimator.x2_hat, ctl.out)
     assert all(np.shares_memory(x, ctl._X) for x in parts)
@@ -110,9 +120,12 @@ def test_component_states_are_views_of_one_buffer(rng):
 @pytest.mark.parametrize("name", ["controller1", "pd"])
 def test_what_the_step_packs_cannot_be_rebound(name):
     study = dp.paper_simulation()
-    ctl = dp.make_controller(name, study.load_arm(), study.controller, study.reference, 1.0)
+    ctl = dp.make_controller(
+        name, study.load_arm(), study.law, study.reference, 1.0, gains=study.gains
+    )
     for attr, value in (
-        ("config", study.controller.replace(k1=1.0)),
+        ("law", study.law.replace(k1=1.0)),
+        ("gains", ctl.gains),
         ("dt", 1e-3),
         ("effort_limit", np.ones(2)),
         ("limited", False),
@@ -130,7 +143,7 @@ def test_a_deep_copy_keeps_its_own_buffer_and_continues_identically(rng):
 
     study = dp.paper_simulation()
     ctl = dp.make_controller(
-        "controller1", study.load_arm(), study.controller, study.reference, 1.0
+        "controller1", study.load_arm(), study.law, study.reference, 1.0, gains=study.gains
     )
     ctl.reset(0.0, np.zeros(2), np.zeros(2))
     ref = study.reference
@@ -216,8 +229,12 @@ def test_controller1_tick_by_hand(paper_model, rng):
     limits: saturation (tested separately) is switched off to check the equations alone.
     """
     study = dp.paper_simulation()
-    c = study.controller.replace(torque_limits=False)
-    ctl = dp.make_controller("controller1", study.load_arm(), c, study.reference, 5.0)
+    law, gains = study.law.replace(torque_limits=False), study.gains["controller1"]
+    ctl = dp.make_controller(
+        "controller1", study.load_arm(), law, study.reference, 5.0, gains=gains
+    )
+    # the law's and the controller's numbers by the paper's symbols (a: the observer gain)
+    c = SimpleNamespace(**vars(law), **vars(gains), a=gains.observer_bandwidth)
     ctl.reset(0.0, np.zeros(2), np.zeros(2))
     # give every internal state a non-trivial value
     ctl.actor.Wa = rng.normal(size=(10, 2))
@@ -279,7 +296,7 @@ def test_controller1_tick_by_hand(paper_model, rng):
 def test_reset_clears_learned_state(rng):
     study = dp.paper_simulation()
     ctl = dp.make_controller(
-        "controller1", study.load_arm(), study.controller, study.reference, 1.0
+        "controller1", study.load_arm(), study.law, study.reference, 1.0, gains=study.gains
     )
     ctl.actor.Wa = rng.normal(size=(10, 2))
     ctl.critic.Wc = rng.normal(size=10)
@@ -296,7 +313,7 @@ def test_replay_on_the_analytic_model(paper_run_controller1, paper_model):
     (M, C of Sec. 4, F = diag(5.3, 1.1) v, tau_d = [3 sin t, 0.2 sin t]) through the
     logged angles: the plant is that model and nothing else."""
     study, r = paper_run_controller1
-    dt = study.controller.dt
+    dt = study.law.dt
     assert r.dt == dt
     f = paper_model.acceleration
     q, v = r.q[0].copy(), r.v[0].copy()
@@ -324,7 +341,7 @@ def test_replay_on_the_analytic_model(paper_run_controller1, paper_model):
 def test_simulate_rejects_bad_durations():
     study = dp.paper_simulation()
     arm = study.load_arm()
-    ctl = dp.make_controller("pd", arm, study.controller, study.reference, 1.0)
+    ctl = dp.make_controller("pd", arm, study.law, study.reference, 1.0, gains=study.gains)
     for duration in (0.0, -1.0, np.nan, 1e-4):
         with pytest.raises(dp.ConfigError, match="duration"):
             dp.simulate(dp.Plant(arm, study.plant), ctl, study.reference, duration)
@@ -334,7 +351,7 @@ def test_simulate_stops_beyond_max_velocity():
     """A velocity beyond the bound stops the run; the error carries the trajectory so far."""
     study = dp.paper_simulation()
     arm = study.load_arm()
-    ctl = dp.make_controller("pd", arm, study.controller, study.reference, 1.0)
+    ctl = dp.make_controller("pd", arm, study.law, study.reference, 1.0, gains=study.gains)
     with pytest.raises(dp.DivergenceError) as info:
         dp.simulate(
             dp.Plant(arm, study.plant),
@@ -355,7 +372,7 @@ def test_saturation_clips_at_the_effort_limits_and_feeds_the_observer_the_applie
     """Anti-windup: with the torque clipped, the observer and estimator see g u_sat."""
     study = dp.paper_simulation()
     arm = study.load_arm()
-    ctl = dp.make_controller("controller1", arm, study.controller, study.reference, 5.0)
+    ctl = dp.make_controller("controller1", arm, study.law, study.reference, 5.0, gains=study.gains)
     q, v = np.array([0.45, -0.3]), np.array([0.8, -1.1])
     ctl.reset(0.0, q, v)
     h0, x2_hat0 = ctl.observer.h.copy(), ctl.estimator.x2_hat.copy()
@@ -365,14 +382,14 @@ def test_saturation_clips_at_the_effort_limits_and_feeds_the_observer_the_applie
     assert np.any(np.abs(ctl.u_demand) > limit)  # the law asked for more than the motor has
     np.testing.assert_array_equal(u, np.clip(ctl.u_demand, -limit, limit))
     gu_applied = arm.minverse(q) @ u
-    a, dt = study.controller.a, study.controller.dt
+    a, dt = study.gains["controller1"].observer_bandwidth, study.law.dt
     f_hat = np.zeros(2)  # zero actor weights at reset
     np.testing.assert_allclose(
         ctl.observer.h, h0 + dt * (-a * (h0 + a * v) - a * (f_hat + gu_applied))
     )
     xi_hat = h0 + a * v
     expected_x2 = x2_hat0 + dt * (
-        gu_applied + f_hat + xi_hat - study.controller.beta * (x2_hat0 - v)
+        gu_applied + f_hat + xi_hat - study.gains["controller1"].beta * (x2_hat0 - v)
     )
     np.testing.assert_allclose(ctl.estimator.x2_hat, expected_x2)
 
@@ -384,7 +401,9 @@ def test_fused_loop_is_not_disturbed_by_a_callback_that_uses_the_plant():
     runs = []
     for fused in (True, False):
         plant = dp.Plant(arm, study.plant)
-        ctl = dp.make_controller("controller1", arm, study.controller, study.reference, 0.2)
+        ctl = dp.make_controller(
+            "controller1", arm, study.law, study.reference, 0.2, gains=study.gains
+        )
 
         def peek(k, n, plant=plant):
             plant.step(0.0, np.ones(2), np.ones(2), np.ones(2), 5e-4)
@@ -401,7 +420,7 @@ def test_a_degenerate_nominal_model_raises_instead_of_skipping_the_anti_windup()
     study = dp.paper_simulation()
     arm = study.load_arm()
     arm.model.inertias[2] = pin.Inertia.Zero()
-    ctl = dp.make_controller("controller1", arm, study.controller, study.reference, 5.0)
+    ctl = dp.make_controller("controller1", arm, study.law, study.reference, 5.0, gains=study.gains)
     q, v = np.array([0.45, -0.3]), np.array([0.8, -1.1])
     ctl.reset(0.0, q, v)
     with pytest.raises(dp.ModelError, match="not positive definite"):
@@ -420,7 +439,9 @@ def test_fused_loop_gives_the_generic_loops_numbers(name, robot):
     runs = []
     for fused in (True, False):
         plant = dp.Plant(arm, settings.plant)
-        ctrl = dp.make_controller(name, arm, settings.controller, reference, 1.0, plant=plant)
+        ctrl = dp.make_controller(
+            name, arm, settings.law, reference, 1.0, plant=plant, gains=settings.gains
+        )
         runs.append(dp.simulate(plant, ctrl, reference, 1.0, fused=fused))
     for field in (
         "q",
@@ -447,8 +468,9 @@ def test_every_registered_controller_is_reached_through_the_dispatch():
     q, v = np.array([0.3, -0.2]), np.array([0.5, 0.1])
     ref = study.reference.sample(0.7)
     for entry in REGISTRY.values():
-        a = entry.build(arm, study.controller, study.reference, 1.0, plant)
-        b = entry.build(arm, study.controller, study.reference, 1.0, plant)
+        gains = study.gains_for(entry.name, arm)
+        a = entry.build(arm, study.law, gains, study.reference, 1.0, plant)
+        b = entry.build(arm, study.law, gains, study.reference, 1.0, plant)
         assert kernel_code(a) == entry.code and isinstance(a, entry.cls)
         for c in (a, b):
             c.reset(0.0, q, v)
@@ -465,7 +487,9 @@ def test_fused_loop_stops_on_divergence_with_the_trajectory():
     study = dp.paper_simulation()
     arm = study.load_arm()
     plant = dp.Plant(arm, study.plant)
-    ctrl = dp.make_controller("controller1", arm, study.controller, study.reference, 1.0)
+    ctrl = dp.make_controller(
+        "controller1", arm, study.law, study.reference, 1.0, gains=study.gains
+    )
     with pytest.raises(dp.DivergenceError) as err:
         dp.simulate(plant, ctrl, study.reference, 1.0, v0=np.array([0.0, 50.0]), max_velocity=40.0)
     assert err.value.joint == "joint2" and err.value.result.n >= 1
@@ -479,7 +503,9 @@ def test_the_oracle_reads_the_plant_as_it_is_and_refuses_another():
     study = dp.paper_simulation()
     arm = study.load_arm()
     plant = dp.Plant(arm, study.plant)
-    oracle = dp.make_controller("oracle", arm, study.controller, study.reference, 0.3, plant=plant)
+    oracle = dp.make_controller(
+        "oracle", arm, study.law, study.reference, 0.3, plant=plant, gains=study.gains
+    )
     plant.config = replace(study.plant, payloads=(dp.Payload(1.0, "tool"),))
     result = dp.simulate(plant, oracle, study.reference, 0.3)
     assert np.abs(result.lumped_hat - result.lumped_true).max() < 1e-9
@@ -492,9 +518,9 @@ def test_a_reference_of_another_arm_and_a_non_finite_state_are_reported():
     arm = study.load_arm()
     one_joint = dp.RampedSine(amplitude=(0.1,))
     with pytest.raises(dp.ConfigError, match="2 joints"):
-        dp.make_controller("dobac", arm, study.controller, one_joint, 1.0)
+        dp.make_controller("dobac", arm, study.law, one_joint, 1.0, gains=study.gains)
     plant = dp.Plant(arm, study.plant)
-    ctrl = dp.make_controller("pd", arm, study.controller, study.reference, 1.0)
+    ctrl = dp.make_controller("pd", arm, study.law, study.reference, 1.0, gains=study.gains)
     with pytest.raises(dp.ConfigError, match="joints"):
         dp.simulate(plant, ctrl, one_joint, 0.1)
     with pytest.raises(dp.DivergenceError) as err:

@@ -174,13 +174,14 @@ def test_actor_reset_and_KV_broadcast(rng):
 def _per_joint_reference_tick(ctl, Wa, Wc, h, x2_hat, q, v, ref):
     """One tick of Controller 1 with one critic per joint, in numpy: (u, f_hat, xi_hat)
     and the states advanced in place."""
-    c, arm, dt = ctl.config, ctl.arm, ctl.dt
+    c, law, arm, dt = ctl.gains, ctl.law, ctl.arm, ctl.dt
     z1 = q - arm.q_home - ref.s
     z1_dot = v - ref.s_dot
     phi_a = ctl.actor.rbf(np.concatenate((q - arm.q_home, v)))
     f_hat = Wa.T @ phi_a
-    xi_hat = h + c.a * v
-    gu = ref.s_ddot - c.k1 * z1_dot - c.k2 * (z1_dot + c.k1 * z1) - f_hat - xi_hat
+    a = c.observer_bandwidth
+    xi_hat = h + a * v
+    gu = ref.s_ddot - law.k1 * z1_dot - law.k2 * (z1_dot + law.k1 * z1) - f_hat - xi_hat
     M = arm.mass_matrix(q)
     u = M @ gu  # no saturation at these states
     phi_c, jac = ctl.critic.rbf.value_and_jacobian(z1)
@@ -194,7 +195,7 @@ def _per_joint_reference_tick(ctl, Wa, Wc, h, x2_hat, q, v, ref):
     Wa += dt * (-np.outer(phi_a, pull) - c.ka2 * Wa)
     Wc += dt * (-c.kc1 * np.outer(K, e_c) - c.kc2 * Wc)
     x2_hat += dt * (gu + f_hat + xi_hat - c.beta * (x2_hat - v))
-    h += dt * (-c.a * (h + c.a * v) - c.a * (f_hat + gu))
+    h += dt * (-a * (h + a * v) - a * (f_hat + gu))
     return u, f_hat, xi_hat, float(V.sum())
 
 
@@ -203,16 +204,16 @@ def test_per_joint_critic_kernel_equals_its_numpy_reference():
 
     study = dp.paper_simulation()
     arm = study.load_arm()
-    cfg = study.controller.replace(critic_shape="per_joint", K_V=(1e-2,))
-    ctl = dp.make_controller("controller1", arm, cfg, study.reference, 2.0)
+    cfg = study.gains["controller1"].replace(critic_shape="per_joint", K_V=(1e-2,))
+    ctl = dp.make_controller("controller1", arm, study.law, study.reference, 2.0, gains=cfg)
     rng = np.random.default_rng(3)
     q, v = np.array([0.3, -0.2]), np.array([0.4, 0.1])
     ctl.reset(0.0, q, v)
     assert ctl.critic.Wc.shape == (10, 2)
     Wa, Wc = np.zeros((10, 2)), np.zeros((10, 2))
-    h, x2_hat = -cfg.a * v, v.copy()
+    h, x2_hat = -cfg.observer_bandwidth * v, v.copy()
     for k in range(200):
-        t = 0.5 + k * cfg.dt
+        t = 0.5 + k * study.law.dt
         ref = study.reference.sample(t)
         q = arm.q_home + ref.s + 0.02 * rng.normal(size=2)  # near the reference: the
         v = ref.s_dot + 0.05 * rng.normal(size=2)  # critic's RBFs span 0.05 rad of z1

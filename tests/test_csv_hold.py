@@ -34,7 +34,7 @@ def arm():
 
 def run_pd(arm, reference, duration=DURATION):
     study = dp.paper_simulation()
-    controller = dp.make_controller("pd", arm, study.controller, reference, duration)
+    controller = dp.make_controller("pd", arm, study.law, reference, duration, gains=study.gains)
     return dp.simulate(dp.Plant(arm, study.plant), controller, reference, duration)
 
 

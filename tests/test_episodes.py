@@ -38,7 +38,16 @@ SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 def paper(duration: float = D, **changes) -> dp.RunSpec:
     spec = dp.paper_simulation().with_duration(duration)
-    return spec.replace(controller=spec.controller.replace(**changes)) if changes else spec
+    return with_dobac(spec, **changes) if changes else spec
+
+
+def with_dobac(spec: dp.RunSpec, **changes) -> dp.RunSpec:
+    """The specification with DOBAC's gains (every DOBAC controller's) changed."""
+    gains = {
+        n: g.replace(**changes) if isinstance(g, dp.DobacGains) else g
+        for n, g in spec.gains.items()
+    }
+    return spec.replace(gains=gains)
 
 
 def episodes_of(name: str, n: int, spec: dp.RunSpec | None = None, **kw):

@@ -76,9 +76,9 @@ def test_run_over_budget_is_refused_with_a_remedy(here, capsys, flags):
 @pytest.mark.parametrize(
     "table",
     [
-        "[controller]\ndt = 1e-10\n",
-        "[controller.actor_rbf]\nn_nodes = 100000000\n",
-        "[controller.critic_rbf]\nn_nodes = 100000000\n",
+        "[law]\ndt = 1e-10\n",
+        "[gains.dobac.actor_rbf]\nn_nodes = 100000000\n",
+        "[gains.dobac.critic_rbf]\nn_nodes = 100000000\n",
         "[simulation]\nduration = 1e9\n",
     ],
 )
@@ -113,12 +113,11 @@ def test_python_api_refuses_before_allocating(monkeypatch):
     arm = dp.load_arm("two_link_planar")
     spec = dp.paper_simulation()
     with pytest.raises(SizeLimitError, match="ticks"):
-        dp.run(spec.replace(controller=spec.controller.replace(dt=1e-9)), arm=arm)
+        dp.run(spec.replace(law=spec.law.replace(dt=1e-9)), arm=arm)
     with pytest.raises(SizeLimitError, match="RBF"):
-        big = spec.controller.replace(actor_rbf=dp.RbfConfig(10**9, 1.0, "random"))
-        dp.run(spec.replace(controller=big), arm=arm)
+        dp.run(spec.with_gains({"dobac.actor_rbf.n_nodes": 10**9}), arm=arm)
     plant = dp.Plant(arm, spec.plant)
-    ctl = dp.make_controller("pd", arm, spec.controller, spec.reference, 1.0)
+    ctl = dp.make_controller("pd", arm, spec.law, spec.reference, 1.0, gains=spec.gains)
     with pytest.raises(SizeLimitError):
         dp.simulate(plant, ctl, spec.reference, 1e13)
     from dobac_pin.control.rbf import rbf_centers
@@ -228,8 +227,8 @@ WORST = [
 def test_worst_cases_peak_below_500_mb(here):
     """Each worst case runs in a fresh process whose only children they are; the peak
     resident size of those children (RUSAGE_CHILDREN) must stay under 500 MB."""
-    toml(here / "big.toml", "[controller.actor_rbf]\nn_nodes = 100000000\n")
-    toml(here / "dt.toml", "[controller]\ndt = 1e-10\n")
+    toml(here / "big.toml", "[gains.dobac.actor_rbf]\nn_nodes = 100000000\n")
+    toml(here / "dt.toml", "[law]\ndt = 1e-10\n")
     cases = [["simulate", "--robot", "ur5", "--quiet", *flags] for flags in WORST]
     script = textwrap.dedent(f"""
         import resource, subprocess, sys
@@ -281,17 +280,20 @@ def test_degenerate_flags_are_refused(here, capsys, flags, fragment):
 DEGENERATE_TOML = {
     "no_controllers": ("[simulation]\ncontrollers = []\n", "at least one controller"),
     "empty_name": ("[simulation]\ncontrollers = ['']\n", "controller names"),
-    "nan_gain": ("[controller]\nk1 = nan\n", "finite"),
-    "inf_gain": ("[controller]\nk2 = inf\n", "finite"),
-    "nan_in_a_vector": ("[controller]\nQ = [1.0, nan]\n", "finite"),
+    "nan_gain": ("[law]\nk1 = nan\n", "finite"),
+    "inf_gain": ("[law]\nk2 = inf\n", "finite"),
+    "nan_in_a_vector": ("[gains.dobac]\nQ = [1.0, nan]\n", "finite"),
     "nan_friction": ("[plant.friction]\nviscous = nan\n", "finite"),
     "nan_duration": ("[simulation]\nduration = nan\n", "finite"),
     "negative_record_every": ("[simulation]\nrecord_every = -3\n", "record_every"),
-    "zero_nodes": ("[controller.actor_rbf]\nn_nodes = 0\n", "n_nodes"),
+    "zero_nodes": ("[gains.dobac.actor_rbf]\nn_nodes = 0\n", "n_nodes"),
     "negative_substeps": ("[plant]\nsubsteps = -1\n", "substeps"),
     "unknown_table": ("[nosuch]\nx = 1\n", "unknown key"),
     "unknown_key": ("[plant]\nfrixion = 1\n", "unknown key"),
-    "unknown_nested": ("[controller.actor_rbf]\nnodes = 3\n", "unknown key"),
+    "unknown_nested": (
+        "[gains.dobac.actor_rbf]\nnodes = 3\n",
+        "did you mean gains.dobac.actor_rbf.n_nodes",
+    ),
     "unknown_arm_key": ("[arm]\nhome = 'mid'\n", "unknown key"),
 }
 
@@ -310,19 +312,19 @@ def test_degenerate_toml_values_are_refused(here, capsys, text, fragment):
 
 WRONG_TYPES = {
     "bool_as_string": ("[plant]\ntorque_limits = 'no'\n", "true or false"),
-    "bool_as_int": ("[controller]\ntorque_limits = 0\n", "true or false"),
+    "bool_as_int": ("[law]\ntorque_limits = 0\n", "true or false"),
     "int_as_float": ("[simulation]\nrecord_every = 2.0\n", "integer"),
     "int_as_bool": ("[plant]\nsubsteps = true\n", "integer"),
-    "nodes_as_float": ("[controller.critic_rbf]\nn_nodes = 10.5\n", "integer"),
-    "float_as_string": ("[controller]\nk1 = '30'\n", "number"),
-    "float_as_bool": ("[controller]\ndt = true\n", "number"),
+    "nodes_as_float": ("[gains.dobac.critic_rbf]\nn_nodes = 10.5\n", "integer"),
+    "float_as_string": ("[law]\nk1 = '30'\n", "number"),
+    "float_as_bool": ("[law]\ndt = true\n", "number"),
     "string_as_number": ("[plant]\nintegrator = 4\n", "string"),
-    "vector_of_bools": ("[controller]\nR = [true, false]\n", "array"),
-    "vector_as_string": ("[controller]\nQ = '50'\n", "array"),
-    "table_as_number": ("[controller]\nactor_rbf = 3\n", "table"),
+    "vector_of_bools": ("[gains.dobac]\nR = [true, false]\n", "array"),
+    "vector_as_string": ("[gains.dobac]\nQ = '50'\n", "array"),
+    "table_as_number": ("[gains.dobac]\nactor_rbf = 3\n", "table"),
     "controllers_as_number": ("[simulation]\ncontrollers = 3\n", "controller names"),
     "q_home_as_bool": ("[arm]\nq_home = true\n", "mid"),
-    "too_long_per_joint": ("[controller]\nQ = [1.0, 2.0, 3.0]\n", "1 or 2 entries"),
+    "too_long_per_joint": ("[gains.dobac]\nQ = [1.0, 2.0, 3.0]\n", "1 or 2 entries"),
     "too_long_friction": ("[plant.friction]\ncoulomb = [1.0, 2.0, 3.0]\n", "1 or 2 entries"),
 }
 
@@ -335,15 +337,16 @@ def test_toml_types_are_strict(here, capsys, text, fragment):
 
 
 def test_toml_accepts_an_integer_for_a_float(here):
-    path = toml(here / "c.toml", "[controller]\nk1 = 30\nQ = 50\n")
+    path = toml(here / "c.toml", "[law]\nk1 = 30\n[gains.dobac]\nQ = 50\nbeta = 100\n")
     spec = apply_toml(dp.paper_simulation(), dp.load_toml(path))
-    assert spec.controller.k1 == 30.0 and spec.controller.Q == (50.0,)
+    assert spec.law.k1 == 30.0 and spec.gains["controller1"].Q == (50.0,)
+    assert spec.gains["controller1"].beta == 100.0 and type(spec.gains["controller1"].beta) is float
 
 
 def test_no_torque_limits_turns_off_plant_and_controller(here, capsys):
     """k1 = 1e9 asks for torques far beyond the effort limits: with --no-torque-limits no
     tick is saturated and the torque exceeds the limits; without it, both clip."""
-    path = toml(here / "k.toml", "[controller]\nk1 = 1e9\n")
+    path = toml(here / "k.toml", "[law]\nk1 = 1e9\n")
     base = [
         "simulate",
         "--robot",

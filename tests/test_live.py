@@ -150,7 +150,7 @@ def test_streaming_a_simulation_changes_nothing_and_keeps_the_pace(two_link_visu
     def run(monitor=None):
         plant = dp.Plant(two_link_visual, study.plant)
         ctrl = dp.make_controller(
-            "controller1", two_link_visual, study.controller, study.reference, duration
+            "controller1", two_link_visual, study.law, study.reference, duration, gains=study.gains
         )
         return dp.simulate(plant, ctrl, study.reference, duration, monitor=monitor)
 

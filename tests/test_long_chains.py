@@ -158,7 +158,9 @@ def test_chain200_runs_with_the_defaults_under_dobac_and_pd(chain200):
     duration = 1.0
     for name in ("dobac", "pd"):
         plant = dp.Plant(chain200, spec.plant)
-        ctrl = dp.make_controller(name, chain200, spec.controller, reference, duration, plant=plant)
+        ctrl = dp.make_controller(
+            name, chain200, spec.law, reference, duration, plant=plant, gains=spec.gains
+        )
         result = dp.simulate(plant, ctrl, reference, duration)  # raises if it diverges
         assert np.all(np.isfinite(result.q)) and np.abs(result.v).max() < 10.0
         assert result.t[-1] >= duration - 2 * DT

@@ -28,6 +28,6 @@ def test_numpy_controller1_equals_the_compiled_one():
     study = dp.paper_simulation().with_duration(duration).replace(controllers=("controller1",))
     outcome = dp.run(study, progress=False)
     compiled = outcome.records["controller1"]["Mz"]
-    assert plain["ticks"] == round(duration / study.controller.dt)
+    assert plain["ticks"] == round(duration / study.law.dt)
     np.testing.assert_allclose(plain["Mz"], compiled, rtol=1e-9, atol=0)
     assert min(plain["Mz"]) > 0  # the comparison is not of zeros

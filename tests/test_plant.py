@@ -296,7 +296,7 @@ def test_rk4_sees_the_unknowns_of_a_plant_subclass_and_of_a_python_disturbance(t
         ),
     }.items():
         ctrl = dp.make_controller(
-            "pd", two_link, study.controller, study.reference, 0.5, plant=plant
+            "pd", two_link, study.law, study.reference, 0.5, plant=plant, gains=study.gains
         )
         runs[name] = dp.simulate(plant, ctrl, study.reference, 0.5)
         assert plant.unknowns_compiled is (name == "config")

@@ -143,7 +143,7 @@ def closed_loop_run():
     study = dp.paper_simulation()
     arm = study.load_arm()
     plant = dp.Plant(arm, study.plant)
-    ctl = dp.make_controller("controller1", arm, study.controller, study.reference, 2.0)
+    ctl = dp.make_controller("controller1", arm, study.law, study.reference, 2.0, gains=study.gains)
     return arm, dp.simulate(plant, ctl, study.reference, 2.0)
 
 

@@ -6,7 +6,7 @@
    diverging, and its plant's physics agrees with Pinocchio at a random state (ABA and
    RNEA invert each other, M is symmetric positive definite and the inverse of
    computeMinverse, the nominal arm's minverse is the inverse of its mass matrix).
-2. Random configurations (DobacConfig with its RbfConfigs; PlantConfig with its Friction,
+2. Random configurations (LawConfig, DobacGains with its RbfConfigs; PlantConfig, its Friction,
    SinusoidalDisturbance and Payloads) drawn from valid and invalid values: a config is
    either accepted and a 0.05 s run on two_link_planar gives finite output, or it is
    rejected with dobac_pin.ConfigError; finite but absurd values (1e300) may also end in
@@ -258,12 +258,12 @@ def random_chain_property(case):
     physics_checks(arm, plant, t, s, v, tau)
 
     reference = run.build_reference(arm)
-    ctl = make_controller("dobac", arm, run.controller, reference, CHAIN_DURATION)
+    ctl = make_controller("dobac", arm, run.law, reference, CHAIN_DURATION, gains=run.gains)
     try:
         result = dp.simulate(plant, ctl, reference, CHAIN_DURATION, max_velocity=run.max_velocity)
     except DivergenceError as exc:  # pragma: no cover - the failure being looked for
         raise AssertionError(f"DOBAC diverged on a random chain: {exc}") from exc
-    assert result.n == round(CHAIN_DURATION / run.controller.dt)
+    assert result.n == round(CHAIN_DURATION / run.law.dt)
     bad = non_finite(result)
     assert not bad, f"non-finite entries in {bad}"
 
@@ -436,7 +436,7 @@ WRONG_RBF = st.sampled_from([None, "random", {"n_nodes": 10}, 10, (10, 1.0)])
 DOBAC_FIELDS = {
     "k1": scalar(0.5, 100.0),
     "k2": scalar(0.5, 100.0),
-    "a": scalar(0.5, 200.0),
+    "observer_bandwidth": scalar(0.5, 200.0),
     "beta": scalar(0.5, 500.0),
     "kc1": scalar(0.0, 20.0, zero_ok=True),
     "kc2": scalar(0.0, 5.0, zero_ok=True),
@@ -454,6 +454,7 @@ DOBAC_FIELDS = {
     "K_V": vector(-0.01, 0.01, allow_zero=True),
     "torque_limits": {"ok": st.booleans()},
 }
+LAW_FIELDS = ("k1", "k2", "dt", "torque_limits")
 DOBAC_TARGETS = (
     target_names(DOBAC_FIELDS)
     + [f"{rbf}.{k}" for rbf in ("actor_rbf", "critic_rbf") for k in target_names(RBF_FIELDS)]
@@ -466,11 +467,11 @@ def _critic_step_unstable(kwargs: dict, critic_rbf: dict) -> bool:
     Euler's stability bound for valid values: its rate kc1 |K|^2 reaches kc1 gamma^2 N
     (at z1' = 0, every basis function near 1), and the step diverges once that times dt
     passes 2. Such a configuration is valid, and may diverge."""
-    d = dp.DobacConfig()
+    d, law = dp.DobacGains(), dp.LawConfig()
     try:
         kc1 = float(kwargs.get("kc1", d.kc1))
         gamma = float(kwargs.get("gamma", d.gamma))
-        dt = float(kwargs.get("dt", d.dt))
+        dt = float(kwargs.get("dt", law.dt))
         n_c = int(critic_rbf.get("n_nodes", d.critic_rbf.n_nodes))
     except (TypeError, ValueError, OverflowError):
         return False  # a bad value: the config is refused anyway
@@ -482,7 +483,8 @@ def _critic_step_unstable(kwargs: dict, critic_rbf: dict) -> bool:
 
 @st.composite
 def dobac_config(draw):
-    """A thunk building a DobacConfig from drawn fields, and the tags of the fields."""
+    """A thunk building a LawConfig and DobacGains from drawn fields, and the tags of the
+    fields."""
     pick = Picker(draw, DOBAC_TARGETS)
     kwargs = pick.fields("", DOBAC_FIELDS)
     rbfs = {}
@@ -492,12 +494,15 @@ def dobac_config(draw):
             pick.tags.add("bad")
         elif pick.include(name):
             rbfs[name] = pick.fields(name + ".", RBF_FIELDS)
-    note(f"DobacConfig({kwargs!r}, RBFs {rbfs!r})")
+    note(f"LawConfig / DobacGains({kwargs!r}, RBFs {rbfs!r})")
     if _critic_step_unstable(kwargs, rbfs.get("critic_rbf", {})):
         pick.tags.add("extreme")
 
     def build():
-        return dp.DobacConfig(**kwargs, **{k: dp.RbfConfig(**v) for k, v in rbfs.items()})
+        law = {k: kwargs[k] for k in LAW_FIELDS if k in kwargs}
+        gains = {k: v for k, v in kwargs.items() if k not in LAW_FIELDS}
+        rbf = {k: dp.RbfConfig(**v) for k, v in rbfs.items()}
+        return dp.LawConfig(**law), dp.DobacGains(**gains, **rbf)
 
     return build, pick.tags
 
@@ -509,8 +514,13 @@ CONTROLLERS = st.sampled_from(["dobac", "dobac", "ac", "pd", "oracle"])
 
 
 def closed_loop(controller_cfg, plant_cfg, controller: str):
+    """The closed loop of ``controller`` under ``controller_cfg`` = (law, DOBAC's gains)."""
+    law, gains = controller_cfg
     plant = dp.Plant(ARM, plant_cfg)
-    ctl = make_controller(controller, ARM, controller_cfg, REFERENCE, CONFIG_DURATION, plant=plant)
+    dobac = {"controller1": gains, "controller2": gains}
+    ctl = make_controller(
+        controller, ARM, law, REFERENCE, CONFIG_DURATION, plant=plant, gains=dobac
+    )
     return dp.simulate(plant, ctl, REFERENCE, CONFIG_DURATION)
 
 
@@ -712,7 +722,9 @@ def plant_config(draw):
 def plant_config_property(drawn, controller):
     EXAMPLES["plant_config"] += 1
     build, tags = drawn
-    check_outcome(lambda: closed_loop(RUN.controller, build(), controller), tags)
+    check_outcome(
+        lambda: closed_loop((RUN.law, RUN.gains["controller1"]), build(), controller), tags
+    )
 
 
 def test_plant_config(record_property):

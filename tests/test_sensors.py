@@ -81,7 +81,7 @@ def probe_run(arm, sensor, probe=MeasurementProbe, duration=0.5, spec=None):
     spec = spec or dp.paper_simulation()
     reference = spec.build_reference(arm)
     plant = dp.Plant(arm, spec.plant)
-    return dp.simulate(plant, probe(arm, spec.controller), reference, duration, sensor=sensor)
+    return dp.simulate(plant, probe(arm, spec.law), reference, duration, sensor=sensor)
 
 
 def rounded(x: np.ndarray, step: float) -> np.ndarray:
@@ -339,7 +339,7 @@ def test_a_lagged_torque_at_the_limit_is_clipping(tmp_path):
     actuators' limit (not every tick, where it differs from the command). Here the
     controller does not clip (its limits off), the plant's actuators do."""
     arm, spec = slider_arm(tmp_path, effort=1.0)
-    spec = spec.replace(controller=spec.controller.replace(torque_limits=False))
+    spec = spec.replace(law=spec.law.replace(torque_limits=False))
     result = probe_run(arm, SensorConfig(actuator_lag=1e-3), spec=spec, duration=1.0)
     limit = dp.Plant(arm, spec.plant).E[E_LIMIT]
     at_limit = np.any(np.abs(result.tau) >= limit, axis=1)

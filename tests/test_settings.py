@@ -33,18 +33,20 @@ window = 1.5
 controllers = ["dobac", "pd"]
 max_velocity = 50.0
 
-[controller]
+[law]
 k1 = 40.0
 k2 = 12.5
+
+[gains.dobac]
 Q = [10.0, 20.0]
 
-[controller.actor_rbf]
+[gains.dobac.actor_rbf]
 n_nodes = 7
 width = 0.8
 layout = "random"
 seed = 3
 
-[controller.critic_rbf]
+[gains.dobac.critic_rbf]
 n_nodes = 5
 
 [plant]
@@ -103,28 +105,31 @@ def full(tmp_path, base) -> RunSpec:
 
 def test_load_toml_returns_the_document(tmp_path):
     data = load_toml(write(tmp_path, FULL_TOML))
-    assert set(data) == {"simulation", "controller", "plant", "reference"}
-    assert data["controller"]["actor_rbf"]["n_nodes"] == 7
+    assert set(data) == {"simulation", "law", "gains", "plant", "reference"}
+    assert data["gains"]["dobac"]["actor_rbf"]["n_nodes"] == 7
     assert len(data["plant"]["payloads"]) == 2
 
 
 def test_controller_gains(full, base):
-    assert full.controller.k1 == 40.0
-    assert full.controller.k2 == 12.5
-    assert full.controller.Q == (10.0, 20.0)  # TOML arrays become tuples
-    # Untouched fields keep the preset's values.
-    assert full.controller.a == base.controller.a
-    assert full.controller.R == base.controller.R
-    assert full.controller.dt == base.controller.dt
+    assert full.law.k1 == 40.0
+    assert full.law.k2 == 12.5
+    dobac, was = full.gains["controller1"], base.gains["controller1"]
+    assert dobac.Q == (10.0, 20.0)  # TOML arrays become tuples
+    # Untouched fields keep the preset's values, and the other controllers' gains theirs.
+    assert dobac.observer_bandwidth == was.observer_bandwidth
+    assert dobac.R == was.R
+    assert full.law.dt == base.law.dt
+    assert full.gains["controller2"] == base.gains["controller2"]
 
 
 def test_nested_rbf_tables(full, base):
-    assert full.controller.actor_rbf == dp.RbfConfig(n_nodes=7, width=0.8, layout="random", seed=3)
-    critic = full.controller.critic_rbf
+    dobac = full.gains["controller1"]
+    assert dobac.actor_rbf == dp.RbfConfig(n_nodes=7, width=0.8, layout="random", seed=3)
+    critic = dobac.critic_rbf
     assert critic.n_nodes == 5
     assert (critic.width, critic.layout) == (
-        base.controller.critic_rbf.width,
-        base.controller.critic_rbf.layout,
+        base.gains["controller1"].critic_rbf.width,
+        base.gains["controller1"].critic_rbf.layout,
     )
 
 
@@ -167,9 +172,9 @@ def test_simulation_section(full):
 def test_toml_equals_the_python_api(tmp_path, base):
     """The TOML file and the dataclasses are one interface."""
     text = """
-    [controller]
+    [law]
     k1 = 40.0
-    [controller.actor_rbf]
+    [gains.dobac.actor_rbf]
     width = 0.5
     [plant.friction]
     viscous = [1.0, 0.5]
@@ -178,11 +183,15 @@ def test_toml_equals_the_python_api(tmp_path, base):
     window = 2.0
     """
     from_file = apply_toml(base, load_toml(write(tmp_path, text)))
-    cfg = base.controller
+    cfg = base.gains["controller1"]
     by_hand = base.replace(
-        controller=cfg.replace(
-            k1=40.0, actor_rbf=dp.RbfConfig(cfg.actor_rbf.n_nodes, 0.5, cfg.actor_rbf.layout)
-        ),
+        law=base.law.replace(k1=40.0),
+        gains={
+            **base.gains,
+            "controller1": cfg.replace(
+                actor_rbf=dp.RbfConfig(cfg.actor_rbf.n_nodes, 0.5, cfg.actor_rbf.layout)
+            ),
+        },
         plant=base.plant.__class__(
             **{
                 **base.plant.__dict__,
@@ -202,10 +211,12 @@ def test_empty_toml_changes_nothing(tmp_path, base):
 
 
 def test_override_replaces_only_named_fields(base):
-    cfg = override(base.controller, {"k1": 41.0, "actor_rbf": {"n_nodes": 4}}, "controller")
-    rbf = dataclasses.replace(base.controller.actor_rbf, n_nodes=4)
-    assert cfg == base.controller.replace(k1=41.0, actor_rbf=rbf)
-    assert base.controller.k1 != 41.0  # the original is left alone (frozen)
+    law = override(base.law, {"k1": 41.0}, "law")
+    assert law == base.law.replace(k1=41.0)
+    assert base.law.k1 != 41.0  # the original is left alone (frozen)
+    plant = override(base.plant, {"friction": {"coulomb": 0.3}}, "plant")
+    assert plant.friction == dataclasses.replace(base.plant.friction, coulomb=(0.3,))
+    assert plant.disturbance == base.plant.disturbance
 
 
 def test_disturbance_table_on_a_plant_without_one(arm):
@@ -308,7 +319,7 @@ def test_defaults_for_another_arm_derive_from_the_model():
     arm = load_arm("double_pendulum_continuous")
     settings = defaults_for(arm)
     assert settings.study is None
-    assert len(settings.controller.R) == arm.nv
+    assert len(settings.gains["controller1"].R) == arm.nv
     assert settings.build_reference(arm).nv == arm.nv
     assert settings.metric_window == settings.duration / 2
 
@@ -318,11 +329,16 @@ def test_defaults_for_another_arm_derive_from_the_model():
 UNKNOWN = {
     "top": ("[simulations]\nduration = 1.0\n", "config.simulations"),
     "simulation": ("[simulation]\nduraton = 1.0\n", "simulation.duraton"),
-    "controller": ("[controller]\nk3 = 1.0\n", "controller.k3"),
-    "controller.actor_rbf": ("[controller.actor_rbf]\nnodes = 3\n", "controller.actor_rbf.nodes"),
-    "controller.critic_rbf": (
-        "[controller.critic_rbf]\nwidht = 3\n",
-        "controller.critic_rbf.widht",
+    "law": ("[law]\nk3 = 1.0\n", "law.k3"),
+    "gains.dobac": ("[gains.dobac]\nk3 = 1.0\n", "gains.dobac.k3"),
+    "gains.adrc": ("[gains.adrc]\nbandwith = 300\n", "gains.adrc.bandwith"),
+    "gains.dobac.actor_rbf": (
+        "[gains.dobac.actor_rbf]\nnodes = 3\n",
+        "gains.dobac.actor_rbf.nodes",
+    ),
+    "gains.ac.critic_rbf": (
+        "[gains.ac.critic_rbf]\nwidht = 3\n",
+        "gains.ac.critic_rbf.widht",
     ),
     "plant": ("[plant]\nintegrater = 'rk4'\n", "plant.integrater"),
     "plant.friction": ("[plant.friction]\nstiction = 1.0\n", "plant.friction.stiction"),
@@ -348,14 +364,20 @@ def test_unknown_key_raises_naming_it(tmp_path, base, level):
     err = info.value
     assert err.field == field
     assert field in str(err)
-    assert "unknown key" in str(err) and "valid:" in str(err)
+    kind = "unknown gain" if field.startswith("gains.") else "unknown key"
+    assert kind in str(err) and "valid:" in str(err)
 
 
 def test_unknown_key_lists_the_valid_ones(tmp_path, base):
     with pytest.raises(ConfigError) as info:
-        apply_toml(base, load_toml(write(tmp_path, "[controller]\nk3 = 1.0\n")))
-    for name in ("k1", "k2", "ka1", "actor_rbf"):
+        apply_toml(base, load_toml(write(tmp_path, "[law]\nk3 = 1.0\n")))
+    for name in ("k1", "k2", "dt", "torque_limits"):
         assert name in str(info.value)
+    with pytest.raises(dp.GainNotFound) as info:
+        apply_toml(base, load_toml(write(tmp_path, "[gains.dobac]\nka4 = 1.0\n")))
+    assert "did you mean gains.dobac.ka" in str(info.value)  # ka1, ka2, ka3
+    for name in ("gains.dobac.ka1", "gains.dobac.beta", "gains.dobac.actor_rbf.n_nodes"):
+        assert name in info.value.valid
 
 
 def test_unknown_reference_kind(tmp_path, base):
@@ -397,11 +419,11 @@ def test_folder_instead_of_file_raises(tmp_path):
 
 
 BAD_VALUES = {
-    "negative_gain": "[controller]\nk1 = -1.0\n",
-    "gain_as_text": "[controller]\nk1 = 'fast'\n",
-    "rbf_not_table": "[controller]\nactor_rbf = 3\n",
-    "rbf_nodes_float": "[controller.actor_rbf]\nn_nodes = 2.5\n",
-    "rbf_layout": "[controller.actor_rbf]\nlayout = 'hexagonal'\n",
+    "negative_gain": "[law]\nk1 = -1.0\n",
+    "gain_as_text": "[law]\nk1 = 'fast'\n",
+    "rbf_not_table": "[gains.dobac]\nactor_rbf = 3\n",
+    "rbf_nodes_float": "[gains.dobac.actor_rbf]\nn_nodes = 2.5\n",
+    "rbf_layout": "[gains.dobac.actor_rbf]\nlayout = 'hexagonal'\n",
     "controller_not_table": "controller = 3\n",
     "plant_not_table": "plant = 'x'\n",
     "integrator": "[plant]\nintegrator = 'rk45'\n",

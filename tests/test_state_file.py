@@ -30,7 +30,18 @@ T = 0.25  # [s]: 500 ticks, long enough for the weights, the observer and the sa
 
 def paper(duration: float = 2 * T, **changes) -> dp.RunSpec:
     spec = dp.paper_simulation().with_duration(duration)
-    return spec.replace(controller=spec.controller.replace(**changes)) if changes else spec
+    law = {k: changes.pop(k) for k in ("torque_limits",) if k in changes}
+    spec = spec.replace(law=spec.law.replace(**law)) if law else spec
+    return with_dobac(spec, **changes) if changes else spec
+
+
+def with_dobac(spec: dp.RunSpec, **changes) -> dp.RunSpec:
+    """The specification with DOBAC's gains (every DOBAC controller's) changed."""
+    gains = {
+        n: g.replace(**changes) if isinstance(g, dp.DobacGains) else g
+        for n, g in spec.gains.items()
+    }
+    return spec.replace(gains=gains)
 
 
 def trained(name: str = "controller1", spec: dp.RunSpec | None = None, arm=None):
@@ -101,7 +112,9 @@ def test_the_file_is_plain_arrays_and_json(tmp_path):
     assert header["controller"] == "controller1" and header["robot"] == "two_link_planar"
     assert header["joint_names"] == ["joint1", "joint2"] and header["time"] == T
     assert header["model"] == model_fingerprint(controller.model)
-    assert header["config"]["actor_rbf"]["n_nodes"] == 10 and header["meta"] == {"note": "x"}
+    assert header["config"]["gains"]["actor_rbf"]["n_nodes"] == 10 and header["meta"] == {
+        "note": "x"
+    }
     assert ["Wa", [10, 2]] in header["state_layout"]
     assert {
         "state.Wa",
@@ -229,10 +242,10 @@ def test_another_nominal_model_is_refused(tmp_path):
 @pytest.mark.parametrize(
     "rbf, what",
     [
-        (dp.RbfConfig(20, 1.0, "random", 0), "the config's actor_rbf.n_nodes"),
-        (dp.RbfConfig(10, 1.0, "random", 1), "the config's actor_rbf.seed"),
-        (dp.RbfConfig(10, 1.0, "diagonal", 0), "the config's actor_rbf.layout"),
-        (dp.RbfConfig(10, 2.0, "random", 0), "the config's actor_rbf.width"),
+        (dp.RbfConfig(20, 1.0, "random", 0), "the config's gains.actor_rbf.n_nodes"),
+        (dp.RbfConfig(10, 1.0, "random", 1), "the config's gains.actor_rbf.seed"),
+        (dp.RbfConfig(10, 1.0, "diagonal", 0), "the config's gains.actor_rbf.layout"),
+        (dp.RbfConfig(10, 2.0, "random", 0), "the config's gains.actor_rbf.width"),
     ],
 )
 def test_another_rbf_layout_is_refused(rbf, what):
@@ -247,7 +260,7 @@ def test_another_config_is_refused():
     spec = paper(ka3=50.0)
     _, other, _ = build_run(spec, "controller1", spec.load_arm())
     err = mismatch(ControllerState.of(controller), other)
-    assert (err.what, err.saved, err.current) == ("the config's ka3", 5.0, 50.0)
+    assert (err.what, err.saved, err.current) == ("the config's gains.ka3", 5.0, 50.0)
 
 
 def test_a_changed_layout_or_parameter_is_refused_even_with_the_config_the_same():
@@ -326,7 +339,9 @@ def test_restart_keeps_the_weights_and_restarts_the_observer_and_estimator():
     controller.restart(0.0, np.zeros(2), v0)
     np.testing.assert_array_equal(controller.actor.Wa, Wa)
     np.testing.assert_array_equal(controller.critic.Wc, Wc)
-    np.testing.assert_array_equal(controller.observer.h, -controller.config.a * v0)  # xi_hat = 0
+    np.testing.assert_array_equal(
+        controller.observer.h, -controller.gains.observer_bandwidth * v0
+    )  # xi_hat = 0
     np.testing.assert_array_equal(controller.estimator.x2_hat, v0)
     controller.reset(0.0, np.zeros(2), v0)
     assert not np.any(controller.actor.Wa) and not np.any(controller.critic.Wc)

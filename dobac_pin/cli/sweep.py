@@ -1,13 +1,16 @@
-"""``dobac-pin sweep``: a grid of payloads and disturbance scales on any arm.
+"""``dobac-pin sweep``: a grid of payloads, disturbance scales and gains on any arm.
 
     dobac-pin sweep --robot NAME_OR_PATH --grid payload=0,0.5,1 --grid disturbance=0.5,1,2
+                    [--grid adrc.bandwidth=80,160,320]
                     [--controllers dobac,ac] [--executor process|dask|ADDRESS] [--workers N]
                     [--payload-frame FRAME] --out DIR  [every option of simulate]
 
 Each grid point is one closed-loop run (every controller at every combination); the
 records stream to DIR/results.jsonl (resumable: the same command again skips what is
 done) and a summary table is printed. ``payload`` [kg] goes to the arm's tool frame
-unless --payload-frame names another; ``disturbance`` scales the plant's disturbance.
+unless --payload-frame names another; ``disturbance`` scales the plant's disturbance;
+``CONTROLLER.GAIN`` sets that controller's gain (its other controllers' runs do not
+repeat over it: a gain axis varies its own controller only).
 """
 
 from __future__ import annotations
@@ -23,7 +26,8 @@ import warnings
 from functools import partial
 from pathlib import Path
 
-from ..control.registry import canonical_name
+from ..control.gains import gain_specs, parse_gain
+from ..control.registry import REGISTRY, canonical_name, split_gain_name
 from ..exceptions import ConfigError, SweepFileError
 from ..io import prepare_out_dir, write_json
 from ..sim.metrics import joint_units
@@ -43,13 +47,16 @@ from .options import add_run_options, positive_int, prepare_run
 PROG = "dobac-pin"
 
 
-def _grid(text: str) -> tuple[str, list[float]]:
-    """An argparse type: NAME=v1,v2,... with distinct finite values >= 0."""
+def _grid(text: str) -> tuple[str, list]:
+    """An argparse type: NAME=v1,v2,... with distinct finite values >= 0 (payload,
+    disturbance), or CONTROLLER.GAIN=v1,v2,... with distinct values as written (read in
+    the gain's type once the specification is known, :func:`gain_axes`)."""
     name, sep, values = text.partition("=")
     name = name.strip()
-    if not sep or name not in GRID_NAMES:
+    if not sep or (name not in GRID_NAMES and "." not in name):
         raise argparse.ArgumentTypeError(
-            f"--grid takes NAME=v1,v2,... with NAME one of {', '.join(GRID_NAMES)}, got {text!r}"
+            f"--grid takes NAME=v1,v2,... with NAME one of {', '.join(GRID_NAMES)} or "
+            f"CONTROLLER.GAIN (e.g. adrc.bandwidth=80,160,320), got {text!r}"
         )
     items = [v.strip() for v in values.split(",")]
     if items == [""]:
@@ -58,6 +65,11 @@ def _grid(text: str) -> tuple[str, list[float]]:
         raise argparse.ArgumentTypeError(
             f"--grid {name}: an empty value in {values!r} (a comma too many?)"
         )
+    if name not in GRID_NAMES:
+        if len(set(items)) != len(items):
+            twice = next(x for x in items if items.count(x) > 1)
+            raise argparse.ArgumentTypeError(f"--grid {name}: {twice} is given twice")
+        return name, items
     numbers = []
     for item in items:
         try:
@@ -103,7 +115,8 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
         type=_grid,
         action="append",
         default=[],
-        help="NAME=v1,v2,... with NAME payload [kg] or disturbance [scale] (repeatable)",
+        help="NAME=v1,v2,... with NAME payload [kg], disturbance [scale] or a gain "
+        "CONTROLLER.GAIN (e.g. adrc.bandwidth=80,160,320; repeatable)",
     )
     p.add_argument("--payload-frame", help="frame for the grid's payload (default: tool frame)")
     p.add_argument(
@@ -171,13 +184,14 @@ def _axes(args, controllers: int) -> list[tuple[str, list[float]]]:
             "(one run of each controller: dobac-pin simulate)",
         )
     seen = [name for name, _ in args.grid]
-    for name in GRID_NAMES:
+    for name in seen:
         if seen.count(name) > 1:
             raise ConfigError(
                 "--grid", name, f"is given twice: put all its values in one --grid {name}=v1,v2,..."
             )
     grid = dict(args.grid)
     axes = [(n, grid[n]) for n in GRID_NAMES if n in grid]
+    axes += [(n, v) for n, v in args.grid if n not in GRID_NAMES]
     runs = math.prod([controllers, *(len(v) for _, v in axes)])
     if runs > MAX_SETS:
         sizes = " x ".join([f"{controllers} controllers", *(f"{len(v)} {n}" for n, v in axes)])
@@ -187,6 +201,51 @@ def _axes(args, controllers: int) -> list[tuple[str, list[float]]]:
             f"a sweep takes at most {MAX_SETS:,}: split it into several",
         )
     return axes
+
+
+def gain_axes(axes, spec, arm, names) -> list[tuple[str, list]]:
+    """The grid's axes with each gain axis named canonically (``dobac.ka3`` ->
+    ``controller1.ka3``) and its values read in the gain's type; a gain of a controller
+    the sweep does not run is refused (ConfigError), an unknown one names the valid ones."""
+    out = []
+    for axis, values in axes:
+        if axis in GRID_NAMES:
+            out.append((axis, values))
+            continue
+        name, gain = split_gain_name(axis)
+        if name not in names:
+            raise ConfigError(
+                "--grid",
+                axis,
+                f"sets a gain of {name}, which the sweep does not run "
+                f"(--controllers {','.join(names)})",
+            )
+        gains = spec.gains_for(name, arm)
+        out.append((f"{name}.{gain}", [parse_gain(gains, gain, v, name) for v in values]))
+    canonical = [a for a, _ in out]
+    for axis in canonical:
+        if canonical.count(axis) > 1:
+            raise ConfigError("--grid", axis, "is given twice (under two names)")
+    return out
+
+
+def _structural(axis: str) -> bool:
+    """A gain axis that changes a controller's array sizes (an RBF layer's nodes, the
+    critic's shape): its points cannot share a batched rollout."""
+    name, _, gain = axis.partition(".")
+    specs = {s.name: s for s in gain_specs(REGISTRY[name].gains)}
+    return specs[gain].integer or specs[gain].choices is not None
+
+
+def _points(names, axes) -> list[dict]:
+    """Every controller at every combination of the axes that concern it (a gain axis
+    concerns its own controller only)."""
+    points = []
+    for c in names:
+        mine = [(a, v) for a, v in axes if a in GRID_NAMES or a.partition(".")[0] == c]
+        for combo in itertools.product(*[values for _, values in mine]):
+            points.append({"controller": c, **dict(zip([a for a, _ in mine], combo, strict=True))})
+    return points
 
 
 def _check_workers(args) -> None:
@@ -238,7 +297,10 @@ def print_table(records: list[dict], axes, units: list[str]) -> None:
     print("-" * len(head))
     for rec in records:
         p = rec["params"]
-        cells = "".join(f"{p[a]:>13g}" for a, _ in axes)
+        cells = "".join(
+            f"{p[a]:>13g}" if isinstance(p.get(a), int | float) else f"{p.get(a, '-'):>13}"
+            for a, _ in axes
+        )
         if "result" in rec:
             worst = max_by_unit(rec["result"], units)
             tail = "".join(f"{worst.get(u, math.nan):>15.4g}" for u in columns)
@@ -253,19 +315,15 @@ def cmd_sweep(args) -> int:
     if args.payload_frame is not None:
         arm.frame_id(args.payload_frame)
     names = [canonical_name(c) for c in spec.controllers]
-    axes = _axes(args, len(names))
+    axes = gain_axes(_axes(args, len(names)), spec, arm, names)
     # (Not the folder itself: a sweep folder moved elsewhere resumes there.)
     options = {k: v for k, v in vars(args).items() if k not in ("func", "command", "grid", "out")}
-    points = [
-        {"controller": c, **dict(zip([a for a, _ in axes], combo, strict=True))}
-        for c in names
-        for combo in itertools.product(*[values for _, values in axes])
-    ]
+    points = _points(names, axes)
     for axis, values in axes:  # each value makes a valid plant (a bounded mass, ...)
+        owner = axis.partition(".")[0] if axis not in GRID_NAMES else names[0]
         for value in values:
-            valued = point_spec(
-                spec, arm, {"controller": names[0], axis: value}, args.payload_frame
-            )
+            valued = point_spec(spec, arm, {"controller": owner, axis: value}, args.payload_frame)
+            valued.check_size(arm)  # (a gain's value too: an RBF layer's nodes)
             if spec.engine != "pinocchio" and value == values[-1]:
                 with warnings.catch_warnings():  # a check: the runs say what it warns of
                     warnings.simplefilter("ignore")
@@ -313,6 +371,7 @@ def cmd_sweep(args) -> int:
         # take a few seconds to load in each worker process); they run no sensor model,
         # no model error and the Pinocchio plant only.
         batchable = spec.sensor is None and spec.model_error is None and spec.engine == "pinocchio"
+        batchable = batchable and not any(_structural(a) for a, _ in axes if a not in GRID_NAMES)
         batch = arm.vector_space and not args.no_batch and chunk >= 8 and batchable
         batch_fn = partial(run_points, spec, args.payload_frame) if batch else None
         # A damaged results.jsonl is refused (SweepFileError) before anything runs.

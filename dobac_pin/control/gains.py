@@ -223,7 +223,8 @@ def set_gains(gains: Gains, changes: Mapping[str, Any], owner: str = "gains") ->
     """A copy of ``gains`` with the (dotted) names of ``changes`` set and validated:
     an unknown name raises :class:`GainNotFound` (did-you-mean among the valid ones,
     ``owner`` says whose), a bad value ConfigError naming ``owner.name``."""
-    valid = gain_names(gains)
+    layers = [f.name for f in dataclasses.fields(gains) if _nested_class(f) is not None]
+    valid = (*gain_names(gains), *layers)  # a layer's gains one by one, or the layer whole
     top: dict[str, Any] = {}
     inner: dict[str, dict[str, Any]] = {}
     for name, value in changes.items():
@@ -236,6 +237,8 @@ def set_gains(gains: Gains, changes: Mapping[str, Any], owner: str = "gains") ->
             top[head] = value
     try:
         for head, sub in inner.items():
+            if head in top:
+                raise ConfigError(f"{owner}.{head}", top[head], "is set whole and gain by gain")
             top[head] = set_gains(getattr(gains, head), sub, f"{owner}.{head}")
         return dataclasses.replace(gains, **top)
     except ConfigError as exc:

@@ -112,56 +112,12 @@ class ControllerEntry:
         return self.gains.for_arm(arm, law)
 
 
-# In listing order: DOBAC and its variants, then the baselines, the oracle last.
+# In listing order, which is the arena's: the law alone, computed torque, the momentum
+# observer, linear ADRC, DOBAC's observer alone, DOBAC, model-aware DOBAC, Controller 2
+# (not in the arena), and the law fed the true f + d (the best the feedback can do).
 REGISTRY: dict[str, ControllerEntry] = {
     e.name: e
     for e in (
-        ControllerEntry(
-            "controller1",
-            DobacController,
-            CODE_DOBAC,
-            _dobac(True),
-            "DOBAC: actor-critic learning with the disturbance observer",
-            DobacGains,
-            "Controller 1 (DOBAC)",
-            "#1f77b4",
-            learns=True,
-            aliases=("dobac",),
-        ),
-        ControllerEntry(
-            "dobac_model",
-            DobacController,
-            CODE_DOBAC,
-            _dobac(True, True),
-            "model-aware DOBAC: Controller 1 with the nominal C v + G as feed-forward",
-            DobacGains,
-            "model-aware DOBAC",
-            "#17becf",
-            learns=True,
-        ),
-        ControllerEntry(
-            "controller2",
-            DobacController,
-            CODE_DOBAC,
-            _dobac(False),
-            "actor-critic learning without the observer",
-            DobacGains,
-            "Controller 2 (AC, no observer)",
-            "#d62728",
-            learns=True,
-            arena=False,
-            aliases=("ac",),
-        ),
-        ControllerEntry(
-            "dob",
-            DobController,
-            CODE_DOB,
-            _from_gains(DobController),
-            "DOBAC's disturbance observer alone (no actor, no critic)",
-            DobGains,
-            "DOB (observer alone)",
-            "#9467bd",
-        ),
         ControllerEntry(
             "pd",
             PdController,
@@ -201,6 +157,52 @@ REGISTRY: dict[str, ControllerEntry] = {
             AdrcGains,
             "linear ADRC (ESO)",
             "#ff7f0e",
+        ),
+        ControllerEntry(
+            "dob",
+            DobController,
+            CODE_DOB,
+            _from_gains(DobController),
+            "DOBAC's disturbance observer alone (no actor, no critic)",
+            DobGains,
+            "DOB (observer alone)",
+            "#9467bd",
+        ),
+        ControllerEntry(
+            "controller1",
+            DobacController,
+            CODE_DOBAC,
+            _dobac(True),
+            "DOBAC: actor-critic learning with the disturbance observer",
+            DobacGains,
+            "Controller 1 (DOBAC)",
+            "#1f77b4",
+            learns=True,
+            aliases=("dobac",),
+        ),
+        ControllerEntry(
+            "dobac_model",
+            DobacController,
+            CODE_DOBAC,
+            _dobac(True, True),
+            "model-aware DOBAC: Controller 1 with the nominal C v + G as feed-forward",
+            DobacGains,
+            "model-aware DOBAC",
+            "#17becf",
+            learns=True,
+        ),
+        ControllerEntry(
+            "controller2",
+            DobacController,
+            CODE_DOBAC,
+            _dobac(False),
+            "actor-critic learning without the observer",
+            DobacGains,
+            "Controller 2 (AC, no observer)",
+            "#d62728",
+            learns=True,
+            arena=False,
+            aliases=("ac",),
         ),
         ControllerEntry(
             "oracle",

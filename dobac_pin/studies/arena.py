@@ -16,9 +16,10 @@ A *cell* is one closed-loop run: a controller of :data:`CONTROLLERS` on an arm o
   rig then carries 2 kg) and a nominal model whose links' masses, centres of mass and
   inertias are off by up to 20 % (``NominalError(0.2, seed=0)``).
 
-One tuning rule: each arm's gains are those of its specification (the paper's for the
-paper's arms, :func:`~dobac_pin.studies.defaults.defaults_for` for UR5 and Panda), the same
-for every controller and every condition; nothing is tuned per controller or per cell.
+One tuning rule: each arm's gains are those of its specification (the paper's law, and
+the paper's gains for DOBAC and dob, on the paper's arms; each controller's defaults,
+:func:`~dobac_pin.studies.defaults.defaults_for`, for UR5 and Panda), the same for every
+condition; nothing is tuned per cell.
 
 Each cell is a parameter set of :func:`~dobac_pin.studies.sweep.sweep` run by the
 module-level :func:`arena_point` (so any executor runs it, a Dask cluster too): its record
@@ -43,6 +44,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 
+from ..control.registry import REGISTRY
 from ..exceptions import ConfigError
 from ..model.perturb import NominalError
 from ..plant.sensors import SensorConfig
@@ -53,10 +55,10 @@ from .sweep import run_point
 
 ARENA_DURATION = 10.0  # [s] each cell's run; the metrics over its second half
 
-# The controllers, in the table's order: no compensation, the model-based baseline, the
-# momentum observer, linear ADRC, DOBAC's observer alone, DOBAC, model-aware DOBAC, and the
-# law fed the true f + d (the best the feedback can do).
-CONTROLLERS = ("pd", "ctc", "mob", "adrc", "dob", "dobac", "dobac_model", "oracle")
+# The controllers, in the table's order (the registry's: no compensation, the model-based
+# baseline, the momentum observer, linear ADRC, DOBAC's observer alone, DOBAC, model-aware
+# DOBAC, and the law fed the true f + d): every entry that enters the arena, by its short name.
+CONTROLLERS = tuple(e.short for e in REGISTRY.values() if e.arena)
 BASELINE = "pd"  # the controller every cell's Mz is compared with
 
 # Panda's two finger joints (the second mimics the first) are locked at home: the arena

@@ -226,12 +226,12 @@ class RunSpec:
         return self.arm.load()
 
     def check_joint_vectors(self, arm: Arm) -> None:
-        """Refuse a per-joint setting (Q, R, K_V, friction, disturbance) whose length is
+        """Refuse a per-joint setting (a per-joint gain of any controller's gains: DOBAC's Q, R,
+        K_V; the plant's friction, disturbance) whose length is
         neither 1 (every joint) nor the arm's nv, before anything runs."""
         plant = self.plant
-        for name in self.controllers:
-            gains = self.gains.get(canonical_name(name))
-            for spec in gain_specs(gains) if gains is not None else ():
+        for name, gains in self.gains.items():  # every controller's given gains, run or not
+            for spec in gain_specs(gains):
                 if spec.per_joint:
                     broadcast(getattr(gains, spec.name), arm.nv, f"gains.{name}.{spec.name}")
         groups = (

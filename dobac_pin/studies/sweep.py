@@ -337,11 +337,19 @@ def point_spec(
 ) -> RunSpec:
     """The specification of a grid point: ``payload`` [kg] at ``payload_frame`` (default:
     the arm's tool frame), ``disturbance`` a scale on the plant's disturbance torque,
-    ``controller`` the one controller to run."""
+    ``controller`` the one controller to run, and any gain by its dotted name
+    (``"adrc.bandwidth": 320.0``, :meth:`RunSpec.with_gains`)."""
     plant = spec.plant
-    unknown = set(point) - {"controller", *GRID_NAMES}
+    gains = {k: v for k, v in point.items() if "." in k}
+    unknown = set(point) - {"controller", *GRID_NAMES, *gains}
     if unknown or "controller" not in point:
-        raise ConfigError("point", dict(point), f"takes controller and {', '.join(GRID_NAMES)}")
+        raise ConfigError(
+            "point",
+            dict(point),
+            f"takes controller, {', '.join(GRID_NAMES)} and gains (CONTROLLER.GAIN)",
+        )
+    if gains:
+        spec = spec.with_gains(gains)
     mass = float(point.get("payload", 0.0))
     if not mass >= 0:
         raise ConfigError("payload", mass, "must be >= 0 [kg]")

@@ -30,9 +30,9 @@ import sys
 from collections.abc import Mapping
 from pathlib import Path
 
-from ..control.gains import Gains, flatten, gain_values
-from ..control.registry import canonical_name
-from ..exceptions import ConfigError
+from ..control.gains import Gains, flatten, gain_names, gain_values
+from ..control.registry import REGISTRY, canonical_name
+from ..exceptions import ConfigError, GainNotFound
 from ..model.perturb import NominalError
 from ..plant.config import Friction, Payload, SinusoidalDisturbance
 from ..plant.sensors import SensorConfig
@@ -191,17 +191,31 @@ def gains_table(settings: RunSpec, table) -> RunSpec:
     RBF layer), each value of the gain's type."""
     if not isinstance(table, dict):
         raise ConfigError("gains", table, "must be a table of controllers ([gains.NAME])")
-    changes: dict = {}
     for name, sub in table.items():
         canonical = canonical_name(name)
         if not isinstance(sub, dict):
             raise ConfigError(f"gains.{name}", sub, "must be a table ([gains.NAME])")
-        given = settings.gains.get(canonical)
-        current = gain_values(given) if given is not None else {}
+        cls = REGISTRY[canonical].gains
+        given = settings.gains.get(canonical) or cls()
+        layers = {f.name: getattr(given, f.name) for f in dataclasses.fields(given)}
+        layers = {k: v for k, v in layers.items() if isinstance(v, Gains)}  # RBF layers
+        valid = (*gain_names(cls), *layers)
+        current = {**gain_values(given), **layers}
+        changes: dict = {}
         for key, value in flatten(sub).items():
+            if key not in valid:
+                names = gain_names(cls)
+                raise GainNotFound(f"gains.{name}.{key}", [f"gains.{name}.{v}" for v in names])
             check_type(f"gains.{name}.{key}", value, current.get(key))
             changes[f"{canonical}.{key}"] = tuple(value) if isinstance(value, list) else value
-    return settings.with_gains(changes)
+        try:
+            settings = settings.with_gains(changes)
+        except ConfigError as exc:  # named as the file names it: gains.dobac.ka3
+            if not exc.field.startswith(f"{canonical}."):
+                raise
+            field = f"gains.{name}.{exc.field.partition('.')[2]}"
+            raise ConfigError(field, exc.value, exc.requirement) from None
+    return settings
 
 
 def _toml_value(value) -> str:

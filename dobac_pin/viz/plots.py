@@ -16,28 +16,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .._parallel import fork_map  # noqa: E402
+from ..control.registry import ALIASES, REGISTRY  # noqa: E402
 from ..io import write_atomic  # noqa: E402
 from ..sim.metrics import result_units, unit_of  # noqa: E402
 from ..sim.result import SimulationResult  # noqa: E402
 
-COLORS = {
-    "controller1": "#1f77b4",
-    "controller2": "#d62728",
-    "pd": "#7f7f7f",
-    "oracle": "#2ca02c",
-    "dobac": "#1f77b4",
-    "ac": "#d62728",
-    "reference": "#000000",
-    "truth": "#000000",
-}
-LABELS = {
-    "controller1": "Controller 1 (DOBAC)",
-    "controller2": "Controller 2 (AC, no observer)",
-    "pd": "PD (no compensation)",
-    "oracle": "oracle (true f + d)",
-    "dobac": "DOBAC (Controller 1)",
-    "ac": "AC, no observer (Controller 2)",
-}
+# What is drawn beside the runs (a controller's colour and label are its registry entry's).
+COLORS = {"reference": "#000000", "truth": "#000000"}
 # Line styles that keep runs apart where their curves coincide (``ac`` and ``pd`` differ by
 # about 1e-5 relative on the UR5): pd a wide pale band, the others thin lines on top of it.
 LINES = {
@@ -64,12 +49,20 @@ MAX_JOINT_AXES = 12  # joints a figure draws at most (the ones with the largest 
 SAME = 1e-3  # two runs whose curves differ by less than this (relative) get a note
 
 
+def _entry(label: str):
+    """The registry entry of a run named ``label`` (a controller or an alias), or None."""
+    return REGISTRY.get(ALIASES.get(label, label))
+
+
 def _color(label: str, i: int) -> str:
-    return COLORS.get(label, f"C{i % 10}")
+    entry = _entry(label)
+    return entry.color if entry is not None else COLORS.get(label, f"C{i % 10}")
 
 
-def _label(label: str) -> str:
-    return LABELS.get(label, label)
+def controller_label(label: str) -> str:
+    """The legend label of a run: its controller's registry label, or the run's name."""
+    entry = _entry(label)
+    return entry.label if entry is not None else label
 
 
 def _line(label: str, i: int, lw: float = 0.9) -> dict:
@@ -78,7 +71,7 @@ def _line(label: str, i: int, lw: float = 0.9) -> dict:
         "color": _color(label, i),
         "lw": lw,
         "zorder": 2,
-        "label": _label(label),
+        "label": controller_label(label),
         **LINES.get(label, {}),
     }
 
@@ -226,7 +219,7 @@ def plot_tracking(result: SimulationResult, path: str | Path, title: str = "") -
     with plt.rc_context(STYLE):
         joints = shown_joints(result)
         fig, axes = _joint_axes(
-            joints, result.nv, title or f"Tracking, {_label(result.controller)}"
+            joints, result.nv, title or f"Tracking, {controller_label(result.controller)}"
         )
         for j, ax in zip(joints, axes, strict=True):
             _plot(ax, result.t, result.s_ref[:, j], color="k", lw=1.0, ls="--", label="reference")
@@ -286,7 +279,7 @@ def plot_errors(
                             lw=1.0,
                             ls=":",
                             zorder=3,
-                            label=f"± paper Mz, {_label(label)}",
+                            label=f"± paper Mz, {controller_label(label)}",
                         )
             _joint_title(axes[row, 0], first, j)
             axes[row, 0].set_ylabel(f"z1 [{units[j]}]")
@@ -344,7 +337,7 @@ def plot_estimates(
                         color=color,
                         lw=0.9,
                         ls="--",
-                        label=f"estimate, {_label(label)}",
+                        label=f"estimate, {controller_label(label)}",
                     )
             _joint_title(ax, first, j)
             ax.set_ylabel(f"f + d [{units[j]}]")
@@ -414,7 +407,7 @@ def plot_index_vs_payload(
                 values,
                 width,
                 color=_color(label, i),
-                label=_label(label),
+                label=controller_label(label),
             )
         ax.set_xticks(x, [f"{p:g}" for p in payloads])
         ax.set_xlabel("payload mp [kg]")

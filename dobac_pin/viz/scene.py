@@ -30,7 +30,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from ..control.registry import ALIASES
+from ..control.registry import ALIASES, REGISTRY
 from ..model.arm import Arm
 from ..model.meshes import load_visuals
 
@@ -48,7 +48,6 @@ PATHS = "/meshcat/paths"
 GHOST_COLOR = 0x2CA02C  # the reference: green, translucent
 GHOST_OPACITY = 0.3
 REFERENCE_COLOR = 0x2CA02C
-PATH_COLORS = {"controller1": 0x1F77B4, "controller2": 0xD62728, "pd": 0x7F7F7F, "oracle": 0x2CA02C}
 EE_COLOR = 0x9467BD  # a run whose controller has no colour of its own
 MAX_PATH_POINTS = 4000
 GRID = "/Grid"  # meshcat's floor: a GridHelper of 40 x 40 cells of 0.5 m, 10 m each side of 0
@@ -346,8 +345,10 @@ def style_commands() -> list[dict]:
 
 
 def path_color(controller: str) -> int:
-    """The end-effector path's colour: the controller's colour in the figures."""
-    return PATH_COLORS.get(ALIASES.get(controller, controller), EE_COLOR)
+    """The end-effector path's colour: the controller's colour in the figures (its
+    registry entry's), EE_COLOR for a run of no registered controller."""
+    entry = REGISTRY.get(ALIASES.get(controller, controller))
+    return EE_COLOR if entry is None else int(entry.color.lstrip("#"), 16)
 
 
 def path_indices(n: int, limit: int = MAX_PATH_POINTS) -> np.ndarray:
