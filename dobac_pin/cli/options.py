@@ -10,9 +10,8 @@ import weakref
 from dataclasses import replace
 from pathlib import Path
 
-from ..control.gains import parse_gain
 from ..control.oracle import check_truth
-from ..control.registry import REGISTRY, canonical_name, split_gain_name
+from ..control.registry import REGISTRY, canonical_name
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..model.perturb import NominalError
@@ -26,6 +25,7 @@ from ..studies.presets import STUDIES
 from ..studies.references import ReferenceSpec, check_reference_end, held
 from ..studies.spec import ArmSource, RunSpec
 from ..studies.toml import apply_toml, check_arm_table, load_toml
+from .gain_options import add_gain_option, gain_changes
 
 
 class StoreOnce(argparse.Action):
@@ -115,31 +115,6 @@ def names(text: str) -> list[str]:
     return [x.strip() for x in text.split(",") if x.strip()]
 
 
-def gain_setting(text: str) -> tuple[str, str]:
-    """An argparse type: ``CONTROLLER.GAIN=VALUE`` (the name and the value's text, which
-    the gain's own type reads, :func:`gain_changes`)."""
-    name, sep, value = text.partition("=")
-    name, value = name.strip(), value.strip()
-    if not sep or "." not in name or not value:
-        raise argparse.ArgumentTypeError(
-            f"--gain takes CONTROLLER.GAIN=VALUE (e.g. adrc.bandwidth=320), got {text!r}"
-        )
-    return name, value
-
-
-def gain_changes(spec: RunSpec, arm: Arm, settings) -> dict:
-    """``--gain`` settings (name, text) as dotted gain values, each read in its gain's
-    type (an unknown controller or gain: ControllerNotFound / GainNotFound, did-you-mean)."""
-    changes: dict = {}
-    for dotted, text in settings:
-        name, gain = split_gain_name(dotted)
-        key = f"{name}.{gain}"
-        if key in changes:
-            raise ConfigError(f"--gain {dotted}", text, "is given twice: give each gain once")
-        changes[key] = parse_gain(spec.gains_for(name, arm), gain, text, name)
-    return changes
-
-
 def q_home(text: str) -> str | tuple[float, ...]:
     """An argparse type: ``mid`` or comma-separated finite numbers."""
     if text.strip().lower() == "mid":
@@ -206,15 +181,7 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
         help="[s] (default 20; the paper's studies 40)",
     )
     p.add_argument("--dt", type=positive_float("--dt"), help="control period [s] (default 5e-4)")
-    p.add_argument(
-        "--gain",
-        type=gain_setting,
-        action="append",
-        default=[],
-        metavar="CONTROLLER.GAIN=VALUE",
-        help="set one controller's gain, e.g. adrc.bandwidth=320 or dobac.actor_rbf.width=3 "
-        "(repeatable; docs/controllers.md lists every gain)",
-    )
+    add_gain_option(p)
     p.add_argument(
         "--window",
         type=positive_float("--window"),

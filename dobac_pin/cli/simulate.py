@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import warnings
 from pathlib import Path
 
 from .._validation import check_writable
+from ..control.gains import gain_values
 from ..io import output_folder, write_json
 from ..plant.engines import engine_record
 from ..studies.references import check_reference_limits
@@ -98,6 +100,9 @@ def cmd_simulate(args) -> int:
                 "window_s": window,
                 "duration_s": spec.duration,
                 "dt_s": spec.law.dt,
+                "law": dataclasses.asdict(spec.law),
+                # each run's gains by name, as --gain and [gains.NAME] take them
+                "gains": {n: gain_values(spec.gains_for(n, arm)) for n in outcome.results},
                 "sensor": spec.sensor and spec.sensor.record(),
                 "model_error": spec.model_error and spec.model_error.record(),
                 "engine": _engine(spec, outcome.results),

@@ -110,7 +110,7 @@ class DobacGains(Gains):
         20.0,
         unit="1/s",
         meaning="disturbance-observer gain a, Eq. (7): the bandwidth of its estimate",
-        rule="(k1 + k2) / 2 (20 /s at the default law: the paper's a)",
+        rule="2 (k1 + k2) (80 /s at the default law), as dob's observer; the paper's 20",
         check="positive",
         search=(5.0, 200.0),
         log=True,
@@ -271,12 +271,12 @@ class DobacGains(Gains):
 
     @classmethod
     def for_arm(cls, arm, law: LawConfig) -> DobacGains:
-        """The defaults on an arm: the observer at half the law's bandwidth, an actor that
-        carries the lumped term (ka1 = 0.1, ka2 = 0.01, ka3 = 500: a share of 98 %, 50
+        """The defaults on an arm: the observer at twice the law's bandwidth (dob's), an
+        actor that carries the lumped term (ka1 = 0.1, ka2 = 0.01, ka3 = 500: a share of 98 %, 50
         random nodes of width 3), Q = 50 and R_j = 1 / M_jj(q_home)^2 (docs/defaults.md)."""
         m_diag = np.diag(arm.mass_matrix(arm.q_home))
         return cls(
-            observer_bandwidth=law.bandwidth / 2,
+            observer_bandwidth=2.0 * law.bandwidth,
             ka1=0.1,
             ka2=0.01,
             ka3=500.0,

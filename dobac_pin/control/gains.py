@@ -298,3 +298,48 @@ def parse_gain(gains: Gains, name: str, text: str, owner: str = "gains") -> Any:
         )
         raise ConfigError(where, text, f"must be {kind}") from None
     return text
+
+
+def _number(x: float) -> str:
+    return f"{x:g}"
+
+
+def _search_cell(spec: GainSpec) -> str:
+    if spec.choices is not None:
+        return ", ".join(f"`{c}`" for c in spec.choices)
+    if spec.low is None:
+        return "not searched"
+    scale = "integers" if spec.integer else ("log" if spec.log else "linear")
+    return f"{_number(spec.low)} to {_number(spec.high)} ({scale})"
+
+
+def _stable_cell(spec: GainSpec) -> str:
+    if spec.stable_low is None and spec.stable_high is None:
+        return "-"
+    low = "" if spec.stable_low is None else _number(spec.stable_low)
+    high = "" if spec.stable_high is None else _number(spec.stable_high)
+    note = f": {spec.stable_note}" if spec.stable_note else ""
+    return f"{low} to {high}{note}"
+
+
+def gains_markdown(groups) -> str:
+    """The Markdown tables of gains (docs/controllers.md's): ``groups`` is a sequence of
+    (heading, gains class), one table per class (a class with no gains: one line)."""
+    lines: list[str] = []
+    for heading, cls in groups:
+        specs = gain_specs(cls)
+        lines.append(f"### {heading}")
+        lines.append("")
+        if not specs:
+            lines.append(f"`{cls.__name__}`: no gains of its own (k1, k2 are the law's).")
+            lines.append("")
+            continue
+        lines.append(f"`{cls.__name__}`:")
+        lines.append("")
+        lines.append("| gain | unit | meaning | default | search range | stable range |")
+        lines.append("|---|---|---|---|---|---|")
+        for s in specs:
+            cells = (f"`{s.name}`", s.unit, s.meaning, s.rule, _search_cell(s), _stable_cell(s))
+            lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+        lines.append("")
+    return "\n".join(lines)

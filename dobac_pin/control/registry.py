@@ -26,7 +26,7 @@ from .config import DobacGains, LawConfig
 from .ctc import ComputedTorqueController, CtcGains
 from .dob import DobController, DobGains
 from .dobac import DobacController, actor_normalisation
-from .gains import Gains, gain_specs, set_gains
+from .gains import Gains, gain_specs, gains_markdown, set_gains
 from .mob import MobGains, MomentumObserverController
 from .oracle import OracleController, OracleGains
 from .pd import PdController, PdGains
@@ -306,3 +306,13 @@ def kernel_code(controller: TrackingController) -> int | None:
     runs through its ``kernel`` instead)."""
     kernel = type(controller).kernel
     return next((c for cls, c in _CODES.items() if cls.kernel is kernel), None)
+
+
+def gains_tables() -> str:
+    """docs/controllers.md's tables of every controller's gains, generated from the
+    registry (one per gains class, headed by the controllers that share it)."""
+    groups: dict[type[Gains], list[str]] = {}
+    for entry in REGISTRY.values():
+        alias = f" (`{'`, `'.join(entry.aliases)}`)" if entry.aliases else ""
+        groups.setdefault(entry.gains, []).append(f"`{entry.name}`{alias}")
+    return gains_markdown([(", ".join(names), cls) for cls, names in groups.items()])

@@ -65,6 +65,9 @@ def controller_label(label: str) -> str:
     return entry.label if entry is not None else label
 
 
+_label = controller_label  # the name viz.learning draws its legend with
+
+
 def _line(label: str, i: int, lw: float = 0.9) -> dict:
     """Colour, width, dashes and legend label of run ``label`` (the ``i``-th)."""
     return {

@@ -1,0 +1,51 @@
+"""The command line's ``--gain CONTROLLER.GAIN=VALUE``: one controller's gain, read in
+its own type (``dobac_pin.control.gains.parse_gain``), the same dotted names as TOML's
+``[gains.NAME]`` tables and sweep grids."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..control.gains import parse_gain
+from ..control.registry import split_gain_name
+from ..exceptions import ConfigError
+from ..model.arm import Arm
+from ..studies.spec import RunSpec
+
+
+def gain_setting(text: str) -> tuple[str, str]:
+    """An argparse type: ``CONTROLLER.GAIN=VALUE`` (the name and the value's text, which
+    the gain's own type reads, :func:`gain_changes`)."""
+    name, sep, value = text.partition("=")
+    name, value = name.strip(), value.strip()
+    if not sep or "." not in name or not value:
+        raise argparse.ArgumentTypeError(
+            f"--gain takes CONTROLLER.GAIN=VALUE (e.g. adrc.bandwidth=320), got {text!r}"
+        )
+    return name, value
+
+
+def gain_changes(spec: RunSpec, arm: Arm, settings) -> dict:
+    """``--gain`` settings (name, text) as dotted gain values, each read in its gain's
+    type (an unknown controller or gain: ControllerNotFound / GainNotFound, did-you-mean)."""
+    changes: dict = {}
+    for dotted, text in settings:
+        name, gain = split_gain_name(dotted)
+        key = f"{name}.{gain}"
+        if key in changes:
+            raise ConfigError(f"--gain {dotted}", text, "is given twice: give each gain once")
+        changes[key] = parse_gain(spec.gains_for(name, arm), gain, text, name)
+    return changes
+
+
+def add_gain_option(p: argparse.ArgumentParser) -> None:
+    """``--gain``, repeatable (every command that simulates takes it)."""
+    p.add_argument(
+        "--gain",
+        type=gain_setting,
+        action="append",
+        default=[],
+        metavar="CONTROLLER.GAIN=VALUE",
+        help="set one controller's gain, e.g. adrc.bandwidth=320 or dobac.actor_rbf.width=3 "
+        "(repeatable; docs/controllers.md lists every gain)",
+    )
