@@ -22,6 +22,7 @@ from ..studies.presets import STUDIES
 from ..studies.references import ReferenceSpec, held
 from ..studies.spec import ArmSource, RunSpec
 from ..studies.toml import apply_toml, check_arm_table, load_toml
+from .gain_options import add_gain_option, gain_changes
 
 
 class StoreOnce(argparse.Action):
@@ -177,6 +178,7 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
         help="[s] (default 20; the paper's studies 40)",
     )
     p.add_argument("--dt", type=positive_float("--dt"), help="control period [s] (default 5e-4)")
+    add_gain_option(p)
     p.add_argument(
         "--window",
         type=positive_float("--window"),
@@ -422,14 +424,14 @@ def add_record_option(p: argparse.ArgumentParser) -> None:
 def check_record_every(every: int | None, spec: RunSpec) -> None:
     """Refuse a ``--record-every`` beyond the run's recorded ticks (its file would keep
     one sample) before anything runs."""
-    n, rows = ticks(spec.duration, spec.controller.dt, spec.record_every)
+    n, rows = ticks(spec.duration, spec.law.dt, spec.record_every)
     if every is not None and every > rows:
         what = f"{n} control ticks" + ("" if rows == n else f", {rows} of them recorded")
         raise ConfigError(
             "--record-every",
             every,
             f"is more than the run has ({what}: "
-            f"{spec.duration:g} s at dt = {spec.controller.dt:g} s); give "
+            f"{spec.duration:g} s at dt = {spec.law.dt:g} s); give "
             f"N <= {rows} (1: every tick)",
         )
 
@@ -468,16 +470,16 @@ def prepare_run(args: argparse.Namespace) -> BoundSpec:
     if args.controllers is not None:
         changes["controllers"] = tuple(args.controllers)
     if args.dt is not None:
-        changes["controller"] = spec.controller.replace(dt=args.dt)
+        changes["law"] = spec.law.replace(dt=args.dt)
     plant = spec.plant
     if args.payload:
         plant = replace(plant, payloads=plant.payloads + tuple(args.payload))
-    controller = changes.get("controller", spec.controller)
+    law = changes.get("law", spec.law)
     if args.no_torque_limits:
         plant = replace(plant, torque_limits=False)
-        controller = controller.replace(torque_limits=False)
-    changes["plant"], changes["controller"] = plant, controller
-    changes["sensor"] = sensor_setting(args, spec.sensor, controller.dt)
+        law = law.replace(torque_limits=False)
+    changes["plant"], changes["law"] = plant, law
+    changes["sensor"] = sensor_setting(args, spec.sensor, law.dt)
     changes["model_error"] = model_error_setting(args, spec.model_error)
     if args.reference is not None:
         kind = args.reference
@@ -493,6 +495,8 @@ def prepare_run(args: argparse.Namespace) -> BoundSpec:
     cutoff = getattr(args, "sensor_velocity_cutoff", None) is not None
     flags = {"velocity_cutoff": "--velocity-cutoff"} if cutoff else {}
     spec = flagged(lambda: spec.replace(**changes), flags)
+    if getattr(args, "gain", None):
+        spec = spec.with_gains(gain_changes(spec, arm, args.gain))
     bound = spec.bind(arm)
     check_record_every(getattr(args, "record_every", None), spec)
     return bound

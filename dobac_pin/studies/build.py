@@ -17,6 +17,12 @@ def build_run(spec: RunSpec, name: str, arm: Arm, reference=None):
     plant = spec.build_plant(arm)
     nominal = nominal_arm(arm, spec.model_error)
     controller = make_controller(
-        name, nominal, spec.controller, reference, spec.duration, plant=plant
+        name,
+        nominal,
+        spec.law,
+        reference,
+        spec.duration,
+        plant=plant,
+        gains=spec.gains_for(name, nominal),
     )
     return plant, controller, reference

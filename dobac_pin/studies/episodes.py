@@ -213,7 +213,7 @@ class Learning:
         run), and the episodes of every controller stay under the work limit
         (:func:`~dobac_pin._validation.check_work`: a run of 10^8 episodes is refused,
         not started)."""
-        ticks = run_ticks(spec.duration, spec.controller.dt)[0] * spec.plant.substeps
+        ticks = run_ticks(spec.duration, spec.law.dt)[0] * spec.plant.substeps
         check_work(
             "the episodes",
             float(ticks) * self.episodes * len(spec.controllers),

@@ -268,7 +268,7 @@ def _run_all(
         )
     parallel = min(workers, len(names)) > 1 and can_fork()
     if parallel:
-        total = len(names) * ticks(spec.duration, spec.controller.dt, spec.record_every)[0]
+        total = len(names) * ticks(spec.duration, spec.law.dt, spec.record_every)[0]
         total *= learning.episodes if learning is not None else 1
         bar = ProgressBar(f"{arm.name}: {len(names)} runs", enabled=progress)
         done = fork_map(one, names, workers, progress=lambda n: bar(n, total))

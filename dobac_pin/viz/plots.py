@@ -17,28 +17,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .._parallel import fork_map  # noqa: E402
+from ..control.registry import ALIASES, REGISTRY  # noqa: E402
 from ..io import write_atomic  # noqa: E402
 from ..sim.metrics import result_units, unit_of  # noqa: E402
 from ..sim.result import SimulationResult  # noqa: E402
 
-COLORS = {
-    "controller1": "#1f77b4",
-    "controller2": "#d62728",
-    "pd": "#7f7f7f",
-    "oracle": "#2ca02c",
-    "dobac": "#1f77b4",
-    "ac": "#d62728",
-    "reference": "#000000",
-    "truth": "#000000",
-}
-LABELS = {
-    "controller1": "Controller 1 (DOBAC)",
-    "controller2": "Controller 2 (AC, no observer)",
-    "pd": "PD (no compensation)",
-    "oracle": "oracle (true f + d)",
-    "dobac": "DOBAC (Controller 1)",
-    "ac": "AC, no observer (Controller 2)",
-}
+# What is drawn beside the runs (a controller's colour and label are its registry entry's).
+COLORS = {"reference": "#000000", "truth": "#000000"}
 # Line styles that keep runs apart where their curves coincide (``ac`` and ``pd`` differ by
 # about 1e-5 relative on the UR5): pd a wide pale band, the others thin lines on top of it.
 LINES = {
@@ -65,12 +50,21 @@ MAX_JOINT_AXES = 12  # joints a figure draws at most (the ones with the largest 
 SAME = 1e-3  # two runs whose curves differ by less than this (relative) get a note
 
 
+def _entry(label: str):
+    """The registry entry of a run named ``label`` (a controller or an alias), or None."""
+    return REGISTRY.get(ALIASES.get(label, label))
+
+
 def line_color(label: str, i: int) -> str:
-    return COLORS.get(label, f"C{i % 10}")
+    """The colour of run ``label`` (the ``i``-th): its controller's registry colour."""
+    entry = _entry(label)
+    return entry.color if entry is not None else COLORS.get(label, f"C{i % 10}")
 
 
 def display_label(label: str) -> str:
-    return LABELS.get(label, label)
+    """The legend label of a run: its controller's registry label, or the run's name."""
+    entry = _entry(label)
+    return entry.label if entry is not None else label
 
 
 def _line(label: str, i: int, lw: float = 0.9) -> dict:
