@@ -200,6 +200,22 @@ def test_transfer_runs_the_other_reference_from_the_trained_state_and_from_zero(
     assert out["from_trained"][0]["Mz"] == out["from_zero"][0]["Mz"]  # nothing to transfer
 
 
+def test_transfer_runs_under_the_specifications_sensor_and_record_every():
+    """transfer's runs see what the specification's own runs see: with realistic sensing
+    its run from zero is the sensed run (not the ideal one), recorded every k-th tick."""
+    spec = paper().replace(sensor=dp.plant.sensors.SensorConfig.realistic(), record_every=5)
+    arm = spec.load_arm()
+    test = RampedSine(amplitude=(0.4, 0.5), omega=(2.0,))
+    trained, _ = episodes_of("controller1", 1, spec, sensor=spec.sensor)
+    out = transfer(spec, "controller1", arm, test, trained.state)
+    plant, controller, _ = build_run(spec, "controller1", arm, test)
+    sensed = dp.simulate(plant, controller, test, D, sensor=spec.sensor, record_every=5)
+    assert out["from_zero"][0] == episode_record(sensed, D / 2, 1)
+    plant, controller, _ = build_run(spec, "controller1", arm, test)
+    ideal = dp.simulate(plant, controller, test, D, record_every=5)
+    assert out["from_zero"][0]["Mz"] != episode_record(ideal, D / 2, 1)["Mz"]
+
+
 def test_the_learning_figure_and_tables(tmp_path):
     done, _ = episodes_of("controller1", 2)
     diverged = [{"episode": 1, "error": "simulation diverged at t = 0.1 s"}]

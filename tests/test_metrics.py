@@ -204,3 +204,35 @@ def test_errors_keep_their_facts_through_pickling(error):
     back = pickle.loads(pickle.dumps(error))
     assert type(back) is type(error) and str(back) == str(error)
     assert vars(back) == vars(error)
+
+
+def test_roughness_is_the_rms_of_the_tick_to_tick_change_of_the_applied_torque():
+    """By hand on 10 ticks whose last 5 (the window) hold tau = 0, 1, -1, 2, 2 on joint 1
+    and a ramp of 0.5 per tick on joint 2: changes (1, -2, 3, 0) and (0.5, 0.5, 0.5, 0.5)."""
+    tau = np.zeros((10, 2))
+    tau[:5] = 100.0  # outside the window, and the step into it, must not count
+    tau[5:, 0] = [0.0, 1.0, -1.0, 2.0, 2.0]
+    tau[5:, 1] = 0.5 * np.arange(5)
+    result = make_result(10, tau=tau)
+    rough = dp.sim.roughness(result, 5 * DT - 1e-12)
+    assert rough == pytest.approx([math.sqrt((1 + 4 + 9 + 0) / 4), 0.5])
+    record = summary(result, 5 * DT - 1e-12)
+    assert record["roughness"] == pytest.approx(rough.tolist())
+    assert record["units"]["roughness"] == ["N m", "N m"]
+    pd = {"controller": "pd", "roughness": [0.25, 0.1]}
+    assert dp.sim.roughness_ratio(record, pd) == pytest.approx(math.sqrt(3.5) / 0.25)
+    assert math.isnan(dp.sim.roughness_ratio({"error": "diverged"}, pd))
+
+
+def test_every_run_record_carries_roughness_and_its_ratio_to_pd():
+    spec = dp.paper_simulation().with_duration(0.2).replace(controllers=("dob", "pd"))
+    outcome = dp.run(spec, workers=1)
+    dob, pd = outcome.records["dob"], outcome.records["pd"]
+    assert pd["roughness_ratio"] == 1.0
+    assert dob["roughness_ratio"] == pytest.approx(max(dob["roughness"]) / max(pd["roughness"]))
+    tau = outcome.results["dob"].tau
+    window = tau[outcome.results["dob"].t >= 0.1 - 1e-9]
+    expected = np.sqrt((np.diff(window, axis=0) ** 2).mean(axis=0))
+    assert dob["roughness"] == pytest.approx(expected.tolist(), rel=1e-12)
+    alone = dp.run(spec.replace(controllers=("dob",)), workers=1).records["dob"]
+    assert "roughness" in alone and "roughness_ratio" not in alone  # no pd: no ratio

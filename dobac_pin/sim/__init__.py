@@ -5,7 +5,7 @@
 - :class:`SimulationResult`: the typed record of a run (saved and loaded losslessly),
   built in one place (:func:`build_result`).
 - :mod:`.metrics`: the paper's tracking indices and the rest (the torque's RMS and total
-  variation, the actor's share, the tick cost), as plain functions.
+  variation, its roughness, the actor's share, the tick cost), as plain functions.
 """
 
 from .batch import simulate_batch
@@ -13,6 +13,8 @@ from .loop import run_loop, simulate
 from .metrics import (
     actor_share,
     estimate_rel_rms,
+    roughness,
+    roughness_ratio,
     run_record,
     saturated_fraction,
     summary,
@@ -31,6 +33,8 @@ __all__ = [
     "simulate",
     "actor_share",
     "estimate_rel_rms",
+    "roughness",
+    "roughness_ratio",
     "run_record",
     "saturated_fraction",
     "summary",

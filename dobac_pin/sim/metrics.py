@@ -31,6 +31,7 @@ FIELD_QUANTITY = {
     "sigma": "position",
     "tau_max": "effort",
     "torque_rms": "effort",
+    "roughness": "effort",
 }
 
 
@@ -108,6 +109,32 @@ def torque_tv(result: SimulationResult, window: float) -> np.ndarray:
     return np.abs(np.diff(tau, axis=0)).sum(axis=0) / window
 
 
+def roughness(result: SimulationResult, window: float) -> np.ndarray:
+    """The torque's roughness per joint: the RMS of the tick-to-tick change of the applied
+    torque (``result.tau``, after the actuator lag when there is one) over the last
+    ``window`` s, sqrt(mean_k (tau[k+1] - tau[k])^2) [N m, or N for a prismatic joint].
+
+    What a motor and a gearbox feel of the noise the controller passes on: a smooth
+    command changes by little from one tick to the next, a noisy one by the noise's
+    amplitude times the loop's gain. Divided by pd's in the same setting
+    (:func:`roughness_ratio`) it is the budget a tuning holds (docs/tuning.md). The change
+    is over consecutive recorded samples (every tick unless the run kept every k-th)."""
+    tau = result.tau[window_mask(result, window)]
+    if len(tau) < 2:
+        return np.zeros(result.nv)
+    return np.sqrt((np.diff(tau, axis=0) ** 2).mean(axis=0))
+
+
+def roughness_ratio(record: dict, baseline: dict) -> float:
+    """The worst joint's roughness of a run's record over the worst joint's of
+    ``baseline``'s (pd's, in the same setting) [1]: NaN when either has no roughness (a
+    run that diverged) or the baseline's is zero."""
+    mine, base = record.get("roughness"), baseline.get("roughness")
+    if not mine or not base or max(base) <= 0.0:
+        return math.nan
+    return float(max(mine) / max(base))
+
+
 def actor_share(result: SimulationResult, window: float) -> float:
     """The learned part's share of the compensation: RMS(f_hat) / RMS(f_hat + xi_hat), both
     RMS over the window's samples and every joint (one number for the run) [1].
@@ -140,6 +167,7 @@ def summary(result: SimulationResult, window: float) -> dict:
         "tau_max": torque_max(result).tolist(),
         "torque_rms": torque_rms(result, window).tolist(),
         "torque_tv": torque_tv(result, window).tolist(),
+        "roughness": roughness(result, window).tolist(),
         "actor_share": actor_share(result, window),
         "estimate_rel_rms": estimate_rel_rms(result, window).tolist(),
         "saturated_fraction": saturated_fraction(result),
@@ -153,6 +181,23 @@ def summary(result: SimulationResult, window: float) -> dict:
         },
         "window": {"start_s": max(result.duration - window, 0.0), "end_s": result.duration},
     }
+
+
+def with_roughness_ratios(records: dict[str, dict], baseline: str = "pd") -> dict[str, dict]:
+    """Where ``baseline`` (pd) ran in the same setting and finished, each finished record
+    of ``records`` (by run name) gains ``roughness_ratio`` (:func:`roughness_ratio`) and
+    its unit; the records are changed in place and returned."""
+    base = next(
+        (r for r in records.values() if r.get("controller") == baseline and "error" not in r),
+        None,
+    )
+    if base is None:
+        return records
+    for record in records.values():
+        if "error" not in record and "roughness" in record:
+            record["roughness_ratio"] = roughness_ratio(record, base)
+            record.setdefault("units", {})["roughness_ratio"] = "1"
+    return records
 
 
 def with_tick_cost(record: dict, tick_cost_us: float) -> dict:

@@ -319,8 +319,10 @@ def transfer(
     from zero: the learning curves ``{"from_trained", "from_zero"}``, each a list of
     :func:`episode_record`.
 
-    From the trained state the controller keeps the training's actor normalisation (see
-    :mod:`dobac_pin.control.state_file`); from zero it normalises on ``test``."""
+    Both run as the specification's own runs do: under its sensor model and its
+    ``record_every``. From the trained state the controller keeps the training's actor
+    normalisation (see :mod:`dobac_pin.control.state_file`); from zero it normalises on
+    ``test``."""
     from .runner import build_run
 
     out = {}
@@ -336,5 +338,7 @@ def transfer(
             episodes,
             window=spec.metric_window,
             max_velocity=spec.max_velocity,
+            record_every=spec.record_every,
+            sensor=spec.sensor,  # the specification's sensing, as its own runs have
         ).records
     return out

@@ -28,7 +28,7 @@ from ..model.perturb import nominal_arm
 from ..progress import ProgressBar
 from ..sim.batch import simulate_batch
 from ..sim.loop import simulate, ticks
-from ..sim.metrics import joint_units, run_record, with_tick_cost
+from ..sim.metrics import joint_units, run_record, with_roughness_ratios, with_tick_cost
 from ..sim.result import SimulationResult
 from .spec import RunSpec
 
@@ -262,6 +262,7 @@ def _run_all(
         outcome.results[name] = result
         outcome.records[name] = record
         _warn_about(name, record)
+    with_roughness_ratios(outcome.records)  # where pd ran beside the others
     return outcome
 
 

@@ -10,6 +10,9 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 
 INDICES = ("Mz", "mu", "sigma")
+# Printed after the indices where the records have them: the torque's roughness per joint
+# (dobac_pin.sim.metrics.roughness), then its worst joint over pd's (roughness_ratio).
+ROUGHNESS = "roughness"
 WIDTH = 100  # [characters] widest table with a column per joint
 
 
@@ -32,15 +35,22 @@ def metrics_table(
     paper: Mapping[str, Iterable[float]] | None = None,
     joints: Iterable[str] | None = None,
 ) -> str:
-    """Mz, mu and sigma per joint, one block each; the paper's Mz beside (``paper``: Mz by
-    controller). A column per joint when the table fits in :data:`WIDTH` characters, else
-    a row per joint and a column per run; names are never cut."""
+    """Mz, mu and sigma per joint, one block each, and the torque's roughness where every
+    record has it; the paper's Mz beside (``paper``: Mz by controller). A column per joint
+    when the table fits in :data:`WIDTH` characters, else a row per joint and a column per
+    run; names are never cut. Where the records carry ``roughness_ratio`` (pd ran beside
+    them), a last line gives each run's."""
     first = next(iter(runs.values()))
     nv = len(first["Mz"])
     names = _joints(first, nv, joints)
-    blocks = [_by_joint_column(runs, key, names, _units(first, key, nv), paper) for key in INDICES]
+    keys = INDICES + ((ROUGHNESS,) if all(ROUGHNESS in r for r in runs.values()) else ())
+    blocks = [_by_joint_column(runs, key, names, _units(first, key, nv), paper) for key in keys]
     if max(len(line) for block in blocks for line in block) > WIDTH:
-        blocks = [_by_joint_row(runs, key, names, _units(first, key, nv), paper) for key in INDICES]
+        blocks = [_by_joint_row(runs, key, names, _units(first, key, nv), paper) for key in keys]
+    ratios = {k: r["roughness_ratio"] for k, r in runs.items() if "roughness_ratio" in r}
+    if ratios:
+        shown = ", ".join(f"{k} {v:.3g}" for k, v in ratios.items())
+        blocks.append([f"roughness ratio (worst joint over pd's): {shown}"])
     return "\n\n".join("\n".join(block) for block in blocks)
 
 
