@@ -6,6 +6,7 @@
     dobac-pin sweep --robot R --grid payload=0,1 ...    a resumable grid of runs
     dobac-pin paper simulation|payload [--out DIR]      the paper's Sec. 4.1 and 4.2 studies
     dobac-pin arena [--duration S] [--out DIR] ...      the controller arena (docs/arena.md)
+    dobac-pin tune --robot R [--budget 3] ...           each controller tuned (docs/tuning.md)
 
 Bad input prints one line saying what is wrong and exits with status 2; never a traceback.
 A closed standard output (``dobac-pin ... | head``) does not stop a command: what it
@@ -31,6 +32,7 @@ from .play import add_play_parser
 from .robots import add_robots_parser
 from .simulate import add_simulate_parser
 from .sweep import add_sweep_parser
+from .tune import add_tune_parser
 
 PROG = "dobac-pin"
 
@@ -61,6 +63,7 @@ def build_parser() -> Parser:
     add_sweep_parser(sub)
     add_paper_parser(sub)
     add_arena_parser(sub)
+    add_tune_parser(sub)
     return parser
 
 

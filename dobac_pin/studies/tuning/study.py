@@ -182,9 +182,11 @@ def pareto(rows: Sequence[Mapping]) -> list[int]:
 
 
 def importances(study: optuna.Study) -> dict[str, float]:
-    """Each gain's share of the objective's variance over the finished trials (Optuna's
-    fANOVA, :func:`optuna.importance.get_param_importances`, seeded); a single gain has
-    it all; none for a study without gains or with fewer than two distinct trials."""
+    """Each gain's importance to the objective over the finished trials, normalised to sum
+    to 1 (Optuna's PED-ANOVA, :func:`optuna.importance.get_param_importances`: how much
+    each gain's distribution among the best trials differs from the rest; it needs no
+    scikit-learn, which fANOVA does); a single gain has it all; none for a study without
+    gains or with fewer than two distinct trials."""
     complete = [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.COMPLETE]
     names = sorted({k for t in complete for k in t.params})
     if not names:
@@ -193,10 +195,10 @@ def importances(study: optuna.Study) -> dict[str, float]:
         return {names[0]: 1.0}
     if len({tuple(sorted(t.params.items())) for t in complete}) < 2:
         return {}
-    evaluator = optuna.importance.FanovaImportanceEvaluator(seed=0)
+    evaluator = optuna.importance.PedAnovaImportanceEvaluator()
     try:
         found = optuna.importance.get_param_importances(study, evaluator=evaluator)
-    except (RuntimeError, ValueError) as exc:  # too few or degenerate trials
+    except (RuntimeError, ValueError, ZeroDivisionError) as exc:  # too few, or degenerate
         raise ConfigError("importances", study.study_name, str(exc)) from None
     return {k: float(v) for k, v in found.items()}
 
