@@ -80,6 +80,7 @@ from .studies import (
     run,
     spec_for,
     sweep,
+    tune,
 )
 
 __version__ = "0.2.0"
@@ -148,4 +149,5 @@ __all__ = [
     "run",
     "spec_for",
     "sweep",
+    "tune",
 ]

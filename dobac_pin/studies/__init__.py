@@ -10,6 +10,8 @@
   the controller learned (episodes), and a trained state on another reference.
 - :func:`sweep`: parameter sets on any executor, streamed and resumable;
   :func:`paper_point`, :func:`run_point`: what one grid point runs.
+- :func:`tune` (:mod:`.tuning`): each controller's gains tuned under one roughness
+  budget on Optuna, resumable, validated on held-out seeds.
 - :mod:`.arena`: the controller arena (every controller, four arms, three conditions),
   its cells as sweep points and their table.
 """
@@ -46,6 +48,7 @@ from .sweep import (
     sweep,
 )
 from .toml import apply_toml, load_toml
+from .tuning import tune
 
 __all__ = [
     "TorqueLimitWarning",
@@ -84,4 +87,5 @@ __all__ = [
     "Learning",
     "run_episodes",
     "transfer",
+    "tune",
 ]

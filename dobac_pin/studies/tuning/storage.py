@@ -14,6 +14,7 @@ a damaged journal or database is refused before anything is written to it.
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -24,7 +25,11 @@ from sqlalchemy.engine import make_url
 from ...exceptions import ConfigError
 
 JOURNAL = "study.journal"  # the default storage, in the output folder
-SETTINGS = "dobac_pin.settings"  # the study's user attribute holding its settings
+SETTINGS = "dobac_pin.settings"
+# Two processes that open a new database at once both create its tables, and one of them
+# fails (PostgreSQL: a duplicate key); it tries again once the other is done.
+SCHEMA_ATTEMPTS = 3
+SCHEMA_WAIT = 1.0  # [s]  # the study's user attribute holding its settings
 
 
 def check_journal(path: Path) -> None:
@@ -61,13 +66,20 @@ def open_storage(out: Path, url: str | None = None):
         check_journal(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         return JournalStorage(JournalFileBackend(str(path)))
-    try:
-        return optuna.storages.RDBStorage(url)
-    except ImportError as exc:  # the URL's driver is missing (psycopg2 for postgresql://)
-        raise ConfigError("--storage", url, f"needs a database driver: {exc}") from None
-    except Exception as exc:  # SQLAlchemy's errors: a damaged file, a server not there
-        reason = str(exc).splitlines()[0]
-        raise ConfigError("--storage", url, f"is not a usable study database ({reason})") from None
+    for attempt in range(SCHEMA_ATTEMPTS):
+        try:
+            return optuna.storages.RDBStorage(url)
+        except ImportError as exc:  # the URL's driver is missing (psycopg2 for postgresql://)
+            raise ConfigError("--storage", url, f"needs a database driver: {exc}") from None
+        except Exception as exc:  # SQLAlchemy's errors: a damaged file, a server not there
+            if attempt + 1 < SCHEMA_ATTEMPTS:  # or another process creating the tables
+                time.sleep(SCHEMA_WAIT)
+                continue
+            reason = str(exc).splitlines()[0]
+            raise ConfigError(
+                "--storage", url, f"is not a usable study database ({reason})"
+            ) from None
+    raise AssertionError("unreachable")
 
 
 def describe(url: str | None, out: Path) -> str:

@@ -19,6 +19,8 @@ A study that is stopped (Ctrl-C) marks the trials it had asked as failed and
 from __future__ import annotations
 
 import math
+import os
+import socket
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -34,6 +36,7 @@ from .space import Dimension, apply, clipped, gains_of, search_space
 RATIO = "roughness_ratio"  # a trial's user attribute: its worst roughness over pd's [1]
 BUDGET = "roughness_budget"  # a trial's constraint: roughness_ratio - budget (<= 0: within)
 INTERRUPTED = "interrupted"  # a trial's user attribute: asked, then the run was stopped
+WORKER = "worker"  # a trial's user attribute: the host and process that ran it
 
 
 def distributions(space: Sequence[Dimension]) -> dict[str, BaseDistribution]:
@@ -127,6 +130,9 @@ def optimise(
         if ask <= 0:
             return
         asked = [study.ask(dists) for _ in range(ask)]
+        who = f"{socket.gethostname()}:{os.getpid()}"
+        for t in asked:  # which process ran it (several may share the study)
+            t.set_user_attr(WORKER, who)
         try:
             results = judge([job.job(t.params) for t in asked])
         except BaseException:  # stopped (Ctrl-C) or a worker's failure: nothing left running
@@ -158,6 +164,8 @@ def trial_rows(study: optuna.Study, budget: float) -> list[dict]:
             row["error"] = t.user_attrs["error"]
         if t.user_attrs.get(INTERRUPTED):
             row["interrupted"] = True
+        if WORKER in t.user_attrs:
+            row["worker"] = t.user_attrs[WORKER]
         rows.append(row)
     return rows
 
