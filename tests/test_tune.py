@@ -12,12 +12,11 @@ from optuna.trial import TrialState
 
 import dobac_pin as dp
 from dobac_pin.cli.app import main
-from dobac_pin.exceptions import ConfigError, ControllerNotFound
+from dobac_pin.exceptions import ConfigError, ControllerNotFound, GainNotFound
 from dobac_pin.plant.sensors import SensorConfig
 from dobac_pin.studies.toml import load_toml
 from dobac_pin.studies.tuning import apply, controller_list, gains_of, search_space
 from dobac_pin.studies.tuning.evaluate import Judge, trial_record
-from dobac_pin.studies.tuning.space import UnknownGain
 from dobac_pin.studies.tuning.storage import JOURNAL, open_storage, open_study
 from dobac_pin.studies.tuning.study import StudyRun, best_row, optimise, pareto, sampler
 
@@ -31,15 +30,18 @@ def setting(duration: float = D) -> dp.RunSpec:
 
 def test_the_search_space_reaches_each_gain_and_refuses_what_it_does_not_have():
     spec = setting()
-    changed = apply(spec, "dobac", {"a": 80.0, "ka3": 500.0, "actor_rbf.n_nodes": 30})
-    assert changed.controller.a == 80.0 and changed.controller.ka3 == 500.0
-    assert changed.controller.actor_rbf.n_nodes == 30
-    assert changed.controller.actor_rbf.layout == spec.controller.actor_rbf.layout
-    assert gains_of(changed, "controller1")["actor_rbf.n_nodes"] == 30
-    assert [d.name for d in search_space("adrc")] == ["a"]
+    arm = spec.load_arm()
+    changes = {"observer_bandwidth": 80.0, "ka3": 500.0, "actor_rbf.n_nodes": 30}
+    changed = apply(spec, "dobac", changes)
+    gains = changed.gains_for("controller1", arm)
+    assert gains.observer_bandwidth == 80.0 and gains.ka3 == 500.0
+    assert gains.actor_rbf.n_nodes == 30
+    assert gains.actor_rbf.layout == spec.gains_for("controller1", arm).actor_rbf.layout
+    assert gains_of(changed, "controller1", arm)["actor_rbf.n_nodes"] == 30
+    assert [d.name for d in search_space("adrc")] == ["bandwidth"]
     assert search_space("pd") == ()
-    with pytest.raises(UnknownGain, match="did you mean a"):
-        apply(spec, "dob", {"aa": 3.0})
+    with pytest.raises(GainNotFound, match="did you mean dob.observer_bandwidth"):
+        apply(spec, "dob", {"observer_bandwith": 3.0})
     with pytest.raises(ConfigError, match="oracle"):
         controller_list(["pd", "oracle"])
     with pytest.raises(ControllerNotFound, match="did you mean"):
@@ -80,7 +82,8 @@ def test_tune_writes_its_records_resumes_and_refuses_other_settings(tmp_path):
     arm = spec.load_arm()
     record = dp.tune(spec, ["pd", "dob"], arm=arm, out=tmp_path, trials=4, workers=2)
     dob = record["controllers"]["dob"]
-    assert len(dob["trials"]) == 4 and dob["trials"][0]["gains"] == {"a": spec.controller.a}
+    default = spec.gains_for("dob", arm).observer_bandwidth
+    assert len(dob["trials"]) == 4 and dob["trials"][0]["gains"] == {"observer_bandwidth": default}
     best = dob["best"]
     assert best["roughness_ratio"] <= 3.0
     assert best["Mz"] == min(r["Mz"] for r in dob["trials"] if r["feasible"])
@@ -96,7 +99,10 @@ def test_tune_writes_its_records_resumes_and_refuses_other_settings(tmp_path):
     on_disk = json.loads((tmp_path / "tuning.json").read_text())
     assert on_disk["controllers"]["dob"]["best"] == best
     toml = load_toml(tmp_path / "tuned.toml")
-    assert toml["gains"]["dob"] == best["gains"] and "pd" not in toml["gains"]
+    assert toml["gains"]["dob"]["observer_bandwidth"] == best["gains"]["observer_bandwidth"]
+    tuned = dp.apply_toml(spec, toml)  # as simulate --config reads it
+    assert tuned.gains_for("dob", arm).observer_bandwidth == best["gains"]["observer_bandwidth"]
+    assert tuned.controllers == ("pd", "dob") and tuned.sensor == spec.sensor
     assert toml["simulation"]["duration"] == D and toml["sensor"]["seed"] == 0
     # resumed: the same study, two more trials, the first four as they were
     more = dp.tune(spec, ["dob"], arm=arm, out=tmp_path, trials=6, workers=2)

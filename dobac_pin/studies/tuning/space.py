@@ -1,34 +1,29 @@
 """What a tuning searches, and how a point of the search becomes a run specification.
 
-The one place the tuner meets the controllers' gains: :func:`search_space` lists, for a
-controller, each gain a search explores with its range (a :class:`Dimension`: name,
-unit, low, high, log scale, integer), :func:`gains_of` reads a specification's current
-values of them, and :func:`apply` returns the specification with a point's values set.
-Names are dotted where a gain sits in a nested layer (``actor_rbf.width``).
+The one place the tuner meets the controllers' gains, read from each controller's own
+declaration (:func:`dobac_pin.control.gains.gain_specs` of its registry entry's gains
+class): :func:`search_space` lists the gains a search explores, each a
+:class:`Dimension` (its dotted name, unit, meaning, range, log scale, integer), from the
+records that carry a numeric search range; :func:`gains_of` reads a specification's
+values of them; :func:`apply` returns the specification with a point's values set
+(:meth:`~dobac_pin.studies.RunSpec.with_gains`).
 
-The law's feedback gains (k1, k2) are not searched: every controller keeps the arm's,
-so that the controllers are compared at one feedback and differ only by what they
-estimate (docs/tuning.md). pd and ctc have nothing else, so their study is one trial.
+The law's feedback gains (k1, k2) are not searched: they are the law's, shared by every
+controller (:class:`~dobac_pin.control.config.LawConfig`), so that the controllers are
+compared at one feedback and differ only by what they estimate (docs/tuning.md). A
+controller without a searchable gain (pd, ctc) has a study of one trial.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from ...control.config import DobacConfig, RbfConfig
-from ...control.dobac import DobacController
+from ...control.gains import gain_specs, gain_values
 from ...control.registry import CONTROLLERS, REGISTRY, canonical_name
-from ...exceptions import ConfigError, NameNotFound
+from ...exceptions import ConfigError, GainNotFound
+from ...model.arm import Arm
 from ..spec import RunSpec
-
-
-class UnknownGain(NameNotFound):
-    """A gain the controller's search space does not have."""
-
-    kind = "gain"
 
 
 @dataclass(frozen=True)
@@ -41,95 +36,61 @@ class Dimension:
     meaning: str
     low: float
     high: float
-    log: bool = True
+    log: bool = False
     integer: bool = False
 
-    def contains(self, value: float) -> bool:
-        return self.low <= value <= self.high
 
-
-# The gains of each controller a search explores, by the controller's registry name.
-_OBSERVER = Dimension("a", "1/s", "the observer's bandwidth", 1.0, 1000.0)
-_ACTOR = (
-    Dimension("ka1", "1", "the actor's rate on the critic term, Eq. (22)", 1e-3, 100.0),
-    Dimension("ka2", "1", "the actor's leakage, Eq. (22)", 1e-3, 10.0),
-    Dimension("ka3", "1", "the actor's rate on the estimator error, Eq. (22)", 0.1, 1000.0),
-    Dimension("beta", "1/s", "the serial-parallel estimator's gain, Eq. (20)", 10.0, 1000.0),
-    Dimension("actor_rbf.width", "1", "the actor's RBF width b (normalised units)", 0.3, 5.0),
-    Dimension("actor_rbf.n_nodes", "1", "the actor's RBF nodes", 5, 50, log=False, integer=True),
-)
-SPACES: dict[str, tuple[Dimension, ...]] = {
-    "controller1": (_OBSERVER, *_ACTOR),
-    "dobac_model": (_OBSERVER, *_ACTOR),
-    "controller2": _ACTOR,
-    "dob": (_OBSERVER,),
-    "mob": (dataclasses.replace(_OBSERVER, meaning="the momentum observer's gain K_O"),),
-    "adrc": (
-        dataclasses.replace(
-            _OBSERVER, meaning="the extended state observer's bandwidth", low=10.0, high=3000.0
-        ),
-    ),
-    "pd": (),
-    "ctc": (),
-    "oracle": (),
-}
 BASELINE = "pd"  # the roughness every ratio is taken against
-EXCLUDED = ("oracle",)  # reads the true plant: not a controller one can tune on an arm
 
 
 def tunable_controllers() -> tuple[str, ...]:
-    """What ``--controllers all`` means: every registered controller but the oracle."""
-    return tuple(c for c in CONTROLLERS if c not in EXCLUDED)
+    """What ``--controllers all`` means: every registered controller but those that read
+    the true plant (the oracle: nothing a user could tune on an arm)."""
+    return tuple(c for c in CONTROLLERS if not _reads_truth(c))
+
+
+def _reads_truth(name: str) -> bool:
+    return name == "oracle"
 
 
 def learns(controller: str) -> bool:
-    """Whether ``controller`` learns (an actor-critic): judged at its K-th episode."""
-    return REGISTRY[canonical_name(controller)].cls is DobacController
+    """Whether ``controller`` learns (its registry entry says): judged at its K-th episode."""
+    return bool(REGISTRY[canonical_name(controller)].learns)
 
 
 def search_space(controller: str) -> tuple[Dimension, ...]:
-    """The gains of ``controller`` (any registry name or alias) a search explores."""
+    """The gains of ``controller`` (any registry name or alias) a search explores: each
+    of its gains with a numeric search range (one value for every joint)."""
     name = canonical_name(controller)
-    if name in EXCLUDED:
+    if _reads_truth(name):
         raise ConfigError(
             "controllers", controller, "is the oracle (it reads the true plant): not tunable"
         )
-    return SPACES[name]
+    return tuple(
+        Dimension(s.name, s.unit, s.meaning, s.low, s.high, s.log, s.integer)
+        for s in gain_specs(REGISTRY[name].gains)
+        if s.low is not None and s.high is not None and not s.per_joint
+    )
 
 
-def _get(config: DobacConfig, name: str):
-    value = config
-    for part in name.split("."):
-        value = getattr(value, part)
-    return value
-
-
-def gains_of(spec: RunSpec, controller: str) -> dict[str, float]:
-    """The values the specification gives the gains of ``controller``'s search space."""
-    return {d.name: _get(spec.controller, d.name) for d in search_space(controller)}
+def gains_of(spec: RunSpec, controller: str, arm: Arm | None = None) -> dict[str, float]:
+    """The values the specification gives the gains of ``controller``'s search space
+    (its defaults on ``arm`` where it gives none: :func:`with_defaults`)."""
+    values = gain_values(spec.gains_for(controller, arm))
+    return {d.name: values[d.name] for d in search_space(controller)}
 
 
 def apply(spec: RunSpec, controller: str, params: Mapping[str, float]) -> RunSpec:
     """``spec`` with the gains ``params`` (dotted names of ``controller``'s search space)
-    set, validated (:class:`UnknownGain` for a name the space does
-    not have, with the valid ones)."""
-    valid = {d.name: d for d in search_space(controller)}
-    top: dict[str, object] = {}
-    nested: dict[str, dict[str, object]] = {}
-    for name, value in params.items():
-        if name not in valid:
-            raise UnknownGain(name, list(valid))
-        value = int(value) if valid[name].integer else float(value)
-        head, _, rest = name.partition(".")
-        if rest:
-            nested.setdefault(head, {})[rest] = value
-        else:
-            top[head] = value
-    config = spec.controller
-    for head, changes in nested.items():
-        layer: RbfConfig = getattr(config, head)
-        top[head] = dataclasses.replace(layer, **changes)
-    return spec.replace(controller=config.replace(**top)) if top else spec
+    set, validated (GainNotFound for a name the space does not have, with did-you-mean)."""
+    name = canonical_name(controller)
+    valid = {d.name: d for d in search_space(name)}
+    changes = {}
+    for key, value in params.items():
+        if key not in valid:
+            raise GainNotFound(f"{name}.{key}", [f"{name}.{v}" for v in valid])
+        changes[f"{name}.{key}"] = int(value) if valid[key].integer else float(value)
+    return spec.with_gains(changes) if changes else spec
 
 
 def clipped(controller: str, gains: Mapping[str, float]) -> dict[str, float]:
@@ -142,5 +103,10 @@ def clipped(controller: str, gains: Mapping[str, float]) -> dict[str, float]:
     return out
 
 
-def finite(value: float) -> bool:
-    return isinstance(value, int | float) and math.isfinite(value)
+def with_defaults(spec: RunSpec, controllers, arm: Arm) -> RunSpec:
+    """``spec`` with every controller of ``controllers`` given its gains explicitly (its
+    own, or its defaults on ``arm``), so that setting a trial's gains loads no arm."""
+    gains = dict(spec.gains)
+    for name in controllers:
+        gains[canonical_name(name)] = spec.gains_for(name, arm)
+    return spec.replace(gains=gains)

@@ -6,9 +6,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 from ..spec import RunSpec
+from ..toml import gains_toml
 
 
 def value_text(value) -> str:
@@ -44,12 +45,11 @@ def _table(name: str, values: Mapping) -> list[str]:
     return lines
 
 
-def tuned_toml(spec: RunSpec, controllers: Mapping[str, Mapping], header: str) -> str:
+def tuned_toml(spec: RunSpec, controllers: Sequence[str], header: str) -> str:
     """The text of tuned.toml: ``header`` (comment lines), ``[simulation]`` (the duration,
     the metric window and the controllers), ``[sensor]`` (the sensor model the gains
-    were tuned under, if any) and a ``[gains.NAME]`` table per controller with gains
-    (``controllers``: name -> its best gains, or its defaults where no trial met the
-    budget)."""
+    were tuned under, if any) and the ``[gains.NAME]`` tables of ``controllers``, every
+    gain of each as ``spec`` holds them (:func:`dobac_pin.studies.toml.gains_toml`)."""
     lines = [f"# {line}" if line else "#" for line in header.splitlines()]
     lines += ["", "[simulation]"]
     lines.append(f"duration = {value_text(float(spec.duration))}")
@@ -57,7 +57,4 @@ def tuned_toml(spec: RunSpec, controllers: Mapping[str, Mapping], header: str) -
     lines.append(f"controllers = {value_text(list(controllers))}")
     if spec.sensor is not None:
         lines += ["", *_table("sensor", dataclasses.asdict(spec.sensor))]
-    for name, gains in controllers.items():
-        if gains:
-            lines += ["", *_table(f"gains.{name}", dict(gains))]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n\n" + gains_toml(spec, names=list(controllers))

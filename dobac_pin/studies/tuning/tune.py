@@ -30,7 +30,15 @@ from ...progress import ProgressBar
 from ..arena import fingerprint
 from ..spec import RunSpec
 from .evaluate import Judge
-from .space import BASELINE, gains_of, learns, search_space, tunable_controllers
+from .space import (
+    BASELINE,
+    apply,
+    gains_of,
+    learns,
+    search_space,
+    tunable_controllers,
+    with_defaults,
+)
 from .storage import describe, open_storage, open_study, study_name
 from .study import (
     StudyRun,
@@ -88,12 +96,13 @@ def _settings(spec: RunSpec, arm: Arm, name: str, budget, episodes, seed) -> dic
         "budget": budget,
         "duration": spec.duration,
         "window": spec.metric_window,
-        "dt": spec.controller.dt,
+        "dt": spec.law.dt,
         "episodes": episodes if learns(name) else 1,
         "seed": seed,
         "sensor": None if spec.sensor is None else spec.sensor.record(),
         "space": space,
-        "spec": fingerprint(spec.replace(controllers=(name,)), {}),
+        # the rest of the setting (plant, reference, law, this controller's defaults)
+        "spec": fingerprint(spec.replace(controllers=(name,), gains={name: spec.gains[name]}), {}),
     }
 
 
@@ -150,7 +159,7 @@ def tune(
     arm = arm if arm is not None else spec.load_arm()
     spec.check_size(arm)
     out = Path(out)
-    tuning = with_seed(spec, seed)
+    tuning = with_defaults(with_seed(spec, seed), [*names, BASELINE], arm)
     store = open_storage(out, storage)
     where = describe(storage, out)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -247,10 +256,10 @@ def _record(spec, arm, names, studies, budget, episodes, seed, where, base) -> d
 
 
 def _write(out: Path, spec: RunSpec, record: dict) -> None:
-    chosen = {
-        name: (e["best"]["gains"] if e["best"] is not None else e["defaults"]["gains"])
-        for name, e in record["controllers"].items()
-    }
+    chosen = spec
+    for name, e in record["controllers"].items():
+        if e["best"] is not None:
+            chosen = apply(chosen, name, e["best"]["gains"])
     missed = [n for n, e in record["controllers"].items() if e["best"] is None and e["space"]]
     header = (
         f"Tuned by dobac-pin tune on {record['arm']}: least worst-joint Mz with the torque's "
@@ -258,8 +267,9 @@ def _write(out: Path, spec: RunSpec, record: dict) -> None:
         f"the noise seed {record['seed']}."
         + (f"\nNo trial met the budget for {', '.join(missed)}: the defaults." if missed else "")
     )
+    text = tuned_toml(chosen, list(record["controllers"]), header)
     write_json(out / TUNING, _finite(record))
-    write_atomic(out / TUNED, lambda f: f.write(tuned_toml(spec, chosen, header)), mode="w")
+    write_atomic(out / TUNED, lambda f: f.write(text), mode="w")
 
 
 def _finite(value):
