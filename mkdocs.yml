@@ -36,6 +36,7 @@ nav:
   - Controllers: controllers.md
   - Reproduction: reproduction.md
   - The controller arena: arena.md
+  - Tuning every controller: tuning.md
   - Any arm:
       - Defaults and results: defaults.md
       - Command line and TOML: cli.md

@@ -212,13 +212,17 @@ def summary_rows(record: Mapping) -> list[dict]:
 
 
 def summary_text(record: Mapping) -> str:
-    """The summary table as text (what the command line prints)."""
+    """The summary table as text (what the command line prints): a row per controller,
+    then each controller's tuned gains on a line of its own."""
     rows = summary_rows(record)
+    gains = {r["controller"]: r.pop("gains") for r in rows}
     keys = list(rows[0]) if rows else []
     widths = {k: max(len(k), *(len(str(r[k])) for r in rows)) for k in keys}
     head = "  ".join(f"{k:<{widths[k]}}" for k in keys)
     lines = [head, "-" * len(head)]
     lines += ["  ".join(f"{str(r[k]):<{widths[k]}}" for k in keys) for r in rows]
+    lines.append(f"Mz in mrad, mean ± std over the held-out seeds; ρ ≤ {record['budget']:g}")
+    lines += [f"tuned gains of {name}: {text}" for name, text in gains.items() if text != "(none)"]
     return "\n".join(lines)
 
 
