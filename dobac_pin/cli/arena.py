@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..control.gains import flatten
 from ..control.registry import canonical_name
 from ..exceptions import ConfigError, ModelError
 from ..io import output_folder, prepare_out_dir, write_atomic
@@ -32,6 +33,7 @@ from ..studies.arena import (
     ARMS,
     CONDITIONS,
     ENCODER_CONTROLLER,
+    arena_arm,
     arena_cells,
     arena_point,
     arm_spec,
@@ -41,11 +43,14 @@ from ..studies.arena import (
     stamped,
 )
 from ..studies.sweep import cores, sweep
+from ..studies.toml import load_toml
+from ..studies.tuning.ranking import BUDGETS, arm_folder, ranking, tune_arena
 from .options import (
     add_engine_options,
     check_engine_plant,
     engine_changes,
     names,
+    positive_float,
     positive_int,
 )
 from .scenario import add_scenario_options, check_scenario_args, show
@@ -71,7 +76,8 @@ def add_arena_parser(subparsers) -> argparse.ArgumentParser:
         "--arms",
         type=names,
         default=None,
-        help=f"comma-separated, of {', '.join(ARMS)} (default: all)",
+        help=f"comma-separated robot names or URDF paths (default: {', '.join(ARMS)}); "
+        "an arm outside these gets the specification derived from its model",
     )
     p.add_argument(
         "--controllers",
@@ -104,9 +110,62 @@ def add_arena_parser(subparsers) -> argparse.ArgumentParser:
         default=ENCODER_CONTROLLER,
         help=f"the encoder study's controller (default {ENCODER_CONTROLLER})",
     )
+    g = p.add_argument_group("tuned", "every controller at its best (docs/tuning.md)")
+    g.add_argument(
+        "--gains",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="a TOML file's [gains.NAME] tables (a tuned.toml) set in every cell of "
+        "those controllers",
+    )
+    g.add_argument(
+        "--tune",
+        action="store_true",
+        help="also tune every controller but the oracle on each arm at each --budgets "
+        "(realistic sensing) and rank them at --budget, resumable in DIR/tuned",
+    )
+    g.add_argument(
+        "--budget",
+        type=positive_float("--budget"),
+        default=3.0,
+        help="the roughness ratio the tuned ranking is stated at (default 3)",
+    )
+    g.add_argument(
+        "--budgets",
+        type=budget_list,
+        default=BUDGETS,
+        help="comma-separated roughness ratios to tune at (default 1.5,3,6)",
+    )
+    g.add_argument(
+        "--trials",
+        type=positive_int("--trials"),
+        default=30,
+        help="trials of each tuning study (default 30)",
+    )
     add_engine_options(p)
     p.set_defaults(func=cmd_arena)
     return p
+
+
+def budget_list(text: str) -> tuple[float, ...]:
+    """--budgets: comma-separated numbers > 0."""
+    parse = positive_float("--budgets")
+    values = tuple(parse(x) for x in text.split(","))
+    if len(set(values)) != len(values):
+        raise argparse.ArgumentTypeError(f"--budgets names a budget twice, got {text!r}")
+    return tuple(sorted(values))
+
+
+def gains_file(path: Path | None) -> dict:
+    """The [gains.NAME] tables of a TOML file, as dotted names per controller."""
+    if path is None:
+        return {}
+    data = load_toml(path)
+    tables = data.get("gains")
+    if not isinstance(tables, dict) or not tables:
+        raise ConfigError("--gains", str(path), "has no [gains.NAME] tables")
+    return {canonical_name(name): flatten(table) for name, table in tables.items()}
 
 
 def _cells(args) -> list[dict]:
@@ -121,7 +180,12 @@ def _cells(args) -> list[dict]:
         seen[canonical] = name
     try:
         cells = arena_cells(
-            args.duration, args.arms, args.controllers, args.conditions, _engine(args)
+            args.duration,
+            args.arms,
+            args.controllers,
+            args.conditions,
+            _engine(args),
+            gains_file(args.gains),
         )
     except ConfigError as exc:  # named as the option that gave it
         if exc.field not in ("arms", "controllers", "conditions"):
@@ -144,6 +208,29 @@ def _cells(args) -> list[dict]:
     return [stamped(c) for c in cells]
 
 
+def _tuned(args, cells, out: Path, names_of) -> tuple[str, dict]:
+    """--tune: every controller but the oracle tuned on each arm at each budget (into
+    out/tuned, resumable), ranked at --budget: the ranking as Markdown, and the tunings
+    ``{arm: {budget: record}}``."""
+    from ..viz.tuning import ranking_markdown
+
+    budgets = tuple(sorted(set(args.budgets) | {args.budget}))
+    arms = list(dict.fromkeys(c["arm"] for c in cells))
+    wanted = [c for c in dict.fromkeys(c["controller"] for c in cells) if c != "oracle"]
+    tuned = tune_arena(
+        arms,
+        wanted,
+        budgets,
+        trials=args.trials,
+        duration=args.duration,
+        out=out,
+        workers=args.workers,
+        progress=not args.quiet,
+    )
+    ranks = {arm: ranking(by_budget, args.budget) for arm, by_budget in tuned.items()}
+    return ranking_markdown(ranks, args.budget, names_of), tuned
+
+
 def _engine(args) -> dict:
     """The cells' engine keys (:func:`~dobac_pin.studies.arena.arena_cells`) from
     --engine and --mujoco-integrator: none for the default Pinocchio plant."""
@@ -158,13 +245,17 @@ def _engine(args) -> dict:
     return keys
 
 
-def titles() -> dict[str, str]:
-    """What the tables and figures call each arm and condition."""
-    return {**{name: arm.title for name, arm in ARMS.items()}, **CONDITIONS}
+def titles(arms=()) -> dict[str, str]:
+    """What the tables and figures call each arm (the arena's, and ``arms``) and
+    condition."""
+    named = {name: arm.title for name, arm in ARMS.items()}
+    named.update({name: arena_arm(name).title for name in arms})
+    return {**named, **CONDITIONS}
 
 
 def cmd_arena(args) -> int:
     from ..viz import arena as figures  # (matplotlib: imported when drawing)
+    from ..viz.tuning import plot_budget_front
 
     check_scenario_args(args)
     _check_workers(args)
@@ -198,7 +289,7 @@ def cmd_arena(args) -> int:
         raise
     table = assemble(records)
     series = encoder_series(records)
-    names_of = titles()
+    names_of = titles(dict.fromkeys(c["arm"] for c in cells))
     first = arm_spec(cells[0]["arm"]).with_duration(args.duration).replace(**engine_changes(args))
     engine = engine_record(first.engine, first.mujoco_integrator, first.plant, first.mujoco_model)
     facts = [
@@ -206,12 +297,21 @@ def cmd_arena(args) -> int:
         engine_text(engine),
         f"duration {args.duration:g} s",
         f"metrics over the last {first.metric_window:g} s",
-        "one tuning rule: each arm's gains from its specification, the same for every controller",
+        f"at the gains of {args.gains} (the others at their defaults)"
+        if args.gains is not None
+        else "at default gains: each arm's gains from its specification, each controller's "
+        "defaults on it",
     ]
+    tuned_text = ""
+    if args.tune:  # the studies persist in out/tuned: a stopped run resumes them
+        tuned_text, tuned = _tuned(args, cells, out, names_of)
     with output_folder(out, force=True):
         write_atomic(
             out / "arena.md",
-            lambda f: f.write(figures.markdown(table, names_of, " · ".join(facts), series)),
+            lambda f: f.write(
+                figures.markdown(table, names_of, " · ".join(facts), series)
+                + (f"\n{tuned_text}" if tuned_text else "")
+            ),
             mode="w",
         )
         write_atomic(
@@ -220,8 +320,17 @@ def cmd_arena(args) -> int:
         drawn = [figures.plot_heatmap(table, out / "arena_heatmap.png", names_of)]
         if series:
             drawn.append(figures.plot_encoder(series, out / "encoder.png"))
+        if tuned_text:
+            write_atomic(out / "tuned.md", lambda f: f.write(tuned_text), mode="w")
+            drawn += [
+                plot_budget_front(by, out / f"pareto_{arm_folder(arm)}.png", names_of.get(arm, arm))
+                for arm, by in tuned.items()
+            ]
         report = figures.write_arena_report(out, table, names_of, facts, series, drawn)
+    print("At default gains:" if args.gains is None else f"At the gains of {args.gains}:")
     print(figures.markdown(table, names_of, fields=("Mz", "Mz_ratio_pd"), worst=False))
+    if tuned_text:
+        print(tuned_text)
     failed = [r for r in records if "error" in r and "divergence" not in r]
     diverged = sum("divergence" in r for r in records)
     print(

@@ -42,7 +42,9 @@ import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
+from pathlib import Path
 
+from ..control.registry import ALIASES, canonical_name
 from ..exceptions import ConfigError
 from ..model.perturb import NominalError
 from ..plant.sensors import SensorConfig
@@ -121,7 +123,18 @@ ENCODER_DELAYS = (0, 1, 2, 3, 4, 8, 16, 32, 48, 64)
 SENSOR_SWEEPS = ("counts", "delay")  # the settings an encoder cell may change
 
 CELL_KEYS = frozenset(
-    {"arm", "controller", "condition", "duration", "sensor", "spec", "engine", "integrator", "mjcf"}
+    {
+        "arm",
+        "controller",
+        "condition",
+        "duration",
+        "sensor",
+        "spec",
+        "engine",
+        "integrator",
+        "mjcf",
+        "gains",
+    }
 )
 
 
@@ -132,10 +145,23 @@ def _choice(kind: str, value, valid: Iterable[str]) -> str:
     return value
 
 
+def arena_arm(name: str) -> ArenaArm:
+    """The arena's arm ``name``: one of :data:`ARMS`, or any other robot name or URDF
+    path, with the specification derived from its model (:func:`defaults_for`), titled
+    by its name (a path by its file's stem)."""
+    if name in ARMS:
+        return ARMS[name]
+    if not isinstance(name, str) or not name:
+        raise ConfigError("arm", name, "must name a robot or a URDF file")
+    title = Path(name).stem if name.endswith(".urdf") else name
+    return ArenaArm(name, title, _defaults(ArmSource(name)))
+
+
 @lru_cache(maxsize=8)
 def arm_spec(name: str) -> RunSpec:
-    """The run specification of the arena's arm ``name`` (loaded once per process)."""
-    return ARMS[_choice("arm", name, ARMS)].make()
+    """The run specification of the arena's arm ``name`` (:func:`arena_arm`; loaded once
+    per process)."""
+    return arena_arm(name).make()
 
 
 def condition_spec(
@@ -183,6 +209,9 @@ def cell_run(params: Mapping) -> tuple[RunSpec, dict]:
             mujoco_integrator=params.get("integrator", spec.mujoco_integrator),
             mujoco_model=params.get("mjcf", spec.mujoco_model),
         )
+    if params.get("gains"):  # the controller's gains by name (a tuning's, --gains FILE)
+        name = params["controller"]
+        spec = spec.with_gains({f"{name}.{k}": v for k, v in dict(params["gains"]).items()})
     spec, payload = condition_spec(spec, params["condition"], params.get("sensor"))
     return spec, {"controller": params["controller"], "payload": payload}
 
@@ -238,24 +267,34 @@ def arena_cells(
     controllers: Sequence[str] | None = None,
     conditions: Sequence[str] | None = None,
     engine: Mapping | None = None,
+    gains: Mapping[str, Mapping] | None = None,
 ) -> list[dict]:
     """The arena's cells (parameter sets of :func:`arena_point`), by arm, then condition,
-    then controller; None takes all (:data:`ARMS`, :data:`CONTROLLERS`, :data:`CONDITIONS`).
+    then controller; None takes all (:data:`ARMS`, :data:`CONTROLLERS`, :data:`CONDITIONS`;
+    an arm may be any robot name or URDF path, :func:`arena_arm`).
     ``engine``: the true plant's engine, MuJoCo integrator and MJCF file of every cell
     (``{"engine": "mujoco", "integrator": "RK4", "mjcf": "arm.xml"}``; none: the arms'
-    own, Pinocchio). The controllers are
-    not looked up here (the registry says whether it has them when a cell runs)."""
-    arms = [_choice("arms", a, ARMS) for a in _names("arms", arms, ARMS)]
+    own, Pinocchio). ``gains``: controller (registry name) -> its gains by dotted name,
+    set in each of its cells (a tuned.toml's ``[gains.NAME]`` tables); the others run
+    at their defaults. The controllers are not looked up here (the registry says whether
+    it has them when a cell runs)."""
+    gains = {canonical_name(k): dict(v) for k, v in (gains or {}).items()}
+    arms = [arena_arm(a).name for a in _names("arms", arms, ARMS)]
     conditions = [
         _choice("conditions", c, CONDITIONS) for c in _names("conditions", conditions, CONDITIONS)
     ]
     controllers = _names("controllers", controllers, CONTROLLERS)
-    return [
+    cells = [
         {"arm": a, "condition": c, "controller": k, "duration": float(duration), **(engine or {})}
         for a in arms
         for c in conditions
         for k in controllers
     ]
+    for cell in cells:
+        given = gains.get(ALIASES.get(cell["controller"], cell["controller"]))
+        if given:
+            cell["gains"] = given
+    return cells
 
 
 def encoder_cells(

@@ -321,3 +321,87 @@ def write_tuning_outputs(out_dir: str | Path, record: Mapping) -> list[Path]:
             plot_importances(record, out_dir / FIGURES[2]),
         ]
     return [*drawn, write_tuning_report(out_dir, record, drawn)]
+
+
+# --------------------------------------------------------------------------- the arena, tuned
+
+
+def plot_budget_front(by_budget: Mapping[float, Mapping], path: str | Path, title: str) -> Path:
+    """One arm's tuned arena: for each controller, its mean held-out Mz [mrad] against its
+    mean roughness ratio at each budget (a point per budget, joined), and its defaults
+    (a hollow marker); the budgets as dashed lines."""
+    budgets = sorted(by_budget)
+    first = by_budget[budgets[0]]
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=(6.4, 4.4))
+        for i, name in enumerate(first["controllers"]):
+            points = []
+            for b in budgets:
+                e = by_budget[b]["controllers"].get(name)
+                stats = (e or {}).get("heldout") or {}
+                mz, rho = stats.get("Mz_stats", {}), stats.get("roughness_ratio_stats", {})
+                if e and e.get("best") and mz.get("mean") is not None:
+                    points.append((rho["mean"], MRAD * mz["mean"]))
+            color = f"C{i % 10}"
+            if points:
+                ax.plot(*zip(*points, strict=True), "-o", ms=4, color=color, label=name)
+            d = (first["controllers"][name]["defaults"].get("heldout") or {}).get("Mz_stats", {})
+            r = (first["controllers"][name]["defaults"].get("heldout") or {}).get(
+                "roughness_ratio_stats", {}
+            )
+            if d.get("mean") is not None and r.get("mean") is not None:
+                ax.plot([r["mean"]], [MRAD * d["mean"]], "o", ms=6, mfc="none", color=color)
+        for b in budgets:
+            ax.axvline(b, color="0.5", ls="--", lw=0.8)
+            ax.annotate(
+                f"ρ ≤ {b:g}",
+                (b, 1.0),
+                xycoords=("data", "axes fraction"),
+                ha="right",
+                va="top",
+                rotation=90,
+                fontsize=7,
+                color="0.4",
+            )
+        ax.set_xlim(0, max(budgets) * 1.1)
+        _plain_log(ax)
+        ax.set_xlabel("roughness ratio to pd, worst joint, held-out mean [1]")
+        ax.set_ylabel("Mz, worst joint, held-out mean [mrad]")
+        ax.set_title(
+            f"{title}: tuned at budgets {', '.join(f'{b:g}' for b in budgets)} (hollow: defaults)"
+        )
+        ax.legend(loc="center right", ncol=2)
+        return _save(fig, path)
+
+
+def _pm(mean: float, std: float, scale: float = 1.0) -> str:
+    return "–" if not math.isfinite(mean) else f"{scale * mean:.3g} ± {scale * std:.2g}"
+
+
+def ranking_markdown(rankings: Mapping[str, Sequence[Mapping]], budget: float, titles=None) -> str:
+    """The tuned arena as Markdown: per arm, the controllers best first at ``budget``,
+    each with its tuned gains, Mz [mrad] and ρ (mean ± std over the held-out seeds), and
+    its Mz at its defaults."""
+    titles = titles or {}
+    out = [
+        f"## Tuned: every controller at its best with ρ ≤ {budget:g} (realistic sensing)",
+        "",
+        "Mz [mrad] and the roughness ratio ρ: mean ± std over the held-out noise seeds.",
+        "",
+    ]
+    for arm, rows in rankings.items():
+        out += [
+            f"### {titles.get(arm, arm)}",
+            "",
+            "| rank | controller | Mz tuned | ρ tuned | Mz at defaults | tuned gains |",
+            "|---:|---|---:|---:|---:|---|",
+        ]
+        for rank, r in enumerate(rows, start=1):
+            out.append(
+                f"| {rank} | {r['controller']} | {_pm(r['Mz'], r['Mz_std'], MRAD)} | "
+                f"{_pm(r['roughness_ratio'], r['roughness_ratio_std'])} | "
+                f"{_pm(r['default_Mz'], r['default_Mz_std'], MRAD)} | "
+                f"{_gains_text(r['gains']) if r['gains'] else '(none)'} |"
+            )
+        out.append("")
+    return "\n".join(out)
