@@ -647,3 +647,52 @@ def test_an_arena_stopped_before_its_first_cell_leaves_no_folder(tmp_path, capsy
     code, _, err = run_cli(["arena", "--out", str(out), "--no-encoder", *TINY], capsys)
     assert code == 130 and err.strip() == "dobac-pin: interrupted"
     assert not out.exists()
+
+
+def test_an_arm_outside_the_arena_runs_the_specification_derived_from_its_model(tmp_path):
+    """--arms takes any robot name or URDF path: the specification defaults_for gives it."""
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(dp.builtin_urdf("two_link_planar").read_text())
+    cells = arena.arena_cells(SHORT, [str(urdf)], ["pd"], ["ideal"])
+    assert [c["arm"] for c in cells] == [str(urdf)]
+    spec, _ = arena.cell_run(cells[0])
+    source = dp.studies.ArmSource(str(urdf))
+    assert spec == dp.studies.defaults_for(source.load(), source).with_duration(SHORT)
+    assert arena.arena_arm(str(urdf)).title == "arm"
+    with pytest.raises(ConfigError, match="did you mean ur5"):
+        arena.arena_cells(SHORT, ["ur55"], ["pd"], ["ideal"])
+
+
+def test_gains_given_to_the_cells_are_the_runs_gains():
+    cells = arena.arena_cells(
+        SHORT, ["two_link_planar"], ["adrc", "dob"], ["ideal"], gains={"adrc": {"bandwidth": 321.0}}
+    )
+    assert cells[0]["gains"] == {"bandwidth": 321.0} and "gains" not in cells[1]
+    spec, _ = arena.cell_run(cells[0])
+    assert spec.gains_for("adrc", spec.load_arm()).bandwidth == 321.0
+    assert arena.stamped(cells[0])["spec"] != arena.stamped({**cells[0], "gains": {}})["spec"]
+    with pytest.raises(dp.exceptions.GainNotFound, match="did you mean adrc.bandwidth"):
+        arena.cell_run({**cells[0], "gains": {"bandwith": 3.0}})
+
+
+def test_the_command_ranks_tuned_controllers_from_a_tuned_toml_and_tune(tmp_path, capsys):
+    """arena --gains tuned.toml runs the cells at those gains; --tune tunes and ranks."""
+    tuned = tmp_path / "tuned.toml"
+    tuned.write_text("[gains.adrc]\nbandwidth = 250.0\n")
+    out = tmp_path / "arena"
+    argv = ["arena", "--out", str(out), "--duration", str(SHORT), "--arms", "two_link_planar"]
+    argv += ["--controllers", "pd,adrc", "--conditions", "realistic", "--no-encoder"]
+    argv += ["--gains", str(tuned), "--tune", "--trials", "2", "--budgets", "3", "--no-show"]
+    code, printed, err = run_cli([*argv, "--quiet"], capsys)
+    assert code == 0, err
+    records = [json.loads(line) for line in (out / "arena.jsonl").read_text().splitlines()]
+    adrc = next(r for r in records if r.get("params", {}).get("controller") == "adrc")
+    assert adrc["params"]["gains"] == {"bandwidth": 250.0}
+    text = (out / "tuned.md").read_text()
+    assert "ρ ≤ 3" in text and "| 1 |" in text and "adrc" in text
+    assert (out / "pareto_two_link_planar.png").is_file()
+    assert "At the gains of" in printed and "Tuned: every controller" in printed
+    record = json.loads(
+        (out / "tuned" / "two_link_planar" / "budget-3" / "tuning.json").read_text()
+    )
+    assert set(record["controllers"]) == {"pd", "adrc"} and record["budget"] == 3.0

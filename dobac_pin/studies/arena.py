@@ -45,7 +45,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from ..control.registry import ALIASES, canonical_name
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, DobacError
 from ..model.perturb import NominalError
 from ..plant.sensors import SensorConfig
 from .defaults import defaults_for
@@ -279,7 +279,13 @@ def arena_cells(
     at their defaults. The controllers are not looked up here (the registry says whether
     it has them when a cell runs)."""
     gains = {canonical_name(k): dict(v) for k, v in (gains or {}).items()}
-    arms = [arena_arm(a).name for a in _names("arms", arms, ARMS)]
+    arms = _names("arms", arms, ARMS)
+    for a in arms:
+        if a not in ARMS:  # any other arm: loaded here, so an unknown one is refused now
+            try:
+                arm_spec(a)
+            except (DobacError, OSError) as exc:
+                raise ConfigError("arms", a, str(exc)) from None
     conditions = [
         _choice("conditions", c, CONDITIONS) for c in _names("conditions", conditions, CONDITIONS)
     ]
