@@ -492,7 +492,7 @@ def test_the_command_runs_the_realistic_conditions_and_the_encoder_study(tmp_pat
 @pytest.mark.parametrize(
     "extra, fragments",
     [
-        ({"--arms": "ur6"}, ("--arms", "ur6", "two_link_planar")),
+        ({"--arms": "ur6"}, ("--arms", "ur6", "did you mean ur5")),
         ({"--controllers": "pd,nosuch"}, ("nosuch",)),
         ({"--controllers": "dobac,controller1"}, ("--controllers", "'controller1' twice")),
         ({"--conditions": "ideal,ideal"}, ("conditions", "'ideal' twice")),

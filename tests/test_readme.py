@@ -38,7 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 CLI_DOC = ROOT / "docs" / "cli.md"
 SHORT = "0.3"  # [s] every simulating command's duration here
-SIMULATING = ("simulate", "sweep", "paper", "arena")  # dobac-pin subcommands that take --duration
+SIMULATING = ("simulate", "sweep", "paper", "arena", "tune")  # the subcommands taking --duration
 SKIPPED = {  # a command of the README that does not run here, and why
     "python3 -m venv .venv": "set-up: the tests run in the environment they are given",
     '.venv/bin/pip install -e ".[test]"': "set-up: this checkout is on PYTHONPATH",
