@@ -18,7 +18,7 @@ from collections.abc import Sequence
 from functools import lru_cache
 
 from ..._parallel import cores, fork_map
-from ...exceptions import DivergenceError
+from ...exceptions import DivergenceError, DobacError
 from ...model.arm import Arm
 from ..episodes import Learning
 from ..runner import run
@@ -49,6 +49,8 @@ def trial_record(spec: RunSpec, controller: str, episodes: int = 1, arm: Arm | N
             )
         except DivergenceError as exc:
             return {"error": str(exc)}
+        except DobacError as exc:  # a run its settings refuse (a gain out of its range)
+            return {"error": f"refused: {exc}"}
     record = outcome.records[controller]
     if "error" in record:
         return {"error": str(record["error"])}

@@ -133,15 +133,26 @@ def optimise(
         who = f"{socket.gethostname()}:{os.getpid()}"
         for t in asked:  # which process ran it (several may share the study)
             t.set_user_attr(WORKER, who)
+        jobs, refused = [], {}
+        for t in asked:  # gains their controller refuses (a check across gains) fail here
+            try:
+                jobs.append((t, job.job(t.params)))
+            except ConfigError as exc:
+                refused[t.number] = {"error": f"gains refused: {exc}"}
         try:
-            results = judge([job.job(t.params) for t in asked])
+            results = judge([j for _, j in jobs])
         except BaseException:  # stopped (Ctrl-C) or a worker's failure: nothing left running
-            for t in asked:
+            for t, _ in jobs:
                 t.set_user_attr(INTERRUPTED, True)
                 study.tell(t, state=TrialState.FAIL)
+            for t in asked:
+                if t.number in refused:
+                    job.tell(study, t, refused[t.number])
             raise
-        for t, figures in zip(asked, results, strict=True):
-            job.tell(study, t, figures)
+        figures_of = dict(refused)
+        figures_of.update({t.number: r for (t, _), r in zip(jobs, results, strict=True)})
+        for t in asked:
+            job.tell(study, t, figures_of[t.number])
 
 
 def trial_rows(study: optuna.Study, budget: float) -> list[dict]:
