@@ -163,3 +163,22 @@ def test_the_command_line_tunes_and_reports(tmp_path, capsys):
     page = (out / "report.html").read_text()
     assert "Defaults against tuned" in page and "data:image/png;base64," in page
     assert not math.isnan(record["controllers"]["adrc"]["trials"][0]["Mz"])
+
+
+def test_the_trials_run_on_a_dask_cluster_as_on_forked_workers(tmp_path, capsys):
+    """--executor dask: the same trials (the same sampler, seed and runs) as forked workers."""
+    argv = ["tune", "--robot", "two_link_planar", "--controllers", "pd,dob", "--trials", "3"]
+    argv += ["--duration", str(D), "--heldout", "1", "--workers", "2", "--no-show", "--quiet"]
+    assert main([*argv, "--out", str(tmp_path / "forked")]) == 0
+    assert main([*argv, "--out", str(tmp_path / "dask"), "--executor", "dask"]) == 0
+    capsys.readouterr()
+    trials = [
+        [
+            (t["gains"], t["Mz"])
+            for t in json.loads((tmp_path / k / "tuning.json").read_text())["controllers"]["dob"][
+                "trials"
+            ]
+        ]
+        for k in ("forked", "dask")
+    ]
+    assert trials[0] == trials[1] and len(trials[0]) == 3
