@@ -102,8 +102,9 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def _sensor_default(args) -> None:
-    """Realistic sensing unless the command line or the TOML file says otherwise."""
+def _defaults(args) -> None:
+    """Realistic sensing and 10 s runs unless the command line or the TOML file says
+    otherwise."""
     flags = [f for f in vars(args) if f.startswith("sensor_") and getattr(args, f) is not None]
     if getattr(args, "sensor_seed", None) is not None:
         raise ConfigError(
@@ -114,6 +115,8 @@ def _sensor_default(args) -> None:
     toml = load_toml(args.config) if args.config is not None else {}
     if args.sensor is None and not flags and "sensor" not in toml:
         args.sensor = "realistic"
+    if args.duration is None and "duration" not in toml.get("simulation", {}):
+        args.duration = DURATION
 
 
 def cmd_tune(args) -> int:
@@ -124,9 +127,7 @@ def cmd_tune(args) -> int:
         raise ConfigError("--seed", args.seed, "must be an integer >= 0")
     names = controller_list(args.controllers)  # checked before the arm is loaded
     args.controllers = None
-    _sensor_default(args)
-    if args.duration is None:
-        args.duration = DURATION
+    _defaults(args)
     arm, spec, _ = prepare_run(args)
     out: Path = args.out or Path("out") / "tune" / Path(arm.name).name
     if out.exists() and not out.is_dir():
