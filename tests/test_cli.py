@@ -231,11 +231,13 @@ def test_npz_files_load_and_match_the_metrics(good_run):
 
 def test_good_run_prints_a_table_per_index(good_run):
     _, out, *_ = good_run
-    for header in ("Mz [rad]", "mu [rad]", "sigma [rad]"):
+    for header in ("Mz [rad]", "mu [rad]", "sigma [rad]", "roughness [N m]"):
         assert header in out
     assert "joint1" in out and "joint2" in out
     rows = [line.split()[0] for line in out.splitlines() if line.strip()]
-    assert rows.count("dobac") == 3 and rows.count("pd") == 3
+    assert rows.count("dobac") == 4 and rows.count("pd") == 4  # and the roughness ratio's line
+    (ratios,) = [line for line in out.splitlines() if line.startswith("roughness ratio")]
+    assert "dobac " in ratios and ratios.endswith("pd 1")
 
 
 def test_dobac_beats_pd_on_the_paper_arm(good_run):

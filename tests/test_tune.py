@@ -130,6 +130,8 @@ def test_a_damaged_journal_is_refused_and_left_as_it_is(tmp_path):
         (["--budget", "0"], "--budget must be finite and > 0"),
         (["--trials", "0"], "--trials must be an integer >= 1"),
         (["--sensor-seed", "3"], "give --seed"),
+        (["--gain", "adrc.bandwith=300"], "did you mean adrc.bandwidth"),
+        (["--seed", "-1"], "--seed"),
     ],
 )
 def test_the_command_line_refuses_bad_input_in_one_line(tmp_path, capsys, args, said):
