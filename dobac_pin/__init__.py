@@ -88,6 +88,7 @@ from .studies import (
     run,
     spec_for,
     sweep,
+    tune,
 )
 
 __version__ = "0.2.0"
@@ -164,4 +165,5 @@ __all__ = [
     "run",
     "spec_for",
     "sweep",
+    "tune",
 ]

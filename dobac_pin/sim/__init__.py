@@ -7,7 +7,7 @@
 - :class:`SimulationResult`: the typed record of a run (saved and loaded losslessly),
   built in one place (:func:`build_result`).
 - :mod:`.metrics`: the paper's tracking indices and the rest (the torque's RMS and total
-  variation, the actor's share, the tick cost), as plain functions.
+  variation, its roughness, the actor's share, the tick cost), as plain functions.
 """
 
 from .batch import simulate_batch
@@ -15,6 +15,8 @@ from .loop import SimOptions, run_loop, simulate
 from .metrics import (
     actor_share,
     estimate_rel_rms,
+    roughness,
+    roughness_ratio,
     run_record,
     saturated_fraction,
     summary,
@@ -34,6 +36,8 @@ __all__ = [
     "SimOptions",
     "actor_share",
     "estimate_rel_rms",
+    "roughness",
+    "roughness_ratio",
     "run_record",
     "saturated_fraction",
     "summary",
