@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .exceptions import ConfigError
+from .exceptions import ConfigError, shown
 
 Vector = tuple[float, ...]
 
@@ -209,13 +209,15 @@ def check_writable(name: str, path, folder: bool = False) -> None:
     while not parent.exists() and parent != parent.parent:
         parent = parent.parent
     if not parent.is_dir():
-        raise ConfigError(name, str(path), f"cannot be written: {parent} is a file, not a folder")
+        raise ConfigError(
+            name, str(path), f"cannot be written: {shown(parent)} is a file, not a folder"
+        )
     try:
         fd, probe = tempfile.mkstemp(prefix=".dobac-pin-write-test", dir=parent)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        reason = f"cannot be written ({exc.strerror or exc} in {parent})"
+        reason = f"cannot be written ({exc.strerror or exc} in {shown(parent)})"
         raise ConfigError(name, str(path), reason) from None
     if path.is_file() and not os.access(path, os.W_OK):
         raise ConfigError(name, str(path), "cannot be written (the file is read-only)")

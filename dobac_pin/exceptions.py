@@ -3,7 +3,74 @@
 from __future__ import annotations
 
 import difflib
+import os
+import reprlib
 from collections.abc import Iterable
+
+#: The most characters of a value (a name, a path, a TOML value) a message shows.
+SHOWN_CHARS = 120
+#: The most characters of a name (a joint, link, frame, file's arm) the library takes.
+MAX_NAME_CHARS = 1000
+
+
+class _Shown(reprlib.Repr):
+    """reprlib's bounded repr (nesting, items and characters cut), with a string cut in
+    the middle and its length said."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.maxlevel, self.maxdict, self.maxlist, self.maxtuple = 3, 6, 8, 8
+        self.maxset = self.maxfrozenset = self.maxdeque = self.maxarray = 8
+        self.maxother = self.maxlong = 40
+
+    def repr_str(self, x: str, level: int) -> str:
+        return _cut(x, SHOWN_CHARS)
+
+
+def _cut(text: str, limit: int) -> str:
+    if len(text) <= limit:
+        return repr(text)
+    half = max(1, (limit - 20) // 2)
+    return f"{text[:half]!r}...{text[-half:]!r} ({len(text):,} characters)"
+
+
+_SHOWN = _Shown()
+
+
+def shown(value: object) -> str:
+    """``value`` as a message shows it: repr-escaped (a newline or another control
+    character cannot split the one-line message), a path as its text, a long string cut
+    in the middle with its length said, a deep or large container cut (reprlib), and the
+    whole at most a few hundred characters. Every message of the library that echoes a
+    value the user gave (a name, a path, a file's field) shows it through this."""
+    if isinstance(value, os.PathLike):
+        value = os.fspath(value)
+    if isinstance(value, bytes):
+        value = value.decode("utf-8", "backslashreplace")
+    try:
+        text = _SHOWN.repr(value)
+    except Exception:  # a value whose own repr fails or recurses
+        text = f"<{type(value).__name__}>"
+    if len(text) > 4 * SHOWN_CHARS:
+        text = text[: 2 * SHOWN_CHARS] + "..." + text[-SHOWN_CHARS:]
+    return text
+
+
+#: The most characters one line of the command line's errors and warnings has.
+MAX_LINE_CHARS = 2000
+_CONTROL = {c: repr(chr(c))[1:-1] for c in (*range(32), 127) if chr(c) != " "}
+
+
+def one_line(text: object) -> str:
+    """``text`` as one line of at most :data:`MAX_LINE_CHARS` characters: every control
+    character escaped (a newline shown as backslash-n), a longer text cut in the middle.
+    What the command line prints of an error or a warning goes through it, so that a
+    message that embeds another library's text (urdfdom's, MuJoCo's) stays one line too."""
+    text = str(text).translate(_CONTROL)
+    if len(text) > MAX_LINE_CHARS:
+        half = MAX_LINE_CHARS // 2 - 20
+        text = f"{text[:half]} ... ({len(text):,} characters) ... {text[-half:]}"
+    return text
 
 
 class DobacError(Exception):
@@ -17,7 +84,7 @@ class ConfigError(DobacError, ValueError):
         self.field = field
         self.value = value
         self.requirement = requirement
-        super().__init__(f"{field} = {value!r} is invalid: {requirement}")
+        super().__init__(f"{field} = {shown(value)} is invalid: {requirement}")
 
     def __reduce__(self):  # the facts survive pickling (a process pool returns errors)
         return type(self), (self.field, self.value, self.requirement)
@@ -34,8 +101,9 @@ class FloatingBaseError(ModelError):
         self.name = name
         self.joint = joint
         super().__init__(
-            f"{name} has a floating base (joint {joint!r}): fix it in place by locking that "
-            f"joint (lock=[{joint!r}], or --lock {joint}), or load a URDF without a floating "
+            f"{shown(name)} has a floating base (joint {shown(joint)}): fix it in place by "
+            f"locking that joint (lock=[{shown(joint)}], or --lock {shown(joint)}), or load a URDF "
+            "without a floating "
             "root joint"
         )
 
@@ -51,10 +119,11 @@ class NameNotFound(DobacError, KeyError):
     def __init__(self, name: str, valid: Iterable[str]) -> None:
         self.name = name
         self.valid = sorted(valid)
-        close = difflib.get_close_matches(name, self.valid, n=3, cutoff=0.4)
-        hint = f"; did you mean {', '.join(close)}?" if close else ""
-        shown = ", ".join(self.valid[:12]) + (", ..." if len(self.valid) > 12 else "")
-        super().__init__(f"unknown {self.kind} {name!r}{hint} (valid: {shown})")
+        short = len(name) <= MAX_NAME_CHARS if isinstance(name, str) else False
+        close = difflib.get_close_matches(name, self.valid, n=3, cutoff=0.4) if short else []
+        hint = f"; did you mean {', '.join(map(shown, close))}?" if close else ""
+        listed = ", ".join(map(shown, self.valid[:12])) + (", ..." if len(self.valid) > 12 else "")
+        super().__init__(f"unknown {self.kind} {shown(name)}{hint} (valid: {listed})")
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0])
@@ -89,7 +158,8 @@ class DivergenceError(DobacError):
         self.value = value
         self.result = result  # the trajectory up to the divergence
         super().__init__(
-            f"simulation diverged at t = {time:.4f} s: {quantity} of joint {joint!r} is {value:.4g}"
+            f"simulation diverged at t = {time:.4f} s: {quantity} of joint {shown(joint)} is "
+            f"{value:.4g}"
         )
 
     def __reduce__(self):
@@ -119,7 +189,7 @@ class FileFormatError(DobacError):
     def __init__(self, path: object, reason: str) -> None:
         self.path = str(path)
         self.reason = reason
-        super().__init__(f"{path} is not a {self.kind} file: {reason}")
+        super().__init__(f"{shown(path)} is not a {self.kind} file: {reason}")
 
     def __reduce__(self):
         return type(self), (self.path, self.reason)
@@ -158,8 +228,9 @@ class StateMismatchError(DobacError, ValueError):
         self.saved = saved
         self.current = current
         super().__init__(
-            f"the controller state {source} does not fit this run: {what} is {saved!r} in "
-            f"the state and {current!r} here (train a state for this run, or run what the "
+            f"the controller state {shown(source)} does not fit this run: {what} is "
+            f"{shown(saved)} in the state and {shown(current)} here (train a state for this "
+            "run, or run what the "
             "state was trained on)"
         )
 

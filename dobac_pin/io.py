@@ -13,7 +13,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TypeVar
 
-from .exceptions import ConfigError, FileFormatError
+from .exceptions import ConfigError, FileFormatError, shown
 
 T = TypeVar("T")
 
@@ -129,15 +129,18 @@ def output_folder(
                 out.rmdir()
         if added:
             print(
-                f"dobac-pin: stopped: removed the {len(added)} files it had written to {out}",
+                f"dobac-pin: stopped: removed the {len(added)} files it had written to "
+                f"{shown(out)}",
                 file=sys.stderr,
             )
         overwritten = sorted(p.name for p, stamp in stamps.items() if _stamp(p) != stamp)
         if overwritten:
-            shown = ", ".join(overwritten[:4]) + (", ..." if len(overwritten) > 4 else "")
+            names = ", ".join(map(shown, overwritten[:4])) + (
+                ", ..." if len(overwritten) > 4 else ""
+            )
             print(
-                f"dobac-pin: stopped: {out} now mixes {len(overwritten)} files of this run "
-                f"({shown}) with the earlier run's: run again, or clear it",
+                f"dobac-pin: stopped: {shown(out)} now mixes {len(overwritten)} files of this run "
+                f"({names}) with the earlier run's: run again, or clear it",
                 file=sys.stderr,
             )
         created = [p for p, stamp in outside.items() if stamp is None and _stamp(p) is not None]
@@ -154,7 +157,8 @@ def output_folder(
         ]
         if rewritten:
             print(
-                f"dobac-pin: stopped: {', '.join(rewritten)} now hold(s) this stopped run's "
+                f"dobac-pin: stopped: {', '.join(map(shown, rewritten))} now hold(s) this "
+                "stopped run's "
                 f"{label} file(s), not the earlier one's",
                 file=sys.stderr,
             )

@@ -23,7 +23,7 @@ import sys
 import threading
 import warnings
 
-from ..exceptions import DobacError
+from ..exceptions import DobacError, one_line
 from .arena import add_arena_parser
 from .options import refuse_repeats
 from .paper import add_paper_parser
@@ -124,7 +124,7 @@ def _guarded_output():
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """A warning on the command line: one line, as the errors are, no source location."""
-    print(f"{PROG}: warning: {message}", file=sys.stderr)
+    print(f"{PROG}: warning: {one_line(message)}", file=sys.stderr)
 
 
 def _quiet_teardown_hook(previous):
@@ -169,7 +169,7 @@ def _main(argv: list[str] | None) -> int:
             return 2
         return args.func(args)
     except DobacError as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        print(f"{PROG}: error: {one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)

@@ -24,7 +24,7 @@ import argparse
 from pathlib import Path
 
 from ..control.registry import canonical_name
-from ..exceptions import ConfigError, ModelError
+from ..exceptions import ConfigError, ModelError, shown
 from ..io import output_folder, prepare_out_dir, write_atomic
 from ..plant.engines import engine_record, engine_text
 from ..studies.arena import (
@@ -116,7 +116,7 @@ def _cells(args) -> list[dict]:
     for name in args.controllers or ():
         canonical = canonical_name(name)
         if canonical in seen and seen[canonical] != name:
-            twice = f"names {canonical!r} twice ({seen[canonical]!r} and {name!r})"
+            twice = f"names {shown(canonical)} twice ({shown(seen[canonical])} and {shown(name)})"
             raise ConfigError("--controllers", ",".join(args.controllers), twice)
         seen[canonical] = name
     try:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ..control.oracle import check_truth
 from ..control.registry import REGISTRY, canonical_name
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, shown
 from ..model.arm import Arm
 from ..model.perturb import NominalError
 from ..plant.config import Payload
@@ -68,10 +68,12 @@ def positive_float(name: str, allow_inf: bool = False):
         try:
             value = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+            raise argparse.ArgumentTypeError(
+                f"{name} must be a number, got {shown(text)}"
+            ) from None
         if not value > 0 or (value == float("inf") and not allow_inf):
             limit = "> 0 (inf: no waiting)" if allow_inf else "finite and > 0"
-            raise argparse.ArgumentTypeError(f"{name} must be {limit}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"{name} must be {limit}, got {shown(text)}")
         return value
 
     return parse
@@ -86,7 +88,7 @@ def positive_int(name: str):
         except ValueError:
             value = 0
         if value < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer >= 1, got {text!r}")
+            raise argparse.ArgumentTypeError(f"{name} must be an integer >= 1, got {shown(text)}")
         return value
 
     return parse
@@ -101,9 +103,9 @@ def number(name: str, integer: bool = False):
             value = int(text) if integer else float(text)
         except ValueError:
             kind = "an integer" if integer else "a number"
-            raise argparse.ArgumentTypeError(f"{name} must be {kind}, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"{name} must be {kind}, got {shown(text)}") from None
         if not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
+            raise argparse.ArgumentTypeError(f"{name} must be finite, got {shown(text)}")
         return value
 
     return parse
@@ -124,7 +126,8 @@ def q_home(text: str) -> str | tuple[float, ...]:
         values = ()
     if not values or not all(math.isfinite(x) for x in values):
         raise argparse.ArgumentTypeError(
-            f"--q-home takes mid or comma-separated finite numbers (one per joint), got {text!r}"
+            "--q-home takes mid or comma-separated finite numbers (one per joint), got "
+            f"{shown(text)}"
         )
     return values
 
@@ -136,7 +139,9 @@ def folder(name: str):
     def parse(text: str) -> str:
         if not Path(text).is_dir():
             what = "is a file" if Path(text).exists() else "does not exist"
-            raise argparse.ArgumentTypeError(f"{text!r} {what}: give an existing {name} folder")
+            raise argparse.ArgumentTypeError(
+                f"{shown(text)} {what}: give an existing {name} folder"
+            )
         return text
 
     return parse
@@ -149,7 +154,9 @@ def payload(text: str) -> Payload:
     except ValueError:
         m = float("nan")
     if not sep or not frame or not (m >= 0 and m < float("inf")):
-        raise argparse.ArgumentTypeError(f"--payload takes KG@FRAME (e.g. 1.5@tool0), got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"--payload takes KG@FRAME (e.g. 1.5@tool0), got {shown(text)}"
+        )
     return Payload(m, frame)
 
 

@@ -15,7 +15,7 @@ import math
 from pathlib import Path
 
 from .._validation import check_writable
-from ..exceptions import ConfigError, DobacError
+from ..exceptions import ConfigError, DobacError, shown
 from ..model.loader import load_arm
 from ..sim.result import SimulationResult
 from ..viz.report import write_report
@@ -110,7 +110,7 @@ class ResultArmError(DobacError):
         self.source = source
         self.reason = reason
         super().__init__(
-            f"cannot play the result on {source!r}: {reason}; pass --robot (and "
+            f"cannot play the result on {shown(source)}: {reason}; pass --robot (and "
             "--lock, --package-dir) as the run had them"
         )
 

@@ -7,6 +7,7 @@ import warnings
 from pathlib import Path
 
 from .._validation import check_writable
+from ..exceptions import one_line
 from ..io import output_folder, write_json
 from ..plant.engines import engine_record
 from ..studies.references import check_reference_limits
@@ -65,7 +66,7 @@ def cmd_simulate(args) -> int:
         arm, spec, reference = prepare_run(args)
         check_reference_limits(arm, reference, spec.duration)
     for w in caught:
-        print(f"{PROG}: warning: {w.message}", file=sys.stderr)
+        print(f"{PROG}: warning: {one_line(w.message)}", file=sys.stderr)
     out_path = args.out or Path("out") / Path(arm.name).name
     check_writable("--out", out_path, folder=True)
     check_simulate_outputs(args, arm, spec)
@@ -115,9 +116,9 @@ def cmd_simulate(args) -> int:
             report_learning(learning_curves(runs), learning, arm, out)
         for w in during:  # the runs' warnings (a divergence is printed as the error below)
             if not issubclass(w.category, DivergenceWarning):
-                print(f"{PROG}: warning: {w.message}", file=sys.stderr)
+                print(f"{PROG}: warning: {one_line(w.message)}", file=sys.stderr)
         for name, error in outcome.failed.items():
-            print(f"{PROG}: {name}: {error}", file=sys.stderr)
+            print(f"{PROG}: {name}: {one_line(error)}", file=sys.stderr)
         results = {k: r for k, r in outcome.results.items() if not r.diverged}
         if results:
             from ..viz.plots import standard_figures  # (matplotlib: imported when drawing)

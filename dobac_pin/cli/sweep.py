@@ -24,7 +24,7 @@ from functools import partial
 from pathlib import Path
 
 from ..control.registry import canonical_name
-from ..exceptions import ConfigError, SweepFileError
+from ..exceptions import ConfigError, SweepFileError, shown
 from ..io import prepare_out_dir, write_json
 from ..sim.metrics import joint_units
 from ..studies.sweep import (
@@ -49,14 +49,15 @@ def _grid(text: str) -> tuple[str, list[float]]:
     name = name.strip()
     if not sep or name not in GRID_NAMES:
         raise argparse.ArgumentTypeError(
-            f"--grid takes NAME=v1,v2,... with NAME one of {', '.join(GRID_NAMES)}, got {text!r}"
+            f"--grid takes NAME=v1,v2,... with NAME one of {', '.join(GRID_NAMES)}, "
+            f"got {shown(text)}"
         )
     items = [v.strip() for v in values.split(",")]
     if items == [""]:
         raise argparse.ArgumentTypeError(f"--grid {name}= has no values: give {name}=v1,v2,...")
     if "" in items:
         raise argparse.ArgumentTypeError(
-            f"--grid {name}: an empty value in {values!r} (a comma too many?)"
+            f"--grid {name}: an empty value in {shown(values)} (a comma too many?)"
         )
     numbers = []
     for item in items:
@@ -64,11 +65,11 @@ def _grid(text: str) -> tuple[str, list[float]]:
             x = float(item)
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"--grid {name}: values must be numbers, got {item!r}"
+                f"--grid {name}: values must be numbers, got {shown(item)}"
             ) from None
         if not (x >= 0 and x < float("inf")):
             raise argparse.ArgumentTypeError(
-                f"--grid {name}: values must be finite and >= 0, got {item!r}"
+                f"--grid {name}: values must be finite and >= 0, got {shown(item)}"
             )
         if x in numbers:
             raise argparse.ArgumentTypeError(f"--grid {name}: {item} is given twice")
@@ -86,7 +87,7 @@ def _executor_kind(text: str) -> str:
         return text
     raise argparse.ArgumentTypeError(
         f"--executor must be {' or '.join(EXECUTORS)} or a Dask scheduler's address "
-        f"(tcp://HOST:PORT), got {text!r}"
+        f"(tcp://HOST:PORT), got {shown(text)}"
     )
 
 

@@ -56,7 +56,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._validation import is_bool
-from ..exceptions import ConfigError, StateFileError, StateMismatchError
+from ..exceptions import ConfigError, StateFileError, StateMismatchError, shown
 from ..io import FileProblem, read_checked, write_atomic
 from .base import TrackingController
 from .layout import LAW_LIMIT, N_LAW_SCALARS, law_params_size, law_state_size
@@ -389,7 +389,7 @@ def _header(z) -> dict:
                 "it is a run's result file, not a controller state (write one with "
                 "--save-state, or ControllerState.save)"
             )
-        raise _Bad(f"its header does not say format {FORMAT!r}")
+        raise _Bad(f"its header does not say format {shown(FORMAT)}")
     if header.get("version") == 1:
         raise _Bad(
             f"it has version 1, whose checksum did not cover the header; this "
@@ -397,13 +397,13 @@ def _header(z) -> dict:
         )
     if header.get("version") != VERSION:
         raise _Bad(
-            f"it has version {header.get('version')!r}; this dobac_pin reads version {VERSION}"
+            f"it has version {shown(header.get('version'))}; this dobac_pin reads version {VERSION}"
         )
     for key, (kind, ok) in _HEADER.items():
         if key not in header:
-            raise _Bad(f"its header has no {key!r}")
+            raise _Bad(f"its header has no {shown(key)}")
         if not ok(header[key]):
-            raise _Bad(f"its header's {key!r} is {header[key]!r}, not {kind}")
+            raise _Bad(f"its header's {shown(key)} is {shown(header[key])}, not {kind}")
     if len(header["joint_names"]) != header["nv"]:
         raise _Bad(f"it names {len(header['joint_names'])} joints for nv = {header['nv']}")
     return header
@@ -435,7 +435,7 @@ def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
     for name, shape in want.items():
         a = arrays[name]
         if a.dtype != np.float64 or a.shape != shape:
-            raise _Bad(f"its {name!r} is {a.dtype} of shape {a.shape}, not float64 of {shape}")
+            raise _Bad(f"its {shown(name)} is {a.dtype} of shape {a.shape}, not float64 of {shape}")
     if _checksum(header, arrays) != header["checksum"]:
         raise _Bad("its header and arrays do not match its checksum (damaged or edited)")
     problem = unsaveable(arrays, nv)

@@ -13,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._validation import as_vector
-from ..exceptions import ConfigError, FloatingBaseError, FrameNotFound, ModelError
+from ..exceptions import ConfigError, FloatingBaseError, FrameNotFound, ModelError, shown
 from .limits import effort_limits
 from .linalg import symmetrize
 
@@ -93,7 +93,7 @@ def home_configuration(model: pin.Model, value, name: str = "q_home") -> np.ndar
                 raise HomePoseError(
                     name,
                     values,
-                    f"joint {model.names[jid]!r} takes (cos, sin) "
+                    f"joint {shown(model.names[jid])} takes (cos, sin) "
                     "of unit norm, or give one angle per joint",
                 )
     else:
@@ -110,7 +110,7 @@ def home_configuration(model: pin.Model, value, name: str = "q_home") -> np.ndar
             raise HomePoseError(
                 name,
                 values,
-                f"joint {names[k]!r} at {coords[k]:.4g} is outside "
+                f"joint {shown(names[k])} at {coords[k]:.4g} is outside "
                 f"its limits [{lo[k]:.4g}, {hi[k]:.4g}]",
             )
     return q

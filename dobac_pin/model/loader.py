@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import ConfigError, JointNotFound, ModelError, RobotNotFound
+from ..exceptions import ConfigError, JointNotFound, ModelError, RobotNotFound, shown
 from .arm import Arm, default_home, home_configuration
 from .meshes import load_visuals
 from .validate import check_model, check_urdf
@@ -29,7 +29,9 @@ def builtin_urdf(name: str) -> Path:
     """Path of a URDF shipped with the package (``two_link_planar`` or ``single_link``)."""
     path = Path(str(resources.files("dobac_pin.model") / "urdf" / f"{name}.urdf"))
     if name not in BUILTIN_URDFS or not path.is_file():
-        raise ModelError(f"no shipped URDF named {name!r} (shipped: {', '.join(BUILTIN_URDFS)})")
+        raise ModelError(
+            f"no shipped URDF named {shown(name)} (shipped: {', '.join(BUILTIN_URDFS)})"
+        )
     return path
 
 
@@ -90,7 +92,7 @@ def _lock_joints(model, visual, q_home, lock):
         if not isinstance(name, str) or not model.existJointName(name):
             raise JointNotFound(str(name), [n for n in model.names[1:]])
         if model.getJointId(name) in ids:
-            raise ConfigError("lock", list(lock), f"names joint {name!r} twice")
+            raise ConfigError("lock", list(lock), f"names joint {shown(name)} twice")
         ids.append(model.getJointId(name))
     if not ids:
         return model, visual, q_home
@@ -156,12 +158,14 @@ def load_arm(
         path = builtin_urdf(text) if text in BUILTIN_URDFS else Path(text)
         label = name or (text if text in BUILTIN_URDFS else path.stem)
         if not path.is_file():
-            raise ModelError(f"no URDF file at {path}: check the path")
+            raise ModelError(f"no URDF file at {shown(path)}: check the path")
         try:
             with _quiet():
                 model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as exc:
-            raise ModelError(f"{path} is not a valid URDF: {str(exc).splitlines()[0]}") from exc
+            raise ModelError(
+                f"{shown(path)} is not a valid URDF: {str(exc).splitlines()[0]}"
+            ) from exc
         # Mesh by mesh: a missing one is a box and a MeshWarning, the others still load.
         visual = load_visuals(model, path, package_dirs, label)
         urdf = str(path)
@@ -173,7 +177,7 @@ def load_arm(
         try:
             model, visual, q0, urdf = _from_erd(text)
         except Exception as exc:  # the loaders raise whatever their parser raises
-            raise ModelError(f"example-robot-data could not load {text!r}: {exc}") from exc
+            raise ModelError(f"example-robot-data could not load {shown(text)}: {exc}") from exc
     home = q0 if q0 is not None else default_home(model)
     check_model(model, label, lock, urdf)
     kept = q_home is not None and lock and _home_length(q_home) not in (model.nv, model.nq)
@@ -221,7 +225,7 @@ def check_mass_matrix(arm: Arm, q: np.ndarray | None = None) -> None:
         pivot = M[j, j] - L[j, :j] @ L[j, :j]
         if not pivot > floor:
             raise ModelError(
-                f"{arm.name} has a singular mass matrix: joint {arm.joint_names[j]!r} carries "
+                f"{arm.name} has a singular mass matrix: joint {shown(arm.joint_names[j])} carries "
                 f"{pivot:.3g} kg m^2 (or kg) of inertia of its own, at most {floor:.3g}: give "
                 "the links it moves mass and inertia, or lock the joint"
             )
@@ -233,7 +237,7 @@ def load_urdf(path: str | Path, name: str | None = None, **kwargs) -> Arm:
     """Load a fixed-base arm from a URDF file (:func:`load_arm` on a path)."""
     path = Path(path)
     if not path.is_file():
-        raise ModelError(f"no URDF file at {path}")
+        raise ModelError(f"no URDF file at {shown(path)}")
     return load_arm(path, name=name, **kwargs)
 
 

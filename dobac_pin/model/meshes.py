@@ -32,6 +32,8 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from ..exceptions import shown
+
 STAND_IN_RGBA = (0.95, 0.55, 0.15, 1.0)  # the box drawn for a missing mesh: orange
 STAND_IN_MATERIAL = "dobac_missing_mesh"
 
@@ -99,13 +101,13 @@ class VisualReport:
                 "contents": "found above the URDF",
             }[res.how or "parent"]
             return (
-                f"package {package!r} is {res.package_root} ({where}) and the files are not "
+                f"package {shown(package)} is {res.package_root} ({where}) and the files are not "
                 "there: restore them, or pass --package-dir DIR with DIR/"
                 f"{package}/... holding them"
             )
         looked = ", ".join(self.package_dirs) or "no --package-dir"
         return (
-            f"no folder {package!r} above {self.urdf.parent} ({looked}): pass --package-dir "
+            f"no folder {shown(package)} above {self.urdf.parent} ({looked}): pass --package-dir "
             f"DIR, DIR being the folder that holds {package}/"
         )
 

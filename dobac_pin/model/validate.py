@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import ModelError
+from ..exceptions import ModelError, shown
 
 MOVING_TYPES = ("revolute", "continuous", "prismatic", "floating", "planar")
 LIMITED_TYPES = ("revolute", "prismatic")  # the joints whose lower/upper limits are used
@@ -47,12 +47,12 @@ class MimicJointError(ModelError):
         self.name = name
         self.joints = joints  # (mimic joint, the joint it follows)
         mimics = [j for j, _ in joints]
-        pairs = ", ".join(f"{j!r} mimics {m!r}" for j, m in joints[:4])
+        pairs = ", ".join(f"{shown(j)} mimics {shown(m)}" for j, m in joints[:4])
         more = f" and {len(joints) - 4} more" if len(joints) > 4 else ""
         super().__init__(
             f"{name}: joint {pairs}{more}; dobac-pin cannot simulate a coupled (mimic) joint "
             "and will not move it as an independent actuated joint: lock it at home "
-            f"(lock={mimics!r}, or --lock {','.join(mimics)}), with the joint it follows "
+            f"(lock={shown(mimics)}, or --lock {','.join(mimics)}), with the joint it follows "
             "if that one should not move either"
         )
 
@@ -76,7 +76,7 @@ def _fmt(element: ET.Element, attribute: str) -> str:
 
 
 def _owner(kind: str, name: str | None) -> str:
-    return f"{kind} {name!r}"
+    return f"{kind} {shown(name)}"
 
 
 def _origin_problems(parent: ET.Element, owner: str) -> list[str]:

@@ -11,7 +11,7 @@ import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, shown
 from ..model.arm import Arm
 from ..model.validate import MAX_URDF_BYTES
 from .config import PlantConfig
@@ -63,7 +63,7 @@ def check_mujoco_model(path, engine: str = "mujoco") -> str | None:
         raise ConfigError(
             "mujoco_model",
             text,
-            f"applies to engine = 'mujoco' only (this run's engine is {engine!r})",
+            f"applies to engine = 'mujoco' only (this run's engine is {shown(engine)})",
         )
     file = Path(text)
     if not file.is_file():

@@ -54,7 +54,7 @@ import numpy as np
 from numba import njit
 
 from .._validation import is_bool, is_finite, is_real
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, shown
 
 MAX_DELAY = 1000  # [ticks] the longest computation delay a run may model
 MAX_COUNTS = 2**53  # counts per revolution, at most (an exact float; 2 pi / 2^53 ~ 7e-16 rad)
@@ -306,7 +306,7 @@ def encoder_steps(arm, config: SensorConfig) -> tuple[np.ndarray, np.ndarray]:
                 "sensor",
                 config,
                 f"reads revolute, continuous and prismatic "
-                f"joints; {model.names[jid]!r} is a {kind}",
+                f"joints; {shown(model.names[jid])} is a {kind}",
             )
     return step, wrap
 

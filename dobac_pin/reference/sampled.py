@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .._validation import check_allocation
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, shown
 from .base import ReferenceSample
 
 
@@ -260,7 +260,7 @@ def _read_csv(path) -> np.ndarray:
         rows = _count_lines(path) - skip
         per_joint, per_row = CSV_BYTES_PER_ROW
         check_allocation(
-            f"the reference {path} ({rows} rows of {width} columns)",
+            f"the reference {shown(path)} ({rows} rows of {width} columns)",
             float(rows) * (per_row + per_joint * max(width - 1, 1)),
             "give fewer rows (a cubic spline needs no more than a few per second of motion) "
             "or resample the file",

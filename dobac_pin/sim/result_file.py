@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .._validation import is_bool, is_finite, is_real
-from ..exceptions import ResultFileError
+from ..exceptions import ResultFileError, shown
 from ..io import FileProblem, read_checked, write_atomic
 
 FORMAT = 2  # of the saved file (1: before 0.2, the tracking error stored as "e")
@@ -97,10 +97,10 @@ def _check_fields(where: str, record: Mapping, schema: dict, required: bool) -> 
     for key, (kind, ok) in schema.items():
         if key not in record:
             if required:
-                raise _Bad(f"its {where} has no {key!r}")
+                raise _Bad(f"its {where} has no {shown(key)}")
             continue
         if not ok(record[key]):
-            raise _Bad(f"its {where}'s {key!r} is {record[key]!r}, not {kind}")
+            raise _Bad(f"its {where}'s {shown(key)} is {shown(record[key])}, not {kind}")
 
 
 class _Bad(FileProblem):
@@ -113,7 +113,7 @@ def check_header(header) -> dict:
         raise _Bad(f"its header is a JSON {type(header).__name__}, not an object")
     version = header.get("format")
     if not (isinstance(version, int) and not is_bool(version)):
-        raise _Bad(f"its header's 'format' is {version!r}, not a format number")
+        raise _Bad(f"its header's 'format' is {shown(version)}, not a format number")
     if version not in FORMATS:
         hint = " (upgrade dobac-pin)" if version > FORMAT else ""
         raise _Bad(
@@ -125,7 +125,7 @@ def check_header(header) -> dict:
     divergence = header.get("divergence")
     if divergence is not None:
         if not isinstance(divergence, dict):
-            raise _Bad(f"its header's 'divergence' is {divergence!r}, not null or an object")
+            raise _Bad(f"its header's 'divergence' is {shown(divergence)}, not null or an object")
         _check_fields("divergence record", divergence, DIVERGENCE, required=True)
     return header
 
@@ -136,10 +136,10 @@ def check_arrays(arrays: Mapping[str, np.ndarray], header: dict) -> None:
     for name in ARRAYS:
         a = arrays[name]
         if not isinstance(a, np.ndarray):
-            raise _Bad(f"its {name!r} is not an array")
+            raise _Bad(f"its {shown(name)} is not an array")
         kind, what = ("b", "bool") if name in BOOLEAN else ("f", "float")
         if a.dtype.kind != kind:
-            raise _Bad(f"its {name!r} has dtype {a.dtype}, not {what}")
+            raise _Bad(f"its {shown(name)} has dtype {a.dtype}, not {what}")
     t, q, v = arrays["t"], arrays["q"], arrays["v"]
     if t.ndim != 1 or len(t) == 0:
         raise _Bad(f"its 't' has shape {t.shape}, not (n,) with n >= 1")
@@ -147,7 +147,9 @@ def check_arrays(arrays: Mapping[str, np.ndarray], header: dict) -> None:
     for name, what in (("q", "nq"), ("v", "nv")):
         a = arrays[name]
         if a.ndim != 2 or a.shape[0] != n or a.shape[1] == 0:
-            raise _Bad(f"its {name!r} has shape {a.shape}, not (n, {what}) with n = {n} samples")
+            raise _Bad(
+                f"its {shown(name)} has shape {a.shape}, not (n, {what}) with n = {n} samples"
+            )
     sizes = {"nq": q.shape[1], "nv": v.shape[1]}
     if sizes["nq"] < sizes["nv"]:
         raise _Bad(f"its q has {sizes['nq']} columns, fewer than the {sizes['nv']} of v")
@@ -155,7 +157,7 @@ def check_arrays(arrays: Mapping[str, np.ndarray], header: dict) -> None:
         want = (n,) if cols is None else (n, sizes[cols])
         if arrays[name].shape != want:
             raise _Bad(
-                f"its {name!r} has shape {arrays[name].shape}, not {want}"
+                f"its {shown(name)} has shape {arrays[name].shape}, not {want}"
                 + ("" if cols is None else f" (n, {cols})")
             )
     if len(header["joint_names"]) != sizes["nv"]:
@@ -169,7 +171,7 @@ def check_arrays(arrays: Mapping[str, np.ndarray], header: dict) -> None:
     for name in ARRAYS:
         if name not in BOOLEAN and not np.all(np.isfinite(arrays[name][:head])):
             k = int(np.argwhere(~np.isfinite(arrays[name][:head]))[0][0])
-            raise _Bad(f"its {name!r} is not finite at t = {t[k]:g} s (sample {k})")
+            raise _Bad(f"its {shown(name)} is not finite at t = {t[k]:g} s (sample {k})")
 
 
 def _stored_names(header: dict) -> dict[str, str]:
@@ -196,8 +198,10 @@ def _member(z, name: str):
         return z[name]
     except ValueError as exc:
         if "Object arrays" in str(exc):
-            raise _Bad(f"its {name!r} is an object array (pickled), which is refused") from None
-        raise _Bad(f"its {name!r} cannot be read ({exc})") from None
+            raise _Bad(
+                f"its {shown(name)} is an object array (pickled), which is refused"
+            ) from None
+        raise _Bad(f"its {shown(name)} cannot be read ({exc})") from None
 
 
 def _header(z) -> dict:

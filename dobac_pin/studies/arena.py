@@ -43,7 +43,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, shown
 from ..model.perturb import NominalError
 from ..plant.sensors import SensorConfig
 from .defaults import defaults_for
@@ -228,7 +228,7 @@ def _names(kind: str, given: Sequence[str] | None, valid: Iterable[str]) -> list
         raise ConfigError(kind, names, "names none")
     for name in names:
         if names.count(name) > 1:
-            raise ConfigError(kind, names, f"names {name!r} twice")
+            raise ConfigError(kind, names, f"names {shown(name)} twice")
     return names
 
 

@@ -28,7 +28,7 @@ import pinocchio as pin
 import scipy.linalg
 
 from ..control.config import DobacConfig
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, shown
 from ..model.arm import Arm
 from ..model.loader import BUILTIN_URDFS
 from ..plant.config import Friction, PlantConfig, SinusoidalDisturbance
@@ -195,7 +195,7 @@ def defaults_for(arm: Arm, source: ArmSource | None = None) -> RunSpec:
         name, g, effort = over[0]
         warnings.warn(
             f"{arm.name} cannot hold its home configuration within the URDF's effort "
-            f"limits (joint {name!r} needs {g:.3g} N m against {effort:.3g} N m"
+            f"limits (joint {shown(name)} needs {g:.3g} N m against {effort:.3g} N m"
             + (f", and {len(over) - 1} more" if len(over) > 1 else "")
             + "): torque limits are off for this run; give another home pose to keep them "
             "(--q-home VALUES or mid, [arm] q_home in a TOML file, load_arm(q_home=...))",
@@ -228,7 +228,7 @@ def spec_for(source: ArmSource, arm: Arm, study: str | None = None) -> RunSpec:
             raise ConfigError(
                 "study",
                 study,
-                f"is defined on the shipped arm {spec.arm.robot!r} "
+                f"is defined on the shipped arm {shown(spec.arm.robot)} "
                 "with no joint locked, at its own home pose",
             )
         return spec

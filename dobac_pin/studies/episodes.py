@@ -28,7 +28,7 @@ from .._validation import check_work, check_writable
 from ..control.base import TrackingController
 from ..control.registry import canonical_name
 from ..control.state_file import ControllerState
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, shown
 from ..model.arm import Arm
 from ..reference.base import Reference
 from ..sim.loop import simulate
@@ -301,7 +301,7 @@ class Learning:
                 done.state.save(target)
                 extra["state_file"] = str(target)
             else:
-                message = f"the learned state of {controller.name} was not saved to {target}"
+                message = f"the learned state of {controller.name} was not saved to {shown(target)}"
                 warnings.warn(f"{message}: {problem}", StateNotSavedWarning, stacklevel=2)
         return done.result, extra
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, shown
 from ..model.arm import Arm
 from ..reference import MinimumJerk, RampedSine, Reference, SampledReference, reference_range
 
@@ -106,7 +106,7 @@ def check_reference_limits(arm: Arm, reference: Reference, duration: float) -> l
     for j in range(arm.nv):
         if home[j] + s_lo[j] < lo[j] - 1e-9 or home[j] + s_hi[j] > hi[j] + 1e-9:
             msg = (
-                f"the reference takes joint {names[j]!r} to [{home[j] + s_lo[j]:.3f}, "
+                f"the reference takes joint {shown(names[j])} to [{home[j] + s_lo[j]:.3f}, "
                 f"{home[j] + s_hi[j]:.3f}], outside its limits [{lo[j]:.3f}, {hi[j]:.3f}]"
             )
             warnings.warn(msg, ReferenceLimitWarning, stacklevel=2)

@@ -18,7 +18,7 @@ from .._validation import as_vector, broadcast, check_count, check_positive, che
 from ..control.config import DobacConfig
 from ..control.layout import OutLayout
 from ..control.registry import canonical_name
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, shown
 from ..model.arm import Arm
 from ..model.loader import load_arm
 from ..model.perturb import NominalError
@@ -117,9 +117,9 @@ class RunSpec:
             canonical = canonical_name(name)
             if canonical in seen:
                 same = (
-                    f"{seen[canonical]!r} twice"
+                    f"{shown(seen[canonical])} twice"
                     if seen[canonical] == name
-                    else f"{seen[canonical]!r} and {name!r}, both {canonical!r}"
+                    else f"{shown(seen[canonical])} and {shown(name)}, both {shown(canonical)}"
                 )
                 raise ConfigError(
                     "controllers",

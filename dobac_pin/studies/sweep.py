@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import ConfigError, DivergenceError, SweepFileError
+from ..exceptions import ConfigError, DivergenceError, SweepFileError, shown
 from ..io import prepare_out_dir, write_atomic
 from ..model.arm import Arm
 from ..plant.config import Payload
@@ -115,7 +115,7 @@ def _record_problem(rec, identity: str | None) -> str | None:
     if ("result" in rec) == ("error" in rec):
         return "a record has exactly one of 'result' and 'error'"
     if rec["key"] != params_key(rec["params"]):
-        return f"key {rec['key']!r} is not that of its params (edited by hand?)"
+        return f"key {shown(rec['key'])} is not that of its params (edited by hand?)"
     if identity is not None and rec.get("sweep") != identity:
         theirs = rec.get("sweep", "none given")
         return (

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import umsgpack
 
-from ..exceptions import ModelError
+from ..exceptions import ModelError, shown
 from .scene import GHOST_COLOR, GHOST_OPACITY, REFERENCE_COLOR
 
 # JSON inside <script>: no "</script>" or "<!--" can appear, nor a line terminator of JS.
@@ -43,7 +43,7 @@ def meshcat_bundle() -> str:
     path = Path(list(spec.submodule_search_locations)[0]) / "viewer" / "dist" / "main.min.js"
     text = path.read_text(encoding="utf-8")
     if "</script" in text.lower():  # cannot happen with meshcat 0.3.2; guards the inlining
-        raise ModelError(f"{path} cannot be inlined in a <script> element")
+        raise ModelError(f"{shown(path)} cannot be inlined in a <script> element")
     return text
 
 

@@ -17,7 +17,7 @@ import warnings
 import umsgpack
 import zmq
 
-from ..exceptions import ConfigError, DobacError
+from ..exceptions import ConfigError, DobacError, shown
 
 HOST = "127.0.0.1"
 
@@ -219,7 +219,9 @@ class MeshcatClient:
             [cmd["type"].encode(), cmd.get("path", "").encode(), umsgpack.packb(cmd)]
         )
         if reply != b"ok":
-            raise MeshcatServerError(f"the Meshcat server refused a {cmd['type']}: {reply[:200]!r}")
+            raise MeshcatServerError(
+                f"the Meshcat server refused a {cmd['type']}: {shown(reply[:200])}"
+            )
 
     def close(self) -> None:
         self.socket.close(linger=0)
