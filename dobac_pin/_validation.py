@@ -221,3 +221,91 @@ def check_writable(name: str, path, folder: bool = False) -> None:
         raise ConfigError(name, str(path), reason) from None
     if path.is_file() and not os.access(path, os.W_OK):
         raise ConfigError(name, str(path), "cannot be written (the file is read-only)")
+
+
+#: An output or input path of a command: (the option that gives it, the path, what it is).
+PathRole = tuple[str, "str | os.PathLike", str]
+
+_CASE_FOLDS: dict[tuple[int, int], bool] = {}
+
+
+def _case_insensitive(folder: Path, st: os.stat_result) -> bool:
+    """Whether the file system of ``folder`` (an existing folder) folds case: probed once
+    per folder with a temporary file (False where none can be made: nothing is written
+    there then)."""
+    key = (st.st_dev, st.st_ino)
+    if key not in _CASE_FOLDS:
+        try:
+            fd, probe = tempfile.mkstemp(prefix=".dobac-pin-case-probe-", dir=folder)
+        except OSError:
+            return False
+        os.close(fd)
+        try:
+            name = Path(probe).name
+            _CASE_FOLDS[key] = (folder / name.upper()).exists()
+        finally:
+            os.unlink(probe)
+    return _CASE_FOLDS[key]
+
+
+def file_identity(path) -> tuple:
+    """What tells two paths of one file apart from two files, whether the file exists or
+    is yet to be written: an existing file's (device, inode), which two names of it share
+    (a symlink, a hard link, ``..``, the case on a case-folding file system); a file to
+    be made, its nearest existing folder's (device, inode) and the rest of the path after
+    symlinks are resolved (case-folded where that folder's file system folds case)."""
+    real = Path(os.path.realpath(os.path.abspath(os.fspath(path))))
+    try:
+        st = real.stat()
+        return ("file", st.st_dev, st.st_ino)
+    except OSError:
+        pass
+    rest: list[str] = []
+    folder = real
+    while True:
+        rest.append(folder.name)
+        folder = folder.parent
+        try:
+            st = folder.stat()
+            break
+        except OSError:
+            if folder == folder.parent:
+                return ("path", str(real))
+    names = tuple(reversed(rest))
+    if _case_insensitive(folder, st):
+        names = tuple(n.casefold() for n in names)
+    return ("new", st.st_dev, st.st_ino, names)
+
+
+def check_paths(outputs: list[PathRole], inputs: list[PathRole] = ()) -> None:
+    """Before anything runs (every command: simulate, paper, sweep, arena, play): refuse
+    (ConfigError naming the output's option) an output path that is one of the command's
+    inputs (``--html mine.urdf`` with ``--robot mine.urdf``: the input would be lost) or
+    another of its outputs (``--html OUT/metrics.json``: one would replace the other),
+    judged by :func:`file_identity` (symlinks, hard links, ``..`` and a case-folding file
+    system's case resolved). ``outputs`` and ``inputs``: (option, path, what it is) each;
+    an input of None is skipped."""
+    read = {}
+    for option, path, what in inputs:
+        if path is not None:
+            read.setdefault(file_identity(path), (option, what))
+    written: dict[tuple, tuple[str, str]] = {}
+    for option, path, what in outputs:
+        key = file_identity(path)
+        if key in read:
+            source, kind = read[key]
+            raise ConfigError(
+                option,
+                os.fspath(path),
+                f"is the run's input {source} ({kind}): the output ({what}) would "
+                "overwrite it; give the output another path",
+            )
+        if key in written and written[key] != (option, what):
+            other, kind = written[key]
+            raise ConfigError(
+                option,
+                os.fspath(path),
+                f"is where the run also writes {kind} ({other}): {what} and {kind} would "
+                "replace each other; give each output its own path",
+            )
+        written[key] = (option, what)

@@ -9,11 +9,16 @@ import os
 import shutil
 import sys
 import tempfile
+import zipfile
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TypeVar
 
-from .exceptions import ConfigError, FileFormatError, shown
+import numpy as np
+
+from ._validation import format_bytes, memory_budget
+from .exceptions import ConfigError, DobacError, FileFormatError, shown
 
 T = TypeVar("T")
 
@@ -42,10 +47,85 @@ def read_checked(
         return read(path)
     except FileProblem as exc:
         raise error(path, str(exc)) from None
+    except DobacError:  # the reader's own verdict (a state of another controller...)
+        raise
     except OSError as exc:
         raise error(path, f"it cannot be read ({exc.strerror or exc})") from None
     except Exception as exc:
         raise error(path, f"it is damaged ({type(exc).__name__}: {exc})") from None
+
+
+@dataclass(frozen=True)
+class NpyMember:
+    """One array of an ``.npz`` archive as its ``.npy`` header declares it, read without
+    its data: ``shape``, ``dtype`` and ``nbytes`` (its size once read [bytes])."""
+
+    shape: tuple[int, ...]
+    dtype: np.dtype
+    nbytes: int
+
+
+#: The most members an archive of the library's may hold (a result has 18, a state ~30).
+MAX_NPZ_MEMBERS = 1000
+#: The most bytes an ``.npy`` header may have (numpy's own default limit).
+MAX_NPY_HEADER = 10_000
+
+
+def npz_members(path: str | Path) -> dict[str, NpyMember]:
+    """Every array of the ``.npz`` archive at ``path`` (by name, without ``.npy``) as its
+    header declares it, read from the zip's directory and the ``.npy`` headers only: no
+    byte of data is decompressed (a member that is no ``.npy`` file is left out).
+
+    Raises :class:`FileProblem` for what is not such an archive or does not add up,
+    before anything is read: an object (pickled) array, a header whose shape and dtype
+    disagree with the member's uncompressed size (``ZipInfo.file_size``), more than
+    :data:`MAX_NPZ_MEMBERS` members, or members whose uncompressed sizes together exceed
+    the memory budget (:func:`~dobac_pin._validation.memory_budget`: an archive that
+    expands, a "zip bomb", is refused before it expands)."""
+    if not zipfile.is_zipfile(path):
+        raise FileProblem("it is not an .npz archive")
+    members: dict[str, NpyMember] = {}
+    with zipfile.ZipFile(path) as z:
+        infos = z.infolist()
+        if len(infos) > MAX_NPZ_MEMBERS:
+            raise FileProblem(f"it holds {len(infos)} members, more than {MAX_NPZ_MEMBERS}")
+        total = sum(info.file_size for info in infos)
+        budget = memory_budget()
+        if total > budget:
+            raise FileProblem(
+                f"its arrays would take {format_bytes(total)} once read, over the memory "
+                f"budget of {format_bytes(budget)} (DOBAC_PIN_MAX_MEMORY)"
+            )
+        for info in infos:
+            if not info.filename.endswith(".npy") or info.is_dir():
+                continue  # not an array (counted in the sizes; no reader asks for it)
+            name = info.filename.removesuffix(".npy")
+            with z.open(info) as f:
+                try:
+                    version = np.lib.format.read_magic(f)
+                    if version == (1, 0):
+                        header = np.lib.format.read_array_header_1_0(f, MAX_NPY_HEADER)
+                    elif version == (2, 0):
+                        header = np.lib.format.read_array_header_2_0(f, MAX_NPY_HEADER)
+                    else:
+                        raise ValueError(f"version {version} of the .npy format")
+                except ValueError as exc:
+                    reason = f"its {shown(name)} has no readable .npy header ({exc})"
+                    raise FileProblem(reason) from None
+                offset = f.tell()
+            shape, _, dtype = header
+            if dtype.hasobject:
+                raise FileProblem(
+                    f"its {shown(name)} is an object array (pickled), which dobac_pin never loads"
+                )
+            nbytes = int(np.prod(shape, dtype=object)) * dtype.itemsize
+            if offset + nbytes != info.file_size:
+                raise FileProblem(
+                    f"its {shown(name)} declares {dtype} of shape {shape} ({nbytes:,} bytes) "
+                    f"but holds {info.file_size - offset:,} bytes of data"
+                )
+            members[name] = NpyMember(tuple(shape), dtype, nbytes)
+    return members
 
 
 def _umask() -> int:

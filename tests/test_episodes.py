@@ -385,7 +385,7 @@ def test_a_state_path_the_run_writes_is_refused_before_it_runs(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     learning = Learning(save={"dobac": out / "dobac.npz"})
-    with pytest.raises(ConfigError, match="is where the run writes the result of dobac"):
+    with pytest.raises(ConfigError, match="is where the run also writes the result of dobac"):
         dp.run(spec, out_dir=out, learning=learning, workers=1)
     assert not any(out.iterdir())
     with pytest.raises(ConfigError, match="is a folder"):  # unwritable: refused before too
@@ -423,7 +423,7 @@ def test_the_command_line_refuses_a_state_path_it_writes_in_one_line(tmp_path, c
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("dobac-pin: error: --save-state") and "\n" not in err
-    assert f"is where the run writes {what}" in err
+    assert f"is where the run also writes {what}" in err
     assert not out.exists()
 
 
@@ -434,7 +434,7 @@ def test_a_diverged_run_says_its_state_was_not_saved(tmp_path):
     with pytest.warns(
         StateNotSavedWarning,
         match=r"learned state of controller1 was not "
-        r"saved to .*s\.npz: simulation diverged",
+        r"saved to .*s\.npz': simulation diverged",
     ):
         outcome = dp.run(spec, learning=Learning(save={"dobac": target}), workers=1)
     assert not target.exists() and "state_file" not in outcome.records["dobac"]

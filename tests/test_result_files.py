@@ -183,8 +183,8 @@ CASES = [
     ("random bytes", lambda: np.random.default_rng(0).bytes(4096), "neither an .npz"),
     ("npy renamed npz", npy, "a single array (an .npy file)"),
     ("pickled npy", pickled_npy, "an object array (pickled), which dobac_pin never loads"),
-    ("zip, not npz", foreign_zip, "no header (it holds: readme.txt)"),
-    ("npz without header", lambda: _no_header(), "no header (it holds: x)"),
+    ("zip, not npz", foreign_zip, "no header (it holds: 'readme.txt')"),
+    ("npz without header", lambda: _no_header(), "no header (it holds: 'x')"),
     ("pickled header", object_header, "'header' is an object array (pickled)"),
     ("pickled array", object_array, "'q' is an object array (pickled)"),
     (
@@ -344,7 +344,7 @@ def test_a_bad_file_raises_one_specific_error(bad_file):
     error = caught.value
     assert isinstance(error, DobacError) and dp.ResultFileError is ResultFileError
     assert error.path == str(path) and reason in error.reason
-    assert str(error) == f"{path} is not a dobac_pin result file: {error.reason}"
+    assert str(error) == f"{str(path)!r} is not a dobac_pin result file: {error.reason}"
     assert error.__cause__ is None and error.__suppress_context__  # the reason says it all
 
 
@@ -353,7 +353,7 @@ def test_play_reports_a_bad_file_in_one_line(bad_file, capsys):
     assert main(["play", str(path)]) == 2
     out, err = capsys.readouterr()
     assert err.count("\n") == 1 and "Traceback" not in err
-    assert err.startswith(f"dobac-pin: error: {path} is not a dobac_pin result file: ")
+    assert err.startswith(f"dobac-pin: error: {str(path)!r} is not a dobac_pin result file: ")
     assert reason in err
     assert not path.with_suffix(".html").exists()
 

@@ -238,7 +238,7 @@ def test_a_damaged_sweep_json_is_refused(copy, capsys, text, problem):
     one_line_error(
         [*BASE, *GRID, "--out", str(copy)],
         capsys,
-        f"{copy / 'sweep.json'} is not a dobac_pin sweep file: ",
+        f"{str(copy / 'sweep.json')!r} is not a dobac_pin sweep file: ",
         problem,
     )
     assert (copy / "results.jsonl").read_text() == before
@@ -291,7 +291,7 @@ def test_a_damaged_results_file_is_refused_and_left_as_it_is(copy, capsys, kind,
     one_line_error(
         [*BASE, *GRID, "--out", str(copy)],
         capsys,
-        f"{results} is not a dobac_pin sweep file: ",
+        f"{str(results)!r} is not a dobac_pin sweep file: ",
         problem,
     )
     assert results.read_text() == before

@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .._validation import check_paths
 from ..control.registry import canonical_name
 from ..exceptions import ConfigError, ModelError, shown
 from ..io import output_folder, prepare_out_dir, write_atomic
@@ -171,6 +172,10 @@ def cmd_arena(args) -> int:
     cells = _cells(args)
     out: Path = args.out
     records_file = out / RECORDS
+    check_paths(
+        [("--out", out / name, name) for name in (RECORDS, *OUTPUTS)],
+        [("--mjcf", engine_changes(args).get("mujoco_model"), "the MJCF file")],
+    )
     resume = records_file.is_file() and not args.force
     created = not out.exists()
     prepare_out_dir(out, force=resume or args.force)

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import argparse
-from collections.abc import Mapping
 from pathlib import Path
 
 from ..model.arm import Arm
@@ -53,19 +52,18 @@ def learning_from_args(
     spec: RunSpec,
     arm: Arm,
     reference: Reference,
-    writes: Mapping[Path, str],
 ) -> Learning | None:
     """The run's :class:`Learning` from the flags (None without any), its states read and
-    checked against the run and its files checked writable and none of ``writes`` (every
-    other file the command writes, and what it is), before anything runs."""
+    checked against the run and its files checked writable, new unless ``--force``
+    (``simulate`` has kept them off its other outputs and inputs:
+    :func:`~dobac_pin._validation.check_paths`), before anything runs."""
     episodes = getattr(args, "episodes", None)
     initial = getattr(args, "initial_state", None) or []
     save = getattr(args, "save_state", None)
     if episodes is None and not initial and save is None:
         return None
     paths = state_paths(save, list(spec.controllers)) if save is not None else {}
-    learning = Learning(episodes or 1, {str(p): p for p in initial}, paths)
-    learning.check_targets(writes)
+    learning = Learning(episodes or 1, {str(p): p for p in initial}, paths, args.force)
     learning.check(spec, arm, reference)
     return learning
 

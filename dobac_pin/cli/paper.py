@@ -22,6 +22,7 @@ from __future__ import annotations
 from functools import partial
 from pathlib import Path
 
+from .._validation import check_paths
 from ..io import output_folder, write_json
 from ..model.arm import Arm
 from ..plant.engines import engine_record
@@ -71,6 +72,13 @@ def _prepare(args, arm: Arm, specs: list[RunSpec], runs: list[str]) -> None:
         spec.check_size(arm)
         check_record_every(args.record_every, spec)
     check_playback_files(args.html, runs, arm, specs[0])
+    outputs = [("--out", args.out / name, name) for name in ("metrics.json", "report.html")]
+    if args.html:
+        from ..viz.playback import run_paths
+
+        playbacks = run_paths(args.html, runs).items()
+        outputs += [("--html", path, f"the playback of {n}") for n, path in playbacks]
+    check_paths(outputs)  # no playback over the study's own files (--html OUT/report.html)
 
 
 def _finish(

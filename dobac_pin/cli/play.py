@@ -14,7 +14,7 @@ import argparse
 import math
 from pathlib import Path
 
-from .._validation import check_writable
+from .._validation import check_paths, check_writable
 from ..exceptions import ConfigError, DobacError, shown
 from ..model.loader import load_arm
 from ..sim.result import SimulationResult
@@ -182,6 +182,14 @@ def cmd_play(args) -> int:
     if not (args.meshcat or args.zmq_url):
         check_writable("--html", path)
     arm = resolve_arm(result, args.robot, args.lock, args.package_dir)
+    if not (args.meshcat or args.zmq_url):
+        outputs = [("--html", path, "the playback")]
+        if (path.parent / "report.html").is_file():  # play updates the folder's report
+            outputs.append(("--html", path.parent / "report.html", "the folder's report.html"))
+        check_paths(
+            outputs,
+            [("RESULT", args.result, "the result"), ("--robot", arm.urdf, "the arm's URDF")],
+        )
     page = not (args.meshcat or args.zmq_url) and result.dt > 0
     from ..viz.animation import check_playback
     from ..viz.live import play

@@ -6,15 +6,16 @@ import sys
 import warnings
 from pathlib import Path
 
-from .._validation import check_writable
+from .._validation import PathRole, check_paths, check_writable
 from ..exceptions import one_line
 from ..io import output_folder, write_json
 from ..plant.engines import engine_record
+from ..studies.episodes import state_paths
 from ..studies.references import check_reference_limits
 from ..studies.runner import DivergenceWarning, run, run_file, warning_records
 from ..viz.tables import metrics_table
 from .learning import add_learning_options, learning_from_args, report_learning
-from .options import add_record_option, add_run_options, prepare_run
+from .options import add_record_option, add_run_options, prepare_run, run_inputs
 from .play import (
     add_playback_options,
     after_simulate,
@@ -43,20 +44,26 @@ def add_simulate_parser(subparsers) -> None:
     sim.set_defaults(func=cmd_simulate)
 
 
-def simulate_outputs(args, spec, out: Path) -> dict[Path, str]:
-    """Every file ``simulate`` writes, and what it is: into ``out`` the metrics, each run's
-    result, the figures and the report; the ``--html`` playbacks wherever they go."""
+def simulate_outputs(args, spec, out: Path) -> list[PathRole]:
+    """Every file ``simulate`` writes, by the option that places it and what it is: into
+    ``out`` the metrics, each run's result, the figures and the report; the ``--html``
+    playbacks wherever they go; the ``--save-state`` files."""
     from ..viz.learning import FIGURE
     from ..viz.playback import run_paths
     from ..viz.plots import STANDARD_FIGURES
     from ..viz.report import REPORT
 
     names = list(spec.controllers)
-    writes = {out / name: name for name in (METRICS, REPORT, FIGURE, *STANDARD_FIGURES)}
-    writes.update({out / run_file(n): f"the result of {n}" for n in names})
+    writes = [("--out", out / name, name) for name in (METRICS, REPORT, FIGURE, *STANDARD_FIGURES)]
+    writes += [("--out", out / run_file(n), f"the result of {n}") for n in names]
     html = getattr(args, "html", None)
     if html is not None:
-        writes.update({p: f"the playback of {n}" for n, p in run_paths(Path(html), names).items()})
+        paths = run_paths(Path(html), names)
+        writes += [("--html", p, f"the playback of {n}") for n, p in paths.items()]
+    save = getattr(args, "save_state", None)
+    if save is not None:
+        paths = state_paths(save, names)
+        writes += [("--save-state", p, f"the learned state of {n}") for n, p in paths.items()]
     return writes
 
 
@@ -69,10 +76,10 @@ def cmd_simulate(args) -> int:
         print(f"{PROG}: warning: {one_line(w.message)}", file=sys.stderr)
     out_path = args.out or Path("out") / Path(arm.name).name
     check_writable("--out", out_path, folder=True)
+    writes = simulate_outputs(args, spec, out_path)
+    check_paths(writes, run_inputs(args, arm, spec))  # each off the inputs and the others
     check_simulate_outputs(args, arm, spec)
-    learning = learning_from_args(
-        args, spec, arm, reference, simulate_outputs(args, spec, out_path)
-    )
+    learning = learning_from_args(args, spec, arm, reference)
     states = learning.save.values() if learning is not None else ()  # outputs outside --out
     with output_folder(out_path, args.force, files=states, label="learned-state") as out:
         window = spec.metric_window

@@ -23,6 +23,7 @@ import warnings
 from functools import partial
 from pathlib import Path
 
+from .._validation import check_paths
 from ..control.registry import canonical_name
 from ..exceptions import ConfigError, SweepFileError, shown
 from ..io import prepare_out_dir, write_json
@@ -38,7 +39,7 @@ from ..studies.sweep import (
     run_points,
     sweep,
 )
-from .options import add_run_options, positive_int, prepare_run
+from .options import add_run_options, positive_int, prepare_run, run_inputs
 
 PROG = "dobac-pin"
 
@@ -290,6 +291,10 @@ def cmd_sweep(args) -> int:
     spec_file, results = args.out / "sweep.json", args.out / "results.jsonl"
     if args.out.exists() and not args.out.is_dir():
         raise ConfigError("--out", str(args.out), "is a file, not a folder")
+    check_paths(
+        [("--out", spec_file, "sweep.json"), ("--out", results, "results.jsonl")],
+        run_inputs(args, arm, spec),
+    )
     resume = spec_file.is_file() and not args.force
     if resume and _previous(spec_file) != identity:
         raise ConfigError(

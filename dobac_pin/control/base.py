@@ -200,6 +200,7 @@ class TrackingController:
         brings them: its weights mean nothing under other ones); any other field is
         fixed at construction and refused."""
         own = self.P[self._own_params_at :]
+        self.check_learned_params(values)
         for name, value in values.items():
             if name not in self.learned_params:
                 raise ConfigError(
@@ -211,6 +212,10 @@ class TrackingController:
                 )
             self.params_layout.view(own, name)[...] = value
         self._learned_params_set()
+
+    def check_learned_params(self, values: dict[str, np.ndarray]) -> None:
+        """Refuse (ConfigError) learned parameters this controller could not run with,
+        by the rules its configuration's are held to (a learned state brings them)."""
 
     def _learned_params_set(self) -> None:
         """After :meth:`set_learned_params`: a subclass refreshes what mirrors them."""

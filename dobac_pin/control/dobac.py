@@ -358,6 +358,26 @@ class DobacController(TrackingController):
         if self.observer is not None:
             rebind(self.observer, "h", self.own_state("h"))
 
+    def check_learned_params(self, values: dict[str, np.ndarray]) -> None:
+        """The actor's input normalisation by the rule of its RBF layer (GaussianRbf: a
+        scale finite and > 0, which the tick divides by)."""
+        actor_rbf = self._rbfs[0]
+        offset = values.get("actor_offset", actor_rbf.offset)
+        scale = values.get("actor_scale", actor_rbf.scale)
+        for name, value in (("actor_offset", offset), ("actor_scale", scale)):
+            if np.shape(value) != (actor_rbf.n_inputs,):
+                raise ConfigError(
+                    name, np.shape(value), f"must be of shape ({actor_rbf.n_inputs},)"
+                )
+        try:
+            GaussianRbf(actor_rbf.centers, actor_rbf.width, offset, scale)
+        except ConfigError as exc:
+            raise ConfigError(f"actor_{exc.field}", exc.value, exc.requirement) from None
+        if not np.all(np.isfinite(offset)):
+            raise ConfigError(
+                "actor_offset", np.asarray(offset).tolist(), "every entry must be finite"
+            )
+
     def _learned_params_set(self) -> None:
         """The actor's RBF layer mirrors the normalisation a learned state brought."""
         actor_rbf = self._rbfs[0]

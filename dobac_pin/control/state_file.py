@@ -47,7 +47,6 @@ import dataclasses
 import hashlib
 import json
 import math
-import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -57,7 +56,7 @@ import pinocchio as pin
 
 from .._validation import is_bool
 from ..exceptions import ConfigError, StateFileError, StateMismatchError, shown
-from ..io import FileProblem, read_checked, write_atomic
+from ..io import FileProblem, npz_members, read_checked, write_atomic
 from .base import TrackingController
 from .layout import LAW_LIMIT, N_LAW_SCALARS, law_params_size, law_state_size
 
@@ -253,16 +252,23 @@ class ControllerState:
         return write_atomic(path, lambda f: np.savez_compressed(f, header=text, **arrays))
 
     @classmethod
-    def load(cls, path: str | Path) -> ControllerState:
+    def load(cls, path: str | Path, like: TrackingController | None = None) -> ControllerState:
         """The state saved at ``path``, checked whole (its header, every array's dtype and
         shape against the layouts it names, the checksum) before use; a
-        :class:`~dobac_pin.exceptions.StateFileError` saying what is wrong otherwise."""
+        :class:`~dobac_pin.exceptions.StateFileError` saying what is wrong otherwise.
+
+        Before a byte of its arrays is read, the archive's uncompressed sizes are held to
+        the memory budget and every array's declared shape to the layouts its header
+        names; with ``like`` (the controller it is to be loaded into), the header is also
+        held to that controller (:meth:`check_fits`'s checks of the controller, arm,
+        joints, model, config and layouts: a :class:`StateMismatchError`), so that a
+        state of another controller is refused before its arrays are read."""
         header, arrays = read_checked(
             path,
-            _read,
+            lambda p: _read(p, like),
             StateFileError,
             "no file at this path",
-            "give a .npz written by --save-state or ControllerState.save",
+            _HINT,
         )
         params = {n: arrays[f"params.{n}"] for n, _ in header["params_layout"]}
         state = {n: arrays[f"state.{n}"] for n, _ in header["state_layout"]}
@@ -276,27 +282,16 @@ class ControllerState:
         model, config (the RBF layers among it), layout or parameters. The parameters the
         state brings (``learned_params``) may differ: they are the state's."""
         mine = ControllerState.of(controller)
-        saved, here = self.header, mine.header
+        _check_header_fits(self.header, mine.header, self.source)
+        try:
+            controller.check_learned_params({n: self.params[n] for n in controller.learned_params})
+        except ConfigError as exc:
+            reason = f"its learned parameter {exc}"
+            raise StateFileError(self.source, reason) from None
 
         def refuse(what: str, a, b):
             raise StateMismatchError(self.source, what, a, b)
 
-        for key, what in (
-            ("controller", "the controller"),
-            ("class", "the controller class"),
-            ("robot", "the arm"),
-            ("joint_names", "the joints"),
-            ("model", "the nominal model's fingerprint (kinematics and inertias)"),
-        ):
-            if saved[key] != here[key]:
-                refuse(what, saved[key], here[key])
-        old, new = _flat(saved["config"]), _flat(here["config"])
-        for key in sorted(set(old) | set(new)):
-            if old.get(key) != new.get(key):
-                refuse(f"the config's {key}", old.get(key), new.get(key))
-        for key in ("params_layout", "state_layout"):
-            if saved[key] != here[key]:
-                refuse(f"the {key.replace('_', ' ')}", saved[key], here[key])
         nv = controller.nv
         for k, value in enumerate(self.law_params):
             if not _same(value, mine.law_params[k]):
@@ -327,8 +322,37 @@ class ControllerState:
             controller.own_state(name)[...] = self.state[name]
 
 
+def _check_header_fits(saved: Mapping, here: Mapping, source: str) -> None:
+    """The header part of :meth:`ControllerState.check_fits`: ``saved`` (a state's header)
+    against ``here`` (the header of the controller's own state), a
+    :class:`StateMismatchError` naming the first difference."""
+
+    def refuse(what: str, a, b):
+        raise StateMismatchError(source, what, a, b)
+
+    for key, what in (
+        ("controller", "the controller"),
+        ("class", "the controller class"),
+        ("robot", "the arm"),
+        ("joint_names", "the joints"),
+        ("model", "the nominal model's fingerprint (kinematics and inertias)"),
+    ):
+        if saved[key] != here[key]:
+            refuse(what, saved[key], here[key])
+    old, new = _flat(saved["config"]), _flat(here["config"])
+    for key in sorted(set(old) | set(new)):
+        if old.get(key) != new.get(key):
+            refuse(f"the config's {key}", old.get(key), new.get(key))
+    for key in ("params_layout", "state_layout"):
+        if saved[key] != here[key]:
+            refuse(f"the {key.replace('_', ' ')}", saved[key], here[key])
+
+
 def _same(a, b) -> bool:
     return bool(np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True))
+
+
+_HINT = "give a .npz written by --save-state or ControllerState.save"
 
 
 class _Bad(FileProblem):
@@ -409,33 +433,63 @@ def _header(z) -> dict:
     return header
 
 
-def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
+#: The most bytes a state's header (its JSON text, as numpy stores it) may have.
+MAX_HEADER_BYTES = 16 * 2**20
+
+
+def _read_header(members: Mapping, z) -> dict:
+    """The checked header of a state (open as ``z``; ``members``: what its archive
+    declares of every array, :func:`~dobac_pin.io.npz_members`), no array data read."""
+    declared = members.get("header")
+    if "header" in z.files and declared is None:
+        raise _Bad("its header is not an .npy array")
+    if declared is not None and (declared.shape != () or declared.nbytes > MAX_HEADER_BYTES):
+        raise _Bad(
+            f"its header is {declared.dtype} of shape {declared.shape} ({declared.nbytes:,} "
+            f"bytes), not one JSON text of at most {MAX_HEADER_BYTES >> 20} MiB"
+        )
+    return _header(z)
+
+
+def read_header(path: str | Path) -> dict:
+    """The checked header of the state file at ``path``, read without its arrays (what a
+    state says it is the state of, e.g. ``header["controller"]``); a StateFileError."""
+
+    def read(p: Path) -> dict:
+        if p.stat().st_size == 0:
+            raise _Bad("the file is empty (0 bytes)")
+        members = npz_members(p)  # the zip's sizes and the .npy headers, no data read
+        with np.load(p, allow_pickle=False) as z:
+            return _read_header(members, z)
+
+    return read_checked(path, read, StateFileError, "no file at this path", _HINT)
+
+
+def _read(path: Path, like: TrackingController | None = None) -> tuple[dict, dict[str, np.ndarray]]:
     if path.stat().st_size == 0:
         raise _Bad("the file is empty (0 bytes)")
-    if not zipfile.is_zipfile(path):
-        raise _Bad("it is not an .npz archive")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            header = _header(z)
-            nv = header["nv"]
-            want = {
-                "law_params": (int(law_params_size(nv)),),
-                "law_state": (int(law_state_size(nv)),),
-            }
-            for kind in ("params", "state"):
-                want.update({f"{kind}.{n}": tuple(s) for n, s in header[f"{kind}_layout"]})
-            missing = [name for name in want if name not in z.files]
-            if missing:
-                raise _Bad(f"it misses the arrays {', '.join(missing)}")
-            arrays = {name: z[name] for name in want}
-    except ValueError as exc:
-        if "Object arrays" in str(exc):
-            raise _Bad("it holds an object array (pickled), which dobac_pin never loads") from None
-        raise
-    for name, shape in want.items():
-        a = arrays[name]
-        if a.dtype != np.float64 or a.shape != shape:
-            raise _Bad(f"its {shown(name)} is {a.dtype} of shape {a.shape}, not float64 of {shape}")
+    members = npz_members(path)  # the zip's sizes and the .npy headers, no data read
+    with np.load(path, allow_pickle=False) as z:
+        header = _read_header(members, z)
+        nv = header["nv"]
+        want = {
+            "law_params": (int(law_params_size(nv)),),
+            "law_state": (int(law_state_size(nv)),),
+        }
+        for kind in ("params", "state"):
+            want.update({f"{kind}.{n}": tuple(s) for n, s in header[f"{kind}_layout"]})
+        missing = [name for name in want if name not in members]
+        if missing:
+            raise _Bad(f"it misses the arrays {', '.join(missing)}")
+        for name, shape in want.items():  # as declared, before any data is read
+            a = members[name]
+            if a.dtype != np.float64 or a.shape != shape:
+                raise _Bad(
+                    f"its {shown(name)} is {a.dtype} of shape {a.shape}, not float64 of {shape}"
+                )
+        if like is not None:
+            _check_header_fits(header, ControllerState.of(like).header, str(path))
+        arrays = {name: z[name] for name in want}
     if _checksum(header, arrays) != header["checksum"]:
         raise _Bad("its header and arrays do not match its checksum (damaged or edited)")
     problem = unsaveable(arrays, nv)

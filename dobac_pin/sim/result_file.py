@@ -23,7 +23,7 @@ import numpy as np
 
 from .._validation import is_bool, is_finite, is_real
 from ..exceptions import ResultFileError, shown
-from ..io import FileProblem, read_checked, write_atomic
+from ..io import FileProblem, NpyMember, npz_members, read_checked, write_atomic
 
 FORMAT = 2  # of the saved file (1: before 0.2, the tracking error stored as "e")
 FORMATS = (1, 2)  # the formats this version reads
@@ -130,38 +130,47 @@ def check_header(header) -> dict:
     return header
 
 
-def check_arrays(arrays: Mapping[str, np.ndarray], header: dict) -> None:
-    """Dtypes and shapes of every series against ``t``, nq and nv; ``t`` increasing at the
-    spacing ``dt``; every float series finite (but the last sample of a diverged run)."""
+def check_layout(arrays: Mapping, header: dict) -> None:
+    """Dtypes and shapes of every series against ``t``, nq and nv, and the joint names
+    against nv: ``arrays`` may be the arrays or what the archive's ``.npy`` headers
+    declare of them (:func:`~dobac_pin.io.npz_members`), anything with ``shape`` and
+    ``dtype``, so that a file is judged before a byte of its data is read."""
     for name in ARRAYS:
         a = arrays[name]
-        if not isinstance(a, np.ndarray):
-            raise _Bad(f"its {shown(name)} is not an array")
         kind, what = ("b", "bool") if name in BOOLEAN else ("f", "float")
         if a.dtype.kind != kind:
             raise _Bad(f"its {shown(name)} has dtype {a.dtype}, not {what}")
     t, q, v = arrays["t"], arrays["q"], arrays["v"]
-    if t.ndim != 1 or len(t) == 0:
+    if len(t.shape) != 1 or t.shape[0] == 0:
         raise _Bad(f"its 't' has shape {t.shape}, not (n,) with n >= 1")
-    n = len(t)
+    n = t.shape[0]
     for name, what in (("q", "nq"), ("v", "nv")):
-        a = arrays[name]
-        if a.ndim != 2 or a.shape[0] != n or a.shape[1] == 0:
-            raise _Bad(
-                f"its {shown(name)} has shape {a.shape}, not (n, {what}) with n = {n} samples"
-            )
+        shape = arrays[name].shape
+        if len(shape) != 2 or shape[0] != n or shape[1] == 0:
+            raise _Bad(f"its {shown(name)} has shape {shape}, not (n, {what}) with n = {n} samples")
     sizes = {"nq": q.shape[1], "nv": v.shape[1]}
     if sizes["nq"] < sizes["nv"]:
         raise _Bad(f"its q has {sizes['nq']} columns, fewer than the {sizes['nv']} of v")
     for name, cols in COLUMNS.items():
         want = (n,) if cols is None else (n, sizes[cols])
-        if arrays[name].shape != want:
+        if tuple(arrays[name].shape) != want:
             raise _Bad(
                 f"its {shown(name)} has shape {arrays[name].shape}, not {want}"
                 + ("" if cols is None else f" (n, {cols})")
             )
     if len(header["joint_names"]) != sizes["nv"]:
         raise _Bad(f"it names {len(header['joint_names'])} joints for nv = {sizes['nv']}")
+
+
+def check_arrays(arrays: Mapping[str, np.ndarray], header: dict) -> None:
+    """:func:`check_layout`, then ``t`` increasing at the spacing ``dt`` and every float
+    series finite (but the last sample of a diverged run)."""
+    for name in ARRAYS:
+        if not isinstance(arrays[name], np.ndarray):
+            raise _Bad(f"its {shown(name)} is not an array")
+    check_layout(arrays, header)
+    t = arrays["t"]
+    n = len(t)
     if not np.all(np.isfinite(t)):
         raise _Bad("its times 't' are not all finite")
     dt = float(header["dt"])
@@ -204,11 +213,23 @@ def _member(z, name: str):
         raise _Bad(f"its {shown(name)} cannot be read ({exc})") from None
 
 
-def _header(z) -> dict:
+#: The most bytes a result's header (its JSON text, as numpy stores it) may have.
+MAX_HEADER_BYTES = 64 * 2**20
+
+
+def _header(z, members: Mapping[str, NpyMember]) -> dict:
     files = list(z.files)
     if "header" not in files:
-        shown = ", ".join(files[:8]) + (", ..." if len(files) > 8 else "")
-        raise _Bad(f"it has no header (it holds: {shown or 'nothing'})")
+        held = ", ".join(map(shown, files[:8])) + (", ..." if len(files) > 8 else "")
+        raise _Bad(f"it has no header (it holds: {held or 'nothing'})")
+    declared = members.get("header")
+    if declared is None:
+        raise _Bad("its header is not an .npy array")
+    if declared.nbytes > MAX_HEADER_BYTES or declared.shape != ():
+        raise _Bad(
+            f"its header is {declared.dtype} of shape {declared.shape} ({declared.nbytes:,} "
+            f"bytes), not one JSON text of at most {MAX_HEADER_BYTES >> 20} MiB"
+        )
     raw = _member(z, "header")
     if not (isinstance(raw, np.ndarray) and raw.ndim == 0 and raw.dtype.kind == "U"):
         raise _Bad("its header is not a JSON text")
@@ -220,7 +241,8 @@ def _header(z) -> dict:
 
 def _read(path: Path, arrays: bool = True) -> tuple[dict, dict]:
     with _open(path) as z:
-        header = _header(z)
+        members = npz_members(path)  # the zip's sizes and the .npy headers, no data
+        header = _header(z, members)
         if not arrays:
             return header, {}
         files = list(z.files)
@@ -228,6 +250,7 @@ def _read(path: Path, arrays: bool = True) -> tuple[dict, dict]:
         missing = [stored for stored in names.values() if stored not in files]
         if missing:
             raise _Bad(f"it misses the arrays {', '.join(missing)}")
+        check_layout({name: members[stored] for name, stored in names.items()}, header)
         arrays = {name: _member(z, stored) for name, stored in names.items()}
     check_arrays(arrays, header)
     return header, arrays

@@ -24,10 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .._validation import check_work, check_writable
+from .._validation import check_paths, check_work, check_writable
 from ..control.base import TrackingController
 from ..control.registry import canonical_name
-from ..control.state_file import ControllerState
+from ..control.state_file import ControllerState, read_header
 from ..exceptions import ConfigError, shown
 from ..model.arm import Arm
 from ..reference.base import Reference
@@ -179,26 +179,34 @@ def state_paths(path: str | Path, names: list[str]) -> dict[str, Path]:
 class Learning:
     """What a specification's runs do beyond one run from zero: ``episodes`` of the task
     per controller, the learned state each controller starts from (``initial``, by
-    controller name: a :class:`ControllerState` or a path), and where each saves its
-    learned state at the end (``save``, by name; see :func:`state_paths`)."""
+    controller name: a :class:`ControllerState` or a path, whose header is read at once
+    and its arrays by :meth:`check`, held to the controller it is loaded into), and where
+    each saves its learned state at the end (``save``, by name; see :func:`state_paths`:
+    a file that exists is refused unless ``force``)."""
 
     episodes: int = 1
     initial: Mapping[str, ControllerState | str | Path] = field(default_factory=dict)
     save: Mapping[str, str | Path] = field(default_factory=dict)
+    force: bool = False  # replace an existing file at a save path (as --force does)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.episodes, int) and self.episodes >= 1):
             raise ConfigError("episodes", self.episodes, "must be an integer >= 1")
-        initial = {}
+        initial: dict[str, ControllerState | Path] = {}
         for value in self.initial.values():
-            state = value if isinstance(value, ControllerState) else ControllerState.load(value)
-            if state.controller in initial:
+            # a file's header only: its arrays are read by check(), once the controller
+            # it is to be loaded into says what they must be
+            if isinstance(value, ControllerState):
+                name, source = value.controller, value.source
+            else:
+                name, source = str(read_header(value)["controller"]), str(value)
+            if name in initial:
                 raise ConfigError(
                     "initial state",
-                    state.source,
-                    f"is a second state for {state.controller} (give one per controller)",
+                    source,
+                    f"is a second state for {name} (give one per controller)",
                 )
-            initial[state.controller] = state
+            initial[name] = value if isinstance(value, ControllerState) else Path(value)
         object.__setattr__(self, "initial", initial)
         object.__setattr__(self, "save", {canonical_name(k): Path(v) for k, v in self.save.items()})
 
@@ -234,9 +242,19 @@ class Learning:
         for name in sorted(set(self.initial) | set(self.save)):
             _, controller, _ = build_run(spec, name, arm, reference)
             if name in self.initial:
-                self.initial[name].check_fits(controller)
+                state = self.initial[name]
+                if not isinstance(state, ControllerState):  # read now, held to the controller
+                    state = ControllerState.load(state, like=controller)
+                    self.initial[name] = state
+                state.check_fits(controller)
             if name in self.save:
                 check_writable("--save-state", self.save[name])
+                if self.save[name].exists() and not self.force:
+                    raise ConfigError(
+                        "--save-state",
+                        str(self.save[name]),
+                        "exists (pass --force to replace it, or give another path)",
+                    )
                 problem = ControllerState.of(controller).problem()
                 if problem is not None:
                     raise ConfigError(
@@ -248,16 +266,12 @@ class Learning:
     def check_targets(self, writes: Mapping[str | Path, str]) -> None:
         """Before anything runs: no state is to be saved to a file the run also writes
         (``writes``: each such path and what it is), which would overwrite it or be
-        overwritten (ConfigError)."""
-        written = {Path(p).resolve(): what for p, what in writes.items()}
-        for name, target in self.save.items():
-            what = written.get(Path(target).resolve())
-            if what is not None:
-                raise ConfigError(
-                    "--save-state",
-                    str(target),
-                    f"is where the run writes {what}: give the state of {name} another path",
-                )
+        overwritten, nor two states to one file (ConfigError, by
+        :func:`~dobac_pin._validation.check_paths`)."""
+        check_paths(
+            [("out_dir", p, what) for p, what in writes.items()]
+            + [("--save-state", p, f"the learned state of {n}") for n, p in self.save.items()]
+        )
 
     def run(
         self,
@@ -274,6 +288,8 @@ class Learning:
         ``state_file``: the files read and written)."""
         extra: dict = {}
         state = self.initial.get(controller.name)
+        if state is not None and not isinstance(state, ControllerState):
+            state = ControllerState.load(state, like=controller)
         if state is not None:
             state.apply(controller, part="learned")
             extra["initial_state"] = state.source
