@@ -183,11 +183,31 @@ def check_work(what: str, steps: float, remedy: str) -> None:
     if not (math.isfinite(limit) and limit >= 1):
         raise ConfigError(STEPS_ENV, text, "must be a number of steps >= 1 (e.g. 1e9)")
     if not steps <= limit:
-        raise ConfigError(
+        raise WorkLimitError(what, steps, limit, remedy)
+
+
+class WorkLimitError(ConfigError):
+    """A run (or its episodes) would take more integrator steps than the work limit
+    (:func:`check_work`)."""
+
+    def __init__(self, what: str, steps: float, limit: float, remedy: str) -> None:
+        self.steps, self.limit, self.remedy = float(steps), float(limit), remedy
+        ConfigError.__init__(
+            self,
             what,
             f"{steps:.4g} integrator steps",
             f"over the limit of {limit:.4g} ({STEPS_ENV}); {remedy}",
         )
+        self.args = (
+            f"{what} would take {steps:.4g} integrator steps, over the limit of {limit:.4g} "
+            f"(set {STEPS_ENV} to change it): {remedy}",
+        )
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+    def __reduce__(self):
+        return type(self), (self.field, self.steps, self.limit, self.remedy)
 
 
 # --------------------------------------------------------------------------- output paths

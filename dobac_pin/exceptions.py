@@ -9,8 +9,9 @@ from collections.abc import Iterable
 
 #: The most characters of a value (a name, a path, a TOML value) a message shows.
 SHOWN_CHARS = 120
-#: The most characters of a name (a joint, link, frame, file's arm) the library takes.
-MAX_NAME_CHARS = 1000
+#: The most characters of a name (a joint, a link, a frame, an MJCF element, a TOML key)
+#: the library takes: a model or file with a longer one is refused where it is loaded.
+MAX_NAME_CHARS = 256
 
 
 class _Shown(reprlib.Repr):
@@ -35,6 +36,16 @@ def _cut(text: str, limit: int) -> str:
 
 
 _SHOWN = _Shown()
+
+
+def elide(text: str, limit: int = 48) -> str:
+    """``text`` cut in the middle to at most ``limit`` characters (a name in a table's
+    column or a page's label: plain text, no quotes; it is whole when it fits)."""
+    text = str(text)
+    if len(text) <= limit:
+        return text
+    half = (limit - 3) // 2
+    return f"{text[:half]}...{text[len(text) - (limit - 3 - half) :]}"
 
 
 def shown(value: object) -> str:

@@ -289,6 +289,8 @@ def engine_changes(args) -> dict:
         try:
             changes["mujoco_model"] = check_mujoco_model(mjcf, engine)
         except ConfigError as exc:  # named as the option that gave it
+            if exc.field != "mujoco_model":  # (the budget's own message names the file)
+                raise
             raise ConfigError("--mjcf", exc.value, exc.requirement) from None
     return changes
 

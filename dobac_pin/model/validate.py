@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import ModelError, shown
+from ..exceptions import MAX_NAME_CHARS, ModelError, shown
 
 MOVING_TYPES = ("revolute", "continuous", "prismatic", "floating", "planar")
 LIMITED_TYPES = ("revolute", "prismatic")  # the joints whose lower/upper limits are used
@@ -241,6 +241,18 @@ def _refuse(name: str, problems: list[str]) -> None:
         raise ModelError(f"{name}: {problems[0]}{more}")
 
 
+def check_names(names, label: str) -> None:
+    """Refuse (ModelError) a model with a name (a joint's, a link's, a frame's) longer than
+    :data:`~dobac_pin.exceptions.MAX_NAME_CHARS`: every table, figure, page and message
+    would carry it (a 10 MB joint name printed 125 MB of tables)."""
+    for name in names:
+        if name is not None and len(name) > MAX_NAME_CHARS:
+            raise ModelError(
+                f"{shown(label)}: the name {shown(name)} is longer than the {MAX_NAME_CHARS} "
+                "characters a joint, link or frame name may have here: shorten it"
+            )
+
+
 MAX_URDF_BYTES = 64 * 2**20  # the largest URDF read: robots' files are kilobytes to a few MB
 
 
@@ -286,6 +298,7 @@ def check_urdf(
     except ET.ParseError:
         return  # not XML: urdfdom's message is the one to give
     label = label or root.get("name") or "urdf"
+    check_names((e.get(key) for e in root.iter() for key in ("name", "link", "joint")), label)
     problems = []
     joints = list(root.iter("joint"))
     moving = _moving_links(joints)
@@ -322,6 +335,7 @@ def check_model(model, name: str, lock=(), urdf: str | os.PathLike | None = None
     limits >= 0. ``urdf``: the URDF file it was built from, checked by
     :func:`check_urdf` too (for its mimic joints, which the model no longer shows)."""
     check_urdf(urdf, lock, name, model)
+    check_names([*model.names, *(frame.name for frame in model.frames)], name)
     problems = []
     for jid in range(1, model.njoints):
         body, joint = _owner("joint", model.names[jid]), model.joints[jid]

@@ -15,6 +15,7 @@ from ..exceptions import ConfigError, shown
 from ..model.arm import Arm
 from ..model.validate import MAX_URDF_BYTES
 from .config import PlantConfig
+from .mjcf_files import check_mjcf_files
 from .pinocchio_plant import Plant
 
 ENGINES = ("pinocchio", "mujoco")
@@ -67,7 +68,13 @@ def check_mujoco_model(path, engine: str = "mujoco") -> str | None:
         )
     file = Path(text)
     if not file.is_file():
-        what = "is a folder" if file.is_dir() else "does not exist"
+        what = (
+            "is a folder"
+            if file.is_dir()
+            else "is not a regular file (a FIFO, a device)"
+            if file.exists()
+            else "does not exist"
+        )
         raise ConfigError("mujoco_model", text, f"{what}: give an MJCF file")
     if file.stat().st_size > MAX_URDF_BYTES:
         raise ConfigError(
@@ -85,6 +92,7 @@ def check_mujoco_model(path, engine: str = "mujoco") -> str | None:
             text,
             f"is not MJCF: its root element is <{root.tag}>, MJCF's is <mujoco>",
         )
+    check_mjcf_files(text)  # what it includes and loads, before MuJoCo opens any of it
     return text
 
 

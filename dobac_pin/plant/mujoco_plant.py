@@ -73,6 +73,7 @@ from ..model.arm import Arm
 from ..model.limits import saturate
 from .config import PlantConfig
 from .engines import MUJOCO_INTEGRATORS, check_engine
+from .mjcf_files import check_mjcf_files
 from .pinocchio_plant import Plant
 from .unknowns import E_AMP, E_COULOMB, E_LIMIT, E_OFFSET, E_VISCOUS, external_torque
 
@@ -448,6 +449,7 @@ def _urdf_spec(arm: Arm, notes: list[str]) -> mujoco.MjSpec:
 
 
 def _parse_mjcf(path: str, notes: list[str]) -> mujoco.MjSpec:
+    check_mjcf_files(path)  # its includes and assets, before MuJoCo opens them
     try:
         with _compiling(notes):
             return mujoco.MjSpec.from_file(path)

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._validation import check_paths, check_work, check_writable
+from .._validation import check_allocation, check_paths, check_work, check_writable
 from ..control.base import TrackingController
 from ..control.registry import canonical_name
 from ..control.state_file import ControllerState, read_header
@@ -96,6 +96,37 @@ class Episodes:
         return self.result.diverged
 
 
+#: One episode's own cost beside its ticks, in integrator steps: the plant and the
+#: controller reset, the result built and its record made (measured: 1.4-1.7 ms an
+#: episode on the paper arm, where a step costs 15-40 us; counted as 100 steps).
+EPISODE_STEPS = 100
+#: What one episode's record (:func:`episode_record`) holds in memory [bytes], beside
+#: PER_JOINT_RECORD_BYTES for each joint (measured: about 1.3 kB for 2 joints).
+RECORD_BYTES = 1000
+PER_JOINT_RECORD_BYTES = 300
+
+
+def check_episodes(episodes: int, ticks: int, runs: int, nv: int) -> None:
+    """Refuse, before anything runs, ``episodes`` episodes of ``ticks`` integrator steps
+    for each of ``runs`` controllers beyond the work limit
+    (:func:`~dobac_pin._validation.check_work`: each episode counted as its ticks plus
+    :data:`EPISODE_STEPS`, so that many short episodes cannot escape it) or whose records
+    (one per episode, kept for the learning curve) exceed the memory budget
+    (:func:`~dobac_pin._validation.check_allocation`)."""
+    steps = float(ticks + EPISODE_STEPS) * episodes * runs
+    check_work(
+        "the episodes",
+        steps,
+        f"{episodes} episodes x {runs} controller(s) x ({ticks} steps + {EPISODE_STEPS} for "
+        "the episode's own reset and record): fewer episodes, controllers or a shorter run",
+    )
+    check_allocation(
+        f"the learning curve of {episodes} episodes x {runs} controller(s)",
+        float(episodes) * runs * (RECORD_BYTES + PER_JOINT_RECORD_BYTES * nv),
+        "fewer episodes",
+    )
+
+
 def run_episodes(
     plant,
     controller: TrackingController,
@@ -126,6 +157,7 @@ def run_episodes(
         raise ConfigError("episodes", episodes, "must be an integer >= 1")
     window = duration / 2 if window is None else window
     n = round(duration / controller.dt)
+    check_episodes(episodes, n, 1, controller.nv)
     records: list[dict] = []
     results: list[SimulationResult] = []
     result = None
@@ -216,18 +248,13 @@ class Learning:
         (:meth:`ControllerState.check_fits`), every state to save is for one of them, its
         file can be written and the controller's fixed parameters can be saved (a NaN or
         an infinity other than an effort limit of +inf would be refused only after the
-        run), and the episodes of every controller stay under the work limit
-        (:func:`~dobac_pin._validation.check_work`: a run of 10^8 episodes is refused,
-        not started)."""
+        run), and the episodes of every controller stay under the work limit and the
+        memory budget (:func:`check_episodes`: 10^8 episodes are refused, not started,
+        however short each is)."""
         from .runner import build_run
 
         ticks = round(spec.duration / spec.controller.dt) * spec.plant.substeps
-        check_work(
-            "the episodes",
-            float(ticks) * self.episodes * len(spec.controllers),
-            f"{self.episodes} episodes x {len(spec.controllers)} controller(s) x {ticks} "
-            "steps: fewer episodes, controllers or a shorter run",
-        )
+        check_episodes(self.episodes, ticks, len(spec.controllers), arm.nv)
 
         names = {canonical_name(n) for n in spec.controllers}
         for what, keys in (("initial state", self.initial), ("--save-state", self.save)):

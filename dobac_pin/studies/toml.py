@@ -31,6 +31,7 @@ from ..plant.config import Friction, Payload, SinusoidalDisturbance
 from ..plant.sensors import SensorConfig
 from .references import ReferenceSpec, check_keys
 from .spec import RunSpec
+from .toml_bounds import check_toml_text, check_toml_values
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -172,8 +173,10 @@ def load_toml(path: str | Path) -> dict:
     if not path.is_file():
         raise ConfigError("config", str(path), "no such file")
     try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
+        text = check_toml_text(str(path), path.stat().st_size, path.read_text)  # bounds first
+        data = tomllib.loads(text)
+        check_toml_values(data)
+        return data
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError("config", str(path), f"is not valid TOML: {exc}") from exc
     except OSError as exc:

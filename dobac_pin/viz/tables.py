@@ -1,16 +1,21 @@
 """Text tables of a run's metrics, as the command line and the scenarios print them.
 
-Joint names are printed whole: a table with a column per joint when it fits in
-:data:`WIDTH` characters, else a row per joint (a column per run). Each joint carries
-its own unit (rad, or m for a prismatic joint), read from the records' ``units``.
+Joint and run names are printed whole up to :data:`NAME_CHARS` characters (a longer
+one is cut in the middle: :func:`~dobac_pin.exceptions.elide`): a table with a column per
+joint when it fits in :data:`WIDTH` characters, else a row per joint (a column per
+run). Each joint carries its own unit (rad, or m for a prismatic joint), read from the
+records' ``units``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 
+from ..exceptions import elide
+
 INDICES = ("Mz", "mu", "sigma")
 WIDTH = 100  # [characters] widest table with a column per joint
+NAME_CHARS = 48  # [characters] the longest joint or run name a table prints whole
 
 
 def fmt_vector(values: Iterable[float], spec: str = ".4g") -> str:
@@ -19,6 +24,7 @@ def fmt_vector(values: Iterable[float], spec: str = ".4g") -> str:
 
 def _joints(first: Mapping, nv: int, joints: Iterable[str] | None) -> list[str]:
     names = list(joints) if joints is not None else list(first.get("joints") or [])
+    names = [elide(n, NAME_CHARS) for n in names]
     return names if len(names) == nv else [f"joint {j + 1}" for j in range(nv)]
 
 
@@ -34,7 +40,8 @@ def metrics_table(
 ) -> str:
     """Mz, mu and sigma per joint, one block each; the paper's Mz beside (``paper``: Mz by
     controller). A column per joint when the table fits in :data:`WIDTH` characters, else
-    a row per joint and a column per run; names are never cut."""
+    a row per joint and a column per run; names over :data:`NAME_CHARS` cut in the middle."""
+    runs = {elide(k, NAME_CHARS): r for k, r in runs.items()}
     first = next(iter(runs.values()))
     nv = len(first["Mz"])
     names = _joints(first, nv, joints)
