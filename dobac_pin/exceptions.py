@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import difflib
 import os
+import re
 import reprlib
 from collections.abc import Iterable
 
@@ -72,6 +73,12 @@ MAX_LINE_CHARS = 2000
 _CONTROL = {c: repr(chr(c))[1:-1] for c in (*range(32), 127) if chr(c) != " "}
 
 
+def as_argument(text: str) -> str:
+    """``text`` as a command-line argument in a message's suggestion: as it is when it is
+    a plain word (letters, digits, ``_.-/:,``), else :func:`shown` (quoted, escaped)."""
+    return text if re.fullmatch(r"[\w.\-/:,]{1,200}", text, re.ASCII) else shown(text)
+
+
 def one_line(text: object) -> str:
     """``text`` as one line of at most :data:`MAX_LINE_CHARS` characters: every control
     character escaped (a newline shown as backslash-n), a longer text cut in the middle.
@@ -113,7 +120,8 @@ class FloatingBaseError(ModelError):
         self.joint = joint
         super().__init__(
             f"{shown(name)} has a floating base (joint {shown(joint)}): fix it in place by "
-            f"locking that joint (lock=[{shown(joint)}], or --lock {shown(joint)}), or load a URDF "
+            f"locking that joint (lock=[{shown(joint)}], or --lock {as_argument(joint)}), or load "
+            "a URDF "
             "without a floating "
             "root joint"
         )

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import MAX_NAME_CHARS, ModelError, shown
+from ..exceptions import MAX_NAME_CHARS, ModelError, as_argument, shown
 
 MOVING_TYPES = ("revolute", "continuous", "prismatic", "floating", "planar")
 LIMITED_TYPES = ("revolute", "prismatic")  # the joints whose lower/upper limits are used
@@ -52,8 +52,8 @@ class MimicJointError(ModelError):
         super().__init__(
             f"{name}: joint {pairs}{more}; dobac-pin cannot simulate a coupled (mimic) joint "
             "and will not move it as an independent actuated joint: lock it at home "
-            f"(lock={shown(mimics)}, or --lock {','.join(mimics)}), with the joint it follows "
-            "if that one should not move either"
+            f"(lock={shown(mimics)}, or --lock {as_argument(','.join(mimics))}), with the joint "
+            "it follows if that one should not move either"
         )
 
     def __reduce__(self):
