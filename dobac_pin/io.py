@@ -215,9 +215,7 @@ def output_folder(
             )
         overwritten = sorted(p.name for p, stamp in stamps.items() if _stamp(p) != stamp)
         if overwritten:
-            names = ", ".join(map(shown, overwritten[:4])) + (
-                ", ..." if len(overwritten) > 4 else ""
-            )
+            names = ", ".join(overwritten[:4]) + (", ..." if len(overwritten) > 4 else "")
             print(
                 f"dobac-pin: stopped: {shown(out)} now mixes {len(overwritten)} files of this run "
                 f"({names}) with the earlier run's: run again, or clear it",
