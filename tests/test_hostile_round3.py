@@ -531,3 +531,24 @@ def test_a_newline_in_a_path_stays_inside_one_escaped_line(tmp_path, capsys):
     with pytest.raises(StateFileError) as caught:
         ControllerState.load(evil)
     assert "\n" not in str(caught.value)
+
+
+def test_sweep_and_arena_keep_their_outputs_off_their_inputs(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    out.mkdir()
+    config = out / "sweep.json"  # a TOML file where the sweep writes its identity
+    config.write_text("[simulation]\nduration = 0.2\n")
+    argv = ["sweep", "--robot", "two_link_planar", "--controllers", "pd", "--quiet"]
+    code, _, err = cli([*argv, "--config", config, "--grid", "payload=0,0.5", "--out", out], capsys)
+    refused(code, err, "--config", "would overwrite it")
+    assert config.read_text() == "[simulation]\nduration = 0.2\n"
+    assert sorted(p.name for p in out.iterdir()) == ["sweep.json"]
+    mjcf = saved_mjcf(tmp_path)
+    arena = tmp_path / "arena"
+    arena.mkdir()
+    (arena / "arena.md").write_text(mjcf.read_text())
+    code, _, err = cli(
+        ["arena", "--arms", "two_link_planar", "--mjcf", arena / "arena.md", "--out", arena],
+        capsys,
+    )
+    refused(code, err, "--mjcf", "would overwrite it")

@@ -169,13 +169,13 @@ def cmd_arena(args) -> int:
 
     check_scenario_args(args)
     _check_workers(args)
-    cells = _cells(args)
     out: Path = args.out
-    records_file = out / RECORDS
-    check_paths(
+    check_paths(  # no output over the MJCF file, nor over another output
         [("--out", out / name, name) for name in (RECORDS, *OUTPUTS)],
         [("--mjcf", engine_changes(args).get("mujoco_model"), "the MJCF file")],
     )
+    cells = _cells(args)
+    records_file = out / RECORDS
     resume = records_file.is_file() and not args.force
     created = not out.exists()
     prepare_out_dir(out, force=resume or args.force)
