@@ -10,7 +10,6 @@ import weakref
 from dataclasses import replace
 from pathlib import Path
 
-from .._validation import PathRole
 from ..control.oracle import check_truth
 from ..control.registry import REGISTRY, canonical_name
 from ..exceptions import ConfigError, shown
@@ -460,26 +459,6 @@ def check_record_every(every: int | None, spec: RunSpec) -> None:
             f"{spec.duration:g} s at dt = {spec.controller.dt:g} s); give "
             f"N <= {rows} (1: every tick)",
         )
-
-
-def run_inputs(args: argparse.Namespace, arm: Arm, spec: RunSpec) -> list[PathRole]:
-    """Every file a simulating command reads (what :func:`~dobac_pin._validation.
-    check_paths` keeps its outputs off): the arm's URDF, the TOML file, a CSV reference,
-    the MJCF file and the learned states it starts from."""
-    reference = spec.reference
-    csv = (
-        reference.params.get("file")
-        if isinstance(reference, ReferenceSpec) and reference.kind == "csv"
-        else None
-    )
-    found = [
-        ("--robot", arm.urdf, "the arm's URDF"),
-        ("--config", getattr(args, "config", None), "the TOML file"),
-        ("--reference", csv, "the CSV reference"),
-        ("--mjcf", spec.mujoco_model, "the MJCF file"),
-    ]
-    found += [("--initial-state", p, "a learned state") for p in getattr(args, "initial_state", [])]
-    return found
 
 
 def arm_source(args: argparse.Namespace, toml: dict | None = None) -> ArmSource:

@@ -15,7 +15,8 @@ from ..studies.references import check_reference_limits
 from ..studies.runner import DivergenceWarning, run, run_file, warning_records
 from ..viz.tables import metrics_table
 from .learning import add_learning_options, learning_from_args, report_learning
-from .options import add_record_option, add_run_options, prepare_run, run_inputs
+from .options import add_record_option, add_run_options, prepare_run
+from .paths import run_inputs
 from .play import (
     add_playback_options,
     after_simulate,

@@ -39,7 +39,8 @@ from ..studies.sweep import (
     run_points,
     sweep,
 )
-from .options import add_run_options, positive_int, prepare_run, run_inputs
+from .options import add_run_options, positive_int, prepare_run
+from .paths import run_inputs
 
 PROG = "dobac-pin"
 
