@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .._validation import check_paths
 from ..control.gains import flatten
 from ..control.registry import canonical_name
 from ..exceptions import ConfigError, ModelError
@@ -253,8 +254,12 @@ def cmd_arena(args) -> int:
 
     check_scenario_args(args)
     check_workers(args)
-    cells = _cells(args)
     out: Path = args.out
+    check_paths(  # no output over the MJCF file, nor over another output
+        [("--out", out / name, name) for name in (RECORDS, *OUTPUTS)],
+        [("--mjcf", engine_changes(args).get("mujoco_model"), "the MJCF file")],
+    )
+    cells = _cells(args)
     records_file = out / RECORDS
     resume = records_file.is_file() and not args.force
     created = not out.exists()

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import re
 
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, shown
 from ..studies.sweep import WORKERS_PER_CORE, cores, max_workers_limit
 
 PROG = "dobac-pin"  # the command's name, in its messages
@@ -22,7 +22,7 @@ def executor_kind(text: str) -> str:
         return text
     raise argparse.ArgumentTypeError(
         f"--executor must be {' or '.join(EXECUTORS)} or a Dask scheduler's address "
-        f"(tcp://HOST:PORT), got {text!r}"
+        f"(tcp://HOST:PORT), got {shown(text)}"
     )
 
 

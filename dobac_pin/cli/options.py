@@ -10,7 +10,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from ..control.registry import REGISTRY
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, shown
 from ..model.perturb import NominalError
 from ..plant.config import Payload
 from ..plant.engines import ENGINES, MUJOCO_INTEGRATORS, check_mujoco_model
@@ -66,10 +66,12 @@ def positive_float(name: str, allow_inf: bool = False):
         try:
             value = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+            raise argparse.ArgumentTypeError(
+                f"{name} must be a number, got {shown(text)}"
+            ) from None
         if not value > 0 or (value == float("inf") and not allow_inf):
             limit = "> 0 (inf: no waiting)" if allow_inf else "finite and > 0"
-            raise argparse.ArgumentTypeError(f"{name} must be {limit}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"{name} must be {limit}, got {shown(text)}")
         return value
 
     return parse
@@ -84,7 +86,7 @@ def positive_int(name: str):
         except ValueError:
             value = 0
         if value < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer >= 1, got {text!r}")
+            raise argparse.ArgumentTypeError(f"{name} must be an integer >= 1, got {shown(text)}")
         return value
 
     return parse
@@ -99,9 +101,9 @@ def number(name: str, integer: bool = False):
             value = int(text) if integer else float(text)
         except ValueError:
             kind = "an integer" if integer else "a number"
-            raise argparse.ArgumentTypeError(f"{name} must be {kind}, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"{name} must be {kind}, got {shown(text)}") from None
         if not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
+            raise argparse.ArgumentTypeError(f"{name} must be finite, got {shown(text)}")
         return value
 
     return parse
@@ -122,7 +124,8 @@ def q_home(text: str) -> str | tuple[float, ...]:
         values = ()
     if not values or not all(math.isfinite(x) for x in values):
         raise argparse.ArgumentTypeError(
-            f"--q-home takes mid or comma-separated finite numbers (one per joint), got {text!r}"
+            "--q-home takes mid or comma-separated finite numbers (one per joint), got "
+            f"{shown(text)}"
         )
     return values
 
@@ -134,7 +137,9 @@ def folder(name: str):
     def parse(text: str) -> str:
         if not Path(text).is_dir():
             what = "is a file" if Path(text).exists() else "does not exist"
-            raise argparse.ArgumentTypeError(f"{text!r} {what}: give an existing {name} folder")
+            raise argparse.ArgumentTypeError(
+                f"{shown(text)} {what}: give an existing {name} folder"
+            )
         return text
 
     return parse
@@ -147,7 +152,9 @@ def payload(text: str) -> Payload:
     except ValueError:
         m = float("nan")
     if not sep or not frame or not (m >= 0 and m < float("inf")):
-        raise argparse.ArgumentTypeError(f"--payload takes KG@FRAME (e.g. 1.5@tool0), got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"--payload takes KG@FRAME (e.g. 1.5@tool0), got {shown(text)}"
+        )
     return Payload(m, frame)
 
 
@@ -280,6 +287,8 @@ def engine_changes(args) -> dict:
         try:
             changes["mujoco_model"] = check_mujoco_model(mjcf, engine)
         except ConfigError as exc:  # named as the option that gave it
+            if exc.field != "mujoco_model":  # (the budget's own message names the file)
+                raise
             raise ConfigError("--mjcf", exc.value, exc.requirement) from None
     return changes
 

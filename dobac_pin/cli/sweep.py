@@ -25,9 +25,10 @@ import warnings
 from functools import partial
 from pathlib import Path
 
+from .._validation import check_paths
 from ..control.gains import gain_specs, parse_gain
 from ..control.registry import REGISTRY, canonical_name, split_gain_name
-from ..exceptions import ConfigError, SweepFileError
+from ..exceptions import ConfigError, SweepFileError, shown
 from ..io import prepare_out_dir, write_json
 from ..sim.metrics import joint_units
 from ..studies.sweep import (
@@ -42,6 +43,7 @@ from ..studies.sweep import (
 )
 from .common import PROG, check_workers, executor_kind, make_executor
 from .options import add_run_options, positive_int, prepare_run
+from .paths import run_inputs
 
 
 def _grid(text: str) -> tuple[str, list]:
@@ -53,14 +55,14 @@ def _grid(text: str) -> tuple[str, list]:
     if not sep or (name not in GRID_NAMES and "." not in name):
         raise argparse.ArgumentTypeError(
             f"--grid takes NAME=v1,v2,... with NAME one of {', '.join(GRID_NAMES)} or "
-            f"CONTROLLER.GAIN (e.g. adrc.bandwidth=80,160,320), got {text!r}"
+            f"CONTROLLER.GAIN (e.g. adrc.bandwidth=80,160,320), got {shown(text)}"
         )
     items = [v.strip() for v in values.split(",")]
     if items == [""]:
         raise argparse.ArgumentTypeError(f"--grid {name}= has no values: give {name}=v1,v2,...")
     if "" in items:
         raise argparse.ArgumentTypeError(
-            f"--grid {name}: an empty value in {values!r} (a comma too many?)"
+            f"--grid {name}: an empty value in {shown(values)} (a comma too many?)"
         )
     if name not in GRID_NAMES:
         if len(set(items)) != len(items):
@@ -73,11 +75,11 @@ def _grid(text: str) -> tuple[str, list]:
             x = float(item)
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"--grid {name}: values must be numbers, got {item!r}"
+                f"--grid {name}: values must be numbers, got {shown(item)}"
             ) from None
         if not (x >= 0 and x < float("inf")):
             raise argparse.ArgumentTypeError(
-                f"--grid {name}: values must be finite and >= 0, got {item!r}"
+                f"--grid {name}: values must be finite and >= 0, got {shown(item)}"
             )
         if x in numbers:
             raise argparse.ArgumentTypeError(f"--grid {name}: {item} is given twice")
@@ -299,6 +301,10 @@ def cmd_sweep(args) -> int:
     spec_file, results = args.out / "sweep.json", args.out / "results.jsonl"
     if args.out.exists() and not args.out.is_dir():
         raise ConfigError("--out", str(args.out), "is a file, not a folder")
+    check_paths(
+        [("--out", spec_file, "sweep.json"), ("--out", results, "results.jsonl")],
+        run_inputs(args, arm, spec),
+    )
     resume = spec_file.is_file() and not args.force
     if resume and _previous(spec_file) != identity:
         raise ConfigError(

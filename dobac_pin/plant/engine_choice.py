@@ -12,9 +12,10 @@ import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, shown
 from ..model.validate import MAX_URDF_BYTES
 from .config import PlantConfig
+from .mjcf_files import check_mjcf_files
 
 ENGINES = ("pinocchio", "mujoco")
 # MuJoCo's integrators, by their MJCF names: RK4 (the one to compare with Pinocchio's
@@ -62,11 +63,17 @@ def check_mujoco_model(path, engine: str = "mujoco") -> str | None:
         raise ConfigError(
             "mujoco_model",
             text,
-            f"applies to engine = 'mujoco' only (this run's engine is {engine!r})",
+            f"applies to engine = 'mujoco' only (this run's engine is {shown(engine)})",
         )
     file = Path(text)
     if not file.is_file():
-        what = "is a folder" if file.is_dir() else "does not exist"
+        what = (
+            "is a folder"
+            if file.is_dir()
+            else "is not a regular file (a FIFO, a device)"
+            if file.exists()
+            else "does not exist"
+        )
         raise ConfigError("mujoco_model", text, f"{what}: give an MJCF file")
     if file.stat().st_size > MAX_URDF_BYTES:
         raise ConfigError(
@@ -84,4 +91,5 @@ def check_mujoco_model(path, engine: str = "mujoco") -> str | None:
             text,
             f"is not MJCF: its root element is <{root.tag}>, MJCF's is <mujoco>",
         )
+    check_mjcf_files(text)  # what it includes and loads, before MuJoCo opens any of it
     return text

@@ -14,6 +14,7 @@ from ..exceptions import ConfigError, ModelError
 from ..model.arm import Arm
 from .config import PlantConfig
 from .engine_choice import MUJOCO_INTEGRATORS
+from .mjcf_files import check_mjcf_files
 from .mujoco_callback import compiling
 from .mujoco_layout import joint_kind
 from .unknowns import E_LIMIT, E_VISCOUS
@@ -260,6 +261,7 @@ def _urdf_spec(arm: Arm, notes: list[str]) -> mujoco.MjSpec:
 
 
 def _parse_mjcf(path: str, notes: list[str]) -> mujoco.MjSpec:
+    check_mjcf_files(path)  # its includes and assets, before MuJoCo opens them
     try:
         with compiling(notes):
             return mujoco.MjSpec.from_file(path)

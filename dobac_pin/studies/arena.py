@@ -46,7 +46,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from ..control.registry import ALIASES, REGISTRY, canonical_name
-from ..exceptions import ConfigError, DobacError
+from ..exceptions import ConfigError, DobacError, shown
 from ..model.perturb import NominalError
 from ..plant.sensors import SensorConfig
 from .defaults import defaults_for
@@ -258,7 +258,7 @@ def _names(kind: str, given: Sequence[str] | None, valid: Iterable[str]) -> list
         raise ConfigError(kind, names, "names none")
     for name in names:
         if names.count(name) > 1:
-            raise ConfigError(kind, names, f"names {name!r} twice")
+            raise ConfigError(kind, names, f"names {shown(name)} twice")
     return names
 
 

@@ -24,11 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .._validation import check_work, check_writable
+from .._validation import check_allocation, check_paths, check_work, check_writable
 from ..control.base import TrackingController
 from ..control.registry import canonical_name
-from ..control.state_file import ControllerState
-from ..exceptions import ConfigError
+from ..control.state_file import ControllerState, read_header
+from ..exceptions import ConfigError, shown
 from ..model.arm import Arm
 from ..reference.base import Reference
 from ..sim.checks import ticks as run_ticks
@@ -98,6 +98,37 @@ class Episodes:
         return self.result.diverged
 
 
+#: One episode's own cost beside its ticks, in integrator steps: the plant and the
+#: controller reset, the result built and its record made (measured: 1.4-1.7 ms an
+#: episode on the paper arm, where a step costs 15-40 us; counted as 100 steps).
+EPISODE_STEPS = 100
+#: What one episode's record (:func:`episode_record`) holds in memory [bytes], beside
+#: PER_JOINT_RECORD_BYTES for each joint (measured: about 1.3 kB for 2 joints).
+RECORD_BYTES = 1000
+PER_JOINT_RECORD_BYTES = 300
+
+
+def check_episodes(episodes: int, ticks: int, runs: int, nv: int) -> None:
+    """Refuse, before anything runs, ``episodes`` episodes of ``ticks`` integrator steps
+    for each of ``runs`` controllers beyond the work limit
+    (:func:`~dobac_pin._validation.check_work`: each episode counted as its ticks plus
+    :data:`EPISODE_STEPS`, so that many short episodes cannot escape it) or whose records
+    (one per episode, kept for the learning curve) exceed the memory budget
+    (:func:`~dobac_pin._validation.check_allocation`)."""
+    steps = float(ticks + EPISODE_STEPS) * episodes * runs
+    check_work(
+        "the episodes",
+        steps,
+        f"{episodes} episodes x {runs} controller(s) x ({ticks} steps + {EPISODE_STEPS} for "
+        "the episode's own reset and record): fewer episodes, controllers or a shorter run",
+    )
+    check_allocation(
+        f"the learning curve of {episodes} episodes x {runs} controller(s)",
+        float(episodes) * runs * (RECORD_BYTES + PER_JOINT_RECORD_BYTES * nv),
+        "fewer episodes",
+    )
+
+
 def run_episodes(
     plant,
     controller: TrackingController,
@@ -128,6 +159,7 @@ def run_episodes(
         raise ConfigError("episodes", episodes, "must be an integer >= 1")
     window = duration / 2 if window is None else window
     n, _ = run_ticks(duration, controller.dt)
+    check_episodes(episodes, n, 1, controller.nv)
     records: list[dict] = []
     results: list[SimulationResult] = []
     result = None
@@ -181,26 +213,34 @@ def state_paths(path: str | Path, names: list[str]) -> dict[str, Path]:
 class Learning:
     """What a specification's runs do beyond one run from zero: ``episodes`` of the task
     per controller, the learned state each controller starts from (``initial``, by
-    controller name: a :class:`ControllerState` or a path), and where each saves its
-    learned state at the end (``save``, by name; see :func:`state_paths`)."""
+    controller name: a :class:`ControllerState` or a path, whose header is read at once
+    and its arrays by :meth:`check`, held to the controller it is loaded into), and where
+    each saves its learned state at the end (``save``, by name; see :func:`state_paths`:
+    a file that exists is refused unless ``force``)."""
 
     episodes: int = 1
     initial: Mapping[str, ControllerState | str | Path] = field(default_factory=dict)
     save: Mapping[str, str | Path] = field(default_factory=dict)
+    force: bool = False  # replace an existing file at a save path (as --force does)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.episodes, int) and self.episodes >= 1):
             raise ConfigError("episodes", self.episodes, "must be an integer >= 1")
-        initial = {}
+        initial: dict[str, ControllerState | Path] = {}
         for value in self.initial.values():
-            state = value if isinstance(value, ControllerState) else ControllerState.load(value)
-            if state.controller in initial:
+            # a file's header only: its arrays are read by check(), once the controller
+            # it is to be loaded into says what they must be
+            if isinstance(value, ControllerState):
+                name, source = value.controller, value.source
+            else:
+                name, source = str(read_header(value)["controller"]), str(value)
+            if name in initial:
                 raise ConfigError(
                     "initial state",
-                    state.source,
-                    f"is a second state for {state.controller} (give one per controller)",
+                    source,
+                    f"is a second state for {name} (give one per controller)",
                 )
-            initial[state.controller] = state
+            initial[name] = value if isinstance(value, ControllerState) else Path(value)
         object.__setattr__(self, "initial", initial)
         object.__setattr__(self, "save", {canonical_name(k): Path(v) for k, v in self.save.items()})
 
@@ -210,16 +250,11 @@ class Learning:
         (:meth:`ControllerState.check_fits`), every state to save is for one of them, its
         file can be written and the controller's fixed parameters can be saved (a NaN or
         an infinity other than an effort limit of +inf would be refused only after the
-        run), and the episodes of every controller stay under the work limit
-        (:func:`~dobac_pin._validation.check_work`: a run of 10^8 episodes is refused,
-        not started)."""
+        run), and the episodes of every controller stay under the work limit and the
+        memory budget (:func:`check_episodes`: 10^8 episodes are refused, not started,
+        however short each is)."""
         ticks = run_ticks(spec.duration, spec.law.dt)[0] * spec.plant.substeps
-        check_work(
-            "the episodes",
-            float(ticks) * self.episodes * len(spec.controllers),
-            f"{self.episodes} episodes x {len(spec.controllers)} controller(s) x {ticks} "
-            "steps: fewer episodes, controllers or a shorter run",
-        )
+        check_episodes(self.episodes, ticks, len(spec.controllers), arm.nv)
 
         names = {canonical_name(n) for n in spec.controllers}
         for what, keys in (("initial state", self.initial), ("--save-state", self.save)):
@@ -234,9 +269,19 @@ class Learning:
         for name in sorted(set(self.initial) | set(self.save)):
             _, controller, _ = build_run(spec, name, arm, reference)
             if name in self.initial:
-                self.initial[name].check_fits(controller)
+                state = self.initial[name]
+                if not isinstance(state, ControllerState):  # read now, held to the controller
+                    state = ControllerState.load(state, like=controller)
+                    self.initial[name] = state
+                state.check_fits(controller)
             if name in self.save:
                 check_writable("--save-state", self.save[name])
+                if self.save[name].exists() and not self.force:
+                    raise ConfigError(
+                        "--save-state",
+                        str(self.save[name]),
+                        "exists (pass --force to replace it, or give another path)",
+                    )
                 problem = ControllerState.of(controller).problem()
                 if problem is not None:
                     raise ConfigError(
@@ -248,16 +293,12 @@ class Learning:
     def check_targets(self, writes: Mapping[str | Path, str]) -> None:
         """Before anything runs: no state is to be saved to a file the run also writes
         (``writes``: each such path and what it is), which would overwrite it or be
-        overwritten (ConfigError)."""
-        written = {Path(p).resolve(): what for p, what in writes.items()}
-        for name, target in self.save.items():
-            what = written.get(Path(target).resolve())
-            if what is not None:
-                raise ConfigError(
-                    "--save-state",
-                    str(target),
-                    f"is where the run writes {what}: give the state of {name} another path",
-                )
+        overwritten, nor two states to one file (ConfigError, by
+        :func:`~dobac_pin._validation.check_paths`)."""
+        check_paths(
+            [("out_dir", p, what) for p, what in writes.items()]
+            + [("--save-state", p, f"the learned state of {n}") for n, p in self.save.items()]
+        )
 
     def run(
         self,
@@ -274,6 +315,8 @@ class Learning:
         ``state_file``: the files read and written)."""
         extra: dict = {}
         state = self.initial.get(controller.name)
+        if state is not None and not isinstance(state, ControllerState):
+            state = ControllerState.load(state, like=controller)
         if state is not None:
             state.apply(controller, part="learned")
             extra["initial_state"] = state.source
@@ -301,7 +344,7 @@ class Learning:
                 done.state.save(target)
                 extra["state_file"] = str(target)
             else:
-                message = f"the learned state of {controller.name} was not saved to {target}"
+                message = f"the learned state of {controller.name} was not saved to {shown(target)}"
                 warnings.warn(f"{message}: {problem}", StateNotSavedWarning, stacklevel=2)
         return done.result, extra
 

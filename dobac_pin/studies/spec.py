@@ -20,7 +20,7 @@ from ..control.config import LawConfig
 from ..control.gains import Gains, gain_specs
 from ..control.layout import OutLayout
 from ..control.registry import REGISTRY, canonical_name, check_gains, with_gain_changes
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, shown
 from ..model.arm import Arm
 from ..model.loader import load_arm
 from ..model.perturb import NominalError
@@ -73,12 +73,12 @@ def check_controller_names(field: str, names) -> None:
             how = (
                 ""
                 if seen[canonical] == name
-                else f" ({seen[canonical]!r} and {name!r}, both {canonical!r})"
+                else f" ({shown(seen[canonical])} and {shown(name)}, both {shown(canonical)})"
             )
             raise ConfigError(
                 field,
                 ",".join(names) if field.startswith("--") else tuple(names),
-                f"names {name!r} twice{how}: give each once",
+                f"names {shown(name)} twice{how}: give each once",
             )
         seen[canonical] = name
 
