@@ -165,3 +165,43 @@ class StateMismatchError(DobacError, ValueError):
 
     def __reduce__(self):
         return type(self), (self.source, self.what, self.saved, self.current)
+
+
+class UnreachablePath(DobacError, ValueError):
+    """A task-space path the arm's frame cannot follow: at ``time`` [s] the best
+    configuration inside the joint limits leaves the frame ``distance`` [m] from its
+    target (``reason`` says what stops it: a joint at its limit, a singular pose, a path
+    out of reach), or the path needs a joint faster than its velocity limit."""
+
+    def __init__(self, frame: str, time: float, distance: float, reason: str) -> None:
+        self.frame = frame
+        self.time = time
+        self.distance = distance
+        self.reason = reason
+        super().__init__(
+            f"the path of frame {frame!r} is out of the arm's reach: at t = {time:.3f} s it "
+            f"misses its target by {distance:.4g} m ({reason})"
+        )
+
+    def __reduce__(self):
+        return type(self), (self.frame, self.time, self.distance, self.reason)
+
+
+class PathTooFast(DobacError, ValueError):
+    """A task-space path whose joint motion needs a joint faster than its velocity limit
+    (``speed`` against ``limit`` [rad/s or m/s] of ``joint`` at ``time`` [s])."""
+
+    def __init__(self, frame: str, time: float, joint: str, speed: float, limit: float) -> None:
+        self.frame = frame
+        self.time = time
+        self.joint = joint
+        self.speed = speed
+        self.limit = limit
+        super().__init__(
+            f"the path of frame {frame!r} is too fast for the arm: at t = {time:.3f} s joint "
+            f"{joint!r} would move at {speed:.4g}, beyond its velocity limit {limit:.4g} "
+            "(rad/s or m/s): give the path a longer period or a smaller size"
+        )
+
+    def __reduce__(self):
+        return type(self), (self.frame, self.time, self.joint, self.speed, self.limit)

@@ -22,9 +22,10 @@ from ..reference.base import Reference
 from ..sim.loop import ticks
 from ..studies.defaults import spec_for
 from ..studies.presets import STUDIES
-from ..studies.references import ReferenceSpec, check_reference_end, held
+from ..studies.references import check_reference_end, held
 from ..studies.spec import ArmSource, RunSpec
 from ..studies.toml import apply_toml, check_arm_table, load_toml
+from .reference_options import PATH_FLAGS, add_reference_options, reference_from_flags
 
 
 class StoreOnce(argparse.Action):
@@ -185,7 +186,7 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
         type=positive_float("--window"),
         help="metrics over the last WINDOW s (default: second half of the run)",
     )
-    p.add_argument("--reference", help="sine (default), minjerk, or a CSV file of t, q_1..q_n rows")
+    add_reference_options(p, positive_float)
     p.add_argument(
         "--hold-reference",
         action="store_true",
@@ -494,13 +495,8 @@ def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
     changes["plant"], changes["controller"] = plant, controller
     changes["sensor"] = sensor_setting(args, spec.sensor, controller.dt)
     changes["model_error"] = model_error_setting(args, spec.model_error)
-    if args.reference is not None:
-        kind = args.reference
-        changes["reference"] = (
-            ReferenceSpec(kind)
-            if kind in ("sine", "minjerk")
-            else ReferenceSpec("csv", {"file": kind})
-        )
+    if args.reference is not None or any(getattr(args, f, None) is not None for f in PATH_FLAGS):
+        changes["reference"] = reference_from_flags(args, spec.reference)
     if args.hold_reference:
         changes["reference"] = held(changes.get("reference", spec.reference))
     changes.update(engine_changes(args))

@@ -64,6 +64,27 @@ def default_home(model: pin.Model) -> np.ndarray:
     return pin.integrate(model, pin.neutral(model), coords)
 
 
+# Names a tool frame goes by (lower case), most specific first: a frame whose name is one
+# of them, or ends in "_" and one of them, is the arm's tool frame.
+TOOL_FRAME_NAMES = ("tcp", "tool0", "tool", "eef", "ee", "ee_link", "end_effector", "tip")
+
+
+def default_tool_frame(model: pin.Model) -> str:
+    """The arm's tool frame when none is given: among the frames on the last joint of the
+    kinematic chain (Pinocchio numbers joints depth first, so the last is a leaf), the
+    first named like a tool (:data:`TOOL_FRAME_NAMES`: ``tcp``, ``tool0``, ``*_ee``...),
+    else the last of them (a link's frame before a joint's of the same name)."""
+    last = model.njoints - 1
+    on_last = [f.name for f in model.frames if f.parentJoint == last] or [model.frames[-1].name]
+    bodies = [f.name for f in model.frames if f.parentJoint == last and f.type == pin.BODY]
+    for word in TOOL_FRAME_NAMES:
+        for name in bodies + on_last:  # a link before the fixed joint that carries it
+            low = name.lower()
+            if low == word or low.endswith("_" + word):
+                return name
+    return on_last[-1]
+
+
 class HomePoseError(ConfigError, ModelError):
     """A home pose the model cannot take (length, finiteness, limits): a bad value
     (ConfigError) about the model (ModelError)."""
@@ -143,7 +164,7 @@ class Arm:
         if self.q_home.shape != (model.nq,):
             raise ModelError(f"q_home has shape {self.q_home.shape}, expected ({model.nq},)")
         if self.tool_frame is None:
-            self.tool_frame = model.frames[len(model.frames) - 1].name
+            self.tool_frame = default_tool_frame(model)
         self.frame_id(self.tool_frame)
 
     @property

@@ -13,6 +13,7 @@ from .base import Reference, ReferenceSample, reference_range, sample_table
 from .minjerk import MinimumJerk, minimum_jerk_profile
 from .sampled import CallableReference, ReferenceHoldWarning, SampledReference
 from .sine import RampedSine
+from .task_space import TaskSpace
 
 __all__ = [
     "Reference",
@@ -25,4 +26,5 @@ __all__ = [
     "ReferenceHoldWarning",
     "SampledReference",
     "RampedSine",
+    "TaskSpace",
 ]

@@ -10,9 +10,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, DobacError
 from ..model.arm import Arm
-from ..reference import MinimumJerk, RampedSine, Reference, SampledReference, reference_range
+from ..reference import (
+    MinimumJerk,
+    RampedSine,
+    Reference,
+    SampledReference,
+    TaskSpace,
+    reference_range,
+)
+from ..reference.paths import is_task_csv
 
 
 class ReferenceLimitWarning(UserWarning):
@@ -23,7 +31,18 @@ REFERENCE_KEYS = {
     "sine": ("amplitude", "omega", "spread", "margin", "ramp_time"),
     "minjerk": ("amplitude", "segment_time", "margin", "waypoints"),
     "csv": ("file", "hold"),
+    # Task-space paths of a frame, through differential IK (dobac_pin.reference.TaskSpace).
+    "circle": ("radius", "plane", "period", "ramp_time", "frame", "orientation"),
+    "line": ("length", "axis", "period", "ramp_time", "frame", "orientation"),
+    "waypoints": ("file", "frame", "hold", "orientation"),
 }
+#: The kinds whose reference is a frame's path in task space.
+TASK_SPACE_KINDS = ("circle", "line", "waypoints")
+# The task-space references already solved in this process, by arm, kind, parameters and
+# duration: a command builds its reference more than once (its checks, then its runs),
+# and each build of a 20 s path is 2 s of IK.
+_SOLVED: dict[tuple, TaskSpace] = {}
+_SOLVED_MAX = 8
 
 
 def check_keys(section: str, table: dict, valid) -> None:
@@ -117,7 +136,10 @@ def check_reference_limits(arm: Arm, reference: Reference, duration: float) -> l
 @dataclass(frozen=True)
 class ReferenceSpec:
     """Which reference to build for the arm, and its parameters (:data:`REFERENCE_KEYS`;
-    ``csv``: ``file`` and ``hold``, see :class:`~dobac_pin.reference.SampledReference`)."""
+    ``csv``: ``file`` and ``hold``, see :class:`~dobac_pin.reference.SampledReference`;
+    ``circle``, ``line`` and ``waypoints``: a frame's path in task space,
+    :class:`~dobac_pin.reference.TaskSpace`, solved over the run's duration; a ``csv``
+    file whose header reads ``t, x, y, z[, qw, qx, qy, qz]`` is ``waypoints``)."""
 
     kind: str = "sine"
     params: dict = field(default_factory=dict)
@@ -128,16 +150,21 @@ class ReferenceSpec:
                 "reference.kind", self.kind, f"must be one of {', '.join(REFERENCE_KEYS)}"
             )
         check_keys("reference", self.params, REFERENCE_KEYS[self.kind])
-        if self.kind == "csv" and not isinstance(self.params.get("file"), str):
+        if self.kind in ("csv", "waypoints") and not isinstance(self.params.get("file"), str):
             raise ConfigError("reference.file", self.params.get("file"), "must name a CSV file")
         if not isinstance(self.params.get("hold", False), bool):
             raise ConfigError("reference.hold", self.params["hold"], "must be true or false")
 
-    def build(self, arm: Arm) -> Reference:
+    def build(self, arm: Arm, duration: float | None = None) -> Reference:
+        """The reference for ``arm``; a task-space one is solved over ``duration`` [s]."""
         try:
+            if self.kind in TASK_SPACE_KINDS or (
+                self.kind == "csv" and is_task_csv(self.params["file"])
+            ):
+                return self._task_space(arm, duration)
             return self._build(arm)
         except (TypeError, ValueError) as exc:
-            if isinstance(exc, ConfigError):
+            if isinstance(exc, DobacError):  # a ConfigError, a path out of reach
                 raise
             raise ConfigError(f"reference ({self.kind})", self.params, str(exc)) from None
 
@@ -159,14 +186,41 @@ class ReferenceSpec:
             )
         return ref
 
+    def _task_space(self, arm: Arm, duration: float | None) -> TaskSpace:
+        kind = "waypoints" if self.kind == "csv" else self.kind
+        if duration is None and kind != "waypoints":
+            raise ConfigError(f"reference ({kind})", self.params, "needs the run's duration")
+        key = (
+            arm.name,
+            arm.urdf,
+            tuple(arm.joint_names),
+            arm.q_home.tobytes(),
+            kind,
+            tuple(sorted((k, repr(v)) for k, v in self.params.items())),
+            duration,
+        )
+        if key in _SOLVED:
+            return _SOLVED[key]
+        p = dict(self.params)
+        if kind == "circle":
+            ref = TaskSpace.circle(arm, duration, **p)
+        elif kind == "line":
+            ref = TaskSpace.line(arm, duration, **p)
+        else:
+            ref = TaskSpace.from_csv(arm, p.pop("file"), duration, **p)
+        if len(_SOLVED) >= _SOLVED_MAX:
+            _SOLVED.pop(next(iter(_SOLVED)))
+        _SOLVED[key] = ref
+        return ref
+
 
 def held(reference) -> ReferenceSpec:
     """The CSV reference ``reference`` (a ReferenceSpec) holding its last row past its end
     (``--hold-reference``); any other reference is refused: it has no end to hold."""
-    if not (isinstance(reference, ReferenceSpec) and reference.kind == "csv"):
+    if not (isinstance(reference, ReferenceSpec) and reference.kind in ("csv", "waypoints")):
         raise ConfigError(
             "--hold-reference",
             getattr(reference, "kind", type(reference).__name__),
             "holds a CSV reference only (--reference FILE.csv, or kind = 'csv' under [reference])",
         )
-    return ReferenceSpec("csv", {**reference.params, "hold": True})
+    return ReferenceSpec(reference.kind, {**reference.params, "hold": True})

@@ -285,6 +285,8 @@ def _finish(result: SimulationResult, name: str, spec: RunSpec, arm: Arm, refere
     )
     if spec.study:
         result.meta["study"] = spec.study
+    if getattr(reference, "frame", None) is not None:  # a task-space path (TaskSpace)
+        result.meta["reference_frame"] = reference.frame
     if spec.model_error is not None:
         result.meta["model_error"] = spec.model_error.record()
     result.meta.update(meta or {})

@@ -188,7 +188,7 @@ class RunSpec:
         if self.reference is None:
             reference = sine_for_arm(arm)
         elif isinstance(self.reference, ReferenceSpec):
-            reference = self.reference.build(arm)
+            reference = self.reference.build(arm, self.duration)
         else:
             reference = self.reference
         if reference.nv != arm.nv:

@@ -29,7 +29,7 @@ from ..exceptions import ConfigError
 from ..model.perturb import NominalError
 from ..plant.config import Friction, Payload, SinusoidalDisturbance
 from ..plant.sensors import SensorConfig
-from .references import ReferenceSpec, check_keys
+from .references import REFERENCE_KEYS, ReferenceSpec, check_keys
 from .spec import RunSpec
 
 if sys.version_info >= (3, 11):
@@ -222,7 +222,7 @@ def apply_toml(settings: RunSpec, data: dict) -> RunSpec:
                 "reference",
                 table,
                 "replaces the study's own reference: say which "
-                "(kind = 'sine', 'minjerk' or 'csv') with all its parameters",
+                f"(kind = {' | '.join(map(repr, REFERENCE_KEYS))}) with all its parameters",
             )
         kind = table.pop("kind", "sine")
         changes["reference"] = ReferenceSpec(kind, table)

@@ -73,10 +73,13 @@ def build_page(
     scene = style_commands() + arm_scene.floor_commands()
     scene += [set_transform(p, frames[0]) for p, frames in placements.items()]
     ee_color = path_color(result.controller)
+    # The frame a task-space reference moves (its path drawn: the frame's targets, which
+    # the joint reference reaches to the IK's tolerance), else the tool frame.
+    frame = result.meta.get("reference_frame", arm.tool_frame)
     if paths:
         keep = path_indices(len(q))
-        scene.append(end_effector_path(tool_positions(arm, q[keep]), ee_color))
-        scene.append(reference_path(tool_positions(arm, q_ref[keep])))
+        scene.append(end_effector_path(tool_positions(arm, q[keep], frame=frame), ee_color))
+        scene.append(reference_path(tool_positions(arm, q_ref[keep], frame=frame)))
     target, distance = camera_fit(arm_points(arm, np.concatenate([q[idx], q_ref[idx]])))
     scene += camera_commands(target, distance)
 
@@ -90,7 +93,7 @@ def build_page(
         "frames": len(times),
         "times": [float(x) for x in times],
         "sample_index": [int(i) for i in idx],
-        "tool_frame": arm.tool_frame,
+        "tool_frame": frame,
         "roots": {
             "robot": ROBOT,
             "ghost": GHOST if ghost else None,
@@ -111,7 +114,7 @@ def build_page(
             arm.name,
             controller,
             result.duration,
-            arm.tool_frame,
+            frame,
             ee_color if paths else None,
             ghost,
         ),

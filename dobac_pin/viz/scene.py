@@ -357,11 +357,13 @@ def path_indices(n: int, limit: int = MAX_PATH_POINTS) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, limit).round().astype(int))
 
 
-def tool_positions(arm: Arm, qs: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
-    """(n, 3) world positions of the tool frame along configurations qs (in a ``data`` of
-    its own, a new one if not given: never the arm's)."""
+def tool_positions(
+    arm: Arm, qs: np.ndarray, data: pin.Data | None = None, frame: str | None = None
+) -> np.ndarray:
+    """(n, 3) world positions of the tool frame (or ``frame``) along configurations qs (in
+    a ``data`` of its own, a new one if not given: never the arm's)."""
     data = data if data is not None else arm.model.createData()
-    fid = arm.frame_id(arm.tool_frame)
+    fid = arm.frame_id(arm.tool_frame if frame is None else frame)
     out = np.empty((len(qs), 3))
     for k, q in enumerate(qs):
         pin.framesForwardKinematics(arm.model, data, q)
