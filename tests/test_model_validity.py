@@ -181,8 +181,9 @@ MIMIC = VALID.replace(
 
 
 def test_mimic_joint_is_refused_with_the_lock_to_use():
+    assert load_arm(MIMIC).locked_grippers == ("joint1",)  # a coupled finger: locked
     with pytest.raises(MimicJointError) as info:
-        load_arm(MIMIC)
+        load_arm(MIMIC, unlock=True)
     message = str(info.value)
     assert "'joint1' mimics 'joint0'" in message
     assert "--lock joint1" in message and "lock=['joint1']" in message
@@ -207,6 +208,7 @@ def test_mimic_joint_on_the_command_line(tmp_path, capsys):
             "--controllers",
             "pd",
             "--quiet",
+            "--unlock",
             "--out",
             str(tmp_path / "o"),
         ],
@@ -224,8 +226,8 @@ def test_mimic_error_survives_pickling():
 
 def test_panda_fingers_mimic_is_refused_unless_locked():
     with pytest.raises(MimicJointError, match="'panda_finger_joint2' mimics 'panda_finger_joint1'"):
-        load_arm("panda")
-    assert load_arm("panda", lock=["panda_finger_joint2"]).nv == 8
+        load_arm("panda", unlock=True)
+    assert load_arm("panda", lock=["panda_finger_joint2"], unlock=True).nv == 8
 
 
 # --- checks on the built pin.Model ---------------------------------------------------------
@@ -310,7 +312,7 @@ def test_talos_arm_mimic_gripper_is_not_in_its_model():
     robot = example_robot_data.load("talos_arm")
     text = open(robot.urdf).read()
     assert "<mimic" in text
-    arm = dp.load_arm("talos_arm")
+    arm = dp.load_arm("talos_arm", unlock=True)  # its gripper joint kept
     assert arm.nv == robot.model.nv
 
 

@@ -181,7 +181,7 @@ def test_load_ur5(ur5):
 
 
 def test_load_panda():
-    panda = load_arm("panda", lock=["panda_finger_joint2"])  # the mimic finger locked
+    panda = load_arm("panda", lock=["panda_finger_joint2"], unlock=True)  # one finger free
     assert panda.name == "panda"
     assert (panda.nq, panda.nv) == (8, 8)
     assert PANDA_FINGERS[0] in panda.joint_names and PANDA_FINGERS[1] not in panda.joint_names

@@ -119,3 +119,16 @@ def test_payload_map_end_to_end(tmp_path, capsys):
     assert (tmp_path / "payload_map.png").stat().st_size > 10_000
     lines = (tmp_path / "results.jsonl").read_text().splitlines()
     assert len(lines) == 32
+
+
+def test_task_space_circle_end_to_end(tmp_path, capsys):
+    scenario = load("task_space_circle")
+    assert scenario.main(["--out", str(tmp_path), "--duration", "2", "--quiet"]) == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert set(metrics["arms"]) == {"ur5", "panda"}
+    for rec in metrics["arms"].values():
+        # the reference is the IK's circle; the drawn one within a few mm at 2 s
+        assert abs(rec["reference"]["mean_radius_m"] - scenario.RADIUS) < 1e-6
+        assert rec["reference"]["out_of_plane_max_m"] < 1e-6
+        assert rec["drawn"]["radial_max_m"] < 0.02
+    assert "out of plane" in capsys.readouterr().out

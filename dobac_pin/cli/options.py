@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import warnings
 import weakref
 from dataclasses import replace
@@ -206,6 +207,11 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
         action="extend",
         default=[],
         help="JOINT,...: joints locked at home (repeatable: --lock a --lock b is --lock a,b)",
+    )
+    p.add_argument(
+        "--unlock",
+        action="store_true",
+        help="drive the gripper's finger joints too (locked at home by default)",
     )
     p.add_argument(
         "--q-home",
@@ -462,6 +468,7 @@ def arm_source(args: argparse.Namespace, toml: dict | None = None) -> ArmSource:
         tuple(args.lock),
         tuple(args.package_dir),
         q_home=q if q is not None else table.get("q_home"),
+        unlock=bool(getattr(args, "unlock", False)),
     )
 
 
@@ -473,6 +480,12 @@ def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
         check_arm_table(toml.get("arm", {}))
     source = arm_source(args, toml)
     arm = source.load()
+    if arm.locked_grippers:
+        names = ", ".join(arm.locked_grippers)
+        print(
+            f"dobac-pin: locked the gripper joints {names} at home (--unlock drives them)",
+            file=sys.stderr,
+        )
     spec = spec_for(source, arm, getattr(args, "study", None))
     if toml is not None:
         spec = apply_toml(spec, toml)

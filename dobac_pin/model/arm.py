@@ -148,6 +148,9 @@ class Arm:
     urdf: str | None = None  # path of the URDF it came from, when known
     visual_model: object = None  # pin.GeometryModel of the visuals, when loaded
     package_dirs: tuple[str, ...] = ()
+    #: The finger joints :func:`~dobac_pin.model.load_arm` locked at home on its own
+    #: (``unlock=False``), beside those it was asked to lock.
+    locked_grippers: tuple[str, ...] = ()
     data: pin.Data = field(init=False, repr=False)
 
     def __post_init__(self) -> None:

@@ -106,10 +106,10 @@ def list_fixed_base_models(
         lock = []
         try:
             try:
-                arm = load_arm(robot)
+                arm = load_arm(robot, unlock=True)  # the whole model, its gripper too
             except MimicJointError as exc:
                 lock = [joint for joint, _ in exc.joints]
-                arm = load_arm(robot, lock=lock)
+                arm = load_arm(robot, lock=lock, unlock=True)
         except Exception:  # noqa: BLE001 - a model that does not load is not listed
             continue
         kind, why = classify(arm.model)

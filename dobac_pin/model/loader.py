@@ -19,6 +19,7 @@ import pinocchio as pin
 
 from ..exceptions import ConfigError, JointNotFound, ModelError, RobotNotFound
 from .arm import Arm, default_home, home_configuration
+from .grippers import gripper_joints, mimic_joints, urdf_text
 from .meshes import load_visuals
 from .validate import check_model, check_urdf
 
@@ -125,6 +126,7 @@ def load_arm(
     name: str | None = None,
     tool_frame: str | None = None,
     q_home=None,
+    unlock: bool = False,
 ) -> Arm:
     """Load a fixed-base arm.
 
@@ -139,9 +141,16 @@ def load_arm(
     ``lock``), or nq configuration entries; finite and inside the limits. By default the
     model's SRDF posture (example-robot-data), else zero, except the joints whose zero is
     outside their limits, at the middle of their limits.
+
+    The joints of a gripper's fingers (:func:`~dobac_pin.model.grippers.gripper_joints`:
+    named finger, gripper or jaw, mimic joints, a pair of prismatic joints at the end of
+    the chain) are locked at home too, unless ``unlock``; ``Arm.locked_grippers`` names
+    them.
     """
     text = os.fspath(source)
-    check_urdf(text, lock, name)  # before urdfdom, which drops or accepts what is wrong
+    lock = tuple(lock)
+    early = () if unlock else tuple(j for j in mimic_joints(text) if j not in lock)
+    check_urdf(text, lock + early, name)  # before urdfdom, which drops or accepts what is wrong
     urdf = None
     visual = None
     q0 = None
@@ -175,6 +184,16 @@ def load_arm(
         except Exception as exc:  # the loaders raise whatever their parser raises
             raise ModelError(f"example-robot-data could not load {text!r}: {exc}") from exc
     home = q0 if q0 is not None else default_home(model)
+    grippers = (
+        ()
+        if unlock
+        else tuple(
+            j
+            for j in gripper_joints(model, urdf_text(urdf if urdf is not None else text))
+            if j not in lock
+        )
+    )
+    lock = lock + grippers
     check_model(model, label, lock, urdf)
     kept = q_home is not None and lock and _home_length(q_home) not in (model.nv, model.nq)
     if q_home is not None and not kept:  # the full model's (the locked joints stay there)
@@ -191,6 +210,7 @@ def load_arm(
         urdf=urdf,
         visual_model=visual,
         package_dirs=tuple(map(str, package_dirs)),
+        locked_grippers=grippers,
     )
     check_mass_matrix(arm)
     return arm

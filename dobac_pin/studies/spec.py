@@ -40,8 +40,12 @@ class ArmSource:
     package_dirs: tuple[str, ...] = ()
     # The home configuration: None (the model's, see load_arm), "mid" or one value per joint.
     q_home: str | tuple[float, ...] | None = None
+    # Drive the gripper's finger joints too (load_arm locks them by default).
+    unlock: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.unlock, bool):
+            raise ConfigError("unlock", self.unlock, "must be true or false")
         if not isinstance(self.robot, str) or not self.robot:
             raise ConfigError("robot", self.robot, "must name a URDF file or a robot")
         for name in ("lock", "package_dirs"):
@@ -56,7 +60,11 @@ class ArmSource:
 
     def load(self) -> Arm:
         return load_arm(
-            self.robot, lock=self.lock, package_dirs=self.package_dirs, q_home=self.q_home
+            self.robot,
+            lock=self.lock,
+            package_dirs=self.package_dirs,
+            q_home=self.q_home,
+            unlock=self.unlock,
         )
 
 
