@@ -15,7 +15,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 import dobac_pin as dp
 from dobac_pin.sim.result import ARRAYS
-from dobac_pin.viz import plots
+from dobac_pin.viz import layout, plots
 
 PAPER_MZ = dp.paper_simulation().paper["Mz"]
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -72,18 +72,21 @@ def test_legends_titles_and_notes_lie_inside_the_figure(four_controllers, name):
         assert ax.get_tightbbox(r).y1 <= legend.y0 + 0.5
 
 
-def test_pd_draws_no_estimate(four_controllers):
+def test_pd_and_a_negligible_estimate_draw_no_estimate(four_controllers):
+    """pd estimates nothing; Controller 2's f_hat (the actor alone, no observer) is below
+    1 % of the truth in this short run: neither is drawn as an "estimate", a note says so."""
     fig = four_controllers["estimate.png"]
     for ax in fig.axes:
         labels = [line.get_label() for line in ax.get_lines()]
         assert labels == [
             "true f + d",
             "estimate, Controller 1 (DOBAC)",
-            "estimate, Controller 2 (AC, no observer)",
             "estimate, oracle (true f + d)",
         ]
     legend = [t.get_text() for t in fig.legends[0].get_texts()]
-    assert not any("PD" in t for t in legend)
+    assert not any("PD" in t or "Controller 2" in t for t in legend)
+    (note,) = notes(fig)
+    assert "no estimate of f + d drawn for controller2" in note and "pd" in note
 
 
 def paper_lines(fig) -> dict[str, list[float]]:
@@ -151,12 +154,12 @@ def test_decimate_keeps_every_peak_and_the_time_order():
     y = rng.normal(0.0, 1e-3, t.size)
     spikes = rng.choice(t.size, 7, replace=False)
     y[spikes] = np.linspace(2.0, 3.0, 7) * rng.choice([-1, 1], 7)
-    td, yd = plots.decimate(t, y)
-    assert len(td) <= plots.MAX_POINTS
+    td, yd = layout.decimate(t, y)
+    assert len(td) <= layout.MAX_POINTS
     assert np.all(np.diff(td) >= 0)
     assert set(y[spikes]) <= set(yd)  # every spike is drawn
     assert yd.max() == y.max() and yd.min() == y.min()
-    short = plots.decimate(t[:100], y[:100])
+    short = layout.decimate(t[:100], y[:100])
     assert np.array_equal(short[0], t[:100]) and np.array_equal(short[1], y[:100])
 
 
@@ -170,7 +173,7 @@ def test_long_runs_are_drawn_decimated_with_their_peaks(tmp_path):
         plots.plot_errors({"dobac": result}, tmp_path / "errors.png", window=4.0)
     for ax in figures["errors.png"].axes:
         for line in ax.get_lines():
-            assert len(line.get_xdata()) <= plots.MAX_POINTS
+            assert len(line.get_xdata()) <= layout.MAX_POINTS
     full = figures["errors.png"].axes[0].get_lines()[0]
     assert np.max(full.get_ydata()) == pytest.approx(0.25 + 0.01 * np.sin(result.t[54_321]))
 
@@ -221,5 +224,30 @@ def test_names_that_look_like_mathtext_are_drawn_as_text(tmp_path, monkeypatch):
     run.joint_names = ("j$\\frac$", "$x^$")  # broken mathtext: saving used to raise
     paths = plots.standard_figures({"dobac": run}, tmp_path)
     assert all(p.stat().st_size > 0 for p in paths)
-    titles = [ax.get_title(loc="left") for ax in figures["tracking.png"].axes]
+    titles = [ax.get_title(loc="left") for ax in figures["tracking.png"].axes[::2]]
     assert titles == ["j$\\frac$", "$x^$"]
+
+
+def test_a_flat_curve_is_drawn_flat_with_plain_tick_labels():
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    ax.plot([1, 2, 3], 0.1834747 + 1e-8 * np.arange(3))  # changes of 1e-8: no learning
+    layout.honest_axis(ax)
+    lo, hi = ax.get_ylim()
+    assert hi - lo >= layout.RESOLUTION * 0.1834747
+    fig.canvas.draw()
+    assert ax.yaxis.get_offset_text().get_text() == ""  # no "1e-8+1.834747e-1"
+    labels = [t.get_text() for t in ax.get_yticklabels()]
+    assert labels and all("e" not in x for x in labels)
+    assert all(abs(float(x.replace("−", "-")) - 0.1835) < 1e-3 for x in labels)  # plain
+    plt.close(fig)
+
+
+def test_the_tracking_figure_shows_the_error_and_the_inputs_their_difference(four_controllers):
+    tracking = four_controllers["tracking.png"]
+    assert [ax.get_ylabel() for ax in tracking.axes[1::2]] == ["z1 [rad]"] * 2
+    inputs = four_controllers["inputs.png"]
+    right = inputs.axes[1::2]
+    assert all(ax.get_ylabel().startswith("τ − τ_pd") for ax in right)
+    assert all("[-]" not in ax.get_ylabel() for f in four_controllers.values() for ax in f.axes)

@@ -53,11 +53,11 @@ VARIANTS = (("-", "o"), ((0, (1, 1.2)), "s"), ((0, (5, 2)), "^"), ((0, (3, 1, 1,
 # The panels: (record key, axis label, log scale).
 PANELS = (
     ("Mz_max", "Mz, max over the joints [{unit}]", True),
-    ("estimate_rel_rms_max", "estimate error, RMS relative [-]", False),
-    ("actor_share", "actor share of f̂ + ξ̂ [-]", False),
-    ("actor_of_truth", "actor / (f + d), RMS [-]", False),
-    ("wa_norm", "‖Wa‖ at the episode's end [-]", False),
-    ("wc_norm", "‖Wc‖ at the episode's end [-]", False),
+    ("estimate_rel_rms_max", "estimate error, RMS (fraction of f + d)", False),
+    ("actor_share", "actor share of f̂ + ξ̂ (fraction)", False),
+    ("actor_of_truth", "actor / (f + d), RMS (fraction)", False),
+    ("wa_norm", "‖Wa‖ at the episode's end (no unit)", False),
+    ("wc_norm", "‖Wc‖ at the episode's end (no unit)", False),
 )
 
 
@@ -74,7 +74,8 @@ def plot_learning_curve(
     colour and its variant's dashes and marker."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
-    from .plots import STYLE, _color, _label, _legend, _save, plt  # (matplotlib: when drawing)
+    from .layout import RESOLUTION, honest_axis  # (matplotlib: when drawing)
+    from .plots import STYLE, _color, _label, _legend, _save, plt
 
     variants: dict[str, int] = {}
     with plt.rc_context(STYLE):
@@ -103,10 +104,14 @@ def plot_learning_curve(
                 ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
                 ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
                 ax.yaxis.set_minor_formatter(NullFormatter())
+            else:
+                honest_axis(ax)
         for ax in axes[1]:
             ax.set_xlabel("episode")
             ax.xaxis.get_major_locator().set_params(integer=True)
-        _legend(fig, flat[0])
+        _legend(
+            fig, flat[0], f"Each linear value axis spans at least {RESOLUTION:.1%} of its values."
+        )
         return _save(fig, path)
 
 

@@ -16,9 +16,17 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .._parallel import fork_map  # noqa: E402
-from ..io import write_atomic  # noqa: E402
 from ..sim.metrics import result_units, unit_of  # noqa: E402
 from ..sim.result import SimulationResult  # noqa: E402
+from .layout import (  # noqa: E402
+    RESOLUTION,
+    STYLE,
+    _legend,
+    _plot,
+    _save,
+    _time_column,
+    honest_axis,
+)
 
 COLORS = {
     "controller1": "#1f77b4",
@@ -46,20 +54,6 @@ LINES = {
     "ac": {"ls": (0, (4, 2))},
     "oracle": {"ls": "-."},
 }
-STYLE = {
-    "figure.dpi": 110,
-    "axes.grid": True,
-    "grid.alpha": 0.3,
-    "axes.spines.top": False,
-    "axes.spines.right": False,
-    "font.size": 9,
-    "legend.fontsize": 8,
-    "legend.frameon": False,
-    "axes.titlesize": 9,
-    "text.parse_math": False,  # a name such as "j$\\frac$" is text, not (broken) mathtext
-}
-MAX_POINTS = 4000  # drawn per line at most: a min/max envelope keeps every peak
-PAD = 1.08  # [font sizes] tight_layout's padding (its default)
 MAX_JOINT_AXES = 12  # joints a figure draws at most (the ones with the largest |z1|)
 SAME = 1e-3  # two runs whose curves differ by less than this (relative) get a note
 
@@ -81,32 +75,6 @@ def _line(label: str, i: int, lw: float = 0.9) -> dict:
         "label": _label(label),
         **LINES.get(label, {}),
     }
-
-
-def decimate(t: np.ndarray, y: np.ndarray, max_points: int | None = None):
-    """(t, y) with at most ``max_points`` (default :data:`MAX_POINTS`) points, for drawing:
-    the samples are cut into ``max_points / 2`` consecutive buckets and each keeps its
-    minimum and its maximum (in time order), so every peak of y stays on the line. Short
-    series are returned as is."""
-    t, y = np.asarray(t), np.asarray(y)
-    max_points = MAX_POINTS if max_points is None else max_points
-    n = len(t)
-    buckets = max(max_points // 2, 1)
-    if n <= max_points:
-        return t, y
-    size = -(-n // buckets)  # ceil
-    pad = buckets * size - n
-    yy = np.concatenate([y, np.full(pad, y[-1])]).reshape(buckets, size)
-    lo, hi = yy.argmin(axis=1), yy.argmax(axis=1)
-    base = np.arange(buckets) * size
-    idx = np.minimum(
-        np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1) + base[:, None], n - 1
-    ).ravel()
-    return t[idx], y[idx]
-
-
-def _plot(ax, t, y, **kw):
-    return ax.plot(*decimate(t, y), **kw)
 
 
 def _units(result: SimulationResult, quantity: str) -> list[str]:
@@ -133,68 +101,15 @@ def _subset_title(title: str, joints: list[int], nv: int) -> str:
 
 def _joint_axes(joints: list[int], nv: int, title: str, width: float = 8.0):
     n = len(joints)
-    fig, axes = plt.subplots(n, 1, figsize=(width, 1.9 + 1.6 * n), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(n, 1, figsize=(width, 1.9 + 1.6 * n), squeeze=False)
     fig.suptitle(_subset_title(title, joints, nv))
+    _time_column(fig, axes[:, 0])
     return fig, axes[:, 0]
 
 
 def _joint_title(ax, result: SimulationResult, j: int) -> None:
     """The joint's name above its axis (long URDF names do not fit beside the ticks)."""
     ax.set_title(_joint_name(result, j), loc="left", fontsize=8.5, pad=3)
-
-
-def _legend(fig, ax, note: str = "") -> None:
-    """One legend for the figure, under the title, as many columns as fit in its width;
-    ``note`` a line of text under it. :func:`_save` makes room for both."""
-    handles, labels = ax.get_legend_handles_labels()
-    seen = dict(zip(labels, handles, strict=True))  # one entry per label
-    fig._dobac_legend = (list(seen.values()), list(seen), note)
-
-
-def _place_legend(fig) -> float:
-    """Draw the legend (and note) of :func:`_legend` inside the figure, under the title;
-    the figure fraction left above the axes."""
-    handles, labels, note = fig._dobac_legend
-    renderer = fig.canvas.get_renderer()
-    title = fig._suptitle
-    top = 1.0 - 0.01
-    if title is not None:
-        title.set_y(top)
-        title.set_va("top")
-        top = fig.transFigure.inverted().transform(title.get_window_extent(renderer))[0, 1] - 0.005
-    legend = None
-    for rows in range(1, len(labels) + 1):  # the fewest rows that fit, balanced columns
-        ncol = -(-len(labels) // rows)
-        if legend is not None:
-            legend.remove()
-        legend = fig.legend(
-            handles,
-            labels,
-            loc="upper center",
-            ncol=ncol,
-            bbox_to_anchor=(0.5, top),
-            bbox_transform=fig.transFigure,
-        )
-        box = legend.get_window_extent(renderer).transformed(fig.transFigure.inverted())
-        if box.x0 >= 0.005 and box.x1 <= 0.995:
-            break
-    top = box.y0
-    if note:
-        text = fig.text(0.5, top, note, ha="center", va="top", fontsize=7.5, color="#555")
-        top = fig.transFigure.inverted().transform(text.get_window_extent(renderer))[0, 1]
-    return top - 0.005
-
-
-def _save(fig, path: str | Path) -> Path:
-    if getattr(fig, "_dobac_legend", None):
-        # tight_layout keeps a pad inside the rectangle: under the legend, give it back
-        top = _place_legend(fig) + PAD * plt.rcParams["font.size"] / 72 / fig.get_figheight()
-    else:
-        top = 0.97
-    fig.tight_layout(pad=PAD, rect=(0, 0, 1, min(top, 1.0)))
-    out = write_atomic(path, lambda f: fig.savefig(f, format="png"))
-    plt.close(fig)
-    return out
 
 
 def _joint_name(result: SimulationResult, j: int) -> str:
@@ -218,17 +133,23 @@ def _coincide(results: Mapping[str, SimulationResult], series: str) -> str:
 
 
 def plot_tracking(result: SimulationResult, path: str | Path, title: str = "") -> Path:
-    """Joint positions against the reference (Fig. 2), as q - q_home per joint.
+    """Joint positions against the reference (Fig. 2), as q - q_home per joint, and beside
+    them the tracking error z1 = q - q_ref on its own scale (where q and the reference
+    overlap on the left).
 
     In the reference's own chart (tangent coordinates about home), so a continuous joint
     is drawn unwrapped: q - q_home = s_ref + z1, in rad (m for a prismatic joint)."""
     units = _units(result, "position")
     with plt.rc_context(STYLE):
         joints = shown_joints(result)
-        fig, axes = _joint_axes(
-            joints, result.nv, title or f"Tracking, {_label(result.controller)}"
+        n = len(joints)
+        fig, axes = plt.subplots(n, 2, figsize=(11.0, 1.9 + 1.6 * n), squeeze=False)
+        fig.suptitle(
+            _subset_title(title or f"Tracking, {_label(result.controller)}", joints, result.nv)
         )
-        for j, ax in zip(joints, axes, strict=True):
+        _time_column(fig, axes[:, 0], axes[:, 1])
+        for row, j in enumerate(joints):
+            ax, err = axes[row]
             _plot(ax, result.t, result.s_ref[:, j], color="k", lw=1.0, ls="--", label="reference")
             _plot(
                 ax,
@@ -238,11 +159,18 @@ def plot_tracking(result: SimulationResult, path: str | Path, title: str = "") -
                 lw=1.0,
                 label="q (measured)",
             )
+            _plot(err, result.t, result.z1[:, j], color=ERROR_COLOR, lw=0.8, label="z1 = q − q_ref")
             _joint_title(ax, result, j)
             ax.set_ylabel(f"q − q_home [{units[j]}]")
-        _legend(fig, axes[0])
-        axes[-1].set_xlabel("time [s]")
+            err.set_ylabel(f"z1 [{units[j]}]")
+        axes[0, 1].set_title("tracking error", fontsize=9)
+        _legend(fig, axes[0, 0], more=[axes[0, 1]])
+        for ax in axes[-1]:
+            ax.set_xlabel("time [s]")
         return _save(fig, path)
+
+
+ERROR_COLOR = "#e6550d"  # the tracking error
 
 
 def plot_errors(
@@ -268,6 +196,7 @@ def plot_errors(
             len(joints), ncol, figsize=(5.0 * ncol + 1, 1.9 + 1.6 * len(joints)), squeeze=False
         )
         fig.suptitle(_subset_title(title, joints, first.nv))
+        _time_column(fig, *axes.T)
         for row, j in enumerate(joints):
             for i, (label, r) in enumerate(results.items()):
                 kw = _line(label, i, lw=0.8)
@@ -298,9 +227,31 @@ def plot_errors(
         return _save(fig, path)
 
 
+#: An estimate smaller than this fraction of the truth's magnitude is none (Controller 2's
+#: f_hat, the actor's output without an observer: about 1e-4 of f + d on UR5).
+NO_ESTIMATE = 1e-2
+
+
 def has_estimate(result: SimulationResult) -> bool:
-    """Whether the controller estimates f + d at all (pd's lumped_hat is zero throughout)."""
-    return bool(np.any(result.lumped_hat))
+    """Whether the controller estimates f + d at all: pd's lumped_hat is zero throughout,
+    Controller 2's (the actor's f_hat alone) below :data:`NO_ESTIMATE` of the truth."""
+    scale = np.nanmax(np.abs(result.lumped_true), initial=0.0)
+    return bool(np.nanmax(np.abs(result.lumped_hat), initial=0.0) > NO_ESTIMATE * scale)
+
+
+def _no_estimate_note(results: Mapping[str, SimulationResult]) -> str:
+    """A note naming the runs drawn without an estimate line, and why."""
+    parts = []
+    for label, r in results.items():
+        if has_estimate(r):
+            continue
+        peak = np.nanmax(np.abs(r.lumped_hat), initial=0.0)
+        parts.append(f"{label} (largest {peak:.2g})" if peak else label)
+    if not parts:
+        return ""
+    return (
+        f"no estimate of f + d drawn for {', '.join(parts)}: below {NO_ESTIMATE:.0%} of the truth"
+    )
 
 
 def plot_estimates(
@@ -349,7 +300,8 @@ def plot_estimates(
             _joint_title(ax, first, j)
             ax.set_ylabel(f"f + d [{units[j]}]")
         shown = {k: r for k, r in results.items() if has_estimate(r)}
-        _legend(fig, axes[0], _coincide(shown, "lumped_hat"))
+        notes = [_coincide(shown, "lumped_hat"), _no_estimate_note(results)]
+        _legend(fig, axes[0], "; ".join(n for n in notes if n))
         axes[-1].set_xlabel("time [s]")
         return _save(fig, path)
 
@@ -357,19 +309,37 @@ def plot_estimates(
 def plot_inputs(
     results: Mapping[str, SimulationResult], path: str | Path, title: str = "Control inputs"
 ) -> Path:
-    """Joint torques (forces, for prismatic joints) of each controller, per joint (Fig. 6)."""
+    """Joint torques (forces, for prismatic joints) of each controller, per joint (Fig. 6),
+    and beside them each run's difference from a baseline run (pd where it ran, else the
+    first): where two torques overlap on the left, their difference shows on the right."""
     first = next(iter(results.values()))
     units = _units(first, "effort")
+    base = "pd" if "pd" in results else next(iter(results))
+    others = {k: r for k, r in results.items() if k != base}
+    ncol = 2 if others else 1
     with plt.rc_context(STYLE):
         joints = shown_joints(results)
-        fig, axes = _joint_axes(joints, first.nv, title)
-        for j, ax in zip(joints, axes, strict=True):
+        n = len(joints)
+        fig, axes = plt.subplots(n, ncol, figsize=(5.5 * ncol, 1.9 + 1.6 * n), squeeze=False)
+        fig.suptitle(_subset_title(title, joints, first.nv))
+        _time_column(fig, *axes.T)
+        for row, j in enumerate(joints):
+            ax = axes[row, 0]
+            symbol = "F" if units[j] == "N" else "τ"
             for i, (label, r) in enumerate(results.items()):
                 _plot(ax, r.t, r.tau[:, j], **_line(label, i, lw=0.8))
+                if label != base and r.tau.shape == results[base].tau.shape:
+                    diff = r.tau[:, j] - results[base].tau[:, j]
+                    _plot(axes[row, 1], r.t, diff, **{**_line(label, i, lw=0.8), "label": None})
             _joint_title(ax, first, j)
-            ax.set_ylabel(f"{'F' if units[j] == 'N' else 'τ'} [{units[j]}]")
-        _legend(fig, axes[0], _coincide(results, "tau"))
-        axes[-1].set_xlabel("time [s]")
+            ax.set_ylabel(f"{symbol} [{units[j]}]")
+            if ncol == 2:
+                axes[row, 1].set_ylabel(f"{symbol} − {symbol}_{base} [{units[j]}]")
+        if ncol == 2:
+            axes[0, 1].set_title(f"difference from {base}", fontsize=9)
+        _legend(fig, axes[0, 0], _coincide(results, "tau"))
+        for ax in axes[-1]:
+            ax.set_xlabel("time [s]")
         return _save(fig, path)
 
 
@@ -380,18 +350,28 @@ def plot_learning(
 ) -> Path:
     """‖Wa‖, ‖Wc‖ and V_hat over time for the learning controllers."""
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
+        fig, axes = plt.subplots(3, 1, figsize=(8, 6))
         fig.suptitle(title)
+        _time_column(fig, axes)
         for i, (label, r) in enumerate(results.items()):
             kw = _line(label, i)
             _plot(axes[0], r.t, r.wa_norm, **kw)
             _plot(axes[1], r.t, r.wc_norm, **kw)
             _plot(axes[2], r.t, r.value, **kw)
-        axes[0].set_ylabel("‖Wa‖ [-]")
-        axes[1].set_ylabel("‖Wc‖ [-]")
-        axes[2].set_ylabel("V̂ [-]")
+        axes[0].set_ylabel("‖Wa‖ (weights, no unit)")
+        axes[1].set_ylabel("‖Wc‖ (weights, no unit)")
+        axes[2].set_ylabel("V̂ (cost-to-go, no unit)")
         axes[2].set_xlabel("time [s]")
-        _legend(fig, axes[0])
+        for ax in axes:
+            honest_axis(ax)
+        negative = [k for k, r in results.items() if np.nanmin(r.value, initial=0.0) < 0]
+        note = (
+            f"V̂ = Wc·φ(z1) approximates the cost-to-go, a sum of costs z1ᵀQz1 + uᵀRu ≥ 0:\n"
+            f"below 0 ({', '.join(negative)}) it is the critic's approximation error. "
+            if negative
+            else ""
+        ) + f"Each value axis spans at least {RESOLUTION:.1%} of its values."
+        _legend(fig, axes[0], note)
         return _save(fig, path)
 
 
@@ -456,10 +436,16 @@ def standard_figures(
         return []
     learning = {k: r for k, r in results.items() if np.any(r.wa_norm)} or dict(results)
     main = next(iter(learning.values()))
-    return [
-        plot_tracking(main, out_dir / f"{prefix}{TRACKING}"),
-        plot_errors(results, out_dir / f"{prefix}{ERRORS}", window=window, paper_mz=paper_mz),
-        plot_estimates(results, out_dir / f"{prefix}{ESTIMATE}"),
-        plot_inputs(results, out_dir / f"{prefix}{INPUTS}"),
-        plot_learning(learning, out_dir / f"{prefix}{LEARNING}"),
-    ]
+    # Drawn side by side on the machine's cores (forked: :func:`draw`), the two costliest
+    # (tracking and errors: two columns of axes each) first.
+    return draw(
+        [
+            lambda: plot_tracking(main, out_dir / f"{prefix}{TRACKING}"),
+            lambda: plot_errors(
+                results, out_dir / f"{prefix}{ERRORS}", window=window, paper_mz=paper_mz
+            ),
+            lambda: plot_estimates(results, out_dir / f"{prefix}{ESTIMATE}"),
+            lambda: plot_inputs(results, out_dir / f"{prefix}{INPUTS}"),
+            lambda: plot_learning(learning, out_dir / f"{prefix}{LEARNING}"),
+        ]
+    )
