@@ -73,8 +73,8 @@ def test_legends_titles_and_notes_lie_inside_the_figure(four_controllers, name):
 
 
 def test_pd_and_a_negligible_estimate_draw_no_estimate(four_controllers):
-    """pd estimates nothing; Controller 2's f_hat (the actor alone, no observer) is below
-    1 % of the truth in this short run: neither is drawn as an "estimate", a note says so."""
+    """pd estimates nothing; Controller 2's f_hat (the actor alone, no observer) leaves a
+    relative RMS error of about 1: neither is drawn as an "estimate", a note says so."""
     fig = four_controllers["estimate.png"]
     for ax in fig.axes:
         labels = [line.get_label() for line in ax.get_lines()]
@@ -86,7 +86,7 @@ def test_pd_and_a_negligible_estimate_draw_no_estimate(four_controllers):
     legend = [t.get_text() for t in fig.legends[0].get_texts()]
     assert not any("PD" in t or "Controller 2" in t for t in legend)
     (note,) = notes(fig)
-    assert "no estimate of f + d drawn for controller2" in note and "pd" in note
+    assert "no estimate drawn for controller2 (" in note and "pd" in note
 
 
 def paper_lines(fig) -> dict[str, list[float]]:

@@ -152,7 +152,8 @@ def test_the_report_shows_the_names_as_text(written, chromium):  # noqa: F811
         heads = loaded.evaluate(
             "Array.from(document.querySelectorAll('th')).map((h) => h.textContent)"
         )
-        assert heads.count(NAMES["j1"]) == 3 and heads.count(NAMES["j2"]) == 3  # Mz, mu, sigma
+        # Mz, mu, sigma and the estimate error
+        assert heads.count(NAMES["j1"]) == 4 and heads.count(NAMES["j2"]) == 4
         assert Path(FILE).stem in loaded.evaluate("document.querySelector('h1').textContent")
     finally:
         loaded.close()

@@ -161,6 +161,16 @@ def _paper_simulation(args, study: RunSpec, arm: Arm, window: float) -> int:
     return 0
 
 
+def paper_growth(table) -> list[float | None]:
+    """The paper's Mz growth (Sec. 4.2: "+1.6 %" as 0.016, "x2" as 2.0) as factors of Mz at
+    0 kg, one per payload of PAYLOADS (1 at 0 kg, None where the paper gives none)."""
+    factors: list[float | None] = [1.0]
+    for mp in PAYLOADS[1:]:
+        v = table.get(f"{mp:.1f}", table.get(f"{mp:g}"))
+        factors.append(None if v is None else (1.0 + v if v < 1 else float(v)))
+    return factors
+
+
 def run_name(controller: str, payload: float) -> str:
     """The name of a payload-study run: ``controller1_mp0.5``."""
     return f"{controller}_mp{payload:g}"
@@ -245,23 +255,28 @@ def _paper_payload(
         n: [runs[run_name(n, mp)]["Mz"][0] for mp in PAYLOADS]
         for n in ("controller1", "controller2", "pd")
     }
+    growth = {
+        name: paper_growth(study.paper["Mz_growth"][name])
+        for name in ("controller1", "controller2")
+    }
     figures.append(
         plots.plot_index_vs_payload(
-            PAYLOADS, mz, args.out / "mz_vs_payload.png", "Mz against payload (cf. paper Fig. 14)"
+            PAYLOADS,
+            mz,
+            args.out / "mz_vs_payload.png",
+            "Mz against payload (cf. paper Fig. 14)",
+            paper_growth=growth,
         )
     )
     print(f"\nPayload study, Sec. 4.2: indices of |z1| over the last {window:g} s [rad]")
     print(metrics_table(runs))
-    print("\nMz growth from 0 kg (ours | paper):")
-    for name in ("controller1", "controller2"):
+    print("\nMz growth from 0 kg, as a factor of Mz at 0 kg (ours, paper):")
+    for name, factors in growth.items():
         m0 = mz[name][0]
-        ours = "  ".join(
-            f"{mp:g} kg: x{m / m0:.3f}" for mp, m in zip(PAYLOADS[1:], mz[name][1:], strict=True)
-        )
-        ref = "  ".join(
-            f"{k} kg: " + (f"+{v:.1%}" if v < 1 else f"x{v:g}")
-            for k, v in study.paper["Mz_growth"][name].items()
-        )
-        print(f"  {name}: {ours}   | {ref}")
+        cells = [
+            f"{mp:g} kg: x{m / m0:.3f}" + ("" if g is None else f" (paper x{g:.3f})")
+            for mp, m, g in zip(PAYLOADS[1:], mz[name][1:], factors[1:], strict=True)
+        ]
+        print(f"  {name}: " + "   ".join(cells))
     _finish(args, arm, results, figures, len(runs))
     return 0

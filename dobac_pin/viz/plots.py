@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .._parallel import fork_map  # noqa: E402
-from ..sim.metrics import result_units, unit_of  # noqa: E402
+from ..sim.metrics import estimate_rel_rms, result_units, unit_of  # noqa: E402
 from ..sim.result import SimulationResult  # noqa: E402
 from .layout import (  # noqa: E402
     RESOLUTION,
@@ -227,30 +227,36 @@ def plot_errors(
         return _save(fig, path)
 
 
-#: An estimate smaller than this fraction of the truth's magnitude is none (Controller 2's
-#: f_hat, the actor's output without an observer: about 1e-4 of f + d on UR5).
-NO_ESTIMATE = 1e-2
+#: A run draws an estimate line when its estimate's relative RMS error (over the second
+#: half of the run, the default metric window) is below this on some joint: at 1 an
+#: estimate is no better than none (pd's zero; Controller 2's f_hat, the actor alone).
+NO_ESTIMATE = 0.9
+
+
+def _estimate_error(result: SimulationResult) -> float:
+    """The smallest over the joints of the estimate's relative RMS error (sim.metrics)."""
+    if not result.n or not np.any(result.lumped_hat):
+        return 1.0
+    return float(np.nanmin(estimate_rel_rms(result, result.duration / 2)))
 
 
 def has_estimate(result: SimulationResult) -> bool:
-    """Whether the controller estimates f + d at all: pd's lumped_hat is zero throughout,
-    Controller 2's (the actor's f_hat alone) below :data:`NO_ESTIMATE` of the truth."""
-    scale = np.nanmax(np.abs(result.lumped_true), initial=0.0)
-    return bool(np.nanmax(np.abs(result.lumped_hat), initial=0.0) > NO_ESTIMATE * scale)
+    """Whether the controller estimates f + d at all (see :data:`NO_ESTIMATE`)."""
+    return _estimate_error(result) < NO_ESTIMATE
 
 
 def _no_estimate_note(results: Mapping[str, SimulationResult]) -> str:
     """A note naming the runs drawn without an estimate line, and why."""
-    parts = []
-    for label, r in results.items():
-        if has_estimate(r):
-            continue
-        peak = np.nanmax(np.abs(r.lumped_hat), initial=0.0)
-        parts.append(f"{label} (largest {peak:.2g})" if peak else label)
+    parts = [
+        f"{label} ({_estimate_error(r):.2f})" if np.any(r.lumped_hat) else label
+        for label, r in results.items()
+        if not has_estimate(r)
+    ]
     if not parts:
         return ""
     return (
-        f"no estimate of f + d drawn for {', '.join(parts)}: below {NO_ESTIMATE:.0%} of the truth"
+        f"no estimate drawn for {', '.join(parts)}: a relative RMS error of "
+        f"{NO_ESTIMATE:g} or more, no better than none"
     )
 
 
@@ -380,8 +386,12 @@ def plot_index_vs_payload(
     mz: Mapping[str, Sequence[float]],
     path: str | Path,
     title: str = "Mz against payload",
+    paper_growth: Mapping[str, Sequence[float | None]] | None = None,
 ) -> Path:
-    """Mz of each controller against the payload mass (Fig. 14)."""
+    """Mz of each controller against the payload mass (Fig. 14). ``paper_growth``: per
+    controller, the paper's Mz at each payload as a factor of its Mz at the first (None
+    where it gives none), drawn as diamonds at our first Mz times that factor: the
+    growth the paper reports, against ours."""
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots(figsize=(5.5, 3.6))
         fig.suptitle(title)
@@ -389,13 +399,22 @@ def plot_index_vs_payload(
         width = 0.8 / n
         x = np.arange(len(payloads))
         for i, (label, values) in enumerate(mz.items()):
-            ax.bar(
-                x + (i - (n - 1) / 2) * width,
-                values,
-                width,
-                color=_color(label, i),
-                label=_label(label),
-            )
+            at = x + (i - (n - 1) / 2) * width
+            ax.bar(at, values, width, color=_color(label, i), label=_label(label))
+            growth = (paper_growth or {}).get(label)
+            if growth is not None:
+                keep = [k for k, g in enumerate(growth) if g is not None]
+                ax.plot(
+                    at[keep],
+                    [values[0] * growth[k] for k in keep],
+                    ls="none",
+                    marker="D",
+                    ms=6,
+                    mfc="white",
+                    mec="k",
+                    zorder=3,
+                    label="paper's growth from our 0 kg",
+                )
         ax.set_xticks(x, [f"{p:g}" for p in payloads])
         ax.set_xlabel("payload mp [kg]")
         ax.set_ylabel("Mz [rad]")

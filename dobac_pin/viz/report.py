@@ -26,6 +26,15 @@ from .learning import learning_html
 
 REPORT = "report.html"
 INDICES = (("Mz", "max |z1|"), ("mu", "mean |z1|"), ("sigma", "std |z1|"))
+# The estimate's error, a fraction (no unit): RMS of (f_hat + xi_hat) - (f + d) over RMS of f + d.
+ESTIMATE = ("estimate_rel_rms", "relative RMS error of the estimate f̂ + ξ̂ of f + d")
+# The figures in the paper's order (Fig. 2 tracking, 3 errors, 4-5 estimates, 6 inputs,
+# then the learning and the payload study's), by the start of their file names; others after.
+FIGURE_ORDER = ("tracking", "errors", "estimate", "inputs", "learning", "mz_vs_payload")
+# A run's Mz this many times the paper's (or more) is flagged, with the page that says why.
+FLAG_RATIO = 1.5
+WHY_PAGE = "reproduction.md"
+WHY_ANCHOR = "where-the-numbers-differ-and-why"
 
 _STYLE = """
 body { font: 14px/1.45 system-ui, -apple-system, "Segoe UI", sans-serif; color: #222;
@@ -40,6 +49,8 @@ th { background: #f3f4f6; font-weight: 600; }
 td.name, th.name { text-align: left; }
 p.caption { margin: 14px 0 2px; }
 td.paper { color: #666; }
+span.paper { display: block; color: #666; font-size: 12px; }
+a.flag { color: #b00; font-weight: 600; text-decoration: none; }
 td.error { color: #b00; text-align: left; }
 ul.warnings li { color: #8a5a00; margin: 3px 0; }
 figure { margin: 14px 0 24px; }
@@ -90,6 +101,35 @@ def _paper_mz(metrics: Mapping, rec: Mapping):
     return None
 
 
+def _why_link() -> str:
+    """The page that explains where the numbers differ from the paper's: the repository's
+    docs/reproduction.md beside the package when it is there (a source checkout), else its
+    name."""
+    page = Path(__file__).resolve().parents[2] / "docs" / WHY_PAGE
+    return f"{page.as_uri()}#{WHY_ANCHOR}" if page.is_file() else f"docs/{WHY_PAGE}#{WHY_ANCHOR}"
+
+
+def _mz_cell(value, ref) -> str:
+    """A run's Mz of one joint, with the paper's, their ratio, and a flag where it is
+    FLAG_RATIO or more."""
+    if ref is None:
+        return f"<td>{_fmt(value)}</td>"
+    try:
+        ratio = float(value) / float(ref)
+    except (TypeError, ValueError, ZeroDivisionError):
+        return f"<td>{_fmt(value)}<span class='paper'>paper {_fmt(ref)}</span></td>"
+    flag = ""
+    if math.isfinite(ratio) and ratio >= FLAG_RATIO:
+        flag = (
+            f' <a class="flag" href="{html.escape(_why_link(), quote=True)}" '
+            f'title="{ratio:.2g} times the paper: see why">&#9873; why</a>'
+        )
+    return (
+        f"<td>{_fmt(value)}<span class='paper'>paper {_fmt(ref)} &middot; "
+        f"&times;{ratio:.2g}{flag}</span></td>"
+    )
+
+
 def _tables(title: str, runs: Mapping, context: Mapping, metrics: Mapping, out_dir: Path) -> str:
     good = {k: v for k, v in runs.items() if isinstance(v, Mapping) and "Mz" in v}
     bad = {k: v for k, v in runs.items() if isinstance(v, Mapping) and "Mz" not in v}
@@ -112,8 +152,6 @@ def _tables(title: str, runs: Mapping, context: Mapping, metrics: Mapping, out_d
                 f"<th>{html.escape(j if same else f'{j} [{u}]')}</th>"
                 for j, u in zip(joints, units, strict=True)
             ]
-            if key == "Mz" and paper:
-                head.append('<th class="name">paper Mz</th>')
             if key == "Mz":
                 head.append("<th>saturated</th>")
             rows = []
@@ -122,11 +160,10 @@ def _tables(title: str, runs: Mapping, context: Mapping, metrics: Mapping, out_d
                 if payload:
                     cells.append(f"<td>{_fmt(rec.get('payload_kg', ''))}</td>")
                 values = list(rec.get(key, []))[:n]
-                cells += [f"<td>{_fmt(v)}</td>" for v in values + [""] * (n - len(values))]
-                if key == "Mz" and paper:
-                    ref = _paper_mz(metrics, rec)
-                    shown = ", ".join(_fmt(v) for v in ref) if ref is not None else ""
-                    cells.append(f'<td class="paper name">{shown}</td>')
+                values += [""] * (n - len(values))
+                ref = _paper_mz(metrics, rec) if key == "Mz" and paper else None
+                refs = list(ref)[:n] + [None] * (n - len(ref)) if ref is not None else [None] * n
+                cells += [_mz_cell(v, r) for v, r in zip(values, refs, strict=True)]
                 if key == "Mz":
                     sat = rec.get("saturated_fraction")
                     cells.append(f"<td>{'' if sat is None else f'{100 * float(sat):.2g} %'}</td>")
@@ -140,6 +177,8 @@ def _tables(title: str, runs: Mapping, context: Mapping, metrics: Mapping, out_d
                 + "\n".join(rows)
                 + "</tbody></table>"
             )
+    if any(ESTIMATE[0] in r for r in good.values()):
+        parts.append(_estimate_table(good, joints))
     for name, rec in bad.items():
         msg = rec.get("error", "no indices recorded")
         parts.append(
@@ -147,6 +186,31 @@ def _tables(title: str, runs: Mapping, context: Mapping, metrics: Mapping, out_d
             f'<td class="error">{html.escape(str(msg))}</td></tr></table>'
         )
     return "\n".join(parts)
+
+
+def _estimate_table(runs: Mapping, joints: list[str]) -> str:
+    """The estimate's relative RMS error per joint (a fraction: 0 exact, 1 no estimate)."""
+    key, what = ESTIMATE
+    n = len(joints)
+    head = '<th class="name">run</th>' + "".join(f"<th>{html.escape(j)}</th>" for j in joints)
+    rows = []
+    for name, rec in runs.items():
+        values = list(rec.get(key) or [])[:n]
+        cells = "".join(f"<td>{_fmt(v)}</td>" for v in values + [""] * (n - len(values)))
+        rows.append(f'<tr><td class="name">{html.escape(str(name))}</td>{cells}</tr>')
+    return (
+        f'<p class="caption"><b>estimate error</b> (a fraction: 0 exact, 1 no estimate), '
+        f"{html.escape(what)} over the metric window</p><table><thead><tr>{head}</tr></thead>"
+        "<tbody>" + "\n".join(rows) + "</tbody></table>"
+    )
+
+
+def _figure_rank(path: Path) -> tuple[int, str]:
+    """Where a figure goes: the paper's order (FIGURE_ORDER), then by name."""
+    for rank, stem in enumerate(FIGURE_ORDER):
+        if path.stem.startswith(stem):
+            return rank, path.name
+    return len(FIGURE_ORDER), path.name
 
 
 def _warnings(metrics: Mapping) -> str:
@@ -262,7 +326,7 @@ def write_report(
             "or <code>--html</code>).</p>"
         )
 
-    figures = sorted(out_dir.glob("*.png"))
+    figures = sorted(out_dir.glob("*.png"), key=_figure_rank)
     body.append("<h2>Figures</h2>")
     if not figures:
         body.append("<p>No figures in this folder.</p>")
@@ -277,7 +341,9 @@ def write_report(
         body.append(
             "<h2>Result files</h2><ul class='files'>"
             + "".join(
-                f"<li>{html.escape(p.name)} <span class='facts'>({_size(p)})</span></li>"
+                f'<li><a href="{html.escape(p.name, quote=True)}">{html.escape(p.name)}</a> '
+                f"<span class='facts'>({_size(p)}: <code>dobac-pin play {html.escape(p.name)}"
+                "</code> plays it)</span></li>"
                 for p in results
             )
             + "</ul>"
