@@ -160,6 +160,11 @@ def test_readme_python_runs(block, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(workdir(tmp_path))
     namespace: dict = {}
     exec(compile(code, f"README.md python block {block}", "exec"), namespace)
+    if "controller.compute" in code:  # your own loop: every tick of the short run, timed
+        out = capsys.readouterr().out
+        assert f"{int(round(float(SHORT) / 5e-4))} ticks" in out and "us per tick" in out
+        assert float(out.split("= ")[-1].split()[0]) < 0.05  # [rad] it tracks
+        return
     assert namespace["result"].t[-1] < float(SHORT)  # the short run, to its end
     for name in namespace["outcome"].records:
         assert (tmp_path / "out" / "panda_tour" / f"{name}.npz").is_file()
