@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import weakref
 from dataclasses import replace
 from pathlib import Path
@@ -19,10 +20,11 @@ from ..sim.loop import ticks
 from ..studies.bound import BoundSpec
 from ..studies.defaults import spec_for
 from ..studies.presets import STUDIES
-from ..studies.references import ReferenceSpec, held
+from ..studies.references import held
 from ..studies.spec import ArmSource, RunSpec
 from ..studies.toml import apply_toml, check_arm_table, load_toml
 from .gain_options import add_gain_option, gain_changes
+from .reference_options import PATH_FLAGS, add_reference_options, reference_from_flags
 
 
 class StoreOnce(argparse.Action):
@@ -191,7 +193,7 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
         type=positive_float("--window"),
         help="metrics over the last WINDOW s (default: second half of the run)",
     )
-    p.add_argument("--reference", help="sine (default), minjerk, or a CSV file of t, q_1..q_n rows")
+    add_reference_options(p, positive_float)
     p.add_argument(
         "--hold-reference",
         action="store_true",
@@ -211,6 +213,11 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
         action="extend",
         default=[],
         help="JOINT,...: joints locked at home (repeatable: --lock a --lock b is --lock a,b)",
+    )
+    p.add_argument(
+        "--unlock",
+        action="store_true",
+        help="drive the gripper's finger joints too (locked at home by default)",
     )
     p.add_argument(
         "--q-home",
@@ -454,6 +461,7 @@ def arm_source(args: argparse.Namespace, toml: dict | None = None) -> ArmSource:
         tuple(args.lock),
         tuple(args.package_dir),
         q_home=q if q is not None else table.get("q_home"),
+        unlock=bool(getattr(args, "unlock", False)),
     )
 
 
@@ -468,6 +476,12 @@ def prepare_run(args: argparse.Namespace) -> BoundSpec:
         check_arm_table(toml.get("arm", {}))
     source = arm_source(args, toml)
     arm = source.load()
+    if arm.locked_grippers:
+        names = ", ".join(arm.locked_grippers)
+        print(
+            f"dobac-pin: locked the gripper joints {names} at home (--unlock drives them)",
+            file=sys.stderr,
+        )
     spec = spec_for(source, arm, getattr(args, "study", None))
     if toml is not None:
         spec = apply_toml(spec, toml)
@@ -490,13 +504,8 @@ def prepare_run(args: argparse.Namespace) -> BoundSpec:
     changes["plant"], changes["law"] = plant, law
     changes["sensor"] = sensor_setting(args, spec.sensor, law.dt)
     changes["model_error"] = model_error_setting(args, spec.model_error)
-    if args.reference is not None:
-        kind = args.reference
-        changes["reference"] = (
-            ReferenceSpec(kind)
-            if kind in ("sine", "minjerk")
-            else ReferenceSpec("csv", {"file": kind})
-        )
+    if args.reference is not None or any(getattr(args, f, None) is not None for f in PATH_FLAGS):
+        changes["reference"] = reference_from_flags(args, spec.reference)
     if args.hold_reference:
         changes["reference"] = held(changes.get("reference", spec.reference))
     changes.update(engine_changes(args))

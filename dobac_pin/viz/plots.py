@@ -6,7 +6,6 @@ Each function takes results keyed by a label and writes one PNG; none shows a wi
 
 from __future__ import annotations
 
-import weakref
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
@@ -18,9 +17,17 @@ import numpy as np  # noqa: E402
 
 from .._parallel import fork_map  # noqa: E402
 from ..control.registry import ALIASES, REGISTRY  # noqa: E402
-from ..io import write_atomic  # noqa: E402
-from ..sim.metrics import result_units, unit_of  # noqa: E402
+from ..sim.metrics import estimate_rel_rms, result_units, unit_of  # noqa: E402
 from ..sim.result import SimulationResult  # noqa: E402
+from .layout import (  # noqa: E402
+    RESOLUTION,
+    STYLE,
+    figure_legend,
+    honest_axis,
+    plot_line,
+    save_figure,
+    time_column,
+)
 
 # What is drawn beside the runs (a controller's colour and label are its registry entry's).
 COLORS = {"reference": "#000000", "truth": "#000000"}
@@ -32,20 +39,6 @@ LINES = {
     "ac": {"ls": (0, (4, 2))},
     "oracle": {"ls": "-."},
 }
-STYLE = {
-    "figure.dpi": 110,
-    "axes.grid": True,
-    "grid.alpha": 0.3,
-    "axes.spines.top": False,
-    "axes.spines.right": False,
-    "font.size": 9,
-    "legend.fontsize": 8,
-    "legend.frameon": False,
-    "axes.titlesize": 9,
-    "text.parse_math": False,  # a name such as "j$\\frac$" is text, not (broken) mathtext
-}
-MAX_POINTS = 4000  # drawn per line at most: a min/max envelope keeps every peak
-PAD = 1.08  # [font sizes] tight_layout's padding (its default)
 MAX_JOINT_AXES = 12  # joints a figure draws at most (the ones with the largest |z1|)
 SAME = 1e-3  # two runs whose curves differ by less than this (relative) get a note
 
@@ -78,32 +71,6 @@ def _line(label: str, i: int, lw: float = 0.9) -> dict:
     }
 
 
-def decimate(t: np.ndarray, y: np.ndarray, max_points: int | None = None):
-    """(t, y) with at most ``max_points`` (default :data:`MAX_POINTS`) points, for drawing:
-    the samples are cut into ``max_points / 2`` consecutive buckets and each keeps its
-    minimum and its maximum (in time order), so every peak of y stays on the line. Short
-    series are returned as is."""
-    t, y = np.asarray(t), np.asarray(y)
-    max_points = MAX_POINTS if max_points is None else max_points
-    n = len(t)
-    buckets = max(max_points // 2, 1)
-    if n <= max_points:
-        return t, y
-    size = -(-n // buckets)  # ceil
-    pad = buckets * size - n
-    yy = np.concatenate([y, np.full(pad, y[-1])]).reshape(buckets, size)
-    lo, hi = yy.argmin(axis=1), yy.argmax(axis=1)
-    base = np.arange(buckets) * size
-    idx = np.minimum(
-        np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1) + base[:, None], n - 1
-    ).ravel()
-    return t[idx], y[idx]
-
-
-def _plot(ax, t, y, **kw):
-    return ax.plot(*decimate(t, y), **kw)
-
-
 def _units(result: SimulationResult, quantity: str) -> list[str]:
     return [unit_of(u, quantity) for u in result_units(result)]
 
@@ -128,72 +95,15 @@ def _subset_title(title: str, joints: list[int], nv: int) -> str:
 
 def _joint_axes(joints: list[int], nv: int, title: str, width: float = 8.0):
     n = len(joints)
-    fig, axes = plt.subplots(n, 1, figsize=(width, 1.9 + 1.6 * n), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(n, 1, figsize=(width, 1.9 + 1.6 * n), squeeze=False)
     fig.suptitle(_subset_title(title, joints, nv))
+    time_column(fig, axes[:, 0])
     return fig, axes[:, 0]
 
 
 def _joint_title(ax, result: SimulationResult, j: int) -> None:
     """The joint's name above its axis (long URDF names do not fit beside the ticks)."""
     ax.set_title(_joint_name(result, j), loc="left", fontsize=8.5, pad=3)
-
-
-# The legend each figure is to draw when saved (figure_legend, save_figure), by figure.
-LEGENDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def figure_legend(fig, ax, note: str = "") -> None:
-    """One legend for the figure, under the title, as many columns as fit in its width;
-    ``note`` a line of text under it. :func:`save_figure` makes room for both."""
-    handles, labels = ax.get_legend_handles_labels()
-    seen = dict(zip(labels, handles, strict=True))  # one entry per label
-    LEGENDS[fig] = (list(seen.values()), list(seen), note)
-
-
-def _place_legend(fig) -> float:
-    """Draw the legend (and note) of :func:`figure_legend` inside the figure, under the title;
-    the figure fraction left above the axes."""
-    handles, labels, note = LEGENDS[fig]
-    renderer = fig.canvas.get_renderer()
-    title = fig._suptitle
-    top = 1.0 - 0.01
-    if title is not None:
-        title.set_y(top)
-        title.set_va("top")
-        top = fig.transFigure.inverted().transform(title.get_window_extent(renderer))[0, 1] - 0.005
-    legend = None
-    for rows in range(1, len(labels) + 1):  # the fewest rows that fit, balanced columns
-        ncol = -(-len(labels) // rows)
-        if legend is not None:
-            legend.remove()
-        legend = fig.legend(
-            handles,
-            labels,
-            loc="upper center",
-            ncol=ncol,
-            bbox_to_anchor=(0.5, top),
-            bbox_transform=fig.transFigure,
-        )
-        box = legend.get_window_extent(renderer).transformed(fig.transFigure.inverted())
-        if box.x0 >= 0.005 and box.x1 <= 0.995:
-            break
-    top = box.y0
-    if note:
-        text = fig.text(0.5, top, note, ha="center", va="top", fontsize=7.5, color="#555")
-        top = fig.transFigure.inverted().transform(text.get_window_extent(renderer))[0, 1]
-    return top - 0.005
-
-
-def save_figure(fig, path: str | Path) -> Path:
-    if fig in LEGENDS:
-        # tight_layout keeps a pad inside the rectangle: under the legend, give it back
-        top = _place_legend(fig) + PAD * plt.rcParams["font.size"] / 72 / fig.get_figheight()
-    else:
-        top = 0.97
-    fig.tight_layout(pad=PAD, rect=(0, 0, 1, min(top, 1.0)))
-    out = write_atomic(path, lambda f: fig.savefig(f, format="png"))
-    plt.close(fig)
-    return out
 
 
 def _joint_name(result: SimulationResult, j: int) -> str:
@@ -217,19 +127,29 @@ def _coincide(results: Mapping[str, SimulationResult], series: str) -> str:
 
 
 def plot_tracking(result: SimulationResult, path: str | Path, title: str = "") -> Path:
-    """Joint positions against the reference (Fig. 2), as q - q_home per joint.
+    """Joint positions against the reference (Fig. 2), as q - q_home per joint, and beside
+    them the tracking error z1 = q - q_ref on its own scale (where q and the reference
+    overlap on the left).
 
     In the reference's own chart (tangent coordinates about home), so a continuous joint
     is drawn unwrapped: q - q_home = s_ref + z1, in rad (m for a prismatic joint)."""
     units = _units(result, "position")
     with plt.rc_context(STYLE):
         joints = shown_joints(result)
-        fig, axes = _joint_axes(
-            joints, result.nv, title or f"Tracking, {display_label(result.controller)}"
+        n = len(joints)
+        fig, axes = plt.subplots(n, 2, figsize=(11.0, 1.9 + 1.6 * n), squeeze=False)
+        fig.suptitle(
+            _subset_title(
+                title or f"Tracking, {display_label(result.controller)}", joints, result.nv
+            )
         )
-        for j, ax in zip(joints, axes, strict=True):
-            _plot(ax, result.t, result.s_ref[:, j], color="k", lw=1.0, ls="--", label="reference")
-            _plot(
+        time_column(fig, axes[:, 0], axes[:, 1])
+        for row, j in enumerate(joints):
+            ax, err = axes[row]
+            plot_line(
+                ax, result.t, result.s_ref[:, j], color="k", lw=1.0, ls="--", label="reference"
+            )
+            plot_line(
                 ax,
                 result.t,
                 result.s_ref[:, j] + result.z1[:, j],
@@ -237,11 +157,20 @@ def plot_tracking(result: SimulationResult, path: str | Path, title: str = "") -
                 lw=1.0,
                 label="q (measured)",
             )
+            plot_line(
+                err, result.t, result.z1[:, j], color=ERROR_COLOR, lw=0.8, label="z1 = q − q_ref"
+            )
             _joint_title(ax, result, j)
             ax.set_ylabel(f"q − q_home [{units[j]}]")
-        figure_legend(fig, axes[0])
-        axes[-1].set_xlabel("time [s]")
+            err.set_ylabel(f"z1 [{units[j]}]")
+        axes[0, 1].set_title("tracking error", fontsize=9)
+        figure_legend(fig, axes[0, 0], more=[axes[0, 1]])
+        for ax in axes[-1]:
+            ax.set_xlabel("time [s]")
         return save_figure(fig, path)
+
+
+ERROR_COLOR = "#e6550d"  # the tracking error
 
 
 def plot_errors(
@@ -267,13 +196,14 @@ def plot_errors(
             len(joints), ncol, figsize=(5.0 * ncol + 1, 1.9 + 1.6 * len(joints)), squeeze=False
         )
         fig.suptitle(_subset_title(title, joints, first.nv))
+        time_column(fig, *axes.T)
         for row, j in enumerate(joints):
             for i, (label, r) in enumerate(results.items()):
                 kw = _line(label, i, lw=0.8)
-                _plot(axes[row, 0], r.t, r.z1[:, j], **kw)
+                plot_line(axes[row, 0], r.t, r.z1[:, j], **kw)
                 if window:
                     m = r.t >= r.duration - window
-                    _plot(axes[row, 1], r.t[m], r.z1[m, j], **kw)
+                    plot_line(axes[row, 1], r.t[m], r.z1[m, j], **kw)
             for i, label in enumerate(results):
                 mz = (paper_mz or {}).get(label)
                 if mz is not None and j < len(mz):
@@ -297,9 +227,37 @@ def plot_errors(
         return save_figure(fig, path)
 
 
+#: A run draws an estimate line when its estimate's relative RMS error (over the second
+#: half of the run, the default metric window) is below this on some joint: at 1 an
+#: estimate is no better than none (pd's zero; Controller 2's f_hat, the actor alone).
+NO_ESTIMATE = 0.9
+
+
+def _estimate_error(result: SimulationResult) -> float:
+    """The smallest over the joints of the estimate's relative RMS error (sim.metrics)."""
+    if not result.n or not np.any(result.lumped_hat):
+        return 1.0
+    return float(np.nanmin(estimate_rel_rms(result, result.duration / 2)))
+
+
 def has_estimate(result: SimulationResult) -> bool:
-    """Whether the controller estimates f + d at all (pd's lumped_hat is zero throughout)."""
-    return bool(np.any(result.lumped_hat))
+    """Whether the controller estimates f + d at all (see :data:`NO_ESTIMATE`)."""
+    return _estimate_error(result) < NO_ESTIMATE
+
+
+def _no_estimate_note(results: Mapping[str, SimulationResult]) -> str:
+    """A note naming the runs drawn without an estimate line, and why."""
+    parts = [
+        f"{label} ({_estimate_error(r):.2f})" if np.any(r.lumped_hat) else label
+        for label, r in results.items()
+        if not has_estimate(r)
+    ]
+    if not parts:
+        return ""
+    return (
+        f"no estimate drawn for {', '.join(parts)}: a relative RMS error of "
+        f"{NO_ESTIMATE:g} or more, no better than none"
+    )
 
 
 def plot_estimates(
@@ -327,7 +285,7 @@ def plot_estimates(
                 color = line_color(label, i)
                 if truth_per_run or i == 0:
                     truth = f"true f + d, {label}" if truth_per_run else "true f + d"
-                    _plot(
+                    plot_line(
                         ax,
                         r.t[m],
                         r.lumped_true[m, j],
@@ -336,7 +294,7 @@ def plot_estimates(
                         label=truth,
                     )
                 if has_estimate(r):
-                    _plot(
+                    plot_line(
                         ax,
                         r.t[m],
                         r.lumped_hat[m, j],
@@ -348,7 +306,8 @@ def plot_estimates(
             _joint_title(ax, first, j)
             ax.set_ylabel(f"f + d [{units[j]}]")
         shown = {k: r for k, r in results.items() if has_estimate(r)}
-        figure_legend(fig, axes[0], _coincide(shown, "lumped_hat"))
+        notes = [_coincide(shown, "lumped_hat"), _no_estimate_note(results)]
+        figure_legend(fig, axes[0], "; ".join(n for n in notes if n))
         axes[-1].set_xlabel("time [s]")
         return save_figure(fig, path)
 
@@ -356,19 +315,37 @@ def plot_estimates(
 def plot_inputs(
     results: Mapping[str, SimulationResult], path: str | Path, title: str = "Control inputs"
 ) -> Path:
-    """Joint torques (forces, for prismatic joints) of each controller, per joint (Fig. 6)."""
+    """Joint torques (forces, for prismatic joints) of each controller, per joint (Fig. 6),
+    and beside them each run's difference from a baseline run (pd where it ran, else the
+    first): where two torques overlap on the left, their difference shows on the right."""
     first = next(iter(results.values()))
     units = _units(first, "effort")
+    base = "pd" if "pd" in results else next(iter(results))
+    others = {k: r for k, r in results.items() if k != base}
+    ncol = 2 if others else 1
     with plt.rc_context(STYLE):
         joints = shown_joints(results)
-        fig, axes = _joint_axes(joints, first.nv, title)
-        for j, ax in zip(joints, axes, strict=True):
+        n = len(joints)
+        fig, axes = plt.subplots(n, ncol, figsize=(5.5 * ncol, 1.9 + 1.6 * n), squeeze=False)
+        fig.suptitle(_subset_title(title, joints, first.nv))
+        time_column(fig, *axes.T)
+        for row, j in enumerate(joints):
+            ax = axes[row, 0]
+            symbol = "F" if units[j] == "N" else "τ"
             for i, (label, r) in enumerate(results.items()):
-                _plot(ax, r.t, r.tau[:, j], **_line(label, i, lw=0.8))
+                plot_line(ax, r.t, r.tau[:, j], **_line(label, i, lw=0.8))
+                if label != base and r.tau.shape == results[base].tau.shape:
+                    diff = r.tau[:, j] - results[base].tau[:, j]
+                    plot_line(axes[row, 1], r.t, diff, **{**_line(label, i, lw=0.8), "label": None})
             _joint_title(ax, first, j)
-            ax.set_ylabel(f"{'F' if units[j] == 'N' else 'τ'} [{units[j]}]")
-        figure_legend(fig, axes[0], _coincide(results, "tau"))
-        axes[-1].set_xlabel("time [s]")
+            ax.set_ylabel(f"{symbol} [{units[j]}]")
+            if ncol == 2:
+                axes[row, 1].set_ylabel(f"{symbol} − {symbol}_{base} [{units[j]}]")
+        if ncol == 2:
+            axes[0, 1].set_title(f"difference from {base}", fontsize=9)
+        figure_legend(fig, axes[0, 0], _coincide(results, "tau"))
+        for ax in axes[-1]:
+            ax.set_xlabel("time [s]")
         return save_figure(fig, path)
 
 
@@ -379,18 +356,28 @@ def plot_learning(
 ) -> Path:
     """‖Wa‖, ‖Wc‖ and V_hat over time for the learning controllers."""
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
+        fig, axes = plt.subplots(3, 1, figsize=(8, 6))
         fig.suptitle(title)
+        time_column(fig, axes)
         for i, (label, r) in enumerate(results.items()):
             kw = _line(label, i)
-            _plot(axes[0], r.t, r.wa_norm, **kw)
-            _plot(axes[1], r.t, r.wc_norm, **kw)
-            _plot(axes[2], r.t, r.value, **kw)
-        axes[0].set_ylabel("‖Wa‖ [-]")
-        axes[1].set_ylabel("‖Wc‖ [-]")
-        axes[2].set_ylabel("V̂ [-]")
+            plot_line(axes[0], r.t, r.wa_norm, **kw)
+            plot_line(axes[1], r.t, r.wc_norm, **kw)
+            plot_line(axes[2], r.t, r.value, **kw)
+        axes[0].set_ylabel("‖Wa‖ (weights, no unit)")
+        axes[1].set_ylabel("‖Wc‖ (weights, no unit)")
+        axes[2].set_ylabel("V̂ (cost-to-go, no unit)")
         axes[2].set_xlabel("time [s]")
-        figure_legend(fig, axes[0])
+        for ax in axes:
+            honest_axis(ax)
+        negative = [k for k, r in results.items() if np.nanmin(r.value, initial=0.0) < 0]
+        note = (
+            f"V̂ = Wc·φ(z1) approximates the cost-to-go, a sum of costs z1ᵀQz1 + uᵀRu ≥ 0:\n"
+            f"below 0 ({', '.join(negative)}) it is the critic's approximation error. "
+            if negative
+            else ""
+        ) + f"Each value axis spans at least {RESOLUTION:.1%} of its values."
+        figure_legend(fig, axes[0], note)
         return save_figure(fig, path)
 
 
@@ -399,8 +386,12 @@ def plot_index_vs_payload(
     mz: Mapping[str, Sequence[float]],
     path: str | Path,
     title: str = "Mz against payload",
+    paper_growth: Mapping[str, Sequence[float | None]] | None = None,
 ) -> Path:
-    """Mz of each controller against the payload mass (Fig. 14)."""
+    """Mz of each controller against the payload mass (Fig. 14). ``paper_growth``: per
+    controller, the paper's Mz at each payload as a factor of its Mz at the first (None
+    where it gives none), drawn as diamonds at our first Mz times that factor: the
+    growth the paper reports, against ours."""
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots(figsize=(5.5, 3.6))
         fig.suptitle(title)
@@ -408,13 +399,22 @@ def plot_index_vs_payload(
         width = 0.8 / n
         x = np.arange(len(payloads))
         for i, (label, values) in enumerate(mz.items()):
-            ax.bar(
-                x + (i - (n - 1) / 2) * width,
-                values,
-                width,
-                color=line_color(label, i),
-                label=display_label(label),
-            )
+            at = x + (i - (n - 1) / 2) * width
+            ax.bar(at, values, width, color=line_color(label, i), label=display_label(label))
+            growth = (paper_growth or {}).get(label)
+            if growth is not None:
+                keep = [k for k, g in enumerate(growth) if g is not None]
+                ax.plot(
+                    at[keep],
+                    [values[0] * growth[k] for k in keep],
+                    ls="none",
+                    marker="D",
+                    ms=6,
+                    mfc="white",
+                    mec="k",
+                    zorder=3,
+                    label="paper's growth from our 0 kg",
+                )
         ax.set_xticks(x, [f"{p:g}" for p in payloads])
         ax.set_xlabel("payload mp [kg]")
         ax.set_ylabel("Mz [rad]")
@@ -455,10 +455,16 @@ def standard_figures(
         return []
     learning = {k: r for k, r in results.items() if np.any(r.wa_norm)} or dict(results)
     main = next(iter(learning.values()))
-    return [
-        plot_tracking(main, out_dir / f"{prefix}{TRACKING}"),
-        plot_errors(results, out_dir / f"{prefix}{ERRORS}", window=window, paper_mz=paper_mz),
-        plot_estimates(results, out_dir / f"{prefix}{ESTIMATE}"),
-        plot_inputs(results, out_dir / f"{prefix}{INPUTS}"),
-        plot_learning(learning, out_dir / f"{prefix}{LEARNING}"),
-    ]
+    # Drawn side by side on the machine's cores (forked: :func:`draw`), the two costliest
+    # (tracking and errors: two columns of axes each) first.
+    return draw(
+        [
+            lambda: plot_tracking(main, out_dir / f"{prefix}{TRACKING}"),
+            lambda: plot_errors(
+                results, out_dir / f"{prefix}{ERRORS}", window=window, paper_mz=paper_mz
+            ),
+            lambda: plot_estimates(results, out_dir / f"{prefix}{ESTIMATE}"),
+            lambda: plot_inputs(results, out_dir / f"{prefix}{INPUTS}"),
+            lambda: plot_learning(learning, out_dir / f"{prefix}{LEARNING}"),
+        ]
+    )

@@ -20,8 +20,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib import ticker  # noqa: E402
 
 from ..io import write_atomic  # noqa: E402
-from .plots import STYLE, _save  # noqa: E402
-from .report import _STYLE, _data_uri, _fmt  # noqa: E402
+from .plots import STYLE, save_figure  # noqa: E402
+from .report import PAGE_STYLE, data_uri, format_number  # noqa: E402
 
 FIGURES = ("tuning_history.png", "tuning_pareto.png", "tuning_importances.png")
 REPORT = "report.html"
@@ -99,7 +99,7 @@ def plot_history(record: Mapping, path: str | Path) -> Path:
             ax.set_ylabel("Mz, worst joint [mrad]")
         axes[0].legend(loc="upper right")
         fig.suptitle(f"{record['arm']}: optimisation history")
-        return _save(fig, path)
+        return save_figure(fig, path)
 
 
 def plot_pareto(record: Mapping, path: str | Path) -> Path:
@@ -149,7 +149,7 @@ def plot_pareto(record: Mapping, path: str | Path) -> Path:
             ax.set_ylabel("Mz, worst joint [mrad]")
         axes[0].legend(loc="upper right")
         fig.suptitle(f"{record['arm']}: Mz against roughness")
-        return _save(fig, path)
+        return save_figure(fig, path)
 
 
 def plot_importances(record: Mapping, path: str | Path) -> Path:
@@ -168,7 +168,7 @@ def plot_importances(record: Mapping, path: str | Path) -> Path:
             if not keys:
                 ax.text(0.5, 0.5, "nothing tuned", ha="center", va="center", transform=ax.transAxes)
         fig.suptitle(f"{record['arm']}: which gains matter")
-        return _save(fig, path)
+        return save_figure(fig, path)
 
 
 def _mean_spread(series: Mapping | None, key: str, scale: float = 1.0) -> str:
@@ -282,11 +282,13 @@ def write_tuning_report(
         )
         best = (e.get("best") or {}).get("gains", {})
         for d in e["space"]:
+            default = e["defaults"]["gains"].get(d["name"])
+            numbers = (d["low"], d["high"], default, best.get(d["name"], math.nan))
             body.append(
                 f"<tr><td class='name'>{html.escape(d['name'])} [{html.escape(d['unit'])}]</td>"
-                f"<td class='name'>{html.escape(d['meaning'])}</td><td>{_fmt(d['low'])}</td>"
-                f"<td>{_fmt(d['high'])}</td><td>{_fmt(e['defaults']['gains'].get(d['name']))}"
-                f"</td><td>{_fmt(best.get(d['name'], math.nan))}</td></tr>"
+                f"<td class='name'>{html.escape(d['meaning'])}</td>"
+                + "".join(f"<td>{format_number(x)}</td>" for x in numbers)
+                + "</tr>"
             )
         body.append("</tbody></table>")
     files = [f for f in ("tuning.json", "tuned.toml") if (out_dir / f).is_file()]
@@ -300,12 +302,12 @@ def write_tuning_report(
         if fig.is_file():
             alt = html.escape(fig.stem, quote=True)
             body.append(
-                f'<figure><img src="{_data_uri(fig)}" alt="{alt}">'
+                f'<figure><img src="{data_uri(fig)}" alt="{alt}">'
                 f"<figcaption>{html.escape(fig.name)}</figcaption></figure>"
             )
     page = (
         f'<!DOCTYPE html>\n<html>\n<head>\n<meta charset="utf-8">\n<title>{heading}</title>\n'
-        f"<style>{_STYLE}</style>\n</head>\n<body>\n" + "\n".join(body) + "\n</body>\n</html>\n"
+        f"<style>{PAGE_STYLE}</style>\n</head>\n<body>\n" + "\n".join(body) + "\n</body>\n</html>\n"
     )
     return write_atomic(out_dir / REPORT, lambda f: f.write(page.encode("utf-8")))
 
@@ -371,7 +373,7 @@ def plot_budget_front(by_budget: Mapping[float, Mapping], path: str | Path, titl
             f"{title}: tuned at budgets {', '.join(f'{b:g}' for b in budgets)} (hollow: defaults)"
         )
         ax.legend(loc="center right", ncol=2)
-        return _save(fig, path)
+        return save_figure(fig, path)
 
 
 def _pm(mean: float, std: float, scale: float = 1.0) -> str:
