@@ -438,26 +438,42 @@ def test_fused_loop_gives_the_generic_loops_numbers(name, robot):
 
 
 def test_every_registered_controller_is_reached_through_the_dispatch():
-    """controller_step(code, ...) runs the kernel of the class each code stands for."""
-    from dobac_pin.control.registry import REGISTRY, controller_step, kernel_code
+    """Each entry's code stands for its class's kernel (KERNELS, from KERNEL_CLASSES), and
+    controller_step(code, ...) and the fused tick's start specialised to that code
+    (TICK_STARTS[code]) both run that kernel, to the bit."""
+    from dobac_pin.control.registry import (
+        KERNEL_CLASSES,
+        KERNELS,
+        REGISTRY,
+        controller_step,
+        kernel_code,
+    )
+    from dobac_pin.sim._kernels import TICK_STARTS
 
     study = dp.paper_simulation()
     arm = study.load_arm()
     plant = dp.Plant(arm, study.plant)
     q, v = np.array([0.3, -0.2]), np.array([0.5, 0.1])
     ref = study.reference.sample(0.7)
+    REF = np.ascontiguousarray(np.stack([ref.s, ref.s_dot, ref.s_ddot])[None])  # tick 0
+    assert len(KERNELS) == len(TICK_STARTS) == len(KERNEL_CLASSES)
+    assert {e.cls for e in REGISTRY.values()} == set(KERNEL_CLASSES)
     for entry in REGISTRY.values():
-        a = entry.build(arm, study.controller, study.reference, 1.0, plant)
-        b = entry.build(arm, study.controller, study.reference, 1.0, plant)
+        a, b, c = (entry.build(arm, study.controller, study.reference, 1.0, plant) for _ in "abc")
         assert kernel_code(a) == entry.code and isinstance(a, entry.cls)
-        for c in (a, b):
-            c.reset(0.0, q, v)
+        assert KERNELS[entry.code] is entry.cls.kernel
+        for ctl in (a, b, c):
+            ctl.reset(0.0, q, v)
         M = pin.crba(arm.model, arm.data, q)
-        for c in (a, b):
-            c.model_terms(0.7, q, v)  # into the state (the oracle's true-model terms)
+        for ctl in (a, b, c):
+            ctl.model_terms(0.7, q, v)  # into the state (the oracle's true-model terms)
         a.kernel(a.P, a.X, q, v, ref.s, ref.s_dot, ref.s_ddot, M)
         controller_step(entry.code, b.P, b.X, q, v, ref.s, ref.s_dot, ref.s_ddot, M)
+        B, E = np.zeros((8, arm.nv)), plant.E
+        B[0], B[1] = q, v
+        TICK_STARTS[entry.code](0, 0.7, c.P, c.X, REF, M, B, E)
         np.testing.assert_array_equal(a.X, b.X)
+        np.testing.assert_array_equal(a.X, c.X)
         assert np.any(a.out != 0.0)
 
 

@@ -6,6 +6,7 @@
     dobac-pin sweep --robot R --grid payload=0,1 ...    a resumable grid of runs
     dobac-pin paper simulation|payload [--out DIR]      the paper's Sec. 4.1 and 4.2 studies
     dobac-pin arena [--duration S] [--out DIR] ...      the controller arena (docs/arena.md)
+    dobac-pin compile [--workers N]                     compile the kernels ahead (set-up)
 
 Bad input prints one line saying what is wrong and exits with status 2; never a traceback.
 A closed standard output (``dobac-pin ... | head``) does not stop a command: what it
@@ -25,6 +26,7 @@ import warnings
 
 from ..exceptions import DobacError
 from .arena import add_arena_parser
+from .compile import add_compile_parser
 from .options import refuse_repeats
 from .paper import add_paper_parser
 from .play import add_play_parser
@@ -61,6 +63,7 @@ def build_parser() -> Parser:
     add_sweep_parser(sub)
     add_paper_parser(sub)
     add_arena_parser(sub)
+    add_compile_parser(sub)
     return parser
 
 

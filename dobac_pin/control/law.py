@@ -113,7 +113,7 @@ def solve_nominal(M, b, X, x):
         x[:] = np.nan
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def period(P):
     """The control period dt [s]."""
     return P[LAW_DT]

@@ -21,6 +21,10 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 
+# The accessors below are inlined where they are called (inline="always"): compiled on
+# their own, each call with a different constant (a block, a field) would be a compile
+# of its own, seconds of a first run for a few index sums.
+
 # --- out: the diagnostics of a tick ------------------------------------------------------
 # Blocks of nv entries, then scalars.
 OUT_BLOCKS = ("u", "u_demand", "f_hat", "xi_hat", "z1")
@@ -40,19 +44,19 @@ OUT_DOC = {
 }
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def out_size(nv):
     """Length of ``out``."""
     return N_OUT_BLOCKS * nv + N_OUT_SCALARS
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def out_block(out, i, nv):
     """Block i (U, U_DEMAND, F_HAT, XI_HAT or Z1) of ``out``: a view of nv entries."""
     return out[i * nv : (i + 1) * nv]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def out_scalar(nv, i):
     """Index in ``out`` of scalar i (VALUE, WA_NORM or WC_NORM)."""
     return N_OUT_BLOCKS * nv + i
@@ -86,31 +90,31 @@ LAW_LIMIT, LAW_QHOME, N_LAW_ROWS = range(3)
 W_Z1_DOT, W_GU, W_DU, W_DGU, N_WORK_BLOCKS = range(5)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def law_params_size(nv):
     return N_LAW_SCALARS + N_LAW_ROWS * nv
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def law_state_size(nv):
     return out_size(nv) + N_WORK_BLOCKS * nv + nv * nv
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def law_row(P, row, nv):
     """Row LAW_LIMIT or LAW_QHOME of the law's parameters (nv entries)."""
     o = N_LAW_SCALARS + row * nv
     return P[o : o + nv]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def work_block(X, i, nv):
     """Block i (W_Z1_DOT, W_GU, W_DU, W_DGU) of the law's scratch."""
     o = out_size(nv) + i * nv
     return X[o : o + nv]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cholesky_work(X, nv):
     o = out_size(nv) + N_WORK_BLOCKS * nv
     return X[o : o + nv * nv].reshape((nv, nv))
@@ -152,14 +156,14 @@ class Layout:
         return np.asarray(self.offsets, dtype=float) + base
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def field(A, P, header, k, size):
     """Field k (size entries) of A, at the offset the header at P[header] records."""
     o = int(P[header + k])
     return A[o : o + size]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def field2(A, P, header, k, rows, cols):
     """Field k of A as a (rows, cols) matrix (a reshape costs ~30 ns in compiled code)."""
     o = int(P[header + k])

@@ -1,9 +1,13 @@
 """Every controller by name: what the command line, TOML files and sweeps select from.
 
 A new controller is one module (its class with a compiled ``kernel``) plus its entry in
-:data:`REGISTRY` and its branch in :func:`controller_step`, the compiled dispatch through
-which simulations and batches call every controller's kernel (numba cannot call a
-function chosen at run time; a branch on the entry's code is free).
+:data:`REGISTRY`, its class in :data:`KERNEL_CLASSES` (which gives its kernel its code)
+and its branch in :func:`controller_step`, the compiled dispatch through which batches
+call every controller's kernel (numba cannot call a function chosen at run time; a
+branch on the entry's code is free, but the dispatch compiles every branch on its first
+call). A single run calls its controller's own kernel, or a copy of the tick's compiled
+parts specialised to it (:func:`dobac_pin._jit.specialise`), so that it compiles only
+that kernel.
 """
 
 from __future__ import annotations
@@ -52,13 +56,27 @@ def _oracle(arm, config, reference, duration, plant):
     return OracleController(arm, config, plant)
 
 
-# The codes of the compiled dispatch (one per controller class).
-CODE_DOBAC, CODE_PD, CODE_ORACLE, CODE_CTC, CODE_MOB, CODE_ADRC, CODE_DOB = range(7)
+# The controller classes with a kernel of their own; a class's code in the compiled
+# dispatch is its place here (the entries' codes below, and kernel_code, come from it).
+KERNEL_CLASSES: tuple[type[TrackingController], ...] = (
+    DobacController,
+    PdController,
+    OracleController,
+    ComputedTorqueController,
+    MomentumObserverController,
+    AdrcController,
+    DobController,
+)
+CODE_DOBAC, CODE_PD, CODE_ORACLE, CODE_CTC, CODE_MOB, CODE_ADRC, CODE_DOB = range(
+    len(KERNEL_CLASSES)
+)
+KERNELS = tuple(cls.kernel for cls in KERNEL_CLASSES)  # the kernel of each code
 
 
 @njit(cache=True)
 def controller_step(code, P, X, q, v, s, s_dot, s_ddot, M):
-    """The kernel of the controller class with this code (see ControllerEntry.code)."""
+    """The kernel of the controller class with this code (KERNEL_CLASSES[code]); every
+    branch compiles on the first call (a batch's dispatch; a single run calls its own)."""
     if code == CODE_DOBAC:
         dobac.step(P, X, q, v, s, s_dot, s_ddot, M)
     elif code == CODE_PD:
@@ -161,7 +179,6 @@ REGISTRY: dict[str, ControllerEntry] = {
         ),
     )
 }
-_CODES = {e.cls: e.code for e in REGISTRY.values()}
 ALIASES = {alias: e.name for e in REGISTRY.values() for alias in e.aliases}
 CONTROLLERS = tuple(REGISTRY)
 
@@ -193,8 +210,8 @@ def make_controller(
 
 
 def kernel_code(controller: TrackingController) -> int | None:
-    """The code of ``controller``'s kernel in :func:`controller_step`, or None for a
-    controller class the dispatch does not know (a subclass with its own kernel: it
-    runs through its ``kernel`` instead)."""
+    """The code of ``controller``'s kernel (its place in :data:`KERNELS`), or None for a
+    controller class whose kernel the dispatch does not know (a subclass with its own
+    kernel: it runs through its ``kernel`` instead)."""
     kernel = type(controller).kernel
-    return next((c for cls, c in _CODES.items() if cls.kernel is kernel), None)
+    return next((code for code, k in enumerate(KERNELS) if k is kernel), None)

@@ -1,14 +1,20 @@
 """What the loop computes each tick besides the controller and the plant, compiled: the
 log row, the ground truth of the lumped term, the divergence check, and the fused tick's
-two calls (and the start of a tick through the sensor model)."""
+two calls (and the start of a tick through the sensor model).
+
+The calls that run the controller's kernel are compiled once per kernel
+(:func:`dobac_pin._jit.specialise`): :data:`TICK_STARTS` and :data:`SENSED_TICK_STARTS`,
+indexed by the kernel's code (:func:`dobac_pin.control.registry.kernel_code`), so that a
+run compiles only its own controller."""
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
+from .._jit import kernel_name, specialise
 from ..control.law import period
-from ..control.registry import controller_step
+from ..control.registry import KERNELS
 from ..exceptions import ModelError
 from ..model.linalg import NOT_POSITIVE_DEFINITE, SOLVED, spd_solve
 from ..plant.rk4 import rk4_begin, rk4_finish
@@ -77,26 +83,41 @@ def log_tick(row, q0, v0, tau, out, a0, M, W, q, v, max_velocity, record):
 # ABA calls in between, and the last stage with the log and the divergence check in one.
 
 
-@njit(cache=True)
-def tick_start(code, k, t, P, X, REF, M, B, E):
+def _tick_start(k, t, P, X, REF, M, B, E):
     """The controller's step at tick k (the reference's s, s', s'' in REF[k]) on the
     state in rows 0 and 1 of B, then its torque (the first nv entries of its out, at the
     start of X) applied and RK4 stage 0 prepared, over one control period."""
     ref = REF[k]
-    controller_step(code, P, X, B[0], B[1], ref[0], ref[1], ref[2], M)
+    kernel(P, X, B[0], B[1], ref[0], ref[1], ref[2], M)  # noqa: F821 (bound by specialise)
     rk4_begin(period(P), t, B, X[: B.shape[1]], E)
 
 
-@njit(cache=True)
-def sensed_tick_start(code, k, t, P, X, REF, M, B, E, SP, SX):
+def _sensed_tick_start(k, t, P, X, REF, M, B, E, SP, SX):
     """:func:`tick_start` through the sensor model (its parameters SP and state SX,
     :mod:`dobac_pin.plant.sensors`): the controller's step on what the sensors measured
     (left in SX by :func:`~dobac_pin.plant.sensors.sense`), then the drives' lagged
     torque applied and RK4 stage 0 prepared from the true state in rows 0 and 1 of B."""
     ref = REF[k]
-    controller_step(code, P, X, SX[X_Q], SX[X_V], ref[0], ref[1], ref[2], M)
+    kernel(P, X, SX[X_Q], SX[X_V], ref[0], ref[1], ref[2], M)  # noqa: F821 (bound by specialise)
     tau = actuate(SP, SX, k, X[: B.shape[1]])
     rk4_begin(period(P), t, B, tau, E)
+
+
+# One compiled copy of each per kernel code, compiled on its first call.
+TICK_STARTS = tuple(specialise(_tick_start, k, kernel_name(k)) for k in KERNELS)
+SENSED_TICK_STARTS = tuple(specialise(_sensed_tick_start, k, kernel_name(k)) for k in KERNELS)
+
+
+def tick_start(code, k, t, P, X, REF, M, B, E):
+    """The fused tick's start for the controller whose kernel has this code:
+    ``TICK_STARTS[code]`` (a caller that looks it up once saves this call)."""
+    TICK_STARTS[code](k, t, P, X, REF, M, B, E)
+
+
+def sensed_tick_start(code, k, t, P, X, REF, M, B, E, SP, SX):
+    """The sensed tick's start for the controller whose kernel has this code:
+    ``SENSED_TICK_STARTS[code]``."""
+    SENSED_TICK_STARTS[code](k, t, P, X, REF, M, B, E, SP, SX)
 
 
 @njit(cache=True)
