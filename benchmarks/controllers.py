@@ -4,7 +4,7 @@
 
 A controller's tick is what simulate's fused tick calls for it: ``pin.crba`` of its
 nominal model, its ``model_terms`` (the Pinocchio terms beyond M, when it needs any) and
-its compiled kernel through the registry's dispatch ``controller_step``. Each is timed
+its compiled kernel (the fused tick's start runs it, specialised to it). Each is timed
 along a real trajectory: a closed-loop run of that controller on UR5 (example-robot-data
 'ur5', the defaults' plant and reference) is recorded, then replayed from reset through
 the same calls, tick after tick, so that every state the kernel sees is one it saw in
@@ -36,13 +36,13 @@ import numpy as np
 import pinocchio as pin
 
 import dobac_pin as dp
-from dobac_pin.control.registry import REGISTRY, controller_step, kernel_code
+from dobac_pin.control.registry import REGISTRY
 from dobac_pin.io import write_json
 from dobac_pin.model.loader import load_arm
 from dobac_pin.studies import defaults_for
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from run import machine  # noqa: E402  (the house's machine record, benchmarks/run.py)
+from common import machine  # noqa: E402  (the house's machine record, benchmarks/common.py)
 
 NEW = ("ctc", "mob", "adrc", "dob", "dobac_model")  # the arena's new controllers (issue 14)
 TARGET = 2.0  # a new controller's whole tick over one pin.aba on the same arm, at most
@@ -68,7 +68,7 @@ def recorded(name: str, arm, settings, reference, duration: float):
 def passes(ctl, plant, rows, torques):
     """The four timed passes over the trajectory: the whole tick, crba alone, model_terms
     alone, pin.aba alone; and a reset to run before each."""
-    code, P, X = kernel_code(ctl), ctl.P, ctl.X
+    kernel, P, X = type(ctl).kernel, ctl.P, ctl.X
     model, data, crba = ctl.model, ctl.data, pin.crba
     terms = ctl.model_terms if ctl.terms_rows else None
     q0, v0 = rows[0][1].copy(), rows[0][2].copy()
@@ -80,7 +80,7 @@ def passes(ctl, plant, rows, torques):
             M = crba(model, data, q)
             if terms is not None:
                 terms(t, q, v)
-            controller_step(code, P, X, q, v, s, sd, sdd, M)
+            kernel(P, X, q, v, s, sd, sdd, M)
 
     def crba_pass():
         for _, q, *_ in rows:
@@ -115,6 +115,22 @@ def measure(runs: dict, rounds: int) -> dict[str, np.ndarray]:
     return samples
 
 
+def step_over_aba(arm, duration: float, rounds: int, names=None) -> dict[str, np.ndarray]:
+    """Per controller (all registered, or ``names``), us per tick of its four passes
+    along its own closed-loop run of ``duration`` s on ``arm`` (the defaults' plant and
+    reference), shape (rounds, 4): tick, crba, model_terms, aba."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        settings = defaults_for(arm)
+    reference = settings.build_reference(arm)
+    runs, ticks = {}, {}
+    for name in names or REGISTRY:
+        ctl, plant, rows, torques = recorded(name, arm, settings, reference, duration)
+        runs[name] = passes(ctl, plant, rows, torques)
+        ticks[name] = len(rows)
+    return {name: 1e6 * s / ticks[name] for name, s in measure(runs, rounds).items()}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a short trajectory, few rounds")
@@ -122,16 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     duration, rounds = (0.1, 3) if args.quick else (1.0, 9)
     arm = load_arm("ur5")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        settings = defaults_for(arm)
-    reference = settings.build_reference(arm)
-    runs, ticks = {}, {}
-    for name in REGISTRY:
-        ctl, plant, rows, torques = recorded(name, arm, settings, reference, duration)
-        runs[name] = passes(ctl, plant, rows, torques)
-        ticks[name] = len(rows)
-    samples = measure(runs, rounds)
+    per_tick = step_over_aba(arm, duration, rounds)
     out: dict = {
         "machine": machine(),
         "quick": args.quick,
@@ -144,8 +151,7 @@ def main(argv: list[str] | None = None) -> int:
         "notes": [],
     }
     abas = []
-    for name, s in samples.items():
-        us = 1e6 * s / ticks[name]  # (rounds, 4): tick, crba, terms, aba [us per tick]
+    for name, us in per_tick.items():  # (rounds, 4): tick, crba, terms, aba [us per tick]
         tick, crba, terms, aba = np.median(us, axis=0)
         abas.append(us[:, 3])
         row = {

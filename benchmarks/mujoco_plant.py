@@ -31,7 +31,7 @@ import mujoco
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from run import emit, interleaved_us, machine  # noqa: E402 - the suite's timing, machine, output
+from common import emit, interleaved_us, machine  # noqa: E402 - the suite's timing, machine, output
 
 import dobac_pin as dp  # noqa: E402
 from dobac_pin.plant.mujoco_plant import MujocoPlant  # noqa: E402

@@ -14,6 +14,14 @@ Measures, in the same process and run:
                       simulation (2-DOF, 40 s, Controller 1);
   tick_us             the whole cost of one closed-loop tick (controller, plant, log) of
                       every registered controller on the paper's 2-DOF arm;
+  step_over_aba       {arm: {controller: ratio}} on UR5 and Panda: every registered
+                      controller's step (crba, its model terms, its kernel) along its own
+                      closed-loop run, over one pin.aba at the same states
+                      (benchmarks/controllers.py's measure), with step_targets, the
+                      ratio each controller is held to (1.0, or 2.0 for those that need
+                      the nominal model's terms beyond M);
+  tick_over_pinocchio the paper run's closed-loop tick (Controller 1) over the Pinocchio
+                      calls it makes (one crba, four aba), timed in the same rounds;
   reference_sample_us one reference.sample(t) (the paper's ramped sine, a minimum-jerk
                       move): what a user's own control loop adds per tick;
   scaling             controller and simulation step against the number of joints (a
@@ -34,25 +42,37 @@ Medians over interleaved rounds; the first calls (numba compile, caches) are not
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import sys
 import time
 import warnings
 from dataclasses import replace
 from pathlib import Path
 
-import numba
 import numpy as np
 import pinocchio as pin
 
 import dobac_pin as dp
-from dobac_pin.io import write_json
 from dobac_pin.model import load_arm
 from dobac_pin.reference import ReferenceSample
 from dobac_pin.sim import simulate_batch
 from dobac_pin.studies import defaults_for
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import emit, interleaved_us, machine  # noqa: E402  (benchmarks/common.py)
+from controllers import step_over_aba  # noqa: E402  (every controller's step over aba)
+
+# The step / aba each controller is held to (issue 22): 1.0, or 2.0 for the controllers
+# that need the nominal model's terms beyond M (computed once per tick).
+STEP_TARGETS = {
+    "pd": 1.0,
+    "dob": 1.0,
+    "controller1": 1.0,
+    "controller2": 1.0,
+    "adrc": 1.0,
+    "ctc": 2.0,
+    "mob": 2.0,
+    "dobac_model": 2.0,
+}
 
 ARMS = {
     "single_link": (),
@@ -60,23 +80,6 @@ ARMS = {
     "ur5": (),
     "panda": ("panda_finger_joint1", "panda_finger_joint2"),
 }
-
-
-def interleaved_us(fns, calls: int, blocks: int = 9) -> np.ndarray:
-    """Mean cost in microseconds of ``calls`` calls of each function, measured in
-    ``blocks`` rounds that take the functions in turn: shape (blocks, len(fns)). A
-    machine whose speed drifts (a shared VM) then slows every function of a round alike,
-    so per-round ratios are steadier than ratios of separate medians."""
-    for fn in fns:
-        fn()
-    samples = np.empty((blocks, len(fns)))
-    for b in range(blocks):
-        for i, fn in enumerate(fns):
-            t0 = time.perf_counter()
-            for _ in range(calls):
-                fn()
-            samples[b, i] = (time.perf_counter() - t0) / calls * 1e6
-    return samples
 
 
 def chain_urdf(n: int) -> str:
@@ -173,6 +176,45 @@ def paper_rtf(duration: float, repeats: int, controller: str = "controller1") ->
     return timed_rtf(plant, ctrl, study.reference, duration, repeats)
 
 
+def tick_over_pinocchio(duration: float, rounds: int) -> dict:
+    """The paper run's closed-loop tick (Controller 1, the whole loop: controller, plant,
+    log) against the Pinocchio calls a tick makes, one crba on the nominal model and four
+    aba on the true one, at a state of the run, in interleaved rounds: their costs [us]
+    and the median of the rounds' ratios."""
+    study = dp.paper_simulation()
+    arm = study.load_arm()
+    plant = dp.Plant(arm, study.plant)
+    ctrl = dp.make_controller(
+        "controller1", arm, study.controller, study.reference, duration, plant=plant
+    )
+    result = dp.simulate(plant, ctrl, study.reference, duration)  # compile, warm up
+    n = result.meta["ticks"]
+    k = n // 2
+    q, v, tau = result.q[k].copy(), result.v[k].copy(), result.tau[k].copy()
+    model, data, pm, pdata = ctrl.model, ctrl.data, plant.model, plant.model.createData()
+    crba, aba = pin.crba, pin.aba
+
+    def loop():
+        dp.simulate(plant, ctrl, study.reference, duration)
+
+    def calls():
+        for _ in range(n):
+            crba(model, data, q)
+            aba(pm, pdata, q, v, tau)
+            aba(pm, pdata, q, v, tau)
+            aba(pm, pdata, q, v, tau)
+            aba(pm, pdata, q, v, tau)
+
+    us = interleaved_us([loop, calls], 1, blocks=rounds) / n
+    tick, pinocchio = np.median(us, axis=0)
+    return {
+        "tick_us": float(tick),
+        "pinocchio_us": float(pinocchio),
+        "pinocchio_calls": "crba + 4 aba",
+        "ratio": float(np.median(us[:, 0] / us[:, 1])),
+    }
+
+
 def tick_costs(duration: float, repeats: int) -> dict:
     """us per closed-loop tick (controller, plant, log) of each controller, 2-DOF arm."""
     dt = dp.paper_simulation().controller.dt
@@ -236,25 +278,6 @@ def targets(out: dict) -> dict:
     }
 
 
-def machine() -> dict:
-    cpu = platform.processor()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {
-        "cpu": cpu,
-        "cores": os.cpu_count(),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "pin": pin.__version__,
-        "numba": numba.__version__,
-    }
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -286,6 +309,15 @@ def main(argv: list[str] | None = None) -> int:
         out["rtf"][name] = rtf(arm, duration, repeats)
     out["rtf"]["paper_simulation"] = paper_rtf(duration if args.quick else 40.0, repeats)
     out["tick_us"] = tick_costs(duration, repeats)
+    out["tick_over_pinocchio"] = tick_over_pinocchio(duration, 3 if args.quick else 9)
+    out["step_targets"] = STEP_TARGETS
+    out["step_over_aba"] = {}
+    for name in ("ur5", "panda"):
+        arm = load_arm(name, lock=ARMS[name])
+        per_tick = step_over_aba(arm, 0.1 if args.quick else 1.0, 3 if args.quick else 9)
+        out["step_over_aba"][name] = {
+            c: float(np.median(us[:, 0] / us[:, 3])) for c, us in per_tick.items()
+        }
     out["reference_sample_us"] = reference_costs(calls)
     for n in (1, 2, 6, 12) if args.quick else (1, 2, 4, 7, 12, 20, 30):
         arm = load_arm(chain_urdf(n), name=f"chain{n}")
@@ -333,6 +365,19 @@ def main(argv: list[str] | None = None) -> int:
         "one closed-loop tick, 2-DOF arm: "
         + ", ".join(f"{k} {v:.2f} us" for k, v in out["tick_us"].items())
     )
+    tp = out["tick_over_pinocchio"]
+    print(
+        f"paper tick {tp['tick_us']:.2f} us over its Pinocchio calls (crba + 4 aba) "
+        f"{tp['pinocchio_us']:.2f} us: {tp['ratio']:.2f}"
+    )
+    for name, ratios in out["step_over_aba"].items():
+        print(
+            f"step / aba, {name}: "
+            + ", ".join(
+                f"{c} {r:.2f}{'' if r <= STEP_TARGETS.get(c, np.inf) else ' (over)'}"
+                for c, r in ratios.items()
+            )
+        )
     print(
         "reference.sample(t): "
         + ", ".join(f"{k} {v:.2f} us" for k, v in out["reference_sample_us"].items())
@@ -369,15 +414,6 @@ def main(argv: list[str] | None = None) -> int:
         )
     )
     return emit(out, args.json)
-
-
-def emit(out: dict, path: Path | None) -> int:
-    """Write ``out`` to the JSON file ``path`` (if given) and print it; the exit status."""
-    if path:
-        write_json(path, out)
-    json.dump(out, sys.stdout, indent=1)
-    print()
-    return 0
 
 
 if __name__ == "__main__":

@@ -42,6 +42,12 @@ def test_benchmarks_quick_writes_valid_json(tmp_path):
     assert set(data["reference_sample_us"]) == {"ramped_sine", "minimum_jerk"}
     assert set(data["tick_us"]) == set(CONTROLLERS)  # every registered controller
     assert all(v > 0 for v in data["tick_us"].values())
+    assert set(data["step_over_aba"]) == {"ur5", "panda"}
+    for ratios in data["step_over_aba"].values():
+        assert set(ratios) == set(CONTROLLERS) and all(r > 0 for r in ratios.values())
+    assert set(data["step_targets"]) <= set(CONTROLLERS)
+    tick = data["tick_over_pinocchio"]
+    assert tick["tick_us"] > 0 and tick["pinocchio_us"] > 0 and tick["ratio"] > 0
 
 
 def test_controller_benchmark_quick_writes_valid_json(tmp_path):

@@ -42,7 +42,7 @@ SIMULATING = ("simulate", "sweep", "paper", "arena")  # dobac-pin subcommands th
 SKIPPED = {  # a command of the README that does not run here, and why
     "python3 -m venv .venv": "set-up: the tests run in the environment they are given",
     '.venv/bin/pip install -e ".[test]"': "set-up: this checkout is on PYTHONPATH",
-    ".venv/bin/python -m pytest -q": "the test suite itself, of which this test is part",
+    ".venv/bin/python -m pytest -q -n auto": "the test suite itself, of which this test is part",
 }
 TOML_HEADER = re.compile(r"#\s*(?P<file>[\w.-]+\.toml):\s*for --robot (?P<robot>[\w.-]+)")
 
