@@ -1,0 +1,41 @@
+"""dobac-pin compile: what it warms up covers every kernel and every kind of tick, a
+warm-up compiles what a run then finds in memory, and bad input is one line."""
+
+from __future__ import annotations
+
+import pytest
+
+import dobac_pin as dp
+from dobac_pin.cli import main
+from dobac_pin.control.registry import KERNEL_CLASSES, REGISTRY, kernel_code
+from dobac_pin.sim._kernels import SENSED_TICK_STARTS, TICK_STARTS
+from dobac_pin.studies.precompile import KINDS, tasks, warm_up
+
+
+def test_the_warm_ups_cover_every_kernel_and_every_kind_of_tick():
+    todo = tasks()
+    assert todo[0][1] == "batch" and [kind for _, kind in todo].count("batch") == 1
+    single = [(name, kind) for name, kind in todo if kind != "batch"]
+    assert len(single) == len(set(single)) == len(KERNEL_CLASSES) * len(KINDS)
+    classes = {REGISTRY[name].cls for name, _ in single}
+    assert classes == set(KERNEL_CLASSES)
+
+
+def test_a_warm_up_leaves_its_ticks_compiled():
+    """After warming up pd's fused and sensed ticks in this process, the starts
+    specialised to pd's kernel hold a compiled signature (loaded from the cache or
+    compiled here)."""
+    study = dp.paper_simulation()
+    pd = REGISTRY["pd"].build(study.load_arm(), study.controller, study.reference, 1.0, None)
+    code = kernel_code(pd)
+    assert warm_up(("pd", "fused")) > 0
+    assert warm_up(("pd", "sensed")) > 0
+    assert TICK_STARTS[code].signatures and SENSED_TICK_STARTS[code].signatures
+
+
+@pytest.mark.parametrize("workers", ["0", "-1", "two"])
+def test_compile_refuses_a_bad_worker_count_in_one_line(workers, capsys):
+    assert main(["compile", "--workers", workers]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and len(err.splitlines()) == 1
+    assert err.startswith("dobac-pin: ") and "--workers" in err
