@@ -12,8 +12,10 @@ imports, compilation or the cache's loading, the runs, every figure and file):
   compile        ``dobac-pin compile`` in another fresh cache folder (the README's
                  set-up step), then
   after_compile  the two commands as the first runs after it.
-Prints JSON: the median wall time [s] of each, and per command cold / warm and
-after_compile / warm (the target: at most 2). ``--baseline DIR``: the same cold and warm
+Prints JSON: the median wall time [s] of each and its CPU time (user + system of the
+process and its children: on a machine other jobs share, the steadier figure, as a
+process waiting for a core spends none), and per command cold / warm and
+after_compile / warm of both (the target: at most 2). ``--baseline DIR``: the same cold and warm
 runs of another checkout (an earlier commit: ``git worktree add DIR COMMIT``), taken in
 turn with this one's in each round, so both are measured in the same conditions (a
 checkout without ``dobac-pin compile`` gets no compile step).
@@ -23,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shlex
 import statistics
 import subprocess
@@ -49,21 +52,27 @@ def commands(duration: float | None) -> dict[str, list[str]]:
     }
 
 
-def timed(argv: list[str], cache: Path, root: Path = ROOT) -> float:
-    """Wall time [s] of ``argv`` run from the checkout ``root`` (its package first on the
-    path) with numba's cache in ``cache``."""
+def cpu_of_children() -> float:
+    """User + system time [s] of the finished child processes so far."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def timed(argv: list[str], cache: Path, root: Path = ROOT) -> tuple[float, float]:
+    """Wall and CPU time [s] of ``argv`` run from the checkout ``root`` (its package
+    first on the path) with numba's cache in ``cache``."""
     env = {
         **os.environ,
         "NUMBA_CACHE_DIR": str(cache),
         "MPLBACKEND": "Agg",
         "PYTHONPATH": str(root),
     }
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), cpu_of_children()
     proc = subprocess.run(argv, cwd=root, env=env, capture_output=True, text=True)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, cpu_of_children() - cpu
     if proc.returncode != 0:
         raise SystemExit(f"{shlex.join(argv)} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
-    return wall
+    return wall, cpu
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -84,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
         tree: {name: {"cold": [], "warm": [], "after_compile": []} for name in runs}
         for tree in roots
     }
-    compile_walls: dict[str, list[float]] = {tree: [] for tree in roots}
+    compile_walls: dict[str, list[tuple[float, float]]] = {tree: [] for tree in roots}
     for k in range(args.rounds):
         for tree, root in roots.items():
             for name, cmd in runs.items():
@@ -108,12 +117,19 @@ def main(argv: list[str] | None = None) -> int:
     for tree, root in roots.items():
         row_of: dict = {"root": str(root), "commands": {}}
         if compile_walls[tree]:
-            row_of["compile_s"] = statistics.median(compile_walls[tree])
+            row_of["compile_s"] = statistics.median(w for w, _ in compile_walls[tree])
+            row_of["compile_cpu_s"] = statistics.median(c for _, c in compile_walls[tree])
         for name, kinds in walls[tree].items():
-            row = {f"{kind}_s": statistics.median(w) for kind, w in kinds.items() if w}
-            row["cold_over_warm"] = row["cold_s"] / row["warm_s"]
-            if "after_compile_s" in row:
-                row["after_compile_over_warm"] = row["after_compile_s"] / row["warm_s"]
+            row = {}
+            for kind, w in kinds.items():
+                if w:
+                    row[f"{kind}_s"] = statistics.median(wall for wall, _ in w)
+                    row[f"{kind}_cpu_s"] = statistics.median(cpu for _, cpu in w)
+            for clock in ("", "_cpu"):
+                warm = row[f"warm{clock}_s"]
+                row[f"cold_over_warm{clock}"] = row[f"cold{clock}_s"] / warm
+                if "after_compile_s" in row:
+                    row[f"after_compile_over_warm{clock}"] = row[f"after_compile{clock}_s"] / warm
             first = row.get("after_compile_over_warm", row["cold_over_warm"])
             row["met"] = first <= TARGET
             row_of["commands"][name] = row
