@@ -115,20 +115,58 @@ def measure(runs: dict, rounds: int) -> dict[str, np.ndarray]:
     return samples
 
 
-def step_over_aba(arm, duration: float, rounds: int, names=None) -> dict[str, np.ndarray]:
-    """Per controller (all registered, or ``names``), us per tick of its four passes
-    along its own closed-loop run of ``duration`` s on ``arm`` (the defaults' plant and
-    reference), shape (rounds, 4): tick, crba, model_terms, aba."""
+def step_over_aba(
+    arm, duration: float, rounds: int, chunk: int = 25, names=None
+) -> dict[str, dict[str, float]]:
+    """Per controller (all registered, or ``names``): its step (crba, model_terms, its
+    kernel) and one pin.aba [us], and their ratio, along its own closed-loop run of
+    ``duration`` s on ``arm`` (the defaults' plant and reference).
+
+    The run is replayed ``rounds`` times from reset in chunks of ``chunk`` ticks, each
+    chunk timed through the step and then through aba at the same states; each figure is
+    the fastest chunk's mean per tick. A chunk lasts ~0.1 ms, shorter than the slice a
+    shared machine's scheduler takes a core away for, so the fastest chunks are the ones
+    nothing interrupted (a median over whole passes is not, once other jobs hold the
+    cores)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         settings = defaults_for(arm)
     reference = settings.build_reference(arm)
-    runs, ticks = {}, {}
+    clock = time.perf_counter
+    out = {}
     for name in names or REGISTRY:
         ctl, plant, rows, torques = recorded(name, arm, settings, reference, duration)
-        runs[name] = passes(ctl, plant, rows, torques)
-        ticks[name] = len(rows)
-    return {name: 1e6 * s / ticks[name] for name, s in measure(runs, rounds).items()}
+        kernel, P, X = type(ctl).kernel, ctl.P, ctl.X
+        model, data, crba = ctl.model, ctl.data, pin.crba
+        terms = ctl.model_terms if ctl.terms_rows else None
+        pm, pdata, aba = plant.model, plant.data, pin.aba
+        q0, v0 = rows[0][1].copy(), rows[0][2].copy()
+        blocks = [
+            (rows[i : i + chunk], torques[i : i + chunk])
+            for i in range(0, len(rows) - chunk + 1, chunk)
+        ]
+        best_step = best_aba = np.inf
+        for _ in range(rounds + 1):  # the first round warms up (compilation, caches)
+            ctl.reset(0.0, q0, v0)
+            for block, taus in blocks:
+                t0 = clock()
+                for t, q, v, s, sd, sdd in block:
+                    M = crba(model, data, q)
+                    if terms is not None:
+                        terms(t, q, v)
+                    kernel(P, X, q, v, s, sd, sdd, M)
+                t1 = clock()
+                for (_, q, v, *_), tau in zip(block, taus, strict=True):
+                    aba(pm, pdata, q, v, tau)
+                t2 = clock()
+                best_step = min(best_step, (t1 - t0) / chunk)
+                best_aba = min(best_aba, (t2 - t1) / chunk)
+        out[name] = {
+            "step_us": 1e6 * best_step,
+            "aba_us": 1e6 * best_aba,
+            "ratio": best_step / best_aba,
+        }
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -138,7 +176,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     duration, rounds = (0.1, 3) if args.quick else (1.0, 9)
     arm = load_arm("ur5")
-    per_tick = step_over_aba(arm, duration, rounds)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        settings = defaults_for(arm)
+    reference = settings.build_reference(arm)
+    runs, ticks = {}, {}
+    for name in REGISTRY:
+        ctl, plant, rows, torques = recorded(name, arm, settings, reference, duration)
+        runs[name] = passes(ctl, plant, rows, torques)
+        ticks[name] = len(rows)
+    per_tick = {name: 1e6 * s / ticks[name] for name, s in measure(runs, rounds).items()}
     out: dict = {
         "machine": machine(),
         "quick": args.quick,

@@ -16,10 +16,11 @@ Measures, in the same process and run:
                       every registered controller on the paper's 2-DOF arm;
   step_over_aba       {arm: {controller: ratio}} on UR5 and Panda: every registered
                       controller's step (crba, its model terms, its kernel) along its own
-                      closed-loop run, over one pin.aba at the same states
-                      (benchmarks/controllers.py's measure), with step_targets, the
-                      ratio each controller is held to (1.0, or 2.0 for those that need
-                      the nominal model's terms beyond M);
+                      closed-loop run, over one pin.aba at the same states, each the
+                      fastest of ~0.1 ms chunks of the replayed run (step_us holds both
+                      costs; benchmarks/controllers.py's step_over_aba), with
+                      step_targets, the ratio each controller is held to (1.0, or 2.0
+                      for those that need the nominal model's terms beyond M);
   tick_over_pinocchio the paper run's closed-loop tick (Controller 1) over the Pinocchio
                       calls it makes (one crba, four aba), timed in the same rounds;
   reference_sample_us one reference.sample(t) (the paper's ramped sine, a minimum-jerk
@@ -46,6 +47,7 @@ import sys
 import time
 import warnings
 from dataclasses import replace
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -179,8 +181,11 @@ def paper_rtf(duration: float, repeats: int, controller: str = "controller1") ->
 def tick_over_pinocchio(duration: float, rounds: int) -> dict:
     """The paper run's closed-loop tick (Controller 1, the whole loop: controller, plant,
     log) against the Pinocchio calls a tick makes, one crba on the nominal model and four
-    aba on the true one, at a state of the run, in interleaved rounds: their costs [us]
-    and the median of the rounds' ratios."""
+    aba on the true one, at a state of the run: their costs [us] and ratio.
+
+    Each is the fastest 1 % of a run (the loop's progress reports time them: ~40 ticks,
+    a fraction of a millisecond) over ``rounds`` runs, and of as many chunks of as many
+    Pinocchio calls: the chunks nothing interrupted, on a machine other jobs share."""
     study = dp.paper_simulation()
     arm = study.load_arm()
     plant = dp.Plant(arm, study.plant)
@@ -192,26 +197,35 @@ def tick_over_pinocchio(duration: float, rounds: int) -> dict:
     k = n // 2
     q, v, tau = result.q[k].copy(), result.v[k].copy(), result.tau[k].copy()
     model, data, pm, pdata = ctrl.model, ctrl.data, plant.model, plant.model.createData()
-    crba, aba = pin.crba, pin.aba
-
-    def loop():
-        dp.simulate(plant, ctrl, study.reference, duration)
-
-    def calls():
-        for _ in range(n):
-            crba(model, data, q)
-            aba(pm, pdata, q, v, tau)
-            aba(pm, pdata, q, v, tau)
-            aba(pm, pdata, q, v, tau)
-            aba(pm, pdata, q, v, tau)
-
-    us = interleaved_us([loop, calls], 1, blocks=rounds) / n
-    tick, pinocchio = np.median(us, axis=0)
+    crba, aba, clock = pin.crba, pin.aba, time.perf_counter
+    reports: list[tuple[int, float]] = []
+    best_tick = best_calls = np.inf
+    for _ in range(rounds):
+        reports.clear()
+        dp.simulate(
+            plant,
+            ctrl,
+            study.reference,
+            duration,
+            progress=lambda d, _: reports.append((d, clock())),
+        )
+        for (d0, t0), (d1, t1) in pairwise(reports):
+            best_tick = min(best_tick, (t1 - t0) / (d1 - d0))
+        chunk = max(1, n // 100)
+        for _ in range(100):
+            t0 = clock()
+            for _ in range(chunk):
+                crba(model, data, q)
+                aba(pm, pdata, q, v, tau)
+                aba(pm, pdata, q, v, tau)
+                aba(pm, pdata, q, v, tau)
+                aba(pm, pdata, q, v, tau)
+            best_calls = min(best_calls, (clock() - t0) / chunk)
     return {
-        "tick_us": float(tick),
-        "pinocchio_us": float(pinocchio),
+        "tick_us": 1e6 * best_tick,
+        "pinocchio_us": 1e6 * best_calls,
         "pinocchio_calls": "crba + 4 aba",
-        "ratio": float(np.median(us[:, 0] / us[:, 1])),
+        "ratio": best_tick / best_calls,
     }
 
 
@@ -311,13 +325,12 @@ def main(argv: list[str] | None = None) -> int:
     out["tick_us"] = tick_costs(duration, repeats)
     out["tick_over_pinocchio"] = tick_over_pinocchio(duration, 3 if args.quick else 9)
     out["step_targets"] = STEP_TARGETS
-    out["step_over_aba"] = {}
+    out["step_over_aba"], out["step_us"] = {}, {}
     for name in ("ur5", "panda"):
         arm = load_arm(name, lock=ARMS[name])
-        per_tick = step_over_aba(arm, 0.1 if args.quick else 1.0, 3 if args.quick else 9)
-        out["step_over_aba"][name] = {
-            c: float(np.median(us[:, 0] / us[:, 3])) for c, us in per_tick.items()
-        }
+        steps = step_over_aba(arm, 0.1 if args.quick else 1.0, 2 if args.quick else 5)
+        out["step_over_aba"][name] = {c: row["ratio"] for c, row in steps.items()}
+        out["step_us"][name] = steps
     out["reference_sample_us"] = reference_costs(calls)
     for n in (1, 2, 6, 12) if args.quick else (1, 2, 4, 7, 12, 20, 30):
         arm = load_arm(chain_urdf(n), name=f"chain{n}")
