@@ -19,10 +19,11 @@ from collections.abc import Callable
 from numba import njit
 
 
-def specialise(template: Callable, kernel, name: str):
+def specialise(template: Callable, kernel, name: str, **options):
     """A compiled copy of the plain Python function ``template`` in which the global
     ``kernel`` is ``kernel``, cached under ``template``'s qualified name + ``_`` + ``name``
-    (``name`` must tell the kernels apart: the cache knows them by it)."""
+    (``name`` must tell the kernels apart: the cache knows them by it); ``options`` go to
+    ``njit`` (``parallel=True`` for a batch's loop over its runs)."""
     bound = dict(template.__globals__, kernel=kernel)
     fn = types.FunctionType(
         template.__code__, bound, template.__name__, template.__defaults__, template.__closure__
@@ -30,7 +31,7 @@ def specialise(template: Callable, kernel, name: str):
     fn.__qualname__ = f"{template.__qualname__}_{name}"
     fn.__module__ = template.__module__
     fn.__doc__ = template.__doc__
-    return njit(cache=True)(fn)
+    return njit(cache=True, **options)(fn)
 
 
 def kernel_name(kernel) -> str:
