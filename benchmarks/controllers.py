@@ -4,7 +4,7 @@
 
 A controller's tick is what simulate's fused tick calls for it: ``pin.crba`` of its
 nominal model, its ``model_terms`` (the Pinocchio terms beyond M, when it needs any) and
-its compiled kernel through the registry's dispatch ``controller_step``. Each is timed
+its compiled kernel (the fused tick's start runs it, specialised to it). Each is timed
 along a real trajectory: a closed-loop run of that controller on UR5 (example-robot-data
 'ur5', the defaults' plant and reference) is recorded, then replayed from reset through
 the same calls, tick after tick, so that every state the kernel sees is one it saw in
@@ -36,13 +36,13 @@ import numpy as np
 import pinocchio as pin
 
 import dobac_pin as dp
-from dobac_pin.control.registry import REGISTRY, controller_step, kernel_code
+from dobac_pin.control.registry import REGISTRY
 from dobac_pin.io import write_json
 from dobac_pin.model.loader import load_arm
 from dobac_pin.studies import defaults_for
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from run import machine  # noqa: E402  (the house's machine record, benchmarks/run.py)
+from common import machine  # noqa: E402  (the house's machine record, benchmarks/common.py)
 
 NEW = ("ctc", "mob", "adrc", "dob", "dobac_model")  # the arena's new controllers (issue 14)
 TARGET = 2.0  # a new controller's whole tick over one pin.aba on the same arm, at most
@@ -70,7 +70,7 @@ def recorded(name: str, arm, settings, reference, duration: float):
 def passes(ctl, plant, rows, torques):
     """The four timed passes over the trajectory: the whole tick, crba alone, model_terms
     alone, pin.aba alone; and a reset to run before each."""
-    code, P, X = kernel_code(ctl), ctl.P, ctl.X
+    kernel, P, X = type(ctl).kernel, ctl.P, ctl.X
     model, data, crba = ctl.model, ctl.data, pin.crba
     terms = ctl.model_terms if ctl.terms_rows else None
     q0, v0 = rows[0][1].copy(), rows[0][2].copy()
@@ -82,7 +82,7 @@ def passes(ctl, plant, rows, torques):
             M = crba(model, data, q)
             if terms is not None:
                 terms(t, q, v)
-            controller_step(code, P, X, q, v, s, sd, sdd, M)
+            kernel(P, X, q, v, s, sd, sdd, M)
 
     def crba_pass():
         for _, q, *_ in rows:
@@ -117,6 +117,60 @@ def measure(runs: dict, rounds: int) -> dict[str, np.ndarray]:
     return samples
 
 
+def step_over_aba(
+    arm, duration: float, rounds: int, chunk: int = 25, names=None
+) -> dict[str, dict[str, float]]:
+    """Per controller (all registered, or ``names``): its step (crba, model_terms, its
+    kernel) and one pin.aba [us], and their ratio, along its own closed-loop run of
+    ``duration`` s on ``arm`` (the defaults' plant and reference).
+
+    The run is replayed ``rounds`` times from reset in chunks of ``chunk`` ticks, each
+    chunk timed through the step and then through aba at the same states; each figure is
+    the fastest chunk's mean per tick. A chunk lasts ~0.1 ms, shorter than the slice a
+    shared machine's scheduler takes a core away for, so the fastest chunks are the ones
+    nothing interrupted (a median over whole passes is not, once other jobs hold the
+    cores)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        settings = defaults_for(arm)
+    reference = settings.build_reference(arm)
+    clock = time.perf_counter
+    out = {}
+    for name in names or REGISTRY:
+        ctl, plant, rows, torques = recorded(name, arm, settings, reference, duration)
+        kernel, P, X = type(ctl).kernel, ctl.P, ctl.X
+        model, data, crba = ctl.model, ctl.data, pin.crba
+        terms = ctl.model_terms if ctl.terms_rows else None
+        pm, pdata, aba = plant.model, plant.data, pin.aba
+        q0, v0 = rows[0][1].copy(), rows[0][2].copy()
+        blocks = [
+            (rows[i : i + chunk], torques[i : i + chunk])
+            for i in range(0, len(rows) - chunk + 1, chunk)
+        ]
+        best_step = best_aba = np.inf
+        for _ in range(rounds + 1):  # the first round warms up (compilation, caches)
+            ctl.reset(0.0, q0, v0)
+            for block, taus in blocks:
+                t0 = clock()
+                for t, q, v, s, sd, sdd in block:
+                    M = crba(model, data, q)
+                    if terms is not None:
+                        terms(t, q, v)
+                    kernel(P, X, q, v, s, sd, sdd, M)
+                t1 = clock()
+                for (_, q, v, *_), tau in zip(block, taus, strict=True):
+                    aba(pm, pdata, q, v, tau)
+                t2 = clock()
+                best_step = min(best_step, (t1 - t0) / chunk)
+                best_aba = min(best_aba, (t2 - t1) / chunk)
+        out[name] = {
+            "step_us": 1e6 * best_step,
+            "aba_us": 1e6 * best_aba,
+            "ratio": best_step / best_aba,
+        }
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a short trajectory, few rounds")
@@ -133,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
         ctl, plant, rows, torques = recorded(name, arm, settings, reference, duration)
         runs[name] = passes(ctl, plant, rows, torques)
         ticks[name] = len(rows)
-    samples = measure(runs, rounds)
+    per_tick = {name: 1e6 * s / ticks[name] for name, s in measure(runs, rounds).items()}
     out: dict = {
         "machine": machine(),
         "quick": args.quick,
@@ -146,8 +200,7 @@ def main(argv: list[str] | None = None) -> int:
         "notes": [],
     }
     abas = []
-    for name, s in samples.items():
-        us = 1e6 * s / ticks[name]  # (rounds, 4): tick, crba, terms, aba [us per tick]
+    for name, us in per_tick.items():  # (rounds, 4): tick, crba, terms, aba [us per tick]
         tick, crba, terms, aba = np.median(us, axis=0)
         abas.append(us[:, 3])
         row = {

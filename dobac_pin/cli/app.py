@@ -7,6 +7,7 @@
     dobac-pin paper simulation|payload [--out DIR]      the paper's Sec. 4.1 and 4.2 studies
     dobac-pin arena [--duration S] [--out DIR] ...      the controller arena (docs/arena.md)
     dobac-pin tune --robot R [--budget 3] ...           each controller tuned (docs/tuning.md)
+    dobac-pin compile [--workers N]                     compile the kernels ahead (set-up)
 
 Bad input prints one line saying what is wrong and exits with status 2; never a traceback.
 A closed standard output (``dobac-pin ... | head``) does not stop a command: what it
@@ -27,6 +28,7 @@ import warnings
 from ..exceptions import DobacError, one_line
 from .arena import add_arena_parser
 from .common import PROG
+from .compile import add_compile_parser
 from .options import refuse_repeats
 from .paper import add_paper_parser
 from .play import add_play_parser
@@ -63,6 +65,7 @@ def build_parser() -> Parser:
     add_paper_parser(sub)
     add_arena_parser(sub)
     add_tune_parser(sub)
+    add_compile_parser(sub)
     return parser
 
 
