@@ -108,18 +108,6 @@ TICK_STARTS = tuple(specialise(_tick_start, k, kernel_name(k)) for k in KERNELS)
 SENSED_TICK_STARTS = tuple(specialise(_sensed_tick_start, k, kernel_name(k)) for k in KERNELS)
 
 
-def tick_start(code, k, t, P, X, REF, M, B, E):
-    """The fused tick's start for the controller whose kernel has this code:
-    ``TICK_STARTS[code]`` (a caller that looks it up once saves this call)."""
-    TICK_STARTS[code](k, t, P, X, REF, M, B, E)
-
-
-def sensed_tick_start(code, k, t, P, X, REF, M, B, E, SP, SX):
-    """The sensed tick's start for the controller whose kernel has this code:
-    ``SENSED_TICK_STARTS[code]``."""
-    SENSED_TICK_STARTS[code](k, t, P, X, REF, M, B, E, SP, SX)
-
-
 @njit(cache=True)
 def tick_end(k, h, B, a, a1, M, LOG, out, W, max_velocity, every):
     """Row k // every of the log when k is a recorded tick (rows 0 and 1 of B still hold

@@ -36,7 +36,7 @@ import pinocchio as pin
 
 from ..plant.rk4 import rk4_stage
 from ..plant.sensors import SensorModel, actuate, sense
-from ._kernels import log_tick, sensed_tick_start, tick_end, tick_start
+from ._kernels import SENSED_TICK_STARTS, TICK_STARTS, log_tick, tick_end
 
 Monitor = Callable[[float, np.ndarray], None]
 
@@ -142,22 +142,24 @@ def fused_parts(controller, stepper, code, reference, LOG, every, max_velocity, 
     measure, q_m, v_m = measure_part(controller.arm, sensing, q, v)
 
     if sensing is None:
+        tick_start = TICK_STARTS[code]  # compiled for this controller's kernel alone
 
         def act(k: int, t: float) -> np.ndarray:
             M = crba(model, data, q)
             if terms is not None:
                 terms(t, q, v)  # into the controller's state
-            tick_start(code, k, t, P, X, REF, M, B, E)
+            tick_start(k, t, P, X, REF, M, B, E)
             return M
 
     else:
         SP, SX = sensing.P, sensing.X
+        sensed_tick_start = SENSED_TICK_STARTS[code]
 
         def act(k: int, t: float) -> np.ndarray:
             M = crba(model, data, q_m)
             if terms is not None:
                 terms(t, q_m, v_m)  # into the controller's state
-            sensed_tick_start(code, k, t, P, X, REF, M, B, E, SP, SX)
+            sensed_tick_start(k, t, P, X, REF, M, B, E, SP, SX)
             return M
 
     def integrate(k: int, t: float) -> tuple[np.ndarray, np.ndarray]:
