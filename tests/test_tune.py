@@ -14,6 +14,8 @@ import dobac_pin as dp
 from dobac_pin.cli.app import main
 from dobac_pin.exceptions import ConfigError, ControllerNotFound, GainNotFound
 from dobac_pin.plant.sensors import SensorConfig
+from dobac_pin.studies.episodes import run_episodes
+from dobac_pin.studies.runner import build_run
 from dobac_pin.studies.toml import load_toml
 from dobac_pin.studies.tuning import apply, controller_list, gains_of, search_space
 from dobac_pin.studies.tuning.evaluate import Judge, trial_record
@@ -184,3 +186,13 @@ def test_the_trials_run_on_a_dask_cluster_as_on_forked_workers(tmp_path, capsys)
         for k in ("forked", "dask")
     ]
     assert trials[0] == trials[1] and len(trials[0]) == 3
+
+
+def test_a_learner_is_judged_at_its_kth_episode_and_the_others_run_once():
+    spec = setting()
+    arm = spec.load_arm()
+    figures = trial_record(spec, "dobac", episodes=2, arm=arm)
+    plant, controller, reference = build_run(spec, "dobac", arm)
+    done = run_episodes(plant, controller, reference, D, 2, sensor=spec.sensor)
+    assert figures["Mz"] == done.records[1]["Mz_max"] != done.records[0]["Mz_max"]
+    assert trial_record(spec, "dob", episodes=2, arm=arm) == trial_record(spec, "dob", arm=arm)
