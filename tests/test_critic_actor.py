@@ -166,7 +166,7 @@ def test_actor_reset_and_KV_broadcast(rng):
     np.testing.assert_array_equal(a.Wa, np.zeros((6, 1)))
 
 
-# --- one critic per joint (DobacConfig(critic_shape="per_joint")) -------------------------
+# --- one critic per joint (DobacGains(critic_shape="per_joint")) --------------------------
 # A plain-numpy reference of the tick with the paper's literal Wc = zeros(N, m): the
 # compiled kernel is checked against it (the reference lives here, not in the package).
 

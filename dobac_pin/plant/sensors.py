@@ -154,7 +154,7 @@ class SensorConfig:
           interpolation and electrical jitter of a good one (its standard deviation; on
           a prismatic joint 20 um);
         - ``velocity_cutoff = 200`` Hz: a servo drive's velocity filter, well above the
-          tracking bandwidth (the references move at about 1 Hz, the observer at a = 20
+          tracking bandwidth (the references move at about 1 Hz, the observers at 80
           rad/s) and below the Nyquist frequency (1 kHz at dt = 0.5 ms);
         - ``delay = 1`` tick: the one-sample computation delay of a digital controller
           (the torque computed from the sample at t_k goes out one period later);
