@@ -29,7 +29,7 @@ from ..sim.result import SimulationResult
 from ..studies.presets import paper_payload, paper_simulation
 from ..studies.runner import run
 from ..studies.spec import RunSpec
-from ..viz.report import write_report
+from ..viz.outputs import write_run_outputs
 from ..viz.tables import fmt_vector, metrics_table
 from .options import add_record_option, check_record_every
 from .play import check_playback_files
@@ -76,16 +76,12 @@ def _prepare(args, arm: Arm, specs: list[RunSpec], runs: list[str]) -> None:
 def _finish(
     args, arm, results: dict[str, SimulationResult], figures: list[Path], n_runs: int
 ) -> None:
-    """Playbacks, the report, the summary line and the figures on screen."""
-    playbacks = {}
-    if args.html:
-        from ..viz.playback import write_html_runs  # (meshcat: only for a playback)
-
-        playbacks = write_html_runs(results, arm, args.html)
-    report = write_report(args.out, playbacks=playbacks.values())
+    """Playbacks, the report (:func:`~dobac_pin.viz.outputs.write_run_outputs`), the
+    summary line and the figures on screen."""
+    written = write_run_outputs(args.out, results, arm, playback=args.html or None)
     print(
         f"\nwrote {args.out}/metrics.json, {n_runs} .npz files, {len(figures)} figures, "
-        f"{len(playbacks)} playbacks, {report}"
+        f"{len(written.playbacks)} playbacks, {written.report}"
     )
     if not args.no_show:
         show(figures)

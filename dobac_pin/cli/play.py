@@ -18,6 +18,7 @@ from .._validation import check_writable
 from ..exceptions import ConfigError, DobacError
 from ..model.loader import load_arm
 from ..sim.result import SimulationResult
+from ..viz.outputs import write_playback, write_run_outputs
 from ..viz.report import write_report
 from .options import folder, names, positive_float
 
@@ -159,17 +160,6 @@ def _load_result(path: Path) -> SimulationResult:
     return SimulationResult.load(path)
 
 
-def _write(result, arm, path: Path, fps: float) -> Path:
-    from ..viz.playback import write_html  # (the viewers' imports: only for a playback)
-
-    try:
-        return write_html(result, arm, path, fps=fps)
-    except OSError as exc:
-        raise ConfigError(
-            "--html", str(path), f"cannot be written ({exc.strerror or exc})"
-        ) from None
-
-
 def _mb(path: Path) -> str:
     return f"{path.stat().st_size / 1e6:.1f} MB"
 
@@ -191,7 +181,7 @@ def cmd_play(args) -> int:
         play(result, arm, speed=args.speed, zmq_url=args.zmq_url, fps=args.fps, wait=math.inf)
         print("playback done; the server is stopped (the tab keeps the last frame)")
         return 0
-    out = _write(result, arm, path, args.fps)
+    out = write_playback(result, arm, path, args.fps)
     print(f"wrote {out} ({_mb(out)}; open it in any browser, offline)")
     if (out.parent / "report.html").is_file():  # the folder's report now links it too
         write_report(out.parent)
@@ -244,18 +234,30 @@ def check_playback_files(target, runs: list[str], arm, spec, fps: float = 30.0) 
     check_playback(arm, spec.duration, fps, rate)
 
 
-def after_simulate(args, arm, results: dict[str, SimulationResult], out_dir) -> dict[str, Path]:
-    """After ``simulate`` (whose results carry what ``play`` needs to reload the arm,
-    :func:`arm_meta`): the playback files (with --html) and ``out_dir/report.html``."""
-    written: dict[str, Path] = {}
-    target = getattr(args, "html", None)
-    if target is not None and results:
-        from ..viz.playback import run_paths
+def write_outputs(
+    args, arm, results: dict[str, SimulationResult], out_dir, metrics=None, figures=None
+) -> dict[str, Path]:
+    """A command's outputs in ``out_dir`` (whose results carry what ``play`` needs to
+    reload the arm, :func:`arm_meta`), through
+    :func:`~dobac_pin.viz.outputs.write_run_outputs`: ``metrics`` (if given), the
+    ``figures``, the playback files (with --html) and ``out_dir/report.html``; each
+    playback and the report said on stdout."""
+    written = write_run_outputs(
+        out_dir,
+        results,
+        arm,
+        metrics=metrics,
+        figures=figures,
+        playback=getattr(args, "html", None),
+        fps=getattr(args, "fps", 30.0),
+    )
+    for name, path in written.playbacks.items():
+        print(f"wrote {path} ({_mb(path)}, playback of {name})")
+    print(f"wrote {written.report}")
+    return written.playbacks
 
-        fps = getattr(args, "fps", 30.0)
-        for name, path in run_paths(Path(target), list(results)).items():
-            written[name] = _write(results[name], arm, path, fps)
-            print(f"wrote {written[name]} ({_mb(written[name])}, playback of {name})")
-    report = write_report(out_dir, playbacks=written.values())
-    print(f"wrote {report}")
-    return written
+
+def after_simulate(args, arm, results: dict[str, SimulationResult], out_dir) -> dict[str, Path]:
+    """The playback files (with --html) and ``out_dir/report.html`` of runs whose
+    metrics are written (:func:`write_outputs` without metrics or figures)."""
+    return write_outputs(args, arm, results, out_dir)

@@ -7,23 +7,22 @@ import warnings
 from pathlib import Path
 
 from .._validation import check_writable
-from ..io import output_folder, write_json
+from ..io import output_folder
 from ..plant.engines import engine_record
 from ..studies.references import check_reference_limits
 from ..studies.runner import DivergenceWarning, run, run_file, warning_records
+from ..viz.outputs import METRICS
 from ..viz.tables import metrics_table
 from .common import PROG
 from .learning import add_learning_options, learning_from_args, report_learning
 from .options import add_record_option, add_run_options, prepare_run
 from .play import (
     add_playback_options,
-    after_simulate,
     arm_meta,
     check_simulate_outputs,
     live_session,
+    write_outputs,
 )
-
-METRICS = "metrics.json"
 
 
 def add_simulate_parser(subparsers) -> None:
@@ -91,20 +90,17 @@ def cmd_simulate(args) -> int:
             )
         runs = outcome.records
         notes = warning_records(caught) + outcome.warnings
-        write_json(
-            out / METRICS,
-            {
-                "robot": arm.name,
-                "window_s": window,
-                "duration_s": spec.duration,
-                "dt_s": spec.controller.dt,
-                "sensor": spec.sensor and spec.sensor.record(),
-                "model_error": spec.model_error and spec.model_error.record(),
-                "engine": _engine(spec, outcome.results),
-                "runs": runs,
-                "warnings": notes,
-            },
-        )
+        metrics = {
+            "robot": arm.name,
+            "window_s": window,
+            "duration_s": spec.duration,
+            "dt_s": spec.controller.dt,
+            "sensor": spec.sensor and spec.sensor.record(),
+            "model_error": spec.model_error and spec.model_error.record(),
+            "engine": _engine(spec, outcome.results),
+            "runs": runs,
+            "warnings": notes,
+        }
         good = {k: v for k, v in runs.items() if "Mz" in v}
         if good:
             print(f"\n{arm.name}: indices of |z1| over the last {window:g} s")
@@ -119,11 +115,14 @@ def cmd_simulate(args) -> int:
         for name, error in outcome.failed.items():
             print(f"{PROG}: {name}: {error}", file=sys.stderr)
         results = {k: r for k, r in outcome.results.items() if not r.diverged}
-        if results:
+
+        def figures() -> list[Path]:
             from ..viz.plots import standard_figures  # (matplotlib: imported when drawing)
 
-            standard_figures(results, out, window=window, paper_mz=(spec.paper or {}).get("Mz"))
-        after_simulate(args, arm, results, out)  # --html playback files and report.html
+            paper_mz = (spec.paper or {}).get("Mz")
+            return standard_figures(results, out, window=window, paper_mz=paper_mz)
+
+        write_outputs(args, arm, results, out, metrics, figures if results else None)
         print(f"wrote {out}/metrics.json and {len(runs)} .npz files")
         for rec in runs.values():
             if rec.get("state_file"):
