@@ -103,7 +103,7 @@ def paper_lines(fig) -> dict[str, list[float]]:
 
 def expected_paper_lines() -> dict[str, list[float]]:
     return {
-        f"± paper Mz, {plots.controller_label(k)}": sorted(s * m for m in mz for s in (1, -1))
+        f"± paper Mz, {plots.display_label(k)}": sorted(s * m for m in mz for s in (1, -1))
         for k, mz in PAPER_MZ.items()
     }
 

@@ -144,9 +144,9 @@ def test_a_nested_gain_and_a_whole_layer(paper):
 @pytest.mark.parametrize(
     "changes, error, hint",
     [
-        ({"adrc.bandwith": 3.0}, GainNotFound, "did you mean adrc.bandwidth"),
-        ({"adrx.bandwidth": 3.0}, ControllerNotFound, "did you mean adrc"),
-        ({"bandwidth": 3.0}, GainNotFound, "did you mean adrc.bandwidth"),
+        ({"adrc.bandwith": 3.0}, GainNotFound, "did you mean 'adrc.bandwidth'"),
+        ({"adrx.bandwidth": 3.0}, ControllerNotFound, "did you mean 'adrc'"),
+        ({"bandwidth": 3.0}, GainNotFound, "did you mean 'adrc.bandwidth'"),
         ({"dob.a": 3.0}, GainNotFound, "dob.observer_bandwidth"),
         ({"dobac.actor_rbf.widht": 3.0}, GainNotFound, "controller1.actor_rbf.width"),
         ({"pd.k1": 3.0}, GainNotFound, "unknown gain 'pd.k1'"),
@@ -209,7 +209,7 @@ def test_a_flag_overrides_the_file(tmp_path):
 @pytest.mark.parametrize(
     "flag, message",
     [
-        ("adrc.bandwith=3", "did you mean adrc.bandwidth"),
+        ("adrc.bandwith=3", "did you mean 'adrc.bandwidth'"),
         ("dobac.actor_rbf.n_nodes=2.5", "must be an integer"),
         ("dobac.actor_rbf.layout=grid", "must be one of"),
         ("dobac.Q=1,x", "must be a number"),

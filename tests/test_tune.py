@@ -42,7 +42,7 @@ def test_the_search_space_reaches_each_gain_and_refuses_what_it_does_not_have():
     assert gains_of(changed, "controller1", arm)["actor_rbf.n_nodes"] == 30
     assert [d.name for d in search_space("adrc")] == ["bandwidth"]
     assert search_space("pd") == ()
-    with pytest.raises(GainNotFound, match="did you mean dob.observer_bandwidth"):
+    with pytest.raises(GainNotFound, match="did you mean 'dob.observer_bandwidth'"):
         apply(spec, "dob", {"observer_bandwith": 3.0})
     with pytest.raises(ConfigError, match="oracle"):
         controller_list(["pd", "oracle"])
@@ -127,12 +127,12 @@ def test_a_damaged_journal_is_refused_and_left_as_it_is(tmp_path):
 @pytest.mark.parametrize(
     ("args", "said"),
     [
-        (["--controllers", "dbo"], "did you mean dob"),
+        (["--controllers", "dbo"], "did you mean 'dob'"),
         (["--controllers", "oracle"], "oracle"),
         (["--budget", "0"], "--budget must be finite and > 0"),
         (["--trials", "0"], "--trials must be an integer >= 1"),
         (["--sensor-seed", "3"], "give --seed"),
-        (["--gain", "adrc.bandwith=300"], "did you mean adrc.bandwidth"),
+        (["--gain", "adrc.bandwith=300"], "did you mean 'adrc.bandwidth'"),
         (["--seed", "-1"], "--seed"),
     ],
 )
