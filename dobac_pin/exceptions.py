@@ -51,7 +51,11 @@ class NameNotFound(DobacError, KeyError):
     def __init__(self, name: str, valid: Iterable[str]) -> None:
         self.name = name
         self.valid = sorted(valid)
-        close = difflib.get_close_matches(name, self.valid, n=3, cutoff=0.4)
+        by_lower = {v.lower(): v for v in self.valid}  # case-insensitive: "PD" is near "pd"
+        close = [
+            by_lower[c]
+            for c in difflib.get_close_matches(str(name).lower(), list(by_lower), n=3, cutoff=0.4)
+        ]
         hint = f"; did you mean {', '.join(close)}?" if close else ""
         shown = ", ".join(self.valid[:12]) + (", ..." if len(self.valid) > 12 else "")
         super().__init__(f"unknown {self.kind} {name!r}{hint} (valid: {shown})")

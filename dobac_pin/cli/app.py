@@ -49,7 +49,16 @@ class Parser(argparse.ArgumentParser):
         refuse_repeats(self)
 
     def error(self, message: str):  # noqa: D401
-        raise UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
+        # argparse's "argument --duration: " before a message that names the option
+        # itself says it twice; main() prefixes the program's name once.
+        head, sep, rest = message.partition(": ")
+        if (
+            sep
+            and head.startswith("argument ")
+            and any(rest.startswith(option) for option in head.removeprefix("argument ").split("/"))
+        ):
+            message = rest
+        raise UsageError(f"{message} (see {self.prog} --help)")
 
 
 def build_parser() -> Parser:

@@ -242,6 +242,14 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     add_sensor_options(p)
 
 
+def case_insensitive(names) -> list[str]:
+    """Controller names as the registry spells them where only their case differs
+    (``--controllers PD`` is pd); others as given (refused later, with a did-you-mean)."""
+    spelled = [*REGISTRY, *(a for e in REGISTRY.values() for a in e.aliases)]
+    known = {n.lower(): n for n in spelled}
+    return [n if n in spelled else known.get(n.lower(), n) for n in names]
+
+
 def controller_names() -> str:
     """Every controller the registry has, each with its aliases: what --controllers takes."""
     return ", ".join(
@@ -495,7 +503,7 @@ def prepare_run(args: argparse.Namespace) -> tuple[Arm, RunSpec, Reference]:
     elif args.window is not None:
         changes["window"] = args.window
     if args.controllers is not None:
-        changes["controllers"] = tuple(args.controllers)
+        changes["controllers"] = tuple(case_insensitive(args.controllers))
     if args.dt is not None:
         changes["controller"] = spec.controller.replace(dt=args.dt)
     plant = spec.plant

@@ -176,8 +176,8 @@ def load_arm(
         urdf = str(path)
     else:
         known = example_robot_names()
-        if text not in known:
-            raise RobotNotFound(text, [*BUILTIN_URDFS, *known])
+        if text not in known:  # the valid ones named: the arms it can load (no floating base)
+            raise RobotNotFound(text, [*BUILTIN_URDFS, *fixed_base_candidates()])
         label = name or text
         try:
             model, visual, q0, urdf = _from_erd(text)

@@ -5,6 +5,7 @@ file or the command line gives it) and built for an arm.
 
 from __future__ import annotations
 
+import difflib
 import warnings
 from dataclasses import dataclass, field
 
@@ -49,8 +50,12 @@ def check_keys(section: str, table: dict, valid) -> None:
     """Refuse a key of ``table`` that is not among ``valid`` (naming the valid ones)."""
     for key in table:
         if key not in valid:
+            close = difflib.get_close_matches(str(key).lower(), [str(v) for v in valid], n=2)
+            hint = f"did you mean {' or '.join(close)}? " if close else ""
             raise ConfigError(
-                f"{section}.{key}", table[key], f"unknown key (valid: {', '.join(sorted(valid))})"
+                f"{section}.{key}",
+                table[key],
+                f"unknown key ({hint}valid: {', '.join(sorted(valid))})",
             )
 
 
@@ -146,8 +151,10 @@ class ReferenceSpec:
 
     def __post_init__(self) -> None:
         if self.kind not in REFERENCE_KEYS:
+            close = difflib.get_close_matches(str(self.kind).lower(), list(REFERENCE_KEYS), n=2)
+            hint = f"did you mean {' or '.join(close)}? " if close else ""
             raise ConfigError(
-                "reference.kind", self.kind, f"must be one of {', '.join(REFERENCE_KEYS)}"
+                "reference.kind", self.kind, f"{hint}must be one of {', '.join(REFERENCE_KEYS)}"
             )
         check_keys("reference", self.params, REFERENCE_KEYS[self.kind])
         if self.kind in ("csv", "waypoints") and not isinstance(self.params.get("file"), str):
