@@ -182,7 +182,7 @@ def test_toml_examples_load_on_their_arm(doc, name, tmp_path):
     robot, text = toml_files(doc)[name]
     path = tmp_path / name
     path.write_text(text)
-    source = ArmSource(robot)
+    source = ArmSource(robot, q_home=dp.load_toml(path).get("arm", {}).get("q_home"))  # as the CLI
     arm = source.load()
     spec = dp.apply_toml(spec_for(source, arm), dp.load_toml(path))
     for payload in spec.plant.payloads:
