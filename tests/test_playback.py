@@ -809,11 +809,11 @@ def test_report_reads_every_metrics_layout(tmp_path, layout, two_link):
     page = write_report(tmp_path).read_text()
     assert all(f"<b>{k}</b> [rad]" in page for k in ("Mz", "mu", "sigma"))
     mz = "0.002" if layout == "payload" else "0.00123"
-    assert f"<td>{mz}</td>" in page
+    assert f"<td>{mz}</td>" in page or f"<td>{mz}<span class='paper'>" in page
     if layout == "simulate":
         assert "diverged at t = 1 s" in page and "<th>joint1</th>" in page  # names from the .npz
-    if layout == "paper":
-        assert "0.0009, 0.0058" in page
+    if layout == "paper":  # each joint's paper Mz beside ours, with the ratio
+        assert "paper 0.0009 &middot; &times;1.4" in page and "paper 0.0058" in page
     if layout == "payload":
         assert "payload [kg]" in page
     if layout == "any_arm":
@@ -842,7 +842,7 @@ def test_report_page_in_the_browser(tmp_path, chromium, two_link):  # noqa: F811
             "Array.from(document.images).map((i) => [i.naturalWidth, i.complete])"
         )
         assert sizes and all(w > 100 and ok for w, ok in sizes)  # the figure really decodes
-        href = loaded.evaluate("document.querySelector('a').href")
+        href = loaded.evaluate("document.querySelector('ul.files a').href")
         assert href == (tmp_path / "controller1.html").resolve().as_uri()
     finally:
         loaded.close()
