@@ -20,6 +20,8 @@ hooks:
   - docs/hooks/api_pages.py
   - docs/hooks/docstrings.py
 
+extra_css:
+  - stylesheets/extra.css   # code names in tables wrap between words only
 theme:
   name: material
   font: false            # no Google Fonts: the built site fetches nothing
