@@ -26,7 +26,12 @@ from ..studies.presets import STUDIES
 from ..studies.references import check_reference_end, held
 from ..studies.spec import ArmSource, RunSpec
 from ..studies.toml import apply_toml, check_arm_table, load_toml
-from .reference_options import PATH_FLAGS, add_reference_options, reference_from_flags
+from .reference_options import (
+    PATH_FLAGS,
+    add_reference_options,
+    case_insensitive,
+    reference_from_flags,
+)
 
 
 class StoreOnce(argparse.Action):
@@ -240,14 +245,6 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     add_engine_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     add_sensor_options(p)
-
-
-def case_insensitive(names) -> list[str]:
-    """Controller names as the registry spells them where only their case differs
-    (``--controllers PD`` is pd); others as given (refused later, with a did-you-mean)."""
-    spelled = [*REGISTRY, *(a for e in REGISTRY.values() for a in e.aliases)]
-    known = {n.lower(): n for n in spelled}
-    return [n if n in spelled else known.get(n.lower(), n) for n in names]
 
 
 def controller_names() -> str:
