@@ -186,3 +186,20 @@ def test_the_reference_flags(tmp_path):
 def test_an_unknown_frame_lists_the_frames(ur5):
     with pytest.raises(dp.exceptions.FrameNotFound, match="tool0"):
         ReferenceSpec("circle", {"frame": "tool1"}).build(ur5, 1.0)
+
+
+def test_a_run_records_the_moved_frame_and_the_playback_draws_its_path(ur5):
+    import json
+    import re
+
+    from dobac_pin.studies import defaults_for
+    from dobac_pin.viz.playback import build_page
+
+    frame = "wrist_3_link"  # not the tool frame: the path drawn is this one's
+    reference = ReferenceSpec("circle", {"radius": 0.05, "frame": frame, "period": 2.0})
+    spec = defaults_for(ur5).replace(duration=0.3, window=None, controllers=("pd",))
+    result = dp.run(spec.replace(reference=reference), arm=ur5, progress=False).results["pd"]
+    assert result.meta["reference_frame"] == frame
+    page = build_page(result, ur5)
+    meta = json.loads(re.search(r'<script id="dobac-playback"[^>]*>(.*?)</script>', page, re.S)[1])
+    assert meta["tool_frame"] == frame and f"end-effector path ({frame})" in page
