@@ -139,7 +139,15 @@ class NameNotFound(DobacError, KeyError):
         self.name = name
         self.valid = sorted(valid)
         short = len(name) <= MAX_NAME_CHARS if isinstance(name, str) else False
-        close = difflib.get_close_matches(name, self.valid, n=3, cutoff=0.4) if short else []
+        by_lower = {v.lower(): v for v in self.valid}  # case-insensitive: "PD" is near "pd"
+        close = (
+            [
+                by_lower[c]
+                for c in difflib.get_close_matches(str(name).lower(), list(by_lower), 3, 0.4)
+            ]
+            if short
+            else []
+        )
         hint = f"; did you mean {', '.join(map(shown, close))}?" if close else ""
         listed = ", ".join(map(shown, self.valid[:12])) + (", ..." if len(self.valid) > 12 else "")
         # Exception's own init (not the next class in a subclass's MRO: GainNotFound is

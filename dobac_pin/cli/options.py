@@ -24,7 +24,12 @@ from ..studies.references import held
 from ..studies.spec import ArmSource, RunSpec
 from ..studies.toml import apply_toml, check_arm_table, load_toml
 from .gain_options import add_gain_option, gain_changes
-from .reference_options import PATH_FLAGS, add_reference_options, reference_from_flags
+from .reference_options import (
+    PATH_FLAGS,
+    add_reference_options,
+    case_insensitive,
+    reference_from_flags,
+)
 
 
 class StoreOnce(argparse.Action):
@@ -491,7 +496,7 @@ def prepare_run(args: argparse.Namespace) -> BoundSpec:
     elif args.window is not None:
         changes["window"] = args.window
     if args.controllers is not None:
-        changes["controllers"] = tuple(args.controllers)
+        changes["controllers"] = tuple(case_insensitive(args.controllers))
     if args.dt is not None:
         changes["law"] = spec.law.replace(dt=args.dt)
     plant = spec.plant
