@@ -27,9 +27,9 @@ import warnings
 
 from ..exceptions import DobacError, one_line
 from .arena import add_arena_parser
+from .arg_types import refuse_repeats
 from .common import PROG
 from .compile import add_compile_parser
-from .options import refuse_repeats
 from .paper import add_paper_parser
 from .play import add_play_parser
 from .robots import add_robots_parser
@@ -44,7 +44,7 @@ class UsageError(DobacError):
 
 class Parser(argparse.ArgumentParser):
     """argparse that reports a usage error in one line (and exit status 2) and refuses a
-    single-value option given twice (:class:`~dobac_pin.cli.options.StoreOnce`): every
+    single-value option given twice (:class:`~dobac_pin.cli.arg_types.StoreOnce`): every
     command's parser is one (``parser_class``)."""
 
     def __init__(self, *args, **kwargs) -> None:

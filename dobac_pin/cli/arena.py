@@ -48,14 +48,9 @@ from ..studies.spec import check_controller_names
 from ..studies.sweep import WORKERS_PER_CORE, cores, sweep
 from ..studies.toml import load_toml
 from ..studies.tuning.ranking import BUDGETS, arm_folder, ranking, tune_arena
+from .arg_types import names, positive_float, positive_int
 from .common import check_workers, executor_kind, make_executor
-from .options import (
-    add_engine_options,
-    engine_changes,
-    names,
-    positive_float,
-    positive_int,
-)
+from .options import add_engine_options, engine_changes
 from .scenario import add_scenario_options, check_scenario_args, show
 
 RECORDS = "arena.jsonl"

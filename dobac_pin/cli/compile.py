@@ -6,7 +6,7 @@ from __future__ import annotations
 import time
 
 from ..studies.precompile import precompile
-from .options import positive_int
+from .arg_types import positive_int
 
 
 def add_compile_parser(subparsers) -> None:

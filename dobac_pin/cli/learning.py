@@ -11,7 +11,7 @@ from ..reference.base import Reference
 from ..sim.metrics import joint_units
 from ..studies.episodes import Learning, state_paths
 from ..studies.spec import RunSpec
-from .options import positive_int
+from .arg_types import positive_int
 
 
 def add_learning_options(p: argparse.ArgumentParser) -> None:

@@ -20,7 +20,7 @@ from ..model.loader import load_arm
 from ..sim.result import SimulationResult
 from ..viz.outputs import write_playback, write_run_outputs
 from ..viz.report import write_report
-from .options import folder, names, positive_float
+from .arg_types import folder, names, positive_float
 
 
 def _add_view_options(p: argparse.ArgumentParser) -> None:

@@ -18,7 +18,7 @@ from pathlib import Path
 from .._validation import check_writable
 from ..exceptions import ConfigError, DobacError
 from ..io import prepare_out_dir
-from .options import refuse_repeats
+from .arg_types import refuse_repeats
 
 
 def has_display() -> bool:

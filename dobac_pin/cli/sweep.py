@@ -41,8 +41,9 @@ from ..studies.sweep import (
     run_points,
     sweep,
 )
+from .arg_types import positive_int
 from .common import PROG, check_workers, executor_kind, make_executor
-from .options import add_run_options, positive_int, prepare_run
+from .options import add_run_options, prepare_run
 from .paths import run_inputs
 
 

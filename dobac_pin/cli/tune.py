@@ -24,8 +24,9 @@ from ..studies.sweep import WORKERS_PER_CORE
 from ..studies.toml import load_toml
 from ..studies.tuning import TUNED, TUNING, controller_list, tune
 from ..studies.tuning.space import BASELINE
+from .arg_types import number, positive_float, positive_int
 from .common import check_workers, executor_kind, make_executor
-from .options import add_run_options, number, positive_float, positive_int, prepare_run
+from .options import add_run_options, prepare_run
 from .scenario import show
 
 DURATION = 10.0  # [s] each trial's run (the metrics over its second half)
