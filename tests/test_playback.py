@@ -147,18 +147,24 @@ def closed_loop_run():
     return arm, dp.simulate(plant, ctl, study.reference, 2.0)
 
 
-def page_blobs(text: str) -> dict:
-    """The commands embedded in a page, decoded: {"objects": [...], "scene": [...],
-    "animation": {...}}."""
-    blobs = json.loads(text.split('id="dobac-commands" type="application/json">')[1].split("<")[0])
+def raw_blobs(text: str) -> dict:
+    """The page's packed commands: {"objects": [b64...], "scene": [...], "runs": [{"scene":
+    [...], "animation": b64}]}."""
+    return json.loads(text.split('id="dobac-commands" type="application/json">')[1].split("<")[0])
 
-    def decode(b64: str) -> dict:
-        return umsgpack.unpackb(gzip.decompress(base64.b64decode(b64)))
 
+def decode(b64: str) -> dict:
+    return umsgpack.unpackb(gzip.decompress(base64.b64decode(b64)))
+
+
+def page_blobs(text: str, run: int = 0) -> dict:
+    """The commands a page runs to show ``run``, decoded: {"objects": [...], "scene": [...]
+    (the page's, then the run's), "animation": {...}}."""
+    blobs = raw_blobs(text)
     return {
         "objects": [decode(b) for b in blobs["objects"]],
-        "scene": [decode(b) for b in blobs["scene"]],
-        "animation": decode(blobs["animation"]),
+        "scene": [decode(b) for b in blobs["scene"] + blobs["runs"][run]["scene"]],
+        "animation": decode(blobs["runs"][run]["animation"]),
     }
 
 
@@ -641,21 +647,103 @@ def test_arm_loaded_without_visuals_gets_them_from_its_urdf(two_link):
     ]
 
 
-def test_run_paths(tmp_path):
-    assert playback.run_paths(tmp_path / "a.html", ["x"]) == {"x": tmp_path / "a.html"}
-    assert playback.run_paths(tmp_path / "a.html", ["x", "y"]) == {
-        "x": tmp_path / "a_x.html",
-        "y": tmp_path / "a_y.html",
-    }
-    assert playback.run_paths(tmp_path, ["x"]) == {"x": tmp_path / "x.html"}
-    assert playback.run_paths(tmp_path / "new_dir", ["x"]) == {"x": tmp_path / "new_dir" / "x.html"}
+def test_playback_path(tmp_path):
+    assert playback.playback_path(tmp_path / "a.html", ["x"]) == tmp_path / "a.html"
+    assert playback.playback_path(tmp_path / "a.html", ["x", "y"]) == tmp_path / "a.html"
+    assert playback.playback_path(tmp_path, ["x"]) == tmp_path / "x.html"
+    assert playback.playback_path(tmp_path, ["x", "y"]) == tmp_path / "playback.html"
+    assert playback.playback_path(tmp_path / "new_dir", ["x"]) == tmp_path / "new_dir" / "x.html"
 
 
-def test_write_html_runs(tmp_path, two_link):
+def test_write_html_runs_writes_one_page_of_every_run(tmp_path, two_link):
     results = {n: synthetic_result(two_link, duration=0.2, controller=n) for n in ("a", "b")}
     written = playback.write_html_runs(results, two_link, tmp_path / "out")
-    assert written == {n: tmp_path / "out" / f"{n}.html" for n in results}
-    assert page_meta(written["b"].read_text())["controller"] == "b"
+    assert written == tmp_path / "out" / "playback.html"
+    assert list((tmp_path / "out").iterdir()) == [written]
+    meta = page_meta(written.read_text())
+    assert [r["name"] for r in meta["runs"]] == ["a", "b"] and meta["controller"] == "a"
+    with pytest.raises(ConfigError, match="at least one run"):
+        playback.build_runs_page({}, two_link)
+
+
+def test_a_page_of_several_runs_holds_the_meshes_once(stl_arm):
+    """Three runs in one page: the robot's objects (the meshes) are the single run's, once
+    each in the file; each run adds only its animation and its paths, and its animation
+    is its own (its sample placements, not the first run's)."""
+    runs = {
+        n: synthetic_result(stl_arm, duration=0.3, controller=n, seed=k)
+        for k, n in enumerate(("controller1", "pd", "oracle"))
+    }
+    one = playback.build_page(runs["controller1"], stl_arm)
+    three = playback.build_runs_page(runs, stl_arm)
+    blobs_one, blobs_three = raw_blobs(one), raw_blobs(three)
+    assert blobs_three["objects"] == blobs_one["objects"]
+    assert all(three.count(b) == 1 for b in blobs_three["objects"])
+    stl = (Path(stl_arm.urdf).parent / "tetra.stl").read_bytes()
+    meshes = sum(len(b) for b in blobs_one["objects"])
+    extra = sum(len(b["animation"]) + sum(map(len, b["scene"])) for b in blobs_three["runs"][1:])
+    meta_extra = len(json.dumps(page_meta(three))) - len(json.dumps(page_meta(one)))
+    assert len(three) - len(one) < extra + meta_extra + 2000  # the picker and separators
+    assert sum(stl in umsgpack.packb(decode(b)) for b in blobs_three["objects"]) == 2
+    assert len(blobs_three["runs"]) == 3 and meshes > 0
+    animations = [page_blobs(three, k)["animation"]["animations"] for k in range(3)]
+    assert animations[0] == page_blobs(one)["animation"]["animations"]
+    assert animations[1] != animations[0] and animations[2] != animations[1]
+
+
+def test_switching_runs_shows_the_other_run_at_the_same_time(chromium, stl_arm, tmp_path):  # noqa: F811
+    """The page lists the runs; picking another at a time t puts every geometry at that
+    run's placement at t (Pinocchio's oMg), keeps the time and the camera, and swaps the
+    legend and the paths; ``#<run>`` opens on that run."""
+    names = ("controller1", "pd", "oracle")
+    runs = {
+        n: synthetic_result(stl_arm, duration=1.0, controller=n, seed=k)
+        for k, n in enumerate(names)
+    }
+    path = playback.write_html_runs(runs, stl_arm, tmp_path / "runs.html", fps=20)
+    gmodel = scene.ArmScene(stl_arm).geometry_model
+    loaded = LoadedPage(chromium, path.resolve().as_uri())
+    try:
+        meta = json.loads(loaded.evaluate("document.getElementById('dobac-playback').textContent"))
+        listed = loaded.evaluate(
+            "Array.from(document.querySelectorAll('#dobac-run option')).map((o) => o.textContent)"
+        )
+        assert listed == list(names) and loaded.evaluate("window.dobacRun") == 0
+        k = 13
+        t, i = meta["runs"][0]["times"][k], meta["runs"][0]["sample_index"][k]
+        loaded.evaluate(JS_SEEK, t)
+        camera = loaded.evaluate("viewer.camera.position.toArray()")
+        before = world_matrices(loaded, list(meta["visuals"]))
+        for run, name in ((2, "oracle"), (1, "pd")):
+            loaded.page.select_option("#dobac-run", str(run))
+            loaded.page.wait_for_function(f"window.dobacReady && window.dobacRun === {run}")
+            assert loaded.evaluate("viewer.animator.actions[0].time") == pytest.approx(t)
+            expected = geometry_placements(stl_arm.model, gmodel, runs[name].q[i])
+            got = world_matrices(loaded, list(meta["visuals"]))
+            for (p, geometry), M in zip(meta["visuals"].items(), got, strict=True):
+                np.testing.assert_allclose(M, expected[geometry], atol=FK_TOL, err_msg=p)
+            legend = loaded.evaluate("document.getElementById('dobac-legend').textContent")
+            assert legend.startswith(f"stl_arm \u00b7 {name} \u00b7 1 s")
+            end = loaded.evaluate("""() => Array.from(viewer.scene_tree.find(["meshcat",
+              "paths", "end_effector", "<object>"]).object.geometry.attributes.position.array
+              .slice(-3))""")
+            np.testing.assert_allclose(
+                end, scene.tool_positions(stl_arm, runs[name].q[[-1]])[0], atol=FK_TOL
+            )
+        moved = max(np.abs(a - b).max() for a, b in zip(before, got, strict=True))
+        assert moved > 1e-2  # another run: another pose at the same time
+        assert loaded.evaluate("viewer.camera.position.toArray()") == camera
+        assert loaded.errors == []
+    finally:
+        loaded.close()
+    opened = LoadedPage(chromium, path.resolve().as_uri() + "#oracle")
+    try:
+        assert opened.evaluate("[window.dobacRun, document.getElementById('dobac-run').value]") == [
+            2,
+            "2",
+        ]
+    finally:
+        opened.close()
 
 
 # --------------------------------------------------------------------------- the command line
@@ -727,7 +815,7 @@ def test_play_reloads_a_urdf_arm_from_its_metadata(tmp_path, stl_arm, capsys):
     assert args.func(args) == 0 and (tmp_path / "o.html").is_file()
 
 
-def test_after_simulate_writes_one_file_per_run_and_the_report(tmp_path, two_link, capsys):
+def test_after_simulate_writes_one_page_of_every_run_and_the_report(tmp_path, two_link, capsys):
     results = {
         n: synthetic_result(two_link, duration=0.3, controller=n) for n in ("controller1", "pd")
     }
@@ -737,9 +825,11 @@ def test_after_simulate_writes_one_file_per_run_and_the_report(tmp_path, two_lin
         ["simulate", "--robot", "two_link_planar", "--html", str(tmp_path / "play.html")]
     )
     written = after_simulate(args, two_link, results, tmp_path)
-    assert written == {n: tmp_path / f"play_{n}.html" for n in results}
-    report = (tmp_path / "report.html").read_text()
-    assert 'href="play_controller1.html"' in report and 'href="play_pd.html"' in report
+    assert written == tmp_path / "play.html"
+    assert [r["name"] for r in page_meta(written.read_text())["runs"]] == list(results)
+    assert not list(tmp_path.glob("play_*.html"))
+    assert 'href="play.html"' in (tmp_path / "report.html").read_text()
+    assert "playback of controller1, pd" in capsys.readouterr().out
 
 
 # --------------------------------------------------------------------------- the report
@@ -858,3 +948,19 @@ def test_play_through_the_command_line(tmp_path, two_link, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("dobac-pin: error: ") for line in err)
     assert "is not a file" in err[0] and "--fps" in err[1]
+
+
+def test_play_puts_several_results_in_one_page(tmp_path, two_link, stl_arm, capsys):
+    for k, n in enumerate(("controller1", "pd")):
+        synthetic_result(two_link, duration=0.3, controller=n, seed=k).save(tmp_path / f"{n}.npz")
+    npz = [str(tmp_path / "controller1.npz"), str(tmp_path / "pd.npz")]
+    assert cli.main(["play", *npz, "--fps", "10"]) == 0
+    page_ = tmp_path / "playback.html"
+    assert [r["name"] for r in page_meta(page_.read_text())["runs"]] == ["controller1", "pd"]
+    assert "2 runs: controller1, pd" in capsys.readouterr().out
+    synthetic_result(stl_arm, duration=0.3).save(tmp_path / "other.npz")
+    assert cli.main(["play", npz[0], str(tmp_path / "other.npz")]) == 2
+    assert cli.main(["play", *npz, "--meshcat"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("dobac-pin: error: ") for line in err)
+    assert "one page plays runs of one arm" in err[0] and "one result at a time" in err[1]

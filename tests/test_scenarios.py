@@ -51,11 +51,13 @@ def test_paper_simulation_end_to_end(tmp_path, capsys):
         assert (tmp_path / f"{png}.png").stat().st_size > 10_000
     out = capsys.readouterr().out
     assert "controller1" in out and "0.0058" in out
-    for name in ("controller1", "controller2", "pd", "oracle"):
-        page = (tmp_path / "play" / f"{name}.html").read_text()
-        assert "set_animation" in page or "animation" in page
+    # One playback page of the four runs (the meshes once), listing them.
+    assert [p.name for p in (tmp_path / "play").iterdir()] == ["playback.html"]
+    page = (tmp_path / "play" / "playback.html").read_text()
+    meta = json.loads(page.split('id="dobac-playback" type="application/json">')[1].split("<")[0])
+    assert [r["name"] for r in meta["runs"]] == ["controller1", "controller2", "pd", "oracle"]
     report = (tmp_path / "report.html").read_text()
-    assert "controller1" in report and "play/controller1.html" in report
+    assert "controller1" in report and "play/playback.html" in report
 
 
 def test_paper_payload_end_to_end(tmp_path, capsys):

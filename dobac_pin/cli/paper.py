@@ -65,7 +65,7 @@ def add_paper_parser(subparsers) -> None:
 def _prepare(args, arm: Arm, specs: list[RunSpec], runs: list[str]) -> None:
     """After :func:`~.scenario.check_scenario_args` (--duration, --out), what else a
     study's command line decides, checked before the first tick: each run's size (memory,
-    work), --record-every against the run, each --html playback file of ``runs``; then,
+    work), --record-every against the run, the --html playback page of ``runs``; then,
     the --out folder is made after, by :func:`~dobac_pin.io.output_folder` (nothing is
     left behind by a refusal, nor by a run that fails or is stopped)."""
     for spec in specs:
@@ -74,10 +74,10 @@ def _prepare(args, arm: Arm, specs: list[RunSpec], runs: list[str]) -> None:
     check_playback_files(args.html, runs, arm, specs[0])
     outputs = [("--out", args.out / name, name) for name in ("metrics.json", "report.html")]
     if args.html:
-        from ..viz.playback import run_paths
+        from ..viz.playback import playback_path
 
-        playbacks = run_paths(args.html, runs).items()
-        outputs += [("--html", path, f"the playback of {n}") for n, path in playbacks]
+        role = f"the playback of {', '.join(runs)}"
+        outputs.append(("--html", playback_path(args.html, runs), role))
     check_paths(outputs)  # no playback over the study's own files (--html OUT/report.html)
 
 
@@ -89,7 +89,8 @@ def _finish(
     written = write_run_outputs(args.out, results, arm, playback=args.html or None)
     print(
         f"\nwrote {args.out}/metrics.json, {n_runs} .npz files, {len(figures)} figures, "
-        f"{len(written.playbacks)} playbacks, {written.report}"
+        + (f"the playback {written.playback}, " if written.playback else "")
+        + f"{written.report}"
     )
     if not args.no_show:
         show(figures)

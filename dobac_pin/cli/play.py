@@ -1,9 +1,11 @@
 """Command-line pieces for browser playback: ``dobac-pin play`` and ``simulate --html/--meshcat``.
 
-    dobac-pin play RESULT.npz [--html FILE | --meshcat] [--fps N] [--speed X]
-                   [--zmq-url URL] [--robot NAME_OR_PATH] [--lock J,...] [--package-dir DIR]
+    dobac-pin play RESULT.npz [RESULT.npz ...] [--html FILE | --meshcat] [--fps N]
+                   [--speed X] [--zmq-url URL] [--robot NAME_OR_PATH] [--lock J,...]
+                   [--package-dir DIR]
 
-Without ``--html`` or ``--meshcat``, ``play`` writes RESULT.html beside the result.
+Without ``--html`` or ``--meshcat``, ``play`` writes RESULT.html beside the result (for
+several results, one page that switches between them: playback.html beside the first).
 Bad input raises :class:`dobac_pin.exceptions.DobacError` subclasses, which the command
 line prints as one line (exit status 2).
 """
@@ -18,7 +20,7 @@ from .._validation import check_paths, check_writable
 from ..exceptions import ConfigError, DobacError, shown
 from ..model.loader import load_arm
 from ..sim.result import SimulationResult
-from ..viz.outputs import write_playback, write_run_outputs
+from ..viz.outputs import PLAYBACK, write_playback, write_run_outputs
 from ..viz.report import write_report
 from .options import folder, names, positive_float
 
@@ -49,11 +51,19 @@ def add_play_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "play",
         help="play a saved result in a browser (an offline HTML file, or live Meshcat)",
-        description="Turn a result (.npz) into one self-contained HTML file that plays it as a "
-        "Meshcat animation (default: RESULT.html beside it), or replay it live "
-        "with --meshcat (a server on 127.0.0.1 only, stopped at the end).",
+        description="Turn results (.npz) into one self-contained HTML file that plays them as "
+        "a Meshcat animation, the meshes stored once and a list switching between the runs "
+        "(default: RESULT.html beside a single result, playback.html beside the first of "
+        "several), or replay one live with --meshcat (a server on 127.0.0.1 only, stopped "
+        "at the end).",
     )
-    p.add_argument("result", type=Path, metavar="RESULT.npz", help="a result written by simulate")
+    p.add_argument(
+        "result",
+        type=Path,
+        nargs="+",
+        metavar="RESULT.npz",
+        help="results written by simulate (several: runs of one arm, played in one page)",
+    )
     how = p.add_mutually_exclusive_group()
     how.add_argument("--html", type=Path, metavar="FILE", help="write the playback to FILE")
     how.add_argument(
@@ -91,7 +101,8 @@ def add_playback_options(parser: argparse.ArgumentParser) -> None:
         "--html",
         type=Path,
         metavar="FILE",
-        help="write a playback HTML file (FILE_<run>.html for several runs)",
+        help="write the playback HTML file, one page for every run (a folder: "
+        "DIR/<run>.html for one run, DIR/playback.html for several)",
     )
     parser.add_argument(
         "--meshcat",
@@ -164,33 +175,64 @@ def _mb(path: Path) -> str:
     return f"{path.stat().st_size / 1e6:.1f} MB"
 
 
+def _run_names(paths: list[Path], results: list[SimulationResult]) -> list[str]:
+    """Each result's name in the page: its controller, else its file's stem (the stem
+    for every run when two controllers coincide)."""
+    names = [r.controller or p.stem for p, r in zip(paths, results, strict=True)]
+    if len(set(names)) < len(names):
+        names = [p.stem for p in paths]
+    if len(set(names)) < len(names):
+        raise ConfigError("RESULT", " ".join(map(str, paths)), "names one run twice")
+    return names
+
+
 def cmd_play(args) -> int:
+    live = bool(args.meshcat or args.zmq_url)
     if args.html is not None and args.zmq_url:
         raise ConfigError("--zmq-url", args.zmq_url, "is for live playback (--meshcat), not --html")
-    path = args.html if args.html is not None else args.result.with_suffix(".html")
-    result = _load_result(args.result)
-    if not (args.meshcat or args.zmq_url):
+    if live and len(args.result) > 1:
+        raise ConfigError(
+            "RESULT", " ".join(map(str, args.result)), "is one result at a time with --meshcat"
+        )
+    results = [_load_result(p) for p in args.result]
+    first = args.result[0]
+    if args.html is not None:
+        path = args.html
+    elif len(results) == 1:
+        path = first.with_suffix(".html")
+    else:
+        path = first.parent / PLAYBACK
+    names = _run_names(args.result, results)
+    if not live:
         check_writable("--html", path)
-    arm = resolve_arm(result, args.robot, args.lock, args.package_dir)
-    if not (args.meshcat or args.zmq_url):
+    arm = resolve_arm(results[0], args.robot, args.lock, args.package_dir)
+    for p, r in zip(args.result[1:], results[1:], strict=True):
+        if (r.robot or None) != (results[0].robot or None) or r.q.shape[1:] != (arm.nq,):
+            raise ConfigError(
+                "RESULT",
+                str(p),
+                f"is a run of {r.robot or 'another arm'}, {first} of {arm.name}: "
+                "one page plays runs of one arm",
+            )
+    if not live:
         outputs = [("--html", path, "the playback")]
         if (path.parent / "report.html").is_file():  # play updates the folder's report
             outputs.append(("--html", path.parent / "report.html", "the folder's report.html"))
-        check_paths(
-            outputs,
-            [("RESULT", args.result, "the result"), ("--robot", arm.urdf, "the arm's URDF")],
-        )
-    page = not (args.meshcat or args.zmq_url) and result.dt > 0
+        inputs = [("RESULT", p, "a result") for p in args.result]
+        check_paths(outputs, [*inputs, ("--robot", arm.urdf, "the arm's URDF")])
     from ..viz.animation import check_playback
     from ..viz.live import play
 
-    check_playback(arm, result.duration, args.fps, 1.0 / result.dt if page else None)
-    if args.meshcat or args.zmq_url:
-        play(result, arm, speed=args.speed, zmq_url=args.zmq_url, fps=args.fps, wait=math.inf)
+    for r in results:
+        page = not live and r.dt > 0
+        check_playback(arm, r.duration, args.fps, 1.0 / r.dt if page else None)
+    if live:
+        play(results[0], arm, speed=args.speed, zmq_url=args.zmq_url, fps=args.fps, wait=math.inf)
         print("playback done; the server is stopped (the tab keeps the last frame)")
         return 0
-    out = write_playback(result, arm, path, args.fps)
-    print(f"wrote {out} ({_mb(out)}; open it in any browser, offline)")
+    out = write_playback(dict(zip(names, results, strict=True)), arm, path, args.fps)
+    runs = f", {len(names)} runs: {', '.join(names)}" if len(names) > 1 else ""
+    print(f"wrote {out} ({_mb(out)}{runs}; open it in any browser, offline)")
     if (out.parent / "report.html").is_file():  # the folder's report now links it too
         write_report(out.parent)
     return 0
@@ -220,7 +262,7 @@ def live_session(args, arm):
 
 
 def check_simulate_outputs(args, arm, spec) -> None:
-    """Before ``simulate`` runs anything: every ``--html`` file it will write can be
+    """Before ``simulate`` runs anything: the ``--html`` page it will write can be
     written, and the playbacks fit the run's sample rate and the memory budget."""
     check_playback_files(
         getattr(args, "html", None), list(spec.controllers), arm, spec, getattr(args, "fps", 30.0)
@@ -228,28 +270,29 @@ def check_simulate_outputs(args, arm, spec) -> None:
 
 
 def check_playback_files(target, runs: list[str], arm, spec, fps: float = 30.0) -> None:
-    """Before anything runs: the playback file of each of ``runs`` that ``--html TARGET``
-    names (:func:`dobac_pin.viz.playback.run_paths`) can be written, and a playback of a
-    run of ``spec`` fits its sample rate and the memory budget (nothing without a target)."""
+    """Before anything runs: the one playback page of ``runs`` that ``--html TARGET``
+    names (:func:`dobac_pin.viz.playback.playback_path`) can be written, and a playback of
+    a run of ``spec`` fits its sample rate and the memory budget (nothing without a
+    target)."""
     if target is None:
         return
     from ..viz.animation import check_playback
-    from ..viz.playback import run_paths
+    from ..viz.playback import playback_path
 
-    for path in run_paths(Path(target), runs).values():
-        check_writable("--html", path)
+    check_writable("--html", playback_path(Path(target), runs))
     rate = 1.0 / (spec.law.dt * spec.record_every)  # [samples/s]
     check_playback(arm, spec.duration, fps, rate)
 
 
 def write_outputs(
     args, arm, results: dict[str, SimulationResult], out_dir, metrics=None, figures=None
-) -> dict[str, Path]:
+) -> Path | None:
     """A command's outputs in ``out_dir`` (whose results carry what ``play`` needs to
     reload the arm, :func:`arm_meta`), through
     :func:`~dobac_pin.viz.outputs.write_run_outputs`: ``metrics`` (if given), the
-    ``figures``, the playback files (with --html) and ``out_dir/report.html``; each
-    playback and the report said on stdout."""
+    ``figures``, the one playback page of every run (with --html) and
+    ``out_dir/report.html``; the playback and the report said on stdout. Returns the
+    playback page (None without --html)."""
     written = write_run_outputs(
         out_dir,
         results,
@@ -259,13 +302,14 @@ def write_outputs(
         playback=getattr(args, "html", None),
         fps=getattr(args, "fps", 30.0),
     )
-    for name, path in written.playbacks.items():
-        print(f"wrote {path} ({_mb(path)}, playback of {name})")
+    if written.playback is not None:
+        runs = ", ".join(written.played)
+        print(f"wrote {written.playback} ({_mb(written.playback)}, playback of {runs})")
     print(f"wrote {written.report}")
-    return written.playbacks
+    return written.playback
 
 
-def after_simulate(args, arm, results: dict[str, SimulationResult], out_dir) -> dict[str, Path]:
-    """The playback files (with --html) and ``out_dir/report.html`` of runs whose
+def after_simulate(args, arm, results: dict[str, SimulationResult], out_dir) -> Path | None:
+    """The playback page (with --html) and ``out_dir/report.html`` of runs whose
     metrics are written (:func:`write_outputs` without metrics or figures)."""
     return write_outputs(args, arm, results, out_dir)

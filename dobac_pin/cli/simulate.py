@@ -49,9 +49,9 @@ def add_simulate_parser(subparsers) -> None:
 def simulate_outputs(args, spec, out: Path) -> list[PathRole]:
     """Every file ``simulate`` writes, by the option that places it and what it is: into
     ``out`` the metrics, each run's result, the figures and the report; the ``--html``
-    playbacks wherever they go; the ``--save-state`` files."""
+    playback wherever it goes; the ``--save-state`` files."""
     from ..viz.learning import FIGURE
-    from ..viz.playback import run_paths
+    from ..viz.playback import playback_path
     from ..viz.plots import STANDARD_FIGURES
     from ..viz.report import REPORT
 
@@ -60,8 +60,8 @@ def simulate_outputs(args, spec, out: Path) -> list[PathRole]:
     writes += [("--out", out / run_file(n), f"the result of {n}") for n in names]
     html = getattr(args, "html", None)
     if html is not None:
-        paths = run_paths(Path(html), names)
-        writes += [("--html", p, f"the playback of {n}") for n, p in paths.items()]
+        role = f"the playback of {', '.join(names)}"
+        writes.append(("--html", playback_path(Path(html), names), role))
     save = getattr(args, "save_state", None)
     if save is not None:
         paths = state_paths(save, names)

@@ -15,6 +15,7 @@ from ..sim.result import SimulationResult
 from .report import write_report
 
 METRICS = "metrics.json"
+PLAYBACK = "playback.html"  # a folder's one playback page of several runs
 
 
 @dataclass
@@ -24,23 +25,30 @@ class RunOutputs:
     Attributes:
         metrics: The metrics file, or None when none was given to write.
         figures: The figures drawn.
-        playbacks: Each run's playback page, by run name.
+        playback: The one playback page of every run (None: none asked for, or no run).
+        played: The runs that page plays, by name, in its list's order.
         report: The folder's ``report.html``.
     """
 
     metrics: Path | None
     figures: list[Path] = field(default_factory=list)
-    playbacks: dict[str, Path] = field(default_factory=dict)
+    playback: Path | None = None
+    played: list[str] = field(default_factory=list)
     report: Path | None = None
 
 
-def write_playback(result: SimulationResult, arm: Arm, path: Path, fps: float = 30.0) -> Path:
-    """One run's offline playback page at ``path`` (:func:`~dobac_pin.viz.playback.write_html`);
-    a file that cannot be written is a ConfigError naming it."""
-    from .playback import write_html  # (meshcat's scene: only for a playback)
+def write_playback(
+    results: Mapping[str, SimulationResult], arm: Arm, target: Path, fps: float = 30.0
+) -> Path:
+    """The offline playback page of ``results`` (by name), one page for every run with the
+    meshes once (:func:`~dobac_pin.viz.playback.write_html_runs`), at ``target`` (a file,
+    or a folder: :func:`~dobac_pin.viz.playback.playback_path`); a file that cannot be
+    written is a ConfigError naming it."""
+    from .playback import playback_path, write_html_runs  # (meshcat's scene: only here)
 
+    path = playback_path(target, list(results))
     try:
-        return write_html(result, arm, path, fps=fps)
+        return write_html_runs(results, arm, path, fps=fps)
     except OSError as exc:
         raise ConfigError(
             "--html", str(path), f"cannot be written ({exc.strerror or exc})"
@@ -65,22 +73,22 @@ def write_run_outputs(
         arm: The arm they ran on.
         metrics: What to write as ``out_dir/metrics.json`` (None: it is written already).
         figures: Draws the command's figures into the folder, returning their paths.
-        playback: Where the playback pages go (:func:`~dobac_pin.viz.playback.run_paths`:
-            a folder, or a file name), None for none.
+        playback: Where the one playback page of the runs goes
+            (:func:`~dobac_pin.viz.playback.playback_path`: a folder, or a file name),
+            None for none.
         fps: The playback's frame rate [1/s].
 
     Returns:
         :class:`RunOutputs`: the files written; the report, last, links the playbacks
-        and embeds the folder's figures.
+        (its page) and embeds the folder's figures.
     """
-    from .playback import run_paths  # (meshcat's scene: only for a playback)
-
     out_dir = Path(out_dir)
     written = RunOutputs(write_json(out_dir / METRICS, metrics) if metrics is not None else None)
     if figures is not None:
         written.figures = list(figures())
     if playback is not None and results:
-        for name, path in run_paths(Path(playback), list(results)).items():
-            written.playbacks[name] = write_playback(results[name], arm, path, fps)
-    written.report = write_report(out_dir, playbacks=written.playbacks.values())
+        written.playback = write_playback(results, arm, Path(playback), fps)
+        written.played = list(results)
+    playbacks = [] if written.playback is None else [written.playback]
+    written.report = write_report(out_dir, playbacks=playbacks)
     return written

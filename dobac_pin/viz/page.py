@@ -5,7 +5,10 @@ Meshcat server would send it. No server is started and the page fetches nothing:
 command is the msgpack blob meshcat's server would send, gzip-compressed and base64-encoded
 in the page, inflated there by the browser's DecompressionStream and handed to the viewer.
 The page clones the robot's objects into the ghost's nodes with a translucent material
-(the meshes are stored once), points the orbit controls at the camera target, sets
+(the meshes are stored once), points the orbit controls at the camera target, shows one
+run (``#<run>`` in the address picks which) and, for several, a list that switches runs
+at the time shown, keeping the camera (each run's paths and animation replace the
+last's; the meshes are stored once for every run), sets
 ``window.dobacReady = true`` once everything is loaded, and shows an error box if
 something fails. Every JSON embedded in it is escaped so that no name can close its
 ``<script>`` element.
@@ -107,12 +110,15 @@ body {{ margin: 0; font: 13px/1.4 system-ui, sans-serif; }}
 #dobac-legend b {{ font-weight: 600; }}
 #dobac-legend i {{ display: inline-block; width: 18px; height: 3px; margin: 0 6px 3px 0;
   vertical-align: middle; }}
+#dobac-runs {{ position: absolute; left: 10px; top: 10px; padding: 4px 8px;
+  background: rgba(255, 255, 255, 0.85); border-radius: 4px; color: #222; }}
+#dobac-runs select {{ font: inherit; }}
 #dobac-error {{ position: absolute; left: 10px; top: 10px; color: #b00; background: #fff; }}
 </style>
 </head>
 <body>
 <div id="meshcat-pane"></div>
-<div id="dobac-legend">{legend}</div>
+{runs}<div id="dobac-legend">{legend}</div>
 <script>
 {bundle}
 </script>
@@ -160,6 +166,29 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
     fail("this browser has no DecompressionStream: open the file in a browser from 2023 on");
     return;
   }}
+  // One run at a time: its paths and first placements, then its animation, at the time
+  // shown before and playing or paused as before (the camera stays where it is).
+  var legendBox = document.getElementById("dobac-legend");
+  function show(k) {{
+    // The time shown is the clips' (a seek sets it, the scrubber's lags when paused).
+    var a = viewer.animator, playing = a.playing;
+    var time = a.actions.length ? a.actions[0].time : a.time;
+    return run(blobs.runs[k].scene).then(function () {{
+      return run([blobs.runs[k].animation]);
+    }}).then(function () {{
+      if (window.dobacRun !== undefined) {{
+        if (!playing) a.pause();
+        a.seek(time);
+        a.display_progress(time);
+      }}
+      window.dobacRun = k;
+      legendBox.innerHTML = meta.runs[k].legend;
+      viewer.set_dirty();
+    }});
+  }}
+  var picker = document.getElementById("dobac-run");
+  var wanted = decodeURIComponent(window.location.hash.slice(1));
+  var first = Math.max(0, meta.runs.findIndex(function (r) {{ return r.name === wanted; }}));
   run(blobs.objects).then(function () {{
     ghost(meta.ghost.pairs);
     return run(blobs.scene);
@@ -167,9 +196,15 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
     var c = meta.camera.target;  // world (x, y, z) is three.js (x, z, -y)
     viewer.controls.target.set(c[0], c[2], -c[1]);
     viewer.controls.update();
-    return run([blobs.animation]);
+    return show(first);
   }}).then(function () {{
-    viewer.set_dirty();
+    if (picker) {{
+      picker.value = String(first);
+      picker.addEventListener("change", function () {{
+        window.dobacReady = false;
+        show(Number(picker.value)).then(function () {{ window.dobacReady = true; }}).catch(fail);
+      }});
+    }}
     window.dobacReady = true;
   }}).catch(fail);
 }})();
@@ -179,21 +214,30 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 """
 
 
+def run_picker(names: list[str]) -> str:
+    """The list that switches runs (none for one run): each run's (escaped) name."""
+    if len(names) < 2:
+        return ""
+    options = "".join(f'<option value="{k}">{html.escape(n)}</option>' for k, n in enumerate(names))
+    return (
+        f'<div id="dobac-runs"><label>run <select id="dobac-run">{options}</select></label>'
+        f" &middot; {len(names)} runs, the same time shown on switching</div>"
+    )
+
+
 def render_page(
-    title: str,
-    legend_html: str,
-    meta: dict,
-    objects: list[dict],
-    scene: list[dict],
-    animation: dict,
+    title: str, meta: dict, objects: list[str], scene: list[str], runs: list[dict]
 ) -> str:
-    """The page: ``objects`` (the robot's ``set_object``), then the ghost cloned from them
-    along ``meta["ghost"]["pairs"]``, then ``scene`` (transforms, paths, camera), then
-    ``animation``. ``legend_html`` is HTML (see :func:`legend`), ``title`` is text."""
-    blobs = {"objects": pack(objects), "scene": pack(scene), "animation": pack([animation])[0]}
+    """The page: ``objects`` (the robot's ``set_object``, packed by :func:`pack`), then the
+    ghost cloned from them along ``meta["ghost"]["pairs"]``, then ``scene`` (the floor, the
+    camera), then the run shown: ``runs[k]["scene"]`` (its first placements, its paths) and
+    ``runs[k]["animation"]`` (one packed ``set_animation``). ``meta["runs"][k]`` names run
+    k and holds its legend's HTML (see :func:`legend`); ``title`` is text."""
+    blobs = {"objects": objects, "scene": scene, "runs": runs}
     return _PAGE.format(
         title=html.escape(title),
-        legend=legend_html,
+        runs=run_picker([r["name"] for r in meta["runs"]]),
+        legend=meta["runs"][0]["legend"],
         bundle=meshcat_bundle(),
         meta=script_json(meta),
         commands=script_json(blobs),

@@ -1,4 +1,5 @@
-"""Static browser playback: a saved run as one self-contained Meshcat HTML file.
+"""Static browser playback: saved runs as one self-contained Meshcat HTML file (one run,
+or several of one arm that the page switches between, the meshes stored once).
 
 The pieces, one module each: :mod:`.scene` (the arm's visuals as Pinocchio's
 MeshcatVisualizer draws them, the ghost, the paths), :mod:`.camera` (a camera that holds
@@ -8,6 +9,7 @@ the arm), :mod:`.animation` (the frames and the ``set_animation`` that plays the
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +20,8 @@ from ..model.arm import Arm
 from ..sim.result import SimulationResult
 from .animation import animation_command, check_playback, frame_indices, node_placements
 from .camera import arm_points, camera_commands, camera_fit
-from .page import legend, render_page
+from .outputs import PLAYBACK
+from .page import legend, pack, render_page
 from .scene import (
     GHOST,
     GHOST_COLOR,
@@ -35,7 +38,7 @@ from .scene import (
     tool_positions,
 )
 
-FORMAT = 2  # of the page's dobac-playback metadata: 2 = one node per geometry
+FORMAT = 3  # of the page's dobac-playback metadata: 2 = one node per geometry, 3 = meta.runs
 
 
 def _check_result(result: SimulationResult, arm: Arm) -> None:
@@ -55,45 +58,90 @@ def _check_result(result: SimulationResult, arm: Arm) -> None:
         )
 
 
-def build_page(
-    result: SimulationResult, arm: Arm, fps: float = 30.0, ghost: bool = True, paths: bool = True
-) -> str:
-    """The playback page of ``result`` on ``arm``, as HTML text (see :func:`write_html`)."""
+def _run_part(
+    name: str,
+    result: SimulationResult,
+    arm: Arm,
+    arm_scene: ArmScene,
+    fps: float,
+    ghost: bool,
+    paths: bool,
+) -> tuple[dict, list[dict], dict, np.ndarray]:
+    """One run of a page: (its metadata, its paths' commands, its ``set_animation``, the
+    configurations the camera must hold). Its keyframes are dropped once packed by the
+    caller, so that a page of several runs holds one run's placements at a time."""
     _check_result(result, arm)
     rate = 1.0 / result.dt if result.dt > 0 else None
     check_playback(arm, float(result.t[-1] - result.t[0]) if result.n else 0.0, fps, rate)
     times, idx = frame_indices(result, fps)
     q = np.asarray(result.q, dtype=float)
     q_ref = np.asarray(result.q_ref, dtype=float)
-    arm_scene = ArmScene(arm)
     roots = {ROBOT: q[idx], GHOST: q_ref[idx]} if ghost else {ROBOT: q[idx]}
     placements = node_placements(arm_scene, roots)
-
-    # Each node's first placement sets its mesh scale, which the animation keeps.
-    scene = style_commands() + arm_scene.floor_commands()
-    scene += [set_transform(p, frames[0]) for p, frames in placements.items()]
     ee_color = path_color(result.controller)
     # The frame a task-space reference moves (its path drawn: the frame's targets, which
     # the joint reference reaches to the IK's tolerance), else the tool frame.
     frame = result.meta.get("reference_frame", arm.tool_frame)
+    scene = []
     if paths:
         keep = path_indices(len(q))
         scene.append(end_effector_path(tool_positions(arm, q[keep], frame=frame), ee_color))
         scene.append(reference_path(tool_positions(arm, q_ref[keep], frame=frame)))
-    target, distance = camera_fit(arm_points(arm, np.concatenate([q[idx], q_ref[idx]])))
-    scene += camera_commands(target, distance)
-
     meta = {
-        "format": FORMAT,
-        "robot": arm.name,
+        "name": name,
         "controller": result.controller,
-        "fps": float(fps),
         "dt": float(result.dt),
         "duration": float(result.duration),
         "frames": len(times),
         "times": [float(x) for x in times],
         "sample_index": [int(i) for i in idx],
         "tool_frame": frame,
+        "legend": legend(
+            arm.name,
+            result.controller or name,
+            result.duration,
+            frame,
+            ee_color if paths else None,
+            ghost,
+        ),
+    }
+    first = [set_transform(p, frames[0]) for p, frames in placements.items()]
+    return (
+        meta,
+        first + scene,
+        animation_command(placements, fps),
+        np.concatenate([q[idx], q_ref[idx]]),
+    )
+
+
+def build_runs_page(
+    results: Mapping[str, SimulationResult],
+    arm: Arm,
+    fps: float = 30.0,
+    ghost: bool = True,
+    paths: bool = True,
+) -> str:
+    """One playback page of several runs of ``arm`` (see :func:`write_html_runs`), as HTML
+    text: the meshes once, each run's animation and paths, a list to switch between them."""
+    if not results:
+        raise ConfigError("results", "{}", "is empty: give at least one run to play")
+    arm_scene = ArmScene(arm)
+    runs, held = [], []
+    for name, result in results.items():
+        meta, commands, animation, qs = _run_part(name, result, arm, arm_scene, fps, ghost, paths)
+        runs.append((meta, pack(commands), pack([animation])[0]))
+        held.append(qs)
+    # Each node's first placement sets its mesh scale, which the animation keeps; the
+    # camera, set once, holds every run (switching runs keeps it where the user put it).
+    target, distance = camera_fit(arm_points(arm, np.concatenate(held)))
+    scene = style_commands() + arm_scene.floor_commands() + camera_commands(target, distance)
+    first = {k: v for k, v in runs[0][0].items() if k not in ("name", "legend")}
+    meta = {
+        "format": FORMAT,
+        "robot": arm.name,
+        "fps": float(fps),
+        **first,  # the run shown first, as a page of one run has always said
+        "runs": [m for m, _, _ in runs],
         "roots": {
             "robot": ROBOT,
             "ghost": GHOST if ghost else None,
@@ -107,22 +155,22 @@ def build_page(
         },
         "camera": {"target": [float(x) for x in target], "distance": distance},
     }
-    controller = result.controller or "run"
+    shown = runs[0][0]
+    what = (shown["controller"] or shown["name"]) if len(runs) == 1 else f"{len(runs)} runs"
     return render_page(
-        title=f"{arm.name}: {controller} ({result.duration:.3g} s)",
-        legend_html=legend(
-            arm.name,
-            controller,
-            result.duration,
-            frame,
-            ee_color if paths else None,
-            ghost,
-        ),
+        title=f"{arm.name}: {what} ({shown['duration']:.3g} s)",
         meta=meta,
-        objects=arm_scene.objects,
-        scene=scene,
-        animation=animation_command(placements, fps),
+        objects=pack(arm_scene.objects),
+        scene=pack(scene),
+        runs=[{"scene": s, "animation": a} for _, s, a in runs],
     )
+
+
+def build_page(
+    result: SimulationResult, arm: Arm, fps: float = 30.0, ghost: bool = True, paths: bool = True
+) -> str:
+    """The playback page of ``result`` on ``arm``, as HTML text (see :func:`write_html`)."""
+    return build_runs_page({result.controller or "run": result}, arm, fps, ghost, paths)
 
 
 def write_html(
@@ -143,21 +191,28 @@ def write_html(
     return write_atomic(path, lambda f: f.write(text.encode("utf-8")))
 
 
-def run_paths(target: str | Path, names: list[str]) -> dict[str, Path]:
-    """Where the playbacks of several runs go: DIR/<run>.html for a folder (an existing one,
-    or a name without suffix); for FILE, FILE itself for one run and FILE with ``_<run>``
-    before its suffix for several."""
+def playback_path(target: str | Path, names: list[str]) -> Path:
+    """Where the one playback page of the runs ``names`` goes: FILE itself; for a folder
+    (an existing one, or a name without suffix) DIR/<run>.html for one run and
+    DIR/playback.html for several."""
     target = Path(target)
     if target.is_dir() or not target.suffix:
-        return {n: target / f"{n}.html" for n in names}
-    if len(names) == 1:
-        return {names[0]: target}
-    return {n: target.with_name(f"{target.stem}_{n}{target.suffix}") for n in names}
+        return target / (f"{names[0]}.html" if len(names) == 1 else PLAYBACK)
+    return target
 
 
 def write_html_runs(
-    results: dict[str, SimulationResult], arm: Arm, target: str | Path, fps: float = 30.0, **kwargs
-) -> dict[str, Path]:
-    """One playback file per run, placed by :func:`run_paths` (the scenarios' ``--html DIR``)."""
-    paths = run_paths(target, list(results))
-    return {n: write_html(results[n], arm, paths[n], fps=fps, **kwargs) for n in results}
+    results: Mapping[str, SimulationResult],
+    arm: Arm,
+    target: str | Path,
+    fps: float = 30.0,
+    ghost: bool = True,
+    paths: bool = True,
+) -> Path:
+    """Write one self-contained page that plays every run of ``results`` (by name), at
+    :func:`playback_path`: the meshes and the viewer once, each run's animation and paths;
+    a list at the top left switches runs at the time shown, keeping the camera, and the
+    address's ``#<run>`` picks the run shown first."""
+    text = build_runs_page(results, arm, fps=fps, ghost=ghost, paths=paths)
+    path = playback_path(target, list(results))
+    return write_atomic(path, lambda f: f.write(text.encode("utf-8")))
