@@ -80,6 +80,8 @@ plugins:
           paths: [.]
           options:
             docstring_style: google    # prose, with Args:/Returns:/Raises: sections on the public API
+            extensions:
+              - docs/hooks/gain_docs.py  # each gains field described by its gain(meaning=...)
             docstring_options:
               warn_missing_types: false  # the signature shows the types
             show_source: false

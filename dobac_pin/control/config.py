@@ -33,12 +33,17 @@ class LawConfig:
     """The filtered-error law of Eqs. (3) and (8), the same for every controller."""
 
     k1: float = 30.0  # filtered-error gain, Eq. (3) [1/s]
+    """Filtered-error gain k1 of Eq. (3) [1/s]: z2 = v - v_ref + k1 z1."""
     k2: float = 10.0  # feedback gain, Eq. (8) [1/s]
+    """Feedback gain k2 of Eq. (8) [1/s]."""
     dt: float = 5e-4  # control period Ts [s]; u is held between ticks
+    """Control period Ts [s]; the torque is held between ticks."""
     # Not in the paper: the controller clips its torque at its own URDF's effort limits
     # and feeds the clipped torque (g u_sat) to its observers and estimators, so that a
     # saturated actuator does not wind their states up (anti-windup).
     torque_limits: bool = True
+    """Clip the torque at the URDF's effort limits and feed the clipped torque to the observers and
+    estimators (anti-windup; not in the paper)."""
 
     def __post_init__(self) -> None:
         for name in ("k1", "k2", "dt"):

@@ -36,8 +36,11 @@ class Friction:
     """Joint friction F(v) = viscous * v + coulomb * tanh(v / smoothing)."""
 
     viscous: Vector = (0.0,)  # [N m s / rad]
+    """Viscous coefficient per joint [N m s/rad] (one value: every joint)."""
     coulomb: Vector = (0.0,)  # [N m]
+    """Coulomb torque per joint [N m] (one value: every joint)."""
     smoothing: float = 0.01  # [rad/s]: velocity over which Coulomb friction builds up
+    """Velocity [rad/s] over which the Coulomb torque builds up (the tanh's width)."""
 
     def __post_init__(self) -> None:
         for name, cap, unit in (
@@ -54,9 +57,13 @@ class SinusoidalDisturbance:
     """tau_d(t) = amplitude * sin(omega t + phase) + offset, per joint [N m]."""
 
     amplitude: Vector = (0.0,)  # [N m]
+    """Amplitude per joint [N m]."""
     omega: Vector = (1.0,)  # [rad/s]
+    """Angular frequency per joint [rad/s]."""
     phase: Vector = (0.0,)  # [rad]
+    """Phase per joint [rad]."""
     offset: Vector = (0.0,)  # [N m]
+    """Constant part per joint [N m]."""
 
     def __post_init__(self) -> None:
         for name in ("amplitude", "omega", "phase", "offset"):
@@ -95,9 +102,14 @@ class Payload:
     """
 
     mass: float
+    """Mass [kg], at most 1e4."""
     frame: str
+    """The URDF frame it is fixed to (a link or a frame's name)."""
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Centre of mass from the frame's origin, in the frame's axes [m]."""
     inertia: tuple[float, float, float, float, float, float] = (0.0,) * 6
+    """Rotational inertia (ixx, iyy, izz, ixy, ixz, iyz) about the centre of mass [kg m^2]; zeros:
+    a point mass."""
 
     def __post_init__(self) -> None:
         mass = check_positive("payload mass", self.mass, True)
@@ -162,11 +174,17 @@ class PlantConfig:
     """What the true plant adds to the URDF, and how it is integrated."""
 
     friction: Friction = field(default_factory=Friction)
+    """Joint friction of the true plant (none by default)."""
     disturbance: SinusoidalDisturbance | None = None
+    """External sinusoidal torque on the joints (None: none)."""
     payloads: tuple[Payload, ...] = ()
+    """Rigid payloads added to the URDF's links."""
     integrator: Literal["rk4", "euler"] = "rk4"
+    """How the true plant is integrated over a control period: "rk4" or "euler"."""
     substeps: int = 1  # integrator steps per control period
+    """Integrator steps per control period."""
     torque_limits: bool = True  # the actuators saturate at the URDF's effort limits
+    """The actuators saturate at the URDF's effort limits."""
 
     def __post_init__(self) -> None:
         if self.integrator not in ("rk4", "euler"):

@@ -100,12 +100,22 @@ class SensorConfig:
     """
 
     counts: int | None = None  # [1/rev]
+    """Encoder counts per revolution of a revolute or continuous joint [1/rev] (None: the angle is
+    not rounded)."""
     counts_per_metre: float | None = None  # [1/m]
+    """Encoder counts per metre of a prismatic joint [1/m] (None: not rounded)."""
     noise: float = 0.0  # [rad or m] standard deviation
+    """Standard deviation of the Gaussian noise added to each joint coordinate before rounding [rad
+    or m]."""
     velocity_cutoff: float | None = None  # [Hz]
+    """Cut-off [Hz] of the first-order low-pass on the difference of measured angles (None: the raw
+    difference), below the Nyquist frequency 1 / (2 dt)."""
     delay: int = 0  # [ticks]
+    """Whole control ticks between a measurement and the controller's use of it."""
     actuator_lag: float = 0.0  # [s]
+    """Time constant [s] of the drives' first-order torque lag (0: none)."""
     seed: int = 0
+    """Seed of the noise generator (an integer from 0 to 2^64 - 1)."""
 
     def __post_init__(self) -> None:
         if self.counts is not None:

@@ -147,7 +147,10 @@ class ReferenceSpec:
     file whose header reads ``t, x, y, z[, qw, qx, qy, qz]`` is ``waypoints``)."""
 
     kind: str = "sine"
+    """The reference's kind, one of :data:`REFERENCE_KEYS` (sine, minjerk, csv, circle, line,
+    waypoints)."""
     params: dict = field(default_factory=dict)
+    """Its parameters, by the names :data:`REFERENCE_KEYS` lists for the kind."""
 
     def __post_init__(self) -> None:
         if self.kind not in REFERENCE_KEYS:

@@ -39,12 +39,18 @@ class ArmSource:
     joints locked at home and the folders that resolve ``package://`` meshes."""
 
     robot: str
+    """A URDF file, a shipped arm or an example-robot-data name."""
     lock: tuple[str, ...] = ()
+    """Joints locked at their home position (removed from the model)."""
     package_dirs: tuple[str, ...] = ()
+    """Extra folders that resolve ``package://`` mesh paths."""
     # The home configuration: None (the model's, see load_arm), "mid" or one value per joint.
     q_home: str | tuple[float, ...] | None = None
+    """The home configuration: None (the model's, see ``load_arm``), "mid" (the middle of the joint
+    limits) or one value per joint."""
     # Drive the gripper's finger joints too (load_arm locks them by default).
     unlock: bool = False
+    """Drive the gripper's finger joints too (``load_arm`` locks them by default)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.unlock, bool):
