@@ -190,7 +190,7 @@ def tick_over_pinocchio(duration: float, rounds: int) -> dict:
     arm = study.load_arm()
     plant = dp.Plant(arm, study.plant)
     ctrl = dp.make_controller(
-        "controller1", arm, study.controller, study.reference, duration, plant=plant
+        "controller1", arm, study.law, study.reference, duration, plant=plant, gains=study.gains
     )
     result = dp.simulate(plant, ctrl, study.reference, duration)  # compile, warm up
     n = result.meta["ticks"]

@@ -297,6 +297,20 @@ def file_identity(path) -> tuple:
     return ("new", st.st_dev, st.st_ino, names)
 
 
+def check_new(outputs: list[PathRole], option: str, force: bool) -> None:
+    """Refuse (ConfigError) an output of ``option`` (a file outside the run's own folder:
+    ``--html FILE``) that exists already, unless ``force``: the same rule as ``--out``
+    and ``--save-state``, so that no unrelated file is replaced silently."""
+    for given, path, what in outputs:
+        if given == option and not force and os.path.lexists(path):
+            raise ConfigError(
+                option,
+                os.fspath(path),
+                f"exists ({what} would replace it): pass --force to replace it, "
+                "or give another path",
+            )
+
+
 def check_paths(outputs: list[PathRole], inputs: list[PathRole] = ()) -> None:
     """Before anything runs (every command: simulate, paper, sweep, arena, play): refuse
     (ConfigError naming the output's option) an output path that is one of the command's

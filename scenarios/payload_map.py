@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 
 from dobac_pin.io import write_atomic, write_json  # noqa: E402
 from dobac_pin.studies import paper_point, sweep  # noqa: E402
-from dobac_pin.viz.plots import STYLE, controller_label  # noqa: E402
+from dobac_pin.viz.plots import STYLE, display_label  # noqa: E402
 
 PAYLOADS = (0.0, 0.5, 1.0, 1.5)  # [kg]
 DISTURBANCES = (0.5, 1.0, 2.0, 3.0)  # scale on [3 sin t, 0.2 sin t] N m
@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
             ax.set_yticks(range(len(PAYLOADS)), [f"{p:g}" for p in PAYLOADS])
             ax.set_xlabel("disturbance amplitude [x paper's]")
             ax.set_ylabel("payload at the tool [kg]")
-            ax.set_title(controller_label(c))
+            ax.set_title(display_label(c))
             ax.grid(False)
             for i in range(len(PAYLOADS)):
                 for j in range(len(DISTURBANCES)):

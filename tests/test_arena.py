@@ -492,7 +492,7 @@ def test_the_command_runs_the_realistic_conditions_and_the_encoder_study(tmp_pat
 @pytest.mark.parametrize(
     "extra, fragments",
     [
-        ({"--arms": "ur6"}, ("--arms", "ur6", "did you mean ur5")),
+        ({"--arms": "ur6"}, ("--arms", "ur6", "did you mean 'ur5'")),
         ({"--controllers": "pd,nosuch"}, ("nosuch",)),
         ({"--controllers": "dobac,controller1"}, ("--controllers", "'controller1' twice")),
         ({"--conditions": "ideal,ideal"}, ("conditions", "'ideal' twice")),
@@ -659,7 +659,7 @@ def test_an_arm_outside_the_arena_runs_the_specification_derived_from_its_model(
     source = dp.studies.ArmSource(str(urdf))
     assert spec == dp.studies.defaults_for(source.load(), source).with_duration(SHORT)
     assert arena.arena_arm(str(urdf)).title == "arm"
-    with pytest.raises(ConfigError, match="did you mean ur5"):
+    with pytest.raises(ConfigError, match="did you mean 'ur5'"):
         arena.arena_cells(SHORT, ["ur55"], ["pd"], ["ideal"])
 
 
@@ -671,7 +671,7 @@ def test_gains_given_to_the_cells_are_the_runs_gains():
     spec, _ = arena.cell_run(cells[0])
     assert spec.gains_for("adrc", spec.load_arm()).bandwidth == 321.0
     assert arena.stamped(cells[0])["spec"] != arena.stamped({**cells[0], "gains": {}})["spec"]
-    with pytest.raises(dp.exceptions.GainNotFound, match="did you mean adrc.bandwidth"):
+    with pytest.raises(dp.exceptions.GainNotFound, match="did you mean 'adrc.bandwidth'"):
         arena.cell_run({**cells[0], "gains": {"bandwith": 3.0}})
 
 

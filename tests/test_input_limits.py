@@ -292,7 +292,7 @@ DEGENERATE_TOML = {
     "unknown_key": ("[plant]\nfrixion = 1\n", "unknown key"),
     "unknown_nested": (
         "[gains.dobac.actor_rbf]\nnodes = 3\n",
-        "did you mean gains.dobac.actor_rbf.n_nodes",
+        "did you mean 'gains.dobac.actor_rbf.n_nodes'",
     ),
     "unknown_arm_key": ("[arm]\nhome = 'mid'\n", "unknown key"),
 }

@@ -31,7 +31,7 @@ def test_controllers_are_case_insensitive(tmp_path, capsys):
     assert main([*args, "--controllers", "PD,DOBAC", "--out", str(tmp_path / "a")]) == 0
     assert "dobac" in capsys.readouterr().out
     err = _error([*args, "--controllers", "PDD", "--out", str(tmp_path / "b")], capsys)
-    assert "did you mean pd" in err
+    assert "did you mean 'pd'" in err
 
 
 def test_unknown_keys_and_kinds_get_a_did_you_mean():

@@ -26,7 +26,10 @@ def test_a_warm_up_leaves_its_ticks_compiled():
     specialised to pd's kernel hold a compiled signature (loaded from the cache or
     compiled here)."""
     study = dp.paper_simulation()
-    pd = REGISTRY["pd"].build(study.load_arm(), study.controller, study.reference, 1.0, None)
+    arm = study.load_arm()
+    pd = REGISTRY["pd"].build(
+        arm, study.law, study.gains_for("pd", arm), study.reference, 1.0, None
+    )
     code = kernel_code(pd)
     assert warm_up(("pd", "fused")) > 0
     assert warm_up(("pd", "sensed")) > 0

@@ -24,7 +24,7 @@ def paper():
 
 def pd_run(study, arm, *args, **kw):
     plant = dp.Plant(arm, study.plant)
-    ctl = dp.make_controller("pd", arm, study.controller, study.reference, DURATION)
+    ctl = dp.make_controller("pd", arm, study.law, study.reference, DURATION, gains=study.gains)
     return dp.simulate(plant, ctl, study.reference, DURATION, *args, **kw)
 
 

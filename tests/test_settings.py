@@ -375,7 +375,7 @@ def test_unknown_key_lists_the_valid_ones(tmp_path, base):
         assert name in str(info.value)
     with pytest.raises(dp.GainNotFound) as info:
         apply_toml(base, load_toml(write(tmp_path, "[gains.dobac]\nka4 = 1.0\n")))
-    assert "did you mean gains.dobac.ka" in str(info.value)  # ka1, ka2, ka3
+    assert "did you mean 'gains.dobac.ka" in str(info.value)  # ka1, ka2, ka3
     for name in ("gains.dobac.ka1", "gains.dobac.beta", "gains.dobac.actor_rbf.n_nodes"):
         assert name in info.value.valid
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 
 from ..control.gains import parse_gain
-from ..control.registry import split_gain_name
+from ..control.registry import canonical_name, split_gain_name
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..studies.spec import RunSpec
@@ -36,6 +36,20 @@ def gain_changes(spec: RunSpec, arm: Arm, settings) -> dict:
             raise ConfigError(f"--gain {dotted}", text, "is given twice: give each gain once")
         changes[key] = parse_gain(spec.gains_for(name, arm), gain, text, name)
     return changes
+
+
+def check_gains_run(settings, controllers) -> None:
+    """Refuse a ``--gain`` of a controller the command does not run (it would do nothing)."""
+    running = {canonical_name(c) for c in controllers}
+    for dotted, text in settings:
+        name, _ = split_gain_name(dotted)
+        if name not in running:
+            raise ConfigError(
+                f"--gain {dotted}",
+                text,
+                f"sets a gain of {name}, which this run does not run "
+                f"(--controllers {','.join(controllers)})",
+            )
 
 
 def add_gain_option(p: argparse.ArgumentParser) -> None:

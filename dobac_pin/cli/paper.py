@@ -22,7 +22,7 @@ from __future__ import annotations
 from functools import partial
 from pathlib import Path
 
-from .._validation import check_paths
+from .._validation import check_new, check_paths
 from ..io import output_folder, write_json
 from ..model.arm import Arm
 from ..plant.engines import engine_record
@@ -79,6 +79,7 @@ def _prepare(args, arm: Arm, specs: list[RunSpec], runs: list[str]) -> None:
         role = f"the playback of {', '.join(runs)}"
         outputs.append(("--html", playback_path(args.html, runs), role))
     check_paths(outputs)  # no playback over the study's own files (--html OUT/report.html)
+    check_new(outputs, "--html", args.force)
 
 
 def _finish(

@@ -7,7 +7,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from .._validation import PathRole, check_paths, check_writable
+from .._validation import PathRole, check_new, check_paths, check_writable
 from ..control.gains import gain_values
 from ..exceptions import one_line
 from ..io import output_folder
@@ -18,6 +18,7 @@ from ..studies.runner import DivergenceWarning, run, run_file, warning_records
 from ..viz.outputs import METRICS
 from ..viz.tables import metrics_table
 from .common import PROG
+from .gain_options import check_gains_run
 from .learning import add_learning_options, learning_from_args, report_learning
 from .options import add_record_option, add_run_options, prepare_run
 from .paths import run_inputs
@@ -74,6 +75,7 @@ def cmd_simulate(args) -> int:
         warnings.simplefilter("always", UserWarning)
         bound = prepare_run(args)
         arm, spec, reference = bound
+        check_gains_run(args.gain, spec.controllers)
         check_reference_limits(arm, reference, spec.duration)
     for w in caught:
         print(f"{PROG}: warning: {one_line(w.message)}", file=sys.stderr)
@@ -81,6 +83,7 @@ def cmd_simulate(args) -> int:
     check_writable("--out", out_path, folder=True)
     writes = simulate_outputs(args, spec, out_path)
     check_paths(writes, run_inputs(args, arm, spec))  # each off the inputs and the others
+    check_new(writes, "--html", args.force)
     check_simulate_outputs(args, arm, spec)
     learning = learning_from_args(args, spec, arm, reference)
     states = learning.save.values() if learning is not None else ()  # outputs outside --out

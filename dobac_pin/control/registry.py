@@ -106,7 +106,9 @@ class ControllerEntry:
     ``code``. ``gains`` is its gains class (``gains.for_arm(arm, law)`` its defaults),
     ``label`` and ``color`` how figures show it, ``learns`` whether it keeps learned
     weights from one run to the next, ``arena`` whether the controller arena runs it
-    (under ``short``, the name the arena's table shows)."""
+    (under ``short``, the name the arena's table shows); ``unused`` the gains of its class
+    it never reads (Controller 2 has no observer), which a search skips and setting
+    refuses."""
 
     name: str
     cls: type[TrackingController]
@@ -119,6 +121,7 @@ class ControllerEntry:
     learns: bool = False
     arena: bool = True
     aliases: tuple[str, ...] = ()
+    unused: tuple[str, ...] = ()
 
     @property
     def short(self) -> str:
@@ -221,6 +224,7 @@ REGISTRY: dict[str, ControllerEntry] = {
             learns=True,
             arena=False,
             aliases=("ac",),
+            unused=("observer_bandwidth",),
         ),
         ControllerEntry(
             "oracle",
@@ -330,6 +334,13 @@ def with_gain_changes(
         name, gain = split_gain_name(dotted)
         grouped.setdefault(name, {})[gain] = value
     for name, sub in grouped.items():
+        unused = sorted(set(sub) & set(REGISTRY[name].unused))
+        if unused:
+            raise ConfigError(
+                f"gains.{name}.{unused[0]}",
+                sub[unused[0]],
+                f"does nothing: {name} ({REGISTRY[name].summary}) never reads it",
+            )
         base = out[name] if name in out else default(name)
         out[name] = set_gains(base, sub, name)
     return out

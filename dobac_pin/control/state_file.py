@@ -28,8 +28,8 @@ header as well as an edited array. Every value is finite but the effort limits, 
 be +inf (a joint without a limit, or ``torque_limits=False``): a NaN anywhere, an infinite
 weight or state, or a state too large to square (above ``sqrt`` of the largest float, so
 that the tick's norms of it overflow) is a diverged run, never saved and refused at load
-(:func:`unsaveable`). Version 1 files (whose checksum did not cover the header) are refused
-with a message saying so. A state is loaded into a controller built for the run
+(:func:`unsaveable`). Version 1 files (the checksum did not cover the header) are refused.
+A state is loaded into a controller built for the run
 (:meth:`ControllerState.apply`) after :meth:`~ControllerState.check_fits`: another
 controller, arm, nominal model, config or RBF layout raises
 :class:`~dobac_pin.exceptions.StateMismatchError` naming what differs; a file that is not a

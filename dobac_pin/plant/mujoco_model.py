@@ -107,8 +107,8 @@ def _lock(spec: mujoco.MjSpec, arm: Arm, names: set[str]) -> None:
                     f"link {link!r} is not a frame of {arm.name}'s Pinocchio model",
                 )
         placement = (
-            data.oMf[model.getFrameId(parent.name)].inverse()
-            * data.oMf[model.getFrameId(body.name)]
+            data.oMf[_link_frame(model, parent.name)].inverse()
+            * data.oMf[_link_frame(model, body.name)]
         )
         gone.add(joint.name)
         spec.delete(joint)
@@ -116,6 +116,14 @@ def _lock(spec: mujoco.MjSpec, arm: Arm, names: set[str]) -> None:
     for eq in list(spec.equalities):
         if eq.name1 in gone or eq.name2 in gone:
             spec.delete(eq)
+
+
+def _link_frame(model: pin.Model, name: str) -> int:
+    """The frame of link ``name``: its BODY frame where a locked joint's frame (or another)
+    has the same name, as a gripper's stator may once its joint is locked."""
+    if model.existFrame(name, pin.FrameType.BODY):
+        return model.getFrameId(name, pin.FrameType.BODY)
+    return model.getFrameId(name)
 
 
 def _joints(names: list[str]) -> str:

@@ -135,8 +135,9 @@ def check_layout(arrays: Mapping, header: dict) -> None:
     """Dtypes and shapes of every series against ``t``, nq and nv, and the joint names
     against nv: ``arrays`` may be the arrays or what the archive's ``.npy`` headers
     declare of them (:func:`~dobac_pin.io.npz_members`), anything with ``shape`` and
-    ``dtype``, so that a file is judged before a byte of its data is read."""
-    for name in ARRAYS:
+    ``dtype``, so that a file is judged before a byte of its data is read. A series a file
+    of its format does not store (``u`` before format 3) is not among ``arrays``."""
+    for name in (n for n in ARRAYS if n in arrays):
         a = arrays[name]
         kind, what = ("b", "bool") if name in BOOLEAN else ("f", "float")
         if a.dtype.kind != kind:
@@ -153,6 +154,8 @@ def check_layout(arrays: Mapping, header: dict) -> None:
     if sizes["nq"] < sizes["nv"]:
         raise _Bad(f"its q has {sizes['nq']} columns, fewer than the {sizes['nv']} of v")
     for name, cols in COLUMNS.items():
+        if name not in arrays:
+            continue
         want = (n,) if cols is None else (n, sizes[cols])
         if tuple(arrays[name].shape) != want:
             raise _Bad(

@@ -45,16 +45,18 @@ def warm_up(task: tuple[str, str]) -> float:
     start = time.perf_counter()
     study = paper_simulation()
     arm = study.load_arm()
-    dt = study.controller.dt
+    dt = study.law.dt
     duration = TICKS * dt
     plant = Plant(arm, study.plant)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         controller = make_controller(
-            name, arm, study.controller, study.reference, duration, plant=plant
+            name, arm, study.law, study.reference, duration, plant=plant, gains=study.gains
         )
         if kind == "batch":
-            other = make_controller(name, arm, study.controller, study.reference, duration)
+            other = make_controller(
+                name, arm, study.law, study.reference, duration, gains=study.gains
+            )
             simulate_batch(
                 [plant, Plant(arm, study.plant)], [controller, other], study.reference, duration
             )

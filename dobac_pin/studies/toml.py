@@ -221,18 +221,22 @@ def gains_table(settings: RunSpec, table) -> RunSpec:
     return settings
 
 
-def _toml_value(value) -> str:
+def toml_value(value) -> str:
+    """A TOML value: a boolean, an integer, a float (always with a point or an exponent, or
+    inf / nan), a string, or an array of them."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
         return str(value)
     if isinstance(value, float):
-        return repr(value) if math.isfinite(value) else ("inf" if value > 0 else "-inf")
+        if not math.isfinite(value):
+            return "inf" if value > 0 else ("-inf" if value < 0 else "nan")
+        return repr(value)
     if isinstance(value, str):
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(value, tuple | list):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    raise ConfigError("gains", value, "has no TOML form")
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    raise ConfigError("config", value, "has no TOML form")
 
 
 def gains_toml(gains: RunSpec | Mapping[str, Gains], names=None) -> str:
@@ -250,8 +254,10 @@ def gains_toml(gains: RunSpec | Mapping[str, Gains], names=None) -> str:
             raise ConfigError(f"gains.{name}", value, "must be a controller's gains")
         tables: dict[str, list[str]] = {"": []}
         for dotted, v in gain_values(value).items():
+            if dotted in REGISTRY[canonical].unused:
+                continue  # (setting it is refused: the controller never reads it)
             head, _, key = dotted.rpartition(".")
-            tables.setdefault(head, []).append(f"{key} = {_toml_value(v)}")
+            tables.setdefault(head, []).append(f"{key} = {toml_value(v)}")
         for head, rows in tables.items():
             if head == "" and not rows and len(tables) > 1:
                 continue

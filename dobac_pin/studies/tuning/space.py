@@ -69,7 +69,10 @@ def search_space(controller: str) -> tuple[Dimension, ...]:
     return tuple(
         Dimension(s.name, s.unit, s.meaning, s.low, s.high, s.log, s.integer)
         for s in gain_specs(REGISTRY[name].gains)
-        if s.low is not None and s.high is not None and not s.per_joint
+        if s.low is not None
+        and s.high is not None
+        and not s.per_joint
+        and s.name not in REGISTRY[name].unused
     )
 
 

@@ -5,30 +5,11 @@ settings they were tuned under, in the form ``simulate --config``, ``sweep --con
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping, Sequence
 
+from ..references import ReferenceSpec
 from ..spec import RunSpec
-from ..toml import gains_toml
-
-
-def value_text(value) -> str:
-    """A TOML value: a boolean, an integer, a float (always with a point or exponent), a
-    string, or an array of them."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if not math.isfinite(value):
-            return "inf" if value > 0 else ("-inf" if value < 0 else "nan")
-        text = repr(value)
-        return text if any(c in text for c in ".en") else text + ".0"
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(value_text(v) for v in value) + "]"
-    raise TypeError(f"no TOML form for {value!r}")
+from ..toml import gains_toml, toml_value
 
 
 def _table(name: str, values: Mapping) -> list[str]:
@@ -39,22 +20,43 @@ def _table(name: str, values: Mapping) -> list[str]:
         if rest:
             nested.setdefault(head, {})[rest] = value
         else:
-            lines.append(f"{key} = {value_text(value)}")
+            lines.append(f"{key} = {toml_value(value)}")
     for head, inner in nested.items():
         lines += ["", *_table(f"{name}.{head}", inner)]
     return lines
 
 
+def _simulation(spec: RunSpec, controllers: Sequence[str]) -> dict:
+    table = {
+        "duration": float(spec.duration),
+        "window": float(spec.metric_window),
+        "controllers": list(controllers),
+        "engine": spec.engine,
+    }
+    if spec.engine == "mujoco":
+        table["mujoco_integrator"] = spec.mujoco_integrator
+        if spec.mujoco_model is not None:
+            table["mujoco_model"] = spec.mujoco_model
+    return table
+
+
 def tuned_toml(spec: RunSpec, controllers: Sequence[str], header: str) -> str:
-    """The text of tuned.toml: ``header`` (comment lines), ``[simulation]`` (the duration,
-    the metric window and the controllers), ``[sensor]`` (the sensor model the gains
-    were tuned under, if any) and the ``[gains.NAME]`` tables of ``controllers``, every
-    gain of each as ``spec`` holds them (:func:`dobac_pin.studies.toml.gains_toml`)."""
+    """The text of tuned.toml: ``header`` (comment lines), then every setting of ``spec``
+    a run of it depends on besides the arm's defaults: ``[simulation]`` (duration, metric
+    window, controllers, engine), ``[law]`` (k1, k2, dt, torque limits), ``[reference]``
+    (a reference by kind), ``[sensor]`` and ``[model_error]`` where there are any, the
+    payloads (``[[plant.payloads]]``), and the ``[gains.NAME]`` tables of ``controllers``,
+    every gain of each as ``spec`` holds them (:func:`dobac_pin.studies.toml.gains_toml`)."""
     lines = [f"# {line}" if line else "#" for line in header.splitlines()]
-    lines += ["", "[simulation]"]
-    lines.append(f"duration = {value_text(float(spec.duration))}")
-    lines.append(f"window = {value_text(float(spec.metric_window))}")
-    lines.append(f"controllers = {value_text(list(controllers))}")
+    lines += ["", *_table("simulation", _simulation(spec, controllers))]
+    lines += ["", *_table("law", dataclasses.asdict(spec.law))]
+    if isinstance(spec.reference, ReferenceSpec):
+        lines += ["", *_table("reference", {"kind": spec.reference.kind, **spec.reference.params})]
     if spec.sensor is not None:
         lines += ["", *_table("sensor", dataclasses.asdict(spec.sensor))]
+    if spec.model_error is not None:
+        lines += ["", *_table("model_error", dataclasses.asdict(spec.model_error))]
+    for payload in spec.plant.payloads:
+        rows = _table("plant.payloads", dataclasses.asdict(payload))
+        lines += ["", f"[{rows[0]}]", *rows[1:]]  # an array of tables: [[plant.payloads]]
     return "\n".join(lines) + "\n\n" + gains_toml(spec, names=list(controllers))

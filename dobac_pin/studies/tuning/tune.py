@@ -51,7 +51,7 @@ from .study import (
     trial_rows,
 )
 from .toml_out import tuned_toml
-from .validate import validate, with_seed
+from .validate import held_out_seeds, validate, with_seed
 
 TUNING = "tuning.json"
 TUNED = "tuned.toml"
@@ -186,7 +186,7 @@ def tune(
         bar = ProgressBar(f"{arm.name}: tune {name}", enabled=progress)
         optimise(studies[name], job, judge, max(1, batch), progress=bar)
     record = _record(tuning, arm, names, studies, budget, episodes, seed, where, base)
-    seeds = [seed + 1 + i for i in range(heldout)]
+    seeds = held_out_seeds(tuning, [seed + 1 + i for i in range(heldout)])
     plan = {
         name: (
             entry["episodes"],

@@ -30,8 +30,16 @@ def second_reference(spec: RunSpec) -> ReferenceSpec:
     return ReferenceSpec("sine" if kind == "minjerk" else "minjerk")
 
 
+def held_out_seeds(spec: RunSpec, seeds: Sequence[int]) -> list[int]:
+    """The seeds the validation runs at: ``seeds``, or only the first where nothing in the
+    run is drawn from a seed (no sensor model: every seed would repeat one run, and its
+    spread of 0 would look like a validation)."""
+    return list(seeds) if spec.sensor is not None else list(seeds[:1])
+
+
 def settings(spec: RunSpec, seeds: Sequence[int]) -> list[tuple[str, int, RunSpec]]:
     """(reference, seed, specification) of every held-out run."""
+    seeds = held_out_seeds(spec, seeds)
     other = second_reference(spec)
     kind = spec.reference.kind if isinstance(spec.reference, ReferenceSpec) else "sine"
     out = [(kind, s, with_seed(spec, s)) for s in seeds]
@@ -79,6 +87,7 @@ def validate(
     None, default gains)) at its defaults and its best, with pd's beside; by name,
     ``{"tuned": {"heldout", "second_reference"}, "defaults": {...}}``, each a series of
     Mz [rad] and roughness ratios over ``seeds`` (:func:`_series`)."""
+    seeds = held_out_seeds(spec, seeds)
     runs = settings(spec, seeds)
     jobs, keys = [], []
     for i, (_, _, s) in enumerate(runs):
