@@ -24,12 +24,11 @@ The file is a NumPy ``.npz`` archive of plain float arrays and ``header``, a JSO
 No array is an object array (the loader refuses pickles: ``allow_pickle=False``), and
 ``checksum`` (SHA-256 of the header's canonical JSON without the checksum, then every
 array's name, shape and bytes) tells a damaged or edited file from a good one: an edited
-header as well as an edited array. Every value is finite but the effort limits, which may
-be +inf (a joint without a limit, or ``torque_limits=False``): a NaN anywhere, an infinite
-weight or state, or a state too large to square (above ``sqrt`` of the largest float, so
-that the tick's norms of it overflow) is a diverged run, never saved and refused at load
-(:func:`unsaveable`). Version 1 files (the checksum did not cover the header) are refused.
-A state is loaded into a controller built for the run
+header as well as an edited array. Every value is finite but the effort limits (+inf: a
+joint without a limit, or ``torque_limits=False``): a NaN, an infinite weight or state, or
+a state too large to square (its norms would overflow) is a diverged run, never saved and
+refused at load (:func:`unsaveable`). Version 1 files (the checksum did not cover the
+header) are refused. A state is loaded into a controller built for the run
 (:meth:`ControllerState.apply`) after :meth:`~ControllerState.check_fits`: another
 controller, arm, nominal model, config or RBF layout raises
 :class:`~dobac_pin.exceptions.StateMismatchError` naming what differs; a file that is not a
