@@ -47,10 +47,10 @@ def test_metrics_json_gives_each_joint_its_unit(slider_run):
 @pytest.mark.parametrize(
     ("figure", "labels"),
     [
-        ("tracking.png", ["q − q_home [rad]", "q − q_home [m]"]),
+        ("tracking.png", ["q − q_home [rad]", "z1 [rad]", "q − q_home [m]", "z1 [m]"]),
         ("errors.png", ["z1 [rad]", "z1 [m]"]),
         ("estimate.png", ["f + d [rad/s²]", "f + d [m/s²]"]),
-        ("inputs.png", ["τ [N m]", "F [N]"]),
+        ("inputs.png", ["τ [N m]", "τ − τ_pd [N m]", "F [N]", "F − F_pd [N]"]),
     ],
 )
 def test_figure_labels_carry_each_joints_unit(slider_run, figure, labels):

@@ -8,6 +8,7 @@ import math
 import weakref
 from pathlib import Path
 
+from ..control.registry import REGISTRY
 from ..exceptions import shown
 from ..plant.config import Payload
 
@@ -143,3 +144,11 @@ def payload(text: str) -> Payload:
             f"--payload takes KG@FRAME (e.g. 1.5@tool0), got {shown(text)}"
         )
     return Payload(m, frame)
+
+
+def case_insensitive(names) -> list[str]:
+    """Controller names as the registry spells them where only their case differs
+    (``--controllers PD`` is pd); others as given (refused later, with a did-you-mean)."""
+    spelled = [*REGISTRY, *(a for e in REGISTRY.values() for a in e.aliases)]
+    known = {n.lower(): n for n in spelled}
+    return [n if n in spelled else known.get(n.lower(), n) for n in names]

@@ -11,6 +11,7 @@ from ..control.registry import canonical_name, split_gain_name
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..studies.spec import RunSpec
+from .arg_types import case_insensitive
 
 
 def gain_setting(text: str) -> tuple[str, str]:
@@ -18,6 +19,8 @@ def gain_setting(text: str) -> tuple[str, str]:
     the gain's own type reads, :func:`gain_changes`)."""
     name, sep, value = text.partition("=")
     name, value = name.strip(), value.strip()
+    head, dot, rest = name.partition(".")
+    name = case_insensitive([head])[0] + dot + rest  # (ADRC.bandwidth is adrc's)
     if not sep or "." not in name or not value:
         raise argparse.ArgumentTypeError(
             f"--gain takes CONTROLLER.GAIN=VALUE (e.g. adrc.bandwidth=320), got {text!r}"

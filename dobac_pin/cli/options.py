@@ -21,6 +21,7 @@ from ..studies.references import held
 from ..studies.spec import ArmSource, RunSpec
 from ..studies.toml import apply_toml, check_arm_table, load_toml
 from .arg_types import (
+    case_insensitive,
     folder,
     names,
     number,
@@ -30,12 +31,7 @@ from .arg_types import (
     q_home,
 )
 from .gain_options import add_gain_option, gain_changes
-from .reference_options import (
-    PATH_FLAGS,
-    add_reference_options,
-    case_insensitive,
-    reference_from_flags,
-)
+from .reference_options import PATH_FLAGS, add_reference_options, reference_from_flags
 
 
 def add_run_options(p: argparse.ArgumentParser) -> None:

@@ -9,7 +9,6 @@ import argparse
 import difflib
 from pathlib import Path
 
-from ..control.registry import REGISTRY
 from ..exceptions import ConfigError
 from ..reference.paths import is_task_csv
 from ..studies.references import TASK_SPACE_KINDS, ReferenceSpec
@@ -95,11 +94,3 @@ def reference_from_flags(args: argparse.Namespace, current) -> ReferenceSpec:
             )
         params[flag] = value
     return ReferenceSpec(kind, params)
-
-
-def case_insensitive(names) -> list[str]:
-    """Controller names as the registry spells them where only their case differs
-    (``--controllers PD`` is pd); others as given (refused later, with a did-you-mean)."""
-    spelled = [*REGISTRY, *(a for e in REGISTRY.values() for a in e.aliases)]
-    known = {n.lower(): n for n in spelled}
-    return [n if n in spelled else known.get(n.lower(), n) for n in names]

@@ -130,6 +130,7 @@ class TaskSpace(SampledReference):
         self.miss = np.linalg.norm(self.reached - self.targets, axis=1)  # [m]
         worst = int(np.argmax(self.miss))
         if self.miss[worst] > tolerance:
+            _check_lag(arm, self.times, Q, worst, self.frame)  # behind at its speed limits?
             raise UnreachablePath(
                 self.frame,
                 float(self.times[worst]),
@@ -236,6 +237,27 @@ def _why(arm: Arm, q: np.ndarray) -> str:
     if stuck:
         return f"joint {', '.join(map(repr, stuck))} at its limit"
     return "beyond the arm's reach or at a singular pose"
+
+
+#: A joint at this fraction of its velocity limit is at the limit (pink's velocity limit
+#: keeps the IK's steps at or just under it).
+AT_LIMIT = 0.99
+
+
+def _check_lag(arm: Arm, times: np.ndarray, Q: np.ndarray, worst: int, frame: str) -> None:
+    """Refuse (PathTooFast) a path the IK missed because a joint ran at its velocity limit
+    up to the worst miss (index ``worst`` of ``times``): too fast, not out of reach."""
+    limit = arm.model.velocityLimit
+    if worst < 1 or not (np.all(np.isfinite(limit)) and np.all(limit > 0)):
+        return
+    s = np.array([arm.coordinates(q) for q in Q[: worst + 1]])
+    speed = np.abs(np.diff(s, axis=0)) / np.diff(times[: worst + 1])[:, None]
+    ratio = speed / limit
+    k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    if ratio[k, j] >= AT_LIMIT:
+        raise PathTooFast(
+            frame, float(times[k + 1]), arm.joint_names[j], float(speed[k, j]), limit[j]
+        )
 
 
 def _check_speed(arm: Arm, reference: SampledReference, frame: str) -> None:

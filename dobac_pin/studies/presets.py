@@ -51,6 +51,9 @@ def paper_simulation() -> RunSpec:
         paper={
             "Mz": {"controller1": [0.0009, 0.0058], "controller2": [0.0021, 0.0103]},
             "unit": "rad",
+            # what the paper's Mz is over: the last 20 s of a 40 s run [s]
+            "duration_s": 40.0,
+            "window_s": 20.0,
         },
     )
 

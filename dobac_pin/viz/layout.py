@@ -130,17 +130,23 @@ def figure_legend(fig, ax, note: str = "", more=()) -> None:
     LEGENDS[fig] = (list(seen.values()), list(seen), note)
 
 
-def _place_legend(fig) -> float:
-    """Draw the legend (and note) of :func:`figure_legend` inside the figure, under the title;
-    the figure fraction left above the axes."""
-    handles, labels, note = LEGENDS[fig]
-    renderer = fig.canvas.get_renderer()
-    title = fig._suptitle
+def _under_title(fig, renderer) -> float:
+    """Put the figure's title (if any) at its top; the figure fraction left under it."""
+    title = fig._suptitle  # (matplotlib keeps the title's artist under this name only)
     top = 1.0 - 0.01
     if title is not None:
         title.set_y(top)
         title.set_va("top")
         top = fig.transFigure.inverted().transform(title.get_window_extent(renderer))[0, 1] - 0.005
+    return top
+
+
+def _place_legend(fig) -> float:
+    """Draw the legend (and note) of :func:`figure_legend` inside the figure, under the title;
+    the figure fraction left above the axes."""
+    handles, labels, note = LEGENDS[fig]
+    renderer = fig.canvas.get_renderer()
+    top = _under_title(fig, renderer)
     legend = None
     for rows in range(1, len(labels) + 1):  # the fewest rows that fit, balanced columns
         ncol = -(-len(labels) // rows)
@@ -196,7 +202,7 @@ def save_figure(fig, path: str | Path) -> Path:
     """Lay ``fig`` out (its legend, columns and fixed margins), write it to ``path`` as a
     PNG (atomically) and close it; returns the path written."""
     _few_ticks(fig)
-    top = _place_legend(fig) if fig in LEGENDS else 0.97
+    top = _place_legend(fig) if fig in LEGENDS else _under_title(fig, fig.canvas.get_renderer())
     _layout(fig, min(top, 1.0))
     out = write_atomic(path, lambda f: fig.savefig(f, format="png"))
     plt.close(fig)

@@ -95,10 +95,16 @@ def run_groups(metrics: Mapping) -> list[tuple[str, Mapping, Mapping]]:
 
 
 def _paper_mz(metrics: Mapping, rec: Mapping):
+    """The paper's Mz of the run's controller, where the run is the paper's: the same
+    duration and metric window (a 2 s run's Mz over 1 s is no match for the paper's last
+    20 s of 40, and is not put beside it)."""
     paper = metrics.get("paper")
-    if isinstance(paper, Mapping) and isinstance(paper.get("Mz"), Mapping):
-        return paper["Mz"].get(rec.get("controller", ""))
-    return None
+    if not (isinstance(paper, Mapping) and isinstance(paper.get("Mz"), Mapping)):
+        return None
+    for key in ("duration_s", "window_s"):
+        if key in paper and metrics.get(key) != paper[key]:
+            return None
+    return paper["Mz"].get(rec.get("controller", ""))
 
 
 def _why_link() -> str:

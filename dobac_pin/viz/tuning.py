@@ -46,6 +46,7 @@ def _plain_log(ax, axis: str = "y") -> None:
     """A log scale with plain numbers on its ticks (the style draws no mathtext)."""
     which = ax.yaxis if axis == "y" else ax.xaxis
     (ax.set_yscale if axis == "y" else ax.set_xscale)("log")
+    which.set_major_locator(ticker.LogLocator(subs=(1.0, 2.0, 5.0)))  # a tick in a decade's part
     which.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
     which.set_minor_formatter(ticker.NullFormatter())
 
@@ -95,6 +96,7 @@ def plot_history(record: Mapping, path: str | Path) -> Path:
             if ok:
                 _plain_log(ax)
             ax.set_title(name)
+            ax.xaxis.set_major_locator(ticker.MaxNLocator(6, integer=True))  # trials are whole
             ax.set_xlabel("trial")
             ax.set_ylabel("Mz, worst joint [mrad]")
         axes[0].legend(loc="upper right")
