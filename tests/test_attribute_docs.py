@@ -31,7 +31,8 @@ CONFIGS = [
     RunSpec,
     ReferenceSpec,
     SimOptions,
-    *{entry.gains for entry in registry.REGISTRY.values()},
+    # each gains class once, in the registry's order (the same on every xdist worker)
+    *dict.fromkeys(entry.gains for entry in registry.REGISTRY.values()),
 ]
 
 
