@@ -110,10 +110,9 @@ def test_the_arm_and_its_result_file_keep_the_names(written):
     assert result.joint_names == (NAMES["j1"], NAMES["j2"]) and result.robot == arm.name
 
 
-@pytest.mark.parametrize("run", ["pd", "dobac"])
-def test_the_page_escapes_every_name_in_its_scripts(written, run):
+def test_the_page_escapes_every_name_in_its_scripts(written):
     _, out = written
-    text = (out / f"{run}.html").read_text(encoding="utf-8")
+    text = (out / "playback.html").read_text(encoding="utf-8")  # the page of both runs
     assert text.count("</script>") == 4 and text.count("<script") == 4  # the page's own
     for block in re.findall(
         r'<script id="[^"]+" type="application/json">(.*?)</script>', text, flags=re.S
@@ -125,7 +124,8 @@ def test_the_page_escapes_every_name_in_its_scripts(written, run):
 @pytest.mark.parametrize("run", ["pd", "dobac"])
 def test_the_page_builds_its_viewer_in_chromium(written, chromium, run):  # noqa: F811
     urdf, out = written
-    loaded = LoadedPage(chromium, (out / f"{run}.html").resolve().as_uri())
+    page = (out / "playback.html").resolve().as_uri() + f"#{run}"  # each run of the page
+    loaded = LoadedPage(chromium, page)
     try:
         assert loaded.errors == [] and loaded.evaluate("window.pwned") is None
         meta = json.loads(loaded.evaluate("document.getElementById('dobac-playback').textContent"))

@@ -442,9 +442,9 @@ def test_simulate_on_mujoco(tmp_path, capsys):
     )
     for name, record in metrics["runs"].items():
         assert dp.SimulationResult.load(out / record["file"]).meta["engine"] == "mujoco"
-        assert "animation" in (out / "play" / f"{name}.html").read_text()
+        assert f'"{name}"' in (out / "play" / "playback.html").read_text()  # a run of the page
     assert (out / "tracking.png").stat().st_size > 10_000
-    assert "play/dobac.html" in (out / "report.html").read_text()
+    assert "play/playback.html" in (out / "report.html").read_text()
     assert "ur5" in capsys.readouterr().out
 
 

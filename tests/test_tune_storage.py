@@ -20,7 +20,9 @@ from dobac_pin.studies.tuning.storage import JOURNAL, study_name
 from dobac_pin.studies.tuning.study import WORKER
 
 ROOT = Path(__file__).resolve().parents[1]
-TRIALS = 12
+# Enough trials (of 0.2 s or so each) that the second process is up before the first is
+# done with them all, however long either takes to start on a busy machine.
+TRIALS = 40
 
 
 def tune_process(out: Path, storage: str | None = None) -> subprocess.Popen:
