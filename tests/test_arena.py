@@ -675,6 +675,24 @@ def test_gains_given_to_the_cells_are_the_runs_gains():
         arena.cell_run({**cells[0], "gains": {"bandwith": 3.0}})
 
 
+def test_gains_sized_for_another_arm_are_refused_before_any_cell_runs(tmp_path, capsys):
+    """A per-joint gain of a 2-DOF tuning given to a 6-joint arm's cells (arena --gains
+    FILE): refused when the cells are built, in one line with status 2, nothing written."""
+    cells = arena.arena_cells(
+        SHORT, ["ur5"], ["dobac"], ["ideal"], gains={"controller1": {"R": [0.1, 0.1]}}
+    )
+    with pytest.raises(ConfigError, match="needs 1 or 6 entries"):
+        arena.stamped(cells[0])
+    table = tmp_path / "dg.toml"
+    table.write_text("[gains.controller1]\nR = [0.1, 0.1]\n")
+    out = tmp_path / "arena"
+    argv = ["arena", "--out", str(out), "--duration", str(SHORT), "--arms", "two_link_planar,ur5"]
+    argv += ["--controllers", "pd,dobac", "--conditions", "ideal", "--gains", str(table)]
+    code, _, err = run_cli([*argv, "--quiet", "--no-show"], capsys)
+    assert code == 2 and "needs 1 or 6 entries" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
 def test_the_command_ranks_tuned_controllers_from_a_tuned_toml_and_tune(tmp_path, capsys):
     """arena --gains tuned.toml runs the cells at those gains; --tune tunes and ranks."""
     tuned = tmp_path / "tuned.toml"

@@ -159,6 +159,12 @@ def arena_arm(name: str) -> ArenaArm:
 
 
 @lru_cache(maxsize=8)
+def loaded_arm(name: str):
+    """The arena's arm ``name``, loaded (once per process)."""
+    return arm_spec(name).load_arm()
+
+
+@lru_cache(maxsize=8)
 def arm_spec(name: str) -> RunSpec:
     """The run specification of the arena's arm ``name`` (:func:`arena_arm`; loaded once
     per process)."""
@@ -229,6 +235,8 @@ def stamped(params: Mapping) -> dict:
     the cell's specification, so a cell that cannot run is refused here, before any runs."""
     cell = {k: v for k, v in params.items() if k != "spec"}
     spec, point = cell_run(cell)
+    if cell.get("gains"):  # given gains (--gains FILE) sized for this arm's joints
+        spec.check_joint_vectors(loaded_arm(cell["arm"]))
     return {**cell, "spec": fingerprint(spec, point)}
 
 
