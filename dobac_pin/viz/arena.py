@@ -27,9 +27,8 @@ import numpy as np  # noqa: E402
 from matplotlib import ticker  # noqa: E402
 
 from ..exceptions import ConfigError  # noqa: E402
-from ..io import write_atomic  # noqa: E402
 from .plots import STYLE, save_figure  # noqa: E402
-from .report import PAGE_STYLE, data_uri, format_number  # noqa: E402
+from .report import figure_html, files_html, format_number, write_page  # noqa: E402
 
 # (field, title, unit, format) of the tables, in their order.
 TABLES = (
@@ -462,22 +461,7 @@ def write_arena_report(
         )
     files = [f for f in ("arena.md", "arena.csv", "arena.jsonl") if (out_dir / f).is_file()]
     if files:
-        body.append(
-            "<h2>Files</h2><ul class='files'>"
-            + "".join(f'<li><a href="{f}">{f}</a></li>' for f in files)
-            + "</ul>"
-        )
+        body.append(files_html(files))
     body.append("<h2>Figures</h2>")
-    for fig in figures:
-        fig = Path(fig)
-        if fig.is_file():
-            alt = html.escape(fig.stem, quote=True)
-            body.append(
-                f'<figure><img src="{data_uri(fig)}" alt="{alt}">'
-                f"<figcaption>{html.escape(fig.name)}</figcaption></figure>"
-            )
-    page = (
-        f'<!DOCTYPE html>\n<html>\n<head>\n<meta charset="utf-8">\n<title>{heading}</title>\n'
-        f"<style>{PAGE_STYLE}</style>\n</head>\n<body>\n" + "\n".join(body) + "\n</body>\n</html>\n"
-    )
-    return write_atomic(out_dir / "report.html", lambda f: f.write(page.encode("utf-8")))
+    body += [figure_html(Path(fig)) for fig in figures if Path(fig).is_file()]
+    return write_page(out_dir / "report.html", heading, body)

@@ -260,6 +260,34 @@ def data_uri(path: Path) -> str:
     return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode("ascii")
 
 
+def figure_html(path: Path) -> str:
+    """A PNG figure embedded in a page (as a data URI), captioned with its file's name."""
+    return (
+        f'<figure><img src="{data_uri(path)}" alt="{html.escape(path.stem, quote=True)}">'
+        f"<figcaption>{html.escape(path.name)}</figcaption></figure>"
+    )
+
+
+def files_html(names) -> str:
+    """A list of links to the files ``names`` beside the page."""
+    links = "".join(
+        f'<li><a href="{html.escape(n, quote=True)}">{html.escape(n)}</a></li>' for n in names
+    )
+    return f"<h2>Files</h2><ul class='files'>{links}</ul>"
+
+
+def write_page(target: Path, heading: str, body: list[str]) -> Path:
+    """A self-contained page of ``body`` (HTML blocks) under the title ``heading`` (text),
+    in the reports' style, written atomically to ``target``."""
+    page = (
+        f'<!DOCTYPE html>\n<html>\n<head>\n<meta charset="utf-8">\n'
+        f"<title>{html.escape(heading)}</title>\n<style>{PAGE_STYLE}</style>\n</head>\n<body>\n"
+        + "\n".join(body)
+        + "\n</body>\n</html>\n"
+    )
+    return write_atomic(target, lambda f: f.write(page.encode("utf-8")))
+
+
 def _size(path: Path) -> str:
     n = path.stat().st_size
     return f"{n / 1e6:.1f} MB" if n >= 1e6 else f"{n / 1e3:.0f} kB"
@@ -340,11 +368,7 @@ def write_report(
     body.append("<h2>Figures</h2>")
     if not figures:
         body.append("<p>No figures in this folder.</p>")
-    for fig in figures:
-        body.append(
-            f'<figure><img src="{data_uri(fig)}" alt="{html.escape(fig.stem, quote=True)}">'
-            f"<figcaption>{html.escape(fig.name)}</figcaption></figure>"
-        )
+    body += [figure_html(fig) for fig in figures]
 
     results = sorted(out_dir.glob("*.npz"))
     if results:
@@ -359,10 +383,4 @@ def write_report(
             + "</ul>"
         )
 
-    page = (
-        f'<!DOCTYPE html>\n<html>\n<head>\n<meta charset="utf-8">\n'
-        f"<title>{html.escape(heading)}</title>\n<style>{PAGE_STYLE}</style>\n</head>\n<body>\n"
-        + "\n".join(body)
-        + "\n</body>\n</html>\n"
-    )
-    return write_atomic(target, lambda f: f.write(page.encode("utf-8")))
+    return write_page(target, heading, body)

@@ -19,9 +19,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib import ticker  # noqa: E402
 
-from ..io import write_atomic  # noqa: E402
 from .plots import STYLE, save_figure  # noqa: E402
-from .report import PAGE_STYLE, data_uri, format_number  # noqa: E402
+from .report import figure_html, files_html, format_number, write_page  # noqa: E402
 
 FIGURES = ("tuning_history.png", "tuning_pareto.png", "tuning_importances.png")
 REPORT = "report.html"
@@ -250,9 +249,9 @@ def write_tuning_report(
     the roughness ratio ρ, mean ± std over the held-out seeds), each controller's search
     space and best gains, and ``figures`` (embedded PNGs). The page fetches nothing."""
     out_dir = Path(out_dir)
-    heading = f"Tuning on {html.escape(record['arm'])}"
+    heading = f"Tuning on {record['arm']}"
     body = [
-        f"<h1>{heading}</h1>",
+        f"<h1>{html.escape(heading)}</h1>",
         '<p class="facts">' + " &middot; ".join(html.escape(f) for f in facts(record)) + "</p>",
         f"<p>{html.escape(record['rule'])}.</p>",
         "<h2>Defaults against tuned, on held-out noise seeds</h2>",
@@ -294,24 +293,9 @@ def write_tuning_report(
             )
         body.append("</tbody></table>")
     files = [f for f in ("tuning.json", "tuned.toml") if (out_dir / f).is_file()]
-    body.append(
-        "<h2>Files</h2><ul class='files'>"
-        + "".join(f'<li><a href="{f}">{f}</a></li>' for f in files)
-        + "</ul><h2>Figures</h2>"
-    )
-    for fig in figures:
-        fig = Path(fig)
-        if fig.is_file():
-            alt = html.escape(fig.stem, quote=True)
-            body.append(
-                f'<figure><img src="{data_uri(fig)}" alt="{alt}">'
-                f"<figcaption>{html.escape(fig.name)}</figcaption></figure>"
-            )
-    page = (
-        f'<!DOCTYPE html>\n<html>\n<head>\n<meta charset="utf-8">\n<title>{heading}</title>\n'
-        f"<style>{PAGE_STYLE}</style>\n</head>\n<body>\n" + "\n".join(body) + "\n</body>\n</html>\n"
-    )
-    return write_atomic(out_dir / REPORT, lambda f: f.write(page.encode("utf-8")))
+    body += [files_html(files), "<h2>Figures</h2>"]
+    body += [figure_html(Path(fig)) for fig in figures if Path(fig).is_file()]
+    return write_page(out_dir / REPORT, heading, body)
 
 
 def write_tuning_outputs(out_dir: str | Path, record: Mapping) -> list[Path]:
