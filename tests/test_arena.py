@@ -714,3 +714,31 @@ def test_the_command_ranks_tuned_controllers_from_a_tuned_toml_and_tune(tmp_path
         (out / "tuned" / "two_link_planar" / "budget-3" / "tuning.json").read_text()
     )
     assert set(record["controllers"]) == {"pd", "adrc"} and record["budget"] == 3.0
+
+
+def test_the_arena_tunes_on_its_cells_engine(tmp_path, capsys):
+    """arena --tune --engine mujoco tunes on the MuJoCo plant the cells ran on (it tuned
+    on Pinocchio's): the tuning's tuned.toml names the engine it was tuned under."""
+    out = tmp_path / "arena"
+    argv = ["arena", "--out", str(out), "--duration", str(SHORT), "--arms", "two_link_planar"]
+    argv += ["--controllers", "pd", "--conditions", "ideal", "--no-encoder", "--engine"]
+    argv += ["mujoco", "--tune", "--trials", "1", "--budgets", "3", "--no-show", "--quiet"]
+    code, _, err = run_cli(argv, capsys)
+    assert code == 0, err
+    toml = (out / "tuned" / "two_link_planar" / "budget-3" / "tuned.toml").read_text()
+    assert 'engine = "mujoco"' in toml
+
+
+def test_a_cell_that_failed_otherwise_is_not_called_diverged():
+    """A cell whose run raised something else than a divergence (a refused setting, a
+    model MuJoCo cannot build) shows "failed" in the table, the page and the heat map."""
+    from dobac_pin.viz import arena as figures
+
+    bad = record("dobac", "ur5", "ideal", error="ConfigError: the gains do not fit")
+    del bad["divergence"]
+    table = arena.assemble([record("pd", "ur5", "ideal", [0.1]), bad])
+    assert table.labels() == [[""], ["failed"]]
+    dobac_line = next(ln for ln in figures.markdown(table).splitlines() if ln.startswith("| dobac"))
+    assert "failed" in dobac_line and "diverged" not in dobac_line
+    page = figures._html_table(table, "Mz", ".3g", {})
+    assert ">failed</td>" in page and "diverged" not in page

@@ -494,3 +494,18 @@ def test_run_settings_validation(base):
     with pytest.raises(ConfigError, match="shorter than dt"):
         base.replace(duration=1e-5, window=None)
     assert base.replace(duration=2.0, window=None).metric_window == 1.0
+
+
+def test_a_file_dt_is_held_to_the_duration_the_flags_give(tmp_path, base):
+    """The command line's duration wins over the file's and is applied with the file's
+    `[law] dt` in one check: dt = 3 ms divides 0.3 s (100 ticks) though not the study's
+    default 40 s, so it is accepted; against a duration it does not divide it is refused."""
+    data = load_toml(write(tmp_path, "[law]\ndt = 0.003\n"))
+    with pytest.raises(ConfigError, match="dt|duration"):
+        apply_toml(base, data)
+    spec = apply_toml(base, data, duration=0.3)
+    assert (spec.duration, spec.law.dt) == (0.3, 0.003)
+    both = load_toml(write(tmp_path, "[law]\ndt = 0.003\n[simulation]\nduration = 7.0\n"))
+    assert apply_toml(base, both, duration=0.3, window=0.1).metric_window == 0.1
+    with pytest.raises(ConfigError, match="dt|duration"):
+        apply_toml(base, data, duration=0.301)

@@ -198,7 +198,7 @@ def _cells(args) -> list[dict]:
     return [stamped(c) for c in cells]
 
 
-def _tuned(args, cells, out: Path, names_of) -> tuple[str, dict]:
+def _tuned(args, cells, out: Path, names_of, executor) -> tuple[str, dict]:
     """--tune: every controller but the oracle tuned on each arm at each budget (into
     out/tuned, resumable), ranked at --budget: the ranking as Markdown, and the tunings
     ``{arm: {budget: record}}``."""
@@ -215,7 +215,9 @@ def _tuned(args, cells, out: Path, names_of) -> tuple[str, dict]:
         duration=args.duration,
         out=out,
         workers=args.workers,
+        executor=executor,
         progress=not args.quiet,
+        engine=engine_changes(args),
     )
     ranks = {arm: ranking(by_budget, args.budget) for arm, by_budget in tuned.items()}
     return ranking_markdown(ranks, args.budget, names_of), tuned
@@ -262,6 +264,8 @@ def cmd_arena(args) -> int:
     if args.force:
         records_file.unlink(missing_ok=True)
     workers = min(args.workers or cores(), len(cells))
+    names_of = titles(dict.fromkeys(c["arm"] for c in cells))
+    tuned_text, tuned = "", {}
     try:
         executor, closers = make_executor(args.executor, workers)
         try:
@@ -274,6 +278,8 @@ def cmd_arena(args) -> int:
                 progress=not args.quiet,
                 identity=IDENTITY,
             )
+            if args.tune:  # on the cells' engine and executor; resumable in out/tuned
+                tuned_text, tuned = _tuned(args, cells, out, names_of, executor)
         finally:
             for closer in closers:
                 closer.close()
@@ -283,7 +289,6 @@ def cmd_arena(args) -> int:
         raise
     table = assemble(records)
     series = encoder_series(records)
-    names_of = titles(dict.fromkeys(c["arm"] for c in cells))
     first = arm_spec(cells[0]["arm"]).with_duration(args.duration).replace(**engine_changes(args))
     engine = engine_record(first.engine, first.mujoco_integrator, first.plant, first.mujoco_model)
     facts = [
@@ -296,9 +301,6 @@ def cmd_arena(args) -> int:
         else "at default gains: each arm's gains from its specification, each controller's "
         "defaults on it",
     ]
-    tuned_text = ""
-    if args.tune:  # the studies persist in out/tuned: a stopped run resumes them
-        tuned_text, tuned = _tuned(args, cells, out, names_of)
     with output_folder(out, force=True):
         write_atomic(
             out / "arena.md",

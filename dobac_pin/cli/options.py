@@ -358,7 +358,7 @@ def prepare_run(args: argparse.Namespace) -> BoundSpec:
         )
     spec = spec_for(source, arm, getattr(args, "study", None))
     if toml is not None:
-        spec = apply_toml(spec, toml)
+        spec = apply_toml(spec, toml, args.duration, args.window)
     changes: dict = {}
     if args.duration is not None:
         spec = spec.with_duration(args.duration, args.window)

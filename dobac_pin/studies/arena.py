@@ -354,9 +354,15 @@ def cell_figures(record: Mapping) -> dict:
     """A cell's figures from its sweep record: Mz, the RMS torque and the torque's total
     variation per second, each the largest over the joints, the tick cost [us], the
     actor's share and the saturated share; NaN for each of them and the ``error`` for a
-    cell that diverged or failed."""
+    cell that diverged or failed, with its ``status`` ("diverged" for a run the divergence
+    check stopped, "failed" for any other error; "" for a cell that ran)."""
     if "result" not in record:
-        return {**dict.fromkeys(CELL_FIELDS, math.nan), "error": str(record.get("error", ""))}
+        status = "diverged" if "divergence" in record else "failed"
+        return {
+            **dict.fromkeys(CELL_FIELDS, math.nan),
+            "error": str(record.get("error", "")),
+            "status": status,
+        }
     res = record["result"]
     worst = lambda key: max(res[key]) if key in res else math.nan  # noqa: E731
     return {
@@ -367,6 +373,7 @@ def cell_figures(record: Mapping) -> dict:
         "actor_share": float(res.get("actor_share", math.nan)),
         "saturated_fraction": float(res.get("saturated_fraction", math.nan)),
         "error": "",
+        "status": "",
     }
 
 
@@ -394,6 +401,17 @@ class ArenaTable:
         return [
             [
                 self.cells[(c, a, k)]["error"] if (c, a, k) in self.cells else "not run"
+                for a, k in self.columns
+            ]
+            for c in self.controllers
+        ]
+
+    def labels(self) -> list[list[str]]:
+        """What every cell that has no figures shows instead: "diverged", "failed" or
+        "not run" (missing); "" where it ran."""
+        return [
+            [
+                self.cells[(c, a, k)]["status"] if (c, a, k) in self.cells else "not run"
                 for a, k in self.columns
             ]
             for c in self.controllers
@@ -471,15 +489,16 @@ def encoder_series(records: Iterable[Mapping]) -> dict[str, dict]:
                 "Mz": [],
                 "torque_tv": [],
                 "error": [],
+                "status": [],
                 "controller": rec["params"]["controller"],
             },
         )
         figures = cell_figures(rec)
         s["x"].append(x)
-        for key in ("Mz", "torque_tv", "error"):
+        for key in ("Mz", "torque_tv", "error", "status"):
             s[key].append(figures[key])
     for s in series.values():
         order = sorted(range(len(s["x"])), key=lambda i: s["x"][i])
-        for key in ("x", "Mz", "torque_tv", "error"):
+        for key in ("x", "Mz", "torque_tv", "error", "status"):
             s[key] = [s[key][i] for i in order]
     return series

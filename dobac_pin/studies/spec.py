@@ -334,6 +334,12 @@ class RunSpec:
         a window of the second half stays the second half, and a fixed window (the paper's
         last 20 s) is kept where it fits in the second half, else becomes it. The one
         rule the command line, TOML files, sweeps and the scenarios apply."""
+        return self.replace(**self.duration_changes(duration, window))
+
+    def duration_changes(self, duration: float, window: float | None = None) -> dict:
+        """The fields :meth:`with_duration` changes, to apply with other changes in one
+        :meth:`replace` (so that, e.g., a new ``dt`` is checked against the new duration,
+        not the old one)."""
         if window is None and self.window is not None:
             window = self.window if self.window <= duration / 2 else None
-        return self.replace(duration=duration, window=window)
+        return {"duration": duration, "window": window}

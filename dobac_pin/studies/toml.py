@@ -267,8 +267,15 @@ def gains_toml(gains: RunSpec | Mapping[str, Gains], names=None) -> str:
     return "\n".join(lines)
 
 
-def apply_toml(settings: RunSpec, data: dict) -> RunSpec:
-    """Override ``settings`` with a parsed TOML document."""
+def apply_toml(
+    settings: RunSpec,
+    data: dict,
+    duration: float | None = None,
+    window: float | None = None,
+) -> RunSpec:
+    """Override ``settings`` with a parsed TOML document. ``duration`` and ``window``, if
+    given (the command line's), win over the file's ``[simulation]`` ones; every change is
+    checked together, so a ``[law] dt`` is held to the duration the run will have."""
     if "controller" in data:
         raise ConfigError(
             "config.controller",
@@ -355,13 +362,14 @@ def apply_toml(settings: RunSpec, data: dict) -> RunSpec:
             changes[key] = tuple(value) if isinstance(value, list) else value
         if isinstance(changes.get("controllers"), str):
             changes["controllers"] = (changes["controllers"],)
-        if "duration" in sim:
-            duration = changes.pop("duration")
-            window = changes.pop("window", None)
-            try:
-                settings = settings.with_duration(duration, window)
-            except TypeError as exc:
-                raise ConfigError("simulation.duration", duration, str(exc)) from None
+        if duration is None and "duration" in sim:
+            duration, window = changes.pop("duration"), changes.pop("window", None)
+        elif duration is not None:
+            changes.pop("duration", None)
+            file_window = changes.pop("window", None)
+            window = window if window is not None else file_window
+    if duration is not None:
+        changes.update(settings.duration_changes(duration, window))
     try:
         settings = settings.replace(**changes)
     except TypeError as exc:

@@ -78,9 +78,10 @@ def _column_title(titles: Mapping[str, str], column: tuple[str, str], sep: str =
     return f"{_title(titles, arm)}{sep}{_title(titles, condition)}"
 
 
-def _cell_text(value: float, error: str, spec: str) -> str:
-    if error:
-        return "not run" if error == "not run" else DIVERGED
+def _cell_text(value: float, label: str, spec: str) -> str:
+    """A cell's figure, or what it shows instead (``ArenaTable.labels``)."""
+    if label:
+        return label
     return "–" if not math.isfinite(value) else format(value, spec)
 
 
@@ -103,7 +104,7 @@ def plot_heatmap(
     titles = titles or {}
     mz = np.array(table.matrix("Mz"), dtype=float).reshape(len(table.controllers), -1)
     ratio = np.array(table.matrix("Mz_ratio_pd"), dtype=float).reshape(mz.shape)
-    errors = table.errors()
+    labels = table.labels()
     with np.errstate(divide="ignore", invalid="ignore"):
         colour = np.log10(ratio)
     finite = colour[np.isfinite(colour)]
@@ -120,9 +121,8 @@ def plot_heatmap(
         )
         for i in range(rows):
             for j in range(cols):
-                if errors[i][j]:
-                    text = "not run" if errors[i][j] == "not run" else DIVERGED
-                    ax.text(j, i, text, ha="center", va="center", fontsize=7, color="#333")
+                if labels[i][j]:
+                    ax.text(j, i, labels[i][j], ha="center", va="center", fontsize=7, color="#333")
                     continue
                 shown = f"{mz[i, j]:.2g}"
                 if np.isfinite(ratio[i, j]):
@@ -231,9 +231,10 @@ def _encoder_panel(ax, s: Mapping | None, setting: str, field_name: str) -> None
         ax.set_yscale("log")  # plain labels (the house style parses no mathtext)
         ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
         ax.yaxis.set_minor_formatter(ticker.NullFormatter())
-    for xi in x[~ok]:
+    status = np.array([label or DIVERGED for label in s.get("status", [""] * len(y))])
+    for xi, label in zip(x[~ok], status[~ok], strict=True):
         ax.annotate(
-            DIVERGED,
+            label,
             (xi, 1.0),
             xycoords=("data", "axes fraction"),
             ha="center",
@@ -285,14 +286,14 @@ def markdown(
     (unless not ``worst``), and the encoder study (``series``)."""
     titles = titles or {}
     heads = ["controller", *(_column_title(titles, c) for c in table.columns)]
-    errors = table.errors()
+    labels = table.labels()
     out = ["# The controller arena", ""] + ([facts, ""] if facts else [])
     for key, what, unit, spec in TABLES:
         if fields is not None and key not in fields:
             continue
         rows = [
             [name, *(_cell_text(v, e, spec) for v, e in zip(values, errs, strict=True))]
-            for name, values, errs in zip(table.controllers, table.matrix(key), errors, strict=True)
+            for name, values, errs in zip(table.controllers, table.matrix(key), labels, strict=True)
         ]
         out += [f"## {key} [{unit}]: {what}", "", *_md_table(heads, rows)]
     if worst:
@@ -319,8 +320,8 @@ def markdown(
         ]
     for setting, s in (series or {}).items():
         rows = [
-            [str(x), _cell_text(mz, err, ".3g")]
-            for x, mz, err in zip(s["x"], s["Mz"], s["error"], strict=True)
+            [str(x), _cell_text(mz, label, ".3g")]
+            for x, mz, label in zip(s["x"], s["Mz"], s["status"], strict=True)
         ]
         out += [
             f"## Encoder study: Mz of {s['controller']} against {setting}",
@@ -373,13 +374,12 @@ def _html_table(table, key: str, spec: str, titles: Mapping[str, str]) -> str:
         f"<th>{html.escape(_title(titles, k))}</th>" for _, k in table.columns
     )
     rows = []
-    for name, values, errs in zip(
-        table.controllers, table.matrix(key), table.errors(), strict=True
+    for name, values, errs, labels in zip(
+        table.controllers, table.matrix(key), table.errors(), table.labels(), strict=True
     ):
         cells = []
-        for v, e in zip(values, errs, strict=True):
-            if e:
-                label = "not run" if e == "not run" else DIVERGED
+        for v, e, label in zip(values, errs, labels, strict=True):
+            if label:
                 cells.append(f'<td class="error" title="{html.escape(e, quote=True)}">{label}</td>')
             else:
                 cells.append(f"<td>{_cell_text(v, '', spec)}</td>")

@@ -48,16 +48,19 @@ def tune_arena(
     executor=None,
     storage: str | None = None,
     progress: bool = False,
+    engine: Mapping | None = None,
 ) -> dict[str, dict[float, dict]]:
     """Tune ``controllers`` (default: the arena's but the oracle) on each arm at each
-    budget; returns ``{arm: {budget: tuning record}}`` (:func:`~.tune.tune`)."""
+    budget; returns ``{arm: {budget: tuning record}}`` (:func:`~.tune.tune`). ``engine``:
+    the run specification's engine fields (``engine``, ``mujoco_integrator``,
+    ``mujoco_model``) the arena's cells run on, so the tuning runs on the same plant."""
     names = list(controllers) if controllers is not None else list(TUNED_CONTROLLERS)
     if BASELINE not in names:
         names.insert(0, BASELINE)
     out = Path(out)
     tuned: dict[str, dict[float, dict]] = {}
     for arm in arms:
-        spec = tuning_setting(arm, duration)
+        spec = tuning_setting(arm, duration).replace(**(engine or {}))
         loaded = spec.load_arm()
         tuned[arm] = {}
         for budget in budgets:
