@@ -514,3 +514,14 @@ def test_a_sweep_over_an_edited_toml_file_is_another_sweep(workdir, capsys):
     (workdir / "gains.toml").write_text("[law]\nk1 = 2.0\nk2 = 1.0\n")
     code, _, err = run_cli(argv, capsys)
     assert_one_line_error(code, err, "another sweep")
+
+
+def test_a_config_dt_is_held_to_the_duration_the_flag_gives(workdir):
+    """`[law] dt = 0.003` with `--duration 0.3` on the 2-DOF arm is 100 ticks: accepted
+    (it was refused, checked against the study's default 40 s before the flag applied)."""
+    from dobac_pin.cli.options import prepare_run
+
+    (workdir / "dt.toml").write_text("[law]\ndt = 0.003\n")
+    args = build_parser().parse_args(["simulate", "--config", "dt.toml", "--duration", "0.3"])
+    spec = prepare_run(args)[1]
+    assert (spec.duration, spec.law.dt) == (0.3, 0.003)
