@@ -522,6 +522,8 @@ def test_a_config_dt_is_held_to_the_duration_the_flag_gives(workdir):
     from dobac_pin.cli.options import prepare_run
 
     (workdir / "dt.toml").write_text("[law]\ndt = 0.003\n")
-    args = build_parser().parse_args(["simulate", "--config", "dt.toml", "--duration", "0.3"])
+    args = build_parser().parse_args(
+        ["simulate", "--robot", "two_link_planar", "--config", "dt.toml", "--duration", "0.3"]
+    )
     spec = prepare_run(args)[1]
     assert (spec.duration, spec.law.dt) == (0.3, 0.003)
