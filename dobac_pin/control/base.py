@@ -4,7 +4,9 @@ supplies, all of it compiled.
 A controller is two flat arrays and one compiled step:
 
 - its parameters ``P`` = [the law's | its own], packed once at construction;
-- its state ``X`` = [out | the law's scratch | its own], advanced in place each tick;
+- its state ``X`` = [out | the law's scratch | its own | the feed-forward hook], advanced
+  in place each tick (the hook's nv + 1 entries: a torque the law adds to its command,
+  and whether it is on: :meth:`TrackingController.set_feedforward`);
 - its ``kernel``: a module-level numba function of ``(P, X, q, v, s, s', s'', M)``
   composed from :func:`dobac_pin.control.law.begin`, the controller's estimate,
   :func:`dobac_pin.control.law.finish` and its learning.
@@ -26,6 +28,7 @@ kernel, not :meth:`TrackingController.compute`: a subclass changes the kernel, n
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
@@ -49,6 +52,34 @@ from .layout import (
     law_params_size,
     law_state_size,
 )
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """What is added to a run's ticks, one row per tick: ``feedforward`` torques [N m]
+    (n, nv) the law adds to its command, and ``correction`` (ds, ds', ds''), each (n, nv)
+    or None, added to the reference the law tracks (s, s', s''); either may be None."""
+
+    feedforward: np.ndarray | None = None
+    correction: tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None] | None = None
+
+
+def corrected(ref: ReferenceSample, correction, nv: int) -> ReferenceSample:
+    """``ref`` plus a correction: an array of nv (to s) or a ReferenceSample (to each)."""
+    if isinstance(correction, ReferenceSample):
+        parts = (correction.s, correction.s_dot, correction.s_ddot)
+    else:
+        parts = (correction, None, None)
+    out = []
+    for base, add in zip((ref.s, ref.s_dot, ref.s_ddot), parts, strict=True):
+        if add is None:
+            out.append(base)
+            continue
+        add = np.asarray(add, dtype=float)
+        if add.shape != (nv,) or not np.all(np.isfinite(add)):
+            raise ConfigError("correction", add, f"must be {nv} finite numbers")
+        out.append(base + add)
+    return ReferenceSample(*out)
 
 
 class FixedAttribute:
@@ -92,6 +123,9 @@ class TrackingController:
     # (observers, estimators) follow the plant and start again with each run.
     learned_state: ClassVar[tuple[str, ...]] = ()
     learned_params: ClassVar[tuple[str, ...]] = ()
+    # Whether it learns between episodes from each episode's result (learn_episode: ILC),
+    # which then keeps what the controller measured (SimOptions keep_measured).
+    episodic: ClassVar[bool] = False
     gains_class: ClassVar[type[Gains]] = Gains  # the class of its gains (its module's)
     arm = FixedAttribute()
     law = FixedAttribute()
@@ -154,7 +188,8 @@ class TrackingController:
         for key, value in (values or {}).items():
             self.params_layout.view(own, key)[...] = value
         self.P = P
-        self.X = np.zeros(self._own_state_at + self.state_layout.size)
+        # X's tail: the feed-forward torque (nv) and its switch (law.feedforward_block)
+        self.X = np.zeros(self._own_state_at + self.state_layout.size + nv + 1)
         self.M = np.eye(nv)
         self._bind()
 
@@ -177,6 +212,7 @@ class TrackingController:
     def _bind(self) -> None:
         """Point ``out`` (and a subclass's components) at the state buffer."""
         self.out = self.X[: self.out_layout.size]
+        self.feedforward = self.X[-self.nv - 1 : -1]  # [N m] (see set_feedforward)
         self.terms = self.own_state("terms") if self.terms_rows else None
         # What compute() reads every tick, in one plain attribute: each FixedAttribute
         # read is a Python call, a tenth of a microsecond of a 3 us step.
@@ -199,8 +235,40 @@ class TrackingController:
 
     # --- running ---------------------------------------------------------------------
     def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
-        """Start a run at (q, v): zero the diagnostics (subclasses reset their states)."""
+        """Start a run at (q, v): zero the diagnostics and switch the feed-forward off
+        (subclasses reset their states)."""
         self.out[:] = 0.0
+        self.set_feedforward(None)
+
+    # --- the feed-forward hook ---------------------------------------------------------
+    def set_feedforward(self, tau: np.ndarray | None) -> None:
+        """The torque [N m] (nv) the law adds to its command from the next tick on, before
+        its saturation (u_demand = M g u + tau, not part of g u: an observer reading g u
+        sees it as a disturbance), until changed; None switches it off (the law's
+        arithmetic then exactly that without a hook). A simulation sets it every tick
+        from its table (:class:`~dobac_pin.sim.SimOptions` ``feedforward``, or the
+        controller's own :meth:`schedule`)."""
+        if tau is None:
+            self.X[-self.nv - 1 :] = 0.0
+            return
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.nv,) or not np.all(np.isfinite(tau)):
+            raise ConfigError("feedforward", tau, f"must be {self.nv} finite torques [N m]")
+        self.feedforward[:] = tau
+        self.X[-1] = 1.0
+
+    def schedule(self, first: int, n: int) -> Schedule | None:
+        """What the controller itself adds to ticks ``first`` .. ``first + n - 1`` of the
+        task (ticks counted from t = 0): a :class:`Schedule` of feed-forward torques and
+        reference corrections, or None (every controller but a learning-control one such
+        as ``ilc``, whose learned table it is). The simulation adds it to its own
+        options' tables."""
+        return None
+
+    def learn_episode(self, result) -> None:
+        """After an episode of a task (:func:`dobac_pin.studies.run_episodes`): learn
+        from its result what the next episode uses (iterative learning control); nothing
+        for a controller whose learning runs within the ticks."""
 
     def restart(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """Start another run of the task at (q, v) with what was learned kept: the fields
@@ -244,8 +312,25 @@ class TrackingController:
         """Refuse a plant this controller cannot run against (the oracle: another plant
         than the one it reads the truth of). The simulation calls it before a run."""
 
-    def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: ReferenceSample) -> np.ndarray:
-        """The torque to hold over [t, t + dt]; advances the internal states by dt."""
+    def compute(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        ref: ReferenceSample,
+        feedforward: np.ndarray | None = None,
+        correction: ReferenceSample | np.ndarray | None = None,
+    ) -> np.ndarray:
+        """The torque to hold over [t, t + dt]; advances the internal states by dt.
+
+        ``feedforward`` (nv torques [N m]) is added to the command this tick, before its
+        saturation (:meth:`set_feedforward`; None: as set, off by default and after
+        :meth:`reset`); ``correction`` is added to the reference the law tracks: an array
+        (to s alone) or a :class:`ReferenceSample` (to s, s' and s'')."""
+        if feedforward is not None:
+            self.set_feedforward(feedforward)
+        if correction is not None:
+            ref = corrected(ref, correction, self.nv)
         kernel, P, X, model, data, u, terms, vector_space = self._tick
         M = self.M = pin.crba(model, data, q)  # upper triangle (see law.finish)
         if terms:

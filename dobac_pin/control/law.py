@@ -69,10 +69,23 @@ def begin(P, X, q, v, s, s_dot, s_ddot):
         w[j] = s_ddot[j] - k1 * z1_dot[j] - k2 * (z1_dot[j] + k1 * z1[j])
 
 
+@njit(cache=True, inline="always")
+def feedforward_block(X, nv):
+    """The feed-forward torque [N m] :func:`finish` adds to the command: the nv entries
+    before the last of X (the last says whether it is on: 0.0 off, the law's arithmetic
+    then untouched). See TrackingController.set_feedforward."""
+    o = X.shape[0] - nv - 1
+    return X[o : o + nv]
+
+
 @njit(cache=True)
 def finish(P, X, M):
-    """Eq. (8) from the estimate in out: g u = w - f_hat - xi_hat, u = M g u,
-    clipped at the nominal effort limits with g u corrected to what is applied.
+    """Eq. (8) from the estimate in out: g u = w - f_hat - xi_hat, u = M g u (+ the
+    feed-forward torque when it is on), clipped at the nominal effort limits with g u
+    corrected to what is applied.
+
+    The feed-forward torque is not part of g u: an observer that reads g u takes its
+    effect for a disturbance (and cancels it over its bandwidth).
 
     M is the nominal mass matrix, of which only the upper triangle is read (pin.crba)."""
     nv = M.shape[0]
@@ -84,6 +97,10 @@ def finish(P, X, M):
     for j in range(nv):
         gu[j] = gu[j] - f_hat[j] - xi_hat[j]
     upper_matvec(M, gu, u_demand)
+    if X[X.shape[0] - 1] != 0.0:  # the hook's feed-forward torque, added before the clip
+        tau_ff = feedforward_block(X, nv)
+        for j in range(nv):
+            u_demand[j] += tau_ff[j]
     for j in range(nv):
         u[j] = u_demand[j]
     if P[LAW_LIMITED] > 0.0 and saturate(u, law_row(P, LAW_LIMIT, nv), u):

@@ -31,6 +31,7 @@ from .ctc import ComputedTorqueController, CtcGains
 from .dob import DobController, DobGains
 from .dobac import DobacController, actor_normalisation
 from .gains import Gains, gain_specs, gains_markdown, set_gains
+from .ilc import IlcController, IlcGains, IlcPdController, IlcPdGains
 from .mob import MobGains, MomentumObserverController
 from .oracle import OracleController, OracleGains
 from .pd import PdController, PdGains
@@ -50,6 +51,15 @@ def _from_gains(cls: type[TrackingController]):
 
     def build(arm, law, gains, reference, duration, plant):
         return cls(arm, law, gains)
+
+    return build
+
+
+def _over_task(cls: type[TrackingController]):
+    """The build of a controller that learns a table over the task's duration (ILC)."""
+
+    def build(arm, law, gains, reference, duration, plant):
+        return cls(arm, law, duration, gains)
 
     return build
 
@@ -225,6 +235,32 @@ REGISTRY: dict[str, ControllerEntry] = {
             arena=False,
             aliases=("ac",),
             unused=("observer_bandwidth",),
+        ),
+        ControllerEntry(
+            "ilc",
+            IlcController,
+            CODE_ADRC,
+            _over_task(IlcController),
+            "iterative learning control through the reference, on linear ADRC "
+            "(learns over episodes)",
+            IlcGains,
+            "ILC on ADRC (reference)",
+            "#bcbd22",
+            learns=True,
+            arena=False,
+        ),
+        ControllerEntry(
+            "ilc_pd",
+            IlcPdController,
+            CODE_PD,
+            _over_task(IlcPdController),
+            "iterative learning control of a feed-forward torque, on the law alone "
+            "(learns over episodes)",
+            IlcPdGains,
+            "torque ILC on PD",
+            "#8c6d31",
+            learns=True,
+            arena=False,
         ),
         ControllerEntry(
             "oracle",

@@ -160,6 +160,10 @@ def simulate_batch(
             )
         if c.dt != dt:
             raise ConfigError("dt", c.dt, f"every run of a batch needs the same dt ({dt})")
+        if type(c).schedule is not TrackingController.schedule:
+            raise ConfigError(
+                "controllers", c.name, "adds a table of its own (ILC): run it with simulate"
+            )
         c.check_plant(p)
         if p.arm is not arm:
             raise ConfigError(

@@ -106,6 +106,16 @@ class SimOptions:
         progress: ``progress(done, total)``, called every 1 % of the ticks.
         monitor: ``monitor(t, q)``, called after every tick with the new true state (a
             live viewer).
+        feedforward: A torque [N m] per tick, (n, nv) for the run's n ticks, that the
+            law adds to its command before saturating it (the hook:
+            :meth:`~dobac_pin.control.TrackingController.set_feedforward`); None: none.
+        correction: What is added to the reference the law tracks, per tick: an (n, nv)
+            array (to s), or a tuple (ds, ds', ds'') of (n, nv) arrays or None (to s, s'
+            and s''). The result's reference and tracking error stay the task's.
+        keep_measured: Keep what the controller measured, ``q_m`` and ``v_m`` (delayed,
+            quantised, filtered by the sensor model), in the result beside the true
+            state (with a sensor model; without one they are the true state and none
+            is kept). Off by default: a run's log grows by (nq + nv) / 6 nv or so.
     """
 
     q0: np.ndarray | None = None
@@ -119,6 +129,9 @@ class SimOptions:
     keep: str = "nothing"
     progress: Progress | None = None
     monitor: Callable[[float, np.ndarray], None] | None = None
+    feedforward: np.ndarray | None = None
+    correction: np.ndarray | tuple | None = None
+    keep_measured: bool = False
 
     def check(self) -> None:
         """Refuse (ConfigError) a choice that is not one of the named ones (the numbers
@@ -205,16 +218,18 @@ def simulate(
     stepper = plant.stepper(dt)
     stepper.load(q, v)
     q, v = stepper.q, stepper.v  # the state lives in the stepper
+    FF, tracked = run_schedule(controller, opts, k0, n, (S, SD, SDD))
     code = kernel_code(controller)
     compiled = opts.fused and code is not None and controller.vector_space and stepper.fused
     if compiled:
         parts = fused_parts(
-            controller, stepper, code, (S, SD, SDD), LOG, every, opts.max_velocity, sensing
+            controller, stepper, code, tracked, LOG, every, opts.max_velocity, sensing
         )
     else:
-        parts = stepper_parts(
-            controller, stepper, (S, SD, SDD), LOG, every, opts.max_velocity, sensing
-        )
+        parts = stepper_parts(controller, stepper, tracked, LOG, every, opts.max_velocity, sensing)
+    measured = None
+    if opts.keep_measured and parts.measure is not None:
+        measured = keep_measured(parts, rows, every)
     if opts.keep != "all":  # the controller starts from what it reads at the first tick
         q_r, v_r = q, v
         if parts.measure is not None:
@@ -224,8 +239,14 @@ def simulate(
             controller.reset(t_all[0], q_r.copy(), v_r.copy())
         else:
             controller.restart(t_all[0], q_r.copy(), v_r.copy())
+    if FF is not None:
+        feed_forward(parts, controller, FF)
     tick, last = assemble(parts, dt, q, opts.monitor)
-    stop = run_loop(n, dt, tick, opts.progress, first=k0)
+    try:
+        stop = run_loop(n, dt, tick, opts.progress, first=k0)
+    finally:
+        if FF is not None:
+            controller.set_feedforward(None)  # the table was this run's
     if last[0] is not None:
         controller.M = last[0]
     meta = {
@@ -252,6 +273,7 @@ def simulate(
         meta,
         divergence=None if error is None else error.record(),
         sensed=sensing is not None,
+        measured=None if measured is None else tuple(m[:kept] for m in measured),
     )
     if sensing is not None and sensing.beta < 1.0:
         result.saturated = clipped_under_lag(LOG[:kept], arm, stepper.E[E_LIMIT])
@@ -259,6 +281,86 @@ def simulate(
         error.result = result
         raise error
     return result
+
+
+def _table(name: str, table, n: int, nv: int) -> np.ndarray:
+    """``table`` as an (n, nv) float array, or ConfigError."""
+    arr = np.asarray(table, dtype=float)
+    if arr.shape != (n, nv):
+        raise ConfigError(
+            name,
+            f"an array of shape {arr.shape}",
+            f"must be (n, nv) = ({n}, {nv}): one row per tick of the run",
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(name, "a table", "must hold finite numbers only")
+    return arr
+
+
+def _corrections(name: str, correction, n: int, nv: int) -> list:
+    """An option's correction as [ds, ds', ds''] of (n, nv) arrays or None."""
+    if correction is None:
+        return [None, None, None]
+    if isinstance(correction, tuple | list):
+        if len(correction) > 3:
+            raise ConfigError(name, len(correction), "must be (ds, ds', ds''): at most 3 tables")
+        parts = [*correction, *([None] * (3 - len(correction)))]
+    else:
+        parts = [correction, None, None]
+    return [None if p is None else _table(name, p, n, nv) for p in parts]
+
+
+def run_schedule(controller, opts: SimOptions, k0: int, n: int, reference: tuple):
+    """The run's feed-forward table (n, nv) or None, and the reference the law tracks:
+    ``reference`` (s, s', s'' by tick) plus the options' and the controller's own
+    (:meth:`~dobac_pin.control.TrackingController.schedule`) corrections. Tables of
+    another shape than (n, nv), or not finite, raise ConfigError."""
+    nv = controller.nv
+    own = controller.schedule(k0, n)
+    FF = None if opts.feedforward is None else _table("feedforward", opts.feedforward, n, nv)
+    adds = _corrections("correction", opts.correction, n, nv)
+    if own is not None:
+        if own.feedforward is not None:
+            mine = _table(f"{controller.name}'s feed-forward", own.feedforward, n, nv)
+            FF = mine if FF is None else FF + mine
+        for i, add in enumerate(
+            _corrections(f"{controller.name}'s correction", own.correction, n, nv)
+        ):
+            if add is not None:
+                adds[i] = add if adds[i] is None else adds[i] + add
+    tracked = tuple(
+        base if add is None else base + add for base, add in zip(reference, adds, strict=True)
+    )
+    return (None if FF is None else np.ascontiguousarray(FF)), tracked
+
+
+def feed_forward(parts, controller, FF: np.ndarray) -> None:
+    """Make the act part write tick k's feed-forward torque FF[k] into the controller's
+    hook before its kernel runs, the hook switched on."""
+    act, tau_ff = parts.act, controller.feedforward
+    controller.set_feedforward(FF[0])
+
+    def act_fed(k: int, t: float) -> np.ndarray:
+        tau_ff[:] = FF[k]
+        return act(k, t)
+
+    parts.act = act_fed
+
+
+def keep_measured(parts, rows: int, every: int) -> tuple[np.ndarray, np.ndarray]:
+    """Make the measure part copy (q_m, v_m) on the recorded ticks into two arrays of
+    ``rows`` rows, and return them."""
+    measure, (q_m, v_m) = parts.measure, parts.measured
+    Q_M, V_M = np.empty((rows, q_m.shape[0])), np.empty((rows, v_m.shape[0]))
+
+    def measure_kept(k: int) -> None:
+        measure(k)
+        if k % every == 0:
+            Q_M[k // every] = q_m
+            V_M[k // every] = v_m
+
+    parts.measure = measure_kept
+    return Q_M, V_M
 
 
 def clipped_under_lag(log: np.ndarray, arm, limit: np.ndarray) -> np.ndarray:

@@ -13,7 +13,7 @@ from ..control.layout import OutLayout
 from ..exceptions import ConfigError, DivergenceError
 from ..model.arm import Arm
 from . import result_file
-from .result_file import ARRAYS, FORMAT
+from .result_file import ARRAYS, FORMAT, OPTIONAL
 
 SAVE_INTERVAL = 5e-3  # [s] between the samples a run's file keeps by default (see save)
 
@@ -60,6 +60,10 @@ class SimulationResult:
         wc_norm: The norm of the critic's weights, (n,).
         saturated: Whether the torque was clipped at the tick, (n,) bool.
         u: The controller's command [N m or N], (n, nv); None given: ``tau``.
+        q_m: What the controller measured of q (delayed, quantised, filtered by the
+            sensor model), (n, nq); None unless the run kept it
+            (:class:`~dobac_pin.sim.SimOptions` ``keep_measured`` with a sensor model).
+        v_m: What it measured of v, (n, nv), or None with ``q_m``.
         controller: The controller's name.
         robot: The arm's name.
         dt: The time between samples [s].
@@ -86,6 +90,8 @@ class SimulationResult:
     wc_norm: np.ndarray  # (n,) norm of the critic weights
     saturated: np.ndarray  # (n,) bool: the torque was clipped at this tick
     u: np.ndarray | None = None  # (n, nv) [N m] commanded by the controller (None: tau)
+    q_m: np.ndarray | None = None  # (n, nq) measured (kept with keep_measured), or None
+    v_m: np.ndarray | None = None  # (n, nv) measured, or None
     controller: str = ""
     robot: str = ""
     dt: float = 0.0  # [s] between recorded samples
@@ -96,6 +102,17 @@ class SimulationResult:
     def __post_init__(self) -> None:
         if self.u is None:  # a result put together without its command: the applied torque
             self.u = np.array(self.tau, dtype=float, copy=True)
+
+    def _series(self) -> tuple[str, ...]:
+        """The names of the series this result holds (the measured ones when kept)."""
+        return (*ARRAYS, *(n for n in OPTIONAL if getattr(self, n) is not None))
+
+    def measured(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q_m, v_m): what the controller measured, or the true (q, v) when the run
+        did not keep it (a run without a sensor model measures the true state)."""
+        if self.q_m is None or self.v_m is None:
+            return self.q, self.v
+        return self.q_m, self.v_m
 
     @property
     def n(self) -> int:
@@ -135,8 +152,9 @@ class SimulationResult:
 
     def truncated(self, n: int) -> SimulationResult:
         """The first n samples (a run that ends at the last of them)."""
-        kw = {name: getattr(self, name)[:n] for name in ARRAYS}
-        rest = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ARRAYS}
+        series = self._series()
+        kw = {name: getattr(self, name)[:n] for name in series}
+        rest = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in series}
         rest["meta"] = {k: v for k, v in self.meta.items() if k != "ticks"}
         return SimulationResult(**kw, **rest)
 
@@ -154,8 +172,9 @@ class SimulationResult:
         every = check_count("every", every)
         if every == 1:
             return self
-        kw = {name: getattr(self, name)[::every].copy() for name in ARRAYS}
-        rest = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ARRAYS}
+        series = self._series()
+        kw = {name: getattr(self, name)[::every].copy() for name in series}
+        rest = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in series}
         rest["dt"] = self.dt * every
         rest["meta"] = {**self.meta, "saved_every": self.saved_every * every}
         return SimulationResult(**kw, **rest)
@@ -180,7 +199,7 @@ class SimulationResult:
             "format": FORMAT,
             "divergence": kept.divergence,
         }
-        arrays = {name: getattr(kept, name) for name in ARRAYS}
+        arrays = {name: getattr(kept, name) for name in kept._series()}
 
         def refuse(reason: str) -> ConfigError:
             return ConfigError("result", kept.controller or "run", f"cannot be saved: {reason}")
@@ -230,6 +249,7 @@ def build_result(
     meta: dict,
     divergence: dict | None = None,
     sensed: bool = False,
+    measured: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> SimulationResult:
     """The one result builder: a run's recorded log rows (see :func:`log_layout`) and the
     reference at the same ticks (s, s', s'') into a :class:`SimulationResult`.
@@ -238,7 +258,8 @@ def build_result(
     controller computed (its out, the same number); with one (``sensed``) the controller
     saw a delayed, quantised, noisy error, so the true one is computed here from the
     logged true q, with the controller's own arithmetic: (q - q_home) - s on R^n,
-    Pinocchio's difference from the reference's configuration otherwise."""
+    Pinocchio's difference from the reference's configuration otherwise. ``measured``:
+    the (q_m, v_m) the controller read at the same ticks, kept in the result (copies)."""
     nq, nv, k = arm.nq, arm.nv, len(t)
     out_layout = OutLayout(nv)
     cols = log_layout(nq, nv, out_layout.size)
@@ -276,6 +297,8 @@ def build_result(
         wa_norm=out["wa_norm"].copy(),
         wc_norm=out["wc_norm"].copy(),
         saturated=np.any(tau != out["u_demand"], axis=1),
+        q_m=None if measured is None else np.array(measured[0][:k], dtype=float),
+        v_m=None if measured is None else np.array(measured[1][:k], dtype=float),
         controller=controller,
         robot=arm.name,
         dt=float(dt),

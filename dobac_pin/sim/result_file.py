@@ -4,7 +4,9 @@ A result file is a NumPy ``.npz`` archive (a zip, deflate-compressed since 0.3; 
 reads either) holding one array per series of :class:`~dobac_pin.sim.SimulationResult`
 (:data:`ARRAYS`) and ``header``, a JSON object with ``format``, ``controller``,
 ``robot``, ``dt`` [s] (between stored samples), ``joint_names``, ``meta`` and
-``divergence``. No array may be an object array (pickles are refused).
+``divergence``. No array may be an object array (pickles are refused). A run that kept
+what its controller measured also stores ``q_m`` and ``v_m`` (:data:`OPTIONAL`: both or
+neither; files without them load as before).
 
 :func:`read` checks the whole file against that layout (the header's fields and their
 types, every array's dtype and shape against ``t`` and the arm's nq, nv, the finiteness
@@ -48,8 +50,12 @@ COLUMNS = {
     "wa_norm": None,
     "wc_norm": None,
     "saturated": None,
+    "q_m": "nq",
+    "v_m": "nv",
 }
-ARRAYS = tuple(COLUMNS)
+# What the controller measured (SimOptions keep_measured): stored when the run kept it.
+OPTIONAL = ("q_m", "v_m")
+ARRAYS = tuple(n for n in COLUMNS if n not in OPTIONAL)  # every file stores these
 BOOLEAN = ("saturated",)
 
 
@@ -137,7 +143,7 @@ def check_layout(arrays: Mapping, header: dict) -> None:
     declare of them (:func:`~dobac_pin.io.npz_members`), anything with ``shape`` and
     ``dtype``, so that a file is judged before a byte of its data is read. A series a file
     of its format does not store (``u`` before format 3) is not among ``arrays``."""
-    for name in (n for n in ARRAYS if n in arrays):
+    for name in (n for n in COLUMNS if n in arrays):
         a = arrays[name]
         kind, what = ("b", "bool") if name in BOOLEAN else ("f", "float")
         if a.dtype.kind != kind:
@@ -181,7 +187,9 @@ def check_arrays(arrays: Mapping[str, np.ndarray], header: dict) -> None:
     if n > 1 and np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt:
         raise _Bad(f"its samples 't' are not spaced by its dt = {dt:g} s")
     head = n - 1 if header.get("divergence") is not None else n  # a run ends where it diverged
-    for name in ARRAYS:
+    if sum(name in arrays for name in OPTIONAL) == 1:
+        raise _Bad("it stores one of q_m and v_m without the other")
+    for name in (*ARRAYS, *(n for n in OPTIONAL if n in arrays)):
         if name not in BOOLEAN and not np.all(np.isfinite(arrays[name][:head])):
             k = int(np.argwhere(~np.isfinite(arrays[name][:head]))[0][0])
             raise _Bad(f"its {shown(name)} is not finite at t = {t[k]:g} s (sample {k})")
@@ -257,6 +265,7 @@ def _read(path: Path, arrays: bool = True) -> tuple[dict, dict]:
             return header, {}
         files = list(z.files)
         names = _stored_names(header)
+        names.update({n: n for n in OPTIONAL if n in files})
         missing = [stored for stored in names.values() if stored not in files]
         if missing:
             raise _Bad(f"it misses the arrays {', '.join(missing)}")

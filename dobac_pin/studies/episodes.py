@@ -3,7 +3,9 @@ what that buys.
 
 An **episode** is one run of the task from its start (the plant on the reference at
 t = 0); the next episode starts from the learned state the last one left (the actor's and
-the critic's weights: the controller's ``learned_state``), its observers and estimators
+the critic's weights, or an ILC controller's table, which it learns from each episode's
+measured error after the episode: ``learn_episode``; the controller's ``learned_state``),
+its observers and estimators
 restarted from the plant's state, as a repeated move of a rig starts from rest
 (:func:`dobac_pin.sim.simulate` with ``keep="learned"``). :func:`run_episodes` runs them
 and records, per episode (:func:`episode_record`): Mz, the compound estimate's error, the
@@ -158,6 +160,12 @@ def run_episodes(
     if not (isinstance(episodes, int) and episodes >= 1):
         raise ConfigError("episodes", episodes, "must be an integer >= 1")
     window = duration / 2 if window is None else window
+    if controller.episodic and record_every != 1:
+        raise ConfigError(
+            "record_every",
+            record_every,
+            f"must be 1 for {controller.name}: it learns from every tick of an episode",
+        )
     n, _ = run_ticks(duration, controller.dt)
     check_episodes(episodes, n, 1, controller.nv)
     records: list[dict] = []
@@ -181,7 +189,10 @@ def run_episodes(
             on_divergence="return",
             keep="learned",
             sensor=sensor,
+            keep_measured=controller.episodic,
         )
+        if not result.diverged:
+            controller.learn_episode(result)  # ILC: the next episode's table
         result.meta["episode"] = e + 1
         records.append(episode_record(result, window, e + 1))
         if keep_results:
