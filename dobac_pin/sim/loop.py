@@ -272,7 +272,9 @@ def simulate(
         dt * every,
         meta,
         divergence=None if error is None else error.record(),
-        sensed=sensing is not None,
+        # the task's error from the true q where the controller's z1 is another (read
+        # through sensors, or about a corrected reference)
+        sensed=sensing is not None or tracked[0] is not S,
         measured=None if measured is None else tuple(m[:kept] for m in measured),
     )
     if sensing is not None and sensing.beta < 1.0:

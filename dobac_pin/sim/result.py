@@ -256,7 +256,8 @@ def build_result(
 
     ``z1`` is the arm's true tracking error. Without a sensor model it is the error the
     controller computed (its out, the same number); with one (``sensed``) the controller
-    saw a delayed, quantised, noisy error, so the true one is computed here from the
+    saw a delayed, quantised, noisy error (or, with a correction through the hook, its
+    error about another reference than the task's), so the true one is computed here from the
     logged true q, with the controller's own arithmetic: (q - q_home) - s on R^n,
     Pinocchio's difference from the reference's configuration otherwise. ``measured``:
     the (q_m, v_m) the controller read at the same ticks, kept in the result (copies)."""
