@@ -61,6 +61,8 @@ def test_aliases_table():
         "mob",
         "adrc",
         "oracle",
+        "ilc",
+        "ilc_pd",
     }
 
 
@@ -470,7 +472,10 @@ def test_every_registered_controller_is_reached_through_the_dispatch():
     ref = study.reference.sample(0.7)
     REF = np.ascontiguousarray(np.stack([ref.s, ref.s_dot, ref.s_ddot])[None])  # tick 0
     assert len(KERNELS) == len(TICK_STARTS) == len(KERNEL_CLASSES)
-    assert {e.cls for e in REGISTRY.values()} == set(KERNEL_CLASSES)
+    # every kernel class has an entry; an entry's class is one of them or runs one's
+    # kernel (ILC's on adrc's and pd's)
+    assert set(KERNEL_CLASSES) <= {e.cls for e in REGISTRY.values()}
+    assert {e.cls.kernel for e in REGISTRY.values()} == set(KERNELS)
     for entry in REGISTRY.values():
         gains = study.gains_for(entry.name, arm)
         a, b, c = (entry.build(arm, study.law, gains, study.reference, 1.0, plant) for _ in "abc")

@@ -95,9 +95,10 @@ class IlcPdGains(Gains):
         check="positive",
         search=(3.0, 100.0),
         log=True,
-        stable=(0.0, None),
-        stable_note="what the inner loop tracks with little phase lag; beyond it the "
-        "learning's error grows from episode to episode",
+        stable=(0.0, 1000.0),
+        stable_note="below the Nyquist frequency 1 / (2 dt) (1 kHz at dt = 0.5 ms), and "
+        "within what the inner loop tracks with little phase lag: beyond that the "
+        "learned error grows from episode to episode",
     )
     learning_gain: float = gain(
         1.0,
@@ -116,7 +117,7 @@ class IlcPdGains(Gains):
         meaning="ticks by which the learned error is advanced beyond the sensor's delay",
         rule="0 (the sensor's delay is aligned for already)",
         check="index",
-        search=(0, 20),
+        search=(0, 8),
         integer=True,
     )
 
@@ -125,7 +126,7 @@ class IlcPdGains(Gains):
 class IlcGains(IlcPdGains):
     """ILC through the reference on linear ADRC: the ESO's bandwidth and the learning's."""
 
-    bandwidth: float = gain(
+    eso_bandwidth: float = gain(
         400.0,
         unit="1/s",
         meaning="ESO bandwidth w of the inner ADRC loop: its error poles at -w",
@@ -140,7 +141,7 @@ class IlcGains(IlcPdGains):
     @classmethod
     def for_arm(cls, arm, law: LawConfig) -> IlcGains:
         """The ESO as adrc's rule sets it, the learning's defaults."""
-        return cls(bandwidth=min(10.0 * law.bandwidth, 0.2 / law.dt))
+        return cls(eso_bandwidth=min(10.0 * law.bandwidth, 0.2 / law.dt))
 
 
 def task_ticks(duration: float, dt: float) -> int:
@@ -195,7 +196,7 @@ class IlcController(_Learning, TrackingController):
         n = task_ticks(duration, law.dt)
         params = Layout((("l", 3),))  # adrc's fields first, in its order
         state = Layout((("z_hat", (3, arm.nv)), ("started", 1), ("table", (n, arm.nv))))
-        values = {"l": np.array(eso_gains(gains.bandwidth))}
+        values = {"l": np.array(eso_gains(gains.eso_bandwidth))}
         super().__init__(arm, law, gains, params, state, values)
 
     def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
