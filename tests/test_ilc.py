@@ -104,6 +104,9 @@ def test_a_table_for_another_duration_is_refused():
             dp.simulate(plant, ctl, reference, 0.3)
         with pytest.raises(ConfigError, match="record_every"):
             run_episodes(plant, ctl, reference, 0.2, 2, record_every=2)
+        decimated = dp.simulate(plant, ctl, reference, 0.2, record_every=2)
+        with pytest.raises(ConfigError, match="every one of the task's 400 ticks"):
+            ctl.learn_episode(decimated)
 
 
 def test_its_gains_are_in_the_house_system():

@@ -11,6 +11,10 @@
 - The baselines of the controller arena (docs/controllers.md), all on the same law and
   gains: :class:`ComputedTorqueController` (``ctc``), :class:`MomentumObserverController`
   (``mob``), :class:`AdrcController` (``adrc``), :class:`DobController` (``dob``).
+- Iterative learning control over episodes (:mod:`.ilc`): :class:`IlcController`
+  (``ilc``, through the reference on ADRC) and :class:`IlcPdController` (``ilc_pd``, a
+  torque on the law alone), with :class:`IlcGains` and :class:`IlcPdGains`; the hook they
+  use (:class:`Schedule`, ``TrackingController.set_feedforward``) is any controller's.
 - :func:`make_controller` and :data:`REGISTRY`: every controller by name.
 - :class:`ControllerState`: a controller's learned state, as a file (:mod:`.state_file`).
 - The equations on their own: :mod:`.rbf`, :mod:`.actor`, :mod:`.critic`,
@@ -18,12 +22,13 @@
 """
 
 from .adrc import AdrcController, AdrcGains
-from .base import TrackingController
+from .base import Schedule, TrackingController
 from .config import DobacGains, LawConfig, RbfConfig
 from .ctc import ComputedTorqueController, CtcGains
 from .dob import DobController, DobGains
 from .dobac import DobacController, actor_normalisation
 from .gains import Gains, GainSpec, gain, gain_specs, set_gains
+from .ilc import IlcController, IlcGains, IlcPdController, IlcPdGains
 from .layout import Layout, OutLayout
 from .mob import MobGains, MomentumObserverController
 from .oracle import OracleController, OracleGains, TrueDynamics
@@ -73,5 +78,10 @@ __all__ = [
     "MomentumObserverController",
     "AdrcController",
     "DobController",
+    "IlcController",
+    "IlcGains",
+    "IlcPdController",
+    "IlcPdGains",
+    "Schedule",
     "ControllerState",
 ]

@@ -117,9 +117,8 @@ class IlcPdGains(Gains):
         meaning="ticks by which the learned error is advanced beyond the sensor's delay",
         rule="0 (the sensor's delay is aligned for already)",
         check="index",
-        search=(0, 8),
         integer=True,
-    )
+    )  # not searched: a tuning of a few trials found every lead >= 1 worse, most ruinous
 
 
 @dataclass(frozen=True)
@@ -173,10 +172,17 @@ class _Learning:
 
     def learn_episode(self, result) -> None:
         """The table of the next episode from this episode's measured error (see the
-        module's docstring); a diverged or decimated episode teaches nothing."""
+        module's docstring); a diverged episode teaches nothing, and a result that does
+        not hold every tick of the task is refused (ConfigError)."""
         table = self.table
-        if result.diverged or result.n != table.shape[0]:
+        if result.diverged:
             return
+        if result.n != table.shape[0]:
+            raise ConfigError(
+                f"{self.name} episode",
+                f"{result.n} samples",
+                f"must hold every one of the task's {table.shape[0]} ticks (record_every = 1)",
+            )
         g = self.gains
         e, e_dot = aligned_error(result, g.lead)
         step = self._update(result, e, e_dot)

@@ -140,6 +140,8 @@ class SimOptions:
             raise ConfigError("on_divergence", self.on_divergence, "must be 'raise' or 'return'")
         if self.keep not in KEEP:
             raise ConfigError("keep", self.keep, f"must be one of {', '.join(KEEP)}")
+        if not isinstance(self.keep_measured, bool):
+            raise ConfigError("keep_measured", self.keep_measured, "must be True or False")
 
 
 OPTION_NAMES = frozenset(f.name for f in fields(SimOptions))
