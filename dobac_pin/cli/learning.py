@@ -4,13 +4,19 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Mapping
 from pathlib import Path
 
+from ..control.registry import REGISTRY, canonical_name
 from ..model.arm import Arm
 from ..reference.base import Reference
 from ..sim.metrics import joint_units
+from ..sim.result import SimulationResult
 from ..studies.episodes import Learning, state_paths
+from ..studies.learning_study import final_over_best
 from ..studies.spec import RunSpec
+from ..viz.learned_map import FIGURE as MAP
+from ..viz.learned_map import plot_learned_map
 from .arg_types import positive_int
 
 
@@ -68,17 +74,52 @@ def learning_from_args(
     return learning
 
 
-def report_learning(curves: dict, learning: Learning, arm: Arm, out: Path) -> None:
-    """After the runs: the learning table and figure (for more than one episode)."""
+def learners(results: Mapping[str, SimulationResult]) -> dict[str, SimulationResult]:
+    """The runs of ``results`` (by name) whose controller learns (its registry entry's
+    ``learns``) and that did not diverge."""
+    return {
+        name: r
+        for name, r in results.items()
+        if REGISTRY[canonical_name(r.controller)].learns and not r.diverged
+    }
+
+
+def report_learning(
+    curves: dict,
+    learning: Learning,
+    arm: Arm,
+    out: Path,
+    results: Mapping[str, SimulationResult] | None = None,
+    window: float | None = None,
+) -> list[Path]:
+    """After the runs: the learning table and figure (for more than one episode), and the
+    learned map of the last episode of each run of ``results`` whose controller learns
+    (over the metric ``window``); returns the figures written."""
+    written: list[Path] = []
     if learning.episodes > 1 and curves:
         from ..viz.learning import FIGURE, learning_table, plot_learning_curve
 
         print(f"\n{arm.name}: learning over {learning.episodes} episodes")
         print(learning_table(curves))
         units = sorted(set(joint_units(arm)))
-        plot_learning_curve(
-            curves,
-            out / FIGURE,
-            title=f"{arm.name}: learning over episodes",
-            unit=" or ".join(units),
+        written.append(
+            plot_learning_curve(
+                curves,
+                out / FIGURE,
+                title=f"{arm.name}: learning over episodes",
+                unit=" or ".join(units),
+                ratios={name: final_over_best(records) for name, records in curves.items()},
+            )
         )
+    learned = learners(results or {})
+    if learning.episodes > 1 and learned:
+        written.append(
+            plot_learned_map(
+                {name: (r,) for name, r in learned.items()},
+                out / MAP,
+                window=window,
+                title=f"{arm.name}: what the actor learned by episode {learning.episodes}",
+                episodes={name: (learning.episodes,) for name in learned},
+            )
+        )
+    return written

@@ -51,13 +51,16 @@ def simulate_outputs(args, spec, out: Path) -> list[PathRole]:
     """Every file ``simulate`` writes, by the option that places it and what it is: into
     ``out`` the metrics, each run's result, the figures and the report; the ``--html``
     playback wherever it goes; the ``--save-state`` files."""
+    from ..viz.learned_map import FIGURE as MAP
     from ..viz.learning import FIGURE
     from ..viz.playback import playback_path
     from ..viz.plots import STANDARD_FIGURES
     from ..viz.report import REPORT
 
     names = list(spec.controllers)
-    writes = [("--out", out / name, name) for name in (METRICS, REPORT, FIGURE, *STANDARD_FIGURES)]
+    writes = [
+        ("--out", out / name, name) for name in (METRICS, REPORT, FIGURE, MAP, *STANDARD_FIGURES)
+    ]
     writes += [("--out", out / run_file(n), f"the result of {n}") for n in names]
     html = getattr(args, "html", None)
     if html is not None:
@@ -125,7 +128,7 @@ def cmd_simulate(args) -> int:
         if learning is not None:
             from ..viz.learning import learning_curves
 
-            report_learning(learning_curves(runs), learning, arm, out)
+            report_learning(learning_curves(runs), learning, arm, out, outcome.results, window)
         for w in during:  # the runs' warnings (a divergence is printed as the error below)
             if not issubclass(w.category, DivergenceWarning):
                 print(f"{PROG}: warning: {one_line(w.message)}", file=sys.stderr)

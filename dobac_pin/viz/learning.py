@@ -61,18 +61,42 @@ PANELS = (
 )
 
 
+#: The least span of the Mz panel's log axis, as a factor between its ends: a change of
+#: 10 % over the episodes fills a quarter of the axis, one of 0.1 % a line's width.
+MZ_SPAN = 1.5
+
+
+def least_log_span(ax, factor: float = MZ_SPAN) -> None:
+    """Widen a log value axis to at least ``factor`` between its ends, about the
+    geometric middle of what it shows: a curve that changes by a part in a thousand is
+    drawn flat, not across the axis."""
+    lo, hi = ax.get_ylim()
+    if lo > 0 and hi / lo < factor:
+        mid = math.sqrt(lo * hi)
+        ax.set_ylim(mid / math.sqrt(factor), mid * math.sqrt(factor))
+
+
 def plot_learning_curve(
     curves: Mapping[str, Sequence[Mapping]],
     path: str | Path,
     title: str = "Learning over episodes",
     unit: str = "rad",
+    ratios: Mapping[str, float] | None = None,
 ) -> Path:
     """Six panels against the episode (:data:`PANELS`): Mz (max over the joints)
     [``unit``], the compound estimate's relative error, the actor's share of the
     compensation and of the true f + d, and the weights' norms at the episode's end. A
     run named ``CONTROLLER VARIANT`` (``controller1 frozen``) takes its controller's
-    colour and its variant's dashes and marker."""
-    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    colour and its variant's dashes and marker; ``ratios``, by run, its last episode's Mz
+    over its best's (:func:`dobac_pin.studies.learning_study.final_over_best`), which its
+    legend entry says.
+
+    The axes are honest: no offset or scale factor on any tick label, each linear value
+    axis spans at least :data:`~dobac_pin.viz.layout.RESOLUTION` of its values
+    (:func:`~dobac_pin.viz.layout.honest_axis`) and the Mz axis at least a factor
+    :data:`MZ_SPAN` (:func:`least_log_span`), so that a flat curve looks flat; the
+    episodes are whole numbers."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
 
     from .layout import RESOLUTION, honest_axis  # (matplotlib: when drawing)
     from .plots import STYLE, display_label, figure_legend, line_color, plt, save_figure
@@ -85,13 +109,16 @@ def plot_learning_curve(
         for i, (label, records) in enumerate(curves.items()):
             base, _, variant = label.partition(" ")
             ls, marker = VARIANTS[variants.setdefault(variant, len(variants)) % len(VARIANTS)]
+            ratio = (ratios or {}).get(label)
             kw = {
                 "color": line_color(base, i),
                 "ls": ls,
                 "marker": marker,
                 "ms": 3.5,
                 "lw": 1.2,
-                "label": display_label(base) + (f", {variant}" if variant else ""),
+                "label": display_label(base)
+                + (f", {variant}" if variant else "")
+                + (f" (last / best Mz {ratio:.3g})" if ratio is not None else ""),
             }
             x = [int(r["episode"]) for r in records]
             for ax, (key, _, _) in zip(flat, PANELS, strict=True):
@@ -101,16 +128,24 @@ def plot_learning_curve(
             values = [v for line in ax.get_lines() for v in line.get_ydata() if v == v]
             if log and values and min(values) > 0:
                 ax.set_yscale("log")
-                ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
-                ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
+                least_log_span(ax)
+                lo, hi = ax.get_ylim()
+                # within a decade, plain values (1, 2, 5 may not fall in it), else 1-2-5
+                within = hi / lo < 10
+                locator = MaxNLocator(4) if within else LogLocator(subs=(1.0, 2.0, 5.0))
+                ax.yaxis.set_major_locator(locator)
+                ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:.3g}"))
                 ax.yaxis.set_minor_formatter(NullFormatter())
             else:
                 honest_axis(ax)
         for ax in axes[1]:
             ax.set_xlabel("episode")
-            ax.xaxis.get_major_locator().set_params(integer=True)
+            ax.xaxis.set_major_locator(MaxNLocator(6, integer=True))  # episodes are whole
         figure_legend(
-            fig, flat[0], f"Each linear value axis spans at least {RESOLUTION:.1%} of its values."
+            fig,
+            flat[0],
+            f"Each linear value axis spans at least {RESOLUTION:.1%} of its values, "
+            f"the Mz axis at least a factor {MZ_SPAN:g}: a flat curve is drawn flat.",
         )
         return save_figure(fig, path)
 
