@@ -7,6 +7,7 @@
     dobac-pin paper simulation|payload [--out DIR]      the paper's Sec. 4.1 and 4.2 studies
     dobac-pin arena [--duration S] [--out DIR] ...      the controller arena (docs/arena.md)
     dobac-pin tune --robot R [--budget 3] ...           each controller tuned (docs/tuning.md)
+    dobac-pin learn --robot R [--episodes 10] ...       the learning study (docs/learning.md)
     dobac-pin compile [--workers N]                     compile the kernels ahead (set-up)
 
 Bad input prints one line saying what is wrong and exits with status 2; never a traceback.
@@ -30,6 +31,7 @@ from .arena import add_arena_parser
 from .arg_types import refuse_repeats
 from .common import PROG
 from .compile import add_compile_parser
+from .learn import add_learn_parser
 from .paper import add_paper_parser
 from .play import add_play_parser
 from .robots import add_robots_parser
@@ -74,6 +76,7 @@ def build_parser() -> Parser:
     add_paper_parser(sub)
     add_arena_parser(sub)
     add_tune_parser(sub)
+    add_learn_parser(sub)
     add_compile_parser(sub)
     return parser
 

@@ -66,6 +66,21 @@ PANELS = (
 MZ_SPAN = 1.5
 
 
+#: The least span of a panel of fractions (the estimate's error, the actor's shares),
+#: whose scale is 0 to 1: a share that grows from 0.4 % to 1.2 % is drawn near zero,
+#: as what it is, not across the axis.
+FRACTION_SPAN = 0.1
+
+
+def least_span(ax, span: float) -> None:
+    """Widen a linear value axis to at least ``span`` (in its values' unit) about its
+    middle."""
+    lo, hi = ax.get_ylim()
+    if hi - lo < span:
+        mid = (lo + hi) / 2
+        ax.set_ylim(mid - span / 2, mid + span / 2)
+
+
 def least_log_span(ax, factor: float = MZ_SPAN) -> None:
     """Widen a log value axis to at least ``factor`` between its ends, about the
     geometric middle of what it shows: a curve that changes by a part in a thousand is
@@ -93,7 +108,8 @@ def plot_learning_curve(
 
     The axes are honest: no offset or scale factor on any tick label, each linear value
     axis spans at least :data:`~dobac_pin.viz.layout.RESOLUTION` of its values
-    (:func:`~dobac_pin.viz.layout.honest_axis`) and the Mz axis at least a factor
+    (:func:`~dobac_pin.viz.layout.honest_axis`), a panel of fractions at least
+    :data:`FRACTION_SPAN` (:func:`least_span`) and the Mz axis at least a factor
     :data:`MZ_SPAN` (:func:`least_log_span`), so that a flat curve looks flat; the
     episodes are whole numbers."""
     from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
@@ -138,6 +154,8 @@ def plot_learning_curve(
                 ax.yaxis.set_minor_formatter(NullFormatter())
             else:
                 honest_axis(ax)
+                if "fraction" in ylabel:
+                    least_span(ax, FRACTION_SPAN)
         for ax in axes[1]:
             ax.set_xlabel("episode")
             ax.xaxis.set_major_locator(MaxNLocator(6, integer=True))  # episodes are whole
@@ -145,7 +163,8 @@ def plot_learning_curve(
             fig,
             flat[0],
             f"Each linear value axis spans at least {RESOLUTION:.1%} of its values, "
-            f"the Mz axis at least a factor {MZ_SPAN:g}: a flat curve is drawn flat.",
+            f"a fraction's at least {FRACTION_SPAN:g}, the Mz axis at least a factor {MZ_SPAN:g}: "
+            "a flat curve is drawn flat.",
         )
         return save_figure(fig, path)
 
