@@ -58,7 +58,8 @@ def default_tests(box: TrainedBox, arm: Arm) -> dict[str, Reference]:
     h and peak speed V): a sine about c of amplitude 0.6 h at 0.6 times the speed (w =
     0.6 V / h), a cyclic minimum-jerk move c -> c + 0.6 h -> c -> c - 0.6 h in 2 s
     segments, both inside the box; and the same move of 1.5 h (kept 0.05 inside the joint
-    limits) with segments short enough for 1.5 times the peak speed, beyond it."""
+    limits) with segments short enough for 1.5 times the peak speed on every joint (one
+    segment time for all: more on the joints that need less), beyond it."""
     c, h = (box.s_lo + box.s_hi) / 2, (box.s_hi - box.s_lo) / 2
     speed = np.maximum(abs(box.v_lo), abs(box.v_hi))
     moving = (h > 0) & (speed > 0)
@@ -78,7 +79,7 @@ def default_tests(box: TrainedBox, arm: Arm) -> dict[str, Reference]:
         f"minjerk, {INSIDE:g}x amplitude": MinimumJerk(
             tuple(map(tuple, (c, c + INSIDE * h, c, c - INSIDE * h))), SEGMENT_TIME
         ),
-        f"minjerk, {BEYOND:g}x amplitude and speed": MinimumJerk(
+        f"minjerk, {BEYOND:g}x amplitude, >= {BEYOND:g}x speed": MinimumJerk(
             tuple(map(tuple, (c, top, c, bottom))), segment
         ),
     }

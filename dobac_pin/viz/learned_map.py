@@ -24,6 +24,7 @@ from ..sim.result import SimulationResult
 
 FIGURE = "learning_map.png"
 MAX_JOINTS = 12  # joints drawn at most: those with the largest true f + d
+FIRST_COLOR = "#8c8c8c"  # the first episode's map, under the last's colour
 
 
 @dataclass(frozen=True)
@@ -76,7 +77,7 @@ def plot_learned_map(
 ) -> Path:
     """A column per run (by name), a row per joint: the true f + d (black) and the actor's
     ``f_hat`` of the run's last episode (its colour) and, when the run gives two results
-    (first, last), of its first episode (its colour, dotted), over the last ``window`` s of
+    (first, last), of its first episode (grey, dashed), over the last ``window`` s of
     each. ``episodes``: the episode numbers of each run's results, for the legend (default:
     1 and "last"). Each axis' title gives the residual of the last episode
     (:meth:`LearnedMap.residual`)."""
@@ -105,16 +106,17 @@ def plot_learned_map(
                 ax = axes[row, c]
                 last = episodes_of[-1]
                 plot_line(ax, last.t, last.truth[:, j], color="k", lw=1.5, label="true f + d")
-                if len(episodes_of) > 1:
+                if len(episodes_of) > 1:  # (grey for every run: one legend entry)
                     early = episodes_of[0]
                     plot_line(
                         ax,
                         early.t,
                         early.f_hat[:, j],
-                        color=color,
-                        lw=0.9,
-                        ls=(0, (1, 1.2)),
-                        label=f"actor's map, {label}, episode {numbers[0] if numbers else 1}",
+                        color=FIRST_COLOR,
+                        lw=1.0,
+                        ls=(0, (3, 1.5)),
+                        zorder=3,
+                        label=f"actor's map, episode {numbers[0] if numbers else 1}",
                     )
                 plot_line(
                     ax,

@@ -72,13 +72,17 @@ MZ_SPAN = 1.5
 FRACTION_SPAN = 0.1
 
 
-def least_span(ax, span: float) -> None:
+def least_span(ax, span: float, floor: float | None = None) -> None:
     """Widen a linear value axis to at least ``span`` (in its values' unit) about its
-    middle."""
+    middle, not below ``floor`` (a fraction's 0) when its values are not."""
     lo, hi = ax.get_ylim()
     if hi - lo < span:
         mid = (lo + hi) / 2
-        ax.set_ylim(mid - span / 2, mid + span / 2)
+        lo, hi = mid - span / 2, mid + span / 2
+        values = [v for line in ax.get_lines() for v in line.get_ydata() if v == v]
+        if floor is not None and lo < floor and values and min(values) >= floor:
+            lo, hi = floor, floor + span
+        ax.set_ylim(lo, hi)
 
 
 def least_log_span(ax, factor: float = MZ_SPAN) -> None:
@@ -155,7 +159,7 @@ def plot_learning_curve(
             else:
                 honest_axis(ax)
                 if "fraction" in ylabel:
-                    least_span(ax, FRACTION_SPAN)
+                    least_span(ax, FRACTION_SPAN, floor=0.0)
         for ax in axes[1]:
             ax.set_xlabel("episode")
             ax.xaxis.set_major_locator(MaxNLocator(6, integer=True))  # episodes are whole
