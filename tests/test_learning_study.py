@@ -166,6 +166,8 @@ def learn(*argv: str) -> tuple[int, str]:
         (["--seed", "-1"], "--seed"),
         (["--episodes", "0"], "--episodes"),
         (["--heldout", "0"], "--heldout"),
+        (["--episodes", "100000000"], "learning study"),
+        (["--transfer", "missing.csv"], "missing.csv"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2_with_nothing_written(tmp_path, argv, says):
@@ -175,3 +177,36 @@ def test_bad_input_is_one_line_and_exit_2_with_nothing_written(tmp_path, argv, s
     assert len(err.strip().splitlines()) == 1 and says in err
     assert "Traceback" not in err
     assert not out.exists()
+
+
+def test_learn_writes_the_record_the_figures_and_the_page(tmp_path):
+    out = tmp_path / "learn"
+    code, err = learn(
+        "--robot",
+        "two_link_planar",
+        "--controllers",
+        "DOBAC",
+        "--peers",
+        "pd",
+        "--duration",
+        "1",
+        "--episodes",
+        "2",
+        "--heldout",
+        "1",
+        "--transfer",
+        "sine:amplitude=0.2,omega=2",
+        "--out",
+        str(out),
+        "--quiet",
+    )
+    assert code == 0, err
+    record = json.loads((out / "learning.json").read_text())
+    assert list(record["learners"]) == ["controller1"]
+    assert record["sensor"]["seed"] == 0 and record["heldout_seeds"] == [1]  # realistic
+    test = record["tests"]["sine:amplitude=0.2,omega=2"]
+    assert test["reference"] == {"kind": "sine", "params": {"amplitude": 0.2, "omega": 2.0}}
+    assert set(test["peers"]) == {"pd"}
+    page = (out / "report.html").read_text()
+    for name in ("learning_curve.png", "learning_map.png"):
+        assert (out / name).is_file() and name in page

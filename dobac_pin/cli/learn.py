@@ -18,13 +18,22 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 
 from ..exceptions import ConfigError
 from ..io import output_folder, write_json
 from ..sim.metrics import joint_units
-from ..studies.learning_study import learners_and_peers, learning_controllers, learning_study
-from ..studies.references import REFERENCE_KEYS, ReferenceSpec
+from ..studies.learning_study import (
+    TrainedBox,
+    build_tests,
+    check_study,
+    default_tests,
+    learners_and_peers,
+    learning_controllers,
+    learning_study,
+)
+from ..studies.references import REFERENCE_KEYS, ReferenceLimitWarning, ReferenceSpec
 from ..studies.toml import load_toml
 from ..viz.learned_map import FIGURE as MAP
 from ..viz.learned_map import plot_learned_map
@@ -151,10 +160,14 @@ def cmd_learn(args) -> int:
     args.controllers = learners + peers  # the specification binds what runs
     _defaults(args)
     arm, spec, _ = prepare_run(args)
-    tests = dict(args.transfer) or None
-    if tests is not None:
-        for test in tests.values():  # built now: a bad file is refused before any run
-            test.build(arm, spec.duration)
+    # the test references built and the study's work checked before any folder is made
+    tests = dict(args.transfer) or default_tests(
+        TrainedBox.of(spec.build_reference(arm), spec.duration), arm
+    )
+    with warnings.catch_warnings():  # (the study warns of a reference's limits, once)
+        warnings.simplefilter("ignore", ReferenceLimitWarning)
+        build_tests(spec, arm, tests)
+    check_study(spec, len(learners), len(peers), len(tests), args.episodes, args.heldout)
     out = args.out or Path("out") / "learn" / Path(arm.name).name
     say = None if args.quiet else (lambda line: print(line, file=sys.stderr))
     with output_folder(out, args.force) as folder:

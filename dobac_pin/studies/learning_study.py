@@ -28,16 +28,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._validation import check_work
 from ..control.registry import REGISTRY, canonical_name
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..reference.base import Reference, reference_range, sample_table
 from ..reference.minjerk import MinimumJerk
 from ..reference.sine import RampedSine
+from ..sim.checks import ticks as run_ticks
 from ..sim.result import SimulationResult
 from .build import build_run
-from .episodes import run_episodes, transfer
-from .references import ReferenceSpec
+from .episodes import EPISODE_STEPS, run_episodes, transfer
+from .references import ReferenceSpec, check_reference_limits
 from .spec import RunSpec
 
 #: Where a reference may stray beyond the trained box and still be inside it: this
@@ -185,13 +187,48 @@ def learning_controllers() -> list[str]:
 
 def describe(reference) -> dict | str:
     """A test reference as plain data: a :class:`ReferenceSpec`'s kind and parameters, a
-    reference dataclass's class and fields, else its class's name."""
+    sine's or a minimum-jerk move's fields, else its class's name."""
     if isinstance(reference, ReferenceSpec):
         return {"kind": reference.kind, "params": dict(reference.params)}
-    if dataclasses.is_dataclass(reference):
-        fields = dataclasses.asdict(reference)
-        return {"kind": type(reference).__name__, **{k: v for k, v in fields.items()}}
+    if isinstance(reference, RampedSine | MinimumJerk):
+        return {"kind": type(reference).__name__, **dataclasses.asdict(reference)}
     return type(reference).__name__
+
+
+def build_tests(
+    spec: RunSpec, arm: Arm, tests: Mapping[str, ReferenceSpec | Reference]
+) -> dict[str, Reference]:
+    """The test references built for ``arm`` over the run, each checked as a run's own
+    reference is: refused if it has another number of joints or ends before the run (a
+    CSV file), a ReferenceLimitWarning for each joint it takes outside its limits."""
+    built = {}
+    for label, test in tests.items():
+        ref = test.build(arm, spec.duration) if isinstance(test, ReferenceSpec) else test
+        if ref.nv != arm.nv:
+            raise ConfigError(
+                f"test reference {label!r}", ref.nv, f"has {ref.nv} joints, the arm has {arm.nv}"
+            )
+        check_reference_limits(arm, ref, spec.duration)
+        built[label] = ref
+    return built
+
+
+def check_study(
+    spec: RunSpec, learners: int, peers: int, tests: int, episodes: int, heldout: int
+) -> None:
+    """Refuse, before anything runs, a study whose runs (each learner's episodes, then per
+    test reference and seed two runs per learner and one per peer), each counted as its
+    ticks plus :data:`~dobac_pin.studies.episodes.EPISODE_STEPS`, exceed the work limit
+    (:func:`~dobac_pin._validation.check_work`)."""
+    ticks = run_ticks(spec.duration, spec.law.dt)[0] * spec.plant.substeps
+    seeds = heldout if spec.sensor is not None else 1
+    runs = learners * episodes + tests * seeds * (2 * learners + peers)
+    check_work(
+        "the learning study",
+        float(ticks + EPISODE_STEPS) * runs,
+        f"{runs} runs of {ticks} steps: fewer episodes, test references, held-out seeds, "
+        "controllers or a shorter run",
+    )
 
 
 def with_seed(spec: RunSpec, seed: int) -> RunSpec:
@@ -267,7 +304,8 @@ def learning_study(
 
     Returns:
         :class:`LearningStudy`, its ``record``: the settings, ``box`` (the trained box),
-        ``learners: {name: {curve, final_over_best, best_episode}}`` and ``tests:
+        ``learners: {name: {curve, final_over_best (None when an episode diverged),
+        best_episode, diverged}}`` and ``tests:
         {label: {reference, box, learners: {name: {from_trained, from_zero: [Mz per
         seed], mean_trained, mean_zero, trained_over_zero}}, peers: {name: {Mz,
         mean}}, ahead: {learner: {other: other's mean Mz / the learner's trained}}}}``.
@@ -284,10 +322,8 @@ def learning_study(
     reference = spec.build_reference(arm)
     box = TrainedBox.of(reference, spec.duration)
     tests = dict(default_tests(box, arm) if tests is None else tests)
-    built = {
-        label: t.build(arm, spec.duration) if isinstance(t, ReferenceSpec) else t
-        for label, t in tests.items()
-    }
+    built = build_tests(spec, arm, tests)
+    check_study(spec, len(names), len(others), len(built), episodes, heldout)
     seeds = [seed + k for k in range(1, heldout + 1)] if spec.sensor is not None else [None]
     record: dict = {
         "robot": arm.name,
@@ -310,7 +346,7 @@ def learning_study(
         values = [r.get("Mz_max", np.inf) for r in records]
         record["learners"][name] = {
             "curve": records,
-            "final_over_best": final_over_best(records),
+            "final_over_best": ratio if np.isfinite(ratio := final_over_best(records)) else None,
             "best_episode": int(np.argmin(values)) + 1,
             "diverged": last.diverged,
         }
