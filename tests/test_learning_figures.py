@@ -134,6 +134,6 @@ def test_the_learned_map_draws_the_last_episodes_f_hat_and_true_f_plus_d(two_epi
         np.testing.assert_array_equal(truth.get_xdata(), result.t[m])
         np.testing.assert_array_equal(truth.get_ydata(), result.lumped_true[m, j])
         np.testing.assert_array_equal(f_hat.get_ydata(), result.f_hat[m, j])
-        assert ax.get_title(loc="left").startswith(f"dobac, {result.joint_names[j]}: residual")
+        assert ax.get_title(loc="left").startswith(f"dobac, {result.joint_names[j]}: residual ")
     assert (out / MAP).is_file() and (out / FIGURE).is_file()
     assert "learning_map.png" in (out / "report.html").read_text()

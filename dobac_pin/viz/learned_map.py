@@ -51,6 +51,11 @@ class LearnedMap:
             return np.where(truth > 0, error / np.where(truth > 0, truth, 1.0), np.nan)
 
 
+def _residual(learned: LearnedMap, j: int) -> str:
+    value = learned.residual()[j]
+    return f"{value:.2g}" if math.isfinite(value) else "–"
+
+
 def short_name(name: str) -> str:
     """The name a narrow title shows of run ``name``: its controller's short name (the
     registry entry's first alias, else its name), or the run's name."""
@@ -79,8 +84,8 @@ def plot_learned_map(
     ``f_hat`` of the run's last episode (its colour) and, when the run gives two results
     (first, last), of its first episode (grey, dashed), over the last ``window`` s of
     each. ``episodes``: the episode numbers of each run's results, for the legend (default:
-    1 and "last"). Each axis' title gives the residual of the last episode
-    (:meth:`LearnedMap.residual`)."""
+    1 and "last"). Each axis' title gives the residual (:meth:`LearnedMap.residual`) of
+    each episode drawn, first → last."""
     from .layout import honest_axis, plot_line, time_column  # (matplotlib: when drawing)
     from .plots import STYLE, display_label, figure_legend, line_color, plt, save_figure
 
@@ -126,8 +131,7 @@ def plot_learned_map(
                     lw=1.0,
                     label=f"actor's map, {label}, episode {numbers[-1] if numbers else 'last'}",
                 )
-                res = last.residual()[j]
-                shown = f"{res:.2g}" if math.isfinite(res) else "–"
+                shown = " → ".join(_residual(m, j) for m in episodes_of)  # first → last
                 ax.set_title(f"{short_name(name)}, {names[j]}: residual {shown}", loc="left")
                 ax.set_ylabel(f"[{units[j]}]")
                 honest_axis(ax)
@@ -136,8 +140,8 @@ def plot_learned_map(
         figure_legend(
             fig,
             axes[0, 0],
-            "the actor's map f̂ along the trajectory against the truth it is meant to carry, "
-            "f + d = v' − M⁻¹ τ; residual = RMS(f̂ − (f + d)) / RMS(f + d), the last episode's",
+            "f̂: the actor's map; f + d = v' − M⁻¹ τ, what it is meant to carry; "
+            "residual = RMS(f̂ − (f + d)) / RMS(f + d)",
             more=[axes[0, c] for c in range(1, cols)],
         )
         return save_figure(fig, path)
