@@ -26,6 +26,7 @@ from dobac_pin.studies.learning_study import (
     learners_and_peers,
     learning_study,
 )
+from dobac_pin.viz.learning_study import curve_rows, transfer_rows
 
 T = 10.0  # [s] the hand-made references' duration
 
@@ -210,3 +211,35 @@ def test_learn_writes_the_record_the_figures_and_the_page(tmp_path):
     page = (out / "report.html").read_text()
     for name in ("learning_curve.png", "learning_map.png"):
         assert (out / name).is_file() and name in page
+
+
+def test_the_tables_show_the_records_best_and_the_least_lead():
+    record = {
+        "learners": {
+            "controller1": {
+                "curve": records([3.0, 2.0, 2.2]),
+                "best_episode": 2,
+                "final_over_best": 1.1,
+            }
+        },
+        "tests": {
+            "far": {
+                "box": {
+                    "where": "beyond",
+                    "outside_fraction": 0.25,
+                    "amplitude_ratio": 1.5,
+                    "speed_ratio": 2.0,
+                },
+                "learners": {
+                    "controller1": {"mean_trained": 1.0, "mean_zero": 2.0, "trained_over_zero": 0.5}
+                },
+                "peers": {"adrc": {"mean": 1.3}, "dob": {"mean": 4.0}},
+                "ahead": {"controller1": {"adrc (peer)": 1.3, "dob (peer)": 4.0}},
+            }
+        },
+    }
+    assert curve_rows(record) == [["controller1", "3", "2.2", "2 (2)", "1.100"]]
+    rows = transfer_rows(record)
+    assert rows[0][:2] == ["far", "beyond (25 % out; x1.5 amplitude, x2 speed)"]
+    assert rows[0][2:] == ["controller1", "1", "2", "0.500", "x1.30 (adrc (peer))"]
+    assert [r[2] for r in rows[1:]] == ["adrc (peer)", "dob (peer)"]

@@ -41,6 +41,12 @@ def curve_rows(record: Mapping) -> list[list[str]]:
     return rows
 
 
+TRANSFER_NOTE = (
+    "mean Mz [rad or m] over the held-out seeds; trained / zero below 1: the trained state "
+    "helps on this reference; ahead of the best other: the least, over every other run "
+    "(another learner trained, a peer), of its Mz over this learner's trained Mz (above 1: "
+    "ahead of them all by that factor)"
+)
 CURVE_HEADS = ("controller", "Mz ep 1", "Mz last", "best (episode)", "last / best")
 TRANSFER_HEADS = (
     "reference",
@@ -122,7 +128,7 @@ def summary_text(record: Mapping) -> str:
         f"{record['robot']}: {record['episodes']} episode(s) of {record['duration_s']:g} s, "
         f"Mz [rad or m] = worst joint's max |z1| over the last {record['window_s']:g} s\n"
         + _text(CURVE_HEADS, curve_rows(record))
-        + f"\n\ntransfer: one run per held-out seed ({seeds_text}), mean Mz\n"
+        + f"\n\ntransfer: one run per held-out seed ({seeds_text}); {TRANSFER_NOTE}\n"
         + _text(TRANSFER_HEADS, transfer_rows(record))
     )
 
@@ -156,6 +162,7 @@ def write_study_page(out_dir: str | Path, record: Mapping, figures: list[Path]) 
         "<h2>Learning curves</h2>",
         _html_table(CURVE_HEADS, curve_rows(record)),
         "<h2>Transfer</h2>",
+        f'<p class="caption">{html.escape(TRANSFER_NOTE)}</p>',
         _html_table(TRANSFER_HEADS, transfer_rows(record)),
         "<h2>Figures</h2>",
         *(figure_html(p) for p in figures),
