@@ -18,6 +18,8 @@ from dobac_pin.exceptions import ConfigError
 from dobac_pin.plant.sensors import SensorConfig
 from dobac_pin.reference import MinimumJerk, RampedSine
 from dobac_pin.reference.base import ReferenceSample
+from dobac_pin.studies.build import build_run
+from dobac_pin.studies.episodes import run_episodes
 from dobac_pin.studies.learning_study import (
     SAMPLES,
     TrainedBox,
@@ -145,6 +147,24 @@ def test_a_short_studys_numbers_follow_from_its_runs(short_study):
     json.dumps(record)  # plain data
     first, last = short_study.maps["controller1"]
     assert not np.array_equal(first.f_hat, last.f_hat)  # the second started from the first
+
+
+def test_the_studys_curve_is_the_episodes_of_run_episodes(short_study):
+    spec = dp.paper_simulation().with_duration(1.0)
+    spec = spec.replace(sensor=SensorConfig.realistic())  # seed 0: the training's
+    arm = spec.load_arm()
+    plant, controller, reference = build_run(spec, "controller1", arm)
+    direct = run_episodes(
+        plant,
+        controller,
+        reference,
+        spec.duration,
+        2,
+        window=spec.metric_window,
+        record_every=spec.record_every,
+        sensor=spec.sensor,
+    ).records
+    assert short_study.record["learners"]["controller1"]["curve"] == direct  # bit for bit
 
 
 def learn(*argv: str) -> tuple[int, str]:
