@@ -138,7 +138,11 @@ def plot_learning_curve(
                 "lw": 1.2,
                 "label": display_label(base)
                 + (f", {variant}" if variant else "")
-                + (f" (last / best Mz {ratio:.3g})" if ratio is not None else ""),
+                + (
+                    f" (last / best Mz {ratio:.3g})"
+                    if ratio is not None and ratio < math.inf
+                    else ""
+                ),
             }
             x = [int(r["episode"]) for r in records]
             for ax, (key, _, _) in zip(flat, PANELS, strict=True):
