@@ -137,3 +137,24 @@ def test_the_learned_map_draws_the_last_episodes_f_hat_and_true_f_plus_d(two_epi
         assert ax.get_title(loc="left").startswith(f"dobac, {result.joint_names[j]}: residual ")
     assert (out / MAP).is_file() and (out / FIGURE).is_file()
     assert "learning_map.png" in (out / "report.html").read_text()
+
+
+def test_an_ilc_run_is_drawn_in_the_mz_panel_alone(monkeypatch, tmp_path):
+    """ILC learns a table of the task's time, not a map of the state: its curve is in the
+    Mz panel only (its actor share and weights would be a row of zeros), while an actor
+    learner beside it is in every panel."""
+    curves = {"ilc": curve(lambda e: 1.0 / e), "controller1": curve(lambda e: 1.0)}
+    axes = drawn(monkeypatch, tmp_path, curves)
+    assert len(axes["Mz_max"].get_lines()) == 2
+    for key in KEYS[1:]:
+        assert len(axes[key].get_lines()) == 1, key
+
+
+def test_only_an_actor_has_a_learned_map():
+    """The learned-map figure draws an actor's f_hat: every learner of the registry but
+    the ILC ones, whose table is indexed by the task's time."""
+    from dobac_pin.control.registry import REGISTRY
+
+    maps = {name for name, entry in REGISTRY.items() if entry.learns_a_map}
+    learners = {name for name, entry in REGISTRY.items() if entry.learns}
+    assert learners - maps == {"ilc", "ilc_pd"} and "controller1" in maps

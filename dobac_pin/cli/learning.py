@@ -75,12 +75,13 @@ def learning_from_args(
 
 
 def learners(results: Mapping[str, SimulationResult]) -> dict[str, SimulationResult]:
-    """The runs of ``results`` (by name) whose controller learns (its registry entry's
-    ``learns``) and that did not diverge."""
+    """The runs of ``results`` (by name) whose controller learns a map of the state (its
+    registry entry's ``learns_a_map``: an actor, not ILC's table of the task's time) and
+    that did not diverge."""
     return {
         name: r
         for name, r in results.items()
-        if REGISTRY[canonical_name(r.controller)].learns and not r.diverged
+        if REGISTRY[canonical_name(r.controller)].learns_a_map and not r.diverged
     }
 
 

@@ -134,6 +134,12 @@ class ControllerEntry:
     unused: tuple[str, ...] = ()
 
     @property
+    def learns_a_map(self) -> bool:
+        """Whether what it learns maps the state (an actor's ``f_hat``, the learned-map
+        figure's and the actor panels' subject), not the task's time (ILC's table)."""
+        return self.learns and not self.cls.episodic
+
+    @property
     def short(self) -> str:
         """The name a table shows: the first alias, or the name."""
         return self.aliases[0] if self.aliases else self.name

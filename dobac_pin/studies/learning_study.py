@@ -350,7 +350,8 @@ def learning_study(
             "best_episode": int(np.argmin(values)) + 1,
             "diverged": last.diverged,
         }
-        study.maps[name] = (first, last)
+        if REGISTRY[canonical_name(name)].learns_a_map:  # an actor: its map is drawn
+            study.maps[name] = (first, last)
         states[name] = None if last.diverged else state
     for label, test in built.items():
         entry: dict = {

@@ -14,6 +14,8 @@ import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from ..control.registry import ALIASES, REGISTRY
+
 FIGURE = "learning_curve.png"
 # The columns of a learning table: (record key, heading, format).
 COLUMNS = (
@@ -40,6 +42,15 @@ def learning_curves(runs: Mapping[str, Mapping]) -> dict[str, list[dict]]:
         for name, rec in runs.items()
         if isinstance(rec, Mapping) and isinstance(rec.get("episodes"), list)
     }
+
+
+def maps_the_state(label: str) -> bool:
+    """Whether the run ``label`` (``CONTROLLER [VARIANT]``) learns a map of the state (an
+    actor: the estimate, share and weight panels are about it); an ILC run's table of the
+    task's time has none of those, and a name the registry does not know is drawn whole."""
+    base = label.partition(" ")[0].lower()
+    entry = REGISTRY.get(ALIASES.get(base, base))
+    return entry is None or entry.learns_a_map
 
 
 def _value(record: Mapping, key: str) -> float:
@@ -104,8 +115,9 @@ def plot_learning_curve(
 ) -> Path:
     """Six panels against the episode (:data:`PANELS`): Mz (max over the joints)
     [``unit``], the compound estimate's relative error, the actor's share of the
-    compensation and of the true f + d, and the weights' norms at the episode's end. A
-    run named ``CONTROLLER VARIANT`` (``controller1 frozen``) takes its controller's
+    compensation and of the true f + d, and the weights' norms at the episode's end (the
+    last five for runs that learn a map of the state only: an ILC run is drawn in the Mz
+    panel alone, :func:`maps_the_state`). A run named ``CONTROLLER VARIANT`` (``controller1 frozen``) takes its controller's
     colour and its variant's dashes and marker; ``ratios``, by run, its last episode's Mz
     over its best's (:func:`dobac_pin.studies.learning_study.final_over_best`), which its
     legend entry says.
@@ -145,7 +157,8 @@ def plot_learning_curve(
                 ),
             }
             x = [int(r["episode"]) for r in records]
-            for ax, (key, _, _) in zip(flat, PANELS, strict=True):
+            drawn = PANELS if maps_the_state(label) else PANELS[:1]  # ILC: Mz alone
+            for ax, (key, _, _) in zip(flat, drawn, strict=False):
                 ax.plot(x, [_value(r, key) for r in records], **kw)
         for ax, (_, ylabel, log) in zip(flat, PANELS, strict=True):
             ax.set_ylabel(ylabel.format(unit=unit))
