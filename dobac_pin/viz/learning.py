@@ -117,8 +117,9 @@ def plot_learning_curve(
     [``unit``], the compound estimate's relative error, the actor's share of the
     compensation and of the true f + d, and the weights' norms at the episode's end (the
     last five for runs that learn a map of the state only: an ILC run is drawn in the Mz
-    panel alone, :func:`maps_the_state`). A run named ``CONTROLLER VARIANT`` (``controller1 frozen``) takes its controller's
-    colour and its variant's dashes and marker; ``ratios``, by run, its last episode's Mz
+    panel alone, :func:`maps_the_state`). A run named ``CONTROLLER VARIANT``
+    (``controller1 frozen``) takes its controller's colour and its variant's dashes and
+    marker; ``ratios``, by run, its last episode's Mz
     over its best's (:func:`dobac_pin.studies.learning_study.final_over_best`), which its
     legend entry says.
 
