@@ -23,13 +23,14 @@ from numba import njit
 from ..exceptions import ConfigError, ControllerNotFound, GainNotFound
 from ..model.arm import Arm
 from ..reference.base import Reference
-from . import adrc, ctc, dob, dobac, mob, oracle, pd
+from . import adrc, ctc, dob, dobac, dobac_eso, mob, oracle, pd
 from .adrc import AdrcController, AdrcGains
 from .base import TrackingController
 from .config import DobacGains, LawConfig
 from .ctc import ComputedTorqueController, CtcGains
 from .dob import DobController, DobGains
 from .dobac import DobacController, actor_normalisation
+from .dobac_eso import DobacEsoController, DobacEsoGains, trajectory_centres
 from .gains import Gains, gain_specs, gains_markdown, set_gains
 from .mob import MobGains, MomentumObserverController
 from .oracle import OracleController, OracleGains
@@ -43,6 +44,16 @@ def _dobac(observer: bool, feedforward: bool = False):
         return DobacController(arm, law, gains, offset, scale, observer, feedforward)
 
     return build
+
+
+def _dobac_eso(arm, law, gains, reference, duration, plant):
+    # The actor's input ([s; s'] or [q - q_home; v]) normalised on the reference's range,
+    # its centres on the reference's path (or the layer's layout).
+    offset, scale = actor_normalisation(gains, reference, duration)
+    centres = None
+    if gains.actor_centres == "trajectory":
+        centres = trajectory_centres(reference, duration, gains.actor_rbf.n_nodes, offset, scale)
+    return DobacEsoController(arm, law, gains, offset, scale, centres)
 
 
 def _from_gains(cls: type[TrackingController]):
@@ -70,8 +81,9 @@ KERNEL_CLASSES: tuple[type[TrackingController], ...] = (
     MomentumObserverController,
     AdrcController,
     DobController,
+    DobacEsoController,
 )
-CODE_DOBAC, CODE_PD, CODE_ORACLE, CODE_CTC, CODE_MOB, CODE_ADRC, CODE_DOB = range(
+CODE_DOBAC, CODE_PD, CODE_ORACLE, CODE_CTC, CODE_MOB, CODE_ADRC, CODE_DOB, CODE_DOBAC_ESO = range(
     len(KERNEL_CLASSES)
 )
 KERNELS = tuple(cls.kernel for cls in KERNEL_CLASSES)  # the kernel of each code
@@ -95,6 +107,8 @@ def controller_step(code, P, X, q, v, s, s_dot, s_ddot, M):
         adrc.step(P, X, q, v, s, s_dot, s_ddot, M)
     elif code == CODE_DOB:
         dob.step(P, X, q, v, s, s_dot, s_ddot, M)
+    elif code == CODE_DOBAC_ESO:
+        dobac_eso.step(P, X, q, v, s, s_dot, s_ddot, M)
     else:
         raise ValueError("no controller kernel has this code")
 
@@ -225,6 +239,18 @@ REGISTRY: dict[str, ControllerEntry] = {
             arena=False,
             aliases=("ac",),
             unused=("observer_bandwidth",),
+        ),
+        ControllerEntry(
+            "dobac_eso",
+            DobacEsoController,
+            CODE_DOBAC_ESO,
+            _dobac_eso,
+            "DOBAC's actor on ADRC's ESO, guarded and held against drift",
+            DobacEsoGains,
+            "DOBAC actor on an ESO",
+            "#bcbd22",
+            learns=True,
+            arena=False,
         ),
         ControllerEntry(
             "oracle",

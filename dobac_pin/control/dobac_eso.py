@@ -1,0 +1,480 @@
+"""DOBAC's actor on ADRC's observer (``dobac_eso``): a learning controller of the DOBAC
+family, registered beside Controllers 1 and 2 (which stay the paper's), made to learn
+over episodes without drifting.
+
+The observer is the per-joint third-order extended state observer of :mod:`.adrc`,
+whose input now includes the actor's output, so that it estimates what the actor has not
+learned; the actor is DOBAC's RBF network (:mod:`.rbf`), trained on that residual:
+
+    f_hat  = g(xa) Wa^T phi_a(xa)                  the actor, faded by its guard g
+    e      = zhat1 - z1                            the ESO on y = z1 (bandwidth w)
+    zhat1' = zhat2 - l1 e
+    zhat2' = zhat3 + (g u + f_hat - s'') - l2 e
+    zhat3' = -l3 e,        (l1, l2, l3) = (3 w, 3 w^2, w^3)
+    xi_hat = zhat3                                 ~ f + d - f_hat, the residual
+    g u    = w_law - f_hat - xi_hat                the law, Eq. (8)
+
+    Wa'    = g(xa) ka3 phi_a dz(xi_hat)^T / (1 + |phi_a|^2) - ka2 Wa,
+    then   Wa <- Wa min(1, W_max / |Wa|_F)         projection onto a ball
+
+The actor's update is a normalised gradient step on |f + d - f_hat|^2 / 2 with the
+observer's residual standing in for the unknown error (ka3 [1/s] is the rate at which
+f_hat follows the residual where the actor is excited), so the observer carries the
+time-varying part and the actor the part that is a function of its input; once the actor
+carries its share, the observer's bandwidth, and the noise it passes, can come down.
+Against drift over episodes, three robust-adaptation terms, each a gain of its own:
+sigma-modification (the leakage ka2 [1/s]), the projection of the weights onto the ball
+of radius ``weight_bound`` (the Frobenius norm), and a dead-zone of half-width
+``dead_zone`` [rad/s^2] on the residual (noise smaller than it trains nothing).
+
+**The guard.** ``xa`` is normalised by the training reference's range (the learned
+parameters, as Controller 1's); ``d`` is how far the normalised input lies beyond the
+span of the actor's centres (the largest excess over the coordinates, normalised units).
+The fade g is 1 for d <= ``guard_margin``, 0 for d >= ``guard_margin + guard_width``,
+a raised cosine between: beyond its box the actor neither acts nor learns, and the ESO,
+which sees f + d - f_hat, carries the term alone.
+
+**The actor's input** (``actor_input``): ``reference``, the reference's [s; s'] (the
+task's phase: noise-free, and the same from one episode to the next), or ``measured``,
+[q - q_home; v] as Controller 1 reads it. There is no critic: DOBAC's critic pulls the
+actor by K_V V_hat, measured negligible at its stable K_V (docs/learning.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numba import njit
+
+from ..exceptions import ConfigError
+from ..model.arm import Arm
+from ..reference.base import sample_table
+from .adrc import eso_gains
+from .base import TrackingController
+from .config import LawConfig, RbfConfig
+from .gains import Gains, gain
+from .law import begin, finish, period
+from .layout import (
+    F_HAT,
+    LAW_QHOME,
+    W_GU,
+    W_Z1_DOT,
+    WA_NORM,
+    XI_HAT,
+    Z1,
+    Layout,
+    field,
+    field2,
+    law_params_size,
+    law_row,
+    out_block,
+    out_scalar,
+    work_block,
+)
+from .rbf import GaussianRbf, rbf_centers, rbf_features
+
+INPUTS = ("reference", "measured")
+CENTRES = ("trajectory", "layer")
+
+
+def _actor_rbf() -> RbfConfig:
+    return RbfConfig(100, 0.3, "random", seed=0)
+
+
+@dataclass(frozen=True)
+class DobacEsoGains(Gains):
+    """The ESO's bandwidth, the actor's layer, rate and input, and the robust terms that
+    hold its weights (leakage, projection, dead-zone) and its guard."""
+
+    bandwidth: float = gain(
+        400.0,
+        unit="1/s",
+        meaning="ESO bandwidth w: the three poles of its error dynamics at -w",
+        rule="adrc's, min(10 (k1 + k2), 0.2 / dt) (400 /s at the default law)",
+        check="positive",
+        search=(30.0, 1500.0),
+        log=True,
+        stable=(0.0, 2000.0),
+        stable_note="explicit Euler of the ESO: w dt well under 1 (at dt = 0.5 ms, w < 2000 /s)",
+    )
+    ka3: float = gain(
+        20.0,
+        unit="1/s",
+        meaning="actor rate: how fast f_hat follows the observer's residual where the "
+        "actor is excited (normalised gradient)",
+        rule="20",
+        check="nonnegative",
+        search=(1.0, 200.0),
+        log=True,
+        stable=(0.0, 1000.0),
+        stable_note="the actor must be slower than the ESO it learns from (ka3 << w)",
+    )
+    ka2: float = gain(
+        1e-3,
+        unit="1/s",
+        meaning="actor leakage (sigma-modification): the weights' memory is 1 / ka2",
+        rule="1e-3 (a memory of 1000 s, many episodes)",
+        check="nonnegative",
+        search=(1e-5, 0.1),
+        log=True,
+    )
+    weight_bound: float = gain(
+        1000.0,
+        meaning="radius of the ball the actor's weights are projected onto (Frobenius)",
+        rule="1000 (5x the norm UR5's actor reaches in 5 episodes)",
+        check="positive",
+        search=(10.0, 10000.0),
+        log=True,
+    )
+    dead_zone: float = gain(
+        0.0,
+        unit="rad/s^2",
+        meaning="half-width of the dead-zone on the residual the actor learns from",
+        rule="0 (off)",
+        check="nonnegative",
+    )
+    guard_margin: float = gain(
+        0.25,
+        meaning="how far (normalised units) the actor's input may lie beyond its "
+        "centres' span before the guard fades the actor out",
+        rule="0.25",
+        check="nonnegative",
+    )
+    guard_width: float = gain(
+        0.25,
+        meaning="the width (normalised units) over which the guard fades the actor from 1 to 0",
+        rule="0.25",
+        check="positive",
+    )
+    actor_centres: Literal["trajectory", "layer"] = gain(
+        "trajectory",
+        meaning="where the actor's centres lie: on the training reference's path "
+        "(n_nodes samples of its [s; s'] over the run), or as actor_rbf.layout says",
+        rule="trajectory",
+        choices=CENTRES,
+    )
+    actor_input: Literal["reference", "measured"] = gain(
+        "reference",
+        meaning="what the actor reads: the reference's [s; s'] or the measured [q - q_home; v]",
+        rule="reference",
+        choices=INPUTS,
+    )
+    actor_rbf: RbfConfig = gain(
+        default_factory=_actor_rbf,
+        meaning="the actor's RBF layer on its input",
+        rule="100 nodes of width 0.3",
+        nested={
+            "n_nodes": {"low": 20.0, "high": 200.0, "integer": True, "rule": "100"},
+            "width": {"low": 0.1, "high": 3.0, "log": True, "rule": "0.3"},
+            "layout": {"rule": "random"},
+        },
+    )
+    actor_margin: float = gain(
+        0.2,
+        meaning="margin on the reference's half-range in the actor's input normalisation",
+        rule="0.2",
+        check="nonnegative",
+    )
+    min_angle_scale: float = gain(
+        0.1, unit="rad", meaning="floor on the actor's angle scale", rule="0.1", check="positive"
+    )
+    min_rate_scale: float = gain(
+        0.5, unit="rad/s", meaning="floor on the actor's rate scale", rule="0.5", check="positive"
+    )
+
+    @classmethod
+    def for_arm(cls, arm, law: LawConfig) -> DobacEsoGains:
+        """The ESO at adrc's bandwidth, min(10 (k1 + k2), 0.2 / dt); the rest the class
+        defaults."""
+        return cls(bandwidth=min(10.0 * law.bandwidth, 0.2 / law.dt))
+
+    def memory_bytes(self, nv: int) -> float:
+        """The actor's centres (N x 2 nv), weights (N x nv) and features, twice."""
+        n_a = self.actor_rbf.n_nodes
+        return 2 * 8.0 * n_a * (3 * nv + 1)
+
+
+# The gains vector, the first own parameter field.
+G_KA2, G_KA3, G_INV_B2, G_NA, G_BOUND, G_DEAD, G_MARGIN, G_WIDTH, G_INPUT = range(9)
+N_GAINS = 9
+P_GAINS, P_L, P_CA, P_OA, P_SA, P_LO, P_HI, N_P = range(8)
+X_WA, X_Z, X_STARTED, X_XA, X_PHI, X_FADE = range(6)
+
+
+def eso_actor_layouts(n_a: int, nv: int) -> tuple[Layout, Layout]:
+    """The own parameters and state (in the order of the P_* and X_* indices)."""
+    params = Layout(
+        (
+            ("gains", N_GAINS),
+            ("l", 3),
+            ("actor_centers", (n_a, 2 * nv)),
+            ("actor_offset", 2 * nv),
+            ("actor_scale", 2 * nv),
+            ("span_lo", 2 * nv),  # the centres' span, per normalised coordinate
+            ("span_hi", 2 * nv),
+        )
+    )
+    state = Layout(
+        (
+            ("Wa", (n_a, nv)),
+            ("z_hat", (3, nv)),
+            ("started", 1),
+            ("xa", 2 * nv),
+            ("phi_a", n_a),
+            ("fade", 1),
+        )
+    )
+    return params, state
+
+
+def trajectory_centres(
+    reference, duration: float, n_nodes: int, offset: np.ndarray, scale: np.ndarray
+) -> np.ndarray:
+    """n_nodes centres on the reference's path: its [s; s'] at n_nodes times evenly
+    spaced over [0, duration), normalised by (offset, scale) (the actor's units)."""
+    times = np.arange(n_nodes) * (duration / n_nodes)
+    s, s_dot, _ = sample_table(reference, times)
+    return (np.hstack((s, s_dot)) - offset) / scale
+
+
+@njit(cache=True)
+def guard_fade(xa, offset, scale, lo, hi, margin, width):
+    """The guard's fade: 1 while the normalised input lies within ``margin`` of the
+    centres' span [lo, hi] in every coordinate, 0 beyond ``margin + width``, a raised
+    cosine between."""
+    excess = 0.0
+    for k in range(xa.shape[0]):
+        x = (xa[k] - offset[k]) / scale[k]
+        d = max(lo[k] - x, x - hi[k])
+        if d > excess:
+            excess = d
+    if excess <= margin:
+        return 1.0
+    if excess >= margin + width:
+        return 0.0
+    return 0.5 * (1.0 + math.cos(math.pi * (excess - margin) / width))
+
+
+@njit(cache=True)
+def estimate(P, X, q, v, s, s_dot):
+    """f_hat = g Wa^T phi_a(xa), g the guard's fade at xa, and xi_hat = zhat3 (the ESO
+    started at (z1, z1', 0) on the first tick after reset)."""
+    nv = v.shape[0]
+    hp = law_params_size(nv)
+    hx = hp + N_P
+    g = field(P, P, hp, P_GAINS, N_GAINS)
+    n_a = int(g[G_NA])
+    xa = field(X, P, hx, X_XA, 2 * nv)
+    if g[G_INPUT] > 0.0:
+        for j in range(nv):
+            xa[j] = s[j]
+            xa[nv + j] = s_dot[j]
+    else:
+        q_home = law_row(P, LAW_QHOME, nv)
+        for j in range(nv):
+            xa[j] = q[j] - q_home[j]
+            xa[nv + j] = v[j]
+    offset, scale = field(P, P, hp, P_OA, 2 * nv), field(P, P, hp, P_SA, 2 * nv)
+    fade = guard_fade(
+        xa,
+        offset,
+        scale,
+        field(P, P, hp, P_LO, 2 * nv),
+        field(P, P, hp, P_HI, 2 * nv),
+        g[G_MARGIN],
+        g[G_WIDTH],
+    )
+    field(X, P, hx, X_FADE, 1)[0] = fade
+    phi = field(X, P, hx, X_PHI, n_a)
+    rbf_features(xa, offset, scale, field2(P, P, hp, P_CA, n_a, 2 * nv), g[G_INV_B2], phi)
+    Wa = field2(X, P, hx, X_WA, n_a, nv)
+    f_hat = out_block(X, F_HAT, nv)
+    for j in range(nv):
+        acc = 0.0
+        for i in range(n_a):
+            acc += Wa[i, j] * phi[i]
+        f_hat[j] = fade * acc
+    Z = field2(X, P, hx, X_Z, 3, nv)
+    started = field(X, P, hx, X_STARTED, 1)
+    if started[0] == 0.0:
+        z1, z1_dot = out_block(X, Z1, nv), work_block(X, W_Z1_DOT, nv)
+        for j in range(nv):
+            Z[0, j] = z1[j]
+            Z[1, j] = z1_dot[j]
+            Z[2, j] = 0.0
+        started[0] = 1.0
+    xi_hat = out_block(X, XI_HAT, nv)
+    for j in range(nv):
+        xi_hat[j] = Z[2, j]
+
+
+@njit(cache=True)
+def learn(P, X, s_ddot):
+    """The actor's robust update from this tick's residual xi_hat, then the ESO over one
+    period (explicit Euler) from y = z1 and the applied g u + f_hat."""
+    nv = s_ddot.shape[0]
+    hp = law_params_size(nv)
+    hx = hp + N_P
+    g = field(P, P, hp, P_GAINS, N_GAINS)
+    n_a = int(g[G_NA])
+    dt = period(P)
+    Wa = field2(X, P, hx, X_WA, n_a, nv)
+    phi = field(X, P, hx, X_PHI, n_a)
+    fade = field(X, P, hx, X_FADE, 1)[0]
+    f_hat, xi_hat = out_block(X, F_HAT, nv), out_block(X, XI_HAT, nv)
+    phi2 = 0.0
+    for i in range(n_a):
+        phi2 += phi[i] * phi[i]
+    rate = dt * fade * g[G_KA3] / (1.0 + phi2)
+    keep = 1.0 - dt * g[G_KA2]
+    dead = g[G_DEAD]
+    norm2 = 0.0
+    for j in range(nv):
+        e = xi_hat[j]  # dz(e): the residual beyond the dead-zone
+        e = e - dead if e > dead else (e + dead if e < -dead else 0.0)
+        for i in range(n_a):
+            w = keep * Wa[i, j] + rate * phi[i] * e
+            Wa[i, j] = w
+            norm2 += w * w
+    norm = math.sqrt(norm2)
+    if norm > g[G_BOUND]:  # the projection onto the ball |Wa|_F <= W_max
+        shrink = g[G_BOUND] / norm
+        for j in range(nv):
+            for i in range(n_a):
+                Wa[i, j] *= shrink
+        norm = g[G_BOUND]
+    X[out_scalar(nv, WA_NORM)] = norm
+    gain3 = field(P, P, hp, P_L, 3)
+    Z = field2(X, P, hx, X_Z, 3, nv)
+    z1, gu = out_block(X, Z1, nv), work_block(X, W_GU, nv)
+    for j in range(nv):
+        e = Z[0, j] - z1[j]
+        d1 = Z[1, j] - gain3[0] * e
+        d2 = Z[2, j] + (gu[j] + f_hat[j] - s_ddot[j]) - gain3[1] * e
+        d3 = -gain3[2] * e
+        Z[0, j] += dt * d1
+        Z[1, j] += dt * d2
+        Z[2, j] += dt * d3
+
+
+@njit(cache=True)
+def step(P, X, q, v, s, s_dot, s_ddot, M):
+    """One tick: the law around the guarded actor and the ESO, then their updates."""
+    begin(P, X, q, v, s, s_dot, s_ddot)
+    estimate(P, X, q, v, s, s_dot)
+    finish(P, X, M)
+    learn(P, X, s_ddot)
+
+
+class DobacEsoController(TrackingController):
+    """DOBAC's actor on ADRC's ESO (``dobac_eso``), with a guard and robust adaptation
+    (the module's docstring). ``actor_offset`` and ``actor_scale`` normalise the actor's
+    input (:func:`dobac_pin.control.dobac.actor_normalisation` of the reference's range)."""
+
+    name = "dobac_eso"
+    kernel = staticmethod(step)
+    gains_class = DobacEsoGains
+    learned_state = ("Wa",)  # the actor's weights
+    # the actor input's normalisation, its centres and their span (a trajectory layout's
+    # centres are the training reference's path: the weights mean nothing without them)
+    learned_params = ("actor_offset", "actor_scale", "actor_centers", "span_lo", "span_hi")
+
+    def __init__(
+        self,
+        arm: Arm,
+        law: LawConfig,
+        gains: DobacEsoGains | None,
+        actor_offset: np.ndarray,
+        actor_scale: np.ndarray,
+        centres: np.ndarray | None = None,
+    ) -> None:
+        nv = arm.nv
+        c = DobacEsoGains() if gains is None else gains
+        if centres is None:
+            centres = rbf_centers(c.actor_rbf.n_nodes, 2 * nv, c.actor_rbf.layout, c.actor_rbf.seed)
+        if np.shape(centres) != (c.actor_rbf.n_nodes, 2 * nv):
+            raise ConfigError(
+                "centres", np.shape(centres), f"must be of shape ({c.actor_rbf.n_nodes}, {2 * nv})"
+            )
+        rbf = GaussianRbf(centres, c.actor_rbf.width, actor_offset, actor_scale)
+        packed = np.zeros(N_GAINS)
+        packed[[G_KA2, G_KA3, G_BOUND, G_DEAD, G_MARGIN, G_WIDTH]] = (
+            c.ka2,
+            c.ka3,
+            c.weight_bound,
+            c.dead_zone,
+            c.guard_margin,
+            c.guard_width,
+        )
+        packed[G_INV_B2], packed[G_NA] = rbf.inv_b2, rbf.n_nodes
+        packed[G_INPUT] = 1.0 if c.actor_input == "reference" else 0.0
+        params, state = eso_actor_layouts(rbf.n_nodes, nv)
+        values = {
+            "gains": packed,
+            "l": np.array(eso_gains(c.bandwidth)),
+            "actor_centers": rbf.centers,
+            "actor_offset": rbf.offset,
+            "actor_scale": rbf.scale,
+            "span_lo": rbf.centers.min(axis=0),
+            "span_hi": rbf.centers.max(axis=0),
+        }
+        self.rbf = rbf
+        super().__init__(arm, law, c, params, state, values)
+
+    @property
+    def Wa(self) -> np.ndarray:
+        """The actor's weights (N, nv): a view into the state buffer."""
+        return self.own_state("Wa")
+
+    @property
+    def z_hat(self) -> np.ndarray:
+        """The ESO's state (zhat1 [rad], zhat2 [rad/s], zhat3 [rad/s^2]) by joint, (3, nv)."""
+        return self.own_state("z_hat").copy()
+
+    @property
+    def fade(self) -> float:
+        """The guard's fade at the last tick (1: the actor acts, 0: the ESO alone)."""
+        return float(self.own_state("fade")[0])
+
+    def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Zero the weights and clear the ESO (its first tick starts it at (z1, z1', 0))."""
+        super().reset(t, q, v)
+        self.X[self._own_state_at :] = 0.0
+
+    def check_learned_params(self, values: dict[str, np.ndarray]) -> None:
+        """The actor's input normalisation by the rule of its RBF layer (a scale finite
+        and > 0, an offset finite), as Controller 1's; centres finite, and the span the
+        centres' own."""
+        offset = values.get("actor_offset", self.rbf.offset)
+        scale = values.get("actor_scale", self.rbf.scale)
+        centres = np.asarray(values.get("actor_centers", self.rbf.centers))
+        n = self.rbf.n_inputs
+        for name, value in (("actor_offset", offset), ("actor_scale", scale)):
+            if np.shape(value) != (n,):
+                raise ConfigError(name, np.shape(value), f"must be of shape ({n},)")
+        if centres.shape != self.rbf.centers.shape or not np.all(np.isfinite(centres)):
+            raise ConfigError(
+                "actor_centers", centres.shape, f"must be finite, of shape {self.rbf.centers.shape}"
+            )
+        for name, value in (("span_lo", centres.min(axis=0)), ("span_hi", centres.max(axis=0))):
+            if name in values and not np.array_equal(values[name], value):
+                raise ConfigError(
+                    name, np.asarray(values[name]).tolist(), "must be the centres' span"
+                )
+        try:
+            GaussianRbf(centres, self.rbf.width, offset, scale)
+        except ConfigError as exc:
+            raise ConfigError(f"actor_{exc.field}", exc.value, exc.requirement) from None
+        if not np.all(np.isfinite(offset)):
+            raise ConfigError(
+                "actor_offset", np.asarray(offset).tolist(), "every entry must be finite"
+            )
+
+    def _learned_params_set(self) -> None:
+        """The RBF layer mirrors the normalisation and centres a learned state brought."""
+        self.rbf.offset[...] = self.own_params("actor_offset")
+        self.rbf.scale[...] = self.own_params("actor_scale")
+        self.rbf.centers[...] = self.own_params("actor_centers")
