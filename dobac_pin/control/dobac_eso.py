@@ -42,46 +42,42 @@ actor by K_V V_hat, measured negligible at its stable K_V (docs/learning.md).
 
 from __future__ import annotations
 
-import math
+import warnings
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numba import njit
 
 from ..exceptions import ConfigError
 from ..model.arm import Arm
-from ..reference.base import sample_table
+from ..reference.base import Reference, reference_range, sample_table
 from .adrc import eso_gains
 from .base import TrackingController
 from .config import LawConfig, RbfConfig
-from .gains import Gains, gain
-from .law import begin, finish, period
-from .layout import (
-    F_HAT,
-    LAW_QHOME,
-    W_GU,
-    W_Z1_DOT,
-    WA_NORM,
-    XI_HAT,
-    Z1,
-    Layout,
-    field,
-    field2,
-    law_params_size,
-    law_row,
-    out_block,
-    out_scalar,
-    work_block,
+from .dobac import actor_normalisation
+from .eso_actor import (
+    G_BOUND,
+    G_DEAD,
+    G_INPUT,
+    G_INV_B2,
+    G_KA2,
+    G_KA3,
+    G_MARGIN,
+    G_NA,
+    G_WIDTH,
+    N_GAINS,
+    eso_actor_layouts,
+    step,
 )
-from .rbf import GaussianRbf, rbf_centers, rbf_features
+from .gains import Gains, gain
+from .rbf import GaussianRbf, rbf_centers
 
 INPUTS = ("reference", "measured")
 CENTRES = ("trajectory", "layer")
 
 
 def _actor_rbf() -> RbfConfig:
-    return RbfConfig(100, 0.3, "random", seed=0)
+    return RbfConfig(50, 3.0, "random", seed=0)
 
 
 @dataclass(frozen=True)
@@ -150,10 +146,11 @@ class DobacEsoGains(Gains):
         check="positive",
     )
     actor_centres: Literal["trajectory", "layer"] = gain(
-        "trajectory",
+        "layer",
         meaning="where the actor's centres lie: on the training reference's path "
         "(n_nodes samples of its [s; s'] over the run), or as actor_rbf.layout says",
-        rule="trajectory",
+        rule="layer (the path's centres do better on their own path, worse on any other: "
+        "docs/learning.md)",
         choices=CENTRES,
     )
     actor_input: Literal["reference", "measured"] = gain(
@@ -165,10 +162,10 @@ class DobacEsoGains(Gains):
     actor_rbf: RbfConfig = gain(
         default_factory=_actor_rbf,
         meaning="the actor's RBF layer on its input",
-        rule="100 nodes of width 0.3",
+        rule="Controller 1's: 50 random nodes of width 3",
         nested={
-            "n_nodes": {"low": 20.0, "high": 200.0, "integer": True, "rule": "100"},
-            "width": {"low": 0.1, "high": 3.0, "log": True, "rule": "0.3"},
+            "n_nodes": {"low": 10.0, "high": 200.0, "integer": True, "rule": "50"},
+            "width": {"low": 0.5, "high": 5.0, "log": True, "rule": "3"},
             "layout": {"rule": "random"},
         },
     )
@@ -197,39 +194,6 @@ class DobacEsoGains(Gains):
         return 2 * 8.0 * n_a * (3 * nv + 1)
 
 
-# The gains vector, the first own parameter field.
-G_KA2, G_KA3, G_INV_B2, G_NA, G_BOUND, G_DEAD, G_MARGIN, G_WIDTH, G_INPUT = range(9)
-N_GAINS = 9
-P_GAINS, P_L, P_CA, P_OA, P_SA, P_LO, P_HI, N_P = range(8)
-X_WA, X_Z, X_STARTED, X_XA, X_PHI, X_FADE = range(6)
-
-
-def eso_actor_layouts(n_a: int, nv: int) -> tuple[Layout, Layout]:
-    """The own parameters and state (in the order of the P_* and X_* indices)."""
-    params = Layout(
-        (
-            ("gains", N_GAINS),
-            ("l", 3),
-            ("actor_centers", (n_a, 2 * nv)),
-            ("actor_offset", 2 * nv),
-            ("actor_scale", 2 * nv),
-            ("span_lo", 2 * nv),  # the centres' span, per normalised coordinate
-            ("span_hi", 2 * nv),
-        )
-    )
-    state = Layout(
-        (
-            ("Wa", (n_a, nv)),
-            ("z_hat", (3, nv)),
-            ("started", 1),
-            ("xa", 2 * nv),
-            ("phi_a", n_a),
-            ("fade", 1),
-        )
-    )
-    return params, state
-
-
 def trajectory_centres(
     reference, duration: float, n_nodes: int, offset: np.ndarray, scale: np.ndarray
 ) -> np.ndarray:
@@ -238,135 +202,6 @@ def trajectory_centres(
     times = np.arange(n_nodes) * (duration / n_nodes)
     s, s_dot, _ = sample_table(reference, times)
     return (np.hstack((s, s_dot)) - offset) / scale
-
-
-@njit(cache=True)
-def guard_fade(xa, offset, scale, lo, hi, margin, width):
-    """The guard's fade: 1 while the normalised input lies within ``margin`` of the
-    centres' span [lo, hi] in every coordinate, 0 beyond ``margin + width``, a raised
-    cosine between."""
-    excess = 0.0
-    for k in range(xa.shape[0]):
-        x = (xa[k] - offset[k]) / scale[k]
-        d = max(lo[k] - x, x - hi[k])
-        if d > excess:
-            excess = d
-    if excess <= margin:
-        return 1.0
-    if excess >= margin + width:
-        return 0.0
-    return 0.5 * (1.0 + math.cos(math.pi * (excess - margin) / width))
-
-
-@njit(cache=True)
-def estimate(P, X, q, v, s, s_dot):
-    """f_hat = g Wa^T phi_a(xa), g the guard's fade at xa, and xi_hat = zhat3 (the ESO
-    started at (z1, z1', 0) on the first tick after reset)."""
-    nv = v.shape[0]
-    hp = law_params_size(nv)
-    hx = hp + N_P
-    g = field(P, P, hp, P_GAINS, N_GAINS)
-    n_a = int(g[G_NA])
-    xa = field(X, P, hx, X_XA, 2 * nv)
-    if g[G_INPUT] > 0.0:
-        for j in range(nv):
-            xa[j] = s[j]
-            xa[nv + j] = s_dot[j]
-    else:
-        q_home = law_row(P, LAW_QHOME, nv)
-        for j in range(nv):
-            xa[j] = q[j] - q_home[j]
-            xa[nv + j] = v[j]
-    offset, scale = field(P, P, hp, P_OA, 2 * nv), field(P, P, hp, P_SA, 2 * nv)
-    fade = guard_fade(
-        xa,
-        offset,
-        scale,
-        field(P, P, hp, P_LO, 2 * nv),
-        field(P, P, hp, P_HI, 2 * nv),
-        g[G_MARGIN],
-        g[G_WIDTH],
-    )
-    field(X, P, hx, X_FADE, 1)[0] = fade
-    phi = field(X, P, hx, X_PHI, n_a)
-    rbf_features(xa, offset, scale, field2(P, P, hp, P_CA, n_a, 2 * nv), g[G_INV_B2], phi)
-    Wa = field2(X, P, hx, X_WA, n_a, nv)
-    f_hat = out_block(X, F_HAT, nv)
-    for j in range(nv):
-        acc = 0.0
-        for i in range(n_a):
-            acc += Wa[i, j] * phi[i]
-        f_hat[j] = fade * acc
-    Z = field2(X, P, hx, X_Z, 3, nv)
-    started = field(X, P, hx, X_STARTED, 1)
-    if started[0] == 0.0:
-        z1, z1_dot = out_block(X, Z1, nv), work_block(X, W_Z1_DOT, nv)
-        for j in range(nv):
-            Z[0, j] = z1[j]
-            Z[1, j] = z1_dot[j]
-            Z[2, j] = 0.0
-        started[0] = 1.0
-    xi_hat = out_block(X, XI_HAT, nv)
-    for j in range(nv):
-        xi_hat[j] = Z[2, j]
-
-
-@njit(cache=True)
-def learn(P, X, s_ddot):
-    """The actor's robust update from this tick's residual xi_hat, then the ESO over one
-    period (explicit Euler) from y = z1 and the applied g u + f_hat."""
-    nv = s_ddot.shape[0]
-    hp = law_params_size(nv)
-    hx = hp + N_P
-    g = field(P, P, hp, P_GAINS, N_GAINS)
-    n_a = int(g[G_NA])
-    dt = period(P)
-    Wa = field2(X, P, hx, X_WA, n_a, nv)
-    phi = field(X, P, hx, X_PHI, n_a)
-    fade = field(X, P, hx, X_FADE, 1)[0]
-    f_hat, xi_hat = out_block(X, F_HAT, nv), out_block(X, XI_HAT, nv)
-    phi2 = 0.0
-    for i in range(n_a):
-        phi2 += phi[i] * phi[i]
-    rate = dt * fade * g[G_KA3] / (1.0 + phi2)
-    keep = 1.0 - dt * g[G_KA2]
-    dead = g[G_DEAD]
-    norm2 = 0.0
-    for j in range(nv):
-        e = xi_hat[j]  # dz(e): the residual beyond the dead-zone
-        e = e - dead if e > dead else (e + dead if e < -dead else 0.0)
-        for i in range(n_a):
-            w = keep * Wa[i, j] + rate * phi[i] * e
-            Wa[i, j] = w
-            norm2 += w * w
-    norm = math.sqrt(norm2)
-    if norm > g[G_BOUND]:  # the projection onto the ball |Wa|_F <= W_max
-        shrink = g[G_BOUND] / norm
-        for j in range(nv):
-            for i in range(n_a):
-                Wa[i, j] *= shrink
-        norm = g[G_BOUND]
-    X[out_scalar(nv, WA_NORM)] = norm
-    gain3 = field(P, P, hp, P_L, 3)
-    Z = field2(X, P, hx, X_Z, 3, nv)
-    z1, gu = out_block(X, Z1, nv), work_block(X, W_GU, nv)
-    for j in range(nv):
-        e = Z[0, j] - z1[j]
-        d1 = Z[1, j] - gain3[0] * e
-        d2 = Z[2, j] + (gu[j] + f_hat[j] - s_ddot[j]) - gain3[1] * e
-        d3 = -gain3[2] * e
-        Z[0, j] += dt * d1
-        Z[1, j] += dt * d2
-        Z[2, j] += dt * d3
-
-
-@njit(cache=True)
-def step(P, X, q, v, s, s_dot, s_ddot, M):
-    """One tick: the law around the guarded actor and the ESO, then their updates."""
-    begin(P, X, q, v, s, s_dot, s_ddot)
-    estimate(P, X, q, v, s, s_dot)
-    finish(P, X, M)
-    learn(P, X, s_ddot)
 
 
 class DobacEsoController(TrackingController):
@@ -390,6 +225,7 @@ class DobacEsoController(TrackingController):
         actor_offset: np.ndarray,
         actor_scale: np.ndarray,
         centres: np.ndarray | None = None,
+        box: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
         nv = arm.nv
         c = DobacEsoGains() if gains is None else gains
@@ -422,6 +258,12 @@ class DobacEsoController(TrackingController):
             "span_hi": rbf.centers.max(axis=0),
         }
         self.rbf = rbf
+        # The run's own reference box ([s; s'] lowest and highest) and learned parameters:
+        # what a learned state is held to, and what the run goes back to if it fails.
+        self.box = box
+        self._own = {k: np.array(values[k]) for k in self.learned_params}
+        self.refused: float | None = None  # how far a refused state's box was left
+        self._drop_weights = False  # the next restart starts from zero (a refused state)
         super().__init__(arm, law, c, params, state, values)
 
     @property
@@ -443,6 +285,24 @@ class DobacEsoController(TrackingController):
         """Zero the weights and clear the ESO (its first tick starts it at (z1, z1', 0))."""
         super().reset(t, q, v)
         self.X[self._own_state_at :] = 0.0
+
+    def restart(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Another run with the weights kept, unless the learned state they came with was
+        refused (:meth:`box_excess`): then the run starts from zero, as built."""
+        super().restart(t, q, v)
+        if self._drop_weights:
+            self.own_state("Wa")[...] = 0.0
+            self._drop_weights = False
+
+    def box_excess(self) -> float:
+        """How far (normalised units of the actor's present normalisation) this run's
+        reference box lies beyond the span of the actor's centres; 0 within it."""
+        if self.box is None:
+            return 0.0
+        offset, scale = self.own_params("actor_offset"), self.own_params("actor_scale")
+        lo, hi = ((b - offset) / scale for b in self.box)
+        span_lo, span_hi = self.own_params("span_lo"), self.own_params("span_hi")
+        return float(max(0.0, np.max(span_lo - lo), np.max(hi - span_hi)))
 
     def check_learned_params(self, values: dict[str, np.ndarray]) -> None:
         """The actor's input normalisation by the rule of its RBF layer (a scale finite
@@ -474,7 +334,45 @@ class DobacEsoController(TrackingController):
             )
 
     def _learned_params_set(self) -> None:
-        """The RBF layer mirrors the normalisation and centres a learned state brought."""
+        """The guard at load: a learned state whose box this run's reference leaves by
+        more than ``guard_margin`` is refused (a warning says so); the run keeps its own
+        normalisation and centres and starts from zero weights. Otherwise the RBF layer
+        mirrors the normalisation and centres the state brought."""
+        excess = self.box_excess()
+        self.refused = excess if excess > self.gains.guard_margin else None
+        self._drop_weights = self.refused is not None
+        if self.refused is not None:
+            own = self.P[self._own_params_at :]
+            for name, value in self._own.items():
+                self.params_layout.view(own, name)[...] = value
+            warnings.warn(
+                f"{self.name}: this run's reference leaves the learned state's box by "
+                f"{excess:.3g} (normalised units; the guard allows "
+                f"{self.gains.guard_margin:g}): the actor starts from zero",
+                BoxGuardWarning,
+                stacklevel=3,
+            )
         self.rbf.offset[...] = self.own_params("actor_offset")
         self.rbf.scale[...] = self.own_params("actor_scale")
         self.rbf.centers[...] = self.own_params("actor_centers")
+
+
+class BoxGuardWarning(UserWarning):
+    """A learned state of ``dobac_eso`` was not used: the run's reference leaves the box
+    it was trained in (the actor starts from zero)."""
+
+
+def build(
+    arm: Arm, law: LawConfig, gains: DobacEsoGains, reference: Reference, duration: float
+) -> DobacEsoController:
+    """``dobac_eso`` on ``reference`` over ``duration`` [s]: the actor's input ([s; s'] or
+    [q - q_home; v]) normalised on the reference's range, its centres on the reference's
+    path (``actor_centres = "trajectory"``) or the layer's layout, and the reference's box
+    (what a learned state is held to)."""
+    offset, scale = actor_normalisation(gains, reference, duration)
+    centres = None
+    if gains.actor_centres == "trajectory":
+        centres = trajectory_centres(reference, duration, gains.actor_rbf.n_nodes, offset, scale)
+    (s_lo, s_hi), (sd_lo, sd_hi) = reference_range(reference, duration)
+    box = (np.concatenate((s_lo, sd_lo)), np.concatenate((s_hi, sd_hi)))
+    return DobacEsoController(arm, law, gains, offset, scale, centres, box)

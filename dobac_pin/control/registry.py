@@ -23,14 +23,14 @@ from numba import njit
 from ..exceptions import ConfigError, ControllerNotFound, GainNotFound
 from ..model.arm import Arm
 from ..reference.base import Reference
-from . import adrc, ctc, dob, dobac, dobac_eso, mob, oracle, pd
+from . import adrc, ctc, dob, dobac, dobac_eso, eso_actor, mob, oracle, pd
 from .adrc import AdrcController, AdrcGains
 from .base import TrackingController
 from .config import DobacGains, LawConfig
 from .ctc import ComputedTorqueController, CtcGains
 from .dob import DobController, DobGains
 from .dobac import DobacController, actor_normalisation
-from .dobac_eso import DobacEsoController, DobacEsoGains, trajectory_centres
+from .dobac_eso import DobacEsoController, DobacEsoGains
 from .gains import Gains, gain_specs, gains_markdown, set_gains
 from .mob import MobGains, MomentumObserverController
 from .oracle import OracleController, OracleGains
@@ -47,13 +47,7 @@ def _dobac(observer: bool, feedforward: bool = False):
 
 
 def _dobac_eso(arm, law, gains, reference, duration, plant):
-    # The actor's input ([s; s'] or [q - q_home; v]) normalised on the reference's range,
-    # its centres on the reference's path (or the layer's layout).
-    offset, scale = actor_normalisation(gains, reference, duration)
-    centres = None
-    if gains.actor_centres == "trajectory":
-        centres = trajectory_centres(reference, duration, gains.actor_rbf.n_nodes, offset, scale)
-    return DobacEsoController(arm, law, gains, offset, scale, centres)
+    return dobac_eso.build(arm, law, gains, reference, duration)
 
 
 def _from_gains(cls: type[TrackingController]):
@@ -108,7 +102,7 @@ def controller_step(code, P, X, q, v, s, s_dot, s_ddot, M):
     elif code == CODE_DOB:
         dob.step(P, X, q, v, s, s_dot, s_ddot, M)
     elif code == CODE_DOBAC_ESO:
-        dobac_eso.step(P, X, q, v, s, s_dot, s_ddot, M)
+        eso_actor.step(P, X, q, v, s, s_dot, s_ddot, M)
     else:
         raise ValueError("no controller kernel has this code")
 
