@@ -60,6 +60,7 @@ def test_aliases_table():
         "ctc",
         "mob",
         "adrc",
+        "dobac_eso",
         "oracle",
     }
 

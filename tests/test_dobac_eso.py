@@ -12,7 +12,8 @@ import pinocchio as pin
 import pytest
 
 import dobac_pin as dp
-from dobac_pin.control.dobac_eso import DobacEsoController, DobacEsoGains, guard_fade
+from dobac_pin.control.dobac_eso import BoxGuardWarning, DobacEsoController, DobacEsoGains
+from dobac_pin.control.eso_actor import guard_fade
 from dobac_pin.control.registry import REGISTRY, make_controller
 from dobac_pin.control.state_file import ControllerState
 from dobac_pin.exceptions import ConfigError
@@ -167,36 +168,59 @@ def test_beyond_its_box_the_actor_neither_acts_nor_learns():
     arm = spec.load_arm()
     plant, controller, reference = build_run(spec, "dobac_eso", arm)
     dp.simulate(plant, controller, reference, spec.duration)
-    trained = ControllerState.of(controller)
+    assert np.linalg.norm(controller.Wa) > 0.1  # it learned something to keep
     wide = dataclasses.replace(reference, amplitude=(0.9, 1.2), omega=(4.71,))
-    _, again, _ = build_run(spec, "dobac_eso", arm, wide)
-    trained.apply(again, part="learned")
-    start = wide.sample(0.0)
-    again.restart(0.0, arm.configuration(start.s), start.s_dot)
-    assert np.linalg.norm(again.Wa) > 0.1  # it starts from what it learned
     beyond = 0
     for k in range(4000):
-        ref = wide.sample(k * again.dt)
-        W = again.Wa.copy()
-        again.compute(k * again.dt, arm.configuration(ref.s), ref.s_dot, ref)
-        if again.fade == 0.0:
+        ref = wide.sample(k * controller.dt)
+        W = controller.Wa.copy()
+        controller.compute(k * controller.dt, arm.configuration(ref.s), ref.s_dot, ref)
+        if controller.fade == 0.0:
             beyond += 1
-            assert not again.f_hat.any()
-            assert np.array_equal(again.Wa, W)
+            assert not controller.f_hat.any()
+            assert np.array_equal(controller.Wa, W)
     assert beyond > 400
+
+
+def test_a_state_whose_box_the_reference_leaves_is_refused_and_the_run_is_from_zero():
+    spec = _paper(2.0)
+    arm = spec.load_arm()
+    plant, controller, reference = build_run(spec, "dobac_eso", arm)
+    trained = run_episodes(plant, controller, reference, spec.duration, 1).state
+    wide = dataclasses.replace(reference, amplitude=(0.9, 1.2), omega=(4.71,))
+    _, fresh, _ = build_run(spec, "dobac_eso", arm, wide)
+    own = {n: fresh.own_params(n).copy() for n in fresh.learned_params}
+    with pytest.warns(BoxGuardWarning, match="leaves the learned state's box"):
+        trained.apply(fresh, part="learned")
+    assert fresh.refused > fresh.gains.guard_margin
+    for name, value in own.items():  # the run keeps its own normalisation and centres
+        assert np.array_equal(fresh.own_params(name), value)
+    start = wide.sample(0.0)
+    fresh.restart(0.0, arm.configuration(start.s), start.s_dot)
+    assert not fresh.Wa.any()
+    with pytest.warns(BoxGuardWarning):
+        curves = transfer(spec, "dobac_eso", arm, wide, trained)
+    assert curves["from_trained"][0]["Mz"] == curves["from_zero"][0]["Mz"]
+    # inside its box a state is taken as it is
+    small = dataclasses.replace(reference, amplitude=(0.36, 0.48), omega=(1.88,))
+    _, inside, _ = build_run(spec, "dobac_eso", arm, small)
+    trained.apply(inside, part="learned")
+    assert inside.refused is None and inside.box_excess() == 0.0
+    assert np.array_equal(inside.own_params("actor_offset"), trained.params["actor_offset"])
 
 
 # --- Learning over episodes -------------------------------------------------------------
 def test_the_2dof_arms_error_falls_over_episodes():
-    """Ideal sensing (where the estimate sets the error): Mz of the worst joint falls
-    from the first episode to the third, and the actor carries most of f + d."""
-    spec = _paper(3.0)
+    """Ideal sensing (where the estimate sets the error), nodes of width 1: Mz of the
+    worst joint falls every episode, by 30 % over four, and the actor carries most of
+    f + d."""
+    spec = _paper(3.0).with_gains({"dobac_eso.actor_rbf.width": 1.0})
     arm = spec.load_arm()
     plant, controller, reference = build_run(spec, "dobac_eso", arm)
-    done = run_episodes(plant, controller, reference, spec.duration, 3)
+    done = run_episodes(plant, controller, reference, spec.duration, 4)
     mz = [r["Mz_max"] for r in done.records]
-    assert mz[2] < 0.8 * mz[0]
-    assert all(b <= a * 1.02 for a, b in zip(mz, mz[1:], strict=False))
+    assert all(b < a for a, b in zip(mz, mz[1:], strict=False))
+    assert mz[3] < 0.7 * mz[0]
     assert done.records[-1]["actor_share"] > 0.7
 
 
@@ -214,7 +238,9 @@ def test_a_state_trained_in_the_box_runs_another_reference_inside_it_no_worse():
 
 # --- The learned state --------------------------------------------------------------------
 def test_the_learned_state_brings_its_centres_and_the_span_must_be_theirs():
-    spec = _paper(0.5)
+    """Centres on the training reference's path: another reference's controller has
+    others, and takes the state's with its weights."""
+    spec = _paper(0.5, actor_centres="trajectory")
     arm = spec.load_arm()
     plant, controller, reference = build_run(spec, "dobac_eso", arm)
     dp.simulate(plant, controller, reference, spec.duration)
