@@ -2,12 +2,13 @@
 
     python benchmarks/learning_drift.py [--robots two_link_planar,ur5]
         [--controllers dobac_eso,controller1] [--episodes 50] [--duration 5]
-        [--config ROBOT=tuned.toml ...] [--no-transfer] [--json out.json] [--quick]
+        [--config ROBOT=tuned.toml ...] [--gain NAME.GAIN=NUMBER ...] [--no-transfer]
+        [--json out.json] [--quick]
 
 For each robot and controller, under realistic sensing (``SensorConfig.realistic()``, the
 tuning's rule) on the robot's specification (``spec_for``: the paper's Sec. 4.1 on
 two_link_planar, the model's defaults elsewhere; ``--config ROBOT=FILE`` applies a
-``tuned.toml``'s gains): ``--episodes`` episodes of ``--duration`` s, each from what the
+``tuned.toml``'s gains, ``--gain`` sets one): ``--episodes`` episodes of ``--duration`` s, each from what the
 last learned (indices over the second half of each). Printed per series: the curve of the
 worst joint's Mz [rad], the best episode, ``final_over_best`` (the requirement: at most
 1.1) and ``worst_over_best`` (the largest of any episode after the best), the actor's
@@ -85,6 +86,9 @@ def main(argv=None) -> int:
     parser.add_argument("--episodes", type=int, default=50)
     parser.add_argument("--duration", type=float, default=5.0)
     parser.add_argument("--config", action="append", default=[], help="ROBOT=tuned.toml")
+    parser.add_argument(
+        "--gain", action="append", default=[], help="NAME.GAIN=NUMBER, after any --config"
+    )
     parser.add_argument("--no-transfer", action="store_true")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--quick", action="store_true")
@@ -93,7 +97,13 @@ def main(argv=None) -> int:
         args.episodes, args.duration, args.no_transfer = 3, 1.0, True
         args.robots, args.controllers = "two_link_planar", "dobac_eso"
     configs = dict(item.split("=", 1) for item in args.config)
-    out: dict = {"machine": machine(), "episodes": args.episodes, "duration": args.duration}
+    gains = {k: float(v) for k, v in (item.split("=", 1) for item in args.gain)}
+    out: dict = {
+        "machine": machine(),
+        "episodes": args.episodes,
+        "duration": args.duration,
+        "gains": gains,
+    }
     runs = out["runs"] = {}
     for robot in args.robots.split(","):
         source = dp.ArmSource(robot, lock=LOCKS.get(robot, ()))
@@ -101,6 +111,8 @@ def main(argv=None) -> int:
         spec = spec_for(source, arm)
         if robot in configs:
             spec = apply_toml(spec, load_toml(configs[robot]))
+        if gains:
+            spec = spec.with_gains(gains)
         spec = spec.with_duration(args.duration).replace(sensor=SensorConfig.realistic())
         for name in args.controllers.split(","):
             with warnings.catch_warnings():
