@@ -8,11 +8,11 @@
 For each robot and controller, under realistic sensing (``SensorConfig.realistic()``, the
 tuning's rule) on the robot's specification (``spec_for``: the paper's Sec. 4.1 on
 two_link_planar, the model's defaults elsewhere; ``--config ROBOT=FILE`` applies a
-``tuned.toml``'s gains, ``--gain`` sets one): ``--episodes`` episodes of ``--duration`` s, each from what the
-last learned (indices over the second half of each). Printed per series: the curve of the
-worst joint's Mz [rad], the best episode, ``final_over_best`` (the requirement: at most
-1.1) and ``worst_over_best`` (the largest of any episode after the best), the actor's
-weight norm per episode.
+``tuned.toml``'s gains, ``--gain`` sets one): ``--episodes`` episodes of ``--duration`` s,
+each from what the last learned (indices over the second half of each). Printed per
+series: the curve of the worst joint's Mz [rad], the best episode, ``final_over_best``
+(the requirement: at most 1.1) and ``worst_over_best`` (the largest of any episode after
+the best), the actor's weight norm per episode.
 
 With the transfers (the default), the state after 5 episodes is run on two other
 references, each for one episode, from the trained state and from zero: ``inside`` (the
