@@ -12,7 +12,8 @@ two_link_planar, the model's defaults elsewhere; ``--config ROBOT=FILE`` applies
 each from what the last learned (indices over the second half of each). Printed per
 series: the curve of the worst joint's Mz [rad], the best episode, ``final_over_best``
 (the requirement: at most 1.1) and ``worst_over_best`` (the largest of any episode after
-the best), the actor's weight norm per episode.
+the best), the actor's weight norm, the compound estimate's relative error and the actor's
+share per episode.
 
 With the transfers (the default), the state after 5 episodes is run on two other
 references, each for one episode, from the trained state and from zero: ``inside`` (the
@@ -74,6 +75,8 @@ def series(spec, arm, name: str, episodes: int) -> tuple[dict, object]:
         "final_over_best": curve[-1] / curve[best],
         "worst_over_best": max(after) / curve[best],
         "wa_norm": [r.get("wa_norm", float("nan")) for r in done.records],
+        "estimate_err": [r.get("estimate_rel_rms_max", float("nan")) for r in done.records],
+        "actor_share": [r.get("actor_share", float("nan")) for r in done.records],
         "diverged": done.diverged,
         "seconds": time.perf_counter() - start,
     }, done.state
