@@ -120,7 +120,8 @@ class DobacEsoGains(Gains):
     weight_bound: float = gain(
         1000.0,
         meaning="radius of the ball the actor's weights are projected onto (Frobenius)",
-        rule="1000 (5x the norm UR5's actor reaches in 5 episodes)",
+        rule="1000: 18x the norm UR5's actor reaches in 50 episodes at the defaults (56); "
+        "a ball of 8 stops the 2-DOF arm's drift at its gains tuned at episode 5",
         check="positive",
         search=(10.0, 10000.0),
         log=True,
