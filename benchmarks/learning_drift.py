@@ -19,7 +19,10 @@ With the transfers (the default), the state after 5 episodes is run on two other
 references, each for one episode, from the trained state and from zero: ``inside`` (the
 amplitude and rate scaled by 0.6: inside the box the training normalised into) and
 ``beyond`` (by 1.5: beyond it); ``trained_over_zero`` is the ratio of their Mz.
-``--quick``: 3 episodes of 1 s, one controller, no transfer.
+``--quick``: 3 episodes of 1 s, one controller, no transfer. ``--sensing``: instead, the
+paper's arm under ideal sensing, realistic sensing without its one-tick delay, and
+realistic sensing, 5 s runs at the defaults: the worst joint's Mz and the compound
+estimate's relative error of the oracle, ``adrc`` and ``dobac_eso`` (episodes 1 to 5).
 """
 
 from __future__ import annotations
@@ -82,6 +85,35 @@ def series(spec, arm, name: str, episodes: int) -> tuple[dict, object]:
     }, done.state
 
 
+def sensing_table() -> dict:
+    """What sets the 2-DOF arm's error: the oracle, adrc and dobac_eso under three
+    sensings (docs/learning.md)."""
+    spec0 = dp.paper_simulation().with_duration(5.0)
+    arm = spec0.load_arm()
+    real = SensorConfig.realistic()
+    sensings = {
+        "ideal": None,
+        "realistic, no delay": dataclasses.replace(real, delay=0),
+        "realistic": real,
+    }
+    table = {}
+    for key, sensor in sensings.items():
+        spec = spec0.replace(sensor=sensor)
+        row = {}
+        for name in ("oracle", "adrc", "dobac_eso"):
+            episodes = 5 if name == "dobac_eso" else 1
+            plant, controller, reference = build_run(spec, name, arm)
+            done = run_episodes(
+                plant, controller, reference, spec.duration, episodes, sensor=spec.sensor
+            )
+            row[name] = {
+                "Mz_max": [r["Mz_max"] for r in done.records],
+                "estimate_err": [r["estimate_rel_rms_max"] for r in done.records],
+            }
+        table[key] = row
+    return table
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", default="two_link_planar,ur5")
@@ -95,7 +127,12 @@ def main(argv=None) -> int:
     parser.add_argument("--no-transfer", action="store_true")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--sensing", action="store_true")
     args = parser.parse_args(argv)
+    if args.sensing:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return emit({"machine": machine(), "sensing": sensing_table()}, args.json)
     if args.quick:
         args.episodes, args.duration, args.no_transfer = 3, 1.0, True
         args.robots, args.controllers = "two_link_planar", "dobac_eso"
