@@ -158,3 +158,11 @@ def test_only_an_actor_has_a_learned_map():
     maps = {name for name, entry in REGISTRY.items() if entry.learns_a_map}
     learners = {name for name, entry in REGISTRY.items() if entry.learns}
     assert learners - maps == {"ilc", "ilc_pd"} and "controller1" in maps
+
+
+def test_a_figure_of_ilc_runs_alone_says_the_actor_panels_are_empty(monkeypatch, tmp_path):
+    axes = drawn(monkeypatch, tmp_path, {"ilc": curve(lambda e: 1.0 / e)})
+    assert len(axes["Mz_max"].get_lines()) == 1
+    for key in KEYS[1:]:
+        assert not axes[key].get_lines(), key
+        assert "learns an actor" in axes[key].texts[0].get_text()

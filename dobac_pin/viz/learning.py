@@ -163,6 +163,18 @@ def plot_learning_curve(
                 ax.plot(x, [_value(r, key) for r in records], **kw)
         for ax, (_, ylabel, log) in zip(flat, PANELS, strict=True):
             ax.set_ylabel(ylabel.format(unit=unit))
+            if not ax.get_lines():  # only ILC runs: nothing of an actor to show
+                ax.text(
+                    0.5,
+                    0.5,
+                    "no run here learns an actor",
+                    transform=ax.transAxes,
+                    ha="center",
+                    va="center",
+                    color="#666",
+                )
+                ax.set_yticks([])
+                continue
             values = [v for line in ax.get_lines() for v in line.get_ydata() if v == v]
             if log and values and min(values) > 0:
                 ax.set_yscale("log")
