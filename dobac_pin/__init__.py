@@ -14,7 +14,8 @@ The package is layered by role, each layer importing only those below it:
     model      the arm as the controller knows it
 
 Everything below is re-exported here; :mod:`dobac_pin.viz` and :mod:`dobac_pin.cli` are
-imported on their own (they pull matplotlib and Meshcat).
+imported on their own (they pull matplotlib and Meshcat), and :func:`tune` on its first
+use (it pulls Optuna and SQLAlchemy, a third of the import time, which a run never needs).
 """
 
 from .control import (
@@ -88,10 +89,19 @@ from .studies import (
     run,
     spec_for,
     sweep,
-    tune,
 )
 
 __version__ = "0.2.0"
+
+
+def __getattr__(name: str):
+    """``tune``, imported (with Optuna) on first use: see the module's docstring."""
+    if name == "tune":
+        from .studies.tuning import tune  # here, not at the top: Optuna only when tuning
+
+        return tune
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "ALIASES",

@@ -12,7 +12,9 @@
 - :func:`sweep`: parameter sets on any executor, streamed and resumable;
   :func:`paper_point`, :func:`run_point`: what one grid point runs.
 - :func:`tune` (:mod:`.tuning`): each controller's gains tuned under one roughness
-  budget on Optuna, resumable, validated on held-out seeds.
+  budget on Optuna, resumable, validated on held-out seeds. It is imported on first use
+  (``dobac_pin.studies.tune``, ``from dobac_pin.studies import tune``): Optuna and
+  SQLAlchemy are a third of the package's import time, which a run does not need.
 - :mod:`.arena`: the controller arena (every controller, four arms, three conditions),
   its cells as sweep points and their table.
 """
@@ -50,7 +52,16 @@ from .sweep import (
     sweep,
 )
 from .toml import apply_toml, gains_toml, load_toml
-from .tuning import tune
+
+
+def __getattr__(name: str):
+    """``tune``, imported (with Optuna) on first use: see the module's docstring."""
+    if name == "tune":
+        from .tuning import tune  # here, not at the top: Optuna only when tuning
+
+        return tune
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "TorqueLimitWarning",
