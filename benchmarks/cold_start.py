@@ -11,11 +11,18 @@ imports, compilation or the cache's loading, the runs, every figure and file):
   warm           the same commands again, everything loaded from the cache;
   compile        ``dobac-pin compile`` in another fresh cache folder (the README's
                  set-up step), then
-  after_compile  the two commands as the first runs after it.
+  after_compile  the two commands as the first runs after it;
+  floor          a process that only runs two ticks of Controller 1 (DOBAC) on the
+                 paper's fused tick, in a fresh cache and again: the difference is what
+                 compiling DOBAC's kernel and that tick costs by itself, what any first run
+                 of the main job pays at the least (numba compiles a function on one
+                 core; nothing else in the run can use the other meanwhile).
 Prints JSON: the median wall time [s] of each and its CPU time (user + system of the
 process and its children: on a machine other jobs share, the steadier figure, as a
-process waiting for a core spends none), and per command cold / warm and
-after_compile / warm of both (the target: at most 2). ``--baseline DIR``: the same cold and warm
+process waiting for a core spends none), per command cold / warm and after_compile /
+warm of both (the target: at most 2; ``cold_met`` and ``after_compile_met`` say whether
+each meets it, by wall time), and the load average at the start and the end (how much
+the other jobs took of the two cores). ``--baseline DIR``: the same cold and warm
 runs of another checkout (an earlier commit: ``git worktree add DIR COMMIT``), taken in
 turn with this one's in each round, so both are measured in the same conditions (a
 checkout without ``dobac-pin compile`` gets no compile step).
@@ -40,6 +47,12 @@ from common import emit, machine  # noqa: E402  (benchmarks/common.py)
 ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-m", "dobac_pin.cli"]
 TARGET = 2.0  # a first run's wall time over a warm one's, at most
+# The floor's process: two ticks of Controller 1 on the paper's fused tick.
+FLOOR = [
+    sys.executable,
+    "-c",
+    "from dobac_pin.studies.precompile import warm_up; warm_up(('controller1', 'fused'))",
+]
 
 
 def commands(duration: float | None) -> dict[str, list[str]]:
@@ -94,7 +107,12 @@ def main(argv: list[str] | None = None) -> int:
         for tree in roots
     }
     compile_walls: dict[str, list[tuple[float, float]]] = {tree: [] for tree in roots}
+    floors: list[tuple[float, float]] = []
+    load_start = os.getloadavg()
     for k in range(args.rounds):
+        cache = work / f"cache_floor_{k}"
+        cold, warm = timed(FLOOR, cache), timed(FLOOR, cache)
+        floors.append((cold[0] - warm[0], cold[1] - warm[1]))
         for tree, root in roots.items():
             for name, cmd in runs.items():
                 cache = work / f"cache_{tree}_{k}_{name}"
@@ -113,6 +131,9 @@ def main(argv: list[str] | None = None) -> int:
         "rounds": args.rounds,
         "duration_s": args.duration,
         "target_first_over_warm": TARGET,
+        "load_average": {"start": load_start[0], "end": os.getloadavg()[0]},
+        "floor_dobac_compile_s": statistics.median(w for w, _ in floors),
+        "floor_dobac_compile_cpu_s": statistics.median(c for _, c in floors),
     }
     for tree, root in roots.items():
         row_of: dict = {"root": str(root), "commands": {}}
@@ -130,8 +151,9 @@ def main(argv: list[str] | None = None) -> int:
                 row[f"cold_over_warm{clock}"] = row[f"cold{clock}_s"] / warm
                 if "after_compile_s" in row:
                     row[f"after_compile_over_warm{clock}"] = row[f"after_compile{clock}_s"] / warm
-            first = row.get("after_compile_over_warm", row["cold_over_warm"])
-            row["met"] = first <= TARGET
+            row["cold_met"] = row["cold_over_warm"] <= TARGET
+            if "after_compile_over_warm" in row:
+                row["after_compile_met"] = row["after_compile_over_warm"] <= TARGET
             row_of["commands"][name] = row
         result[tree] = row_of
     return emit(result, args.json)

@@ -9,7 +9,7 @@ import dobac_pin as dp
 from dobac_pin.cli import main
 from dobac_pin.control.registry import KERNEL_CLASSES, REGISTRY, kernel_code
 from dobac_pin.sim._kernels import SENSED_TICK_STARTS, TICK_STARTS
-from dobac_pin.studies.precompile import KINDS, tasks, warm_up
+from dobac_pin.studies.precompile import KINDS, tasks, warm_up, warm_up_runs
 
 
 def test_the_warm_ups_cover_every_kernel_and_every_kind_of_tick():
@@ -34,6 +34,22 @@ def test_a_warm_up_leaves_its_ticks_compiled():
     assert warm_up(("pd", "fused")) > 0
     assert warm_up(("pd", "sensed")) > 0
     assert TICK_STARTS[code].signatures and SENSED_TICK_STARTS[code].signatures
+
+
+def test_a_studys_runs_warm_up_each_shared_kernel_once_and_no_other():
+    """Controllers 1 and 2 share DOBAC's kernel: it is warmed up once, by the first of
+    them; pd and oracle, one run each, compile in their own run's process."""
+    study = dp.paper_simulation()
+    arm = study.load_arm()
+    reference = study.build_reference(arm)
+    names = ["pd", "controller2", "oracle", "controller1"]
+    assert warm_up_runs(study, arm, reference, names) == ["controller2"]
+    dobac = REGISTRY["controller1"].build(
+        arm, study.law, study.gains_for("controller1", arm), study.reference, 1.0, None
+    )
+    assert TICK_STARTS[kernel_code(dobac)].signatures
+    assert warm_up_runs(study, arm, reference, ["pd", "oracle"]) == []
+    assert warm_up_runs(study, arm, reference, ["controller1", "ac"]) == ["controller1"]
 
 
 @pytest.mark.parametrize("workers", ["0", "-1", "two"])

@@ -18,13 +18,16 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections import Counter
 
 from .._parallel import cores, fork_map
-from ..control.registry import KERNEL_CLASSES, REGISTRY, make_controller
+from ..control.registry import KERNEL_CLASSES, REGISTRY, canonical_name, make_controller
 from ..plant.pinocchio_plant import Plant
 from ..plant.sensors import SensorConfig
 from ..sim import simulate, simulate_batch
+from .build import build_run
 from .presets import paper_simulation
+from .spec import RunSpec
 
 TICKS = 2  # each warm-up run's length [control periods]
 KINDS = ("fused", "stepper", "sensed")  # the single-run ticks (dobac_pin.sim.simulate)
@@ -79,3 +82,39 @@ def precompile(workers: int | None = None) -> dict[str, float]:
     todo = tasks()
     walls = fork_map(warm_up, todo, workers if workers is not None else cores())
     return {f"{name}/{kind}": wall for (name, kind), wall in zip(todo, walls, strict=True)}
+
+
+def warm_up_runs(spec: RunSpec, arm, reference, names) -> list[str]:
+    """Compile (or load from numba's cache) in this process the kernels that several of
+    the runs ``names`` of ``spec`` share, by running :data:`TICKS` ticks of the first run
+    of each (the spec's own plant, sensors and reference: the very tick kind its runs
+    take). Returns the names run, one per shared kernel.
+
+    What :func:`dobac_pin.studies.run` does before it forks its runs side by side: the
+    runs of a shared kernel then find it in memory. Without it, on a first run (nothing
+    in the cache) each of them compiled the kernel in its own process at the same time
+    (Controllers 1 and 2 of the paper's study: DOBAC's kernel, most of the compile time,
+    twice: twice the CPU time for the same wall time). A kernel that one run alone uses
+    still compiles in that run's process, beside the others."""
+    kernel_of = {name: REGISTRY[canonical_name(name)].cls.kernel for name in names}
+    uses = Counter(kernel_of.values())
+    kernels: set = set()
+    warmed = []
+    for name in names:
+        kernel = kernel_of[name]
+        if uses[kernel] < 2 or kernel in kernels:
+            continue
+        kernels.add(kernel)
+        warmed.append(name)
+        plant, controller, _ = build_run(spec, name, arm, reference)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a clipped torque, a divergence: no matter
+            simulate(
+                plant,
+                controller,
+                reference,
+                TICKS * spec.law.dt,
+                sensor=spec.sensor,
+                on_divergence="return",
+            )
+    return warmed

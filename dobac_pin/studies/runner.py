@@ -30,6 +30,7 @@ from ..sim.metrics import joint_units, run_record, with_roughness_ratios, with_t
 from ..sim.result import SimulationResult
 from .bound import BoundSpec
 from .build import build_run
+from .precompile import warm_up_runs
 from .spec import RunSpec
 
 if TYPE_CHECKING:
@@ -268,6 +269,7 @@ def _run_all(
         )
     parallel = min(workers, len(names)) > 1 and can_fork()
     if parallel:
+        warm_up_runs(spec, arm, reference, names)  # a shared kernel compiled once, not per run
         total = len(names) * ticks(spec.duration, spec.law.dt, spec.record_every)[0]
         total *= learning.episodes if learning is not None else 1
         bar = ProgressBar(f"{arm.name}: {len(names)} runs", enabled=progress)
