@@ -7,7 +7,8 @@ compilation of what it uses: tens of seconds, against a few for the run itself.
 the README's set-up), by running a couple of ticks of every kind a run can take (the fused
 tick, the stepper tick, the sensed tick, a batch) with every controller, the controllers
 split over the cores in forked processes. Afterwards a first run loads everything from
-the cache, as any later one does.
+the cache, as any later one does. Without it, :func:`warm_up_runs` at least compiles a
+kernel that several runs of a study share once, before they fork, not once per run.
 
 The cache lives where numba keeps it (``__pycache__`` beside the sources, or
 ``NUMBA_CACHE_DIR``); an edit to a source file recompiles that file's functions on their
