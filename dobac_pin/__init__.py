@@ -18,6 +18,7 @@ imported on their own (they pull matplotlib and Meshcat), and :func:`tune` on it
 use (it pulls Optuna and SQLAlchemy, a third of the import time, which a run never needs).
 """
 
+from . import _numba_cache  # noqa: F401  (first: numba's cache folder, before any kernel)
 from .control import (
     ALIASES,
     CONTROLLERS,
