@@ -10,9 +10,9 @@ split over the cores in forked processes. Afterwards a first run loads everythin
 the cache, as any later one does. Without it, :func:`warm_up_runs` at least compiles a
 kernel that several runs of a study share once, before they fork, not once per run.
 
-The cache lives where numba keeps it (``__pycache__`` beside the sources, or
-``NUMBA_CACHE_DIR``); an edit to a source file recompiles that file's functions on their
-next call, as numba always does.
+The cache lives in one folder per version of the compiled code
+(:mod:`dobac_pin._numba_cache`): an edit of any compiled module, or an upgrade, compiles
+afresh into a new folder, and :func:`precompile` is worth running again after it.
 """
 
 from __future__ import annotations
