@@ -49,7 +49,7 @@ TARGET = 2.0  # a new controller's whole tick over one pin.aba on the same arm, 
 TERMS_CALLS = {  # what each controller's model_terms calls on its nominal model
     "ctc": ["nonLinearEffects"],
     "dobac_model": ["nonLinearEffects"],
-    "mob": ["computeCoriolisMatrix", "computeGeneralizedGravity"],
+    "mob": ["nonLinearEffects"],
     "oracle": ["crba", "nonLinearEffects (true model)", "external (Python)"],
 }
 

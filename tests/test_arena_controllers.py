@@ -164,24 +164,65 @@ def test_the_momentum_residual_converges_to_a_constant_torque_at_rate_k_o(robot,
 
 
 def test_mob_tick_by_hand(rng):
-    """r = K_O (M v - p_int), xi_hat = M^-1 (r - C v - G), p_int += dt (tau + C^T v - G + r)."""
+    """Two ticks: p_int += (M - M_prev) v, r = K_O (M v - p_int), xi_hat = M^-1 (r - C v - G),
+    then p_int += dt (tau - C v - G + r)."""
     arm, spec, reference = setting("ur5", limits=False)
     ctl = make("mob", arm, spec, reference, 1.0)
+    m, d, k_o, dt = arm.model, arm.data, ctl.gains.momentum_observer_gain, spec.law.dt
     q, v = rng.uniform(-1.5, 1.5, arm.nv), rng.normal(size=arm.nv)
     ctl.reset(0.0, q, v)
+    M_prev = arm.mass_matrix(q)
+    np.testing.assert_allclose(ctl.own_state("p_int"), M_prev @ v, rtol=1e-12, atol=1e-12)
     p_int = rng.normal(size=arm.nv)
     ctl.own_state("p_int")[:] = p_int
-    u = ctl.compute(0.4, q, v, reference.sample(0.4))
-    m, d = arm.model, arm.data
-    M, C = arm.mass_matrix(q), pin.computeCoriolisMatrix(m, d, q, v)
-    G = pin.computeGeneralizedGravity(m, d, q)
-    r = ctl.gains.momentum_observer_gain * (M @ v - p_int)
-    np.testing.assert_allclose(ctl.residual, r, rtol=1e-12, atol=1e-12)
-    xi_hat = np.linalg.solve(M, r - C @ v - G)
-    np.testing.assert_allclose(ctl.xi_hat, xi_hat, rtol=1e-10, atol=1e-12)
-    np.testing.assert_array_equal(ctl.f_hat, 0.0)
-    expected = p_int + spec.law.dt * (u + C.T @ v - G + r)
-    np.testing.assert_allclose(ctl.own_state("p_int"), expected, rtol=1e-12, atol=1e-12)
+    for t in (0.4, 0.4 + dt):
+        M = arm.mass_matrix(q)
+        h = pin.computeCoriolisMatrix(m, d, q, v) @ v + pin.computeGeneralizedGravity(m, d, q)
+        u = ctl.compute(t, q, v, reference.sample(t))
+        p_int = p_int + (M - M_prev) @ v
+        r = k_o * (M @ v - p_int)
+        np.testing.assert_allclose(ctl.residual, r, rtol=1e-12, atol=1e-10)
+        xi_hat = np.linalg.solve(M, r - h)
+        np.testing.assert_allclose(ctl.xi_hat, xi_hat, rtol=1e-10, atol=1e-10)
+        np.testing.assert_array_equal(ctl.f_hat, 0.0)
+        p_int = p_int + dt * (u - h + r)
+        np.testing.assert_allclose(ctl.own_state("p_int"), p_int, rtol=1e-12, atol=1e-10)
+        M_prev = M
+        q, v = q + dt * v + rng.normal(scale=1e-3, size=arm.nv), v + rng.normal(size=arm.nv)
+
+
+def test_mob_follows_the_coriolis_matrix_form_to_first_order_in_dt():
+    """The discrete observer (M differenced) against the continuous form it discretises,
+    p_int += dt (tau + C^T v - G + r) with C = pin.computeCoriolisMatrix, replayed on the
+    same run of UR5 under a disturbance of constant offsets and a sinusoid: the residuals
+    agree to 1e-4 of the largest at dt = 1 ms (7e-5 measured), halving dt halves their
+    difference (first order), and both follow the true external torque to 1 % once past
+    their lag (0.5 % measured)."""
+    disturbance = dp.SinusoidalDisturbance(amplitude=(3.0,), offset=(6.0, 4.0, 2.0, 1.0, 1.0, 0.5))
+    config = dp.PlantConfig(disturbance=disturbance)
+    gaps = []
+    for dt in (1e-3, 5e-4):
+        ctl, r = closed_loop("mob", "ur5", config, 0.5, dt=dt)
+        arm, k_o = ctl.arm, ctl.gains.momentum_observer_gain
+        m, d = arm.model, arm.data
+        M = np.array([arm.mass_matrix(q) for q in r.q])
+        residual = np.einsum("kij,kj->ki", M, r.xi_hat) + nominal_bias(arm, r.q, r.v)
+        old = np.empty_like(residual)
+        p_int = M[0] @ r.v[0]
+        for k, (q, v, tau) in enumerate(zip(r.q, r.v, r.tau, strict=True)):
+            old[k] = k_o * (M[k] @ v - p_int)
+            C, G = pin.computeCoriolisMatrix(m, d, q, v), pin.computeGeneralizedGravity(m, d, q)
+            p_int = p_int + dt * (tau + C.T @ v - G + old[k])
+        scale = np.abs(old).max()
+        gaps.append(np.abs(residual - old).max() / scale)
+        # the true external torque M v' + h - tau = M (v' - M^-1 tau) + h, from the log
+        tau_ext = np.einsum("kij,kj->ki", M, r.lumped_true) + nominal_bias(arm, r.q, r.v)
+        settled = r.t > 10.0 / k_o
+        for estimate in (residual, old):
+            lag = np.abs(estimate[settled] - tau_ext[settled]).max() / np.abs(tau_ext).max()
+            assert lag < 0.01
+    assert gaps[0] < 1e-4
+    assert 1.6 < gaps[0] / gaps[1] < 2.4
 
 
 # --- adrc ------------------------------------------------------------------------------

@@ -20,26 +20,31 @@ from .rbf import GaussianRbf
 
 @njit(cache=True)
 def actor_output(Wa, phi, f_hat):
-    """f_hat = Wa^T phi, written into f_hat."""
+    """f_hat = Wa^T phi, written into f_hat (each f_hat_j summed over the nodes in
+    order, the rows of Wa read one after another)."""
     n_nodes, nv = Wa.shape
     for j in range(nv):
-        acc = 0.0
-        for i in range(n_nodes):
-            acc += Wa[i, j] * phi[i]
-        f_hat[j] = acc
+        f_hat[j] = 0.0
+    for i in range(n_nodes):
+        for j in range(nv):
+            f_hat[j] += Wa[i, j] * phi[i]
 
 
 @njit(cache=True)
-def actor_update(Wa, phi, value, x2_tilde, K_V, ka1, ka2, ka3, dt):
-    """Wa += dt (-ka1 phi (K_V V + Wa^T phi)^T - ka2 Wa - ka3 phi x2_tilde^T): Eq. (22)."""
+def actor_update(Wa, phi, f_hat, value, x2_tilde, K_V, ka1, ka2, ka3, dt, pull):
+    """Wa += dt (-ka1 phi (K_V V + Wa^T phi)^T - ka2 Wa - ka3 phi x2_tilde^T): Eq. (22),
+    with f_hat = Wa^T phi of the same Wa and phi (:func:`actor_output`) and ``pull`` (m,)
+    scratch; returns ||Wa||_F^2 of the updated weights (summed row after row)."""
     n_nodes, nv = Wa.shape
     for j in range(nv):
-        acc = 0.0
-        for i in range(n_nodes):
-            acc += Wa[i, j] * phi[i]
-        pull = ka1 * (K_V[j] * value + acc) + ka3 * x2_tilde[j]  # e_a and x2_tilde terms
-        for i in range(n_nodes):
-            Wa[i, j] += dt * (-phi[i] * pull - ka2 * Wa[i, j])
+        pull[j] = ka1 * (K_V[j] * value + f_hat[j]) + ka3 * x2_tilde[j]  # e_a, x2_tilde
+    wa2 = 0.0
+    for i in range(n_nodes):
+        for j in range(nv):
+            w = Wa[i, j] + dt * (-phi[i] * pull[j] - ka2 * Wa[i, j])
+            Wa[i, j] = w
+            wa2 += w * w
+    return wa2
 
 
 class Actor:
@@ -77,9 +82,11 @@ class Actor:
 
     def update(self, phi: np.ndarray, value: float, x2_tilde: np.ndarray, dt: float) -> None:
         """Advance Wa over one control period (explicit Euler), Eq. (22)."""
+        phi = np.asarray(phi, float)
         actor_update(
             self.Wa,
-            np.asarray(phi, float),
+            phi,
+            self.output(phi),
             float(value),
             np.asarray(x2_tilde, float),
             self.K_V,
@@ -87,4 +94,5 @@ class Actor:
             self.ka2,
             self.ka3,
             dt,
+            np.empty(self.nv),
         )

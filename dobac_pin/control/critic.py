@@ -53,11 +53,15 @@ def critic_td_error(Wc, r, K):
 
 @njit(cache=True)
 def critic_update(Wc, r, K, kc1, kc2, dt):
-    """Wc += dt (-kc1 e_c K - kc2 Wc): Eq. (16), explicit Euler, in place; returns e_c."""
+    """Wc += dt (-kc1 e_c K - kc2 Wc): Eq. (16), explicit Euler, in place; returns e_c
+    and ||Wc||^2 of the updated weights."""
     e_c = critic_td_error(Wc, r, K)
+    wc2 = 0.0
     for i in range(Wc.shape[0]):
-        Wc[i] += dt * (-kc1 * e_c * K[i] - kc2 * Wc[i])
-    return e_c
+        w = Wc[i] + dt * (-kc1 * e_c * K[i] - kc2 * Wc[i])
+        Wc[i] = w
+        wc2 += w * w
+    return e_c, wc2
 
 
 @njit(cache=True)
@@ -145,4 +149,4 @@ class Critic:
 
     def update(self, r: float, K: np.ndarray, dt: float) -> float:
         """Advance Wc over one control period (explicit Euler); returns e_c."""
-        return float(critic_update(self.Wc, float(r), K, self.kc1, self.kc2, dt))
+        return float(critic_update(self.Wc, float(r), K, self.kc1, self.kc2, dt)[0])

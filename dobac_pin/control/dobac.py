@@ -72,7 +72,7 @@ from .layout import (
     work_block,
 )
 from .observer import DisturbanceObserver, observer_estimate, observer_update
-from .rbf import GaussianRbf, rbf_centers, rbf_features, rbf_features_jacobian
+from .rbf import GaussianRbf, rbf_centers, rbf_layer, rbf_layer_jacobian, rbf_normalise
 
 # The gains vector, the first field of the own parameters.
 G_A, G_BETA, G_KC1, G_KC2, G_KA1, G_KA2, G_KA3, G_GAMMA = range(8)
@@ -83,7 +83,8 @@ P_GAINS, P_Q, P_R, P_KV, P_CA, P_OA, P_SA, P_CC, P_OC, P_SC, N_P = range(11)
 X_WA, X_WC, X_H, X_X2HAT, X_XA, X_X2T, X_LUMPED, X_PHIA, X_PHIC, X_K, X_JACC, X_V, X_PULL = range(
     13
 )
-X_TERMS, X_MINV_H, X_GU_OBS = range(13, 16)  # model-aware DOBAC only (feedforward=True)
+X_XC, X_EA = range(13, 15)
+X_TERMS, X_MINV_H, X_GU_OBS = range(15, 18)  # model-aware DOBAC only (feedforward=True)
 
 
 def dobac_layouts(
@@ -113,7 +114,7 @@ def dobac_layouts(
             ("h", nv),
             ("x2_hat", nv),
             # scratch of the step
-            ("xa", 2 * nv),
+            ("xa", 2 * nv),  # the actor's input [q - q_home; v], normalised
             ("x2_tilde", nv),
             ("lumped", nv),
             ("phi_a", n_a),
@@ -122,6 +123,8 @@ def dobac_layouts(
             ("jac_c", (n_c, nv)),
             ("V", nv),
             ("pull", nv),
+            ("xc", nv),  # the critic's input z1, normalised
+            ("e_a", nv),  # the actor update's pull, ka1 (K_V V + f_hat) + ka3 x2_tilde
             *((("terms", (1, nv)), ("minv_h", nv), ("gu_obs", nv)) if feedforward else ()),
         )
     )
@@ -138,21 +141,14 @@ def estimate(P, X, q, v, M):
     g = field(P, P, hp, P_GAINS, N_GAINS)
     n_a = int(g[G_NA])
     q_home = law_row(P, LAW_QHOME, nv)
-    xa = field(X, P, hx, X_XA, 2 * nv)
+    offset, scale = field(P, P, hp, P_OA, 2 * nv), field(P, P, hp, P_SA, 2 * nv)
+    xa = field(X, P, hx, X_XA, 2 * nv)  # normalised once, (x - offset) / scale
     for j in range(nv):
-        xa[j] = q[j] - q_home[j]
-        xa[nv + j] = v[j]
+        xa[j] = ((q[j] - q_home[j]) - offset[j]) / scale[j]
+        xa[nv + j] = (v[j] - offset[nv + j]) / scale[nv + j]
     phi_a = field(X, P, hx, X_PHIA, n_a)
-    rbf_features(
-        xa,
-        field(P, P, hp, P_OA, 2 * nv),
-        field(P, P, hp, P_SA, 2 * nv),
-        field2(P, P, hp, P_CA, n_a, 2 * nv),
-        g[G_INV_B2_ACTOR],
-        phi_a,
-    )
-    f_hat = out_block(X, F_HAT, nv)
-    actor_output(field2(X, P, hx, X_WA, n_a, nv), phi_a, f_hat)
+    rbf_layer(xa, field2(P, P, hp, P_CA, n_a, 2 * nv), g[G_INV_B2_ACTOR], phi_a)
+    actor_output(field2(X, P, hx, X_WA, n_a, nv), phi_a, out_block(X, F_HAT, nv))
     xi_hat = out_block(X, XI_HAT, nv)
     if g[G_OBSERVER] > 0.0:
         observer_estimate(field(X, P, hx, X_H, nv), v, g[G_A], xi_hat)
@@ -180,39 +176,41 @@ def learn(P, X, v):
     z1_dot, gu = work_block(X, W_Z1_DOT, nv), work_block(X, W_GU, nv)
     per_joint = g[G_PER_JOINT] > 0.0
     Wa = field2(X, P, hx, X_WA, n_a, nv)
-    Wc = field(X, P, hx, X_WC, n_c * nv if per_joint else n_c)  # flat (see the norm below)
     h, x2_hat = field(X, P, hx, X_H, nv), field(X, P, hx, X_X2HAT, nv)
     x2_tilde, lumped = field(X, P, hx, X_X2T, nv), field(X, P, hx, X_LUMPED, nv)
     phi_c, K = field(X, P, hx, X_PHIC, n_c), field(X, P, hx, X_K, n_c)
     # Critic, Eqs. (11)-(15), on xc = z1 (offset and scale of its normalisation).
     jac_c = field2(X, P, hx, X_JACC, n_c, nv)
-    rbf_features_jacobian(
-        z1,
-        field(P, P, hp, P_OC, nv),
-        field(P, P, hp, P_SC, nv),
-        field2(P, P, hp, P_CC, n_c, nv),
-        g[G_INV_B2_CRITIC],
-        phi_c,
-        jac_c,
-    )
+    centers_c, scale_c = field2(P, P, hp, P_CC, n_c, nv), field(P, P, hp, P_SC, nv)
+    xc = field(X, P, hx, X_XC, nv)
+    rbf_normalise(z1, field(P, P, hp, P_OC, nv), scale_c, xc)
     Q, R = field(P, P, hp, P_Q, nv), field(P, P, hp, P_R, nv)
     phi_a = field(X, P, hx, X_PHIA, n_a)
     K_V = field(P, P, hp, P_KV, nv)
     for j in range(nv):
         x2_tilde[j] = x2_hat[j] - v[j]
         lumped[j] = f_hat[j] + xi_hat[j]
+    e_a = field(X, P, hx, X_EA, nv)
+    ka1, ka2, ka3 = g[G_KA1], g[G_KA2], g[G_KA3]
+    rbf_layer_jacobian(xc, scale_c, centers_c, g[G_INV_B2_CRITIC], phi_c, jac_c)
     if per_joint:  # one critic per joint; the actor pulled by K_V[j] V_j
         Wc2 = field2(X, P, hx, X_WC, n_c, nv)
         V, pull = field(X, P, hx, X_V, nv), field(X, P, hx, X_PULL, nv)
         value = critic_evaluate_per_joint(Wc2, phi_c, jac_c, z1_dot, g[G_GAMMA], K, V)
         for j in range(nv):
             pull[j] = K_V[j] * V[j]
-        actor_update(Wa, phi_a, 1.0, x2_tilde, pull, g[G_KA1], g[G_KA2], g[G_KA3], dt)
+        wa2 = actor_update(Wa, phi_a, f_hat, 1.0, x2_tilde, pull, ka1, ka2, ka3, dt, e_a)
         critic_update_per_joint(Wc2, z1, u, Q, R, K, g[G_KC1], g[G_KC2], dt)
+        wc2 = 0.0
+        for i in range(n_c):
+            for j in range(nv):
+                wc2 += Wc2[i, j] * Wc2[i, j]
     else:
+        Wc = field(X, P, hx, X_WC, n_c)
         value = critic_evaluate(Wc, phi_c, jac_c, z1_dot, g[G_GAMMA], K)
-        actor_update(Wa, phi_a, value, x2_tilde, K_V, g[G_KA1], g[G_KA2], g[G_KA3], dt)  # (22)
-        critic_update(Wc, critic_cost(z1, u, Q, R), K, g[G_KC1], g[G_KC2], dt)  # Eq. (16)
+        wa2 = actor_update(Wa, phi_a, f_hat, value, x2_tilde, K_V, ka1, ka2, ka3, dt, e_a)
+        r = critic_cost(z1, u, Q, R)
+        wc2 = critic_update(Wc, r, K, g[G_KC1], g[G_KC2], dt)[1]  # Eq. (16)
     estimator_update(x2_hat, v, gu, lumped, g[G_BETA], dt)  # Eq. (20)
     if g[G_OBSERVER] > 0.0 and g[G_FEEDFORWARD] > 0.0:
         # Eq. (7) on f_r = f + d + M^-1 h_nom, what the URDF does not know: g u - M^-1 h_nom
@@ -222,13 +220,6 @@ def learn(P, X, v):
         observer_update(h, v, f_hat, gu_obs, g[G_A], dt)
     elif g[G_OBSERVER] > 0.0:
         observer_update(h, v, f_hat, gu, g[G_A], dt)  # Eq. (7)
-    wa2 = 0.0
-    for i in range(n_a):
-        for j in range(nv):
-            wa2 += Wa[i, j] * Wa[i, j]
-    wc2 = 0.0
-    for i in range(Wc.shape[0]):
-        wc2 += Wc[i] * Wc[i]
     X[out_scalar(nv, VALUE)] = value
     X[out_scalar(nv, WA_NORM)] = np.sqrt(wa2)
     X[out_scalar(nv, WC_NORM)] = np.sqrt(wc2)

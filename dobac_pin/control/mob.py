@@ -8,15 +8,23 @@ p' = tau + C^T v - G + tau_ext (since M' = C + C^T), so the residual
 
 obeys r' = K_O (tau_ext - r): a first-order filter of the unknown joint torque, needing
 neither the acceleration nor the inverse of M. Here tau is the torque the controller
-applied (its u after its own saturation) and M, C, G are the nominal model's
-(``pin.crba``, ``pin.computeCoriolisMatrix``, ``pin.computeGeneralizedGravity``);
-tau_ext then lumps friction, the disturbance and every model error as a joint torque.
-The integral advances by explicit Euler over each control period, from this tick's
-values, as the other controllers' observers do; ``reset`` starts it at p(0), so r(0) = 0.
+applied (its u after its own saturation) and M, C, G are the nominal model's; tau_ext
+then lumps friction, the disturbance and every model error as a joint torque.
 
-The law is computed torque with the residual as feed-forward, u = M w + h - r with
-h = C v + G computed here from the same terms (no nonLinearEffects call); in the law's
-terms f_hat = 0 and xi_hat = M^-1 (r - h) [rad/s^2], the estimate of f + d.
+The observer runs in a discrete form that differences M instead of forming C: with
+C^T v = M' v - C v, the integrand is tau - h + M' v + tau_ext with h = C v + G, and the
+integral of M' v over a control period is (M_k - M_{k-1}) v_k, so that
+
+    p_int_k = p_int_{k-1} + dt (tau_{k-1} - h_{k-1} + r_{k-1}) + (M_k - M_{k-1}) v_k,
+    r_k     = K_O (M_k v_k - p_int_k)
+
+needs of the nominal model only this tick's M (``pin.crba``, which every tick has) and
+h (``pin.nonLinearEffects``, one recursive pass), not the Coriolis matrix and the
+gravity apart (twice the cost). It is the continuous form to first order in dt, as the
+Euler step of the integral is; ``reset`` starts it at p(0) = M(q0) v0, so r(0) = 0.
+
+The law is computed torque with the residual as feed-forward, u = M w + h - r; in the
+law's terms f_hat = 0 and xi_hat = M^-1 (r - h) [rad/s^2], the estimate of f + d.
 """
 
 from __future__ import annotations
@@ -59,7 +67,7 @@ class MobGains(Gains):
 
 
 P_KO, N_P = range(2)  # own parameters: the observer gain K_O [1/s]
-X_TERMS, X_P_INT, X_R, X_H, X_RHS = range(5)  # own state (see mob_layouts)
+X_TERMS, X_P_INT, X_R, X_RHS, X_M_PREV = range(5)  # own state (see mob_layouts)
 
 
 def mob_layouts(nv: int) -> tuple[Layout, Layout]:
@@ -67,11 +75,11 @@ def mob_layouts(nv: int) -> tuple[Layout, Layout]:
     params = Layout((("K_O", 1),))
     state = Layout(
         (
-            ("terms", (nv + 1, nv)),  # C(q, v) (nv rows) and G(q), written by model_terms
+            ("terms", (1, nv)),  # h(q, v) = C(q, v) v + G(q) [N m], written by model_terms
             ("p_int", nv),  # p(0) + integral (tau + C^T v - G + r) dt [N m s]
             ("r", nv),
-            ("h", nv),
-            ("rhs", nv),  # this tick's residual, C v + G, scratch
+            ("rhs", nv),  # scratch
+            ("M_prev", (nv, nv)),  # the last tick's nominal M (its upper triangle)
         )
     )
     return params, state
@@ -79,21 +87,27 @@ def mob_layouts(nv: int) -> tuple[Layout, Layout]:
 
 @njit(cache=True)
 def estimate(P, X, v, M):
-    """r = K_O (M v - p_int), h = C v + G, f_hat = 0 and xi_hat = M^-1 (r - h)."""
+    """p_int += (M - M_prev) v, r = K_O (M v - p_int), f_hat = 0 and
+    xi_hat = M^-1 (r - h); M_prev = M (upper triangles, as pin.crba fills them)."""
     nv = v.shape[0]
     hp = law_params_size(nv)
     hx = hp + N_P
     k_o = field(P, P, hp, P_KO, 1)[0]
-    terms = field2(X, P, hx, X_TERMS, nv + 1, nv)
+    h = field(X, P, hx, X_TERMS, nv)
     p_int, r = field(X, P, hx, X_P_INT, nv), field(X, P, hx, X_R, nv)
-    h, rhs = field(X, P, hx, X_H, nv), field(X, P, hx, X_RHS, nv)
+    rhs, M_prev = field(X, P, hx, X_RHS, nv), field2(X, P, hx, X_M_PREV, nv, nv)
+    for i in range(nv):  # the integral of M' v over the last period: (M - M_prev) v
+        acc = 0.0
+        for k in range(nv):
+            a, b = (i, k) if i <= k else (k, i)
+            acc += (M[a, b] - M_prev[a, b]) * v[k]
+        p_int[i] += acc
+    for i in range(nv):
+        for k in range(i, nv):
+            M_prev[i, k] = M[i, k]
     upper_matvec(M, v, rhs)  # p = M v
     for i in range(nv):
         r[i] = k_o * (rhs[i] - p_int[i])
-        acc = terms[nv, i]
-        for k in range(nv):
-            acc += terms[i, k] * v[k]
-        h[i] = acc
         rhs[i] = r[i] - h[i]
     solve_nominal(M, rhs, X, out_block(X, XI_HAT, nv))
     out_block(X, F_HAT, nv)[:] = 0.0
@@ -101,18 +115,15 @@ def estimate(P, X, v, M):
 
 @njit(cache=True)
 def observe(P, X, v):
-    """p_int += dt (tau + C^T v - G + r), tau the applied torque (after saturation)."""
+    """p_int += dt (tau - h + r), tau the applied torque (after saturation)."""
     nv = v.shape[0]
     hx = law_params_size(nv) + N_P
     dt = period(P)
-    terms = field2(X, P, hx, X_TERMS, nv + 1, nv)
+    h = field(X, P, hx, X_TERMS, nv)
     p_int, r = field(X, P, hx, X_P_INT, nv), field(X, P, hx, X_R, nv)
     tau = out_block(X, U, nv)
     for i in range(nv):
-        ctv = 0.0
-        for k in range(nv):
-            ctv += terms[k, i] * v[k]
-        p_int[i] += dt * (tau[i] + ctv - terms[nv, i] + r[i])
+        p_int[i] += dt * (tau[i] - h[i] + r[i])
 
 
 @njit(cache=True)
@@ -130,30 +141,29 @@ class MomentumObserverController(TrackingController):
 
     name = "mob"
     kernel = staticmethod(step)
-    terms_rows = 0  # set per instance: nv + 1 rows (C and G)
+    terms_rows = 1  # h(q, v)
     gains_class = MobGains
 
     def __init__(self, arm: Arm, law: LawConfig, gains: MobGains | None = None) -> None:
         gains = MobGains() if gains is None else gains
-        self.terms_rows = arm.nv + 1
         params, state = mob_layouts(arm.nv)
         values = {"K_O": gains.momentum_observer_gain}
         super().__init__(arm, law, gains, params, state, values)
 
     def model_terms(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Rows 0..nv-1: the nominal C(q, v); row nv: the nominal G(q) [N m]."""
-        terms, nv = self.terms, self.nv
-        terms[:nv] = pin.computeCoriolisMatrix(self.model, self.data, q, v)
-        terms[nv] = pin.computeGeneralizedGravity(self.model, self.data, q)
-        return terms
+        """Row 0: the nominal h(q, v) = C(q, v) v + G(q) [N m] (pin.nonLinearEffects)."""
+        self.terms[0] = pin.nonLinearEffects(self.model, self.data, q, v)
+        return self.terms
 
     def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
-        """Clear the observer and start its integral at p(0) = M(q0) v0, so that r(0) = 0
-        exactly (the first tick computes M v by the same crba and product)."""
+        """Clear the observer and start its integral at p(0) = M(q0) v0 and its M_prev at
+        M(q0), so that r(0) = 0 exactly (the first tick computes M v by the same crba and
+        product, and M - M_prev is zero)."""
         super().reset(t, q, v)
         self.X[self._own_state_at :] = 0.0
         M = pin.crba(self.model, self.data, q)
         upper_matvec(M, np.asarray(v, dtype=float), self.own_state("p_int"))
+        self.own_state("M_prev")[...] = np.triu(M)
 
     @property
     def residual(self) -> np.ndarray:

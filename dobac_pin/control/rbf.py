@@ -5,8 +5,10 @@
 The input is first normalised, ``s = (x - offset) / scale``, so that the range the input
 actually visits maps to about [-1, 1] in every coordinate; the centres ``c_i`` and the
 width ``b`` live in those normalised units. :func:`rbf_features` and
-:func:`rbf_features_jacobian` are the implementation (compiled with numba, called by the
-controller's compiled step); :class:`GaussianRbf` holds a layer's parameters.
+:func:`rbf_features_jacobian` are the implementation (compiled with numba): the input
+normalised once (:func:`rbf_normalise`), then the whole layer (:func:`rbf_layer`,
+:func:`rbf_layer_jacobian`), the calls the controller's compiled step makes;
+:class:`GaussianRbf` holds a layer's parameters.
 """
 
 from __future__ import annotations
@@ -43,31 +45,67 @@ def rbf_centers(n_nodes: int, n_inputs: int, layout: str = "diagonal", seed: int
 
 
 @njit(cache=True)
-def rbf_features(x, offset, scale, centers, inv_b2, phi):
-    """phi_i = exp(-inv_b2 || (x - offset) / scale - c_i ||^2), written into phi (N,)."""
+def rbf_normalise(x, offset, scale, xn):
+    """xn = (x - offset) / scale, the layer's normalised input, written into xn (n,)."""
+    for k in range(x.shape[0]):
+        xn[k] = (x[k] - offset[k]) / scale[k]
+
+
+@njit(cache=True)
+def rbf_layer(xn, centers, inv_b2, phi):
+    """phi_i = exp(-inv_b2 || xn - c_i ||^2) on the normalised input xn, into phi (N,).
+
+    The squared distances accumulate input after input over all the nodes at once
+    (each node's sum in the order of the inputs, as a loop over one node would: the same
+    numbers), then the exponentials: independent operations the processor overlaps,
+    where a node after node loop waits on each sum and each exponential in turn."""
     n_nodes, n_in = centers.shape
     for i in range(n_nodes):
-        acc = 0.0
+        phi[i] = 0.0
+    for k in range(n_in):
+        x = xn[k]
+        for i in range(n_nodes):
+            d = x - centers[i, k]
+            phi[i] += d * d
+    for i in range(n_nodes):
+        phi[i] = np.exp(-inv_b2 * phi[i])
+
+
+@njit(cache=True)
+def rbf_layer_jacobian(xn, scale, centers, inv_b2, phi, jac):
+    """phi (N,) as :func:`rbf_layer` and d phi / d x (N, n) into jac:
+    d phi_i / d x_k = -2 inv_b2 phi_i d_ik / scale_k, d_ik = xn_k - c_ik."""
+    n_nodes, n_in = centers.shape
+    for i in range(n_nodes):
+        phi[i] = 0.0
+    for k in range(n_in):
+        x = xn[k]
+        for i in range(n_nodes):
+            d = x - centers[i, k]
+            jac[i, k] = d
+            phi[i] += d * d
+    for i in range(n_nodes):
+        phi[i] = np.exp(-inv_b2 * phi[i])
+    for i in range(n_nodes):
+        p = phi[i]
         for k in range(n_in):
-            d = (x[k] - offset[k]) / scale[k] - centers[i, k]
-            acc += d * d
-        phi[i] = np.exp(-inv_b2 * acc)
+            jac[i, k] *= -2.0 * inv_b2 * p / scale[k]
+
+
+@njit(cache=True)
+def rbf_features(x, offset, scale, centers, inv_b2, phi):
+    """phi_i = exp(-inv_b2 || (x - offset) / scale - c_i ||^2), written into phi (N,)."""
+    xn = np.empty(centers.shape[1])
+    rbf_normalise(x, offset, scale, xn)
+    rbf_layer(xn, centers, inv_b2, phi)
 
 
 @njit(cache=True)
 def rbf_features_jacobian(x, offset, scale, centers, inv_b2, phi, jac):
     """phi (N,) and d phi / d x (N, n): d phi_i / d x_k = -2 inv_b2 phi_i d_ik / scale_k."""
-    n_nodes, n_in = centers.shape
-    for i in range(n_nodes):
-        acc = 0.0
-        for k in range(n_in):
-            d = (x[k] - offset[k]) / scale[k] - centers[i, k]
-            jac[i, k] = d
-            acc += d * d
-        p = np.exp(-inv_b2 * acc)
-        phi[i] = p
-        for k in range(n_in):
-            jac[i, k] *= -2.0 * inv_b2 * p / scale[k]
+    xn = np.empty(centers.shape[1])
+    rbf_normalise(x, offset, scale, xn)
+    rbf_layer_jacobian(xn, scale, centers, inv_b2, phi, jac)
 
 
 class GaussianRbf:
