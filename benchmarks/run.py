@@ -34,8 +34,10 @@ Measures, in the same process and run:
                       run-seconds per wall second, and the time 1024 runs of 40 s take
                       at that rate;
   targets             each speed target of the project (step / aba <= 2 on UR5 and Panda,
-                      paper RTF >= 50, 1024 x 40 s batched in <= 300 s) with its
-                      measured value, ratio and whether it is met;
+                      paper RTF >= 50, 1024 x 40 s batched in <= 300 s, the paper
+                      run's tick over its Pinocchio calls <= 1.5, and every
+                      controller's step_over_aba against its step_targets entry) with
+                      its measured value, ratio and whether it is met;
   machine             CPU model, core count, numpy / pin / numba versions.
 Medians over interleaved rounds; the first calls (numba compile, caches) are not timed.
 """
@@ -75,6 +77,7 @@ STEP_TARGETS = {
     "mob": 2.0,
     "dobac_model": 2.0,
 }
+TICK_TARGET = 1.5  # the paper run's closed-loop tick over its Pinocchio calls, at most
 
 ARMS = {
     "single_link": (),
@@ -281,7 +284,11 @@ def targets(out: dict) -> dict:
         "panda_step_over_aba": (out["ratio_to_aba"]["panda"], 2.0, "max"),
         "paper_simulation_rtf": (out["rtf"]["paper_simulation"], 50.0, "min"),
         "batch_1024x40s_wall_s": (out["batch"][-1]["projected_1024x40s_s"], 300.0, "max"),
+        "paper_tick_over_pinocchio": (out["tick_over_pinocchio"]["ratio"], TICK_TARGET, "max"),
     }
+    for arm, ratios in out["step_over_aba"].items():  # every controller held to a ratio
+        for name, target in STEP_TARGETS.items():
+            rows[f"{arm}_{name}_step_over_aba"] = (ratios[name], target, "max")
     return {
         name: {
             "value": v,
@@ -383,7 +390,7 @@ def main(argv: list[str] | None = None) -> int:
     tp = out["tick_over_pinocchio"]
     print(
         f"paper tick {tp['tick_us']:.2f} us over its Pinocchio calls (crba + 4 aba) "
-        f"{tp['pinocchio_us']:.2f} us: {tp['ratio']:.2f}"
+        f"{tp['pinocchio_us']:.2f} us: {tp['ratio']:.2f} (target {TICK_TARGET:g})"
     )
     for name, ratios in out["step_over_aba"].items():
         print(

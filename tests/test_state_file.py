@@ -9,7 +9,6 @@ import hashlib
 import io
 import json
 import pickle
-import struct
 import zipfile
 
 import numpy as np
@@ -430,21 +429,12 @@ def test_a_resealed_file_loads_so_the_checks_below_are_of_the_values(tmp_path, g
     assert ControllerState.load(path).meta == {"edited": True}
 
 
-def data_middle(archive: bytes, name: str) -> int:
-    """The offset of the middle byte of member ``name``'s compressed data in a zip archive
-    (past its local header, whose name and extra field lengths are at bytes 26 and 28)."""
-    info = zipfile.ZipFile(io.BytesIO(archive)).getinfo(name)
-    o = info.header_offset
-    name_len, extra_len = struct.unpack("<HH", archive[o + 26 : o + 30])
-    return o + 30 + name_len + extra_len + info.compress_size // 2
-
-
 def cases(good: bytes):
     arrays = arrays_of(good)
     wa = arrays["state.Wa"].copy()
     wa[0, 0] += 1e-9
     flipped = bytearray(good)
-    flipped[data_middle(good, "state.Wa.npy")] ^= 0xFF
+    flipped[len(good) // 2] ^= 0xFF
     without = {k: v for k, v in arrays.items() if k != "state.Wa"}
     return {
         "empty": (b"", "empty"),

@@ -34,7 +34,8 @@ def actor_output(Wa, phi, f_hat):
 def actor_update(Wa, phi, f_hat, value, x2_tilde, K_V, ka1, ka2, ka3, dt, pull):
     """Wa += dt (-ka1 phi (K_V V + Wa^T phi)^T - ka2 Wa - ka3 phi x2_tilde^T): Eq. (22),
     with f_hat = Wa^T phi of the same Wa and phi (:func:`actor_output`) and ``pull`` (m,)
-    scratch; returns ||Wa||_F^2 of the updated weights (summed row after row)."""
+    scratch (it may be K_V itself: entry j is read before it is written); returns
+    ||Wa||_F^2 of the updated weights (summed row after row)."""
     n_nodes, nv = Wa.shape
     for j in range(nv):
         pull[j] = ka1 * (K_V[j] * value + f_hat[j]) + ka3 * x2_tilde[j]  # e_a, x2_tilde

@@ -83,8 +83,7 @@ P_GAINS, P_Q, P_R, P_KV, P_CA, P_OA, P_SA, P_CC, P_OC, P_SC, N_P = range(11)
 X_WA, X_WC, X_H, X_X2HAT, X_XA, X_X2T, X_LUMPED, X_PHIA, X_PHIC, X_K, X_JACC, X_V, X_PULL = range(
     13
 )
-X_XC, X_EA = range(13, 15)
-X_TERMS, X_MINV_H, X_GU_OBS = range(15, 18)  # model-aware DOBAC only (feedforward=True)
+X_TERMS, X_MINV_H, X_GU_OBS = range(13, 16)  # model-aware DOBAC only (feedforward=True)
 
 
 def dobac_layouts(
@@ -121,10 +120,8 @@ def dobac_layouts(
             ("phi_c", n_c),
             ("K", n_c),
             ("jac_c", (n_c, nv)),
-            ("V", nv),
-            ("pull", nv),
-            ("xc", nv),  # the critic's input z1, normalised
-            ("e_a", nv),  # the actor update's pull, ka1 (K_V V + f_hat) + ka3 x2_tilde
+            ("V", nv),  # the critic's input z1 normalised, then (per joint) V_j
+            ("pull", nv),  # (per joint) K_V V_j, then the actor update's pull
             *((("terms", (1, nv)), ("minv_h", nv), ("gu_obs", nv)) if feedforward else ()),
         )
     )
@@ -182,7 +179,7 @@ def learn(P, X, v):
     # Critic, Eqs. (11)-(15), on xc = z1 (offset and scale of its normalisation).
     jac_c = field2(X, P, hx, X_JACC, n_c, nv)
     centers_c, scale_c = field2(P, P, hp, P_CC, n_c, nv), field(P, P, hp, P_SC, nv)
-    xc = field(X, P, hx, X_XC, nv)
+    xc = field(X, P, hx, X_V, nv)  # read by the critic's layer alone, before any V_j
     rbf_normalise(z1, field(P, P, hp, P_OC, nv), scale_c, xc)
     Q, R = field(P, P, hp, P_Q, nv), field(P, P, hp, P_R, nv)
     phi_a = field(X, P, hx, X_PHIA, n_a)
@@ -190,16 +187,16 @@ def learn(P, X, v):
     for j in range(nv):
         x2_tilde[j] = x2_hat[j] - v[j]
         lumped[j] = f_hat[j] + xi_hat[j]
-    e_a = field(X, P, hx, X_EA, nv)
+    pull = field(X, P, hx, X_PULL, nv)  # the actor update's, in place
     ka1, ka2, ka3 = g[G_KA1], g[G_KA2], g[G_KA3]
     rbf_layer_jacobian(xc, scale_c, centers_c, g[G_INV_B2_CRITIC], phi_c, jac_c)
     if per_joint:  # one critic per joint; the actor pulled by K_V[j] V_j
         Wc2 = field2(X, P, hx, X_WC, n_c, nv)
-        V, pull = field(X, P, hx, X_V, nv), field(X, P, hx, X_PULL, nv)
+        V = field(X, P, hx, X_V, nv)
         value = critic_evaluate_per_joint(Wc2, phi_c, jac_c, z1_dot, g[G_GAMMA], K, V)
         for j in range(nv):
             pull[j] = K_V[j] * V[j]
-        wa2 = actor_update(Wa, phi_a, f_hat, 1.0, x2_tilde, pull, ka1, ka2, ka3, dt, e_a)
+        wa2 = actor_update(Wa, phi_a, f_hat, 1.0, x2_tilde, pull, ka1, ka2, ka3, dt, pull)
         critic_update_per_joint(Wc2, z1, u, Q, R, K, g[G_KC1], g[G_KC2], dt)
         wc2 = 0.0
         for i in range(n_c):
@@ -208,7 +205,7 @@ def learn(P, X, v):
     else:
         Wc = field(X, P, hx, X_WC, n_c)
         value = critic_evaluate(Wc, phi_c, jac_c, z1_dot, g[G_GAMMA], K)
-        wa2 = actor_update(Wa, phi_a, f_hat, value, x2_tilde, K_V, ka1, ka2, ka3, dt, e_a)
+        wa2 = actor_update(Wa, phi_a, f_hat, value, x2_tilde, K_V, ka1, ka2, ka3, dt, pull)
         r = critic_cost(z1, u, Q, R)
         wc2 = critic_update(Wc, r, K, g[G_KC1], g[G_KC2], dt)[1]  # Eq. (16)
     estimator_update(x2_hat, v, gu, lumped, g[G_BETA], dt)  # Eq. (20)
