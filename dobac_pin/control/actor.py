@@ -20,14 +20,13 @@ from .rbf import GaussianRbf
 
 @njit(cache=True)
 def actor_output(Wa, phi, f_hat):
-    """f_hat = Wa^T phi, written into f_hat (each f_hat_j summed over the nodes in
-    order, the rows of Wa read one after another)."""
+    """f_hat = Wa^T phi, written into f_hat."""
     n_nodes, nv = Wa.shape
     for j in range(nv):
-        f_hat[j] = 0.0
-    for i in range(n_nodes):
-        for j in range(nv):
-            f_hat[j] += Wa[i, j] * phi[i]
+        acc = 0.0
+        for i in range(n_nodes):
+            acc += Wa[i, j] * phi[i]
+        f_hat[j] = acc
 
 
 @njit(cache=True)

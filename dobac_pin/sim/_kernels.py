@@ -5,7 +5,13 @@ two calls (and the start of a tick through the sensor model).
 The calls that run the controller's kernel are compiled once per kernel
 (:func:`dobac_pin._jit.specialise`): :data:`TICK_STARTS` and :data:`SENSED_TICK_STARTS`,
 indexed by the kernel's code (:func:`dobac_pin.control.registry.kernel_code`), so that a
-run compiles only its own controller."""
+run compiles only its own controller.
+
+Each compiled copy holds its kernel compiled into it, and numba's on-disk cache checks
+only the file a function is written in: after an edit of a controller's kernel (or of
+what it calls) in place, delete this file's cached copies (``_kernels.*.nbi`` and
+``.nbc`` in ``__pycache__``) and the batch's and the registry's, or the tick starts keep
+the old kernel (a fresh checkout, CI's, has no cache to go stale)."""
 
 from __future__ import annotations
 
