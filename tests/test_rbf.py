@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -85,3 +87,28 @@ def test_invalid_layout_and_node_count_raise():
         rbf_centers(3, 2, "grid")
     with pytest.raises(ConfigError, match="n_nodes"):
         rbf_centers(0, 2)
+
+
+@pytest.mark.parametrize("n_nodes, n_inputs", [(50, 12), (50, 6), (7, 1)])
+def test_the_layer_at_once_is_the_node_by_node_loop_to_the_bit(n_nodes, n_inputs):
+    """The compiled layer (the input normalised once, every node's squared distance
+    accumulated input by input, then the exponentials) equals, bit for bit, the
+    definition written node after node in plain Python floats with the normalisation
+    inside the sum: the same operations in the same order for each output."""
+    rng = np.random.default_rng(4)
+    centers = rbf_centers(n_nodes, n_inputs, "random", seed=5)
+    offset, scale = rng.uniform(-0.5, 0.5, n_inputs), rng.uniform(0.05, 3.0, n_inputs)
+    rbf = GaussianRbf(centers, 0.7, offset, scale)
+    for _ in range(5):
+        x = offset + scale * rng.uniform(-1.5, 1.5, n_inputs)
+        phi, jac = rbf.value_and_jacobian(x)
+        np.testing.assert_array_equal(rbf(x), phi)
+        for i in range(n_nodes):
+            acc, d = 0.0, []
+            for k in range(n_inputs):
+                d.append((float(x[k]) - float(offset[k])) / float(scale[k]) - centers[i, k])
+                acc += d[k] * d[k]
+            p = math.exp(-rbf.inv_b2 * acc)
+            assert phi[i] == p
+            for k in range(n_inputs):
+                assert jac[i, k] == d[k] * (-2.0 * rbf.inv_b2 * p / float(scale[k]))
