@@ -35,7 +35,17 @@ def test_benchmarks_quick_writes_valid_json(tmp_path):
         "panda_step_over_aba",
         "paper_simulation_rtf",
         "batch_1024x40s_wall_s",
+        "paper_tick_over_pinocchio",
+        *(
+            f"{arm}_{name}_step_over_aba"
+            for arm in ("ur5", "panda")
+            for name in data["step_targets"]
+        ),
     }
+    for arm in ("ur5", "panda"):  # each controller's target row holds its measured ratio
+        for name, target in data["step_targets"].items():
+            row = data["targets"][f"{arm}_{name}_step_over_aba"]
+            assert (row["value"], row["target"]) == (data["step_over_aba"][arm][name], target)
     for row in data["targets"].values():  # consistent, whatever this machine measured
         assert row["ratio"] == row["value"] / row["target"]
         assert row["met"] == (row["ratio"] <= 1 if row["kind"] == "max" else row["ratio"] >= 1)
