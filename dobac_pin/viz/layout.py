@@ -1,10 +1,18 @@
 """The figures' shared style and layout: matplotlib's style for them, lines of at most
 MAX_POINTS points, one legend under the title, columns over one time span, honest value
 axes, and a fixed layout in inches (no tight_layout: :func:`save_figure`).
+
+What a figure costs to draw is matplotlib's Python: thousands of artists (five per tick),
+each measured and drawn. :func:`save_figure` keeps that down without changing a pixel:
+no tick made outside its axis' view, titles left where they are set where nothing can
+be under them, Python's cyclic garbage collector paused while a figure is made
+(:func:`gc_paused`), and the PNG written without its (opaque) alpha channel.
 """
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import weakref
 from pathlib import Path
 
@@ -14,6 +22,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import AutoLocator, MaxNLocator, ScalarFormatter  # noqa: E402
+from PIL import Image, PngImagePlugin  # noqa: E402 - matplotlib's own PNG writer
 
 from ..io import write_atomic  # noqa: E402
 
@@ -86,13 +95,28 @@ def _align_column(fig) -> bool:
     return True
 
 
+class InViewLocator(MaxNLocator):
+    """:class:`~matplotlib.ticker.MaxNLocator`'s ticks within the axis' view only.
+
+    MaxNLocator also returns the ticks just outside the view (one beyond each end), which
+    matplotlib makes (five artists each) and never draws: a third of a figure's ticks."""
+
+    def __call__(self):
+        locs = super().__call__()
+        lo, hi = sorted(self.axis.get_view_interval())
+        slack = 1e-10 * (hi - lo)  # a tick on an end, rounded
+        inside = locs[(locs >= lo - slack) & (locs <= hi + slack)]
+        return inside if len(inside) >= 2 else locs  # (the formatter needs two)
+
+
 def _few_ticks(fig) -> None:
-    """At most 5 ticks on each time axis, 4 on each value axis: every tick is five
-    artists, whose creation is most of what a figure of many axes costs to draw."""
+    """At most 5 ticks on each time axis, 4 on each value axis, made only within the
+    view: every tick is five artists, whose creation is most of what a figure of many
+    axes costs to draw."""
     for ax in fig.axes:
         for axis, n in ((ax.xaxis, 5), (ax.yaxis, 4)):
             if type(axis.get_major_locator()) is AutoLocator:  # not a log or integer one
-                axis.set_major_locator(MaxNLocator(n))
+                axis.set_major_locator(InViewLocator(n))
 
 
 #: The least relative span of a value axis (:func:`honest_axis`): curves whose values
@@ -198,12 +222,116 @@ def _layout(fig, top: float) -> None:
     )
 
 
+def _fixed_titles(fig) -> None:
+    """Keep each axis' titles where ``set_title`` put them, where matplotlib would not
+    move them: it lifts a title, as it draws, over what sits on top of its axis (a top x
+    axis, a y offset text such as "1e−5", a twin's), measuring every tick label to find
+    out (a sixth of a figure's time). An axis with any of those, or a title that would be
+    lifted over the axis' own top, keeps matplotlib's placement.
+
+    (``_autotitlepos``, ``_left_title`` and ``_right_title`` are matplotlib's names for
+    that switch and those titles: where a version lacks them, nothing is fixed here and
+    matplotlib places every title, as before.)"""
+    renderer = fig.canvas.get_renderer()
+    for ax in fig.axes:
+        titles = [getattr(ax, name, None) for name in ("title", "_left_title", "_right_title")]
+        if not hasattr(ax, "_autotitlepos") or None in titles:
+            return
+        if ax._autotitlepos is False or not any(t.get_text() for t in titles):
+            continue
+        tick = ax.xaxis.majorTicks[0]  # as every tick is (matplotlib copies the first)
+        alone = (
+            not ax.child_axes
+            and len(ax.get_shared_x_axes().get_siblings(ax)) == 1
+            and len(ax.get_shared_y_axes().get_siblings(ax)) == 1
+            and not (tick.tick2line.get_visible() or tick.label2.get_visible())  # top
+            and ax.xaxis.get_label_position() == "bottom"
+            and getattr(ax.xaxis, "offset_text_position", None) == "bottom"
+        )
+        if not alone or _has_offset(ax.yaxis):
+            continue
+        top = ax.get_window_extent().ymax
+        if all(t.get_window_extent(renderer).ymin >= top for t in titles if t.get_text()):
+            ax._autotitlepos = False
+
+
+def _unlabelled_axes_unmeasured(fig) -> None:
+    """An axis with no label (a column's upper time axes) is given its label's place:
+    matplotlib would measure the tick labels of the axis, as it draws, to place its
+    empty label clear of them."""
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            if not axis.get_label_text():
+                axis.set_label_coords(*axis.label.get_position())
+
+
+def _has_offset(axis) -> bool:
+    """Whether ``axis`` will draw an offset text (what its formatter makes of its ticks)."""
+    if not axis.offsetText.get_visible():
+        return False
+    formatter = axis.get_major_formatter()
+    formatter.set_locs(axis.get_majorticklocs())  # what drawing does first
+    return bool(formatter.get_offset())
+
+
+@contextlib.contextmanager
+def gc_paused():
+    """Python's cyclic garbage collector paused while a figure is made, then run once over
+    what it allocated: a figure is tens of thousands of objects that live until it is
+    saved, which the collector would otherwise traverse again and again (half of a
+    figure's time). Nested uses pause it once."""
+    if not gc.isenabled():
+        yield
+        return
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
+        gc.collect(0)  # the youngest generation: everything allocated while paused
+
+
+PNG_COMPRESSION = 3  # zlib's level: as small a file as the default (6) at half the time
+# The savefig settings under which savefig writes the canvas as drawn (matplotlib's
+# defaults); under others (a user's matplotlibrc), :func:`save_figure` calls savefig.
+AS_DRAWN = {
+    "savefig.dpi": "figure",
+    "savefig.facecolor": "auto",
+    "savefig.edgecolor": "auto",
+    "savefig.transparent": False,
+    "savefig.bbox": None,
+}
+
+
+def _write_png(fig, f) -> None:
+    """Draw ``fig`` and write it to the binary file ``f`` as a PNG: what ``savefig`` writes
+    (the figure's pixels, its dpi, matplotlib's "Software" tag), without the alpha
+    channel where every pixel is opaque (a quarter of the bytes to filter and deflate)."""
+    if any(matplotlib.rcParams[key] != value for key, value in AS_DRAWN.items()):
+        fig.savefig(f, format="png", pil_kwargs={"compress_level": PNG_COMPRESSION})
+        return
+    fig.canvas.draw()
+    rgba = np.asarray(fig.canvas.buffer_rgba())
+    opaque = bool(rgba[..., 3].min() == 255)
+    image = Image.fromarray(np.ascontiguousarray(rgba[..., :3]) if opaque else rgba)
+    info = PngImagePlugin.PngInfo()
+    info.add_text(
+        "Software", f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
+    )
+    image.save(
+        f, format="png", dpi=(fig.dpi, fig.dpi), pnginfo=info, compress_level=PNG_COMPRESSION
+    )
+
+
 def save_figure(fig, path: str | Path) -> Path:
     """Lay ``fig`` out (its legend, columns and fixed margins), write it to ``path`` as a
     PNG (atomically) and close it; returns the path written."""
-    _few_ticks(fig)
-    top = _place_legend(fig) if fig in LEGENDS else _under_title(fig, fig.canvas.get_renderer())
-    _layout(fig, min(top, 1.0))
-    out = write_atomic(path, lambda f: fig.savefig(f, format="png"))
-    plt.close(fig)
+    with gc_paused():
+        _few_ticks(fig)
+        top = _place_legend(fig) if fig in LEGENDS else _under_title(fig, fig.canvas.get_renderer())
+        _layout(fig, min(top, 1.0))
+        _fixed_titles(fig)
+        _unlabelled_axes_unmeasured(fig)
+        out = write_atomic(path, lambda f: _write_png(fig, f))
+        plt.close(fig)
     return out

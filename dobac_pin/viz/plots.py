@@ -23,6 +23,7 @@ from .layout import (  # noqa: E402
     RESOLUTION,
     STYLE,
     figure_legend,
+    gc_paused,
     honest_axis,
     plot_line,
     save_figure,
@@ -425,8 +426,14 @@ def plot_index_vs_payload(
 def draw(jobs: Sequence[Callable[[], Path]], workers: int | None = None) -> list[Path]:
     """Draw independent figures (each job draws and saves one, returning its path) side
     by side in forked processes (:func:`dobac_pin._parallel.fork_map`: in this process
-    where forking is not safe); the paths in the jobs' order."""
-    return fork_map(lambda job: job(), list(jobs), workers)
+    where forking is not safe), each with the garbage collector paused
+    (:func:`~dobac_pin.viz.layout.gc_paused`); the paths in the jobs' order."""
+    return fork_map(_drawn, list(jobs), workers)
+
+
+def _drawn(job: Callable[[], Path]) -> Path:
+    with gc_paused():
+        return job()
 
 
 # The files of standard_figures (after its prefix).
