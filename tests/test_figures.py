@@ -251,3 +251,106 @@ def test_the_tracking_figure_shows_the_error_and_the_inputs_their_difference(fou
     right = inputs.axes[1::2]
     assert all(ax.get_ylabel().startswith("τ − τ_pd") for ax in right)
     assert all("[-]" not in ax.get_ylabel() for f in four_controllers.values() for ax in f.axes)
+
+
+@pytest.mark.parametrize("n", [4001, 4002, 4003, 9999, 80_000])
+def test_decimate_keeps_the_endpoints_bit_for_bit_and_every_bucket_extreme(n):
+    rng = np.random.default_rng(n)
+    t = np.arange(n) * 5e-4 + 0.1
+    y = np.cumsum(rng.normal(0.0, 1e-3, n))
+    td, yd = layout.decimate(t, y)
+    assert 4 <= len(td) <= layout.MAX_POINTS
+    assert (td[0], yd[0], td[-1], yd[-1]) == (t[0], y[0], t[-1], y[-1])  # exact samples
+    assert np.all(np.diff(td) > 0)  # time order, no sample twice
+    kept = np.searchsorted(t, td)
+    assert np.array_equal(t[kept], td) and np.array_equal(y[kept], yd)  # samples, unchanged
+    # between two points drawn, no sample lies outside what the line spans there:
+    # every local extreme of a bucket is on the line
+    gaps = np.diff(kept)
+    assert gaps.max() <= 2 * -(-(n - 2) // ((layout.MAX_POINTS - 2) // 2))
+    assert yd.max() == y.max() and yd.min() == y.min()
+
+
+def test_decimate_keeps_a_one_sample_spike_at_either_end_and_refuses_too_few_points():
+    y = np.zeros(10_000)
+    y[1], y[-2] = 5.0, -5.0  # next to the endpoints
+    td, yd = layout.decimate(np.arange(y.size, dtype=float), y, max_points=100)
+    assert len(td) <= 100 and 5.0 in yd and -5.0 in yd
+    assert (yd[0], yd[-1]) == (0.0, 0.0)
+    with pytest.raises(ValueError, match="at least 4"):
+        layout.decimate(np.arange(10.0), np.arange(10.0), max_points=3)
+
+
+def test_the_standard_set_writes_its_five_files_and_nothing_else(tmp_path):
+    runs = {"dobac": fake("dobac", 3000, 6, np.sin), "pd": fake("pd", 3000, 6, np.cos)}
+    paths = plots.standard_figures(runs, tmp_path, window=2.0, prefix="ur5_")
+    expected = [f"ur5_{name}" for name in plots.STANDARD_FIGURES]
+    assert [p.name for p in paths] == expected
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(expected)  # no temp files
+    from PIL import Image
+
+    for path in paths:
+        with Image.open(path) as image:
+            assert image.format == "PNG" and image.mode in ("RGB", "RGBA")
+            assert image.info["dpi"] == pytest.approx((110, 110), abs=0.01)
+            assert image.info["Software"].startswith("Matplotlib")
+
+
+def _plain_matplotlib(monkeypatch) -> None:
+    """save_figure as matplotlib alone draws it: its own tick locator, title and label
+    placement, and savefig (RGBA, zlib's default level)."""
+    monkeypatch.setattr(layout, "InViewLocator", layout.MaxNLocator)
+    monkeypatch.setattr(layout, "_fixed_titles", lambda fig: None)
+    monkeypatch.setattr(layout, "_unlabelled_axes_unmeasured", lambda fig: None)
+    monkeypatch.setattr(layout, "_write_png", lambda fig, f: fig.savefig(f, format="png"))
+
+
+def _pixels(path: Path) -> np.ndarray:
+    from PIL import Image
+
+    with Image.open(path) as image:
+        return np.asarray(image.convert("RGBA"))
+
+
+@pytest.mark.parametrize(
+    "wave",
+    [
+        np.sin,
+        lambda t: 1.5 + 1e-6 * np.sin(t),  # an offset text ("+1.5") under each title
+        lambda t: 3e-7 * np.cos(3 * t),  # a scale ("1e−7") under each title
+    ],
+    ids=["plain", "offset", "scale"],
+)
+def test_the_faster_figures_are_matplotlibs_pixel_for_pixel(tmp_path, monkeypatch, wave):
+    """Every shortcut of save_figure (ticks only within the view, titles and empty labels
+    left in place, RGB at zlib level 3) draws what matplotlib draws without them."""
+    runs = {"dobac": fake("dobac", 2000, 3, wave), "pd": fake("pd", 2000, 3, np.cos)}
+    fast = plots.standard_figures(runs, tmp_path / "fast", window=2.0, paper_mz=PAPER_MZ)
+    with monkeypatch.context() as mp:
+        _plain_matplotlib(mp)
+        plain = plots.standard_figures(runs, tmp_path / "plain", window=2.0, paper_mz=PAPER_MZ)
+    for a, b in zip(fast, plain, strict=True):
+        assert np.array_equal(_pixels(a), _pixels(b)), a.name
+
+
+def test_a_title_over_an_offset_text_is_lifted_clear_of_it(tmp_path, monkeypatch):
+    """z1 = 1.5 + 1e-6 sin t: each value axis has an offset text at its top left, where
+    the joint's title goes; matplotlib lifts the title over it (save_figure fixes
+    only titles nothing can be under)."""
+    from matplotlib.text import Text
+
+    figures = Captured.install(monkeypatch)
+    run = fake("dobac", 500, 2, lambda t: 1.5 + 1e-6 * np.sin(t))
+    plots.plot_errors({"dobac": run}, tmp_path / "errors.png", window=2.0)
+    fig = figures["errors.png"]
+    r = renderer(fig)
+    checked = 0
+    for ax in fig.axes:
+        offset = ax.yaxis.get_offset_text()
+        assert offset.get_text(), "an offset on every value axis"
+        names = {ax.get_title(loc=loc) for loc in ("left", "center", "right")} - {""}
+        titles = [c for c in ax.get_children() if isinstance(c, Text) and c.get_text() in names]
+        for title in titles:
+            assert not title.get_window_extent(r).overlaps(offset.get_window_extent(r))
+            checked += 1
+    assert checked == 3  # two joints' titles and the zoom column's

@@ -46,24 +46,28 @@ LEGENDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def decimate(t: np.ndarray, y: np.ndarray, max_points: int | None = None):
-    """(t, y) with at most ``max_points`` (default :data:`MAX_POINTS`) points, for drawing:
-    the samples are cut into ``max_points / 2`` consecutive buckets and each keeps its
-    minimum and its maximum (in time order), so every peak of y stays on the line. Short
-    series are returned as is."""
+    """(t, y) with at most ``max_points`` (default :data:`MAX_POINTS`, at least 4) points,
+    for drawing: the first and the last sample, and between them the samples cut into
+    ``(max_points - 2) / 2`` consecutive buckets, each keeping its minimum and its maximum
+    (in time order), so the line starts and ends where the series does and every peak of
+    y stays on it. The points kept are samples of (t, y), bit for bit. Short series are
+    returned as is."""
     t, y = np.asarray(t), np.asarray(y)
     max_points = MAX_POINTS if max_points is None else max_points
+    if max_points < 4:
+        raise ValueError(f"max_points must be at least 4, not {max_points}")
     n = len(t)
-    buckets = max(max_points // 2, 1)
     if n <= max_points:
         return t, y
-    size = -(-n // buckets)  # ceil
-    pad = buckets * size - n
-    yy = np.concatenate([y, np.full(pad, y[-1])]).reshape(buckets, size)
+    buckets = (max_points - 2) // 2
+    inner = n - 2  # the samples between the first and the last
+    size = -(-inner // buckets)  # ceil
+    pad = buckets * size - inner
+    yy = np.concatenate([y[1:-1], np.full(pad, y[-2])]).reshape(buckets, size)
     lo, hi = yy.argmin(axis=1), yy.argmax(axis=1)
-    base = np.arange(buckets) * size
-    idx = np.minimum(
-        np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1) + base[:, None], n - 1
-    ).ravel()
+    base = 1 + np.arange(buckets) * size
+    pairs = np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1) + base[:, None]
+    idx = np.unique(np.concatenate([[0], np.minimum(pairs, n - 2).ravel(), [n - 1]]))
     return t[idx], y[idx]
 
 
