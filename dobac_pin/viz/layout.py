@@ -282,8 +282,8 @@ def _has_offset(axis) -> bool:
 def gc_paused():
     """Python's cyclic garbage collector paused while a figure is made, then run once over
     what it allocated: a figure is tens of thousands of objects that live until it is
-    saved, which the collector would otherwise traverse again and again (half of a
-    figure's time). Nested uses pause it once."""
+    saved, which the collector would otherwise traverse again and again (a fifth to
+    half of a figure's time). Nested uses pause it once."""
     if not gc.isenabled():
         yield
         return
