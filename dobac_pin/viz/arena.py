@@ -138,29 +138,20 @@ def plot_heatmap(
                     color="white" if dark else "black",
                 )
         ax.set_yticks(range(rows), table.controllers)
+        # Each column's arm over its condition (the arm's name above the axis would
+        # collide with the title in the fixed layout), the arms' groups split by lines.
         ax.set_xticks(
             range(cols),
-            [textwrap.fill(_title(titles, k), 16) for _, k in table.columns],
+            [
+                f"{textwrap.fill(_title(titles, a), 16)}\n{textwrap.fill(_title(titles, k), 16)}"
+                for a, k in table.columns
+            ],
             fontsize=7.5,
         )
-        # The arms over their groups of columns, split by lines.
         arms = [a for a, _ in table.columns]
-        start = 0
-        for j in range(1, cols + 1):
-            if j == cols or arms[j] != arms[start]:
-                label = textwrap.fill(_title(titles, arms[start]), 16 * (j - start))
-                ax.text(
-                    (start + j - 1) / 2,
-                    -0.75,
-                    label,
-                    ha="center",
-                    va="bottom",
-                    fontsize=8.5,
-                    fontweight="bold",
-                )
-                if j < cols:
-                    ax.axvline(j - 0.5, color="white", lw=3)
-                start = j
+        for j in range(1, cols):
+            if arms[j] != arms[j - 1]:
+                ax.axvline(j - 0.5, color="white", lw=3)
         ax.set_ylim(rows - 0.5, -0.5)
         bar = fig.colorbar(
             image,
@@ -170,7 +161,7 @@ def plot_heatmap(
             extend="both" if span == MAX_DECADES else "neither",
         )
         bar.set_label("log10(Mz / Mz of pd)")
-        ax.set_xlabel(
+        ax.set_title(  # above the axis: the two-line column labels fill the bottom margin
             "each cell: Mz [rad] (max over the joints, last half of the run) and "
             "its ratio to pd's Mz in the same column",
             fontsize=7.5,

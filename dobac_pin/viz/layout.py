@@ -203,6 +203,14 @@ def _place_legend(fig) -> float:
 MARGIN = {"left": 0.9, "right": 0.25, "bottom": 0.5, "wspace": 0.85}  # [in]
 ROW_GAP = {"shared": 0.32, "own": 0.5}  # [in] between rows: a joint's title (+ tick labels)
 TITLE_ROOM = 0.24  # [in] above the first row: its joint's title
+TICK_LINE = 0.13  # [in] more at the bottom for each line of an x tick label beyond one
+COLORBAR_ROOM = 0.75  # [in] more on the right for a colour bar's tick labels and label
+
+
+def _tick_lines(fig) -> int:
+    """The most lines an x tick label of the figure has (a column's "arm\ncondition")."""
+    texts = [t.get_text() for ax in fig.axes for t in ax.get_xticklabels()]
+    return max((t.count("\n") + 1 for t in texts if t), default=1)
 
 
 def _layout(fig, top: float) -> None:
@@ -212,8 +220,10 @@ def _layout(fig, top: float) -> None:
     rows, cols = fig.axes[0].get_subplotspec().get_gridspec().get_geometry()
     gap = ROW_GAP["shared" if _align_column(fig) else "own"]
     right = MARGIN["right"]
+    if any(getattr(ax, "_colorbar", None) is not None for ax in fig.axes):
+        right += COLORBAR_ROOM  # (matplotlib marks a colour bar's axes so)
     top_in = top * height - TITLE_ROOM
-    left, bottom = MARGIN["left"], MARGIN["bottom"]
+    left, bottom = MARGIN["left"], MARGIN["bottom"] + TICK_LINE * (_tick_lines(fig) - 1)
     axis_h = max((top_in - bottom - (rows - 1) * gap) / rows, 0.1)  # [in]
     axis_w = max((width - left - right - (cols - 1) * MARGIN["wspace"]) / cols, 0.1)
     fig.subplots_adjust(
