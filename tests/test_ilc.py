@@ -88,9 +88,13 @@ def test_the_learned_table_round_trips_through_its_state_file(tmp_path):
     a = dp.simulate(plant, ctl, reference, 0.5, keep="learned")
     b = dp.simulate(plant, fresh, reference, 0.5, keep="learned")
     assert np.array_equal(a.q, b.q)
-    # a fresh start forgets it
-    dp.simulate(plant, fresh, reference, 0.5)
+    # a fresh start forgets it, from its first tick: the run is a new controller's
+    forgot = dp.simulate(plant, fresh, reference, 0.5)
     assert not np.any(fresh.table)
+    new = dp.simulate(
+        plant, dp.make_controller("ilc", arm, study.law, reference, 0.5), reference, 0.5
+    )
+    assert np.array_equal(forgot.q, new.q) and np.array_equal(forgot.tau, new.tau)
 
 
 def test_a_table_for_another_duration_is_refused():

@@ -320,7 +320,12 @@ def run_schedule(controller, opts: SimOptions, k0: int, n: int, reference: tuple
     (:meth:`~dobac_pin.control.TrackingController.schedule`) corrections. Tables of
     another shape than (n, nv), or not finite, raise ConfigError."""
     nv = controller.nv
+    # A fresh run (keep="nothing") resets the controller before its first tick, and with
+    # it what it learned: none of its own schedule applies (the reset comes later), but
+    # the schedule is still held to the run (a table of another length is refused).
     own = controller.schedule(k0, n)
+    if opts.keep == "nothing":
+        own = None
     FF = None if opts.feedforward is None else _table("feedforward", opts.feedforward, n, nv)
     adds = _corrections("correction", opts.correction, n, nv)
     if own is not None:
