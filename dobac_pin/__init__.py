@@ -18,7 +18,7 @@ imported on their own (they pull matplotlib and Meshcat), and :func:`tune` on it
 use (it pulls Optuna and SQLAlchemy, a third of the import time, which a run never needs).
 """
 
-from . import _numba_cache  # noqa: F401  (first: numba's cache folder, before any kernel)
+from . import _numba_cache  # first: it points numba's cache at the package's folder
 from .control import (
     ALIASES,
     CONTROLLERS,
@@ -91,6 +91,8 @@ from .studies import (
     spec_for,
     sweep,
 )
+
+_numba_cache.leave()  # a user's own compiled functions cache where they would have
 
 __version__ = "0.2.0"
 

@@ -12,9 +12,15 @@ Keying the whole cache folder by the content of every module of the compiled lay
 (a reinstall, another clone of the same commit) find their folder again.
 
 The folder is ``$NUMBA_CACHE_DIR/dobac-pin/numba-<fingerprint>`` when the variable is
-set, else ``$XDG_CACHE_HOME/dobac-pin/...`` (``~/.cache`` by default); the
-:data:`KEEP` most recent versions are kept, older ones removed. Where the folder cannot
-be written, numba falls back to its own places (``__pycache__`` beside the sources).
+set, else ``$XDG_CACHE_HOME/dobac-pin/...`` (``~/.cache`` by default). It holds the
+package's functions only: numba's ``CACHE_DIR`` points at it while the package defines
+them (:func:`enter`, on this module's import, which ``dobac_pin`` makes first, and
+:func:`leave` after its imports; numba binds a
+function's cache place when it is decorated) and is given back after, so a user's own
+``@njit(cache=True)`` functions cache where they would have. Each import marks its folder
+used; versions beyond the :data:`KEEP` most recent that no process has used for
+:data:`STALE_DAYS` days are removed. Where the folder cannot be made (no home, a
+read-only file system), numba keeps its own places (``__pycache__`` beside the sources).
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import time
 from pathlib import Path
 
 import numba
@@ -29,18 +36,29 @@ import numba
 PACKAGE = Path(__file__).resolve().parent
 #: The parts of the package whose code numba compiles (or whose constants it freezes).
 COMPILED = ("_jit.py", "control", "sim", "plant", "model", "reference")
-KEEP = 3  # cache versions kept side by side (e.g. two checkouts and an upgrade)
+KEEP = 8  # cache versions always kept (checkouts, worktrees and an upgrade side by side)
+STALE_DAYS = 7.0  # [days] unused for this long, a version beyond KEEP is removed
 PREFIX = "numba-"
 
 
+def _sources(path: Path) -> list[Path]:
+    """The package's own modules under ``path``: regular ``.py`` files, not an editor's
+    lock or backup (a dot file, a dangling link)."""
+    if path.is_file():
+        return [path]
+    return sorted(
+        f
+        for f in path.rglob("*.py")
+        if not f.name.startswith(".") and not f.is_symlink() and f.is_file()
+    )
+
+
 def fingerprint(root: Path = PACKAGE) -> str:
-    """The SHA-256 (16 hex digits) of the paths and bytes of every ``.py`` file of the
-    compiled parts of the package at ``root``."""
+    """The SHA-256 (16 hex digits) of the paths and bytes of every module of the compiled
+    parts of the package at ``root``."""
     digest = hashlib.sha256()
     for part in COMPILED:
-        path = root / part
-        files = [path] if path.is_file() else sorted(path.rglob("*.py"))
-        for file in files:
+        for file in _sources(root / part):
             digest.update(file.relative_to(root).as_posix().encode() + b"\0")
             digest.update(file.read_bytes() + b"\0")
     return digest.hexdigest()[:16]
@@ -54,30 +72,55 @@ def cache_root(environ=os.environ) -> Path:
     return Path(base) / "dobac-pin"
 
 
-def prune(root: Path, current: Path, keep: int = KEEP) -> None:
-    """Remove all but the ``keep`` most recently used versions in ``root`` (``current``
-    always stays)."""
-    versions = [p for p in root.glob(PREFIX + "*") if p.is_dir() and p != current]
-    versions.sort(key=lambda p: p.stat().st_mtime, reverse=True)
-    for old in versions[max(keep - 1, 0) :]:
-        shutil.rmtree(old, ignore_errors=True)
+def prune(root: Path, current: Path, keep: int = KEEP, stale_days: float = STALE_DAYS) -> None:
+    """Remove the versions in ``root`` beyond the ``keep`` most recently used that none
+    has used for ``stale_days`` days (``current`` always stays); a version another
+    process removes or uses meanwhile is passed over."""
+    used = []
+    for path in root.glob(PREFIX + "*"):
+        try:
+            if path.is_dir() and path != current:
+                used.append((path.stat().st_mtime, path))
+        except OSError:
+            continue
+    used.sort(reverse=True)
+    cutoff = time.time() - stale_days * 86400.0
+    for mtime, old in used[max(keep - 1, 0) :]:
+        if mtime < cutoff:
+            shutil.rmtree(old, ignore_errors=True)
 
 
-def install() -> Path | None:
-    """Point numba's cache at this version's folder (before any compiled function of the
-    package is defined); None, and numba's own places, if it cannot be made."""
-    root = cache_root()
-    folder = root / (PREFIX + fingerprint())
+def _folder() -> Path | None:
+    """This version's folder, made and marked used; None where it cannot be."""
     try:
-        new = not folder.is_dir()
+        root = cache_root()
+        folder = root / (PREFIX + fingerprint())
         folder.mkdir(parents=True, exist_ok=True)
-        os.utime(folder)  # most recently used
-        if new:
-            prune(root, folder)
-    except OSError:
+        os.utime(folder)  # used now
+    except (OSError, RuntimeError, KeyError):  # no home (RuntimeError), no user (KeyError)
         return None
-    numba.config.CACHE_DIR = str(folder)
+    try:
+        prune(root, folder)
+    except OSError:
+        pass  # pruning is housekeeping: the folder is in use either way
     return folder
 
 
-FOLDER = install()
+FOLDER = _folder()
+_before: list = []
+
+
+def enter() -> None:
+    """Point numba's cache at :data:`FOLDER` while the package defines its functions."""
+    _before.append(numba.config.CACHE_DIR)
+    if FOLDER is not None:
+        numba.config.CACHE_DIR = str(FOLDER)
+
+
+def leave() -> None:
+    """Give numba's cache setting back (after :func:`enter`)."""
+    if _before:
+        numba.config.CACHE_DIR = _before.pop()
+
+
+enter()  # on import: ``dobac_pin`` imports this module first and leaves after its kernels

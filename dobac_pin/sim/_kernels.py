@@ -8,10 +8,9 @@ indexed by the kernel's code (:func:`dobac_pin.control.registry.kernel_code`), s
 run compiles only its own controller.
 
 Each compiled copy holds its kernel compiled into it, and numba's on-disk cache checks
-only the file a function is written in: after an edit of a controller's kernel (or of
-what it calls) in place, delete this file's cached copies (``_kernels.*.nbi`` and
-``.nbc`` in ``__pycache__``) and the batch's and the registry's, or the tick starts keep
-the old kernel (a fresh checkout, CI's, has no cache to go stale)."""
+only the file a function is written in; the package therefore caches in one folder per
+version of its compiled code (:mod:`dobac_pin._numba_cache`), so that an edit of a
+kernel, or of what it calls, compiles the tick starts afresh too."""
 
 from __future__ import annotations
 
