@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 
 import numpy as np
 import pinocchio as pin
@@ -273,3 +274,19 @@ def test_its_gains_are_refused_when_bad_and_follow_their_rule():
     )
     entry = REGISTRY["dobac_eso"]
     assert entry.learns and entry.gains is DobacEsoGains and not entry.arena
+
+
+def test_a_state_is_accepted_on_the_reference_it_was_trained_on():
+    """The guard holds a state to the span of its centres and of its trained box: on its
+    own reference it is never refused, though the path's centres miss its peaks (50
+    samples of the path) and the margin is 0."""
+    spec = _paper(0.5, actor_centres="trajectory", guard_margin=0.0)
+    arm = spec.load_arm()
+    plant, controller, reference = build_run(spec, "dobac_eso", arm)
+    dp.simulate(plant, controller, reference, spec.duration)
+    _, fresh, _ = build_run(spec, "dobac_eso", arm, reference)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a BoxGuardWarning would fail the test
+        ControllerState.of(controller).apply(fresh, part="learned")
+    assert fresh.refused is None and fresh.box_excess() == 0.0
+    np.testing.assert_array_equal(fresh.Wa, controller.Wa)

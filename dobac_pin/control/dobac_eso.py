@@ -255,9 +255,15 @@ class DobacEsoController(TrackingController):
             "actor_centers": rbf.centers,
             "actor_offset": rbf.offset,
             "actor_scale": rbf.scale,
+            # the span the actor is trusted over: its centres' and the trained box's
+            # (normalised; trajectory centres miss the path's peaks)
             "span_lo": rbf.centers.min(axis=0),
             "span_hi": rbf.centers.max(axis=0),
         }
+        if box is not None:
+            lo, hi = ((b - rbf.offset) / rbf.scale for b in box)
+            values["span_lo"] = np.minimum(values["span_lo"], lo)
+            values["span_hi"] = np.maximum(values["span_hi"], hi)
         self.rbf = rbf
         # The run's own reference box ([s; s'] lowest and highest) and learned parameters:
         # what a learned state is held to, and what the run goes back to if it fails.
@@ -320,11 +326,11 @@ class DobacEsoController(TrackingController):
             raise ConfigError(
                 "actor_centers", centres.shape, f"must be finite, of shape {self.rbf.centers.shape}"
             )
-        for name, value in (("span_lo", centres.min(axis=0)), ("span_hi", centres.max(axis=0))):
-            if name in values and not np.array_equal(values[name], value):
-                raise ConfigError(
-                    name, np.asarray(values[name]).tolist(), "must be the centres' span"
-                )
+        lo, hi = values.get("span_lo"), values.get("span_hi")
+        if lo is not None and not (np.all(np.isfinite(lo)) and np.all(lo <= centres.min(axis=0))):
+            raise ConfigError("span_lo", np.asarray(lo).tolist(), "must hold the centres' span")
+        if hi is not None and not (np.all(np.isfinite(hi)) and np.all(hi >= centres.max(axis=0))):
+            raise ConfigError("span_hi", np.asarray(hi).tolist(), "must hold the centres' span")
         try:
             GaussianRbf(centres, self.rbf.width, offset, scale)
         except ConfigError as exc:
