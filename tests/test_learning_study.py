@@ -263,3 +263,25 @@ def test_the_tables_show_the_records_best_and_the_least_lead():
     assert rows[0][:2] == ["far", "beyond (25 % out; x1.5 amplitude, x2 speed)"]
     assert rows[0][2:] == ["controller1", "1", "2", "0.500", "x1.30 (adrc (peer))"]
     assert [r[2] for r in rows[1:]] == ["adrc (peer)", "dob (peer)"]
+
+
+def test_a_state_the_guard_refuses_is_recorded_and_shown_as_from_zero():
+    """dobac_eso's guard refuses a trained state on a reference beyond its box: the
+    record says so per seed, the table says the trained run was from zero, and the
+    guard's warning does not leak."""
+    import warnings
+
+    from dobac_pin.viz.learning_study import transfer_rows
+
+    spec = dp.paper_simulation().with_duration(0.5)
+    arm = spec.load_arm()
+    tests = {"wide": RampedSine(amplitude=(1.2, 1.5), omega=(6.0,))}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        study = learning_study(spec, arm, ["dobac_eso"], tests, [], episodes=1, heldout=2)
+    run = study.record["tests"]["wide"]["learners"]["dobac_eso"]
+    assert run["refused"] == [True] * len(run["from_zero"])  # (ideal sensing: one run)
+    assert run["from_trained"] == run["from_zero"]
+    assert any(
+        "refused: from zero" in str(cell) for row in transfer_rows(study.record) for cell in row
+    )

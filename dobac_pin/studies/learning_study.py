@@ -23,12 +23,14 @@ The indices are the worst joint's Mz (max |z1| over the metric window) [rad, or 
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .._validation import check_work
+from ..control.dobac_eso import BoxGuardWarning
 from ..control.registry import REGISTRY, canonical_name
 from ..exceptions import ConfigError
 from ..model.arm import Arm
@@ -307,7 +309,8 @@ def learning_study(
         ``learners: {name: {curve, final_over_best (None when an episode diverged),
         best_episode, diverged}}`` and ``tests:
         {label: {reference, box, learners: {name: {from_trained, from_zero: [Mz per
-        seed], mean_trained, mean_zero, trained_over_zero}}, peers: {name: {Mz,
+        seed], refused [per seed: the guard refused the state, the run was from zero],
+        mean_trained, mean_zero, trained_over_zero}}, peers: {name: {Mz,
         mean}}, ahead: {learner: {other: other's mean Mz / the learner's trained}}}}``.
     """
     names, others = learners_and_peers(controllers or learning_controllers(), peers)
@@ -365,15 +368,23 @@ def learning_study(
                 entry["learners"][name] = {"error": "its training diverged"}
                 continue
             say(f"{name} on {label!r}: trained and from zero, {len(seeds)} seed(s)")
-            trained, zero = [], []
+            trained, zero, refused = [], [], []
             for s in seeds:
                 run_spec = spec if s is None else with_seed(spec, s)
-                out = transfer(run_spec, name, arm, test, states[name])
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always", BoxGuardWarning)
+                    out = transfer(run_spec, name, arm, test, states[name])
+                guard = [w for w in caught if issubclass(w.category, BoxGuardWarning)]
+                for w in caught:  # every other warning as it was
+                    if w not in guard:
+                        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+                refused.append(bool(guard))  # the guard refused the state: from zero
                 trained.append(_mz(out["from_trained"]))
                 zero.append(_mz(out["from_zero"]))
             mean_t, mean_z = _mean(trained), _mean(zero)
             entry["learners"][name] = {
                 "from_trained": trained,
+                "refused": refused,
                 "from_zero": zero,
                 "mean_trained": mean_t,
                 "mean_zero": mean_z,

@@ -99,7 +99,8 @@ def transfer_rows(record: Mapping) -> list[list[str]]:
                     name,
                     _num(rec["mean_trained"]),
                     _num(rec["mean_zero"]),
-                    _num(rec["trained_over_zero"], ".3f"),
+                    _num(rec["trained_over_zero"], ".3f")
+                    + (" (refused: from zero)" if any(rec.get("refused", ())) else ""),
                     _ahead(test.get("ahead", {}).get(name, {})),
                 ]
             )
