@@ -59,6 +59,17 @@ def as_vector(name: str, value, positive: bool, allow_zero: bool = False) -> Vec
     return tuple(float(x) for x in values)
 
 
+def real_array(name: str, value) -> np.ndarray:
+    """``value`` as a float array, or ConfigError naming ``name`` for what is not an array
+    of real numbers (text, a mapping, complex or object entries: never cast silently)."""
+    kind = np.asarray(value).dtype.kind if not isinstance(value, dict) else "O"
+    if kind not in "biuf":  # bool, (unsigned) integers, floats
+        raise ConfigError(
+            name, f"a {type(value).__name__} of kind {kind!r}", "must be an array of real numbers"
+        )
+    return np.asarray(value, dtype=float)
+
+
 def check_positive(name: str, value, allow_zero: bool = False) -> float:
     """``value`` as a finite float > 0 (or >= 0)."""
     ok = is_real(value) and is_finite(value)

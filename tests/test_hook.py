@@ -182,3 +182,20 @@ def test_a_batch_refuses_a_controller_with_a_table_of_its_own(setting):
     ilc = dp.make_controller("ilc", arm, study.law, reference, T)
     with pytest.raises(ConfigError, match="ILC"):
         dp.simulate_batch([plant], [ilc], reference, T)
+
+
+@pytest.mark.parametrize(
+    "bad",
+    ["abc", {"a": 1}, np.ones((4, 2), dtype=complex), np.array([["x", "y"]] * 4, dtype=object)],
+)
+def test_a_table_of_no_real_numbers_is_refused_in_each_entry_point(bad):
+    """Text, a mapping, complex or object entries: a ConfigError naming the option, never
+    a numpy error nor a silent cast."""
+    from dobac_pin._validation import real_array
+
+    with pytest.raises(ConfigError, match="feedforward.*real numbers"):
+        real_array("feedforward", bad)
+    arm = dp.load_arm("two_link_planar")
+    ctl = dp.make_controller("pd", arm, dp.LawConfig(), dp.RampedSine((0.1, 0.1)), 1.0)
+    with pytest.raises(ConfigError, match="real numbers"):
+        ctl.set_feedforward(bad)

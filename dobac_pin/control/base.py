@@ -34,6 +34,7 @@ from typing import ClassVar
 import numpy as np
 import pinocchio as pin
 
+from .._validation import real_array
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..reference.base import ReferenceSample
@@ -75,7 +76,7 @@ def corrected(ref: ReferenceSample, correction, nv: int) -> ReferenceSample:
         if add is None:
             out.append(base)
             continue
-        add = np.asarray(add, dtype=float)
+        add = real_array("correction", add)
         if add.shape != (nv,) or not np.all(np.isfinite(add)):
             raise ConfigError("correction", add, f"must be {nv} finite numbers")
         out.append(base + add)
@@ -251,7 +252,7 @@ class TrackingController:
         if tau is None:
             self.X[-self.nv - 1 :] = 0.0
             return
-        tau = np.asarray(tau, dtype=float)
+        tau = real_array("feedforward", tau)
         if tau.shape != (self.nv,) or not np.all(np.isfinite(tau)):
             raise ConfigError("feedforward", tau, f"must be {self.nv} finite torques [N m]")
         self.feedforward[:] = tau

@@ -23,6 +23,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from .._validation import real_array
 from ..control.base import TrackingController
 from ..control.layout import OutLayout
 from ..control.registry import kernel_code
@@ -289,7 +290,7 @@ def simulate(
 
 def _table(name: str, table, n: int, nv: int) -> np.ndarray:
     """``table`` as an (n, nv) float array, or ConfigError."""
-    arr = np.asarray(table, dtype=float)
+    arr = real_array(name, table)
     if arr.shape != (n, nv):
         raise ConfigError(
             name,
