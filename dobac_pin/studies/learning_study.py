@@ -59,9 +59,9 @@ MARGIN = 0.05  # [rad or m] kept from the joint limits by the larger move
 
 def default_tests(box: TrainedBox, arm: Arm) -> dict[str, Reference]:
     """Three test references made from the trained box (per joint its centre c, half-width
-    h and peak speed V): a sine about c of amplitude 0.6 h at 0.6 times the speed (w =
-    0.6 V / h), a cyclic minimum-jerk move c -> c + 0.6 h -> c -> c - 0.6 h in 2 s
-    segments, both inside the box; and the same move of 1.5 h (kept 0.05 inside the joint
+    h and peak speed V): a sine about c of amplitude 0.6 h at 0.6 times the frequency (w =
+    0.6 V / h: 0.36 times the peak speed), a cyclic minimum-jerk move c -> c + 0.6 h ->
+    c -> c - 0.6 h in 2 s segments, both inside the box; and the same move of 1.5 h (kept 0.05 inside the joint
     limits) with segments short enough for 1.5 times the peak speed on every joint (one
     segment time for all: more on the joints that need less), beyond it."""
     c, h = (box.s_lo + box.s_hi) / 2, (box.s_hi - box.s_lo) / 2
@@ -77,7 +77,7 @@ def default_tests(box: TrainedBox, arm: Arm) -> dict[str, Reference]:
     fast = BEYOND * speed
     segment = float(np.min(1.875 * steps[moving] / fast[moving])) if moving.any() else 1.0
     return {
-        f"sine, {INSIDE:g}x amplitude and speed": RampedSine(
+        f"sine, {INSIDE:g}x amplitude and frequency": RampedSine(
             tuple(INSIDE * h), tuple(omega), (0.0,), tuple(c), nv=arm.nv
         ),
         f"minjerk, {INSIDE:g}x amplitude": MinimumJerk(
