@@ -61,9 +61,10 @@ def default_tests(box: TrainedBox, arm: Arm) -> dict[str, Reference]:
     """Three test references made from the trained box (per joint its centre c, half-width
     h and peak speed V): a sine about c of amplitude 0.6 h at 0.6 times the frequency (w =
     0.6 V / h: 0.36 times the peak speed), a cyclic minimum-jerk move c -> c + 0.6 h ->
-    c -> c - 0.6 h in 2 s segments, both inside the box; and the same move of 1.5 h (kept 0.05 inside the joint
-    limits) with segments short enough for 1.5 times the peak speed on every joint (one
-    segment time for all: more on the joints that need less), beyond it."""
+    c -> c - 0.6 h in 2 s segments, both inside the box; and the same move of 1.5 h (kept
+    0.05 inside the joint limits) with segments short enough for 1.5 times the peak speed
+    on every joint (one segment time for all: more on the joints that need less), beyond
+    it."""
     c, h = (box.s_lo + box.s_hi) / 2, (box.s_hi - box.s_lo) / 2
     speed = np.maximum(abs(box.v_lo), abs(box.v_hi))
     moving = (h > 0) & (speed > 0)
