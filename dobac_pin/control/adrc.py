@@ -112,11 +112,19 @@ def eso_update(P, X, s_ddot):
     gain = field(P, P, hp, P_GAINS, 3)  # l1, l2, l3
     Z = field2(X, P, hp + N_P, X_Z, 3, nv)
     z1, gu = out_block(X, Z1, nv), work_block(X, W_GU, nv)
-    dt = period(P)
-    for j in range(nv):
+    eso_euler(gain, Z, z1, gu, gu, 0.0, s_ddot, period(P))
+
+
+@njit(cache=True, inline="always")
+def eso_euler(gain, Z, z1, gu, extra, weight, s_ddot, dt):
+    """One explicit Euler step of the third-order ESO (l1, l2, l3 = ``gain``) of each
+    joint from its measured z1 and its known input ``gu + weight * extra`` (adrc: g u
+    alone, weight 0; dobac_eso: g u and the actor's f_hat, weight 1)."""
+    for j in range(s_ddot.shape[0]):
         e = Z[0, j] - z1[j]
+        known = gu[j] + weight * extra[j] if weight != 0.0 else gu[j]
         d1 = Z[1, j] - gain[0] * e
-        d2 = Z[2, j] + (gu[j] - s_ddot[j]) - gain[1] * e
+        d2 = Z[2, j] + (known - s_ddot[j]) - gain[1] * e
         d3 = -gain[2] * e
         Z[0, j] += dt * d1
         Z[1, j] += dt * d2

@@ -18,6 +18,7 @@ import math
 
 from numba import njit
 
+from .adrc import eso_euler
 from .law import begin, finish, period
 from .layout import (
     F_HAT,
@@ -181,14 +182,7 @@ def learn(P, X, s_ddot):
     gain3 = field(P, P, hp, P_L, 3)
     Z = field2(X, P, hx, X_Z, 3, nv)
     z1, gu = out_block(X, Z1, nv), work_block(X, W_GU, nv)
-    for j in range(nv):
-        e = Z[0, j] - z1[j]
-        d1 = Z[1, j] - gain3[0] * e
-        d2 = Z[2, j] + (gu[j] + f_hat[j] - s_ddot[j]) - gain3[1] * e
-        d3 = -gain3[2] * e
-        Z[0, j] += dt * d1
-        Z[1, j] += dt * d2
-        Z[2, j] += dt * d3
+    eso_euler(gain3, Z, z1, gu, f_hat, 1.0, s_ddot, dt)  # adrc's ESO, f_hat known
 
 
 @njit(cache=True)
