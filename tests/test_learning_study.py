@@ -23,6 +23,7 @@ from dobac_pin.studies.episodes import run_episodes
 from dobac_pin.studies.learning_study import (
     SAMPLES,
     TrainedBox,
+    check_study,
     default_tests,
     final_over_best,
     learners_and_peers,
@@ -285,3 +286,12 @@ def test_a_state_the_guard_refuses_is_recorded_and_shown_as_from_zero():
     assert any(
         "refused: from zero" in str(cell) for row in transfer_rows(study.record) for cell in row
     )
+
+
+def test_ilc_with_a_thinned_record_is_refused_before_any_learner_trains(tmp_path):
+    """ILC learns from every tick of an episode: with record_every > 1 the study is
+    refused up front, not after the learners listed before it have trained."""
+    spec = dp.paper_simulation().with_duration(0.5).replace(record_every=10)
+    with pytest.raises(ConfigError, match="record_every.*every tick"):
+        check_study(spec, 2, 0, 1, 2, 1, ["controller1", "ilc"])
+    check_study(spec, 1, 0, 1, 2, 1, ["controller1"])  # an actor learner: fine

@@ -167,7 +167,7 @@ def cmd_learn(args) -> int:
     with warnings.catch_warnings():  # (the study warns of a reference's limits, once)
         warnings.simplefilter("ignore", ReferenceLimitWarning)
         build_tests(spec, arm, tests)
-    check_study(spec, len(learners), len(peers), len(tests), args.episodes, args.heldout)
+    check_study(spec, len(learners), len(peers), len(tests), args.episodes, args.heldout, learners)
     out = args.out or Path("out") / "learn" / Path(arm.name).name
     say = None if args.quiet else (lambda line: print(line, file=sys.stderr))
     with output_folder(out, args.force) as folder:

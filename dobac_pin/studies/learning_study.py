@@ -217,12 +217,26 @@ def build_tests(
 
 
 def check_study(
-    spec: RunSpec, learners: int, peers: int, tests: int, episodes: int, heldout: int
+    spec: RunSpec,
+    learners: int,
+    peers: int,
+    tests: int,
+    episodes: int,
+    heldout: int,
+    names: Sequence[str] = (),
 ) -> None:
     """Refuse, before anything runs, a study whose runs (each learner's episodes, then per
     test reference and seed two runs per learner and one per peer), each counted as its
     ticks plus :data:`~dobac_pin.studies.episodes.EPISODE_STEPS`, exceed the work limit
-    (:func:`~dobac_pin._validation.check_work`)."""
+    (:func:`~dobac_pin._validation.check_work`), and one whose learners ``names`` include
+    one that learns from every tick of an episode (ILC) with ``record_every`` > 1."""
+    for name in names:
+        if REGISTRY[canonical_name(name)].cls.episodic and spec.record_every != 1:
+            raise ConfigError(
+                "record_every",
+                spec.record_every,
+                f"must be 1 with {name}: it learns from every tick of an episode",
+            )
     ticks = run_ticks(spec.duration, spec.law.dt)[0] * spec.plant.substeps
     seeds = heldout if spec.sensor is not None else 1
     runs = learners * episodes + tests * seeds * (2 * learners + peers)
@@ -327,7 +341,7 @@ def learning_study(
     box = TrainedBox.of(reference, spec.duration)
     tests = dict(default_tests(box, arm) if tests is None else tests)
     built = build_tests(spec, arm, tests)
-    check_study(spec, len(names), len(others), len(built), episodes, heldout)
+    check_study(spec, len(names), len(others), len(built), episodes, heldout, names)
     seeds = [seed + k for k in range(1, heldout + 1)] if spec.sensor is not None else [None]
     record: dict = {
         "robot": arm.name,
