@@ -158,6 +158,9 @@ def test_only_an_actor_has_a_learned_map():
     maps = {name for name, entry in REGISTRY.items() if entry.learns_a_map}
     learners = {name for name, entry in REGISTRY.items() if entry.learns}
     assert learners - maps == {"ilc", "ilc_pd"} and "controller1" in maps
+    # model-aware DOBAC's actor carries f + d + M^-1 (C v + G): not drawn against f + d
+    drawn = {name for name, entry in REGISTRY.items() if entry.draws_a_map}
+    assert maps - drawn == {"dobac_model"} and {"controller1", "dobac_eso"} <= drawn
 
 
 def test_a_figure_of_ilc_runs_alone_says_the_actor_panels_are_empty(monkeypatch, tmp_path):

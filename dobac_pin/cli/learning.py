@@ -75,13 +75,14 @@ def learning_from_args(
 
 
 def learners(results: Mapping[str, SimulationResult]) -> dict[str, SimulationResult]:
-    """The runs of ``results`` (by name) whose controller learns a map of the state (its
-    registry entry's ``learns_a_map``: an actor, not ILC's table of the task's time) and
-    that did not diverge."""
+    """The runs of ``results`` (by name) whose controller's learned map can be drawn
+    against the true f + d (its registry entry's ``draws_a_map``: an actor on f + d, not
+    ILC's table of the task's time nor model-aware DOBAC's residual of the nominal model)
+    and that did not diverge."""
     return {
         name: r
         for name, r in results.items()
-        if REGISTRY[canonical_name(r.controller)].learns_a_map and not r.diverged
+        if REGISTRY[canonical_name(r.controller)].draws_a_map and not r.diverged
     }
 
 

@@ -140,12 +140,21 @@ class ControllerEntry:
     arena: bool = True
     aliases: tuple[str, ...] = ()
     unused: tuple[str, ...] = ()
+    # Whether its actor's f_hat estimates the logged f + d (model-aware DOBAC's carries
+    # f + d + M^-1 (C v + G), what the nominal model leaves, which no run logs).
+    actor_on_lumped: bool = True
 
     @property
     def learns_a_map(self) -> bool:
         """Whether what it learns maps the state (an actor's ``f_hat``, the learned-map
         figure's and the actor panels' subject), not the task's time (ILC's table)."""
         return self.learns and not self.cls.episodic
+
+    @property
+    def draws_a_map(self) -> bool:
+        """Whether the learned-map figure can hold its actor's f_hat against the logged
+        true f + d (:attr:`learns_a_map` and :attr:`actor_on_lumped`)."""
+        return self.learns_a_map and self.actor_on_lumped
 
     @property
     def short(self) -> str:
@@ -235,6 +244,7 @@ REGISTRY: dict[str, ControllerEntry] = {
             "model-aware DOBAC",
             "#17becf",
             learns=True,
+            actor_on_lumped=False,
         ),
         ControllerEntry(
             "controller2",

@@ -368,7 +368,7 @@ def learning_study(
             "best_episode": int(np.argmin(values)) + 1,
             "diverged": last.diverged,
         }
-        if REGISTRY[canonical_name(name)].learns_a_map:  # an actor: its map is drawn
+        if REGISTRY[canonical_name(name)].draws_a_map:  # an actor on f + d: drawn
             study.maps[name] = (first, last)
         states[name] = None if last.diverged else state
     for label, test in built.items():
