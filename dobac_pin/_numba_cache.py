@@ -25,6 +25,7 @@ read-only file system), numba keeps its own places (``__pycache__`` beside the s
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
@@ -99,10 +100,8 @@ def _folder() -> Path | None:
         os.utime(folder)  # used now
     except (OSError, RuntimeError, KeyError):  # no home (RuntimeError), no user (KeyError)
         return None
-    try:
+    with contextlib.suppress(OSError):  # housekeeping: the folder is in use either way
         prune(root, folder)
-    except OSError:
-        pass  # pruning is housekeeping: the folder is in use either way
     return folder
 
 

@@ -21,7 +21,7 @@ from dobac_pin.cli import main
 from dobac_pin.exceptions import ConfigError
 from dobac_pin.sim.metrics import actor_share, summary, torque_rms, torque_tv, with_tick_cost
 from dobac_pin.sim.result import ARRAYS
-from dobac_pin.studies import arena
+from dobac_pin.studies import arena, arena_table
 from dobac_pin.studies.runner import TickClock
 
 SHORT = 0.4  # [s] the cells' runs here
@@ -214,7 +214,7 @@ def table():
         record("dobac", "panda", "ideal", [0.02, 0.01]),  # no pd in this column
         record("dobac_model", "two_link_planar", "realistic", [0.5, 0.5], sensor={"delay": 1}),
     ]
-    return arena.assemble(records)
+    return arena_table.assemble(records)
 
 
 def test_the_table_puts_cells_in_rows_and_columns_with_ratios_to_pd(table):
@@ -267,7 +267,7 @@ def test_the_encoder_series_are_sorted_with_their_errors():
         record("dobac_model", "two_link_planar", "realistic", [0.01], sensor={"delay": 0})
     )
     records.append(record("pd", "ur5", "ideal", [0.1]))  # not an encoder cell
-    series = arena.encoder_series(records)
+    series = arena_table.encoder_series(records)
     assert series["counts"]["x"] == [1024, 4096] and series["counts"]["Mz"] == [0.04, 0.02]
     assert len(series["counts"]["torque_tv"]) == 2
     assert series["delay"]["x"] == [0, 4] and series["delay"]["error"] == ["", "diverged"]
@@ -614,7 +614,7 @@ def test_the_arena_runs_on_the_mujoco_plant_with_the_same_numbers(tmp_path, caps
 def test_a_heat_map_of_no_arena_cells_is_refused(tmp_path):
     from dobac_pin.viz import arena as figures
 
-    empty = arena.assemble([])
+    empty = arena_table.assemble([])
     with pytest.raises(ConfigError, match="no arena cells"):
         figures.plot_heatmap(empty, tmp_path / "heat.png")
 
@@ -736,7 +736,7 @@ def test_a_cell_that_failed_otherwise_is_not_called_diverged():
 
     bad = record("dobac", "ur5", "ideal", error="ConfigError: the gains do not fit")
     del bad["divergence"]
-    table = arena.assemble([record("pd", "ur5", "ideal", [0.1]), bad])
+    table = arena_table.assemble([record("pd", "ur5", "ideal", [0.1]), bad])
     assert table.labels() == [[""], ["failed"]]
     dobac_line = next(ln for ln in figures.markdown(table).splitlines() if ln.startswith("| dobac"))
     assert "failed" in dobac_line and "diverged" not in dobac_line

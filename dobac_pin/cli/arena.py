@@ -38,11 +38,10 @@ from ..studies.arena import (
     arena_cells,
     arena_point,
     arm_spec,
-    assemble,
     encoder_cells,
-    encoder_series,
     stamped,
 )
+from ..studies.arena_table import assemble, encoder_series
 from ..studies.bound import check_engine_plant
 from ..studies.spec import check_controller_names
 from ..studies.sweep import WORKERS_PER_CORE, cores, sweep

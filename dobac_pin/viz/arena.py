@@ -1,10 +1,10 @@
 """The controller arena's outputs: the heat map, the encoder figure, arena.md, arena.csv and
 the arena's report.html.
 
-Everything here reads an arena table (:class:`dobac_pin.studies.arena.ArenaTable`: its
+Everything here reads an arena table (:class:`dobac_pin.studies.arena_table.ArenaTable`: its
 ``controllers``, its ``columns`` of (arm, condition), ``matrix(field)``, ``errors()``,
 ``rows()`` and ``worst()``) and the encoder study's series
-(:func:`dobac_pin.studies.arena.encoder_series`), passed in as they are: viz and studies
+(:func:`dobac_pin.studies.arena_table.encoder_series`), passed in as they are: viz and studies
 never import each other. ``titles`` maps an arm's or a condition's name to what the
 figures and tables call it.
 """
