@@ -89,8 +89,17 @@ def eso_gains(omega: float) -> tuple[float, float, float]:
 def estimate(P, X, nv):
     """On the first tick after reset, zhat = (z1, z1', 0); then xi_hat = zhat3, f_hat = 0."""
     hx = law_params_size(nv) + N_P
-    Z = field2(X, P, hx, X_Z, 3, nv)
-    started = field(X, P, hx, X_STARTED, 1)
+    eso_read(X, field2(X, P, hx, X_Z, 3, nv), field(X, P, hx, X_STARTED, 1), nv)
+    f_hat = out_block(X, F_HAT, nv)
+    for j in range(nv):
+        f_hat[j] = 0.0
+
+
+@njit(cache=True, inline="always")
+def eso_read(X, Z, started, nv):
+    """The ESO's estimate into ``out``'s xi_hat = zhat3, the ESO started on the first
+    tick after a reset at zhat = (z1, z1', 0) (``started``: 0 until then); adrc's and
+    dobac_eso's."""
     if started[0] == 0.0:
         z1, z1_dot = out_block(X, Z1, nv), work_block(X, W_Z1_DOT, nv)
         for j in range(nv):
@@ -98,10 +107,9 @@ def estimate(P, X, nv):
             Z[1, j] = z1_dot[j]
             Z[2, j] = 0.0
         started[0] = 1.0
-    xi_hat, f_hat = out_block(X, XI_HAT, nv), out_block(X, F_HAT, nv)
+    xi_hat = out_block(X, XI_HAT, nv)
     for j in range(nv):
         xi_hat[j] = Z[2, j]
-        f_hat[j] = 0.0
 
 
 @njit(cache=True)

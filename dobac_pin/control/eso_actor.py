@@ -18,13 +18,12 @@ import math
 
 from numba import njit
 
-from .adrc import eso_euler
+from .adrc import eso_euler, eso_read
 from .law import begin, finish, period
 from .layout import (
     F_HAT,
     LAW_QHOME,
     W_GU,
-    W_Z1_DOT,
     WA_NORM,
     XI_HAT,
     Z1,
@@ -129,18 +128,7 @@ def estimate(P, X, q, v, s, s_dot):
         for i in range(n_a):
             acc += Wa[i, j] * phi[i]
         f_hat[j] = fade * acc
-    Z = field2(X, P, hx, X_Z, 3, nv)
-    started = field(X, P, hx, X_STARTED, 1)
-    if started[0] == 0.0:
-        z1, z1_dot = out_block(X, Z1, nv), work_block(X, W_Z1_DOT, nv)
-        for j in range(nv):
-            Z[0, j] = z1[j]
-            Z[1, j] = z1_dot[j]
-            Z[2, j] = 0.0
-        started[0] = 1.0
-    xi_hat = out_block(X, XI_HAT, nv)
-    for j in range(nv):
-        xi_hat[j] = Z[2, j]
+    eso_read(X, field2(X, P, hx, X_Z, 3, nv), field(X, P, hx, X_STARTED, 1), nv)
 
 
 @njit(cache=True)
