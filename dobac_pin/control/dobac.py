@@ -232,6 +232,22 @@ def step(P, X, q, v, s, s_dot, s_ddot, M):
     learn(P, X, v)
 
 
+def check_actor_normalisation(rbf: GaussianRbf, offset, scale, centers=None) -> None:
+    """A learned state's actor input normalisation (``offset``, ``scale``) by the rule of
+    the RBF layer ``rbf`` (GaussianRbf: a scale finite and > 0, which the tick divides
+    by; an offset finite), on ``centers`` (default the layer's own), or ConfigError
+    naming the ``actor_`` field."""
+    for name, value in (("actor_offset", offset), ("actor_scale", scale)):
+        if np.shape(value) != (rbf.n_inputs,):
+            raise ConfigError(name, np.shape(value), f"must be of shape ({rbf.n_inputs},)")
+    try:
+        GaussianRbf(rbf.centers if centers is None else centers, rbf.width, offset, scale)
+    except ConfigError as exc:
+        raise ConfigError(f"actor_{exc.field}", exc.value, exc.requirement) from None
+    if not np.all(np.isfinite(offset)):
+        raise ConfigError("actor_offset", np.asarray(offset).tolist(), "every entry must be finite")
+
+
 class DobacController(TrackingController):
     """Controller 1 (``observer=True``) or Controller 2 (``observer=False``); with
     ``feedforward=True``, model-aware DOBAC (``dobac_model``): Controller 1 with the
@@ -356,21 +372,11 @@ class DobacController(TrackingController):
         """The actor's input normalisation by the rule of its RBF layer (GaussianRbf: a
         scale finite and > 0, which the tick divides by)."""
         actor_rbf = self._rbfs[0]
-        offset = values.get("actor_offset", actor_rbf.offset)
-        scale = values.get("actor_scale", actor_rbf.scale)
-        for name, value in (("actor_offset", offset), ("actor_scale", scale)):
-            if np.shape(value) != (actor_rbf.n_inputs,):
-                raise ConfigError(
-                    name, np.shape(value), f"must be of shape ({actor_rbf.n_inputs},)"
-                )
-        try:
-            GaussianRbf(actor_rbf.centers, actor_rbf.width, offset, scale)
-        except ConfigError as exc:
-            raise ConfigError(f"actor_{exc.field}", exc.value, exc.requirement) from None
-        if not np.all(np.isfinite(offset)):
-            raise ConfigError(
-                "actor_offset", np.asarray(offset).tolist(), "every entry must be finite"
-            )
+        check_actor_normalisation(
+            actor_rbf,
+            values.get("actor_offset", actor_rbf.offset),
+            values.get("actor_scale", actor_rbf.scale),
+        )
 
     def _learned_params_set(self) -> None:
         """The actor's RBF layer mirrors the normalisation a learned state brought."""

@@ -54,7 +54,7 @@ from ..reference.base import Reference, reference_range, sample_table
 from .adrc import eso_gains
 from .base import TrackingController
 from .config import LawConfig, RbfConfig
-from .dobac import actor_normalisation
+from .dobac import actor_normalisation, check_actor_normalisation
 from .eso_actor import (
     G_BOUND,
     G_DEAD,
@@ -315,13 +315,7 @@ class DobacEsoController(TrackingController):
         """The actor's input normalisation by the rule of its RBF layer (a scale finite
         and > 0, an offset finite), as Controller 1's; centres finite, and the span the
         centres' own."""
-        offset = values.get("actor_offset", self.rbf.offset)
-        scale = values.get("actor_scale", self.rbf.scale)
         centres = np.asarray(values.get("actor_centers", self.rbf.centers))
-        n = self.rbf.n_inputs
-        for name, value in (("actor_offset", offset), ("actor_scale", scale)):
-            if np.shape(value) != (n,):
-                raise ConfigError(name, np.shape(value), f"must be of shape ({n},)")
         if centres.shape != self.rbf.centers.shape or not np.all(np.isfinite(centres)):
             raise ConfigError(
                 "actor_centers", centres.shape, f"must be finite, of shape {self.rbf.centers.shape}"
@@ -331,14 +325,12 @@ class DobacEsoController(TrackingController):
             raise ConfigError("span_lo", np.asarray(lo).tolist(), "must hold the centres' span")
         if hi is not None and not (np.all(np.isfinite(hi)) and np.all(hi >= centres.max(axis=0))):
             raise ConfigError("span_hi", np.asarray(hi).tolist(), "must hold the centres' span")
-        try:
-            GaussianRbf(centres, self.rbf.width, offset, scale)
-        except ConfigError as exc:
-            raise ConfigError(f"actor_{exc.field}", exc.value, exc.requirement) from None
-        if not np.all(np.isfinite(offset)):
-            raise ConfigError(
-                "actor_offset", np.asarray(offset).tolist(), "every entry must be finite"
-            )
+        check_actor_normalisation(
+            self.rbf,
+            values.get("actor_offset", self.rbf.offset),
+            values.get("actor_scale", self.rbf.scale),
+            centres,
+        )
 
     def _learned_params_set(self) -> None:
         """The guard at load: a learned state whose box this run's reference leaves by
