@@ -36,9 +36,10 @@ import numpy as np
 import pinocchio as pin
 
 import dobac_pin as dp
-from dobac_pin.control.registry import REGISTRY
+from dobac_pin.control.registry import REGISTRY, kernel_code
 from dobac_pin.io import write_json
 from dobac_pin.model.loader import load_arm
+from dobac_pin.sim import native
 from dobac_pin.studies import defaults_for
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -117,12 +118,34 @@ def measure(runs: dict, rounds: int) -> dict[str, np.ndarray]:
     return samples
 
 
+def compiled_replay(ctl, plant, rows):
+    """The compiled loop (dobac_pin.sim.native) of ``ctl`` on ``plant`` over the recorded
+    ``rows``, the tables it replays them from (Q, V, and the reference as REF), or None
+    where a run of ``ctl`` takes the Python tick."""
+    code = kernel_code(ctl)
+    stepper = plant.stepper(ctl.dt)
+    _, Q, V, S, SD, SDD = (np.array(c) for c in zip(*rows, strict=True))
+    REF = np.ascontiguousarray(np.stack((S, SD, SDD), axis=1))
+    W = np.empty((ctl.nv + 1, ctl.nv))
+    if not stepper.fused:
+        return None
+    loop = native.compiled_loop(ctl, stepper, code, REF, np.zeros((1, 1)), W, 1, 1e3, None)
+    return None if loop is None else (loop, np.ascontiguousarray(Q), np.ascontiguousarray(V))
+
+
 def step_over_aba(
     arm, duration: float, rounds: int, chunk: int = 25, names=None
 ) -> dict[str, dict[str, float]]:
     """Per controller (all registered, or ``names``): its step (crba, model_terms, its
     kernel) and one pin.aba [us], and their ratio, along its own closed-loop run of
     ``duration`` s on ``arm`` (the defaults' plant and reference).
+
+    The step is timed as a run makes it: in the compiled loop (dobac_pin.sim.native:
+    Pinocchio called from C++, the kernel through a C pointer; ``path`` "compiled") where
+    a run of that controller takes it, else through the Python tick's calls (``path``
+    "python"). The yardstick is ``pin.aba`` called from Python (``aba_us``, ``ratio``),
+    and, beside it, one aba as the compiled loop calls it (``aba_in_loop_us``,
+    ``ratio_in_loop``).
 
     The run is replayed ``rounds`` times from reset in chunks of ``chunk`` ticks, each
     chunk timed through the step and then through aba at the same states; each figure is
@@ -143,31 +166,41 @@ def step_over_aba(
         terms = ctl.model_terms if ctl.terms_rows else None
         pm, pdata, aba = plant.model, plant.data, pin.aba
         q0, v0 = rows[0][1].copy(), rows[0][2].copy()
-        blocks = [
-            (rows[i : i + chunk], torques[i : i + chunk])
-            for i in range(0, len(rows) - chunk + 1, chunk)
-        ]
-        best_step = best_aba = np.inf
+        starts = range(0, len(rows) - chunk + 1, chunk)
+        blocks = [(i, rows[i : i + chunk], torques[i : i + chunk]) for i in starts]
+        compiled = compiled_replay(ctl, plant, rows)
+        TAU = np.ascontiguousarray(torques)
+        best_step = best_aba = best_loop_aba = np.inf
         for _ in range(rounds + 1):  # the first round warms up (compilation, caches)
             ctl.reset(0.0, q0, v0)
-            for block, taus in blocks:
+            for i, block, taus in blocks:
                 t0 = clock()
-                for t, q, v, s, sd, sdd in block:
-                    M = crba(model, data, q)
-                    if terms is not None:
-                        terms(t, q, v)
-                    kernel(P, X, q, v, s, sd, sdd, M)
+                if compiled is None:
+                    for t, q, v, s, sd, sdd in block:
+                        M = crba(model, data, q)
+                        if terms is not None:
+                            terms(t, q, v)
+                        kernel(P, X, q, v, s, sd, sdd, M)
+                else:
+                    compiled[0].steps(compiled[1], compiled[2], i, i + chunk, ctl.dt)
                 t1 = clock()
                 for (_, q, v, *_), tau in zip(block, taus, strict=True):
                     aba(pm, pdata, q, v, tau)
                 t2 = clock()
+                if compiled is not None:
+                    compiled[0].accelerations(compiled[1], compiled[2], TAU, i, i + chunk)
+                best_loop_aba = min(best_loop_aba, (clock() - t2) / chunk)
                 best_step = min(best_step, (t1 - t0) / chunk)
                 best_aba = min(best_aba, (t2 - t1) / chunk)
         out[name] = {
+            "path": "python" if compiled is None else "compiled",
             "step_us": 1e6 * best_step,
             "aba_us": 1e6 * best_aba,
             "ratio": best_step / best_aba,
         }
+        if compiled is not None:
+            out[name]["aba_in_loop_us"] = 1e6 * best_loop_aba
+            out[name]["ratio_in_loop"] = best_step / best_loop_aba
     return out
 
 

@@ -16,14 +16,16 @@ from __future__ import annotations
 import types
 from collections.abc import Callable
 
-from numba import njit
+from numba import cfunc, njit
 
 
-def specialise(template: Callable, kernel, name: str, **options):
+def specialise(template: Callable, kernel, name: str, signature=None, **options):
     """A compiled copy of the plain Python function ``template`` in which the global
     ``kernel`` is ``kernel``, cached under ``template``'s qualified name + ``_`` + ``name``
     (``name`` must tell the kernels apart: the cache knows them by it); ``options`` go to
-    ``njit`` (``parallel=True`` for a batch's loop over its runs)."""
+    ``njit`` (``parallel=True`` for a batch's loop over its runs). With a ``signature``
+    (numba types), a C function of it instead (``numba.cfunc``: compiled, or loaded from
+    the cache, at once; its ``address`` is what C code calls)."""
     bound = dict(template.__globals__, kernel=kernel)
     fn = types.FunctionType(
         template.__code__, bound, template.__name__, template.__defaults__, template.__closure__
@@ -31,6 +33,8 @@ def specialise(template: Callable, kernel, name: str, **options):
     fn.__qualname__ = f"{template.__qualname__}_{name}"
     fn.__module__ = template.__module__
     fn.__doc__ = template.__doc__
+    if signature is not None:
+        return cfunc(signature, cache=True, **options)(fn)
     return njit(cache=True, **options)(fn)
 
 

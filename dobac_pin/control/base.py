@@ -118,6 +118,10 @@ class TrackingController:
     name: ClassVar[str] = "tracking"
     kernel: ClassVar = None  # the compiled step (a module-level numba function)
     terms_rows: ClassVar[int] = 0  # rows of model terms (its "terms" state field) per tick
+    # The one Pinocchio algorithm model_terms writes into row 0 of terms, where that is all
+    # it does ("nonLinearEffects" on the nominal model at the measured q, v): the compiled
+    # tick loop (dobac_pin.sim.native) then calls it itself; None: it runs model_terms.
+    terms_algorithm: ClassVar[str | None] = None
     # What the controller learns, kept from one run of a task to the next (restart, the
     # state file): fields of its own state (weights), and the fields of its own
     # parameters they are meaningless without (an input normalisation). Its other states

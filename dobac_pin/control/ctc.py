@@ -66,6 +66,7 @@ class ComputedTorqueController(TrackingController):
     name = "ctc"
     kernel = staticmethod(step)
     terms_rows = 1
+    terms_algorithm = "nonLinearEffects"  # model_terms: h(q, v) into row 0
     gains_class = CtcGains
 
     def __init__(self, arm: Arm, law: LawConfig, gains: CtcGains | None = None) -> None:

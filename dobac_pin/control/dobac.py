@@ -260,6 +260,7 @@ class DobacController(TrackingController):
 
     kernel = staticmethod(step)
     gains_class = DobacGains
+    terms_algorithm = "nonLinearEffects"  # model_terms (dobac_model): h_nom into row 0
     learned_state = ("Wa", "Wc")  # the actor's and the critic's weights
     learned_params = ("actor_offset", "actor_scale")  # the actor input's normalisation
 

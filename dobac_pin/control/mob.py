@@ -142,6 +142,7 @@ class MomentumObserverController(TrackingController):
     name = "mob"
     kernel = staticmethod(step)
     terms_rows = 1  # h(q, v)
+    terms_algorithm = "nonLinearEffects"  # model_terms: h(q, v) into row 0
     gains_class = MobGains
 
     def __init__(self, arm: Arm, law: LawConfig, gains: MobGains | None = None) -> None:

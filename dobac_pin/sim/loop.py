@@ -68,11 +68,28 @@ def run_loop(
     tick: Callable[[int, float], int],
     progress: Progress | None = None,
     first: int = 0,
+    block: Callable[[int, int, int, float], int] | None = None,
 ) -> int:
     """Run ``tick(k, (first + k) dt)`` for k = 0 .. n - 1 (``first``: the absolute tick the
     run starts at); a tick returns -1, or >= 0 when the run must stop there (a
-    divergence). Returns the index of the tick that stopped it, or -1."""
+    divergence). Returns the index of the tick that stopped it, or -1.
+
+    ``block(k0, k1, first, dt)``, where given, runs the same ticks k0 .. k1 - 1 at once
+    (the compiled loop, :mod:`.native`) and returns -1 or the tick that stopped them; it
+    is called between the ticks ``progress`` is reported at, so that the reports come
+    as they would tick by tick."""
     every = max(1, n // 100)
+    if block is not None:
+        k = 0
+        while k < n:
+            last = min(-(-k // every) * every, n - 1)  # the next tick a report follows
+            stop = block(k, last + 1, first, dt)
+            if stop >= 0:
+                return stop
+            if progress is not None:
+                progress(last + 1, n)
+            k = last + 1
+        return -1
     for k in range(n):
         if tick(k, (first + k) * dt) >= 0:
             return k
@@ -245,13 +262,16 @@ def simulate(
     if FF is not None:
         feed_forward(parts, controller, FF)
     tick, last = assemble(parts, dt, q, opts.monitor)
+    native = parts.native if opts.monitor is None else None  # a monitor: Python per tick
     try:
-        stop = run_loop(n, dt, tick, opts.progress, first=k0)
+        stop = run_loop(n, dt, tick, opts.progress, first=k0, block=native)
     finally:
         if FF is not None:
             controller.set_feedforward(None)  # the table was this run's
     if last[0] is not None:
         controller.M = last[0]
+    elif native is not None and n:
+        controller.M = native.M
     meta = {
         "duration": duration,
         "record_every": every,
@@ -355,6 +375,8 @@ def feed_forward(parts, controller, FF: np.ndarray) -> None:
         return act(k, t)
 
     parts.act = act_fed
+    if parts.native is not None:
+        parts.native.feed(FF, tau_ff)
 
 
 def keep_measured(parts, rows: int, every: int) -> tuple[np.ndarray, np.ndarray]:
@@ -370,6 +392,7 @@ def keep_measured(parts, rows: int, every: int) -> tuple[np.ndarray, np.ndarray]
             V_M[k // every] = v_m
 
     parts.measure = measure_kept
+    parts.native = None  # the copies are Python's, tick by tick
     return Q_M, V_M
 
 

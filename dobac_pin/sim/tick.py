@@ -22,7 +22,10 @@ any plant) and its RK4 stages driven here in compiled code around Pinocchio's fo
 calls (:func:`fused_parts`, where the stepper allows it: ``stepper.fused``), which give
 the same numbers, digit for digit. In the fused parts the act part's compiled call also
 prepares RK4's stage 0, and the log part's finishes the step (five compiled calls a
-tick with few arguments each: numba's per-call cost is most of a 2-DOF tick). A batch
+tick with few arguments each: numba's per-call cost is most of a 2-DOF tick). The fused
+parts also carry the same ticks in compiled code (``Parts.native``, :mod:`.native`: a
+loop in C++ calling Pinocchio and these compiled parts, no Python between them), which
+:func:`~dobac_pin.sim.loop.run_loop` runs in their place where it can. A batch
 (:mod:`dobac_pin.sim.batch`) brings its own parts, over all its runs at once.
 """
 
@@ -37,6 +40,7 @@ import pinocchio as pin
 from ..plant.rk4 import rk4_stage
 from ..plant.sensors import SensorModel, actuate, sense
 from ._kernels import SENSED_TICK_STARTS, TICK_STARTS, log_tick, tick_end
+from .native import CompiledLoop, compiled_loop
 
 Monitor = Callable[[float, np.ndarray], None]
 
@@ -52,6 +56,7 @@ class Parts:
     measure: Callable[[int], None] | None = None
     truth: Callable[[int, np.ndarray], np.ndarray] | None = None
     measured: tuple[np.ndarray, np.ndarray] | None = None  # where measure leaves (q_m, v_m)
+    native: CompiledLoop | None = None  # the same ticks in the compiled loop, where it runs
 
 
 def assemble(
@@ -175,7 +180,8 @@ def fused_parts(controller, stepper, code, reference, LOG, every, max_velocity, 
         return tick_end(k, h, B, a[1], a[0], M, LOG, out, W, max_velocity, every)
 
     truth = None if sensing is None else truth_part(controller, q, every)
-    return Parts(act, integrate, log, measure, truth, (q_m, v_m))
+    native = compiled_loop(controller, stepper, code, REF, LOG, W, every, max_velocity, sensing)
+    return Parts(act, integrate, log, measure, truth, (q_m, v_m), native)
 
 
 def stepper_parts(controller, stepper, reference, LOG, every, max_velocity, sensing):
