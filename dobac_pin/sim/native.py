@@ -37,6 +37,7 @@ from ..plant.sensors import X_Q, X_V, sense
 from ..plant.unknowns import E_ROWS
 from ._kernels import SENSED_TICK_STARTS, TICK_STARTS, tick_end
 
+_MISSING = ""  # why the extension did not import, where it did not
 try:
     from . import _native
 except ImportError as exc:  # not built: no compiler at install, or a source checkout

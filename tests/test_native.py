@@ -1,0 +1,221 @@
+"""The compiled tick loop (dobac_pin.sim.native, the extension dobac_pin.sim._native) as
+facts: it is built and on here, it gives the Python tick's numbers bit for bit (every
+controller, both arms, ideal and realistic sensing, tables of the hook, continuations,
+divergence, progress reports, a degenerate nominal model's error), it is taken where it
+can be and left where a run needs Python per tick, and it refuses a Pinocchio it was not
+built against."""
+
+from __future__ import annotations
+
+import types
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import dobac_pin as dp
+from dobac_pin.control.registry import REGISTRY, kernel_code
+from dobac_pin.plant.sensors import SensorConfig
+from dobac_pin.sim import native
+from dobac_pin.sim.loop import final_state
+from dobac_pin.studies import defaults_for
+
+FIELDS = ("t", "q", "v", "tau", "u", "f_hat", "xi_hat", "lumped_true", "value", "wa_norm")
+
+
+def setup(robot: str, name: str, duration: float):
+    """(arm, plant, controller, reference) of ``name`` on the paper's arm or ``robot``."""
+    if robot == "paper":
+        study = dp.paper_simulation()
+        arm = study.load_arm()
+        law, gains, plant_config, reference = study.law, study.gains, study.plant, study.reference
+    else:
+        arm = dp.load_arm(robot)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            settings = defaults_for(arm)
+        law, gains, plant_config = settings.law, settings.gains, settings.plant
+        reference = settings.build_reference(arm)
+    plant = dp.Plant(arm, plant_config)
+    ctl = dp.make_controller(name, arm, law, reference, duration, plant=plant, gains=gains)
+    return arm, plant, ctl, reference
+
+
+def both(monkeypatch, run):
+    """``run()`` with the compiled loop off, then on: their outcomes."""
+    out = []
+    for flag in ("0", "1"):
+        monkeypatch.setenv(native.ENV, flag)
+        out.append(run())
+    return out
+
+
+def assert_same(a, b):
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert a.divergence == b.divergence
+    assert a.meta == b.meta
+
+
+def test_the_extension_is_built_and_on_here():
+    """CI installs the package as the README says: the extension must have been built
+    (it is optional at install, so a build that failed would pass unseen otherwise)."""
+    assert native.status() == (True, "on")
+
+
+def test_status_names_why_it_is_off(monkeypatch):
+    monkeypatch.setenv(native.ENV, "0")
+    assert native.status() == (False, f"switched off ({native.ENV}=0)")
+    monkeypatch.setenv(native.ENV, "1")
+    built = types.SimpleNamespace(**vars(native._native))
+    built.PINOCCHIO_VERSION = "0.0.1"
+    monkeypatch.setattr(native, "_native", built)
+    on, why = native.status()
+    assert not on and "built against Pinocchio 0.0.1" in why and pin.__version__ in why
+    monkeypatch.setattr(native, "_native", None)
+    assert not native.status()[0] and "not built" in native.status()[1]
+
+
+@pytest.mark.parametrize("sensed", [False, True], ids=["ideal", "realistic"])
+@pytest.mark.parametrize("robot", ["paper", "ur5"])
+@pytest.mark.parametrize("name", list(REGISTRY))
+def test_every_controller_gives_the_python_ticks_numbers(monkeypatch, name, robot, sensed):
+    sensor = SensorConfig.realistic() if sensed else None
+
+    def run():
+        _, plant, ctl, reference = setup(robot, name, 0.3)
+        r = dp.simulate(plant, ctl, reference, 0.3, record_every=3, sensor=sensor)
+        return r, ctl.X.copy(), np.array(ctl.M)
+
+    (a, Xa, Ma), (b, Xb, Mb) = both(monkeypatch, run)
+    assert_same(a, b)
+    np.testing.assert_array_equal(Xa, Xb)  # every state and scratch of the controller
+    np.testing.assert_array_equal(Ma, Mb)  # the last tick's nominal M, symmetric as pin's
+
+
+def test_tables_of_the_hook_and_a_continuation_give_the_same_numbers(monkeypatch):
+    """A feed-forward table and a reference correction (the hook), then the run's
+    continuation from where it ended (t0, keep="all")."""
+    n = 600  # ticks of 0.3 s at 0.5 ms
+
+    def run():
+        _, plant, ctl, reference = setup("paper", "controller1", 0.6)
+        rng = np.random.default_rng(4)
+        FF, DS = rng.normal(size=(n, 2)), 1e-3 * rng.normal(size=(n, 2))
+        first = dp.simulate(plant, ctl, reference, 0.3, feedforward=FF, correction=DS)
+        q0, v0 = final_state(plant, first)
+        again = dp.simulate(plant, ctl, reference, 0.3, t0=0.3, keep="all", q0=q0, v0=v0)
+        return first, again
+
+    (a1, a2), (b1, b2) = both(monkeypatch, run)
+    assert_same(a1, b1)
+    assert_same(a2, b2)
+
+
+def test_a_diverging_run_stops_at_the_same_tick(monkeypatch):
+    def run():
+        _, plant, ctl, reference = setup("ur5", "pd", 0.5)
+        return dp.simulate(plant, ctl, reference, 0.5, max_velocity=0.05, on_divergence="return")
+
+    a, b = both(monkeypatch, run)
+    assert a.divergence is not None
+    assert_same(a, b)
+
+
+def test_progress_is_reported_at_the_same_ticks(monkeypatch):
+    def run():
+        _, plant, ctl, reference = setup("paper", "controller1", 0.237)
+        seen = []
+        dp.simulate(plant, ctl, reference, 0.237, progress=lambda d, n: seen.append((d, n)))
+        return seen
+
+    a, b = both(monkeypatch, run)
+    assert a == b and a[-1][0] == a[-1][1]
+
+
+def test_a_degenerate_nominal_model_raises_the_same_error(monkeypatch):
+    """A link without inertia makes the nominal M singular: the log's f + d cannot be
+    solved for, in the compiled loop as in Python."""
+
+    def run():
+        arm, plant, _, reference = setup("paper", "pd", 0.1)
+        study = dp.paper_simulation()
+        bad = study.load_arm()
+        bad.model.inertias[2] = pin.Inertia.Zero()
+        ctl = dp.make_controller("pd", bad, study.law, reference, 0.1, gains=study.gains)
+        with pytest.raises(dp.ModelError, match="not positive definite") as caught:
+            dp.simulate(plant, ctl, reference, 0.1)
+        return str(caught.value)
+
+    a, b = both(monkeypatch, run)
+    assert a == b
+
+
+class Spy:
+    """The extension with its ``run`` counted."""
+
+    def __init__(self, built):
+        self.built, self.runs = built, 0
+
+    def __getattr__(self, name):
+        return getattr(self.built, name)
+
+    def run(self, *args):
+        self.runs += 1
+        return self.built.run(*args)
+
+
+@pytest.mark.parametrize(
+    ("options", "compiled"),
+    [
+        ({}, True),
+        ({"sensor": SensorConfig.realistic()}, True),
+        ({"monitor": lambda t, q: None}, False),
+        ({"sensor": SensorConfig.realistic(), "keep_measured": True}, False),
+        ({"fused": False}, False),
+    ],
+    ids=["ideal", "sensed", "monitor", "kept-measurement", "stepper"],
+)
+def test_the_loop_is_taken_where_it_can_be(monkeypatch, options, compiled):
+    spy = Spy(native._native)
+    monkeypatch.setattr(native, "_native", spy)
+    _, plant, ctl, reference = setup("paper", "controller1", 0.05)
+    dp.simulate(plant, ctl, reference, 0.05, **options)
+    assert (spy.runs > 0) == compiled
+
+
+def test_the_oracle_runs_its_own_model_terms_in_python(monkeypatch):
+    """Its terms are the true model's (three Pinocchio calls and Python): not one call the
+    loop knows, so its runs take the Python tick."""
+    spy = Spy(native._native)
+    monkeypatch.setattr(native, "_native", spy)
+    _, plant, ctl, reference = setup("paper", "oracle", 0.05)
+    dp.simulate(plant, ctl, reference, 0.05)
+    assert spy.runs == 0 and ctl.terms_algorithm is None
+
+
+@pytest.mark.parametrize("name", ["controller1", "dobac_model", "ctc"])
+def test_the_benchmarks_replayed_step_is_the_kernels_step(name):
+    """CompiledLoop.steps (what benchmarks/controllers.py times) leaves the controller in
+    the state the Python calls (crba, model terms, kernel) leave it in, row after row."""
+    arm, plant, ctl, reference = setup("ur5", name, 0.05)
+    r = dp.simulate(plant, ctl, reference, 0.05)
+    Q, V = np.ascontiguousarray(r.q), np.ascontiguousarray(r.v)
+    REF = np.ascontiguousarray(np.stack((r.s_ref, r.v_ref, r.a_ref), axis=1))
+    stepper = plant.stepper(ctl.dt)
+    W = np.empty((arm.nv + 1, arm.nv))
+    loop = native.compiled_loop(
+        ctl, stepper, kernel_code(ctl), REF, np.zeros((1, 1)), W, 1, 1e3, None
+    )
+    ctl.reset(0.0, Q[0].copy(), V[0].copy())
+    loop.steps(Q, V, 0, len(Q), ctl.dt)
+    compiled = ctl.X.copy()
+    ctl.reset(0.0, Q[0].copy(), V[0].copy())
+    kernel = type(ctl).kernel
+    for k in range(len(Q)):
+        M = pin.crba(ctl.model, ctl.data, Q[k])
+        if ctl.terms_rows:
+            ctl.model_terms(r.t[k], Q[k], V[k])
+        kernel(ctl.P, ctl.X, Q[k], V[k], REF[k, 0], REF[k, 1], REF[k, 2], M)
+    np.testing.assert_array_equal(compiled, ctl.X)
