@@ -22,7 +22,10 @@ Measures, in the same process and run:
                       step_targets, the ratio each controller is held to (1.0, or 2.0
                       for those that need the nominal model's terms beyond M);
   tick_over_pinocchio the paper run's closed-loop tick (Controller 1) over the Pinocchio
-                      calls it makes (one crba, four aba), timed in the same rounds;
+                      calls it makes (one crba, four aba), timed in the same rounds:
+                      ``ratio`` against the calls made from Python (pin.crba,
+                      pin.aba), ``ratio_in_loop`` against the same calls made from
+                      C++ as the compiled loop makes them (``path`` "compiled");
   reference_sample_us one reference.sample(t) (the paper's ramped sine, a minimum-jerk
                       move): what a user's own control loop adds per tick;
   scaling             controller and simulation step against the number of joints (a
@@ -56,9 +59,10 @@ import numpy as np
 import pinocchio as pin
 
 import dobac_pin as dp
+from dobac_pin.control.registry import kernel_code
 from dobac_pin.model import load_arm
 from dobac_pin.reference import ReferenceSample
-from dobac_pin.sim import simulate_batch
+from dobac_pin.sim import native, simulate_batch
 from dobac_pin.studies import defaults_for
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -224,12 +228,40 @@ def tick_over_pinocchio(duration: float, rounds: int) -> dict:
                 aba(pm, pdata, q, v, tau)
                 aba(pm, pdata, q, v, tau)
             best_calls = min(best_calls, (clock() - t0) / chunk)
-    return {
+    out = {
+        "path": "python",
         "tick_us": 1e6 * best_tick,
         "pinocchio_us": 1e6 * best_calls,
         "pinocchio_calls": "crba + 4 aba",
         "ratio": best_tick / best_calls,
     }
+    loop = calls_in_loop(ctrl, plant, q, v, tau)
+    if loop is not None:  # the same calls as the compiled loop makes them, from C++
+        best = np.inf
+        for _ in range(rounds * 100):
+            t0 = clock()
+            loop.pinocchio_calls(chunk)
+            best = min(best, (clock() - t0) / chunk)
+        out.update(
+            path="compiled",
+            pinocchio_in_loop_us=1e6 * best,
+            ratio_in_loop=best_tick / best,
+        )
+    return out
+
+
+def calls_in_loop(ctrl, plant, q, v, tau):
+    """A compiled loop of ``ctrl`` on ``plant`` with its buffer at the state (q, v) under
+    tau, to time a tick's Pinocchio calls as the loop makes them; None where a run takes
+    the Python tick."""
+    stepper = plant.stepper(ctrl.dt)
+    REF = np.zeros((1, 3, ctrl.nv))
+    W = np.empty((ctrl.nv + 1, ctrl.nv))
+    loop = native.compiled_loop(
+        ctrl, stepper, kernel_code(ctrl), REF, np.zeros((1, 1)), W, 1, 1e3, None
+    )
+    stepper.B[0], stepper.B[1], stepper.B[2], stepper.B[3], stepper.B[7] = q, v, q, v, tau
+    return loop
 
 
 def tick_costs(duration: float, repeats: int) -> dict:

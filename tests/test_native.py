@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import types
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
 import dobac_pin as dp
+from dobac_pin import _numba_cache
 from dobac_pin.control.registry import REGISTRY, kernel_code
 from dobac_pin.plant.sensors import SensorConfig
 from dobac_pin.sim import native
@@ -219,3 +221,12 @@ def test_the_benchmarks_replayed_step_is_the_kernels_step(name):
             ctl.model_terms(r.t[k], Q[k], V[k])
         kernel(ctl.P, ctl.X, Q[k], V[k], REF[k, 0], REF[k, 1], REF[k, 2], M)
     np.testing.assert_array_equal(compiled, ctl.X)
+
+
+def test_the_loops_parts_cache_with_the_kernels_they_embed():
+    """Each part's C function holds the compiled code it calls (a tick start holds the
+    controller's kernel): cached beside native.py alone, an edit of a kernel would leave
+    it stale; it caches in the package's folder, one per version of the compiled
+    sources (dobac_pin._numba_cache), as the tick starts do."""
+    for part in (native._part("stage"), native._part("start", 0)):
+        assert Path(part._cache._cache_path).is_relative_to(_numba_cache.FOLDER)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 
+from ..sim import native
 from ..studies.precompile import precompile
 from .arg_types import positive_int
 
@@ -33,4 +34,6 @@ def cmd_compile(args) -> int:
     start = time.perf_counter()
     walls = precompile(args.workers)
     print(f"compiled {len(walls)} warm-up runs' kernels in {time.perf_counter() - start:.1f} s")
+    on, why = native.status()
+    print("the compiled tick loop (C++): " + ("on" if on else f"off: {why}"))
     return 0

@@ -29,6 +29,7 @@ import pinocchio as pin  # first: the extension links the libraries it loads
 from numba import carray
 from numba import types as nt
 
+from .. import _numba_cache
 from .._jit import kernel_name, specialise
 from ..control.registry import KERNELS
 from ..exceptions import ModelError
@@ -164,21 +165,30 @@ def _part(name: str, code: int | None = None):
     ``stage``, ``end``."""
     key = (name, code)
     if key not in _PARTS:
-        if name == "start":
-            fn = specialise(_start_c, TICK_STARTS[code], kernel_name(KERNELS[code]), START)
-        elif name == "sensed_start":
-            fn = specialise(
-                _sensed_start_c, SENSED_TICK_STARTS[code], kernel_name(KERNELS[code]), START
-            )
-        else:
-            template, signature = {
-                "sense": (_sense_c, SENSE),
-                "stage": (_stage_c, STAGE),
-                "end": (_end_c, END),
-            }[name]
-            fn = specialise(template, None, "c", signature)
-        _PARTS[key] = fn
+        _numba_cache.enter()  # into the package's cache folder: see _make_part
+        try:
+            _PARTS[key] = _make_part(name, code)
+        finally:
+            _numba_cache.leave()
     return _PARTS[key]
+
+
+def _make_part(name: str, code: int | None):
+    """A part's C function, made (and compiled or loaded) where numba caches the
+    package's functions (:mod:`dobac_pin._numba_cache`): each embeds the compiled code
+    it calls, so that it must be cached with the version of that code, as the tick
+    starts are, not beside this file alone."""
+    if name == "start":
+        return specialise(_start_c, TICK_STARTS[code], kernel_name(KERNELS[code]), START)
+    if name == "sensed_start":
+        kernel = SENSED_TICK_STARTS[code]
+        return specialise(_sensed_start_c, kernel, kernel_name(KERNELS[code]), START)
+    template, signature = {
+        "sense": (_sense_c, SENSE),
+        "stage": (_stage_c, STAGE),
+        "end": (_end_c, END),
+    }[name]
+    return specialise(template, None, "c", signature)
 
 
 def offset_in(X: np.ndarray, view: np.ndarray) -> int:
