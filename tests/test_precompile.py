@@ -8,6 +8,7 @@ import pytest
 import dobac_pin as dp
 from dobac_pin.cli import main
 from dobac_pin.control.registry import KERNEL_CLASSES, REGISTRY, kernel_code
+from dobac_pin.sim import native
 from dobac_pin.sim._kernels import SENSED_TICK_STARTS, TICK_STARTS
 from dobac_pin.studies.precompile import KINDS, tasks, warm_up, warm_up_runs
 
@@ -21,24 +22,41 @@ def test_the_warm_ups_cover_every_kernel_and_every_kind_of_tick():
     assert classes == set(KERNEL_CLASSES)
 
 
-def test_a_warm_up_leaves_its_ticks_compiled():
-    """After warming up pd's fused and sensed ticks in this process, the starts
-    specialised to pd's kernel hold a compiled signature (loaded from the cache or
-    compiled here)."""
+def pd_code() -> int:
     study = dp.paper_simulation()
     arm = study.load_arm()
     pd = REGISTRY["pd"].build(
         arm, study.law, study.gains_for("pd", arm), study.reference, 1.0, None
     )
-    code = kernel_code(pd)
+    return kernel_code(pd)
+
+
+def test_a_warm_up_leaves_its_ticks_compiled_in_the_compiled_loop(monkeypatch):
+    """After warming up pd's fused and sensed ticks in this process, the compiled loop's
+    C functions of pd's tick starts are made (loaded from the cache or compiled here),
+    which forked runs then find in memory."""
+    code = pd_code()
+    assert native.status()[0]
+    monkeypatch.setattr(native, "_PARTS", {})  # none made yet in this process
+    assert warm_up(("pd", "fused")) > 0
+    assert warm_up(("pd", "sensed")) > 0
+    assert ("start", code) in native._PARTS and ("sensed_start", code) in native._PARTS
+
+
+def test_a_warm_up_leaves_its_ticks_compiled_in_the_python_tick(monkeypatch):
+    """The same with the compiled loop off: the starts specialised to pd's kernel hold a
+    compiled signature."""
+    monkeypatch.setenv(native.ENV, "0")
+    code = pd_code()
     assert warm_up(("pd", "fused")) > 0
     assert warm_up(("pd", "sensed")) > 0
     assert TICK_STARTS[code].signatures and SENSED_TICK_STARTS[code].signatures
 
 
-def test_a_studys_runs_warm_up_each_shared_kernel_once_and_no_other():
+def test_a_studys_runs_warm_up_each_shared_kernel_once_and_no_other(monkeypatch):
     """Controllers 1 and 2 share DOBAC's kernel: it is warmed up once, by the first of
     them; pd and oracle, one run each, compile in their own run's process."""
+    monkeypatch.setattr(native, "_PARTS", {})  # none made yet in this process
     study = dp.paper_simulation()
     arm = study.load_arm()
     reference = study.build_reference(arm)
@@ -47,7 +65,7 @@ def test_a_studys_runs_warm_up_each_shared_kernel_once_and_no_other():
     dobac = REGISTRY["controller1"].build(
         arm, study.law, study.gains_for("controller1", arm), study.reference, 1.0, None
     )
-    assert TICK_STARTS[kernel_code(dobac)].signatures
+    assert ("start", kernel_code(dobac)) in native._PARTS  # the runs take the compiled loop
     assert warm_up_runs(study, arm, reference, ["pd", "oracle"]) == []
     assert warm_up_runs(study, arm, reference, ["controller1", "ac"]) == ["controller1"]
 
