@@ -26,7 +26,7 @@ from importlib import metadata
 
 import numpy as np
 import pinocchio as pin  # first: the extension links the libraries it loads
-from numba import carray
+from numba import carray, njit
 from numba import types as nt
 
 from .. import _numba_cache
@@ -87,19 +87,24 @@ def _boost_version() -> str | None:
 # --- the tick's compiled parts as C functions -----------------------------------------
 
 
+@njit(cache=True, inline="always")
+def _tick_arrays(P_, nP, X_, nX, REF_, n_ref, M_, B_, E_, nv):
+    """The arrays of a tick start, (P, X, REF, M, B, E), over the C pointers."""
+    return (
+        carray(P_, (nP,)),
+        carray(X_, (nX,)),
+        carray(REF_, (n_ref, 3, nv)),
+        carray(M_, (nv, nv)),
+        carray(B_, (B_ROWS, nv)),
+        carray(E_, (E_ROWS, nv)),
+    )
+
+
 def _start_c(k, t, P_, nP, X_, nX, REF_, n_ref, M_, B_, E_, nv, SP_, nSP, SX_, nSX):
     """tick_start through C pointers (the sensor arrays unused); 1 where it raised."""
+    P, X, REF, M, B, E = _tick_arrays(P_, nP, X_, nX, REF_, n_ref, M_, B_, E_, nv)
     try:
-        kernel(  # noqa: F821 (bound by specialise: TICK_STARTS[code])
-            k,
-            t,
-            carray(P_, (nP,)),
-            carray(X_, (nX,)),
-            carray(REF_, (n_ref, 3, nv)),
-            carray(M_, (nv, nv)),
-            carray(B_, (B_ROWS, nv)),
-            carray(E_, (E_ROWS, nv)),
-        )
+        kernel(k, t, P, X, REF, M, B, E)  # noqa: F821 (bound by specialise: TICK_STARTS[code])
     except Exception:  # noqa: BLE001 (numba: the one kind it raises, ModelError)
         return 1
     return 0
@@ -107,19 +112,10 @@ def _start_c(k, t, P_, nP, X_, nX, REF_, n_ref, M_, B_, E_, nv, SP_, nSP, SX_, n
 
 def _sensed_start_c(k, t, P_, nP, X_, nX, REF_, n_ref, M_, B_, E_, nv, SP_, nSP, SX_, nSX):
     """sensed_tick_start through C pointers; 1 where it raised."""
+    P, X, REF, M, B, E = _tick_arrays(P_, nP, X_, nX, REF_, n_ref, M_, B_, E_, nv)
+    SP, SX = carray(SP_, (nSP,)), carray(SX_, (nSX // nv, nv))
     try:
-        kernel(  # noqa: F821 (bound by specialise: SENSED_TICK_STARTS[code])
-            k,
-            t,
-            carray(P_, (nP,)),
-            carray(X_, (nX,)),
-            carray(REF_, (n_ref, 3, nv)),
-            carray(M_, (nv, nv)),
-            carray(B_, (B_ROWS, nv)),
-            carray(E_, (E_ROWS, nv)),
-            carray(SP_, (nSP,)),
-            carray(SX_, (nSX // nv, nv)),
-        )
+        kernel(k, t, P, X, REF, M, B, E, SP, SX)  # noqa: F821 (SENSED_TICK_STARTS[code])
     except Exception:  # noqa: BLE001
         return 1
     return 0
