@@ -20,7 +20,10 @@ Measures, in the same process and run:
                       fastest of ~0.1 ms chunks of the replayed run (step_us holds both
                       costs; benchmarks/controllers.py's step_over_aba), with
                       step_targets, the ratio each controller is held to (1.0, or 2.0
-                      for those that need the nominal model's terms beyond M);
+                      for those that need the nominal model's terms beyond M); the step
+                      is timed as a run makes it (the compiled loop where runs take
+                      it), the yardstick pin.aba from Python; step_over_aba_in_loop
+                      the same over one aba as the compiled loop calls it (from C++);
   tick_over_pinocchio the paper run's closed-loop tick (Controller 1) over the Pinocchio
                       calls it makes (one crba, four aba), timed in the same rounds:
                       ``ratio`` against the calls made from Python (pin.crba,
@@ -318,9 +321,16 @@ def targets(out: dict) -> dict:
         "batch_1024x40s_wall_s": (out["batch"][-1]["projected_1024x40s_s"], 300.0, "max"),
         "paper_tick_over_pinocchio": (out["tick_over_pinocchio"]["ratio"], TICK_TARGET, "max"),
     }
+    tick = out["tick_over_pinocchio"]
+    if "ratio_in_loop" in tick:  # the same target against the calls as the loop makes them
+        rows["paper_tick_over_pinocchio_in_loop"] = (tick["ratio_in_loop"], TICK_TARGET, "max")
     for arm, ratios in out["step_over_aba"].items():  # every controller held to a ratio
         for name, target in STEP_TARGETS.items():
             rows[f"{arm}_{name}_step_over_aba"] = (ratios[name], target, "max")
+    for arm, ratios in out["step_over_aba_in_loop"].items():
+        for name, target in STEP_TARGETS.items():
+            if name in ratios:
+                rows[f"{arm}_{name}_step_over_aba_in_loop"] = (ratios[name], target, "max")
     return {
         name: {
             "value": v,
@@ -366,11 +376,14 @@ def main(argv: list[str] | None = None) -> int:
     out["tick_us"] = tick_costs(duration, repeats)
     out["tick_over_pinocchio"] = tick_over_pinocchio(duration, 3 if args.quick else 9)
     out["step_targets"] = STEP_TARGETS
-    out["step_over_aba"], out["step_us"] = {}, {}
+    out["step_over_aba"], out["step_over_aba_in_loop"], out["step_us"] = {}, {}, {}
     for name in ("ur5", "panda"):
         arm = load_arm(name, lock=ARMS[name])
         steps = step_over_aba(arm, 0.1 if args.quick else 1.0, 2 if args.quick else 5)
         out["step_over_aba"][name] = {c: row["ratio"] for c, row in steps.items()}
+        out["step_over_aba_in_loop"][name] = {
+            c: row["ratio_in_loop"] for c, row in steps.items() if "ratio_in_loop" in row
+        }
         out["step_us"][name] = steps
     out["reference_sample_us"] = reference_costs(calls)
     for n in (1, 2, 6, 12) if args.quick else (1, 2, 4, 7, 12, 20, 30):

@@ -36,10 +36,12 @@ def test_benchmarks_quick_writes_valid_json(tmp_path):
         "paper_simulation_rtf",
         "batch_1024x40s_wall_s",
         "paper_tick_over_pinocchio",
+        "paper_tick_over_pinocchio_in_loop",  # the compiled loop is on (tests/test_native.py)
         *(
-            f"{arm}_{name}_step_over_aba"
+            f"{arm}_{name}_step_over_aba{yardstick}"
             for arm in ("ur5", "panda")
             for name in data["step_targets"]
+            for yardstick in ("", "_in_loop")
         ),
     }
     for arm in ("ur5", "panda"):  # each controller's target row holds its measured ratio
@@ -56,8 +58,12 @@ def test_benchmarks_quick_writes_valid_json(tmp_path):
     for ratios in data["step_over_aba"].values():
         assert set(ratios) == set(CONTROLLERS) and all(r > 0 for r in ratios.values())
     assert set(data["step_targets"]) <= set(CONTROLLERS)
+    for arm, ratios in data["step_over_aba_in_loop"].items():  # the compiled loop's steps
+        assert all(data["step_us"][arm][name]["path"] == "compiled" for name in ratios)
+        assert "oracle" not in ratios and all(r > 0 for r in ratios.values())
     tick = data["tick_over_pinocchio"]
     assert tick["tick_us"] > 0 and tick["pinocchio_us"] > 0 and tick["ratio"] > 0
+    assert tick["path"] == "compiled" and tick["pinocchio_in_loop_us"] > 0
 
 
 def test_controller_benchmark_quick_writes_valid_json(tmp_path):
