@@ -3,7 +3,9 @@ supplies, all of it compiled.
 
 A controller is two flat arrays and one compiled step:
 
-- its parameters ``P`` = [the law's | its own], packed once at construction;
+- its parameters ``P`` = [the law's | its own | derived], packed once at construction
+  (``derived``: what its step reads in another arrangement than its own parameters',
+  computed from them, e.g. a matrix transposed; at the end of P, not saved with a state);
 - its state ``X`` = [out | the law's scratch | its own | the feed-forward hook], advanced
   in place each tick (the hook's nv + 1 entries: a torque the law adds to its command,
   and whether it is on: :meth:`TrackingController.set_feedforward`);
@@ -146,6 +148,7 @@ class TrackingController:
         params: Layout | None = None,
         state: Layout | None = None,
         values: dict[str, np.ndarray | float] | None = None,
+        derived: np.ndarray | None = None,
     ) -> None:
         if not isinstance(law, LawConfig):
             raise ConfigError("law", law, "must be a LawConfig")
@@ -167,10 +170,11 @@ class TrackingController:
         self.params_layout = params or Layout(())
         self.state_layout = state or Layout(())
         self.out_layout = OutLayout(nv)
-        # P = [law scalars | law rows | own header | own parameters]
+        # P = [law scalars | law rows | own header | own parameters | derived]
         hp = int(law_params_size(nv))
         n_head = len(self.params_layout.names) + len(self.state_layout.names)
-        P = np.zeros(hp + n_head + self.params_layout.size)
+        derived = np.zeros(0) if derived is None else np.asarray(derived, dtype=float)
+        P = np.zeros(hp + n_head + self.params_layout.size + derived.size)
         P[LAW_K1], P[LAW_K2], P[LAW_DT] = law.k1, law.k2, law.dt
         P[LAW_LIMITED] = 1.0 if self.limited else 0.0
         rows = P[N_LAW_SCALARS:hp].reshape(-1, nv)
@@ -188,6 +192,7 @@ class TrackingController:
         own = P[self._own_params_at :]
         for key, value in (values or {}).items():
             self.params_layout.view(own, key)[...] = value
+        P[P.size - derived.size :] = derived
         self.P = P
         # X's tail: the feed-forward torque (nv) and its switch (law.feedforward_block)
         self.X = np.zeros(self._own_state_at + self.state_layout.size + nv + 1)

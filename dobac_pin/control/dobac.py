@@ -9,10 +9,11 @@ the nominal model's h(q, v) as feed-forward.
 
 then, from this tick's values, the critic (Eqs. 11-16), the composite actor update
 (Eq. 22), the serial-parallel estimator (Eq. 20) and the observer (Eq. 7) advance over
-one period (explicit Euler). The step is one compiled function built from the compiled
-equations of :mod:`.rbf`, :mod:`.actor`, :mod:`.critic`, :mod:`.observer` and
-:mod:`.estimator`; the component objects hold views of the controller's state buffer
-and expose each equation on its own for inspection and tests.
+one period (explicit Euler). The step is one compiled function (:mod:`.dobac_kernel`)
+that computes the compiled equations of :mod:`.rbf`, :mod:`.actor`, :mod:`.critic`,
+:mod:`.observer` and :mod:`.estimator` in one pass, bit for bit; the component objects
+hold views of the controller's state buffer and expose each equation on its own for
+inspection and tests.
 
 Model-aware DOBAC (``feedforward=True``, registry name ``dobac_model``) adds the nominal
 h_nom = C v + G (``pin.nonLinearEffects``; not the observer's state h) to the torque, so
@@ -31,205 +32,40 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-from numba import njit
 
 from .._validation import broadcast
 from ..exceptions import ConfigError
 from ..model.arm import Arm
 from ..reference.base import Reference, reference_range
 from ._buffers import rebind
-from .actor import Actor, actor_output, actor_update
+from .actor import Actor
 from .base import TrackingController
 from .config import DobacGains, LawConfig
-from .critic import (
-    Critic,
-    critic_cost,
-    critic_evaluate,
-    critic_evaluate_per_joint,
-    critic_update,
-    critic_update_per_joint,
+from .critic import Critic
+from .dobac_kernel import (
+    G_A,
+    G_BETA,
+    G_FEEDFORWARD,
+    G_GAMMA,
+    G_INV_B2_ACTOR,
+    G_INV_B2_CRITIC,
+    G_KA1,
+    G_KA2,
+    G_KA3,
+    G_KC1,
+    G_KC2,
+    G_NA,
+    G_NC,
+    G_OBSERVER,
+    G_PER_JOINT,
+    N_GAINS,
+    derived_params,
+    dobac_layouts,
+    step,
 )
-from .estimator import SerialParallelEstimator, estimator_update
-from .law import begin, finish, period, solve_nominal
-from .layout import (
-    F_HAT,
-    LAW_QHOME,
-    VALUE,
-    W_GU,
-    W_Z1_DOT,
-    WA_NORM,
-    WC_NORM,
-    XI_HAT,
-    Z1,
-    Layout,
-    U,
-    field,
-    field2,
-    law_params_size,
-    law_row,
-    out_block,
-    out_scalar,
-    work_block,
-)
-from .observer import DisturbanceObserver, observer_estimate, observer_update
-from .rbf import GaussianRbf, rbf_centers, rbf_layer, rbf_layer_jacobian, rbf_normalise
-
-# The gains vector, the first field of the own parameters.
-G_A, G_BETA, G_KC1, G_KC2, G_KA1, G_KA2, G_KA3, G_GAMMA = range(8)
-G_INV_B2_ACTOR, G_INV_B2_CRITIC, G_OBSERVER, G_NA, G_NC, G_PER_JOINT = range(8, 14)
-G_FEEDFORWARD, N_GAINS = range(14, 16)
-# Field indices of the own parameters and state (see dobac_layouts).
-P_GAINS, P_Q, P_R, P_KV, P_CA, P_OA, P_SA, P_CC, P_OC, P_SC, N_P = range(11)
-X_WA, X_WC, X_H, X_X2HAT, X_XA, X_X2T, X_LUMPED, X_PHIA, X_PHIC, X_K, X_JACC, X_V, X_PULL = range(
-    13
-)
-X_TERMS, X_MINV_H, X_GU_OBS = range(13, 16)  # model-aware DOBAC only (feedforward=True)
-
-
-def dobac_layouts(
-    n_a: int, n_c: int, nv: int, per_joint: bool = False, feedforward: bool = False
-) -> tuple[Layout, Layout]:
-    """The own parameters and the own state of Controllers 1 and 2 (in the order of the
-    P_* and X_* field indices), and of model-aware DOBAC (``feedforward``: three more
-    state fields, the nominal h the model terms write, M^-1 h and the observer's input)."""
-    params = Layout(
-        (
-            ("gains", N_GAINS),
-            ("Q", nv),
-            ("R", nv),
-            ("K_V", nv),
-            ("actor_centers", (n_a, 2 * nv)),
-            ("actor_offset", 2 * nv),
-            ("actor_scale", 2 * nv),
-            ("critic_centers", (n_c, nv)),
-            ("critic_offset", nv),
-            ("critic_scale", nv),
-        )
-    )
-    state = Layout(
-        (
-            ("Wa", (n_a, nv)),
-            ("Wc", (n_c, nv) if per_joint else n_c),
-            ("h", nv),
-            ("x2_hat", nv),
-            # scratch of the step
-            ("xa", 2 * nv),  # the actor's input [q - q_home; v], normalised
-            ("x2_tilde", nv),
-            ("lumped", nv),
-            ("phi_a", n_a),
-            ("phi_c", n_c),
-            ("K", n_c),
-            ("jac_c", (n_c, nv)),
-            ("V", nv),  # the critic's input z1 normalised, then (per joint) V_j
-            ("pull", nv),  # (per joint) K_V V_j, then the actor update's pull
-            *((("terms", (1, nv)), ("minv_h", nv), ("gu_obs", nv)) if feedforward else ()),
-        )
-    )
-    return params, state
-
-
-@njit(cache=True)
-def estimate(P, X, q, v, M):
-    """f_hat = Wa^T phi_a([q - q_home; v]) and, for Controller 1, xi_hat = h + a v
-    (model-aware DOBAC: xi_hat = h + a v - M^-1 h_nom)."""
-    nv = v.shape[0]
-    hp = law_params_size(nv)
-    hx = hp + N_P
-    g = field(P, P, hp, P_GAINS, N_GAINS)
-    n_a = int(g[G_NA])
-    q_home = law_row(P, LAW_QHOME, nv)
-    offset, scale = field(P, P, hp, P_OA, 2 * nv), field(P, P, hp, P_SA, 2 * nv)
-    xa = field(X, P, hx, X_XA, 2 * nv)  # normalised once, (x - offset) / scale
-    for j in range(nv):
-        xa[j] = ((q[j] - q_home[j]) - offset[j]) / scale[j]
-        xa[nv + j] = (v[j] - offset[nv + j]) / scale[nv + j]
-    phi_a = field(X, P, hx, X_PHIA, n_a)
-    rbf_layer(xa, field2(P, P, hp, P_CA, n_a, 2 * nv), g[G_INV_B2_ACTOR], phi_a)
-    actor_output(field2(X, P, hx, X_WA, n_a, nv), phi_a, out_block(X, F_HAT, nv))
-    xi_hat = out_block(X, XI_HAT, nv)
-    if g[G_OBSERVER] > 0.0:
-        observer_estimate(field(X, P, hx, X_H, nv), v, g[G_A], xi_hat)
-    else:
-        xi_hat[:] = 0.0
-    if g[G_FEEDFORWARD] > 0.0:  # the nominal h_nom as feed-forward: xi_hat -= M^-1 h_nom
-        minv_h = field(X, P, hx, X_MINV_H, nv)
-        solve_nominal(M, field(X, P, hx, X_TERMS, nv), X, minv_h)
-        for j in range(nv):
-            xi_hat[j] -= minv_h[j]
-
-
-@njit(cache=True)
-def learn(P, X, v):
-    """Critic, actor, estimator and observer over one period, from this tick's values
-    (the applied g u, after the law's saturation)."""
-    nv = v.shape[0]
-    hp = law_params_size(nv)
-    hx = hp + N_P
-    g = field(P, P, hp, P_GAINS, N_GAINS)
-    n_a, n_c = int(g[G_NA]), int(g[G_NC])
-    dt = period(P)
-    z1, u = out_block(X, Z1, nv), out_block(X, U, nv)
-    f_hat, xi_hat = out_block(X, F_HAT, nv), out_block(X, XI_HAT, nv)
-    z1_dot, gu = work_block(X, W_Z1_DOT, nv), work_block(X, W_GU, nv)
-    per_joint = g[G_PER_JOINT] > 0.0
-    Wa = field2(X, P, hx, X_WA, n_a, nv)
-    h, x2_hat = field(X, P, hx, X_H, nv), field(X, P, hx, X_X2HAT, nv)
-    x2_tilde, lumped = field(X, P, hx, X_X2T, nv), field(X, P, hx, X_LUMPED, nv)
-    phi_c, K = field(X, P, hx, X_PHIC, n_c), field(X, P, hx, X_K, n_c)
-    # Critic, Eqs. (11)-(15), on xc = z1 (offset and scale of its normalisation).
-    jac_c = field2(X, P, hx, X_JACC, n_c, nv)
-    centers_c, scale_c = field2(P, P, hp, P_CC, n_c, nv), field(P, P, hp, P_SC, nv)
-    xc = field(X, P, hx, X_V, nv)  # read by the critic's layer alone, before any V_j
-    rbf_normalise(z1, field(P, P, hp, P_OC, nv), scale_c, xc)
-    Q, R = field(P, P, hp, P_Q, nv), field(P, P, hp, P_R, nv)
-    phi_a = field(X, P, hx, X_PHIA, n_a)
-    K_V = field(P, P, hp, P_KV, nv)
-    for j in range(nv):
-        x2_tilde[j] = x2_hat[j] - v[j]
-        lumped[j] = f_hat[j] + xi_hat[j]
-    pull = field(X, P, hx, X_PULL, nv)  # the actor update's, in place
-    ka1, ka2, ka3 = g[G_KA1], g[G_KA2], g[G_KA3]
-    rbf_layer_jacobian(xc, scale_c, centers_c, g[G_INV_B2_CRITIC], phi_c, jac_c)
-    if per_joint:  # one critic per joint; the actor pulled by K_V[j] V_j
-        Wc2 = field2(X, P, hx, X_WC, n_c, nv)
-        V = field(X, P, hx, X_V, nv)
-        value = critic_evaluate_per_joint(Wc2, phi_c, jac_c, z1_dot, g[G_GAMMA], K, V)
-        for j in range(nv):
-            pull[j] = K_V[j] * V[j]
-        wa2 = actor_update(Wa, phi_a, f_hat, 1.0, x2_tilde, pull, ka1, ka2, ka3, dt, pull)
-        critic_update_per_joint(Wc2, z1, u, Q, R, K, g[G_KC1], g[G_KC2], dt)
-        wc2 = 0.0
-        for i in range(n_c):
-            for j in range(nv):
-                wc2 += Wc2[i, j] * Wc2[i, j]
-    else:
-        Wc = field(X, P, hx, X_WC, n_c)
-        value = critic_evaluate(Wc, phi_c, jac_c, z1_dot, g[G_GAMMA], K)
-        wa2 = actor_update(Wa, phi_a, f_hat, value, x2_tilde, K_V, ka1, ka2, ka3, dt, pull)
-        r = critic_cost(z1, u, Q, R)
-        wc2 = critic_update(Wc, r, K, g[G_KC1], g[G_KC2], dt)[1]  # Eq. (16)
-    estimator_update(x2_hat, v, gu, lumped, g[G_BETA], dt)  # Eq. (20)
-    if g[G_OBSERVER] > 0.0 and g[G_FEEDFORWARD] > 0.0:
-        # Eq. (7) on f_r = f + d + M^-1 h_nom, what the URDF does not know: g u - M^-1 h_nom
-        gu_obs, minv_h = field(X, P, hx, X_GU_OBS, nv), field(X, P, hx, X_MINV_H, nv)
-        for j in range(nv):
-            gu_obs[j] = gu[j] - minv_h[j]
-        observer_update(h, v, f_hat, gu_obs, g[G_A], dt)
-    elif g[G_OBSERVER] > 0.0:
-        observer_update(h, v, f_hat, gu, g[G_A], dt)  # Eq. (7)
-    X[out_scalar(nv, VALUE)] = value
-    X[out_scalar(nv, WA_NORM)] = np.sqrt(wa2)
-    X[out_scalar(nv, WC_NORM)] = np.sqrt(wc2)
-
-
-@njit(cache=True)
-def step(P, X, q, v, s, s_dot, s_ddot, M):
-    """One tick of Controller 1 or 2 (or model-aware DOBAC): the law around the
-    actor-critic and the observer."""
-    begin(P, X, q, v, s, s_dot, s_ddot)
-    estimate(P, X, q, v, M)
-    finish(P, X, M)
-    learn(P, X, v)
+from .estimator import SerialParallelEstimator
+from .observer import DisturbanceObserver
+from .rbf import GaussianRbf, rbf_centers
 
 
 def check_actor_normalisation(rbf: GaussianRbf, offset, scale, centers=None) -> None:
@@ -326,7 +162,8 @@ class DobacController(TrackingController):
         }
         self._rbfs = (actor_rbf, critic_rbf)
         self._observer = observer
-        super().__init__(arm, law, gains, params, state, values)
+        derived = derived_params(actor_rbf.centers)  # the step's transposed centres
+        super().__init__(arm, law, gains, params, state, values, derived)
 
     def _bind(self) -> None:
         """The components hold views of the state buffer (assigning to ``actor.Wa``
