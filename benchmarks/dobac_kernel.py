@@ -119,6 +119,7 @@ from common import machine  # noqa: E402
 from controllers import step_over_aba  # noqa: E402
 
 NAMES = ("controller1", "controller2", "dobac_model")
+LOCKS = {"ur5": (), "panda": ("panda_finger_joint1", "panda_finger_joint2")}  # 7 joints
 
 
 @njit(cache=True)
@@ -309,7 +310,7 @@ def main(argv: list[str] | None = None) -> int:
     duration, rounds = (0.1, 2) if args.quick else (1.0, 7)
     out: dict = {"machine": machine(), "quick": args.quick, "trajectory_s": duration, "arms": {}}
     for robot in ("ur5", "panda"):
-        arm = load_arm(robot)
+        arm = load_arm(robot, lock=LOCKS[robot])
         rows = out["arms"][robot] = {}
         for name in NAMES:
             rows[name] = {

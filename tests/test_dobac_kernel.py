@@ -1,0 +1,105 @@
+"""dobac_pin.control.dobac_kernel: the fused step of Controllers 1 and 2 and model-aware
+DOBAC is the step composed of the components' compiled equations (rbf_layer,
+actor_output, critic_evaluate, actor_update, ...: benchmarks/dobac_kernel.py's
+``composed_step``), bit for bit, tick after tick, on the states of closed-loop runs;
+and the transposed centres it reads are the actor's."""
+
+from __future__ import annotations
+
+import functools
+import importlib.util
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import dobac_pin as dp
+from dobac_pin.control.dobac_kernel import derived_params
+from dobac_pin.control.state_file import ControllerState
+from dobac_pin.studies import defaults_for
+
+ROOT = Path(__file__).resolve().parents[1]
+LOCKS = {"panda": ("panda_finger_joint1", "panda_finger_joint2")}  # 7 joints
+
+
+@functools.cache
+def composed_step():
+    """benchmarks/dobac_kernel.py's composed_step (the module loaded once)."""
+    spec = importlib.util.spec_from_file_location(
+        "dobac_kernel_benchmark", ROOT / "benchmarks" / "dobac_kernel.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.composed_step
+
+
+def closed_loop(name: str, robot: str, duration: float, **gains):
+    """Two controllers of the same configuration and the ticks of a closed-loop run of
+    a third (t, q, v, s, s', s'')."""
+    arm = dp.load_arm(robot, lock=LOCKS.get(robot, ()))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        settings = defaults_for(arm)
+    reference = settings.build_reference(arm)
+    plant = dp.Plant(arm, settings.plant)
+    given = dict(settings.gains)
+    if gains:
+        given[name] = given.get(name, dp.DobacGains()).replace(**gains)
+
+    def make():
+        return dp.make_controller(
+            name, arm, settings.law, reference, duration, plant=plant, gains=given
+        )
+
+    run = dp.simulate(plant, make(), reference, duration)
+    ticks = list(zip(run.t, run.q, run.v, run.s_ref, run.v_ref, run.a_ref, strict=True))
+    return make(), make(), ticks
+
+
+CASES = [
+    ("controller1", "ur5", {}),
+    ("controller2", "ur5", {}),
+    ("dobac_model", "panda", {}),
+    ("controller1", "panda", {"critic_shape": "per_joint"}),
+    ("dobac_model", "ur5", {"critic_shape": "per_joint"}),
+]
+
+
+@pytest.mark.parametrize(("name", "robot", "gains"), CASES)
+@pytest.mark.parametrize("offset", [0.0, 0.5])  # [rad] 0.5: the torque saturates
+def test_fused_step_is_the_composed_step_to_the_bit(name, robot, gains, offset):
+    """Both steps from the same reset through the same ticks (the reference shifted by
+    ``offset``, so that the anti-windup runs too): every entry of the state buffers
+    equal after every tick."""
+    fused, composed, ticks = closed_loop(name, robot, 0.1, **gains)
+    step = composed_step()
+    t0, q0, v0, *_ = ticks[0]
+    for ctl in (fused, composed):
+        ctl.reset(t0, q0, v0)
+    clipped = 0
+    for t, q, v, s, s_dot, s_ddot in ticks:
+        s = s + offset
+        for ctl, kernel in ((fused, type(fused).kernel), (composed, step)):
+            M = pin.crba(ctl.model, ctl.data, q)
+            ctl.model_terms(t, q, v)
+            kernel(ctl.P, ctl.X, q, v, s, s_dot, s_ddot, M)
+        assert np.array_equal(fused.X, composed.X, equal_nan=True), t
+        clipped += not np.array_equal(fused.out[: q.size], fused.u_demand)
+    assert (clipped > 0) == (offset > 0)  # the saturation ran where it was meant to
+
+
+def test_the_derived_tail_is_the_actor_centres_transposed():
+    """P ends with the actor's centres (n_nodes, n_in) as (n_in, n_nodes), which a saved
+    state leaves out (its parameters are the layout's fields) and a loaded one keeps."""
+    ctl, other, _ = closed_loop("controller1", "ur5", 0.01, critic_shape="scalar")
+    centres = ctl.own_params("actor_centers")
+    n_a, n_in = centres.shape
+    tail = ctl.P[ctl.P.size - n_a * n_in :].reshape(n_in, n_a)
+    assert np.array_equal(tail, centres.T)
+    assert np.array_equal(derived_params(centres), centres.T.ravel())
+    state = ControllerState.of(ctl)
+    assert sum(a.size for a in state.params.values()) == ctl.params_layout.size
+    state.apply(other)
+    assert np.array_equal(other.P, ctl.P)
