@@ -122,7 +122,7 @@ def _u(index):
     return np.uint64(index)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def estimate(P, X, q, v, M):
     """f_hat = Wa^T phi_a([q - q_home; v]) and, for Controller 1, xi_hat = h + a v
     (model-aware DOBAC: xi_hat = h + a v - M^-1 h_nom), into out."""
@@ -177,7 +177,7 @@ def estimate(P, X, q, v, M):
             X[_u(o_xi + j)] -= X[_u(o_m + j)]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def learn(P, X, v):
     """Critic, actor, estimator and observer over one period, from this tick's values
     (the applied g u, after the law's saturation)."""

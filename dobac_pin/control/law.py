@@ -16,6 +16,10 @@ compiled step is
 The controller clips its torque at its nominal model's effort limits (when asked) and
 then corrects g u to what is applied, so that its observers and estimators see the
 torque the actuators deliver (anti-windup).
+
+:func:`begin` and :func:`finish` are inlined into each controller's step (numba
+``inline="always"``): a call of a compiled function takes and drops a reference to each
+array it is given, ~0.1 us of a microsecond step for their seven and three arrays.
 """
 
 from __future__ import annotations
@@ -49,7 +53,7 @@ from .layout import (
 )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def begin(P, X, q, v, s, s_dot, s_ddot):
     """Eq. (3) and the command before compensation: z1 = (q - q_home) - s, z1' = v - s'
     into out and the scratch, w = s'' - k1 z1' - k2 (z1' + k1 z1) into the g u block.
@@ -78,7 +82,7 @@ def feedforward_block(X, nv):
     return X[o : o + nv]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def finish(P, X, M):
     """Eq. (8) from the estimate in out: g u = w - f_hat - xi_hat, u = M g u (+ the
     feed-forward torque when it is on), clipped at the nominal effort limits with g u

@@ -23,14 +23,18 @@ def symmetrized(upper):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def upper_matvec(upper, x, out):
-    """out = A x for the symmetric A given by its upper triangle (pin.crba's output)."""
+    """out = A x for the symmetric A given by its upper triangle (pin.crba's output):
+    row i's sum over j in order, A[i, j] read as upper[j, i] below the diagonal (two
+    loops, no test per entry; inlined where it is called)."""
     n = x.shape[0]
     for i in range(n):
         acc = 0.0
-        for j in range(n):
-            acc += (upper[i, j] if j >= i else upper[j, i]) * x[j]
+        for j in range(i):
+            acc += upper[j, i] * x[j]
+        for j in range(i, n):
+            acc += upper[i, j] * x[j]
         out[i] = acc
 
 
