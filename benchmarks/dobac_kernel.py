@@ -122,7 +122,7 @@ NAMES = ("controller1", "controller2", "dobac_model")
 LOCKS = {"ur5": (), "panda": ("panda_finger_joint1", "panda_finger_joint2")}  # 7 joints
 
 
-@njit(cache=True)
+@njit  # not cached: the script is loaded under more than one module name
 def composed_estimate(P, X, q, v, M):
     """The estimate composed of the components (the step's before the fused kernel)."""
     nv = v.shape[0]
@@ -151,7 +151,7 @@ def composed_estimate(P, X, q, v, M):
             xi_hat[j] -= minv_h[j]
 
 
-@njit(cache=True)
+@njit
 def composed_learn(P, X, v):
     """The learning composed of the components (the step's before the fused kernel)."""
     nv = v.shape[0]
@@ -212,7 +212,7 @@ def composed_learn(P, X, v):
     X[out_scalar(nv, WC_NORM)] = np.sqrt(wc2)
 
 
-@njit(cache=True)
+@njit
 def composed_step(P, X, q, v, s, s_dot, s_ddot, M):
     """One tick composed of the components' compiled equations."""
     begin(P, X, q, v, s, s_dot, s_ddot)
