@@ -17,9 +17,10 @@ The controller clips its torque at its nominal model's effort limits (when asked
 then corrects g u to what is applied, so that its observers and estimators see the
 torque the actuators deliver (anti-windup).
 
-:func:`begin` and :func:`finish` are inlined into each controller's step (numba
-``inline="always"``): a call of a compiled function takes and drops a reference to each
-array it is given, ~0.1 us of a microsecond step for their seven and three arrays.
+:func:`begin`, :func:`finish` and :func:`solve_nominal` are inlined into each
+controller's step (numba ``inline="always"``): a call of a compiled function takes and
+drops a reference to each array it is given, ~0.1 us of a microsecond step for begin's
+seven.
 """
 
 from __future__ import annotations
@@ -121,7 +122,7 @@ def finish(P, X, M):
                 gu[j] += dgu[j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def solve_nominal(M, b, X, x):
     """x = M^-1 b for the nominal mass matrix M (upper triangle), by Cholesky in the law's
     work matrix: what a controller's estimate uses to bring a torque [N m] into the law's
