@@ -36,6 +36,6 @@ def specialise(template: Callable, kernel, name: str, **options):
 
 def kernel_name(kernel) -> str:
     """A kernel's name for :func:`specialise`: its module's last part and its own name
-    (``dobac_step`` for ``dobac_pin.control.dobac.step``), unique among the kernels."""
+    (``pd_step`` for ``dobac_pin.control.pd.step``), unique among the kernels."""
     py_func = getattr(kernel, "py_func", kernel)
     return f"{py_func.__module__.rsplit('.', 1)[-1]}_{py_func.__name__}"

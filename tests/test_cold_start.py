@@ -63,7 +63,7 @@ def test_a_first_pd_run_compiles_no_other_controllers_kernel(tmp_path):
         "dobac_pin.sim._kernels._tick_start_pd_step",
         "dobac_pin.sim._kernels.tick_end",
     } <= ran
-    others = ("dobac", "oracle", "ctc", "mob", "adrc", "dob", "critic", "actor", "rbf")
+    others = ("dobac_kernel", "oracle", "ctc", "mob", "adrc", "dob", "critic", "actor", "rbf")
     for module in others:
         prefix = f"dobac_pin.control.{module}."
         assert prefix + "step" in compiled or module in ("critic", "actor", "rbf")

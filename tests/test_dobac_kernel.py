@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import importlib.util
+import pickle
 import warnings
 from pathlib import Path
 
@@ -18,6 +19,7 @@ import pytest
 import dobac_pin as dp
 from dobac_pin.control.dobac_kernel import derived_params
 from dobac_pin.control.state_file import ControllerState
+from dobac_pin.exceptions import ConfigError
 from dobac_pin.studies import defaults_for
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -103,3 +105,15 @@ def test_the_derived_tail_is_the_actor_centres_transposed():
     assert sum(a.size for a in state.params.values()) == ctl.params_layout.size
     state.apply(other)
     assert np.array_equal(other.P, ctl.P)
+
+
+def test_a_controller_whose_P_lacks_the_tail_is_refused():
+    """A controller restored with the P of a version without the derived tail (the step
+    would read its centres from the wrong entries) raises ConfigError, and a pickled
+    one of this version comes back whole."""
+    ctl, _, _ = closed_loop("controller2", "ur5", 0.01)
+    assert np.array_equal(pickle.loads(pickle.dumps(ctl)).P, ctl.P)
+    state = dict(ctl.__dict__)
+    state["_P"] = ctl.P[: ctl.P.size - ctl.own_params("actor_centers").size].copy()
+    with pytest.raises(ConfigError, match="centres transposed"):
+        object.__new__(type(ctl)).__setstate__(state)

@@ -171,6 +171,11 @@ class DobacController(TrackingController):
         super()._bind()
         c, nv = self.gains, self.nv
         actor_rbf, critic_rbf = self._rbfs
+        tail = self.P[self._own_params_at + self.params_layout.size :]
+        if not np.array_equal(tail, derived_params(self.own_params("actor_centers"))):
+            # (a controller unpickled from a version whose P had no such tail)
+            why = "must end with the actor's centres transposed, which the step reads"
+            raise ConfigError("P", f"{tail.size} entries after the parameters", why)
         if "actor" not in self.__dict__:
             self.actor = Actor(
                 actor_rbf,

@@ -1,23 +1,24 @@
 """The compiled step of Controllers 1 and 2 and of model-aware DOBAC (:mod:`.dobac`), in one
 pass over the flat arrays: the equations of :mod:`.rbf`, :mod:`.actor`, :mod:`.critic`,
 :mod:`.observer` and :mod:`.estimator`, each value by the same floating-point operations
-in the same order as those functions (the outputs are theirs bit for bit; the tests
-replay the components against it).
+in the same order as those functions (the outputs are theirs bit for bit:
+tests/test_dobac_kernel.py replays the step composed of them against this one).
 
-What it does differently is where the numbers live. The components take arrays, and a
-step composed of them built a view of the state buffer for each (a header offset read, a
-reference count taken and dropped) and could not let the compiler keep anything in
-registers (every view of one buffer may alias every other). Here each field is an
-offset into P or X read once, the loops run over the raw buffers, the small vectors of a
-tick stay local and loops that read the same inputs are fused:
+What it does differently is what it costs besides the arithmetic, which in a step
+composed of the component functions was as much again:
 
-- the actor's distances accumulate over its centres stored transposed, (n_in, n_nodes),
-  in the derived tail of P (:func:`derived_params`), so that the loop over the nodes
-  runs over contiguous memory (each node's sum still in the order of the inputs);
-- each exponential is used as soon as it is computed: f_hat = Wa^T phi accumulates node
-  after node (each joint's sum in the order of the nodes), the exponentials' latency
-  hidden behind it;
-- the critic's layer, its Jacobian and K are computed node after node in one loop.
+- no calls: the law's :func:`~.law.begin`, :func:`~.law.finish` and the parts below are
+  inlined (a compiled call takes and drops a reference to every array it is given);
+- no views: each field is an offset into P or X read once from the header, and the loops
+  index the buffers there with unsigned integers (a view takes a reference too, and a
+  signed index is tested for Python's negative wrap-around at every access, a test that
+  also keeps the compiler from vectorising the loop);
+- the actor's squared distances accumulate input after input over all its nodes (each
+  node's sum in the order of the inputs, as :func:`~.rbf.rbf_layer`), over its centres
+  stored transposed, (n_in, n_nodes), in the derived tail of P (:func:`derived_params`):
+  the loop over the nodes reads contiguous memory and vectorises;
+- each joint's f_hat = Wa^T phi sums in a register, and the critic's layer, its
+  Jacobian and K are computed node after node in one loop.
 """
 
 from __future__ import annotations
