@@ -38,7 +38,7 @@ def upper_matvec(upper, x, out):
         out[i] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def spd_solve(upper, b, L, x):
     """Solve A x = b for a symmetric positive definite A given by its upper triangle
     (pin.crba's output), by Cholesky A = L L^T into the work matrix L; in place.

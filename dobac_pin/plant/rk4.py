@@ -23,7 +23,7 @@ RK4_WEIGHTS = (1.0, 2.0, 2.0, 1.0)
 RK4_NODES = (0.0, 0.5, 0.5, 1.0)  # c_i: stage i is evaluated at t + c_i h
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rk4_finish(h, B, a):
     """RK4's last step (stage 4 of :func:`rk4_stage`): a = the fourth stage's
     acceleration; (q, v) in rows 0 and 1 of B advanced over h."""

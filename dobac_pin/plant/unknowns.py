@@ -18,7 +18,7 @@ from .config import PlantConfig, SinusoidalDisturbance
 E_VISCOUS, E_COULOMB, E_AMP, E_OMEGA, E_PHASE, E_OFFSET, E_SMOOTH, E_LIMIT, E_ROWS = range(9)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def external_torque(t, v, E, out):
     """F(v) + tau_d(t) into out: viscous v + coulomb tanh(v / smoothing) + A sin(w t + p) + c."""
     for j in range(v.shape[0]):

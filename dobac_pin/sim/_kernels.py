@@ -26,7 +26,7 @@ from ..plant.rk4 import rk4_begin, rk4_finish
 from ..plant.sensors import X_Q, X_V, actuate
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def lumped_truth(a, M, tau, W, out):
     """out = a - M^-1 tau, f + d as the controller's nominal model defines it (M from
     its upper triangle; W is (nv + 1, nv) scratch); NaN when tau is not finite."""
@@ -42,7 +42,7 @@ def lumped_truth(a, M, tau, W, out):
         out[:] = np.nan
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def diverged(q, v, max_velocity):
     """-1, or what left the admissible region: j < nv for the velocity of coordinate j
     (beyond max_velocity, or NaN), nv + i for entry i of q (not finite)."""
@@ -56,7 +56,7 @@ def diverged(q, v, max_velocity):
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def log_row(row, q, v, tau, out, a0, M, W):
     """One row of a run's log (see result.log_layout): q and v at the tick, the torque
     applied over it, the controller's out, and the true f + d = a0 - M^-1 tau at the tick
