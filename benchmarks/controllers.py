@@ -36,7 +36,7 @@ import numpy as np
 import pinocchio as pin
 
 import dobac_pin as dp
-from dobac_pin.control.registry import REGISTRY, kernel_code
+from dobac_pin.control.registry import REGISTRY
 from dobac_pin.io import write_json
 from dobac_pin.model.loader import load_arm
 from dobac_pin.sim import native
@@ -122,14 +122,10 @@ def compiled_replay(ctl, plant, rows):
     """The compiled loop (dobac_pin.sim.native) of ``ctl`` on ``plant`` over the recorded
     ``rows``, the tables it replays them from (Q, V, and the reference as REF), or None
     where a run of ``ctl`` takes the Python tick."""
-    code = kernel_code(ctl)
     stepper = plant.stepper(ctl.dt)
     _, Q, V, S, SD, SDD = (np.array(c) for c in zip(*rows, strict=True))
     REF = np.ascontiguousarray(np.stack((S, SD, SDD), axis=1))
-    W = np.empty((ctl.nv + 1, ctl.nv))
-    if not stepper.fused:
-        return None
-    loop = native.compiled_loop(ctl, stepper, code, REF, np.zeros((1, 1)), W, 1, 1e3, None)
+    loop = native.replay_loop(ctl, stepper, REF) if stepper.fused else None
     return None if loop is None else (loop, np.ascontiguousarray(Q), np.ascontiguousarray(V))
 
 
@@ -182,7 +178,7 @@ def step_over_aba(
                             terms(t, q, v)
                         kernel(P, X, q, v, s, sd, sdd, M)
                 else:
-                    compiled[0].steps(compiled[1], compiled[2], i, i + chunk, ctl.dt)
+                    compiled[0].steps(compiled[1], compiled[2], i, i + chunk)
                 t1 = clock()
                 for (_, q, v, *_), tau in zip(block, taus, strict=True):
                     aba(pm, pdata, q, v, tau)

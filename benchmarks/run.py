@@ -62,7 +62,6 @@ import numpy as np
 import pinocchio as pin
 
 import dobac_pin as dp
-from dobac_pin.control.registry import kernel_code
 from dobac_pin.model import load_arm
 from dobac_pin.reference import ReferenceSample
 from dobac_pin.sim import native, simulate_batch
@@ -258,11 +257,7 @@ def calls_in_loop(ctrl, plant, q, v, tau):
     tau, to time a tick's Pinocchio calls as the loop makes them; None where a run takes
     the Python tick."""
     stepper = plant.stepper(ctrl.dt)
-    REF = np.zeros((1, 3, ctrl.nv))
-    W = np.empty((ctrl.nv + 1, ctrl.nv))
-    loop = native.compiled_loop(
-        ctrl, stepper, kernel_code(ctrl), REF, np.zeros((1, 1)), W, 1, 1e3, None
-    )
+    loop = native.replay_loop(ctrl, stepper, np.zeros((1, 3, ctrl.nv)))
     stepper.B[0], stepper.B[1], stepper.B[2], stepper.B[3], stepper.B[7] = q, v, q, v, tau
     return loop
 

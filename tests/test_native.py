@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import types
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -205,13 +206,9 @@ def test_the_benchmarks_replayed_step_is_the_kernels_step(name):
     r = dp.simulate(plant, ctl, reference, 0.05)
     Q, V = np.ascontiguousarray(r.q), np.ascontiguousarray(r.v)
     REF = np.ascontiguousarray(np.stack((r.s_ref, r.v_ref, r.a_ref), axis=1))
-    stepper = plant.stepper(ctl.dt)
-    W = np.empty((arm.nv + 1, arm.nv))
-    loop = native.compiled_loop(
-        ctl, stepper, kernel_code(ctl), REF, np.zeros((1, 1)), W, 1, 1e3, None
-    )
+    loop = native.replay_loop(ctl, plant.stepper(ctl.dt), REF)
     ctl.reset(0.0, Q[0].copy(), V[0].copy())
-    loop.steps(Q, V, 0, len(Q), ctl.dt)
+    loop.steps(Q, V, 0, len(Q))
     compiled = ctl.X.copy()
     ctl.reset(0.0, Q[0].copy(), V[0].copy())
     kernel = type(ctl).kernel
@@ -230,3 +227,77 @@ def test_the_loops_parts_cache_with_the_kernels_they_embed():
     sources (dobac_pin._numba_cache), as the tick starts do."""
     for part in (native._part("stage"), native._part("start", 0)):
         assert Path(part._cache._cache_path).is_relative_to(_numba_cache.FOLDER)
+
+
+def test_runs_in_threads_give_the_numbers_of_runs_one_after_another(monkeypatch):
+    """Controllers on one arm share its Pinocchio data; the loop runs without the GIL, so
+    it keeps data of its own: runs side by side in threads (a sweep on a thread pool)
+    give what the same runs give one after another."""
+    arm = dp.load_arm("ur5")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        settings = defaults_for(arm)
+    reference = settings.build_reference(arm)
+
+    def run(name):
+        plant = dp.Plant(arm, settings.plant)
+        ctl = dp.make_controller(
+            name, arm, settings.law, reference, 0.3, plant=plant, gains=settings.gains
+        )
+        return dp.simulate(plant, ctl, reference, 0.3)
+
+    names = ["controller1", "ctc", "pd", "dobac_model"]
+    alone = [run(name) for name in names]
+    with ThreadPoolExecutor(len(names)) as pool:
+        side_by_side = list(pool.map(run, names))
+    for a, b in zip(alone, side_by_side, strict=True):
+        assert_same(a, b)
+
+
+class GravityCtc(REGISTRY["ctc"].cls):
+    """ctc whose model terms are gravity alone: its own model_terms, which a run must call
+    every tick, not the nonLinearEffects its parent class declares."""
+
+    calls = 0
+
+    def model_terms(self, t, q, v):
+        GravityCtc.calls += 1
+        self.terms[0] = pin.computeGeneralizedGravity(self.model, self.data, q)
+        return self.terms
+
+
+def test_a_subclass_with_model_terms_of_its_own_runs_them(monkeypatch):
+    spy = Spy(native._native)
+    monkeypatch.setattr(native, "_native", spy)
+    _, plant, ctl, reference = setup("paper", "ctc", 0.2)
+    mine = GravityCtc(ctl.arm, ctl.law, ctl.gains)
+    GravityCtc.calls = 0
+    result = dp.simulate(plant, mine, reference, 0.2)
+    assert spy.runs == 0 and GravityCtc.calls == len(result.t)
+
+
+def test_a_read_only_feed_forward_table_runs(monkeypatch):
+    def run():
+        _, plant, ctl, reference = setup("paper", "pd", 0.1)
+        FF = np.full((200, 2), 0.5)
+        FF.setflags(write=False)
+        return dp.simulate(plant, ctl, reference, 0.1, feedforward=FF)
+
+    a, b = both(monkeypatch, run)
+    assert_same(a, b)
+
+
+def test_the_extension_refuses_arrays_smaller_than_what_it_writes():
+    """Its own checks, under the Python side's: a log too small for the run's rows, a
+    recording step of 0."""
+    _, plant, ctl, reference = setup("paper", "pd", 0.05)
+    stepper = plant.stepper(ctl.dt)
+    REF = np.zeros((100, 3, 2))
+    W = np.empty((3, 2))
+    code = kernel_code(ctl)
+    small = native.compiled_loop(ctl, stepper, code, REF, np.zeros((1, 1)), W, 1, 1e3, None)
+    with pytest.raises(ValueError, match="out of bounds"):
+        small(0, 100, 0, ctl.dt)
+    never = native.compiled_loop(ctl, stepper, code, REF, np.zeros((100, 40)), W, 0, 1e3, None)
+    with pytest.raises(ValueError, match="out of range"):
+        never(0, 100, 0, ctl.dt)

@@ -25,6 +25,7 @@
 #include <pinocchio/multibody.hpp>
 
 #include <cstdint>
+#include <string>
 
 namespace bp = boost::python;
 using pinocchio::Data;
@@ -44,6 +45,9 @@ typedef int64_t (*sense_fn)(int64_t k, double* SP, int64_t nSP, double* SX, int6
                             double* q, double* v, int64_t nv);
 typedef int64_t (*stage_fn)(int64_t i, double h, double t, double* B, double* a, double* E,
                             int64_t nv);
+typedef int64_t (*kernel_fn)(double* P, int64_t nP, double* X, int64_t nX, const double* q,
+                             const double* v, const double* s, const double* s_dot,
+                             const double* s_ddot, double* M, int64_t nv);
 typedef int64_t (*end_fn)(int64_t k, double h, double* B, double* a, double* a1, double* M,
                           double* LOG, int64_t log_rows, int64_t log_width, double* X,
                           int64_t n_out, double* W, double max_velocity, int64_t every,
@@ -94,13 +98,14 @@ void destroy(PyObject* capsule) {
   delete loop;
 }
 
-// A writable C-contiguous float64 buffer of at least `size` entries (None: none allowed
-// when `optional`), or a Python exception.
-bool take(PyObject* obj, Py_ssize_t size, Array& out, bool optional = false) {
+// A C-contiguous float64 buffer of at least `size` entries, writable unless `read_only`
+// (None: none, allowed when `optional`), or a Python exception.
+bool take(PyObject* obj, Py_ssize_t size, Array& out, bool optional = false,
+          bool read_only = false) {
   if (obj == Py_None && optional) return true;
   Py_buffer view;
-  if (PyObject_GetBuffer(obj, &view, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE | PyBUF_FORMAT) < 0)
-    return false;
+  const int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (read_only ? 0 : PyBUF_WRITABLE);
+  if (PyObject_GetBuffer(obj, &view, flags) < 0) return false;
   bool ok = view.itemsize == 8 && view.format != nullptr && view.format[0] == 'd' &&
             view.format[1] == '\0' && view.len / 8 >= size;
   if (ok) {
@@ -188,14 +193,14 @@ int64_t tick(Loop& L, int64_t k, double t) {
 PyObject* make_loop(PyObject*, PyObject* args) {
   PyObject *model, *data, *truth, *plant_model, *plant_data;
   PyObject *P, *X, *REF, *M, *B, *E, *LOG, *W, *FF, *SP, *SX;
-  long long nv, n_ref, log_rows, log_width, n_out, every, terms_at, ff_at, sx_q, sx_v;
+  long long nv, n_ref, log_rows, log_width, n_out, every, terms_at, ff_at, sx_q, sx_v, e_rows;
   double h, max_velocity;
   unsigned long long start, sense, stage, end;
-  if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOOOLLLLLLLLLLddKKKK", &model, &data, &truth,
-                        &plant_model, &plant_data, &P, &X, &REF, &M, &B, &E, &LOG, &W, &FF,
-                        &SP, &SX, &nv, &n_ref, &log_rows, &log_width, &n_out, &every,
-                        &terms_at, &ff_at, &sx_q, &sx_v, &h, &max_velocity, &start, &sense,
-                        &stage, &end))
+  if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOOOLLLLLLLLLLLddKKKK", &model, &data,
+                        &truth, &plant_model, &plant_data, &P, &X, &REF, &M, &B, &E, &LOG,
+                        &W, &FF, &SP, &SX, &nv, &n_ref, &log_rows, &log_width, &n_out,
+                        &every, &terms_at, &ff_at, &sx_q, &sx_v, &e_rows, &h, &max_velocity,
+                        &start, &sense, &stage, &end))
     return nullptr;
   auto* L = new Loop();
   PyObject* capsule = PyCapsule_New(L, "dobac_pin.native.Loop", destroy);
@@ -220,11 +225,27 @@ PyObject* make_loop(PyObject*, PyObject* args) {
   L->nv = nv;
   const Py_ssize_t n = nv;
   bool sensed = sense != 0;
-  if (!take(P, 1, L->P) || !take(X, 1, L->X) || !take(REF, n_ref * 3 * n, L->REF) ||
-      !take(M, n * n, L->M) || !take(B, 8 * n, L->B) || !take(E, n, L->E) ||
+  if (nv < 1 || n_ref < 0 || every < 1 || e_rows < 1 || n_out < 0 || log_rows < 0) {
+    PyErr_SetString(PyExc_ValueError, "sizes out of range");
+    Py_DECREF(capsule);
+    return nullptr;
+  }
+  // What the loop reads and writes: a log row is q, v, tau, out and f + d (nq = nv here);
+  // the sensors' rows of SX hold q_m and v_m.
+  const long long row = 4 * nv + n_out, recorded = (n_ref + every - 1) / every;
+  const long long sx_rows = 1 + (sx_q > sx_v ? sx_q : sx_v);
+  if (!take(P, 1, L->P) || !take(X, n_out, L->X) || !take(REF, n_ref * 3 * n, L->REF) ||
+      !take(M, n * n, L->M) || !take(B, 8 * n, L->B) || !take(E, e_rows * n, L->E) ||
       !take(LOG, log_rows * log_width, L->LOG) || !take(W, (n + 1) * n, L->W) ||
-      !take(FF, n_ref * n, L->FF, ff_at < 0) || !take(SP, 1, L->SP, !sensed) ||
-      !take(SX, 1, L->SX, !sensed)) {
+      !take(FF, n_ref * n, L->FF, ff_at < 0, true) || !take(SP, 1, L->SP, !sensed) ||
+      !take(SX, sx_rows * n, L->SX, !sensed)) {
+    Py_DECREF(capsule);
+    return nullptr;
+  }
+  if ((n_ref > 0 && (log_width < row || log_rows < recorded)) ||
+      (terms_at >= 0 && terms_at + nv > L->X.size) || (ff_at >= 0 && ff_at + nv > L->X.size) ||
+      sx_q < 0 || sx_v < 0) {
+    PyErr_SetString(PyExc_ValueError, "the log, or a field of X or SX, is out of bounds");
     Py_DECREF(capsule);
     return nullptr;
   }
@@ -273,30 +294,40 @@ PyObject* run(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
     return nullptr;
   }
   long long stop = -1;
+  std::string failed;  // what a Pinocchio call threw, if one did
   Py_BEGIN_ALLOW_THREADS
-  for (long long k = k0; k < k1; ++k) {
-    const int64_t bad = tick(*L, k, static_cast<double>(first + k) * dt);
-    if (bad == RAISED) {
-      stop = -2 - k;
-      break;
+  try {
+    for (long long k = k0; k < k1; ++k) {
+      const int64_t bad = tick(*L, k, static_cast<double>(first + k) * dt);
+      if (bad == RAISED) {
+        stop = -2 - k;
+        break;
+      }
+      if (bad >= 0) {
+        stop = k;
+        break;
+      }
     }
-    if (bad >= 0) {
-      stop = k;
-      break;
-    }
+  } catch (const std::exception& exc) {
+    failed = exc.what();
   }
   Py_END_ALLOW_THREADS
+  if (!failed.empty()) {
+    PyErr_Format(PyExc_RuntimeError, "Pinocchio raised in the compiled loop: %s", failed.c_str());
+    return nullptr;
+  }
   return PyLong_FromLongLong(stop);
 }
 
-// The controller's part of ticks k0 .. k1 - 1 alone (its mass matrix, model terms,
-// feed-forward row and compiled start) at recorded states, row k of Q and V, or one
-// pin.aba of the plant per row of Q, V, TAU: what benchmarks/controllers.py times, each
-// call as the loop makes it. steps(loop, Q, V, k0, k1, dt), accelerations(loop, Q, V,
-// TAU, k0, k1); Q, V, TAU C-contiguous (rows, nv) float64, rows >= k1.
+// The controller's step of ticks k0 .. k1 - 1 alone at recorded states, row k of Q and V
+// (its mass matrix, model terms, feed-forward row and kernel, as the loop makes them), or
+// one aba of the plant per row of Q, V, TAU: what benchmarks/controllers.py times.
+// steps(loop, Q, V, k0, k1, kernel), kernel the address of the controller's kernel as a C
+// function (dobac_pin.sim.native: KERNEL); accelerations(loop, Q, V, TAU, k0, k1); Q, V,
+// TAU C-contiguous (rows, nv) float64, rows >= k1.
 bool rows_of(Loop& L, PyObject* const* arrays, int count, long long k1, Array* out) {
   for (int i = 0; i < count; ++i) {
-    if (!take(arrays[i], k1 * L.nv, out[i])) {
+    if (!take(arrays[i], k1 * L.nv, out[i], false, true)) {
       for (int j = 0; j < i; ++j) release(out[j]);
       return false;
     }
@@ -304,52 +335,59 @@ bool rows_of(Loop& L, PyObject* const* arrays, int count, long long k1, Array* o
   return true;
 }
 
+// f() with a C++ exception (Pinocchio's argument checks) turned into a Python one.
+template <typename F>
+bool guarded(F&& f) {
+  try {
+    f();
+    return true;
+  } catch (const std::exception& exc) {
+    PyErr_Format(PyExc_RuntimeError, "Pinocchio raised in the compiled loop: %s", exc.what());
+    return false;
+  }
+}
+
 PyObject* steps(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
   if (nargs != 6) {
-    PyErr_SetString(PyExc_TypeError, "steps(loop, Q, V, k0, k1, dt)");
+    PyErr_SetString(PyExc_TypeError, "steps(loop, Q, V, k0, k1, kernel)");
     return nullptr;
   }
   auto* L = static_cast<Loop*>(PyCapsule_GetPointer(args[0], "dobac_pin.native.Loop"));
-  if (L == nullptr || L->sense != nullptr) {
-    if (L != nullptr) PyErr_SetString(PyExc_ValueError, "a loop without sensors");
-    return nullptr;
-  }
+  if (L == nullptr) return nullptr;
   const long long k0 = PyLong_AsLongLong(args[3]), k1 = PyLong_AsLongLong(args[4]);
-  const double dt = PyFloat_AsDouble(args[5]);
+  const auto address = static_cast<uintptr_t>(PyLong_AsUnsignedLongLong(args[5]));
   if (PyErr_Occurred()) return nullptr;
-  if (k0 < 0 || k1 > L->n_ref || k0 > k1) {
-    PyErr_SetString(PyExc_ValueError, "ticks outside the run");
+  if (k0 < 0 || k1 > L->n_ref || k0 > k1 || address == 0) {
+    PyErr_SetString(PyExc_ValueError, "ticks outside the run, or no kernel");
     return nullptr;
   }
+  const auto kernel = reinterpret_cast<kernel_fn>(address);
   Array QV[2];
   if (!rows_of(*L, args + 1, 2, k1, QV)) return nullptr;
   const int64_t nv = L->nv;
-  double* B = L->B.data;
   double* X = L->X.data;
   long long raised = -1;
-  for (long long k = k0; k < k1 && raised < 0; ++k) {
-    const double* q = QV[0].data + k * nv;
-    const double* v = QV[1].data + k * nv;
-    for (int64_t j = 0; j < nv; ++j) {
-      B[j] = q[j];
-      B[nv + j] = v[j];
+  const bool ok = guarded([&] {
+    for (long long k = k0; k < k1 && raised < 0; ++k) {
+      const double* q = QV[0].data + k * nv;
+      const double* v = QV[1].data + k * nv;
+      const double* ref = L->REF.data + k * 3 * nv;  // s, s', s'' of tick k
+      mass_matrix(*L->model, *L->data, q, L->M.data);
+      if (L->terms_at >= 0) {
+        pinocchio::nonLinearEffects(*L->model, *L->data, VectorRef(VectorMap(q, nv)),
+                                    VectorRef(VectorMap(v, nv)));
+        for (int64_t j = 0; j < nv; ++j) X[L->terms_at + j] = L->data->nle[j];
+      }
+      if (L->ff_at >= 0)
+        for (int64_t j = 0; j < nv; ++j) X[L->ff_at + j] = L->FF.data[k * nv + j];
+      if (kernel(L->P.data, L->P.size, X, L->X.size, q, v, ref, ref + nv, ref + 2 * nv,
+                 L->M.data, nv) != 0)
+        raised = k;
     }
-    mass_matrix(*L->model, *L->data, B, L->M.data);
-    if (L->terms_at >= 0) {
-      pinocchio::nonLinearEffects(*L->model, *L->data, VectorRef(VectorMap(B, nv)),
-                                  VectorRef(VectorMap(B + nv, nv)));
-      for (int64_t j = 0; j < nv; ++j) X[L->terms_at + j] = L->data->nle[j];
-    }
-    if (L->ff_at >= 0)
-      for (int64_t j = 0; j < nv; ++j) X[L->ff_at + j] = L->FF.data[k * nv + j];
-    if (L->start(k, static_cast<double>(k) * dt, L->P.data, L->P.size, X, L->X.size,
-                 L->REF.data, L->n_ref, L->M.data, B, L->E.data, nv, nullptr, 0, nullptr,
-                 0) != 0)
-      raised = k;
-  }
+  });
   release(QV[0]);
   release(QV[1]);
-  return PyLong_FromLongLong(raised);
+  return ok ? PyLong_FromLongLong(raised) : nullptr;
 }
 
 PyObject* accelerations(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
@@ -368,11 +406,15 @@ PyObject* accelerations(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
   Array QVT[3];
   if (!rows_of(*L, args + 1, 3, k1, QVT)) return nullptr;
   const int64_t nv = L->nv;
-  for (long long k = k0; k < k1; ++k)
-    pinocchio::aba(*L->plant_model, *L->plant_data, VectorRef(VectorMap(QVT[0].data + k * nv, nv)),
-                   VectorRef(VectorMap(QVT[1].data + k * nv, nv)),
-                   VectorRef(VectorMap(QVT[2].data + k * nv, nv)), pinocchio::Convention::LOCAL);
+  const bool ok = guarded([&] {
+    for (long long k = k0; k < k1; ++k)
+      pinocchio::aba(*L->plant_model, *L->plant_data,
+                     VectorRef(VectorMap(QVT[0].data + k * nv, nv)),
+                     VectorRef(VectorMap(QVT[1].data + k * nv, nv)),
+                     VectorRef(VectorMap(QVT[2].data + k * nv, nv)), pinocchio::Convention::LOCAL);
+  });
   for (auto& a : QVT) release(a);
+  if (!ok) return nullptr;
   Py_RETURN_NONE;
 }
 
@@ -388,11 +430,14 @@ PyObject* pinocchio_calls(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
   if (L == nullptr) return nullptr;
   const long long n = PyLong_AsLongLong(args[1]);
   if (PyErr_Occurred()) return nullptr;
-  for (long long i = 0; i < n; ++i) {
-    pinocchio::crba(*L->model, *L->data, VectorRef(VectorMap(L->B.data, L->nv)),
-                    pinocchio::Convention::LOCAL);
-    for (int stage = 0; stage < 4; ++stage) acceleration(*L, L->a);
-  }
+  const bool ok = guarded([&] {
+    for (long long i = 0; i < n; ++i) {
+      pinocchio::crba(*L->model, *L->data, VectorRef(VectorMap(L->B.data, L->nv)),
+                      pinocchio::Convention::LOCAL);
+      for (int stage = 0; stage < 4; ++stage) acceleration(*L, L->a);
+    }
+  });
+  if (!ok) return nullptr;
   Py_RETURN_NONE;
 }
 
@@ -401,7 +446,7 @@ PyMethodDef methods[] = {
      reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(pinocchio_calls)),
      METH_FASTCALL, "pinocchio_calls(loop, n): crba + 4 aba, n times."},
     {"steps", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(steps)),
-     METH_FASTCALL, "steps(loop, Q, V, k0, k1, dt) -> -1 or the row whose step raised."},
+     METH_FASTCALL, "steps(loop, Q, V, k0, k1, kernel) -> -1 or the row whose step raised."},
     {"accelerations",
      reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(accelerations)),
      METH_FASTCALL, "accelerations(loop, Q, V, TAU, k0, k1): pin.aba of the plant per row."},
@@ -419,7 +464,8 @@ PyModuleDef module = {PyModuleDef_HEAD_INIT, "_native",
 PyMODINIT_FUNC PyInit__native(void) {
   PyObject* m = PyModule_Create(&module);
   if (m == nullptr) return nullptr;
-  // What it was built against: the loader refuses another Pinocchio or Eigen.
+  // What it was built against: dobac_pin.sim.native.status() refuses another Pinocchio or
+  // Boost (Eigen, header-only, is reported).
   if (PyModule_AddStringConstant(m, "PINOCCHIO_VERSION", PINOCCHIO_VERSION) < 0 ||
       PyModule_AddIntConstant(m, "EIGEN_VERSION",
                               EIGEN_WORLD_VERSION * 10000 + EIGEN_MAJOR_VERSION * 100 +

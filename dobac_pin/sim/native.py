@@ -21,6 +21,7 @@ numbers. :func:`status` says which and why.
 
 from __future__ import annotations
 
+import importlib
 import os
 from importlib import metadata
 
@@ -31,20 +32,28 @@ from numba import types as nt
 
 from .. import _numba_cache
 from .._jit import kernel_name, specialise
-from ..control.registry import KERNELS
+from ..control.registry import KERNELS, kernel_code
 from ..exceptions import ModelError
 from ..plant.rk4 import rk4_stage
 from ..plant.sensors import X_Q, X_V, sense
 from ..plant.unknowns import E_ROWS
 from ._kernels import SENSED_TICK_STARTS, TICK_STARTS, tick_end
+from .result import log_width
 
 _MISSING = ""  # why the extension did not import, where it did not
 try:
-    from . import _native
-except ImportError as exc:  # not built: no compiler at install, or a source checkout
+    _native = importlib.import_module(f"{__package__}._native")
+except ModuleNotFoundError:  # not built: no C++ compiler at install, or a source checkout
+    _native, _MISSING = None, "no C++ compiler at install?"
+except ImportError as exc:  # built, but its libraries do not load
     _native, _MISSING = None, str(exc)
 
 ENV = "DOBAC_PIN_NATIVE"  # "0": every run takes the Python tick
+# Builds the extension against the Pinocchio installed (build isolation would fetch the
+# newest pin from the index instead; cmeel-eigen gives Eigen's headers).
+REBUILD = (
+    "pip install cmeel-eigen && pip install --no-build-isolation --no-deps --force-reinstall -e ."
+)
 
 _F8P = nt.CPointer(nt.float64)
 _I8, _F8 = nt.int64, nt.float64
@@ -55,6 +64,7 @@ _I8, _F8 = nt.int64, nt.float64
 START = _I8(_I8, _F8, _F8P, _I8, _F8P, _I8, _F8P, _I8, _F8P, _F8P, _F8P, _I8, _F8P, _I8, _F8P, _I8)
 SENSE = _I8(_I8, _F8P, _I8, _F8P, _I8, _F8P, _F8P, _I8)
 STAGE = _I8(_I8, _F8, _F8, _F8P, _F8P, _F8P, _I8)
+KERNEL = _I8(_F8P, _I8, _F8P, _I8, _F8P, _F8P, _F8P, _F8P, _F8P, _F8P, _I8)
 END = _I8(_I8, _F8, _F8P, _F8P, _F8P, _F8P, _F8P, _I8, _I8, _F8P, _I8, _F8P, _F8, _I8, _I8)
 B_ROWS = 8  # the RK4 buffer's rows (dobac_pin.plant.rk4)
 
@@ -68,12 +78,12 @@ def status() -> tuple[bool, str]:
     if _native.PINOCCHIO_VERSION != pin.__version__:
         return False, (
             f"built against Pinocchio {_native.PINOCCHIO_VERSION}, running {pin.__version__}: "
-            "reinstall dobac-pin to rebuild it"
+            f"rebuild it against yours ({REBUILD})"
         )
     boost = _boost_version()
     built = f"{_native.BOOST_VERSION // 100000}.{_native.BOOST_VERSION // 100 % 1000}"
     if boost is not None and not boost.startswith(built + "."):
-        return False, f"built against Boost {built}, running {boost}: reinstall dobac-pin"
+        return False, f"built against Boost {built}, running {boost}: rebuild it ({REBUILD})"
     return True, "on"
 
 
@@ -121,6 +131,26 @@ def _sensed_start_c(k, t, P_, nP, X_, nX, REF_, n_ref, M_, B_, E_, nv, SP_, nSP,
     return 0
 
 
+def _kernel_c(P_, nP, X_, nX, q_, v_, s_, sd_, sdd_, M_, nv):
+    """The controller's kernel alone through C pointers (a benchmark's step); 1 where it
+    raised."""
+    vector = (nv,)
+    try:
+        kernel(  # noqa: F821 (bound by specialise: KERNELS[code])
+            carray(P_, (nP,)),
+            carray(X_, (nX,)),
+            carray(q_, vector),
+            carray(v_, vector),
+            carray(s_, vector),
+            carray(sd_, vector),
+            carray(sdd_, vector),
+            carray(M_, (nv, nv)),
+        )
+    except Exception:  # noqa: BLE001
+        return 1
+    return 0
+
+
 def _sense_c(k, SP_, nSP, SX_, nSX, q_, v_, nv):
     sense(
         carray(SP_, (nSP,)), carray(SX_, (nSX // nv, nv)), k, carray(q_, (nv,)), carray(v_, (nv,))
@@ -158,7 +188,7 @@ _PARTS: dict[tuple, object] = {}  # the C functions compiled so far, by part (an
 def _part(name: str, code: int | None = None):
     """The C function of a part of the tick (compiled, or loaded from the cache, on the
     first call that needs it): ``start``/``sensed_start`` per kernel code, ``sense``,
-    ``stage``, ``end``."""
+    ``stage``, ``end``; ``kernel`` per code, the controller's kernel alone (benchmarks)."""
     key = (name, code)
     if key not in _PARTS:
         _numba_cache.enter()  # into the package's cache folder: see _make_part
@@ -176,6 +206,8 @@ def _make_part(name: str, code: int | None):
     starts are, not beside this file alone."""
     if name == "start":
         return specialise(_start_c, TICK_STARTS[code], kernel_name(KERNELS[code]), START)
+    if name == "kernel":
+        return specialise(_kernel_c, KERNELS[code], kernel_name(KERNELS[code]), KERNEL)
     if name == "sensed_start":
         kernel = SENSED_TICK_STARTS[code]
         return specialise(_sensed_start_c, kernel, kernel_name(KERNELS[code]), START)
@@ -206,6 +238,9 @@ class CompiledLoop:
     def __init__(self, controller, stepper, code, REF, LOG, W, every, max_velocity, sensing):
         nv = controller.nv
         self.M = np.zeros((nv, nv))
+        # Its own data for the nominal model: the arm's (controller.data) is shared by every
+        # controller on the arm, and the loop runs without the GIL (runs in threads).
+        self.data = controller.model.createData()
         self._args = (controller, stepper, code, REF, LOG, W, every, max_velocity, sensing)
         self._feed: tuple[np.ndarray, int] | None = None
         self._loop = None
@@ -230,7 +265,7 @@ class CompiledLoop:
             SP, SX, truth = sensing.P, sensing.X, controller.model.createData()
         return _native.loop(
             controller.model,
-            controller.data,
+            self.data,
             truth,
             stepper.model,
             stepper.data,
@@ -255,6 +290,7 @@ class CompiledLoop:
             ff_at,
             X_Q,
             X_V,
+            E_ROWS,
             stepper.h,
             max_velocity,
             start.address,
@@ -270,15 +306,24 @@ class CompiledLoop:
 
     def __call__(self, k0: int, k1: int, first: int, dt: float) -> int:
         stop = _native.run(self._built(), k0, k1, first, dt)
+        self._hand_back()
         if stop <= -2:
             raise ModelError("the nominal mass matrix is not positive definite")
         return stop
 
-    def steps(self, Q: np.ndarray, V: np.ndarray, k0: int, k1: int, dt: float) -> None:
-        """The controller's part of ticks k0 .. k1 - 1 alone (mass matrix, model terms,
-        compiled start) at the states Q[k], V[k], as the loop makes it: what a benchmark
-        times (it moves the plant's buffer to those states; a loop without sensors)."""
-        if _native.steps(self._built(), Q, V, k0, k1, dt) >= 0:
+    def _hand_back(self) -> None:
+        """What the Python tick leaves in the controller's data, its last M and terms."""
+        controller = self._args[0]
+        controller.data.M = self.data.M
+        if controller.terms_rows:
+            controller.data.nle = self.data.nle
+
+    def steps(self, Q: np.ndarray, V: np.ndarray, k0: int, k1: int) -> None:
+        """The controller's step of ticks k0 .. k1 - 1 alone (its mass matrix, model terms
+        and kernel, as the loop makes them) at the states Q[k], V[k] and the loop's
+        reference: what a benchmark times."""
+        kernel = _part("kernel", self._args[2]).address
+        if _native.steps(self._built(), Q, V, k0, k1, kernel) >= 0:
             raise ModelError("the nominal mass matrix is not positive definite")
 
     def accelerations(self, Q: np.ndarray, V: np.ndarray, TAU: np.ndarray, k0: int, k1: int):
@@ -292,16 +337,29 @@ class CompiledLoop:
         _native.pinocchio_calls(self._built(), n)
 
 
+def _terms_known(controller) -> bool:
+    """Whether the controller's model terms are the one call the loop makes itself: its
+    ``model_terms`` is the one of the class that declares ``terms_algorithm``
+    "nonLinearEffects" (a subclass or an instance with a ``model_terms`` of its own runs
+    it in Python), and its terms one row."""
+    cls = type(controller)
+    owner = next((c for c in cls.__mro__ if "terms_algorithm" in vars(c)), None)
+    return (
+        owner is not None
+        and vars(owner)["terms_algorithm"] == "nonLinearEffects"
+        and cls.model_terms is vars(owner).get("model_terms")
+        and "model_terms" not in vars(controller)
+        and controller.terms.shape == (1, controller.nv)
+    )
+
+
 def compiled_loop(controller, stepper, code, REF, LOG, W, every, max_velocity, sensing):
     """The :class:`CompiledLoop` of a fused run's parts, or None where the run must take
     the Python tick (the extension off: :func:`status`; model terms other than one
     Pinocchio call the loop knows; arrays not C-contiguous floats)."""
     if not status()[0] or code is None:
         return None
-    if controller.terms_rows and (
-        getattr(controller, "terms_algorithm", None) != "nonLinearEffects"
-        or controller.terms.shape != (1, controller.nv)
-    ):
+    if controller.terms_rows and not _terms_known(controller):
         return None
     if controller.model.nq != controller.nv or stepper.model.nq != stepper.model.nv:
         return None
@@ -311,3 +369,16 @@ def compiled_loop(controller, stepper, code, REF, LOG, W, every, max_velocity, s
     if not all(a.dtype == np.float64 and a.flags.c_contiguous for a in arrays):
         return None
     return CompiledLoop(controller, stepper, code, REF, LOG, W, every, max_velocity, sensing)
+
+
+def replay_loop(controller, stepper, REF: np.ndarray) -> CompiledLoop | None:
+    """A compiled loop of ``controller`` on ``stepper`` over the reference REF (n, 3, nv),
+    its log and scratch its own, for timing its parts at given states
+    (:meth:`CompiledLoop.steps`, :meth:`~CompiledLoop.accelerations`,
+    :meth:`~CompiledLoop.pinocchio_calls`: the benchmarks), or None where a run takes the
+    Python tick."""
+    nv, n_out = controller.nv, controller.out.shape[0]
+    LOG = np.zeros((REF.shape[0], log_width(controller.arm.nq, nv, n_out)))
+    W = np.empty((nv + 1, nv))
+    code = kernel_code(controller)
+    return compiled_loop(controller, stepper, code, REF, LOG, W, 1, np.inf, None)
