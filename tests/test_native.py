@@ -137,22 +137,27 @@ def test_progress_is_reported_at_the_same_ticks(monkeypatch):
     assert a == b and a[-1][0] == a[-1][1]
 
 
-def test_a_degenerate_nominal_model_raises_the_same_error(monkeypatch):
+@pytest.mark.parametrize("where", ["log", "kernel"])
+def test_a_degenerate_nominal_model_raises_the_same_error(monkeypatch, where):
     """A link without inertia makes the nominal M singular: the log's f + d cannot be
-    solved for, in the compiled loop as in Python."""
+    solved for, nor (a run that starts far off its reference, so that the torque
+    saturates at once) the law's anti-windup, in the kernel: in the compiled loop as in
+    Python, the same error."""
 
     def run():
-        arm, plant, _, reference = setup("paper", "pd", 0.1)
+        _, plant, _, reference = setup("paper", "pd", 0.1)
         study = dp.paper_simulation()
         bad = study.load_arm()
         bad.model.inertias[2] = pin.Inertia.Zero()
         ctl = dp.make_controller("pd", bad, study.law, reference, 0.1, gains=study.gains)
+        far = {"q0": np.array([2.0, -2.0])} if where == "kernel" else {}
         with pytest.raises(dp.ModelError, match="not positive definite") as caught:
-            dp.simulate(plant, ctl, reference, 0.1)
-        return str(caught.value)
+            dp.simulate(plant, ctl, reference, 0.1, **far)
+        return str(caught.value), caught.traceback[-1].name
 
-    a, b = both(monkeypatch, run)
+    (a, _), (b, raised_in) = both(monkeypatch, run)
     assert a == b
+    assert raised_in == "__call__"  # from the compiled loop, where it reported it
 
 
 class Spy:

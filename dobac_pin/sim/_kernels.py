@@ -109,11 +109,17 @@ def _sensed_tick_start(k, t, P, X, REF, M, B, E, SP, SX):
 
 
 # One compiled copy of each per kernel code, compiled on its first call.
-TICK_STARTS = tuple(specialise(_tick_start, k, kernel_name(k)) for k in KERNELS)
-SENSED_TICK_STARTS = tuple(specialise(_sensed_tick_start, k, kernel_name(k)) for k in KERNELS)
+# Inlined where compiled code calls them (the compiled loop's C functions,
+# dobac_pin.sim.native): otherwise each is compiled on its own first and then again into
+# the C function that calls it, seconds of a first run for a few lines. (What may raise,
+# the kernel, stays a call in them: numba's try/except does not catch a raise inlined.)
+TICK_STARTS = tuple(specialise(_tick_start, k, kernel_name(k), inline="always") for k in KERNELS)
+SENSED_TICK_STARTS = tuple(
+    specialise(_sensed_tick_start, k, kernel_name(k), inline="always") for k in KERNELS
+)
 
 
-@njit(cache=True)
+@njit(cache=True)  # a call: numba's try/except does not catch what inlined code raises
 def tick_end(k, h, B, a, a1, M, LOG, out, W, max_velocity, every):
     """Row k // every of the log when k is a recorded tick (rows 0 and 1 of B still hold
     the tick's start state), RK4's last stage into them, and the divergence check."""
