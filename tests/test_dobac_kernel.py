@@ -117,3 +117,48 @@ def test_a_controller_whose_P_lacks_the_tail_is_refused():
     state["_P"] = ctl.P[: ctl.P.size - ctl.own_params("actor_centers").size].copy()
     with pytest.raises(ConfigError, match="centres transposed"):
         object.__new__(type(ctl)).__setstate__(state)
+
+
+@pytest.mark.parametrize("shape", ["scalar", "per_joint"])
+@pytest.mark.parametrize("name", ["controller1", "dobac_model"])
+@pytest.mark.parametrize("joints", [1, 6])
+def test_the_fused_step_equals_the_composed_one_off_the_closed_loop(joints, name, shape):
+    """Far from a closed loop's states: one joint or six, one node or two hundred, widths
+    at the ends of the doubles (1 / b^2 infinite or zero), random states up to 1e5 (the
+    torque saturates, the anti-windup solves), a NaN configuration, the hook's
+    feed-forward on: the same bits."""
+    arm = dp.load_arm("ur5")
+    if joints == 1:
+        arm = dp.load_arm("ur5", lock=tuple(arm.joint_names[1:]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        settings = defaults_for(arm)
+    reference = settings.build_reference(arm)
+    rng = np.random.default_rng(joints)
+    nv = arm.nv
+    for n_a, width in ((1, 1.0), (200, 1e-200), (7, 1e200)):
+        gains = dict(settings.gains)
+        gains[name] = gains[name].replace(
+            critic_shape=shape,
+            actor_rbf=dp.RbfConfig(n_a, width, "random", seed=2),
+            critic_rbf=dp.RbfConfig(max(1, n_a // 2), width, "diagonal"),
+        )
+        pair = [
+            dp.make_controller(name, arm, settings.law, reference, 0.1, gains=gains)
+            for _ in range(2)
+        ]
+        for trial in range(4):
+            q = np.full(nv, np.nan) if trial == 0 else pin.randomConfiguration(arm.model)
+            v = 3 * rng.normal(size=nv)
+            s, sd, sdd = rng.normal(size=nv), rng.normal(size=nv), 10 * rng.normal(size=nv)
+            X0 = pair[0].X.copy()
+            at, size = pair[0]._own_state_at, pair[0].state_layout.size
+            X0[at : at + size] = rng.normal(size=size) * 10.0 ** rng.integers(-3, 6)
+            if trial == 3:  # the hook's feed-forward torque, switched on
+                X0[-nv - 1 : -1], X0[-1] = 100 * rng.normal(size=nv), 1.0
+            for ctl, step in zip(pair, (type(pair[0]).kernel, composed_step()), strict=True):
+                ctl.X[:] = X0
+                M = pin.crba(ctl.model, ctl.data, np.zeros(nv) if trial == 0 else q)
+                ctl.model_terms(0.0, q, v)
+                step(ctl.P, ctl.X, q, v, s, sd, sdd, M)
+            np.testing.assert_array_equal(pair[0].X, pair[1].X, err_msg=f"{n_a} {width} {trial}")
