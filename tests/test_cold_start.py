@@ -39,7 +39,10 @@ for name, module in list(sys.modules.items()):
                 if isinstance(item, numba.core.registry.CPUDispatcher):
                     py = item.py_func
                     compiled[f"{py.__module__}.{py.__qualname__}"] = bool(item.signatures)
-print(json.dumps(compiled))
+from dobac_pin.control.registry import kernel_code
+from dobac_pin.sim import native
+parts = sorted([name, -1 if code is None else code] for name, code in native._PARTS)
+print(json.dumps({"compiled": compiled, "parts": parts, "pd": kernel_code(pd)}))
 """
 
 
@@ -55,14 +58,13 @@ def fresh_python(code: str, cache: Path) -> str:
 
 
 def test_a_first_pd_run_compiles_no_other_controllers_kernel(tmp_path):
-    compiled = json.loads(fresh_python(PD_RUN, tmp_path).splitlines()[-1])
+    out = json.loads(fresh_python(PD_RUN, tmp_path).splitlines()[-1])
+    compiled = out["compiled"]
     ran = {name for name, has in compiled.items() if has}
-    # what the run needed: pd's kernel, its fused tick's start and end
-    assert {
-        "dobac_pin.control.pd.step",
-        "dobac_pin.sim._kernels._tick_start_pd_step",
-        "dobac_pin.sim._kernels.tick_end",
-    } <= ran
+    # what the run needed: pd's kernel and its fused tick's end, and the compiled loop's
+    # C functions of pd's start (its tick start inlined there), the RK4 stage and the end
+    assert {"dobac_pin.control.pd.step", "dobac_pin.sim._kernels.tick_end"} <= ran
+    assert out["parts"] == [["end", -1], ["stage", -1], ["start", out["pd"]]]
     others = ("dobac_kernel", "oracle", "ctc", "mob", "adrc", "dob", "critic", "actor", "rbf")
     for module in others:
         prefix = f"dobac_pin.control.{module}."
@@ -70,8 +72,7 @@ def test_a_first_pd_run_compiles_no_other_controllers_kernel(tmp_path):
         assert not {name for name in ran if name.startswith(prefix)}, module
     # no other controller's tick start, no sensed tick, no batch (its dispatch over
     # every kernel, its parallel loops)
-    starts = {name for name in ran if "_tick_start_" in name}
-    assert starts == {"dobac_pin.sim._kernels._tick_start_pd_step"}
+    assert not {name for name in ran if "_tick_start_" in name}  # inlined, as above
     assert "dobac_pin.control.registry.controller_step" in compiled
     assert not {name for name in ran if name.startswith("dobac_pin.sim.batch.")}
     assert "dobac_pin.control.registry.controller_step" not in ran
