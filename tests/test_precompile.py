@@ -34,13 +34,15 @@ def pd_code() -> int:
 def test_a_warm_up_leaves_its_ticks_compiled_in_the_compiled_loop(monkeypatch):
     """After warming up pd's fused and sensed ticks in this process, the compiled loop's
     C functions of pd's tick starts are made (loaded from the cache or compiled here),
-    which forked runs then find in memory."""
+    which forked runs then find in memory, and so are the Python tick's starts (a run
+    with a monitor takes them)."""
     code = pd_code()
     assert native.status()[0]
     monkeypatch.setattr(native, "_PARTS", {})  # none made yet in this process
     assert warm_up(("pd", "fused")) > 0
     assert warm_up(("pd", "sensed")) > 0
     assert ("start", code) in native._PARTS and ("sensed_start", code) in native._PARTS
+    assert TICK_STARTS[code].signatures and SENSED_TICK_STARTS[code].signatures
 
 
 def test_a_warm_up_leaves_its_ticks_compiled_in_the_python_tick(monkeypatch):

@@ -5,7 +5,8 @@ from which every later process loads it in milliseconds. A first run therefore p
 compilation of what it uses: tens of seconds, against a few for the run itself.
 :func:`precompile` pays it once, right after installing (``dobac-pin compile``, part of
 the README's set-up), by running a couple of ticks of every kind a run can take (the fused
-tick, the stepper tick, the sensed tick, a batch) with every controller, the controllers
+tick, in the compiled loop and from Python, the stepper tick, the sensed tick, a batch)
+with every controller, the controllers
 split over the cores in forked processes. Afterwards a first run loads everything from
 the cache, as any later one does. Without it, :func:`warm_up_runs` at least compiles a
 kernel that several runs of a study share once, before they fork, not once per run.
@@ -65,15 +66,24 @@ def warm_up(task: tuple[str, str]) -> float:
                 [plant, Plant(arm, study.plant)], [controller, other], study.reference, duration
             )
         else:
-            simulate(
-                plant,
-                controller,
-                study.reference,
-                duration,
-                fused=kind != "stepper",
-                sensor=SensorConfig() if kind == "sensed" else None,
-            )
+            sensor = SensorConfig() if kind == "sensed" else None
+            fused = kind != "stepper"
+            simulate(plant, controller, study.reference, duration, fused=fused, sensor=sensor)
+            if fused:  # the same tick driven from Python (a monitor: a live viewer's runs)
+                simulate(
+                    plant,
+                    controller,
+                    study.reference,
+                    duration,
+                    sensor=sensor,
+                    monitor=_watch,
+                )
     return time.perf_counter() - start
+
+
+def _watch(t: float, q) -> None:
+    """A monitor that looks at nothing: it makes a warm-up take the Python tick, whose
+    compiled starts the compiled loop's runs do not compile (they are inlined there)."""
 
 
 def precompile(workers: int | None = None) -> dict[str, float]:
