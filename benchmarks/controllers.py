@@ -26,7 +26,6 @@ target. The first pass of each call (numba compilation, caches) is not timed.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 import warnings
@@ -37,13 +36,12 @@ import pinocchio as pin
 
 import dobac_pin as dp
 from dobac_pin.control.registry import REGISTRY
-from dobac_pin.io import write_json
 from dobac_pin.model.loader import load_arm
 from dobac_pin.sim import native
 from dobac_pin.studies import defaults_for
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import machine  # noqa: E402  (the house's machine record, benchmarks/common.py)
+from common import emit, machine  # noqa: E402  (the house's machine record, benchmarks/common.py)
 
 NEW = ("ctc", "mob", "adrc", "dob", "dobac_model")  # the arena's new controllers (issue 14)
 TARGET = 2.0  # a new controller's whole tick over one pin.aba on the same arm, at most
@@ -265,11 +263,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     for note in out["notes"]:
         print("note: " + note)
-    if args.json:
-        write_json(args.json, out)
-    json.dump(out, sys.stdout, indent=1)
-    print()
-    return 0
+    return emit(out, args.json)
 
 
 if __name__ == "__main__":

@@ -22,7 +22,6 @@ the closed loops to it). Prints JSON.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 import warnings
@@ -110,12 +109,11 @@ from dobac_pin.control.layout import (
 )
 from dobac_pin.control.observer import observer_estimate, observer_update
 from dobac_pin.control.rbf import rbf_layer, rbf_layer_jacobian, rbf_normalise
-from dobac_pin.io import write_json
 from dobac_pin.model.loader import load_arm
 from dobac_pin.studies import defaults_for
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import machine  # noqa: E402
+from common import emit, machine  # noqa: E402
 from controllers import step_over_aba  # noqa: E402
 
 NAMES = ("controller1", "controller2", "dobac_model")
@@ -324,11 +322,7 @@ def main(argv: list[str] | None = None) -> int:
                 f" {row['composed_over_aba']:.2f} -> {row['fused_over_aba']:.2f}",
                 file=sys.stderr,
             )
-    if args.json:
-        write_json(args.json, out)
-    json.dump(out, sys.stdout, indent=1)
-    print()
-    return 0
+    return emit(out, args.json)
 
 
 if __name__ == "__main__":

@@ -89,12 +89,14 @@ def test_every_controller_gives_the_python_ticks_numbers(monkeypatch, name, robo
     def run():
         _, plant, ctl, reference = setup(robot, name, 0.3)
         r = dp.simulate(plant, ctl, reference, 0.3, record_every=3, sensor=sensor)
-        return r, ctl.X.copy(), np.array(ctl.M)
+        return r, ctl.X.copy(), np.array(ctl.M), np.array(ctl.data.M), np.array(ctl.data.nle)
 
-    (a, Xa, Ma), (b, Xb, Mb) = both(monkeypatch, run)
+    (a, Xa, Ma, Da, Ha), (b, Xb, Mb, Db, Hb) = both(monkeypatch, run)
     assert_same(a, b)
     np.testing.assert_array_equal(Xa, Xb)  # every state and scratch of the controller
     np.testing.assert_array_equal(Ma, Mb)  # the last tick's nominal M, symmetric as pin's
+    np.testing.assert_array_equal(Da, Db)  # and what its data holds after the run
+    np.testing.assert_array_equal(Ha, Hb)
 
 
 def test_tables_of_the_hook_and_a_continuation_give_the_same_numbers(monkeypatch):

@@ -151,6 +151,21 @@ void acceleration(Loop& L, Vector& a) {
   a = L.plant_data->ddq;
 }
 
+// What the controller reads at tick k besides the state (q, v): the nominal mass matrix
+// into M, the model terms h(q, v) = C v + G into X, the feed-forward row into X.
+void controller_inputs(Loop& L, int64_t k, const double* q, const double* v) {
+  const int64_t nv = L.nv;
+  double* X = L.X.data;
+  mass_matrix(*L.model, *L.data, q, L.M.data);
+  if (L.terms_at >= 0) {
+    pinocchio::nonLinearEffects(*L.model, *L.data, VectorRef(VectorMap(q, L.model->nq)),
+                                VectorRef(VectorMap(v, nv)));
+    for (int64_t j = 0; j < nv; ++j) X[L.terms_at + j] = L.data->nle[j];
+  }
+  if (L.ff_at >= 0)
+    for (int64_t j = 0; j < nv; ++j) X[L.ff_at + j] = L.FF.data[k * nv + j];
+}
+
 // Tick k at time t: what dobac_pin.sim.tick's fused parts do, in their order.
 int64_t tick(Loop& L, int64_t k, double t) {
   const int64_t nv = L.nv;
@@ -163,14 +178,7 @@ int64_t tick(Loop& L, int64_t k, double t) {
     q = L.SX.data + L.sx_q * nv;
     v = L.SX.data + L.sx_v * nv;
   }
-  mass_matrix(*L.model, *L.data, q, L.M.data);
-  if (L.terms_at >= 0) {  // the model terms: the nominal h(q, v) = C v + G
-    pinocchio::nonLinearEffects(*L.model, *L.data, VectorRef(VectorMap(q, L.model->nq)),
-                                VectorRef(VectorMap(v, nv)));
-    for (int64_t j = 0; j < nv; ++j) X[L.terms_at + j] = L.data->nle[j];
-  }
-  if (L.ff_at >= 0)
-    for (int64_t j = 0; j < nv; ++j) X[L.ff_at + j] = L.FF.data[k * nv + j];
+  controller_inputs(L, k, q, v);
   if (L.start(k, t, L.P.data, L.P.size, X, L.X.size, L.REF.data, L.n_ref, L.M.data, B,
               L.E.data, nv, L.SP.data, L.SP.size, L.SX.data, L.SX.size) != 0)
     return RAISED;
@@ -372,14 +380,7 @@ PyObject* steps(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
       const double* q = QV[0].data + k * nv;
       const double* v = QV[1].data + k * nv;
       const double* ref = L->REF.data + k * 3 * nv;  // s, s', s'' of tick k
-      mass_matrix(*L->model, *L->data, q, L->M.data);
-      if (L->terms_at >= 0) {
-        pinocchio::nonLinearEffects(*L->model, *L->data, VectorRef(VectorMap(q, nv)),
-                                    VectorRef(VectorMap(v, nv)));
-        for (int64_t j = 0; j < nv; ++j) X[L->terms_at + j] = L->data->nle[j];
-      }
-      if (L->ff_at >= 0)
-        for (int64_t j = 0; j < nv; ++j) X[L->ff_at + j] = L->FF.data[k * nv + j];
+      controller_inputs(*L, k, q, v);
       if (kernel(L->P.data, L->P.size, X, L->X.size, q, v, ref, ref + nv, ref + 2 * nv,
                  L->M.data, nv) != 0)
         raised = k;

@@ -268,6 +268,8 @@ def simulate(
     finally:
         if FF is not None:
             controller.set_feedforward(None)  # the table was this run's
+        if native is not None:
+            native.hand_back()
     if last[0] is not None:
         controller.M = last[0]
     elif native is not None and n:

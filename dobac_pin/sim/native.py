@@ -21,6 +21,7 @@ numbers. :func:`status` says which and why.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import os
 from importlib import metadata
@@ -87,6 +88,7 @@ def status() -> tuple[bool, str]:
     return True, "on"
 
 
+@functools.cache  # the installed distributions' metadata: read once, not every run
 def _boost_version() -> str | None:
     try:
         return metadata.version("cmeel-boost")
@@ -306,13 +308,15 @@ class CompiledLoop:
 
     def __call__(self, k0: int, k1: int, first: int, dt: float) -> int:
         stop = _native.run(self._built(), k0, k1, first, dt)
-        self._hand_back()
         if stop <= -2:
             raise ModelError("the nominal mass matrix is not positive definite")
         return stop
 
-    def _hand_back(self) -> None:
-        """What the Python tick leaves in the controller's data, its last M and terms."""
+    def hand_back(self) -> None:
+        """Leave in the controller's data what the Python tick leaves there, its last M
+        and model terms (once a run is over, however it ended; nothing before a tick)."""
+        if self._loop is None:
+            return
         controller = self._args[0]
         controller.data.M = self.data.M
         if controller.terms_rows:
